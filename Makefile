@@ -1,0 +1,33 @@
+# spacerobot developer tasks.  Everything runs inside $(VENV), created on demand.
+PYTHON ?= python3
+VENV   ?= .venv
+BIN    := $(VENV)/bin
+
+.PHONY: venv install test derive paper bench clean
+
+venv: $(BIN)/python
+$(BIN)/python:
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install -q --upgrade pip
+
+# Editable install: compiles the Cython/C extensions in place.
+install: venv
+	$(BIN)/python -m pip install -q -e '.[test]'
+
+test: install
+	$(BIN)/python -m pytest
+
+# Regenerate generated/ from derive/ (needs sympy; part of the test extra).
+derive: venv
+	$(BIN)/python -m pip install -q 'sympy==1.14.0'
+	$(BIN)/python -m derive generated
+
+paper: install
+	$(BIN)/python -m spacerobot.run examples/paper.toml --out results/paper
+
+bench: venv
+	$(BIN)/python -m pip install -q -e '.[bench]'
+	$(BIN)/python -m benchmarks
+
+clean:
+	rm -rf build spacerobot/*.so *.egg-info

@@ -1,0 +1,223 @@
+"""Emit C kernels (with CSE) and their Cython wrappers from :class:`ChainDynamics`.
+
+Every kernel is a fixed-size C function that reads ``const double`` input
+arrays and writes only caller-owned output arrays; parameters are a run-time
+array (never baked in).  One ``cse`` call covers all outputs of one kernel.
+"""
+from __future__ import annotations
+
+import hashlib
+from dataclasses import dataclass
+from pathlib import Path
+
+import sympy as sp
+from sympy.printing.c import C99CodePrinter
+
+from .chain import PlanarChain
+from .lagrange import ChainDynamics
+
+PREFIX = "sr_"
+HEADER_NAME = "spacerobot_kernels.h"
+SOURCE_NAME = "spacerobot_kernels.c"
+PXD_NAME = "sr_kernels.pxd"
+PYX_NAME = "_kernels.pyx"
+
+
+@dataclass(frozen=True)
+class Argument:
+    """One array argument of a kernel.
+
+    Attributes
+    ----------
+    name : str
+        C parameter name.
+    symbols : tuple of sympy.Symbol, optional
+        For inputs: the symbol bound to each element, in order.
+    expr : sympy.Matrix, optional
+        For outputs: the expressions, flattened row-major.
+    doc : str
+        What the array holds, with units.
+    """
+
+    name: str
+    size: int
+    doc: str
+    symbols: tuple = ()
+    expr: sp.Matrix | None = None
+
+
+@dataclass(frozen=True)
+class Kernel:
+    """A C kernel: inputs, outputs, and the CSE'd body."""
+
+    name: str
+    doc: str
+    inputs: tuple
+    outputs: tuple
+
+    @property
+    def c_name(self) -> str:
+        return PREFIX + self.name
+
+    def signature(self) -> str:
+        args = [f"const double {a.name}[{a.size}]" for a in self.inputs]
+        args += [f"double {a.name}[{a.size}]" for a in self.outputs]
+        return f"void {self.c_name}({', '.join(args)})"
+
+    def body(self) -> tuple[str, int]:
+        """Return the C body and the op count after CSE."""
+        exprs = [e for a in self.outputs for e in a.expr]
+        replacements, reduced = sp.cse(exprs, symbols=sp.numbered_symbols("t"), order="canonical")
+        ops = sum(sp.count_ops(r) for _, r in replacements) + sum(sp.count_ops(r) for r in reduced)
+        printer = C99CodePrinter()
+        used = set().union(*(e.free_symbols for e in exprs)) if exprs else set()
+        lines = []
+        for a in self.inputs:
+            for i, s in enumerate(a.symbols):
+                if s in used:
+                    lines.append(f"    const double {s.name} = {a.name}[{i}];")
+        for sym, r in replacements:
+            lines.append(f"    const double {sym} = {printer.doprint(r)};")
+        k = 0
+        for a in self.outputs:
+            for i in range(a.size):
+                lines.append(f"    {a.name}[{i}] = {printer.doprint(reduced[k])};")
+                k += 1
+        return "\n".join(lines), int(ops)
+
+
+def kernels(dyn: ChainDynamics) -> list[Kernel]:
+    """The kernel set the runtime uses, in emission order."""
+    c = dyn.chain
+    nq, na = c.n_q, c.n_links + 1
+    q = Argument("q", nq, "generalized coordinates [m, m, rad, ...]", symbols=c.q)
+    qd = Argument("qd", nq, "generalized rates [m/s, m/s, rad/s, ...]", symbols=c.qd)
+    p = Argument("p", len(c.params), "parameters, see PARAM_NAMES", symbols=c.params)
+    D = Argument("D", nq * nq, "inertia matrix D(q), row-major [kg, kg m, kg m^2]", expr=dyn.D.reshape(nq * nq, 1))
+    h = Argument("h", nq, "H(q, qd) qd, Coriolis/centrifugal [N, N m]", expr=dyn.h)
+    dD = Argument(
+        "dD",
+        na * nq * nq,
+        "dD/dth_k for k = 0..n, each row-major",
+        expr=sp.Matrix.vstack(*[m.reshape(nq * nq, 1) for m in dyn.dD]),
+    )
+    npts = dyn.points.shape[0]
+    pts = Argument("r", npts, "[x, y] of C0..Cn, O1..On, E [m]", expr=dyn.points)
+    ee = Argument("r", 2, "end-effector position [m]", expr=dyn.ee)
+    jac = Argument("J", 2 * nq, "d r_E / d q, row-major 2 x n_q", expr=dyn.ee_jacobian.reshape(2 * nq, 1))
+    mom = Argument(
+        "out",
+        4,
+        "[p_x, p_y, L, T]: momentum [N s, N s, N m s] and kinetic energy [J]",
+        expr=sp.Matrix.vstack(dyn.momentum, sp.Matrix([dyn.T])),
+    )
+    return [
+        Kernel("mass_matrix", "D(q), eq. (1)", (q, p), (D,)),
+        Kernel("bias", "h = H(q, qd) qd, eq. (1)", (q, qd, p), (h,)),
+        Kernel("mass_bias", "D(q) and H(q, qd) qd together (shared CSE)", (q, qd, p), (D, h)),
+        Kernel("mass_matrix_partials", "dD/dth_k for the angle coordinates", (q, p), (dD,)),
+        Kernel("points", "CoM, joint and tip positions", (q, p), (pts,)),
+        Kernel("end_effector", "tip position and its Jacobian", (q, p), (ee, jac)),
+        Kernel("momentum_energy", "momentum about the inertial origin and kinetic energy, §8.1", (q, qd, p), (mom,)),
+    ]
+
+
+def inputs_hash(chain: PlanarChain) -> str:
+    """SHA-256 over the derive sources, the sympy version and the chain size."""
+    digest = hashlib.sha256()
+    for path in sorted(Path(__file__).parent.glob("*.py")):
+        digest.update(path.name.encode())
+        digest.update(path.read_bytes())
+    digest.update(sp.__version__.encode())
+    digest.update(str(chain.n_links).encode())
+    return digest.hexdigest()
+
+
+def _banner(comment: str, chain: PlanarChain, ops: dict[str, int], end: str = "") -> str:
+    lines = [
+        "Generated by derive/ (python -m derive); DO NOT EDIT. Run `make derive`.",
+        f"sympy {sp.__version__}; inputs sha256 {inputs_hash(chain)}",
+        f"planar free-floating chain, n_links = {chain.n_links}",
+        "state q  = [" + ", ".join(s.name for s in chain.q) + "]",
+        "rates qd = [" + ", ".join(s.name for s in chain.qd) + "]",
+        "params p = [" + ", ".join(s.name for s in chain.params) + "]",
+    ]
+    lines += [f"{PREFIX}{k}: Total ops: {v}" for k, v in ops.items()]
+    return "\n".join(comment + (" " + ln if ln else "") for ln in lines) + end + "\n"
+
+
+def render(dyn: ChainDynamics) -> dict[str, str]:
+    """Render every generated file.
+
+    Returns
+    -------
+    dict
+        File name -> file text.
+    """
+    chain = dyn.chain
+    ks = kernels(dyn)
+    bodies = {k.name: k.body() for k in ks}
+    ops = {k.name: bodies[k.name][1] for k in ks}
+    nq, np_ = chain.n_q, len(chain.params)
+    point_names = [name for name, _ in chain.points()]
+
+    h = ["/*", _banner(" *", chain, ops).rstrip("\n"), " */", "#ifndef SPACEROBOT_KERNELS_H", "#define SPACEROBOT_KERNELS_H", ""]
+    h += [f"#define SR_NQ {nq}", f"#define SR_NP {np_}", f"#define SR_NA {chain.n_links + 1}", f"#define SR_NPOINTS {len(point_names)}", ""]
+    for k in ks:
+        h.append(f"/* {k.doc}.")
+        for a in k.inputs + k.outputs:
+            h.append(f" *   {a.name}[{a.size}]: {a.doc}")
+        h.append(" */")
+        h.append(k.signature() + ";")
+        h.append("")
+    h.append("#endif")
+
+    c = ["/*", _banner(" *", chain, ops).rstrip("\n"), " */", "#include <math.h>", f'#include "{HEADER_NAME}"', ""]
+    for k in ks:
+        c += [f"/* {k.doc}. Total ops: {ops[k.name]} */", k.signature(), "{", bodies[k.name][0], "}", ""]
+
+    pxd = [_banner("#", chain, ops), f'cdef extern from "{HEADER_NAME}" nogil:']
+    for name in ("SR_NQ", "SR_NP", "SR_NA", "SR_NPOINTS"):
+        pxd.append(f"    enum: {name}")
+    for k in ks:
+        args = [f"const double* {a.name}" for a in k.inputs] + [f"double* {a.name}" for a in k.outputs]
+        pxd.append(f"    void {k.c_name}({', '.join(args)})")
+    pxd.append("")
+
+    pyx = [_banner("#", chain, ops), "# cython: language_level=3, boundscheck=False, wraparound=False"]
+    pyx += [
+        '"""Private compiled kernels of spacerobot (generated; see derive/)."""',
+        "cimport sr_kernels as K",
+        "",
+        f"N_LINKS = {chain.n_links}",
+        f"STATE_NAMES = {tuple(s.name for s in chain.q)!r}",
+        f"RATE_NAMES = {tuple(s.name for s in chain.qd)!r}",
+        f"PARAM_NAMES = {tuple(s.name for s in chain.params)!r}",
+        f"POINT_NAMES = {tuple(point_names)!r}",
+        f"INPUTS_SHA256 = {inputs_hash(chain)!r}",
+        f"OP_COUNTS = {ops!r}",
+        "",
+        "",
+        "cdef inline void _check(const double[::1] a, Py_ssize_t n, str name) except *:",
+        "    if a.shape[0] != n:",
+        "        raise ValueError(f'{name} must have length {n}, got {a.shape[0]}')",
+        "",
+    ]
+    for k in ks:
+        args = [f"const double[::1] {a.name}" for a in k.inputs] + [f"double[::1] {a.name}" for a in k.outputs]
+        pyx.append("")
+        pyx.append(f"def {k.name}({', '.join(args)}):")
+        pyx.append(f'    """{k.doc}; writes into the output arrays {", ".join(a.name for a in k.outputs)}."""')
+        for a in k.inputs + k.outputs:
+            pyx.append(f"    _check({a.name}, {a.size}, {a.name!r})")
+        call = ", ".join(f"&{a.name}[0]" for a in k.inputs + k.outputs)
+        pyx.append("    with nogil:")
+        pyx.append(f"        K.{k.c_name}({call})")
+    pyx.append("")
+
+    return {
+        HEADER_NAME: "\n".join(h) + "\n",
+        SOURCE_NAME: "\n".join(c),
+        PXD_NAME: "\n".join(pxd),
+        PYX_NAME: "\n".join(pyx),
+    }

@@ -1,0 +1,23 @@
+"""Extension build only; all metadata lives in pyproject.toml."""
+from Cython.Build import cythonize
+from setuptools import Extension, setup
+
+COMPILE_ARGS = ["-O3", "-fno-math-errno"]
+
+extensions = [
+    Extension(
+        "spacerobot._kernels",
+        sources=["generated/_kernels.pyx", "generated/spacerobot_kernels.c"],
+        include_dirs=["generated"],
+        extra_compile_args=COMPILE_ARGS,
+    ),
+]
+
+setup(
+    ext_modules=cythonize(
+        extensions,
+        include_path=["generated"],
+        build_dir="build/cython",
+        compiler_directives={"language_level": "3"},
+    )
+)

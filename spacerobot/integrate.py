@@ -1,0 +1,73 @@
+"""Classical fixed-step Runge-Kutta 4 (paper.md §8.1)."""
+from __future__ import annotations
+
+from typing import Callable
+
+import numpy as np
+
+# Butcher tableau of classical RK4: nodes C, coupling A (sub-diagonal), weights W.
+RK4_C = (0.0, 0.5, 0.5, 1.0)
+RK4_A = ((), (0.5,), (0.0, 0.5), (0.0, 0.0, 1.0))
+RK4_W = (1.0 / 6.0, 1.0 / 3.0, 1.0 / 3.0, 1.0 / 6.0)
+
+
+def rk4_step(f: Callable[[float, np.ndarray], np.ndarray], t: float, x: np.ndarray, h: float) -> np.ndarray:
+    """Advance ``x' = f(t, x)`` by one classical RK4 step.
+
+    Parameters
+    ----------
+    f : callable ``f(t, x) -> ndarray``
+        Right-hand side; must not keep references to its ``x`` argument.
+    t : float
+        Time at the start of the step [s].
+    x : ndarray, shape (n,)
+        State at ``t``.
+    h : float
+        Step [s], > 0.
+
+    Returns
+    -------
+    ndarray, shape (n,)
+        State at ``t + h``; error O(h^5) per step, O(h^4) global.
+    """
+    k = []
+    for c, a in zip(RK4_C, RK4_A):
+        xi = x.copy()
+        for aj, kj in zip(a, k):
+            if aj:
+                xi += (h * aj) * kj
+        k.append(f(t + c * h, xi))
+    out = x.copy()
+    for w, kj in zip(RK4_W, k):
+        out += (h * w) * kj
+    return out
+
+
+def integrate_fixed(
+    f: Callable[[float, np.ndarray], np.ndarray], x0: np.ndarray, h: float, n_steps: int
+) -> np.ndarray:
+    """Integrate with :func:`rk4_step` and record every step.
+
+    Parameters
+    ----------
+    f : callable ``f(t, x) -> ndarray``
+    x0 : ndarray, shape (n,)
+    h : float
+        Step [s], > 0.
+    n_steps : int
+        Number of steps, >= 0.
+
+    Returns
+    -------
+    ndarray, shape (n_steps + 1, n)
+        ``x(t_k)`` for ``t_k = k h``.
+    """
+    if not h > 0:
+        raise ValueError(f"h must be > 0, got {h}")
+    if int(n_steps) != n_steps or n_steps < 0:
+        raise ValueError(f"n_steps must be a non-negative integer, got {n_steps}")
+    xs = np.empty((int(n_steps) + 1, np.size(x0)))
+    xs[0] = x0
+    for k in range(int(n_steps)):
+        xs[k + 1] = rk4_step(f, k * h, xs[k], h)
+    return xs
