@@ -24,6 +24,7 @@ from scipy.linalg import cho_factor, cho_solve
 
 from . import _kernels
 from .dynamics import N_BASE, Robot
+from .protocols import Reference
 
 PLANNER_MODES = ("paper", "exact")
 
@@ -144,6 +145,20 @@ class RNSPlanner:
         qd_md = B @ self.xi
         gdot = dg.T @ qd_md  # gdot = sum_j dg/dth_j * qd_md,j
         return qd_md, projector_rate(g, gdot) @ self.xi
+
+    # ------------------------------------------------ Planner protocol
+    def initial_state(self, q_m0: np.ndarray) -> np.ndarray:
+        """``q_md(0) = q_m(0)`` (paper.md §8.3)."""
+        return np.array(q_m0, dtype=float)
+
+    def derivative(self, t: float, z: np.ndarray) -> np.ndarray:
+        """``d q_md / dt = B(q_md) xi``, eq. (14)."""
+        return self.rate(z)
+
+    def reference(self, t: float, z: np.ndarray) -> Reference:
+        """Desired joint motion at ``q_md = z``."""
+        qd_md, qdd_md = self.rate_and_accel(z)
+        return Reference(z.copy(), qd_md, qdd_md)
 
     def check_accel(self, max_abs_accel_deg_s2: np.ndarray) -> bool:
         """Vector-norm check, eq. (15): warn if any joint exceeds ``(qdd_m)_in``.

@@ -1,0 +1,132 @@
+"""NFTSM controller with double-power reaching law and adaptive dead-zone compensator.
+
+Joint-space form on the reduced dynamics ``D* qdd_m + h* = tau``
+(paper.md §6 items 1-2, resolved in §8.4).  With ``e = q_m - q_md``,
+``ed = qd_m - qd_md`` and ``sig(x)^a = |x|^a sgn(x)`` elementwise::
+
+    s     = e + alpha^-1 sig(e)^g1 + beta^-1 sig(ed)^g2                  eq. (23)
+    R     = (mu1 |s|^r1 + mu2 |s|^r2) (2 + 2 max(|e|, |ed|)) sgn(s)      eq. (30)
+    u1    = h* + D* [qdd_md - beta g2^-1 sig(ed)^(2-g2) (1 + alpha^-1 g1 |e|^(g1-1)) - R]
+    Gamma = diag(beta^-1 g2 |ed|^(g2-1)),  sigma = D*^-1 Gamma s          eq. (28)
+    u2    = -sgn(sigma) delta_hat            (ADC on; 0 when off)         eq. (32)
+    u     = k^-1 (u1 + u2)
+    delta_hat_{k+1} = delta_hat_k + h eps |sigma_k|                       eq. (33), §8.2
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.linalg import cho_factor, cho_solve
+
+from . import _kernels
+from .dynamics import Robot, reduce_to_joints
+from .protocols import Reference
+
+
+def sig(x: np.ndarray, a: float) -> np.ndarray:
+    """``|x|^a sgn(x)`` elementwise."""
+    return np.abs(x) ** a * np.sign(x)
+
+
+@dataclass(frozen=True)
+class NFTSMGains:
+    """Gains of the NFTSM + ADC law (paper.md §5.2, §8.5).
+
+    Attributes
+    ----------
+    alpha, beta : tuple of 3 float, > 0
+        Surface weights, eq. (23).
+    gamma1, gamma2 : float
+        Exponents ``p/q`` on e and ``m/n`` on ed; ``1 < gamma2 < 2``,
+        ``gamma1 > gamma2`` (paper.md §6 item 7).
+    mu1, mu2 : tuple of 3 float, > 0
+        Reaching-law coefficients, eq. (30) [rad/s^2].
+    r1, r2 : float
+        Reaching-law powers, ``r1 > 1``, ``0 < r2 < 1``.
+    epsilon : float, > 0
+        ADC adaptation rate, eq. (33).
+    delta_hat0 : tuple of 3 float, >= 0
+        Initial dead-zone bound estimate [N m].
+    adc : bool
+        Adaptive dead-zone compensator on (u2 applied, delta_hat adapted).
+    boundary_layer : float, >= 0
+        ``phi``: ``sgn(sigma)`` becomes ``sat(sigma / phi)`` when > 0.
+    edot_floor : float, >= 0
+        Floor on ``|ed_i|`` inside ``Gamma`` only; keeps ``sigma`` finite at
+        ``ed = 0`` where ``|ed|^(g2 - 1)`` is singular (paper.md §6 item 2).
+    """
+
+    alpha: tuple = (2.0, 2.0, 2.0)
+    beta: tuple = (5.0, 4.5, 5.0)
+    gamma1: float = 5.0 / 3.0
+    gamma2: float = 11.0 / 9.0
+    mu1: tuple = (2.0, 2.0, 2.0)
+    mu2: tuple = (2.0, 2.0, 2.0)
+    r1: float = 5.0 / 3.0
+    r2: float = 3.0 / 5.0
+    epsilon: float = 0.5
+    delta_hat0: tuple = (50.0, 50.0, 20.0)
+    adc: bool = True
+    boundary_layer: float = 0.0
+    edot_floor: float = 1e-9
+
+
+class NFTSMController:
+    """The built-in controller, implementing the Controller protocol.
+
+    Parameters
+    ----------
+    robot : Robot
+        Model used for ``D*`` and ``h*`` (the plant's own, in the paper case).
+    gains : NFTSMGains
+    k : array_like, shape (3,)
+        Dead-zone slopes assumed by the law; ``u = k^-1 (u1 + u2)``.
+
+    Notes
+    -----
+    Only joint inputs are produced; the base is never actuated.
+    """
+
+    def __init__(self, robot: Robot, gains: NFTSMGains, k=(1.0, 1.0, 1.0)):
+        self.robot = robot
+        self.gains = gains
+        self.k = np.asarray(k, dtype=float)
+        g = gains
+        self._alpha, self._beta = np.asarray(g.alpha, float), np.asarray(g.beta, float)
+        self._mu1, self._mu2 = np.asarray(g.mu1, float), np.asarray(g.mu2, float)
+        n = robot.n_q
+        self._D, self._h = np.empty(n * n), np.empty(n)
+
+    def initial_state(self) -> np.ndarray:
+        """``delta_hat(0)``, shape (3,), [N m]."""
+        return np.array(self.gains.delta_hat0, dtype=float)
+
+    def law(self, q, qd, ref: Reference, delta_hat):
+        """Evaluate the law; returns ``(u, u1, u2, s, sigma)``, each shape (3,)."""
+        g = self.gains
+        _kernels.mass_bias(q, qd, self.robot.p, self._D, self._h)
+        D_star, h_star = reduce_to_joints(self._D.reshape(self.robot.n_q, -1), self._h)
+        e = q[3:] - ref.q_md
+        ed = qd[3:] - ref.qd_md
+        ae, aed = np.abs(e), np.abs(ed)
+        s = e + sig(e, g.gamma1) / self._alpha + sig(ed, g.gamma2) / self._beta
+        a_s = np.abs(s)
+        R = (self._mu1 * a_s**g.r1 + self._mu2 * a_s**g.r2) * (2.0 + 2.0 * np.maximum(ae, aed)) * np.sign(s)
+        # beta g2^-1 sig(ed)^(2-g2) (1 + alpha^-1 g1 |e|^(g1-1)): the N^-1 F term without singularity
+        cancel = self._beta / g.gamma2 * sig(ed, 2.0 - g.gamma2) * (1.0 + g.gamma1 / self._alpha * ae ** (g.gamma1 - 1.0))
+        u1 = h_star + D_star @ (ref.qdd_md - cancel - R)
+        Gamma = g.gamma2 / self._beta * np.maximum(aed, g.edot_floor) ** (g.gamma2 - 1.0)
+        sigma = cho_solve(cho_factor(D_star, check_finite=False), Gamma * s, check_finite=False)
+        if g.adc:
+            switch = np.clip(sigma / g.boundary_layer, -1.0, 1.0) if g.boundary_layer > 0 else np.sign(sigma)
+            u2 = -switch * delta_hat
+        else:
+            u2 = np.zeros(3)
+        return (u1 + u2) / self.k, u1, u2, s, sigma
+
+    def __call__(self, t, q, qd, ref: Reference, z, h):
+        """Controller protocol: ``(u, delta_hat_next)``; §8.2 discrete ADC update."""
+        u, _, _, _, sigma = self.law(q, qd, ref, z)
+        z_next = z + h * self.gains.epsilon * np.abs(sigma) if self.gains.adc else z.copy()
+        return u, z_next

@@ -1,0 +1,65 @@
+"""The plug-in protocol shared by the simulation loop, the planners and the controllers.
+
+A planner and a controller are plain objects with the methods below; any
+Python object that has them can be passed to :func:`spacerobot.sim.simulate`
+in place of the built-in :class:`~spacerobot.planner.RNSPlanner` and
+:class:`~spacerobot.controller.NFTSMController`.
+
+Planner (its state ``z_p`` is integrated with RK4 in step with the plant)::
+
+    initial_state(q_m0)      -> z_p0                (n_p,)
+    derivative(t, z_p)       -> dz_p/dt             (n_p,)
+    reference(t, z_p)        -> Reference           desired joint motion at t
+
+Controller (runs once per step under a zero-order hold, paper.md §8.2)::
+
+    initial_state()          -> z_c0                (n_c,)
+    __call__(t, q, qd, ref, z_c, h) -> (u, z_c_next)
+        u : (3,) commanded joint input [N m]; z_c_next : state at t + h
+
+The first three entries of ``z_c`` are recorded as the ``dhat`` columns.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class Reference:
+    """Desired joint motion at one instant.
+
+    Attributes
+    ----------
+    q_md : ndarray, shape (3,), [rad]
+    qd_md : ndarray, shape (3,), [rad/s]
+    qdd_md : ndarray, shape (3,), [rad/s^2]
+    """
+
+    q_md: np.ndarray
+    qd_md: np.ndarray
+    qdd_md: np.ndarray
+
+
+@runtime_checkable
+class Planner(Protocol):
+    """Produces the desired joint trajectory; see the module docstring."""
+
+    def initial_state(self, q_m0: np.ndarray) -> np.ndarray: ...
+
+    def derivative(self, t: float, z: np.ndarray) -> np.ndarray: ...
+
+    def reference(self, t: float, z: np.ndarray) -> Reference: ...
+
+
+@runtime_checkable
+class Controller(Protocol):
+    """Maps the measured state and the reference to a joint input; see the module docstring."""
+
+    def initial_state(self) -> np.ndarray: ...
+
+    def __call__(
+        self, t: float, q: np.ndarray, qd: np.ndarray, ref: Reference, z: np.ndarray, h: float
+    ) -> tuple[np.ndarray, np.ndarray]: ...
