@@ -184,6 +184,7 @@ def render(dyn: ChainDynamics) -> dict[str, str]:
         pxd.append(f"    void {k.c_name}({', '.join(args)})")
     pxd.append("")
 
+    c_text = "\n".join(c)
     pyx = [_banner("#", chain, ops), "# cython: language_level=3, boundscheck=False, wraparound=False"]
     pyx += [
         '"""Private compiled kernels of spacerobot (generated; see derive/)."""',
@@ -196,6 +197,7 @@ def render(dyn: ChainDynamics) -> dict[str, str]:
         f"POINT_NAMES = {tuple(point_names)!r}",
         f"INPUTS_SHA256 = {inputs_hash(chain)!r}",
         f"OP_COUNTS = {ops!r}",
+        f"KERNELS_SHA256 = {hashlib.sha256(c_text.encode()).hexdigest()!r}  # of {SOURCE_NAME}",
         "",
         "",
         "cdef inline void _check(const double[::1] a, Py_ssize_t n, str name) except *:",
@@ -217,7 +219,7 @@ def render(dyn: ChainDynamics) -> dict[str, str]:
 
     return {
         HEADER_NAME: "\n".join(h) + "\n",
-        SOURCE_NAME: "\n".join(c),
+        SOURCE_NAME: c_text,
         PXD_NAME: "\n".join(pxd),
         PYX_NAME: "\n".join(pyx),
     }

@@ -1,0 +1,71 @@
+"""From a validated :class:`~spacerobot.config.CaseConfig` to a simulated, summarized case."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+
+from .config import CaseConfig
+from .controller import NFTSMController
+from .dynamics import Robot
+from .metrics import summarize
+from .planner import RNSPlanner
+from .sim import SimResult, simulate
+
+TIMESERIES_COLUMNS = (
+    ["t", "x0", "y0", "th0", "th1", "th2", "th3"]
+    + ["dx0", "dy0", "dth0", "dth1", "dth2", "dth3"]
+    + ["th1_d", "th2_d", "th3_d", "dth1_d", "dth2_d", "dth3_d"]
+    + ["u1", "u2", "u3", "tau1", "tau2", "tau3", "dhat1", "dhat2", "dhat3"]
+    + ["px", "py", "L", "T"]
+)
+
+
+@dataclass
+class CaseRun:
+    """A finished case: its objects, time series and summary record."""
+
+    case: CaseConfig
+    robot: Robot
+    result: SimResult
+    summary: dict
+
+
+def build(case: CaseConfig):
+    """The plant, dead zone, planner and controller of a case.
+
+    Returns
+    -------
+    robot : Robot
+    deadzone : DeadZone
+    planner : RNSPlanner
+    controller : NFTSMController
+    """
+    robot = Robot(case.robot)
+    planner = RNSPlanner(robot, np.array(case.planner.xi), case.planner.mode, case.planner.accel_limit_deg_s2)
+    controller = NFTSMController(robot, case.controller, case.deadzone.k)
+    return robot, case.deadzone, planner, controller
+
+
+def run_case(case: CaseConfig, progress: Callable[[int], None] | None = None) -> CaseRun:
+    """Simulate one case with the engine its config names and summarize it."""
+    robot, deadzone, planner, controller = build(case)
+    args = (robot, deadzone, planner, controller, case.initial.q, case.initial.qd, case.sim.h, case.sim.n_steps)
+    if case.sim.engine == "compiled":
+        from .engine import simulate_compiled
+
+        result = simulate_compiled(*args, rate_limit=case.sim.rate_limit, progress=progress)
+    else:
+        result = simulate(*args, rate_limit=case.sim.rate_limit, progress=progress)
+    summary = summarize(robot, result)
+    # vector-norm check of the plan, eq. (15); warns when exceeded
+    summary["plan_accel_within_limit"] = planner.check_accel(np.array(summary["plan_max_joint_accel_deg_s2"]))
+    return CaseRun(case, robot, result, summary)
+
+
+def timeseries_table(res: SimResult) -> np.ndarray:
+    """Rows of ``timeseries_<case>.csv`` in :data:`TIMESERIES_COLUMNS` order."""
+    return np.column_stack(
+        [res.t, res.q, res.qd, res.q_md, res.qd_md, res.u, res.tau, res.delta_hat, res.momentum, res.energy]
+    )
