@@ -11,6 +11,12 @@ extensions = [
         include_dirs=["generated"],
         extra_compile_args=COMPILE_ARGS,
     ),
+    Extension(
+        "spacerobot._engine",
+        sources=["spacerobot/_engine.pyx", "spacerobot/engine.c", "generated/spacerobot_kernels.c"],
+        include_dirs=["generated", "spacerobot"],
+        extra_compile_args=COMPILE_ARGS,
+    ),
 ]
 
 setup(

@@ -61,7 +61,7 @@ class SimConfig:
     h: float = 0.01
     T: float = 66.0
     rate_limit: float = DEFAULT_RATE_LIMIT
-    engine: str = "python"
+    engine: str = "compiled"
 
     @property
     def n_steps(self) -> int:

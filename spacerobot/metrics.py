@@ -2,9 +2,8 @@
 from __future__ import annotations
 
 import numpy as np
-from scipy.linalg import cho_factor, cho_solve
 
-from . import _kernels
+from . import _engine
 from .dynamics import N_BASE, Robot
 from .sim import SimResult
 
@@ -18,19 +17,11 @@ def planned_ee_speed(robot: Robot, res: SimResult) -> np.ndarray:
     The joints follow ``(q_md, qd_md)`` and the base moves as momentum
     conservation dictates, ``Xd_b = -D_b^-1 D_bm qd_md`` (zero momentum); the
     base pose is the measured one.  This is the quantity of paper.md §5.4
-    ("End-effector speed is 6.4-9.7 mm/s").
+    ("End-effector speed is 6.4-9.7 mm/s"; 8.57 mm/s at t = 0).
     """
-    n = robot.n_q
-    D, r, J = np.empty(n * n), np.empty(2), np.empty(2 * n)
-    speed = np.empty(res.t.size)
-    for k in range(res.t.size):
-        q = np.concatenate([res.q[k, :N_BASE], res.q_md[k]])
-        _kernels.mass_matrix(q, robot.p, D)
-        _kernels.end_effector(q, robot.p, r, J)
-        Dm = D.reshape(n, n)
-        Xd_b = -cho_solve(cho_factor(Dm[:N_BASE, :N_BASE]), Dm[:N_BASE, N_BASE:] @ res.qd_md[k])
-        speed[k] = np.linalg.norm(J.reshape(2, n) @ np.concatenate([Xd_b, res.qd_md[k]]))
-    return speed
+    return _engine.planned_ee_speed(
+        robot.p, np.ascontiguousarray(res.q), np.ascontiguousarray(res.q_md), np.ascontiguousarray(res.qd_md)
+    )
 
 
 def summarize(robot: Robot, res: SimResult) -> dict:

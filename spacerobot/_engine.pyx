@@ -1,0 +1,134 @@
+# cython: language_level=3, boundscheck=False, wraparound=False
+"""Private wrapper of the compiled closed loop (engine.c); see spacerobot/engine.py."""
+import numpy as np
+
+cdef extern from "engine.h" nogil:
+    ctypedef struct sr_case_t:
+        double p[15]
+        double dz_k[3]
+        double dz_plus[3]
+        double dz_minus[3]
+        int planner_exact
+        double xi[3]
+        double alpha[3]
+        double beta[3]
+        double gamma1
+        double gamma2
+        double mu1[3]
+        double mu2[3]
+        double r1
+        double r2
+        double epsilon
+        double delta_hat0[3]
+        int adc
+        double boundary_layer
+        double edot_floor
+        double k_ctrl[3]
+        double h
+        double rate_limit
+        long n_steps
+    ctypedef struct sr_record_t:
+        double *q
+        double *qd
+        double *q_md
+        double *qd_md
+        double *qdd_md
+        double *u
+        double *tau
+        double *delta_hat
+        double *momentum
+        double *joint_work
+    long sr_run(const sr_case_t *c, const double *q0, const double *qd0, sr_record_t *rec,
+                int *status, double *bad_state)
+    void sr_planned_ee_speed(const double *p, long n, const double *q_b, long q_b_stride,
+                             const double *q_md, const double *qd_md, double *speed)
+
+VECTOR_FIELDS = ("dz_k", "dz_plus", "dz_minus", "xi", "alpha", "beta", "mu1", "mu2", "delta_hat0", "k_ctrl")
+SCALAR_FIELDS = ("gamma1", "gamma2", "r1", "r2", "epsilon", "boundary_layer", "edot_floor", "h", "rate_limit")
+
+
+cdef class Workspace:
+    """Preallocated recording buffers for runs of up to ``n_steps`` steps (Model/Data split)."""
+    cdef public object q, qd, q_md, qd_md, qdd_md, u, tau, delta_hat, momentum, joint_work
+    cdef public long n_steps
+
+    def __init__(self, long n_steps):
+        rows = n_steps + 1
+        self.n_steps = n_steps
+        self.q, self.qd = np.empty((rows, 6)), np.empty((rows, 6))
+        self.q_md, self.qd_md, self.qdd_md = np.empty((rows, 3)), np.empty((rows, 3)), np.empty((rows, 3))
+        self.u, self.tau, self.delta_hat = np.empty((rows, 3)), np.empty((rows, 3)), np.empty((rows, 3))
+        self.momentum, self.joint_work = np.empty((rows, 4)), np.empty(rows)
+
+
+cdef void _fill(double *dst, values, int n) except *:
+    cdef int i
+    if len(values) != n:
+        raise ValueError(f"expected {n} values, got {len(values)}")
+    for i in range(n):
+        dst[i] = values[i]
+
+
+def run(dict case, const double[::1] q0, const double[::1] qd0, Workspace ws):
+    """Run the closed loop described by ``case`` into ``ws``.
+
+    Returns
+    -------
+    rows : int
+        Number of recorded rows.
+    status : int
+        0 ok, 1 diverged.
+    bad_state : ndarray, shape (12,)
+    """
+    cdef sr_case_t c
+    cdef sr_record_t rec
+    cdef int status = 0
+    cdef long rows
+    cdef double[::1] bad = np.zeros(12)
+    cdef double[:, ::1] q = ws.q, qd = ws.qd, q_md = ws.q_md, qd_md = ws.qd_md, qdd_md = ws.qdd_md
+    cdef double[:, ::1] u = ws.u, tau = ws.tau, dhat = ws.delta_hat, mom = ws.momentum
+    cdef double[::1] work = ws.joint_work
+    if q0.shape[0] != 6 or qd0.shape[0] != 6:
+        raise ValueError("q0 and qd0 must have length 6")
+    _fill(c.p, case["p"], 15)
+    _fill(c.dz_k, case["dz_k"], 3)
+    _fill(c.dz_plus, case["dz_plus"], 3)
+    _fill(c.dz_minus, case["dz_minus"], 3)
+    _fill(c.xi, case["xi"], 3)
+    _fill(c.alpha, case["alpha"], 3)
+    _fill(c.beta, case["beta"], 3)
+    _fill(c.mu1, case["mu1"], 3)
+    _fill(c.mu2, case["mu2"], 3)
+    _fill(c.delta_hat0, case["delta_hat0"], 3)
+    _fill(c.k_ctrl, case["k_ctrl"], 3)
+    c.gamma1, c.gamma2 = case["gamma1"], case["gamma2"]
+    c.r1, c.r2, c.epsilon = case["r1"], case["r2"], case["epsilon"]
+    c.boundary_layer, c.edot_floor = case["boundary_layer"], case["edot_floor"]
+    c.h, c.rate_limit = case["h"], case["rate_limit"]
+    c.planner_exact = 1 if case["planner_exact"] else 0
+    c.adc = 1 if case["adc"] else 0
+    c.n_steps = case["n_steps"]
+    if c.n_steps > ws.n_steps:
+        raise ValueError(f"workspace holds {ws.n_steps} steps, case needs {c.n_steps}")
+    rec.q, rec.qd = &q[0, 0], &qd[0, 0]
+    rec.q_md, rec.qd_md, rec.qdd_md = &q_md[0, 0], &qd_md[0, 0], &qdd_md[0, 0]
+    rec.u, rec.tau, rec.delta_hat = &u[0, 0], &tau[0, 0], &dhat[0, 0]
+    rec.momentum, rec.joint_work = &mom[0, 0], &work[0]
+    with nogil:
+        rows = sr_run(&c, &q0[0], &qd0[0], &rec, &status, &bad[0])
+    return rows, status, np.asarray(bad)
+
+
+def planned_ee_speed(const double[::1] p, const double[:, ::1] q, const double[:, ::1] q_md,
+                     const double[:, ::1] qd_md):
+    """End-effector speed along the plan [m/s], shape (n,); see engine.h."""
+    cdef long n = q_md.shape[0]
+    if p.shape[0] != 15 or q.shape[0] != n or qd_md.shape[0] != n or q.shape[1] != 6 or q_md.shape[1] != 3:
+        raise ValueError("planned_ee_speed: inconsistent shapes")
+    out = np.empty(n)
+    cdef double[::1] speed = out
+    if n == 0:
+        return out
+    with nogil:
+        sr_planned_ee_speed(&p[0], n, &q[0, 0], 6, &q_md[0, 0], &qd_md[0, 0], &speed[0])
+    return out

@@ -1,0 +1,318 @@
+/* Compiled closed loop; see engine.h.  Equation numbers refer to paper.md. */
+#include <math.h>
+#include <string.h>
+
+#include "engine.h"
+
+#define NQ SR_NQ
+#define NJ SR_NJ
+#define NB 3 /* base coordinates x0, y0, th0 */
+
+static inline double sgn(double x) { return (double)((x > 0) - (x < 0)); }
+
+/* In-place Cholesky A = L L^T of an n x n row-major SPD matrix (lower part). */
+static void chol_factor(double *A, int n)
+{
+    for (int j = 0; j < n; ++j) {
+        double d = A[j * n + j];
+        for (int k = 0; k < j; ++k) d -= A[j * n + k] * A[j * n + k];
+        d = sqrt(d);
+        A[j * n + j] = d;
+        for (int i = j + 1; i < n; ++i) {
+            double s = A[i * n + j];
+            for (int k = 0; k < j; ++k) s -= A[i * n + k] * A[j * n + k];
+            A[i * n + j] = s / d;
+        }
+    }
+}
+
+/* Solve L L^T x = b in place (b overwritten by x). */
+static void chol_solve(const double *L, int n, double *b)
+{
+    for (int i = 0; i < n; ++i) {
+        double s = b[i];
+        for (int k = 0; k < i; ++k) s -= L[i * n + k] * b[k];
+        b[i] = s / L[i * n + i];
+    }
+    for (int i = n - 1; i >= 0; --i) {
+        double s = b[i];
+        for (int k = i + 1; k < n; ++k) s -= L[k * n + i] * b[k];
+        b[i] = s / L[i * n + i];
+    }
+}
+
+/* D_b (top-left 3x3 of D) factored into Lb. */
+static void base_block_factor(const double D[NQ * NQ], double Lb[NB * NB])
+{
+    for (int i = 0; i < NB; ++i)
+        for (int j = 0; j < NB; ++j) Lb[i * NB + j] = D[i * NQ + j];
+    chol_factor(Lb, NB);
+}
+
+/* qdd = D^-1 ([0; tau] - h), eq. (5). */
+static void accelerations(double D[NQ * NQ], const double h[NQ], const double tau[NJ], double qdd[NQ])
+{
+    for (int i = 0; i < NQ; ++i) qdd[i] = -h[i] + (i >= NB ? tau[i - NB] : 0.0);
+    chol_factor(D, NQ);
+    chol_solve(D, NQ, qdd);
+}
+
+/* ------------------------------------------------------------------ planner */
+
+/* Coupling row g(q_m) (§8.3) and, if dg != NULL, dg[j][:] = dg/dth_{j+1}. */
+static void attitude_row(const sr_case_t *c, const double q_m[NJ], double g[NJ], double dg[NJ][NJ])
+{
+    double q[NQ] = {0.0, 0.0, 0.0, q_m[0], q_m[1], q_m[2]}; /* g is base-pose invariant */
+    double D[NQ * NQ], dD[SR_NA * NQ * NQ];
+    sr_mass_matrix(q, c->p, D);
+    if (dg) sr_mass_matrix_partials(q, c->p, dD);
+    if (!c->planner_exact) { /* eq. (9): row 3 of D_bm */
+        for (int i = 0; i < NJ; ++i) g[i] = D[2 * NQ + NB + i];
+        if (dg)
+            for (int j = 0; j < NJ; ++j)
+                for (int i = 0; i < NJ; ++i) dg[j][i] = dD[(j + 1) * NQ * NQ + 2 * NQ + NB + i];
+        return;
+    }
+    /* G = D_b^-1 D_bm, g = row 3 of G; dG/dth = D_b^-1 (dD_bm - dD_b G) */
+    double Lb[NB * NB], G[NB][NJ];
+    base_block_factor(D, Lb);
+    for (int col = 0; col < NJ; ++col) {
+        double b[NB] = {D[0 * NQ + NB + col], D[1 * NQ + NB + col], D[2 * NQ + NB + col]};
+        chol_solve(Lb, NB, b);
+        for (int i = 0; i < NB; ++i) G[i][col] = b[i];
+    }
+    for (int i = 0; i < NJ; ++i) g[i] = G[2][i];
+    if (!dg) return;
+    for (int j = 0; j < NJ; ++j) {
+        const double *dDj = dD + (j + 1) * NQ * NQ;
+        for (int col = 0; col < NJ; ++col) {
+            double b[NB];
+            for (int i = 0; i < NB; ++i) {
+                b[i] = dDj[i * NQ + NB + col];
+                for (int k = 0; k < NB; ++k) b[i] -= dDj[i * NQ + k] * G[k][col];
+            }
+            chol_solve(Lb, NB, b);
+            dg[j][col] = b[2];
+        }
+    }
+}
+
+/* v = B w with B = I - g g^T / (g.g), eq. (14). */
+static void project(const double g[NJ], const double w[NJ], double v[NJ])
+{
+    double n = 0.0, gw = 0.0;
+    for (int i = 0; i < NJ; ++i) { n += g[i] * g[i]; gw += g[i] * w[i]; }
+    for (int i = 0; i < NJ; ++i) v[i] = w[i] - g[i] * gw / n;
+}
+
+/* qd_md = B(q_md) xi. */
+static void planner_rate(const sr_case_t *c, const double q_md[NJ], double qd_md[NJ])
+{
+    double g[NJ];
+    attitude_row(c, q_md, g, NULL);
+    project(g, c->xi, qd_md);
+}
+
+/* qd_md = B xi and qdd_md = Bdot xi with
+ * Bdot = -(gdot g^T + g gdot^T)/n + 2 (g.gdot) g g^T / n^2,  gdot = sum_j dg_j qd_md,j. */
+static void planner_reference(const sr_case_t *c, const double q_md[NJ], double qd_md[NJ], double qdd_md[NJ])
+{
+    double g[NJ], dg[NJ][NJ], gdot[NJ] = {0.0, 0.0, 0.0};
+    attitude_row(c, q_md, g, dg);
+    project(g, c->xi, qd_md);
+    for (int j = 0; j < NJ; ++j)
+        for (int i = 0; i < NJ; ++i) gdot[i] += dg[j][i] * qd_md[j];
+    double n = 0.0, g_xi = 0.0, gd_xi = 0.0, g_gd = 0.0;
+    for (int i = 0; i < NJ; ++i) {
+        n += g[i] * g[i];
+        g_xi += g[i] * c->xi[i];
+        gd_xi += gdot[i] * c->xi[i];
+        g_gd += g[i] * gdot[i];
+    }
+    for (int i = 0; i < NJ; ++i)
+        qdd_md[i] = -(gdot[i] * g_xi + g[i] * gd_xi) / n + 2.0 * g_gd * g[i] * g_xi / (n * n);
+}
+
+/* --------------------------------------------------------------- controller */
+
+/* D* = D_m - D_bm^T D_b^-1 D_bm, h* = h_m - D_bm^T D_b^-1 h_b (§6 item 1). */
+static void reduce_to_joints(const double D[NQ * NQ], const double h[NQ], double Ds[NJ * NJ], double hs[NJ])
+{
+    double Lb[NB * NB], X[NJ + 1][NB];
+    base_block_factor(D, Lb);
+    for (int col = 0; col <= NJ; ++col) {
+        for (int i = 0; i < NB; ++i) X[col][i] = col < NJ ? D[i * NQ + NB + col] : h[i];
+        chol_solve(Lb, NB, X[col]);
+    }
+    for (int i = 0; i < NJ; ++i) {
+        for (int j = 0; j < NJ; ++j) {
+            double s = D[(NB + i) * NQ + NB + j];
+            for (int k = 0; k < NB; ++k) s -= D[k * NQ + NB + i] * X[j][k];
+            Ds[i * NJ + j] = s;
+        }
+        double s = h[NB + i];
+        for (int k = 0; k < NB; ++k) s -= D[k * NQ + NB + i] * X[NJ][k];
+        hs[i] = s;
+    }
+    for (int i = 0; i < NJ; ++i)
+        for (int j = 0; j < i; ++j) Ds[i * NJ + j] = Ds[j * NJ + i] = 0.5 * (Ds[i * NJ + j] + Ds[j * NJ + i]);
+}
+
+static inline double sig(double x, double a) { return pow(fabs(x), a) * sgn(x); }
+
+/* NFTSM + ADC law, §8.4, from D and h at the measured state.  Writes u and
+ * the next ADC estimate. */
+static void controller(const sr_case_t *c, const double D[NQ * NQ], const double hv[NQ], const double q[NQ],
+                       const double qd[NQ], const double q_md[NJ], const double qd_md[NJ], const double qdd_md[NJ],
+                       const double dhat[NJ], double u[NJ], double dhat_next[NJ])
+{
+    double Ds[NJ * NJ], hs[NJ], a[NJ], s[NJ], gs[NJ], e[NJ], ed[NJ];
+    reduce_to_joints(D, hv, Ds, hs);
+    for (int i = 0; i < NJ; ++i) {
+        e[i] = q[NB + i] - q_md[i];
+        ed[i] = qd[NB + i] - qd_md[i];
+        double ae = fabs(e[i]), aed = fabs(ed[i]);
+        s[i] = e[i] + sig(e[i], c->gamma1) / c->alpha[i] + sig(ed[i], c->gamma2) / c->beta[i]; /* eq. (23) */
+        double as = fabs(s[i]);
+        double R = (c->mu1[i] * pow(as, c->r1) + c->mu2[i] * pow(as, c->r2)) * (2.0 + 2.0 * (ae > aed ? ae : aed)) *
+                   sgn(s[i]);                                                                 /* eq. (30) */
+        double cancel = c->beta[i] / c->gamma2 * sig(ed[i], 2.0 - c->gamma2) *
+                        (1.0 + c->gamma1 / c->alpha[i] * pow(ae, c->gamma1 - 1.0));
+        a[i] = qdd_md[i] - cancel - R;
+        double Gamma = c->gamma2 / c->beta[i] * pow(aed > c->edot_floor ? aed : c->edot_floor, c->gamma2 - 1.0);
+        gs[i] = Gamma * s[i];
+    }
+    for (int i = 0; i < NJ; ++i) { /* u1 = h* + D* a */
+        double u1 = hs[i];
+        for (int j = 0; j < NJ; ++j) u1 += Ds[i * NJ + j] * a[j];
+        u[i] = u1;
+    }
+    /* sigma = D*^-1 Gamma s */
+    chol_factor(Ds, NJ);
+    chol_solve(Ds, NJ, gs);
+    for (int i = 0; i < NJ; ++i) {
+        double u2 = 0.0;
+        dhat_next[i] = dhat[i];
+        if (c->adc) {
+            double sw;
+            if (c->boundary_layer > 0) {
+                sw = gs[i] / c->boundary_layer;
+                sw = sw > 1.0 ? 1.0 : (sw < -1.0 ? -1.0 : sw);
+            } else {
+                sw = sgn(gs[i]);
+            }
+            u2 = -sw * dhat[i];                                /* eq. (32) */
+            dhat_next[i] = dhat[i] + c->h * c->epsilon * fabs(gs[i]); /* eq. (33), §8.2 */
+        }
+        u[i] = (u[i] + u2) / c->k_ctrl[i];
+    }
+}
+
+/* tau = DZ(u), eq. (2). */
+static void deadzone(const sr_case_t *c, const double u[NJ], double tau[NJ])
+{
+    for (int i = 0; i < NJ; ++i)
+        tau[i] = u[i] > c->dz_plus[i]    ? c->dz_k[i] * (u[i] - c->dz_plus[i])
+                 : u[i] < c->dz_minus[i] ? c->dz_k[i] * (u[i] - c->dz_minus[i])
+                                         : 0.0;
+}
+
+/* -------------------------------------------------------------------- loop */
+
+/* Classical RK4 tableau, as spacerobot/integrate.py. */
+static const double RK4_C[4] = {0.0, 0.5, 0.5, 1.0};
+static const double RK4_W[4] = {1.0 / 6.0, 1.0 / 3.0, 1.0 / 3.0, 1.0 / 6.0};
+
+long sr_run(const sr_case_t *c, const double q0[NQ], const double qd0[NQ], sr_record_t *rec, int *status,
+            double bad_state[2 * NQ])
+{
+    const double h = c->h;
+    double x[2 * NQ], z_p[NJ], z_c[NJ], z_c_next[NJ];
+    memcpy(x, q0, sizeof(double) * NQ);
+    memcpy(x + NQ, qd0, sizeof(double) * NQ);
+    memcpy(z_p, q0 + NB, sizeof(double) * NJ); /* q_md(0) = q_m(0) */
+    memcpy(z_c, c->delta_hat0, sizeof(double) * NJ);
+    *status = 0;
+    for (long k = 0; k <= c->n_steps; ++k) {
+        double D[NQ * NQ], hv[NQ], u[NJ], tau[NJ];
+        double *qmd = rec->q_md + 3 * k, *qdmd = rec->qd_md + 3 * k, *qddmd = rec->qdd_md + 3 * k;
+        memcpy(rec->q + NQ * k, x, sizeof(double) * NQ);
+        memcpy(rec->qd + NQ * k, x + NQ, sizeof(double) * NQ);
+        sr_momentum_energy(x, x + NQ, c->p, rec->momentum + 4 * k);
+        memcpy(qmd, z_p, sizeof(double) * NJ);
+        planner_reference(c, z_p, qdmd, qddmd);
+        sr_mass_bias(x, x + NQ, c->p, D, hv);
+        controller(c, D, hv, x, x + NQ, qmd, qdmd, qddmd, z_c, u, z_c_next);
+        deadzone(c, u, tau);
+        memcpy(rec->u + 3 * k, u, sizeof u);
+        memcpy(rec->tau + 3 * k, tau, sizeof tau);
+        memcpy(rec->delta_hat + 3 * k, z_c, sizeof z_c);
+        if (k == 0) rec->joint_work[0] = 0.0;
+        if (k == c->n_steps) return k + 1;
+
+        /* plant: x' = [qd; D^-1([0; tau] - h)], RK4 under the held tau */
+        double xs[2 * NQ], kx[4][2 * NQ], xn[2 * NQ];
+        for (int st = 0; st < 4; ++st) {
+            const double *xi = x; /* stage 1 reuses D, h at x_k from the controller */
+            if (st > 0) {
+                for (int i = 0; i < 2 * NQ; ++i) xs[i] = x[i] + h * RK4_C[st] * kx[st - 1][i];
+                xi = xs;
+                sr_mass_bias(xi, xi + NQ, c->p, D, hv);
+            }
+            memcpy(kx[st], xi + NQ, sizeof(double) * NQ);
+            accelerations(D, hv, tau, kx[st] + NQ);
+        }
+        for (int i = 0; i < 2 * NQ; ++i)
+            xn[i] = x[i] + h * RK4_W[0] * kx[0][i] + h * RK4_W[1] * kx[1][i] + h * RK4_W[2] * kx[2][i] +
+                    h * RK4_W[3] * kx[3][i];
+
+        /* divergence: non-finite state or an absurd rate */
+        int bad = 0;
+        for (int i = 0; i < 2 * NQ; ++i) {
+            if (!isfinite(xn[i]) || (i >= NQ && fabs(xn[i]) > c->rate_limit)) bad = 1;
+        }
+        if (bad) {
+            memcpy(bad_state, xn, sizeof xn);
+            *status = 1;
+            return k + 1;
+        }
+        double w = rec->joint_work[k];
+        for (int i = 0; i < NJ; ++i) w += tau[i] * (xn[NB + i] - x[NB + i]);
+        rec->joint_work[k + 1] = w;
+
+        /* planner state: q_md' = B(q_md) xi, RK4 */
+        double kp[4][NJ], zs[NJ];
+        for (int st = 0; st < 4; ++st) {
+            for (int i = 0; i < NJ; ++i) zs[i] = z_p[i] + (st > 0 ? h * RK4_C[st] * kp[st - 1][i] : 0.0);
+            planner_rate(c, zs, kp[st]);
+        }
+        for (int i = 0; i < NJ; ++i)
+            z_p[i] = z_p[i] + h * RK4_W[0] * kp[0][i] + h * RK4_W[1] * kp[1][i] + h * RK4_W[2] * kp[2][i] +
+                     h * RK4_W[3] * kp[3][i];
+        memcpy(x, xn, sizeof x);
+        memcpy(z_c, z_c_next, sizeof z_c);
+    }
+    return c->n_steps + 1;
+}
+
+void sr_planned_ee_speed(const double p[SR_NP], long n, const double *q_b, long q_b_stride, const double *q_md,
+                         const double *qd_md, double *speed)
+{
+    for (long k = 0; k < n; ++k) {
+        double q[NQ], qd[NQ], D[NQ * NQ], Lb[NB * NB], r[2], J[2 * NQ];
+        for (int i = 0; i < NB; ++i) q[i] = q_b[k * q_b_stride + i];
+        for (int i = 0; i < NJ; ++i) { q[NB + i] = q_md[3 * k + i]; qd[NB + i] = qd_md[3 * k + i]; }
+        sr_mass_matrix(q, p, D);
+        sr_end_effector(q, p, r, J);
+        base_block_factor(D, Lb);
+        for (int i = 0; i < NB; ++i) { /* Xd_b = -D_b^-1 D_bm qd_md */
+            double s = 0.0;
+            for (int j = 0; j < NJ; ++j) s += D[i * NQ + NB + j] * qd[NB + j];
+            qd[i] = -s;
+        }
+        chol_solve(Lb, NB, qd);
+        double v0 = 0.0, v1 = 0.0;
+        for (int i = 0; i < NQ; ++i) { v0 += J[i] * qd[i]; v1 += J[NQ + i] * qd[i]; }
+        speed[k] = sqrt(v0 * v0 + v1 * v1);
+    }
+}
