@@ -1,0 +1,165 @@
+"""python -m spacerobot.run: outputs, bad input and faults (issue #3 items 6-7)."""
+import json
+import os
+import subprocess
+import sys
+import tomllib
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from spacerobot.experiment import TIMESERIES_COLUMNS
+from spacerobot.run import main
+
+ROOT = Path(__file__).resolve().parents[1]
+SHORT = """
+[sim]
+T = 2.0
+[output]
+figures = false
+"""
+
+
+def write(tmp_path, text, name="cfg.toml"):
+    p = tmp_path / name
+    p.write_text(text)
+    return p
+
+
+def run_cli(capsys, *args):
+    code = main([str(a) for a in args])
+    err = capsys.readouterr().err
+    return code, err
+
+
+def test_paper_case_outputs(tmp_path):
+    """The README's first command, as a subprocess: files, columns, figures, summary keys."""
+    out = tmp_path / "paper"
+    proc = subprocess.run(
+        [sys.executable, "-m", "spacerobot.run", str(ROOT / "examples" / "paper.toml"), "--out", str(out), "--quiet"],
+        capture_output=True, text=True, cwd=ROOT,
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stderr == ""
+    summary = json.loads((out / "summary.json").read_text())
+    assert set(summary["cases"]) == {"adc_on", "adc_off", "exact_adc_on"}
+    required = {
+        "max_abs_joint_error", "max_abs_joint_error_after_20s", "base_attitude_max_deviation", "momentum_max_drift",
+        "plan_final_joints", "plan_max_joint_accel_deg_s2", "ee_speed_min_max_mm_s", "peak_abs_u",
+        "final_delta_hat", "steps", "sim_wall_s", "status",
+    }
+    for case, s in summary["cases"].items():
+        assert required <= set(s), case
+        assert s["status"] == "ok" and s["steps"] == 6600
+        header = (out / f"timeseries_{case}.csv").read_text().splitlines()[0]
+        assert header.split(",") == TIMESERIES_COLUMNS
+        data = np.loadtxt(out / f"timeseries_{case}.csv", delimiter=",", skiprows=1)
+        assert data.shape == (6601, len(TIMESERIES_COLUMNS))
+        for fig in ("joints", "base_attitude", "tracking_error", "control", "ee_path"):
+            png = out / f"{fig}_{case}.png"
+            assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    resolved = tomllib.loads((out / "config.resolved.toml").read_text())
+    assert resolved["provenance"]["kernels_sha256"]
+    assert resolved["cases"]["adc_off"]["controller"]["adc"] is False
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]  # no temp dirs left behind
+
+
+def test_resolved_config_reproduces_the_run(tmp_path, capsys):
+    cfg = write(tmp_path, SHORT + "\n[cases.a]\n[cases.b.controller]\nadc = false\n")
+    assert run_cli(capsys, cfg, "--out", tmp_path / "r1", "--quiet")[0] == 0
+    assert run_cli(capsys, tmp_path / "r1" / "config.resolved.toml", "--out", tmp_path / "r2", "--quiet")[0] == 0
+    s1 = json.loads((tmp_path / "r1" / "summary.json").read_text())["cases"]
+    s2 = json.loads((tmp_path / "r2" / "summary.json").read_text())["cases"]
+    for case in s1:
+        for key in ("max_abs_joint_error", "final_delta_hat", "peak_abs_u", "momentum_max_drift"):
+            assert s1[case][key] == s2[case][key]
+    assert (tmp_path / "r1" / "timeseries_a.csv").read_bytes() == (tmp_path / "r2" / "timeseries_a.csv").read_bytes()
+
+
+def test_rerun_replaces_output_atomically(tmp_path, capsys):
+    cfg = write(tmp_path, SHORT)
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "stale.txt").write_text("old")
+    assert run_cli(capsys, cfg, "--out", out, "--quiet")[0] == 0
+    assert not (out / "stale.txt").exists() and (out / "summary.json").exists()
+
+
+BAD = [
+    ("[robot]\nmases = [1, 2, 3, 4]\n", r"robot\.mases: unknown key \(did you mean 'masses'\?\)"),
+    ("[planer]\nmode = 'exact'\n", r"planer: unknown section \(did you mean 'planner'\?\)"),
+    ("[sim]\nh = '0.01'\n", r"sim\.h: expected a number, got '0\.01'"),
+    ("[controller]\nadc = 1\n", r"controller\.adc: expected true or false"),
+    ("[initial]\nq = [0, 0, 0]\n", r"initial\.q: expected 6 values, got 3"),
+    ("[robot]\nmasses = [1430, -35, 22.5, 21.9]\n", r"robot: masses must be > 0, got masses\[1\] = -35\.0"),
+    ("[robot]\ninertias = [7090, 0.42, 0, 0.63]\n", r"robot: inertias must be > 0"),
+    ("[robot]\nlengths = [0.5, 0.0, 0.86, 0.64]\n", r"robot: lengths must be > 0"),
+    ("[robot]\ncom_offsets = [0.1, 0.9, 0.3]\n", r"robot: com_offsets: b2 = 0\.9 lies outside the link"),
+    ("[sim]\nh = 0.0\n", r"sim\.h: must be > 0, got 0\.0"),
+    ("[sim]\nh = 0.03\nT = 1.0\n", r"sim\.T: T/h = 1\.0/0\.03 = 33\.3333 is not a whole number of steps"),
+    ("[deadzone]\nd_plus = [35, 0, 15]\n", r"deadzone: d_plus must be > 0"),
+    ("[deadzone]\nk = [1, -1, 1]\n", r"deadzone: k must be > 0"),
+    ("[planner]\nmode = 'exakt'\n", r"planner\.mode: must be one of paper, exact, got 'exakt' \(did you mean 'exact'\?\)"),
+    ("[controller]\ngamma2 = 2.5\n", r"controller\.gamma2: must satisfy 1 < gamma2 < 2"),
+    ("[cases.x.controller]\nalpah = [1, 1, 1]\n", r"cases\.x\.controller\.alpah: unknown key \(did you mean 'alpha'\?\)"),
+    ("[sim]\nh = 0.01\nT = [66]\n", r"sim\.T: expected a number"),
+    ("[sim]\nh = 0.01\nT = 66\n[robot\nmasses = 1\n", r"invalid TOML: .*line 4"),
+]
+
+
+@pytest.mark.parametrize("text,match", BAD, ids=[b[1][:30] for b in BAD])
+def test_bad_config_is_one_line_error_and_writes_nothing(tmp_path, capsys, text, match):
+    cfg = write(tmp_path, text)
+    out = tmp_path / "out"
+    code, err = run_cli(capsys, cfg, "--out", out)
+    assert code == 2
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: "), err
+    import re
+
+    assert re.search(match, lines[0]), lines[0]
+    assert "Traceback" not in err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["cfg.toml"]
+
+
+def test_missing_file(tmp_path, capsys):
+    code, err = run_cli(capsys, tmp_path / "nope.toml", "--out", tmp_path / "o")
+    assert code == 2 and err.strip() == f"error: {tmp_path / 'nope.toml'}: no such file"
+    assert not (tmp_path / "o").exists()
+
+
+def test_unwritable_output_directory(tmp_path, capsys):
+    cfg = write(tmp_path, SHORT)
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    code, err = run_cli(capsys, cfg, "--out", blocker / "out")
+    assert code == 2 and err.startswith("error: cannot write output directory") and len(err.strip().splitlines()) == 1
+    code, err = run_cli(capsys, cfg, "--out", blocker)
+    assert code == 2 and "exists and is not a directory" in err
+
+
+def test_divergence_keeps_results_and_exits_nonzero(tmp_path, capsys):
+    # the plan alone moves the joints at ~0.03 rad/s: a 0.02 rad/s limit trips at once
+    cfg = write(tmp_path, "[sim]\nT = 2.0\nrate_limit = 0.02\n[output]\nfigures = false\n")
+    out = tmp_path / "out"
+    code, err = run_cli(capsys, cfg, "--out", out, "--quiet")
+    assert code == 3
+    assert err.startswith("error: case default diverged at t = ") and "rate_above_limit" in err
+    s = json.loads((out / "summary.json").read_text())["cases"]["default"]
+    assert s["status"] == "diverged" and s["diverged_at_s"] > 0 and s["steps"] < 200
+    assert "state" in s["diverged_values"]
+
+
+def test_no_traceback_from_subprocess_on_bad_input(tmp_path):
+    cfg = write(tmp_path, "[sim]\nh = -1\n")
+    proc = subprocess.run([sys.executable, "-m", "spacerobot.run", str(cfg), "--out", str(tmp_path / "o")],
+                          capture_output=True, text=True, cwd=ROOT)
+    assert proc.returncode == 2
+    assert proc.stderr.strip() == f"error: {cfg}: sim.h: must be > 0, got -1.0"
+
+
+def test_config_reference_is_current():
+    from spacerobot.config import reference_markdown
+
+    assert (ROOT / "docs" / "config.md").read_text() == reference_markdown(), "run: python -m spacerobot.config > docs/config.md"
