@@ -40,6 +40,9 @@ cdef extern from "engine.h" nogil:
         double *joint_work
     long sr_run(const sr_case_t *c, const double *q0, const double *qd0, sr_record_t *rec,
                 int *status, double *bad_state)
+    void sr_plant_run(const double *p, const double *x0, const double *tau, double h, long n_steps,
+                      double *x_final)
+    double sr_bench_mass_bias(const double *q0, const double *qd, const double *p, long n)
     void sr_planned_ee_speed(const double *p, long n, const double *q_b, long q_b_stride,
                              const double *q_md, const double *qd_md, double *speed)
 
@@ -132,3 +135,24 @@ def planned_ee_speed(const double[::1] p, const double[:, ::1] q, const double[:
     with nogil:
         sr_planned_ee_speed(&p[0], n, &q[0, 0], 6, &q_md[0, 0], &qd_md[0, 0], &speed[0])
     return out
+
+
+def plant_run(const double[::1] p, const double[::1] x0, const double[::1] tau, double h, long n_steps):
+    """Plant-only RK4 loop in C under constant joint torque; returns the final state (12,)."""
+    if p.shape[0] != 15 or x0.shape[0] != 12 or tau.shape[0] != 3:
+        raise ValueError("plant_run: p must have 15, x0 12 and tau 3 entries")
+    out = np.empty(12)
+    cdef double[::1] xf = out
+    with nogil:
+        sr_plant_run(&p[0], &x0[0], &tau[0], h, n_steps, &xf[0])
+    return out
+
+
+def bench_mass_bias(const double[::1] q0, const double[::1] qd, const double[::1] p, long n):
+    """Call the D+h kernel n times in a C loop; returns a checksum."""
+    if q0.shape[0] != 6 or qd.shape[0] != 6 or p.shape[0] != 15:
+        raise ValueError("bench_mass_bias: q0, qd need 6 and p 15 entries")
+    cdef double acc
+    with nogil:
+        acc = sr_bench_mass_bias(&q0[0], &qd[0], &p[0], n)
+    return acc

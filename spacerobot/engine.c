@@ -223,6 +223,52 @@ static void deadzone(const sr_case_t *c, const double u[NJ], double tau[NJ])
 static const double RK4_C[4] = {0.0, 0.5, 0.5, 1.0};
 static const double RK4_W[4] = {1.0 / 6.0, 1.0 / 3.0, 1.0 / 3.0, 1.0 / 6.0};
 
+/* One RK4 step of x' = [qd; D^-1([0; tau] - h)] under the held tau, eq. (5).
+ * D, hv hold D(q_k), h(q_k, qd_k) on entry (reused for stage 1) and are clobbered. */
+static void plant_rk4_step(const double p[SR_NP], const double x[2 * NQ], const double tau[NJ], double h,
+                           double D[NQ * NQ], double hv[NQ], double xn[2 * NQ])
+{
+    double xs[2 * NQ], kx[4][2 * NQ];
+    for (int st = 0; st < 4; ++st) {
+        const double *xi = x;
+        if (st > 0) {
+            for (int i = 0; i < 2 * NQ; ++i) xs[i] = x[i] + h * RK4_C[st] * kx[st - 1][i];
+            xi = xs;
+            sr_mass_bias(xi, xi + NQ, p, D, hv);
+        }
+        memcpy(kx[st], xi + NQ, sizeof(double) * NQ);
+        accelerations(D, hv, tau, kx[st] + NQ);
+    }
+    for (int i = 0; i < 2 * NQ; ++i)
+        xn[i] = x[i] + h * RK4_W[0] * kx[0][i] + h * RK4_W[1] * kx[1][i] + h * RK4_W[2] * kx[2][i] +
+                h * RK4_W[3] * kx[3][i];
+}
+
+void sr_plant_run(const double p[SR_NP], const double x0[2 * NQ], const double tau[NJ], double h, long n_steps,
+                  double x_final[2 * NQ])
+{
+    double x[2 * NQ], D[NQ * NQ], hv[NQ];
+    memcpy(x, x0, sizeof x);
+    for (long k = 0; k < n_steps; ++k) {
+        sr_mass_bias(x, x + NQ, p, D, hv);
+        plant_rk4_step(p, x, tau, h, D, hv, x_final);
+        memcpy(x, x_final, sizeof x);
+    }
+    memcpy(x_final, x, sizeof x);
+}
+
+double sr_bench_mass_bias(const double q0[NQ], const double qd[NQ], const double p[SR_NP], long n)
+{
+    double q[NQ], D[NQ * NQ], hv[NQ], acc = 0.0;
+    memcpy(q, q0, sizeof q);
+    for (long k = 0; k < n; ++k) {
+        q[3] += 1e-9; /* a new state each call: nothing can be hoisted out of the loop */
+        sr_mass_bias(q, qd, p, D, hv);
+        acc += D[3 * NQ + 5] + hv[4];
+    }
+    return acc;
+}
+
 long sr_run(const sr_case_t *c, const double q0[NQ], const double qd0[NQ], sr_record_t *rec, int *status,
             double bad_state[2 * NQ])
 {
@@ -250,21 +296,8 @@ long sr_run(const sr_case_t *c, const double q0[NQ], const double qd0[NQ], sr_re
         if (k == 0) rec->joint_work[0] = 0.0;
         if (k == c->n_steps) return k + 1;
 
-        /* plant: x' = [qd; D^-1([0; tau] - h)], RK4 under the held tau */
-        double xs[2 * NQ], kx[4][2 * NQ], xn[2 * NQ];
-        for (int st = 0; st < 4; ++st) {
-            const double *xi = x; /* stage 1 reuses D, h at x_k from the controller */
-            if (st > 0) {
-                for (int i = 0; i < 2 * NQ; ++i) xs[i] = x[i] + h * RK4_C[st] * kx[st - 1][i];
-                xi = xs;
-                sr_mass_bias(xi, xi + NQ, c->p, D, hv);
-            }
-            memcpy(kx[st], xi + NQ, sizeof(double) * NQ);
-            accelerations(D, hv, tau, kx[st] + NQ);
-        }
-        for (int i = 0; i < 2 * NQ; ++i)
-            xn[i] = x[i] + h * RK4_W[0] * kx[0][i] + h * RK4_W[1] * kx[1][i] + h * RK4_W[2] * kx[2][i] +
-                    h * RK4_W[3] * kx[3][i];
+        double xn[2 * NQ];
+        plant_rk4_step(c->p, x, tau, h, D, hv, xn);
 
         /* divergence: non-finite state or an absurd rate */
         int bad = 0;

@@ -52,4 +52,11 @@ long sr_run(const sr_case_t *c, const double q0[SR_NQ], const double qd0[SR_NQ],
 void sr_planned_ee_speed(const double p[SR_NP], long n, const double *q_b, long q_b_stride,
                          const double *q_md, const double *qd_md, double *speed);
 
+/* Plant only: n_steps RK4 steps of eq. (5) under a constant tau (benchmarks). */
+void sr_plant_run(const double p[SR_NP], const double x0[2 * SR_NQ], const double tau[SR_NJ], double h,
+                  long n_steps, double x_final[2 * SR_NQ]);
+
+/* n calls of sr_mass_bias at slowly varying states; returns a checksum (benchmarks). */
+double sr_bench_mass_bias(const double q0[SR_NQ], const double qd[SR_NQ], const double p[SR_NP], long n);
+
 #endif

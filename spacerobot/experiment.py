@@ -48,8 +48,18 @@ def build(case: CaseConfig):
     return robot, case.deadzone, planner, controller
 
 
-def run_case(case: CaseConfig, progress: Callable[[int], None] | None = None) -> CaseRun:
-    """Simulate one case with the engine its config names and summarize it."""
+def run_case(case: CaseConfig, progress: Callable[[int], None] | None = None, warn: bool = True) -> CaseRun:
+    """Simulate one case with the engine its config names and summarize it.
+
+    Parameters
+    ----------
+    case : CaseConfig
+    progress : callable, optional
+        Called with the number of steps done.
+    warn : bool
+        Warn (``UserWarning``) when the plan breaks the eq. (15) limit; the
+        result is in ``summary["plan_accel_within_limit"]`` either way.
+    """
     robot, deadzone, planner, controller = build(case)
     args = (robot, deadzone, planner, controller, case.initial.q, case.initial.qd, case.sim.h, case.sim.n_steps)
     if case.sim.engine == "compiled":
@@ -60,7 +70,7 @@ def run_case(case: CaseConfig, progress: Callable[[int], None] | None = None) ->
         result = simulate(*args, rate_limit=case.sim.rate_limit, progress=progress)
     summary = summarize(robot, result)
     # vector-norm check of the plan, eq. (15); warns when exceeded
-    summary["plan_accel_within_limit"] = planner.check_accel(np.array(summary["plan_max_joint_accel_deg_s2"]))
+    summary["plan_accel_within_limit"] = planner.check_accel(np.array(summary["plan_max_joint_accel_deg_s2"]), warn=warn)
     return CaseRun(case, robot, result, summary)
 
 

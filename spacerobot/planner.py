@@ -160,13 +160,15 @@ class RNSPlanner:
         qd_md, qdd_md = self.rate_and_accel(z)
         return Reference(z.copy(), qd_md, qdd_md)
 
-    def check_accel(self, max_abs_accel_deg_s2: np.ndarray) -> bool:
+    def check_accel(self, max_abs_accel_deg_s2: np.ndarray, warn: bool = True) -> bool:
         """Vector-norm check, eq. (15): warn if any joint exceeds ``(qdd_m)_in``.
 
         Parameters
         ----------
         max_abs_accel_deg_s2 : ndarray, shape (3,)
             ``max_t |qdd_md,i|`` over the plan [deg/s^2].
+        warn : bool
+            Issue a ``UserWarning`` when the limit is exceeded.
 
         Returns
         -------
@@ -174,7 +176,7 @@ class RNSPlanner:
             True when the plan respects the limit.
         """
         ok = bool(np.all(max_abs_accel_deg_s2 <= self.accel_limit_deg_s2))
-        if not ok:
+        if not ok and warn:
             warnings.warn(
                 f"RNS plan exceeds (qdd_m)_in = {self.accel_limit_deg_s2} deg/s^2: "
                 f"max |qdd_md| = {np.round(max_abs_accel_deg_s2, 6).tolist()} deg/s^2",
