@@ -36,24 +36,8 @@ def random_states(n, seed=0):
 
 
 def pinocchio_model(params):
-    """The robot as a Pinocchio chain PX-PY-RZ (base) then three RZ joints."""
-    pin = pytest.importorskip("pinocchio")
-    model = pin.Model()
-    model.gravity = pin.Motion.Zero()
-    parent = 0
-    for joint in (pin.JointModelPX(), pin.JointModelPY()):
-        parent = model.addJoint(parent, joint, pin.SE3.Identity(), f"base_{len(model.names)}")
-    l, b, m, J = params.lengths, params.com_offsets, params.masses, params.inertias
+    """The robot in Pinocchio (skips the test if Pinocchio is absent)."""
+    pytest.importorskip("pinocchio")
+    from spacerobot.reference_models import pinocchio_model as build
 
-    def planar_inertia(mass, cx, Jz):
-        return pin.Inertia(mass, np.array([cx, 0.0, 0.0]), np.diag([Jz, Jz, Jz]))
-
-    parent = model.addJoint(parent, pin.JointModelRZ(), pin.SE3.Identity(), "base_rz")
-    model.appendBodyToJoint(parent, planar_inertia(m[0], 0.0, J[0]), pin.SE3.Identity())
-    offset = l[0]
-    for i in range(1, params.n_links + 1):
-        placement = pin.SE3(np.eye(3), np.array([offset, 0.0, 0.0]))
-        parent = model.addJoint(parent, pin.JointModelRZ(), placement, f"joint{i}")
-        model.appendBodyToJoint(parent, planar_inertia(m[i], b[i - 1], J[i]), pin.SE3.Identity())
-        offset = l[i]
-    return model
+    return build(params)
