@@ -1,0 +1,285 @@
+"""``python -m benchmarks [--quick] [--out benchmarks/results.json]``: throughput against peers.
+
+Everything is measured in this one process run (peak RSS in child processes);
+each figure is the median of repeated runs.  Prints a table and writes JSON.
+Targets (issue #4) are reported as met or missed with the measured ratio; they
+are never asserted in tests.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import resource
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+H, N_STEPS = 0.01, 6600
+Q0 = np.array([0.0, 0.0, -np.pi / 6, 0.8, 1.7, -2.65])
+QD0 = np.array([0.0, 0.0, 0.01, 0.02, -0.03, 0.04])
+TAU = np.array([0.5, -0.3, 0.2])
+
+
+def median_time(fn, repeat: int) -> float:
+    """Median wall time of ``fn()`` over ``repeat`` runs [s]."""
+    times = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return statistics.median(times)
+
+
+def per_call(fn, calls: int, repeat: int) -> float:
+    """Median time per call of ``fn()`` [s], ``calls`` calls per sample."""
+    def loop():
+        for _ in range(calls):
+            fn()
+
+    return median_time(loop, repeat) / calls
+
+
+def rk4_python(f, x0, h, n):
+    """The classical RK4 loop every Python-driven peer uses (same as spacerobot.integrate)."""
+    x = x0.copy()
+    for _ in range(n):
+        k1 = f(x)
+        k2 = f(x + 0.5 * h * k1)
+        k3 = f(x + 0.5 * h * k2)
+        k4 = f(x + h * k3)
+        x = x + h / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
+    return x
+
+
+def peak_rss_mb(code: str) -> float:
+    """Peak RSS [MB] of a child ``python -c code``."""
+    before = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
+    subprocess.run([sys.executable, "-c", code], check=True, cwd=ROOT, capture_output=True)
+    after = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
+    return max(after, before) / 1024.0
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m benchmarks", description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="fewer repeats (smoke test)")
+    parser.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "results.json")
+    args = parser.parse_args(argv)
+    rep = 3 if args.quick else 7
+
+    from spacerobot import Robot, _engine, _kernels
+    from spacerobot.batch import run_batch
+    from spacerobot.config import parse
+    from spacerobot.engine import simulate_compiled
+    from spacerobot.experiment import build
+    from spacerobot.sim import simulate
+
+    robot = Robot()
+    p = robot.p
+    r: dict = {"machine": {"cpu_count": os.cpu_count(), "platform": platform.platform(), "python": platform.python_version(),
+                           "processor": platform.processor() or platform.machine()}, "median_of": rep}
+    log = lambda *a: print(*a, file=sys.stderr, flush=True)  # noqa: E731
+
+    # ---------------------------------------------------------------- derive
+    log("derive ...")
+    with tempfile.TemporaryDirectory() as tmp:
+        r["derive_s"] = median_time(
+            lambda: subprocess.run([sys.executable, "-m", "derive", tmp], check=True, cwd=ROOT, capture_output=True), 3
+        )
+    r["op_counts"] = dict(_kernels.OP_COUNTS)
+
+    # --------------------------------------------------------------- kernels
+    log("kernels ...")
+    n_c = 200_000 if args.quick else 2_000_000
+    r["Dh_c_loop_ns"] = median_time(lambda: _engine.bench_mass_bias(Q0, QD0, p, n_c), rep) / n_c * 1e9
+    D, hv = np.empty(36), np.empty(6)
+    r["Dh_python_call_us"] = per_call(lambda: _kernels.mass_bias(Q0, QD0, p, D, hv), 20_000, rep) * 1e6
+    r["Dh_public_api_us"] = per_call(lambda: (robot.mass_matrix(Q0), robot.bias(Q0, QD0)), 5_000, rep) * 1e6
+
+    import sympy as sp
+
+    from derive.chain import PlanarChain
+    from derive.lagrange import derive
+
+    dyn = derive(PlanarChain(3))
+    c = dyn.chain
+    syms = list(c.q) + list(c.qd) + list(c.params)
+    lam_D = sp.lambdify(syms, dyn.D, "numpy")
+    lam_h = sp.lambdify(syms, dyn.h, "numpy")
+
+    def lam_Dh(q, qd):
+        args_ = (*q, *qd, *p)
+        return np.asarray(lam_D(*args_), float), np.asarray(lam_h(*args_), float).ravel()
+
+    r["Dh_lambdify_us"] = per_call(lambda: lam_Dh(Q0, QD0), 2_000, rep) * 1e6
+
+    peers_ok = {}
+    try:
+        import pinocchio as pin
+
+        from spacerobot.reference_models import pinocchio_model
+
+        pm = pinocchio_model(robot.params)
+        pd = pm.createData()
+        r["Dh_pinocchio_us"] = per_call(lambda: (pin.crba(pm, pd, Q0), pin.nonLinearEffects(pm, pd, Q0, QD0)), 20_000, rep) * 1e6
+        r["aba_pinocchio_us"] = per_call(lambda: pin.aba(pm, pd, Q0, QD0, np.r_[0, 0, 0, TAU]), 20_000, rep) * 1e6
+        peers_ok["pinocchio"] = True
+    except ImportError:
+        log("pinocchio not installed: skipping its rows (pip install '.[bench]')")
+
+    # ------------------------------------------------- plant-only RK4, 6600 steps
+    log("plant-only RK4 loops ...")
+    x0 = np.r_[Q0, QD0]
+    plant = {}
+    finals = {}
+    finals["spacerobot_c"] = _engine.plant_run(p, x0, TAU, H, N_STEPS)
+    plant["spacerobot_c"] = median_time(lambda: _engine.plant_run(p, x0, TAU, H, N_STEPS), rep)
+
+    def f_lambdify(x):
+        Dm, hh = lam_Dh(x[:6], x[6:])
+        return np.r_[x[6:], np.linalg.solve(Dm, np.r_[0, 0, 0, TAU] - hh)]
+
+    n_slow = 660 if args.quick else N_STEPS
+    finals["lambdify_numpy"] = rk4_python(f_lambdify, x0, H, N_STEPS) if not args.quick else None
+    plant["lambdify_numpy"] = median_time(lambda: rk4_python(f_lambdify, x0, H, n_slow), 1 if not args.quick else 1) * N_STEPS / n_slow
+
+    if "pinocchio" in peers_ok:
+        tau6 = np.r_[0, 0, 0, TAU]
+
+        def f_pin(x):
+            return np.r_[x[6:], pin.aba(pm, pd, x[:6], x[6:], tau6)]
+
+        finals["pinocchio_aba"] = rk4_python(f_pin, x0, H, N_STEPS)
+        plant["pinocchio_aba"] = median_time(lambda: rk4_python(f_pin, x0, H, N_STEPS), max(1, rep // 2))
+    try:
+        import mujoco
+
+        from spacerobot.reference_models import mujoco_model
+
+        mm, md = mujoco_model(robot.params, H)
+
+        def mj_loop():
+            mujoco.mj_resetData(mm, md)
+            md.qpos[:], md.qvel[:], md.ctrl[:] = Q0, QD0, TAU
+            for _ in range(N_STEPS):
+                mujoco.mj_step(mm, md)
+
+        mj_loop()
+        finals["mujoco_rk4"] = np.r_[md.qpos, md.qvel].copy()
+        plant["mujoco_rk4"] = median_time(mj_loop, rep)
+        peers_ok["mujoco"] = True
+    except ImportError:
+        log("mujoco not installed: skipping its row (pip install '.[bench]')")
+    r["plant_rk4_6600_s"] = plant
+    r["plant_rk4_steps_per_s"] = {k: N_STEPS / v for k, v in plant.items()}
+    ref = finals["spacerobot_c"]
+    r["plant_final_state_max_abs_diff_vs_spacerobot"] = {
+        k: float(np.abs(v - ref).max()) for k, v in finals.items() if v is not None and k != "spacerobot_c"
+    }
+
+    # ------------------------------------------------------------ closed loop
+    log("closed loop ...")
+    case = parse({}).cases[0]
+    args_ = (*build(case), case.initial.q, case.initial.qd, case.sim.h, case.sim.n_steps)
+    from spacerobot.engine import Workspace
+
+    ws = Workspace(case.sim.n_steps)
+    eng = [simulate_compiled(*args_, workspace=ws).wall_s for _ in range(rep)]
+    r["closed_loop_engine_s"] = statistics.median(eng)
+    r["closed_loop_python_s"] = statistics.median([simulate(*args_).wall_s for _ in range(1 if args.quick else 3)])
+    r["closed_loop_steps_per_s"] = {
+        "engine": N_STEPS / r["closed_loop_engine_s"],
+        "python_reference": N_STEPS / r["closed_loop_python_s"],
+    }
+
+    # ------------------------------------------------------------------ batch
+    log("batch ...")
+    n_batch = 16 if args.quick else 64
+    cases = [parse({"deadzone": {"d_plus": [20.0 + i * 0.5, 45.0, 15.0]}}).cases[0] for i in range(n_batch)]
+    t1 = median_time(lambda: run_batch(cases, threads=1), 3)
+    nt = os.cpu_count() or 1
+    tn = median_time(lambda: run_batch(cases, threads=nt), 3)
+    r["batch"] = {"cases": n_batch, "threads": nt, "serial_s": t1, "parallel_s": tn,
+                  "cases_per_s_serial": n_batch / t1, "cases_per_s_parallel": n_batch / tn,
+                  "parallel_efficiency": t1 / (nt * tn)}
+
+    # -------------------------------------------------------------------- RSS
+    log("peak RSS ...")
+    r["peak_rss_mb"] = {
+        "paper_case_engine": peak_rss_mb(
+            "from spacerobot.config import parse; from spacerobot.experiment import run_case; run_case(parse({}).cases[0])"
+        ),
+    }
+    with tempfile.TemporaryDirectory() as tmp:
+        r["peak_rss_mb"]["cli_paper_toml_3_cases_with_figures"] = peak_rss_mb(
+            f"import sys; from spacerobot.run import main; sys.exit(main(['examples/paper.toml', '--out', r'{tmp}/o', '--quiet']))"
+        )
+
+    # ----------------------------------------------------------------- ratios
+    eng_sps = r["closed_loop_steps_per_s"]["engine"]
+    r["ratios"] = {f"engine_closed_loop_vs_{k}_plant_only": eng_sps / v for k, v in r["plant_rk4_steps_per_s"].items()}
+    r["ratios"]["engine_vs_python_reference_closed_loop"] = r["closed_loop_python_s"] / r["closed_loop_engine_s"]
+    if "Dh_pinocchio_us" in r:
+        r["ratios"]["Dh_python_call_vs_pinocchio"] = r["Dh_pinocchio_us"] / r["Dh_python_call_us"]
+    targets = [
+        ("closed-loop paper case wall <= 15 ms", r["closed_loop_engine_s"] * 1e3, 15.0, "<="),
+        ("closed-loop steps/s >= 440k", eng_sps, 440e3, ">="),
+        ("engine >= 10x MuJoCo RK4 plant loop", r["ratios"].get("engine_closed_loop_vs_mujoco_rk4_plant_only", float("nan")), 10.0, ">="),
+        ("engine >= 100x Python reference", r["ratios"]["engine_vs_python_reference_closed_loop"], 100.0, ">="),
+        ("D+h in C <= 150 ns", r["Dh_c_loop_ns"], 150.0, "<="),
+        ("D+h from Python <= 1 us", r["Dh_python_call_us"], 1.0, "<="),
+        ("D+h from Python >= 2x Pinocchio", r["ratios"].get("Dh_python_call_vs_pinocchio", float("nan")), 2.0, ">="),
+        ("batch parallel efficiency >= 80%", r["batch"]["parallel_efficiency"] * 100, 80.0, ">="),
+        ("peak RSS paper case <= 150 MB", r["peak_rss_mb"]["paper_case_engine"], 150.0, "<="),
+        ("make derive < 15 s", r["derive_s"], 15.0, "<"),
+    ]
+    r["targets"] = []
+    for name, value, goal, op in targets:
+        met = bool(value <= goal if op == "<=" else value >= goal if op == ">=" else value < goal)
+        r["targets"].append({"target": name, "measured": value, "goal": goal, "met": met})
+
+    # ------------------------------------------------------------------ print
+    rows = [
+        ("derive (make derive equivalent)", f"{r['derive_s']:.2f} s"),
+        ("op counts", ", ".join(f"{k} {v}" for k, v in r["op_counts"].items())),
+        ("D+h, C loop", f"{r['Dh_c_loop_ns']:.0f} ns/call"),
+        ("D+h, from Python (kernel wrapper)", f"{r['Dh_python_call_us']:.2f} us/call"),
+        ("D+h, public Robot API (validated)", f"{r['Dh_public_api_us']:.2f} us/call"),
+        ("D+h, sympy.lambdify (NumPy)", f"{r['Dh_lambdify_us']:.1f} us/call"),
+    ]
+    if "Dh_pinocchio_us" in r:
+        rows += [("D+h, Pinocchio crba+nonLinearEffects", f"{r['Dh_pinocchio_us']:.2f} us/call"),
+                 ("Pinocchio aba", f"{r['aba_pinocchio_us']:.2f} us/call")]
+    for k, v in plant.items():
+        rows.append((f"plant RK4 6600 steps: {k}", f"{v * 1e3:.1f} ms  ({N_STEPS / v / 1e3:.1f}k steps/s)"))
+    rows += [
+        ("closed loop 6600 steps: engine", f"{r['closed_loop_engine_s'] * 1e3:.2f} ms  ({eng_sps / 1e3:.0f}k steps/s)"),
+        ("closed loop 6600 steps: Python reference", f"{r['closed_loop_python_s']:.2f} s  ({N_STEPS / r['closed_loop_python_s']:.0f} steps/s)"),
+        (f"batch {n_batch} cases, 1 thread / {nt} threads", f"{t1:.3f} s / {tn:.3f} s, efficiency {r['batch']['parallel_efficiency'] * 100:.0f}%"),
+        ("peak RSS: paper case (engine) / CLI paper.toml", f"{r['peak_rss_mb']['paper_case_engine']:.0f} MB / {r['peak_rss_mb']['cli_paper_toml_3_cases_with_figures']:.0f} MB"),
+    ]
+    rows += [(f"ratio {k}", f"{v:.1f}x") for k, v in r["ratios"].items()]
+    width = max(len(a) for a, _ in rows)
+    print(f"spacerobot benchmarks (medians of {rep}; {r['machine']['cpu_count']} cores, {r['machine']['platform']})")
+    for a, b in rows:
+        print(f"  {a:<{width}}  {b}")
+    print("targets:")
+    for t in r["targets"]:
+        print(f"  [{'met' if t['met'] else 'MISSED'}] {t['target']}: measured {t['measured']:.4g}")
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    tmp_out = args.out.with_suffix(".json.tmp")
+    tmp_out.write_text(json.dumps(r, indent=2) + "\n")
+    os.replace(tmp_out, args.out)
+    print(f"wrote {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
