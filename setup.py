@@ -1,4 +1,5 @@
 """Extension build only; all metadata lives in pyproject.toml."""
+import numpy
 from Cython.Build import cythonize
 from setuptools import Extension, setup
 
@@ -8,7 +9,8 @@ extensions = [
     Extension(
         "spacerobot._kernels",
         sources=["generated/_kernels.pyx", "generated/spacerobot_kernels.c"],
-        include_dirs=["generated"],
+        include_dirs=["generated", numpy.get_include()],
+        define_macros=[("NPY_NO_DEPRECATED_API", "NPY_1_7_API_VERSION")],
         extra_compile_args=COMPILE_ARGS,
     ),
     Extension(

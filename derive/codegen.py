@@ -65,10 +65,17 @@ class Kernel:
         return f"void {self.c_name}({', '.join(args)})"
 
     def body(self) -> tuple[str, int]:
-        """Return the C body and the op count after CSE."""
+        """Return the C body and the op count after CSE.
+
+        Trigonometric functions of angle sums are not called in C: only
+        ``sin``/``cos`` of single angles are, and every ``cos(a + b)``,
+        ``sin(a + b)`` is built by the addition theorems (:func:`angle_sums`).
+        """
         exprs = [e for a in self.outputs for e in a.expr]
-        replacements, reduced = sp.cse(exprs, symbols=sp.numbered_symbols("t"), order="canonical")
-        ops = sum(sp.count_ops(r) for _, r in replacements) + sum(sp.count_ops(r) for r in reduced)
+        trig_defs, trig_subs = angle_sums(exprs)
+        exprs_t = [e.xreplace(trig_subs) for e in exprs]
+        replacements, reduced = sp.cse(exprs_t, symbols=sp.numbered_symbols("t"), order="canonical")
+        ops = sum(sp.count_ops(r) for _, r in trig_defs + replacements) + sum(sp.count_ops(r) for r in reduced)
         printer = C99CodePrinter()
         used = set().union(*(e.free_symbols for e in exprs)) if exprs else set()
         lines = []
@@ -76,7 +83,7 @@ class Kernel:
             for i, s in enumerate(a.symbols):
                 if s in used:
                     lines.append(f"    const double {s.name} = {a.name}[{i}];")
-        for sym, r in replacements:
+        for sym, r in trig_defs + replacements:
             lines.append(f"    const double {sym} = {printer.doprint(r)};")
         k = 0
         for a in self.outputs:
@@ -84,6 +91,57 @@ class Kernel:
                 lines.append(f"    {a.name}[{i}] = {printer.doprint(reduced[k])};")
                 k += 1
         return "\n".join(lines), int(ops)
+
+
+def angle_sums(exprs) -> tuple[list, dict]:
+    """Replace ``sin``/``cos`` of angle sums by symbols built from single angles.
+
+    For a sum ``A + th`` (angles ordered as they appear in the state)::
+
+        cos(A + th) = cos(A) cos(th) - sin(A) sin(th)
+        sin(A + th) = sin(A) cos(th) + cos(A) sin(th)
+
+    so a kernel evaluates only ``sin``/``cos`` of the single angles it needs.
+
+    Returns
+    -------
+    defs : list of (Symbol, Expr)
+        Definitions in dependency order.
+    subs : dict
+        ``{sin(...) or cos(...): Symbol}`` for ``xreplace``.
+    """
+    atoms = set()
+    for e in exprs:
+        atoms |= e.atoms(sp.sin, sp.cos)
+    sums = set()
+    for f in atoms:
+        terms = sp.Add.make_args(f.args[0])
+        if not all(isinstance(t, sp.Symbol) for t in terms):
+            raise ValueError(f"trig argument {f.args[0]} is not a sum of angle symbols")
+        sums.add(tuple(sorted(terms, key=lambda t: t.name)))
+    defs, names = [], {}
+
+    def define(angles: tuple) -> tuple:
+        if angles in names:
+            return names[angles]
+        tag = "_".join(a.name for a in angles)
+        c, s_ = sp.Symbol(f"c_{tag}"), sp.Symbol(f"s_{tag}")
+        if len(angles) == 1:
+            defs.extend([(c, sp.cos(angles[0])), (s_, sp.sin(angles[0]))])
+        else:
+            cA, sA = define(angles[:-1])
+            cB, sB = define(angles[-1:])
+            defs.extend([(c, cA * cB - sA * sB), (s_, sA * cB + cA * sB)])
+        names[angles] = (c, s_)
+        return c, s_
+
+    for angles in sorted(sums, key=lambda a: (len(a), [t.name for t in a])):
+        define(angles)
+    subs = {}
+    for f in atoms:
+        c, s_ = names[tuple(sorted(sp.Add.make_args(f.args[0]), key=lambda t: t.name))]
+        subs[f] = c if isinstance(f, sp.cos) else s_
+    return defs, subs
 
 
 def kernels(dyn: ChainDynamics) -> list[Kernel]:
@@ -188,7 +246,10 @@ def render(dyn: ChainDynamics) -> dict[str, str]:
     pyx = [_banner("#", chain, ops), "# cython: language_level=3, boundscheck=False, wraparound=False"]
     pyx += [
         '"""Private compiled kernels of spacerobot (generated; see derive/)."""',
+        "cimport numpy as cnp",
         "cimport sr_kernels as K",
+        "",
+        "cnp.import_array()",
         "",
         f"N_LINKS = {chain.n_links}",
         f"STATE_NAMES = {tuple(s.name for s in chain.q)!r}",
@@ -200,19 +261,24 @@ def render(dyn: ChainDynamics) -> dict[str, str]:
         f"KERNELS_SHA256 = {hashlib.sha256(c_text.encode()).hexdigest()!r}  # of {SOURCE_NAME}",
         "",
         "",
-        "cdef inline void _check(const double[::1] a, Py_ssize_t n, str name) except *:",
-        "    if a.shape[0] != n:",
-        "        raise ValueError(f'{name} must have length {n}, got {a.shape[0]}')",
+        "cdef inline double* _data(cnp.ndarray a, Py_ssize_t n, str name, bint out) except NULL:",
+        '    """Pointer to the data of a C-contiguous float64 array of n elements (writable if out)."""',
+        "    if (cnp.PyArray_TYPE(a) != cnp.NPY_DOUBLE or not cnp.PyArray_IS_C_CONTIGUOUS(a)",
+        "            or cnp.PyArray_SIZE(a) != n or (out and not cnp.PyArray_ISWRITEABLE(a))):",
+        "        kind = 'a writable' if out else 'a'",
+        "        raise ValueError(f'{name} must be {kind} C-contiguous float64 array of {n} elements')",
+        "    return <double*>cnp.PyArray_DATA(a)",
         "",
     ]
     for k in ks:
-        args = [f"const double[::1] {a.name}" for a in k.inputs] + [f"double[::1] {a.name}" for a in k.outputs]
+        args = [f"cnp.ndarray {a.name} not None" for a in k.inputs + k.outputs]
         pyx.append("")
         pyx.append(f"def {k.name}({', '.join(args)}):")
         pyx.append(f'    """{k.doc}; writes into the output arrays {", ".join(a.name for a in k.outputs)}."""')
         for a in k.inputs + k.outputs:
-            pyx.append(f"    _check({a.name}, {a.size}, {a.name!r})")
-        call = ", ".join(f"&{a.name}[0]" for a in k.inputs + k.outputs)
+            out = a in k.outputs
+            pyx.append(f"    cdef double* {a.name}_ = _data({a.name}, {a.size}, {a.name!r}, {out})")
+        call = ", ".join(f"{a.name}_" for a in k.inputs + k.outputs)
         pyx.append("    with nogil:")
         pyx.append(f"        K.{k.c_name}({call})")
     pyx.append("")

@@ -22,7 +22,7 @@ def check_vector(value, size: int | None, name: str) -> np.ndarray:
         NaN or Inf.
     """
     try:
-        arr = np.asarray(value, dtype=float)
+        arr = np.ascontiguousarray(value, dtype=float)
     except (TypeError, ValueError):
         raise ValueError(f"{name} must be a numeric vector, got {value!r}") from None
     if arr.ndim != 1 or (size is not None and arr.shape[0] != size) or arr.size == 0:
