@@ -169,6 +169,17 @@ def kernels(dyn: ChainDynamics) -> list[Kernel]:
         "[p_x, p_y, L, T]: momentum [N s, N s, N m s] and kinetic energy [J]",
         expr=sp.Matrix.vstack(dyn.momentum, sp.Matrix([dyn.T])),
     )
+    # Base rows [D_b D_bm] at zero base attitude: the planner's coupling row g
+    # (paper.md §8.3) is invariant to the base pose, so th0 = 0 is exact there.
+    th0 = c.joint_angles[0]
+    rows = dyn.D[:3, :].subs(th0, 0)
+    base_rows = Argument("Dr", 3 * nq, "rows 1-3 of D at th0 = 0: [D_b D_bm], row-major", expr=rows.reshape(3 * nq, 1))
+    base_rows_d = Argument(
+        "dDr",
+        c.n_links * 3 * nq,
+        "d/dth_k (k = 1..n) of rows 1-3 of D at th0 = 0",
+        expr=sp.Matrix.vstack(*[rows.diff(th).reshape(3 * nq, 1) for th in c.joint_angles[1:]]),
+    )
     return [
         Kernel("mass_matrix", "D(q), eq. (1)", (q, p), (D,)),
         Kernel("bias", "h = H(q, qd) qd, eq. (1)", (q, qd, p), (h,)),
@@ -176,6 +187,8 @@ def kernels(dyn: ChainDynamics) -> list[Kernel]:
         Kernel("mass_matrix_partials", "dD/dth_k for the angle coordinates", (q, p), (dD,)),
         Kernel("points", "CoM, joint and tip positions", (q, p), (pts,)),
         Kernel("end_effector", "tip position and its Jacobian", (q, p), (ee, jac)),
+        Kernel("base_rows", "rows 1-3 of D at zero base attitude (planner)", (q, p), (base_rows,)),
+        Kernel("base_rows_partials", "joint-angle partials of base_rows (planner)", (q, p), (base_rows_d,)),
         Kernel("momentum_energy", "momentum about the inertial origin and kinetic energy, §8.1", (q, qd, p), (mom,)),
     ]
 

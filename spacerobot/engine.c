@@ -10,34 +10,35 @@
 
 static inline double sgn(double x) { return (double)((x > 0) - (x < 0)); }
 
-/* In-place Cholesky A = L L^T of an n x n row-major SPD matrix (lower part). */
-static void chol_factor(double *A, int n)
+/* In-place Cholesky A = L L^T of an n x n row-major SPD matrix (lower part);
+ * the diagonal is stored inverted, 1 / L_jj, so solves multiply instead of divide. */
+static inline void chol_factor(double *A, int n)
 {
     for (int j = 0; j < n; ++j) {
         double d = A[j * n + j];
         for (int k = 0; k < j; ++k) d -= A[j * n + k] * A[j * n + k];
-        d = sqrt(d);
-        A[j * n + j] = d;
+        const double inv = 1.0 / sqrt(d);
+        A[j * n + j] = inv;
         for (int i = j + 1; i < n; ++i) {
             double s = A[i * n + j];
             for (int k = 0; k < j; ++k) s -= A[i * n + k] * A[j * n + k];
-            A[i * n + j] = s / d;
+            A[i * n + j] = s * inv;
         }
     }
 }
 
-/* Solve L L^T x = b in place (b overwritten by x). */
-static void chol_solve(const double *L, int n, double *b)
+/* Solve L L^T x = b in place (b overwritten by x), L from chol_factor. */
+static inline void chol_solve(const double *L, int n, double *b)
 {
     for (int i = 0; i < n; ++i) {
         double s = b[i];
         for (int k = 0; k < i; ++k) s -= L[i * n + k] * b[k];
-        b[i] = s / L[i * n + i];
+        b[i] = s * L[i * n + i];
     }
     for (int i = n - 1; i >= 0; --i) {
         double s = b[i];
         for (int k = i + 1; k < n; ++k) s -= L[k * n + i] * b[k];
-        b[i] = s / L[i * n + i];
+        b[i] = s * L[i * n + i];
     }
 }
 
@@ -59,32 +60,33 @@ static void accelerations(double D[NQ * NQ], const double h[NQ], const double ta
 
 /* ------------------------------------------------------------------ planner */
 
-/* Coupling row g(q_m) (§8.3) and, if dg != NULL, dg[j][:] = dg/dth_{j+1}. */
+/* Coupling row g(q_m) (§8.3) and, if dg != NULL, dg[j][:] = dg/dth_{j+1}.
+ * Uses rows 1-3 of D at zero base pose (g is base-pose invariant). */
 static void attitude_row(const sr_case_t *c, const double q_m[NJ], double g[NJ], double dg[NJ][NJ])
 {
-    double q[NQ] = {0.0, 0.0, 0.0, q_m[0], q_m[1], q_m[2]}; /* g is base-pose invariant */
-    double D[NQ * NQ], dD[SR_NA * NQ * NQ];
-    sr_mass_matrix(q, c->p, D);
-    if (dg) sr_mass_matrix_partials(q, c->p, dD);
+    const double q[NQ] = {0.0, 0.0, 0.0, q_m[0], q_m[1], q_m[2]};
+    double Dr[NB * NQ], dDr[NJ * NB * NQ];
+    sr_base_rows(q, c->p, Dr);
+    if (dg) sr_base_rows_partials(q, c->p, dDr);
     if (!c->planner_exact) { /* eq. (9): row 3 of D_bm */
-        for (int i = 0; i < NJ; ++i) g[i] = D[2 * NQ + NB + i];
+        for (int i = 0; i < NJ; ++i) g[i] = Dr[2 * NQ + NB + i];
         if (dg)
             for (int j = 0; j < NJ; ++j)
-                for (int i = 0; i < NJ; ++i) dg[j][i] = dD[(j + 1) * NQ * NQ + 2 * NQ + NB + i];
+                for (int i = 0; i < NJ; ++i) dg[j][i] = dDr[j * NB * NQ + 2 * NQ + NB + i];
         return;
     }
     /* G = D_b^-1 D_bm, g = row 3 of G; dG/dth = D_b^-1 (dD_bm - dD_b G) */
     double Lb[NB * NB], G[NB][NJ];
-    base_block_factor(D, Lb);
+    base_block_factor(Dr, Lb);
     for (int col = 0; col < NJ; ++col) {
-        double b[NB] = {D[0 * NQ + NB + col], D[1 * NQ + NB + col], D[2 * NQ + NB + col]};
+        double b[NB] = {Dr[0 * NQ + NB + col], Dr[1 * NQ + NB + col], Dr[2 * NQ + NB + col]};
         chol_solve(Lb, NB, b);
         for (int i = 0; i < NB; ++i) G[i][col] = b[i];
     }
     for (int i = 0; i < NJ; ++i) g[i] = G[2][i];
     if (!dg) return;
     for (int j = 0; j < NJ; ++j) {
-        const double *dDj = dD + (j + 1) * NQ * NQ;
+        const double *dDj = dDr + j * NB * NQ;
         for (int col = 0; col < NJ; ++col) {
             double b[NB];
             for (int i = 0; i < NB; ++i) {
@@ -158,8 +160,6 @@ static void reduce_to_joints(const double D[NQ * NQ], const double h[NQ], double
         for (int j = 0; j < i; ++j) Ds[i * NJ + j] = Ds[j * NJ + i] = 0.5 * (Ds[i * NJ + j] + Ds[j * NJ + i]);
 }
 
-static inline double sig(double x, double a) { return pow(fabs(x), a) * sgn(x); }
-
 /* NFTSM + ADC law, §8.4, from D and h at the measured state.  Writes u and
  * the next ADC estimate. */
 static void controller(const sr_case_t *c, const double D[NQ * NQ], const double hv[NQ], const double q[NQ],
@@ -172,14 +172,18 @@ static void controller(const sr_case_t *c, const double D[NQ * NQ], const double
         e[i] = q[NB + i] - q_md[i];
         ed[i] = qd[NB + i] - qd_md[i];
         double ae = fabs(e[i]), aed = fabs(ed[i]);
-        s[i] = e[i] + sig(e[i], c->gamma1) / c->alpha[i] + sig(ed[i], c->gamma2) / c->beta[i]; /* eq. (23) */
+        /* one pow per base: |e|^(g1-1) gives sig(e)^g1 = e |e|^(g1-1); |ed|^(g2-1) gives
+         * sig(ed)^g2 = ed |ed|^(g2-1) and sig(ed)^(2-g2) = ed / |ed|^(g2-1) (both 0 at ed = 0) */
+        double pe = pow(ae, c->gamma1 - 1.0);
+        double ped = aed > 0.0 ? pow(aed, c->gamma2 - 1.0) : 0.0;
+        double sig_ed_g2 = ed[i] * ped, sig_ed_2mg2 = aed > 0.0 ? ed[i] / ped : 0.0;
+        s[i] = e[i] + e[i] * pe / c->alpha[i] + sig_ed_g2 / c->beta[i]; /* eq. (23) */
         double as = fabs(s[i]);
         double R = (c->mu1[i] * pow(as, c->r1) + c->mu2[i] * pow(as, c->r2)) * (2.0 + 2.0 * (ae > aed ? ae : aed)) *
                    sgn(s[i]);                                                                 /* eq. (30) */
-        double cancel = c->beta[i] / c->gamma2 * sig(ed[i], 2.0 - c->gamma2) *
-                        (1.0 + c->gamma1 / c->alpha[i] * pow(ae, c->gamma1 - 1.0));
+        double cancel = c->beta[i] / c->gamma2 * sig_ed_2mg2 * (1.0 + c->gamma1 / c->alpha[i] * pe);
         a[i] = qdd_md[i] - cancel - R;
-        double Gamma = c->gamma2 / c->beta[i] * pow(aed > c->edot_floor ? aed : c->edot_floor, c->gamma2 - 1.0);
+        double Gamma = c->gamma2 / c->beta[i] * (aed > c->edot_floor ? ped : pow(c->edot_floor, c->gamma2 - 1.0));
         gs[i] = Gamma * s[i];
     }
     for (int i = 0; i < NJ; ++i) { /* u1 = h* + D* a */
@@ -218,6 +222,21 @@ static void deadzone(const sr_case_t *c, const double u[NJ], double tau[NJ])
 }
 
 /* -------------------------------------------------------------------- loop */
+
+/* [p_x, p_y, L, T] from D(q): p = D qd, L = p_3 + x0 p_2 - y0 p_1, T = qd.p / 2 (§8.1). */
+static void momentum_energy(const double D[NQ * NQ], const double x[2 * NQ], double out[4])
+{
+    double p[NQ], T = 0.0;
+    for (int i = 0; i < NQ; ++i) {
+        p[i] = 0.0;
+        for (int j = 0; j < NQ; ++j) p[i] += D[i * NQ + j] * x[NQ + j];
+        T += 0.5 * x[NQ + i] * p[i];
+    }
+    out[0] = p[0];
+    out[1] = p[1];
+    out[2] = p[2] + x[0] * p[1] - x[1] * p[0];
+    out[3] = T;
+}
 
 /* Classical RK4 tableau, as spacerobot/integrate.py. */
 static const double RK4_C[4] = {0.0, 0.5, 0.5, 1.0};
@@ -284,10 +303,10 @@ long sr_run(const sr_case_t *c, const double q0[NQ], const double qd0[NQ], sr_re
         double *qmd = rec->q_md + 3 * k, *qdmd = rec->qd_md + 3 * k, *qddmd = rec->qdd_md + 3 * k;
         memcpy(rec->q + NQ * k, x, sizeof(double) * NQ);
         memcpy(rec->qd + NQ * k, x + NQ, sizeof(double) * NQ);
-        sr_momentum_energy(x, x + NQ, c->p, rec->momentum + 4 * k);
+        sr_mass_bias(x, x + NQ, c->p, D, hv);
+        momentum_energy(D, x, rec->momentum + 4 * k);
         memcpy(qmd, z_p, sizeof(double) * NJ);
         planner_reference(c, z_p, qdmd, qddmd);
-        sr_mass_bias(x, x + NQ, c->p, D, hv);
         controller(c, D, hv, x, x + NQ, qmd, qdmd, qddmd, z_c, u, z_c_next);
         deadzone(c, u, tau);
         memcpy(rec->u + 3 * k, u, sizeof u);
@@ -315,8 +334,9 @@ long sr_run(const sr_case_t *c, const double q0[NQ], const double qd0[NQ], sr_re
 
         /* planner state: q_md' = B(q_md) xi, RK4 */
         double kp[4][NJ], zs[NJ];
-        for (int st = 0; st < 4; ++st) {
-            for (int i = 0; i < NJ; ++i) zs[i] = z_p[i] + (st > 0 ? h * RK4_C[st] * kp[st - 1][i] : 0.0);
+        memcpy(kp[0], qdmd, sizeof kp[0]); /* stage 1 = B(q_md,k) xi, already in the reference */
+        for (int st = 1; st < 4; ++st) {
+            for (int i = 0; i < NJ; ++i) zs[i] = z_p[i] + h * RK4_C[st] * kp[st - 1][i];
             planner_rate(c, zs, kp[st]);
         }
         for (int i = 0; i < NJ; ++i)

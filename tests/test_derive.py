@@ -45,7 +45,7 @@ def test_compiled_module_matches_derive(dyn):
     assert _kernels.INPUTS_SHA256 in text and "Total ops" in text and f"sympy {sp.__version__}" in text
 
 
-@pytest.mark.parametrize("kernel_index", range(7))
+@pytest.mark.parametrize("kernel_index", range(len(kernels(derive(PlanarChain(3))))))
 def test_c_kernels_equal_lambdify(dyn, kernel_index):
     """Each generated C kernel equals sympy.lambdify of the same expressions."""
     k = kernels(dyn)[kernel_index]
