@@ -11,7 +11,6 @@ import argparse
 import json
 import os
 import platform
-import resource
 import statistics
 import subprocess
 import sys
@@ -60,11 +59,20 @@ def rk4_python(f, x0, h, n):
 
 
 def peak_rss_mb(code: str) -> float:
-    """Peak RSS [MB] of a child ``python -c code``."""
-    before = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
-    subprocess.run([sys.executable, "-c", code], check=True, cwd=ROOT, capture_output=True)
-    after = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
-    return max(after, before) / 1024.0
+    """Peak RSS [MB] of a fresh ``python -c code``: the child's own VmHWM.
+
+    ``getrusage`` is not used: on Linux a child's ``ru_maxrss`` keeps the
+    parent's RSS at fork time across exec, and this parent is large.
+    """
+    probe = (
+        "\nfor _l in open('/proc/self/status'):\n"
+        "    if _l.startswith('VmHWM:'): print('PEAK_RSS_KB', _l.split()[1])"
+    )
+    out = subprocess.run([sys.executable, "-c", code + probe], cwd=ROOT, capture_output=True, text=True)
+    for line in out.stdout.splitlines():
+        if line.startswith("PEAK_RSS_KB"):
+            return int(line.split()[1]) / 1024.0
+    raise RuntimeError(f"RSS probe failed: {out.stderr.strip()[-300:]}")
 
 
 def main(argv=None) -> int:
@@ -219,7 +227,7 @@ def main(argv=None) -> int:
     }
     with tempfile.TemporaryDirectory() as tmp:
         r["peak_rss_mb"]["cli_paper_toml_3_cases_with_figures"] = peak_rss_mb(
-            f"import sys; from spacerobot.run import main; sys.exit(main(['examples/paper.toml', '--out', r'{tmp}/o', '--quiet']))"
+            f"from spacerobot.run import main; assert main(['examples/paper.toml', '--out', r'{tmp}/o', '--quiet']) == 0"
         )
 
     # ----------------------------------------------------------------- ratios

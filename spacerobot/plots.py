@@ -34,6 +34,7 @@ def _save(fig, path: Path) -> Path:
 
 
 def joints(res: SimResult, title: str, path: Path) -> Path:
+    """Desired (dashed) vs actual joint angles, one panel per joint (Figs 4-9)."""
     fig, axes = plt.subplots(3, 1, figsize=(7, 7.5), sharex=True)
     for i, ax in enumerate(axes):
         ax.plot(res.t, res.q_md[:, i], "k--", lw=1.2, label="desired")
@@ -47,6 +48,7 @@ def joints(res: SimResult, title: str, path: Path) -> Path:
 
 
 def base_attitude(res: SimResult, title: str, path: Path) -> Path:
+    """Base attitude th0(t) against th0(0), at least the ±0.01 rad band of Fig. 10."""
     fig, ax = plt.subplots(figsize=(7, 3.5))
     ax.plot(res.t, res.q[:, 2], "C0", label="actual θ0")
     ax.axhline(res.q[0, 2], color="k", ls="--", lw=1, label="θ0(0)")
@@ -61,6 +63,7 @@ def base_attitude(res: SimResult, title: str, path: Path) -> Path:
 
 
 def tracking_error(res: SimResult, title: str, path: Path) -> Path:
+    """|q_m - q_md| per joint on a log scale."""
     fig, ax = plt.subplots(figsize=(7, 3.8))
     e = np.abs(res.q[:, 3:] - res.q_md)
     for i in range(3):
@@ -96,6 +99,7 @@ def control(res: SimResult, title: str, path: Path, zoom_s: float = 0.5) -> Path
 
 
 def ee_path(robot: Robot, res: SimResult, title: str, path: Path) -> Path:
+    """End-effector path: actual, and planned (joints at q_md, measured base pose)."""
     n = robot.n_q
     r, J = np.empty(2), np.empty(2 * n)
     actual = np.empty((res.t.size, 2))

@@ -47,19 +47,24 @@ class Reference:
 class Planner(Protocol):
     """Produces the desired joint trajectory; see the module docstring."""
 
-    def initial_state(self, q_m0: np.ndarray) -> np.ndarray: ...
+    def initial_state(self, q_m0: np.ndarray) -> np.ndarray:
+        """Planner state at t = 0 from the initial joint angles, shape (n_p,)."""
 
-    def derivative(self, t: float, z: np.ndarray) -> np.ndarray: ...
+    def derivative(self, t: float, z: np.ndarray) -> np.ndarray:
+        """``dz/dt`` of the planner state, integrated by RK4 with the plant."""
 
-    def reference(self, t: float, z: np.ndarray) -> Reference: ...
+    def reference(self, t: float, z: np.ndarray) -> Reference:
+        """Desired joint motion at time ``t`` for planner state ``z``."""
 
 
 @runtime_checkable
 class Controller(Protocol):
     """Maps the measured state and the reference to a joint input; see the module docstring."""
 
-    def initial_state(self) -> np.ndarray: ...
+    def initial_state(self) -> np.ndarray:
+        """Controller state at t = 0, shape (n_c,)."""
 
     def __call__(
         self, t: float, q: np.ndarray, qd: np.ndarray, ref: Reference, z: np.ndarray, h: float
-    ) -> tuple[np.ndarray, np.ndarray]: ...
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Joint input ``u`` (3,) held over [t, t + h), and the state at ``t + h``."""

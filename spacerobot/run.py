@@ -172,6 +172,7 @@ def execute(config_path: Path, out: Path, quiet: bool = False) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """CLI entry point; returns the exit status (see module docstring)."""
     parser = argparse.ArgumentParser(
         prog="python -m spacerobot.run", description="Run the cases of a spacerobot TOML config."
     )

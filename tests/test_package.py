@@ -1,0 +1,47 @@
+"""Packaging contracts: a clear error without the extension, documented public API."""
+import importlib
+import inspect
+import pkgutil
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+import spacerobot
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_missing_extension_says_how_to_build(tmp_path):
+    """A source tree without the compiled modules fails at import with build instructions."""
+    pkg = tmp_path / "spacerobot"
+    pkg.mkdir()
+    for src in (ROOT / "spacerobot").glob("*.py"):
+        shutil.copy(src, pkg / src.name)
+    # -S: no site hooks, so the editable install's finder cannot map spacerobot to the built tree
+    proc = subprocess.run([sys.executable, "-S", "-c", "import spacerobot"], cwd=tmp_path, capture_output=True, text=True)
+    assert proc.returncode != 0
+    assert "compiled kernels (spacerobot._kernels) are missing" in proc.stderr and "pip install ." in proc.stderr
+
+
+def public_objects():
+    for info in pkgutil.iter_modules(spacerobot.__path__):
+        if info.name.startswith("_"):
+            continue
+        mod = importlib.import_module(f"spacerobot.{info.name}")
+        for name, obj in vars(mod).items():
+            if name.startswith("_") or getattr(obj, "__module__", None) != mod.__name__:
+                continue
+            if inspect.isfunction(obj) or inspect.isclass(obj):
+                yield f"{mod.__name__}.{name}", obj
+
+
+@pytest.mark.parametrize("qualname,obj", list(public_objects()), ids=lambda v: v if isinstance(v, str) else "")
+def test_public_api_has_docstrings(qualname, obj):
+    assert inspect.getdoc(obj), f"{qualname} has no docstring"
+    if inspect.isclass(obj):
+        for name, member in vars(obj).items():
+            if not name.startswith("_") and inspect.isfunction(member):
+                assert inspect.getdoc(member), f"{qualname}.{name} has no docstring"
