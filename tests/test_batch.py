@@ -1,5 +1,4 @@
 """Batch runs equal one-by-one runs in any order and thread count (issue #4 item 2)."""
-import numpy as np
 import pytest
 
 from spacerobot.batch import run_batch

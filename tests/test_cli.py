@@ -1,6 +1,5 @@
 """python -m spacerobot.run: outputs, bad input and faults (issue #3 items 6-7)."""
 import json
-import os
 import subprocess
 import sys
 import tomllib

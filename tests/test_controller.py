@@ -1,5 +1,4 @@
 """NFTSM + ADC law, paper.md §8.4."""
-import dataclasses
 
 import numpy as np
 import pytest

@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 
 from conftest import random_states
-from spacerobot import Robot, RobotParams
+from spacerobot import Robot
 from spacerobot.planner import attitude_row
 
 STATES = list(random_states(20, seed=3))
