@@ -59,17 +59,29 @@ class Kernel:
     def c_name(self) -> str:
         return PREFIX + self.name
 
-    def signature(self) -> str:
+    def signature(self, trig_input: bool = False) -> str:
+        """C prototype; with ``trig_input`` the ``_sc`` variant taking ``sc`` first."""
         args = [f"const double {a.name}[{a.size}]" for a in self.inputs]
         args += [f"double {a.name}[{a.size}]" for a in self.outputs]
+        if trig_input:
+            return f"void {self.c_name}_sc(const double sc[SR_NSC], {', '.join(args)})"
         return f"void {self.c_name}({', '.join(args)})"
 
-    def body(self) -> tuple[str, int]:
-        """Return the C body and the op count after CSE.
+    def render(self, angles: tuple) -> tuple[str, int]:
+        """C source of the kernel and its op count after CSE.
 
-        Trigonometric functions of angle sums are not called in C: only
-        ``sin``/``cos`` of single angles are, and every ``cos(a + b)``,
-        ``sin(a + b)`` is built by the addition theorems (:func:`angle_sums`).
+        Two functions are emitted.  ``sr_<name>_sc(sc, ...)`` takes
+        ``sc = [cos th0, sin th0, cos th1, sin th1, ...]`` from the caller
+        (the compiled engine updates it incrementally); ``sr_<name>(...)``
+        computes the ``sin``/``cos`` it needs from ``q`` and calls it.
+        Trigonometric functions of angle sums are never called: they are
+        built from single angles by the addition theorems
+        (:func:`angle_sums`).
+
+        Parameters
+        ----------
+        angles : tuple of sympy.Symbol
+            The angle coordinates ``th0..thn``, in ``sc`` order.
         """
         exprs = [e for a in self.outputs for e in a.expr]
         trig_defs, trig_subs = angle_sums(exprs)
@@ -77,20 +89,38 @@ class Kernel:
         replacements, reduced = sp.cse(exprs_t, symbols=sp.numbered_symbols("t"), order="canonical")
         ops = sum(sp.count_ops(r) for _, r in trig_defs + replacements) + sum(sp.count_ops(r) for r in reduced)
         printer = C99CodePrinter()
-        used = set().union(*(e.free_symbols for e in exprs)) if exprs else set()
+        single = {sym: f for sym, f in trig_defs if isinstance(f, (sp.sin, sp.cos))}
+        composite = [(sym, r) for sym, r in trig_defs if sym not in single]
+        used = set().union(*(e.free_symbols for e in exprs_t + [r for _, r in composite])) if exprs else set()
         lines = []
         for a in self.inputs:
-            for i, s in enumerate(a.symbols):
-                if s in used:
-                    lines.append(f"    const double {s.name} = {a.name}[{i}];")
-        for sym, r in trig_defs + replacements:
+            for i, sym in enumerate(a.symbols):
+                if sym in used:
+                    lines.append(f"    const double {sym.name} = {a.name}[{i}];")
+        wrapper = ["    double sc[SR_NSC] = {0};"]
+        q_arg = next((a for a in self.inputs if a.name == "q"), None)
+        for sym, f in single.items():
+            k = angles.index(f.args[0])
+            slot = 2 * k + (1 if isinstance(f, sp.sin) else 0)
+            lines.append(f"    const double {sym} = sc[{slot}];")
+            wrapper.append(f"    sc[{slot}] = {type(f).__name__}({q_arg.name}[{q_arg.symbols.index(f.args[0])}]);")
+        for sym, r in composite + replacements:
             lines.append(f"    const double {sym} = {printer.doprint(r)};")
         k = 0
         for a in self.outputs:
             for i in range(a.size):
                 lines.append(f"    {a.name}[{i}] = {printer.doprint(reduced[k])};")
                 k += 1
-        return "\n".join(lines), int(ops)
+        call = ", ".join(["sc"] + [a.name for a in self.inputs + self.outputs])
+        wrapper.append(f"    {self.c_name}_sc({call});")
+        text = "\n".join(
+            [f"/* {self.doc}; sin/cos of single angles from sc. Total ops: {ops} */", self.signature(True), "{"]
+            + lines
+            + ["}", "", f"/* {self.doc}. Total ops: {ops} + the sin/cos calls */", self.signature(), "{"]
+            + wrapper
+            + ["}", ""]
+        )
+        return text, int(ops)
 
 
 def angle_sums(exprs) -> tuple[list, dict]:
@@ -227,32 +257,35 @@ def render(dyn: ChainDynamics) -> dict[str, str]:
     """
     chain = dyn.chain
     ks = kernels(dyn)
-    bodies = {k.name: k.body() for k in ks}
+    bodies = {k.name: k.render(chain.joint_angles) for k in ks}
     ops = {k.name: bodies[k.name][1] for k in ks}
     nq, np_ = chain.n_q, len(chain.params)
     point_names = [name for name, _ in chain.points()]
 
     h = ["/*", _banner(" *", chain, ops).rstrip("\n"), " */", "#ifndef SPACEROBOT_KERNELS_H", "#define SPACEROBOT_KERNELS_H", ""]
-    h += [f"#define SR_NQ {nq}", f"#define SR_NP {np_}", f"#define SR_NA {chain.n_links + 1}", f"#define SR_NPOINTS {len(point_names)}", ""]
+    h += [f"#define SR_NQ {nq}", f"#define SR_NP {np_}", f"#define SR_NA {chain.n_links + 1}", f"#define SR_NPOINTS {len(point_names)}"]
+    h += ["#define SR_NSC (2 * SR_NA) /* sc = [cos th0, sin th0, ..., cos thn, sin thn] */", ""]
     for k in ks:
         h.append(f"/* {k.doc}.")
         for a in k.inputs + k.outputs:
             h.append(f" *   {a.name}[{a.size}]: {a.doc}")
         h.append(" */")
         h.append(k.signature() + ";")
+        h.append(k.signature(True) + ";")
         h.append("")
     h.append("#endif")
 
     c = ["/*", _banner(" *", chain, ops).rstrip("\n"), " */", "#include <math.h>", f'#include "{HEADER_NAME}"', ""]
     for k in ks:
-        c += [f"/* {k.doc}. Total ops: {ops[k.name]} */", k.signature(), "{", bodies[k.name][0], "}", ""]
+        c.append(bodies[k.name][0])
 
     pxd = [_banner("#", chain, ops), f'cdef extern from "{HEADER_NAME}" nogil:']
-    for name in ("SR_NQ", "SR_NP", "SR_NA", "SR_NPOINTS"):
+    for name in ("SR_NQ", "SR_NP", "SR_NA", "SR_NPOINTS", "SR_NSC"):
         pxd.append(f"    enum: {name}")
     for k in ks:
         args = [f"const double* {a.name}" for a in k.inputs] + [f"double* {a.name}" for a in k.outputs]
         pxd.append(f"    void {k.c_name}({', '.join(args)})")
+        pxd.append(f"    void {k.c_name}_sc(const double* sc, {', '.join(args)})")
     pxd.append("")
 
     c_text = "\n".join(c)

@@ -10,6 +10,49 @@
 
 static inline double sgn(double x) { return (double)((x > 0) - (x < 0)); }
 
+/* ----------------------------------------------------------- trigonometry
+ * Kernels take sc = [cos th0, sin th0, ..., cos th3, sin th3].  sc is computed
+ * with libm at each step's start point; RK4 stage points differ from it by
+ * small increments d, for which sc is rotated by cos d, sin d from their Taylor
+ * series (|d| <= 0.05 rad: truncation < 3e-20, below rounding). */
+#define SMALL_ANGLE 0.05
+
+static inline void increment_cos_sin(double d, double *c, double *s)
+{
+    if (fabs(d) > SMALL_ANGLE) {
+        *c = cos(d);
+        *s = sin(d);
+        return;
+    }
+    const double d2 = d * d;
+    *c = 1.0 - d2 / 2.0 * (1.0 - d2 / 12.0 * (1.0 - d2 / 30.0 * (1.0 - d2 / 56.0)));
+    *s = d * (1.0 - d2 / 6.0 * (1.0 - d2 / 20.0 * (1.0 - d2 / 42.0 * (1.0 - d2 / 72.0))));
+}
+
+/* sc of th_k = q[NB + k - 1 ... ] for angles k = first..NA-1 from libm. */
+static inline void angles_cos_sin(const double *th, int first, double sc[SR_NSC])
+{
+    for (int k = first; k < SR_NA; ++k) {
+        sc[2 * k] = cos(th[k - first]);
+        sc[2 * k + 1] = sin(th[k - first]);
+    }
+}
+
+/* out = sc rotated by the increments d[k - first] of angles k = first..NA-1. */
+static inline void rotate_cos_sin(const double sc[SR_NSC], const double *d, int first, double out[SR_NSC])
+{
+    for (int k = 0; k < first; ++k) {
+        out[2 * k] = sc[2 * k];
+        out[2 * k + 1] = sc[2 * k + 1];
+    }
+    for (int k = first; k < SR_NA; ++k) {
+        double cd, sd;
+        increment_cos_sin(d[k - first], &cd, &sd);
+        out[2 * k] = sc[2 * k] * cd - sc[2 * k + 1] * sd;
+        out[2 * k + 1] = sc[2 * k + 1] * cd + sc[2 * k] * sd;
+    }
+}
+
 /* In-place Cholesky A = L L^T of an n x n row-major SPD matrix (lower part);
  * the diagonal is stored inverted, 1 / L_jj, so solves multiply instead of divide. */
 static inline void chol_factor(double *A, int n)
@@ -61,13 +104,15 @@ static void accelerations(double D[NQ * NQ], const double h[NQ], const double ta
 /* ------------------------------------------------------------------ planner */
 
 /* Coupling row g(q_m) (§8.3) and, if dg != NULL, dg[j][:] = dg/dth_{j+1}.
- * Uses rows 1-3 of D at zero base pose (g is base-pose invariant). */
-static void attitude_row(const sr_case_t *c, const double q_m[NJ], double g[NJ], double dg[NJ][NJ])
+ * Uses rows 1-3 of D at zero base pose (g is base-pose invariant); sc holds
+ * cos/sin of th1..th3 (slots of th0 unused). */
+static void attitude_row(const sr_case_t *c, const double q_m[NJ], const double sc[SR_NSC], double g[NJ],
+                         double dg[NJ][NJ])
 {
     const double q[NQ] = {0.0, 0.0, 0.0, q_m[0], q_m[1], q_m[2]};
     double Dr[NB * NQ], dDr[NJ * NB * NQ];
-    sr_base_rows(q, c->p, Dr);
-    if (dg) sr_base_rows_partials(q, c->p, dDr);
+    sr_base_rows_sc(sc, q, c->p, Dr);
+    if (dg) sr_base_rows_partials_sc(sc, q, c->p, dDr);
     if (!c->planner_exact) { /* eq. (9): row 3 of D_bm */
         for (int i = 0; i < NJ; ++i) g[i] = Dr[2 * NQ + NB + i];
         if (dg)
@@ -107,20 +152,21 @@ static void project(const double g[NJ], const double w[NJ], double v[NJ])
     for (int i = 0; i < NJ; ++i) v[i] = w[i] - g[i] * gw / n;
 }
 
-/* qd_md = B(q_md) xi. */
-static void planner_rate(const sr_case_t *c, const double q_md[NJ], double qd_md[NJ])
+/* qd_md = B(q_md) xi; sc: cos/sin of q_md. */
+static void planner_rate(const sr_case_t *c, const double q_md[NJ], const double sc[SR_NSC], double qd_md[NJ])
 {
     double g[NJ];
-    attitude_row(c, q_md, g, NULL);
+    attitude_row(c, q_md, sc, g, NULL);
     project(g, c->xi, qd_md);
 }
 
 /* qd_md = B xi and qdd_md = Bdot xi with
  * Bdot = -(gdot g^T + g gdot^T)/n + 2 (g.gdot) g g^T / n^2,  gdot = sum_j dg_j qd_md,j. */
-static void planner_reference(const sr_case_t *c, const double q_md[NJ], double qd_md[NJ], double qdd_md[NJ])
+static void planner_reference(const sr_case_t *c, const double q_md[NJ], const double sc[SR_NSC], double qd_md[NJ],
+                              double qdd_md[NJ])
 {
     double g[NJ], dg[NJ][NJ], gdot[NJ] = {0.0, 0.0, 0.0};
-    attitude_row(c, q_md, g, dg);
+    attitude_row(c, q_md, sc, g, dg);
     project(g, c->xi, qd_md);
     for (int j = 0; j < NJ; ++j)
         for (int i = 0; i < NJ; ++i) gdot[i] += dg[j][i] * qd_md[j];
@@ -243,17 +289,20 @@ static const double RK4_C[4] = {0.0, 0.5, 0.5, 1.0};
 static const double RK4_W[4] = {1.0 / 6.0, 1.0 / 3.0, 1.0 / 3.0, 1.0 / 6.0};
 
 /* One RK4 step of x' = [qd; D^-1([0; tau] - h)] under the held tau, eq. (5).
- * D, hv hold D(q_k), h(q_k, qd_k) on entry (reused for stage 1) and are clobbered. */
-static void plant_rk4_step(const double p[SR_NP], const double x[2 * NQ], const double tau[NJ], double h,
-                           double D[NQ * NQ], double hv[NQ], double xn[2 * NQ])
+ * On entry D, hv hold D(q_k), h(q_k, qd_k) (reused for stage 1; clobbered) and
+ * sc the cos/sin of the angles of x. */
+static void plant_rk4_step(const double p[SR_NP], const double x[2 * NQ], const double sc[SR_NSC],
+                           const double tau[NJ], double h, double D[NQ * NQ], double hv[NQ], double xn[2 * NQ])
 {
-    double xs[2 * NQ], kx[4][2 * NQ];
+    double xs[2 * NQ], kx[4][2 * NQ], scs[SR_NSC], dth[SR_NA];
     for (int st = 0; st < 4; ++st) {
         const double *xi = x;
         if (st > 0) {
             for (int i = 0; i < 2 * NQ; ++i) xs[i] = x[i] + h * RK4_C[st] * kx[st - 1][i];
+            for (int k = 0; k < SR_NA; ++k) dth[k] = h * RK4_C[st] * kx[st - 1][2 + k];
+            rotate_cos_sin(sc, dth, 0, scs);
             xi = xs;
-            sr_mass_bias(xi, xi + NQ, p, D, hv);
+            sr_mass_bias_sc(scs, xi, xi + NQ, p, D, hv);
         }
         memcpy(kx[st], xi + NQ, sizeof(double) * NQ);
         accelerations(D, hv, tau, kx[st] + NQ);
@@ -266,11 +315,12 @@ static void plant_rk4_step(const double p[SR_NP], const double x[2 * NQ], const 
 void sr_plant_run(const double p[SR_NP], const double x0[2 * NQ], const double tau[NJ], double h, long n_steps,
                   double x_final[2 * NQ])
 {
-    double x[2 * NQ], D[NQ * NQ], hv[NQ];
+    double x[2 * NQ], D[NQ * NQ], hv[NQ], sc[SR_NSC];
     memcpy(x, x0, sizeof x);
     for (long k = 0; k < n_steps; ++k) {
-        sr_mass_bias(x, x + NQ, p, D, hv);
-        plant_rk4_step(p, x, tau, h, D, hv, x_final);
+        angles_cos_sin(x + 2, 0, sc);
+        sr_mass_bias_sc(sc, x, x + NQ, p, D, hv);
+        plant_rk4_step(p, x, sc, tau, h, D, hv, x_final);
         memcpy(x, x_final, sizeof x);
     }
     memcpy(x_final, x, sizeof x);
@@ -303,10 +353,13 @@ long sr_run(const sr_case_t *c, const double q0[NQ], const double qd0[NQ], sr_re
         double *qmd = rec->q_md + 3 * k, *qdmd = rec->qd_md + 3 * k, *qddmd = rec->qdd_md + 3 * k;
         memcpy(rec->q + NQ * k, x, sizeof(double) * NQ);
         memcpy(rec->qd + NQ * k, x + NQ, sizeof(double) * NQ);
-        sr_mass_bias(x, x + NQ, c->p, D, hv);
+        double sc[SR_NSC], sc_p[SR_NSC] = {1.0, 0.0};
+        angles_cos_sin(x + 2, 0, sc);
+        sr_mass_bias_sc(sc, x, x + NQ, c->p, D, hv);
         momentum_energy(D, x, rec->momentum + 4 * k);
         memcpy(qmd, z_p, sizeof(double) * NJ);
-        planner_reference(c, z_p, qdmd, qddmd);
+        angles_cos_sin(z_p, 1, sc_p); /* planner: th0 = 0, th1..th3 = q_md */
+        planner_reference(c, z_p, sc_p, qdmd, qddmd);
         controller(c, D, hv, x, x + NQ, qmd, qdmd, qddmd, z_c, u, z_c_next);
         deadzone(c, u, tau);
         memcpy(rec->u + 3 * k, u, sizeof u);
@@ -316,7 +369,7 @@ long sr_run(const sr_case_t *c, const double q0[NQ], const double qd0[NQ], sr_re
         if (k == c->n_steps) return k + 1;
 
         double xn[2 * NQ];
-        plant_rk4_step(c->p, x, tau, h, D, hv, xn);
+        plant_rk4_step(c->p, x, sc, tau, h, D, hv, xn);
 
         /* divergence: non-finite state or an absurd rate */
         int bad = 0;
@@ -333,11 +386,15 @@ long sr_run(const sr_case_t *c, const double q0[NQ], const double qd0[NQ], sr_re
         rec->joint_work[k + 1] = w;
 
         /* planner state: q_md' = B(q_md) xi, RK4 */
-        double kp[4][NJ], zs[NJ];
+        double kp[4][NJ], zs[NJ], dz[NJ], sc_s[SR_NSC];
         memcpy(kp[0], qdmd, sizeof kp[0]); /* stage 1 = B(q_md,k) xi, already in the reference */
         for (int st = 1; st < 4; ++st) {
-            for (int i = 0; i < NJ; ++i) zs[i] = z_p[i] + h * RK4_C[st] * kp[st - 1][i];
-            planner_rate(c, zs, kp[st]);
+            for (int i = 0; i < NJ; ++i) {
+                dz[i] = h * RK4_C[st] * kp[st - 1][i];
+                zs[i] = z_p[i] + dz[i];
+            }
+            rotate_cos_sin(sc_p, dz, 1, sc_s);
+            planner_rate(c, zs, sc_s, kp[st]);
         }
         for (int i = 0; i < NJ; ++i)
             z_p[i] = z_p[i] + h * RK4_W[0] * kp[0][i] + h * RK4_W[1] * kp[1][i] + h * RK4_W[2] * kp[2][i] +
