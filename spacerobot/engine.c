@@ -57,13 +57,17 @@ static inline void rotate_cos_sin(const double sc[SR_NSC], const double *d, int 
  * the diagonal is stored inverted, 1 / L_jj, so solves multiply instead of divide. */
 static inline void chol_factor(double *A, int n)
 {
+#pragma GCC unroll 6
     for (int j = 0; j < n; ++j) {
         double d = A[j * n + j];
+#pragma GCC unroll 6
         for (int k = 0; k < j; ++k) d -= A[j * n + k] * A[j * n + k];
         const double inv = 1.0 / sqrt(d);
         A[j * n + j] = inv;
+#pragma GCC unroll 6
         for (int i = j + 1; i < n; ++i) {
             double s = A[i * n + j];
+#pragma GCC unroll 6
             for (int k = 0; k < j; ++k) s -= A[i * n + k] * A[j * n + k];
             A[i * n + j] = s * inv;
         }
@@ -73,13 +77,17 @@ static inline void chol_factor(double *A, int n)
 /* Solve L L^T x = b in place (b overwritten by x), L from chol_factor. */
 static inline void chol_solve(const double *L, int n, double *b)
 {
+#pragma GCC unroll 6
     for (int i = 0; i < n; ++i) {
         double s = b[i];
+#pragma GCC unroll 6
         for (int k = 0; k < i; ++k) s -= L[i * n + k] * b[k];
         b[i] = s * L[i * n + i];
     }
+#pragma GCC unroll 6
     for (int i = n - 1; i >= 0; --i) {
         double s = b[i];
+#pragma GCC unroll 6
         for (int k = i + 1; k < n; ++k) s -= L[k * n + i] * b[k];
         b[i] = s * L[i * n + i];
     }
