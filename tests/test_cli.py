@@ -162,3 +162,13 @@ def test_config_reference_is_current():
     from spacerobot.config import reference_markdown
 
     assert (ROOT / "docs" / "config.md").read_text() == reference_markdown(), "run: python -m spacerobot.config > docs/config.md"
+
+
+def test_plan_over_the_accel_limit_warns_but_runs(tmp_path, capsys):
+    """Vector-norm check, eq. (15): exceeding (qdd_m)_in is a warning, not an error."""
+    cfg = write(tmp_path, SHORT + "[planner]\naccel_limit_deg_s2 = 1e-4\n")
+    code, err = run_cli(capsys, cfg, "--out", tmp_path / "out", "--quiet")
+    assert code == 0
+    assert err.startswith("warning: case default: RNS plan exceeds (qdd_m)_in = 0.0001 deg/s^2")
+    s = json.loads((tmp_path / "out" / "summary.json").read_text())["cases"]["default"]
+    assert s["plan_accel_within_limit"] is False

@@ -81,3 +81,33 @@ def test_single_link_pendulum_on_fixed_base():
     # coupling to base rotation: J1 + m1 (b1^2 + l0 b1 cos th1)
     l0, b1, m1, J1 = c.lengths[0], c.com_offsets[0], c.masses[1], c.inertias[1]
     assert sp.expand(dyn.D[2, 3] - (J1 + m1 * (b1**2 + l0 * b1 * sp.cos(c.q[3])))) == 0
+
+
+@pytest.mark.parametrize("n_links", [1, 2, 4])
+def test_other_chain_lengths_match_pinocchio(n_links):
+    """The derivation is data-driven: an n-link chain (lambdified) equals Pinocchio's model of it."""
+    pin = pytest.importorskip("pinocchio")
+    from spacerobot import RobotParams
+    from spacerobot.reference_models import pinocchio_model
+
+    dyn = derive(PlanarChain(n_links))
+    c = dyn.chain
+    rng = np.random.default_rng(n_links)
+    params = RobotParams(
+        lengths=tuple(rng.uniform(0.3, 1.0, n_links + 1)),
+        masses=tuple(rng.uniform(1.0, 20.0, n_links + 1)),
+        inertias=tuple(rng.uniform(0.1, 3.0, n_links + 1)),
+    )
+    syms = list(c.q) + list(c.qd) + list(c.params)
+    fD = sp.lambdify(syms, dyn.D, "numpy")
+    fh = sp.lambdify(syms, dyn.h, "numpy")
+    model = pinocchio_model(params)
+    data = model.createData()
+    for _ in range(5):
+        q = rng.uniform(-np.pi, np.pi, c.n_q)
+        qd = rng.uniform(-1, 1, c.n_q)
+        args = (*q, *qd, *params.as_array())
+        M = pin.crba(model, data, q)
+        M = np.triu(M) + np.triu(M, 1).T
+        np.testing.assert_allclose(np.array(fD(*args), float), M, rtol=1e-10, atol=1e-12)
+        np.testing.assert_allclose(np.array(fh(*args), float).ravel(), pin.nonLinearEffects(model, data, q, qd), rtol=1e-10, atol=1e-12)
