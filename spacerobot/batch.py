@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import os
 from concurrent.futures import ThreadPoolExecutor
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from typing import Sequence
 
 from .config import CaseConfig
@@ -72,7 +72,3 @@ def run_batch(
     with ThreadPoolExecutor(max_workers=threads) as pool:
         return list(pool.map(one, cases))
 
-
-def renamed(case: CaseConfig, name: str, **sections) -> CaseConfig:
-    """A copy of ``case`` named ``name`` with whole sections replaced, e.g. ``deadzone=DeadZone(...)``."""
-    return replace(case, name=name, **sections)
