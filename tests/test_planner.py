@@ -43,7 +43,9 @@ def test_reaction_F_RNS_vanishes(mode):
     eps = 1e-6
     gdot = (pl.coupling_row(Q_M0 + eps * qd) - pl.coupling_row(Q_M0 - eps * qd)) / (2 * eps)
     g = pl.coupling_row(Q_M0)
-    assert abs(g @ qdd + gdot @ qd) <= 1e-9 * np.abs(g).max() * np.abs(qdd).max() * 1e3
+    terms = np.array([g @ qdd, gdot @ qd])
+    assert np.abs(terms).min() > 0  # both parts of F_RNS are present ...
+    assert abs(terms.sum()) <= 1e-7 * np.abs(terms).max()  # ... and cancel (to finite-difference accuracy)
 
 
 def momentum_constrained_plan(mode, T=66.0, h=0.01):
