@@ -210,6 +210,14 @@ def kernels(dyn: ChainDynamics) -> list[Kernel]:
         "d/dth_k (k = 1..n) of rows 1-3 of D at th0 = 0",
         expr=sp.Matrix.vstack(*[rows.diff(th).reshape(3 * nq, 1) for th in c.joint_angles[1:]]),
     )
+    row3 = rows[2, 3:]  # eq. (9): the attitude row of D_bm, the 'paper' planner's g
+    coupling = Argument("g", c.n_links, "row 3 of D_bm at th0 = 0 (eq. 9)", expr=row3.reshape(c.n_links, 1))
+    coupling_d = Argument(
+        "dg",
+        c.n_links * c.n_links,
+        "dg/dth_k (k = 1..n), each a row",
+        expr=sp.Matrix.vstack(*[row3.diff(th).reshape(c.n_links, 1) for th in c.joint_angles[1:]]),
+    )
     return [
         Kernel("mass_matrix", "D(q), eq. (1)", (q, p), (D,)),
         Kernel("bias", "h = H(q, qd) qd, eq. (1)", (q, qd, p), (h,)),
@@ -219,6 +227,8 @@ def kernels(dyn: ChainDynamics) -> list[Kernel]:
         Kernel("end_effector", "tip position and its Jacobian", (q, p), (ee, jac)),
         Kernel("base_rows", "rows 1-3 of D at zero base attitude (planner)", (q, p), (base_rows,)),
         Kernel("base_rows_partials", "joint-angle partials of base_rows (planner)", (q, p), (base_rows_d,)),
+        Kernel("coupling_row", "attitude coupling row g of the 'paper' planner", (q, p), (coupling,)),
+        Kernel("coupling_row_partials", "joint-angle partials of coupling_row", (q, p), (coupling_d,)),
         Kernel("momentum_energy", "momentum about the inertial origin and kinetic energy, §8.1", (q, qd, p), (mom,)),
     ]
 

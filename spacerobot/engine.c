@@ -24,9 +24,12 @@ static inline void increment_cos_sin(double d, double *c, double *s)
         *s = sin(d);
         return;
     }
+    /* cos d = sum (-1)^k d^2k / (2k)!,  sin d = sum (-1)^k d^(2k+1) / (2k+1)!,  k <= 4 (Horner) */
+    static const double C2 = -1.0 / 2.0, C4 = 1.0 / 24.0, C6 = -1.0 / 720.0, C8 = 1.0 / 40320.0;
+    static const double S3 = -1.0 / 6.0, S5 = 1.0 / 120.0, S7 = -1.0 / 5040.0, S9 = 1.0 / 362880.0;
     const double d2 = d * d;
-    *c = 1.0 - d2 / 2.0 * (1.0 - d2 / 12.0 * (1.0 - d2 / 30.0 * (1.0 - d2 / 56.0)));
-    *s = d * (1.0 - d2 / 6.0 * (1.0 - d2 / 20.0 * (1.0 - d2 / 42.0 * (1.0 - d2 / 72.0))));
+    *c = 1.0 + d2 * (C2 + d2 * (C4 + d2 * (C6 + d2 * C8)));
+    *s = d * (1.0 + d2 * (S3 + d2 * (S5 + d2 * (S7 + d2 * S9))));
 }
 
 /* sc of th_k = q[NB + k - 1 ... ] for angles k = first..NA-1 from libm. */
@@ -118,16 +121,14 @@ static void attitude_row(const sr_case_t *c, const double q_m[NJ], const double 
                          double dg[NJ][NJ])
 {
     const double q[NQ] = {0.0, 0.0, 0.0, q_m[0], q_m[1], q_m[2]};
+    if (!c->planner_exact) { /* eq. (9): row 3 of D_bm */
+        sr_coupling_row_sc(sc, q, c->p, g);
+        if (dg) sr_coupling_row_partials_sc(sc, q, c->p, &dg[0][0]);
+        return;
+    }
     double Dr[NB * NQ], dDr[NJ * NB * NQ];
     sr_base_rows_sc(sc, q, c->p, Dr);
     if (dg) sr_base_rows_partials_sc(sc, q, c->p, dDr);
-    if (!c->planner_exact) { /* eq. (9): row 3 of D_bm */
-        for (int i = 0; i < NJ; ++i) g[i] = Dr[2 * NQ + NB + i];
-        if (dg)
-            for (int j = 0; j < NJ; ++j)
-                for (int i = 0; i < NJ; ++i) dg[j][i] = dDr[j * NB * NQ + 2 * NQ + NB + i];
-        return;
-    }
     /* G = D_b^-1 D_bm, g = row 3 of G; dG/dth = D_b^-1 (dD_bm - dD_b G) */
     double Lb[NB * NB], G[NB][NJ];
     base_block_factor(Dr, Lb);
