@@ -47,7 +47,11 @@ def per_call(fn, calls: int, repeat: int) -> float:
 
 
 def rk4_python(f, x0, h, n):
-    """The classical RK4 loop every Python-driven peer uses (same as spacerobot.integrate)."""
+    """Classical RK4 (the tableau of spacerobot.integrate) written out lean.
+
+    Deliberately not ``integrate.rk4_step``: its generic tableau loop costs
+    more per step, which would slow the peers and flatter our ratios.
+    """
     x = x0.copy()
     for _ in range(n):
         k1 = f(x)

@@ -46,9 +46,6 @@ cdef extern from "engine.h" nogil:
     void sr_planned_ee_speed(const double *p, long n, const double *q_b, long q_b_stride,
                              const double *q_md, const double *qd_md, double *speed)
 
-VECTOR_FIELDS = ("dz_k", "dz_plus", "dz_minus", "xi", "alpha", "beta", "mu1", "mu2", "delta_hat0", "k_ctrl")
-SCALAR_FIELDS = ("gamma1", "gamma2", "r1", "r2", "epsilon", "boundary_layer", "edot_floor", "h", "rate_limit")
-
 
 cdef class Workspace:
     """Preallocated recording buffers for runs of up to ``n_steps`` steps (Model/Data split)."""

@@ -18,10 +18,11 @@ Without ``[cases]`` the file describes one case named ``default``.  A
 from __future__ import annotations
 
 import difflib
+import hashlib
 import math
 import sys
 import tomllib
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, fields, replace
 from pathlib import Path
 
 from .controller import NFTSMGains
@@ -191,6 +192,8 @@ class RunConfig:
 
     source: str
     cases: tuple
+    sha256: str | None = None
+    """SHA-256 of the file's bytes (set by :func:`load`)."""
 
 
 def _suggest(name: str, valid) -> str:
@@ -320,7 +323,8 @@ def load(path) -> RunConfig:
     """
     path = Path(path)
     try:
-        text = path.read_bytes().decode("utf-8")
+        raw = path.read_bytes()
+        text = raw.decode("utf-8")
     except FileNotFoundError:
         raise ConfigError(f"{path}: no such file") from None
     except (OSError, UnicodeDecodeError) as exc:
@@ -330,7 +334,7 @@ def load(path) -> RunConfig:
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{path}: invalid TOML: {exc}") from None
     try:
-        return parse(data, str(path))
+        return replace(parse(data, str(path)), sha256=hashlib.sha256(raw).hexdigest())
     except ConfigError as exc:
         raise ConfigError(f"{path}: {exc}") from None
 
@@ -342,7 +346,7 @@ def _toml_value(v) -> str:
     if isinstance(v, str):
         return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
     if isinstance(v, float):
-        return repr(v) if math.isfinite(v) else ("inf" if v > 0 else "-inf") if not math.isnan(v) else "nan"
+        return repr(v)  # round-trips; 'inf', '-inf', 'nan' are TOML too
     if isinstance(v, int):
         return str(v)
     if isinstance(v, (list, tuple)):

@@ -119,9 +119,7 @@ class Robot:
         tau = check_vector(tau, self.n_joints, "tau")
         D, h = np.empty(self.n_q * self.n_q), np.empty(self.n_q)
         _kernels.mass_bias(q, qd, self.p, D, h)
-        rhs = -h
-        rhs[N_BASE:] += tau
-        return cho_solve(cho_factor(D.reshape(self.n_q, self.n_q), check_finite=False), rhs, check_finite=False)
+        return accelerations(D.reshape(self.n_q, self.n_q), h, tau)
 
     def reduced_dynamics(self, q, qd) -> tuple[np.ndarray, np.ndarray]:
         """Joint-space dynamics with the base eliminated (paper.md §6 item 1, §8.4).
@@ -178,6 +176,24 @@ class Robot:
         r = np.empty(2 * len(_kernels.POINT_NAMES))
         _kernels.points(self._q(q), self.p, r)
         return {name: r[2 * i : 2 * i + 2].copy() for i, name in enumerate(_kernels.POINT_NAMES)}
+
+
+def accelerations(D: np.ndarray, h: np.ndarray, tau: np.ndarray) -> np.ndarray:
+    """Solve ``D qdd = [0; tau] - h`` (eq. (5)) by Cholesky factorization of D.
+
+    Parameters
+    ----------
+    D : ndarray, shape (6, 6)
+    h : ndarray, shape (6,)
+    tau : ndarray, shape (3,), [N m]
+
+    Returns
+    -------
+    ndarray, shape (6,)
+    """
+    rhs = -h
+    rhs[N_BASE:] += tau
+    return cho_solve(cho_factor(D, check_finite=False), rhs, check_finite=False)
 
 
 def reduce_to_joints(D: np.ndarray, h: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -32,7 +32,7 @@ static inline void increment_cos_sin(double d, double *c, double *s)
     *s = d * (1.0 + d2 * (S3 + d2 * (S5 + d2 * (S7 + d2 * S9))));
 }
 
-/* sc of th_k = q[NB + k - 1 ... ] for angles k = first..NA-1 from libm. */
+/* sc slots of angles k = first..NA-1 from libm, th[k - first] being angle k. */
 static inline void angles_cos_sin(const double *th, int first, double sc[SR_NSC])
 {
     for (int k = first; k < SR_NA; ++k) {

@@ -19,7 +19,7 @@ from .controller import NFTSMController
 from .deadzone import DeadZone
 from .dynamics import Robot
 from .planner import RNSPlanner
-from .sim import DEFAULT_RATE_LIMIT, SimResult
+from .sim import DEFAULT_RATE_LIMIT, SimResult, describe_divergence
 
 Workspace = _engine.Workspace
 
@@ -94,15 +94,7 @@ def simulate_compiled(
     if progress is not None:
         progress(rows - 1)
     diverged = status != 0
-    bad_info = {}
-    if diverged:
-        n = robot.n_q
-        bad_info = (
-            {"non_finite": [int(i) for i in np.flatnonzero(~np.isfinite(bad))]}
-            if not np.all(np.isfinite(bad))
-            else {"rate_above_limit": float(np.abs(bad[n:]).max())}
-        )
-        bad_info["state"] = [float(v) for v in bad]
+    bad_info = describe_divergence(bad, rate_limit, robot.n_q) if diverged else {}
     m = rows
     return SimResult(
         t=np.arange(m) * h,

@@ -9,6 +9,7 @@ import numpy as np
 from .config import CaseConfig
 from .controller import NFTSMController
 from .dynamics import Robot
+from .engine import simulate_compiled
 from .metrics import summarize
 from .planner import RNSPlanner
 from .sim import SimResult, simulate
@@ -63,8 +64,6 @@ def run_case(case: CaseConfig, progress: Callable[[int], None] | None = None, wa
     robot, deadzone, planner, controller = build(case)
     args = (robot, deadzone, planner, controller, case.initial.q, case.initial.qd, case.sim.h, case.sim.n_steps)
     if case.sim.engine == "compiled":
-        from .engine import simulate_compiled
-
         result = simulate_compiled(*args, rate_limit=case.sim.rate_limit, progress=progress)
     else:
         result = simulate(*args, rate_limit=case.sim.rate_limit, progress=progress)

@@ -12,7 +12,6 @@ Exit status: 0 all cases ok; 2 bad input (config, file, output directory);
 from __future__ import annotations
 
 import argparse
-import hashlib
 import json
 import os
 import shutil
@@ -42,7 +41,7 @@ def _git_commit() -> str | None:
     return out.stdout.strip() or None
 
 
-def provenance(config_path: Path) -> dict:
+def provenance(config_path: Path, config_sha256: str | None) -> dict:
     """Package version, git commit (if known), kernel hashes and the config's hash."""
     from . import __version__, _kernels
 
@@ -52,7 +51,7 @@ def provenance(config_path: Path) -> dict:
         "kernels_sha256": _kernels.KERNELS_SHA256,
         "derive_inputs_sha256": _kernels.INPUTS_SHA256,
         "config_file": str(config_path),
-        "config_sha256": hashlib.sha256(config_path.read_bytes()).hexdigest(),
+        "config_sha256": config_sha256,
     }
 
 
@@ -116,7 +115,7 @@ def execute(config_path: Path, out: Path, quiet: bool = False) -> int:
     from .experiment import TIMESERIES_COLUMNS, run_case, timeseries_table
 
     cfg = cfgmod.load(config_path)
-    prov = provenance(config_path)
+    prov = provenance(config_path, cfg.sha256)
     tmp = _prepare_output(out)
     status = EXIT_OK
     try:

@@ -18,11 +18,10 @@ from dataclasses import dataclass, field
 from typing import Callable
 
 import numpy as np
-from scipy.linalg import cho_factor, cho_solve
 
 from . import _kernels
 from .deadzone import DeadZone
-from .dynamics import N_BASE, Robot
+from .dynamics import N_BASE, Robot, accelerations
 from .integrate import rk4_step
 from .protocols import Controller, Planner
 
@@ -88,15 +87,13 @@ def plant_rhs(robot: Robot) -> Callable:
     def f(t, x, tau):
         q, qd = x[:n], x[n:]
         _kernels.mass_bias(np.ascontiguousarray(q), np.ascontiguousarray(qd), robot.p, D, hv)
-        rhs = -hv
-        rhs[N_BASE:] += tau
-        qdd = cho_solve(cho_factor(D.reshape(n, n), check_finite=False), rhs, check_finite=False)
-        return np.concatenate([qd, qdd])
+        return np.concatenate([qd, accelerations(D.reshape(n, n), hv, tau)])
 
     return f
 
 
-def _divergence(x: np.ndarray, rate_limit: float, n: int) -> dict:
+def describe_divergence(x: np.ndarray, rate_limit: float, n: int) -> dict:
+    """What is wrong with state ``x = [q; qd]`` (``n = len(q)``); empty if nothing."""
     bad = {}
     if not np.all(np.isfinite(x)):
         bad["non_finite"] = [int(i) for i in np.flatnonzero(~np.isfinite(x))]
@@ -172,7 +169,7 @@ def simulate(
         if k == last:
             break
         x_next = rk4_step(lambda tt, xx: f(tt, xx, tau), t, x, h)
-        bad = _divergence(x_next, rate_limit, n)
+        bad = describe_divergence(x_next, rate_limit, n)
         if bad:
             status, t_bad, last = "diverged", t + h, k
             break
