@@ -1,0 +1,197 @@
+"""Output directories that never lose a user's files.
+
+The rule (README "The main job", ``--help``), checked before anything runs:
+
+- DIR does not exist: it is created atomically.
+- DIR is a previous spacerobot output -- it holds the marker file
+  :data:`MARKER`, which only spacerobot writes, and nothing besides the files
+  that marker lists -- it is replaced atomically.
+- DIR is anything else (holds other files, is the config's own folder or a
+  parent of it, is the working directory, the home directory or ``/``): the
+  run is refused with :class:`OutputError` and nothing is touched.  An empty
+  directory that is none of the protected ones is used as if new.
+
+Results are assembled in a temporary sibling named
+``.<DIR name>.spacerobot-partial-<pid>-<random>`` and renamed into place.  A
+SIGKILL can leave such a sibling behind; the next run into the same DIR
+removes the stale ones (those whose process is gone).
+"""
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import tempfile
+import time
+from pathlib import Path
+
+MARKER = ".spacerobot-output"
+"""Name of the marker file in every directory spacerobot writes."""
+
+PARTIAL_TAG = "spacerobot-partial"
+OLD_TAG = "spacerobot-old"
+
+
+class OutputError(Exception):
+    """The output directory cannot be used or written; nothing was touched."""
+
+
+def _is_within(inner: Path, outer: Path) -> bool:
+    """``inner`` equals ``outer`` or lies below it (both resolved)."""
+    return inner == outer or outer in inner.parents
+
+
+def _marker_files(out: Path) -> set[str] | None:
+    """The file names a previous run's marker lists, or ``None`` without a valid marker."""
+    marker = out / MARKER
+    if not marker.is_file() or marker.is_symlink():
+        return None
+    try:
+        data = json.loads(marker.read_text())
+    except (OSError, ValueError):
+        return None
+    files = data.get("files") if isinstance(data, dict) else None
+    if data.get("tool") != "spacerobot" or not isinstance(files, list):
+        return None
+    return {str(f) for f in files}
+
+
+def check_output_dir(out: Path, protect: tuple[Path, ...] = ()) -> None:
+    """Refuse an output directory that spacerobot may not replace.
+
+    Parameters
+    ----------
+    out : Path
+        The requested output directory.
+    protect : tuple of Path
+        Files the run reads (its config, a base config, a URDF): ``out`` may
+        not be their folder or any parent of it.
+
+    Raises
+    ------
+    OutputError
+        One line naming ``out`` and saying why.  Nothing has been touched.
+    """
+    if out.is_symlink():
+        raise OutputError(f"output directory {out} is a symbolic link; name a real directory")
+    if out.exists() and not out.is_dir():
+        raise OutputError(f"output path {out} exists and is not a directory")
+    target = out.resolve()
+    protected = {Path("/").resolve(): "the root directory", Path.home().resolve(): "your home directory",
+                 Path.cwd().resolve(): "the working directory"}
+    for place, what in protected.items():
+        if _is_within(place, target):
+            raise OutputError(f"output directory {out} is {what} or a parent of it; name a new directory for the results")
+    for f in protect:
+        if _is_within(Path(f).resolve().parent, target):
+            raise OutputError(
+                f"output directory {out} holds the input file {f}; name a new directory for the results"
+            )
+    if not out.exists():
+        return
+    try:
+        entries = sorted(p.name for p in out.iterdir())
+    except OSError as exc:
+        raise OutputError(f"cannot read output directory {out}: {exc.strerror or exc}") from None
+    if not entries:
+        return
+    listed = _marker_files(out)
+    if listed is None:
+        raise OutputError(
+            f"output directory {out} exists and was not written by spacerobot (no {MARKER} marker); "
+            "name a new directory, or remove it yourself"
+        )
+    foreign = [e for e in entries if e != MARKER and e not in listed]
+    if foreign:
+        raise OutputError(
+            f"output directory {out} holds {foreign[0]!r}, which spacerobot did not write; "
+            "move it away or name a new directory"
+        )
+
+
+def _pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def remove_stale_siblings(out: Path) -> list[Path]:
+    """Remove temporary siblings of ``out`` left by killed runs; returns what was removed.
+
+    Only directories named by this module (``.<name>.spacerobot-partial-<pid>-*``
+    or ``.<name>.spacerobot-old-<pid>-*``) whose process no longer runs are removed.
+    """
+    removed = []
+    if not out.parent.is_dir():
+        return removed
+    for tag in (PARTIAL_TAG, OLD_TAG):
+        for p in out.parent.glob(f".{out.name}.{tag}-*"):
+            rest = p.name[len(f".{out.name}.{tag}-"):]
+            pid = rest.split("-", 1)[0]
+            if not pid.isdigit() or not p.is_dir() or p.is_symlink():
+                continue
+            if int(pid) != os.getpid() and _pid_alive(int(pid)):
+                continue
+            shutil.rmtree(p, ignore_errors=True)
+            removed.append(p)
+    return removed
+
+
+class OutputDir:
+    """A result directory assembled in a temporary sibling and committed atomically.
+
+    Parameters
+    ----------
+    out : Path
+        Final directory.  :func:`check_output_dir` must have accepted it.
+
+    Attributes
+    ----------
+    tmp : Path
+        Where to write files until :meth:`commit`.
+
+    Examples
+    --------
+    >>> check_output_dir(out, protect=(config_path,))        # doctest: +SKIP
+    >>> od = OutputDir(out)                                   # doctest: +SKIP
+    >>> try:
+    ...     (od.tmp / "summary.json").write_text("{}")
+    ...     od.commit(provenance)
+    ... finally:
+    ...     od.discard()
+    """
+
+    def __init__(self, out: Path):
+        self.out = Path(out)
+        self.committed = False
+        try:
+            self.out.parent.mkdir(parents=True, exist_ok=True)
+            remove_stale_siblings(self.out)
+            self.tmp = Path(
+                tempfile.mkdtemp(prefix=f".{self.out.name}.{PARTIAL_TAG}-{os.getpid()}-", dir=self.out.parent)
+            )
+        except OSError as exc:
+            raise OutputError(f"cannot write output directory {out}: {exc.strerror or exc}") from None
+
+    def commit(self, provenance: dict) -> None:
+        """Write the marker and atomically put the assembled directory in place of ``out``."""
+        files = sorted(p.name for p in self.tmp.iterdir())
+        marker = {"tool": "spacerobot", "written_at_unix_s": time.time(), "files": files, "provenance": provenance}
+        (self.tmp / MARKER).write_text(json.dumps(marker, indent=2) + "\n")
+        old = None
+        if self.out.exists():
+            old = Path(tempfile.mkdtemp(prefix=f".{self.out.name}.{OLD_TAG}-{os.getpid()}-", dir=self.out.parent))
+            os.rename(self.out, old / self.out.name)
+        os.rename(self.tmp, self.out)
+        self.committed = True
+        if old is not None:
+            shutil.rmtree(old, ignore_errors=True)
+
+    def discard(self) -> None:
+        """Remove the temporary sibling if it was not committed (safe to call twice)."""
+        if not self.committed and self.tmp.exists():
+            shutil.rmtree(self.tmp, ignore_errors=True)
