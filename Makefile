@@ -3,7 +3,7 @@ PYTHON ?= python3
 VENV   ?= .venv
 BIN    := $(VENV)/bin
 
-.PHONY: venv install test derive paper bench clean
+.PHONY: venv install install-run test derive paper bench mutants clean
 
 venv: $(BIN)/python
 $(BIN)/python:
@@ -11,6 +11,10 @@ $(BIN)/python:
 	$(BIN)/python -m pip install -q --upgrade pip
 
 # Editable install: compiles the Cython/C extensions in place.
+# install-run: the package alone (what `make paper` needs); install: plus the test oracles.
+install-run: venv
+	$(BIN)/python -m pip install -q -e .
+
 install: venv
 	$(BIN)/python -m pip install -q -e '.[test]'
 
@@ -22,7 +26,7 @@ derive: venv
 	$(BIN)/python -m pip install -q 'sympy==1.14.0'
 	$(BIN)/python -m derive generated
 
-paper: install
+paper: install-run
 	$(BIN)/python -m spacerobot.run examples/paper.toml --out results/paper
 
 bench: venv

@@ -22,7 +22,6 @@ cdef extern from "engine.h" nogil:
         double delta_hat0[3]
         int adc
         double boundary_layer
-        double edot_floor
         double k_ctrl[3]
         double h
         double rate_limit
@@ -38,8 +37,12 @@ cdef extern from "engine.h" nogil:
         double *delta_hat
         double *momentum
         double *joint_work
+    ctypedef struct sr_fault_t:
+        int channel
+        int index
+        double value
     long sr_run(const sr_case_t *c, const double *q0, const double *qd0, sr_record_t *rec,
-                int *status, double *bad_state)
+                sr_fault_t *fault)
     void sr_plant_run(const double *p, const double *x0, const double *tau, double h, long n_steps,
                       double *x_final)
     double sr_bench_mass_bias(const double *q0, const double *qd, const double *p, long n)
@@ -75,16 +78,16 @@ def run(dict case, const double[::1] q0, const double[::1] qd0, Workspace ws):
     Returns
     -------
     rows : int
-        Number of recorded rows.
-    status : int
-        0 ok, 1 diverged.
-    bad_state : ndarray, shape (12,)
+        Number of recorded rows (all channels finite).
+    fault : tuple or None
+        ``(channel, index, value)`` of the first bad value, at ``t = rows h``;
+        ``channel`` indexes :data:`spacerobot.sim.CHANNELS`.  ``None`` if the
+        run completed.
     """
     cdef sr_case_t c
     cdef sr_record_t rec
-    cdef int status = 0
+    cdef sr_fault_t fault
     cdef long rows
-    cdef double[::1] bad = np.zeros(12)
     cdef double[:, ::1] q = ws.q, qd = ws.qd, q_md = ws.q_md, qd_md = ws.qd_md, qdd_md = ws.qdd_md
     cdef double[:, ::1] u = ws.u, tau = ws.tau, dhat = ws.delta_hat, mom = ws.momentum
     cdef double[::1] work = ws.joint_work
@@ -103,7 +106,7 @@ def run(dict case, const double[::1] q0, const double[::1] qd0, Workspace ws):
     _fill(c.k_ctrl, case["k_ctrl"], 3)
     c.gamma1, c.gamma2 = case["gamma1"], case["gamma2"]
     c.r1, c.r2, c.epsilon = case["r1"], case["r2"], case["epsilon"]
-    c.boundary_layer, c.edot_floor = case["boundary_layer"], case["edot_floor"]
+    c.boundary_layer = case["boundary_layer"]
     c.h, c.rate_limit = case["h"], case["rate_limit"]
     c.planner_exact = 1 if case["planner_exact"] else 0
     c.adc = 1 if case["adc"] else 0
@@ -115,8 +118,10 @@ def run(dict case, const double[::1] q0, const double[::1] qd0, Workspace ws):
     rec.u, rec.tau, rec.delta_hat = &u[0, 0], &tau[0, 0], &dhat[0, 0]
     rec.momentum, rec.joint_work = &mom[0, 0], &work[0]
     with nogil:
-        rows = sr_run(&c, &q0[0], &qd0[0], &rec, &status, &bad[0])
-    return rows, status, np.asarray(bad)
+        rows = sr_run(&c, &q0[0], &qd0[0], &rec, &fault)
+    if fault.channel < 0:
+        return rows, None
+    return rows, (fault.channel, fault.index, fault.value)
 
 
 def planned_ee_speed(const double[::1] p, const double[:, ::1] q, const double[:, ::1] q_md,

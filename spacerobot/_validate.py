@@ -1,7 +1,73 @@
-"""Argument checks shared by the public API: one-line ``ValueError`` naming the argument."""
+"""Argument checks shared by the public API and the config: one-line ``ValueError`` naming the argument.
+
+Every message has the form ``NAME[: or [i]:] what is wrong, got VALUE``, with
+values written as TOML would write them (:func:`show`), so the config layer
+reports exactly the same text behind its ``section.`` prefix.
+"""
 from __future__ import annotations
 
+import math
+import re
+
 import numpy as np
+
+_CONTROL = re.compile(r"[\x00-\x1f\x7f-\x9f\u2028\u2029]")
+SHOW_MAX = 80
+"""Longest echoed value in a message [characters]; longer ones are cut with '...'."""
+
+
+def one_line(text: str) -> str:
+    """``text`` with newlines and other control characters escaped (``\\n``, ``\\x1b``, ...)."""
+    def esc(m):
+        c = m.group(0)
+        return {"\n": "\\n", "\r": "\\r", "\t": "\\t"}.get(c, f"\\x{ord(c):02x}" if ord(c) < 256 else f"\\u{ord(c):04x}")
+
+    return _CONTROL.sub(esc, text)
+
+
+def toml_value(value) -> str:
+    """``value`` written as a TOML value (``true``, ``"text"``, ``1.5``, ``[1.0, 2.0]``, ``{a = 1}``).
+
+    Raises
+    ------
+    TypeError
+        For a value TOML cannot hold (e.g. ``None``).
+    """
+    if isinstance(value, (bool, np.bool_)):
+        return "true" if value else "false"
+    if isinstance(value, str):
+        return '"' + value.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(value, (float, np.floating)):
+        return repr(float(value))  # round-trips; 'inf', '-inf', 'nan' are TOML too
+    if isinstance(value, (int, np.integer)):
+        return str(int(value))
+    if isinstance(value, dict):
+        return "{" + ", ".join(f"{k} = {toml_value(v)}" for k, v in value.items()) + "}"
+    if isinstance(value, (list, tuple, np.ndarray)):
+        return "[" + ", ".join(toml_value(v) for v in value) + "]"
+    raise TypeError(f"cannot write {type(value).__name__} to TOML")
+
+
+def show(value) -> str:
+    """``value`` as TOML would write it (``true``, ``"text"``, ``[1.0, 2.0]``), on one line, at most :data:`SHOW_MAX` chars."""
+    try:
+        text = one_line(toml_value(value))
+    except TypeError:
+        text = one_line(repr(value))
+    return text if len(text) <= SHOW_MAX else text[: SHOW_MAX - 3] + "..."
+
+
+def _as_real_array(value, name: str) -> np.ndarray:
+    if value is None or isinstance(value, (str, bytes, dict)):
+        raise ValueError(f"{name}: must be a real number or numeric vector, got {show(value)}")
+    try:
+        raw = np.asarray(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name}: must be a real number or numeric vector, got {show(value)}") from None
+    if raw.dtype.kind not in "iuf":
+        what = "real (not complex)" if raw.dtype.kind == "c" else "numeric"
+        raise ValueError(f"{name}: must be {what}, got {show(value)}")
+    return np.array(raw, dtype=float)  # a contiguous copy; 0-d stays 0-d
 
 
 def check_vector(value, size: int | None, name: str) -> np.ndarray:
@@ -18,25 +84,60 @@ def check_vector(value, size: int | None, name: str) -> np.ndarray:
     Raises
     ------
     ValueError
-        If the value is not numeric, not 1-D, has the wrong length, or holds
-        NaN or Inf.
+        If the value is ``None``, a string, boolean, complex or otherwise not
+        real numbers, not 1-D, has the wrong length, or holds NaN or Inf.
     """
-    try:
-        arr = np.ascontiguousarray(value, dtype=float)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a numeric vector, got {value!r}") from None
+    arr = _as_real_array(value, name)
     if arr.ndim != 1 or (size is not None and arr.shape[0] != size) or arr.size == 0:
         want = f"shape ({size},)" if size is not None else "a non-empty 1-D vector"
-        raise ValueError(f"{name} must have {want}, got shape {arr.shape}")
-    if not np.all(np.isfinite(arr)):
-        raise ValueError(f"{name} must be finite, got {arr.tolist()}")
-    return arr
-
-
-def check_positive_vector(value, size: int | None, name: str) -> np.ndarray:
-    """Like :func:`check_vector`, and every entry must be > 0."""
-    arr = check_vector(value, size, name)
-    bad = np.flatnonzero(arr <= 0)
+        raise ValueError(f"{name}: must have {want}, got shape {arr.shape}")
+    bad = np.flatnonzero(~np.isfinite(arr))
     if bad.size:
-        raise ValueError(f"{name} must be > 0, got {name}[{bad[0]}] = {arr[bad[0]]}")
+        raise ValueError(f"{name}[{bad[0]}]: must be finite, got {show(arr[bad[0]])}")
     return arr
+
+
+def check_positive_vector(value, size: int | None, name: str, allow_zero: bool = False) -> np.ndarray:
+    """Like :func:`check_vector`, and every entry must be > 0 (>= 0 with ``allow_zero``)."""
+    arr = check_vector(value, size, name)
+    bad = np.flatnonzero(arr < 0 if allow_zero else arr <= 0)
+    if bad.size:
+        raise ValueError(f"{name}[{bad[0]}]: must be {'>=' if allow_zero else '>'} 0, got {show(arr[bad[0]])}")
+    return arr
+
+
+def check_scalar(value, name: str, low: float | None = None, high: float | None = None,
+                 low_open: bool = True, high_open: bool = True) -> float:
+    """Return ``value`` as a finite float inside the given bounds.
+
+    Parameters
+    ----------
+    value : float
+    name : str
+    low, high : float, optional
+        Bounds; ``None`` for none.
+    low_open, high_open : bool
+        Exclude the bound itself (``>`` / ``<``) when true.
+
+    Raises
+    ------
+    ValueError
+        ``name: must be ..., got VALUE``.
+    """
+    arr = _as_real_array(value, name)
+    if arr.ndim != 0:
+        raise ValueError(f"{name}: must be a single number, got {show(value)}")
+    v = float(arr)
+    if not math.isfinite(v):
+        raise ValueError(f"{name}: must be finite, got {show(v)}")
+    lo_ok = low is None or (v > low if low_open else v >= low)
+    hi_ok = high is None or (v < high if high_open else v <= high)
+    if not (lo_ok and hi_ok):
+        parts = []
+        if low is not None:
+            parts.append(f"{show(float(low))} {'<' if low_open else '<='} {name}")
+        if high is not None:
+            parts.append(f"{'<' if high_open else '<='} {show(float(high))}")
+        cond = " ".join(parts) if low is not None else f"{name} {parts[0]}"
+        raise ValueError(f"{name}: must satisfy {cond}, got {show(v)}")
+    return v

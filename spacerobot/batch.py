@@ -20,6 +20,8 @@ from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from typing import Sequence
 
+import numpy as np
+
 from .config import CaseConfig
 from .experiment import run_case
 from .sim import SimResult
@@ -54,14 +56,30 @@ def run_batch(
     list of BatchResult
         In the order of ``cases``.
 
+    Raises
+    ------
+    TypeError
+        ``threads`` is not an integer, or an item of ``cases`` is not a
+        :class:`~spacerobot.config.CaseConfig` (the message names its index).
+
     Notes
     -----
     Cases whose ``sim.engine`` is ``"python"`` also work but hold the GIL,
     so they do not run in parallel.
     """
-    threads = (os.cpu_count() or 1) if threads is None else int(threads)
+    if threads is None:
+        threads = os.cpu_count() or 1
+    elif isinstance(threads, bool) or not isinstance(threads, (int, np.integer)):
+        raise TypeError(f"threads: must be an integer, got {type(threads).__name__} {threads!r}")
+    threads = int(threads)
     if threads < 1:
-        raise ValueError(f"threads must be >= 1, got {threads}")
+        raise ValueError(f"threads: must be >= 1, got {threads}")
+    cases = list(cases) if not isinstance(cases, CaseConfig) else None
+    if cases is None:
+        raise TypeError("cases: must be a sequence of CaseConfig, got a single CaseConfig")
+    for i, c in enumerate(cases):
+        if not isinstance(c, CaseConfig):
+            raise TypeError(f"cases[{i}]: must be a CaseConfig, got {type(c).__name__}")
     def one(case: CaseConfig) -> BatchResult:
         # the plan check is reported in summary["plan_accel_within_limit"] instead of a warning
         run = run_case(case, warn=False)

@@ -20,11 +20,13 @@ from __future__ import annotations
 import difflib
 import hashlib
 import math
+import re
 import sys
 import tomllib
 from dataclasses import dataclass, fields, replace
 from pathlib import Path
 
+from ._validate import check_scalar, check_vector, show, toml_value
 from .controller import NFTSMGains
 from .deadzone import DeadZone
 from .params import RobotParams
@@ -32,6 +34,12 @@ from .planner import DEFAULT_ACCEL_LIMIT_DEG_S2, PLANNER_MODES
 from .sim import DEFAULT_RATE_LIMIT
 
 ENGINES = ("python", "compiled")
+CASE_NAME_MAX = 64
+"""Longest case name [characters] (it becomes part of file names)."""
+BYTES_PER_ROW = 8 * (35 + 36 + 40)
+"""Peak memory per recorded step of one case [bytes]: the engine's recording
+buffers (35 doubles), the :class:`~spacerobot.sim.SimResult` copy (36) and the
+CSV table (40).  The CLI holds one case at a time."""
 
 
 class ConfigError(ValueError):
@@ -46,6 +54,12 @@ class PlannerConfig:
     xi: tuple = (0.03, 0.02, 0.02)
     accel_limit_deg_s2: float = DEFAULT_ACCEL_LIMIT_DEG_S2
 
+    def __post_init__(self):
+        if self.mode not in PLANNER_MODES:
+            raise ValueError(f"mode: must be one of {', '.join(PLANNER_MODES)}, got {show(self.mode)}")
+        object.__setattr__(self, "xi", tuple(float(v) for v in check_vector(self.xi, None, "xi")))
+        object.__setattr__(self, "accel_limit_deg_s2", check_scalar(self.accel_limit_deg_s2, "accel_limit_deg_s2", 0.0))
+
 
 @dataclass(frozen=True)
 class InitialConfig:
@@ -53,6 +67,12 @@ class InitialConfig:
 
     q: tuple = (0.0, 0.0, -math.pi / 6, 0.8, 1.7, -2.65)
     qd: tuple = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+
+    def __post_init__(self):
+        q = check_vector(self.q, None, "q")
+        qd = check_vector(self.qd, q.size, "qd")
+        object.__setattr__(self, "q", tuple(float(v) for v in q))
+        object.__setattr__(self, "qd", tuple(float(v) for v in qd))
 
 
 @dataclass(frozen=True)
@@ -63,6 +83,23 @@ class SimConfig:
     T: float = 66.0
     rate_limit: float = DEFAULT_RATE_LIMIT
     engine: str = "compiled"
+    max_memory_gib: float = 2.0
+
+    def __post_init__(self):
+        for name in ("h", "T", "rate_limit", "max_memory_gib"):
+            object.__setattr__(self, name, check_scalar(getattr(self, name), name, 0.0))
+        if self.engine not in ENGINES:
+            raise ValueError(f"engine: must be one of {', '.join(ENGINES)}, got {show(self.engine)}{_suggest(self.engine, ENGINES)}")
+        steps = self.T / self.h
+        if not steps < 2**62 or abs(steps - round(steps)) > 1e-9 * max(1.0, steps) or round(steps) < 1:
+            raise ValueError(f"T: T/h = {show(self.T)}/{show(self.h)} = {steps:.6g} is not a whole number of steps")
+        need = (self.n_steps + 1) * BYTES_PER_ROW
+        if need > self.max_memory_gib * 2**30:
+            raise ValueError(
+                f"T: {show(self.T)} s at h = {show(self.h)} s is {self.n_steps} steps, about {_size(need)} of time "
+                f"series in memory, above sim.max_memory_gib = {show(self.max_memory_gib)}; "
+                "shorten T, raise h, or raise sim.max_memory_gib"
+            )
 
     @property
     def n_steps(self) -> int:
@@ -77,6 +114,11 @@ class OutputConfig:
     timeseries: bool = True
     figures: bool = True
 
+    def __post_init__(self):
+        for name in ("timeseries", "figures"):
+            if not isinstance(getattr(self, name), bool):
+                raise ValueError(f"{name}: must be true or false, got {show(getattr(self, name))}")
+
 
 @dataclass(frozen=True)
 class Key:
@@ -87,8 +129,6 @@ class Key:
     kind : {"float", "bool", "str", "vector"}
     size : int, optional
         Vector length.
-    check : {"positive", "nonnegative", None}
-        Elementwise range check done here; the domain classes check the rest.
     unit : str
     doc : str
     """
@@ -97,7 +137,6 @@ class Key:
     doc: str
     unit: str = "-"
     size: int | None = None
-    check: str | None = None
     choices: tuple = ()
 
 
@@ -124,25 +163,24 @@ SCHEMA: dict[str, tuple[type, dict[str, Key]]] = {
         {
             "mode": Key("str", "'paper' (row 3 of D_bm, eq. 9) or 'exact' (row 3 of D_b^-1 D_bm)", choices=PLANNER_MODES),
             "xi": Key("vector", "constant null-space parameter xi0, eq. (14)", "rad/s", 3),
-            "accel_limit_deg_s2": Key("float", "(qdd_m)_in per joint for the vector-norm check, eq. (15)", "deg/s^2", check="positive"),
+            "accel_limit_deg_s2": Key("float", "(qdd_m)_in per joint for the vector-norm check, eq. (15)", "deg/s^2"),
         },
     ),
     "controller": (
         NFTSMGains,
         {
             "adc": Key("bool", "adaptive dead-zone compensator on"),
-            "alpha": Key("vector", "surface weights alpha_i, eq. (23)", "-", 3, "positive"),
-            "beta": Key("vector", "surface weights beta_i, eq. (23)", "-", 3, "positive"),
-            "gamma1": Key("float", "exponent p/q on e; gamma1 > gamma2", check="positive"),
-            "gamma2": Key("float", "exponent m/n on edot; 1 < gamma2 < 2", check="positive"),
-            "mu1": Key("vector", "reaching-law coefficient of |s|^r1, eq. (30)", "rad/s^2", 3, "positive"),
-            "mu2": Key("vector", "reaching-law coefficient of |s|^r2, eq. (30)", "rad/s^2", 3, "positive"),
-            "r1": Key("float", "reaching-law power r1 > 1", check="positive"),
-            "r2": Key("float", "reaching-law power 0 < r2 < 1", check="positive"),
-            "epsilon": Key("float", "ADC adaptation rate, eq. (33)", check="positive"),
-            "delta_hat0": Key("vector", "initial dead-zone bound estimate", "N m", 3, "nonnegative"),
-            "boundary_layer": Key("float", "phi: sgn(sigma) -> sat(sigma/phi) when > 0; 0 is the paper's sgn", check="nonnegative"),
-            "edot_floor": Key("float", "floor on |edot_i| inside Gamma, keeps sigma finite at edot = 0", "rad/s", check="nonnegative"),
+            "alpha": Key("vector", "surface weights alpha_i, eq. (23)", "-", 3),
+            "beta": Key("vector", "surface weights beta_i, eq. (23)", "-", 3),
+            "gamma1": Key("float", "exponent p/q on e; gamma1 > gamma2"),
+            "gamma2": Key("float", "exponent m/n on edot; 1 < gamma2 < 2"),
+            "mu1": Key("vector", "reaching-law coefficient of |s|^r1, eq. (30)", "rad/s^2", 3),
+            "mu2": Key("vector", "reaching-law coefficient of |s|^r2, eq. (30)", "rad/s^2", 3),
+            "r1": Key("float", "reaching-law power r1 > 1"),
+            "r2": Key("float", "reaching-law power 0 < r2 < 1"),
+            "epsilon": Key("float", "ADC adaptation rate, eq. (33)"),
+            "delta_hat0": Key("vector", "initial dead-zone bound estimate", "N m", 3),
+            "boundary_layer": Key("float", "phi >= 0: sgn(sigma) -> sat(sigma/phi) when > 0; 0 is the paper's sgn. In the unit of sigma = D*^-1 Gamma s; abs(sigma) is about 1e-4 in the paper case, so layers of 1e-5..1e-3 trade accuracy for less chattering", "as sigma"),
         },
     ),
     "initial": (
@@ -155,10 +193,11 @@ SCHEMA: dict[str, tuple[type, dict[str, Key]]] = {
     "sim": (
         SimConfig,
         {
-            "h": Key("float", "fixed RK4 step, also the controller period", "s", check="positive"),
-            "T": Key("float", "simulated time; T/h must be a whole number", "s", check="positive"),
-            "rate_limit": Key("float", "|qd| above this counts as divergence", "m/s, rad/s", check="positive"),
+            "h": Key("float", "fixed RK4 step, also the controller period", "s"),
+            "T": Key("float", "simulated time; T/h must be a whole number", "s"),
+            "rate_limit": Key("float", "|qd| above this counts as divergence", "m/s, rad/s"),
             "engine": Key("str", "'python' reference loop or 'compiled' engine", choices=ENGINES),
+            "max_memory_gib": Key("float", "refuse a case whose time series would need more memory than this (the CLI holds one case at a time)", "GiB"),
         },
     ),
     "output": (
@@ -201,45 +240,48 @@ def _suggest(name: str, valid) -> str:
     return f" (did you mean '{close[0]}'?)" if close else ""
 
 
+def _size(n_bytes: float) -> str:
+    for unit, scale in (("TiB", 2**40), ("GiB", 2**30), ("MiB", 2**20)):
+        if n_bytes >= scale:
+            return f"{n_bytes / scale:.3g} {unit}"
+    return f"{n_bytes / 2**10:.3g} KiB"
+
+
 def _coerce(path: str, key: Key, value):
-    """Type- and range-check one TOML value; returns the Python value."""
+    """Type- and shape-check one TOML value; returns the Python value.
+
+    Ranges are checked by the domain classes (``NFTSMGains``, ``DeadZone``,
+    ...), so the Python API and the config give the same messages.
+    """
     def is_num(v):
         return isinstance(v, (int, float)) and not isinstance(v, bool)
 
     if key.kind == "bool":
         if not isinstance(value, bool):
-            raise ConfigError(f"{path}: expected true or false, got {value!r}")
+            raise ConfigError(f"{path}: expected true or false, got {show(value)}")
         return value
     if key.kind == "str":
         if not isinstance(value, str):
-            raise ConfigError(f"{path}: expected a string, got {value!r}")
+            raise ConfigError(f"{path}: expected a string, got {show(value)}")
         if key.choices and value not in key.choices:
-            raise ConfigError(f"{path}: must be one of {', '.join(key.choices)}, got {value!r}{_suggest(value, key.choices)}")
+            raise ConfigError(
+                f"{path}: must be one of {', '.join(key.choices)}, got {show(value)}{_suggest(value, key.choices)}"
+            )
         return value
     if key.kind == "float":
         if not is_num(value):
-            raise ConfigError(f"{path}: expected a number, got {value!r}")
-        values = [float(value)]
-    else:
-        if not isinstance(value, list) or not all(is_num(v) for v in value):
-            raise ConfigError(f"{path}: expected a list of {key.size} numbers, got {value!r}")
-        if len(value) != key.size:
-            raise ConfigError(f"{path}: expected {key.size} values, got {len(value)}")
-        values = [float(v) for v in value]
-    for i, v in enumerate(values):
-        where = path if key.kind == "float" else f"{path}[{i}]"
-        if not math.isfinite(v):
-            raise ConfigError(f"{where}: must be finite, got {v}")
-        if key.check == "positive" and not v > 0:
-            raise ConfigError(f"{where}: must be > 0, got {v}")
-        if key.check == "nonnegative" and not v >= 0:
-            raise ConfigError(f"{where}: must be >= 0, got {v}")
-    return values[0] if key.kind == "float" else tuple(values)
+            raise ConfigError(f"{path}: expected a number, got {show(value)}")
+        return float(value)
+    if not isinstance(value, list) or not all(is_num(v) for v in value):
+        raise ConfigError(f"{path}: expected a list of {key.size} numbers, got {show(value)}")
+    if len(value) != key.size:
+        raise ConfigError(f"{path}: expected {key.size} values, got {len(value)}")
+    return tuple(float(v) for v in value)
 
 
 def _section(prefix: str, name: str, table) -> dict:
     if not isinstance(table, dict):
-        raise ConfigError(f"{prefix}{name}: expected a table, got {table!r}")
+        raise ConfigError(f"{prefix}{name}: expected a table, got {show(table)}")
     keys = SCHEMA[name][1]
     out = {}
     for k, v in table.items():
@@ -249,27 +291,33 @@ def _section(prefix: str, name: str, table) -> dict:
     return out
 
 
-def _build(name: str, sections: dict[str, dict], where: str) -> CaseConfig:
-    """Construct and cross-check the domain objects of one case."""
+_FIELD = re.compile(r"^([A-Za-z_][A-Za-z0-9_]*)")
+
+
+def _build(name: str, sections: dict[str, dict], overridden: dict[str, set]) -> CaseConfig:
+    """Construct the domain objects of one case (they check every range).
+
+    ``overridden[sec]`` holds the keys the case itself sets; an error about
+    any other key comes from the top-level sections and is not prefixed with
+    the case name.
+    """
     built = {}
     for sec, (cls, _) in SCHEMA.items():
         try:
             built[sec] = cls(**sections.get(sec, {}))
         except ValueError as exc:
-            raise ConfigError(f"{where}{sec}: {exc}") from None
-    g, s = built["controller"], built["sim"]
-    if not 1 < g.gamma2 < 2:
-        raise ConfigError(f"{where}controller.gamma2: must satisfy 1 < gamma2 < 2, got {g.gamma2}")
-    if not g.gamma1 > g.gamma2:
-        raise ConfigError(f"{where}controller.gamma1: must exceed gamma2 = {g.gamma2}, got {g.gamma1}")
-    if not g.r1 > 1:
-        raise ConfigError(f"{where}controller.r1: must be > 1, got {g.r1}")
-    if not 0 < g.r2 < 1:
-        raise ConfigError(f"{where}controller.r2: must satisfy 0 < r2 < 1, got {g.r2}")
-    steps = s.T / s.h
-    if abs(steps - round(steps)) > 1e-9 * max(1.0, steps) or round(steps) < 1:
-        raise ConfigError(f"{where}sim.T: T/h = {s.T}/{s.h} = {steps:.6g} is not a whole number of steps")
+            msg = str(exc)
+            field = _FIELD.match(msg)
+            own = field is not None and field.group(1) in overridden.get(sec, ())
+            raise ConfigError(f"{f'cases.{name}.' if own else ''}{sec}.{msg}") from None
     return CaseConfig(name=name, **built)
+
+
+def _check_case_name(name: str) -> None:
+    if len(name) > CASE_NAME_MAX:
+        raise ConfigError(f"cases.{show(name)}: case names have at most {CASE_NAME_MAX} characters, got {len(name)}")
+    if not name or not name.replace("_", "").replace("-", "").isalnum() or not name.isascii():
+        raise ConfigError(f"cases.{show(name)}: case names may hold only ASCII letters, digits, '_' and '-'")
 
 
 def parse(data: dict, source: str = "<config>") -> RunConfig:
@@ -285,30 +333,35 @@ def parse(data: dict, source: str = "<config>") -> RunConfig:
     Raises
     ------
     ConfigError
+        One line naming the key: ``section.key: ...`` for a top-level value,
+        ``cases.NAME.section.key: ...`` for a case's own override.  Every
+        case name is checked before any case is built.
     """
     valid = list(SCHEMA) + ["cases", *IGNORED_SECTIONS]
     base = {}
     for name, table in data.items():
         if name not in valid:
-            raise ConfigError(f"{name}: unknown section{_suggest(name, valid)}")
+            raise ConfigError(f"{show(name)[1:-1]}: unknown section{_suggest(name, valid)}")
         if name in SCHEMA:
             base[name] = _section("", name, table)
     cases_table = data.get("cases", {"default": {}})
     if not isinstance(cases_table, dict) or not cases_table:
         raise ConfigError("cases: expected one or more [cases.NAME] tables")
+    for case_name, overrides in cases_table.items():
+        _check_case_name(case_name)
+        if not isinstance(overrides, dict):
+            raise ConfigError(f"cases.{case_name}: expected a table, got {show(overrides)}")
     cases = []
     for case_name, overrides in cases_table.items():
-        if not isinstance(overrides, dict):
-            raise ConfigError(f"cases.{case_name}: expected a table, got {overrides!r}")
-        if not case_name.replace("_", "").replace("-", "").isalnum():
-            raise ConfigError(f"cases.{case_name}: case names may hold only letters, digits, '_' and '-'")
         merged = {sec: dict(v) for sec, v in base.items()}
+        overridden = {}
         for sec, table in overrides.items():
             if sec not in SCHEMA:
-                raise ConfigError(f"cases.{case_name}.{sec}: unknown section{_suggest(sec, SCHEMA)}")
-            merged.setdefault(sec, {}).update(_section(f"cases.{case_name}.", sec, table))
-        where = f"cases.{case_name}: " if "cases" in data else ""
-        cases.append(_build(case_name, merged, where))
+                raise ConfigError(f"cases.{case_name}.{show(sec)[1:-1]}: unknown section{_suggest(sec, SCHEMA)}")
+            values = _section(f"cases.{case_name}.", sec, table)
+            merged.setdefault(sec, {}).update(values)
+            overridden[sec] = set(values)
+        cases.append(_build(case_name, merged, overridden))
     return RunConfig(source=source, cases=tuple(cases))
 
 
@@ -340,20 +393,6 @@ def load(path) -> RunConfig:
 
 
 # ----------------------------------------------------------------- writing
-def _toml_value(v) -> str:
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, str):
-        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
-    if isinstance(v, float):
-        return repr(v)  # round-trips; 'inf', '-inf', 'nan' are TOML too
-    if isinstance(v, int):
-        return str(v)
-    if isinstance(v, (list, tuple)):
-        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
-    raise TypeError(f"cannot write {type(v).__name__} to TOML")
-
-
 def case_tables(case: CaseConfig) -> dict[str, dict]:
     """Every key of a case, defaults filled in, as plain TOML-ready values."""
     out = {}
@@ -367,11 +406,11 @@ def dump_resolved(cfg: RunConfig, provenance: dict) -> str:
     """``config.resolved.toml``: each case fully resolved; re-running it gives the same run."""
     lines = ["# Resolved configuration written by python -m spacerobot.run; every default filled in.", ""]
     lines.append("[provenance]")
-    lines += [f"{k} = {_toml_value(v)}" for k, v in provenance.items() if v is not None]
+    lines += [f"{k} = {toml_value(v)}" for k, v in provenance.items() if v is not None]
     for case in cfg.cases:
         for sec, table in case_tables(case).items():
             lines += ["", f"[cases.{case.name}.{sec}]"]
-            lines += [f"{k} = {_toml_value(v)}" for k, v in table.items()]
+            lines += [f"{k} = {toml_value(v)}" for k, v in table.items()]
     return "\n".join(lines) + "\n"
 
 
@@ -391,7 +430,7 @@ def reference_markdown() -> str:
         for k, key in keys.items():
             kind = f"{key.size} numbers" if key.kind == "vector" else key.kind
             default = defaults[k]
-            shown = "l_i/2" if default is None else _toml_value(default)
+            shown = "l_i/2" if default is None else toml_value(default)
             lines.append(f"| `{k}` | {kind} | {key.unit} | `{shown}` | {key.doc} |")
         lines.append("")
     return "\n".join(lines)

@@ -20,12 +20,13 @@ import numpy as np
 from scipy.linalg import cho_factor, cho_solve
 
 from . import _kernels
+from ._validate import check_positive_vector, check_scalar
 from .dynamics import Robot, reduce_to_joints
 from .protocols import Reference
 
 
 def sig(x: np.ndarray, a: float) -> np.ndarray:
-    """``|x|^a sgn(x)`` elementwise."""
+    """``|x|^a sgn(x)`` elementwise (NaN stays NaN)."""
     return np.abs(x) ** a * np.sign(x)
 
 
@@ -51,10 +52,20 @@ class NFTSMGains:
     adc : bool
         Adaptive dead-zone compensator on (u2 applied, delta_hat adapted).
     boundary_layer : float, >= 0
-        ``phi``: ``sgn(sigma)`` becomes ``sat(sigma / phi)`` when > 0.
-    edot_floor : float, >= 0
-        Floor on ``|ed_i|`` inside ``Gamma`` only; keeps ``sigma`` finite at
-        ``ed = 0`` where ``|ed|^(g2 - 1)`` is singular (paper.md §6 item 2).
+        ``phi``, in the unit of ``sigma = D*^-1 Gamma s``: ``sgn(sigma)``
+        becomes ``sat(sigma / phi)`` when > 0.  ``|sigma|`` is about 1e-4
+        in the paper case, so a layer of that order smooths the switching.
+
+    Raises
+    ------
+    ValueError
+        At construction, naming the field, for any value out of range
+        (the config reports the same message behind ``controller.``).
+
+    Notes
+    -----
+    ``Gamma = beta^-1 g2 |ed|^(g2 - 1)`` needs no floor: ``g2 - 1 > 0``, so
+    ``Gamma -> 0`` as ``ed -> 0`` and ``sigma`` stays finite (issue #7 §5).
     """
 
     alpha: tuple = (2.0, 2.0, 2.0)
@@ -69,7 +80,31 @@ class NFTSMGains:
     delta_hat0: tuple = (50.0, 50.0, 20.0)
     adc: bool = True
     boundary_layer: float = 0.0
-    edot_floor: float = 1e-9
+
+    def __post_init__(self):
+        vectors = {}
+        for name in ("alpha", "beta", "mu1", "mu2"):
+            vectors[name] = check_positive_vector(getattr(self, name), None, name)
+        vectors["delta_hat0"] = check_positive_vector(self.delta_hat0, None, "delta_hat0", allow_zero=True)
+        n = vectors["alpha"].size
+        for name, v in vectors.items():
+            if v.size != n:
+                raise ValueError(f"{name}: must have {n} values like alpha, got {v.size}")
+            object.__setattr__(self, name, tuple(float(x) for x in v))
+        gamma2 = check_scalar(self.gamma2, "gamma2", 1.0, 2.0)
+        gamma1 = check_scalar(self.gamma1, "gamma1", gamma2)
+        scalars = {
+            "gamma1": gamma1,
+            "gamma2": gamma2,
+            "r1": check_scalar(self.r1, "r1", 1.0),
+            "r2": check_scalar(self.r2, "r2", 0.0, 1.0),
+            "epsilon": check_scalar(self.epsilon, "epsilon", 0.0),
+            "boundary_layer": check_scalar(self.boundary_layer, "boundary_layer", 0.0, low_open=False),
+        }
+        for name, v in scalars.items():
+            object.__setattr__(self, name, v)
+        if not isinstance(self.adc, (bool, np.bool_)):
+            raise ValueError(f"adc: must be true or false, got {self.adc!r}")
 
 
 class NFTSMController:
@@ -116,7 +151,7 @@ class NFTSMController:
         # beta g2^-1 sig(ed)^(2-g2) (1 + alpha^-1 g1 |e|^(g1-1)): the N^-1 F term without singularity
         cancel = self._beta / g.gamma2 * sig(ed, 2.0 - g.gamma2) * (1.0 + g.gamma1 / self._alpha * ae ** (g.gamma1 - 1.0))
         u1 = h_star + D_star @ (ref.qdd_md - cancel - R)
-        Gamma = g.gamma2 / self._beta * np.maximum(aed, g.edot_floor) ** (g.gamma2 - 1.0)
+        Gamma = g.gamma2 / self._beta * aed ** (g.gamma2 - 1.0)  # eq. (28); 0 at ed = 0 since g2 > 1
         sigma = cho_solve(cho_factor(D_star, check_finite=False), Gamma * s, check_finite=False)
         if g.adc:
             switch = np.clip(sigma / g.boundary_layer, -1.0, 1.0) if g.boundary_layer > 0 else np.sign(sigma)

@@ -5,7 +5,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._validate import check_positive_vector, check_vector
+from ._validate import check_positive_vector, check_vector, show
 
 
 @dataclass(frozen=True)
@@ -32,7 +32,7 @@ class DeadZone:
         d_minus = check_vector(self.d_minus, k.size, "d_minus")
         bad = np.flatnonzero(d_minus >= 0)
         if bad.size:
-            raise ValueError(f"d_minus must be < 0, got d_minus[{bad[0]}] = {d_minus[bad[0]]}")
+            raise ValueError(f"d_minus[{bad[0]}]: must be < 0, got {show(d_minus[bad[0]])}")
         for name, v in (("k", k), ("d_plus", d_plus), ("d_minus", d_minus)):
             object.__setattr__(self, name, tuple(float(x) for x in v))
 
@@ -47,9 +47,11 @@ class DeadZone:
         Returns
         -------
         ndarray, shape (3,), [N m]
+            A NaN entry of ``u`` gives NaN (never a silent zero torque).
         """
         k, dp, dm = (np.asarray(a) for a in (self.k, self.d_plus, self.d_minus))
-        return np.where(u > dp, k * (u - dp), np.where(u < dm, k * (u - dm), 0.0))
+        u = np.asarray(u, dtype=float)
+        return np.where(u > dp, k * (u - dp), np.where(u < dm, k * (u - dm), np.where(np.isnan(u), u, 0.0)))
 
     def disturbance(self, u: np.ndarray) -> np.ndarray:
         """``delta(u)`` in ``tau = k u + delta(u)``, eqs. (3)-(4)."""

@@ -8,7 +8,11 @@
 #define NJ SR_NJ
 #define NB 3 /* base coordinates x0, y0, th0 */
 
-static inline double sgn(double x) { return (double)((x > 0) - (x < 0)); }
+/* sgn(x) in {-1, 0, 1}; NaN stays NaN, so a broken state is never hidden as zero. */
+static inline double sgn(double x) { return isnan(x) ? x : (double)((x > 0) - (x < 0)); }
+
+/* max(a, b) that propagates NaN (fmax would drop it). */
+static inline double max_nan(double a, double b) { return (a > b || isnan(a)) ? a : b; }
 
 /* ----------------------------------------------------------- trigonometry
  * Kernels take sc = [cos th0, sin th0, ..., cos th3, sin th3].  sc is computed
@@ -230,15 +234,15 @@ static void controller(const sr_case_t *c, const double D[NQ * NQ], const double
         /* one pow per base: |e|^(g1-1) gives sig(e)^g1 = e |e|^(g1-1); |ed|^(g2-1) gives
          * sig(ed)^g2 = ed |ed|^(g2-1) and sig(ed)^(2-g2) = ed / |ed|^(g2-1) (both 0 at ed = 0) */
         double pe = pow(ae, c->gamma1 - 1.0);
-        double ped = aed > 0.0 ? pow(aed, c->gamma2 - 1.0) : 0.0;
-        double sig_ed_g2 = ed[i] * ped, sig_ed_2mg2 = aed > 0.0 ? ed[i] / ped : 0.0;
+        double ped = aed == 0.0 ? 0.0 : pow(aed, c->gamma2 - 1.0);
+        double sig_ed_g2 = ed[i] * ped, sig_ed_2mg2 = aed == 0.0 ? 0.0 : ed[i] / ped;
         s[i] = e[i] + e[i] * pe / c->alpha[i] + sig_ed_g2 / c->beta[i]; /* eq. (23) */
         double as = fabs(s[i]);
-        double R = (c->mu1[i] * pow(as, c->r1) + c->mu2[i] * pow(as, c->r2)) * (2.0 + 2.0 * (ae > aed ? ae : aed)) *
+        double R = (c->mu1[i] * pow(as, c->r1) + c->mu2[i] * pow(as, c->r2)) * (2.0 + 2.0 * max_nan(ae, aed)) *
                    sgn(s[i]);                                                                 /* eq. (30) */
         double cancel = c->beta[i] / c->gamma2 * sig_ed_2mg2 * (1.0 + c->gamma1 / c->alpha[i] * pe);
         a[i] = qdd_md[i] - cancel - R;
-        double Gamma = c->gamma2 / c->beta[i] * (aed > c->edot_floor ? ped : pow(c->edot_floor, c->gamma2 - 1.0));
+        double Gamma = c->gamma2 / c->beta[i] * ped; /* eq. (28): -> 0 as ed -> 0 since g2 > 1 */
         gs[i] = Gamma * s[i];
     }
     for (int i = 0; i < NJ; ++i) { /* u1 = h* + D* a */
@@ -267,12 +271,13 @@ static void controller(const sr_case_t *c, const double D[NQ * NQ], const double
     }
 }
 
-/* tau = DZ(u), eq. (2). */
+/* tau = DZ(u), eq. (2); a NaN u gives a NaN tau (never a silent zero). */
 static void deadzone(const sr_case_t *c, const double u[NJ], double tau[NJ])
 {
     for (int i = 0; i < NJ; ++i)
         tau[i] = u[i] > c->dz_plus[i]    ? c->dz_k[i] * (u[i] - c->dz_plus[i])
                  : u[i] < c->dz_minus[i] ? c->dz_k[i] * (u[i] - c->dz_minus[i])
+                 : isnan(u[i])           ? u[i]
                                          : 0.0;
 }
 
@@ -347,8 +352,22 @@ double sr_bench_mass_bias(const double q0[NQ], const double qd[NQ], const double
     return acc;
 }
 
-long sr_run(const sr_case_t *c, const double q0[NQ], const double qd0[NQ], sr_record_t *rec, int *status,
-            double bad_state[2 * NQ])
+/* First bad entry of an n-vector: non-finite, or |v| > limit when limit > 0.
+ * Fills *f (channel, index, value) and returns 1; 0 if all entries are good. */
+static int check_channel(int channel, const double *v, int n, double limit, sr_fault_t *f)
+{
+    for (int i = 0; i < n; ++i) {
+        if (!isfinite(v[i]) || (limit > 0.0 && fabs(v[i]) > limit)) {
+            f->channel = channel;
+            f->index = i;
+            f->value = v[i];
+            return 1;
+        }
+    }
+    return 0;
+}
+
+long sr_run(const sr_case_t *c, const double q0[NQ], const double qd0[NQ], sr_record_t *rec, sr_fault_t *fault)
 {
     const double h = c->h;
     double x[2 * NQ], z_p[NJ], z_c[NJ], z_c_next[NJ];
@@ -356,40 +375,39 @@ long sr_run(const sr_case_t *c, const double q0[NQ], const double qd0[NQ], sr_re
     memcpy(x + NQ, qd0, sizeof(double) * NQ);
     memcpy(z_p, q0 + NB, sizeof(double) * NJ); /* q_md(0) = q_m(0) */
     memcpy(z_c, c->delta_hat0, sizeof(double) * NJ);
-    *status = 0;
+    fault->channel = SR_CH_NONE;
     for (long k = 0; k <= c->n_steps; ++k) {
         double D[NQ * NQ], hv[NQ], u[NJ], tau[NJ];
-        double *qmd = rec->q_md + 3 * k, *qdmd = rec->qd_md + 3 * k, *qddmd = rec->qdd_md + 3 * k;
+        double *qmd = rec->q_md + NJ * k, *qdmd = rec->qd_md + NJ * k, *qddmd = rec->qdd_md + NJ * k;
+        double *mom = rec->momentum + 4 * k;
+        /* divergence (row k is kept only if every channel is good): the state first */
+        if (check_channel(SR_CH_Q, x, NQ, 0.0, fault) || check_channel(SR_CH_QD, x + NQ, NQ, c->rate_limit, fault))
+            return k;
         memcpy(rec->q + NQ * k, x, sizeof(double) * NQ);
         memcpy(rec->qd + NQ * k, x + NQ, sizeof(double) * NQ);
         double sc[SR_NSC], sc_p[SR_NSC] = {1.0, 0.0};
         angles_cos_sin(x + 2, 0, sc);
         sr_mass_bias_sc(sc, x, x + NQ, c->p, D, hv);
-        momentum_energy(D, x, rec->momentum + 4 * k);
+        momentum_energy(D, x, mom);
         memcpy(qmd, z_p, sizeof(double) * NJ);
         angles_cos_sin(z_p, 1, sc_p); /* planner: th0 = 0, th1..th3 = q_md */
         planner_reference(c, z_p, sc_p, qdmd, qddmd);
         controller(c, D, hv, x, x + NQ, qmd, qdmd, qddmd, z_c, u, z_c_next);
         deadzone(c, u, tau);
-        memcpy(rec->u + 3 * k, u, sizeof u);
-        memcpy(rec->tau + 3 * k, tau, sizeof tau);
-        memcpy(rec->delta_hat + 3 * k, z_c, sizeof z_c);
+        memcpy(rec->u + NJ * k, u, sizeof u);
+        memcpy(rec->tau + NJ * k, tau, sizeof tau);
+        memcpy(rec->delta_hat + NJ * k, z_c, sizeof z_c);
+        /* ... then every other recorded channel, in SR_CH_* order */
+        if (check_channel(SR_CH_Q_MD, qmd, NJ, 0.0, fault) || check_channel(SR_CH_QD_MD, qdmd, NJ, 0.0, fault) ||
+            check_channel(SR_CH_QDD_MD, qddmd, NJ, 0.0, fault) || check_channel(SR_CH_U, u, NJ, 0.0, fault) ||
+            check_channel(SR_CH_TAU, tau, NJ, 0.0, fault) || check_channel(SR_CH_DELTA_HAT, z_c, NJ, 0.0, fault) ||
+            check_channel(SR_CH_MOMENTUM, mom, 3, 0.0, fault) || check_channel(SR_CH_ENERGY, mom + 3, 1, 0.0, fault))
+            return k;
         if (k == 0) rec->joint_work[0] = 0.0;
         if (k == c->n_steps) return k + 1;
 
         double xn[2 * NQ];
         plant_rk4_step(c->p, x, sc, tau, h, D, hv, xn);
-
-        /* divergence: non-finite state or an absurd rate */
-        int bad = 0;
-        for (int i = 0; i < 2 * NQ; ++i) {
-            if (!isfinite(xn[i]) || (i >= NQ && fabs(xn[i]) > c->rate_limit)) bad = 1;
-        }
-        if (bad) {
-            memcpy(bad_state, xn, sizeof xn);
-            *status = 1;
-            return k + 1;
-        }
         double w = rec->joint_work[k];
         for (int i = 0; i < NJ; ++i) w += tau[i] * (xn[NB + i] - x[NB + i]);
         rec->joint_work[k + 1] = w;

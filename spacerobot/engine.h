@@ -25,7 +25,7 @@ typedef struct {
     double r1, r2, epsilon;
     double delta_hat0[SR_NJ];
     int adc;
-    double boundary_layer, edot_floor;
+    double boundary_layer;
     double k_ctrl[SR_NJ];            /* slopes the law assumes: u = k^-1(u1+u2) */
     double h;                        /* step [s]                                */
     double rate_limit;               /* divergence threshold on |qd|            */
@@ -41,11 +41,26 @@ typedef struct {
     double *joint_work;              /* 1 per row  */
 } sr_record_t;
 
-/* Run the closed loop from (q0, qd0).  Returns the number of recorded rows
- * (n_steps + 1 unless the run diverged).  *status is 0 (ok) or 1 (diverged);
- * on divergence bad_state[12] holds the offending state at t = rows * h. */
+/* Recorded channels, in the order the divergence check visits them. */
+enum {
+    SR_CH_NONE = -1, SR_CH_Q = 0, SR_CH_QD, SR_CH_Q_MD, SR_CH_QD_MD, SR_CH_QDD_MD,
+    SR_CH_U, SR_CH_TAU, SR_CH_DELTA_HAT, SR_CH_MOMENTUM, SR_CH_ENERGY
+};
+
+/* The first bad value of a run: channel (SR_CH_*, SR_CH_NONE if none), its
+ * index within the channel's row, and the value (non-finite, or |qd| above
+ * rate_limit). */
+typedef struct {
+    int channel;
+    int index;
+    double value;
+} sr_fault_t;
+
+/* Run the closed loop from (q0, qd0).  Returns the number of recorded rows:
+ * n_steps + 1, or on divergence k, the row whose channels first held a bad
+ * value (rows 0..k-1 are all good; fault says what was bad at t = k h). */
 long sr_run(const sr_case_t *c, const double q0[SR_NQ], const double qd0[SR_NQ],
-            sr_record_t *rec, int *status, double bad_state[2 * SR_NQ]);
+            sr_record_t *rec, sr_fault_t *fault);
 
 /* End-effector speed along the plan [m/s] for n samples: joints at q_md with
  * rates qd_md, base pose q_b and base rates -D_b^-1 D_bm qd_md (zero momentum). */

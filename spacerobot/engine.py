@@ -19,7 +19,7 @@ from .controller import NFTSMController
 from .deadzone import DeadZone
 from .dynamics import Robot
 from .planner import RNSPlanner
-from .sim import DEFAULT_RATE_LIMIT, SimResult, describe_divergence
+from .sim import DEFAULT_RATE_LIMIT, SimResult, result_from_records
 
 Workspace = _engine.Workspace
 
@@ -55,7 +55,6 @@ def case_struct(robot: Robot, deadzone: DeadZone, planner: RNSPlanner, controlle
         "delta_hat0": list(g.delta_hat0),
         "adc": bool(g.adc),
         "boundary_layer": g.boundary_layer,
-        "edot_floor": g.edot_floor,
         "k_ctrl": controller.k.tolist(),
         "h": float(h),
         "rate_limit": float(rate_limit),
@@ -89,28 +88,12 @@ def simulate_compiled(
     q0 = np.ascontiguousarray(q0, dtype=float)
     qd0 = np.ascontiguousarray(qd0, dtype=float)
     wall0 = time.perf_counter()
-    rows, status, bad = _engine.run(case, q0, qd0, ws)
+    rows, fault = _engine.run(case, q0, qd0, ws)
     wall = time.perf_counter() - wall0
     if progress is not None:
-        progress(rows - 1)
-    diverged = status != 0
-    bad_info = describe_divergence(bad, rate_limit, robot.n_q) if diverged else {}
-    m = rows
-    return SimResult(
-        t=np.arange(m) * h,
-        q=ws.q[:m].copy(),
-        qd=ws.qd[:m].copy(),
-        q_md=ws.q_md[:m].copy(),
-        qd_md=ws.qd_md[:m].copy(),
-        qdd_md=ws.qdd_md[:m].copy(),
-        u=ws.u[:m].copy(),
-        tau=ws.tau[:m].copy(),
-        delta_hat=ws.delta_hat[:m].copy(),
-        momentum=ws.momentum[:m, :3].copy(),
-        energy=ws.momentum[:m, 3].copy(),
-        joint_work=ws.joint_work[:m].copy(),
-        status="diverged" if diverged else "ok",
-        diverged_at=m * h if diverged else None,
-        diverged_values=bad_info,
-        wall_s=wall,
+        progress(max(rows - 1, 0))
+    return result_from_records(
+        h, rows, fault, rate_limit, wall,
+        q=ws.q, qd=ws.qd, q_md=ws.q_md, qd_md=ws.qd_md, qdd_md=ws.qdd_md, u=ws.u, tau=ws.tau,
+        delta_hat=ws.delta_hat, momentum=ws.momentum[:, :3], energy=ws.momentum[:, 3], joint_work=ws.joint_work,
     )

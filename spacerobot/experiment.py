@@ -69,7 +69,8 @@ def run_case(case: CaseConfig, progress: Callable[[int], None] | None = None, wa
         result = simulate(*args, rate_limit=case.sim.rate_limit, progress=progress)
     summary = summarize(robot, result)
     # vector-norm check of the plan, eq. (15); warns when exceeded
-    summary["plan_accel_within_limit"] = planner.check_accel(np.array(summary["plan_max_joint_accel_deg_s2"]), warn=warn)
+    accel = summary["plan_max_joint_accel_deg_s2"]
+    summary["plan_accel_within_limit"] = None if accel is None else planner.check_accel(np.array(accel), warn=warn)
     return CaseRun(case, robot, result, summary)
 
 

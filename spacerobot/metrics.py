@@ -24,38 +24,84 @@ def planned_ee_speed(robot: Robot, res: SimResult) -> np.ndarray:
     )
 
 
+def _floats(a) -> list:
+    return [float(v) for v in np.atleast_1d(a)]
+
+
+def strict_json(record: dict, notes: dict) -> dict:
+    """``record`` with every non-finite float replaced by ``None`` and a note saying so.
+
+    Parameters
+    ----------
+    record : dict
+        A summary record (nested dicts, lists, floats).
+    notes : dict
+        Key -> reason; a reason is added for each key that held NaN or Inf.
+
+    Returns
+    -------
+    dict
+        Safe for ``json.dumps(..., allow_nan=False)``.
+    """
+    def clean(v, key):
+        if isinstance(v, float) and not np.isfinite(v):
+            notes.setdefault(key, f"not finite ({v!r}); the run produced non-finite numbers")
+            return None
+        if isinstance(v, dict):
+            return {k: clean(x, k if key is None else key) for k, x in v.items()}
+        if isinstance(v, (list, tuple)):
+            return [clean(x, key) for x in v]
+        return v
+
+    return {k: clean(v, k) for k, v in record.items()}
+
+
 def summarize(robot: Robot, res: SimResult) -> dict:
     """The summary record of one case.
 
     Returns
     -------
     dict
-        JSON-ready; vectors are lists, angles in rad unless the key says
-        otherwise.  See README "Outputs" for each key.
+        Strict-JSON ready (no NaN or Inf): vectors are lists, angles in rad
+        unless the key says otherwise.  A metric that cannot be computed is
+        ``None`` and ``notes[key]`` says why.  See README "The main job".
     """
-    e = res.q[:, N_BASE:] - res.q_md
-    after = res.t >= SETTLE_TIME
-    accel = np.degrees(np.abs(res.qdd_md)).max(axis=0)
-    ee = planned_ee_speed(robot, res) * 1e3
-    finite = lambda a: [float(v) for v in a]  # noqa: E731
-    out = {
-        "status": res.status,
-        "steps": int(res.steps),
-        "sim_wall_s": float(res.wall_s),
-        "max_abs_joint_error": finite(np.abs(e).max(axis=0)),
-        "max_abs_joint_error_after_20s": finite(np.abs(e[after]).max(axis=0)) if after.any() else None,
-        "base_attitude_max_deviation": float(np.abs(res.q[:, 2] - res.q[0, 2]).max()),
-        "momentum_max_drift": finite(np.abs(res.momentum - res.momentum[0]).max(axis=0)),
-        "energy_balance_max_residual_J": float(np.abs(res.energy - res.energy[0] - res.joint_work).max()),
-        "plan_final_joints": finite(res.q_md[-1]),
-        "plan_max_joint_accel_deg_s2": finite(accel),
-        "ee_speed_min_max_mm_s": [float(ee.min()), float(ee.max())],
-        "peak_abs_u": finite(np.abs(res.u).max(axis=0)),
-        "peak_abs_tau": finite(np.abs(res.tau).max(axis=0)),
-        "final_delta_hat": finite(res.delta_hat[-1]),
-        "final_time_s": float(res.t[-1]),
-    }
+    notes: dict[str, str] = {}
+    rows = res.t.size
+    out = {"status": res.status, "steps": int(res.steps) if rows else 0, "sim_wall_s": float(res.wall_s)}
+    if rows == 0:
+        for key in ("max_abs_joint_error", "max_abs_joint_error_after_20s", "base_attitude_max_deviation",
+                    "momentum_max_drift", "energy_balance_max_residual_J", "plan_final_joints",
+                    "plan_max_joint_accel_deg_s2", "ee_speed_min_max_mm_s", "peak_abs_u", "peak_abs_tau",
+                    "final_delta_hat", "final_time_s"):
+            out[key] = None
+            notes[key] = "no step was recorded: the initial state already held a bad value"
+    else:
+        e = res.q[:, N_BASE:] - res.q_md
+        after = res.t >= SETTLE_TIME
+        ee = planned_ee_speed(robot, res) * 1e3
+        out.update({
+            "max_abs_joint_error": _floats(np.abs(e).max(axis=0)),
+            "max_abs_joint_error_after_20s": _floats(np.abs(e[after]).max(axis=0)) if after.any() else None,
+            "base_attitude_max_deviation": float(np.abs(res.q[:, 2] - res.q[0, 2]).max()),
+            "momentum_max_drift": _floats(np.abs(res.momentum - res.momentum[0]).max(axis=0)),
+            "energy_balance_max_residual_J": float(np.abs(res.energy - res.energy[0] - res.joint_work).max()),
+            "plan_final_joints": _floats(res.q_md[-1]),
+            "plan_max_joint_accel_deg_s2": _floats(np.degrees(np.abs(res.qdd_md)).max(axis=0)),
+            "ee_speed_min_max_mm_s": [float(ee.min()), float(ee.max())],
+            "peak_abs_u": _floats(np.abs(res.u).max(axis=0)),
+            "peak_abs_tau": _floats(np.abs(res.tau).max(axis=0)),
+            "final_delta_hat": _floats(res.delta_hat[-1]),
+            "final_time_s": float(res.t[-1]),
+        })
+        if not after.any():
+            notes["max_abs_joint_error_after_20s"] = (
+                f"the run ends at {res.t[-1]:.6g} s, before the window starting at {SETTLE_TIME:g} s"
+            )
     if res.status != "ok":
         out["diverged_at_s"] = res.diverged_at
         out["diverged_values"] = res.diverged_values
+    out = strict_json(out, notes)
+    if notes:
+        out["notes"] = notes
     return out

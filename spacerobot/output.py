@@ -21,6 +21,7 @@ from __future__ import annotations
 import json
 import os
 import shutil
+import signal
 import tempfile
 import time
 from pathlib import Path
@@ -174,6 +175,9 @@ class OutputDir:
             self.tmp = Path(
                 tempfile.mkdtemp(prefix=f".{self.out.name}.{PARTIAL_TAG}-{os.getpid()}-", dir=self.out.parent)
             )
+            umask = os.umask(0)
+            os.umask(umask)
+            os.chmod(self.tmp, 0o777 & ~umask)  # mkdtemp's 0700 would hide the results from the user's group
         except OSError as exc:
             raise OutputError(f"cannot write output directory {out}: {exc.strerror or exc}") from None
 
@@ -183,11 +187,16 @@ class OutputDir:
         marker = {"tool": "spacerobot", "written_at_unix_s": time.time(), "files": files, "provenance": provenance}
         (self.tmp / MARKER).write_text(json.dumps(marker, indent=2) + "\n")
         old = None
-        if self.out.exists():
-            old = Path(tempfile.mkdtemp(prefix=f".{self.out.name}.{OLD_TAG}-{os.getpid()}-", dir=self.out.parent))
-            os.rename(self.out, old / self.out.name)
-        os.rename(self.tmp, self.out)
-        self.committed = True
+        # the swap runs with SIGINT/SIGTERM held back, so an interruption never leaves DIR missing
+        held = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM})
+        try:
+            if self.out.exists():
+                old = Path(tempfile.mkdtemp(prefix=f".{self.out.name}.{OLD_TAG}-{os.getpid()}-", dir=self.out.parent))
+                os.rename(self.out, old / self.out.name)
+            os.rename(self.tmp, self.out)
+            self.committed = True
+        finally:
+            signal.pthread_sigmask(signal.SIG_SETMASK, held)
         if old is not None:
             shutil.rmtree(old, ignore_errors=True)
 

@@ -1,33 +1,49 @@
 """``python -m spacerobot.run CONFIG [--out DIR] [--quiet]``: the main job.
 
 Runs every case of CONFIG and writes into DIR (default ``results/<config
-stem>``): ``summary.json``, ``timeseries_<case>.csv``, the figures and
-``config.resolved.toml``.  Output is assembled in a temporary directory beside
-DIR and renamed into place at the end, so DIR is never left half written.
+stem>``): ``summary.json``, ``timeseries_<case>.csv``, the figures,
+``config.resolved.toml`` and the marker ``.spacerobot-output``.
 
-Exit status: 0 all cases ok; 2 bad input (config, file, output directory);
-3 a case diverged (its results are still written, ``status = "diverged"``);
-1 an unexpected internal error.  Errors are one line on stderr.
+Output rule (:mod:`spacerobot.output`), checked before anything is simulated:
+a new DIR is created; a DIR that a previous run wrote (it holds the marker and
+only the files the marker lists) is replaced; any other DIR -- one holding
+other files, the config's own folder or a parent of it, ``.``, ``~``, ``/`` --
+is refused and left untouched.  Results are assembled in a temporary sibling
+``.<DIR>.spacerobot-partial-*`` and renamed into place, so DIR is never left
+half written.
+
+Exit status: 0 all cases ok; 2 bad input (config, file, output directory:
+one line ``error: ...``, nothing written); 3 a case diverged (its results are
+still written, ``status = "diverged"``); 130 / 143 interrupted by SIGINT /
+SIGTERM (nothing written); 1 an unexpected internal error.  Errors are one
+line on stderr, never a traceback.
 """
 from __future__ import annotations
 
 import argparse
 import json
-import os
-import shutil
+import signal
 import subprocess
 import sys
-import tempfile
 import warnings
 from pathlib import Path
 
 import numpy as np
 
+from ._validate import one_line
+from .output import OutputDir, OutputError, check_output_dir
+
 EXIT_OK, EXIT_INTERNAL, EXIT_USAGE, EXIT_DIVERGED = 0, 1, 2, 3
+EXIT_SIGINT, EXIT_SIGTERM = 130, 143
 
 
-class OutputError(Exception):
-    """The output directory cannot be prepared or written."""
+class Interrupted(Exception):
+    """SIGINT or SIGTERM arrived; ``code`` is the exit status (130 or 143)."""
+
+    def __init__(self, code: int, written: Path | None = None):
+        super().__init__(code)
+        self.code = code
+        self.written = written
 
 
 def _git_commit() -> str | None:
@@ -55,30 +71,14 @@ def provenance(config_path: Path, config_sha256: str | None) -> dict:
     }
 
 
-def _prepare_output(out: Path) -> Path:
-    """Create a temporary sibling of ``out`` to assemble results in."""
-    if out.exists() and not out.is_dir():
-        raise OutputError(f"output path {out} exists and is not a directory")
-    try:
-        out.parent.mkdir(parents=True, exist_ok=True)
-        return Path(tempfile.mkdtemp(prefix=f".{out.name}.tmp-", dir=out.parent))
-    except OSError as exc:
-        raise OutputError(f"cannot write output directory {out}: {exc.strerror or exc}") from None
-
-
-def _commit_output(tmp: Path, out: Path) -> None:
-    """Atomically replace ``out`` by ``tmp`` (old contents removed only after the swap)."""
-    old = None
-    if out.exists():
-        old = Path(tempfile.mkdtemp(prefix=f".{out.name}.old-", dir=out.parent))
-        os.rename(out, old / out.name)
-    os.rename(tmp, out)
-    if old is not None:
-        shutil.rmtree(old, ignore_errors=True)
-
-
 def _write_json(path: Path, data) -> None:
-    path.write_text(json.dumps(data, indent=2, allow_nan=True) + "\n")
+    """Strict JSON: a NaN or Inf left in ``data`` is a bug, and raises ``ValueError``."""
+    path.write_text(json.dumps(data, indent=2, allow_nan=False) + "\n")
+
+
+def _fmt_max(values) -> str:
+    vals = [v for v in (values or []) if v is not None]
+    return f"{max(vals):.3g}" if vals else "n/a"
 
 
 def _progress_bar(total: int, desc: str, quiet: bool):
@@ -109,16 +109,20 @@ def execute(config_path: Path, out: Path, quiet: bool = False) -> int:
     ------
     ConfigError, OutputError
         Bad input; nothing has been written.
+    Interrupted
+        From a KeyboardInterrupt; the temporary directory has been removed.
     """
     from . import config as cfgmod
     from . import plots
     from .experiment import TIMESERIES_COLUMNS, run_case, timeseries_table
 
     cfg = cfgmod.load(config_path)
+    check_output_dir(out, protect=(config_path,))
     prov = provenance(config_path, cfg.sha256)
-    tmp = _prepare_output(out)
+    od = OutputDir(out)
     status = EXIT_OK
     try:
+        tmp = od.tmp
         summary = {"provenance": prov, "cases": {}}
         for case in cfg.cases:
             update, close = _progress_bar(case.sim.n_steps, case.name, quiet)
@@ -129,7 +133,7 @@ def execute(config_path: Path, out: Path, quiet: bool = False) -> int:
             finally:
                 close()
             for w in caught:
-                print(f"warning: case {case.name}: {w.message}", file=sys.stderr)
+                print(one_line(f"warning: case {case.name}: {w.message}"), file=sys.stderr)
             summary["cases"][case.name] = run.summary
             if case.output.timeseries:
                 np.savetxt(
@@ -140,59 +144,79 @@ def execute(config_path: Path, out: Path, quiet: bool = False) -> int:
                     comments="",
                     fmt="%.17g",
                 )
-            if case.output.figures:
+            if case.output.figures and run.result.t.size > 1:
                 plots.case_figures(run.robot, run.result, case.name, tmp)
             if run.result.status != "ok":
                 status = EXIT_DIVERGED
                 print(
                     f"error: case {case.name} diverged at t = {run.result.diverged_at:.4g} s: "
-                    f"{json.dumps({k: v for k, v in run.result.diverged_values.items() if k != 'state'})}",
+                    f"{json.dumps(run.result.diverged_values)}",
                     file=sys.stderr,
                 )
             elif not quiet:
                 s = run.summary
                 print(
                     f"{case.name}: ok, {s['steps']} steps in {s['sim_wall_s']:.2f} s; max |e| after 20 s = "
-                    f"{np.array(s['max_abs_joint_error_after_20s'] or [np.nan]).max():.3g} rad; "
+                    f"{_fmt_max(s['max_abs_joint_error_after_20s'])} rad; "
                     f"base attitude dev = {s['base_attitude_max_deviation']:.3g} rad",
                     file=sys.stderr,
                 )
         _write_json(tmp / "summary.json", summary)
         (tmp / "config.resolved.toml").write_text(cfgmod.dump_resolved(cfg, prov))
-        _commit_output(tmp, out)
+        od.commit(prov)
     except OSError as exc:
         raise OutputError(f"cannot write output directory {out}: {exc.strerror or exc}") from None
+    except KeyboardInterrupt:
+        raise Interrupted(EXIT_SIGINT, out if od.committed else None) from None
+    except Interrupted as exc:
+        raise Interrupted(exc.code, out if od.committed else None) from None
     finally:
-        if tmp.exists():
-            shutil.rmtree(tmp, ignore_errors=True)
+        od.discard()
     if not quiet:
         print(f"results written to {out}", file=sys.stderr)
     return status
 
 
+def _raise_sigterm(signum, frame):
+    raise Interrupted(EXIT_SIGTERM)
+
+
 def main(argv: list[str] | None = None) -> int:
     """CLI entry point; returns the exit status (see module docstring)."""
     parser = argparse.ArgumentParser(
-        prog="python -m spacerobot.run", description="Run the cases of a spacerobot TOML config."
+        prog="python -m spacerobot.run",
+        description="Run the cases of a spacerobot TOML config.",
+        epilog=(
+            "Output rule: DIR must be new, empty, or a previous spacerobot output (it holds the "
+            ".spacerobot-output marker and nothing else); anything else -- a folder with other files, "
+            "the config's own folder or a parent, '.', '~', '/' -- is refused with exit 2 and left "
+            "untouched. Exit status: 0 ok, 2 bad input, 3 a case diverged, 130/143 interrupted, 1 internal error."
+        ),
     )
     parser.add_argument("config", type=Path, help="TOML config (see docs/config.md)")
     parser.add_argument("--out", type=Path, default=None, help="output directory (default results/<config stem>)")
     parser.add_argument("--quiet", action="store_true", help="no progress bar or summary lines")
     args = parser.parse_args(argv)
     out = args.out if args.out is not None else Path("results") / args.config.stem
+    previous = signal.signal(signal.SIGTERM, _raise_sigterm)
     try:
         from .config import ConfigError
 
         return execute(args.config, out, args.quiet)
     except (ConfigError, OutputError) as exc:
-        print(f"error: {exc}", file=sys.stderr)
+        print(one_line(f"error: {exc}"), file=sys.stderr)
         return EXIT_USAGE
-    except KeyboardInterrupt:
-        print("error: interrupted; nothing written", file=sys.stderr)
-        return 130
+    except (KeyboardInterrupt, Interrupted) as exc:
+        code = exc.code if isinstance(exc, Interrupted) else EXIT_SIGINT
+        written = exc.written if isinstance(exc, Interrupted) else None
+        tail = f"results were already written to {written}" if written else "nothing written"
+        print(f"error: interrupted; {tail}", file=sys.stderr)
+        return code
     except Exception as exc:  # noqa: BLE001 - the CLI never shows a traceback
-        print(f"error: internal error: {type(exc).__name__}: {exc}", file=sys.stderr)
+        print(one_line(f"error: internal error: {type(exc).__name__}: {exc}"), file=sys.stderr)
         return EXIT_INTERNAL
+    finally:
+        signal.signal(signal.SIGTERM, previous)
 
 
 if __name__ == "__main__":

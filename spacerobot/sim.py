@@ -92,16 +92,85 @@ def plant_rhs(robot: Robot) -> Callable:
     return f
 
 
-def describe_divergence(x: np.ndarray, rate_limit: float, n: int) -> dict:
-    """What is wrong with state ``x = [q; qd]`` (``n = len(q)``); empty if nothing."""
-    bad = {}
-    if not np.all(np.isfinite(x)):
-        bad["non_finite"] = [int(i) for i in np.flatnonzero(~np.isfinite(x))]
-    elif np.abs(x[n:]).max() > rate_limit:
-        bad["rate_above_limit"] = float(np.abs(x[n:]).max())
-    if bad:
-        bad["state"] = [float(v) for v in x]
-    return bad
+CHANNELS = ("q", "qd", "q_md", "qd_md", "qdd_md", "u", "tau", "delta_hat", "momentum", "energy")
+"""Recorded channels, in the order the divergence check visits them each step
+(the compiled engine's ``SR_CH_*`` order)."""
+
+
+def _json_number(v: float):
+    return float(v) if np.isfinite(v) else repr(float(v))
+
+
+def describe_fault(channel: int, index: int, value: float, t: float, rate_limit: float) -> dict:
+    """The ``diverged_values`` record of the first bad value of a run (strict-JSON ready).
+
+    Parameters
+    ----------
+    channel : int
+        Index into :data:`CHANNELS`.
+    index : int
+        Entry within the channel's row.
+    value : float
+        The offending value (non-finite, or a rate above ``rate_limit``).
+    t : float
+        Time of the sample [s].
+    rate_limit : float
+        The divergence threshold on ``|qd|``.
+    """
+    reason = "non-finite" if not np.isfinite(value) else f"|value| above sim.rate_limit = {rate_limit!r}"
+    return {"channel": CHANNELS[channel], "index": int(index), "value": _json_number(value), "reason": reason,
+            "t_s": float(t)}
+
+
+def first_fault(values: dict, rate_limit: float):
+    """``(channel, index, value)`` of the first bad entry of one step's channels, or ``None``.
+
+    Parameters
+    ----------
+    values : dict
+        Channel name -> array; visited in :data:`CHANNELS` order.  ``qd`` is
+        also bad above ``rate_limit``.
+    rate_limit : float
+    """
+    for c, name in enumerate(CHANNELS):
+        if name not in values:
+            continue
+        v = np.atleast_1d(np.asarray(values[name], dtype=float))
+        bad = ~np.isfinite(v)
+        if name == "qd":
+            bad |= np.abs(v) > rate_limit
+        if bad.any():
+            i = int(np.flatnonzero(bad)[0])
+            return c, i, float(v[i])
+    return None
+
+
+def result_from_records(h: float, rows: int, fault, rate_limit: float, wall_s: float, **channels) -> SimResult:
+    """A :class:`SimResult` holding copies of the first ``rows`` recorded rows.
+
+    Parameters
+    ----------
+    h : float
+        Step [s].
+    rows : int
+        Good rows recorded.
+    fault : tuple or None
+        ``(channel, index, value)`` of the first bad value, found at ``t = rows h``.
+    rate_limit : float
+    wall_s : float
+        Wall time of the loop [s].
+    **channels : ndarray
+        ``q, qd, q_md, qd_md, qdd_md, u, tau, delta_hat, momentum, energy,
+        joint_work``, each with at least ``rows`` rows.
+    """
+    return SimResult(
+        t=np.arange(rows) * h,
+        **{name: np.array(v[:rows]) for name, v in channels.items()},
+        status="diverged" if fault else "ok",
+        diverged_at=rows * h if fault else None,
+        diverged_values=describe_fault(*fault, rows * h, rate_limit) if fault else {},
+        wall_s=wall_s,
+    )
 
 
 def simulate(
@@ -154,42 +223,41 @@ def simulate(
     x = np.concatenate([np.asarray(q0, float), np.asarray(qd0, float)])
     z_p = planner.initial_state(x[N_BASE:n])
     z_c = controller.initial_state()
-    status, t_bad, bad = "ok", None, {}
+    fault, m = None, rows
     wall0 = time.perf_counter()
-    last = rows - 1
-    for k in range(rows):
-        t = k * h
-        x_rec[k] = x
-        _kernels.momentum_energy(x[:n], x[n:], robot.p, mom[k])
-        ref = planner.reference(t, z_p)
-        u, z_c_next = controller(t, x[:n], x[n:], ref, z_c, h)
-        tau = deadzone(u)
-        rec["q_md"][k], rec["qd_md"][k], rec["qdd_md"][k] = ref.q_md, ref.qd_md, ref.qdd_md
-        rec["u"][k], rec["tau"][k], rec["delta_hat"][k, : min(3, z_c.size)] = u, tau, z_c[:3]
-        if k == last:
-            break
-        x_next = rk4_step(lambda tt, xx: f(tt, xx, tau), t, x, h)
-        bad = describe_divergence(x_next, rate_limit, n)
-        if bad:
-            status, t_bad, last = "diverged", t + h, k
-            break
-        work[k + 1] = work[k] + tau @ (x_next[N_BASE:n] - x[N_BASE:n])
-        z_p = rk4_step(planner.derivative, t, z_p, h)
-        x, z_c = x_next, z_c_next
-        if progress is not None and (k + 1) % 100 == 0:
-            progress(k + 1)
+    with np.errstate(all="ignore"):  # overflow and NaN are caught below and reported as divergence
+        for k in range(rows):
+            t = k * h
+            # divergence (row k is kept only if every channel is good): the state first
+            fault = first_fault({"q": x[:n], "qd": x[n:]}, rate_limit)
+            if fault:
+                m = k
+                break
+            x_rec[k] = x
+            _kernels.momentum_energy(x[:n], x[n:], robot.p, mom[k])
+            ref = planner.reference(t, z_p)
+            u, z_c_next = controller(t, x[:n], x[n:], ref, z_c, h)
+            tau = deadzone(u)
+            rec["q_md"][k], rec["qd_md"][k], rec["qdd_md"][k] = ref.q_md, ref.qd_md, ref.qdd_md
+            rec["u"][k], rec["tau"][k], rec["delta_hat"][k, : min(3, z_c.size)] = u, tau, z_c[:3]
+            fault = first_fault(
+                {"q_md": ref.q_md, "qd_md": ref.qd_md, "qdd_md": ref.qdd_md, "u": u, "tau": tau,
+                 "delta_hat": z_c[:3], "momentum": mom[k, :3], "energy": mom[k, 3]},
+                rate_limit,
+            )
+            if fault:
+                m = k
+                break
+            if k == rows - 1:
+                break
+            x_next = rk4_step(lambda tt, xx: f(tt, xx, tau), t, x, h)
+            work[k + 1] = work[k] + tau @ (x_next[N_BASE:n] - x[N_BASE:n])
+            z_p = rk4_step(planner.derivative, t, z_p, h)
+            x, z_c = x_next, z_c_next
+            if progress is not None and (k + 1) % 100 == 0:
+                progress(k + 1)
     wall = time.perf_counter() - wall0
-    m = last + 1
-    return SimResult(
-        t=np.arange(m) * h,
-        q=x_rec[:m, :n].copy(),
-        qd=x_rec[:m, n:].copy(),
-        **{name: v[:m].copy() for name, v in rec.items()},
-        momentum=mom[:m, :3].copy(),
-        energy=mom[:m, 3].copy(),
-        joint_work=work[:m].copy(),
-        status=status,
-        diverged_at=t_bad,
-        diverged_values=bad,
-        wall_s=wall,
+    return result_from_records(
+        h, m, fault, rate_limit, wall,
+        q=x_rec[:, :n], qd=x_rec[:, n:], **rec, momentum=mom[:, :3], energy=mom[:, 3], joint_work=work,
     )

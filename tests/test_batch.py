@@ -32,5 +32,5 @@ def test_batch_equals_serial_in_any_order_and_thread_count(cases):
 
 
 def test_bad_thread_count(cases):
-    with pytest.raises(ValueError, match="threads must be >= 1"):
+    with pytest.raises(ValueError, match="threads: must be >= 1"):
         run_batch(cases, threads=0)

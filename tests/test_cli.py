@@ -76,34 +76,55 @@ def test_resolved_config_reproduces_the_run(tmp_path, capsys):
     assert (tmp_path / "r1" / "timeseries_a.csv").read_bytes() == (tmp_path / "r2" / "timeseries_a.csv").read_bytes()
 
 
-def test_rerun_replaces_output_atomically(tmp_path, capsys):
-    cfg = write(tmp_path, SHORT)
+def test_rerun_replaces_a_previous_output_atomically(tmp_path, capsys):
+    cfg = write(tmp_path, SHORT + "\n[cases.a]\n[cases.b]\n")
     out = tmp_path / "out"
-    out.mkdir()
-    (out / "stale.txt").write_text("old")
     assert run_cli(capsys, cfg, "--out", out, "--quiet")[0] == 0
-    assert not (out / "stale.txt").exists() and (out / "summary.json").exists()
+    assert (out / "timeseries_b.csv").exists() and (out / ".spacerobot-output").exists()
+    cfg.write_text(SHORT + "\n[cases.a]\n")
+    assert run_cli(capsys, cfg, "--out", out, "--quiet")[0] == 0
+    assert not (out / "timeseries_b.csv").exists() and (out / "timeseries_a.csv").exists()
+    marker = json.loads((out / ".spacerobot-output").read_text())
+    assert marker["tool"] == "spacerobot" and "summary.json" in marker["files"]
+    assert marker["provenance"]["config_sha256"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["cfg.toml", "out"]
 
 
 BAD = [
-    ("[robot]\nmases = [1, 2, 3, 4]\n", r"robot\.mases: unknown key \(did you mean 'masses'\?\)"),
-    ("[planer]\nmode = 'exact'\n", r"planer: unknown section \(did you mean 'planner'\?\)"),
-    ("[sim]\nh = '0.01'\n", r"sim\.h: expected a number, got '0\.01'"),
-    ("[controller]\nadc = 1\n", r"controller\.adc: expected true or false"),
-    ("[initial]\nq = [0, 0, 0]\n", r"initial\.q: expected 6 values, got 3"),
-    ("[robot]\nmasses = [1430, -35, 22.5, 21.9]\n", r"robot: masses must be > 0, got masses\[1\] = -35\.0"),
-    ("[robot]\ninertias = [7090, 0.42, 0, 0.63]\n", r"robot: inertias must be > 0"),
-    ("[robot]\nlengths = [0.5, 0.0, 0.86, 0.64]\n", r"robot: lengths must be > 0"),
-    ("[robot]\ncom_offsets = [0.1, 0.9, 0.3]\n", r"robot: com_offsets: b2 = 0\.9 lies outside the link"),
-    ("[sim]\nh = 0.0\n", r"sim\.h: must be > 0, got 0\.0"),
-    ("[sim]\nh = 0.03\nT = 1.0\n", r"sim\.T: T/h = 1\.0/0\.03 = 33\.3333 is not a whole number of steps"),
-    ("[deadzone]\nd_plus = [35, 0, 15]\n", r"deadzone: d_plus must be > 0"),
-    ("[deadzone]\nk = [1, -1, 1]\n", r"deadzone: k must be > 0"),
-    ("[planner]\nmode = 'exakt'\n", r"planner\.mode: must be one of paper, exact, got 'exakt' \(did you mean 'exact'\?\)"),
-    ("[controller]\ngamma2 = 2.5\n", r"controller\.gamma2: must satisfy 1 < gamma2 < 2"),
-    ("[cases.x.controller]\nalpah = [1, 1, 1]\n", r"cases\.x\.controller\.alpah: unknown key \(did you mean 'alpha'\?\)"),
-    ("[sim]\nh = 0.01\nT = [66]\n", r"sim\.T: expected a number"),
+    ("[robot]\nmases = [1, 2, 3, 4]\n", r"^robot\.mases: unknown key \(did you mean 'masses'\?\)$"),
+    ("[planer]\nmode = 'exact'\n", r"^planer: unknown section \(did you mean 'planner'\?\)$"),
+    ("[sim]\nh = '0.01'\n", r'^sim\.h: expected a number, got "0\.01"$'),
+    ("[controller]\nadc = 1\n", r"^controller\.adc: expected true or false, got 1$"),
+    ("[initial]\nq = [0, 0, 0]\n", r"^initial\.q: expected 6 values, got 3$"),
+    ("[robot]\nmasses = [1430, -35, 22.5, 21.9]\n", r"^robot\.masses\[1\]: must be > 0, got -35\.0$"),
+    ("[robot]\ninertias = [7090, 0.42, 0, 0.63]\n", r"^robot\.inertias\[2\]: must be > 0, got 0\.0$"),
+    ("[robot]\nlengths = [0.5, 0.0, 0.86, 0.64]\n", r"^robot\.lengths\[1\]: must be > 0"),
+    ("[robot]\ncom_offsets = [0.1, 0.9, 0.3]\n", r"^robot\.com_offsets: b2 = 0\.9 lies outside the link"),
+    ("[sim]\nh = 0.0\n", r"^sim\.h: must satisfy 0\.0 < h, got 0\.0$"),
+    ("[sim]\nh = 0.03\nT = 1.0\n", r"^sim\.T: T/h = 1\.0/0\.03 = 33\.3333 is not a whole number of steps$"),
+    ("[sim]\nT = 1e9\n", r"^sim\.T: 1000000000\.0 s at h = 0\.01 s is 100000000000 steps, about 80\.8 TiB .*"
+     r"above sim\.max_memory_gib = 2\.0; shorten T, raise h, or raise sim\.max_memory_gib$"),
+    ("[sim]\nT = 1e300\nh = 1e-300\n", r"^sim\.T: T/h = 1e\+300/1e-300 = inf is not a whole number of steps$"),
+    ("[deadzone]\nd_plus = [35, 0, 15]\n", r"^deadzone\.d_plus\[1\]: must be > 0, got 0\.0$"),
+    ("[deadzone]\nk = [1, -1, 1]\n", r"^deadzone\.k\[1\]: must be > 0"),
+    ("[planner]\nmode = 'exakt'\n", r"^planner\.mode: must be one of paper, exact, got \"exakt\" \(did you mean 'exact'\?\)$"),
+    ("[controller]\ngamma2 = 2.5\n", r"^controller\.gamma2: must satisfy 1\.0 < gamma2 < 2\.0, got 2\.5$"),
+    ("[controller]\nedot_floor = 1e-9\n", r"^controller\.edot_floor: unknown key"),
+    ("[cases.x.controller]\nalpah = [1, 1, 1]\n", r"^cases\.x\.controller\.alpah: unknown key \(did you mean 'alpha'\?\)$"),
+    # a top-level value is not blamed on a case; a case's own override is
+    ("[controller]\nr2 = 3.0\n[cases.x]\n[cases.y]\n", r"^controller\.r2: must satisfy 0\.0 < r2 < 1\.0, got 3\.0$"),
+    ("[cases.x]\n[cases.y.controller]\nr2 = 3.0\n", r"^cases\.y\.controller\.r2: must satisfy"),
+    ("[cases.y.output]\nfigures = true\n[cases.y.sim]\nT = 0.5\nh = 0.3\n", r"^cases\.y\.sim\.T: T/h"),
+    ("[sim]\nh = 0.01\nT = [66]\n", r"^sim\.T: expected a number, got \[66\]$"),
+    ("[output]\nfigures = 'yes'\n", r'^output\.figures: expected true or false, got "yes"$'),
     ("[sim]\nh = 0.01\nT = 66\n[robot\nmasses = 1\n", r"invalid TOML: .*line 4"),
+    # case names: length and characters, all checked before any case runs
+    ("[cases.%s]\n" % ("a" * 65), r"^cases\.\"a{65}\": case names have at most 64 characters, got 65$"),
+    ('[cases."bad\\nname"]\n', r'^cases\."bad\\nname": case names may hold only ASCII letters'),
+    ('[cases.ok]\n[cases."x\\u001b[31m"]\n', r'^cases\."x\\x1b\[31m": case names may hold only'),
+    # echoed keys and values never break the line
+    ('[robot]\n"ma\\nsses" = 1\n', r"^robot\.ma\\nsses: unknown key"),
+    ('[sim]\nengine = "fast\\nslow"\n', r'^sim\.engine: must be one of python, compiled, got "fast\\nslow"$'),
 ]
 
 
@@ -114,10 +135,10 @@ def test_bad_config_is_one_line_error_and_writes_nothing(tmp_path, capsys, text,
     code, err = run_cli(capsys, cfg, "--out", out)
     assert code == 2
     lines = err.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith("error: "), err
+    assert len(lines) == 1 and lines[0].startswith(f"error: {cfg}: "), err
     import re
 
-    assert re.search(match, lines[0]), lines[0]
+    assert re.search(match, lines[0][len(f"error: {cfg}: "):]), lines[0]
     assert "Traceback" not in err
     assert sorted(p.name for p in tmp_path.iterdir()) == ["cfg.toml"]
 
@@ -144,10 +165,12 @@ def test_divergence_keeps_results_and_exits_nonzero(tmp_path, capsys):
     out = tmp_path / "out"
     code, err = run_cli(capsys, cfg, "--out", out, "--quiet")
     assert code == 3
-    assert err.startswith("error: case default diverged at t = ") and "rate_above_limit" in err
+    assert err.startswith("error: case default diverged at t = ") and '"channel": "qd"' in err
     s = json.loads((out / "summary.json").read_text())["cases"]["default"]
     assert s["status"] == "diverged" and s["diverged_at_s"] > 0 and s["steps"] < 200
-    assert "state" in s["diverged_values"]
+    dv = s["diverged_values"]
+    assert dv["channel"] == "qd" and dv["index"] >= 3 and abs(dv["value"]) > 0.02
+    assert dv["t_s"] == s["diverged_at_s"]
 
 
 def test_no_traceback_from_subprocess_on_bad_input(tmp_path):
@@ -155,7 +178,7 @@ def test_no_traceback_from_subprocess_on_bad_input(tmp_path):
     proc = subprocess.run([sys.executable, "-m", "spacerobot.run", str(cfg), "--out", str(tmp_path / "o")],
                           capture_output=True, text=True, cwd=ROOT)
     assert proc.returncode == 2
-    assert proc.stderr.strip() == f"error: {cfg}: sim.h: must be > 0, got -1.0"
+    assert proc.stderr.strip() == f"error: {cfg}: sim.h: must satisfy 0.0 < h, got -1.0"
 
 
 def test_config_reference_is_current():

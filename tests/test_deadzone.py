@@ -27,9 +27,16 @@ def test_band_and_slopes(dz):
 
 @pytest.mark.parametrize(
     "kwargs,match",
-    [(dict(k=(1, 0, 1)), r"^k must be > 0"), (dict(d_plus=(35, -1, 15)), r"^d_plus must be > 0"),
-     (dict(d_minus=(-35, 0.0, -15)), r"^d_minus must be < 0"), (dict(k=(1, 1)), r"^d_plus must have shape \(2,\)")],
+    [(dict(k=(1, 0, 1)), r"^k\[1\]: must be > 0"), (dict(d_plus=(35, -1, 15)), r"^d_plus\[1\]: must be > 0"),
+     (dict(d_minus=(-35, 0.0, -15)), r"^d_minus\[1\]: must be < 0"),
+     (dict(k=(1, 1)), r"^d_plus: must have shape \(2,\)")],
 )
 def test_invalid(kwargs, match):
     with pytest.raises(ValueError, match=match):
         DeadZone(**kwargs)
+
+
+def test_nan_command_gives_nan_torque_not_zero(dz):
+    """A NaN u must not pass the dead zone as zero torque (issue #7 §3)."""
+    tau = dz(np.array([np.nan, 50.0, 0.0]))
+    assert np.isnan(tau[0]) and tau[1] == 2.0 * (50.0 - 45.0) and tau[2] == 0.0
