@@ -5,6 +5,8 @@ import numpy as np
 cdef extern from "engine.h" nogil:
     ctypedef struct sr_case_t:
         double p[15]
+        double p_model[15]
+        int model_differs
         double dz_k[3]
         double dz_plus[3]
         double dz_minus[3]
@@ -94,6 +96,8 @@ def run(dict case, const double[::1] q0, const double[::1] qd0, Workspace ws):
     if q0.shape[0] != 6 or qd0.shape[0] != 6:
         raise ValueError("q0 and qd0 must have length 6")
     _fill(c.p, case["p"], 15)
+    _fill(c.p_model, case["p_model"], 15)
+    c.model_differs = 1 if case["p_model"] != case["p"] else 0
     _fill(c.dz_k, case["dz_k"], 3)
     _fill(c.dz_plus, case["dz_plus"], 3)
     _fill(c.dz_minus, case["dz_minus"], 3)

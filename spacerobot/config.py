@@ -140,16 +140,15 @@ class Key:
     choices: tuple = ()
 
 
-SCHEMA: dict[str, tuple[type, dict[str, Key]]] = {
-    "robot": (
-        RobotParams,
-        {
+ROBOT_KEYS: dict[str, Key] = {
             "lengths": Key("vector", "l0 (base CoM to joint 1), then link lengths l1..l3", "m", 4),
             "com_offsets": Key("vector", "b1..b3, joint i to CoM of link i, in [0, l_i]; default l_i/2", "m", 3),
             "masses": Key("vector", "m0..m3 (m3 = 21.9, paper.md §6 item 12)", "kg", 4),
             "inertias": Key("vector", "J0..J3 about each CoM", "kg m^2", 4),
-        },
-    ),
+        }
+
+SCHEMA: dict[str, tuple[type, dict[str, Key]]] = {
+    "robot": (RobotParams, ROBOT_KEYS),
     "deadzone": (
         DeadZone,
         {
@@ -183,6 +182,7 @@ SCHEMA: dict[str, tuple[type, dict[str, Key]]] = {
             "boundary_layer": Key("float", "phi >= 0: sgn(sigma) -> sat(sigma/phi) when > 0; 0 is the paper's sgn. In the unit of sigma = D*^-1 Gamma s; abs(sigma) is about 1e-4 in the paper case, so layers of 1e-5..1e-3 trade accuracy for less chattering", "as sigma"),
         },
     ),
+    "controller.model": (RobotParams, ROBOT_KEYS),
     "initial": (
         InitialConfig,
         {
@@ -209,6 +209,12 @@ SCHEMA: dict[str, tuple[type, dict[str, Key]]] = {
     ),
 }
 IGNORED_SECTIONS = ("provenance",)
+SUBSECTIONS = {"controller": ("model",)}
+"""Sub-tables written ``[controller.model]``; SCHEMA names them ``"controller.model"``."""
+SECTION_DOCS = {
+    "controller.model": "The controller's own model of the robot (model error): every key defaults to the "
+    "plant's `[robot]` value, so an empty or absent table means the model matches the plant.",
+}
 
 
 @dataclass(frozen=True)
@@ -220,9 +226,15 @@ class CaseConfig:
     deadzone: DeadZone
     planner: PlannerConfig
     controller: NFTSMGains
+    controller_model: RobotParams
     initial: InitialConfig
     sim: SimConfig
     output: OutputConfig
+
+    @property
+    def model_matches_plant(self) -> bool:
+        """The controller's model is the plant (no model error)."""
+        return self.controller_model.as_array().tolist() == self.robot.as_array().tolist()
 
 
 @dataclass(frozen=True)
@@ -279,6 +291,25 @@ def _coerce(path: str, key: Key, value):
     return tuple(float(v) for v in value)
 
 
+def _attr(sec: str) -> str:
+    """CaseConfig attribute of a SCHEMA section (``controller.model`` -> ``controller_model``)."""
+    return sec.replace(".", "_")
+
+
+def _sections(prefix: str, tables: dict) -> dict[str, dict]:
+    """Validate the section tables of the top level or of one case; sub-tables split out."""
+    out = {}
+    for name, table in tables.items():
+        if not isinstance(table, dict):
+            raise ConfigError(f"{prefix}{name}: expected a table, got {show(table)}")
+        table = dict(table)
+        for sub in SUBSECTIONS.get(name, ()):
+            if sub in table:
+                out[f"{name}.{sub}"] = _section(prefix, f"{name}.{sub}", table.pop(sub))
+        out[name] = _section(prefix, name, table)
+    return out
+
+
 def _section(prefix: str, name: str, table) -> dict:
     if not isinstance(table, dict):
         raise ConfigError(f"{prefix}{name}: expected a table, got {show(table)}")
@@ -303,8 +334,11 @@ def _build(name: str, sections: dict[str, dict], overridden: dict[str, set]) -> 
     """
     built = {}
     for sec, (cls, _) in SCHEMA.items():
+        values = sections.get(sec, {})
+        if sec == "controller.model":  # the plant's value for every key the model leaves out
+            values = {**sections.get("robot", {}), **values}
         try:
-            built[sec] = cls(**sections.get(sec, {}))
+            built[_attr(sec)] = cls(**values)
         except ValueError as exc:
             msg = str(exc)
             field = _FIELD.match(msg)
@@ -337,13 +371,12 @@ def parse(data: dict, source: str = "<config>") -> RunConfig:
         ``cases.NAME.section.key: ...`` for a case's own override.  Every
         case name is checked before any case is built.
     """
-    valid = list(SCHEMA) + ["cases", *IGNORED_SECTIONS]
-    base = {}
-    for name, table in data.items():
+    top = [s for s in SCHEMA if "." not in s]
+    valid = top + ["cases", *IGNORED_SECTIONS]
+    for name in data:
         if name not in valid:
             raise ConfigError(f"{show(name)[1:-1]}: unknown section{_suggest(name, valid)}")
-        if name in SCHEMA:
-            base[name] = _section("", name, table)
+    base = _sections("", {name: table for name, table in data.items() if name in SCHEMA})
     cases_table = data.get("cases", {"default": {}})
     if not isinstance(cases_table, dict) or not cases_table:
         raise ConfigError("cases: expected one or more [cases.NAME] tables")
@@ -354,11 +387,11 @@ def parse(data: dict, source: str = "<config>") -> RunConfig:
     cases = []
     for case_name, overrides in cases_table.items():
         merged = {sec: dict(v) for sec, v in base.items()}
+        for sec in overrides:
+            if sec not in top:
+                raise ConfigError(f"cases.{case_name}.{show(sec)[1:-1]}: unknown section{_suggest(sec, top)}")
         overridden = {}
-        for sec, table in overrides.items():
-            if sec not in SCHEMA:
-                raise ConfigError(f"cases.{case_name}.{show(sec)[1:-1]}: unknown section{_suggest(sec, SCHEMA)}")
-            values = _section(f"cases.{case_name}.", sec, table)
+        for sec, values in _sections(f"cases.{case_name}.", overrides).items():
             merged.setdefault(sec, {}).update(values)
             overridden[sec] = set(values)
         cases.append(_build(case_name, merged, overridden))
@@ -397,7 +430,7 @@ def case_tables(case: CaseConfig) -> dict[str, dict]:
     """Every key of a case, defaults filled in, as plain TOML-ready values."""
     out = {}
     for sec, (_, keys) in SCHEMA.items():
-        obj = getattr(case, sec)
+        obj = getattr(case, _attr(sec))
         out[sec] = {k: getattr(obj, k) for k in keys}
     return out
 
@@ -426,11 +459,16 @@ def reference_markdown() -> str:
     ]
     for sec, (cls, keys) in SCHEMA.items():
         defaults = {f.name: f.default for f in fields(cls)}
-        lines += [f"## [{sec}]", "", "| key | type | unit | default | meaning |", "|---|---|---|---|---|"]
+        lines += [f"## [{sec}]", ""]
+        if sec in SECTION_DOCS:
+            lines += [SECTION_DOCS[sec], ""]
+        lines += ["| key | type | unit | default | meaning |", "|---|---|---|---|---|"]
         for k, key in keys.items():
             kind = f"{key.size} numbers" if key.kind == "vector" else key.kind
             default = defaults[k]
             shown = "l_i/2" if default is None else toml_value(default)
+            if sec in SECTION_DOCS:
+                shown = f"robot.{k}"
             lines.append(f"| `{k}` | {kind} | {key.unit} | `{shown}` | {key.doc} |")
         lines.append("")
     return "\n".join(lines)

@@ -392,7 +392,13 @@ long sr_run(const sr_case_t *c, const double q0[NQ], const double qd0[NQ], sr_re
         memcpy(qmd, z_p, sizeof(double) * NJ);
         angles_cos_sin(z_p, 1, sc_p); /* planner: th0 = 0, th1..th3 = q_md */
         planner_reference(c, z_p, sc_p, qdmd, qddmd);
-        controller(c, D, hv, x, x + NQ, qmd, qdmd, qddmd, z_c, u, z_c_next);
+        if (c->model_differs) { /* model error: the law sees D, h of its own model at the measured state */
+            double Dm[NQ * NQ], hm[NQ];
+            sr_mass_bias_sc(sc, x, x + NQ, c->p_model, Dm, hm);
+            controller(c, Dm, hm, x, x + NQ, qmd, qdmd, qddmd, z_c, u, z_c_next);
+        } else {
+            controller(c, D, hv, x, x + NQ, qmd, qdmd, qddmd, z_c, u, z_c_next);
+        }
         deadzone(c, u, tau);
         memcpy(rec->u + NJ * k, u, sizeof u);
         memcpy(rec->tau + NJ * k, tau, sizeof tau);

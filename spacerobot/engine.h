@@ -13,7 +13,9 @@
 #define SR_NJ 3 /* actuated joints */
 
 typedef struct {
-    double p[SR_NP];                 /* robot parameters, PARAM_NAMES order     */
+    double p[SR_NP];                 /* plant parameters, PARAM_NAMES order     */
+    double p_model[SR_NP];           /* the controller's model of them          */
+    int model_differs;               /* 0: the controller reuses the plant's D, h */
     double dz_k[SR_NJ];              /* dead-zone slopes, eq. (2)               */
     double dz_plus[SR_NJ];           /* d_i+ > 0 [N m]                          */
     double dz_minus[SR_NJ];          /* d_i- < 0 [N m]                          */

@@ -38,6 +38,7 @@ def case_struct(robot: Robot, deadzone: DeadZone, planner: RNSPlanner, controlle
     g = controller.gains
     return {
         "p": robot.p.tolist(),
+        "p_model": controller.robot.p.tolist(),
         "dz_k": list(deadzone.k),
         "dz_plus": list(deadzone.d_plus),
         "dz_minus": list(deadzone.d_minus),

@@ -39,13 +39,16 @@ def build(case: CaseConfig):
     Returns
     -------
     robot : Robot
+        The plant.
     deadzone : DeadZone
     planner : RNSPlanner
     controller : NFTSMController
+        Its model is ``[controller.model]`` (the plant itself when that matches).
     """
     robot = Robot(case.robot)
     planner = RNSPlanner(robot, np.array(case.planner.xi), case.planner.mode, case.planner.accel_limit_deg_s2)
-    controller = NFTSMController(robot, case.controller, case.deadzone.k)
+    model = robot if case.model_matches_plant else Robot(case.controller_model)
+    controller = NFTSMController(model, case.controller, case.deadzone.k)
     return robot, case.deadzone, planner, controller
 
 
@@ -68,6 +71,7 @@ def run_case(case: CaseConfig, progress: Callable[[int], None] | None = None, wa
     else:
         result = simulate(*args, rate_limit=case.sim.rate_limit, progress=progress)
     summary = summarize(robot, result)
+    summary["model_matches_plant"] = case.model_matches_plant
     # vector-norm check of the plan, eq. (15); warns when exceeded
     accel = summary["plan_max_joint_accel_deg_s2"]
     summary["plan_accel_within_limit"] = None if accel is None else planner.check_accel(np.array(accel), warn=warn)
