@@ -110,7 +110,7 @@ def main(argv=None) -> int:
     # --------------------------------------------------------------- kernels
     log("kernels ...")
     n_c = 200_000 if args.quick else 2_000_000
-    r["Dh_c_loop_ns"] = median_time(lambda: _engine.bench_mass_bias(Q0, QD0, p, n_c), rep) / n_c * 1e9
+    r["Dh_c_loop_ns"] = median_time(lambda: _engine.bench_mass_bias(3, Q0, QD0, p, n_c), rep) / n_c * 1e9
     D, hv = np.empty(36), np.empty(6)
     r["Dh_python_call_us"] = per_call(lambda: _kernels.mass_bias(Q0, QD0, p, D, hv), 20_000, rep) * 1e6
     r["Dh_public_api_us"] = per_call(lambda: (robot.mass_matrix(Q0), robot.bias(Q0, QD0)), 5_000, rep) * 1e6
@@ -151,8 +151,8 @@ def main(argv=None) -> int:
     x0 = np.r_[Q0, QD0]
     plant = {}
     finals = {}
-    finals["spacerobot_c"] = _engine.plant_run(p, x0, TAU, H, N_STEPS)
-    plant["spacerobot_c"] = median_time(lambda: _engine.plant_run(p, x0, TAU, H, N_STEPS), rep)
+    finals["spacerobot_c"] = _engine.plant_run(3, p, x0, TAU, H, N_STEPS)
+    plant["spacerobot_c"] = median_time(lambda: _engine.plant_run(3, p, x0, TAU, H, N_STEPS), rep)
 
     def f_lambdify(x):
         Dm, hh = lam_Dh(x[:6], x[6:])
@@ -202,7 +202,7 @@ def main(argv=None) -> int:
     args_ = (*build(case), case.initial.q, case.initial.qd, case.sim.h, case.sim.n_steps)
     from spacerobot.engine import Workspace
 
-    ws = Workspace(case.sim.n_steps)
+    ws = Workspace(case.sim.n_steps, 3)
     eng = [simulate_compiled(*args_, workspace=ws).wall_s for _ in range(rep)]
     r["closed_loop_engine_s"] = statistics.median(eng)
     r["closed_loop_python_s"] = statistics.median([simulate(*args_).wall_s for _ in range(1 if args.quick else 3)])

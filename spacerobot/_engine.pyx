@@ -3,28 +3,33 @@
 import numpy as np
 
 cdef extern from "engine.h" nogil:
+    enum:
+        SR_MAX_NJ
+        SR_MAX_NQ
+        SR_MAX_NP
     ctypedef struct sr_case_t:
-        double p[15]
-        double p_model[15]
+        int n_links
+        double p[SR_MAX_NP]
+        double p_model[SR_MAX_NP]
         int model_differs
-        double dz_k[3]
-        double dz_plus[3]
-        double dz_minus[3]
+        double dz_k[SR_MAX_NJ]
+        double dz_plus[SR_MAX_NJ]
+        double dz_minus[SR_MAX_NJ]
         int planner_exact
-        double xi[3]
-        double alpha[3]
-        double beta[3]
+        double xi[SR_MAX_NJ]
+        double alpha[SR_MAX_NJ]
+        double beta[SR_MAX_NJ]
         double gamma1
         double gamma2
-        double mu1[3]
-        double mu2[3]
+        double mu1[SR_MAX_NJ]
+        double mu2[SR_MAX_NJ]
         double r1
         double r2
         double epsilon
-        double delta_hat0[3]
+        double delta_hat0[SR_MAX_NJ]
         int adc
         double boundary_layer
-        double k_ctrl[3]
+        double k_ctrl[SR_MAX_NJ]
         double h
         double rate_limit
         long n_steps
@@ -45,24 +50,40 @@ cdef extern from "engine.h" nogil:
         double value
     long sr_run(const sr_case_t *c, const double *q0, const double *qd0, sr_record_t *rec,
                 sr_fault_t *fault)
-    void sr_plant_run(const double *p, const double *x0, const double *tau, double h, long n_steps,
-                      double *x_final)
-    double sr_bench_mass_bias(const double *q0, const double *qd, const double *p, long n)
-    void sr_planned_ee_speed(const double *p, long n, const double *q_b, long q_b_stride,
-                             const double *q_md, const double *qd_md, double *speed)
+    int sr_supported_links(int n_links)
+    int sr_plant_run(int n_links, const double *p, const double *x0, const double *tau, double h, long n_steps,
+                     double *x_final)
+    double sr_bench_mass_bias(int n_links, const double *q0, const double *qd, const double *p, long n)
+    int sr_planned_ee_speed(int n_links, const double *p, long n, const double *q_b, long q_b_stride,
+                            const double *q_md, const double *qd_md, double *speed)
+
+MAX_LINKS = SR_MAX_NJ
+
+
+def supported(int n_links):
+    """Whether the engine is compiled for chains of ``n_links`` links."""
+    return 1 <= n_links <= SR_MAX_NJ and sr_supported_links(n_links) == 1
+
+
+cdef int _check_links(int n_links) except -1:
+    if not supported(n_links):
+        raise ValueError(f"the compiled engine is not built for {n_links} links")
+    return 0
 
 
 cdef class Workspace:
-    """Preallocated recording buffers for runs of up to ``n_steps`` steps (Model/Data split)."""
+    """Preallocated recording buffers for runs of up to ``n_steps`` steps of an ``n_links`` chain (Model/Data split)."""
     cdef public object q, qd, q_md, qd_md, qdd_md, u, tau, delta_hat, momentum, joint_work
     cdef public long n_steps
+    cdef public int n_links
 
-    def __init__(self, long n_steps):
-        rows = n_steps + 1
-        self.n_steps = n_steps
-        self.q, self.qd = np.empty((rows, 6)), np.empty((rows, 6))
-        self.q_md, self.qd_md, self.qdd_md = np.empty((rows, 3)), np.empty((rows, 3)), np.empty((rows, 3))
-        self.u, self.tau, self.delta_hat = np.empty((rows, 3)), np.empty((rows, 3)), np.empty((rows, 3))
+    def __init__(self, long n_steps, int n_links=3):
+        _check_links(n_links)
+        rows, nq, nj = n_steps + 1, 3 + n_links, n_links
+        self.n_steps, self.n_links = n_steps, n_links
+        self.q, self.qd = np.empty((rows, nq)), np.empty((rows, nq))
+        self.q_md, self.qd_md, self.qdd_md = np.empty((rows, nj)), np.empty((rows, nj)), np.empty((rows, nj))
+        self.u, self.tau, self.delta_hat = np.empty((rows, nj)), np.empty((rows, nj)), np.empty((rows, nj))
         self.momentum, self.joint_work = np.empty((rows, 4)), np.empty(rows)
 
 
@@ -93,21 +114,29 @@ def run(dict case, const double[::1] q0, const double[::1] qd0, Workspace ws):
     cdef double[:, ::1] q = ws.q, qd = ws.qd, q_md = ws.q_md, qd_md = ws.qd_md, qdd_md = ws.qdd_md
     cdef double[:, ::1] u = ws.u, tau = ws.tau, dhat = ws.delta_hat, mom = ws.momentum
     cdef double[::1] work = ws.joint_work
-    if q0.shape[0] != 6 or qd0.shape[0] != 6:
-        raise ValueError("q0 and qd0 must have length 6")
-    _fill(c.p, case["p"], 15)
-    _fill(c.p_model, case["p_model"], 15)
+    cdef int nj = case["n_links"]
+    _check_links(nj)
+    if nj != ws.n_links:
+        raise ValueError(f"workspace is for {ws.n_links} links, case has {nj}")
+    if q0.shape[0] != 3 + nj or qd0.shape[0] != 3 + nj:
+        raise ValueError(f"q0 and qd0 must have length {3 + nj}")
+    c.n_links = nj
+    _fill(c.p, case["p"], 4 * nj + 3)
+    _fill(c.p_model, case["p_model"], 4 * nj + 3)
     c.model_differs = 1 if case["p_model"] != case["p"] else 0
-    _fill(c.dz_k, case["dz_k"], 3)
-    _fill(c.dz_plus, case["dz_plus"], 3)
-    _fill(c.dz_minus, case["dz_minus"], 3)
-    _fill(c.xi, case["xi"], 3)
-    _fill(c.alpha, case["alpha"], 3)
-    _fill(c.beta, case["beta"], 3)
-    _fill(c.mu1, case["mu1"], 3)
-    _fill(c.mu2, case["mu2"], 3)
-    _fill(c.delta_hat0, case["delta_hat0"], 3)
-    _fill(c.k_ctrl, case["k_ctrl"], 3)
+    for name in ("dz_k", "dz_plus", "dz_minus", "xi", "alpha", "beta", "mu1", "mu2", "delta_hat0", "k_ctrl"):
+        if len(case[name]) != nj:
+            raise ValueError(f"{name}: expected {nj} values, got {len(case[name])}")
+    _fill(c.dz_k, case["dz_k"], nj)
+    _fill(c.dz_plus, case["dz_plus"], nj)
+    _fill(c.dz_minus, case["dz_minus"], nj)
+    _fill(c.xi, case["xi"], nj)
+    _fill(c.alpha, case["alpha"], nj)
+    _fill(c.beta, case["beta"], nj)
+    _fill(c.mu1, case["mu1"], nj)
+    _fill(c.mu2, case["mu2"], nj)
+    _fill(c.delta_hat0, case["delta_hat0"], nj)
+    _fill(c.k_ctrl, case["k_ctrl"], nj)
     c.gamma1, c.gamma2 = case["gamma1"], case["gamma2"]
     c.r1, c.r2, c.epsilon = case["r1"], case["r2"], case["epsilon"]
     c.boundary_layer = case["boundary_layer"]
@@ -128,37 +157,41 @@ def run(dict case, const double[::1] q0, const double[::1] qd0, Workspace ws):
     return rows, (fault.channel, fault.index, fault.value)
 
 
-def planned_ee_speed(const double[::1] p, const double[:, ::1] q, const double[:, ::1] q_md,
+def planned_ee_speed(int n_links, const double[::1] p, const double[:, ::1] q, const double[:, ::1] q_md,
                      const double[:, ::1] qd_md):
     """End-effector speed along the plan [m/s], shape (n,); see engine.h."""
+    _check_links(n_links)
     cdef long n = q_md.shape[0]
-    if p.shape[0] != 15 or q.shape[0] != n or qd_md.shape[0] != n or q.shape[1] != 6 or q_md.shape[1] != 3:
+    if (p.shape[0] != 4 * n_links + 3 or q.shape[0] != n or qd_md.shape[0] != n or q.shape[1] != 3 + n_links
+            or q_md.shape[1] != n_links or qd_md.shape[1] != n_links):
         raise ValueError("planned_ee_speed: inconsistent shapes")
     out = np.empty(n)
     cdef double[::1] speed = out
     if n == 0:
         return out
     with nogil:
-        sr_planned_ee_speed(&p[0], n, &q[0, 0], 6, &q_md[0, 0], &qd_md[0, 0], &speed[0])
+        sr_planned_ee_speed(n_links, &p[0], n, &q[0, 0], 3 + n_links, &q_md[0, 0], &qd_md[0, 0], &speed[0])
     return out
 
 
-def plant_run(const double[::1] p, const double[::1] x0, const double[::1] tau, double h, long n_steps):
-    """Plant-only RK4 loop in C under constant joint torque; returns the final state (12,)."""
-    if p.shape[0] != 15 or x0.shape[0] != 12 or tau.shape[0] != 3:
-        raise ValueError("plant_run: p must have 15, x0 12 and tau 3 entries")
-    out = np.empty(12)
+def plant_run(int n_links, const double[::1] p, const double[::1] x0, const double[::1] tau, double h, long n_steps):
+    """Plant-only RK4 loop in C under constant joint torque; returns the final state (2 (3 + n),)."""
+    _check_links(n_links)
+    if p.shape[0] != 4 * n_links + 3 or x0.shape[0] != 2 * (3 + n_links) or tau.shape[0] != n_links:
+        raise ValueError("plant_run: inconsistent sizes of p, x0, tau")
+    out = np.empty(2 * (3 + n_links))
     cdef double[::1] xf = out
     with nogil:
-        sr_plant_run(&p[0], &x0[0], &tau[0], h, n_steps, &xf[0])
+        sr_plant_run(n_links, &p[0], &x0[0], &tau[0], h, n_steps, &xf[0])
     return out
 
 
-def bench_mass_bias(const double[::1] q0, const double[::1] qd, const double[::1] p, long n):
+def bench_mass_bias(int n_links, const double[::1] q0, const double[::1] qd, const double[::1] p, long n):
     """Call the D+h kernel n times in a C loop; returns a checksum."""
-    if q0.shape[0] != 6 or qd.shape[0] != 6 or p.shape[0] != 15:
-        raise ValueError("bench_mass_bias: q0, qd need 6 and p 15 entries")
+    _check_links(n_links)
+    if q0.shape[0] != 3 + n_links or qd.shape[0] != 3 + n_links or p.shape[0] != 4 * n_links + 3:
+        raise ValueError("bench_mass_bias: inconsistent sizes of q0, qd, p")
     cdef double acc
     with nogil:
-        acc = sr_bench_mass_bias(&q0[0], &qd[0], &p[0], n)
+        acc = sr_bench_mass_bias(n_links, &q0[0], &qd[0], &p[0], n)
     return acc

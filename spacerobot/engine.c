@@ -4,8 +4,6 @@
 
 #include "engine.h"
 
-#define NQ SR_NQ
-#define NJ SR_NJ
 #define NB 3 /* base coordinates x0, y0, th0 */
 
 /* sgn(x) in {-1, 0, 1}; NaN stays NaN, so a broken state is never hidden as zero. */
@@ -34,30 +32,6 @@ static inline void increment_cos_sin(double d, double *c, double *s)
     const double d2 = d * d;
     *c = 1.0 + d2 * (C2 + d2 * (C4 + d2 * (C6 + d2 * C8)));
     *s = d * (1.0 + d2 * (S3 + d2 * (S5 + d2 * (S7 + d2 * S9))));
-}
-
-/* sc slots of angles k = first..NA-1 from libm, th[k - first] being angle k. */
-static inline void angles_cos_sin(const double *th, int first, double sc[SR_NSC])
-{
-    for (int k = first; k < SR_NA; ++k) {
-        sc[2 * k] = cos(th[k - first]);
-        sc[2 * k + 1] = sin(th[k - first]);
-    }
-}
-
-/* out = sc rotated by the increments d[k - first] of angles k = first..NA-1. */
-static inline void rotate_cos_sin(const double sc[SR_NSC], const double *d, int first, double out[SR_NSC])
-{
-    for (int k = 0; k < first; ++k) {
-        out[2 * k] = sc[2 * k];
-        out[2 * k + 1] = sc[2 * k + 1];
-    }
-    for (int k = first; k < SR_NA; ++k) {
-        double cd, sd;
-        increment_cos_sin(d[k - first], &cd, &sd);
-        out[2 * k] = sc[2 * k] * cd - sc[2 * k + 1] * sd;
-        out[2 * k + 1] = sc[2 * k + 1] * cd + sc[2 * k] * sd;
-    }
 }
 
 /* In-place Cholesky A = L L^T of an n x n row-major SPD matrix (lower part);
@@ -100,257 +74,9 @@ static inline void chol_solve(const double *L, int n, double *b)
     }
 }
 
-/* D_b (top-left 3x3 of D) factored into Lb. */
-static void base_block_factor(const double D[NQ * NQ], double Lb[NB * NB])
-{
-    for (int i = 0; i < NB; ++i)
-        for (int j = 0; j < NB; ++j) Lb[i * NB + j] = D[i * NQ + j];
-    chol_factor(Lb, NB);
-}
-
-/* qdd = D^-1 ([0; tau] - h), eq. (5). */
-static void accelerations(double D[NQ * NQ], const double h[NQ], const double tau[NJ], double qdd[NQ])
-{
-    for (int i = 0; i < NQ; ++i) qdd[i] = -h[i] + (i >= NB ? tau[i - NB] : 0.0);
-    chol_factor(D, NQ);
-    chol_solve(D, NQ, qdd);
-}
-
-/* ------------------------------------------------------------------ planner */
-
-/* Coupling row g(q_m) (§8.3) and, if dg != NULL, dg[j][:] = dg/dth_{j+1}.
- * Uses rows 1-3 of D at zero base pose (g is base-pose invariant); sc holds
- * cos/sin of th1..th3 (slots of th0 unused). */
-static void attitude_row(const sr_case_t *c, const double q_m[NJ], const double sc[SR_NSC], double g[NJ],
-                         double dg[NJ][NJ])
-{
-    const double q[NQ] = {0.0, 0.0, 0.0, q_m[0], q_m[1], q_m[2]};
-    if (!c->planner_exact) { /* eq. (9): row 3 of D_bm */
-        sr_coupling_row_sc(sc, q, c->p, g);
-        if (dg) sr_coupling_row_partials_sc(sc, q, c->p, &dg[0][0]);
-        return;
-    }
-    double Dr[NB * NQ], dDr[NJ * NB * NQ];
-    sr_base_rows_sc(sc, q, c->p, Dr);
-    if (dg) sr_base_rows_partials_sc(sc, q, c->p, dDr);
-    /* G = D_b^-1 D_bm, g = row 3 of G; dG/dth = D_b^-1 (dD_bm - dD_b G) */
-    double Lb[NB * NB], G[NB][NJ];
-    base_block_factor(Dr, Lb);
-    for (int col = 0; col < NJ; ++col) {
-        double b[NB] = {Dr[0 * NQ + NB + col], Dr[1 * NQ + NB + col], Dr[2 * NQ + NB + col]};
-        chol_solve(Lb, NB, b);
-        for (int i = 0; i < NB; ++i) G[i][col] = b[i];
-    }
-    for (int i = 0; i < NJ; ++i) g[i] = G[2][i];
-    if (!dg) return;
-    for (int j = 0; j < NJ; ++j) {
-        const double *dDj = dDr + j * NB * NQ;
-        for (int col = 0; col < NJ; ++col) {
-            double b[NB];
-            for (int i = 0; i < NB; ++i) {
-                b[i] = dDj[i * NQ + NB + col];
-                for (int k = 0; k < NB; ++k) b[i] -= dDj[i * NQ + k] * G[k][col];
-            }
-            chol_solve(Lb, NB, b);
-            dg[j][col] = b[2];
-        }
-    }
-}
-
-/* v = B w with B = I - g g^T / (g.g), eq. (14). */
-static void project(const double g[NJ], const double w[NJ], double v[NJ])
-{
-    double n = 0.0, gw = 0.0;
-    for (int i = 0; i < NJ; ++i) { n += g[i] * g[i]; gw += g[i] * w[i]; }
-    for (int i = 0; i < NJ; ++i) v[i] = w[i] - g[i] * gw / n;
-}
-
-/* qd_md = B(q_md) xi; sc: cos/sin of q_md. */
-static void planner_rate(const sr_case_t *c, const double q_md[NJ], const double sc[SR_NSC], double qd_md[NJ])
-{
-    double g[NJ];
-    attitude_row(c, q_md, sc, g, NULL);
-    project(g, c->xi, qd_md);
-}
-
-/* qd_md = B xi and qdd_md = Bdot xi with
- * Bdot = -(gdot g^T + g gdot^T)/n + 2 (g.gdot) g g^T / n^2,  gdot = sum_j dg_j qd_md,j. */
-static void planner_reference(const sr_case_t *c, const double q_md[NJ], const double sc[SR_NSC], double qd_md[NJ],
-                              double qdd_md[NJ])
-{
-    double g[NJ], dg[NJ][NJ], gdot[NJ] = {0.0, 0.0, 0.0};
-    attitude_row(c, q_md, sc, g, dg);
-    project(g, c->xi, qd_md);
-    for (int j = 0; j < NJ; ++j)
-        for (int i = 0; i < NJ; ++i) gdot[i] += dg[j][i] * qd_md[j];
-    double n = 0.0, g_xi = 0.0, gd_xi = 0.0, g_gd = 0.0;
-    for (int i = 0; i < NJ; ++i) {
-        n += g[i] * g[i];
-        g_xi += g[i] * c->xi[i];
-        gd_xi += gdot[i] * c->xi[i];
-        g_gd += g[i] * gdot[i];
-    }
-    for (int i = 0; i < NJ; ++i)
-        qdd_md[i] = -(gdot[i] * g_xi + g[i] * gd_xi) / n + 2.0 * g_gd * g[i] * g_xi / (n * n);
-}
-
-/* --------------------------------------------------------------- controller */
-
-/* D* = D_m - D_bm^T D_b^-1 D_bm, h* = h_m - D_bm^T D_b^-1 h_b (§6 item 1). */
-static void reduce_to_joints(const double D[NQ * NQ], const double h[NQ], double Ds[NJ * NJ], double hs[NJ])
-{
-    double Lb[NB * NB], X[NJ + 1][NB];
-    base_block_factor(D, Lb);
-    for (int col = 0; col <= NJ; ++col) {
-        for (int i = 0; i < NB; ++i) X[col][i] = col < NJ ? D[i * NQ + NB + col] : h[i];
-        chol_solve(Lb, NB, X[col]);
-    }
-    for (int i = 0; i < NJ; ++i) {
-        for (int j = 0; j < NJ; ++j) {
-            double s = D[(NB + i) * NQ + NB + j];
-            for (int k = 0; k < NB; ++k) s -= D[k * NQ + NB + i] * X[j][k];
-            Ds[i * NJ + j] = s;
-        }
-        double s = h[NB + i];
-        for (int k = 0; k < NB; ++k) s -= D[k * NQ + NB + i] * X[NJ][k];
-        hs[i] = s;
-    }
-    for (int i = 0; i < NJ; ++i)
-        for (int j = 0; j < i; ++j) Ds[i * NJ + j] = Ds[j * NJ + i] = 0.5 * (Ds[i * NJ + j] + Ds[j * NJ + i]);
-}
-
-/* NFTSM + ADC law, §8.4, from D and h at the measured state.  Writes u and
- * the next ADC estimate. */
-static void controller(const sr_case_t *c, const double D[NQ * NQ], const double hv[NQ], const double q[NQ],
-                       const double qd[NQ], const double q_md[NJ], const double qd_md[NJ], const double qdd_md[NJ],
-                       const double dhat[NJ], double u[NJ], double dhat_next[NJ])
-{
-    double Ds[NJ * NJ], hs[NJ], a[NJ], s[NJ], gs[NJ], e[NJ], ed[NJ];
-    reduce_to_joints(D, hv, Ds, hs);
-    for (int i = 0; i < NJ; ++i) {
-        e[i] = q[NB + i] - q_md[i];
-        ed[i] = qd[NB + i] - qd_md[i];
-        double ae = fabs(e[i]), aed = fabs(ed[i]);
-        /* one pow per base: |e|^(g1-1) gives sig(e)^g1 = e |e|^(g1-1); |ed|^(g2-1) gives
-         * sig(ed)^g2 = ed |ed|^(g2-1) and sig(ed)^(2-g2) = ed / |ed|^(g2-1) (both 0 at ed = 0) */
-        double pe = pow(ae, c->gamma1 - 1.0);
-        double ped = aed == 0.0 ? 0.0 : pow(aed, c->gamma2 - 1.0);
-        double sig_ed_g2 = ed[i] * ped, sig_ed_2mg2 = aed == 0.0 ? 0.0 : ed[i] / ped;
-        s[i] = e[i] + e[i] * pe / c->alpha[i] + sig_ed_g2 / c->beta[i]; /* eq. (23) */
-        double as = fabs(s[i]);
-        double R = (c->mu1[i] * pow(as, c->r1) + c->mu2[i] * pow(as, c->r2)) * (2.0 + 2.0 * max_nan(ae, aed)) *
-                   sgn(s[i]);                                                                 /* eq. (30) */
-        double cancel = c->beta[i] / c->gamma2 * sig_ed_2mg2 * (1.0 + c->gamma1 / c->alpha[i] * pe);
-        a[i] = qdd_md[i] - cancel - R;
-        double Gamma = c->gamma2 / c->beta[i] * ped; /* eq. (28): -> 0 as ed -> 0 since g2 > 1 */
-        gs[i] = Gamma * s[i];
-    }
-    for (int i = 0; i < NJ; ++i) { /* u1 = h* + D* a */
-        double u1 = hs[i];
-        for (int j = 0; j < NJ; ++j) u1 += Ds[i * NJ + j] * a[j];
-        u[i] = u1;
-    }
-    /* sigma = D*^-1 Gamma s */
-    chol_factor(Ds, NJ);
-    chol_solve(Ds, NJ, gs);
-    for (int i = 0; i < NJ; ++i) {
-        double u2 = 0.0;
-        dhat_next[i] = dhat[i];
-        if (c->adc) {
-            double sw;
-            if (c->boundary_layer > 0) {
-                sw = gs[i] / c->boundary_layer;
-                sw = sw > 1.0 ? 1.0 : (sw < -1.0 ? -1.0 : sw);
-            } else {
-                sw = sgn(gs[i]);
-            }
-            u2 = -sw * dhat[i];                                /* eq. (32) */
-            dhat_next[i] = dhat[i] + c->h * c->epsilon * fabs(gs[i]); /* eq. (33), §8.2 */
-        }
-        u[i] = (u[i] + u2) / c->k_ctrl[i];
-    }
-}
-
-/* tau = DZ(u), eq. (2); a NaN u gives a NaN tau (never a silent zero). */
-static void deadzone(const sr_case_t *c, const double u[NJ], double tau[NJ])
-{
-    for (int i = 0; i < NJ; ++i)
-        tau[i] = u[i] > c->dz_plus[i]    ? c->dz_k[i] * (u[i] - c->dz_plus[i])
-                 : u[i] < c->dz_minus[i] ? c->dz_k[i] * (u[i] - c->dz_minus[i])
-                 : isnan(u[i])           ? u[i]
-                                         : 0.0;
-}
-
-/* -------------------------------------------------------------------- loop */
-
-/* [p_x, p_y, L, T] from D(q): p = D qd, L = p_3 + x0 p_2 - y0 p_1, T = qd.p / 2 (§8.1). */
-static void momentum_energy(const double D[NQ * NQ], const double x[2 * NQ], double out[4])
-{
-    double p[NQ], T = 0.0;
-    for (int i = 0; i < NQ; ++i) {
-        p[i] = 0.0;
-        for (int j = 0; j < NQ; ++j) p[i] += D[i * NQ + j] * x[NQ + j];
-        T += 0.5 * x[NQ + i] * p[i];
-    }
-    out[0] = p[0];
-    out[1] = p[1];
-    out[2] = p[2] + x[0] * p[1] - x[1] * p[0];
-    out[3] = T;
-}
-
 /* Classical RK4 tableau, as spacerobot/integrate.py. */
 static const double RK4_C[4] = {0.0, 0.5, 0.5, 1.0};
 static const double RK4_W[4] = {1.0 / 6.0, 1.0 / 3.0, 1.0 / 3.0, 1.0 / 6.0};
-
-/* One RK4 step of x' = [qd; D^-1([0; tau] - h)] under the held tau, eq. (5).
- * On entry D, hv hold D(q_k), h(q_k, qd_k) (reused for stage 1; clobbered) and
- * sc the cos/sin of the angles of x. */
-static void plant_rk4_step(const double p[SR_NP], const double x[2 * NQ], const double sc[SR_NSC],
-                           const double tau[NJ], double h, double D[NQ * NQ], double hv[NQ], double xn[2 * NQ])
-{
-    double xs[2 * NQ], kx[4][2 * NQ], scs[SR_NSC], dth[SR_NA];
-    for (int st = 0; st < 4; ++st) {
-        const double *xi = x;
-        if (st > 0) {
-            for (int i = 0; i < 2 * NQ; ++i) xs[i] = x[i] + h * RK4_C[st] * kx[st - 1][i];
-            for (int k = 0; k < SR_NA; ++k) dth[k] = h * RK4_C[st] * kx[st - 1][2 + k];
-            rotate_cos_sin(sc, dth, 0, scs);
-            xi = xs;
-            sr_mass_bias_sc(scs, xi, xi + NQ, p, D, hv);
-        }
-        memcpy(kx[st], xi + NQ, sizeof(double) * NQ);
-        accelerations(D, hv, tau, kx[st] + NQ);
-    }
-    for (int i = 0; i < 2 * NQ; ++i)
-        xn[i] = x[i] + h * RK4_W[0] * kx[0][i] + h * RK4_W[1] * kx[1][i] + h * RK4_W[2] * kx[2][i] +
-                h * RK4_W[3] * kx[3][i];
-}
-
-void sr_plant_run(const double p[SR_NP], const double x0[2 * NQ], const double tau[NJ], double h, long n_steps,
-                  double x_final[2 * NQ])
-{
-    double x[2 * NQ], D[NQ * NQ], hv[NQ], sc[SR_NSC];
-    memcpy(x, x0, sizeof x);
-    for (long k = 0; k < n_steps; ++k) {
-        angles_cos_sin(x + 2, 0, sc);
-        sr_mass_bias_sc(sc, x, x + NQ, p, D, hv);
-        plant_rk4_step(p, x, sc, tau, h, D, hv, x_final);
-        memcpy(x, x_final, sizeof x);
-    }
-    memcpy(x_final, x, sizeof x);
-}
-
-double sr_bench_mass_bias(const double q0[NQ], const double qd[NQ], const double p[SR_NP], long n)
-{
-    double q[NQ], D[NQ * NQ], hv[NQ], acc = 0.0;
-    memcpy(q, q0, sizeof q);
-    for (long k = 0; k < n; ++k) {
-        q[3] += 1e-9; /* a new state each call: nothing can be hoisted out of the loop */
-        sr_mass_bias(q, qd, p, D, hv);
-        acc += D[3 * NQ + 5] + hv[4];
-    }
-    return acc;
-}
 
 /* First bad entry of an n-vector: non-finite, or |v| > limit when limit > 0.
  * Fills *f (channel, index, value) and returns 1; 0 if all entries are good. */
@@ -367,95 +93,46 @@ static int check_channel(int channel, const double *v, int n, double limit, sr_f
     return 0;
 }
 
-long sr_run(const sr_case_t *c, const double q0[NQ], const double qd0[NQ], sr_record_t *rec, sr_fault_t *fault)
+/* ------------------------------------------------------- one engine per n */
+#define SR_CHAIN_N 3
+#define KERNEL(name) sr_##name
+#include "engine_chain.h"
+#undef KERNEL
+#undef SR_CHAIN_N
+
+/* ---------------------------------------------------------------- dispatch */
+int sr_supported_links(int n_links) { return n_links == 3; }
+
+long sr_run(const sr_case_t *c, const double *q0, const double *qd0, sr_record_t *rec, sr_fault_t *fault)
 {
-    const double h = c->h;
-    double x[2 * NQ], z_p[NJ], z_c[NJ], z_c_next[NJ];
-    memcpy(x, q0, sizeof(double) * NQ);
-    memcpy(x + NQ, qd0, sizeof(double) * NQ);
-    memcpy(z_p, q0 + NB, sizeof(double) * NJ); /* q_md(0) = q_m(0) */
-    memcpy(z_c, c->delta_hat0, sizeof(double) * NJ);
-    fault->channel = SR_CH_NONE;
-    for (long k = 0; k <= c->n_steps; ++k) {
-        double D[NQ * NQ], hv[NQ], u[NJ], tau[NJ];
-        double *qmd = rec->q_md + NJ * k, *qdmd = rec->qd_md + NJ * k, *qddmd = rec->qdd_md + NJ * k;
-        double *mom = rec->momentum + 4 * k;
-        /* divergence (row k is kept only if every channel is good): the state first */
-        if (check_channel(SR_CH_Q, x, NQ, 0.0, fault) || check_channel(SR_CH_QD, x + NQ, NQ, c->rate_limit, fault))
-            return k;
-        memcpy(rec->q + NQ * k, x, sizeof(double) * NQ);
-        memcpy(rec->qd + NQ * k, x + NQ, sizeof(double) * NQ);
-        double sc[SR_NSC], sc_p[SR_NSC] = {1.0, 0.0};
-        angles_cos_sin(x + 2, 0, sc);
-        sr_mass_bias_sc(sc, x, x + NQ, c->p, D, hv);
-        momentum_energy(D, x, mom);
-        memcpy(qmd, z_p, sizeof(double) * NJ);
-        angles_cos_sin(z_p, 1, sc_p); /* planner: th0 = 0, th1..th3 = q_md */
-        planner_reference(c, z_p, sc_p, qdmd, qddmd);
-        if (c->model_differs) { /* model error: the law sees D, h of its own model at the measured state */
-            double Dm[NQ * NQ], hm[NQ];
-            sr_mass_bias_sc(sc, x, x + NQ, c->p_model, Dm, hm);
-            controller(c, Dm, hm, x, x + NQ, qmd, qdmd, qddmd, z_c, u, z_c_next);
-        } else {
-            controller(c, D, hv, x, x + NQ, qmd, qdmd, qddmd, z_c, u, z_c_next);
-        }
-        deadzone(c, u, tau);
-        memcpy(rec->u + NJ * k, u, sizeof u);
-        memcpy(rec->tau + NJ * k, tau, sizeof tau);
-        memcpy(rec->delta_hat + NJ * k, z_c, sizeof z_c);
-        /* ... then every other recorded channel, in SR_CH_* order */
-        if (check_channel(SR_CH_Q_MD, qmd, NJ, 0.0, fault) || check_channel(SR_CH_QD_MD, qdmd, NJ, 0.0, fault) ||
-            check_channel(SR_CH_QDD_MD, qddmd, NJ, 0.0, fault) || check_channel(SR_CH_U, u, NJ, 0.0, fault) ||
-            check_channel(SR_CH_TAU, tau, NJ, 0.0, fault) || check_channel(SR_CH_DELTA_HAT, z_c, NJ, 0.0, fault) ||
-            check_channel(SR_CH_MOMENTUM, mom, 3, 0.0, fault) || check_channel(SR_CH_ENERGY, mom + 3, 1, 0.0, fault))
-            return k;
-        if (k == 0) rec->joint_work[0] = 0.0;
-        if (k == c->n_steps) return k + 1;
-
-        double xn[2 * NQ];
-        plant_rk4_step(c->p, x, sc, tau, h, D, hv, xn);
-        double w = rec->joint_work[k];
-        for (int i = 0; i < NJ; ++i) w += tau[i] * (xn[NB + i] - x[NB + i]);
-        rec->joint_work[k + 1] = w;
-
-        /* planner state: q_md' = B(q_md) xi, RK4 */
-        double kp[4][NJ], zs[NJ], dz[NJ], sc_s[SR_NSC];
-        memcpy(kp[0], qdmd, sizeof kp[0]); /* stage 1 = B(q_md,k) xi, already in the reference */
-        for (int st = 1; st < 4; ++st) {
-            for (int i = 0; i < NJ; ++i) {
-                dz[i] = h * RK4_C[st] * kp[st - 1][i];
-                zs[i] = z_p[i] + dz[i];
-            }
-            rotate_cos_sin(sc_p, dz, 1, sc_s);
-            planner_rate(c, zs, sc_s, kp[st]);
-        }
-        for (int i = 0; i < NJ; ++i)
-            z_p[i] = z_p[i] + h * RK4_W[0] * kp[0][i] + h * RK4_W[1] * kp[1][i] + h * RK4_W[2] * kp[2][i] +
-                     h * RK4_W[3] * kp[3][i];
-        memcpy(x, xn, sizeof x);
-        memcpy(z_c, z_c_next, sizeof z_c);
+    switch (c->n_links) {
+    case 3: return sr_run_n3(c, q0, qd0, rec, fault);
+    default: fault->channel = SR_CH_NONE; return -1;
     }
-    return c->n_steps + 1;
 }
 
-void sr_planned_ee_speed(const double p[SR_NP], long n, const double *q_b, long q_b_stride, const double *q_md,
-                         const double *qd_md, double *speed)
+int sr_planned_ee_speed(int n_links, const double *p, long n, const double *q_b, long q_b_stride,
+                        const double *q_md, const double *qd_md, double *speed)
 {
-    for (long k = 0; k < n; ++k) {
-        double q[NQ], qd[NQ], D[NQ * NQ], Lb[NB * NB], r[2], J[2 * NQ];
-        for (int i = 0; i < NB; ++i) q[i] = q_b[k * q_b_stride + i];
-        for (int i = 0; i < NJ; ++i) { q[NB + i] = q_md[3 * k + i]; qd[NB + i] = qd_md[3 * k + i]; }
-        sr_mass_matrix(q, p, D);
-        sr_end_effector(q, p, r, J);
-        base_block_factor(D, Lb);
-        for (int i = 0; i < NB; ++i) { /* Xd_b = -D_b^-1 D_bm qd_md */
-            double s = 0.0;
-            for (int j = 0; j < NJ; ++j) s += D[i * NQ + NB + j] * qd[NB + j];
-            qd[i] = -s;
-        }
-        chol_solve(Lb, NB, qd);
-        double v0 = 0.0, v1 = 0.0;
-        for (int i = 0; i < NQ; ++i) { v0 += J[i] * qd[i]; v1 += J[NQ + i] * qd[i]; }
-        speed[k] = sqrt(v0 * v0 + v1 * v1);
+    switch (n_links) {
+    case 3: sr_planned_ee_speed_n3(p, n, q_b, q_b_stride, q_md, qd_md, speed); return 0;
+    default: return -1;
+    }
+}
+
+int sr_plant_run(int n_links, const double *p, const double *x0, const double *tau, double h, long n_steps,
+                 double *x_final)
+{
+    switch (n_links) {
+    case 3: sr_plant_run_n3(p, x0, tau, h, n_steps, x_final); return 0;
+    default: return -1;
+    }
+}
+
+double sr_bench_mass_bias(int n_links, const double *q0, const double *qd, const double *p, long n)
+{
+    switch (n_links) {
+    case 3: return sr_bench_mass_bias_n3(q0, qd, p, n);
+    default: return 0.0;
     }
 }

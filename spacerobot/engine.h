@@ -10,25 +10,31 @@
 
 #include "spacerobot_kernels.h"
 
-#define SR_NJ 3 /* actuated joints */
+#ifndef SR_MAX_LINKS
+#define SR_MAX_LINKS 6 /* longest chain the engine is built for */
+#endif
+#define SR_MAX_NJ SR_MAX_LINKS
+#define SR_MAX_NQ (3 + SR_MAX_LINKS)
+#define SR_MAX_NP (4 * SR_MAX_LINKS + 3)
 
 typedef struct {
-    double p[SR_NP];                 /* plant parameters, PARAM_NAMES order     */
-    double p_model[SR_NP];           /* the controller's model of them          */
+    int n_links;                     /* chain length n (joints); arrays use n entries */
+    double p[SR_MAX_NP];             /* plant parameters, PARAM_NAMES order     */
+    double p_model[SR_MAX_NP];           /* the controller's model of them          */
     int model_differs;               /* 0: the controller reuses the plant's D, h */
-    double dz_k[SR_NJ];              /* dead-zone slopes, eq. (2)               */
-    double dz_plus[SR_NJ];           /* d_i+ > 0 [N m]                          */
-    double dz_minus[SR_NJ];          /* d_i- < 0 [N m]                          */
+    double dz_k[SR_MAX_NJ];              /* dead-zone slopes, eq. (2)               */
+    double dz_plus[SR_MAX_NJ];           /* d_i+ > 0 [N m]                          */
+    double dz_minus[SR_MAX_NJ];          /* d_i- < 0 [N m]                          */
     int planner_exact;               /* 0: g = row 3 of D_bm; 1: of D_b^-1 D_bm */
-    double xi[SR_NJ];                /* constant null-space parameter [rad/s]   */
-    double alpha[SR_NJ], beta[SR_NJ];
+    double xi[SR_MAX_NJ];                /* constant null-space parameter [rad/s]   */
+    double alpha[SR_MAX_NJ], beta[SR_MAX_NJ];
     double gamma1, gamma2;
-    double mu1[SR_NJ], mu2[SR_NJ];
+    double mu1[SR_MAX_NJ], mu2[SR_MAX_NJ];
     double r1, r2, epsilon;
-    double delta_hat0[SR_NJ];
+    double delta_hat0[SR_MAX_NJ];
     int adc;
     double boundary_layer;
-    double k_ctrl[SR_NJ];            /* slopes the law assumes: u = k^-1(u1+u2) */
+    double k_ctrl[SR_MAX_NJ];            /* slopes the law assumes: u = k^-1(u1+u2) */
     double h;                        /* step [s]                                */
     double rate_limit;               /* divergence threshold on |qd|            */
     long n_steps;
@@ -36,9 +42,9 @@ typedef struct {
 
 /* Caller-owned recording buffers, (n_steps + 1) rows each, row-major. */
 typedef struct {
-    double *q, *qd;                  /* 6 per row  */
-    double *q_md, *qd_md, *qdd_md;   /* 3 per row  */
-    double *u, *tau, *delta_hat;     /* 3 per row  */
+    double *q, *qd;                  /* 3 + n per row */
+    double *q_md, *qd_md, *qdd_md;   /* n per row  */
+    double *u, *tau, *delta_hat;     /* n per row  */
     double *momentum;                /* 4 per row: p_x, p_y, L, T */
     double *joint_work;              /* 1 per row  */
 } sr_record_t;
@@ -58,22 +64,26 @@ typedef struct {
     double value;
 } sr_fault_t;
 
-/* Run the closed loop from (q0, qd0).  Returns the number of recorded rows:
+/* Run the closed loop from (q0, qd0), sizes from c->n_links.  Returns the number of recorded rows:
  * n_steps + 1, or on divergence k, the row whose channels first held a bad
- * value (rows 0..k-1 are all good; fault says what was bad at t = k h). */
-long sr_run(const sr_case_t *c, const double q0[SR_NQ], const double qd0[SR_NQ],
-            sr_record_t *rec, sr_fault_t *fault);
+ * value (rows 0..k-1 are all good; fault says what was bad at t = k h); -1 if
+ * the chain length is not compiled in (see sr_supported_links). */
+long sr_run(const sr_case_t *c, const double *q0, const double *qd0, sr_record_t *rec, sr_fault_t *fault);
+
+/* 1 if the engine is compiled for chains of n_links links, else 0. */
+int sr_supported_links(int n_links);
 
 /* End-effector speed along the plan [m/s] for n samples: joints at q_md with
- * rates qd_md, base pose q_b and base rates -D_b^-1 D_bm qd_md (zero momentum). */
-void sr_planned_ee_speed(const double p[SR_NP], long n, const double *q_b, long q_b_stride,
-                         const double *q_md, const double *qd_md, double *speed);
+ * rates qd_md, base pose q_b and base rates -D_b^-1 D_bm qd_md (zero momentum).
+ * Returns -1 for an unsupported chain length. */
+int sr_planned_ee_speed(int n_links, const double *p, long n, const double *q_b, long q_b_stride,
+                        const double *q_md, const double *qd_md, double *speed);
 
 /* Plant only: n_steps RK4 steps of eq. (5) under a constant tau (benchmarks). */
-void sr_plant_run(const double p[SR_NP], const double x0[2 * SR_NQ], const double tau[SR_NJ], double h,
-                  long n_steps, double x_final[2 * SR_NQ]);
+int sr_plant_run(int n_links, const double *p, const double *x0, const double *tau, double h, long n_steps,
+                 double *x_final);
 
-/* n calls of sr_mass_bias at slowly varying states; returns a checksum (benchmarks). */
-double sr_bench_mass_bias(const double q0[SR_NQ], const double qd[SR_NQ], const double p[SR_NP], long n);
+/* n calls of the D+h kernel at slowly varying states; returns a checksum (benchmarks). */
+double sr_bench_mass_bias(int n_links, const double *q0, const double *qd, const double *p, long n);
 
 #endif

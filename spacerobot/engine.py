@@ -31,12 +31,13 @@ def case_struct(robot: Robot, deadzone: DeadZone, planner: RNSPlanner, controlle
             "the compiled engine runs only the built-in RNSPlanner and NFTSMController; "
             "use spacerobot.sim.simulate (engine = 'python') for custom ones"
         )
-    if robot.n_joints != 3:
-        raise ValueError(f"the compiled engine is built for 3 joints, robot has {robot.n_joints}")
+    if not _engine.supported(robot.n_joints):
+        raise ValueError(f"the compiled engine is not built for {robot.n_joints} links (at most {_engine.MAX_LINKS})")
     if not h > 0:
         raise ValueError(f"h must be > 0, got {h}")
     g = controller.gains
     return {
+        "n_links": robot.n_joints,
         "p": robot.p.tolist(),
         "p_model": controller.robot.p.tolist(),
         "dz_k": list(deadzone.k),
@@ -85,7 +86,7 @@ def simulate_compiled(
         The returned arrays are copies, never views of it.
     """
     case = case_struct(robot, deadzone, planner, controller, h, n_steps, rate_limit)
-    ws = Workspace(int(n_steps)) if workspace is None else workspace
+    ws = Workspace(int(n_steps), robot.n_joints) if workspace is None else workspace
     q0 = np.ascontiguousarray(q0, dtype=float)
     qd0 = np.ascontiguousarray(qd0, dtype=float)
     wall0 = time.perf_counter()

@@ -20,7 +20,7 @@ def planned_ee_speed(robot: Robot, res: SimResult) -> np.ndarray:
     ("End-effector speed is 6.4-9.7 mm/s"; 8.57 mm/s at t = 0).
     """
     return _engine.planned_ee_speed(
-        robot.p, np.ascontiguousarray(res.q), np.ascontiguousarray(res.q_md), np.ascontiguousarray(res.qd_md)
+        robot.n_joints, robot.p, np.ascontiguousarray(res.q), np.ascontiguousarray(res.q_md), np.ascontiguousarray(res.qd_md)
     )
 
 
