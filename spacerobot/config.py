@@ -127,8 +127,9 @@ class Key:
     Attributes
     ----------
     kind : {"float", "bool", "str", "vector"}
-    size : int, optional
-        Vector length.
+    size : {"n", "n+1", "n+3"}, optional
+        Vector length in terms of the robot's n links (from ``robot.lengths``).
+        A per-joint key (``"n"``) also accepts one number, used for every joint.
     unit : str
     doc : str
     """
@@ -136,15 +137,19 @@ class Key:
     kind: str
     doc: str
     unit: str = "-"
-    size: int | None = None
+    size: str | None = None
     choices: tuple = ()
+
+    def length(self, n_links: int) -> int:
+        """Vector length for a robot of ``n_links`` links."""
+        return n_links + {"n": 0, "n+1": 1, "n+3": 3}[self.size]
 
 
 ROBOT_KEYS: dict[str, Key] = {
-            "lengths": Key("vector", "l0 (base CoM to joint 1), then link lengths l1..l3", "m", 4),
-            "com_offsets": Key("vector", "b1..b3, joint i to CoM of link i, in [0, l_i]; default l_i/2", "m", 3),
-            "masses": Key("vector", "m0..m3 (m3 = 21.9, paper.md §6 item 12)", "kg", 4),
-            "inertias": Key("vector", "J0..J3 about each CoM", "kg m^2", 4),
+            "lengths": Key("vector", "l0 (base CoM to joint 1), then link lengths l1..ln; n links is inferred from it", "m", "n+1"),
+            "com_offsets": Key("vector", "b1..bn, joint i to CoM of link i, in [0, l_i]; default l_i/2", "m", "n"),
+            "masses": Key("vector", "m0..mn (paper: m3 = 21.9, paper.md §6 item 12)", "kg", "n+1"),
+            "inertias": Key("vector", "J0..Jn about each CoM", "kg m^2", "n+1"),
         }
 
 SCHEMA: dict[str, tuple[type, dict[str, Key]]] = {
@@ -152,16 +157,16 @@ SCHEMA: dict[str, tuple[type, dict[str, Key]]] = {
     "deadzone": (
         DeadZone,
         {
-            "k": Key("vector", "dead-zone slopes k_i > 0, eq. (2)", "-", 3),
-            "d_plus": Key("vector", "right breakpoints d_i+ > 0", "N m", 3),
-            "d_minus": Key("vector", "left breakpoints d_i- < 0", "N m", 3),
+            "k": Key("vector", "dead-zone slopes k_i > 0, eq. (2)", "-", "n"),
+            "d_plus": Key("vector", "right breakpoints d_i+ > 0", "N m", "n"),
+            "d_minus": Key("vector", "left breakpoints d_i- < 0", "N m", "n"),
         },
     ),
     "planner": (
         PlannerConfig,
         {
             "mode": Key("str", "'paper' (row 3 of D_bm, eq. 9) or 'exact' (row 3 of D_b^-1 D_bm)", choices=PLANNER_MODES),
-            "xi": Key("vector", "constant null-space parameter xi0, eq. (14)", "rad/s", 3),
+            "xi": Key("vector", "constant null-space parameter xi0, eq. (14)", "rad/s", "n"),
             "accel_limit_deg_s2": Key("float", "(qdd_m)_in per joint for the vector-norm check, eq. (15)", "deg/s^2"),
         },
     ),
@@ -169,16 +174,16 @@ SCHEMA: dict[str, tuple[type, dict[str, Key]]] = {
         NFTSMGains,
         {
             "adc": Key("bool", "adaptive dead-zone compensator on"),
-            "alpha": Key("vector", "surface weights alpha_i, eq. (23)", "-", 3),
-            "beta": Key("vector", "surface weights beta_i, eq. (23)", "-", 3),
+            "alpha": Key("vector", "surface weights alpha_i, eq. (23)", "-", "n"),
+            "beta": Key("vector", "surface weights beta_i, eq. (23)", "-", "n"),
             "gamma1": Key("float", "exponent p/q on e; gamma1 > gamma2"),
             "gamma2": Key("float", "exponent m/n on edot; 1 < gamma2 < 2"),
-            "mu1": Key("vector", "reaching-law coefficient of |s|^r1, eq. (30)", "rad/s^2", 3),
-            "mu2": Key("vector", "reaching-law coefficient of |s|^r2, eq. (30)", "rad/s^2", 3),
+            "mu1": Key("vector", "reaching-law coefficient of |s|^r1, eq. (30)", "rad/s^2", "n"),
+            "mu2": Key("vector", "reaching-law coefficient of |s|^r2, eq. (30)", "rad/s^2", "n"),
             "r1": Key("float", "reaching-law power r1 > 1"),
             "r2": Key("float", "reaching-law power 0 < r2 < 1"),
             "epsilon": Key("float", "ADC adaptation rate, eq. (33)"),
-            "delta_hat0": Key("vector", "initial dead-zone bound estimate", "N m", 3),
+            "delta_hat0": Key("vector", "initial dead-zone bound estimate", "N m", "n"),
             "boundary_layer": Key("float", "phi >= 0: sgn(sigma) -> sat(sigma/phi) when > 0; 0 is the paper's sgn. In the unit of sigma = D*^-1 Gamma s; abs(sigma) is about 1e-4 in the paper case, so layers of 1e-5..1e-3 trade accuracy for less chattering", "as sigma"),
         },
     ),
@@ -186,8 +191,8 @@ SCHEMA: dict[str, tuple[type, dict[str, Key]]] = {
     "initial": (
         InitialConfig,
         {
-            "q": Key("vector", "q(0) = [x0, y0, th0, th1, th2, th3]", "m, rad", 6),
-            "qd": Key("vector", "qd(0); zero gives zero momentum", "m/s, rad/s", 6),
+            "q": Key("vector", "q(0) = [x0, y0, th0, th1..thn]", "m, rad", "n+3"),
+            "qd": Key("vector", "qd(0); zero gives zero momentum", "m/s, rad/s", "n+3"),
         },
     ),
     "sim": (
@@ -284,10 +289,11 @@ def _coerce(path: str, key: Key, value):
         if not is_num(value):
             raise ConfigError(f"{path}: expected a number, got {show(value)}")
         return float(value)
-    if not isinstance(value, list) or not all(is_num(v) for v in value):
-        raise ConfigError(f"{path}: expected a list of {key.size} numbers, got {show(value)}")
-    if len(value) != key.size:
-        raise ConfigError(f"{path}: expected {key.size} values, got {len(value)}")
+    if key.size == "n" and is_num(value):
+        return float(value)  # one value for every joint; sized in _build
+    if not isinstance(value, list) or not all(is_num(v) for v in value) or not value:
+        also = " (or one number for every joint)" if key.size == "n" else ""
+        raise ConfigError(f"{path}: expected a list of {key.size} numbers{also}, got {show(value)}")
     return tuple(float(v) for v in value)
 
 
@@ -325,6 +331,65 @@ def _section(prefix: str, name: str, table) -> dict:
 _FIELD = re.compile(r"^([A-Za-z_][A-Za-z0-9_]*)")
 
 
+PAPER_LINKS = 3
+"""Chain length of the paper case, whose defaults (paper.md §8.5) fill unset keys."""
+
+
+def _sized(name: str, sections: dict[str, dict], overridden: dict[str, set]) -> dict[str, dict]:
+    """Every vector key sized for the case's n links, defaults filled in.
+
+    n comes from ``robot.lengths`` (3, the paper robot, when unset).  A number
+    given for a per-joint key is used for every joint.  Unset keys take the
+    paper defaults when n = 3; for another n, only defaults that are the same
+    for every joint carry over (``d_minus`` defaults to ``-d_plus``), and the
+    rest must be set -- the error lists them.
+    """
+    lengths = sections.get("robot", {}).get("lengths")
+    n = len(lengths) - 1 if isinstance(lengths, tuple) else PAPER_LINKS
+    source = "from robot.lengths" if isinstance(lengths, tuple) else "the paper robot; robot.lengths is unset"
+    if n < 1:
+        raise ConfigError(f"{_where(name, 'robot', 'lengths', overridden)}robot.lengths: expected l0 and at least one link length, got {len(lengths)} value(s)")
+    out = {sec: dict(v) for sec, v in sections.items()}
+    missing = []
+    for sec, (cls, keys) in SCHEMA.items():
+        values = out.setdefault(sec, {})
+        defaults = {f.name: f.default for f in fields(cls)}
+        for k, key in keys.items():
+            if key.kind != "vector":
+                continue
+            size = key.length(n)
+            where = f"{_where(name, sec, k, overridden)}{sec}.{k}"
+            if k in values:
+                v = values[k]
+                if isinstance(v, float):
+                    values[k] = (v,) * size
+                elif len(v) != size:
+                    raise ConfigError(f"{where}: the robot has {n} links ({source}), so {sec}.{k} needs {size} values, got {len(v)}")
+                continue
+            if sec == "controller.model" or n == PAPER_LINKS or defaults[k] is None:
+                continue
+            if sec == "deadzone" and k == "d_minus":
+                if "d_plus" in values:  # listed as missing otherwise
+                    values[k] = tuple(-x for x in values["d_plus"])
+            elif sec == "initial" and k == "qd":
+                values[k] = (0.0,) * size
+            elif len(set(defaults[k])) == 1:
+                values[k] = (defaults[k][0],) * size
+            elif not (sec == "robot" and k == "lengths"):
+                missing.append(f"{sec}.{k} ({size} values)")
+    if missing:
+        raise ConfigError(
+            f"{_where(name, 'robot', 'lengths', overridden)}robot.lengths: the robot has {n} links, and the paper's "
+            f"3-link defaults do not apply to: {', '.join(missing)}; set them"
+        )
+    return out
+
+
+def _where(name: str, sec: str, key: str, overridden: dict[str, set]) -> str:
+    """``cases.NAME.`` when the case itself sets ``sec.key``, else nothing (a top-level value)."""
+    return f"cases.{name}." if key in overridden.get(sec, ()) else ""
+
+
 def _build(name: str, sections: dict[str, dict], overridden: dict[str, set]) -> CaseConfig:
     """Construct the domain objects of one case (they check every range).
 
@@ -332,6 +397,7 @@ def _build(name: str, sections: dict[str, dict], overridden: dict[str, set]) -> 
     any other key comes from the top-level sections and is not prefixed with
     the case name.
     """
+    sections = _sized(name, sections, overridden)
     built = {}
     for sec, (cls, _) in SCHEMA.items():
         values = sections.get(sec, {})
@@ -342,8 +408,7 @@ def _build(name: str, sections: dict[str, dict], overridden: dict[str, set]) -> 
         except ValueError as exc:
             msg = str(exc)
             field = _FIELD.match(msg)
-            own = field is not None and field.group(1) in overridden.get(sec, ())
-            raise ConfigError(f"{f'cases.{name}.' if own else ''}{sec}.{msg}") from None
+            raise ConfigError(f"{_where(name, sec, field.group(1) if field else '', overridden)}{sec}.{msg}") from None
     return CaseConfig(name=name, **built)
 
 
@@ -456,6 +521,12 @@ def reference_markdown() -> str:
         "Every key is optional; the default is the paper case (paper.md §8.5).",
         "Per-case overrides go in `[cases.NAME.SECTION]` tables; without `[cases]` the file is one case named `default`.",
         "",
+        "n is the number of links, inferred from `robot.lengths` (l0, then l1..ln; 3 when unset). A per-joint key",
+        "(`n numbers or one`) takes one number for every joint. For n != 3 the paper's defaults carry over only where",
+        "they are the same for every joint (`k`, `alpha`, `mu1`, `mu2`, zero `initial.qd`), and `deadzone.d_minus`",
+        "defaults to `-d_plus`; the rest (masses, inertias, `d_plus`, `beta`, `delta_hat0`, `xi`, `initial.q`) must",
+        "be set, and the error lists them.",
+        "",
     ]
     for sec, (cls, keys) in SCHEMA.items():
         defaults = {f.name: f.default for f in fields(cls)}
@@ -464,7 +535,7 @@ def reference_markdown() -> str:
             lines += [SECTION_DOCS[sec], ""]
         lines += ["| key | type | unit | default | meaning |", "|---|---|---|---|---|"]
         for k, key in keys.items():
-            kind = f"{key.size} numbers" if key.kind == "vector" else key.kind
+            kind = f"{key.size} numbers" + (" or one" if key.size == "n" else "") if key.kind == "vector" else key.kind
             default = defaults[k]
             shown = "l_i/2" if default is None else toml_value(default)
             if sec in SECTION_DOCS:

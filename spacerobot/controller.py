@@ -36,18 +36,18 @@ class NFTSMGains:
 
     Attributes
     ----------
-    alpha, beta : tuple of 3 float, > 0
+    alpha, beta : tuple of n float, > 0
         Surface weights, eq. (23).
     gamma1, gamma2 : float
         Exponents ``p/q`` on e and ``m/n`` on ed; ``1 < gamma2 < 2``,
         ``gamma1 > gamma2`` (paper.md §6 item 7).
-    mu1, mu2 : tuple of 3 float, > 0
+    mu1, mu2 : tuple of n float, > 0
         Reaching-law coefficients, eq. (30) [rad/s^2].
     r1, r2 : float
         Reaching-law powers, ``r1 > 1``, ``0 < r2 < 1``.
     epsilon : float, > 0
         ADC adaptation rate, eq. (33).
-    delta_hat0 : tuple of 3 float, >= 0
+    delta_hat0 : tuple of n float, >= 0
         Initial dead-zone bound estimate [N m].
     adc : bool
         Adaptive dead-zone compensator on (u2 applied, delta_hat adapted).
@@ -115,7 +115,7 @@ class NFTSMController:
     robot : Robot
         Model used for ``D*`` and ``h*`` (the plant's own, in the paper case).
     gains : NFTSMGains
-    k : array_like, shape (3,)
+    k : array_like, shape (n,)
         Dead-zone slopes assumed by the law; ``u = k^-1 (u1 + u2)``.
 
     Notes
@@ -157,7 +157,7 @@ class NFTSMController:
             switch = np.clip(sigma / g.boundary_layer, -1.0, 1.0) if g.boundary_layer > 0 else np.sign(sigma)
             u2 = -switch * delta_hat
         else:
-            u2 = np.zeros(3)
+            u2 = np.zeros_like(u1)
         return (u1 + u2) / self.k, u1, u2, s, sigma
 
     def __call__(self, t, q, qd, ref: Reference, z, h):

@@ -14,13 +14,20 @@ from .metrics import summarize
 from .planner import RNSPlanner
 from .sim import SimResult, simulate
 
-TIMESERIES_COLUMNS = (
-    ["t", "x0", "y0", "th0", "th1", "th2", "th3"]
-    + ["dx0", "dy0", "dth0", "dth1", "dth2", "dth3"]
-    + ["th1_d", "th2_d", "th3_d", "dth1_d", "dth2_d", "dth3_d"]
-    + ["u1", "u2", "u3", "tau1", "tau2", "tau3", "dhat1", "dhat2", "dhat3"]
-    + ["px", "py", "L", "T"]
-)
+def timeseries_columns(n_links: int) -> list[str]:
+    """Columns of ``timeseries_<case>.csv`` for a chain of ``n_links`` links."""
+    j = range(1, n_links + 1)
+    return (
+        ["t", "x0", "y0"] + [f"th{i}" for i in range(n_links + 1)]
+        + ["dx0", "dy0"] + [f"dth{i}" for i in range(n_links + 1)]
+        + [f"th{i}_d" for i in j] + [f"dth{i}_d" for i in j]
+        + [f"u{i}" for i in j] + [f"tau{i}" for i in j] + [f"dhat{i}" for i in j]
+        + ["px", "py", "L", "T"]
+    )
+
+
+TIMESERIES_COLUMNS = timeseries_columns(3)
+"""The paper robot's columns."""
 
 
 @dataclass
@@ -79,7 +86,7 @@ def run_case(case: CaseConfig, progress: Callable[[int], None] | None = None, wa
 
 
 def timeseries_table(res: SimResult) -> np.ndarray:
-    """Rows of ``timeseries_<case>.csv`` in :data:`TIMESERIES_COLUMNS` order."""
+    """Rows of ``timeseries_<case>.csv`` in :func:`timeseries_columns` order."""
     return np.column_stack(
         [res.t, res.q, res.qd, res.q_md, res.qd_md, res.u, res.tau, res.delta_hat, res.momentum, res.energy]
     )

@@ -37,17 +37,17 @@ def attitude_row(D: np.ndarray, dD: np.ndarray | None, mode: str) -> tuple[np.nd
 
     Parameters
     ----------
-    D : ndarray, shape (6, 6)
+    D : ndarray, shape (3 + n, 3 + n)
         Inertia matrix at the configuration.
-    dD : ndarray, shape (4, 6, 6) or None
-        ``dD/dth_k`` for ``k = 0..3`` from the generated kernel.  ``None``
+    dD : ndarray, shape (1 + n, 3 + n, 3 + n) or None
+        ``dD/dth_k`` for ``k = 0..n`` from the generated kernel.  ``None``
         skips the derivative.
     mode : {"paper", "exact"}
 
     Returns
     -------
-    g : ndarray, shape (3,), [kg m^2] ("paper") or [-] ("exact")
-    dg : ndarray, shape (3, 3) or None
+    g : ndarray, shape (n,), [kg m^2] ("paper") or [-] ("exact")
+    dg : ndarray, shape (n, n) or None
         ``dg[j] = dg/dth_{j+1}``.
     """
     b, m = slice(0, N_BASE), slice(N_BASE, None)
@@ -62,8 +62,9 @@ def attitude_row(D: np.ndarray, dD: np.ndarray | None, mode: str) -> tuple[np.nd
     G = cho_solve(c, D[b, m], check_finite=False)
     if dD is None:
         return G[2].copy(), None
-    dg = np.empty((3, 3))
-    for j in range(3):
+    n_j = D.shape[0] - N_BASE
+    dg = np.empty((n_j, n_j))
+    for j in range(n_j):
         dDj = dD[j + 1]
         dg[j] = cho_solve(c, dDj[b, m] - dDj[b, b] @ G, check_finite=False)[2]
     return G[2].copy(), dg

@@ -114,7 +114,7 @@ def execute(config_path: Path, out: Path, quiet: bool = False) -> int:
     """
     from . import config as cfgmod
     from . import plots
-    from .experiment import TIMESERIES_COLUMNS, run_case, timeseries_table
+    from .experiment import run_case, timeseries_columns, timeseries_table
 
     cfg = cfgmod.load(config_path)
     check_output_dir(out, protect=(config_path,))
@@ -140,7 +140,7 @@ def execute(config_path: Path, out: Path, quiet: bool = False) -> int:
                     tmp / f"timeseries_{case.name}.csv",
                     timeseries_table(run.result),
                     delimiter=",",
-                    header=",".join(TIMESERIES_COLUMNS),
+                    header=",".join(timeseries_columns(run.robot.n_joints)),
                     comments="",
                     fmt="%.17g",
                 )

@@ -37,14 +37,14 @@ class SimResult:
     ----------
     t : ndarray, shape (n,), [s]
     q, qd : ndarray, shape (n, 6)
-        Plant state ``[x0, y0, th0, th1, th2, th3]`` and its rates.
-    q_md, qd_md, qdd_md : ndarray, shape (n, 3)
+        Plant state ``[x0, y0, th0, th1, ..., thn]`` and its rates.
+    q_md, qd_md, qdd_md : ndarray, shape (n, n_joints)
         Planned joint angles, rates and accelerations.
-    u, tau : ndarray, shape (n, 3), [N m]
+    u, tau : ndarray, shape (n, n_joints), [N m]
         Commanded input and delivered (dead-zone) torque held over
         ``[t_k, t_k + h)``; the last row is what would be applied at ``t_n``.
-    delta_hat : ndarray, shape (n, 3), [N m]
-        Controller state (first three entries), the ADC estimate.
+    delta_hat : ndarray, shape (n, n_joints), [N m]
+        Controller state (its first n_joints entries), the ADC estimate.
     momentum : ndarray, shape (n, 3)
         ``[p_x, p_y, L]``.
     energy : ndarray, shape (n,), [J]
@@ -214,7 +214,8 @@ def simulate(
         raise ValueError(f"h must be > 0, got {h}")
     n = robot.n_q
     rows = int(n_steps) + 1
-    rec = {name: np.full((rows, 3), np.nan) for name in ("q_md", "qd_md", "qdd_md", "u", "tau", "delta_hat")}
+    nj = robot.n_joints
+    rec = {name: np.full((rows, nj), np.nan) for name in ("q_md", "qd_md", "qdd_md", "u", "tau", "delta_hat")}
     x_rec = np.empty((rows, 2 * n))
     mom = np.empty((rows, 4))
     work = np.zeros(rows)
@@ -239,10 +240,10 @@ def simulate(
             u, z_c_next = controller(t, x[:n], x[n:], ref, z_c, h)
             tau = deadzone(u)
             rec["q_md"][k], rec["qd_md"][k], rec["qdd_md"][k] = ref.q_md, ref.qd_md, ref.qdd_md
-            rec["u"][k], rec["tau"][k], rec["delta_hat"][k, : min(3, z_c.size)] = u, tau, z_c[:3]
+            rec["u"][k], rec["tau"][k], rec["delta_hat"][k, : min(nj, z_c.size)] = u, tau, z_c[:nj]
             fault = first_fault(
                 {"q_md": ref.q_md, "qd_md": ref.qd_md, "qdd_md": ref.qdd_md, "u": u, "tau": tau,
-                 "delta_hat": z_c[:3], "momentum": mom[k, :3], "energy": mom[k, 3]},
+                 "delta_hat": z_c[:nj], "momentum": mom[k, :3], "energy": mom[k, 3]},
                 rate_limit,
             )
             if fault:
