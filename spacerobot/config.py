@@ -34,6 +34,7 @@ from .planner import DEFAULT_ACCEL_LIMIT_DEG_S2, PLANNER_MODES
 from .sim import DEFAULT_RATE_LIMIT
 
 ENGINES = ("python", "compiled")
+FIGURE_FORMATS = ("png", "pdf", "svg")
 CASE_NAME_MAX = 64
 """Longest case name [characters] (it becomes part of file names)."""
 BYTES_PER_ROW = 8 * (35 + 36 + 40)
@@ -113,11 +114,19 @@ class OutputConfig:
 
     timeseries: bool = True
     figures: bool = True
+    format: str = "png"
+    dpi: float = 110.0
+    title: str = ""
 
     def __post_init__(self):
         for name in ("timeseries", "figures"):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"{name}: must be true or false, got {show(getattr(self, name))}")
+        if self.format not in FIGURE_FORMATS:
+            raise ValueError(f"format: must be one of {', '.join(FIGURE_FORMATS)}, got {show(self.format)}")
+        object.__setattr__(self, "dpi", check_scalar(self.dpi, "dpi", 10.0, 2000.0, high_open=False, low_open=False))
+        if not isinstance(self.title, str) or len(self.title) > 200 or show(self.title) != toml_value(self.title):
+            raise ValueError(f"title: must be one line of at most 200 characters, got {show(self.title)}")
 
 
 @dataclass(frozen=True)
@@ -209,7 +218,10 @@ SCHEMA: dict[str, tuple[type, dict[str, Key]]] = {
         OutputConfig,
         {
             "timeseries": Key("bool", "write timeseries_<case>.csv"),
-            "figures": Key("bool", "write the PNG figures"),
+            "figures": Key("bool", "write the figures"),
+            "format": Key("str", "figure format", choices=FIGURE_FORMATS),
+            "dpi": Key("float", "raster resolution of PNG figures, 10..2000", "1/inch"),
+            "title": Key("str", "what the case is, for figure titles; empty: described from the controller and planner"),
         },
     ),
 }

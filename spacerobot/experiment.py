@@ -85,6 +85,22 @@ def run_case(case: CaseConfig, progress: Callable[[int], None] | None = None, wa
     return CaseRun(case, robot, result, summary)
 
 
+def describe(case: CaseConfig) -> str:
+    """What a case is, in words, for figure titles (``[output] title`` when set)."""
+    if case.output.title:
+        return case.output.title
+    g = case.controller
+    law = f"NFTSM + ADC (ε = {g.epsilon:g})" if g.adc else "NFTSM, no dead-zone compensation"
+    if g.adc and g.boundary_layer > 0:
+        law += f", boundary layer φ = {g.boundary_layer:g}"
+    parts = [law, f"{case.planner.mode} RNS planner"]
+    if case.robot.n_links != 3:
+        parts.append(f"{case.robot.n_links}-link arm")
+    if not case.model_matches_plant:
+        parts.append("controller model ≠ plant")
+    return ", ".join(parts)
+
+
 def timeseries_table(res: SimResult) -> np.ndarray:
     """Rows of ``timeseries_<case>.csv`` in :func:`timeseries_columns` order."""
     return np.column_stack(

@@ -114,7 +114,7 @@ def execute(config_path: Path, out: Path, quiet: bool = False) -> int:
     """
     from . import config as cfgmod
     from . import plots
-    from .experiment import run_case, timeseries_columns, timeseries_table
+    from .experiment import describe, run_case, timeseries_columns, timeseries_table
 
     cfg = cfgmod.load(config_path)
     check_output_dir(out, protect=(config_path,))
@@ -145,7 +145,8 @@ def execute(config_path: Path, out: Path, quiet: bool = False) -> int:
                     fmt="%.17g",
                 )
             if case.output.figures and run.result.t.size > 1:
-                plots.case_figures(run.robot, run.result, case.name, tmp)
+                plots.case_figures(run.robot, run.result, case.name, tmp, describe(case),
+                                   plots.Figures(case.output.format, case.output.dpi))
             if run.result.status != "ok":
                 status = EXIT_DIVERGED
                 print(
