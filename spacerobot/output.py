@@ -5,7 +5,8 @@ The rule (README "The main job", ``--help``), checked before anything runs:
 - DIR does not exist: it is created atomically.
 - DIR is a previous spacerobot output -- it holds the marker file
   :data:`MARKER`, which only spacerobot writes, and nothing besides the files
-  that marker lists -- it is replaced atomically.
+  that marker lists (and the marker's own temporary ``.spacerobot-output.tmp-*``)
+  -- it is replaced atomically.
 - DIR is anything else (holds other files, is the config's own folder or a
   parent of it, is the working directory, the home directory or ``/``): the
   run is refused with :class:`OutputError` and nothing is touched.  An empty
@@ -101,7 +102,7 @@ def check_output_dir(out: Path, protect: tuple[Path, ...] = ()) -> None:
             f"output directory {out} exists and was not written by spacerobot (no {MARKER} marker); "
             "name a new directory, or remove it yourself"
         )
-    foreign = [e for e in entries if e != MARKER and e not in listed]
+    foreign = [e for e in entries if not e.startswith(MARKER) and e not in listed]
     if foreign:
         raise OutputError(
             f"output directory {out} holds {foreign[0]!r}, which spacerobot did not write; "
@@ -139,6 +140,40 @@ def remove_stale_siblings(out: Path) -> list[Path]:
             shutil.rmtree(p, ignore_errors=True)
             removed.append(p)
     return removed
+
+
+def extend_marker(out: Path, names=(), provenance: dict | None = None) -> None:
+    """List more files in the marker of a committed output directory, atomically.
+
+    An output that grows after :meth:`OutputDir.commit` (a sweep appending
+    chunks) calls this *before* writing each new top-level file, so the marker
+    always lists every file in ``out`` and :func:`check_output_dir` accepts it.
+
+    Parameters
+    ----------
+    out : Path
+        A directory holding a valid marker.
+    names : iterable of str
+        Top-level file or folder names about to be written.
+    provenance : dict, optional
+        Replaces the marker's provenance.
+    """
+    marker = Path(out) / MARKER
+    data = json.loads(marker.read_text())
+    data["files"] = sorted(set(data["files"]) | {str(n) for n in names})
+    if provenance is not None:
+        data["provenance"] = provenance
+    # the temporary name starts with MARKER, which check_output_dir counts as spacerobot's own
+    tmp = marker.with_name(f"{MARKER}.tmp-{os.getpid()}")
+    tmp.write_text(json.dumps(data, indent=2) + "\n")
+    os.replace(tmp, marker)
+
+
+def read_marker(out: Path) -> dict | None:
+    """The marker of ``out`` as a dict (``tool``, ``files``, ``provenance``), or ``None`` without a valid one."""
+    if _marker_files(Path(out)) is None:
+        return None
+    return json.loads((Path(out) / MARKER).read_text())
 
 
 class OutputDir:

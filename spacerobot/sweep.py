@@ -1,0 +1,1082 @@
+"""``python -m spacerobot.sweep SWEEP.toml --out DIR [--scheduler ADDRESS|local] [--resume] [--quiet]``.
+
+Parameter sweeps and Monte Carlo studies of one base case (README "Sweeps";
+the keys are in docs/sweep.md).  A sweep file holds a base (``sweep.base =
+"paper.toml"``, relative to the sweep file, and/or inline config sections that
+override it), a ``[sweep.grid]`` of dotted keys with lists of values (their
+product), a ``[sweep.monte_carlo]`` table of per-key distributions, or both (a
+Monte Carlo set at every grid point).  Every generated case is validated like
+a config before anything runs.
+
+Each case has an id, the first 16 hex digits of the SHA-256 of its canonical
+resolved form (every key sorted, floats as ``repr``, the Monte Carlo seed and
+sample number included; beyond.md §B5).  Cases run in chunks of about a second
+of work: on threads over the compiled engine by default (it releases the
+GIL), on a running Dask scheduler (``--scheduler tcp://HOST:PORT``) or on a
+``distributed.LocalCluster`` of processes (``--scheduler local``).  Each
+finished chunk is written atomically to ``DIR/chunks/``, so an interrupted
+sweep keeps what it did and ``--resume`` runs only the missing ids.  A lost
+Dask worker's chunks are run again by the scheduler; the final table is the
+same, row for row, as a threads run.
+
+Exit status: 0 every case ok; 2 bad input (one line naming the key or value,
+nothing written); 3 some cases diverged (they are rows with ``status =
+"diverged"``; everything is written); 1 an internal error; 130 / 143 on
+SIGINT / SIGTERM (finished chunks are kept; ``--resume`` continues).
+"""
+from __future__ import annotations
+
+import argparse
+import copy
+import csv
+import hashlib
+import io
+import json
+import math
+import os
+import secrets
+import signal
+import sys
+import time
+import tomllib
+from concurrent.futures import ThreadPoolExecutor, as_completed
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import numpy as np
+
+from . import config as cfgmod
+from .config import SCHEMA, CaseConfig, ConfigError, case_tables
+from .output import OutputDir, OutputError, check_output_dir, extend_marker, read_marker
+
+EXIT_OK, EXIT_INTERNAL, EXIT_USAGE, EXIT_DIVERGED = 0, 1, 2, 3
+EXIT_SIGINT, EXIT_SIGTERM = 130, 143
+
+SWEEP_KEYS = ("base", "case", "chunk_cases", "keep_timeseries", "grid", "monte_carlo", "report")
+MC_KEYS = ("samples", "seed", "vary")
+DIST_KEYS = {"uniform": ("low", "high"), "normal": ("mean", "std")}
+VARY_KEYS = ("dist", "low", "high", "mean", "std", "relative", "plant_only")
+REPORT_DEFAULTS = {"tracking_rad": 1e-3, "attitude_rad": 1e-3}
+STEP_COST_S = {"compiled": 1.1e-6, "python": 2.5e-4}
+"""Rough wall time per integration step [s] of each engine, for sizing chunks."""
+CASE_OVERHEAD_S = 1e-3
+"""Rough wall time per case outside the loop (building, summarizing) [s]."""
+CHUNK_TARGET_S = 1.0
+"""Work per chunk [s]: Dask's per-task overhead is hundreds of microseconds."""
+TABLE_SKIP = ("sim_wall_s",)
+"""Summary keys left out of results.csv: wall times differ between runs."""
+CHUNKS = "chunks"
+TIMESERIES = "timeseries"
+
+
+class Interrupted(BaseException):
+    """SIGTERM received (raised from the signal handler so ``finally`` blocks run)."""
+
+
+# ---------------------------------------------------------------- the sweep
+@dataclass(frozen=True)
+class Vary:
+    """One Monte Carlo distribution (``[sweep.monte_carlo.vary."SECTION.KEY"]``).
+
+    Attributes
+    ----------
+    key : str
+        Dotted config key.
+    dist : {"uniform", "normal"}
+    a, b : tuple of float
+        ``low, high`` or ``mean, std``, one value per element of the key.
+    relative : bool
+        ``value = nominal * (1 + draw)`` when true, ``value = draw`` otherwise.
+    plant_only : bool
+        Perturb the plant only; the controller's model keeps the nominal value.
+    """
+
+    key: str
+    dist: str
+    a: tuple
+    b: tuple
+    relative: bool
+    plant_only: bool
+
+
+@dataclass(frozen=True)
+class SweepCase:
+    """One generated case: its id, place in the sweep, swept inputs and config."""
+
+    id: str
+    grid_point: int | None
+    sample: int | None
+    inputs: dict
+    case: CaseConfig
+
+
+@dataclass(frozen=True)
+class Sweep:
+    """A validated sweep file with every case generated (see :func:`load_sweep`)."""
+
+    source: str
+    base_tables: dict
+    base_id: str
+    axes: tuple
+    samples: int | None
+    seed: int | None
+    vary: tuple
+    report: dict
+    chunk_cases: int | None
+    keep_timeseries: frozenset
+    cases: tuple
+    files: tuple
+    """Input files the sweep reads (the sweep file and its base)."""
+
+
+def _show(v) -> str:
+    """A value as TOML writes it (``true``, not ``True``), for error messages."""
+    try:
+        return cfgmod._toml_value(v)
+    except TypeError:
+        return repr(v)
+
+
+def _q(key: str) -> str:
+    """A dotted key as TOML writes it (quoted)."""
+    return cfgmod._toml_value(key)
+
+
+def canonical_id(obj) -> str:
+    """First 16 hex digits of the SHA-256 of ``obj`` in canonical JSON (beyond.md §B5).
+
+    Parameters
+    ----------
+    obj : dict
+        Plain values: keys are sorted, floats written as ``repr``, tuples as lists.
+
+    Returns
+    -------
+    str
+    """
+    text = json.dumps(obj, sort_keys=True, separators=(",", ":"), allow_nan=True)
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def case_id(case: CaseConfig, seed: int | None = None, sample: int | None = None) -> str:
+    """The id of a resolved case: every key of :func:`~spacerobot.config.case_tables`, plus the seed.
+
+    Parameters
+    ----------
+    case : CaseConfig
+    seed, sample : int, optional
+        The Monte Carlo seed and sample number, part of the id when given.
+
+    Returns
+    -------
+    str
+        16 lowercase hex digits.
+    """
+    obj = {"case": case_tables(case)}
+    if seed is not None:
+        obj["monte_carlo"] = {"seed": seed, "sample": sample}
+    return canonical_id(obj)
+
+
+def _split_key(where: str, key) -> tuple[str, ...]:
+    """Check a dotted key against the config schema; returns its parts."""
+    if not isinstance(key, str) or not key:
+        raise ConfigError(f"{where}: expected a dotted key such as \"controller.epsilon\"")
+    parts = tuple(key.split("."))
+    sec = parts[0]
+    if sec not in SCHEMA:
+        raise ConfigError(f"{where}: unknown section '{sec}'{cfgmod._suggest(sec, SCHEMA)}")
+    if len(parts) == 2:
+        if parts[1] not in SCHEMA[sec][1]:
+            raise ConfigError(f"{where}: unknown key '{key}'{cfgmod._suggest(parts[1], SCHEMA[sec][1])}")
+        return parts
+    if len(parts) == 3 and _has_controller_model() and parts[:2] == ("controller", "model") and parts[2] in SCHEMA["robot"][1]:
+        return parts
+    raise ConfigError(f"{where}: unknown key '{key}'; keys are SECTION.KEY as in docs/config.md")
+
+
+def _has_controller_model() -> bool:
+    """Whether this version's config has a ``[controller.model]`` table (the controller's own robot model)."""
+    try:
+        cfgmod.parse({"controller": {"model": {}}})
+    except ConfigError:
+        return False
+    return True
+
+
+def _get(tables: dict, parts: tuple):
+    node = tables
+    for p in parts:
+        node = node[p]
+    return node
+
+
+def _set(tables: dict, parts: tuple, value) -> None:
+    node = tables
+    for p in parts[:-1]:
+        node = node.setdefault(p, {})
+    node[parts[-1]] = value
+
+
+def _numbers(where: str, value, size: int | None) -> tuple:
+    """A number or a list of ``size`` numbers (a scalar is broadcast), as floats."""
+    def is_num(v):
+        return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+    if is_num(value):
+        return (float(value),) * (size or 1)
+    if isinstance(value, list) and size is not None and len(value) == size and all(is_num(v) for v in value):
+        return tuple(float(v) for v in value)
+    want = "a finite number" + (f" or a list of {size} numbers" if size else "")
+    raise ConfigError(f"{where}: expected {want}, got {_show(value)}")
+
+
+def _check_table(where: str, table, allowed) -> dict:
+    if not isinstance(table, dict):
+        raise ConfigError(f"{where}: expected a table")
+    for k in table:
+        if k not in allowed:
+            raise ConfigError(f"{where}.{k}: unknown key{cfgmod._suggest(k, allowed)}")
+    return table
+
+
+def _parse_vary(key: str, spec, base: dict) -> Vary:
+    where = f"sweep.monte_carlo.vary.{_q(key)}"
+    parts = _split_key(where, key)
+    spec = _check_table(where, spec, VARY_KEYS)
+    nominal = _get(base, parts)
+    if isinstance(nominal, (bool, str)) or nominal is None:
+        raise ConfigError(f"{where}: only numeric keys can be sampled")
+    size = len(nominal) if isinstance(nominal, (list, tuple)) else None
+    dist = spec.get("dist")
+    if dist not in DIST_KEYS:
+        raise ConfigError(f"{where}.dist: must be one of {', '.join(DIST_KEYS)}, got {_show(dist)}")
+    for k in spec:
+        if k in ("low", "high", "mean", "std") and k not in DIST_KEYS[dist]:
+            raise ConfigError(f"{where}.{k}: not a parameter of the {dist} distribution (use {' and '.join(DIST_KEYS[dist])})")
+    for k in DIST_KEYS[dist]:
+        if k not in spec:
+            raise ConfigError(f"{where}.{k}: missing (the {dist} distribution needs {' and '.join(DIST_KEYS[dist])})")
+    a = _numbers(f"{where}.{DIST_KEYS[dist][0]}", spec[DIST_KEYS[dist][0]], size)
+    b = _numbers(f"{where}.{DIST_KEYS[dist][1]}", spec[DIST_KEYS[dist][1]], size)
+    if dist == "uniform" and not all(lo <= hi for lo, hi in zip(a, b)):
+        raise ConfigError(f"{where}: low must not exceed high")
+    if dist == "normal" and not all(s >= 0 for s in b):
+        raise ConfigError(f"{where}.std: must be >= 0")
+    flags = {}
+    for k in ("relative", "plant_only"):
+        v = spec.get(k, False)
+        if not isinstance(v, bool):
+            raise ConfigError(f"{where}.{k}: expected true or false, got {_show(v)}")
+        flags[k] = v
+    if flags["plant_only"]:
+        if parts[0] != "robot":
+            raise ConfigError(f"{where}.plant_only: applies to robot.* keys only (the plant's parameters)")
+        if not _has_controller_model():
+            raise ConfigError(
+                f"{where}.plant_only: this spacerobot has no [controller.model] table, so the controller "
+                "cannot keep the nominal model while the plant is perturbed"
+            )
+    return Vary(key, dist, a, b, flags["relative"], flags["plant_only"])
+
+
+def _draw(v: Vary, nominal, rng: np.random.Generator):
+    """One sample of ``v``: a float or a list, like ``nominal``."""
+    n = len(v.a)
+    d = rng.uniform(v.a, v.b) if v.dist == "uniform" else rng.normal(v.a, v.b)
+    d = np.asarray(d, float).reshape(n)
+    if v.relative:
+        d = np.asarray(nominal, float).reshape(n) * (1.0 + d)
+    vals = [float(x) for x in d]
+    return vals if isinstance(nominal, (list, tuple)) else vals[0]
+
+
+def _select_case(cfg, name, where: str) -> CaseConfig:
+    names = [c.name for c in cfg.cases]
+    if name is None:
+        if len(names) > 1:
+            raise ConfigError(f"sweep.case: the base has cases {', '.join(names)}; name one")
+        return cfg.cases[0]
+    if name not in names:
+        raise ConfigError(f"sweep.case: {where} has no case {_show(name)}{cfgmod._suggest(str(name), names)}")
+    return cfg.cases[names.index(name)]
+
+
+def _resolve_base(data: dict, sweep: dict, sweep_path: Path) -> tuple[dict, list[Path]]:
+    """Resolved tables of the base case (defaults filled in, inline sections applied)."""
+    inline = {k: v for k, v in data.items() if k not in ("sweep", "provenance")}
+    files = []
+    if "base" in sweep:
+        if not isinstance(sweep["base"], str):
+            raise ConfigError("sweep.base: expected a path (relative to the sweep file)")
+        base_path = (sweep_path.parent / sweep["base"]) if not Path(sweep["base"]).is_absolute() else Path(sweep["base"])
+        if "cases" in inline:
+            raise ConfigError("cases: a sweep with sweep.base takes inline sections as overrides, not [cases]")
+        try:
+            cfg = cfgmod.load(base_path)
+        except ConfigError as exc:
+            raise ConfigError(f"sweep.base: {exc}") from None
+        files.append(base_path)
+        tables = _plain(case_tables(_select_case(cfg, sweep.get("case"), str(base_path))))
+        for sec, table in inline.items():
+            if not isinstance(table, dict):
+                raise ConfigError(f"{sec}: expected a table")
+            tables.setdefault(sec, {}).update(table)
+    else:
+        tables = _plain(case_tables(_select_case(cfgmod.parse(inline), sweep.get("case"), "the sweep file")))
+    # validate the merged base and bring it to canonical resolved form
+    return _plain(case_tables(cfgmod.parse(tables).cases[0])), files
+
+
+def _plain(tables: dict) -> dict:
+    """Tables with tuples as lists (TOML/JSON-ready, and what generated cases are built from)."""
+    if isinstance(tables, dict):
+        return {k: _plain(v) for k, v in tables.items()}
+    if isinstance(tables, tuple):
+        return [_plain(v) for v in tables]
+    return tables
+
+
+def parse_sweep(data: dict, sweep_path: Path) -> Sweep:
+    """Validate a parsed sweep file and generate (and validate) every case.
+
+    Parameters
+    ----------
+    data : dict
+        ``tomllib`` output of the sweep file.
+    sweep_path : Path
+        The sweep file (``sweep.base`` is relative to its folder).
+
+    Returns
+    -------
+    Sweep
+
+    Raises
+    ------
+    ConfigError
+        Naming the key or value: unknown keys, a bad axis, a distribution or
+        grid value that gives an invalid case (e.g. a negative mass).
+    """
+    sweep = _check_table("sweep", data.get("sweep", {}), SWEEP_KEYS)
+    if "grid" not in sweep and "monte_carlo" not in sweep:
+        raise ConfigError("sweep: needs a [sweep.grid] or a [sweep.monte_carlo] table (or both)")
+    base, files = _resolve_base(data, sweep, sweep_path)
+    base_id = canonical_id({"case": base})
+
+    axes = []
+    grid = _check_table("sweep.grid", sweep.get("grid", {}), list(sweep.get("grid", {}) or []))
+    for key, values in grid.items():
+        where = f"sweep.grid.{_q(key)}"
+        _split_key(where, key)
+        if not isinstance(values, list) or not values:
+            raise ConfigError(f"{where}: expected a non-empty list of values")
+        axes.append((key, tuple(values)))
+
+    samples = seed = None
+    vary = ()
+    if "monte_carlo" in sweep:
+        mc = _check_table("sweep.monte_carlo", sweep["monte_carlo"], MC_KEYS)
+        samples, seed = mc.get("samples"), mc.get("seed")
+        if not isinstance(samples, int) or isinstance(samples, bool) or samples < 1:
+            raise ConfigError(f"sweep.monte_carlo.samples: expected a whole number >= 1, got {_show(samples)}")
+        if not isinstance(seed, int) or isinstance(seed, bool) or seed < 0:
+            raise ConfigError(f"sweep.monte_carlo.seed: expected a whole number >= 0, got {_show(seed)}")
+        vtab = _check_table("sweep.monte_carlo.vary", mc.get("vary", {}), list(mc.get("vary", {}) or []))
+        if not vtab:
+            raise ConfigError("sweep.monte_carlo.vary: name at least one key to sample")
+        vary = tuple(_parse_vary(k, s, base) for k, s in vtab.items())
+        clash = {a for a, _ in axes} & {v.key for v in vary}
+        if clash:
+            raise ConfigError(f"sweep.monte_carlo.vary.{_q(sorted(clash)[0])}: also a grid axis; sweep a key one way only")
+
+    report = dict(REPORT_DEFAULTS)
+    for k, v in _check_table("sweep.report", sweep.get("report", {}), list(REPORT_DEFAULTS)).items():
+        report[k] = _numbers(f"sweep.report.{k}", v, None)[0]
+        if not report[k] > 0:
+            raise ConfigError(f"sweep.report.{k}: must be > 0, got {v}")
+
+    chunk_cases = sweep.get("chunk_cases")
+    if chunk_cases is not None and (not isinstance(chunk_cases, int) or isinstance(chunk_cases, bool) or chunk_cases < 1):
+        raise ConfigError(f"sweep.chunk_cases: expected a whole number >= 1, got {_show(chunk_cases)}")
+
+    cases = tuple(_generate(base, axes, samples, seed, vary))
+    ids = {}
+    for i, sc in enumerate(cases):
+        if sc.id in ids:
+            raise ConfigError(
+                f"sweep.grid: cases {ids[sc.id] + 1} and {i + 1} are identical (id {sc.id}); remove the repeated value"
+            )
+        ids[sc.id] = i
+
+    keep = sweep.get("keep_timeseries", [])
+    if keep is True:
+        keep = list(ids)
+    if keep is False:
+        keep = []
+    if not isinstance(keep, list) or not all(isinstance(k, str) for k in keep):
+        raise ConfigError("sweep.keep_timeseries: expected true, false or a list of case ids")
+    for k in keep:
+        if k not in ids:
+            raise ConfigError(f"sweep.keep_timeseries: no case has id {_show(k)}")
+
+    return Sweep(
+        source=str(sweep_path), base_tables=base, base_id=base_id, axes=tuple(axes), samples=samples, seed=seed,
+        vary=vary, report=report, chunk_cases=chunk_cases, keep_timeseries=frozenset(keep), cases=cases,
+        files=(sweep_path, *files),
+    )
+
+
+def _generate(base: dict, axes, samples, seed, vary):
+    """Every case: the grid's product (first axis slowest), each with ``samples`` Monte Carlo draws."""
+    grid_points = [()]
+    for key, values in axes:
+        grid_points = [gp + ((key, v),) for gp in grid_points for v in values]
+    for g, point in enumerate(grid_points):
+        tables = copy.deepcopy(base)
+        for key, value in point:
+            _set(tables, tuple(key.split(".")), value)
+        for s in range(samples or 1):
+            t = copy.deepcopy(tables) if samples else tables
+            inputs = dict(point)
+            where = ", ".join(f"sweep.grid.{_q(k)} = {_show(v)}" for k, v in point)
+            if samples:
+                # one generator per sample: sample s is the same whatever `samples` is
+                rng = np.random.default_rng([seed, s])
+                for v in vary:
+                    parts = tuple(v.key.split("."))
+                    nominal = _get(base, parts)
+                    inputs[v.key] = _draw(v, nominal, rng)
+                    _set(t, parts, inputs[v.key])
+                    if v.plant_only:
+                        _set(t, ("controller", "model", parts[1]), nominal)
+                where = (where + "; " if where else "") + f"sweep.monte_carlo sample {s}"
+            try:
+                case = cfgmod.parse(t).cases[0]
+            except ConfigError as exc:
+                blame = next((f"sweep.monte_carlo.vary.{_q(v.key)}" for v in vary if str(exc).startswith(v.key)), None)
+                blame = blame or next((f"sweep.grid.{_q(k)}" for k, _ in point if str(exc).startswith(k)), None)
+                raise ConfigError(f"{blame or 'sweep'}: {where} gives an invalid case: {exc}") from None
+            resolved = _plain(case_tables(case))
+            inputs = {k: _get(resolved, tuple(k.split("."))) for k in inputs}
+            cid = case_id(case, seed if samples else None, s if samples else None)
+            yield SweepCase(cid, g if axes else None, s if samples else None, inputs, replace(case, name=cid))
+
+
+def load_sweep(path) -> Sweep:
+    """Read, validate and expand a sweep file.
+
+    Parameters
+    ----------
+    path : str or Path
+
+    Returns
+    -------
+    Sweep
+
+    Raises
+    ------
+    ConfigError
+        Missing or unreadable file, broken TOML, or any invalid key or value
+        (see :func:`parse_sweep`).
+    """
+    path = Path(path)
+    try:
+        text = path.read_bytes().decode("utf-8")
+    except FileNotFoundError:
+        raise ConfigError(f"{path}: no such file") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ConfigError(f"{path}: cannot read: {exc}") from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{path}: invalid TOML: {exc}") from None
+    try:
+        return parse_sweep(data, path)
+    except ConfigError as exc:
+        raise ConfigError(f"{path}: {exc}") from None
+
+
+def dump_resolved(sw: Sweep, provenance: dict) -> str:
+    """``sweep.resolved.toml``: the resolved base, the axes, the distributions, the seed and provenance.
+
+    Running it as a sweep file gives the same cases (the same ids).
+    """
+    tv = cfgmod._toml_value
+    lines = ["# Resolved sweep written by python -m spacerobot.sweep; the base has every default filled in.", ""]
+    lines.append("[provenance]")
+    lines += [f"{k} = {tv(v)}" for k, v in provenance.items() if v is not None and not isinstance(v, dict)]
+
+    def table(name, d):
+        scalars = {k: v for k, v in d.items() if not isinstance(v, dict)}
+        lines.extend(["", f"[{name}]"] + [f"{_q(k) if '.' in k else k} = {tv(v)}" for k, v in scalars.items()])
+        for k, v in d.items():
+            if isinstance(v, dict):
+                table(f"{name}.{_q(k) if '.' in k else k}", v)
+
+    for sec, t in sw.base_tables.items():
+        table(sec, t)
+    sweep = {}
+    if sw.chunk_cases is not None:
+        sweep["chunk_cases"] = sw.chunk_cases
+    if sw.keep_timeseries:
+        sweep["keep_timeseries"] = sorted(sw.keep_timeseries)
+    table("sweep", sweep)
+    if sw.axes:
+        table("sweep.grid", {k: [_plain(v) for v in vals] for k, vals in sw.axes})
+    if sw.samples:
+        vary = {}
+        for v in sw.vary:
+            names = DIST_KEYS[v.dist]
+            vary[v.key] = {"dist": v.dist, names[0]: list(v.a), names[1]: list(v.b), "relative": v.relative,
+                           "plant_only": v.plant_only}
+        table("sweep.monte_carlo", {"samples": sw.samples, "seed": sw.seed, "vary": vary})
+    table("sweep.report", sw.report)
+    return "\n".join(lines) + "\n"
+
+
+# ---------------------------------------------------------------- running
+def chunk_size(sw: Sweep, n_cases: int, workers: int) -> int:
+    """Cases per chunk: about :data:`CHUNK_TARGET_S` of work, and at least 4 chunks per worker.
+
+    Parameters
+    ----------
+    sw : Sweep
+    n_cases : int
+        Cases left to run.
+    workers : int
+        Threads or Dask worker threads.
+
+    Returns
+    -------
+    int
+    """
+    if sw.chunk_cases is not None:
+        return sw.chunk_cases
+    c = sw.cases[0].case
+    per_case = c.sim.n_steps * STEP_COST_S[c.sim.engine] + CASE_OVERHEAD_S
+    by_time = max(1, int(CHUNK_TARGET_S / per_case))
+    return max(1, min(by_time, math.ceil(n_cases / (4 * max(1, workers)))))
+
+
+def run_chunk(cases, keep=frozenset()) -> list[dict]:
+    """Run one chunk of cases serially (the unit of work of threads and Dask workers).
+
+    Parameters
+    ----------
+    cases : list of CaseConfig
+        Each named by its case id.
+    keep : frozenset of str
+        Ids whose time series to return.
+
+    Returns
+    -------
+    list of dict
+        ``{"id", "summary"}`` per case, plus ``"timeseries"`` (ndarray, the
+        columns of :data:`~spacerobot.experiment.TIMESERIES_COLUMNS`) for kept ids.
+    """
+    from .batch import run_batch
+    from .experiment import timeseries_table
+
+    keep_any = any(c.name in keep for c in cases)
+    out = []
+    for c, r in zip(cases, run_batch(cases, threads=1, keep_timeseries=keep_any)):
+        rec = {"id": c.name, "summary": r.summary}
+        if c.name in keep:
+            rec["timeseries"] = timeseries_table(r.result)
+        out.append(rec)
+    return out
+
+
+def _workers_local() -> int:
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+
+
+class ThreadRunner:
+    """Chunks on a thread pool in this process (the default)."""
+
+    name = "threads"
+
+    def __init__(self, threads: int | None = None):
+        self.workers = threads or _workers_local()
+
+    def run(self, chunks, keep, on_chunk) -> None:
+        """Run ``chunks``; ``on_chunk(records)`` is called in this thread as each finishes."""
+        pool = ThreadPoolExecutor(max_workers=self.workers, thread_name_prefix="spacerobot-sweep")
+        try:
+            futures = [pool.submit(run_chunk, c, keep) for c in chunks]
+            for f in as_completed(futures):
+                on_chunk(f.result())
+        finally:
+            pool.shutdown(wait=False, cancel_futures=True)
+
+    def close(self) -> None:
+        """Nothing to release."""
+
+
+class DaskRunner:
+    """Chunks on a Dask distributed scheduler: ``"local"`` starts a LocalCluster of processes."""
+
+    def __init__(self, address: str, workers: int | None = None):
+        import logging
+
+        try:
+            import distributed
+        except ImportError:
+            raise ConfigError("--scheduler: Dask is not installed; pip install 'spacerobot[dask]'") from None
+        # lost workers and retries are the scheduler's business; keep the CLI's stderr to its own lines
+        logging.getLogger("distributed").setLevel(logging.CRITICAL)
+        self.cluster = None
+        self.name = f"dask {address}"
+        try:
+            if address == "local":
+                self.cluster = distributed.LocalCluster(
+                    n_workers=workers or _workers_local(), threads_per_worker=1, processes=True,
+                    host="127.0.0.1", dashboard_address=None,
+                )
+                self.client = distributed.Client(self.cluster)
+            else:
+                self.client = distributed.Client(address, timeout="10s")
+        except (OSError, TimeoutError, ValueError) as exc:
+            self.close()
+            raise ConfigError(f"--scheduler {address}: cannot connect: {exc}") from None
+        self.workers = max(1, sum(self.client.nthreads().values()))
+
+    def run(self, chunks, keep, on_chunk) -> None:
+        """Map the chunks, collect with ``as_completed``; lost workers' chunks are rerun by the scheduler."""
+        from distributed import as_completed as dask_completed
+
+        token = secrets.token_hex(4)
+        futures = self.client.map(
+            run_chunk, chunks, keep=keep, key=[f"spacerobot-sweep-{token}-{i}" for i in range(len(chunks))],
+            pure=False, retries=2,
+        )
+        try:
+            for f in dask_completed(futures):
+                on_chunk(f.result())
+                f.release()
+        finally:
+            self.client.cancel(futures)
+
+    def close(self) -> None:
+        """Disconnect, and stop the LocalCluster if this runner started one."""
+        for obj in (getattr(self, "client", None), self.cluster):
+            if obj is not None:
+                try:
+                    obj.close()
+                except Exception:  # noqa: BLE001 - shutting down; nothing to report
+                    pass
+
+
+# ---------------------------------------------------------------- results
+def _atomic_write(path: Path, data: bytes | str, scratch: Path) -> None:
+    """Write ``path`` through a temporary file in ``scratch`` and ``os.replace``."""
+    tmp = scratch / f".tmp-{os.getpid()}-{secrets.token_hex(4)}-{path.name}"
+    if isinstance(data, str):
+        data = data.encode()
+    tmp.write_bytes(data)
+    os.replace(tmp, path)
+
+
+def read_chunks(out: Path) -> dict[str, dict]:
+    """Summaries already in ``out/chunks``: ``{case id: summary}``."""
+    done = {}
+    folder = Path(out) / CHUNKS
+    if not folder.is_dir():
+        return done
+    for f in sorted(folder.glob("*.jsonl")):
+        if f.name.startswith("."):
+            continue
+        for line in f.read_text().splitlines():
+            if line.strip():
+                rec = json.loads(line)
+                done[rec["id"]] = rec["summary"]
+    return done
+
+
+def _flat(prefix: str, value, width: int | None) -> list[tuple[str, object]]:
+    if width is None:
+        return [(prefix, value)]
+    vals = list(value) if isinstance(value, (list, tuple)) else [None] * width
+    return [(f"{prefix}_{i + 1}", v) for i, v in enumerate(vals)]
+
+
+def results_table(sw: Sweep, summaries: dict[str, dict]) -> tuple[list[str], list[list]]:
+    """Columns and rows of ``results.csv``, one row per case in sweep order.
+
+    Columns: ``case_id``, ``grid_point`` and/or ``sample``, every swept input
+    (vectors flattened to ``KEY_1..KEY_n``), ``status``, then every summary
+    metric flattened the same way (e.g. ``max_abs_joint_error_after_20s_1``);
+    dict-valued entries (``diverged_values``, ``notes``) are JSON text.
+    ``sim_wall_s`` is left out so that repeated runs give identical tables.
+    """
+    widths: dict[str, int | None | str] = {}
+    for sc in sw.cases:
+        for k, v in summaries[sc.id].items():
+            if k == "status" or k in TABLE_SKIP:
+                continue
+            if isinstance(v, dict):
+                widths[k] = "json"
+            elif isinstance(v, (list, tuple)):
+                w = widths.get(k)
+                widths[k] = max(len(v), w if isinstance(w, int) else 0)
+            else:
+                widths.setdefault(k, None)
+    in_keys = [k for k, _ in sw.axes] + [v.key for v in sw.vary]
+    rows, columns = [], None
+    for sc in sw.cases:
+        s = summaries[sc.id]
+        cells = [("case_id", sc.id)]
+        if sw.axes:
+            cells.append(("grid_point", sc.grid_point))
+        if sw.samples:
+            cells.append(("sample", sc.sample))
+        for k in in_keys:
+            v = sc.inputs[k]
+            cells += _flat(k, v, len(v) if isinstance(v, (list, tuple)) else None)
+        cells.append(("status", s["status"]))
+        for k, w in widths.items():
+            v = s.get(k)
+            if w == "json":
+                cells.append((k, None if v is None else json.dumps(v, sort_keys=True)))
+            else:
+                cells += _flat(k, v, w)
+        if columns is None:
+            columns = [c for c, _ in cells]
+        rows.append([v for _, v in cells])
+    return columns, rows
+
+
+def _cell(v) -> str:
+    if v is None:
+        return ""
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, float):
+        return repr(v)
+    if isinstance(v, (list, tuple)):
+        return json.dumps(v)
+    return str(v)
+
+
+def csv_text(columns: list[str], rows: list[list]) -> str:
+    """``results.csv`` text: floats as ``repr`` (they read back bit for bit), empty cells for missing values."""
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(columns)
+    for r in rows:
+        w.writerow([_cell(v) for v in r])
+    return buf.getvalue()
+
+
+def parquet_bytes(columns: list[str], rows: list[list]) -> bytes | None:
+    """``results.parquet`` contents, or ``None`` when pyarrow is not installed."""
+    try:
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+    except ImportError:
+        return None
+    data = {}
+    for j, c in enumerate(columns):
+        col = [r[j] for r in rows]
+        if any(isinstance(v, (list, tuple)) for v in col):
+            col = [None if v is None else json.dumps(v) for v in col]
+        data[c] = col
+    buf = pa.BufferOutputStream()
+    pq.write_table(pa.table(data), buf)
+    return buf.getvalue().to_pybytes()
+
+
+def wilson_interval(k: int, n: int, z: float = 1.959963984540054) -> tuple[float, float]:
+    """Wilson score interval of a binomial proportion ``k / n`` (95 % by default).
+
+    Parameters
+    ----------
+    k, n : int
+        Successes and trials, ``0 <= k <= n``.
+    z : float
+        Standard-normal quantile of the confidence level.
+
+    Returns
+    -------
+    (float, float)
+        Lower and upper bound; ``(0, 1)`` when ``n = 0``.
+    """
+    if n == 0:
+        return 0.0, 1.0
+    p = k / n
+    den = 1 + z * z / n
+    mid = (p + z * z / (2 * n)) / den
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / den
+    return max(0.0, mid - half), min(1.0, mid + half)
+
+
+def main_metrics(summary: dict) -> dict[str, float]:
+    """The metrics the figures and the report use: max over joints of the error after 20 s, base attitude deviation, peak |u|.
+
+    NaN where a metric is missing or the case diverged.
+    """
+    def mx(v):
+        return float(np.max(v)) if v else math.nan
+
+    ok = summary.get("status") == "ok"
+    out = {
+        "tracking_error_after_20s_rad": mx(summary.get("max_abs_joint_error_after_20s")),
+        "base_attitude_max_deviation_rad": summary.get("base_attitude_max_deviation"),
+        "peak_abs_u_Nm": mx(summary.get("peak_abs_u")),
+    }
+    return {k: (float(v) if ok and v is not None else math.nan) for k, v in out.items()}
+
+
+def within_report(metrics: list[dict], report: dict) -> dict:
+    """Fractions of cases within the tracking and attitude thresholds, with Wilson 95 % intervals.
+
+    A diverged case, or one whose metric is missing, counts as outside.
+    """
+    n = len(metrics)
+    tr = np.array([m["tracking_error_after_20s_rad"] for m in metrics], float)
+    at = np.array([m["base_attitude_max_deviation_rad"] for m in metrics], float)
+    tests = {
+        "tracking": tr <= report["tracking_rad"],
+        "attitude": at <= report["attitude_rad"],
+    }
+    tests["both"] = tests["tracking"] & tests["attitude"]
+    out = {"thresholds": dict(report), "cases": n}
+    for name, ok in tests.items():
+        k = int(ok.sum())
+        lo, hi = wilson_interval(k, n)
+        out[name] = {"within": k, "fraction": k / n if n else math.nan, "ci95_wilson": [lo, hi]}
+    return out
+
+
+# ---------------------------------------------------------------- the job
+def _progress(total: int, quiet: bool):
+    if quiet or not sys.stderr.isatty() or total == 0:
+        return None
+    from tqdm import tqdm
+
+    return tqdm(total=total, unit="case", desc="sweep", file=sys.stderr, leave=False, smoothing=0.1)
+
+
+def _sweep_provenance(sw: Sweep, sweep_path: Path) -> dict:
+    from .run import provenance
+
+    prov = provenance(sweep_path, hashlib.sha256(Path(sweep_path).read_bytes()).hexdigest())
+    prov["sweep"] = {"base_id": sw.base_id, "cases": len(sw.cases)}
+    return prov
+
+
+def _prepare(sw: Sweep, out: Path, resume: bool, prov: dict) -> dict[str, dict]:
+    """Create (or, with ``resume``, reopen) DIR with its marker; returns the summaries already there."""
+    if resume and out.is_dir() and any(out.iterdir()):
+        marker = read_marker(out)
+        old = (marker or {}).get("provenance", {}).get("sweep")
+        if not isinstance(old, dict) or not (out / CHUNKS).is_dir():
+            raise OutputError(f"--resume: {out} is not a sweep output; name a sweep's directory or drop --resume")
+        if old.get("base_id") != sw.base_id:
+            raise OutputError(
+                f"--resume: the base case changed since {out} was written (base id {old.get('base_id')}, now "
+                f"{sw.base_id}); its rows cannot be mixed with these; name a new directory or drop --resume"
+            )
+        done = read_chunks(out)
+        ids = {sc.id for sc in sw.cases}
+        stray = sorted(set(done) - ids)
+        if stray:
+            raise OutputError(
+                f"--resume: {out} holds {len(stray)} case(s) that are not in this sweep (e.g. id {stray[0]}); "
+                "the axes or distributions changed; name a new directory or drop --resume"
+            )
+        extend_marker(out, [CHUNKS, "sweep.resolved.toml"], provenance=prov)
+        _atomic_write(out / "sweep.resolved.toml", dump_resolved(sw, prov), out / CHUNKS)
+        return {k: v for k, v in done.items()}
+    od = OutputDir(out)
+    try:
+        (od.tmp / CHUNKS).mkdir()
+        (od.tmp / "sweep.resolved.toml").write_text(dump_resolved(sw, prov))
+        od.commit(prov)
+    finally:
+        od.discard()
+    return {}
+
+
+def execute(sweep_path: Path, out: Path, scheduler: str | None = None, resume: bool = False,
+            quiet: bool = False, threads: int | None = None) -> int:
+    """Run a sweep into ``out``.
+
+    Parameters
+    ----------
+    sweep_path : Path
+    out : Path
+    scheduler : str, optional
+        ``None`` for threads, ``"local"`` for a LocalCluster, else a Dask scheduler address.
+    resume : bool
+        Keep the cases already in ``out`` and run only the missing ids.
+    quiet : bool
+    threads : int, optional
+        Threads (default: the cores this process may use) or LocalCluster workers.
+
+    Returns
+    -------
+    int
+        Exit status (module docstring).
+
+    Raises
+    ------
+    ConfigError, OutputError
+        Bad input: nothing has been written.
+    """
+    t_start = time.perf_counter()
+    sw = load_sweep(sweep_path)
+    check_output_dir(out, protect=sw.files)
+    runner = ThreadRunner(threads) if scheduler is None else DaskRunner(scheduler, threads)
+    try:
+        prov = _sweep_provenance(sw, sweep_path)
+        try:
+            done = _prepare(sw, out, resume, prov)
+        except OSError as exc:
+            raise OutputError(f"cannot write output directory {out}: {exc.strerror or exc}") from None
+        pending = [sc.case for sc in sw.cases if sc.id not in done]
+        size = chunk_size(sw, len(pending), runner.workers)
+        chunks = [pending[i:i + size] for i in range(0, len(pending), size)]
+        if sw.keep_timeseries:
+            extend_marker(out, [TIMESERIES])
+            (out / TIMESERIES).mkdir(exist_ok=True)
+        bar = _progress(len(pending), quiet)
+        from .experiment import TIMESERIES_COLUMNS
+
+        def on_chunk(records):
+            lines = []
+            for rec in records:
+                ts = rec.pop("timeseries", None)
+                if ts is not None:
+                    buf = io.StringIO()
+                    np.savetxt(buf, ts, delimiter=",", header=",".join(TIMESERIES_COLUMNS), comments="", fmt="%.17g")
+                    _atomic_write(out / TIMESERIES / f"{rec['id']}.csv", buf.getvalue(), out / CHUNKS)
+                lines.append(json.dumps(rec, sort_keys=True))
+                done[rec["id"]] = rec["summary"]
+            _atomic_write(out / CHUNKS / f"{records[0]['id']}.jsonl", "\n".join(lines) + "\n", out / CHUNKS)
+            if bar is not None:
+                bar.update(len(records))
+
+        t_run = time.perf_counter()
+        try:
+            runner.run(chunks, sw.keep_timeseries, on_chunk)
+        except (KeyboardInterrupt, Interrupted) as exc:
+            exc.kept = (len(done), len(sw.cases))
+            raise
+        finally:
+            if bar is not None:
+                bar.close()
+        run_wall = time.perf_counter() - t_run
+    finally:
+        runner.close()
+    return _finish(sw, out, done, prov, runner.name, run_wall, len(pending), t_start, quiet)
+
+
+def _finish(sw, out, done, prov, runner_name, run_wall, n_ran, t_start, quiet) -> int:
+    from . import sweep_plots
+
+    columns, rows = results_table(sw, done)
+    metrics = [main_metrics(done[sc.id]) for sc in sw.cases]
+    rep = within_report(metrics, sw.report)
+    if sw.axes and sw.samples:
+        rep["by_grid_point"] = []
+        for g in sorted({sc.grid_point for sc in sw.cases}):
+            sub = [m for sc, m in zip(sw.cases, metrics) if sc.grid_point == g]
+            rep["by_grid_point"].append({"grid_point": g, **within_report(sub, sw.report)})
+    diverged = sum(1 for sc in sw.cases if done[sc.id]["status"] != "ok")
+    scratch = out / CHUNKS
+    figures = sweep_plots.planned_figures(sw)
+    parquet = parquet_bytes(columns, rows)
+    names = ["results.csv", "sweep.json", *figures] + (["results.parquet"] if parquet is not None else [])
+    extend_marker(out, names)
+    _atomic_write(out / "results.csv", csv_text(columns, rows), scratch)
+    if parquet is not None:
+        _atomic_write(out / "results.parquet", parquet, scratch)
+    for name, draw in figures.items():
+        tmp = scratch / f".tmp-{os.getpid()}-{name}"
+        draw(sw, metrics, rep, tmp)
+        os.replace(tmp, out / name)
+    info = {
+        "provenance": prov, "cases": len(sw.cases), "ran_now": n_ran, "ok": len(sw.cases) - diverged,
+        "diverged": diverged, "runner": runner_name, "run_wall_s": run_wall,
+        "cases_per_s": n_ran / run_wall if run_wall > 0 and n_ran else None,
+        "total_wall_s": time.perf_counter() - t_start, "report": rep, "figures": sorted(figures),
+        "parquet": parquet is not None,
+    }
+    _atomic_write(out / "sweep.json", json.dumps(info, indent=2, allow_nan=False, default=_json_default) + "\n", scratch)
+    if not quiet:
+        b, t = rep["both"], sw.report
+        print(
+            f"{len(sw.cases)} cases ({n_ran} run now on {runner_name} in {run_wall:.1f} s): "
+            f"{len(sw.cases) - diverged} ok, {diverged} diverged; within {t['tracking_rad']:g} rad tracking "
+            f"and {t['attitude_rad']:g} rad attitude: {b['within']}/{rep['cases']} = {b['fraction']:.3f} "
+            f"(95 % CI {b['ci95_wilson'][0]:.3f}-{b['ci95_wilson'][1]:.3f}); results in {out}",
+            file=sys.stderr,
+        )
+    if diverged:
+        print(f"warning: {diverged} of {len(sw.cases)} cases diverged (status = \"diverged\" in results.csv)",
+              file=sys.stderr)
+        return EXIT_DIVERGED
+    return EXIT_OK
+
+
+def _json_default(o):
+    if isinstance(o, float) and not math.isfinite(o):
+        return None
+    raise TypeError(type(o).__name__)
+
+
+def _one_line(text: str) -> str:
+    """Escape newlines and control characters so an error is one line."""
+    return "".join(c if c.isprintable() else repr(c)[1:-1] for c in text)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """CLI entry point; returns the exit status (see module docstring)."""
+    parser = argparse.ArgumentParser(
+        prog="python -m spacerobot.sweep",
+        description="Run a grid sweep and/or Monte Carlo study of a spacerobot case (keys: docs/sweep.md).",
+        epilog="DIR follows the rule of python -m spacerobot.run: a new directory, an empty one or a previous "
+        "spacerobot output (replaced); anything else is refused. Finished chunks are kept on interruption.",
+    )
+    parser.add_argument("sweep", type=Path, help="sweep TOML file")
+    parser.add_argument("--out", type=Path, default=None, help="output directory (default results/<sweep stem>)")
+    parser.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                        help="Dask scheduler address (tcp://HOST:PORT), or 'local' for a LocalCluster of processes; "
+                        "default: threads in this process")
+    parser.add_argument("--resume", action="store_true", help="keep the cases already in DIR, run the rest")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar or summary line")
+    args = parser.parse_args(argv)
+    out = args.out if args.out is not None else Path("results") / args.sweep.stem
+    kept = None
+
+    def on_term(signum, frame):
+        raise Interrupted()
+
+    old = signal.signal(signal.SIGTERM, on_term) if _in_main_thread() else None
+    try:
+        return execute(args.sweep, out, args.scheduler, args.resume, args.quiet)
+    except (ConfigError, OutputError) as exc:
+        print(_one_line(f"error: {exc}"), file=sys.stderr)
+        return EXIT_USAGE
+    except (KeyboardInterrupt, Interrupted) as exc:
+        kept = getattr(exc, "kept", None)
+        where = (f"{kept[0]} of {kept[1]} cases are in {out}; --resume continues" if kept else "nothing written")
+        print(f"error: interrupted; {where}", file=sys.stderr)
+        return EXIT_SIGINT if isinstance(exc, KeyboardInterrupt) else EXIT_SIGTERM
+    except Exception as exc:  # noqa: BLE001 - the CLI never shows a traceback
+        print(_one_line(f"error: internal error: {type(exc).__name__}: {exc}"), file=sys.stderr)
+        return EXIT_INTERNAL
+    finally:
+        if old is not None:
+            signal.signal(signal.SIGTERM, old)
+
+
+def _in_main_thread() -> bool:
+    import threading
+
+    return threading.current_thread() is threading.main_thread()
+
+
+if __name__ == "__main__":
+    sys.exit(main())
