@@ -453,13 +453,19 @@ def _generate(base: dict, axes, samples, seed, vary):
             try:
                 case = cfgmod.parse(t).cases[0]
             except ConfigError as exc:
-                blame = next((f"sweep.monte_carlo.vary.{_q(v.key)}" for v in vary if str(exc).startswith(v.key)), None)
-                blame = blame or next((f"sweep.grid.{_q(k)}" for k, _ in point if str(exc).startswith(k)), None)
+                blame = next((f"sweep.monte_carlo.vary.{_q(v.key)}" for v in vary if _blames(exc, v.key)), None)
+                blame = blame or next((f"sweep.grid.{_q(k)}" for k, _ in point if _blames(exc, k)), None)
                 raise ConfigError(f"{blame or 'sweep'}: {where} gives an invalid case: {exc}") from None
             resolved = _plain(case_tables(case))
             inputs = {k: _get(resolved, tuple(k.split("."))) for k in inputs}
             cid = case_id(case, seed if samples else None, s if samples else None)
             yield SweepCase(cid, g if axes else None, s if samples else None, inputs, replace(case, name=cid))
+
+
+def _blames(exc: ConfigError, key: str) -> bool:
+    """Whether a config error is about ``key`` (``sec.key...`` or ``sec: key ...`` from the domain classes)."""
+    msg, parts = str(exc), key.split(".")
+    return msg.startswith(key) or msg.startswith(f"{parts[0]}: {parts[-1]}")
 
 
 def load_sweep(path) -> Sweep:
@@ -951,7 +957,7 @@ def execute(sweep_path: Path, out: Path, scheduler: str | None = None, resume: b
                     buf = io.StringIO()
                     np.savetxt(buf, ts, delimiter=",", header=",".join(TIMESERIES_COLUMNS), comments="", fmt="%.17g")
                     _atomic_write(out / TIMESERIES / f"{rec['id']}.csv", buf.getvalue(), out / CHUNKS)
-                lines.append(json.dumps(rec, sort_keys=True))
+                lines.append(json.dumps(rec))  # key order kept: it is the column order
                 done[rec["id"]] = rec["summary"]
             _atomic_write(out / CHUNKS / f"{records[0]['id']}.jsonl", "\n".join(lines) + "\n", out / CHUNKS)
             if bar is not None:
@@ -992,15 +998,22 @@ def _finish(sw, out, done, prov, runner_name, run_wall, n_ran, t_start, quiet) -
     _atomic_write(out / "results.csv", csv_text(columns, rows), scratch)
     if parquet is not None:
         _atomic_write(out / "results.parquet", parquet, scratch)
+    drawn = []
     for name, draw in figures.items():
         tmp = scratch / f".tmp-{os.getpid()}-{name}"
-        draw(sw, metrics, rep, tmp)
+        try:
+            draw(sw, metrics, rep, tmp)
+        except Exception as exc:  # noqa: BLE001 - a figure never costs the results
+            print(_one_line(f"warning: figure {name} not drawn: {type(exc).__name__}: {exc}"), file=sys.stderr)
+            tmp.unlink(missing_ok=True)
+            continue
         os.replace(tmp, out / name)
+        drawn.append(name)
     info = {
         "provenance": prov, "cases": len(sw.cases), "ran_now": n_ran, "ok": len(sw.cases) - diverged,
         "diverged": diverged, "runner": runner_name, "run_wall_s": run_wall,
         "cases_per_s": n_ran / run_wall if run_wall > 0 and n_ran else None,
-        "total_wall_s": time.perf_counter() - t_start, "report": rep, "figures": sorted(figures),
+        "total_wall_s": time.perf_counter() - t_start, "report": rep, "figures": sorted(drawn),
         "parquet": parquet is not None,
     }
     _atomic_write(out / "sweep.json", json.dumps(info, indent=2, allow_nan=False, default=_json_default) + "\n", scratch)

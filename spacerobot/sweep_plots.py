@@ -70,12 +70,13 @@ def grid_1d(sw, metrics, rep, path: Path) -> None:
             ax.fill_between(x, lo, hi, alpha=0.25, label="5-95 %")
         ax.plot(x, med, "o-", label="median" if sw.samples else None)
         ax.axhline(sw.report[thr], color="r", ls="--", lw=1, label=f"threshold {sw.report[thr]:g}")
-        ax.set_yscale("log")
+        if np.isfinite(med).any() and np.nanmin(med) > 0:
+            ax.set_yscale("log")
         ax.set_xlabel(key)
         ax.set_ylabel(label)
         if not numeric:
             ax.set_xticks(x, [_label(v) for v in values], rotation=30, ha="right")
-        elif np.all(x > 0) and x.max() / x.min() > 50:
+        elif np.all(x > 0) and x.max() / x.min() > 50 and np.isfinite(med).any():
             ax.set_xscale("log")
         ax.legend(fontsize=8)
         ax.grid(True, which="both", alpha=0.3)
