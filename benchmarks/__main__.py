@@ -79,12 +79,111 @@ def peak_rss_mb(code: str) -> float:
     raise RuntimeError(f"RSS probe failed: {out.stderr.strip()[-300:]}")
 
 
+MC_PAPER = """
+[sweep]
+base = "{base}"
+case = "adc_on"
+[sweep.monte_carlo]
+samples = {n}
+seed = 2022
+[sweep.monte_carlo.vary."robot.masses"]
+dist = "uniform"
+low = -0.1
+high = 0.1
+relative = true
+{plant_only}
+[sweep.monte_carlo.vary."robot.inertias"]
+dist = "uniform"
+low = -0.1
+high = 0.1
+relative = true
+{plant_only}
+"""
+
+
+def bench_sweep(quick: bool) -> dict:
+    """Sweep throughput (issue #11): threads vs cores x single case, Dask local vs threads, a 10,000-case MC.
+
+    Rates are of the case-running phase (``run_wall_s`` of ``sweep.json``);
+    the 10,000-case Monte Carlo is timed end to end (a subprocess: load,
+    validate, run, table, figures).
+    """
+    from spacerobot.batch import run_batch
+    from spacerobot.sweep import _has_controller_model, load_sweep
+    from spacerobot.sweep import main as sweep_main
+
+    log = lambda *a: print(*a, file=sys.stderr, flush=True)  # noqa: E731
+    out: dict = {}
+    cores = len(os.sched_getaffinity(0))
+    plant_only = "plant_only = true" if _has_controller_model() else ""
+    out["plant_only"] = bool(plant_only)
+    n = 200 if quick else 600
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = Path(tmp)
+        sw = tmp / "mc.toml"
+        sw.write_text(MC_PAPER.format(base=ROOT / "examples" / "paper.toml", n=n, plant_only=plant_only))
+        cases = [sc.case for sc in load_sweep(sw).cases]
+        log(f"sweep: single case rate ({n} cases, 1 thread) ...")
+        t0 = time.perf_counter()
+        run_batch(cases, threads=1)
+        single = n / (time.perf_counter() - t0)
+
+        def sweep_rate(name, *extra):
+            assert sweep_main([str(sw), "--out", str(tmp / name), "--quiet", *extra]) == 0
+            info = json.loads((tmp / name / "sweep.json").read_text())
+            return info["cases_per_s"], info["total_wall_s"]
+
+        log(f"sweep: threads ({cores}) ...")
+        threads, _ = sweep_rate("threads")
+        log("sweep: dask local ...")
+        dask_rate, dask_total = sweep_rate("dask", "--scheduler", "local")
+        n_mc = 2000 if quick else 10_000
+        sw_mc = tmp / "mc10k.toml"
+        sw_mc.write_text(MC_PAPER.format(base=ROOT / "examples" / "paper.toml", n=n_mc, plant_only=plant_only))
+        log(f"sweep: {n_mc}-case Monte Carlo, end to end ...")
+        t0 = time.perf_counter()
+        proc = subprocess.run([sys.executable, "-m", "spacerobot.sweep", str(sw_mc), "--out", str(tmp / "mc10k"), "--quiet"],
+                              cwd=ROOT, capture_output=True, text=True)
+        mc_wall = time.perf_counter() - t0
+        info = json.loads((tmp / "mc10k" / "sweep.json").read_text())
+        out.update({
+            "cores": cores, "cases": n, "single_case_per_s": single, "threads_cases_per_s": threads,
+            "threads_vs_cores_x_single": threads / (cores * single),
+            "dask_local_cases_per_s": dask_rate, "dask_local_total_wall_s_incl_cluster_start": dask_total,
+            "dask_local_vs_threads": dask_rate / threads,
+            "mc_cases": n_mc, "mc_exit": proc.returncode, "mc_wall_s": mc_wall, "mc_run_wall_s": info["run_wall_s"],
+            "mc_figures": info["figures"], "mc_report": info["report"],
+        })
+    log(f"sweep: threads {threads:.0f}/s = {out['threads_vs_cores_x_single'] * 100:.0f}% of {cores} x {single:.0f}/s; "
+        f"dask local {dask_rate:.0f}/s = {out['dask_local_vs_threads'] * 100:.0f}% of threads; "
+        f"{n_mc}-case MC {mc_wall:.1f} s (run {info['run_wall_s']:.1f} s), both within "
+        f"{info['report']['both']['fraction']:.4f}")
+    out["targets"] = [
+        {"target": "sweep threads >= 90% of cores x single-case rate", "measured": out["threads_vs_cores_x_single"] * 100,
+         "goal": 90.0, "op": ">="},
+        {"target": "sweep Dask local >= 70% of threads rate", "measured": out["dask_local_vs_threads"] * 100,
+         "goal": 70.0, "op": ">="},
+        {"target": f"{n_mc}-case Monte Carlo with figures <= 60 s", "measured": mc_wall, "goal": 60.0, "op": "<="},
+    ]
+    for t in out["targets"]:
+        op = t["op"]
+        t["met"] = bool(t["measured"] >= t["goal"] if op == ">=" else t["measured"] <= t["goal"])
+    return out
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="python -m benchmarks", description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="fewer repeats (smoke test)")
     parser.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "results.json")
+    parser.add_argument("--only", choices=["sweep"], default=None, help="run one section (writes its own JSON)")
     args = parser.parse_args(argv)
     rep = 3 if args.quick else 7
+    if args.only == "sweep":
+        r = {"sweep": bench_sweep(args.quick)}
+        out = args.out.with_name("results_sweep.json") if args.out.name == "results.json" else args.out
+        out.write_text(json.dumps(r, indent=2) + "\n")
+        print(f"wrote {out}")
+        return 0
 
     from spacerobot import Robot, _engine, _kernels
     from spacerobot.batch import run_batch
@@ -234,6 +333,9 @@ def main(argv=None) -> int:
             f"from spacerobot.run import main; assert main(['examples/paper.toml', '--out', r'{tmp}/o', '--quiet']) == 0"
         )
 
+    # ----------------------------------------------------------------- sweeps
+    r["sweep"] = bench_sweep(args.quick)
+
     # ----------------------------------------------------------------- ratios
     eng_sps = r["closed_loop_steps_per_s"]["engine"]
     r["ratios"] = {f"engine_closed_loop_vs_{k}_plant_only": eng_sps / v for k, v in r["plant_rk4_steps_per_s"].items()}
@@ -250,6 +352,7 @@ def main(argv=None) -> int:
         ("D+h from Python >= 2x Pinocchio", r["ratios"].get("Dh_python_call_vs_pinocchio", float("nan")), 2.0, ">="),
         ("batch parallel efficiency >= 80%", r["batch"]["parallel_efficiency"] * 100, 80.0, ">="),
         ("peak RSS paper case <= 150 MB", r["peak_rss_mb"]["paper_case_engine"], 150.0, "<="),
+        *[(t["target"], t["measured"], t["goal"], t["op"]) for t in r["sweep"]["targets"]],
         ("make derive < 15 s", r["derive_s"], 15.0, "<"),
     ]
     r["targets"] = []
