@@ -19,7 +19,7 @@ from .controller import NFTSMController
 from .deadzone import DeadZone
 from .dynamics import Robot
 from .planner import RNSPlanner
-from .sim import DEFAULT_RATE_LIMIT, SimResult, describe_divergence
+from .sim import DEFAULT_RATE_LIMIT, SimResult, result_from_records
 
 Workspace = _engine.Workspace
 
@@ -31,13 +31,15 @@ def case_struct(robot: Robot, deadzone: DeadZone, planner: RNSPlanner, controlle
             "the compiled engine runs only the built-in RNSPlanner and NFTSMController; "
             "use spacerobot.sim.simulate (engine = 'python') for custom ones"
         )
-    if robot.n_joints != 3:
-        raise ValueError(f"the compiled engine is built for 3 joints, robot has {robot.n_joints}")
+    if not _engine.supported(robot.n_joints):
+        raise ValueError(f"the compiled engine is not built for {robot.n_joints} links (at most {_engine.MAX_LINKS})")
     if not h > 0:
         raise ValueError(f"h must be > 0, got {h}")
     g = controller.gains
     return {
+        "n_links": robot.n_joints,
         "p": robot.p.tolist(),
+        "p_model": controller.robot.p.tolist(),
         "dz_k": list(deadzone.k),
         "dz_plus": list(deadzone.d_plus),
         "dz_minus": list(deadzone.d_minus),
@@ -55,7 +57,6 @@ def case_struct(robot: Robot, deadzone: DeadZone, planner: RNSPlanner, controlle
         "delta_hat0": list(g.delta_hat0),
         "adc": bool(g.adc),
         "boundary_layer": g.boundary_layer,
-        "edot_floor": g.edot_floor,
         "k_ctrl": controller.k.tolist(),
         "h": float(h),
         "rate_limit": float(rate_limit),
@@ -85,32 +86,16 @@ def simulate_compiled(
         The returned arrays are copies, never views of it.
     """
     case = case_struct(robot, deadzone, planner, controller, h, n_steps, rate_limit)
-    ws = Workspace(int(n_steps)) if workspace is None else workspace
+    ws = Workspace(int(n_steps), robot.n_joints) if workspace is None else workspace
     q0 = np.ascontiguousarray(q0, dtype=float)
     qd0 = np.ascontiguousarray(qd0, dtype=float)
     wall0 = time.perf_counter()
-    rows, status, bad = _engine.run(case, q0, qd0, ws)
+    rows, fault = _engine.run(case, q0, qd0, ws)
     wall = time.perf_counter() - wall0
     if progress is not None:
-        progress(rows - 1)
-    diverged = status != 0
-    bad_info = describe_divergence(bad, rate_limit, robot.n_q) if diverged else {}
-    m = rows
-    return SimResult(
-        t=np.arange(m) * h,
-        q=ws.q[:m].copy(),
-        qd=ws.qd[:m].copy(),
-        q_md=ws.q_md[:m].copy(),
-        qd_md=ws.qd_md[:m].copy(),
-        qdd_md=ws.qdd_md[:m].copy(),
-        u=ws.u[:m].copy(),
-        tau=ws.tau[:m].copy(),
-        delta_hat=ws.delta_hat[:m].copy(),
-        momentum=ws.momentum[:m, :3].copy(),
-        energy=ws.momentum[:m, 3].copy(),
-        joint_work=ws.joint_work[:m].copy(),
-        status="diverged" if diverged else "ok",
-        diverged_at=m * h if diverged else None,
-        diverged_values=bad_info,
-        wall_s=wall,
+        progress(max(rows - 1, 0))
+    return result_from_records(
+        h, rows, fault, rate_limit, wall,
+        q=ws.q, qd=ws.qd, q_md=ws.q_md, qd_md=ws.qd_md, qdd_md=ws.qdd_md, u=ws.u, tau=ws.tau,
+        delta_hat=ws.delta_hat, momentum=ws.momentum[:, :3], energy=ws.momentum[:, 3], joint_work=ws.joint_work,
     )
