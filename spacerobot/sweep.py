@@ -47,6 +47,7 @@ import numpy as np
 
 from . import config as cfgmod
 from .config import SCHEMA, CaseConfig, ConfigError, case_tables
+from ._validate import show, toml_value
 from .output import OutputDir, OutputError, check_output_dir, extend_marker, read_marker
 
 EXIT_OK, EXIT_INTERNAL, EXIT_USAGE, EXIT_DIVERGED = 0, 1, 2, 3
@@ -129,17 +130,9 @@ class Sweep:
     """Input files the sweep reads (the sweep file and its base)."""
 
 
-def _show(v) -> str:
-    """A value as TOML writes it (``true``, not ``True``), for error messages."""
-    try:
-        return cfgmod._toml_value(v)
-    except TypeError:
-        return repr(v)
-
-
 def _q(key: str) -> str:
     """A dotted key as TOML writes it (quoted)."""
-    return cfgmod._toml_value(key)
+    return toml_value(key)
 
 
 def canonical_id(obj) -> str:
@@ -211,6 +204,14 @@ def _get(tables: dict, parts: tuple):
     return node
 
 
+def _nominal(base: dict, parts: tuple):
+    """The base value of a key; a ``controller.model`` key left to follow the plant has the plant's."""
+    try:
+        return _get(base, parts)
+    except KeyError:
+        return _get(base, ("robot", parts[-1]))
+
+
 def _set(tables: dict, parts: tuple, value) -> None:
     node = tables
     for p in parts[:-1]:
@@ -228,7 +229,7 @@ def _numbers(where: str, value, size: int | None) -> tuple:
     if isinstance(value, list) and size is not None and len(value) == size and all(is_num(v) for v in value):
         return tuple(float(v) for v in value)
     want = "a finite number" + (f" or a list of {size} numbers" if size else "")
-    raise ConfigError(f"{where}: expected {want}, got {_show(value)}")
+    raise ConfigError(f"{where}: expected {want}, got {show(value)}")
 
 
 def _check_table(where: str, table, allowed) -> dict:
@@ -244,13 +245,13 @@ def _parse_vary(key: str, spec, base: dict) -> Vary:
     where = f"sweep.monte_carlo.vary.{_q(key)}"
     parts = _split_key(where, key)
     spec = _check_table(where, spec, VARY_KEYS)
-    nominal = _get(base, parts)
+    nominal = _nominal(base, parts)
     if isinstance(nominal, (bool, str)) or nominal is None:
         raise ConfigError(f"{where}: only numeric keys can be sampled")
     size = len(nominal) if isinstance(nominal, (list, tuple)) else None
     dist = spec.get("dist")
     if dist not in DIST_KEYS:
-        raise ConfigError(f"{where}.dist: must be one of {', '.join(DIST_KEYS)}, got {_show(dist)}")
+        raise ConfigError(f"{where}.dist: must be one of {', '.join(DIST_KEYS)}, got {show(dist)}")
     for k in spec:
         if k in ("low", "high", "mean", "std") and k not in DIST_KEYS[dist]:
             raise ConfigError(f"{where}.{k}: not a parameter of the {dist} distribution (use {' and '.join(DIST_KEYS[dist])})")
@@ -267,7 +268,7 @@ def _parse_vary(key: str, spec, base: dict) -> Vary:
     for k in ("relative", "plant_only"):
         v = spec.get(k, False)
         if not isinstance(v, bool):
-            raise ConfigError(f"{where}.{k}: expected true or false, got {_show(v)}")
+            raise ConfigError(f"{where}.{k}: expected true or false, got {show(v)}")
         flags[k] = v
     if flags["plant_only"]:
         if parts[0] != "robot":
@@ -298,7 +299,7 @@ def _select_case(cfg, name, where: str) -> CaseConfig:
             raise ConfigError(f"sweep.case: the base has cases {', '.join(names)}; name one")
         return cfg.cases[0]
     if name not in names:
-        raise ConfigError(f"sweep.case: {where} has no case {_show(name)}{cfgmod._suggest(str(name), names)}")
+        raise ConfigError(f"sweep.case: {where} has no case {show(name)}{cfgmod._suggest(str(name), names)}")
     return cfg.cases[names.index(name)]
 
 
@@ -317,15 +318,34 @@ def _resolve_base(data: dict, sweep: dict, sweep_path: Path) -> tuple[dict, list
         except ConfigError as exc:
             raise ConfigError(f"sweep.base: {exc}") from None
         files.append(base_path)
-        tables = _plain(case_tables(_select_case(cfg, sweep.get("case"), str(base_path))))
+        tables = resolved_tables(_select_case(cfg, sweep.get("case"), str(base_path)))
         for sec, table in inline.items():
             if not isinstance(table, dict):
                 raise ConfigError(f"{sec}: expected a table")
             tables.setdefault(sec, {}).update(table)
     else:
-        tables = _plain(case_tables(_select_case(cfgmod.parse(inline), sweep.get("case"), "the sweep file")))
+        tables = resolved_tables(_select_case(cfgmod.parse(inline), sweep.get("case"), "the sweep file"))
     # validate the merged base and bring it to canonical resolved form
-    return _plain(case_tables(cfgmod.parse(tables).cases[0])), files
+    return resolved_tables(cfgmod.parse(tables).cases[0]), files
+
+
+def resolved_tables(case: CaseConfig) -> dict:
+    """Every key of ``case`` as nested plain tables (``[controller.model]`` under ``controller``).
+
+    The controller's model is left out when it equals the plant, so that in
+    generated cases it follows the (perturbed) plant, as in a config without
+    ``[controller.model]``; ``plant_only`` keys pin it to the nominal value.
+    """
+    out = {}
+    for sec, table in _plain(case_tables(case)).items():
+        if sec == "controller.model" and case.model_matches_plant:
+            continue
+        node = out
+        *parents, leaf = sec.split(".")
+        for p in parents:
+            node = node.setdefault(p, {})
+        node.setdefault(leaf, {}).update(table)
+    return out
 
 
 def _plain(tables: dict) -> dict:
@@ -378,9 +398,9 @@ def parse_sweep(data: dict, sweep_path: Path) -> Sweep:
         mc = _check_table("sweep.monte_carlo", sweep["monte_carlo"], MC_KEYS)
         samples, seed = mc.get("samples"), mc.get("seed")
         if not isinstance(samples, int) or isinstance(samples, bool) or samples < 1:
-            raise ConfigError(f"sweep.monte_carlo.samples: expected a whole number >= 1, got {_show(samples)}")
+            raise ConfigError(f"sweep.monte_carlo.samples: expected a whole number >= 1, got {show(samples)}")
         if not isinstance(seed, int) or isinstance(seed, bool) or seed < 0:
-            raise ConfigError(f"sweep.monte_carlo.seed: expected a whole number >= 0, got {_show(seed)}")
+            raise ConfigError(f"sweep.monte_carlo.seed: expected a whole number >= 0, got {show(seed)}")
         vtab = _check_table("sweep.monte_carlo.vary", mc.get("vary", {}), list(mc.get("vary", {}) or []))
         if not vtab:
             raise ConfigError("sweep.monte_carlo.vary: name at least one key to sample")
@@ -397,7 +417,7 @@ def parse_sweep(data: dict, sweep_path: Path) -> Sweep:
 
     chunk_cases = sweep.get("chunk_cases")
     if chunk_cases is not None and (not isinstance(chunk_cases, int) or isinstance(chunk_cases, bool) or chunk_cases < 1):
-        raise ConfigError(f"sweep.chunk_cases: expected a whole number >= 1, got {_show(chunk_cases)}")
+        raise ConfigError(f"sweep.chunk_cases: expected a whole number >= 1, got {show(chunk_cases)}")
 
     cases = tuple(_generate(base, axes, samples, seed, vary))
     ids = {}
@@ -417,7 +437,7 @@ def parse_sweep(data: dict, sweep_path: Path) -> Sweep:
         raise ConfigError("sweep.keep_timeseries: expected true, false or a list of case ids")
     for k in keep:
         if k not in ids:
-            raise ConfigError(f"sweep.keep_timeseries: no case has id {_show(k)}")
+            raise ConfigError(f"sweep.keep_timeseries: no case has id {show(k)}")
 
     return Sweep(
         source=str(sweep_path), base_tables=base, base_id=base_id, axes=tuple(axes), samples=samples, seed=seed,
@@ -438,13 +458,13 @@ def _generate(base: dict, axes, samples, seed, vary):
         for s in range(samples or 1):
             t = copy.deepcopy(tables) if samples else tables
             inputs = dict(point)
-            where = ", ".join(f"sweep.grid.{_q(k)} = {_show(v)}" for k, v in point)
+            where = ", ".join(f"sweep.grid.{_q(k)} = {show(v)}" for k, v in point)
             if samples:
                 # one generator per sample: sample s is the same whatever `samples` is
                 rng = np.random.default_rng([seed, s])
                 for v in vary:
                     parts = tuple(v.key.split("."))
-                    nominal = _get(base, parts)
+                    nominal = _nominal(base, parts)
                     inputs[v.key] = _draw(v, nominal, rng)
                     _set(t, parts, inputs[v.key])
                     if v.plant_only:
@@ -453,11 +473,15 @@ def _generate(base: dict, axes, samples, seed, vary):
             try:
                 case = cfgmod.parse(t).cases[0]
             except ConfigError as exc:
-                blame = next((f"sweep.monte_carlo.vary.{_q(v.key)}" for v in vary if _blames(exc, v.key)), None)
-                blame = blame or next((f"sweep.grid.{_q(k)}" for k, _ in point if _blames(exc, k)), None)
-                raise ConfigError(f"{blame or 'sweep'}: {where} gives an invalid case: {exc}") from None
-            resolved = _plain(case_tables(case))
-            inputs = {k: _get(resolved, tuple(k.split("."))) for k in inputs}
+                grid_where = ", ".join(f"sweep.grid.{_q(k)} = {show(v)}" for k, v in point)
+                mc_key = next((v.key for v in vary if _blames(exc, v.key)), None) if samples else None
+                if mc_key is not None:
+                    prefix = f"sweep.monte_carlo.vary.{_q(mc_key)}: sample {s}" + (f" at {grid_where}" if point else "")
+                else:
+                    prefix = where or "sweep"
+                raise ConfigError(f"{prefix} gives an invalid case: {exc}") from None
+            resolved = resolved_tables(case)
+            inputs = {k: _nominal(resolved, tuple(k.split("."))) for k in inputs}
             cid = case_id(case, seed if samples else None, s if samples else None)
             yield SweepCase(cid, g if axes else None, s if samples else None, inputs, replace(case, name=cid))
 
@@ -507,7 +531,7 @@ def dump_resolved(sw: Sweep, provenance: dict) -> str:
 
     Running it as a sweep file gives the same cases (the same ids).
     """
-    tv = cfgmod._toml_value
+    tv = toml_value
     lines = ["# Resolved sweep written by python -m spacerobot.sweep; the base has every default filled in.", ""]
     lines.append("[provenance]")
     lines += [f"{k} = {tv(v)}" for k, v in provenance.items() if v is not None and not isinstance(v, dict)]
@@ -533,7 +557,9 @@ def dump_resolved(sw: Sweep, provenance: dict) -> str:
         vary = {}
         for v in sw.vary:
             names = DIST_KEYS[v.dist]
-            vary[v.key] = {"dist": v.dist, names[0]: list(v.a), names[1]: list(v.b), "relative": v.relative,
+            vector = isinstance(_nominal(sw.base_tables, tuple(v.key.split("."))), list)
+            a, b = (list(v.a), list(v.b)) if vector else (v.a[0], v.b[0])
+            vary[v.key] = {"dist": v.dist, names[0]: a, names[1]: b, "relative": v.relative,
                            "plant_only": v.plant_only}
         table("sweep.monte_carlo", {"samples": sw.samples, "seed": sw.seed, "vary": vary})
     table("sweep.report", sw.report)

@@ -208,7 +208,7 @@ BAD = [
     ('[sweep.grid]\n"controler.epsilon" = [1.0]\n', "unknown section 'controler'", "controller"),
     ('[sweep.grid]\n"controller.epsilon" = 5.0\n', 'sweep.grid."controller.epsilon": expected a non-empty list', ""),
     ('[sweep.grid]\n"controller.epsilon" = []\n', 'sweep.grid."controller.epsilon": expected a non-empty list', ""),
-    ('[sweep.grid]\n"controller.epsilon" = [1.0, -2.0]\n', 'sweep.grid."controller.epsilon"', "must be > 0"),
+    ('[sweep.grid]\n"controller.epsilon" = [1.0, -2.0]\n', 'sweep.grid."controller.epsilon" = -2.0 gives an invalid case', "epsilon"),
     ('[sweep.grid]\n"controller.epsilon" = [1.0, 1]\n', "sweep.grid: cases 1 and 2 are identical", ""),
     ('[sweep.monte_carlo]\nsamples = 50\nseed = 1\n[sweep.monte_carlo.vary."robot.masses"]\n'
      'dist = "uniform"\nlow = -1.5\nhigh = 0.0\nrelative = true\n', 'sweep.monte_carlo.vary."robot.masses"', "masses"),
@@ -239,16 +239,20 @@ def test_bad_sweeps_exit_2_one_line_nothing_written(tmp_path, text, first, secon
 
 
 def test_plant_only_keeps_the_controller_model_nominal(tmp_path):
-    text = MC.format(T=2.0, samples=3, seed=1).replace("relative = true\n", "relative = true\nplant_only = true\n", 1)
-    sw = write(tmp_path, text)
-    if not sweepmod._has_controller_model():
-        with pytest.raises(sweepmod.ConfigError, match=r"plant_only: .*no \[controller.model\]"):
-            load_sweep(sw)
-        return
-    for sc in load_sweep(sw).cases:  # pragma: no cover - exercised once [controller.model] exists
-        t = case_tables(sc.case)
-        assert tuple(t["controller"]["model"]["masses"]) == (1430.0, 35.0, 22.5, 21.9)
-        assert tuple(t["robot"]["masses"]) != (1430.0, 35.0, 22.5, 21.9)
+    nominal = (1430.0, 35.0, 22.5, 21.9)
+    text = MC.format(T=2.0, samples=3, seed=1)
+    for sc in load_sweep(write(tmp_path, text)).cases:  # without plant_only the model follows the plant
+        assert sc.case.model_matches_plant and sc.case.robot.masses != nominal
+    text = text.replace("relative = true\n", "relative = true\nplant_only = true\n", 1)
+    cases = load_sweep(write(tmp_path, text)).cases
+    for sc in cases:
+        assert sc.case.controller_model.masses == nominal
+        assert sc.case.robot.masses == tuple(sc.inputs["robot.masses"]) != nominal
+        assert sc.case.controller_model.inertias == sc.case.robot.inertias
+    code, out = run(tmp_path, tmp_path / "sweep.toml")
+    assert code == 0 and len(rows(out)) == 3
+    # the resolved sweep keeps the controller model where it was (same ids)
+    assert [sc.id for sc in load_sweep(out / "sweep.resolved.toml").cases] == [sc.id for sc in cases]
 
 
 def test_output_dir_rules(tmp_path):
