@@ -17,10 +17,12 @@ install: venv
 test: install
 	$(BIN)/python -m pytest
 
-# Regenerate generated/ from derive/ (needs sympy; part of the test extra).
+N_MAX ?= 6
+
+# Regenerate generated/ for chains of 1..N_MAX links (one process per n, 2 cores); then `make install`.
 derive: venv
 	$(BIN)/python -m pip install -q 'sympy==1.14.0'
-	$(BIN)/python -m derive generated
+	$(BIN)/python -m derive generated --n-max $(N_MAX)
 
 paper: install
 	$(BIN)/python -m spacerobot.run examples/paper.toml --out results/paper

@@ -1,21 +1,25 @@
 """Extension build only; all metadata lives in pyproject.toml."""
+from pathlib import Path
+
 import numpy
 from Cython.Build import cythonize
 from setuptools import Extension, setup
 
 COMPILE_ARGS = ["-O3", "-fno-math-errno"]
+# One kernel set per chain size (sr<n>_kernels.c) and the table sr_kernel_set(n) over them.
+KERNEL_SOURCES = sorted(str(p) for p in Path("generated").glob("sr[0-9]*_kernels.c")) + ["generated/sr_kernel_table.c"]
 
 extensions = [
     Extension(
         "spacerobot._kernels",
-        sources=["generated/_kernels.pyx", "generated/spacerobot_kernels.c"],
+        sources=["generated/_kernels.pyx", *KERNEL_SOURCES],
         include_dirs=["generated", numpy.get_include()],
         define_macros=[("NPY_NO_DEPRECATED_API", "NPY_1_7_API_VERSION")],
         extra_compile_args=COMPILE_ARGS,
     ),
     Extension(
         "spacerobot._engine",
-        sources=["spacerobot/_engine.pyx", "spacerobot/engine.c", "generated/spacerobot_kernels.c"],
+        sources=["spacerobot/_engine.pyx", "spacerobot/engine.c", *KERNEL_SOURCES],
         include_dirs=["generated", "spacerobot"],
         extra_compile_args=COMPILE_ARGS,
     ),

@@ -3,10 +3,19 @@
 Every kernel is a fixed-size C function that reads ``const double`` input
 arrays and writes only caller-owned output arrays; parameters are a run-time
 array (never baked in).  One ``cse`` call covers all outputs of one kernel.
+
+One kernel set per chain size n is emitted, with the prefix ``sr<n>_``
+(``sr<n>_kernels.{h,c}``, :func:`render`).  The files shared by all sets
+(:func:`render_shared`) are the C table ``sr_kernel_set(n)`` of function
+pointers, the 3-link compatibility names ``sr_*`` / ``SR_*`` used by
+``spacerobot/engine.c``, and the Cython wrapper ``spacerobot._kernels``.
+Each set's header records a SHA-256 of its own two files, so a set can be
+checked without re-deriving it (:func:`read_meta`).
 """
 from __future__ import annotations
 
 import hashlib
+import re
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -16,11 +25,26 @@ from sympy.printing.c import C99CodePrinter
 from .chain import PlanarChain
 from .lagrange import ChainDynamics
 
-PREFIX = "sr_"
-HEADER_NAME = "spacerobot_kernels.h"
-SOURCE_NAME = "spacerobot_kernels.c"
+LEGACY_N_LINKS = 3
+"""The chain size behind the unprefixed ``sr_*`` / ``SR_*`` names (``spacerobot/engine.c``)."""
+LEGACY_HEADER = "spacerobot_kernels.h"
+TABLE_HEADER = "sr_kernel_table.h"
+TABLE_SOURCE = "sr_kernel_table.c"
 PXD_NAME = "sr_kernels.pxd"
 PYX_NAME = "_kernels.pyx"
+CONTENT_PLACEHOLDER = "@CONTENT_SHA256@"
+DIMENSIONS = ("n", "nq", "np", "npoints")
+"""Names an :class:`Argument` shape may use: links, coordinates, parameters, named points."""
+
+
+def prefix(n_links: int) -> str:
+    """C name prefix of the kernel set of an ``n_links`` chain, ``sr<n>_``."""
+    return f"sr{n_links}_"
+
+
+def set_files(n_links: int) -> tuple[str, str]:
+    """File names ``(header, source)`` of the kernel set of an ``n_links`` chain."""
+    return f"sr{n_links}_kernels.h", f"sr{n_links}_kernels.c"
 
 
 @dataclass(frozen=True)
@@ -31,6 +55,10 @@ class Argument:
     ----------
     name : str
         C parameter name.
+    shape : str
+        Element count as an expression in :data:`DIMENSIONS`, e.g. ``"nq*nq"``.
+    size : int
+        That count for this chain.
     symbols : tuple of sympy.Symbol, optional
         For inputs: the symbol bound to each element, in order.
     expr : sympy.Matrix, optional
@@ -40,6 +68,7 @@ class Argument:
     """
 
     name: str
+    shape: str
     size: int
     doc: str
     symbols: tuple = ()
@@ -54,25 +83,27 @@ class Kernel:
     doc: str
     inputs: tuple
     outputs: tuple
+    prefix: str
 
     @property
     def c_name(self) -> str:
-        return PREFIX + self.name
+        """C function name, ``sr<n>_<name>``."""
+        return self.prefix + self.name
 
     def signature(self, trig_input: bool = False) -> str:
         """C prototype; with ``trig_input`` the ``_sc`` variant taking ``sc`` first."""
         args = [f"const double {a.name}[{a.size}]" for a in self.inputs]
         args += [f"double {a.name}[{a.size}]" for a in self.outputs]
         if trig_input:
-            return f"void {self.c_name}_sc(const double sc[SR_NSC], {', '.join(args)})"
+            return f"void {self.c_name}_sc(const double sc[{self.prefix.upper()}NSC], {', '.join(args)})"
         return f"void {self.c_name}({', '.join(args)})"
 
     def render(self, angles: tuple) -> tuple[str, int]:
         """C source of the kernel and its op count after CSE.
 
-        Two functions are emitted.  ``sr_<name>_sc(sc, ...)`` takes
+        Two functions are emitted.  ``sr<n>_<name>_sc(sc, ...)`` takes
         ``sc = [cos th0, sin th0, cos th1, sin th1, ...]`` from the caller
-        (the compiled engine updates it incrementally); ``sr_<name>(...)``
+        (the compiled engine updates it incrementally); ``sr<n>_<name>(...)``
         computes the ``sin``/``cos`` it needs from ``q`` and calls it.
         Trigonometric functions of angle sums are never called: they are
         built from single angles by the addition theorems
@@ -97,7 +128,7 @@ class Kernel:
             for i, sym in enumerate(a.symbols):
                 if sym in used:
                     lines.append(f"    const double {sym.name} = {a.name}[{i}];")
-        wrapper = ["    double sc[SR_NSC] = {0};"]
+        wrapper = [f"    double sc[{self.prefix.upper()}NSC] = {{0}};"]
         q_arg = next((a for a in self.inputs if a.name == "q"), None)
         for sym, f in single.items():
             k = angles.index(f.args[0])
@@ -174,63 +205,81 @@ def angle_sums(exprs) -> tuple[list, dict]:
     return defs, subs
 
 
-def kernels(dyn: ChainDynamics) -> list[Kernel]:
-    """The kernel set the runtime uses, in emission order."""
-    c = dyn.chain
-    nq, na = c.n_q, c.n_links + 1
-    q = Argument("q", nq, "generalized coordinates [m, m, rad, ...]", symbols=c.q)
-    qd = Argument("qd", nq, "generalized rates [m/s, m/s, rad/s, ...]", symbols=c.qd)
-    p = Argument("p", len(c.params), "parameters, see PARAM_NAMES", symbols=c.params)
-    D = Argument("D", nq * nq, "inertia matrix D(q), row-major [kg, kg m, kg m^2]", expr=dyn.D.reshape(nq * nq, 1))
-    h = Argument("h", nq, "H(q, qd) qd, Coriolis/centrifugal [N, N m]", expr=dyn.h)
-    dD = Argument(
-        "dD",
-        na * nq * nq,
-        "dD/dth_k for k = 0..n, each row-major",
-        expr=sp.Matrix.vstack(*[m.reshape(nq * nq, 1) for m in dyn.dD]),
-    )
-    npts = dyn.points.shape[0]
-    pts = Argument("r", npts, "[x, y] of C0..Cn, O1..On, E [m]", expr=dyn.points)
-    ee = Argument("r", 2, "end-effector position [m]", expr=dyn.ee)
-    jac = Argument("J", 2 * nq, "d r_E / d q, row-major 2 x n_q", expr=dyn.ee_jacobian.reshape(2 * nq, 1))
-    mom = Argument(
+def kernels(chain: PlanarChain, dyn: ChainDynamics | None = None) -> list[Kernel]:
+    """The kernel set the runtime uses, in emission order.
+
+    Parameters
+    ----------
+    chain : PlanarChain
+    dyn : ChainDynamics, optional
+        The derived expressions of ``chain``; without them the outputs carry
+        names, shapes and sizes only (enough for the shared files).
+
+    Returns
+    -------
+    list of Kernel
+    """
+    c = chain
+    dims = {"n": c.n_links, "nq": c.n_q, "np": len(c.params), "npoints": 2 * (c.n_links + 1)}
+
+    def arg(name, shape, doc, symbols=(), build=None):
+        size = eval(shape, {"__builtins__": {}}, dims)  # shape: integer arithmetic on DIMENSIONS
+        expr = None if dyn is None or build is None else build(dyn)
+        return Argument(name, shape, size, doc, symbols=symbols, expr=expr)
+
+    def th0_rows(d):
+        # Base rows [D_b D_bm] at zero base attitude: the planner's coupling row g
+        # (paper.md §8.3) is invariant to the base pose, so th0 = 0 is exact there.
+        return d.D[:3, :].subs(c.joint_angles[0], 0)
+
+    def stack(mats):
+        return sp.Matrix.vstack(*[m.reshape(m.shape[0] * m.shape[1], 1) for m in mats])
+
+    joints = c.joint_angles[1:]
+    q = arg("q", "nq", "generalized coordinates [m, m, rad, ...]", c.q)
+    qd = arg("qd", "nq", "generalized rates [m/s, m/s, rad/s, ...]", c.qd)
+    p = arg("p", "np", "parameters, see PARAM_NAMES", c.params)
+    D = arg("D", "nq*nq", "inertia matrix D(q), row-major [kg, kg m, kg m^2]", build=lambda d: stack([d.D]))
+    h = arg("h", "nq", "H(q, qd) qd, Coriolis/centrifugal [N, N m]", build=lambda d: d.h)
+    dD = arg("dD", "(n+1)*nq*nq", "dD/dth_k for k = 0..n, each row-major", build=lambda d: stack(d.dD))
+    pts = arg("r", "2*npoints", "[x, y] of C0..Cn, O1..On, E [m]", build=lambda d: d.points)
+    ee = arg("r", "2", "end-effector position [m]", build=lambda d: d.ee)
+    jac = arg("J", "2*nq", "d r_E / d q, row-major 2 x n_q", build=lambda d: stack([d.ee_jacobian]))
+    mom = arg(
         "out",
-        4,
+        "4",
         "[p_x, p_y, L, T]: momentum [N s, N s, N m s] and kinetic energy [J]",
-        expr=sp.Matrix.vstack(dyn.momentum, sp.Matrix([dyn.T])),
+        build=lambda d: sp.Matrix.vstack(d.momentum, sp.Matrix([d.T])),
     )
-    # Base rows [D_b D_bm] at zero base attitude: the planner's coupling row g
-    # (paper.md §8.3) is invariant to the base pose, so th0 = 0 is exact there.
-    th0 = c.joint_angles[0]
-    rows = dyn.D[:3, :].subs(th0, 0)
-    base_rows = Argument("Dr", 3 * nq, "rows 1-3 of D at th0 = 0: [D_b D_bm], row-major", expr=rows.reshape(3 * nq, 1))
-    base_rows_d = Argument(
+    rows = arg("Dr", "3*nq", "rows 1-3 of D at th0 = 0: [D_b D_bm], row-major", build=lambda d: stack([th0_rows(d)]))
+    rows_d = arg(
         "dDr",
-        c.n_links * 3 * nq,
+        "n*3*nq",
         "d/dth_k (k = 1..n) of rows 1-3 of D at th0 = 0",
-        expr=sp.Matrix.vstack(*[rows.diff(th).reshape(3 * nq, 1) for th in c.joint_angles[1:]]),
+        build=lambda d: stack([th0_rows(d).diff(th) for th in joints]),
     )
-    row3 = rows[2, 3:]  # eq. (9): the attitude row of D_bm, the 'paper' planner's g
-    coupling = Argument("g", c.n_links, "row 3 of D_bm at th0 = 0 (eq. 9)", expr=row3.reshape(c.n_links, 1))
-    coupling_d = Argument(
+    # eq. (9): the attitude row of D_bm, the 'paper' planner's g
+    g = arg("g", "n", "row 3 of D_bm at th0 = 0 (eq. 9)", build=lambda d: stack([th0_rows(d)[2, 3:]]))
+    dg = arg(
         "dg",
-        c.n_links * c.n_links,
+        "n*n",
         "dg/dth_k (k = 1..n), each a row",
-        expr=sp.Matrix.vstack(*[row3.diff(th).reshape(c.n_links, 1) for th in c.joint_angles[1:]]),
+        build=lambda d: stack([th0_rows(d)[2, 3:].diff(th) for th in joints]),
     )
-    return [
-        Kernel("mass_matrix", "D(q), eq. (1)", (q, p), (D,)),
-        Kernel("bias", "h = H(q, qd) qd, eq. (1)", (q, qd, p), (h,)),
-        Kernel("mass_bias", "D(q) and H(q, qd) qd together (shared CSE)", (q, qd, p), (D, h)),
-        Kernel("mass_matrix_partials", "dD/dth_k for the angle coordinates", (q, p), (dD,)),
-        Kernel("points", "CoM, joint and tip positions", (q, p), (pts,)),
-        Kernel("end_effector", "tip position and its Jacobian", (q, p), (ee, jac)),
-        Kernel("base_rows", "rows 1-3 of D at zero base attitude (planner)", (q, p), (base_rows,)),
-        Kernel("base_rows_partials", "joint-angle partials of base_rows (planner)", (q, p), (base_rows_d,)),
-        Kernel("coupling_row", "attitude coupling row g of the 'paper' planner", (q, p), (coupling,)),
-        Kernel("coupling_row_partials", "joint-angle partials of coupling_row", (q, p), (coupling_d,)),
-        Kernel("momentum_energy", "momentum about the inertial origin and kinetic energy, §8.1", (q, qd, p), (mom,)),
+    specs = [
+        ("mass_matrix", "D(q), eq. (1)", (q, p), (D,)),
+        ("bias", "h = H(q, qd) qd, eq. (1)", (q, qd, p), (h,)),
+        ("mass_bias", "D(q) and H(q, qd) qd together (shared CSE)", (q, qd, p), (D, h)),
+        ("mass_matrix_partials", "dD/dth_k for the angle coordinates", (q, p), (dD,)),
+        ("points", "CoM, joint and tip positions", (q, p), (pts,)),
+        ("end_effector", "tip position and its Jacobian", (q, p), (ee, jac)),
+        ("base_rows", "rows 1-3 of D at zero base attitude (planner)", (q, p), (rows,)),
+        ("base_rows_partials", "joint-angle partials of base_rows (planner)", (q, p), (rows_d,)),
+        ("coupling_row", "attitude coupling row g of the 'paper' planner", (q, p), (g,)),
+        ("coupling_row_partials", "joint-angle partials of coupling_row", (q, p), (dg,)),
+        ("momentum_energy", "momentum about the inertial origin and kinetic energy, §8.1", (q, qd, p), (mom,)),
     ]
+    return [Kernel(name, doc, ins, outs, prefix(c.n_links)) for name, doc, ins, outs in specs]
 
 
 def inputs_hash(chain: PlanarChain) -> str:
@@ -244,37 +293,76 @@ def inputs_hash(chain: PlanarChain) -> str:
     return digest.hexdigest()
 
 
-def _banner(comment: str, chain: PlanarChain, ops: dict[str, int]) -> str:
-    lines = [
-        "Generated by derive/ (python -m derive); DO NOT EDIT. Run `make derive`.",
-        f"sympy {sp.__version__}; inputs sha256 {inputs_hash(chain)}",
-        f"planar free-floating chain, n_links = {chain.n_links}",
-        "state q  = [" + ", ".join(s.name for s in chain.q) + "]",
-        "rates qd = [" + ", ".join(s.name for s in chain.qd) + "]",
-        "params p = [" + ", ".join(s.name for s in chain.params) + "]",
-    ]
-    lines += [f"{PREFIX}{k}: Total ops: {v}" for k, v in ops.items()]
+@dataclass(frozen=True)
+class SetMeta:
+    """What the shared files need to know of one derived kernel set.
+
+    Attributes
+    ----------
+    n_links : int
+    ops : dict
+        Kernel name -> op count after CSE.
+    inputs_sha256 : str
+        :func:`inputs_hash` of the chain when the set was derived.
+    content_sha256 : str
+        SHA-256 of the set's header and source, each with this hash replaced
+        by :data:`CONTENT_PLACEHOLDER`.
+    """
+
+    n_links: int
+    ops: dict
+    inputs_sha256: str
+    content_sha256: str
+
+
+def _sha256(texts) -> str:
+    digest = hashlib.sha256()
+    for text in texts:
+        digest.update(text.encode())
+    return digest.hexdigest()
+
+
+def _banner(comment: str, lines: list[str]) -> str:
+    lines = ["Generated by derive/ (python -m derive); DO NOT EDIT. Run `make derive`."] + lines
     return "\n".join(comment + (" " + ln if ln else "") for ln in lines) + "\n"
 
 
-def render(dyn: ChainDynamics) -> dict[str, str]:
-    """Render every generated file.
+def _c_banner(lines: list[str]) -> list[str]:
+    return ["/*", _banner(" *", lines).rstrip("\n"), " */"]
+
+
+def render(dyn: ChainDynamics) -> tuple[dict[str, str], SetMeta]:
+    """Render the kernel set of one chain: ``sr<n>_kernels.h`` and ``sr<n>_kernels.c``.
 
     Returns
     -------
-    dict
+    files : dict
         File name -> file text.
+    meta : SetMeta
     """
     chain = dyn.chain
-    ks = kernels(dyn)
+    n = chain.n_links
+    ks = kernels(chain, dyn)
     bodies = {k.name: k.render(chain.joint_angles) for k in ks}
     ops = {k.name: bodies[k.name][1] for k in ks}
-    nq, np_ = chain.n_q, len(chain.params)
-    point_names = [name for name, _ in chain.points()]
-
-    h = ["/*", _banner(" *", chain, ops).rstrip("\n"), " */", "#ifndef SPACEROBOT_KERNELS_H", "#define SPACEROBOT_KERNELS_H", ""]
-    h += [f"#define SR_NQ {nq}", f"#define SR_NP {np_}", f"#define SR_NA {chain.n_links + 1}", f"#define SR_NPOINTS {len(point_names)}"]
-    h += ["#define SR_NSC (2 * SR_NA) /* sc = [cos th0, sin th0, ..., cos thn, sin thn] */", ""]
+    pre, PRE = prefix(n), prefix(n).upper()
+    header_name, source_name = set_files(n)
+    banner = _c_banner(
+        [
+            f"sympy {sp.__version__}; inputs sha256 {inputs_hash(chain)}",
+            f"content sha256 {CONTENT_PLACEHOLDER} (of {header_name} and {source_name}, with this hash blanked)",
+            f"planar free-floating chain, n_links = {n}",
+            "state q  = [" + ", ".join(s.name for s in chain.q) + "]",
+            "rates qd = [" + ", ".join(s.name for s in chain.qd) + "]",
+            "params p = [" + ", ".join(s.name for s in chain.params) + "]",
+        ]
+        + [f"{pre}{k}: Total ops: {v}" for k, v in ops.items()]
+    )
+    guard = f"{PRE}KERNELS_H"
+    h = banner + [f"#ifndef {guard}", f"#define {guard}", ""]
+    h += [f"#define {PRE}NQ {chain.n_q}", f"#define {PRE}NP {len(chain.params)}", f"#define {PRE}NA {n + 1}"]
+    h += [f"#define {PRE}NPOINTS {len(chain.points())}"]
+    h += [f"#define {PRE}NSC (2 * {PRE}NA) /* sc = [cos th0, sin th0, ..., cos thn, sin thn] */", ""]
     for k in ks:
         h.append(f"/* {k.doc}.")
         for a in k.inputs + k.outputs:
@@ -284,64 +372,183 @@ def render(dyn: ChainDynamics) -> dict[str, str]:
         h.append(k.signature(True) + ";")
         h.append("")
     h.append("#endif")
+    c = banner + ["#include <math.h>", f'#include "{header_name}"', ""]
+    c += [bodies[k.name][0] for k in ks]
+    texts = ["\n".join(h) + "\n", "\n".join(c)]
+    digest = _sha256(texts)
+    files = {name: text.replace(CONTENT_PLACEHOLDER, digest) for name, text in zip((header_name, source_name), texts)}
+    return files, SetMeta(n, ops, inputs_hash(chain), digest)
 
-    c = ["/*", _banner(" *", chain, ops).rstrip("\n"), " */", "#include <math.h>", f'#include "{HEADER_NAME}"', ""]
+
+def read_meta(outdir: Path, n_links: int) -> SetMeta:
+    """The :class:`SetMeta` of a committed kernel set, checked against its recorded hashes.
+
+    Parameters
+    ----------
+    outdir : Path
+        The directory holding ``sr<n>_kernels.{h,c}``.
+    n_links : int
+
+    Returns
+    -------
+    SetMeta
+
+    Raises
+    ------
+    ValueError
+        If a file is missing, differs from the content hash recorded in its
+        header (a hand edit), or was derived from other derive sources or
+        another sympy (stale).
+    """
+    names = set_files(n_links)
+    paths = [Path(outdir) / name for name in names]
+    missing = [str(p) for p in paths if not p.exists()]
+    if missing:
+        raise ValueError(f"kernel set n = {n_links}: missing {', '.join(missing)}; run `make derive`")
+    texts = [p.read_text() for p in paths]
+    found = re.search(r"content sha256 ([0-9a-f]{64})", texts[0])
+    recorded = found.group(1) if found else CONTENT_PLACEHOLDER
+    if _sha256([t.replace(recorded, CONTENT_PLACEHOLDER) for t in texts]) != recorded:
+        raise ValueError(f"{' / '.join(names)} differ from the content sha256 in their header (a hand edit?); run `make derive`")
+    found = re.search(r"inputs sha256 ([0-9a-f]{64})", texts[0])
+    if not found or found.group(1) != inputs_hash(PlanarChain(n_links)):
+        raise ValueError(f"{names[0]} was derived from other derive/ sources or another sympy (stale); run `make derive`")
+    ops = {m.group(1): int(m.group(2)) for m in re.finditer(rf"\* {prefix(n_links)}(\w+): Total ops: (\d+)", texts[0])}
+    return SetMeta(n_links, ops, found.group(1), recorded)
+
+
+def _table_fields(ks: list[Kernel]) -> list[tuple[str, str, str]]:
+    """``(field, C pointer declaration, comment)`` for every kernel pointer of the table."""
+    rows = []
     for k in ks:
-        c.append(bodies[k.name][0])
+        args = [f"const double *{a.name}" for a in k.inputs] + [f"double *{a.name}" for a in k.outputs]
+        shapes = ", ".join(f"{a.name}[{a.shape}]" for a in k.inputs + k.outputs)
+        rows.append((k.name, f"void (*{k.name})({', '.join(args)})", f"{k.doc}: {shapes}"))
+        rows.append((k.name + "_sc", f"void (*{k.name}_sc)(const double *sc, {', '.join(args)})", "the same, sin/cos from sc[nsc]"))
+    return rows
 
-    pxd = [_banner("#", chain, ops), f'cdef extern from "{HEADER_NAME}" nogil:']
-    for name in ("SR_NQ", "SR_NP", "SR_NA", "SR_NPOINTS", "SR_NSC"):
-        pxd.append(f"    enum: {name}")
-    for k in ks:
-        args = [f"const double* {a.name}" for a in k.inputs] + [f"double* {a.name}" for a in k.outputs]
-        pxd.append(f"    void {k.c_name}({', '.join(args)})")
-        pxd.append(f"    void {k.c_name}_sc(const double* sc, {', '.join(args)})")
-    pxd.append("")
 
-    c_text = "\n".join(c)
-    pyx = [_banner("#", chain, ops), "# cython: language_level=3, boundscheck=False, wraparound=False"]
-    pyx += [
-        '"""Private compiled kernels of spacerobot (generated; see derive/)."""',
-        "cimport numpy as cnp",
-        "cimport sr_kernels as K",
-        "",
-        "cnp.import_array()",
-        "",
-        f"N_LINKS = {chain.n_links}",
-        f"STATE_NAMES = {tuple(s.name for s in chain.q)!r}",
-        f"RATE_NAMES = {tuple(s.name for s in chain.qd)!r}",
-        f"PARAM_NAMES = {tuple(s.name for s in chain.params)!r}",
-        f"POINT_NAMES = {tuple(point_names)!r}",
-        f"INPUTS_SHA256 = {inputs_hash(chain)!r}",
-        f"OP_COUNTS = {ops!r}",
-        f"KERNELS_SHA256 = {hashlib.sha256(c_text.encode()).hexdigest()!r}  # of {SOURCE_NAME}",
-        "",
-        "",
-        "cdef inline double* _data(cnp.ndarray a, Py_ssize_t n, str name, bint out) except NULL:",
-        '    """Pointer to the data of a C-contiguous float64 array of n elements (writable if out)."""',
-        "    if (cnp.PyArray_TYPE(a) != cnp.NPY_DOUBLE or not cnp.PyArray_IS_C_CONTIGUOUS(a)",
-        "            or cnp.PyArray_SIZE(a) != n or (out and not cnp.PyArray_ISWRITEABLE(a))):",
-        "        kind = 'a writable' if out else 'a'",
-        "        raise ValueError(f'{name} must be {kind} C-contiguous float64 array of {n} elements')",
-        "    return <double*>cnp.PyArray_DATA(a)",
-        "",
-    ]
+def _render_pyx(lines: list[str], metas: list[SetMeta], ks: list[Kernel]) -> str:
+    """The Cython wrapper ``spacerobot._kernels`` over the table."""
+    meta = {}
+    for m in metas:
+        c = PlanarChain(m.n_links)
+        meta[m.n_links] = {
+            "state_names": tuple(s.name for s in c.q),
+            "rate_names": tuple(s.name for s in c.qd),
+            "param_names": tuple(s.name for s in c.params),
+            "point_names": tuple(name for name, _ in c.points()),
+            "op_counts": m.ops,
+            "inputs_sha256": m.inputs_sha256,
+            "content_sha256": m.content_sha256,
+        }
+    text = (Path(__file__).parent / "kernels.pyx.in").read_text()
+    text = text.replace("@MAX_LINKS@", str(metas[-1].n_links))
+    text = text.replace("@SHIPPED@", repr(tuple(meta)))
+    text = text.replace("@INPUTS_SHA256@", repr(_sha256(m.inputs_sha256 for m in metas)))
+    text = text.replace("@KERNELS_SHA256@", repr(_sha256(m.content_sha256 for m in metas)))
+    text = text.replace("@META@", "{\n" + "".join(f"    {n}: {v!r},\n" for n, v in meta.items()) + "}")
+    pyx = [_banner("#", lines) + text.rstrip("\n")]
     for k in ks:
         args = [f"cnp.ndarray {a.name} not None" for a in k.inputs + k.outputs]
-        pyx.append("")
-        pyx.append(f"def {k.name}({', '.join(args)}):")
-        pyx.append(f'    """{k.doc}; writes into the output arrays {", ".join(a.name for a in k.outputs)}."""')
+        shapes = ", ".join(f"{a.name}[{a.shape}]" for a in k.inputs + k.outputs)
+        pyx += ["", f"    def {k.name}(self, {', '.join(args)}):"]
+        pyx.append(f'        """{k.doc}; {shapes}; writes into {", ".join(a.name for a in k.outputs)}."""')
         for a in k.inputs + k.outputs:
-            out = a in k.outputs
-            pyx.append(f"    cdef double* {a.name}_ = _data({a.name}, {a.size}, {a.name!r}, {out})")
+            size = re.sub(r"\b(%s)\b" % "|".join(DIMENSIONS), r"self.\1", a.shape)
+            pyx.append(f"        cdef double* {a.name}_ = _data({a.name}, {size}, {a.name!r}, {a in k.outputs})")
         call = ", ".join(f"{a.name}_" for a in k.inputs + k.outputs)
-        pyx.append("    with nogil:")
-        pyx.append(f"        K.{k.c_name}({call})")
-    pyx.append("")
+        pyx += ["        with nogil:", f"            self.ks.{k.name}({call})"]
+    return "\n".join(pyx) + "\n"
 
-    return {
-        HEADER_NAME: "\n".join(h) + "\n",
-        SOURCE_NAME: c_text,
-        PXD_NAME: "\n".join(pxd),
-        PYX_NAME: "\n".join(pyx),
-    }
+
+def render_shared(metas: list[SetMeta]) -> dict[str, str]:
+    """Render the files shared by every kernel set.
+
+    ``sr_kernel_table.{h,c}`` (the C table), ``spacerobot_kernels.h`` (the
+    3-link names of the engine), ``sr_kernels.pxd`` and ``_kernels.pyx`` (the
+    Python wrapper).
+
+    Parameters
+    ----------
+    metas : list of SetMeta
+        One per shipped chain size, n = 1..N_MAX in order.
+
+    Returns
+    -------
+    dict
+        File name -> file text.
+    """
+    sizes = [m.n_links for m in metas]
+    if sizes != list(range(1, len(sizes) + 1)) or LEGACY_N_LINKS not in sizes:
+        raise ValueError(f"kernel sets must be n = 1..N_MAX with N_MAX >= {LEGACY_N_LINKS}, got {sizes}")
+    n_max = sizes[-1]
+    ks = kernels(PlanarChain(1))
+    fields = _table_fields(ks)
+    lines = [f"kernel sets n = 1..{n_max}"] + [f"n = {m.n_links}: content sha256 {m.content_sha256}" for m in metas]
+    files = {}
+
+    th = _c_banner(lines) + ["#ifndef SR_KERNEL_TABLE_H", "#define SR_KERNEL_TABLE_H", ""]
+    th += [
+        f"#define SR_MAX_LINKS {n_max} /* kernel sets shipped: n_links = 1..SR_MAX_LINKS */",
+        "#define SR_MAX_NQ (3 + SR_MAX_LINKS)",
+        "#define SR_MAX_NP (4 * SR_MAX_LINKS + 3)",
+        "#define SR_MAX_NSC (2 * (SR_MAX_LINKS + 1))",
+        "",
+        "/* The kernels of one chain size.  Array sizes are in n = n_links, nq = 3 + n,",
+        " * np = 4n + 3, npoints = 2n + 2; symbol orders as in sr<n>_kernels.h.  Every",
+        " * kernel reads const inputs and writes only its caller-owned outputs. */",
+        "typedef struct {",
+        "    int n_links; /* n: revolute links */",
+        "    int nq;      /* 3 + n: q = [x0, y0, th0, th1..thn] */",
+        "    int np;      /* 4n + 3: p = [l0..ln, b1..bn, m0..mn, J0..Jn] */",
+        "    int na;      /* n + 1: angles th0..thn */",
+        "    int nsc;     /* 2 na: sc = [cos th0, sin th0, ..., cos thn, sin thn] */",
+        "    int npoints; /* 2n + 2: C0..Cn, O1..On, E */",
+    ]
+    th += [f"    {decl}; /* {doc} */" for _, decl, doc in fields]
+    th += [
+        "} sr_kernel_set_t;",
+        "",
+        "/* The kernel set of an n_links chain, or NULL unless 1 <= n_links <= SR_MAX_LINKS. */",
+        "const sr_kernel_set_t *sr_kernel_set(int n_links);",
+        "",
+        "#endif",
+    ]
+    files[TABLE_HEADER] = "\n".join(th) + "\n"
+
+    tc = _c_banner(lines) + ["#include <stddef.h>", "", f'#include "{TABLE_HEADER}"']
+    tc += [f'#include "{set_files(n)[0]}"' for n in sizes] + ["", "static const sr_kernel_set_t SETS[SR_MAX_LINKS] = {"]
+    for n in sizes:
+        PRE = prefix(n).upper()
+        tc.append(f"    {{.n_links = {n}, .nq = {PRE}NQ, .np = {PRE}NP, .na = {PRE}NA, .nsc = {PRE}NSC, .npoints = {PRE}NPOINTS,")
+        tc += [f"     .{f} = {prefix(n)}{f}," for f, _, _ in fields]
+        tc.append("    },")
+    tc += [
+        "};",
+        "",
+        "const sr_kernel_set_t *sr_kernel_set(int n_links)",
+        "{",
+        "    return (n_links >= 1 && n_links <= SR_MAX_LINKS) ? &SETS[n_links - 1] : NULL;",
+        "}",
+        "",
+    ]
+    files[TABLE_SOURCE] = "\n".join(tc)
+
+    legacy = prefix(LEGACY_N_LINKS)
+    lh = _c_banner([f"unprefixed names of the n = {LEGACY_N_LINKS} set, for the 3-link engine (spacerobot/engine.c)"])
+    lh += ["#ifndef SPACEROBOT_KERNELS_H", "#define SPACEROBOT_KERNELS_H", ""]
+    lh += [f'#include "{TABLE_HEADER}"', f'#include "{set_files(LEGACY_N_LINKS)[0]}"', ""]
+    lh += [f"#define SR_{m} {legacy.upper()}{m}" for m in ("NQ", "NP", "NA", "NPOINTS", "NSC")] + [""]
+    lh += [f"#define sr_{f} {legacy}{f}" for f, _, _ in fields] + ["", "#endif"]
+    files[LEGACY_HEADER] = "\n".join(lh) + "\n"
+
+    pxd = [_banner("#", lines) + f'cdef extern from "{TABLE_HEADER}" nogil:', "    enum: SR_MAX_LINKS"]
+    pxd += ["    ctypedef struct sr_kernel_set_t:"]
+    pxd += [f"        int {f}" for f in ("n_links", "nq", "np", "na", "nsc", "npoints")]
+    pxd += [f"        {decl.replace('double *', 'double* ')} noexcept nogil" for _, decl, _ in fields]
+    pxd += ["    const sr_kernel_set_t* sr_kernel_set(int n_links)", ""]
+    files[PXD_NAME] = "\n".join(pxd)
+
+    files[PYX_NAME] = _render_pyx(lines, metas, ks)
+    return files

@@ -19,7 +19,6 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.linalg import cho_factor, cho_solve
 
-from . import _kernels
 from .dynamics import Robot, reduce_to_joints
 from .protocols import Reference
 
@@ -105,7 +104,7 @@ class NFTSMController:
     def law(self, q, qd, ref: Reference, delta_hat):
         """Evaluate the law; returns ``(u, u1, u2, s, sigma)``, each shape (3,)."""
         g = self.gains
-        _kernels.mass_bias(q, qd, self.robot.p, self._D, self._h)
+        self.robot.kernels.mass_bias(q, qd, self.robot.p, self._D, self._h)
         D_star, h_star = reduce_to_joints(self._D.reshape(self.robot.n_q, -1), self._h)
         e = q[3:] - ref.q_md
         ed = qd[3:] - ref.qd_md

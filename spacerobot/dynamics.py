@@ -4,8 +4,11 @@ Equation of motion (paper.md eq. (1), (5), §8.1)::
 
     D(q) qdd + H(q, qd) qd = [0_3; tau]
 
-with ``q = [x0, y0, th0, th1, th2, th3]`` (base position, base attitude,
-relative joint angles).  The base is never actuated.
+with ``q = [x0, y0, th0, th1, ..., thn]`` (base position, base attitude,
+relative joint angles), ``n_q = 3 + n``.  The base is never actuated.  The
+compiled kernel set for the chain's n is picked at run time
+(:func:`kernels_for`); every n in ``_kernels.SHIPPED_N_LINKS`` works without a
+rebuild.
 """
 from __future__ import annotations
 
@@ -16,8 +19,38 @@ from . import _kernels
 from ._validate import check_vector
 from .params import RobotParams
 
+DERIVE_COST = "(measured on 2 cores: `make derive N_MAX=7` takes about 20 s, N_MAX=8 about 45 s, plus the C build; see README \"Longer chains\")"
+
 N_BASE = 3
 """Number of base coordinates ``x0, y0, th0``."""
+
+
+def kernels_for(n_links: int):
+    """The compiled kernel set of an ``n_links`` chain.
+
+    Parameters
+    ----------
+    n_links : int
+
+    Returns
+    -------
+    spacerobot._kernels.KernelSet
+        Unchecked fast kernels, e.g. ``mass_bias(q, qd, p, D, h)`` writing
+        into caller-owned float64 arrays of sizes ``n_q, n_q, 4n + 3,
+        n_q**2, n_q``.
+
+    Raises
+    ------
+    ValueError
+        If this build has no kernels for ``n_links``; it says how to derive
+        and build them.
+    """
+    if n_links not in _kernels.SHIPPED_N_LINKS:
+        raise ValueError(
+            f"the robot has {n_links} links, but this build ships kernels for n = 1..{_kernels.MAX_LINKS} only; "
+            f"run `make derive N_MAX={n_links}` and rebuild (`make install`). {DERIVE_COST}"
+        )
+    return _kernels.kernel_set(n_links)
 
 
 class Robot:
@@ -28,23 +61,30 @@ class Robot:
     params : RobotParams, optional
         Physical parameters; default the paper's Table 1 (paper.md §8.5).
 
+    Attributes
+    ----------
+    params : RobotParams
+    p : ndarray, shape (4n + 3,)
+        The kernels' parameter array (tip body lumped), ``params.as_array()``.
+    n_q, n_joints : int
+        ``3 + n`` coordinates and ``n`` joints.
+    kernels : spacerobot._kernels.KernelSet
+        The compiled kernels of this chain size (:func:`kernels_for`).
+
     Notes
     -----
     Every method validates its arguments and returns fresh arrays.  The
-    ``*_into`` style kernels in :mod:`spacerobot._kernels` are the unchecked
-    fast path used by the simulation loop.
+    methods of ``robot.kernels`` (``mass_bias(q, qd, p, D, h)``, ...) write
+    into caller-owned arrays and check only dtype and size: the fast path of
+    the simulation loops.
     """
 
     def __init__(self, params: RobotParams | None = None):
         params = RobotParams() if params is None else params
         if not isinstance(params, RobotParams):
             raise ValueError(f"params must be a RobotParams, got {type(params).__name__}")
-        if params.n_links != _kernels.N_LINKS:
-            raise ValueError(
-                f"params describe {params.n_links} links but the compiled kernels are for {_kernels.N_LINKS}; "
-                f"run `python -m derive --n-links {params.n_links}` and rebuild"
-            )
-        if params.names(params.n_links) != _kernels.PARAM_NAMES:
+        self.kernels = kernels_for(params.n_links)
+        if params.names(params.n_links) != self.kernels.param_names:
             raise RuntimeError("RobotParams field order disagrees with the generated PARAM_NAMES; run `make derive`")
         self.params = params
         self.p = params.as_array()
@@ -61,15 +101,15 @@ class Robot:
 
         Parameters
         ----------
-        q : array_like, shape (6,), [m, m, rad, rad, rad, rad]
+        q : array_like, shape (n_q,), [m, m, rad, rad, ...]
 
         Returns
         -------
-        ndarray, shape (6, 6), [kg, kg m, kg m^2]
+        ndarray, shape (n_q, n_q), [kg, kg m, kg m^2]
             Symmetric positive definite.
         """
         D = np.empty(self.n_q * self.n_q)
-        _kernels.mass_matrix(self._q(q), self.p, D)
+        self.kernels.mass_matrix(self._q(q), self.p, D)
         return D.reshape(self.n_q, self.n_q)
 
     def bias(self, q, qd) -> np.ndarray:
@@ -77,15 +117,15 @@ class Robot:
 
         Parameters
         ----------
-        q : array_like, shape (6,), [m, m, rad, rad, rad, rad]
-        qd : array_like, shape (6,), [m/s, m/s, rad/s, ...]
+        q : array_like, shape (n_q,), [m, m, rad, rad, ...]
+        qd : array_like, shape (n_q,), [m/s, m/s, rad/s, ...]
 
         Returns
         -------
-        ndarray, shape (6,), [N, N, N m, N m, N m, N m]
+        ndarray, shape (n_q,), [N, N, N m, N m, ...]
         """
         h = np.empty(self.n_q)
-        _kernels.bias(self._q(q), self._q(qd, "qd"), self.p, h)
+        self.kernels.bias(self._q(q), self._q(qd, "qd"), self.p, h)
         return h
 
     def mass_matrix_partials(self, q) -> np.ndarray:
@@ -93,11 +133,11 @@ class Robot:
 
         Returns
         -------
-        ndarray, shape (n+1, 6, 6)
+        ndarray, shape (n+1, n_q, n_q)
             ``out[k] = dD/dth_k``; D does not depend on x0, y0.
         """
         dD = np.empty((self.n_joints + 1) * self.n_q * self.n_q)
-        _kernels.mass_matrix_partials(self._q(q), self.p, dD)
+        self.kernels.mass_matrix_partials(self._q(q), self.p, dD)
         return dD.reshape(self.n_joints + 1, self.n_q, self.n_q)
 
     def forward_dynamics(self, q, qd, tau) -> np.ndarray:
@@ -107,18 +147,18 @@ class Robot:
 
         Parameters
         ----------
-        q, qd : array_like, shape (6,)
-        tau : array_like, shape (3,), [N m]
-            Torques delivered at joints 1..3 (after any dead zone).
+        q, qd : array_like, shape (n_q,)
+        tau : array_like, shape (n,), [N m]
+            Torques delivered at joints 1..n (after any dead zone).
 
         Returns
         -------
-        ndarray, shape (6,), [m/s^2, m/s^2, rad/s^2, ...]
+        ndarray, shape (n_q,), [m/s^2, m/s^2, rad/s^2, ...]
         """
         q, qd = self._q(q), self._q(qd, "qd")
         tau = check_vector(tau, self.n_joints, "tau")
         D, h = np.empty(self.n_q * self.n_q), np.empty(self.n_q)
-        _kernels.mass_bias(q, qd, self.p, D, h)
+        self.kernels.mass_bias(q, qd, self.p, D, h)
         return accelerations(D.reshape(self.n_q, self.n_q), h, tau)
 
     def reduced_dynamics(self, q, qd) -> tuple[np.ndarray, np.ndarray]:
@@ -129,11 +169,11 @@ class Robot:
 
         Returns
         -------
-        D_star : ndarray, shape (3, 3), [kg m^2]
-        h_star : ndarray, shape (3,), [N m]
+        D_star : ndarray, shape (n, n), [kg m^2]
+        h_star : ndarray, shape (n,), [N m]
         """
         D, h = np.empty(self.n_q * self.n_q), np.empty(self.n_q)
-        _kernels.mass_bias(self._q(q), self._q(qd, "qd"), self.p, D, h)
+        self.kernels.mass_bias(self._q(q), self._q(qd, "qd"), self.p, D, h)
         return reduce_to_joints(D.reshape(self.n_q, self.n_q), h)
 
     def momentum(self, q, qd) -> np.ndarray:
@@ -144,25 +184,25 @@ class Robot:
         ndarray, shape (3,), [N s, N s, N m s]
         """
         out = np.empty(4)
-        _kernels.momentum_energy(self._q(q), self._q(qd, "qd"), self.p, out)
+        self.kernels.momentum_energy(self._q(q), self._q(qd, "qd"), self.p, out)
         return out[:3].copy()
 
     def kinetic_energy(self, q, qd) -> float:
         """Kinetic energy ``T = 1/2 qd^T D qd`` [J]."""
         out = np.empty(4)
-        _kernels.momentum_energy(self._q(q), self._q(qd, "qd"), self.p, out)
+        self.kernels.momentum_energy(self._q(q), self._q(qd, "qd"), self.p, out)
         return float(out[3])
 
     def end_effector(self, q) -> np.ndarray:
         """Position of the arm tip E, shape (2,), [m]."""
         r, J = np.empty(2), np.empty(2 * self.n_q)
-        _kernels.end_effector(self._q(q), self.p, r, J)
+        self.kernels.end_effector(self._q(q), self.p, r, J)
         return r
 
     def end_effector_jacobian(self, q) -> np.ndarray:
-        """``d r_E / d q``, shape (2, 6); ``v_E = J qd``."""
+        """``d r_E / d q``, shape (2, n_q); ``v_E = J qd``."""
         r, J = np.empty(2), np.empty(2 * self.n_q)
-        _kernels.end_effector(self._q(q), self.p, r, J)
+        self.kernels.end_effector(self._q(q), self.p, r, J)
         return J.reshape(2, self.n_q)
 
     def points(self, q) -> dict[str, np.ndarray]:
@@ -173,9 +213,9 @@ class Robot:
         dict
             ``{"C0": (2,), ..., "O1": (2,), ..., "E": (2,)}`` in metres.
         """
-        r = np.empty(2 * len(_kernels.POINT_NAMES))
-        _kernels.points(self._q(q), self.p, r)
-        return {name: r[2 * i : 2 * i + 2].copy() for i, name in enumerate(_kernels.POINT_NAMES)}
+        r = np.empty(2 * len(self.kernels.point_names))
+        self.kernels.points(self._q(q), self.p, r)
+        return {name: r[2 * i : 2 * i + 2].copy() for i, name in enumerate(self.kernels.point_names)}
 
 
 def accelerations(D: np.ndarray, h: np.ndarray, tau: np.ndarray) -> np.ndarray:
@@ -183,13 +223,13 @@ def accelerations(D: np.ndarray, h: np.ndarray, tau: np.ndarray) -> np.ndarray:
 
     Parameters
     ----------
-    D : ndarray, shape (6, 6)
-    h : ndarray, shape (6,)
-    tau : ndarray, shape (3,), [N m]
+    D : ndarray, shape (n_q, n_q)
+    h : ndarray, shape (n_q,)
+    tau : ndarray, shape (n,), [N m]
 
     Returns
     -------
-    ndarray, shape (6,)
+    ndarray, shape (n_q,)
     """
     rhs = -h
     rhs[N_BASE:] += tau
@@ -201,14 +241,14 @@ def reduce_to_joints(D: np.ndarray, h: np.ndarray) -> tuple[np.ndarray, np.ndarr
 
     Parameters
     ----------
-    D : ndarray, shape (6, 6)
-    h : ndarray, shape (6,)
+    D : ndarray, shape (n_q, n_q)
+    h : ndarray, shape (n_q,)
 
     Returns
     -------
-    D_star : ndarray, shape (3, 3)
+    D_star : ndarray, shape (n, n)
         ``D_m - D_bm^T D_b^-1 D_bm`` (paper.md §6 item 1).
-    h_star : ndarray, shape (3,)
+    h_star : ndarray, shape (n,)
         ``h_m - D_bm^T D_b^-1 h_b``.
     """
     b = slice(0, N_BASE)

@@ -1,4 +1,4 @@
-"""Physical parameters of the free-floating robot (paper.md Table 1, §8.5)."""
+"""Physical parameters of the free-floating robot (paper.md Table 1, §8.5; beyond.md §B1)."""
 from __future__ import annotations
 
 import math
@@ -9,12 +9,65 @@ import numpy as np
 from ._validate import check_positive_vector, check_vector
 
 
+def _sized(value, n_links: int, size: int, name: str, check=check_vector) -> np.ndarray:
+    """``check(value)`` with the length error phrased in terms of the chain size."""
+    arr = check(value, None, name)
+    if arr.size != size:
+        raise ValueError(
+            f"{name}: the robot has {n_links} links (from lengths), so {name} needs {size} values, got {arr.size}"
+        )
+    return arr
+
+
+def _nonnegative(value, name: str) -> float:
+    try:
+        value = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a number, got {value!r}") from None
+    if not (math.isfinite(value) and value >= 0):
+        raise ValueError(f"{name} must be finite and >= 0, got {value}")
+    return value
+
+
+def lump_tip(l_n: float, b_n: float, m_n: float, J_n: float, m_t: float, J_t: float) -> tuple[float, float, float]:
+    """Link n with a rigid body ``(m_t, J_t)`` fixed at its tip, as one equivalent link.
+
+    Parameters
+    ----------
+    l_n, b_n : float, [m]
+        Length of link n and its CoM offset from joint n.
+    m_n : float, [kg]
+    J_n : float, [kg m^2]
+        Moment of inertia of link n about its CoM.
+    m_t : float, [kg]
+    J_t : float, [kg m^2]
+        Mass of the tip body and its moment of inertia about its own CoM,
+        which lies at the tip (distance ``l_n`` from joint n).
+
+    Returns
+    -------
+    m, b, J : float
+        ``m_n' = m_n + m_t``, ``b_n' = (m_n b_n + m_t l_n) / m_n'`` and
+        ``J_n' = J_n + m_n (b_n - b_n')^2 + J_t + m_t (l_n - b_n')^2``
+        (parallel-axis rule about the combined CoM).
+
+    References
+    ----------
+    beyond.md §B1 "A tip mass is a lumping, not a new derivation".
+    """
+    m = m_n + m_t
+    b = (m_n * b_n + m_t * l_n) / m
+    return m, b, J_n + m_n * (b_n - b) ** 2 + J_t + m_t * (l_n - b) ** 2
+
+
 @dataclass(frozen=True)
 class RobotParams:
-    """Lengths, CoM offsets, masses and inertias of base + arm links.
+    """Lengths, CoM offsets, masses and inertias of base + n arm links, and an optional tip body.
 
-    Field order equals derive's parameter symbol order
-    ``l0..ln, b1..bn, m0..mn, J0..Jn`` (see ``PARAM_NAMES``).
+    The chain size n is inferred from ``lengths`` (l0, then l1..ln); the
+    other vectors must match it.  Field order equals derive's parameter
+    symbol order ``l0..ln, b1..bn, m0..mn, J0..Jn`` (see ``PARAM_NAMES``),
+    followed by the tip body.
 
     Parameters
     ----------
@@ -28,18 +81,33 @@ class RobotParams:
         (paper.md §6 item 12).
     inertias : sequence of float, length n+1, [kg m^2]
         ``J0..Jn``, planar moments about each CoM; all > 0.
+    tip_mass : float, [kg], optional
+        ``m_t >= 0`` of a rigid payload or gripper whose CoM is at the tip of
+        link n (default 0).
+    tip_inertia : float, [kg m^2], optional
+        ``J_t >= 0``, its moment of inertia about its own CoM (default 0).
+
+    Notes
+    -----
+    The fields keep the values as given; :meth:`as_array` returns the
+    kernels' parameters with the tip body lumped into link n
+    (:func:`lump_tip`, exact).  The defaults are the paper's 3-link robot;
+    a chain of another size must give ``masses`` and ``inertias``.
 
     Raises
     ------
     ValueError
         Naming the offending field, for wrong lengths, non-finite values,
-        non-positive lengths/masses/inertias or offsets outside the link.
+        non-positive lengths/masses/inertias, negative tip values or offsets
+        outside the link.
     """
 
     lengths: tuple = (0.50, 0.36, 0.86, 0.64)
     com_offsets: tuple | None = None
     masses: tuple = (1430.0, 35.0, 22.5, 21.9)
     inertias: tuple = (7090.0, 0.42, 0.94, 0.63)
+    tip_mass: float = 0.0
+    tip_inertia: float = 0.0
     n_links: int = field(init=False)
 
     def __post_init__(self):
@@ -50,24 +118,43 @@ class RobotParams:
         if self.com_offsets is None:
             com = lengths[1:] / 2
         else:
-            com = check_vector(self.com_offsets, n, "com_offsets")
+            com = _sized(self.com_offsets, n, n, "com_offsets")
             for i, (b, l) in enumerate(zip(com, lengths[1:]), start=1):
                 if not 0.0 <= b <= l:
                     raise ValueError(f"com_offsets: b{i} = {b} lies outside the link [0, l{i} = {l}]")
-        masses = check_positive_vector(self.masses, n + 1, "masses")
-        inertias = check_positive_vector(self.inertias, n + 1, "inertias")
+        masses = _sized(self.masses, n, n + 1, "masses", check_positive_vector)
+        inertias = _sized(self.inertias, n, n + 1, "inertias", check_positive_vector)
         for name, value in (("lengths", lengths), ("com_offsets", com), ("masses", masses), ("inertias", inertias)):
             object.__setattr__(self, name, tuple(float(v) for v in value))
+        object.__setattr__(self, "tip_mass", _nonnegative(self.tip_mass, "tip_mass"))
+        object.__setattr__(self, "tip_inertia", _nonnegative(self.tip_inertia, "tip_inertia"))
         object.__setattr__(self, "n_links", n)
 
     @property
     def total_mass(self) -> float:
-        """``M = sum m_i`` [kg] (paper.md §1, D11 = D22 = M)."""
-        return math.fsum(self.masses)
+        """``M = sum m_i + m_t`` [kg] (paper.md §1, D11 = D22 = M)."""
+        return math.fsum(self.masses + (self.tip_mass,))
+
+    def lumped(self) -> tuple[tuple, tuple, tuple]:
+        """``(com_offsets, masses, inertias)`` with the tip body lumped into link n.
+
+        Returns
+        -------
+        tuple of three tuples
+            ``b1..bn``, ``m0..mn``, ``J0..Jn``; only the link-n entries differ
+            from the fields, and not at all without a tip body.
+        """
+        if self.tip_mass == 0.0 and self.tip_inertia == 0.0:
+            return self.com_offsets, self.masses, self.inertias
+        m, b, J = lump_tip(
+            self.lengths[-1], self.com_offsets[-1], self.masses[-1], self.inertias[-1], self.tip_mass, self.tip_inertia
+        )
+        return self.com_offsets[:-1] + (b,), self.masses[:-1] + (m,), self.inertias[:-1] + (J,)
 
     def as_array(self) -> np.ndarray:
-        """Parameters as the kernels' ``p`` array, shape (4n + 3,)."""
-        return np.array(self.lengths + self.com_offsets + self.masses + self.inertias, dtype=float)
+        """The kernels' ``p`` array, shape (4n + 3,): ``l0..ln, b1..bn, m0..mn, J0..Jn`` with the tip lumped."""
+        com, masses, inertias = self.lumped()
+        return np.array(self.lengths + com + masses + inertias, dtype=float)
 
     @classmethod
     def names(cls, n_links: int = 3) -> tuple[str, ...]:

@@ -22,7 +22,6 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.linalg import cho_factor, cho_solve
 
-from . import _kernels
 from .dynamics import N_BASE, Robot
 from .protocols import Reference
 
@@ -117,11 +116,11 @@ class RNSPlanner:
     def _matrices(self, q_m: np.ndarray, with_partials: bool):
         # g depends on the joint angles only (§8.3), so the base is put at the origin.
         self._q[N_BASE:] = q_m
-        _kernels.mass_matrix(self._q, self.robot.p, self._D)
+        self.robot.kernels.mass_matrix(self._q, self.robot.p, self._D)
         D = self._D.reshape(self.robot.n_q, self.robot.n_q)
         if not with_partials:
             return D, None
-        _kernels.mass_matrix_partials(self._q, self.robot.p, self._dD)
+        self.robot.kernels.mass_matrix_partials(self._q, self.robot.p, self._dD)
         return D, self._dD.reshape(-1, self.robot.n_q, self.robot.n_q)
 
     def coupling_row(self, q_m: np.ndarray) -> np.ndarray:

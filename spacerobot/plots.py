@@ -19,7 +19,6 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from . import _kernels  # noqa: E402
 from .dynamics import Robot  # noqa: E402
 from .sim import SimResult  # noqa: E402
 
@@ -105,9 +104,9 @@ def ee_path(robot: Robot, res: SimResult, title: str, path: Path) -> Path:
     actual = np.empty((res.t.size, 2))
     planned = np.empty((res.t.size, 2))
     for k in range(res.t.size):
-        _kernels.end_effector(np.ascontiguousarray(res.q[k]), robot.p, r, J)
+        robot.kernels.end_effector(np.ascontiguousarray(res.q[k]), robot.p, r, J)
         actual[k] = r
-        _kernels.end_effector(np.concatenate([res.q[k, :3], res.q_md[k]]), robot.p, r, J)
+        robot.kernels.end_effector(np.concatenate([res.q[k, :3], res.q_md[k]]), robot.p, r, J)
         planned[k] = r
     fig, ax = plt.subplots(figsize=(5.5, 5))
     ax.plot(planned[:, 0], planned[:, 1], "k--", lw=1.2, label="planned")

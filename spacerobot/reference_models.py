@@ -3,7 +3,10 @@
 Neither library is a runtime dependency: each builder imports its library on
 call and raises ``ImportError`` if it is absent.  Both model the base as a
 PX-PY-RZ chain (two prismatic joints then a revolute joint about z, through
-the base CoM), followed by the revolute joints of the arm (paper.md §1).
+the base CoM), followed by the n revolute joints of the arm (paper.md §1,
+beyond.md §B1).  A tip body is a separate rigid body fixed to link n at its
+tip, so these models check the lumping of :meth:`RobotParams.as_array`
+rather than repeat it.
 """
 from __future__ import annotations
 
@@ -33,6 +36,8 @@ def pinocchio_model(params: RobotParams):
         parent = model.addJoint(parent, pin.JointModelRZ(), placement, f"th{i}")
         model.appendBodyToJoint(parent, planar_inertia(m[i], b[i - 1], J[i]), pin.SE3.Identity())
         offset = l[i]
+    if params.tip_mass or params.tip_inertia:
+        model.appendBodyToJoint(parent, planar_inertia(params.tip_mass, offset, params.tip_inertia), pin.SE3.Identity())
     return model
 
 
@@ -44,6 +49,8 @@ def mujoco_xml(params: RobotParams, h: float = 0.01) -> str:
         return f'<inertial pos="{cx!r} 0 0" mass="{mass!r}" diaginertia="{Jz!r} {Jz!r} {Jz!r}"/>'
 
     body = ""
+    if params.tip_mass or params.tip_inertia:
+        body = f'<body name="tip" pos="{l[-1]!r} 0 0">{inertial(params.tip_mass, 0.0, params.tip_inertia)}</body>'
     for i in range(params.n_links, 0, -1):
         body = (
             f'<body name="link{i}" pos="{l[i - 1]!r} 0 0"><joint name="th{i}" type="hinge" axis="0 0 1"/>'

@@ -19,7 +19,6 @@ from typing import Callable
 
 import numpy as np
 
-from . import _kernels
 from .deadzone import DeadZone
 from .dynamics import N_BASE, Robot, accelerations
 from .integrate import rk4_step
@@ -86,7 +85,7 @@ def plant_rhs(robot: Robot) -> Callable:
 
     def f(t, x, tau):
         q, qd = x[:n], x[n:]
-        _kernels.mass_bias(np.ascontiguousarray(q), np.ascontiguousarray(qd), robot.p, D, hv)
+        robot.kernels.mass_bias(np.ascontiguousarray(q), np.ascontiguousarray(qd), robot.p, D, hv)
         return np.concatenate([qd, accelerations(D.reshape(n, n), hv, tau)])
 
     return f
@@ -160,7 +159,7 @@ def simulate(
     for k in range(rows):
         t = k * h
         x_rec[k] = x
-        _kernels.momentum_energy(x[:n], x[n:], robot.p, mom[k])
+        robot.kernels.momentum_energy(x[:n], x[n:], robot.p, mom[k])
         ref = planner.reference(t, z_p)
         u, z_c_next = controller(t, x[:n], x[n:], ref, z_c, h)
         tau = deadzone(u)
