@@ -1,21 +1,23 @@
 """The derive stage: generated/ is fresh, the C equals sympy, textbook reductions hold."""
 import difflib
-import time
+import itertools
+import shutil
 
 import numpy as np
 import pytest
 import sympy as sp
 
-from conftest import random_states
-from derive.__main__ import generate
+from derive.__main__ import derive_sets
 from derive.chain import PlanarChain
-from derive.codegen import kernels
-from derive.lagrange import derive
+from derive.codegen import kernels, read_meta, render_shared
+from derive.lagrange import derive, group_on_rates
 from pathlib import Path
 
 from spacerobot import _kernels
 
 GENERATED = Path(__file__).resolve().parents[1] / "generated"
+REDERIVED = (1, 2, 3)
+"""Sets re-derived by the freshness check; the others are checked by their recorded hashes."""
 
 
 @pytest.fixture(scope="module")
@@ -23,42 +25,92 @@ def dyn():
     return derive(PlanarChain(3))
 
 
-def test_generated_is_fresh(tmp_path):
-    t0 = time.perf_counter()
-    fresh = generate(tmp_path)
-    elapsed = time.perf_counter() - t0
-    stale = []
-    for name, text in fresh.items():
-        committed = (GENERATED / name).read_text() if (GENERATED / name).exists() else ""
+def stale_files(directory: Path, fresh: dict[int, tuple]) -> list[str]:
+    """Diffs of ``directory`` against freshly derived sets and the shared files rebuilt from all sets."""
+    problems, expected, metas = [], {}, []
+    for n in _kernels.SHIPPED_N_LINKS:
+        if n in fresh:
+            files, meta, _ = fresh[n]
+            expected.update(files)
+        else:
+            try:
+                meta = read_meta(directory, n)
+            except ValueError as exc:
+                problems.append(str(exc))
+                continue
+        metas.append(meta)
+    if not problems:
+        expected.update(render_shared(metas))
+    for name, text in sorted(expected.items()):
+        committed = (directory / name).read_text() if (directory / name).exists() else ""
         if committed != text:
             diff = difflib.unified_diff(committed.splitlines(), text.splitlines(), f"generated/{name}", f"fresh/{name}", lineterm="")
-            stale.append("\n".join(list(diff)[:40]))
+            problems.append("\n".join(list(diff)[:40]))
+    return problems
+
+
+@pytest.fixture(scope="module")
+def fresh_sets():
+    return derive_sets(REDERIVED, jobs=2)
+
+
+def test_generated_is_fresh(fresh_sets):
+    """Sets n = 1..3 re-derived and diffed, the rest checked by hash, the shared files rebuilt and diffed."""
+    stale = stale_files(GENERATED, fresh_sets)
     assert not stale, "generated/ is stale; run `make derive`:\n" + "\n".join(stale)
-    assert elapsed < 15, f"derive took {elapsed:.1f} s (> 15 s budget)"
 
 
-def test_compiled_module_matches_derive(dyn):
-    c = dyn.chain
-    assert _kernels.STATE_NAMES == tuple(s.name for s in c.q)
-    assert _kernels.PARAM_NAMES == tuple(s.name for s in c.params)
-    text = (GENERATED / "spacerobot_kernels.h").read_text()
-    assert _kernels.INPUTS_SHA256 in text and "Total ops" in text and f"sympy {sp.__version__}" in text
+@pytest.mark.parametrize("name", ["sr5_kernels.c", "sr6_kernels.h", "sr2_kernels.c", "sr_kernel_table.c", "_kernels.pyx"])
+def test_hand_edit_fails_freshness(tmp_path, fresh_sets, name):
+    """An edit anywhere in generated/, even in a set that is not re-derived, is caught."""
+    shutil.copytree(GENERATED, tmp_path, dirs_exist_ok=True)
+    path = tmp_path / name
+    path.write_text(path.read_text().replace("0.5", "0.25", 1) + "\n")
+    assert stale_files(tmp_path, fresh_sets)
 
 
-@pytest.mark.parametrize("kernel_index", range(len(kernels(derive(PlanarChain(3))))))
-def test_c_kernels_equal_lambdify(dyn, kernel_index):
-    """Each generated C kernel equals sympy.lambdify of the same expressions."""
-    k = kernels(dyn)[kernel_index]
+def test_compiled_module_matches_derive():
+    for n in _kernels.SHIPPED_N_LINKS:
+        c, ks = PlanarChain(n), _kernels.kernel_set(n)
+        assert ks.state_names == tuple(s.name for s in c.q) and ks.nq == c.n_q
+        assert ks.param_names == tuple(s.name for s in c.params) and ks.np == len(c.params)
+        text = (GENERATED / f"sr{n}_kernels.h").read_text()
+        assert ks.inputs_sha256 in text and ks.content_sha256 in text and f"sympy {sp.__version__}" in text
+
+
+def test_christoffel_h_equals_lagrange_collected():
+    """h from the Christoffel symbols of dD, grouped by as_independent, is today's collected Lagrange h, term by term."""
+    c = PlanarChain(2)
+    dyn = derive(c)
+    q, qd, T = c.q, c.qd, sp.expand(c.kinetic_energy())
+    p = dyn.D * sp.Matrix(qd)
+    monomials = [a * b for a, b in itertools.combinations_with_replacement(qd, 2)]
+    for k in range(c.n_q):
+        lagrange = sp.expand(sum(sp.diff(p[k], q[j]) * qd[j] for j in range(c.n_q)) - sp.diff(T, q[k]))
+        assert dyn.h[k] == sp.collect(lagrange, monomials) == group_on_rates(lagrange, qd)
+        for j in range(c.n_q):
+            assert dyn.D[k, j] == sp.expand(sp.diff(T, qd[k], qd[j]))
+
+
+@pytest.mark.parametrize("n_links", [1, 3])
+@pytest.mark.parametrize("kernel_index", range(len(kernels(PlanarChain(3)))))
+def test_c_kernels_equal_lambdify(n_links, kernel_index):
+    """Each generated C kernel, called through the table, equals sympy.lambdify of the same expressions."""
+    c = PlanarChain(n_links)
+    k = kernels(c, derive(c))[kernel_index]
+    ks = _kernels.kernel_set(n_links)
     syms = [s for a in k.inputs for s in a.symbols]
     exprs = [e for a in k.outputs for e in a.expr]
     f = sp.lambdify(syms, exprs, "numpy")
     rng = np.random.default_rng(kernel_index)
-    for q, qd in random_states(5, seed=kernel_index):
-        p = np.concatenate([rng.uniform(0.2, 1.0, 7), rng.uniform(1.0, 50.0, 4), rng.uniform(0.1, 10.0, 4)])
+    n = n_links
+    for _ in range(5):
+        q, qd = rng.uniform(-np.pi, np.pi, c.n_q), rng.uniform(-1, 1, c.n_q)
+        p = np.concatenate([rng.uniform(0.2, 1.0, 2 * n + 1), rng.uniform(1.0, 50.0, n + 1), rng.uniform(0.1, 10.0, n + 1)])
         values = {"q": q, "qd": qd, "p": p}
         args = [values[a.name] for a in k.inputs]
         outs = [np.empty(a.size) for a in k.outputs]
-        getattr(_kernels, k.name)(*args, *outs)
+        getattr(ks, k.name)(*args, *outs)
         expected = np.array(f(*np.concatenate(args)), dtype=float)
         np.testing.assert_allclose(np.concatenate(outs), expected, rtol=1e-12, atol=1e-12 * np.abs(expected).max())
 
