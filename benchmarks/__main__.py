@@ -11,6 +11,7 @@ import argparse
 import json
 import os
 import platform
+import re
 import statistics
 import subprocess
 import sys
@@ -62,6 +63,74 @@ def rk4_python(f, x0, h, n):
     return x
 
 
+def chain_params(n: int):
+    """The chain of the per-n table: a Table-1-like base, n equal links and a 5 kg tip body."""
+    from spacerobot import RobotParams
+
+    return RobotParams(
+        lengths=(0.5,) + (0.6,) * n,
+        masses=(1430.0,) + (30.0,) * n,
+        inertias=(7090.0,) + (0.6,) * n,
+        tip_mass=5.0,
+        tip_inertia=0.02,
+    )
+
+
+def growth_exponent(ns, values) -> float:
+    """Least-squares slope of log(value) against log(n): ``value ~ n^k``."""
+    return float(np.polyfit(np.log(ns), np.log(values), 1)[0])
+
+
+def chain_table(rep: int, quick: bool, log) -> dict:
+    """Per chain size n: op counts, D+h in a C loop, Pinocchio and MuJoCo from Python, for the same chain."""
+    from spacerobot import Robot, _kernels
+
+    rows = {}
+    n_c = 100_000 if quick else 1_000_000
+    for n in _kernels.SHIPPED_N_LINKS:
+        log(f"  n = {n} ...")
+        robot = Robot(chain_params(n))
+        ks, p = robot.kernels, robot.p
+        q0 = np.r_[0.0, 0.0, -np.pi / 6, np.linspace(0.8, -0.6, n)]
+        qd0 = np.r_[0.0, 0.0, 0.01, np.linspace(0.02, -0.03, n)]
+        tau = np.linspace(0.5, -0.3, n)
+        row = {"op_counts": {k: ks.op_counts[k] for k in ("mass_bias", "mass_matrix", "bias")}}
+        row["Dh_c_loop_ns"] = median_time(lambda: ks.bench_mass_bias(q0, qd0, p, n_c), rep) / n_c * 1e9
+        try:
+            import pinocchio as pin
+
+            from spacerobot.reference_models import pinocchio_model
+
+            pm = pinocchio_model(robot.params)
+            pd = pm.createData()
+            tau_full = np.r_[0.0, 0.0, 0.0, tau]
+            row["pinocchio_crba_nle_us"] = per_call(lambda: (pin.crba(pm, pd, q0), pin.nonLinearEffects(pm, pd, q0, qd0)), 20_000, rep) * 1e6
+            row["pinocchio_aba_us"] = per_call(lambda: pin.aba(pm, pd, q0, qd0, tau_full), 20_000, rep) * 1e6
+            row["ratio_pinocchio_crba_nle_vs_generated_Dh"] = row["pinocchio_crba_nle_us"] * 1e3 / row["Dh_c_loop_ns"]
+        except ImportError:
+            pass
+        try:
+            import mujoco
+
+            from spacerobot.reference_models import mujoco_model
+
+            mm, md = mujoco_model(robot.params)
+            md.qpos[:], md.qvel[:], md.ctrl[:] = q0, qd0, tau
+            row["mujoco_mj_forward_us"] = per_call(lambda: mujoco.mj_forward(mm, md), 20_000, rep) * 1e6
+        except ImportError:
+            pass
+        row["closed_loop_us_per_step"] = None  # needs the n-generic engine (issue 8, engine half)
+        rows[n] = row
+    ns = list(rows)
+    fits = {"Dh_c_loop_ns": growth_exponent(ns, [rows[n]["Dh_c_loop_ns"] for n in ns])}
+    fits["mass_bias_ops"] = growth_exponent(ns, [rows[n]["op_counts"]["mass_bias"] for n in ns])
+    for key in ("pinocchio_crba_nle_us", "pinocchio_aba_us", "mujoco_mj_forward_us"):
+        if key in rows[ns[0]]:
+            fits[key] = growth_exponent(ns, [rows[n][key] for n in ns])
+    return {"chain": "l0 = 0.5, l_i = 0.6 m; m0 = 1430, m_i = 30 kg; J0 = 7090, J_i = 0.6 kg m^2; tip 5 kg, 0.02 kg m^2",
+            "rows": rows, "growth_exponents_n1_to_nmax": fits}
+
+
 def peak_rss_mb(code: str) -> float:
     """Peak RSS [MB] of a fresh ``python -c code``: the child's own VmHWM.
 
@@ -86,7 +155,7 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     rep = 3 if args.quick else 7
 
-    from spacerobot import Robot, _engine, _kernels
+    from spacerobot import Robot, _engine
     from spacerobot.batch import run_batch
     from spacerobot.config import parse
     from spacerobot.engine import simulate_compiled
@@ -101,18 +170,24 @@ def main(argv=None) -> int:
 
     # ---------------------------------------------------------------- derive
     log("derive ...")
+    derive_logs = []
     with tempfile.TemporaryDirectory() as tmp:
         r["derive_s"] = median_time(
-            lambda: subprocess.run([sys.executable, "-m", "derive", tmp], check=True, cwd=ROOT, capture_output=True), 3
+            lambda: derive_logs.append(
+                subprocess.run([sys.executable, "-m", "derive", tmp], check=True, cwd=ROOT, capture_output=True, text=True).stderr
+            ),
+            3,
         )
-    r["op_counts"] = dict(_kernels.OP_COUNTS)
+    # per-set wall times of the last run ("derive: n = 4: 1.52 s ..."), sets running two at a time
+    r["derive_set_s"] = {int(m[0]): float(m[1]) for m in re.findall(r"n = (\d+): ([0-9.]+) s", derive_logs[-1])}
+    r["op_counts"] = dict(robot.kernels.op_counts)
 
     # --------------------------------------------------------------- kernels
     log("kernels ...")
     n_c = 200_000 if args.quick else 2_000_000
     r["Dh_c_loop_ns"] = median_time(lambda: _engine.bench_mass_bias(Q0, QD0, p, n_c), rep) / n_c * 1e9
     D, hv = np.empty(36), np.empty(6)
-    r["Dh_python_call_us"] = per_call(lambda: _kernels.mass_bias(Q0, QD0, p, D, hv), 20_000, rep) * 1e6
+    r["Dh_python_call_us"] = per_call(lambda: robot.kernels.mass_bias(Q0, QD0, p, D, hv), 20_000, rep) * 1e6
     r["Dh_public_api_us"] = per_call(lambda: (robot.mass_matrix(Q0), robot.bias(Q0, QD0)), 5_000, rep) * 1e6
 
     import sympy as sp
@@ -211,6 +286,10 @@ def main(argv=None) -> int:
         "python_reference": N_STEPS / r["closed_loop_python_s"],
     }
 
+    # ------------------------------------------------------ per chain size n
+    log("chains n = 1..N_MAX ...")
+    r["chains"] = chain_table(rep, args.quick, log)
+
     # ------------------------------------------------------------------ batch
     log("batch ...")
     n_batch = 16 if args.quick else 64
@@ -250,7 +329,9 @@ def main(argv=None) -> int:
         ("D+h from Python >= 2x Pinocchio", r["ratios"].get("Dh_python_call_vs_pinocchio", float("nan")), 2.0, ">="),
         ("batch parallel efficiency >= 80%", r["batch"]["parallel_efficiency"] * 100, 80.0, ">="),
         ("peak RSS paper case <= 150 MB", r["peak_rss_mb"]["paper_case_engine"], 150.0, "<="),
-        ("make derive < 15 s", r["derive_s"], 15.0, "<"),
+        ("make derive (n = 1..6, 2 cores) <= 60 s", r["derive_s"], 60.0, "<="),
+        ("generated D+h >= 4x Pinocchio crba+nle (from Python) at every n",
+         min((v.get("ratio_pinocchio_crba_nle_vs_generated_Dh", float("nan")) for v in r["chains"]["rows"].values())), 4.0, ">="),
     ]
     r["targets"] = []
     for name, value, goal, op in targets:
@@ -278,10 +359,20 @@ def main(argv=None) -> int:
         ("peak RSS: paper case (engine) / CLI paper.toml", f"{r['peak_rss_mb']['paper_case_engine']:.0f} MB / {r['peak_rss_mb']['cli_paper_toml_3_cases_with_figures']:.0f} MB"),
     ]
     rows += [(f"ratio {k}", f"{v:.1f}x") for k, v in r["ratios"].items()]
+    rows.append(("derive per set (2 at a time)", ", ".join(f"n={n} {t:.1f} s" for n, t in r["derive_set_s"].items())))
     width = max(len(a) for a, _ in rows)
     print(f"spacerobot benchmarks (medians of {rep}; {r['machine']['cpu_count']} cores, {r['machine']['platform']})")
     for a, b in rows:
         print(f"  {a:<{width}}  {b}")
+    chains = r["chains"]
+    print(f"per chain size ({chains['chain']}); D+h in a C loop through sr_kernel_set(n), peers from Python:")
+    print("   n   ops D+h  D+h ns  pin crba+nle us  pin aba us  mj_forward us  pin/generated  closed loop")
+    for n, v in chains["rows"].items():
+        print(f"  {n:2d}  {v['op_counts']['mass_bias']:8d}  {v['Dh_c_loop_ns']:6.0f}  {v.get('pinocchio_crba_nle_us', float('nan')):15.2f}"
+              f"  {v.get('pinocchio_aba_us', float('nan')):10.2f}  {v.get('mujoco_mj_forward_us', float('nan')):13.2f}"
+              f"  {v.get('ratio_pinocchio_crba_nle_vs_generated_Dh', float('nan')):12.1f}x  (n-generic engine: later)")
+    print("  growth exponents (value ~ n^k, fitted over n = 1..N_MAX): "
+          + ", ".join(f"{k} {v:.2f}" for k, v in chains["growth_exponents_n1_to_nmax"].items()))
     print("targets:")
     for t in r["targets"]:
         print(f"  [{'met' if t['met'] else 'MISSED'}] {t['target']}: measured {t['measured']:.4g}")

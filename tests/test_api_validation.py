@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from spacerobot import Robot, RobotParams
+from spacerobot import Robot, RobotParams, _kernels
 
 Q = np.array([0, 0, -np.pi / 6, 0.8, 1.7, -2.65])
 
@@ -33,7 +33,9 @@ def test_bad_state_arguments(call, match):
         (dict(lengths=(0.5, 0.36, 0.0, 0.64)), r"^lengths must be > 0"),
         (dict(com_offsets=(0.1, 0.9, 0.3)), r"^com_offsets: b2 = 0.9 lies outside the link"),
         (dict(com_offsets=(-0.1, 0.4, 0.3)), r"^com_offsets: b1 = -0.1"),
-        (dict(masses=(1430, 35, 22.5)), r"^masses must have shape \(4,\)"),
+        (dict(masses=(1430, 35, 22.5)), r"^masses: the robot has 3 links \(from lengths\), so masses needs 4 values, got 3"),
+        (dict(lengths=(0.5, 0.4, 0.3)), r"^masses: the robot has 2 links \(from lengths\), so masses needs 3 values, got 4"),
+        (dict(tip_mass=-1.0), r"^tip_mass must be finite and >= 0"),
         (dict(lengths=(0.5, 0.36, float("nan"), 0.64)), r"^lengths must be finite"),
     ],
 )
@@ -54,3 +56,10 @@ def test_outputs_are_fresh_arrays():
     a, b = r.mass_matrix(Q), r.mass_matrix(Q)
     a[0, 0] = -1
     assert b[0, 0] > 0
+
+
+def test_too_long_chain_says_how_to_derive():
+    n = _kernels.MAX_LINKS + 1
+    params = RobotParams(lengths=(0.5,) * (n + 1), masses=(10.0,) * (n + 1), inertias=(1.0,) * (n + 1))
+    with pytest.raises(ValueError, match=rf"ships kernels for n = 1\.\.{n - 1} only; run `make derive N_MAX={n}` and rebuild"):
+        Robot(params)
