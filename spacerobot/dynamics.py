@@ -19,10 +19,14 @@ from . import _kernels
 from ._validate import check_vector
 from .params import RobotParams
 
-DERIVE_COST = "(measured on 2 cores: `make derive N_MAX=7` takes about 20 s, N_MAX=8 about 45 s, plus the C build; see README \"Longer chains\")"
-
 N_BASE = 3
 """Number of base coordinates ``x0, y0, th0``."""
+
+DERIVE_COST = (
+    "Measured on 2 shared cores: `make derive N_MAX=8` takes about 1 min (the n = 8 set alone ~50 s, "
+    "about x2 per extra link), `make install` about 30 s for n <= 6 (README \"Longer chains\")."
+)
+"""The measured cost of deriving longer chains, quoted when a chain is too long."""
 
 
 def kernels_for(n_links: int):
