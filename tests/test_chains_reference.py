@@ -95,8 +95,7 @@ def test_dynamics_match_mujoco(n):
         c = data.subtree_com[0]
         expected = np.array([lin[0], lin[1], data.subtree_angmom[0][2] + c[0] * lin[1] - c[1] * lin[0]])
         assert rel_err(robot.momentum(q, qd), expected) <= RTOL
-        tip = data.xpos[model.body("tip").id] if params.tip_mass else None
-        assert rel_err(robot.end_effector(q), tip[:2]) <= RTOL
+        assert rel_err(robot.end_effector(q), data.xpos[model.body("tip").id][:2]) <= RTOL
 
 
 def test_tip_body_is_lumped_into_link_n():
