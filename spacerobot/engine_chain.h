@@ -9,8 +9,6 @@
 #define NA (1 + SR_CHAIN_N)      /* angles th0..thn             */
 #define NSC (2 * NA)             /* their cos/sin pairs         */
 #define NP (4 * SR_CHAIN_N + 3)  /* parameters l, b, m, J       */
-#define SR_CAT_(a, b) a##b
-#define SR_CAT(a, b) SR_CAT_(a, b)
 #define angles_cos_sin SR_CAT(angles_cos_sin, SR_CHAIN_N)
 #define rotate_cos_sin SR_CAT(rotate_cos_sin, SR_CHAIN_N)
 #define base_block_factor SR_CAT(base_block_factor, SR_CHAIN_N)
@@ -297,7 +295,7 @@ double sr_bench_mass_bias_n(const double q0[NQ], const double qd[NQ], const doub
     for (long k = 0; k < n; ++k) {
         q[3] += 1e-9; /* a new state each call: nothing can be hoisted out of the loop */
         KERNEL(mass_bias)(q, qd, p, D, hv);
-        acc += D[3 * NQ + 5] + hv[4];
+        acc += D[NQ * NQ - 1] + hv[NQ - 1];
     }
     return acc;
 }

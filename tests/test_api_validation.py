@@ -6,7 +6,7 @@ API's behind a ``section.`` prefix (tests/test_cli.py checks that side).
 import numpy as np
 import pytest
 
-from spacerobot import Robot, RobotParams
+from spacerobot import Robot, RobotParams, _kernels
 from spacerobot.batch import run_batch
 from spacerobot.config import ConfigError, parse
 from spacerobot.controller import NFTSMGains
@@ -45,7 +45,10 @@ def test_bad_state_arguments(call, match):
         (dict(lengths=(0.5, 0.36, 0.0, 0.64)), r"^lengths\[2\]: must be > 0"),
         (dict(com_offsets=(0.1, 0.9, 0.3)), r"^com_offsets: b2 = 0.9 lies outside the link"),
         (dict(com_offsets=(-0.1, 0.4, 0.3)), r"^com_offsets: b1 = -0.1"),
-        (dict(masses=(1430, 35, 22.5)), r"^masses: must have shape \(4,\)"),
+        (dict(masses=(1430, 35, 22.5)), r"^masses: the robot has 3 links \(from lengths\), so masses needs 4 values, got 3"),
+        (dict(lengths=(0.5, 0.4, 0.3)), r"^masses: the robot has 2 links \(from lengths\), so masses needs 3 values, got 4"),
+        (dict(tip_mass=-1.0), r"^tip_mass: must satisfy 0.0 <= tip_mass, got -1.0$"),
+        (dict(tip_inertia="x"), r'^tip_inertia: must be a real number or numeric vector, got "x"$'),
         (dict(lengths=(0.5, 0.36, float("nan"), 0.64)), r"^lengths\[2\]: must be finite"),
         (dict(masses="heavy"), r"^masses: must be a real number or numeric vector"),
     ],
@@ -122,3 +125,10 @@ def test_outputs_are_fresh_arrays():
     a, b = r.mass_matrix(Q), r.mass_matrix(Q)
     a[0, 0] = -1
     assert b[0, 0] > 0
+
+
+def test_too_long_chain_says_how_to_derive():
+    n = _kernels.MAX_LINKS + 1
+    params = RobotParams(lengths=(0.5,) * (n + 1), masses=(10.0,) * (n + 1), inertias=(1.0,) * (n + 1))
+    with pytest.raises(ValueError, match=rf"ships kernels for n = 1\.\.{n - 1} only; run `make derive N_MAX={n}` and rebuild"):
+        Robot(params)
