@@ -29,6 +29,26 @@ cdef extern from "engine.h" nogil:
         double delta_hat0[SR_MAX_NJ]
         int adc
         double boundary_layer
+        int law
+        double kp[SR_MAX_NJ]
+        double kd[SR_MAX_NJ]
+        double lam[SR_MAX_NJ]
+        double reach_gain[SR_MAX_NJ]
+        double phi
+        double width
+        int dz_inverse
+        int adapt
+        double u_max[SR_MAX_NJ]
+        int noisy
+        const double *noise_q
+        const double *noise_qd
+        int disturbed
+        double dist_amp[SR_MAX_NJ]
+        double dist_freq[SR_MAX_NJ]
+        double dist_phase[SR_MAX_NJ]
+        int (*user_law)(void *ctx, double t, const double *q, const double *qd, const double *q_md,
+                        const double *qd_md, const double *qdd_md, double *u, double *z_next) noexcept
+        void *user_ctx
         double k_ctrl[SR_MAX_NJ]
         double h
         double rate_limit
@@ -44,6 +64,7 @@ cdef extern from "engine.h" nogil:
         double *delta_hat
         double *momentum
         double *joint_work
+        double *parts
     ctypedef struct sr_fault_t:
         int channel
         int index
@@ -73,7 +94,7 @@ cdef int _check_links(int n_links) except -1:
 
 cdef class Workspace:
     """Preallocated recording buffers for runs of up to ``n_steps`` steps of an ``n_links`` chain (Model/Data split)."""
-    cdef public object q, qd, q_md, qd_md, qdd_md, u, tau, delta_hat, momentum, joint_work
+    cdef public object q, qd, q_md, qd_md, qdd_md, u, tau, delta_hat, momentum, joint_work, parts
     cdef public long n_steps
     cdef public int n_links
 
@@ -85,6 +106,7 @@ cdef class Workspace:
         self.q_md, self.qd_md, self.qdd_md = np.empty((rows, nj)), np.empty((rows, nj)), np.empty((rows, nj))
         self.u, self.tau, self.delta_hat = np.empty((rows, nj)), np.empty((rows, nj)), np.empty((rows, nj))
         self.momentum, self.joint_work = np.empty((rows, 4)), np.empty(rows)
+        self.parts = np.empty((rows, 4, nj))  # u_eq, u_sw, s, sigma per row
 
 
 cdef void _fill(double *dst, values, int n) except *:
@@ -95,8 +117,82 @@ cdef void _fill(double *dst, values, int n) except *:
         dst[i] = values[i]
 
 
-def run(dict case, const double[::1] q0, const double[::1] qd0, Workspace ws):
+cdef class _UserLaw:
+    """A Python controller called from the compiled loop once per step (the GIL is re-taken for the call).
+
+    The arrays handed to the controller are reused every step: a controller
+    that keeps them past the call must copy them.
+    """
+    cdef object controller, ref, z, error
+    cdef object q, qd, q_md, qd_md, qdd_md
+    cdef double[::1] q_v, qd_v, q_md_v, qd_md_v, qdd_md_v
+    cdef int nq, nj
+    cdef double h
+
+    def __init__(self, controller, int n_links, double h, reference_type):
+        self.controller, self.nj, self.nq, self.h = controller, n_links, 3 + n_links, h
+        self.q, self.qd = np.empty(self.nq), np.empty(self.nq)
+        self.q_md, self.qd_md, self.qdd_md = np.empty(n_links), np.empty(n_links), np.empty(n_links)
+        self.q_v, self.qd_v, self.q_md_v, self.qd_md_v, self.qdd_md_v = self.q, self.qd, self.q_md, self.qd_md, self.qdd_md
+        self.ref = reference_type(self.q_md, self.qd_md, self.qdd_md)
+        self.z = controller.initial_state()
+        self.error = None
+
+    cdef int step(self, double t, const double *q, const double *qd, const double *q_md, const double *qd_md,
+                  const double *qdd_md, double *u, double *z_next) except -1:
+        cdef int i
+        for i in range(self.nq):
+            self.q_v[i] = q[i]
+            self.qd_v[i] = qd[i]
+        for i in range(self.nj):
+            self.q_md_v[i] = q_md[i]
+            self.qd_md_v[i] = qd_md[i]
+            self.qdd_md_v[i] = qdd_md[i]
+        out = self.controller(t, self.q, self.qd, self.ref, self.z, self.h)
+        if not isinstance(out, tuple) or len(out) != 2:
+            raise TypeError(f"the controller must return (u, z_next), got {type(out).__name__}")
+        cmd = np.asarray(out[0], dtype=float)
+        if cmd.shape != (self.nj,):
+            raise ValueError(f"the controller returned u of shape {cmd.shape}, expected ({self.nj},)")
+        cdef double[::1] cv = np.ascontiguousarray(cmd)
+        for i in range(self.nj):
+            u[i] = cv[i]
+        self.z = out[1]
+        zr = np.asarray(self.z, dtype=float).ravel() if self.z is not None else np.zeros(0)
+        for i in range(self.nj):
+            z_next[i] = zr[i] if i < zr.shape[0] else 0.0
+        return 0
+
+
+cdef int _call_user(void *ctx, double t, const double *q, const double *qd, const double *q_md,
+                    const double *qd_md, const double *qdd_md, double *u, double *z_next) noexcept with gil:
+    cdef _UserLaw law = <_UserLaw>ctx
+    try:
+        return law.step(t, q, qd, q_md, qd_md, qdd_md, u, z_next)
+    except BaseException as exc:  # re-raised by run() once the loop has stopped
+        law.error = exc
+        return 1
+
+
+VECTOR_FIELDS = ("dz_k", "dz_plus", "dz_minus", "xi", "alpha", "beta", "mu1", "mu2", "delta_hat0", "k_ctrl",
+                 "kp", "kd", "lam", "reach_gain", "u_max", "dist_amp", "dist_freq", "dist_phase")
+"""Per-joint fields of the case dict (n values each)."""
+
+
+def run(dict case, const double[::1] q0, const double[::1] qd0, Workspace ws, user_law=None,
+        noise_q=None, noise_qd=None):
     """Run the closed loop described by ``case`` into ``ws``.
+
+    Parameters
+    ----------
+    case : dict
+        The fields of ``sr_case_t`` (see ``spacerobot.engine.case_struct``).
+    q0, qd0 : ndarray, shape (3 + n,)
+    ws : Workspace
+    user_law : _UserLaw, optional
+        Required when ``case["law"]`` is the user law.
+    noise_q, noise_qd : ndarray, shape (n_steps + 1, n), optional
+        Joint measurement noise, required when ``case["noisy"]``.
 
     Returns
     -------
@@ -106,6 +202,11 @@ def run(dict case, const double[::1] q0, const double[::1] qd0, Workspace ws):
         ``(channel, index, value)`` of the first bad value, at ``t = rows h``;
         ``channel`` indexes :data:`spacerobot.sim.CHANNELS`.  ``None`` if the
         run completed.
+
+    Raises
+    ------
+    Exception
+        Whatever the user controller raised; the loop stopped at that step.
     """
     cdef sr_case_t c
     cdef sr_record_t rec
@@ -113,7 +214,9 @@ def run(dict case, const double[::1] q0, const double[::1] qd0, Workspace ws):
     cdef long rows
     cdef double[:, ::1] q = ws.q, qd = ws.qd, q_md = ws.q_md, qd_md = ws.qd_md, qdd_md = ws.qdd_md
     cdef double[:, ::1] u = ws.u, tau = ws.tau, dhat = ws.delta_hat, mom = ws.momentum
+    cdef double[:, :, ::1] parts = ws.parts
     cdef double[::1] work = ws.joint_work
+    cdef double[:, ::1] nq_v, nqd_v
     cdef int nj = case["n_links"]
     _check_links(nj)
     if nj != ws.n_links:
@@ -124,7 +227,7 @@ def run(dict case, const double[::1] q0, const double[::1] qd0, Workspace ws):
     _fill(c.p, case["p"], 4 * nj + 3)
     _fill(c.p_model, case["p_model"], 4 * nj + 3)
     c.model_differs = 1 if case["p_model"] != case["p"] else 0
-    for name in ("dz_k", "dz_plus", "dz_minus", "xi", "alpha", "beta", "mu1", "mu2", "delta_hat0", "k_ctrl"):
+    for name in VECTOR_FIELDS:
         if len(case[name]) != nj:
             raise ValueError(f"{name}: expected {nj} values, got {len(case[name])}")
     _fill(c.dz_k, case["dz_k"], nj)
@@ -137,24 +240,57 @@ def run(dict case, const double[::1] q0, const double[::1] qd0, Workspace ws):
     _fill(c.mu2, case["mu2"], nj)
     _fill(c.delta_hat0, case["delta_hat0"], nj)
     _fill(c.k_ctrl, case["k_ctrl"], nj)
+    _fill(c.kp, case["kp"], nj)
+    _fill(c.kd, case["kd"], nj)
+    _fill(c.lam, case["lam"], nj)
+    _fill(c.reach_gain, case["reach_gain"], nj)
+    _fill(c.u_max, case["u_max"], nj)
+    _fill(c.dist_amp, case["dist_amp"], nj)
+    _fill(c.dist_freq, case["dist_freq"], nj)
+    _fill(c.dist_phase, case["dist_phase"], nj)
     c.gamma1, c.gamma2 = case["gamma1"], case["gamma2"]
     c.r1, c.r2, c.epsilon = case["r1"], case["r2"], case["epsilon"]
     c.boundary_layer = case["boundary_layer"]
+    c.law, c.dz_inverse, c.adapt = case["law"], case["dz_inverse"], 1 if case["adapt"] else 0
+    c.phi, c.width = case["phi"], case["width"]
+    c.disturbed = 1 if case["disturbed"] else 0
     c.h, c.rate_limit = case["h"], case["rate_limit"]
     c.planner_exact = 1 if case["planner_exact"] else 0
     c.adc = 1 if case["adc"] else 0
     c.n_steps = case["n_steps"]
     if c.n_steps > ws.n_steps:
         raise ValueError(f"workspace holds {ws.n_steps} steps, case needs {c.n_steps}")
+    c.noisy = 1 if case["noisy"] else 0
+    c.noise_q = c.noise_qd = NULL
+    if c.noisy:
+        nq_v, nqd_v = noise_q, noise_qd
+        if nq_v.shape[0] < c.n_steps + 1 or nq_v.shape[1] != nj or nqd_v.shape[0] < c.n_steps + 1 or nqd_v.shape[1] != nj:
+            raise ValueError("noise arrays must have shape (n_steps + 1, n)")
+        c.noise_q, c.noise_qd = &nq_v[0, 0], &nqd_v[0, 0]
+    c.user_law, c.user_ctx = NULL, NULL
+    cdef _UserLaw law
+    if c.law == 3:
+        if not isinstance(user_law, _UserLaw):
+            raise ValueError("a user law needs its _UserLaw")
+        law = user_law
+        c.user_law, c.user_ctx = _call_user, <void *>law
     rec.q, rec.qd = &q[0, 0], &qd[0, 0]
     rec.q_md, rec.qd_md, rec.qdd_md = &q_md[0, 0], &qd_md[0, 0], &qdd_md[0, 0]
     rec.u, rec.tau, rec.delta_hat = &u[0, 0], &tau[0, 0], &dhat[0, 0]
     rec.momentum, rec.joint_work = &mom[0, 0], &work[0]
+    rec.parts = &parts[0, 0, 0]
     with nogil:
         rows = sr_run(&c, &q0[0], &qd0[0], &rec, &fault)
+    if c.law == 3 and law.error is not None:
+        raise law.error
     if fault.channel < 0:
         return rows, None
     return rows, (fault.channel, fault.index, fault.value)
+
+
+def user_law(controller, int n_links, double h, reference_type):
+    """Wrap a Python controller (protocol of ``spacerobot.protocols.Controller``) for :func:`run`."""
+    return _UserLaw(controller, n_links, h, reference_type)
 
 
 def planned_ee_speed(int n_links, const double[::1] p, const double[:, ::1] q, const double[:, ::1] q_md,

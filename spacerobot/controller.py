@@ -160,7 +160,175 @@ class NFTSMController:
         return (u1 + u2) / self.k, u1, u2, s, sigma
 
     def __call__(self, t, q, qd, ref: Reference, z, h):
-        """Controller protocol: ``(u, delta_hat_next)``; §8.2 discrete ADC update."""
-        u, _, _, _, sigma = self.law(q, qd, ref, z)
+        """Controller protocol: ``(u, delta_hat_next)``; §8.2 discrete ADC update.
+
+        ``last_parts`` holds ``(u_eq, u_sw, s, sigma)`` of the call (u1, u2, s, sigma).
+        """
+        u, u1, u2, s, sigma = self.law(q, qd, ref, z)
+        self.last_parts = (u1, u2, s, sigma)
         z_next = z + h * self.gains.epsilon * np.abs(sigma) if self.gains.adc else z.copy()
+        return u, z_next
+
+
+DZ_INVERSES = ("none", "switching", "smooth")
+"""Dead-zone inverses of the baseline laws, beyond.md §B3."""
+
+
+@dataclass(frozen=True)
+class BaselineGains:
+    """Gains of the baseline laws on the reduced dynamics (beyond.md §B3).
+
+    Attributes
+    ----------
+    lam : tuple of n float, > 0
+        ``Lambda`` of the sliding variable ``s = ed + Lambda e`` [1/s].
+    dz_inverse : {"none", "switching", "smooth"}
+        ``u_dz = 0``, ``-delta_hat sgn(s)`` or ``-delta_hat tanh(s / width)``.
+    width : float, > 0
+        ``w`` of the smooth inverse [rad/s].
+    delta_hat0 : tuple of n float, >= 0
+        The dead-zone bound used by the inverse (initial value if adapted) [N m].
+    adapt : bool
+        Adapt ``delta_hat`` by eq. (33) with ``|s|``: ``delta_hat += h epsilon |s|``.
+    epsilon : float, > 0
+        Adaptation rate.
+
+    Notes
+    -----
+    beyond.md §B3 writes ``u_dz = delta_hat sgn(ed + Lambda e)``; with
+    ``e = q_m - q_md`` that sign pushes the error further, so the laws here
+    use ``-delta_hat sgn(s)``, the sign of the NFTSM's ``u2 = -sgn(sigma) delta_hat``
+    (tests/test_baseline_laws.py shows the difference).
+    """
+
+    lam: tuple = (2.0, 2.0, 2.0)
+    dz_inverse: str = "switching"
+    width: float = 0.01
+    delta_hat0: tuple = (50.0, 50.0, 20.0)
+    adapt: bool = False
+    epsilon: float = 0.5
+
+    def _check_common(self) -> int:
+        lam = check_positive_vector(self.lam, None, "lam")
+        dh = check_positive_vector(self.delta_hat0, None, "delta_hat0", allow_zero=True)
+        if dh.size != lam.size:
+            raise ValueError(f"delta_hat0: must have {lam.size} values like lam, got {dh.size}")
+        object.__setattr__(self, "lam", tuple(float(x) for x in lam))
+        object.__setattr__(self, "delta_hat0", tuple(float(x) for x in dh))
+        if self.dz_inverse not in DZ_INVERSES:
+            raise ValueError(f"dz_inverse: must be one of {', '.join(DZ_INVERSES)}, got {self.dz_inverse!r}")
+        object.__setattr__(self, "width", check_scalar(self.width, "width", 0.0))
+        object.__setattr__(self, "epsilon", check_scalar(self.epsilon, "epsilon", 0.0))
+        if not isinstance(self.adapt, (bool, np.bool_)):
+            raise ValueError(f"adapt: must be true or false, got {self.adapt!r}")
+        return lam.size
+
+    def _vector(self, name: str, n: int) -> None:
+        v = check_positive_vector(getattr(self, name), None, name)
+        if v.size != n:
+            raise ValueError(f"{name}: must have {n} values like lam, got {v.size}")
+        object.__setattr__(self, name, tuple(float(x) for x in v))
+
+
+@dataclass(frozen=True)
+class ComputedTorqueGains(BaselineGains):
+    """Computed torque with a dead-zone inverse (beyond.md §B3).
+
+    Attributes
+    ----------
+    kp : tuple of n float, > 0
+        ``K_p`` [1/s^2].
+    kd : tuple of n float, > 0
+        ``K_d`` [1/s].
+    """
+
+    kp: tuple = (4.0, 4.0, 4.0)
+    kd: tuple = (4.0, 4.0, 4.0)
+
+    def __post_init__(self):
+        n = self._check_common()
+        self._vector("kp", n)
+        self._vector("kd", n)
+
+
+@dataclass(frozen=True)
+class SMCGains(BaselineGains):
+    """Linear sliding-mode control with a boundary layer and a dead-zone inverse (beyond.md §B3).
+
+    Attributes
+    ----------
+    reach_gain : tuple of n float, > 0
+        ``K`` of the reaching term ``-K sat(s / phi)`` [rad/s^2].
+    phi : float, > 0
+        Boundary layer of the reaching term [rad/s].
+    """
+
+    reach_gain: tuple = (0.05, 0.05, 0.05)
+    phi: float = 0.01
+
+    def __post_init__(self):
+        n = self._check_common()
+        self._vector("reach_gain", n)
+        object.__setattr__(self, "phi", check_scalar(self.phi, "phi", 0.0))
+
+
+class BaselineController:
+    """Computed torque or linear SMC on the reduced dynamics (beyond.md §B3), Controller protocol.
+
+    With ``s = ed + Lambda e``::
+
+        computed torque: u = k^-1 [D* (qdd_md - K_d ed - K_p e) + h* + u_dz]
+        linear SMC:      u = k^-1 [D* (qdd_md - Lambda ed - K sat(s / phi)) + h* + u_dz]
+        u_dz = 0 | -delta_hat sgn(s) | -delta_hat tanh(s / w)
+        delta_hat_{k+1} = delta_hat_k + h epsilon |s_k|      (when adapted)
+
+    Parameters
+    ----------
+    robot : Robot
+        The controller's model.
+    gains : ComputedTorqueGains or SMCGains
+    k : array_like, shape (n,)
+        Dead-zone slopes assumed by the law.
+    """
+
+    def __init__(self, robot: Robot, gains: BaselineGains, k=(1.0, 1.0, 1.0)):
+        if not isinstance(gains, (ComputedTorqueGains, SMCGains)):
+            raise ValueError(f"gains: must be ComputedTorqueGains or SMCGains, got {type(gains).__name__}")
+        self.robot, self.gains = robot, gains
+        self.k = np.asarray(k, dtype=float)
+        n = robot.n_q
+        self._D, self._h = np.empty(n * n), np.empty(n)
+
+    def initial_state(self) -> np.ndarray:
+        """``delta_hat(0)``, shape (n,), [N m]."""
+        return np.array(self.gains.delta_hat0, dtype=float)
+
+    def law(self, q, qd, ref: Reference, delta_hat):
+        """Evaluate the law; returns ``(u, u_eq, u_sw, s)``, each shape (n,)."""
+        g = self.gains
+        self.robot.kernels.mass_bias(q, qd, self.robot.p, self._D, self._h)
+        D_star, h_star = reduce_to_joints(self._D.reshape(self.robot.n_q, -1), self._h)
+        e, ed = q[3:] - ref.q_md, qd[3:] - ref.qd_md
+        lam = np.asarray(g.lam)
+        s = ed + lam * e
+        if isinstance(g, ComputedTorqueGains):
+            u_eq = h_star + D_star @ (ref.qdd_md - np.asarray(g.kd) * ed - np.asarray(g.kp) * e)
+            u_reach = np.zeros_like(u_eq)
+        else:
+            u_eq = h_star + D_star @ (ref.qdd_md - lam * ed)
+            u_reach = D_star @ (-np.asarray(g.reach_gain) * np.clip(s / g.phi, -1.0, 1.0))
+        if g.dz_inverse == "switching":
+            u_dz = -delta_hat * np.sign(s)
+        elif g.dz_inverse == "smooth":
+            u_dz = -delta_hat * np.tanh(s / g.width)
+        else:
+            u_dz = np.zeros_like(s)
+        u_sw = u_reach + u_dz
+        return (u_eq + u_sw) / self.k, u_eq, u_sw, s
+
+    def __call__(self, t, q, qd, ref: Reference, z, h):
+        """Controller protocol: ``(u, delta_hat_next)``; ``last_parts`` is ``(u_eq, u_sw, s, s)``."""
+        u, u_eq, u_sw, s = self.law(q, qd, ref, z)
+        self.last_parts = (u_eq, u_sw, s, s)
+        z_next = z + h * self.gains.epsilon * np.abs(s) if self.gains.adapt else z.copy()
         return u, z_next

@@ -11,6 +11,9 @@
 /* sgn(x) in {-1, 0, 1}; NaN stays NaN, so a broken state is never hidden as zero. */
 static inline double sgn(double x) { return isnan(x) ? x : (double)((x > 0) - (x < 0)); }
 
+/* sat(x) = clamp(x, -1, 1); NaN stays NaN. */
+static inline double sat1(double x) { return x > 1.0 ? 1.0 : (x < -1.0 ? -1.0 : x); }
+
 /* max(a, b) that propagates NaN (fmax would drop it). */
 static inline double max_nan(double a, double b) { return (a > b || isnan(a)) ? a : b; }
 

@@ -30,6 +30,23 @@ typedef struct {
     double delta_hat0[SR_MAX_NJ];
     int adc;
     double boundary_layer;
+    int law;                         /* SR_LAW_*                                */
+    double kp[SR_MAX_NJ], kd[SR_MAX_NJ]; /* computed torque [1/s^2], [1/s]      */
+    double lam[SR_MAX_NJ];           /* Lambda of s = ed + Lambda e [1/s]       */
+    double reach_gain[SR_MAX_NJ];    /* SMC K [rad/s^2]                         */
+    double phi, width;               /* SMC boundary layer, smooth width [rad/s] */
+    int dz_inverse;                  /* SR_DZI_*                                */
+    int adapt;                       /* baseline laws: dhat adapted, eq. (33)   */
+    double u_max[SR_MAX_NJ];         /* actuator saturation [N m] (inf: none)   */
+    int noisy;                       /* joint measurement noise on              */
+    const double *noise_q, *noise_qd; /* (n_steps + 1) x n each [rad], [rad/s]  */
+    int disturbed;                   /* joint disturbance torque on             */
+    double dist_amp[SR_MAX_NJ], dist_freq[SR_MAX_NJ], dist_phase[SR_MAX_NJ]; /* [N m], [Hz], [rad] */
+    /* user controller, called once per step (law == SR_LAW_USER): writes u and the next
+     * recorded controller state (n entries); returns 0, or non-zero to stop the run */
+    int (*user_law)(void *ctx, double t, const double *q, const double *qd, const double *q_md,
+                    const double *qd_md, const double *qdd_md, double *u, double *z_next);
+    void *user_ctx;
     double k_ctrl[SR_MAX_NJ];            /* slopes the law assumes: u = k^-1(u1+u2) */
     double h;                        /* step [s]                                */
     double rate_limit;               /* divergence threshold on |qd|            */
@@ -37,18 +54,22 @@ typedef struct {
 } sr_case_t;
 
 /* Caller-owned recording buffers, (n_steps + 1) rows each, row-major. */
+enum { SR_LAW_NFTSM = 0, SR_LAW_COMPUTED_TORQUE = 1, SR_LAW_SMC = 2, SR_LAW_USER = 3 };
+enum { SR_DZI_NONE = 0, SR_DZI_SWITCHING = 1, SR_DZI_SMOOTH = 2 };
+
 typedef struct {
     double *q, *qd;                  /* 3 + n per row */
     double *q_md, *qd_md, *qdd_md;   /* n per row  */
     double *u, *tau, *delta_hat;     /* n per row  */
     double *momentum;                /* 4 per row: p_x, p_y, L, T */
     double *joint_work;              /* 1 per row  */
+    double *parts;                   /* 4 n per row: u_eq, u_sw, s, sigma of the law (NaN: user law) */
 } sr_record_t;
 
 /* Recorded channels, in the order the divergence check visits them. */
 enum {
     SR_CH_NONE = -1, SR_CH_Q = 0, SR_CH_QD, SR_CH_Q_MD, SR_CH_QD_MD, SR_CH_QDD_MD,
-    SR_CH_U, SR_CH_TAU, SR_CH_DELTA_HAT, SR_CH_MOMENTUM, SR_CH_ENERGY
+    SR_CH_U, SR_CH_TAU, SR_CH_DELTA_HAT, SR_CH_MOMENTUM, SR_CH_ENERGY, SR_CH_USER_ERROR
 };
 
 /* The first bad value of a run: channel (SR_CH_*, SR_CH_NONE if none), its

@@ -1,11 +1,19 @@
-"""The compiled closed loop: the built-in planner and controller in C, GIL released.
+"""The compiled closed loop: planner, law, actuator and plant in C, GIL released.
 
 :func:`simulate_compiled` has the signature and result of
-:func:`spacerobot.sim.simulate` and reproduces it step for step (a test holds
-them to 1e-9 over the 66 s paper case); it accepts only the built-in
-:class:`~spacerobot.planner.RNSPlanner` and
-:class:`~spacerobot.controller.NFTSMController`.  User-supplied Python
-planners or controllers run on the reference loop in :mod:`spacerobot.sim`.
+:func:`spacerobot.sim.simulate` and reproduces it step for step (tests hold
+them together on every branch).  It runs the built-in
+:class:`~spacerobot.planner.RNSPlanner` with any controller:
+
+- :class:`~spacerobot.controller.NFTSMController` and
+  :class:`~spacerobot.controller.BaselineController` (computed torque, SMC)
+  run in C;
+- any other object with the Controller protocol (``initial_state()``,
+  ``__call__(t, q, qd, ref, z, h) -> (u, z_next)``) is called from the C loop
+  once per control period, with the GIL taken for that call only (the
+  MuJoCo ``mjcb_control`` pattern): the plant, planner and recording stay in C.
+
+User-supplied planners run on the reference loop in :mod:`spacerobot.sim`.
 """
 from __future__ import annotations
 
@@ -15,49 +23,86 @@ from typing import Callable
 import numpy as np
 
 from . import _engine
-from .controller import NFTSMController
+from .actuation import ActuatorConfig, DisturbanceConfig
+from .controller import BaselineController, ComputedTorqueGains, NFTSMController, NFTSMGains
 from .deadzone import DeadZone
 from .dynamics import Robot
 from .planner import RNSPlanner
+from .protocols import Reference
 from .sim import DEFAULT_RATE_LIMIT, SimResult, result_from_records
 
 Workspace = _engine.Workspace
+LAWS = {"nftsm": 0, "computed_torque": 1, "smc": 2, "user": 3}
+"""``sr_case_t.law`` codes (engine.h SR_LAW_*)."""
+DZ_INVERSE_CODES = {"none": 0, "switching": 1, "smooth": 2}
 
 
-def case_struct(robot: Robot, deadzone: DeadZone, planner: RNSPlanner, controller: NFTSMController, h, n_steps, rate_limit) -> dict:
-    """The fields of the C ``sr_case_t`` for one run."""
-    if not isinstance(planner, RNSPlanner) or not isinstance(controller, NFTSMController):
-        raise ValueError(
-            "the compiled engine runs only the built-in RNSPlanner and NFTSMController; "
-            "use spacerobot.sim.simulate (engine = 'python') for custom ones"
+def _law_fields(controller, n: int) -> dict:
+    """The law's part of ``sr_case_t``; unused fields hold inert defaults."""
+    nftsm = controller.gains if isinstance(controller, NFTSMController) else NFTSMGains(
+        alpha=(2.0,) * n, beta=(5.0,) * n, mu1=(2.0,) * n, mu2=(2.0,) * n, delta_hat0=(0.0,) * n)
+    fields = {
+        "alpha": list(nftsm.alpha), "beta": list(nftsm.beta), "gamma1": nftsm.gamma1, "gamma2": nftsm.gamma2,
+        "mu1": list(nftsm.mu1), "mu2": list(nftsm.mu2), "r1": nftsm.r1, "r2": nftsm.r2,
+        "epsilon": nftsm.epsilon, "delta_hat0": list(nftsm.delta_hat0), "adc": bool(nftsm.adc),
+        "boundary_layer": nftsm.boundary_layer,
+        "kp": [1.0] * n, "kd": [1.0] * n, "lam": [1.0] * n, "reach_gain": [0.0] * n, "phi": 1.0, "width": 1.0,
+        "dz_inverse": 0, "adapt": False,
+    }
+    if isinstance(controller, NFTSMController):
+        fields["law"] = LAWS["nftsm"]
+    elif isinstance(controller, BaselineController):
+        g = controller.gains
+        ct = isinstance(g, ComputedTorqueGains)
+        fields.update(
+            law=LAWS["computed_torque" if ct else "smc"], lam=list(g.lam), dz_inverse=DZ_INVERSE_CODES[g.dz_inverse],
+            width=g.width, adapt=bool(g.adapt), epsilon=g.epsilon, delta_hat0=list(g.delta_hat0),
         )
-    if not _engine.supported(robot.n_joints):
-        raise ValueError(f"the compiled engine is not built for {robot.n_joints} links (at most {_engine.MAX_LINKS})")
+        if ct:
+            fields.update(kp=list(g.kp), kd=list(g.kd))
+        else:
+            fields.update(reach_gain=list(g.reach_gain), phi=g.phi)
+    else:
+        z0 = np.asarray(controller.initial_state(), dtype=float).ravel()
+        fields.update(law=LAWS["user"], delta_hat0=[float(z0[i]) if i < z0.size else 0.0 for i in range(n)])
+    return fields
+
+
+def case_struct(robot: Robot, deadzone: DeadZone, planner: RNSPlanner, controller, h, n_steps, rate_limit,
+                actuator: ActuatorConfig | None = None, disturbance: DisturbanceConfig | None = None,
+                noisy: bool = False) -> dict:
+    """The fields of the C ``sr_case_t`` for one run."""
+    if not isinstance(planner, RNSPlanner):
+        raise ValueError(
+            "the compiled engine runs only the built-in RNSPlanner; "
+            "use spacerobot.sim.simulate (engine = 'python') for a custom planner"
+        )
+    if not callable(controller) or not hasattr(controller, "initial_state"):
+        raise ValueError(f"controller: needs initial_state() and __call__ (the Controller protocol), got {type(controller).__name__}")
+    n = robot.n_joints
+    if not _engine.supported(n):
+        raise ValueError(f"the compiled engine is not built for {n} links (at most {_engine.MAX_LINKS})")
     if not h > 0:
         raise ValueError(f"h must be > 0, got {h}")
-    g = controller.gains
+    builtin = isinstance(controller, (NFTSMController, BaselineController))
+    dist = disturbance if disturbance is not None and disturbance.active else None
     return {
-        "n_links": robot.n_joints,
+        "n_links": n,
         "p": robot.p.tolist(),
-        "p_model": controller.robot.p.tolist(),
+        "p_model": controller.robot.p.tolist() if builtin else robot.p.tolist(),
         "dz_k": list(deadzone.k),
         "dz_plus": list(deadzone.d_plus),
         "dz_minus": list(deadzone.d_minus),
         "planner_exact": planner.mode == "exact",
         "xi": planner.xi.tolist(),
-        "alpha": list(g.alpha),
-        "beta": list(g.beta),
-        "gamma1": g.gamma1,
-        "gamma2": g.gamma2,
-        "mu1": list(g.mu1),
-        "mu2": list(g.mu2),
-        "r1": g.r1,
-        "r2": g.r2,
-        "epsilon": g.epsilon,
-        "delta_hat0": list(g.delta_hat0),
-        "adc": bool(g.adc),
-        "boundary_layer": g.boundary_layer,
-        "k_ctrl": controller.k.tolist(),
+        **_law_fields(controller, n),
+        "k_ctrl": controller.k.tolist() if builtin else [1.0] * n,
+        "u_max": list(actuator.u_max) if actuator is not None else [float("inf")] * n,
+        "disturbed": dist is not None,
+        "dist_amp": list(dist.amplitude) if dist else [0.0] * n,
+        "dist_freq": list(dist.frequency) if dist else [0.0] * n,
+        "dist_phase": list(dist.phase) if dist else [0.0] * n,
+        "noisy": bool(noisy),
         "h": float(h),
         "rate_limit": float(rate_limit),
         "n_steps": int(n_steps),
@@ -68,13 +113,16 @@ def simulate_compiled(
     robot: Robot,
     deadzone: DeadZone,
     planner: RNSPlanner,
-    controller: NFTSMController,
+    controller,
     q0,
     qd0,
     h: float,
     n_steps: int,
     rate_limit: float = DEFAULT_RATE_LIMIT,
     progress: Callable[[int], None] | None = None,
+    actuator: ActuatorConfig | None = None,
+    disturbance: DisturbanceConfig | None = None,
+    noise: tuple[np.ndarray, np.ndarray] | None = None,
     workspace: Workspace | None = None,
 ) -> SimResult:
     """Run the closed loop in C; same arguments and result as :func:`spacerobot.sim.simulate`.
@@ -84,13 +132,21 @@ def simulate_compiled(
     workspace : Workspace, optional
         Preallocated buffers to reuse across runs (at least ``n_steps``).
         The returned arrays are copies, never views of it.
+
+    Raises
+    ------
+    Exception
+        Whatever a Python controller raised; the run stops at that step.
     """
-    case = case_struct(robot, deadzone, planner, controller, h, n_steps, rate_limit)
+    case = case_struct(robot, deadzone, planner, controller, h, n_steps, rate_limit, actuator, disturbance,
+                       noise is not None)
     ws = Workspace(int(n_steps), robot.n_joints) if workspace is None else workspace
     q0 = np.ascontiguousarray(q0, dtype=float)
     qd0 = np.ascontiguousarray(qd0, dtype=float)
+    user = _engine.user_law(controller, robot.n_joints, float(h), Reference) if case["law"] == LAWS["user"] else None
+    nq, nqd = (np.ascontiguousarray(a, dtype=float) for a in noise) if noise is not None else (None, None)
     wall0 = time.perf_counter()
-    rows, fault = _engine.run(case, q0, qd0, ws)
+    rows, fault = _engine.run(case, q0, qd0, ws, user, nq, nqd)
     wall = time.perf_counter() - wall0
     if progress is not None:
         progress(max(rows - 1, 0))
@@ -98,4 +154,5 @@ def simulate_compiled(
         h, rows, fault, rate_limit, wall,
         q=ws.q, qd=ws.qd, q_md=ws.q_md, qd_md=ws.qd_md, qdd_md=ws.qdd_md, u=ws.u, tau=ws.tau,
         delta_hat=ws.delta_hat, momentum=ws.momentum[:, :3], energy=ws.momentum[:, 3], joint_work=ws.joint_work,
+        parts=ws.parts,
     )

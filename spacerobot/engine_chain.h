@@ -19,6 +19,8 @@
 #define planner_reference SR_CAT(planner_reference, SR_CHAIN_N)
 #define reduce_to_joints SR_CAT(reduce_to_joints, SR_CHAIN_N)
 #define controller SR_CAT(controller, SR_CHAIN_N)
+#define baseline_law SR_CAT(baseline_law, SR_CHAIN_N)
+#define actuate SR_CAT(actuate, SR_CHAIN_N)
 #define deadzone SR_CAT(deadzone, SR_CHAIN_N)
 #define momentum_energy SR_CAT(momentum_energy, SR_CHAIN_N)
 #define plant_rk4_step SR_CAT(plant_rk4_step, SR_CHAIN_N)
@@ -175,7 +177,7 @@ static void reduce_to_joints(const double D[NQ * NQ], const double h[NQ], double
  * the next ADC estimate. */
 static void controller(const sr_case_t *c, const double D[NQ * NQ], const double hv[NQ], const double q[NQ],
                        const double qd[NQ], const double q_md[NJ], const double qd_md[NJ], const double qdd_md[NJ],
-                       const double dhat[NJ], double u[NJ], double dhat_next[NJ])
+                       const double dhat[NJ], double u[NJ], double dhat_next[NJ], double parts[4 * NJ])
 {
     double Ds[NJ * NJ], hs[NJ], a[NJ], s[NJ], gs[NJ], e[NJ], ed[NJ];
     reduce_to_joints(D, hv, Ds, hs);
@@ -219,7 +221,51 @@ static void controller(const sr_case_t *c, const double D[NQ * NQ], const double
             u2 = -sw * dhat[i];                                /* eq. (32) */
             dhat_next[i] = dhat[i] + c->h * c->epsilon * fabs(gs[i]); /* eq. (33), §8.2 */
         }
+        parts[i] = u[i];
+        parts[NJ + i] = u2;
+        parts[2 * NJ + i] = s[i];
+        parts[3 * NJ + i] = gs[i];
         u[i] = (u[i] + u2) / c->k_ctrl[i];
+    }
+}
+
+/* Baseline laws on the reduced dynamics, beyond.md §B3, with s = ed + Lambda e:
+ *   computed torque: u = k^-1 [D* (qdd_md - Kd ed - Kp e) + h* + u_dz]
+ *   linear SMC:      u = k^-1 [D* (qdd_md - Lambda ed - K sat(s / phi)) + h* + u_dz]
+ * u_dz: none 0; switching -dhat sgn(s); smooth -dhat tanh(s / w) (the sign that opposes s,
+ * as the NFTSM's u2 = -sgn(sigma) dhat).  dhat adapts as eq. (33) with |s| when c->adapt. */
+static void baseline_law(const sr_case_t *c, const double D[NQ * NQ], const double hv[NQ], const double q[NQ],
+                         const double qd[NQ], const double q_md[NJ], const double qd_md[NJ], const double qdd_md[NJ],
+                         const double dhat[NJ], double u[NJ], double dhat_next[NJ], double parts[4 * NJ])
+{
+    double Ds[NJ * NJ], hs[NJ], a_eq[NJ], a_sw[NJ], s[NJ], dz[NJ];
+    reduce_to_joints(D, hv, Ds, hs);
+    for (int i = 0; i < NJ; ++i) {
+        const double e = q[NB + i] - q_md[i], ed = qd[NB + i] - qd_md[i];
+        s[i] = ed + c->lam[i] * e;
+        if (c->law == SR_LAW_COMPUTED_TORQUE) {
+            a_eq[i] = qdd_md[i] - c->kd[i] * ed - c->kp[i] * e;
+            a_sw[i] = 0.0;
+        } else {
+            a_eq[i] = qdd_md[i] - c->lam[i] * ed;
+            a_sw[i] = -c->reach_gain[i] * sat1(s[i] / c->phi);
+        }
+        dz[i] = c->dz_inverse == SR_DZI_SWITCHING ? -dhat[i] * sgn(s[i])
+                : c->dz_inverse == SR_DZI_SMOOTH  ? -dhat[i] * tanh(s[i] / c->width)
+                                                  : 0.0;
+        dhat_next[i] = c->adapt ? dhat[i] + c->h * c->epsilon * fabs(s[i]) : dhat[i];
+    }
+    for (int i = 0; i < NJ; ++i) {
+        double ueq = hs[i], usw = dz[i];
+        for (int j = 0; j < NJ; ++j) {
+            ueq += Ds[i * NJ + j] * a_eq[j];
+            usw += Ds[i * NJ + j] * a_sw[j];
+        }
+        parts[i] = ueq;
+        parts[NJ + i] = usw;
+        parts[2 * NJ + i] = s[i];
+        parts[3 * NJ + i] = s[i];
+        u[i] = (ueq + usw) / c->k_ctrl[i];
     }
 }
 
@@ -231,6 +277,16 @@ static void deadzone(const sr_case_t *c, const double u[NJ], double tau[NJ])
                  : u[i] < c->dz_minus[i] ? c->dz_k[i] * (u[i] - c->dz_minus[i])
                  : isnan(u[i])           ? u[i]
                                          : 0.0;
+}
+
+/* The actuator chain of one step: u saturated at +-u_max (before the dead zone), tau = DZ(u)
+ * plus the joint disturbance A sin(2 pi f t + phase), held over [t, t + h). */
+static void actuate(const sr_case_t *c, double t, double u[NJ], double tau[NJ])
+{
+    for (int i = 0; i < NJ; ++i) u[i] = u[i] > c->u_max[i] ? c->u_max[i] : (u[i] < -c->u_max[i] ? -c->u_max[i] : u[i]);
+    deadzone(c, u, tau);
+    if (c->disturbed)
+        for (int i = 0; i < NJ; ++i) tau[i] += c->dist_amp[i] * sin(2.0 * M_PI * c->dist_freq[i] * t + c->dist_phase[i]);
 }
 
 /* -------------------------------------------------------------------- loop */
@@ -325,14 +381,38 @@ long sr_run_n(const sr_case_t *c, const double q0[NQ], const double qd0[NQ], sr_
         memcpy(qmd, z_p, sizeof(double) * NJ);
         angles_cos_sin(z_p, 1, sc_p); /* planner: th0 = 0, th1..th3 = q_md */
         planner_reference(c, z_p, sc_p, qdmd, qddmd);
-        if (c->model_differs) { /* model error: the law sees D, h of its own model at the measured state */
-            double Dm[NQ * NQ], hm[NQ];
-            KERNEL(mass_bias_sc)(sc, x, x + NQ, c->p_model, Dm, hm);
-            controller(c, Dm, hm, x, x + NQ, qmd, qdmd, qddmd, z_c, u, z_c_next);
-        } else {
-            controller(c, D, hv, x, x + NQ, qmd, qdmd, qddmd, z_c, u, z_c_next);
+        /* the law sees the measured state (joint noise, §8.2 ZOH) and D, h of its own model there */
+        const double *xm = x, *Dc = D, *hc = hv;
+        double xmeas[2 * NQ], Dm[NQ * NQ], hm[NQ];
+        if (c->noisy) {
+            memcpy(xmeas, x, sizeof xmeas);
+            for (int i = 0; i < NJ; ++i) {
+                xmeas[NB + i] += c->noise_q[NJ * k + i];
+                xmeas[NQ + NB + i] += c->noise_qd[NJ * k + i];
+            }
+            xm = xmeas;
         }
-        deadzone(c, u, tau);
+        if (c->model_differs || c->noisy) {
+            double scm[NSC];
+            if (c->noisy) angles_cos_sin(xm + 2, 0, scm);
+            KERNEL(mass_bias_sc)(c->noisy ? scm : sc, xm, xm + NQ, c->p_model, Dm, hm);
+            Dc = Dm, hc = hm;
+        }
+        double *parts = rec->parts + 4 * NJ * k;
+        if (c->law == SR_LAW_NFTSM) {
+            controller(c, Dc, hc, xm, xm + NQ, qmd, qdmd, qddmd, z_c, u, z_c_next, parts);
+        } else if (c->law == SR_LAW_USER) {
+            if (c->user_law(c->user_ctx, k * h, xm, xm + NQ, qmd, qdmd, qddmd, u, z_c_next) != 0) {
+                fault->channel = SR_CH_USER_ERROR;
+                fault->index = 0;
+                fault->value = 0.0;
+                return k;
+            }
+            for (int i = 0; i < 4 * NJ; ++i) parts[i] = NAN;
+        } else {
+            baseline_law(c, Dc, hc, xm, xm + NQ, qmd, qdmd, qddmd, z_c, u, z_c_next, parts);
+        }
+        actuate(c, k * h, u, tau);
         memcpy(rec->u + NJ * k, u, sizeof u);
         memcpy(rec->tau + NJ * k, tau, sizeof tau);
         memcpy(rec->delta_hat + NJ * k, z_c, sizeof z_c);
@@ -403,6 +483,8 @@ void sr_planned_ee_speed_n(const double p[NP], long n, const double *q_b, long q
 #undef planner_reference
 #undef reduce_to_joints
 #undef controller
+#undef baseline_law
+#undef actuate
 #undef deadzone
 #undef momentum_energy
 #undef plant_rk4_step

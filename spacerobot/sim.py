@@ -19,6 +19,7 @@ from typing import Callable
 
 import numpy as np
 
+from .actuation import ActuatorConfig, DisturbanceConfig, saturate
 from .deadzone import DeadZone
 from .dynamics import N_BASE, Robot, accelerations
 from .integrate import rk4_step
@@ -49,6 +50,9 @@ class SimResult:
     energy : ndarray, shape (n,), [J]
     joint_work : ndarray, shape (n,), [J]
         ``sum_k tau_k . (q_m,k+1 - q_m,k)``, the work of the held torques.
+    parts : ndarray, shape (n, 4, n_joints), optional
+        The law's ``u_eq, u_sw, s, sigma`` per step (``u = k^-1 (u_eq + u_sw)``);
+        NaN where the controller does not expose them.
     status : {"ok", "diverged"}
     diverged_at : float or None
     diverged_values : dict
@@ -67,6 +71,7 @@ class SimResult:
     momentum: np.ndarray
     energy: np.ndarray
     joint_work: np.ndarray
+    parts: np.ndarray | None = None
     status: str = "ok"
     diverged_at: float | None = None
     diverged_values: dict = field(default_factory=dict)
@@ -91,7 +96,7 @@ def plant_rhs(robot: Robot) -> Callable:
     return f
 
 
-CHANNELS = ("q", "qd", "q_md", "qd_md", "qdd_md", "u", "tau", "delta_hat", "momentum", "energy")
+CHANNELS = ("q", "qd", "q_md", "qd_md", "qdd_md", "u", "tau", "delta_hat", "momentum", "energy", "user_controller")
 """Recorded channels, in the order the divergence check visits them each step
 (the compiled engine's ``SR_CH_*`` order)."""
 
@@ -183,6 +188,9 @@ def simulate(
     n_steps: int,
     rate_limit: float = DEFAULT_RATE_LIMIT,
     progress: Callable[[int], None] | None = None,
+    actuator: ActuatorConfig | None = None,
+    disturbance: DisturbanceConfig | None = None,
+    noise: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> SimResult:
     """Run the closed loop for ``n_steps`` steps of ``h`` from ``(q0, qd0)``.
 
@@ -203,6 +211,13 @@ def simulate(
         Divergence threshold on ``|qd|``.
     progress : callable, optional
         Called with the number of steps done, every 100 steps.
+    actuator : ActuatorConfig, optional
+        Saturation of ``u`` before the dead zone (see :mod:`spacerobot.actuation`).
+    disturbance : DisturbanceConfig, optional
+        Joint torque added after the dead zone.
+    noise : tuple of ndarray, optional
+        ``(n_q, n_qd)``, shape (n_steps + 1, n_joints) each: joint measurement
+        noise seen by the controller at each step.
 
     Returns
     -------
@@ -215,6 +230,9 @@ def simulate(
     rows = int(n_steps) + 1
     nj = robot.n_joints
     rec = {name: np.full((rows, nj), np.nan) for name in ("q_md", "qd_md", "qdd_md", "u", "tau", "delta_hat")}
+    parts = np.full((rows, 4, nj), np.nan)
+    u_max = actuator.u_max if actuator is not None else None
+    disturbed = disturbance is not None and disturbance.active
     x_rec = np.empty((rows, 2 * n))
     mom = np.empty((rows, 4))
     work = np.zeros(rows)
@@ -236,8 +254,18 @@ def simulate(
             x_rec[k] = x
             robot.kernels.momentum_energy(x[:n], x[n:], robot.p, mom[k])
             ref = planner.reference(t, z_p)
-            u, z_c_next = controller(t, x[:n], x[n:], ref, z_c, h)
-            tau = deadzone(u)
+            xm = x
+            if noise is not None:  # the controller sees the measured joints (base exact)
+                xm = x.copy()
+                xm[N_BASE:n] += noise[0][k]
+                xm[n + N_BASE:] += noise[1][k]
+            u, z_c_next = controller(t, xm[:n], xm[n:], ref, z_c, h)
+            law_parts = getattr(controller, "last_parts", None)
+            if law_parts is not None:
+                parts[k] = law_parts
+            if u_max is not None:
+                u = saturate(u, u_max)
+            tau = deadzone(u) + (disturbance(t) if disturbed else 0.0)
             rec["q_md"][k], rec["qd_md"][k], rec["qdd_md"][k] = ref.q_md, ref.qd_md, ref.qdd_md
             rec["u"][k], rec["tau"][k], rec["delta_hat"][k, : min(nj, z_c.size)] = u, tau, z_c[:nj]
             fault = first_fault(
@@ -260,4 +288,5 @@ def simulate(
     return result_from_records(
         h, m, fault, rate_limit, wall,
         q=x_rec[:, :n], qd=x_rec[:, n:], **rec, momentum=mom[:, :3], energy=mom[:, 3], joint_work=work,
+        parts=parts,
     )

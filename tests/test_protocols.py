@@ -53,7 +53,50 @@ def test_custom_planner_and_controller_track_without_dead_zone():
     np.testing.assert_allclose(res.momentum, 0, atol=1e-9)
 
 
-def test_compiled_engine_rejects_custom_objects():
+def test_compiled_engine_rejects_a_custom_planner():
     robot = Robot()
-    with pytest.raises(ValueError, match="only the built-in RNSPlanner and NFTSMController"):
+    with pytest.raises(ValueError, match="only the built-in RNSPlanner"):
         simulate_compiled(robot, DeadZone(), SinePlanner(), ComputedTorquePD(robot), np.zeros(6), np.zeros(6), 0.01, 10)
+
+
+def test_a_python_controller_runs_in_the_compiled_loop_exactly_as_in_the_reference_loop():
+    """The compiled plant calls the user's controller once per step (ZOH, §8.2): same numbers as simulate()."""
+    from spacerobot.planner import RNSPlanner
+
+    robot = Robot()
+    planner = RNSPlanner(robot, np.array([0.03, 0.02, 0.02]), "paper")
+    tiny = DeadZone(d_plus=(1e-9,) * 3, d_minus=(-1e-9,) * 3)
+    q0 = np.array([0.0, 0.0, -np.pi / 6, 0.8, 1.7, -2.65])
+    a = simulate_compiled(robot, tiny, planner, ComputedTorquePD(robot), q0, np.zeros(6), 0.01, 500)
+    b = simulate(robot, tiny, planner, ComputedTorquePD(robot), q0, np.zeros(6), 0.01, 500)
+    assert a.status == b.status == "ok" and a.t.size == 501
+    for name in ("q", "qd", "q_md", "u", "tau", "delta_hat", "momentum", "energy"):
+        x, y = getattr(a, name), getattr(b, name)
+        np.testing.assert_allclose(x, y, rtol=0, atol=1e-10 * max(1.0, np.abs(y).max()), err_msg=name)
+    assert np.abs(a.delta_hat[-1]).max() > 0  # the controller's state is recorded
+    assert np.isnan(a.parts).all()  # a user law exposes no u_eq/u_sw/s/sigma
+
+
+def test_an_exception_in_a_python_controller_stops_the_compiled_loop_and_propagates():
+    from spacerobot.planner import RNSPlanner
+
+    robot = Robot()
+    planner = RNSPlanner(robot, np.array([0.03, 0.02, 0.02]), "paper")
+
+    class Boom(ComputedTorquePD):
+        def __call__(self, t, q, qd, ref, z, h):
+            if t > 0.05:
+                raise RuntimeError("controller failed at t > 0.05")
+            return super().__call__(t, q, qd, ref, z, h)
+
+    with pytest.raises(RuntimeError, match="controller failed"):
+        simulate_compiled(robot, DeadZone(), planner, Boom(robot), np.array([0, 0, -0.5, 0.8, 1.7, -2.65]),
+                          np.zeros(6), 0.01, 100)
+
+    class WrongShape(ComputedTorquePD):
+        def __call__(self, t, q, qd, ref, z, h):
+            return np.zeros(2), z
+
+    with pytest.raises(ValueError, match=r"returned u of shape \(2,\), expected \(3,\)"):
+        simulate_compiled(robot, DeadZone(), planner, WrongShape(robot), np.array([0, 0, -0.5, 0.8, 1.7, -2.65]),
+                          np.zeros(6), 0.01, 10)
