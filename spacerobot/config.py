@@ -27,10 +27,12 @@ from dataclasses import dataclass, fields, replace
 from pathlib import Path
 
 from ._validate import check_scalar, check_vector, show, toml_value
-from .controller import NFTSMGains
+from .actuation import ActuatorConfig, DisturbanceConfig, SensorConfig
+from .controller import DZ_INVERSES, ComputedTorqueGains, NFTSMGains, SMCGains
 from .deadzone import DeadZone
 from .params import RobotParams
 from .planner import DEFAULT_ACCEL_LIMIT_DEG_S2, PLANNER_MODES
+from .user_controller import PythonControllerSpec
 from .sim import DEFAULT_RATE_LIMIT
 
 ENGINES = ("python", "compiled")
@@ -130,12 +132,22 @@ class OutputConfig:
 
 
 @dataclass(frozen=True)
+class MetricsConfig:
+    """Settling window of the summary metrics (issue #9 §3, beyond.md §B4)."""
+
+    settle_after: float = 20.0
+
+    def __post_init__(self):
+        object.__setattr__(self, "settle_after", check_scalar(self.settle_after, "settle_after", 0.0, low_open=False))
+
+
+@dataclass(frozen=True)
 class Key:
     """Schema entry of one config key.
 
     Attributes
     ----------
-    kind : {"float", "bool", "str", "vector"}
+    kind : {"float", "bool", "str", "vector", "table"}
     size : {"n", "n+1", "n+3"}, optional
         Vector length in terms of the robot's n links (from ``robot.lengths``).
         A per-joint key (``"n"``) also accepts one number, used for every joint.
@@ -161,6 +173,53 @@ ROBOT_KEYS: dict[str, Key] = {
             "inertias": Key("vector", "J0..Jn about each CoM", "kg m^2", "n+1"),
         }
 
+NFTSM_KEYS: dict[str, Key] = {
+            "adc": Key("bool", "adaptive dead-zone compensator on"),
+            "alpha": Key("vector", "surface weights alpha_i, eq. (23)", "-", "n"),
+            "beta": Key("vector", "surface weights beta_i, eq. (23)", "-", "n"),
+            "gamma1": Key("float", "exponent p/q on e; gamma1 > gamma2"),
+            "gamma2": Key("float", "exponent m/n on edot; 1 < gamma2 < 2"),
+            "mu1": Key("vector", "reaching-law coefficient of |s|^r1, eq. (30)", "rad/s^2", "n"),
+            "mu2": Key("vector", "reaching-law coefficient of |s|^r2, eq. (30)", "rad/s^2", "n"),
+            "r1": Key("float", "reaching-law power r1 > 1"),
+            "r2": Key("float", "reaching-law power 0 < r2 < 1"),
+            "epsilon": Key("float", "ADC adaptation rate, eq. (33)"),
+            "delta_hat0": Key("vector", "initial dead-zone bound estimate", "N m", "n"),
+            "boundary_layer": Key("float", "phi >= 0: sgn(sigma) -> sat(sigma/phi) when > 0; 0 is the paper's sgn. In the unit of sigma = D*^-1 Gamma s; abs(sigma) is about 1e-4 in the paper case, so layers of 1e-5..1e-3 trade accuracy for less chattering", "as sigma"),
+        }
+_BASELINE_KEYS: dict[str, Key] = {
+    "lam": Key("vector", "Lambda of the sliding variable s = ed + Lambda e", "1/s", "n"),
+    "dz_inverse": Key("str", "dead-zone inverse u_dz: 'none', 'switching' (-delta_hat sgn(s)) or 'smooth' (-delta_hat tanh(s/w))", choices=DZ_INVERSES),
+    "width": Key("float", "w of the smooth inverse", "rad/s"),
+    "delta_hat0": Key("vector", "dead-zone bound of the inverse (initial value when adapted)", "N m", "n"),
+    "adapt": Key("bool", "adapt delta_hat by eq. (33) with |s|"),
+    "epsilon": Key("float", "adaptation rate"),
+}
+CONTROLLER_TYPES: dict[str, tuple[type, dict[str, Key]]] = {
+    "nftsm": (NFTSMGains, NFTSM_KEYS),
+    "computed_torque": (ComputedTorqueGains, {
+        "kp": Key("vector", "K_p of computed torque, beyond.md §B3", "1/s^2", "n"),
+        "kd": Key("vector", "K_d", "1/s", "n"),
+        **_BASELINE_KEYS,
+    }),
+    "smc": (SMCGains, {
+        "reach_gain": Key("vector", "K of the reaching term -K sat(s/phi), beyond.md §B3", "rad/s^2", "n"),
+        "phi": Key("float", "boundary layer of the reaching term", "rad/s"),
+        **_BASELINE_KEYS,
+    }),
+    "python": (PythonControllerSpec, {
+        "class": Key("str", "'file.py:Class' (path relative to the config file) or 'package.module:Class'"),
+        "options": Key("table", "keyword arguments of the class's constructor (a `robot` parameter receives the controller's model)"),
+    }),
+}
+"""``[controller] type`` -> the class holding its keys, and the keys."""
+CONTROLLER_KEYS: dict[str, Key] = {
+    "type": Key("str", "the law: 'nftsm' (paper.md §8.4), 'computed_torque', 'smc' (beyond.md §B3) or 'python' (your class)",
+                choices=tuple(CONTROLLER_TYPES)),
+    **{k: key for _, keys in CONTROLLER_TYPES.values() for k, key in keys.items()},
+}
+"""Every key any controller type has (a type's own subset is checked in _build)."""
+
 SCHEMA: dict[str, tuple[type, dict[str, Key]]] = {
     "robot": (RobotParams, ROBOT_KEYS),
     "deadzone": (
@@ -179,23 +238,23 @@ SCHEMA: dict[str, tuple[type, dict[str, Key]]] = {
             "accel_limit_deg_s2": Key("float", "(qdd_m)_in per joint for the vector-norm check, eq. (15)", "deg/s^2"),
         },
     ),
-    "controller": (
-        NFTSMGains,
-        {
-            "adc": Key("bool", "adaptive dead-zone compensator on"),
-            "alpha": Key("vector", "surface weights alpha_i, eq. (23)", "-", "n"),
-            "beta": Key("vector", "surface weights beta_i, eq. (23)", "-", "n"),
-            "gamma1": Key("float", "exponent p/q on e; gamma1 > gamma2"),
-            "gamma2": Key("float", "exponent m/n on edot; 1 < gamma2 < 2"),
-            "mu1": Key("vector", "reaching-law coefficient of |s|^r1, eq. (30)", "rad/s^2", "n"),
-            "mu2": Key("vector", "reaching-law coefficient of |s|^r2, eq. (30)", "rad/s^2", "n"),
-            "r1": Key("float", "reaching-law power r1 > 1"),
-            "r2": Key("float", "reaching-law power 0 < r2 < 1"),
-            "epsilon": Key("float", "ADC adaptation rate, eq. (33)"),
-            "delta_hat0": Key("vector", "initial dead-zone bound estimate", "N m", "n"),
-            "boundary_layer": Key("float", "phi >= 0: sgn(sigma) -> sat(sigma/phi) when > 0; 0 is the paper's sgn. In the unit of sigma = D*^-1 Gamma s; abs(sigma) is about 1e-4 in the paper case, so layers of 1e-5..1e-3 trade accuracy for less chattering", "as sigma"),
-        },
-    ),
+    "controller": (NFTSMGains, CONTROLLER_KEYS),  # the class of each type: CONTROLLER_TYPES
+    "actuator": (ActuatorConfig, {
+        "u_max": Key("vector", "saturation |u_i| <= u_max before the dead zone; inf: none", "N m", "n"),
+    }),
+    "sensor": (SensorConfig, {
+        "q_noise_std": Key("vector", "std of the Gaussian noise on the measured joint angles", "rad", "n"),
+        "qd_noise_std": Key("vector", "std of the Gaussian noise on the measured joint rates", "rad/s", "n"),
+        "seed": Key("float", "noise seed (a whole number); the same seed gives the same run, bit for bit"),
+    }),
+    "disturbance": (DisturbanceConfig, {
+        "amplitude": Key("vector", "joint disturbance torque A sin(2 pi f t + phase), added after the dead zone", "N m", "n"),
+        "frequency": Key("vector", "f", "Hz", "n"),
+        "phase": Key("vector", "phase", "rad", "n"),
+    }),
+    "metrics": (MetricsConfig, {
+        "settle_after": Key("float", "start t_s of the settling window of the summary metrics (paper: 20 s)", "s"),
+    }),
     "controller.model": (RobotParams, ROBOT_KEYS),
     "initial": (
         InitialConfig,
@@ -242,11 +301,20 @@ class CaseConfig:
     robot: RobotParams
     deadzone: DeadZone
     planner: PlannerConfig
-    controller: NFTSMGains
+    controller: NFTSMGains | ComputedTorqueGains | SMCGains | PythonControllerSpec
     controller_model: RobotParams
+    actuator: ActuatorConfig
+    sensor: SensorConfig
+    disturbance: DisturbanceConfig
+    metrics: MetricsConfig
     initial: InitialConfig
     sim: SimConfig
     output: OutputConfig
+
+    @property
+    def controller_type(self) -> str:
+        """``[controller] type`` of the case."""
+        return next(t for t, (cls, _) in CONTROLLER_TYPES.items() if isinstance(self.controller, cls))
 
     @property
     def model_matches_plant(self) -> bool:
@@ -297,6 +365,10 @@ def _coerce(path: str, key: Key, value):
                 f"{path}: must be one of {', '.join(key.choices)}, got {show(value)}{_suggest(value, key.choices)}"
             )
         return value
+    if key.kind == "table":
+        if not isinstance(value, dict):
+            raise ConfigError(f"{path}: expected a table, got {show(value)}")
+        return dict(value)
     if key.kind == "float":
         if not is_num(value):
             raise ConfigError(f"{path}: expected a number, got {show(value)}")
@@ -363,8 +435,9 @@ def _sized(name: str, sections: dict[str, dict], overridden: dict[str, set]) -> 
         raise ConfigError(f"{_where(name, 'robot', 'lengths', overridden)}robot.lengths: expected l0 and at least one link length, got {len(lengths)} value(s)")
     out = {sec: dict(v) for sec, v in sections.items()}
     missing = []
-    for sec, (cls, keys) in SCHEMA.items():
+    for sec in SCHEMA:
         values = out.setdefault(sec, {})
+        cls, keys = section_schema(sec, values)
         defaults = {f.name: f.default for f in fields(cls)}
         for k, key in keys.items():
             if key.kind != "vector":
@@ -397,24 +470,44 @@ def _sized(name: str, sections: dict[str, dict], overridden: dict[str, set]) -> 
     return out
 
 
+def section_schema(sec: str, values: dict) -> tuple[type, dict[str, Key]]:
+    """The class and keys of section ``sec``; for ``controller``, those of its ``type``."""
+    if sec != "controller":
+        return SCHEMA[sec]
+    return CONTROLLER_TYPES[values.get("type", "nftsm")]
+
+
 def _where(name: str, sec: str, key: str, overridden: dict[str, set]) -> str:
     """``cases.NAME.`` when the case itself sets ``sec.key``, else nothing (a top-level value)."""
     return f"cases.{name}." if key in overridden.get(sec, ()) else ""
 
 
-def _build(name: str, sections: dict[str, dict], overridden: dict[str, set]) -> CaseConfig:
+def _build(name: str, sections: dict[str, dict], overridden: dict[str, set], base_dir: str = ".") -> CaseConfig:
     """Construct the domain objects of one case (they check every range).
 
     ``overridden[sec]`` holds the keys the case itself sets; an error about
     any other key comes from the top-level sections and is not prefixed with
     the case name.
     """
+    ctrl = sections.get("controller", {})
+    kind = ctrl.get("type", "nftsm")
+    own = CONTROLLER_TYPES[kind][1]
+    for k in ctrl:
+        if k != "type" and k not in own:
+            raise ConfigError(
+                f"{_where(name, 'controller', k, overridden)}controller.{k}: not a key of controller type "
+                f"{show(kind)} (its keys: {', '.join(own)})"
+            )
     sections = _sized(name, sections, overridden)
     built = {}
-    for sec, (cls, _) in SCHEMA.items():
-        values = sections.get(sec, {})
+    for sec in SCHEMA:
+        values = dict(sections.get(sec, {}))
+        cls, _ = section_schema(sec, values)
+        values.pop("type", None) if sec == "controller" else None
         if sec == "controller.model":  # the plant's value for every key the model leaves out
             values = {**sections.get("robot", {}), **values}
+        if cls is PythonControllerSpec:
+            values = {"spec": values.get("class", ""), "options": values.get("options", {}), "base_dir": base_dir}
         try:
             built[_attr(sec)] = cls(**values)
         except ValueError as exc:
@@ -431,7 +524,7 @@ def _check_case_name(name: str) -> None:
         raise ConfigError(f"cases.{show(name)}: case names may hold only ASCII letters, digits, '_' and '-'")
 
 
-def parse(data: dict, source: str = "<config>") -> RunConfig:
+def parse(data: dict, source: str = "<config>", base_dir: str = ".") -> RunConfig:
     """Validate a parsed TOML document.
 
     Parameters
@@ -440,6 +533,8 @@ def parse(data: dict, source: str = "<config>") -> RunConfig:
         ``tomllib`` output.
     source : str
         Name used in error messages.
+    base_dir : str
+        Folder that relative paths in the config (a controller's file) are taken from.
 
     Raises
     ------
@@ -469,9 +564,11 @@ def parse(data: dict, source: str = "<config>") -> RunConfig:
                 raise ConfigError(f"cases.{case_name}.{show(sec)[1:-1]}: unknown section{_suggest(sec, top)}")
         overridden = {}
         for sec, values in _sections(f"cases.{case_name}.", overrides).items():
+            if sec == "controller" and "type" in values:
+                merged[sec] = {}  # a case that names its law starts from that law's defaults
             merged.setdefault(sec, {}).update(values)
             overridden[sec] = set(values)
-        cases.append(_build(case_name, merged, overridden))
+        cases.append(_build(case_name, merged, overridden, base_dir))
     return RunConfig(source=source, cases=tuple(cases))
 
 
@@ -497,7 +594,7 @@ def load(path) -> RunConfig:
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{path}: invalid TOML: {exc}") from None
     try:
-        return replace(parse(data, str(path)), sha256=hashlib.sha256(raw).hexdigest())
+        return replace(parse(data, str(path), str(path.parent)), sha256=hashlib.sha256(raw).hexdigest())
     except ConfigError as exc:
         raise ConfigError(f"{path}: {exc}") from None
 
@@ -508,6 +605,13 @@ def case_tables(case: CaseConfig) -> dict[str, dict]:
     out = {}
     for sec, (_, keys) in SCHEMA.items():
         obj = getattr(case, _attr(sec))
+        if sec == "controller":
+            kind = case.controller_type
+            if kind == "python":
+                out[sec] = {"type": kind, "class": obj.resolved(), "options": dict(obj.options)}
+            else:
+                out[sec] = {"type": kind, **{k: getattr(obj, k) for k in CONTROLLER_TYPES[kind][1]}}
+            continue
         out[sec] = {k: getattr(obj, k) for k in keys}
     return out
 
@@ -540,20 +644,33 @@ def reference_markdown() -> str:
         "be set, and the error lists them.",
         "",
     ]
-    for sec, (cls, keys) in SCHEMA.items():
+    def table(cls, keys, rename=None):
         defaults = {f.name: f.default for f in fields(cls)}
+        out = ["| key | type | unit | default | meaning |", "|---|---|---|---|---|"]
+        for k, key in keys.items():
+            kind = f"{key.size} numbers" + (" or one" if key.size == "n" else "") if key.kind == "vector" else key.kind
+            default = defaults.get((rename or {}).get(k, k))
+            if not isinstance(default, (bool, int, float, str, tuple)):
+                default = None  # options (a table) and factories have no TOML default
+            shown = "l_i/2" if default is None and k == "com_offsets" else ("-" if default in (None, "") else toml_value(default))
+            if sec in SECTION_DOCS:
+                shown = f"robot.{k}"
+            out.append(f"| `{k}` | {kind} | {key.unit} | `{shown}` | {key.doc.replace('|', chr(92) + '|')} |")
+        return out + [""]
+
+    for sec, (cls, keys) in SCHEMA.items():
         lines += [f"## [{sec}]", ""]
         if sec in SECTION_DOCS:
             lines += [SECTION_DOCS[sec], ""]
-        lines += ["| key | type | unit | default | meaning |", "|---|---|---|---|---|"]
-        for k, key in keys.items():
-            kind = f"{key.size} numbers" + (" or one" if key.size == "n" else "") if key.kind == "vector" else key.kind
-            default = defaults[k]
-            shown = "l_i/2" if default is None else toml_value(default)
-            if sec in SECTION_DOCS:
-                shown = f"robot.{k}"
-            lines.append(f"| `{k}` | {kind} | {key.unit} | `{shown}` | {key.doc} |")
-        lines.append("")
+        if sec != "controller":
+            lines += table(cls, keys)
+            continue
+        lines += [f"`type` ({', '.join(f'`{t}`' for t in CONTROLLER_TYPES)}; default `nftsm`) selects the law; "
+                  "each type has its own keys, and a key of another type is an error. A case that sets "
+                  "`type` starts from that type's defaults (the top-level `[controller]` keys are not inherited).", ""]
+        for kind, (tcls, tkeys) in CONTROLLER_TYPES.items():
+            lines += [f"### type = \"{kind}\"", ""]
+            lines += table(tcls, tkeys, {"class": "spec"})
     return "\n".join(lines)
 
 

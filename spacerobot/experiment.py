@@ -6,8 +6,8 @@ from typing import Callable
 
 import numpy as np
 
-from .config import CaseConfig
-from .controller import NFTSMController
+from .config import CaseConfig, ConfigError
+from .controller import BaselineController, NFTSMController
 from .dynamics import Robot
 from .engine import simulate_compiled
 from .metrics import summarize
@@ -40,6 +40,27 @@ class CaseRun:
     summary: dict
 
 
+def make_controller(case: CaseConfig, model: Robot):
+    """The controller ``[controller] type`` names, on the robot model ``model``.
+
+    Raises
+    ------
+    ConfigError
+        A ``"python"`` controller that cannot be imported or constructed
+        (the message names ``controller.class`` or ``controller.options``).
+    """
+    g, k = case.controller, case.deadzone.k
+    kind = case.controller_type
+    if kind == "nftsm":
+        return NFTSMController(model, g, k)
+    if kind in ("computed_torque", "smc"):
+        return BaselineController(model, g, k)
+    try:
+        return g.build(model)
+    except ValueError as exc:
+        raise ConfigError(f"controller.{exc}") from None
+
+
 def build(case: CaseConfig):
     """The plant, dead zone, planner and controller of a case.
 
@@ -49,17 +70,18 @@ def build(case: CaseConfig):
         The plant.
     deadzone : DeadZone
     planner : RNSPlanner
-    controller : NFTSMController
-        Its model is ``[controller.model]`` (the plant itself when that matches).
+    controller : object
+        The law of ``[controller] type``; its model is ``[controller.model]``
+        (the plant itself when that matches).
     """
     robot = Robot(case.robot)
     planner = RNSPlanner(robot, np.array(case.planner.xi), case.planner.mode, case.planner.accel_limit_deg_s2)
     model = robot if case.model_matches_plant else Robot(case.controller_model)
-    controller = NFTSMController(model, case.controller, case.deadzone.k)
-    return robot, case.deadzone, planner, controller
+    return robot, case.deadzone, planner, make_controller(case, model)
 
 
-def run_case(case: CaseConfig, progress: Callable[[int], None] | None = None, warn: bool = True) -> CaseRun:
+def run_case(case: CaseConfig, progress: Callable[[int], None] | None = None, warn: bool = True,
+             controller=None) -> CaseRun:
     """Simulate one case with the engine its config names and summarize it.
 
     Parameters
@@ -70,14 +92,22 @@ def run_case(case: CaseConfig, progress: Callable[[int], None] | None = None, wa
     warn : bool
         Warn (``UserWarning``) when the plan breaks the eq. (15) limit; the
         result is in ``summary["plan_accel_within_limit"]`` either way.
+    controller : object, optional
+        A controller already built for this case (by :func:`build`); a
+        fresh one otherwise.
     """
-    robot, deadzone, planner, controller = build(case)
+    robot, deadzone, planner, built = build(case)
+    controller = built if controller is None else controller
     args = (robot, deadzone, planner, controller, case.initial.q, case.initial.qd, case.sim.h, case.sim.n_steps)
+    extra = dict(rate_limit=case.sim.rate_limit, progress=progress, actuator=case.actuator,
+                 disturbance=case.disturbance,
+                 noise=case.sensor.draw(case.sim.n_steps + 1) if case.sensor.active else None)
     if case.sim.engine == "compiled":
-        result = simulate_compiled(*args, rate_limit=case.sim.rate_limit, progress=progress)
+        result = simulate_compiled(*args, **extra)
     else:
-        result = simulate(*args, rate_limit=case.sim.rate_limit, progress=progress)
-    summary = summarize(robot, result)
+        result = simulate(*args, **extra)
+    summary = summarize(robot, result, case.metrics.settle_after, case.sim.T)
+    summary["controller_type"] = case.controller_type
     summary["model_matches_plant"] = case.model_matches_plant
     # vector-norm check of the plan, eq. (15); warns when exceeded
     accel = summary["plan_max_joint_accel_deg_s2"]
@@ -89,15 +119,29 @@ def describe(case: CaseConfig) -> str:
     """What a case is, in words, for figure titles (``[output] title`` when set)."""
     if case.output.title:
         return case.output.title
-    g = case.controller
-    law = f"NFTSM + ADC (ε = {g.epsilon:g})" if g.adc else "NFTSM, no dead-zone compensation"
-    if g.adc and g.boundary_layer > 0:
-        law += f", boundary layer φ = {g.boundary_layer:g}"
+    g, kind = case.controller, case.controller_type
+    if kind == "nftsm":
+        law = f"NFTSM + ADC (ε = {g.epsilon:g})" if g.adc else "NFTSM, no dead-zone compensation"
+        if g.adc and g.boundary_layer > 0:
+            law += f", boundary layer φ = {g.boundary_layer:g}"
+    elif kind == "python":
+        law = f"user controller {g.spec.split(':')[1]}"
+    else:
+        name = "computed torque" if kind == "computed_torque" else "linear SMC"
+        inverse = {"none": "no dead-zone inverse", "switching": "switching dead-zone inverse",
+                   "smooth": f"smooth dead-zone inverse (w = {g.width:g})"}[g.dz_inverse]
+        law = f"{name}, {inverse}" + (" (adapted)" if g.adapt and g.dz_inverse != "none" else "")
     parts = [law, f"{case.planner.mode} RNS planner"]
     if case.robot.n_links != 3:
         parts.append(f"{case.robot.n_links}-link arm")
     if not case.model_matches_plant:
         parts.append("controller model ≠ plant")
+    if case.actuator.limited:
+        parts.append("saturated")
+    if case.sensor.active:
+        parts.append(f"sensor noise (seed {case.sensor.seed})")
+    if case.disturbance.active:
+        parts.append("joint disturbance")
     return ", ".join(parts)
 
 

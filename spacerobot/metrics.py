@@ -8,7 +8,77 @@ from .dynamics import N_BASE, Robot
 from .sim import SimResult
 
 SETTLE_TIME = 20.0
-"""Start of the window of ``max_abs_joint_error_after_20s`` [s]."""
+"""Start of the window of the deprecated alias ``max_abs_joint_error_after_20s`` [s] (paper.md §8.6's reading)."""
+
+
+def _trapezoid(y: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """``integral y dt`` per column by the trapezoid rule (0 for fewer than two samples)."""
+    if t.size < 2:
+        return np.zeros(y.shape[1])
+    return (0.5 * (y[1:] + y[:-1]) * np.diff(t)[:, None]).sum(axis=0)
+
+
+def window_metrics(t: np.ndarray, e: np.ndarray, u: np.ndarray, tau: np.ndarray, settle_after: float) -> dict:
+    """Tracking, control-energy and chattering metrics over ``[t_s, T]`` (beyond.md §B4).
+
+    Parameters
+    ----------
+    t : ndarray, shape (m,), [s]
+        Sample times ``t_k``; ``T = t[-1]``.
+    e : ndarray, shape (m, n), [rad]
+        Joint error ``q_m - q_md``.
+    u, tau : ndarray, shape (m, n), [N m]
+        Commands and torques held over ``[t_k, t_k + h)``.
+    settle_after : float
+        ``t_s`` [s].
+
+    Returns
+    -------
+    dict
+        ``iae_rad_s``, ``ise_rad2_s``, ``rms_error_rad`` (trapezoid rule on
+        the samples in the window), ``max_abs_joint_error_after_settle``,
+        ``control_energy_u_N2m2s`` and ``control_energy_tau_N2m2s``
+        (``sum u_k^2 h`` over the held samples inside the window),
+        ``u_sign_changes_per_s`` (count of ``u_k u_{k-1} < 0``) and
+        ``u_total_variation_N_m_per_s`` (``sum |u_k - u_{k-1}|``), both per
+        second of window; per joint.  Empty (``{}``) when the run ends
+        before ``t_s``.
+
+    Notes
+    -----
+    Known answers: ``u = A sgn(sin 2 pi f t)`` gives ``2 f`` sign changes and
+    ``4 A f`` total variation per second; a constant gives 0 for both.
+    """
+    T = float(t[-1])
+    span = T - settle_after
+    if span <= 0:
+        return {}
+    inside = t >= settle_after - 1e-9 * max(1.0, abs(settle_after))
+    held = inside & (t < T)  # u_k acts on [t_k, t_k + h), inside [t_s, T] for k < last
+    te, ee = t[inside], e[inside]
+    iae, ise = _trapezoid(np.abs(ee), te), _trapezoid(ee**2, te)
+    h = np.diff(t)
+    dt_held = np.append(h, h[-1] if h.size else 0.0)[held]
+    uh, th = u[held], tau[held]
+    pairs = held[1:] & held[:-1]
+    du = (u[1:] - u[:-1])[pairs]
+    flips = ((u[1:] * u[:-1]) < 0)[pairs]
+    return {
+        "iae_rad_s": _floats(iae),
+        "ise_rad2_s": _floats(ise),
+        "rms_error_rad": _floats(np.sqrt(ise / span)),
+        "max_abs_joint_error_after_settle": _floats(np.abs(ee).max(axis=0)),
+        "control_energy_u_N2m2s": _floats((uh**2 * dt_held[:, None]).sum(axis=0)),
+        "control_energy_tau_N2m2s": _floats((th**2 * dt_held[:, None]).sum(axis=0)),
+        "u_sign_changes_per_s": _floats(flips.sum(axis=0) / span),
+        "u_total_variation_N_m_per_s": _floats(np.abs(du).sum(axis=0) / span),
+    }
+
+
+WINDOW_KEYS = ("iae_rad_s", "ise_rad2_s", "rms_error_rad", "max_abs_joint_error_after_settle",
+               "control_energy_u_N2m2s", "control_energy_tau_N2m2s", "u_sign_changes_per_s",
+               "u_total_variation_N_m_per_s")
+"""Keys of :func:`window_metrics`, in report order."""
 
 
 def planned_ee_speed(robot: Robot, res: SimResult) -> np.ndarray:
@@ -56,8 +126,18 @@ def strict_json(record: dict, notes: dict) -> dict:
     return {k: clean(v, k) for k, v in record.items()}
 
 
-def summarize(robot: Robot, res: SimResult) -> dict:
+def summarize(robot: Robot, res: SimResult, settle_after: float = SETTLE_TIME, T: float | None = None) -> dict:
     """The summary record of one case.
+
+    Parameters
+    ----------
+    robot : Robot
+        The plant.
+    res : SimResult
+    settle_after : float
+        Start of the settling window of the window metrics [s] (``[metrics] settle_after``).
+    T : float, optional
+        The configured run length [s], for the notes of a run that stopped early.
 
     Returns
     -------
@@ -68,9 +148,10 @@ def summarize(robot: Robot, res: SimResult) -> dict:
     """
     notes: dict[str, str] = {}
     rows = res.t.size
-    out = {"status": res.status, "steps": int(res.steps) if rows else 0, "sim_wall_s": float(res.wall_s)}
+    out = {"status": res.status, "steps": int(res.steps) if rows else 0, "sim_wall_s": float(res.wall_s),
+           "settle_after_s": float(settle_after)}
     if rows == 0:
-        for key in ("max_abs_joint_error", "max_abs_joint_error_after_20s", "base_attitude_max_deviation",
+        for key in ("max_abs_joint_error", "max_abs_joint_error_after_20s", *WINDOW_KEYS, "base_attitude_max_deviation",
                     "momentum_max_drift", "energy_balance_max_residual_J", "plan_final_joints",
                     "plan_max_joint_accel_deg_s2", "ee_speed_min_max_mm_s", "peak_abs_u", "peak_abs_tau",
                     "final_delta_hat", "final_time_s"):
@@ -98,6 +179,15 @@ def summarize(robot: Robot, res: SimResult) -> dict:
             notes["max_abs_joint_error_after_20s"] = (
                 f"the run ends at {res.t[-1]:.6g} s, before the window starting at {SETTLE_TIME:g} s"
             )
+        notes["max_abs_joint_error_after_20s"] = notes.get(
+            "max_abs_joint_error_after_20s",
+            "deprecated alias (window from 20 s, whatever metrics.settle_after is); "
+            "use max_abs_joint_error_after_settle")
+        window = window_metrics(res.t, e, res.u, res.tau, settle_after)
+        for key in WINDOW_KEYS:
+            out[key] = window.get(key)
+            if key not in window:
+                notes[key] = f"the run ends at {res.t[-1]:.6g} s, not after metrics.settle_after = {settle_after:g} s"
     if res.status != "ok":
         out["diverged_at_s"] = res.diverged_at
         out["diverged_values"] = res.diverged_values
