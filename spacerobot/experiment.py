@@ -14,16 +14,23 @@ from .metrics import summarize
 from .planner import RNSPlanner
 from .sim import SimResult, simulate
 
-def timeseries_columns(n_links: int) -> list[str]:
-    """Columns of ``timeseries_<case>.csv`` for a chain of ``n_links`` links."""
+def timeseries_columns(n_links: int, parts: bool = False) -> list[str]:
+    """Columns of ``timeseries_<case>.csv`` for a chain of ``n_links`` links.
+
+    With ``parts``, the law's ``u_eq1.., u_sw1.., s1.., sigma1..`` follow
+    (built-in laws only: u = k^-1 (u_eq + u_sw)).
+    """
     j = range(1, n_links + 1)
-    return (
+    cols = (
         ["t", "x0", "y0"] + [f"th{i}" for i in range(n_links + 1)]
         + ["dx0", "dy0"] + [f"dth{i}" for i in range(n_links + 1)]
         + [f"th{i}_d" for i in j] + [f"dth{i}_d" for i in j]
         + [f"u{i}" for i in j] + [f"tau{i}" for i in j] + [f"dhat{i}" for i in j]
         + ["px", "py", "L", "T"]
     )
+    if parts:
+        cols += [f"{name}{i}" for name in ("u_eq", "u_sw", "s", "sigma") for i in j]
+    return cols
 
 
 TIMESERIES_COLUMNS = timeseries_columns(3)
@@ -74,10 +81,14 @@ def build(case: CaseConfig):
         The law of ``[controller] type``; its model is ``[controller.model]``
         (the plant itself when that matches).
     """
+    robot, planner, model = _plant_and_plan(case)
+    return robot, case.deadzone, planner, make_controller(case, model)
+
+
+def _plant_and_plan(case: CaseConfig):
     robot = Robot(case.robot)
     planner = RNSPlanner(robot, np.array(case.planner.xi), case.planner.mode, case.planner.accel_limit_deg_s2)
-    model = robot if case.model_matches_plant else Robot(case.controller_model)
-    return robot, case.deadzone, planner, make_controller(case, model)
+    return robot, planner, robot if case.model_matches_plant else Robot(case.controller_model)
 
 
 def run_case(case: CaseConfig, progress: Callable[[int], None] | None = None, warn: bool = True,
@@ -96,9 +107,9 @@ def run_case(case: CaseConfig, progress: Callable[[int], None] | None = None, wa
         A controller already built for this case (by :func:`build`); a
         fresh one otherwise.
     """
-    robot, deadzone, planner, built = build(case)
-    controller = built if controller is None else controller
-    args = (robot, deadzone, planner, controller, case.initial.q, case.initial.qd, case.sim.h, case.sim.n_steps)
+    robot, planner, model = _plant_and_plan(case)
+    controller = make_controller(case, model) if controller is None else controller
+    args = (robot, case.deadzone, planner, controller, case.initial.q, case.initial.qd, case.sim.h, case.sim.n_steps)
     extra = dict(rate_limit=case.sim.rate_limit, progress=progress, actuator=case.actuator,
                  disturbance=case.disturbance,
                  noise=case.sensor.draw(case.sim.n_steps + 1) if case.sensor.active else None)
@@ -146,7 +157,13 @@ def describe(case: CaseConfig) -> str:
 
 
 def timeseries_table(res: SimResult) -> np.ndarray:
-    """Rows of ``timeseries_<case>.csv`` in :func:`timeseries_columns` order."""
-    return np.column_stack(
-        [res.t, res.q, res.qd, res.q_md, res.qd_md, res.u, res.tau, res.delta_hat, res.momentum, res.energy]
-    )
+    """Rows of ``timeseries_<case>.csv`` in :func:`timeseries_columns` order (parts when the law records them)."""
+    cols = [res.t, res.q, res.qd, res.q_md, res.qd_md, res.u, res.tau, res.delta_hat, res.momentum, res.energy]
+    if has_parts(res):
+        cols += [res.parts[:, i, :] for i in range(4)]
+    return np.column_stack(cols)
+
+
+def has_parts(res: SimResult) -> bool:
+    """The run recorded the law's u_eq, u_sw, s, sigma (a built-in law)."""
+    return res.parts is not None and res.parts.size > 0 and bool(np.isfinite(res.parts).all())

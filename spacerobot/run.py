@@ -112,24 +112,28 @@ def execute(config_path: Path, out: Path, quiet: bool = False) -> int:
     Interrupted
         From a KeyboardInterrupt; the temporary directory has been removed.
     """
+    from . import compare, plots
     from . import config as cfgmod
-    from . import plots
-    from .experiment import describe, run_case, timeseries_columns, timeseries_table
+    from .experiment import build, describe, has_parts, run_case, timeseries_columns, timeseries_table
 
     cfg = cfgmod.load(config_path)
-    check_output_dir(out, protect=(config_path,))
+    controllers = [build(case)[3] for case in cfg.cases]  # every case constructible before any runs
+    user_files = tuple(c.controller.file for c in cfg.cases if c.controller_type == "python" and c.controller.file)
+    check_output_dir(out, protect=(config_path, *user_files))
     prov = provenance(config_path, cfg.sha256)
+    prov["sensor_seeds"] = {case.name: case.sensor.seed for case in cfg.cases if case.sensor.active}
     od = OutputDir(out)
     status = EXIT_OK
     try:
         tmp = od.tmp
         summary = {"provenance": prov, "cases": {}}
-        for case in cfg.cases:
+        traces = []
+        for case, controller in zip(cfg.cases, controllers):
             update, close = _progress_bar(case.sim.n_steps, case.name, quiet)
             try:
                 with warnings.catch_warnings(record=True) as caught:
                     warnings.simplefilter("always")
-                    run = run_case(case, progress=update)
+                    run = run_case(case, progress=update, controller=controller)
             finally:
                 close()
             for w in caught:
@@ -140,7 +144,7 @@ def execute(config_path: Path, out: Path, quiet: bool = False) -> int:
                     tmp / f"timeseries_{case.name}.csv",
                     timeseries_table(run.result),
                     delimiter=",",
-                    header=",".join(timeseries_columns(run.robot.n_joints)),
+                    header=",".join(timeseries_columns(run.robot.n_joints, has_parts(run.result))),
                     comments="",
                     fmt="%.17g",
                 )
@@ -162,6 +166,12 @@ def execute(config_path: Path, out: Path, quiet: bool = False) -> int:
                     f"base attitude dev = {s['base_attitude_max_deviation']:.3g} rad",
                     file=sys.stderr,
                 )
+            traces.append(compare.Trace.of(run, describe(case)))  # what the comparison keeps of a case
+            del run
+        if len(traces) > 1:
+            first = cfg.cases[0].output
+            compare.write(traces, tmp, plots.Figures(first.format, first.dpi),
+                          figures=any(c.output.figures for c in cfg.cases))
         _write_json(tmp / "summary.json", summary)
         (tmp / "config.resolved.toml").write_text(cfgmod.dump_resolved(cfg, prov))
         od.commit(prov)

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from spacerobot.experiment import TIMESERIES_COLUMNS
+from spacerobot.experiment import timeseries_columns
 from spacerobot.run import main
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -52,9 +52,9 @@ def test_paper_case_outputs(tmp_path):
         assert required <= set(s), case
         assert s["status"] == "ok" and s["steps"] == 6600
         header = (out / f"timeseries_{case}.csv").read_text().splitlines()[0]
-        assert header.split(",") == TIMESERIES_COLUMNS
+        assert header.split(",") == timeseries_columns(3, parts=True)
         data = np.loadtxt(out / f"timeseries_{case}.csv", delimiter=",", skiprows=1)
-        assert data.shape == (6601, len(TIMESERIES_COLUMNS))
+        assert data.shape == (6601, len(timeseries_columns(3, parts=True)))
         for fig in ("joints", "base_attitude", "tracking_error", "control", "ee_path"):
             png = out / f"{fig}_{case}.png"
             assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

@@ -1,0 +1,163 @@
+"""Side-by-side comparison of the cases of one run: ``comparison.md``, ``comparison.csv`` and overlay figures.
+
+Written by ``python -m spacerobot.run`` whenever a config has two or more
+cases (``examples/compare.toml`` is the controller study of issue #9).  One
+row per case, every window metric of beyond.md §B4 (worst joint, and per
+joint in the CSV), with the figures:
+
+* ``compare_tracking_error``: max_i |e_i(t)| per case, log scale;
+* ``compare_control``: u of joint 1 per case (min/max envelope), and a zoom;
+* ``compare_base_attitude``: th0(t) - th0(0) per case.
+"""
+from __future__ import annotations
+
+import csv
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .metrics import WINDOW_KEYS
+
+SCALAR_KEYS = ("status", "base_attitude_max_deviation")
+VECTOR_KEYS = ("max_abs_joint_error", *WINDOW_KEYS, "peak_abs_u", "peak_abs_tau")
+"""Per-joint summary keys of the comparison, in column order."""
+
+
+@dataclass
+class Trace:
+    """What the comparison keeps of one finished case (the time series are let go).
+
+    Attributes
+    ----------
+    name, description : str
+    summary : dict
+    t : ndarray, shape (m,), [s]
+    err : ndarray, shape (m,), [rad]
+        ``max_i |e_i|``.
+    u1 : ndarray, shape (m,), [N m]
+        Joint 1's command.
+    th0_dev : ndarray, shape (m,), [rad]
+    """
+
+    name: str
+    description: str
+    summary: dict
+    t: np.ndarray
+    err: np.ndarray
+    u1: np.ndarray
+    th0_dev: np.ndarray
+
+    @classmethod
+    def of(cls, run, description: str) -> "Trace":
+        """From a :class:`~spacerobot.experiment.CaseRun`."""
+        r = run.result
+        e = np.abs(r.q[:, 3:] - r.q_md).max(axis=1) if r.t.size else np.zeros(0)
+        return cls(run.case.name, description, run.summary, r.t.copy(), e, r.u[:, 0].copy() if r.t.size else e,
+                   (r.q[:, 2] - r.q[0, 2]) if r.t.size else e)
+
+
+def _worst(v):
+    vals = [x for x in (v or []) if x is not None]
+    return max(vals) if vals else None
+
+
+def rows(traces: list[Trace]) -> tuple[list[str], list[list]]:
+    """Header and rows of ``comparison.csv``: per joint values as ``KEY_1..KEY_n``."""
+    n = max(len(t.summary.get("peak_abs_u") or []) for t in traces) or 1
+    header = ["case", "description", *SCALAR_KEYS, *[f"{k}_{i}" for k in VECTOR_KEYS for i in range(1, n + 1)]]
+    out = []
+    for t in traces:
+        s = t.summary
+        row = [t.name, t.description, *[s.get(k) for k in SCALAR_KEYS]]
+        for k in VECTOR_KEYS:
+            v = s.get(k) or [None] * n
+            row += list(v) + [None] * (n - len(v))
+        out.append(row)
+    return header, out
+
+
+def markdown(traces: list[Trace]) -> str:
+    """``comparison.md``: one row per case, worst joint of each metric."""
+    cols = [("max abs e after settle (rad)", "max_abs_joint_error_after_settle"), ("RMS e (rad)", "rms_error_rad"),
+            ("IAE (rad s)", "iae_rad_s"), ("∫u² (N²m²s)", "control_energy_u_N2m2s"),
+            ("u sign changes /s", "u_sign_changes_per_s"), ("u total variation (N·m/s)", "u_total_variation_N_m_per_s"),
+            ("peak abs u (N·m)", "peak_abs_u")]
+    settle = traces[0].summary.get("settle_after_s")
+    lines = [
+        "# Comparison",
+        "",
+        f"Window metrics over [t_s, T] with t_s = {settle:g} s (beyond.md §B4); each cell is the worst joint "
+        "(comparison.csv has every joint).",
+        "",
+        "| case | what | status | " + " | ".join(c for c, _ in cols) + " | base attitude dev (rad) |",
+        "|---|---|---|" + "---|" * len(cols) + "---|",
+    ]
+    for t in traces:
+        s = t.summary
+        cells = [_fmt(_worst(s.get(k))) for _, k in cols]
+        lines.append(f"| {t.name} | {t.description} | {s['status']} | " + " | ".join(cells)
+                     + f" | {_fmt(s.get('base_attitude_max_deviation'))} |")
+    return "\n".join(lines) + "\n"
+
+
+def _fmt(v) -> str:
+    return "n/a" if v is None else f"{v:.3g}"
+
+
+def write(traces: list[Trace], outdir: Path, figs, figures: bool = True) -> list[Path]:
+    """Write ``comparison.md``, ``comparison.csv`` and (with ``figures``) the overlays into ``outdir``."""
+    header, body = rows(traces)
+    with open(outdir / "comparison.csv", "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(header)
+        w.writerows([["" if v is None else (repr(v) if isinstance(v, float) else v) for v in r] for r in body])
+    (outdir / "comparison.md").write_text(markdown(traces))
+    paths = [outdir / "comparison.csv", outdir / "comparison.md"]
+    if figures:
+        paths += overlay_figures(traces, outdir, figs)
+    return paths
+
+
+def overlay_figures(traces: list[Trace], outdir: Path, figs) -> list[Path]:
+    """The three overlay figures (see the module docstring)."""
+    import matplotlib.pyplot as plt
+
+    from .plots import _trace
+
+    fig, ax = plt.subplots(figsize=(8, 4.2))
+    for i, t in enumerate(traces):
+        ax.semilogy(t.t, np.maximum(t.err, 1e-12), lw=1, color=f"C{i}", label=t.description)
+    ax.set_xlabel("t / s")
+    ax.set_ylabel("max_i |e_i| / rad")
+    ax.set_title("Tracking error per controller")
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(loc="best", fontsize=7)
+    paths = [figs.save(fig, outdir / "compare_tracking_error")]
+
+    fig, (ax, az) = plt.subplots(1, 2, figsize=(11, 4.2), gridspec_kw={"width_ratios": [2, 1]})
+    for i, t in enumerate(traces):
+        _trace(ax, t.t, t.u1, f"C{i}", t.description, steps=True, lw=0.8)
+        z = t.t <= 0.5
+        az.plot(t.t[z], t.u1[z], color=f"C{i}", lw=0.8, drawstyle="steps-post")
+    ax.set_xlabel("t / s")
+    ax.set_ylabel("u1 / N·m")
+    ax.set_title("Control input, joint 1 (held steps; bands are min/max envelopes)")
+    az.set_title("first 0.5 s")
+    az.set_xlabel("t / s")
+    for a in (ax, az):
+        a.grid(alpha=0.3)
+    ax.legend(loc="best", fontsize=7)
+    paths.append(figs.save(fig, outdir / "compare_control"))
+
+    fig, ax = plt.subplots(figsize=(8, 4))
+    for i, t in enumerate(traces):
+        ax.plot(t.t, t.th0_dev, lw=1, color=f"C{i}", label=t.description)
+    ax.set_xlabel("t / s")
+    ax.set_ylabel("θ0 − θ0(0) / rad")
+    ax.ticklabel_format(axis="y", style="sci", scilimits=(-2, 2))
+    ax.set_title("Base attitude deviation")
+    ax.grid(alpha=0.3)
+    ax.legend(loc="best", fontsize=7)
+    paths.append(figs.save(fig, outdir / "compare_base_attitude"))
+    return paths
