@@ -37,9 +37,14 @@ LAWS = {"nftsm": 0, "computed_torque": 1, "smc": 2, "user": 3}
 DZ_INVERSE_CODES = {"none": 0, "switching": 1, "smooth": 2}
 
 
+def _builtin(controller) -> bool:
+    """The controller is exactly a built-in law (a subclass may override it, so it runs as Python)."""
+    return type(controller) in (NFTSMController, BaselineController)
+
+
 def _law_fields(controller, n: int) -> dict:
     """The law's part of ``sr_case_t``; unused fields hold inert defaults."""
-    nftsm = controller.gains if isinstance(controller, NFTSMController) else NFTSMGains(
+    nftsm = controller.gains if type(controller) is NFTSMController else NFTSMGains(
         alpha=(2.0,) * n, beta=(5.0,) * n, mu1=(2.0,) * n, mu2=(2.0,) * n, delta_hat0=(0.0,) * n)
     fields = {
         "alpha": list(nftsm.alpha), "beta": list(nftsm.beta), "gamma1": nftsm.gamma1, "gamma2": nftsm.gamma2,
@@ -49,9 +54,9 @@ def _law_fields(controller, n: int) -> dict:
         "kp": [1.0] * n, "kd": [1.0] * n, "lam": [1.0] * n, "reach_gain": [0.0] * n, "phi": 1.0, "width": 1.0,
         "dz_inverse": 0, "adapt": False,
     }
-    if isinstance(controller, NFTSMController):
+    if type(controller) is NFTSMController:
         fields["law"] = LAWS["nftsm"]
-    elif isinstance(controller, BaselineController):
+    elif type(controller) is BaselineController:
         g = controller.gains
         ct = isinstance(g, ComputedTorqueGains)
         fields.update(
@@ -84,7 +89,7 @@ def case_struct(robot: Robot, deadzone: DeadZone, planner: RNSPlanner, controlle
         raise ValueError(f"the compiled engine is not built for {n} links (at most {_engine.MAX_LINKS})")
     if not h > 0:
         raise ValueError(f"h must be > 0, got {h}")
-    builtin = isinstance(controller, (NFTSMController, BaselineController))
+    builtin = _builtin(controller)
     dist = disturbance if disturbance is not None and disturbance.active else None
     return {
         "n_links": n,

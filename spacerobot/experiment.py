@@ -33,8 +33,6 @@ def timeseries_columns(n_links: int, parts: bool = False) -> list[str]:
     return cols
 
 
-TIMESERIES_COLUMNS = timeseries_columns(3)
-"""The paper robot's columns."""
 
 
 @dataclass

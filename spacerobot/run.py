@@ -117,7 +117,10 @@ def execute(config_path: Path, out: Path, quiet: bool = False) -> int:
     from .experiment import build, describe, has_parts, run_case, timeseries_columns, timeseries_table
 
     cfg = cfgmod.load(config_path)
-    controllers = [build(case)[3] for case in cfg.cases]  # every case constructible before any runs
+    try:
+        controllers = [build(case)[3] for case in cfg.cases]  # every case constructible before any runs
+    except cfgmod.ConfigError as exc:
+        raise cfgmod.ConfigError(f"{config_path}: {exc}") from None
     user_files = tuple(c.controller.file for c in cfg.cases if c.controller_type == "python" and c.controller.file)
     check_output_dir(out, protect=(config_path, *user_files))
     prov = provenance(config_path, cfg.sha256)

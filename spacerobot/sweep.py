@@ -603,18 +603,19 @@ def run_chunk(cases, keep=frozenset()) -> list[dict]:
     Returns
     -------
     list of dict
-        ``{"id", "summary"}`` per case, plus ``"timeseries"`` (ndarray, the
-        columns of :data:`~spacerobot.experiment.TIMESERIES_COLUMNS`) for kept ids.
+        ``{"id", "summary"}`` per case, plus ``"timeseries"`` (the table and
+        its CSV header, :func:`~spacerobot.experiment.timeseries_columns`) for kept ids.
     """
     from .batch import run_batch
-    from .experiment import timeseries_table
+    from .experiment import has_parts, timeseries_columns, timeseries_table
 
     keep_any = any(c.name in keep for c in cases)
     out = []
     for c, r in zip(cases, run_batch(cases, threads=1, keep_timeseries=keep_any)):
         rec = {"id": c.name, "summary": r.summary}
         if c.name in keep:
-            rec["timeseries"] = timeseries_table(r.result)
+            rec["timeseries"] = (timeseries_table(r.result),
+                                 ",".join(timeseries_columns(r.result.q_md.shape[1], has_parts(r.result))))
         out.append(rec)
     return out
 
@@ -973,15 +974,13 @@ def execute(sweep_path: Path, out: Path, scheduler: str | None = None, resume: b
             extend_marker(out, [TIMESERIES])
             (out / TIMESERIES).mkdir(exist_ok=True)
         bar = _progress(len(pending), quiet)
-        from .experiment import TIMESERIES_COLUMNS
-
         def on_chunk(records):
             lines = []
             for rec in records:
                 ts = rec.pop("timeseries", None)
                 if ts is not None:
                     buf = io.StringIO()
-                    np.savetxt(buf, ts, delimiter=",", header=",".join(TIMESERIES_COLUMNS), comments="", fmt="%.17g")
+                    np.savetxt(buf, ts[0], delimiter=",", header=ts[1], comments="", fmt="%.17g")
                     _atomic_write(out / TIMESERIES / f"{rec['id']}.csv", buf.getvalue(), out / CHUNKS)
                 lines.append(json.dumps(rec))  # key order kept: it is the column order
                 done[rec["id"]] = rec["summary"]
