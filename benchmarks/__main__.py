@@ -244,12 +244,14 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="python -m benchmarks", description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="fewer repeats (smoke test)")
     parser.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "results.json")
-    parser.add_argument("--only", choices=["sweep"], default=None, help="run one section (writes its own JSON)")
+    parser.add_argument("--only", choices=["sweep", "controllers"], default=None, help="run one section (writes its own JSON)")
     args = parser.parse_args(argv)
     rep = 3 if args.quick else 7
-    if args.only == "sweep":
-        r = {"sweep": bench_sweep(args.quick)}
-        out = args.out.with_name("results_sweep.json") if args.out.name == "results.json" else args.out
+    if args.only is not None:
+        from benchmarks.controllers import bench_controllers
+
+        r = {"sweep": bench_sweep(args.quick)} if args.only == "sweep" else {"controllers": bench_controllers(rep)}
+        out = args.out.with_name(f"results_{args.only}.json") if args.out.name == "results.json" else args.out
         out.write_text(json.dumps(r, indent=2) + "\n")
         print(f"wrote {out}")
         return 0
@@ -414,6 +416,10 @@ def main(argv=None) -> int:
 
     # ----------------------------------------------------------------- sweeps
     r["sweep"] = bench_sweep(args.quick)
+    log("controllers ...")
+    from benchmarks.controllers import bench_controllers
+
+    r["controllers"] = bench_controllers(rep)
 
     # ----------------------------------------------------------------- ratios
     eng_sps = r["closed_loop_steps_per_s"]["engine"]
@@ -432,6 +438,7 @@ def main(argv=None) -> int:
         ("batch parallel efficiency >= 80%", r["batch"]["parallel_efficiency"] * 100, 80.0, ">="),
         ("peak RSS paper case <= 150 MB", r["peak_rss_mb"]["paper_case_engine"], 150.0, "<="),
         *[(t["target"], t["measured"], t["goal"], t["op"]) for t in r["sweep"]["targets"]],
+        tuple(r["controllers"]["target"][k] for k in ("target", "measured", "goal", "op")),
         ("make derive (n = 1..6, 2 cores) <= 60 s", r["derive_s"], 60.0, "<="),
         ("generated D+h >= 4x Pinocchio crba+nle (from Python) at every n",
          min((v.get("ratio_pinocchio_crba_nle_vs_generated_Dh", float("nan")) for v in r["chains"]["rows"].values())), 4.0, ">="),

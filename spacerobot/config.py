@@ -39,10 +39,11 @@ ENGINES = ("python", "compiled")
 FIGURE_FORMATS = ("png", "pdf", "svg")
 CASE_NAME_MAX = 64
 """Longest case name [characters] (it becomes part of file names)."""
-BYTES_PER_ROW = 8 * (35 + 36 + 40)
-"""Peak memory per recorded step of one case [bytes]: the engine's recording
-buffers (35 doubles), the :class:`~spacerobot.sim.SimResult` copy (36) and the
-CSV table (40).  The CLI holds one case at a time."""
+BYTES_PER_ROW = 8 * (47 + 48 + 52 + 6)
+"""Peak memory per recorded step of a 3-link case [bytes]: the engine's recording
+buffers (47 doubles, with the law's parts), the :class:`~spacerobot.sim.SimResult`
+copy (48), the CSV table (52) and the sensor noise (6).  The CLI holds one case
+at a time."""
 
 
 class ConfigError(ValueError):
