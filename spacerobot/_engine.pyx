@@ -17,6 +17,16 @@ cdef extern from "engine.h" nogil:
         double dz_minus[SR_MAX_NJ]
         int planner_exact
         double xi[SR_MAX_NJ]
+        int capture
+        double target_c0[2]
+        double target_v[2]
+        double target_spin
+        double target_rg[2]
+        double capture_time
+        double capture_gain
+        double damping_threshold
+        double damping_max
+        double null_gain
         double alpha[SR_MAX_NJ]
         double beta[SR_MAX_NJ]
         double gamma1
@@ -44,6 +54,7 @@ cdef extern from "engine.h" nogil:
         double *delta_hat
         double *momentum
         double *joint_work
+        double *plan_info
     ctypedef struct sr_fault_t:
         int channel
         int index
@@ -51,6 +62,8 @@ cdef extern from "engine.h" nogil:
     long sr_run(const sr_case_t *c, const double *q0, const double *qd0, sr_record_t *rec,
                 sr_fault_t *fault)
     int sr_supported_links(int n_links)
+    int sr_capture_eval(const sr_case_t *c, const double *q0, double t, const double *z, double *zdot,
+                        double *qdd, double *info)
     int sr_plant_run(int n_links, const double *p, const double *x0, const double *tau, double h, long n_steps,
                      double *x_final)
     double sr_bench_mass_bias(int n_links, const double *q0, const double *qd, const double *p, long n)
@@ -73,7 +86,7 @@ cdef int _check_links(int n_links) except -1:
 
 cdef class Workspace:
     """Preallocated recording buffers for runs of up to ``n_steps`` steps of an ``n_links`` chain (Model/Data split)."""
-    cdef public object q, qd, q_md, qd_md, qdd_md, u, tau, delta_hat, momentum, joint_work
+    cdef public object q, qd, q_md, qd_md, qdd_md, u, tau, delta_hat, momentum, joint_work, plan_info
     cdef public long n_steps
     cdef public int n_links
 
@@ -85,6 +98,7 @@ cdef class Workspace:
         self.q_md, self.qd_md, self.qdd_md = np.empty((rows, nj)), np.empty((rows, nj)), np.empty((rows, nj))
         self.u, self.tau, self.delta_hat = np.empty((rows, nj)), np.empty((rows, nj)), np.empty((rows, nj))
         self.momentum, self.joint_work = np.empty((rows, 4)), np.empty(rows)
+        self.plan_info = np.empty((rows, 2))
 
 
 cdef void _fill(double *dst, values, int n) except *:
@@ -95,31 +109,10 @@ cdef void _fill(double *dst, values, int n) except *:
         dst[i] = values[i]
 
 
-def run(dict case, const double[::1] q0, const double[::1] qd0, Workspace ws):
-    """Run the closed loop described by ``case`` into ``ws``.
-
-    Returns
-    -------
-    rows : int
-        Number of recorded rows (all channels finite).
-    fault : tuple or None
-        ``(channel, index, value)`` of the first bad value, at ``t = rows h``;
-        ``channel`` indexes :data:`spacerobot.sim.CHANNELS`.  ``None`` if the
-        run completed.
-    """
-    cdef sr_case_t c
-    cdef sr_record_t rec
-    cdef sr_fault_t fault
-    cdef long rows
-    cdef double[:, ::1] q = ws.q, qd = ws.qd, q_md = ws.q_md, qd_md = ws.qd_md, qdd_md = ws.qdd_md
-    cdef double[:, ::1] u = ws.u, tau = ws.tau, dhat = ws.delta_hat, mom = ws.momentum
-    cdef double[::1] work = ws.joint_work
+cdef int _case(dict case, sr_case_t *c) except -1:
+    """Fill ``c`` from the dict of :func:`spacerobot.engine.case_struct`."""
     cdef int nj = case["n_links"]
     _check_links(nj)
-    if nj != ws.n_links:
-        raise ValueError(f"workspace is for {ws.n_links} links, case has {nj}")
-    if q0.shape[0] != 3 + nj or qd0.shape[0] != 3 + nj:
-        raise ValueError(f"q0 and qd0 must have length {3 + nj}")
     c.n_links = nj
     _fill(c.p, case["p"], 4 * nj + 3)
     _fill(c.p_model, case["p_model"], 4 * nj + 3)
@@ -144,17 +137,77 @@ def run(dict case, const double[::1] q0, const double[::1] qd0, Workspace ws):
     c.planner_exact = 1 if case["planner_exact"] else 0
     c.adc = 1 if case["adc"] else 0
     c.n_steps = case["n_steps"]
+    cap = case.get("capture")
+    c.capture = 0 if cap is None else 1
+    if cap is not None:
+        _fill(c.target_c0, cap["center"], 2)
+        _fill(c.target_v, cap["velocity"], 2)
+        _fill(c.target_rg, cap["grasp_offset"], 2)
+        c.target_spin, c.capture_time = cap["spin"], cap["capture_time"]
+        c.capture_gain, c.null_gain = cap["gain"], cap["null_gain"]
+        c.damping_threshold, c.damping_max = cap["damping_threshold"], cap["damping_max"]
+    return 0
+
+
+def run(dict case, const double[::1] q0, const double[::1] qd0, Workspace ws):
+    """Run the closed loop described by ``case`` into ``ws``.
+
+    Returns
+    -------
+    rows : int
+        Number of recorded rows (all channels finite).
+    fault : tuple or None
+        ``(channel, index, value)`` of the first bad value, at ``t = rows h``;
+        ``channel`` indexes :data:`spacerobot.sim.CHANNELS`.  ``None`` if the
+        run completed.
+    """
+    cdef sr_case_t c
+    cdef sr_record_t rec
+    cdef sr_fault_t fault
+    cdef long rows
+    cdef double[:, ::1] q = ws.q, qd = ws.qd, q_md = ws.q_md, qd_md = ws.qd_md, qdd_md = ws.qdd_md
+    cdef double[:, ::1] u = ws.u, tau = ws.tau, dhat = ws.delta_hat, mom = ws.momentum, info = ws.plan_info
+    cdef double[::1] work = ws.joint_work
+    _case(case, &c)
+    cdef int nj = c.n_links
+    if nj != ws.n_links:
+        raise ValueError(f"workspace is for {ws.n_links} links, case has {nj}")
+    if q0.shape[0] != 3 + nj or qd0.shape[0] != 3 + nj:
+        raise ValueError(f"q0 and qd0 must have length {3 + nj}")
     if c.n_steps > ws.n_steps:
         raise ValueError(f"workspace holds {ws.n_steps} steps, case needs {c.n_steps}")
     rec.q, rec.qd = &q[0, 0], &qd[0, 0]
     rec.q_md, rec.qd_md, rec.qdd_md = &q_md[0, 0], &qd_md[0, 0], &qdd_md[0, 0]
     rec.u, rec.tau, rec.delta_hat = &u[0, 0], &tau[0, 0], &dhat[0, 0]
-    rec.momentum, rec.joint_work = &mom[0, 0], &work[0]
+    rec.momentum, rec.joint_work, rec.plan_info = &mom[0, 0], &work[0], &info[0, 0]
     with nogil:
         rows = sr_run(&c, &q0[0], &qd0[0], &rec, &fault)
     if fault.channel < 0:
         return rows, None
     return rows, (fault.channel, fault.index, fault.value)
+
+
+def capture_eval(dict case, const double[::1] q0, double t, const double[::1] z):
+    """The compiled capture planner once (tests; see engine.h ``sr_capture_eval``).
+
+    Returns
+    -------
+    zdot : ndarray, shape (3 + n,)
+        Rate of the plan state ``[q_b; q_md]``.
+    qdd_md : ndarray, shape (n,)
+    info : ndarray, shape (2,)
+        ``[sigma_min, lambda]``.
+    """
+    cdef sr_case_t c
+    _case(case, &c)
+    if not c.capture:
+        raise ValueError("capture_eval: the case has no capture planner")
+    if q0.shape[0] != 3 + c.n_links or z.shape[0] != 3 + c.n_links:
+        raise ValueError(f"capture_eval: q0 and z must have length {3 + c.n_links}")
+    zdot, qdd, info = np.empty(3 + c.n_links), np.empty(c.n_links), np.empty(2)
+    cdef double[::1] zd_ = zdot, qdd_ = qdd, info_ = info
+    sr_capture_eval(&c, &q0[0], t, &z[0], &zd_[0], &qdd_[0], &info_[0])
+    return zdot, qdd, info
 
 
 def planned_ee_speed(int n_links, const double[::1] p, const double[:, ::1] q, const double[:, ::1] q_md,

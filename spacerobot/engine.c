@@ -76,6 +76,116 @@ static inline void chol_solve(const double *L, int n, double *b)
     }
 }
 
+/* In-place LU factorization with partial pivoting of an n x n row-major matrix
+ * (the KKT systems of the capture planner, n <= SR_MAX_NJ + 3).  Returns 0, or
+ * -1 if a pivot is exactly zero (then the solve yields non-finite values). */
+static int lu_factor(double *A, int n, int *piv)
+{
+    int bad = 0;
+    for (int j = 0; j < n; ++j) {
+        int p = j;
+        for (int i = j + 1; i < n; ++i)
+            if (fabs(A[i * n + j]) > fabs(A[p * n + j])) p = i;
+        piv[j] = p;
+        if (p != j)
+            for (int k = 0; k < n; ++k) { double t = A[j * n + k]; A[j * n + k] = A[p * n + k]; A[p * n + k] = t; }
+        if (A[j * n + j] == 0.0) { bad = -1; continue; }
+        for (int i = j + 1; i < n; ++i) {
+            double f = A[i * n + j] / A[j * n + j];
+            A[i * n + j] = f;
+            for (int k = j + 1; k < n; ++k) A[i * n + k] -= f * A[j * n + k];
+        }
+    }
+    return bad;
+}
+
+/* Solve A x = b in place from lu_factor's output. */
+static void lu_solve(const double *LU, int n, const int *piv, double *b)
+{
+    for (int j = 0; j < n; ++j)
+        if (piv[j] != j) { double t = b[j]; b[j] = b[piv[j]]; b[piv[j]] = t; }
+    for (int i = 0; i < n; ++i)
+        for (int k = 0; k < i; ++k) b[i] -= LU[i * n + k] * b[k];
+    for (int i = n - 1; i >= 0; --i) {
+        for (int k = i + 1; k < n; ++k) b[i] -= LU[i * n + k] * b[k];
+        b[i] /= LU[i * n + i];
+    }
+}
+
+/* Smallest eigenvalue and its unit eigenvector of a symmetric 3 x 3 matrix
+ * (cyclic Jacobi rotations, A' = P^T A P; Numerical Recipes' tan rule). */
+static void sym3_min_eig(const double M[3][3], double *lmin, double e[3])
+{
+    double a[3][3], V[3][3] = {{1.0, 0.0, 0.0}, {0.0, 1.0, 0.0}, {0.0, 0.0, 1.0}};
+    memcpy(a, M, sizeof a);
+    for (int sweep = 0; sweep < 50; ++sweep) {
+        double off = a[0][1] * a[0][1] + a[0][2] * a[0][2] + a[1][2] * a[1][2];
+        double diag = a[0][0] * a[0][0] + a[1][1] * a[1][1] + a[2][2] * a[2][2];
+        if (!(off > 1e-34 * diag)) break;
+        for (int p = 0; p < 2; ++p)
+            for (int q = p + 1; q < 3; ++q) {
+                if (a[p][q] == 0.0) continue;
+                double theta = (a[q][q] - a[p][p]) / (2.0 * a[p][q]);
+                double t = (theta >= 0.0 ? 1.0 : -1.0) / (fabs(theta) + sqrt(theta * theta + 1.0));
+                double cs = 1.0 / sqrt(t * t + 1.0), sn = t * cs;
+                for (int k = 0; k < 3; ++k) {
+                    double akp = a[k][p], akq = a[k][q];
+                    a[k][p] = cs * akp - sn * akq;
+                    a[k][q] = sn * akp + cs * akq;
+                }
+                for (int k = 0; k < 3; ++k) {
+                    double apk = a[p][k], aqk = a[q][k];
+                    a[p][k] = cs * apk - sn * aqk;
+                    a[q][k] = sn * apk + cs * aqk;
+                }
+                for (int k = 0; k < 3; ++k) {
+                    double vkp = V[k][p], vkq = V[k][q];
+                    V[k][p] = cs * vkp - sn * vkq;
+                    V[k][q] = sn * vkp + cs * vkq;
+                }
+            }
+    }
+    int i = 0;
+    if (a[1][1] < a[i][i]) i = 1;
+    if (a[2][2] < a[i][i]) i = 2;
+    *lmin = a[i][i];
+    for (int k = 0; k < 3; ++k) e[k] = V[k][i];
+}
+
+/* Closing path of the capture planner (beyond.md §B2 "Target", "Closing path"):
+ * p_g = c0 + v_t t + R(w t) r_g, p_d = p_g + (1 - s) d0, s = 10 tau^3 - 15 tau^4 + 6 tau^5,
+ * tau = min(t / T_c, 1); writes p_d, pd_d, pdd_d. */
+static void capture_path(const sr_case_t *c, const double d0[2], double t, double pd[2], double vd[2],
+                         double ad[2])
+{
+    const double a = c->target_spin * t, ca = cos(a), sa = sin(a), w = c->target_spin;
+    const double rx = ca * c->target_rg[0] - sa * c->target_rg[1], ry = sa * c->target_rg[0] + ca * c->target_rg[1];
+    double tau = t / c->capture_time, s, sd = 0.0, sdd = 0.0;
+    if (tau >= 1.0) {
+        tau = 1.0;
+    } else {
+        sd = 30.0 * tau * tau * (1.0 - tau) * (1.0 - tau) / c->capture_time;
+        sdd = 60.0 * tau * (1.0 - 3.0 * tau + 2.0 * tau * tau) / (c->capture_time * c->capture_time);
+    }
+    s = tau * tau * tau * (10.0 - 15.0 * tau + 6.0 * tau * tau);
+    pd[0] = c->target_c0[0] + c->target_v[0] * t + rx + (1.0 - s) * d0[0];
+    pd[1] = c->target_c0[1] + c->target_v[1] * t + ry + (1.0 - s) * d0[1];
+    vd[0] = c->target_v[0] - w * ry - sd * d0[0];
+    vd[1] = c->target_v[1] + w * rx - sd * d0[1];
+    ad[0] = -w * w * rx - sdd * d0[0];
+    ad[1] = -w * w * ry - sdd * d0[1];
+}
+
+/* lambda^2 = lambda_max^2 (1 - s/s0)^2 for s < s0, else 0, and d(lambda^2)/ds (beyond.md §B2). */
+static void capture_damping(const sr_case_t *c, double sigma, double *lam2, double *dlam2)
+{
+    *lam2 = *dlam2 = 0.0;
+    if (!(sigma < c->damping_threshold)) return;
+    const double r = 1.0 - sigma / c->damping_threshold, l2 = c->damping_max * c->damping_max;
+    *lam2 = l2 * r * r;
+    *dlam2 = -2.0 * l2 * r / c->damping_threshold;
+}
+
 /* Classical RK4 tableau, as spacerobot/integrate.py. */
 static const double RK4_C[4] = {0.0, 0.5, 0.5, 1.0};
 static const double RK4_W[4] = {1.0 / 6.0, 1.0 / 3.0, 1.0 / 3.0, 1.0 / 6.0};
@@ -198,6 +308,42 @@ long sr_run(const sr_case_t *c, const double *q0, const double *qd0, sr_record_t
     case 10: return sr_run_n10(c, q0, qd0, rec, fault);
 #endif
     default: fault->channel = SR_CH_NONE; return -1;
+    }
+}
+
+int sr_capture_eval(const sr_case_t *c, const double *q0, double t, const double *z, double *zdot, double *qdd,
+                    double *info)
+{
+    switch (c->n_links) {
+    case 1: return sr_capture_eval_n1(c, q0, t, z, zdot, qdd, info);
+#if SR_MAX_LINKS >= 2
+    case 2: return sr_capture_eval_n2(c, q0, t, z, zdot, qdd, info);
+#endif
+#if SR_MAX_LINKS >= 3
+    case 3: return sr_capture_eval_n3(c, q0, t, z, zdot, qdd, info);
+#endif
+#if SR_MAX_LINKS >= 4
+    case 4: return sr_capture_eval_n4(c, q0, t, z, zdot, qdd, info);
+#endif
+#if SR_MAX_LINKS >= 5
+    case 5: return sr_capture_eval_n5(c, q0, t, z, zdot, qdd, info);
+#endif
+#if SR_MAX_LINKS >= 6
+    case 6: return sr_capture_eval_n6(c, q0, t, z, zdot, qdd, info);
+#endif
+#if SR_MAX_LINKS >= 7
+    case 7: return sr_capture_eval_n7(c, q0, t, z, zdot, qdd, info);
+#endif
+#if SR_MAX_LINKS >= 8
+    case 8: return sr_capture_eval_n8(c, q0, t, z, zdot, qdd, info);
+#endif
+#if SR_MAX_LINKS >= 9
+    case 9: return sr_capture_eval_n9(c, q0, t, z, zdot, qdd, info);
+#endif
+#if SR_MAX_LINKS >= 10
+    case 10: return sr_capture_eval_n10(c, q0, t, z, zdot, qdd, info);
+#endif
+    default: return -1;
     }
 }
 

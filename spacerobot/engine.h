@@ -23,6 +23,15 @@ typedef struct {
     double dz_minus[SR_MAX_NJ];          /* d_i- < 0 [N m]                          */
     int planner_exact;               /* 0: g = row 3 of D_bm; 1: of D_b^-1 D_bm */
     double xi[SR_MAX_NJ];                /* constant null-space parameter [rad/s]   */
+    int capture;                     /* 1: capture planner (beyond.md §B2); its row from planner_exact */
+    double target_c0[2], target_v[2];    /* target centre at t = 0 [m], drift [m/s] */
+    double target_spin;                  /* [rad/s]                                 */
+    double target_rg[2];                 /* grasp offset in the target frame [m]    */
+    double capture_time;                 /* T_c [s]                                 */
+    double capture_gain;                 /* K [1/s]                                 */
+    double damping_threshold;            /* s0 (row-normalised sigma_min); 0: off   */
+    double damping_max;                  /* lambda_max [m]                          */
+    double null_gain;                    /* k_null [1/s], w = -k_null (q_m - q_m0)  */
     double alpha[SR_MAX_NJ], beta[SR_MAX_NJ];
     double gamma1, gamma2;
     double mu1[SR_MAX_NJ], mu2[SR_MAX_NJ];
@@ -43,6 +52,7 @@ typedef struct {
     double *u, *tau, *delta_hat;     /* n per row  */
     double *momentum;                /* 4 per row: p_x, p_y, L, T */
     double *joint_work;              /* 1 per row  */
+    double *plan_info;               /* 2 per row: capture planner's sigma_min, lambda (NaN for RNS) */
 } sr_record_t;
 
 /* Recorded channels, in the order the divergence check visits them. */
@@ -65,6 +75,12 @@ typedef struct {
  * value (rows 0..k-1 are all good; fault says what was bad at t = k h); -1 if
  * the chain length is not compiled in (see sr_supported_links). */
 long sr_run(const sr_case_t *c, const double *q0, const double *qd0, sr_record_t *rec, sr_fault_t *fault);
+
+/* The capture planner once (tests): the plan-state rate zdot (3 + n), qdd_md (n) and
+ * info = [sigma_min, lambda] at time t and plan state z, for a plan that started at q0.
+ * Returns -1 for an unsupported chain length. */
+int sr_capture_eval(const sr_case_t *c, const double *q0, double t, const double *z, double *zdot, double *qdd,
+                    double *info);
 
 /* 1 if the engine is compiled for chains of n_links links, else 0. */
 int sr_supported_links(int n_links);

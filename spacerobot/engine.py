@@ -18,6 +18,7 @@ from . import _engine
 from .controller import NFTSMController
 from .deadzone import DeadZone
 from .dynamics import Robot
+from .capture import CapturePlanner
 from .planner import RNSPlanner
 from .sim import DEFAULT_RATE_LIMIT, SimResult, result_from_records
 
@@ -26,9 +27,9 @@ Workspace = _engine.Workspace
 
 def case_struct(robot: Robot, deadzone: DeadZone, planner: RNSPlanner, controller: NFTSMController, h, n_steps, rate_limit) -> dict:
     """The fields of the C ``sr_case_t`` for one run."""
-    if not isinstance(planner, RNSPlanner) or not isinstance(controller, NFTSMController):
+    if not isinstance(planner, (RNSPlanner, CapturePlanner)) or not isinstance(controller, NFTSMController):
         raise ValueError(
-            "the compiled engine runs only the built-in RNSPlanner and NFTSMController; "
+            "the compiled engine runs only the built-in RNSPlanner, CapturePlanner and NFTSMController; "
             "use spacerobot.sim.simulate (engine = 'python') for custom ones"
         )
     if not _engine.supported(robot.n_joints):
@@ -36,6 +37,7 @@ def case_struct(robot: Robot, deadzone: DeadZone, planner: RNSPlanner, controlle
     if not h > 0:
         raise ValueError(f"h must be > 0, got {h}")
     g = controller.gains
+    capture = isinstance(planner, CapturePlanner)
     return {
         "n_links": robot.n_joints,
         "p": robot.p.tolist(),
@@ -43,8 +45,9 @@ def case_struct(robot: Robot, deadzone: DeadZone, planner: RNSPlanner, controlle
         "dz_k": list(deadzone.k),
         "dz_plus": list(deadzone.d_plus),
         "dz_minus": list(deadzone.d_minus),
-        "planner_exact": planner.mode == "exact",
-        "xi": planner.xi.tolist(),
+        "planner_exact": (planner.attitude_row if capture else planner.mode) == "exact",
+        "xi": [0.0] * robot.n_joints if capture else planner.xi.tolist(),
+        "capture": capture_struct(planner) if capture else None,
         "alpha": list(g.alpha),
         "beta": list(g.beta),
         "gamma1": g.gamma1,
@@ -61,6 +64,22 @@ def case_struct(robot: Robot, deadzone: DeadZone, planner: RNSPlanner, controlle
         "h": float(h),
         "rate_limit": float(rate_limit),
         "n_steps": int(n_steps),
+    }
+
+
+def capture_struct(planner: CapturePlanner) -> dict:
+    """The capture fields of ``sr_case_t`` (target, gain, damping rule, secondary objective)."""
+    t = planner.target
+    return {
+        "center": [float(v) for v in t.center],
+        "velocity": [float(v) for v in t.velocity],
+        "spin": float(t.spin),
+        "grasp_offset": [float(v) for v in t.grasp_offset],
+        "capture_time": float(t.capture_time),
+        "gain": float(planner.gain),
+        "damping_threshold": float(planner.damping_threshold),
+        "damping_max": float(planner.damping_max),
+        "null_gain": float(planner.null_gain),
     }
 
 
@@ -98,4 +117,5 @@ def simulate_compiled(
         h, rows, fault, rate_limit, wall,
         q=ws.q, qd=ws.qd, q_md=ws.q_md, qd_md=ws.qd_md, qdd_md=ws.qdd_md, u=ws.u, tau=ws.tau,
         delta_hat=ws.delta_hat, momentum=ws.momentum[:, :3], energy=ws.momentum[:, 3], joint_work=ws.joint_work,
+        plan_info=ws.plan_info if isinstance(planner, CapturePlanner) else None,
     )

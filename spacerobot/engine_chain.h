@@ -26,6 +26,9 @@
 #define sr_bench_mass_bias_n SR_CAT(sr_bench_mass_bias_n, SR_CHAIN_N)
 #define sr_run_n SR_CAT(sr_run_n, SR_CHAIN_N)
 #define sr_planned_ee_speed_n SR_CAT(sr_planned_ee_speed_n, SR_CHAIN_N)
+#define capture_eval SR_CAT(capture_eval, SR_CHAIN_N)
+#define capture_start SR_CAT(capture_start, SR_CHAIN_N)
+#define sr_capture_eval_n SR_CAT(sr_capture_eval_n, SR_CHAIN_N)
 
 /* sc slots of angles k = first..NA-1 from libm, th[k - first] being angle k. */
 static inline void angles_cos_sin(const double *th, int first, double sc[NSC])
@@ -144,6 +147,219 @@ static void planner_reference(const sr_case_t *c, const double q_md[NJ], const d
     }
     for (int i = 0; i < NJ; ++i)
         qdd_md[i] = -(gdot[i] * g_xi + g[i] * gd_xi) / n + 2.0 * g_gd * g[i] * g_xi / (n * n);
+}
+
+
+/* ---------------------------------------------------------- capture planner
+ * beyond.md §B2; the same algorithm as spacerobot/capture.py (see its module
+ * docstring for the derivation).  Plan state z = [x0, y0, th0, q_m]. */
+
+/* d0 = r_E(q0) - p_g(0), the initial offset of the closing path. */
+static void capture_start(const sr_case_t *c, const double q0[NQ], double d0[2])
+{
+    double r[2], J[2 * NQ];
+    KERNEL(end_effector)(q0, c->p, r, J);
+    d0[0] = r[0] - c->target_c0[0] - c->target_rg[0];
+    d0[1] = r[1] - c->target_c0[1] - c->target_rg[1];
+}
+
+/* zdot = [-G qd_m; qd_m] with qd_m from the resolved-rate law, and, if qdd != NULL,
+ * qdd_md = d/dt qd_m along the plan; info = [sigma_min, lambda]. */
+static void capture_eval(const sr_case_t *c, const double d0[2], const double qm0[NJ], double t,
+                         const double z[NQ], double zdot[NQ], double qdd[NJ], double info[2])
+{
+    double r[2], J[2 * NQ], Dr[NB * NQ], Lb[NB * NB], G0[NB][NJ], G[NB][NJ];
+    KERNEL(end_effector)(z, c->p, r, J);
+    KERNEL(base_rows)(z, c->p, Dr); /* rows 1-3 of D at th0 = 0 */
+    base_block_factor(Dr, Lb);
+    const double c0 = cos(z[2]), s0 = sin(z[2]);
+    for (int col = 0; col < NJ; ++col) { /* G0 = D_b^-1 D_bm; rows 1-2 of G rotate with th0 */
+        double b[NB] = {Dr[NB + col], Dr[NQ + NB + col], Dr[2 * NQ + NB + col]};
+        chol_solve(Lb, NB, b);
+        for (int i = 0; i < NB; ++i) G0[i][col] = b[i];
+        G[0][col] = c0 * b[0] - s0 * b[1];
+        G[1][col] = s0 * b[0] + c0 * b[1];
+        G[2][col] = b[2];
+    }
+    double g[NJ], gn = 0.0, gh[NJ], Js[2][NJ], A[3][NJ], An[3][NJ], anorm[3];
+    for (int j = 0; j < NJ; ++j) g[j] = c->planner_exact ? G[2][j] : Dr[2 * NQ + NB + j];
+    for (int j = 0; j < NJ; ++j) gn += g[j] * g[j];
+    gn = sqrt(gn);
+    for (int j = 0; j < NJ; ++j) gh[j] = g[j] / gn;
+    for (int a = 0; a < 2; ++a) /* J* = J_m - J_b G */
+        for (int j = 0; j < NJ; ++j) {
+            double v = J[a * NQ + NB + j];
+            for (int k = 0; k < NB; ++k) v -= J[a * NQ + k] * G[k][j];
+            Js[a][j] = v;
+        }
+    for (int j = 0; j < NJ; ++j) { A[0][j] = gh[j]; A[1][j] = Js[0][j]; A[2][j] = Js[1][j]; }
+    for (int i = 0; i < 3; ++i) { /* row-normalised A (beyond.md §B2 "Scaling") */
+        double nn = 0.0;
+        for (int j = 0; j < NJ; ++j) nn += A[i][j] * A[i][j];
+        anorm[i] = sqrt(nn);
+        for (int j = 0; j < NJ; ++j) An[i][j] = A[i][j] / anorm[i];
+    }
+    double M[3][3], mu_min, e[3];
+    for (int i = 0; i < 3; ++i)
+        for (int k = 0; k < 3; ++k) {
+            double v = 0.0;
+            for (int j = 0; j < NJ; ++j) v += An[i][j] * An[k][j];
+            M[i][k] = v;
+        }
+    sym3_min_eig(M, &mu_min, e);
+    const double sigma = sqrt(mu_min > 0.0 ? mu_min : 0.0);
+    double lam2, dlam2;
+    capture_damping(c, sigma, &lam2, &dlam2);
+    double pd[2], vd[2], ad[2], v[2], w[NJ];
+    capture_path(c, d0, t, pd, vd, ad);
+    v[0] = vd[0] + c->capture_gain * (pd[0] - r[0]); /* v = pd_d + K (p_d - p) */
+    v[1] = vd[1] + c->capture_gain * (pd[1] - r[1]);
+    for (int j = 0; j < NJ; ++j) w[j] = -c->null_gain * (z[NB + j] - qm0[j]);
+    /* KKT: undamped [I A^T; A 0] [qd; mu] = [w; 0; v], damped
+     * [J*^T J* + lam^2 I, gh^T; gh, 0] [qd; mu] = [J*^T v + lam^2 w; 0] */
+    const int damped = lam2 > 0.0, m = damped ? NJ + 1 : NJ + 3;
+    double K[(NJ + 3) * (NJ + 3)], x[NJ + 3];
+    int piv[NJ + 3];
+    for (int i = 0; i < m * m; ++i) K[i] = 0.0;
+    if (!damped) {
+        for (int i = 0; i < NJ; ++i) {
+            K[i * m + i] = 1.0;
+            for (int k = 0; k < 3; ++k) K[i * m + NJ + k] = K[(NJ + k) * m + i] = A[k][i];
+            x[i] = w[i];
+        }
+        x[NJ] = 0.0; x[NJ + 1] = v[0]; x[NJ + 2] = v[1];
+    } else {
+        for (int i = 0; i < NJ; ++i) {
+            for (int k = 0; k < NJ; ++k) K[i * m + k] = Js[0][i] * Js[0][k] + Js[1][i] * Js[1][k];
+            K[i * m + i] += lam2;
+            K[i * m + NJ] = K[NJ * m + i] = gh[i];
+            x[i] = Js[0][i] * v[0] + Js[1][i] * v[1] + lam2 * w[i];
+        }
+        x[NJ] = 0.0;
+    }
+    lu_factor(K, m, piv);
+    lu_solve(K, m, piv, x);
+    const double *qd = x, *mu = x + NJ;
+    for (int i = 0; i < NB; ++i) { /* qd_b = -G qd_m */
+        double s = 0.0;
+        for (int j = 0; j < NJ; ++j) s += G[i][j] * qd[j];
+        zdot[i] = -s;
+    }
+    for (int j = 0; j < NJ; ++j) zdot[NB + j] = qd[j];
+    info[0] = sigma;
+    info[1] = sqrt(lam2);
+    if (!qdd) return;
+
+    /* d/dt along the plan.  dG/dth0 = [S G_12; 0]; dG/dth_j = R(th0) D_b^-1 (dD_bm,j - dD_b,j G0). */
+    double dDr[NJ * NB * NQ], Gd[NB][NJ], gd[NJ], ghd[NJ], Jd[2][NQ], Jsd[2][NJ], Ad[3][NJ];
+    KERNEL(base_rows_partials)(z, c->p, dDr);
+    const double th0d = zdot[2];
+    for (int col = 0; col < NJ; ++col) {
+        Gd[0][col] = -G[1][col] * th0d;
+        Gd[1][col] = G[0][col] * th0d;
+        Gd[2][col] = 0.0;
+    }
+    for (int j = 0; j < NJ; ++j) gd[j] = 0.0;
+    for (int jj = 0; jj < NJ; ++jj) {
+        const double *dDj = dDr + jj * NB * NQ;
+        for (int col = 0; col < NJ; ++col) {
+            double b[NB];
+            for (int i = 0; i < NB; ++i) {
+                b[i] = dDj[i * NQ + NB + col];
+                for (int k = 0; k < NB; ++k) b[i] -= dDj[i * NQ + k] * G0[k][col];
+            }
+            chol_solve(Lb, NB, b);
+            Gd[0][col] += (c0 * b[0] - s0 * b[1]) * qd[jj];
+            Gd[1][col] += (s0 * b[0] + c0 * b[1]) * qd[jj];
+            Gd[2][col] += b[2] * qd[jj];
+            if (!c->planner_exact) gd[col] += dDj[2 * NQ + NB + col] * qd[jj]; /* paper row: th0-invariant */
+        }
+    }
+    if (c->planner_exact)
+        for (int j = 0; j < NJ; ++j) gd[j] = Gd[2][j];
+    double gh_gd = 0.0;
+    for (int j = 0; j < NJ; ++j) gh_gd += gh[j] * gd[j];
+    for (int j = 0; j < NJ; ++j) ghd[j] = (gd[j] - gh_gd * gh[j]) / gn;
+    /* dJ/dt: column of angle k, c_k = S (r_E - O_k), dc_k/dt = -sum_{i>=k} l_i phid_i e_i */
+    {
+        double phi = 0.0, phid = 0.0, tx[NA], ty[NA];
+        for (int i = 0; i < NA; ++i) {
+            phi += z[2 + i];
+            phid += zdot[2 + i];
+            tx[i] = -c->p[i] * phid * cos(phi);
+            ty[i] = -c->p[i] * phid * sin(phi);
+        }
+        double sx = 0.0, sy = 0.0;
+        for (int i = NA - 1; i >= 0; --i) {
+            sx += tx[i];
+            sy += ty[i];
+            Jd[0][2 + i] = sx;
+            Jd[1][2 + i] = sy;
+        }
+        Jd[0][0] = Jd[0][1] = Jd[1][0] = Jd[1][1] = 0.0;
+    }
+    for (int a = 0; a < 2; ++a) /* J*' = J_m' - J_b' G - J_b G' */
+        for (int j = 0; j < NJ; ++j) {
+            double s = Jd[a][NB + j];
+            for (int k = 0; k < NB; ++k) s -= Jd[a][k] * G[k][j] + J[a * NQ + k] * Gd[k][j];
+            Jsd[a][j] = s;
+        }
+    for (int j = 0; j < NJ; ++j) { Ad[0][j] = ghd[j]; Ad[1][j] = Jsd[0][j]; Ad[2][j] = Jsd[1][j]; }
+    double pdot[2] = {0.0, 0.0}, vdot[2], wd[NJ], y[NJ + 3];
+    for (int j = 0; j < NJ; ++j) { pdot[0] += Js[0][j] * qd[j]; pdot[1] += Js[1][j] * qd[j]; }
+    vdot[0] = ad[0] + c->capture_gain * (vd[0] - pdot[0]);
+    vdot[1] = ad[1] + c->capture_gain * (vd[1] - pdot[1]);
+    for (int j = 0; j < NJ; ++j) wd[j] = -c->null_gain * qd[j];
+    if (!damped) { /* [I A^T; A 0] [qdd; mud] = [wd - Ad^T mu; [0; vd] - Ad qd] */
+        for (int i = 0; i < NJ; ++i) {
+            y[i] = wd[i];
+            for (int k = 0; k < 3; ++k) y[i] -= Ad[k][i] * mu[k];
+        }
+        for (int k = 0; k < 3; ++k) {
+            double s = k == 0 ? 0.0 : vdot[k - 1];
+            for (int j = 0; j < NJ; ++j) s -= Ad[k][j] * qd[j];
+            y[NJ + k] = s;
+        }
+    } else {
+        /* ds/dt = e^T (And An^T + An And^T) e / (2 s), And rows (ad - (an.ad) an) / |a| */
+        double And[3][NJ], ea[NJ] = {0.0}, ead[NJ] = {0.0};
+        for (int i = 0; i < 3; ++i) {
+            double pr = 0.0;
+            for (int j = 0; j < NJ; ++j) pr += An[i][j] * Ad[i][j];
+            for (int j = 0; j < NJ; ++j) And[i][j] = (Ad[i][j] - pr * An[i][j]) / anorm[i];
+        }
+        for (int j = 0; j < NJ; ++j)
+            for (int i = 0; i < 3; ++i) { ea[j] += e[i] * An[i][j]; ead[j] += e[i] * And[i][j]; }
+        double sd = 0.0;
+        for (int j = 0; j < NJ; ++j) sd += ead[j] * ea[j];
+        sd = 2.0 * sd / (2.0 * sigma);
+        const double lam2d = dlam2 * sd;
+        /* top = J*'^T v + J*^T v' + lam2' w + lam2 w' - H' qd - gh'^T mu,  H' = J*'^T J* + J*^T J*' + lam2' I */
+        double Jsq[2], Jsdq[2];
+        for (int a = 0; a < 2; ++a) {
+            Jsq[a] = Jsdq[a] = 0.0;
+            for (int j = 0; j < NJ; ++j) { Jsq[a] += Js[a][j] * qd[j]; Jsdq[a] += Jsd[a][j] * qd[j]; }
+        }
+        double ghdq = 0.0;
+        for (int i = 0; i < NJ; ++i) {
+            y[i] = Jsd[0][i] * v[0] + Jsd[1][i] * v[1] + Js[0][i] * vdot[0] + Js[1][i] * vdot[1] + lam2d * w[i] +
+                   lam2 * wd[i] - (Jsd[0][i] * Jsq[0] + Jsd[1][i] * Jsq[1] + Js[0][i] * Jsdq[0] + Js[1][i] * Jsdq[1]) -
+                   lam2d * qd[i] - ghd[i] * mu[0];
+            ghdq += ghd[i] * qd[i];
+        }
+        y[NJ] = -ghdq;
+    }
+    lu_solve(K, m, piv, y);
+    for (int j = 0; j < NJ; ++j) qdd[j] = y[j];
+}
+
+int sr_capture_eval_n(const sr_case_t *c, const double q0[NQ], double t, const double z[NQ], double zdot[NQ],
+                      double qdd[NJ], double info[2])
+{
+    double d0[2];
+    capture_start(c, q0, d0);
+    capture_eval(c, d0, q0 + NB, t, z, zdot, qdd, info);
+    return 0;
 }
 
 /* --------------------------------------------------------------- controller */
@@ -303,10 +519,14 @@ double sr_bench_mass_bias_n(const double q0[NQ], const double qd[NQ], const doub
 long sr_run_n(const sr_case_t *c, const double q0[NQ], const double qd0[NQ], sr_record_t *rec, sr_fault_t *fault)
 {
     const double h = c->h;
-    double x[2 * NQ], z_p[NJ], z_c[NJ], z_c_next[NJ];
+    double x[2 * NQ], z_c[NJ], z_c_next[NJ];
+    /* planner state: RNS q_md (z_p), capture the plan's configuration [q_b; q_md] (zq; z_p = zq + NB) */
+    double zq[NQ], d0[2] = {0.0, 0.0}, zqdot[NQ], info[2] = {NAN, NAN};
+    double *z_p = zq + NB;
     memcpy(x, q0, sizeof(double) * NQ);
     memcpy(x + NQ, qd0, sizeof(double) * NQ);
-    memcpy(z_p, q0 + NB, sizeof(double) * NJ); /* q_md(0) = q_m(0) */
+    memcpy(zq, q0, sizeof(double) * NQ); /* q_md(0) = q_m(0); the capture plan also starts at q_b(0) */
+    if (c->capture) capture_start(c, q0, d0);
     memcpy(z_c, c->delta_hat0, sizeof(double) * NJ);
     fault->channel = SR_CH_NONE;
     for (long k = 0; k <= c->n_steps; ++k) {
@@ -324,7 +544,14 @@ long sr_run_n(const sr_case_t *c, const double q0[NQ], const double qd0[NQ], sr_
         momentum_energy(D, x, mom);
         memcpy(qmd, z_p, sizeof(double) * NJ);
         angles_cos_sin(z_p, 1, sc_p); /* planner: th0 = 0, th1..th3 = q_md */
-        planner_reference(c, z_p, sc_p, qdmd, qddmd);
+        if (c->capture) {
+            capture_eval(c, d0, q0 + NB, k * h, zq, zqdot, qddmd, info);
+            memcpy(qdmd, zqdot + NB, sizeof(double) * NJ);
+        } else {
+            planner_reference(c, z_p, sc_p, qdmd, qddmd);
+        }
+        rec->plan_info[2 * k] = info[0];
+        rec->plan_info[2 * k + 1] = info[1];
         if (c->model_differs) { /* model error: the law sees D, h of its own model at the measured state */
             double Dm[NQ * NQ], hm[NQ];
             KERNEL(mass_bias_sc)(sc, x, x + NQ, c->p_model, Dm, hm);
@@ -351,6 +578,20 @@ long sr_run_n(const sr_case_t *c, const double q0[NQ], const double qd0[NQ], sr_
         for (int i = 0; i < NJ; ++i) w += tau[i] * (xn[NB + i] - x[NB + i]);
         rec->joint_work[k + 1] = w;
 
+        if (c->capture) { /* plan state [q_b; q_md]' = [-G qd_m; qd_m], RK4 */
+            double kc[4][NQ], zs[NQ], inf[2];
+            memcpy(kc[0], zqdot, sizeof kc[0]);
+            for (int st = 1; st < 4; ++st) {
+                for (int i = 0; i < NQ; ++i) zs[i] = zq[i] + h * RK4_C[st] * kc[st - 1][i];
+                capture_eval(c, d0, q0 + NB, k * h + RK4_C[st] * h, zs, kc[st], NULL, inf);
+            }
+            for (int i = 0; i < NQ; ++i)
+                zq[i] = zq[i] + h * RK4_W[0] * kc[0][i] + h * RK4_W[1] * kc[1][i] + h * RK4_W[2] * kc[2][i] +
+                        h * RK4_W[3] * kc[3][i];
+            memcpy(x, xn, sizeof x);
+            memcpy(z_c, z_c_next, sizeof z_c);
+            continue;
+        }
         /* planner state: q_md' = B(q_md) xi, RK4 */
         double kp[4][NJ], zs[NJ], dz[NJ], sc_s[NSC];
         memcpy(kp[0], qdmd, sizeof kp[0]); /* stage 1 = B(q_md,k) xi, already in the reference */
@@ -410,6 +651,9 @@ void sr_planned_ee_speed_n(const double p[NP], long n, const double *q_b, long q
 #undef sr_bench_mass_bias_n
 #undef sr_run_n
 #undef sr_planned_ee_speed_n
+#undef capture_eval
+#undef capture_start
+#undef sr_capture_eval_n
 #undef NJ
 #undef NQ
 #undef NA

@@ -19,6 +19,7 @@ from typing import Callable
 
 import numpy as np
 
+from .capture import CapturePlanner
 from .deadzone import DeadZone
 from .dynamics import N_BASE, Robot, accelerations
 from .integrate import rk4_step
@@ -53,6 +54,10 @@ class SimResult:
     diverged_at : float or None
     diverged_values : dict
     wall_s : float
+    sigma_min, damping : ndarray, shape (n,), or None
+        The capture planner's smallest row-normalised singular value of
+        ``[g; J*]`` and its damping ``lambda`` [m] per step (beyond.md §B2);
+        ``None`` for other planners.
     """
 
     t: np.ndarray
@@ -71,6 +76,8 @@ class SimResult:
     diverged_at: float | None = None
     diverged_values: dict = field(default_factory=dict)
     wall_s: float = 0.0
+    sigma_min: np.ndarray | None = None
+    damping: np.ndarray | None = None
 
     @property
     def steps(self) -> int:
@@ -144,7 +151,8 @@ def first_fault(values: dict, rate_limit: float):
     return None
 
 
-def result_from_records(h: float, rows: int, fault, rate_limit: float, wall_s: float, **channels) -> SimResult:
+def result_from_records(h: float, rows: int, fault, rate_limit: float, wall_s: float, plan_info=None,
+                        **channels) -> SimResult:
     """A :class:`SimResult` holding copies of the first ``rows`` recorded rows.
 
     Parameters
@@ -158,6 +166,8 @@ def result_from_records(h: float, rows: int, fault, rate_limit: float, wall_s: f
     rate_limit : float
     wall_s : float
         Wall time of the loop [s].
+    plan_info : ndarray, shape (>= rows, 2), optional
+        ``[sigma_min, lambda]`` of the capture planner per row.
     **channels : ndarray
         ``q, qd, q_md, qd_md, qdd_md, u, tau, delta_hat, momentum, energy,
         joint_work``, each with at least ``rows`` rows.
@@ -169,6 +179,8 @@ def result_from_records(h: float, rows: int, fault, rate_limit: float, wall_s: f
         diverged_at=rows * h if fault else None,
         diverged_values=describe_fault(*fault, rows * h, rate_limit) if fault else {},
         wall_s=wall_s,
+        sigma_min=None if plan_info is None else np.array(plan_info[:rows, 0]),
+        damping=None if plan_info is None else np.array(plan_info[:rows, 1]),
     )
 
 
@@ -218,6 +230,7 @@ def simulate(
     x_rec = np.empty((rows, 2 * n))
     mom = np.empty((rows, 4))
     work = np.zeros(rows)
+    info = np.full((rows, 2), np.nan)
     f = plant_rhs(robot)
 
     x = np.concatenate([np.asarray(q0, float), np.asarray(qd0, float)])
@@ -239,6 +252,7 @@ def simulate(
             u, z_c_next = controller(t, x[:n], x[n:], ref, z_c, h)
             tau = deadzone(u)
             rec["q_md"][k], rec["qd_md"][k], rec["qdd_md"][k] = ref.q_md, ref.qd_md, ref.qdd_md
+            info[k] = getattr(ref, "sigma_min", np.nan), getattr(ref, "damping", np.nan)
             rec["u"][k], rec["tau"][k], rec["delta_hat"][k, : min(nj, z_c.size)] = u, tau, z_c[:nj]
             fault = first_fault(
                 {"q_md": ref.q_md, "qd_md": ref.qd_md, "qdd_md": ref.qdd_md, "u": u, "tau": tau,
@@ -260,4 +274,5 @@ def simulate(
     return result_from_records(
         h, m, fault, rate_limit, wall,
         q=x_rec[:, :n], qd=x_rec[:, n:], **rec, momentum=mom[:, :3], energy=mom[:, 3], joint_work=work,
+        plan_info=info if isinstance(planner, CapturePlanner) else None,
     )
