@@ -30,6 +30,7 @@ from ._validate import check_scalar, check_vector, show, toml_value
 from .controller import NFTSMGains
 from .deadzone import DeadZone
 from .params import RobotParams
+from .capture import ATTITUDE_ROWS, Target, check_reachable
 from .planner import DEFAULT_ACCEL_LIMIT_DEG_S2, PLANNER_MODES
 from .sim import DEFAULT_RATE_LIMIT
 
@@ -47,19 +48,57 @@ class ConfigError(ValueError):
     """A configuration problem; the message names the offending key or value."""
 
 
+CAPTURE_MODE = "capture"
+CONFIG_PLANNER_MODES = PLANNER_MODES + (CAPTURE_MODE,)
+"""``[planner] mode``: the RNS modes of paper.md §8.3 and the capture planner (beyond.md §B2)."""
+
+
 @dataclass(frozen=True)
 class PlannerConfig:
-    """RNS planner settings (paper.md §8.3)."""
+    """Planner settings: RNS (paper.md §8.3) or capture (beyond.md §B2, ``mode = "capture"``)."""
 
     mode: str = "paper"
     xi: tuple = (0.03, 0.02, 0.02)
     accel_limit_deg_s2: float = DEFAULT_ACCEL_LIMIT_DEG_S2
+    attitude_row: str = "exact"
+    capture_gain: float = 1.0
+    damping_threshold: float = 0.04
+    damping_max: float = 0.05
+    null_gain: float = 0.0
 
     def __post_init__(self):
-        if self.mode not in PLANNER_MODES:
-            raise ValueError(f"mode: must be one of {', '.join(PLANNER_MODES)}, got {show(self.mode)}")
+        if self.mode not in CONFIG_PLANNER_MODES:
+            raise ValueError(f"mode: must be one of {', '.join(CONFIG_PLANNER_MODES)}, got {show(self.mode)}")
+        if self.attitude_row not in ATTITUDE_ROWS:
+            raise ValueError(f"attitude_row: must be one of {', '.join(ATTITUDE_ROWS)}, got {show(self.attitude_row)}")
         object.__setattr__(self, "xi", tuple(float(v) for v in check_vector(self.xi, None, "xi")))
         object.__setattr__(self, "accel_limit_deg_s2", check_scalar(self.accel_limit_deg_s2, "accel_limit_deg_s2", 0.0))
+        object.__setattr__(self, "capture_gain", check_scalar(self.capture_gain, "capture_gain", 0.0, low_open=False))
+        object.__setattr__(self, "damping_threshold",
+                           check_scalar(self.damping_threshold, "damping_threshold", 0.0, 1.0, low_open=False))
+        object.__setattr__(self, "damping_max", check_scalar(self.damping_max, "damping_max", 0.0))
+        object.__setattr__(self, "null_gain", check_scalar(self.null_gain, "null_gain", 0.0, low_open=False))
+
+
+@dataclass(frozen=True)
+class TargetConfig:
+    """The capture target (beyond.md §B2 "Target"): p_g(t) = center + velocity t + R(spin t) grasp_offset."""
+
+    center: tuple = (1.34, 0.49)
+    velocity: tuple = (-0.02, 0.01)
+    spin: float = 0.05235987755982989
+    grasp_offset: tuple = (-0.15, 0.0)
+    capture_time: float = 30.0
+
+    def __post_init__(self):
+        for name in ("center", "velocity", "grasp_offset"):
+            object.__setattr__(self, name, tuple(float(v) for v in check_vector(getattr(self, name), 2, name)))
+        object.__setattr__(self, "spin", check_scalar(self.spin, "spin"))
+        object.__setattr__(self, "capture_time", check_scalar(self.capture_time, "capture_time", 0.0))
+
+    def target(self) -> Target:
+        """The :class:`~spacerobot.capture.Target` of these settings."""
+        return Target(self.center, self.velocity, self.spin, self.grasp_offset, self.capture_time)
 
 
 @dataclass(frozen=True)
@@ -117,9 +156,10 @@ class OutputConfig:
     format: str = "png"
     dpi: float = 110.0
     title: str = ""
+    animation: bool = False
 
     def __post_init__(self):
-        for name in ("timeseries", "figures"):
+        for name in ("timeseries", "figures", "animation"):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"{name}: must be true or false, got {show(getattr(self, name))}")
         if self.format not in FIGURE_FORMATS:
@@ -136,8 +176,9 @@ class Key:
     Attributes
     ----------
     kind : {"float", "bool", "str", "vector"}
-    size : {"n", "n+1", "n+3"}, optional
-        Vector length in terms of the robot's n links (from ``robot.lengths``).
+    size : {"n", "n+1", "n+3", "2"}, optional
+        Vector length in terms of the robot's n links (from ``robot.lengths``);
+        ``"2"`` is a planar vector of fixed length.
         A per-joint key (``"n"``) also accepts one number, used for every joint.
     unit : str
     doc : str
@@ -151,6 +192,8 @@ class Key:
 
     def length(self, n_links: int) -> int:
         """Vector length for a robot of ``n_links`` links."""
+        if self.size == "2":
+            return 2
         return n_links + {"n": 0, "n+1": 1, "n+3": 3}[self.size]
 
 
@@ -174,9 +217,24 @@ SCHEMA: dict[str, tuple[type, dict[str, Key]]] = {
     "planner": (
         PlannerConfig,
         {
-            "mode": Key("str", "'paper' (row 3 of D_bm, eq. 9) or 'exact' (row 3 of D_b^-1 D_bm)", choices=PLANNER_MODES),
+            "mode": Key("str", "'paper' (row 3 of D_bm, eq. 9) or 'exact' (row 3 of D_b^-1 D_bm) RNS planner, or 'capture': the reactionless resolved-rate capture planner of [target] (beyond.md §B2)", choices=CONFIG_PLANNER_MODES),
             "xi": Key("vector", "constant null-space parameter xi0, eq. (14)", "rad/s", "n"),
             "accel_limit_deg_s2": Key("float", "(qdd_m)_in per joint for the vector-norm check, eq. (15)", "deg/s^2"),
+            "attitude_row": Key("str", "capture: attitude constraint row g, 'exact' (row 3 of D_b^-1 D_bm) or 'paper' (row 3 of D_bm)", choices=ATTITUDE_ROWS),
+            "capture_gain": Key("float", "capture: K in [g; J*] qd_m = [0; pd_d + K (p_d - p)]", "1/s"),
+            "damping_threshold": Key("float", "capture: s0; damped least squares when the row-normalised sigma_min of [g; J*] < s0 (0: never)", "-"),
+            "damping_max": Key("float", "capture: lambda_max; lambda^2 = lambda_max^2 (1 - sigma_min/s0)^2 below s0", "m"),
+            "null_gain": Key("float", "capture: k_null of the secondary objective w = -k_null (q_m - q_m(0)) in the null space of [g; J*] (n > 3; 0: minimum joint rate)", "1/s"),
+        },
+    ),
+    "target": (
+        TargetConfig,
+        {
+            "center": Key("vector", "target centre at t = 0 (planner.mode = 'capture')", "m", "2"),
+            "velocity": Key("vector", "drift of the target centre", "m/s", "2"),
+            "spin": Key("float", "target spin rate about its centre", "rad/s"),
+            "grasp_offset": Key("vector", "grasp point from the centre, target frame at t = 0", "m", "2"),
+            "capture_time": Key("float", "T_c: end effector on the grasp point with zero relative velocity and acceleration; 0 < T_c <= sim.T", "s"),
         },
     ),
     "controller": (
@@ -222,6 +280,7 @@ SCHEMA: dict[str, tuple[type, dict[str, Key]]] = {
             "format": Key("str", "figure format", choices=FIGURE_FORMATS),
             "dpi": Key("float", "raster resolution of PNG figures, 10..2000", "1/inch"),
             "title": Key("str", "what the case is, for figure titles; empty: described from the controller and planner"),
+            "animation": Key("bool", "capture: write capture_<case>.gif (matplotlib + pillow)"),
         },
     ),
 }
@@ -247,6 +306,7 @@ class CaseConfig:
     initial: InitialConfig
     sim: SimConfig
     output: OutputConfig
+    target: TargetConfig = TargetConfig()
 
     @property
     def model_matches_plant(self) -> bool:
@@ -378,7 +438,7 @@ def _sized(name: str, sections: dict[str, dict], overridden: dict[str, set]) -> 
                 elif len(v) != size:
                     raise ConfigError(f"{where}: the robot has {n} links ({source}), so {sec}.{k} needs {size} values, got {len(v)}")
                 continue
-            if sec == "controller.model" or n == PAPER_LINKS or defaults[k] is None:
+            if sec == "controller.model" or n == PAPER_LINKS or defaults[k] is None or key.size == "2":
                 continue
             if sec == "deadzone" and k == "d_minus":
                 if "d_plus" in values:  # listed as missing otherwise
@@ -421,7 +481,30 @@ def _build(name: str, sections: dict[str, dict], overridden: dict[str, set]) -> 
             msg = str(exc)
             field = _FIELD.match(msg)
             raise ConfigError(f"{_where(name, sec, field.group(1) if field else '', overridden)}{sec}.{msg}") from None
-    return CaseConfig(name=name, **built)
+    case = CaseConfig(name=name, **built)
+    if case.planner.mode == CAPTURE_MODE:
+        _check_capture(case, name, overridden)
+    return case
+
+
+def _check_capture(case: CaseConfig, name: str, overridden: dict[str, set]) -> None:
+    """Cross-section checks of a capture case; an unreachable target is refused (beyond.md §B2)."""
+    from .dynamics import Robot
+
+    if case.target.capture_time > case.sim.T:
+        raise ConfigError(
+            f"{_where(name, 'target', 'capture_time', overridden)}target.capture_time: must be within (0, sim.T = "
+            f"{show(case.sim.T)}], got {show(case.target.capture_time)}"
+        )
+    if any(v != 0.0 for v in case.initial.qd):
+        raise ConfigError(
+            f"{_where(name, 'initial', 'qd', overridden)}initial.qd: the capture planner assumes zero momentum "
+            f"(beyond.md §B2), so initial.qd must be zero, got {show(list(case.initial.qd))}"
+        )
+    why = check_reachable(Robot(case.robot), case.target.target(), case.initial.q, case.sim.T, case.sim.h)
+    if why is not None:
+        keys = overridden.get("target", set())
+        raise ConfigError(f"{'cases.' + name + '.' if keys else ''}target: {why}")
 
 
 def _check_case_name(name: str) -> None:

@@ -6,16 +6,21 @@ from typing import Callable
 
 import numpy as np
 
-from .config import CaseConfig
+from .capture import CapturePlanner
+from .config import CAPTURE_MODE, CaseConfig
 from .controller import NFTSMController
 from .dynamics import Robot
 from .engine import simulate_compiled
-from .metrics import summarize
+from .metrics import capture_summary, summarize
 from .planner import RNSPlanner
 from .sim import SimResult, simulate
 
-def timeseries_columns(n_links: int) -> list[str]:
-    """Columns of ``timeseries_<case>.csv`` for a chain of ``n_links`` links."""
+CAPTURE_COLUMNS = ["ee_x", "ee_y", "ee_vx", "ee_vy", "grasp_x", "grasp_y", "pd_x", "pd_y", "sigma_min", "damping"]
+"""Extra columns of a capture case: actual end effector, grasp point, desired path p_d, planner diagnostics."""
+
+
+def timeseries_columns(n_links: int, capture: bool = False) -> list[str]:
+    """Columns of ``timeseries_<case>.csv`` for a chain of ``n_links`` links (plus :data:`CAPTURE_COLUMNS`)."""
     j = range(1, n_links + 1)
     return (
         ["t", "x0", "y0"] + [f"th{i}" for i in range(n_links + 1)]
@@ -23,6 +28,7 @@ def timeseries_columns(n_links: int) -> list[str]:
         + [f"th{i}_d" for i in j] + [f"dth{i}_d" for i in j]
         + [f"u{i}" for i in j] + [f"tau{i}" for i in j] + [f"dhat{i}" for i in j]
         + ["px", "py", "L", "T"]
+        + (CAPTURE_COLUMNS if capture else [])
     )
 
 
@@ -38,6 +44,7 @@ class CaseRun:
     robot: Robot
     result: SimResult
     summary: dict
+    planner: object = None
 
 
 def build(case: CaseConfig):
@@ -48,12 +55,18 @@ def build(case: CaseConfig):
     robot : Robot
         The plant.
     deadzone : DeadZone
-    planner : RNSPlanner
+    planner : RNSPlanner or CapturePlanner
+        ``CapturePlanner`` when ``[planner] mode = "capture"`` (beyond.md §B2).
     controller : NFTSMController
         Its model is ``[controller.model]`` (the plant itself when that matches).
     """
     robot = Robot(case.robot)
-    planner = RNSPlanner(robot, np.array(case.planner.xi), case.planner.mode, case.planner.accel_limit_deg_s2)
+    pc = case.planner
+    if pc.mode == CAPTURE_MODE:
+        planner = CapturePlanner(robot, case.target.target(), np.array(case.initial.q), pc.capture_gain,
+                                 pc.attitude_row, pc.damping_threshold, pc.damping_max, pc.null_gain)
+    else:
+        planner = RNSPlanner(robot, np.array(pc.xi), pc.mode, pc.accel_limit_deg_s2)
     model = robot if case.model_matches_plant else Robot(case.controller_model)
     controller = NFTSMController(model, case.controller, case.deadzone.k)
     return robot, case.deadzone, planner, controller
@@ -79,10 +92,17 @@ def run_case(case: CaseConfig, progress: Callable[[int], None] | None = None, wa
         result = simulate(*args, rate_limit=case.sim.rate_limit, progress=progress)
     summary = summarize(robot, result)
     summary["model_matches_plant"] = case.model_matches_plant
+    if isinstance(planner, CapturePlanner):
+        cap = capture_summary(robot, planner, result, warn=warn)
+        notes = cap.pop("notes", {})
+        summary.update(cap)
+        if notes:
+            summary["notes"] = {**summary.get("notes", {}), **notes}
+        return CaseRun(case, robot, result, summary, planner)
     # vector-norm check of the plan, eq. (15); warns when exceeded
     accel = summary["plan_max_joint_accel_deg_s2"]
     summary["plan_accel_within_limit"] = None if accel is None else planner.check_accel(np.array(accel), warn=warn)
-    return CaseRun(case, robot, result, summary)
+    return CaseRun(case, robot, result, summary, planner)
 
 
 def describe(case: CaseConfig) -> str:
@@ -93,7 +113,10 @@ def describe(case: CaseConfig) -> str:
     law = f"NFTSM + ADC (ε = {g.epsilon:g})" if g.adc else "NFTSM, no dead-zone compensation"
     if g.adc and g.boundary_layer > 0:
         law += f", boundary layer φ = {g.boundary_layer:g}"
-    parts = [law, f"{case.planner.mode} RNS planner"]
+    if case.planner.mode == CAPTURE_MODE:
+        parts = [law, f"capture planner ({case.planner.attitude_row} attitude row)"]
+    else:
+        parts = [law, f"{case.planner.mode} RNS planner"]
     if case.robot.n_links != 3:
         parts.append(f"{case.robot.n_links}-link arm")
     if not case.model_matches_plant:
@@ -101,8 +124,22 @@ def describe(case: CaseConfig) -> str:
     return ", ".join(parts)
 
 
-def timeseries_table(res: SimResult) -> np.ndarray:
-    """Rows of ``timeseries_<case>.csv`` in :func:`timeseries_columns` order."""
-    return np.column_stack(
-        [res.t, res.q, res.qd, res.q_md, res.qd_md, res.u, res.tau, res.delta_hat, res.momentum, res.energy]
-    )
+def timeseries_table(res: SimResult, robot: Robot | None = None, planner=None) -> np.ndarray:
+    """Rows of ``timeseries_<case>.csv`` in :func:`timeseries_columns` order.
+
+    Parameters
+    ----------
+    res : SimResult
+    robot : Robot, optional
+    planner : CapturePlanner, optional
+        With both, the :data:`CAPTURE_COLUMNS` are appended.
+    """
+    cols = [res.t, res.q, res.qd, res.q_md, res.qd_md, res.u, res.tau, res.delta_hat, res.momentum, res.energy]
+    if isinstance(planner, CapturePlanner) and robot is not None:
+        from .metrics import end_effector_motion
+
+        ee, vee = end_effector_motion(robot, res.q, res.qd)
+        pg = planner.target.grasp(res.t)[0]
+        pd = planner.target.desired(res.t, planner.d0)[0]
+        cols += [ee, vee, pg, pd, res.sigma_min, res.damping]
+    return np.column_stack(cols)

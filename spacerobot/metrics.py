@@ -1,6 +1,8 @@
 """Summary numbers of one closed-loop run (the records of ``summary.json``)."""
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 
 from . import _engine
@@ -101,6 +103,109 @@ def summarize(robot: Robot, res: SimResult) -> dict:
     if res.status != "ok":
         out["diverged_at_s"] = res.diverged_at
         out["diverged_values"] = res.diverged_values
+    out = strict_json(out, notes)
+    if notes:
+        out["notes"] = notes
+    return out
+
+
+def end_effector_motion(robot: Robot, q: np.ndarray, qd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Actual end-effector position and velocity of recorded states.
+
+    Parameters
+    ----------
+    robot : Robot
+    q, qd : ndarray, shape (m, 3 + n)
+
+    Returns
+    -------
+    r_E : ndarray, shape (m, 2), [m]
+    v_E : ndarray, shape (m, 2), [m/s]
+        ``J(q) qd`` (the full Jacobian: the base moves too).
+    """
+    m, nq = q.shape
+    r, J = np.empty(2), np.empty(2 * nq)
+    pos, vel = np.empty((m, 2)), np.empty((m, 2))
+    for k in range(m):
+        robot.kernels.end_effector(np.ascontiguousarray(q[k]), robot.p, r, J)
+        pos[k] = r
+        vel[k] = J.reshape(2, nq) @ qd[k]
+    return pos, vel
+
+
+def capture_summary(robot: Robot, planner, res: SimResult, warn: bool = True) -> dict:
+    """The capture metrics of a run of :class:`~spacerobot.capture.CapturePlanner` (beyond.md §B2).
+
+    Parameters
+    ----------
+    robot : Robot
+    planner : CapturePlanner
+    res : SimResult
+    warn : bool
+        Warn (``UserWarning``) when the planner used damped least squares.
+
+    Returns
+    -------
+    dict
+        ``capture_time_s``; ``capture_position_error_m`` and
+        ``capture_relative_speed_m_s`` (actual end effector against the grasp
+        point ``p_g`` at the recorded step nearest ``capture_time``);
+        ``post_capture_max_position_error_m`` and
+        ``post_capture_max_relative_speed_m_s`` (over ``t >= capture_time``);
+        ``plan_sigma_min`` (smallest row-normalised singular value of
+        ``[g; J*]`` along the plan), ``plan_damped_steps``, ``plan_max_damping_m``;
+        ``peak_abs_joint_rate`` and ``peak_abs_plan_joint_rate`` [rad/s].
+        Strict-JSON ready; a value that cannot be computed is ``None`` with a
+        reason in ``notes``.
+    """
+    notes: dict[str, str] = {}
+    tgt = planner.target
+    out: dict = {"capture_time_s": float(tgt.capture_time)}
+    keys = ("capture_position_error_m", "capture_relative_speed_m_s", "post_capture_max_position_error_m",
+            "post_capture_max_relative_speed_m_s", "plan_sigma_min", "plan_damped_steps", "plan_max_damping_m",
+            "peak_abs_joint_rate", "peak_abs_plan_joint_rate")
+    if res.t.size == 0:
+        for key in keys:
+            out[key] = None
+            notes[key] = "no step was recorded"
+        out["notes"] = notes
+        return out
+    ee, vee = end_effector_motion(robot, res.q, res.qd)
+    pg, vg, _ = tgt.grasp(res.t)
+    dist = np.linalg.norm(ee - pg, axis=1)
+    speed = np.linalg.norm(vee - vg, axis=1)
+    h = res.t[1] - res.t[0] if res.t.size > 1 else 0.0
+    kc = int(round(tgt.capture_time / h)) if h > 0 else 0
+    if kc < res.t.size:
+        after = res.t >= res.t[kc]
+        out.update({
+            "capture_position_error_m": float(dist[kc]),
+            "capture_relative_speed_m_s": float(speed[kc]),
+            "post_capture_max_position_error_m": float(dist[after].max()),
+            "post_capture_max_relative_speed_m_s": float(speed[after].max()),
+        })
+    else:
+        for key in keys[:4]:
+            out[key] = None
+            notes[key] = f"the run ends at {res.t[-1]:.6g} s, before capture_time = {tgt.capture_time:g} s"
+    sig = res.sigma_min if res.sigma_min is not None else np.full(res.t.size, np.nan)
+    lam = res.damping if res.damping is not None else np.zeros(res.t.size)
+    damped = int(np.count_nonzero(lam > 0))
+    out.update({
+        "plan_sigma_min": float(np.nanmin(sig)) if np.isfinite(sig).any() else None,
+        "plan_damped_steps": damped,
+        "plan_max_damping_m": float(np.nanmax(lam)) if np.isfinite(lam).any() else None,
+        "peak_abs_joint_rate": _floats(np.abs(res.qd[:, N_BASE:]).max(axis=0)),
+        "peak_abs_plan_joint_rate": _floats(np.abs(res.qd_md).max(axis=0)),
+    })
+    if damped and warn:
+        warnings.warn(
+            f"the capture planner used damped least squares on {damped} of {res.t.size} steps "
+            f"(sigma_min of the row-normalised [g; J*] reached {np.nanmin(sig):.3g} < damping_threshold = "
+            f"{planner.damping_threshold:g}; lambda up to {np.nanmax(lam):.3g} m): the end effector lags the "
+            "closing path there",
+            stacklevel=2,
+        )
     out = strict_json(out, notes)
     if notes:
         out["notes"] = notes

@@ -199,3 +199,163 @@ def case_figures(robot: Robot, res: SimResult, case: str, outdir: Path, descript
         control(res, f"Control input and torque: {what}", outdir / f"control_{case}", figs),
         ee_path(robot, res, f"End-effector path: {what}", outdir / f"ee_path_{case}", figs),
     ]
+
+
+# ------------------------------------------------------------------ capture
+def _arm_lines(robot: Robot, q: np.ndarray) -> np.ndarray:
+    """Polyline base CoM -> joints -> tip, shape (n + 2, 2) [m]."""
+    pts = robot.points(q)
+    return np.array([pts["C0"]] + [pts[f"O{i}"] for i in range(1, robot.n_joints + 1)] + [pts["E"]])
+
+
+def _base_outline(robot: Robot, q: np.ndarray) -> np.ndarray:
+    """Square of side l0 about the base CoM, rotated by th0, closed, shape (5, 2) [m]."""
+    a = robot.p[0]
+    c, s = np.cos(q[2]), np.sin(q[2])
+    corners = np.array([[-a, -a], [a, -a], [a, a], [-a, a], [-a, -a]]) * 0.5
+    return q[:2] + corners @ np.array([[c, s], [-s, c]])
+
+
+def _target_outline(target, t: float) -> np.ndarray:
+    """Square target body with the grasp point on its edge, closed, shape (5, 2) [m]."""
+    r = np.hypot(*target.grasp_offset) or 0.1
+    a = target.spin * t
+    corners = np.array([[-1, -1], [1, -1], [1, 1], [-1, 1], [-1, -1]]) * r / np.sqrt(2)
+    c0 = np.asarray(target.center) + np.asarray(target.velocity) * t
+    phi = np.arctan2(target.grasp_offset[1], target.grasp_offset[0]) - np.pi / 4 + a
+    R = np.array([[np.cos(phi), -np.sin(phi)], [np.sin(phi), np.cos(phi)]])
+    return c0 + corners @ R.T
+
+
+def capture_workspace(robot: Robot, res: SimResult, planner, title: str, path: Path, figs: Figures,
+                      snapshots: int = 5) -> Path:
+    """Workspace view of a capture: base and arm at a few instants, target outline, grasp-point and end-effector paths."""
+    tgt = planner.target
+    ee = np.array([robot.end_effector(q) for q in res.q])
+    pg = tgt.grasp(res.t)[0]
+    pd = tgt.desired(res.t, planner.d0)[0]
+    fig, ax = plt.subplots(figsize=(7, 6))
+    ax.plot(pg[:, 0], pg[:, 1], "C1", lw=1.2, label="grasp point p_g(t)")
+    ax.plot(pd[:, 0], pd[:, 1], "k--", lw=1.0, label="desired path p_d(t)")
+    ax.plot(ee[:, 0], ee[:, 1], "C3", lw=1.0, label="end effector")
+    kc = min(int(round(tgt.capture_time / (res.t[1] - res.t[0]))), res.t.size - 1)
+    ks = sorted(set(np.linspace(0, kc, snapshots - 1).astype(int).tolist() + [res.t.size - 1]))
+    for i, k in enumerate(ks):
+        shade = 0.25 + 0.75 * i / max(len(ks) - 1, 1)
+        arm = _arm_lines(robot, res.q[k])
+        ax.plot(arm[:, 0], arm[:, 1], "-o", color=(0.1, 0.2, 0.6, shade), ms=3, lw=2)
+        ax.plot(*_base_outline(robot, res.q[k]).T, color=(0.3, 0.3, 0.3, shade), lw=1)
+        ax.plot(*_target_outline(tgt, res.t[k]).T, color=(0.8, 0.4, 0.0, shade), lw=1)
+        ax.annotate(f"{res.t[k]:.0f} s", arm[-1], textcoords="offset points", xytext=(4, 4), fontsize=7)
+    ax.plot(*pg[kc], "k*", ms=10, label=f"capture, t = {res.t[kc]:.3g} s")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_xlabel("x / m")
+    ax.set_ylabel("y / m")
+    ax.set_title(title)
+    ax.legend(loc="best", fontsize=8)
+    ax.grid(alpha=0.3)
+    return figs.save(fig, path)
+
+
+def capture_distance(robot: Robot, res: SimResult, planner, title: str, path: Path, figs: Figures) -> Path:
+    """Relative distance |r_E - p_g| and relative speed |v_E - pd_g| on a log scale, capture time marked."""
+    from .metrics import end_effector_motion
+
+    tgt = planner.target
+    ee, vee = end_effector_motion(robot, res.q, res.qd)
+    pg, vg, _ = tgt.grasp(res.t)
+    fig, axes = plt.subplots(2, 1, figsize=(7, 5.5), sharex=True)
+    for ax, y, lab in ((axes[0], np.linalg.norm(ee - pg, axis=1), "|r_E − p_g| / m"),
+                       (axes[1], np.linalg.norm(vee - vg, axis=1), "|v_E − ṗ_g| / (m/s)")):
+        ax.semilogy(res.t, np.maximum(y, 1e-12), "C0", lw=1)
+        ax.axvline(tgt.capture_time, color="k", ls="--", lw=0.8, label="capture_time")
+        ax.set_ylabel(lab)
+        ax.grid(alpha=0.3, which="both")
+    axes[0].legend(loc="best")
+    axes[0].set_title(title)
+    axes[1].set_xlabel("t / s")
+    return figs.save(fig, path)
+
+
+def capture_animation(robot: Robot, res: SimResult, planner, path: Path, fps: float = 5.0,
+                      sim_seconds_per_frame: float = 1.0, dpi: float = 80.0) -> Path:
+    """``capture_<case>.gif``: every link, the base, the target and the grasp point, one frame per
+    ``sim_seconds_per_frame`` of simulated time, through matplotlib's PillowWriter (no external binary).
+
+    Parameters
+    ----------
+    robot : Robot
+    res : SimResult
+    planner : CapturePlanner
+    path : Path
+        Output file (``.gif``).
+    fps : float
+        Frames per second of the GIF.
+    sim_seconds_per_frame : float
+        Simulated time between frames [s].
+    dpi : float
+    """
+    from matplotlib.animation import FuncAnimation, PillowWriter
+
+    tgt = planner.target
+    h = res.t[1] - res.t[0]
+    step = max(1, int(round(sim_seconds_per_frame / h)))
+    ks = list(range(0, res.t.size, step))
+    if ks[-1] != res.t.size - 1:
+        ks.append(res.t.size - 1)
+    ee = np.array([robot.end_effector(q) for q in res.q[::max(1, step // 10)]])
+    pg = tgt.grasp(res.t)[0]
+    arms = [_arm_lines(robot, res.q[k]) for k in ks]
+    allpts = np.vstack([np.vstack(arms), pg, *[_base_outline(robot, res.q[k]) for k in (0, ks[-1])]])
+    lo, hi = allpts.min(axis=0) - 0.3, allpts.max(axis=0) + 0.3
+    fig, ax = plt.subplots(figsize=(5.5, 5))
+    ax.set_xlim(lo[0], hi[0])
+    ax.set_ylim(lo[1], hi[1])
+    ax.set_aspect("equal")
+    ax.grid(alpha=0.3)
+    ax.plot(pg[:, 0], pg[:, 1], "C1", lw=0.8, alpha=0.6)
+    (trail,) = ax.plot([], [], "C3", lw=0.8)
+    (arm_line,) = ax.plot([], [], "-o", color="C0", lw=2.5, ms=4)
+    (base_line,) = ax.plot([], [], "k", lw=1.2)
+    (tgt_line,) = ax.plot([], [], color="C1", lw=1.5)
+    (grasp_pt,) = ax.plot([], [], "C1*", ms=10)
+    label = ax.set_title("")
+
+    def draw(i):
+        k = ks[i]
+        arm_line.set_data(arms[i][:, 0], arms[i][:, 1])
+        base_line.set_data(*_base_outline(robot, res.q[k]).T)
+        tgt_line.set_data(*_target_outline(tgt, res.t[k]).T)
+        grasp_pt.set_data([pg[k, 0]], [pg[k, 1]])
+        n_tr = max(1, int(k / max(1, step // 10)))
+        trail.set_data(ee[:n_tr, 0], ee[:n_tr, 1])
+        label.set_text(f"t = {res.t[k]:5.1f} s  |r_E − p_g| = {np.linalg.norm(arms[i][-1] - pg[k]) * 1e3:.2f} mm")
+        return arm_line, base_line, tgt_line, grasp_pt, trail, label
+
+    anim = FuncAnimation(fig, draw, frames=len(ks), blit=False)
+    path = Path(path).with_suffix(".gif")
+    anim.save(path, writer=PillowWriter(fps=fps), dpi=dpi)
+    plt.close(fig)
+    return path
+
+
+def capture_figures(robot: Robot, res: SimResult, planner, case: str, outdir: Path, description: str | None = None,
+                    figs: Figures | None = None) -> list[Path]:
+    """The capture figures of one case: ``capture_workspace_<case>`` and ``capture_distance_<case>``.
+
+    Parameters
+    ----------
+    robot : Robot
+    res : SimResult
+    planner : CapturePlanner
+    case : str
+    outdir : Path
+    description : str, optional
+    figs : Figures, optional
+    """
+    figs = figs or Figures()
+    what = description or f"case {case}"
+    return [
+        capture_workspace(robot, res, planner, f"Capture: {what}", outdir / f"capture_workspace_{case}", figs),
+        capture_distance(robot, res, planner, f"Relative motion: {what}", outdir / f"capture_distance_{case}", figs),
+    ]

@@ -136,17 +136,23 @@ def execute(config_path: Path, out: Path, quiet: bool = False) -> int:
                 print(one_line(f"warning: case {case.name}: {w.message}"), file=sys.stderr)
             summary["cases"][case.name] = run.summary
             if case.output.timeseries:
+                capture = case.planner.mode == "capture"
                 np.savetxt(
                     tmp / f"timeseries_{case.name}.csv",
-                    timeseries_table(run.result),
+                    timeseries_table(run.result, run.robot, run.planner),
                     delimiter=",",
-                    header=",".join(timeseries_columns(run.robot.n_joints)),
+                    header=",".join(timeseries_columns(run.robot.n_joints, capture)),
                     comments="",
                     fmt="%.17g",
                 )
             if case.output.figures and run.result.t.size > 1:
                 plots.case_figures(run.robot, run.result, case.name, tmp, describe(case),
                                    plots.Figures(case.output.format, case.output.dpi))
+                if case.planner.mode == "capture":
+                    plots.capture_figures(run.robot, run.result, run.planner, case.name, tmp, describe(case),
+                                          plots.Figures(case.output.format, case.output.dpi))
+            if case.output.animation and case.planner.mode == "capture" and run.result.t.size > 1:
+                plots.capture_animation(run.robot, run.result, run.planner, tmp / f"capture_{case.name}.gif")
             if run.result.status != "ok":
                 status = EXIT_DIVERGED
                 print(
@@ -156,10 +162,15 @@ def execute(config_path: Path, out: Path, quiet: bool = False) -> int:
                 )
             elif not quiet:
                 s = run.summary
+                extra = ""
+                if "capture_position_error_m" in s:
+                    extra = (f"; capture error = {_fmt_max([s['capture_position_error_m']])} m, relative speed = "
+                             f"{_fmt_max([s['capture_relative_speed_m_s']])} m/s, sigma_min = "
+                             f"{_fmt_max([s['plan_sigma_min']])}")
                 print(
                     f"{case.name}: ok, {s['steps']} steps in {s['sim_wall_s']:.2f} s; max |e| after 20 s = "
                     f"{_fmt_max(s['max_abs_joint_error_after_20s'])} rad; "
-                    f"base attitude dev = {s['base_attitude_max_deviation']:.3g} rad",
+                    f"base attitude dev = {s['base_attitude_max_deviation']:.3g} rad{extra}",
                     file=sys.stderr,
                 )
         _write_json(tmp / "summary.json", summary)
