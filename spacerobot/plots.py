@@ -209,11 +209,11 @@ def _arm_lines(robot: Robot, q: np.ndarray) -> np.ndarray:
 
 
 def _base_outline(robot: Robot, q: np.ndarray) -> np.ndarray:
-    """Square of side l0 about the base CoM, rotated by th0, closed, shape (5, 2) [m]."""
+    """Base as a circle of radius l0 about its CoM (joint 1 on the rim) plus a radius to joint 1, shape (66, 2) [m]."""
     a = robot.p[0]
-    c, s = np.cos(q[2]), np.sin(q[2])
-    corners = np.array([[-a, -a], [a, -a], [a, a], [-a, a], [-a, -a]]) * 0.5
-    return q[:2] + corners @ np.array([[c, s], [-s, c]])
+    ang = q[2] + np.linspace(0.0, 2 * np.pi, 64)
+    rim = q[:2] + a * np.column_stack([np.cos(ang), np.sin(ang)])
+    return np.vstack([rim, q[:2], rim[0]])
 
 
 def _target_outline(target, t: float) -> np.ndarray:
