@@ -66,6 +66,8 @@ from .dynamics import N_BASE, Robot
 from .protocols import Reference
 
 ATTITUDE_ROWS = ("exact", "paper")
+SIGMA_FLOOR = 1e-12
+"""Below this sigma_min, d sigma/dt is taken as 0 (sigma is not differentiable at 0)."""
 S90 = np.array([[0.0, -1.0], [1.0, 0.0]])
 """Rotation by +90 degrees, ``dR(a)/da = S R(a)``."""
 
@@ -404,7 +406,8 @@ class CapturePlanner:
             norms = np.linalg.norm(A, axis=1)[:, None]
             And = (Ad - np.sum(An * Ad, axis=1)[:, None] * An) / norms
             e = evecs[:, 0]
-            sd = e @ (And @ An.T + An @ And.T) @ e / (2.0 * sigma)
+            # sigma is not differentiable where it reaches 0 (a singular A); take ds/dt = 0 there
+            sd = e @ (And @ An.T + An @ And.T) @ e / (2.0 * sigma) if sigma > SIGMA_FLOOR else 0.0
             lam2d = dlam2 * sd
             Hd = Jsd.T @ Js + Js.T @ Jsd + lam2d * np.eye(n)
             top = Jsd.T @ v + Js.T @ vd + lam2d * w + lam2 * wd - Hd @ qd_m - ghd * mu[0]

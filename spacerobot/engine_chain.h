@@ -332,7 +332,7 @@ static void capture_eval(const sr_case_t *c, const double d0[2], const double qm
             for (int i = 0; i < 3; ++i) { ea[j] += e[i] * An[i][j]; ead[j] += e[i] * And[i][j]; }
         double sd = 0.0;
         for (int j = 0; j < NJ; ++j) sd += ead[j] * ea[j];
-        sd = 2.0 * sd / (2.0 * sigma);
+        sd = sigma > 1e-12 ? 2.0 * sd / (2.0 * sigma) : 0.0; /* SIGMA_FLOOR of capture.py */
         const double lam2d = dlam2 * sd;
         /* top = J*'^T v + J*^T v' + lam2' w + lam2 w' - H' qd - gh'^T mu,  H' = J*'^T J* + J*^T J*' + lam2' I */
         double Jsq[2], Jsdq[2];
