@@ -107,7 +107,7 @@ BAD = [
     ("[sim]\nT = 1e300\nh = 1e-300\n", r"^sim\.T: T/h = 1e\+300/1e-300 = inf is not a whole number of steps$"),
     ("[deadzone]\nd_plus = [35, 0, 15]\n", r"^deadzone\.d_plus\[1\]: must be > 0, got 0\.0$"),
     ("[deadzone]\nk = [1, -1, 1]\n", r"^deadzone\.k\[1\]: must be > 0"),
-    ("[planner]\nmode = 'exakt'\n", r"^planner\.mode: must be one of paper, exact, got \"exakt\" \(did you mean 'exact'\?\)$"),
+    ("[planner]\nmode = 'exakt'\n", r"^planner\.mode: must be one of paper, exact, capture, got \"exakt\" \(did you mean 'exact'\?\)$"),
     ("[controller]\ngamma2 = 2.5\n", r"^controller\.gamma2: must satisfy 1\.0 < gamma2 < 2\.0, got 2\.5$"),
     ("[controller]\nedot_floor = 1e-9\n", r"^controller\.edot_floor: unknown key"),
     ("[cases.x.controller]\nalpah = [1, 1, 1]\n", r"^cases\.x\.controller\.alpah: unknown key \(did you mean 'alpha'\?\)$"),
