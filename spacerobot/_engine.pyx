@@ -17,6 +17,16 @@ cdef extern from "engine.h" nogil:
         double dz_minus[SR_MAX_NJ]
         int planner_exact
         double xi[SR_MAX_NJ]
+        int capture
+        double target_c0[2]
+        double target_v[2]
+        double target_spin
+        double target_rg[2]
+        double capture_time
+        double capture_gain
+        double damping_threshold
+        double damping_max
+        double null_gain
         double alpha[SR_MAX_NJ]
         double beta[SR_MAX_NJ]
         double gamma1
@@ -65,6 +75,7 @@ cdef extern from "engine.h" nogil:
         double *momentum
         double *joint_work
         double *parts
+        double *plan_info
     ctypedef struct sr_fault_t:
         int channel
         int index
@@ -72,6 +83,8 @@ cdef extern from "engine.h" nogil:
     long sr_run(const sr_case_t *c, const double *q0, const double *qd0, sr_record_t *rec,
                 sr_fault_t *fault)
     int sr_supported_links(int n_links)
+    int sr_capture_eval(const sr_case_t *c, const double *q0, double t, const double *z, double *zdot,
+                        double *qdd, double *info)
     int sr_plant_run(int n_links, const double *p, const double *x0, const double *tau, double h, long n_steps,
                      double *x_final)
     double sr_bench_mass_bias(int n_links, const double *q0, const double *qd, const double *p, long n)
@@ -94,7 +107,7 @@ cdef int _check_links(int n_links) except -1:
 
 cdef class Workspace:
     """Preallocated recording buffers for runs of up to ``n_steps`` steps of an ``n_links`` chain (Model/Data split)."""
-    cdef public object q, qd, q_md, qd_md, qdd_md, u, tau, delta_hat, momentum, joint_work, parts
+    cdef public object q, qd, q_md, qd_md, qdd_md, u, tau, delta_hat, momentum, joint_work, parts, plan_info
     cdef public long n_steps
     cdef public int n_links
 
@@ -107,6 +120,7 @@ cdef class Workspace:
         self.u, self.tau, self.delta_hat = np.empty((rows, nj)), np.empty((rows, nj)), np.empty((rows, nj))
         self.momentum, self.joint_work = np.empty((rows, 4)), np.empty(rows)
         self.parts = np.empty((rows, 4, nj))  # u_eq, u_sw, s, sigma per row
+        self.plan_info = np.empty((rows, 2))  # capture planner: sigma_min, lambda per row
 
 
 cdef void _fill(double *dst, values, int n) except *:
@@ -179,6 +193,60 @@ VECTOR_FIELDS = ("dz_k", "dz_plus", "dz_minus", "xi", "alpha", "beta", "mu1", "m
 """Per-joint fields of the case dict (n values each)."""
 
 
+cdef int _case(dict case, sr_case_t *c) except -1:
+    """Fill ``c`` from the dict of :func:`spacerobot.engine.case_struct` (the noise and user-law pointers excepted)."""
+    cdef int nj = case["n_links"]
+    _check_links(nj)
+    c.n_links = nj
+    _fill(c.p, case["p"], 4 * nj + 3)
+    _fill(c.p_model, case["p_model"], 4 * nj + 3)
+    c.model_differs = 1 if case["p_model"] != case["p"] else 0
+    for name in VECTOR_FIELDS:
+        if len(case[name]) != nj:
+            raise ValueError(f"{name}: expected {nj} values, got {len(case[name])}")
+    _fill(c.dz_k, case["dz_k"], nj)
+    _fill(c.dz_plus, case["dz_plus"], nj)
+    _fill(c.dz_minus, case["dz_minus"], nj)
+    _fill(c.xi, case["xi"], nj)
+    _fill(c.alpha, case["alpha"], nj)
+    _fill(c.beta, case["beta"], nj)
+    _fill(c.mu1, case["mu1"], nj)
+    _fill(c.mu2, case["mu2"], nj)
+    _fill(c.delta_hat0, case["delta_hat0"], nj)
+    _fill(c.k_ctrl, case["k_ctrl"], nj)
+    _fill(c.kp, case["kp"], nj)
+    _fill(c.kd, case["kd"], nj)
+    _fill(c.lam, case["lam"], nj)
+    _fill(c.reach_gain, case["reach_gain"], nj)
+    _fill(c.u_max, case["u_max"], nj)
+    _fill(c.dist_amp, case["dist_amp"], nj)
+    _fill(c.dist_freq, case["dist_freq"], nj)
+    _fill(c.dist_phase, case["dist_phase"], nj)
+    c.gamma1, c.gamma2 = case["gamma1"], case["gamma2"]
+    c.r1, c.r2, c.epsilon = case["r1"], case["r2"], case["epsilon"]
+    c.boundary_layer = case["boundary_layer"]
+    c.law, c.dz_inverse, c.adapt = case["law"], case["dz_inverse"], 1 if case["adapt"] else 0
+    c.phi, c.width = case["phi"], case["width"]
+    c.disturbed = 1 if case["disturbed"] else 0
+    c.h, c.rate_limit = case["h"], case["rate_limit"]
+    c.planner_exact = 1 if case["planner_exact"] else 0
+    c.adc = 1 if case["adc"] else 0
+    c.n_steps = case["n_steps"]
+    cap = case.get("capture")
+    c.capture = 0 if cap is None else 1
+    if cap is not None:
+        _fill(c.target_c0, cap["center"], 2)
+        _fill(c.target_v, cap["velocity"], 2)
+        _fill(c.target_rg, cap["grasp_offset"], 2)
+        c.target_spin, c.capture_time = cap["spin"], cap["capture_time"]
+        c.capture_gain, c.null_gain = cap["gain"], cap["null_gain"]
+        c.damping_threshold, c.damping_max = cap["damping_threshold"], cap["damping_max"]
+    c.noisy = 0
+    c.noise_q = c.noise_qd = NULL
+    c.user_law, c.user_ctx = NULL, NULL
+    return 0
+
+
 def run(dict case, const double[::1] q0, const double[::1] qd0, Workspace ws, user_law=None,
         noise_q=None, noise_qd=None):
     """Run the closed loop described by ``case`` into ``ws``.
@@ -215,6 +283,7 @@ def run(dict case, const double[::1] q0, const double[::1] qd0, Workspace ws, us
     cdef double[:, ::1] q = ws.q, qd = ws.qd, q_md = ws.q_md, qd_md = ws.qd_md, qdd_md = ws.qdd_md
     cdef double[:, ::1] u = ws.u, tau = ws.tau, dhat = ws.delta_hat, mom = ws.momentum
     cdef double[:, :, ::1] parts = ws.parts
+    cdef double[:, ::1] info = ws.plan_info
     cdef double[::1] work = ws.joint_work
     cdef double[:, ::1] nq_v, nqd_v
     cdef int nj = case["n_links"]
@@ -223,41 +292,7 @@ def run(dict case, const double[::1] q0, const double[::1] qd0, Workspace ws, us
         raise ValueError(f"workspace is for {ws.n_links} links, case has {nj}")
     if q0.shape[0] != 3 + nj or qd0.shape[0] != 3 + nj:
         raise ValueError(f"q0 and qd0 must have length {3 + nj}")
-    c.n_links = nj
-    _fill(c.p, case["p"], 4 * nj + 3)
-    _fill(c.p_model, case["p_model"], 4 * nj + 3)
-    c.model_differs = 1 if case["p_model"] != case["p"] else 0
-    for name in VECTOR_FIELDS:
-        if len(case[name]) != nj:
-            raise ValueError(f"{name}: expected {nj} values, got {len(case[name])}")
-    _fill(c.dz_k, case["dz_k"], nj)
-    _fill(c.dz_plus, case["dz_plus"], nj)
-    _fill(c.dz_minus, case["dz_minus"], nj)
-    _fill(c.xi, case["xi"], nj)
-    _fill(c.alpha, case["alpha"], nj)
-    _fill(c.beta, case["beta"], nj)
-    _fill(c.mu1, case["mu1"], nj)
-    _fill(c.mu2, case["mu2"], nj)
-    _fill(c.delta_hat0, case["delta_hat0"], nj)
-    _fill(c.k_ctrl, case["k_ctrl"], nj)
-    _fill(c.kp, case["kp"], nj)
-    _fill(c.kd, case["kd"], nj)
-    _fill(c.lam, case["lam"], nj)
-    _fill(c.reach_gain, case["reach_gain"], nj)
-    _fill(c.u_max, case["u_max"], nj)
-    _fill(c.dist_amp, case["dist_amp"], nj)
-    _fill(c.dist_freq, case["dist_freq"], nj)
-    _fill(c.dist_phase, case["dist_phase"], nj)
-    c.gamma1, c.gamma2 = case["gamma1"], case["gamma2"]
-    c.r1, c.r2, c.epsilon = case["r1"], case["r2"], case["epsilon"]
-    c.boundary_layer = case["boundary_layer"]
-    c.law, c.dz_inverse, c.adapt = case["law"], case["dz_inverse"], 1 if case["adapt"] else 0
-    c.phi, c.width = case["phi"], case["width"]
-    c.disturbed = 1 if case["disturbed"] else 0
-    c.h, c.rate_limit = case["h"], case["rate_limit"]
-    c.planner_exact = 1 if case["planner_exact"] else 0
-    c.adc = 1 if case["adc"] else 0
-    c.n_steps = case["n_steps"]
+    _case(case, &c)
     if c.n_steps > ws.n_steps:
         raise ValueError(f"workspace holds {ws.n_steps} steps, case needs {c.n_steps}")
     c.noisy = 1 if case["noisy"] else 0
@@ -279,6 +314,7 @@ def run(dict case, const double[::1] q0, const double[::1] qd0, Workspace ws, us
     rec.u, rec.tau, rec.delta_hat = &u[0, 0], &tau[0, 0], &dhat[0, 0]
     rec.momentum, rec.joint_work = &mom[0, 0], &work[0]
     rec.parts = &parts[0, 0, 0]
+    rec.plan_info = &info[0, 0]
     with nogil:
         rows = sr_run(&c, &q0[0], &qd0[0], &rec, &fault)
     if c.law == 3 and law.error is not None:
@@ -286,6 +322,29 @@ def run(dict case, const double[::1] q0, const double[::1] qd0, Workspace ws, us
     if fault.channel < 0:
         return rows, None
     return rows, (fault.channel, fault.index, fault.value)
+
+
+def capture_eval(dict case, const double[::1] q0, double t, const double[::1] z):
+    """The compiled capture planner once (tests; see engine.h ``sr_capture_eval``).
+
+    Returns
+    -------
+    zdot : ndarray, shape (3 + n,)
+        Rate of the plan state ``[q_b; q_md]``.
+    qdd_md : ndarray, shape (n,)
+    info : ndarray, shape (2,)
+        ``[sigma_min, lambda]``.
+    """
+    cdef sr_case_t c
+    _case(case, &c)
+    if not c.capture:
+        raise ValueError("capture_eval: the case has no capture planner")
+    if q0.shape[0] != 3 + c.n_links or z.shape[0] != 3 + c.n_links:
+        raise ValueError(f"capture_eval: q0 and z must have length {3 + c.n_links}")
+    zdot, qdd, info = np.empty(3 + c.n_links), np.empty(c.n_links), np.empty(2)
+    cdef double[::1] zd_ = zdot, qdd_ = qdd, info_ = info
+    sr_capture_eval(&c, &q0[0], t, &z[0], &zd_[0], &qdd_[0], &info_[0])
+    return zdot, qdd, info
 
 
 def user_law(controller, int n_links, double h, reference_type):

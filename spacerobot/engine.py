@@ -27,6 +27,7 @@ from .actuation import ActuatorConfig, DisturbanceConfig
 from .controller import BaselineController, ComputedTorqueGains, NFTSMController, NFTSMGains
 from .deadzone import DeadZone
 from .dynamics import Robot
+from .capture import CapturePlanner
 from .planner import RNSPlanner
 from .protocols import Reference
 from .sim import DEFAULT_RATE_LIMIT, SimResult, result_from_records
@@ -73,13 +74,13 @@ def _law_fields(controller, n: int) -> dict:
     return fields
 
 
-def case_struct(robot: Robot, deadzone: DeadZone, planner: RNSPlanner, controller, h, n_steps, rate_limit,
+def case_struct(robot: Robot, deadzone: DeadZone, planner: RNSPlanner | CapturePlanner, controller, h, n_steps, rate_limit,
                 actuator: ActuatorConfig | None = None, disturbance: DisturbanceConfig | None = None,
                 noisy: bool = False) -> dict:
     """The fields of the C ``sr_case_t`` for one run."""
-    if not isinstance(planner, RNSPlanner):
+    if not isinstance(planner, (RNSPlanner, CapturePlanner)):
         raise ValueError(
-            "the compiled engine runs only the built-in RNSPlanner; "
+            "the compiled engine runs only the built-in RNSPlanner and CapturePlanner; "
             "use spacerobot.sim.simulate (engine = 'python') for a custom planner"
         )
     if not callable(controller) or not hasattr(controller, "initial_state"):
@@ -91,6 +92,7 @@ def case_struct(robot: Robot, deadzone: DeadZone, planner: RNSPlanner, controlle
         raise ValueError(f"h must be > 0, got {h}")
     builtin = _builtin(controller)
     dist = disturbance if disturbance is not None and disturbance.active else None
+    capture = isinstance(planner, CapturePlanner)
     return {
         "n_links": n,
         "p": robot.p.tolist(),
@@ -98,8 +100,9 @@ def case_struct(robot: Robot, deadzone: DeadZone, planner: RNSPlanner, controlle
         "dz_k": list(deadzone.k),
         "dz_plus": list(deadzone.d_plus),
         "dz_minus": list(deadzone.d_minus),
-        "planner_exact": planner.mode == "exact",
-        "xi": planner.xi.tolist(),
+        "planner_exact": (planner.attitude_row if capture else planner.mode) == "exact",
+        "xi": [0.0] * n if capture else planner.xi.tolist(),
+        "capture": capture_struct(planner) if capture else None,
         **_law_fields(controller, n),
         "k_ctrl": controller.k.tolist() if builtin else [1.0] * n,
         "u_max": list(actuator.u_max) if actuator is not None else [float("inf")] * n,
@@ -111,6 +114,22 @@ def case_struct(robot: Robot, deadzone: DeadZone, planner: RNSPlanner, controlle
         "h": float(h),
         "rate_limit": float(rate_limit),
         "n_steps": int(n_steps),
+    }
+
+
+def capture_struct(planner: CapturePlanner) -> dict:
+    """The capture fields of ``sr_case_t`` (target, gain, damping rule, secondary objective)."""
+    t = planner.target
+    return {
+        "center": [float(v) for v in t.center],
+        "velocity": [float(v) for v in t.velocity],
+        "spin": float(t.spin),
+        "grasp_offset": [float(v) for v in t.grasp_offset],
+        "capture_time": float(t.capture_time),
+        "gain": float(planner.gain),
+        "damping_threshold": float(planner.damping_threshold),
+        "damping_max": float(planner.damping_max),
+        "null_gain": float(planner.null_gain),
     }
 
 
@@ -160,4 +179,5 @@ def simulate_compiled(
         q=ws.q, qd=ws.qd, q_md=ws.q_md, qd_md=ws.qd_md, qdd_md=ws.qdd_md, u=ws.u, tau=ws.tau,
         delta_hat=ws.delta_hat, momentum=ws.momentum[:, :3], energy=ws.momentum[:, 3], joint_work=ws.joint_work,
         parts=ws.parts,
+        plan_info=ws.plan_info if isinstance(planner, CapturePlanner) else None,
     )

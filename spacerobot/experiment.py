@@ -6,19 +6,25 @@ from typing import Callable
 
 import numpy as np
 
-from .config import CaseConfig, ConfigError
+from .capture import CapturePlanner
+from .config import CAPTURE_MODE, CaseConfig, ConfigError
 from .controller import BaselineController, NFTSMController
 from .dynamics import Robot
 from .engine import simulate_compiled
-from .metrics import summarize
+from .metrics import capture_summary, summarize
 from .planner import RNSPlanner
 from .sim import SimResult, simulate
 
-def timeseries_columns(n_links: int, parts: bool = False) -> list[str]:
+CAPTURE_COLUMNS = ["ee_x", "ee_y", "ee_vx", "ee_vy", "grasp_x", "grasp_y", "pd_x", "pd_y", "sigma_min", "damping"]
+"""Extra columns of a capture case: actual end effector, grasp point, desired path p_d, planner diagnostics."""
+
+
+def timeseries_columns(n_links: int, parts: bool = False, capture: bool = False) -> list[str]:
     """Columns of ``timeseries_<case>.csv`` for a chain of ``n_links`` links.
 
     With ``parts``, the law's ``u_eq1.., u_sw1.., s1.., sigma1..`` follow
-    (built-in laws only: u = k^-1 (u_eq + u_sw)).
+    (built-in laws only: u = k^-1 (u_eq + u_sw)); with ``capture``, the
+    :data:`CAPTURE_COLUMNS` come last.
     """
     j = range(1, n_links + 1)
     cols = (
@@ -30,7 +36,7 @@ def timeseries_columns(n_links: int, parts: bool = False) -> list[str]:
     )
     if parts:
         cols += [f"{name}{i}" for name in ("u_eq", "u_sw", "s", "sigma") for i in j]
-    return cols
+    return cols + (CAPTURE_COLUMNS if capture else [])
 
 
 
@@ -43,6 +49,7 @@ class CaseRun:
     robot: Robot
     result: SimResult
     summary: dict
+    planner: object = None
 
 
 def make_controller(case: CaseConfig, model: Robot):
@@ -74,7 +81,8 @@ def build(case: CaseConfig):
     robot : Robot
         The plant.
     deadzone : DeadZone
-    planner : RNSPlanner
+    planner : RNSPlanner or CapturePlanner
+        ``CapturePlanner`` when ``[planner] mode = "capture"`` (beyond.md §B2).
     controller : object
         The law of ``[controller] type``; its model is ``[controller.model]``
         (the plant itself when that matches).
@@ -85,7 +93,12 @@ def build(case: CaseConfig):
 
 def _plant_and_plan(case: CaseConfig):
     robot = Robot(case.robot)
-    planner = RNSPlanner(robot, np.array(case.planner.xi), case.planner.mode, case.planner.accel_limit_deg_s2)
+    pc = case.planner
+    if pc.mode == CAPTURE_MODE:
+        planner = CapturePlanner(robot, case.target.target(), np.array(case.initial.q), pc.capture_gain,
+                                 pc.attitude_row, pc.damping_threshold, pc.damping_max, pc.null_gain)
+    else:
+        planner = RNSPlanner(robot, np.array(pc.xi), pc.mode, pc.accel_limit_deg_s2)
     return robot, planner, robot if case.model_matches_plant else Robot(case.controller_model)
 
 
@@ -118,10 +131,17 @@ def run_case(case: CaseConfig, progress: Callable[[int], None] | None = None, wa
     summary = summarize(robot, result, case.metrics.settle_after, case.sim.T)
     summary["controller_type"] = case.controller_type
     summary["model_matches_plant"] = case.model_matches_plant
+    if isinstance(planner, CapturePlanner):
+        cap = capture_summary(robot, planner, result, warn=warn)
+        notes = cap.pop("notes", {})
+        summary.update(cap)
+        if notes:
+            summary["notes"] = {**summary.get("notes", {}), **notes}
+        return CaseRun(case, robot, result, summary, planner)
     # vector-norm check of the plan, eq. (15); warns when exceeded
     accel = summary["plan_max_joint_accel_deg_s2"]
     summary["plan_accel_within_limit"] = None if accel is None else planner.check_accel(np.array(accel), warn=warn)
-    return CaseRun(case, robot, result, summary)
+    return CaseRun(case, robot, result, summary, planner)
 
 
 def describe(case: CaseConfig) -> str:
@@ -140,7 +160,10 @@ def describe(case: CaseConfig) -> str:
         inverse = {"none": "no dead-zone inverse", "switching": "switching dead-zone inverse",
                    "smooth": f"smooth dead-zone inverse (w = {g.width:g})"}[g.dz_inverse]
         law = f"{name}, {inverse}" + (" (adapted)" if g.adapt and g.dz_inverse != "none" else "")
-    parts = [law, f"{case.planner.mode} RNS planner"]
+    if case.planner.mode == CAPTURE_MODE:
+        parts = [law, f"capture planner ({case.planner.attitude_row} attitude row)"]
+    else:
+        parts = [law, f"{case.planner.mode} RNS planner"]
     if case.robot.n_links != 3:
         parts.append(f"{case.robot.n_links}-link arm")
     if not case.model_matches_plant:
@@ -154,11 +177,27 @@ def describe(case: CaseConfig) -> str:
     return ", ".join(parts)
 
 
-def timeseries_table(res: SimResult) -> np.ndarray:
-    """Rows of ``timeseries_<case>.csv`` in :func:`timeseries_columns` order (parts when the law records them)."""
+def timeseries_table(res: SimResult, robot: Robot | None = None, planner=None) -> np.ndarray:
+    """Rows of ``timeseries_<case>.csv`` in :func:`timeseries_columns` order.
+
+    Parameters
+    ----------
+    res : SimResult
+    robot : Robot, optional
+    planner : CapturePlanner, optional
+        With both, the :data:`CAPTURE_COLUMNS` are appended (after the law's
+        parts when the law records them).
+    """
     cols = [res.t, res.q, res.qd, res.q_md, res.qd_md, res.u, res.tau, res.delta_hat, res.momentum, res.energy]
     if has_parts(res):
         cols += [res.parts[:, i, :] for i in range(4)]
+    if isinstance(planner, CapturePlanner) and robot is not None:
+        from .metrics import end_effector_motion
+
+        ee, vee = end_effector_motion(robot, res.q, res.qd)
+        pg = planner.target.grasp(res.t)[0]
+        pd = planner.target.desired(res.t, planner.d0)[0]
+        cols += [ee, vee, pg, pd, res.sigma_min, res.damping]
     return np.column_stack(cols)
 
 
