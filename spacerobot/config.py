@@ -159,7 +159,16 @@ ROBOT_KEYS: dict[str, Key] = {
             "com_offsets": Key("vector", "b1..bn, joint i to CoM of link i, in [0, l_i]; default l_i/2", "m", "n"),
             "masses": Key("vector", "m0..mn (paper: m3 = 21.9, paper.md §6 item 12)", "kg", "n+1"),
             "inertias": Key("vector", "J0..Jn about each CoM", "kg m^2", "n+1"),
+            "tip_mass": Key("float", "m_t >= 0 of a payload or gripper at the tip of link n, lumped into link n (beyond.md §B1)", "kg"),
+            "tip_inertia": Key("float", "J_t >= 0 of the tip body about its own CoM (at the tip)", "kg m^2"),
+            "urdf": Key("str", "read lengths, com_offsets, masses and inertias from this URDF (spacerobot.urdf.load_urdf; "
+                        "path relative to the config file); they may not also be set. config.resolved.toml holds the "
+                        "numbers read, not the path, so it runs without the URDF"),
         }
+URDF_KEYS = ("lengths", "com_offsets", "masses", "inertias")
+"""The ``[robot]`` keys that ``urdf`` provides (and that may then not be set)."""
+SOURCE_KEYS = ("urdf",)
+"""Keys read to fill in others; not fields of the domain object, not written to ``config.resolved.toml``."""
 
 SCHEMA: dict[str, tuple[type, dict[str, Key]]] = {
     "robot": (RobotParams, ROBOT_KEYS),
@@ -262,6 +271,8 @@ class RunConfig:
     cases: tuple
     sha256: str | None = None
     """SHA-256 of the file's bytes (set by :func:`load`)."""
+    inputs: tuple = ()
+    """Other files the config read (``robot.urdf``), as given paths resolved against the config's folder."""
 
 
 def _suggest(name: str, valid) -> str:
@@ -424,6 +435,42 @@ def _build(name: str, sections: dict[str, dict], overridden: dict[str, set]) -> 
     return CaseConfig(name=name, **built)
 
 
+def _expand_urdf(name: str, sections: dict[str, dict], overridden: dict[str, set], base_dir: Path, inputs: list) -> dict:
+    """``robot.urdf`` (and ``controller.model.urdf``) replaced by the chain the URDF describes.
+
+    The path is relative to ``base_dir`` (the config's folder).  Setting any of
+    :data:`URDF_KEYS` besides ``urdf`` is an error naming them; a URDF that does
+    not fit the chain model is an error naming its element.
+    """
+    from .urdf import load_urdf
+
+    out = dict(sections)
+    for sec in ("robot", "controller.model"):
+        values = out.get(sec, {})
+        if "urdf" not in values:
+            continue
+        values = dict(values)
+        given = values.pop("urdf")
+        clash = [k for k in URDF_KEYS if k in values]
+        own = {"urdf", *clash} & overridden.get(sec, set())
+        where = f"cases.{name}." if own else ""
+        if clash:
+            raise ConfigError(
+                f"{where}{sec}.urdf: the URDF gives the chain, so {', '.join(f'{sec}.{k}' for k in clash)} "
+                "cannot also be set; remove them or the urdf key"
+            )
+        path = Path(given) if Path(given).is_absolute() else Path(base_dir) / given
+        try:
+            params = load_urdf(path)
+        except ValueError as exc:
+            raise ConfigError(f"{where}{sec}.urdf: {exc}") from None
+        if path not in inputs:
+            inputs.append(path)
+        values.update({k: getattr(params, k) for k in URDF_KEYS})
+        out[sec] = values
+    return out
+
+
 def _check_case_name(name: str) -> None:
     if len(name) > CASE_NAME_MAX:
         raise ConfigError(f"cases.{show(name)}: case names have at most {CASE_NAME_MAX} characters, got {len(name)}")
@@ -431,7 +478,7 @@ def _check_case_name(name: str) -> None:
         raise ConfigError(f"cases.{show(name)}: case names may hold only ASCII letters, digits, '_' and '-'")
 
 
-def parse(data: dict, source: str = "<config>") -> RunConfig:
+def parse(data: dict, source: str = "<config>", base_dir=None) -> RunConfig:
     """Validate a parsed TOML document.
 
     Parameters
@@ -440,6 +487,9 @@ def parse(data: dict, source: str = "<config>") -> RunConfig:
         ``tomllib`` output.
     source : str
         Name used in error messages.
+    base_dir : str or Path, optional
+        Folder that relative paths in the document (``robot.urdf``) are
+        relative to; default the working directory.
 
     Raises
     ------
@@ -461,7 +511,7 @@ def parse(data: dict, source: str = "<config>") -> RunConfig:
         _check_case_name(case_name)
         if not isinstance(overrides, dict):
             raise ConfigError(f"cases.{case_name}: expected a table, got {show(overrides)}")
-    cases = []
+    cases, inputs = [], []
     for case_name, overrides in cases_table.items():
         merged = {sec: dict(v) for sec, v in base.items()}
         for sec in overrides:
@@ -471,8 +521,9 @@ def parse(data: dict, source: str = "<config>") -> RunConfig:
         for sec, values in _sections(f"cases.{case_name}.", overrides).items():
             merged.setdefault(sec, {}).update(values)
             overridden[sec] = set(values)
+        merged = _expand_urdf(case_name, merged, overridden, Path(base_dir or "."), inputs)
         cases.append(_build(case_name, merged, overridden))
-    return RunConfig(source=source, cases=tuple(cases))
+    return RunConfig(source=source, cases=tuple(cases), inputs=tuple(inputs))
 
 
 def load(path) -> RunConfig:
@@ -497,7 +548,7 @@ def load(path) -> RunConfig:
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{path}: invalid TOML: {exc}") from None
     try:
-        return replace(parse(data, str(path)), sha256=hashlib.sha256(raw).hexdigest())
+        return replace(parse(data, str(path), path.parent), sha256=hashlib.sha256(raw).hexdigest())
     except ConfigError as exc:
         raise ConfigError(f"{path}: {exc}") from None
 
@@ -508,13 +559,16 @@ def case_tables(case: CaseConfig) -> dict[str, dict]:
     out = {}
     for sec, (_, keys) in SCHEMA.items():
         obj = getattr(case, _attr(sec))
-        out[sec] = {k: getattr(obj, k) for k in keys}
+        out[sec] = {k: getattr(obj, k) for k in keys if k not in SOURCE_KEYS}
     return out
 
 
 def dump_resolved(cfg: RunConfig, provenance: dict) -> str:
     """``config.resolved.toml``: each case fully resolved; re-running it gives the same run."""
     lines = ["# Resolved configuration written by python -m spacerobot.run; every default filled in.", ""]
+    if cfg.inputs:
+        lines += [f"# The robot chain was read from {', '.join(str(p) for p in cfg.inputs)} and is written here as",
+                  "# numbers (lengths, com_offsets, masses, inertias), so this file runs without it.", ""]
     lines.append("[provenance]")
     lines += [f"{k} = {toml_value(v)}" for k, v in provenance.items() if v is not None]
     for case in cfg.cases:
@@ -548,8 +602,8 @@ def reference_markdown() -> str:
         lines += ["| key | type | unit | default | meaning |", "|---|---|---|---|---|"]
         for k, key in keys.items():
             kind = f"{key.size} numbers" + (" or one" if key.size == "n" else "") if key.kind == "vector" else key.kind
-            default = defaults[k]
-            shown = "l_i/2" if default is None else toml_value(default)
+            default = defaults.get(k)
+            shown = "none" if k in SOURCE_KEYS else "l_i/2" if default is None else toml_value(default)
             if sec in SECTION_DOCS:
                 shown = f"robot.{k}"
             lines.append(f"| `{k}` | {kind} | {key.unit} | `{shown}` | {key.doc} |")

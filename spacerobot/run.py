@@ -57,11 +57,22 @@ def _git_commit() -> str | None:
     return out.stdout.strip() or None
 
 
-def provenance(config_path: Path, config_sha256: str | None) -> dict:
-    """Package version, git commit (if known), kernel hashes and the config's hash."""
+def provenance(config_path: Path, config_sha256: str | None, inputs=()) -> dict:
+    """Package version, git commit (if known), kernel hashes, the config's hash and those of the files it read.
+
+    Parameters
+    ----------
+    config_path : Path
+    config_sha256 : str or None
+    inputs : sequence of Path
+        Files the config read (``robot.urdf``); listed with their SHA-256
+        as ``input_files`` / ``input_sha256`` when there are any.
+    """
+    import hashlib
+
     from . import __version__, _kernels
 
-    return {
+    prov = {
         "spacerobot_version": __version__,
         "git_commit": _git_commit(),
         "kernels_sha256": _kernels.KERNELS_SHA256,
@@ -69,6 +80,10 @@ def provenance(config_path: Path, config_sha256: str | None) -> dict:
         "config_file": str(config_path),
         "config_sha256": config_sha256,
     }
+    if inputs:
+        prov["input_files"] = [str(p) for p in inputs]
+        prov["input_sha256"] = [hashlib.sha256(Path(p).read_bytes()).hexdigest() for p in inputs]
+    return prov
 
 
 def _write_json(path: Path, data) -> None:
@@ -117,8 +132,8 @@ def execute(config_path: Path, out: Path, quiet: bool = False) -> int:
     from .experiment import describe, run_case, timeseries_columns, timeseries_table
 
     cfg = cfgmod.load(config_path)
-    check_output_dir(out, protect=(config_path,))
-    prov = provenance(config_path, cfg.sha256)
+    check_output_dir(out, protect=(config_path, *cfg.inputs))
+    prov = provenance(config_path, cfg.sha256, cfg.inputs)
     od = OutputDir(out)
     status = EXIT_OK
     try:

@@ -317,14 +317,16 @@ def _resolve_base(data: dict, sweep: dict, sweep_path: Path) -> tuple[dict, list
             cfg = cfgmod.load(base_path)
         except ConfigError as exc:
             raise ConfigError(f"sweep.base: {exc}") from None
-        files.append(base_path)
+        files += [base_path, *cfg.inputs]
         tables = resolved_tables(_select_case(cfg, sweep.get("case"), str(base_path)))
         for sec, table in inline.items():
             if not isinstance(table, dict):
                 raise ConfigError(f"{sec}: expected a table")
             tables.setdefault(sec, {}).update(table)
     else:
-        tables = resolved_tables(_select_case(cfgmod.parse(inline), sweep.get("case"), "the sweep file"))
+        parsed = cfgmod.parse(inline, base_dir=sweep_path.parent)
+        files += parsed.inputs
+        tables = resolved_tables(_select_case(parsed, sweep.get("case"), "the sweep file"))
     # validate the merged base and bring it to canonical resolved form
     return resolved_tables(cfgmod.parse(tables).cases[0]), files
 
