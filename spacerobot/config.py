@@ -462,8 +462,9 @@ def _expand_urdf(name: str, sections: dict[str, dict], overridden: dict[str, set
         path = Path(given) if Path(given).is_absolute() else Path(base_dir) / given
         try:
             params = load_urdf(path)
-        except ValueError as exc:
-            raise ConfigError(f"{where}{sec}.urdf: {exc}") from None
+        except ValueError as exc:  # naming the file once, then the element
+            msg = str(exc) if str(exc).startswith(str(path)) else f"{path}: {exc}"
+            raise ConfigError(f"{where}{sec}.urdf: {msg}") from None
         if path not in inputs:
             inputs.append(path)
         values.update({k: getattr(params, k) for k in URDF_KEYS})
