@@ -76,6 +76,77 @@ def chain_params(n: int):
     )
 
 
+def chain_case(n: int):
+    """A closed-loop case on :func:`chain_params`: the paper's law and 66 s at h = 0.01, dead bands 20 N m."""
+    from spacerobot.config import parse
+
+    p = chain_params(n)
+    return parse({
+        "robot": {"lengths": list(p.lengths), "masses": list(p.masses), "inertias": list(p.inertias),
+                  "tip_mass": p.tip_mass, "tip_inertia": p.tip_inertia},
+        "deadzone": {"d_plus": 20.0},
+        "planner": {"xi": 0.02},
+        "controller": {"beta": 5.0, "delta_hat0": 21.0},
+        "initial": {"q": [0.0, 0.0, -np.pi / 6, *np.linspace(0.8, -0.6, n)]},
+    }).cases[0]
+
+
+def closed_loop_s(case, rep: int) -> float:
+    """Median wall time of the compiled closed loop of ``case`` [s], buffers allocated once."""
+    from spacerobot.engine import Workspace, simulate_compiled
+    from spacerobot.experiment import build
+
+    args = (*build(case), case.initial.q, case.initial.qd, case.sim.h, case.sim.n_steps)
+    ws = Workspace(case.sim.n_steps, case.robot.n_links)
+    return statistics.median([simulate_compiled(*args, workspace=ws).wall_s for _ in range(rep)])
+
+
+def mujoco_plant_loop_s(params, rep: int):
+    """Median wall time of 6600 MuJoCo ``mj_step`` (RK4) driven from Python for the 3-link robot, and the final state."""
+    import mujoco
+
+    from spacerobot.reference_models import mujoco_model
+
+    mm, md = mujoco_model(params, H)
+
+    def mj_loop():
+        mujoco.mj_resetData(mm, md)
+        md.qpos[:], md.qvel[:], md.ctrl[:] = Q0, QD0, TAU
+        for _ in range(N_STEPS):
+            mujoco.mj_step(mm, md)
+
+    mj_loop()
+    final = np.r_[md.qpos, md.qvel].copy()
+    return median_time(mj_loop, rep), final
+
+
+def bench_chains(rep: int, quick: bool, log) -> dict:
+    """``--only chains``: the per-n table and the paper case's closed loop against MuJoCo's plant loop, in one run."""
+    from spacerobot import Robot
+    from spacerobot.config import parse
+
+    out = {"load_average_at_start": os.getloadavg()}
+    log("paper case closed loop and MuJoCo plant loop, interleaved ...")
+    paper = parse({}).cases[0]
+    engine, mj = [], []
+    for _ in range(rep):  # alternating, so a change of load on the shared machine hits both
+        engine.append(closed_loop_s(paper, 1))
+        try:
+            mj.append(mujoco_plant_loop_s(Robot().params, 1)[0])
+        except ImportError:
+            pass
+    out["paper_closed_loop_engine_s"] = statistics.median(engine)
+    if mj:
+        out["mujoco_rk4_plant_6600_s"] = statistics.median(mj)
+        out["ratio_engine_closed_loop_vs_mujoco_rk4_plant_only"] = out["mujoco_rk4_plant_6600_s"] / out["paper_closed_loop_engine_s"]
+        out["ratio_per_pair"] = [m / e for m, e in zip(mj, engine)]
+    else:
+        log("mujoco not installed: no ratio (pip install '.[bench]')")
+    out["chains"] = chain_table(rep, quick, log)
+    out["load_average_at_end"] = os.getloadavg()
+    return out
+
+
 def growth_exponent(ns, values) -> float:
     """Least-squares slope of log(value) against log(n): ``value ~ n^k``."""
     return float(np.polyfit(np.log(ns), np.log(values), 1)[0])
@@ -119,15 +190,17 @@ def chain_table(rep: int, quick: bool, log) -> dict:
             row["mujoco_mj_forward_us"] = per_call(lambda: mujoco.mj_forward(mm, md), 20_000, rep) * 1e6
         except ImportError:
             pass
-        row["closed_loop_us_per_step"] = None  # needs the n-generic engine (issue 8, engine half)
+        case = chain_case(n)
+        row["closed_loop_us_per_step"] = closed_loop_s(case, rep) / case.sim.n_steps * 1e6
         rows[n] = row
     ns = list(rows)
     fits = {"Dh_c_loop_ns": growth_exponent(ns, [rows[n]["Dh_c_loop_ns"] for n in ns])}
     fits["mass_bias_ops"] = growth_exponent(ns, [rows[n]["op_counts"]["mass_bias"] for n in ns])
-    for key in ("pinocchio_crba_nle_us", "pinocchio_aba_us", "mujoco_mj_forward_us"):
+    for key in ("closed_loop_us_per_step", "pinocchio_crba_nle_us", "pinocchio_aba_us", "mujoco_mj_forward_us"):
         if key in rows[ns[0]]:
             fits[key] = growth_exponent(ns, [rows[n][key] for n in ns])
     return {"chain": "l0 = 0.5, l_i = 0.6 m; m0 = 1430, m_i = 30 kg; J0 = 7090, J_i = 0.6 kg m^2; tip 5 kg, 0.02 kg m^2",
+            "closed_loop": "chain_case(n): paper law (beta 5), dead bands 20 N m, delta_hat0 21 N m, xi 0.02 rad/s, 6600 steps",
             "rows": rows, "growth_exponents_n1_to_nmax": fits}
 
 
@@ -240,24 +313,42 @@ def bench_sweep(quick: bool) -> dict:
     return out
 
 
+def print_chains(chains: dict) -> None:
+    """Print the per-n table of :func:`chain_table`."""
+    print(f"per chain size ({chains['chain']}); D+h in a C loop through sr_kernel_set(n), peers from Python:")
+    print("   n   ops D+h  D+h ns  pin crba+nle us  pin aba us  mj_forward us  pin/generated  closed loop us/step")
+    for n, v in chains["rows"].items():
+        print(f"  {n:2d}  {v['op_counts']['mass_bias']:8d}  {v['Dh_c_loop_ns']:6.0f}  {v.get('pinocchio_crba_nle_us', float('nan')):15.2f}"
+              f"  {v.get('pinocchio_aba_us', float('nan')):10.2f}  {v.get('mujoco_mj_forward_us', float('nan')):13.2f}"
+              f"  {v.get('ratio_pinocchio_crba_nle_vs_generated_Dh', float('nan')):12.1f}x  {v['closed_loop_us_per_step']:8.2f}")
+    print("  growth exponents (value ~ n^k, fitted over n = 1..N_MAX): "
+          + ", ".join(f"{k} {v:.2f}" for k, v in chains["growth_exponents_n1_to_nmax"].items()))
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="python -m benchmarks", description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="fewer repeats (smoke test)")
     parser.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "results.json")
-    parser.add_argument("--only", choices=["sweep"], default=None, help="run one section (writes its own JSON)")
+    parser.add_argument("--only", choices=["sweep", "chains"], default=None, help="run one section (writes its own JSON)")
     args = parser.parse_args(argv)
     rep = 3 if args.quick else 7
-    if args.only == "sweep":
-        r = {"sweep": bench_sweep(args.quick)}
-        out = args.out.with_name("results_sweep.json") if args.out.name == "results.json" else args.out
+    log = lambda *a: print(*a, file=sys.stderr, flush=True)  # noqa: E731
+    if args.only is not None:
+        r = {"sweep": bench_sweep(args.quick)} if args.only == "sweep" else bench_chains(rep, args.quick, log)
+        out = args.out.with_name(f"results_{args.only}.json") if args.out.name == "results.json" else args.out
         out.write_text(json.dumps(r, indent=2) + "\n")
+        if args.only == "chains":
+            print(f"load average {r['load_average_at_start']} -> {r['load_average_at_end']}; paper case closed loop "
+                  f"{r['paper_closed_loop_engine_s'] * 1e3:.2f} ms, MuJoCo RK4 plant loop "
+                  f"{r.get('mujoco_rk4_plant_6600_s', float('nan')) * 1e3:.1f} ms, ratio "
+                  f"{r.get('ratio_engine_closed_loop_vs_mujoco_rk4_plant_only', float('nan')):.1f}x")
+            print_chains(r["chains"])
         print(f"wrote {out}")
         return 0
 
     from spacerobot import Robot, _engine
     from spacerobot.batch import run_batch
     from spacerobot.config import parse
-    from spacerobot.engine import simulate_compiled
     from spacerobot.experiment import build
     from spacerobot.sim import simulate
 
@@ -265,7 +356,6 @@ def main(argv=None) -> int:
     p = robot.p
     r: dict = {"machine": {"cpu_count": os.cpu_count(), "platform": platform.platform(), "python": platform.python_version(),
                            "processor": platform.processor() or platform.machine()}, "median_of": rep}
-    log = lambda *a: print(*a, file=sys.stderr, flush=True)  # noqa: E731
 
     # ---------------------------------------------------------------- derive
     log("derive ...")
@@ -345,21 +435,7 @@ def main(argv=None) -> int:
         finals["pinocchio_aba"] = rk4_python(f_pin, x0, H, N_STEPS)
         plant["pinocchio_aba"] = median_time(lambda: rk4_python(f_pin, x0, H, N_STEPS), max(1, rep // 2))
     try:
-        import mujoco
-
-        from spacerobot.reference_models import mujoco_model
-
-        mm, md = mujoco_model(robot.params, H)
-
-        def mj_loop():
-            mujoco.mj_resetData(mm, md)
-            md.qpos[:], md.qvel[:], md.ctrl[:] = Q0, QD0, TAU
-            for _ in range(N_STEPS):
-                mujoco.mj_step(mm, md)
-
-        mj_loop()
-        finals["mujoco_rk4"] = np.r_[md.qpos, md.qvel].copy()
-        plant["mujoco_rk4"] = median_time(mj_loop, rep)
+        plant["mujoco_rk4"], finals["mujoco_rk4"] = mujoco_plant_loop_s(robot.params, rep)
         peers_ok["mujoco"] = True
     except ImportError:
         log("mujoco not installed: skipping its row (pip install '.[bench]')")
@@ -374,11 +450,7 @@ def main(argv=None) -> int:
     log("closed loop ...")
     case = parse({}).cases[0]
     args_ = (*build(case), case.initial.q, case.initial.qd, case.sim.h, case.sim.n_steps)
-    from spacerobot.engine import Workspace
-
-    ws = Workspace(case.sim.n_steps, 3)
-    eng = [simulate_compiled(*args_, workspace=ws).wall_s for _ in range(rep)]
-    r["closed_loop_engine_s"] = statistics.median(eng)
+    r["closed_loop_engine_s"] = closed_loop_s(case, rep)
     r["closed_loop_python_s"] = statistics.median([simulate(*args_).wall_s for _ in range(1 if args.quick else 3)])
     r["closed_loop_steps_per_s"] = {
         "engine": N_STEPS / r["closed_loop_engine_s"],
@@ -467,15 +539,7 @@ def main(argv=None) -> int:
     print(f"spacerobot benchmarks (medians of {rep}; {r['machine']['cpu_count']} cores, {r['machine']['platform']})")
     for a, b in rows:
         print(f"  {a:<{width}}  {b}")
-    chains = r["chains"]
-    print(f"per chain size ({chains['chain']}); D+h in a C loop through sr_kernel_set(n), peers from Python:")
-    print("   n   ops D+h  D+h ns  pin crba+nle us  pin aba us  mj_forward us  pin/generated  closed loop")
-    for n, v in chains["rows"].items():
-        print(f"  {n:2d}  {v['op_counts']['mass_bias']:8d}  {v['Dh_c_loop_ns']:6.0f}  {v.get('pinocchio_crba_nle_us', float('nan')):15.2f}"
-              f"  {v.get('pinocchio_aba_us', float('nan')):10.2f}  {v.get('mujoco_mj_forward_us', float('nan')):13.2f}"
-              f"  {v.get('ratio_pinocchio_crba_nle_vs_generated_Dh', float('nan')):12.1f}x  (n-generic engine: later)")
-    print("  growth exponents (value ~ n^k, fitted over n = 1..N_MAX): "
-          + ", ".join(f"{k} {v:.2f}" for k, v in chains["growth_exponents_n1_to_nmax"].items()))
+    print_chains(r["chains"])
     print("targets:")
     for t in r["targets"]:
         print(f"  [{'met' if t['met'] else 'MISSED'}] {t['target']}: measured {t['measured']:.4g}")
