@@ -324,7 +324,7 @@ def _resolve_base(data: dict, sweep: dict, sweep_path: Path) -> tuple[dict, list
                 raise ConfigError(f"{sec}: expected a table")
             tables.setdefault(sec, {}).update(table)
     else:
-        parsed = cfgmod.parse(inline, base_dir=sweep_path.parent)
+        parsed = cfgmod.parse(inline, base_dir=str(sweep_path.parent))
         files += parsed.inputs
         tables = resolved_tables(_select_case(parsed, sweep.get("case"), "the sweep file"))
     # validate the merged base and bring it to canonical resolved form

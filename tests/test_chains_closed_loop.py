@@ -35,7 +35,7 @@ def example_case(stem: str, case: str, **sections):
     data = tomllib.loads(path.read_text())
     for sec, values in sections.items():
         data.setdefault(sec, {}).update(values)
-    cfg = parse(data, str(path), path.parent)
+    cfg = parse(data, str(path), str(path.parent))
     return next(c for c in cfg.cases if c.name == case)
 
 
