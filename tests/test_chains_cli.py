@@ -66,7 +66,7 @@ def test_chain_examples_run_end_to_end(tmp_path, capsys, stem, n, cases):
             assert max(s["max_abs_joint_error_after_20s"]) <= 1e-4, name
             assert s["plan_accel_within_limit"], name
         header = (out / f"timeseries_{name}.csv").read_text().split("\n", 1)[0]
-        assert header.split(",") == timeseries_columns(n)
+        assert header.split(",") == timeseries_columns(n, parts=True)  # the built-in law records its parts
         for fig in FIGURES:
             assert (out / f"{fig}_{name}.png").read_bytes()[:8] == PNG, (fig, name)
     if "adc_off" in cases:

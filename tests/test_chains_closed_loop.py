@@ -17,7 +17,8 @@ from spacerobot.sim import simulate
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLES = ROOT / "examples"
-CHANNELS = ("q", "qd", "q_md", "qd_md", "qdd_md", "u", "tau", "delta_hat", "momentum", "energy", "joint_work")
+CHANNELS = ("q", "qd", "q_md", "qd_md", "qdd_md", "u", "tau", "delta_hat", "momentum", "energy", "joint_work",
+            "parts")  # parts: the law's u_eq, u_sw, s, sigma
 
 SIX = {  # a 6-link arm on the paper's base, lighter links outwards, a tip body
     "robot": {"lengths": [0.5, 0.5, 0.5, 0.45, 0.4, 0.35, 0.3], "masses": [1430.0, 30, 26, 22, 18, 14, 10],
