@@ -215,7 +215,16 @@ ROBOT_KEYS: dict[str, Key] = {
             "com_offsets": Key("vector", "b1..bn, joint i to CoM of link i, in [0, l_i]; default l_i/2", "m", "n"),
             "masses": Key("vector", "m0..mn (paper: m3 = 21.9, paper.md §6 item 12)", "kg", "n+1"),
             "inertias": Key("vector", "J0..Jn about each CoM", "kg m^2", "n+1"),
+            "tip_mass": Key("float", "m_t >= 0 of a payload or gripper at the tip of link n, lumped into link n (beyond.md §B1)", "kg"),
+            "tip_inertia": Key("float", "J_t >= 0 of the tip body about its own CoM (at the tip)", "kg m^2"),
+            "urdf": Key("str", "read lengths, com_offsets, masses and inertias from this URDF (spacerobot.urdf.load_urdf; "
+                        "path relative to the config file); they may not also be set. config.resolved.toml holds the "
+                        "numbers read, not the path, so it runs without the URDF"),
         }
+URDF_KEYS = ("lengths", "com_offsets", "masses", "inertias")
+"""The ``[robot]`` keys that ``urdf`` provides (and that may then not be set)."""
+SOURCE_KEYS = ("urdf",)
+"""Keys read to fill in others; not fields of the domain object, not written to ``config.resolved.toml``."""
 
 NFTSM_KEYS: dict[str, Key] = {
             "adc": Key("bool", "adaptive dead-zone compensator on"),
@@ -391,6 +400,8 @@ class RunConfig:
     cases: tuple
     sha256: str | None = None
     """SHA-256 of the file's bytes (set by :func:`load`)."""
+    inputs: tuple = ()
+    """Other files the config read (``robot.urdf``), as given paths resolved against the config's folder."""
 
 
 def _suggest(name: str, valid) -> str:
@@ -601,6 +612,43 @@ def _check_capture(case: CaseConfig, name: str, overridden: dict[str, set]) -> N
         raise ConfigError(f"{'cases.' + name + '.' if keys else ''}target: {why}")
 
 
+def _expand_urdf(name: str, sections: dict[str, dict], overridden: dict[str, set], base_dir: Path, inputs: list) -> dict:
+    """``robot.urdf`` (and ``controller.model.urdf``) replaced by the chain the URDF describes.
+
+    The path is relative to ``base_dir`` (the config's folder).  Setting any of
+    :data:`URDF_KEYS` besides ``urdf`` is an error naming them; a URDF that does
+    not fit the chain model is an error naming its element.
+    """
+    from .urdf import load_urdf
+
+    out = dict(sections)
+    for sec in ("robot", "controller.model"):
+        values = out.get(sec, {})
+        if "urdf" not in values:
+            continue
+        values = dict(values)
+        given = values.pop("urdf")
+        clash = [k for k in URDF_KEYS if k in values]
+        own = {"urdf", *clash} & overridden.get(sec, set())
+        where = f"cases.{name}." if own else ""
+        if clash:
+            raise ConfigError(
+                f"{where}{sec}.urdf: the URDF gives the chain, so {', '.join(f'{sec}.{k}' for k in clash)} "
+                "cannot also be set; remove them or the urdf key"
+            )
+        path = Path(given) if Path(given).is_absolute() else Path(base_dir) / given
+        try:
+            params = load_urdf(path)
+        except ValueError as exc:  # naming the file once, then the element
+            msg = str(exc) if str(exc).startswith(str(path)) else f"{path}: {exc}"
+            raise ConfigError(f"{where}{sec}.urdf: {msg}") from None
+        if path not in inputs:
+            inputs.append(path)
+        values.update({k: getattr(params, k) for k in URDF_KEYS})
+        out[sec] = values
+    return out
+
+
 def _check_case_name(name: str) -> None:
     if len(name) > CASE_NAME_MAX:
         raise ConfigError(f"cases.{show(name)}: case names have at most {CASE_NAME_MAX} characters, got {len(name)}")
@@ -617,8 +665,9 @@ def parse(data: dict, source: str = "<config>", base_dir: str = ".") -> RunConfi
         ``tomllib`` output.
     source : str
         Name used in error messages.
-    base_dir : str
-        Folder that relative paths in the config (a controller's file) are taken from.
+    base_dir : str or Path
+        Folder that relative paths in the config (``robot.urdf``, a controller's
+        file) are taken from; default the working directory.
 
     Raises
     ------
@@ -640,7 +689,7 @@ def parse(data: dict, source: str = "<config>", base_dir: str = ".") -> RunConfi
         _check_case_name(case_name)
         if not isinstance(overrides, dict):
             raise ConfigError(f"cases.{case_name}: expected a table, got {show(overrides)}")
-    cases = []
+    cases, inputs = [], []
     for case_name, overrides in cases_table.items():
         merged = {sec: dict(v) for sec, v in base.items()}
         for sec in overrides:
@@ -652,8 +701,9 @@ def parse(data: dict, source: str = "<config>", base_dir: str = ".") -> RunConfi
                 merged[sec] = {}  # a case that names its law starts from that law's defaults
             merged.setdefault(sec, {}).update(values)
             overridden[sec] = set(values)
+        merged = _expand_urdf(case_name, merged, overridden, Path(base_dir), inputs)
         cases.append(_build(case_name, merged, overridden, base_dir))
-    return RunConfig(source=source, cases=tuple(cases))
+    return RunConfig(source=source, cases=tuple(cases), inputs=tuple(inputs))
 
 
 def load(path) -> RunConfig:
@@ -696,13 +746,16 @@ def case_tables(case: CaseConfig) -> dict[str, dict]:
             else:
                 out[sec] = {"type": kind, **{k: getattr(obj, k) for k in CONTROLLER_TYPES[kind][1]}}
             continue
-        out[sec] = {k: getattr(obj, k) for k in keys}
+        out[sec] = {k: getattr(obj, k) for k in keys if k not in SOURCE_KEYS}
     return out
 
 
 def dump_resolved(cfg: RunConfig, provenance: dict) -> str:
     """``config.resolved.toml``: each case fully resolved; re-running it gives the same run."""
     lines = ["# Resolved configuration written by python -m spacerobot.run; every default filled in.", ""]
+    if cfg.inputs:
+        lines += [f"# The robot chain was read from {', '.join(str(p) for p in cfg.inputs)} and is written here as",
+                  "# numbers (lengths, com_offsets, masses, inertias), so this file runs without it.", ""]
     lines.append("[provenance]")
     lines += [f"{k} = {toml_value(v)}" for k, v in provenance.items() if v is not None]
     for case in cfg.cases:
