@@ -22,7 +22,6 @@ cdef extern from "engine.h" nogil:
         double delta_hat0[3]
         int adc
         double boundary_layer
-        double edot_floor
         double k_ctrl[3]
         double h
         double rate_limit
@@ -103,7 +102,7 @@ def run(dict case, const double[::1] q0, const double[::1] qd0, Workspace ws):
     _fill(c.k_ctrl, case["k_ctrl"], 3)
     c.gamma1, c.gamma2 = case["gamma1"], case["gamma2"]
     c.r1, c.r2, c.epsilon = case["r1"], case["r2"], case["epsilon"]
-    c.boundary_layer, c.edot_floor = case["boundary_layer"], case["edot_floor"]
+    c.boundary_layer = case["boundary_layer"]
     c.h, c.rate_limit = case["h"], case["rate_limit"]
     c.planner_exact = 1 if case["planner_exact"] else 0
     c.adc = 1 if case["adc"] else 0

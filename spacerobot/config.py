@@ -142,7 +142,6 @@ SCHEMA: dict[str, tuple[type, dict[str, Key]]] = {
             "epsilon": Key("float", "ADC adaptation rate, eq. (33)", check="positive"),
             "delta_hat0": Key("vector", "initial dead-zone bound estimate", "N m", 3, "nonnegative"),
             "boundary_layer": Key("float", "phi: sgn(sigma) -> sat(sigma/phi) when > 0; 0 is the paper's sgn", check="nonnegative"),
-            "edot_floor": Key("float", "floor on |edot_i| inside Gamma, keeps sigma finite at edot = 0", "rad/s", check="nonnegative"),
         },
     ),
     "initial": (

@@ -52,9 +52,6 @@ class NFTSMGains:
         Adaptive dead-zone compensator on (u2 applied, delta_hat adapted).
     boundary_layer : float, >= 0
         ``phi``: ``sgn(sigma)`` becomes ``sat(sigma / phi)`` when > 0.
-    edot_floor : float, >= 0
-        Floor on ``|ed_i|`` inside ``Gamma`` only; keeps ``sigma`` finite at
-        ``ed = 0`` where ``|ed|^(g2 - 1)`` is singular (paper.md §6 item 2).
     """
 
     alpha: tuple = (2.0, 2.0, 2.0)
@@ -69,7 +66,6 @@ class NFTSMGains:
     delta_hat0: tuple = (50.0, 50.0, 20.0)
     adc: bool = True
     boundary_layer: float = 0.0
-    edot_floor: float = 1e-9
 
 
 class NFTSMController:
@@ -116,7 +112,7 @@ class NFTSMController:
         # beta g2^-1 sig(ed)^(2-g2) (1 + alpha^-1 g1 |e|^(g1-1)): the N^-1 F term without singularity
         cancel = self._beta / g.gamma2 * sig(ed, 2.0 - g.gamma2) * (1.0 + g.gamma1 / self._alpha * ae ** (g.gamma1 - 1.0))
         u1 = h_star + D_star @ (ref.qdd_md - cancel - R)
-        Gamma = g.gamma2 / self._beta * np.maximum(aed, g.edot_floor) ** (g.gamma2 - 1.0)
+        Gamma = g.gamma2 / self._beta * aed ** (g.gamma2 - 1.0)
         sigma = cho_solve(cho_factor(D_star, check_finite=False), Gamma * s, check_finite=False)
         if g.adc:
             switch = np.clip(sigma / g.boundary_layer, -1.0, 1.0) if g.boundary_layer > 0 else np.sign(sigma)

@@ -238,7 +238,7 @@ static void controller(const sr_case_t *c, const double D[NQ * NQ], const double
                    sgn(s[i]);                                                                 /* eq. (30) */
         double cancel = c->beta[i] / c->gamma2 * sig_ed_2mg2 * (1.0 + c->gamma1 / c->alpha[i] * pe);
         a[i] = qdd_md[i] - cancel - R;
-        double Gamma = c->gamma2 / c->beta[i] * (aed > c->edot_floor ? ped : pow(c->edot_floor, c->gamma2 - 1.0));
+        double Gamma = c->gamma2 / c->beta[i] * ped;
         gs[i] = Gamma * s[i];
     }
     for (int i = 0; i < NJ; ++i) { /* u1 = h* + D* a */

@@ -25,7 +25,7 @@ typedef struct {
     double r1, r2, epsilon;
     double delta_hat0[SR_NJ];
     int adc;
-    double boundary_layer, edot_floor;
+    double boundary_layer;
     double k_ctrl[SR_NJ];            /* slopes the law assumes: u = k^-1(u1+u2) */
     double h;                        /* step [s]                                */
     double rate_limit;               /* divergence threshold on |qd|            */

@@ -55,7 +55,6 @@ def case_struct(robot: Robot, deadzone: DeadZone, planner: RNSPlanner, controlle
         "delta_hat0": list(g.delta_hat0),
         "adc": bool(g.adc),
         "boundary_layer": g.boundary_layer,
-        "edot_floor": g.edot_floor,
         "k_ctrl": controller.k.tolist(),
         "h": float(h),
         "rate_limit": float(rate_limit),

@@ -30,15 +30,20 @@ def test_zero_error_gives_computed_torque_feedforward(adc):
     np.testing.assert_array_equal(z_next, c.initial_state())  # |sigma| = 0: no adaptation
 
 
-def test_finite_at_zero_rate_error_with_position_error():
-    """ed = 0 but e != 0: Gamma ~ |ed|^(g2-1) is singular; the floor keeps sigma and u finite."""
+def test_zero_rate_error_with_position_error():
+    """ed = 0 but e != 0: Gamma = beta^-1 g2 |ed|^(g2-1) = 0 since g2 - 1 = 2/9 > 0 (paper.md §8.4),
+    so sigma = 0, u2 = -sgn(0) delta_hat = 0 and delta_hat does not adapt; no floor is needed."""
     robot = Robot()
     c = NFTSMController(robot, NFTSMGains())
     qd = np.zeros(6)
     ref = Reference(Q[3:] - np.array([1e-3, -2e-3, 5e-4]), np.zeros(3), np.zeros(3))
     u, u1, u2, s, sigma = c.law(Q, qd, ref, c.initial_state())
     assert np.all(np.isfinite(np.r_[u, sigma]))
-    np.testing.assert_allclose(np.abs(u2), c.initial_state())  # sgn(sigma) is +-1: full compensation
+    assert np.all(s != 0)
+    np.testing.assert_array_equal(sigma, 0.0)
+    np.testing.assert_array_equal(u2, 0.0)
+    _, z_next = c(0.0, Q, qd, ref, c.initial_state(), 0.01)
+    np.testing.assert_array_equal(z_next, c.initial_state())
     # the reaching term opposes the error: u1 - h* has the sign of -D* R
     D_star, h_star = robot.reduced_dynamics(Q, qd)
     a = np.linalg.solve(D_star, u1 - h_star)
