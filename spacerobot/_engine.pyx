@@ -39,6 +39,9 @@ cdef extern from "engine.h" nogil:
         double *joint_work
     long sr_run(const sr_case_t *c, const double *q0, const double *qd0, sr_record_t *rec,
                 int *status, double *bad_state)
+    void sr_control_law(const sr_case_t *c, const double *q, const double *qd, const double *q_md,
+                        const double *qd_md, const double *qdd_md, const double *dhat, double *u,
+                        double *dhat_next)
     void sr_plant_run(const double *p, const double *x0, const double *tau, double h, long n_steps,
                       double *x_final)
     double sr_bench_mass_bias(const double *q0, const double *qd, const double *p, long n)
@@ -68,6 +71,27 @@ cdef void _fill(double *dst, values, int n) except *:
         dst[i] = values[i]
 
 
+cdef void _case(dict case, sr_case_t *c) except *:
+    _fill(c.p, case["p"], 15)
+    _fill(c.dz_k, case["dz_k"], 3)
+    _fill(c.dz_plus, case["dz_plus"], 3)
+    _fill(c.dz_minus, case["dz_minus"], 3)
+    _fill(c.xi, case["xi"], 3)
+    _fill(c.alpha, case["alpha"], 3)
+    _fill(c.beta, case["beta"], 3)
+    _fill(c.mu1, case["mu1"], 3)
+    _fill(c.mu2, case["mu2"], 3)
+    _fill(c.delta_hat0, case["delta_hat0"], 3)
+    _fill(c.k_ctrl, case["k_ctrl"], 3)
+    c.gamma1, c.gamma2 = case["gamma1"], case["gamma2"]
+    c.r1, c.r2, c.epsilon = case["r1"], case["r2"], case["epsilon"]
+    c.boundary_layer = case["boundary_layer"]
+    c.h, c.rate_limit = case["h"], case["rate_limit"]
+    c.planner_exact = 1 if case["planner_exact"] else 0
+    c.adc = 1 if case["adc"] else 0
+    c.n_steps = case["n_steps"]
+
+
 def run(dict case, const double[::1] q0, const double[::1] qd0, Workspace ws):
     """Run the closed loop described by ``case`` into ``ws``.
 
@@ -89,24 +113,7 @@ def run(dict case, const double[::1] q0, const double[::1] qd0, Workspace ws):
     cdef double[::1] work = ws.joint_work
     if q0.shape[0] != 6 or qd0.shape[0] != 6:
         raise ValueError("q0 and qd0 must have length 6")
-    _fill(c.p, case["p"], 15)
-    _fill(c.dz_k, case["dz_k"], 3)
-    _fill(c.dz_plus, case["dz_plus"], 3)
-    _fill(c.dz_minus, case["dz_minus"], 3)
-    _fill(c.xi, case["xi"], 3)
-    _fill(c.alpha, case["alpha"], 3)
-    _fill(c.beta, case["beta"], 3)
-    _fill(c.mu1, case["mu1"], 3)
-    _fill(c.mu2, case["mu2"], 3)
-    _fill(c.delta_hat0, case["delta_hat0"], 3)
-    _fill(c.k_ctrl, case["k_ctrl"], 3)
-    c.gamma1, c.gamma2 = case["gamma1"], case["gamma2"]
-    c.r1, c.r2, c.epsilon = case["r1"], case["r2"], case["epsilon"]
-    c.boundary_layer = case["boundary_layer"]
-    c.h, c.rate_limit = case["h"], case["rate_limit"]
-    c.planner_exact = 1 if case["planner_exact"] else 0
-    c.adc = 1 if case["adc"] else 0
-    c.n_steps = case["n_steps"]
+    _case(case, &c)
     if c.n_steps > ws.n_steps:
         raise ValueError(f"workspace holds {ws.n_steps} steps, case needs {c.n_steps}")
     rec.q, rec.qd = &q[0, 0], &qd[0, 0]
@@ -116,6 +123,38 @@ def run(dict case, const double[::1] q0, const double[::1] qd0, Workspace ws):
     with nogil:
         rows = sr_run(&c, &q0[0], &qd0[0], &rec, &status, &bad[0])
     return rows, status, np.asarray(bad)
+
+
+def control_law(dict case, const double[::1] q, const double[::1] qd, const double[::1] q_md,
+                const double[::1] qd_md, const double[::1] qdd_md, const double[::1] delta_hat):
+    """One evaluation of the compiled NFTSM + ADC law (engine.c ``controller``, paper.md §8.4).
+
+    Parameters
+    ----------
+    case : dict
+        Fields of ``sr_case_t`` (:func:`spacerobot.engine.case_struct`).
+    q, qd : ndarray, shape (6,)
+        Measured state.
+    q_md, qd_md, qdd_md : ndarray, shape (3,)
+        Reference.
+    delta_hat : ndarray, shape (3,), [N m]
+        ADC estimate at this step.
+
+    Returns
+    -------
+    u : ndarray, shape (3,), [N m]
+    delta_hat_next : ndarray, shape (3,), [N m]
+        The §8.2 discrete update ``delta_hat + h eps |sigma|`` (unchanged with ADC off).
+    """
+    cdef sr_case_t c
+    if q.shape[0] != 6 or qd.shape[0] != 6 or q_md.shape[0] != 3 or qd_md.shape[0] != 3 \
+            or qdd_md.shape[0] != 3 or delta_hat.shape[0] != 3:
+        raise ValueError("control_law: q, qd need 6 entries; q_md, qd_md, qdd_md, delta_hat 3")
+    _case(case, &c)
+    out_u, out_d = np.empty(3), np.empty(3)
+    cdef double[::1] u = out_u, d = out_d
+    sr_control_law(&c, &q[0], &qd[0], &q_md[0], &qd_md[0], &qdd_md[0], &delta_hat[0], &u[0], &d[0])
+    return out_u, out_d
 
 
 def planned_ee_speed(const double[::1] p, const double[:, ::1] q, const double[:, ::1] q_md,

@@ -267,6 +267,15 @@ static void controller(const sr_case_t *c, const double D[NQ * NQ], const double
     }
 }
 
+void sr_control_law(const sr_case_t *c, const double q[NQ], const double qd[NQ], const double q_md[NJ],
+                    const double qd_md[NJ], const double qdd_md[NJ], const double dhat[NJ], double u[NJ],
+                    double dhat_next[NJ])
+{
+    double D[NQ * NQ], hv[NQ];
+    sr_mass_bias(q, qd, c->p, D, hv);
+    controller(c, D, hv, q, qd, q_md, qd_md, qdd_md, dhat, u, dhat_next);
+}
+
 /* tau = DZ(u), eq. (2). */
 static void deadzone(const sr_case_t *c, const double u[NJ], double tau[NJ])
 {

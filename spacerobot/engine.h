@@ -47,6 +47,13 @@ typedef struct {
 long sr_run(const sr_case_t *c, const double q0[SR_NQ], const double qd0[SR_NQ],
             sr_record_t *rec, int *status, double bad_state[2 * SR_NQ]);
 
+/* One evaluation of the NFTSM + ADC law (§8.4) at state (q, qd) and reference
+ * (q_md, qd_md, qdd_md) with estimate dhat: the u and dhat_next that sr_run
+ * computes at a step (same code); for tests of the compiled law. */
+void sr_control_law(const sr_case_t *c, const double q[SR_NQ], const double qd[SR_NQ], const double q_md[SR_NJ],
+                    const double qd_md[SR_NJ], const double qdd_md[SR_NJ], const double dhat[SR_NJ], double u[SR_NJ],
+                    double dhat_next[SR_NJ]);
+
 /* End-effector speed along the plan [m/s] for n samples: joints at q_md with
  * rates qd_md, base pose q_b and base rates -D_b^-1 D_bm qd_md (zero momentum). */
 void sr_planned_ee_speed(const double p[SR_NP], long n, const double *q_b, long q_b_stride,
