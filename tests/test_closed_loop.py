@@ -1,7 +1,9 @@
 """The paper case end to end, against paper.md §8.6 and the acceptance of issue #3.
 
-Golden numbers: plan end points q_md(66 s) from paper.md §8.6 ("Plan (paper
-mode) at 66 s ... exact mode ..."); thresholds from issue #3 "Acceptance".
+Golden numbers are those of paper.md §8.6 ("What the paper case shows"); each
+closed-loop threshold is within a factor 2 of its §8.6 value (issue 7 §6):
+``[0.5 x, 2 x]`` where §8.6 gives an approximate value, ``<= 2 x`` where it gives
+a bound-like figure (max |e| after 20 s, momentum drift).
 """
 import numpy as np
 import pytest
@@ -14,6 +16,21 @@ from pathlib import Path
 
 PAPER = Path(__file__).resolve().parents[1] / "examples" / "paper.toml"
 PLAN_END = {"paper": [0.442, 2.407, -1.902], "exact": [0.441, 2.324, -1.876]}  # paper.md §8.6
+# paper.md §8.6, ADC on: max |e| after 20 s ~ 2e-5 rad on every joint; whole run ~ (1.0, 1.2, 0.6)e-3 rad;
+# peak |u| ~ (53, 50, 21) N m.  ADC off: errors reach 0.31, 0.55, 0.62 rad.
+E_AFTER_20S = 2e-5
+E_WHOLE_RUN = np.array([1.0e-3, 1.2e-3, 0.6e-3])
+PEAK_U = np.array([53.0, 50.0, 21.0])
+E_ADC_OFF = np.array([0.31, 0.55, 0.62])
+# paper.md §8.6: base attitude deviation ~ 2.4e-5 rad (paper mode), ~ 1.7e-6 rad (exact); momentum drift ~ 1e-8.
+BASE_ATTITUDE = {"adc_on": 2.4e-5, "exact_adc_on": 1.7e-6}
+MOMENTUM_DRIFT = 1e-8
+
+
+def within_factor_2(value, spec):
+    """``spec / 2 <= value <= 2 spec`` elementwise."""
+    value, spec = np.asarray(value, float), np.asarray(spec, float)
+    return bool(np.all((value >= 0.5 * spec) & (value <= 2.0 * spec)))
 
 
 @pytest.fixture(scope="module")
@@ -29,13 +46,14 @@ def test_adc_on_tracks(runs):
     for name in ("adc_on", "exact_adc_on"):
         s = runs[name].summary
         assert s["status"] == "ok"
-        assert max(s["max_abs_joint_error_after_20s"]) <= 1e-3
-        assert max(s["max_abs_joint_error"]) <= 5e-3  # the initial transient only (§8.6: ~1e-3)
+        assert max(s["max_abs_joint_error_after_20s"]) <= 2 * E_AFTER_20S, name
+        assert within_factor_2(s["max_abs_joint_error"], E_WHOLE_RUN), (name, s["max_abs_joint_error"])
+        assert within_factor_2(s["peak_abs_u"], PEAK_U), (name, s["peak_abs_u"])
 
 
 def test_adc_off_stalls_in_the_dead_zone(runs):
     s = runs["adc_off"].summary
-    assert min(s["max_abs_joint_error"]) >= 0.1
+    assert within_factor_2(s["max_abs_joint_error"], E_ADC_OFF), s["max_abs_joint_error"]
     # stalled: the joints barely move during the first 50 s while the plan does
     res = runs["adc_off"].result
     early = res.t <= 50
@@ -44,22 +62,23 @@ def test_adc_off_stalls_in_the_dead_zone(runs):
 
 
 def test_base_attitude_reactionless(runs):
-    assert runs["adc_on"].summary["base_attitude_max_deviation"] <= 1e-4
-    assert runs["exact_adc_on"].summary["base_attitude_max_deviation"] <= 1e-5
+    for name, spec in BASE_ATTITUDE.items():
+        dev = runs[name].summary["base_attitude_max_deviation"]
+        assert within_factor_2(dev, spec), (name, dev)
 
 
 def test_momentum_conserved_and_energy_balanced(runs):
     for run in runs.values():
         s = run.summary
-        assert max(s["momentum_max_drift"]) <= 1e-6
-        assert s["energy_balance_max_residual_J"] <= 1e-6
+        assert max(s["momentum_max_drift"]) <= 2 * MOMENTUM_DRIFT  # §8.6
+        assert s["energy_balance_max_residual_J"] <= 1e-7  # dT/dt = tau . qd_m, §8.1
         assert np.abs(run.result.energy).max() > 1e-4  # the robot does move
 
 
 def test_plan_matches_spec(runs):
     for name, mode in (("adc_on", "paper"), ("exact_adc_on", "exact")):
         s = runs[name].summary
-        np.testing.assert_allclose(s["plan_final_joints"], PLAN_END[mode], atol=0.01)
+        np.testing.assert_allclose(s["plan_final_joints"], PLAN_END[mode], atol=1e-3)  # §8.6 gives 3 decimals
         assert max(s["plan_max_joint_accel_deg_s2"]) <= 0.05
         assert s["plan_accel_within_limit"]
 
