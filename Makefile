@@ -3,7 +3,7 @@ PYTHON ?= python3
 VENV   ?= .venv
 BIN    := $(VENV)/bin
 
-.PHONY: venv install test derive paper bench clean
+.PHONY: venv install test derive paper bench mutants clean
 
 venv: $(BIN)/python
 $(BIN)/python:
@@ -24,6 +24,12 @@ derive: venv
 
 paper: install
 	$(BIN)/python -m spacerobot.run examples/paper.toml --out results/paper
+
+# Mutation check of the suite (issue 7 §6): every single-point change in tools/mutants.py
+# must fail a test.  Rebuilds in temporary copies, so it needs the build tools in the venv.
+mutants: install
+	$(BIN)/python -m pip install -q 'cython>=3.0' 'setuptools>=77' wheel
+	$(BIN)/python tools/mutants.py
 
 bench: venv
 	$(BIN)/python -m pip install -q -e '.[bench]'

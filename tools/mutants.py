@@ -1,0 +1,227 @@
+"""Mutation check of the test suite (``make mutants``; issue 7 §6).
+
+Each mutation is one exact text replacement in one file of the runtime (Python
+and C): a flipped sign, a dropped term, a swapped row or index, a wrong branch.
+For each, the tree is copied into a temporary directory (the working tree is
+never touched), the replacement is applied there (its search text must occur
+exactly once), the extensions are rebuilt in place if a C or Cython file
+changed, and the test suite runs in the copy with ``pytest -x``.  A mutation
+is *caught* when the suite fails, *survived* when it passes.
+
+The suite runs whole for every mutation; only its order is changed: the files
+that hold the law, agreement and planner tests go first, so that ``-x`` stops
+early on the usual catch.  A survivor therefore has passed the full suite.
+
+Usage::
+
+    python tools/mutants.py [--only NAME ...] [--list]
+
+Exit status: 0 when every mutation is caught; 1 when one survives, a search
+text is not found exactly once, or the unmutated copy fails its own suite.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import re
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+COPY_EXCLUDE = {".venv", ".git", "results", "__pycache__", ".pytest_cache"}
+TEST_ORDER = [
+    "tests/test_controller_spec.py",
+    "tests/test_engine_agreement.py",
+    "tests/test_controller.py",
+    "tests/test_deadzone.py",
+    "tests/test_planner.py",
+    "tests/test_closed_loop.py",
+    "tests",
+]
+RUN_TIMEOUT_S = 900
+
+
+@dataclass(frozen=True)
+class Mutation:
+    """One single-point change: replace ``old`` (exactly once) by ``new`` in ``path``."""
+
+    name: str
+    path: str
+    old: str
+    new: str
+
+
+MUTATIONS = [
+    # ---------------------------------------------------------------- controller.py (§8.4)
+    Mutation("py: epsilon dropped from the delta_hat update", "spacerobot/controller.py",
+             "z + h * self.gains.epsilon * np.abs(sigma)", "z + h * np.abs(sigma)"),
+    Mutation("py: (1 + a^-1 g1 |e|^(g1-1)) factor dropped", "spacerobot/controller.py",
+             "sig(ed, 2.0 - g.gamma2) * (1.0 + g.gamma1 / self._alpha * ae ** (g.gamma1 - 1.0))",
+             "sig(ed, 2.0 - g.gamma2)"),
+    Mutation("py: sigma = Gamma s without D*^-1", "spacerobot/controller.py",
+             "sigma = cho_solve(cho_factor(D_star, check_finite=False), Gamma * s, check_finite=False)",
+             "sigma = Gamma * s"),
+    Mutation("py: reaching law sign (+R)", "spacerobot/controller.py",
+             "ref.qdd_md - cancel - R", "ref.qdd_md - cancel + R"),
+    Mutation("py: u2 sign (+sgn(sigma) delta_hat)", "spacerobot/controller.py",
+             "u2 = -switch * delta_hat", "u2 = switch * delta_hat"),
+    Mutation("py: sigma*phi instead of sigma/phi", "spacerobot/controller.py",
+             "np.clip(sigma / g.boundary_layer", "np.clip(sigma * g.boundary_layer"),
+    Mutation("py: u*k instead of u/k", "spacerobot/controller.py",
+             "return (u1 + u2) / self.k,", "return (u1 + u2) * self.k,"),
+    Mutation("py: Gamma exponent g2 instead of g2-1", "spacerobot/controller.py",
+             "aed ** (g.gamma2 - 1.0)", "aed ** g.gamma2"),
+    # ---------------------------------------------------------------- deadzone.py (eq. 2)
+    Mutation("py: dead zone negative branch uses d+", "spacerobot/deadzone.py",
+             "k * (u - dm), 0.0)", "k * (u - dp), 0.0)"),
+    Mutation("py: dead zone positive branch slope dropped", "spacerobot/deadzone.py",
+             "np.where(u > dp, k * (u - dp)", "np.where(u > dp, (u - dp)"),
+    # ---------------------------------------------------------------- planner.py (§8.3)
+    Mutation("py: exact planner derivative drops -dD_b G", "spacerobot/planner.py",
+             "cho_solve(c, dDj[b, m] - dDj[b, b] @ G, check_finite=False)",
+             "cho_solve(c, dDj[b, m], check_finite=False)"),
+    Mutation("py: paper planner g = row 2 of D_bm (swapped row)", "spacerobot/planner.py",
+             "g = D[2, m].copy()", "g = D[1, m].copy()"),
+    Mutation("py: Bdot sign", "spacerobot/planner.py",
+             "return -(np.outer(gdot, g) + np.outer(g, gdot)) / n",
+             "return (np.outer(gdot, g) + np.outer(g, gdot)) / n"),
+    Mutation("py: gdot with dg transposed", "spacerobot/planner.py",
+             "gdot = dg.T @ qd_md", "gdot = dg @ qd_md"),
+    # ---------------------------------------------------------------- dynamics.py, sim.py
+    Mutation("py: h* sign of the base term", "spacerobot/dynamics.py",
+             "h[m] - D[b, m].T @ X[:, -1]", "h[m] + D[b, m].T @ X[:, -1]"),
+    Mutation("py: reference loop never updates delta_hat", "spacerobot/sim.py",
+             "x, z_c = x_next, z_c_next", "x, z_c = x_next, z_c"),
+    # ---------------------------------------------------------------- engine.c controller (§8.4)
+    Mutation("C: epsilon dropped from the delta_hat update", "spacerobot/engine.c",
+             "dhat[i] + c->h * c->epsilon * fabs(gs[i])", "dhat[i] + c->h * fabs(gs[i])"),
+    Mutation("C: (1 + a^-1 g1 |e|^(g1-1)) factor dropped", "spacerobot/engine.c",
+             "* sig_ed_2mg2 * (1.0 + c->gamma1 / c->alpha[i] * pe);", "* sig_ed_2mg2;"),
+    Mutation("C: sigma = Gamma s without D*^-1", "spacerobot/engine.c",
+             "    chol_solve(Ds, NJ, gs);\n", "\n"),
+    Mutation("C: sigma*phi instead of sigma/phi", "spacerobot/engine.c",
+             "sw = gs[i] / c->boundary_layer;", "sw = gs[i] * c->boundary_layer;"),
+    Mutation("C: u*k instead of u/k", "spacerobot/engine.c",
+             "u[i] = (u[i] + u2) / c->k_ctrl[i];", "u[i] = (u[i] + u2) * c->k_ctrl[i];"),
+    Mutation("C: reaching law sign (+R)", "spacerobot/engine.c",
+             "a[i] = qdd_md[i] - cancel - R;", "a[i] = qdd_md[i] - cancel + R;"),
+    Mutation("C: u2 sign (+sgn(sigma) delta_hat)", "spacerobot/engine.c",
+             "u2 = -sw * dhat[i];", "u2 = sw * dhat[i];"),
+    Mutation("C: saturation lower branch gives +1", "spacerobot/engine.c",
+             "(sw < -1.0 ? -1.0 : sw)", "(sw < -1.0 ? 1.0 : sw)"),
+    Mutation("C: boundary layer never taken (wrong branch)", "spacerobot/engine.c",
+             "if (c->boundary_layer > 0) {", "if (c->boundary_layer < 0) {"),
+    Mutation("C: h* sign of the base term", "spacerobot/engine.c",
+             "s -= D[k * NQ + NB + i] * X[NJ][k];", "s += D[k * NQ + NB + i] * X[NJ][k];"),
+    # ---------------------------------------------------------------- engine.c dead zone, planner
+    Mutation("C: dead zone negative branch uses d+", "spacerobot/engine.c",
+             "c->dz_k[i] * (u[i] - c->dz_minus[i])", "c->dz_k[i] * (u[i] - c->dz_plus[i])"),
+    Mutation("C: exact planner derivative drops -dD_b G", "spacerobot/engine.c",
+             "for (int k = 0; k < NB; ++k) b[i] -= dDj[i * NQ + k] * G[k][col];", ""),
+    Mutation("C: exact planner g = row 2 of G (swapped row)", "spacerobot/engine.c",
+             "g[i] = G[2][i];", "g[i] = G[1][i];"),
+    Mutation("C: Bdot sign", "spacerobot/engine.c",
+             "qdd_md[i] = -(gdot[i] * g_xi + g[i] * gd_xi) / n", "qdd_md[i] = (gdot[i] * g_xi + g[i] * gd_xi) / n"),
+    Mutation("C: gdot with dg transposed", "spacerobot/engine.c",
+             "gdot[i] += dg[j][i] * qd_md[j];", "gdot[i] += dg[i][j] * qd_md[j];"),
+    Mutation("C: projector sign", "spacerobot/engine.c",
+             "v[i] = w[i] - g[i] * gw / n;", "v[i] = w[i] + g[i] * gw / n;"),
+    # ---------------------------------------------------------------- _engine.pyx
+    Mutation("pyx: ADC flag ignored (always on)", "spacerobot/_engine.pyx",
+             'c.adc = 1 if case["adc"] else 0', "c.adc = 1"),
+]
+
+
+def copy_tree(dst: Path) -> None:
+    """The working tree without the venv, git metadata, results and caches (mtimes kept)."""
+    shutil.copytree(ROOT, dst, ignore=lambda d, names: [n for n in names if n in COPY_EXCLUDE], symlinks=True)
+
+
+def apply(m: Mutation, tree: Path) -> int:
+    """Apply ``m`` in ``tree``; returns how often its search text occurs in the original (1 to apply)."""
+    f = tree / m.path
+    text = f.read_text()
+    n = text.count(m.old)
+    if n == 1:
+        f.write_text(text.replace(m.old, m.new))
+    return n
+
+
+def build(tree: Path, log: Path) -> bool:
+    """Rebuild the extensions in place (only those whose sources are newer than the .so)."""
+    with open(log, "w") as fh:
+        r = subprocess.run([sys.executable, "setup.py", "-q", "build_ext", "--inplace"], cwd=tree,
+                           stdout=fh, stderr=subprocess.STDOUT)
+    return r.returncode == 0
+
+
+def run_suite(tree: Path) -> tuple[bool, str]:
+    """``pytest -x`` in ``tree``; returns (passed, first failing test id or reason)."""
+    env = dict(os.environ, PYTHONPATH=str(tree), MPLBACKEND="Agg")
+    cmd = [sys.executable, "-m", "pytest", "-x", "-q", "-rf", "-p", "no:cacheprovider", *TEST_ORDER]
+    try:
+        r = subprocess.run(cmd, cwd=tree, env=env, capture_output=True, text=True, timeout=RUN_TIMEOUT_S)
+    except subprocess.TimeoutExpired:
+        return False, f"timeout after {RUN_TIMEOUT_S} s"
+    if r.returncode == 0:
+        return True, ""
+    failed = re.findall(r"^(?:FAILED|ERROR) (\S+)", r.stdout, re.M)
+    return False, failed[0] if failed else f"pytest exit {r.returncode}: {r.stdout.strip().splitlines()[-1:]}"
+
+
+def main(argv=None) -> int:
+    """Run the mutations; print the table; 0 when all are caught."""
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--only", nargs="*", help="substrings of mutation names to run")
+    ap.add_argument("--list", action="store_true", help="list the mutations and exit")
+    ap.add_argument("--no-baseline", action="store_true", help="skip the unmutated run")
+    args = ap.parse_args(argv)
+    muts = [m for m in MUTATIONS if not args.only or any(s in m.name for s in args.only)]
+    if args.list:
+        for m in muts:
+            print(f"{m.path:28s} {m.name}")
+        return 0
+    bad = 0
+    with tempfile.TemporaryDirectory(prefix="spacerobot-mutants-") as tmp:
+        if not args.no_baseline:
+            base = Path(tmp) / "baseline"
+            copy_tree(base)
+            ok, why = run_suite(base) if build(base, Path(tmp) / "baseline-build.log") else (False, "build failed")
+            print(f"baseline (unmutated copy): {'passes' if ok else 'FAILS: ' + why}", flush=True)
+            if not ok:
+                return 1
+            shutil.rmtree(base)
+        rows = []
+        for i, m in enumerate(muts):
+            tree = Path(tmp) / f"m{i:02d}"
+            copy_tree(tree)
+            t0 = time.perf_counter()
+            n = apply(m, tree)
+            if n != 1:
+                status, by = "NOT APPLIED", f"search text found {n} times"
+            elif m.path.endswith((".c", ".h", ".pyx")) and not build(tree, Path(tmp) / f"m{i:02d}-build.log"):
+                status, by = "caught", "build fails"
+            else:
+                passed, by = run_suite(tree)
+                status = "SURVIVED" if passed else "caught"
+            bad += status != "caught"
+            rows.append((m.name, m.path, status, by, time.perf_counter() - t0))
+            print(f"[{i + 1:2d}/{len(muts)}] {status:8s} {m.name}  ({by}, {rows[-1][4]:.0f} s)", flush=True)
+            shutil.rmtree(tree)
+    w = max(len(r[0]) for r in rows)
+    print()
+    print(f"| {'mutation':{w}s} | file | result | caught by |")
+    print(f"|{'-' * (w + 2)}|---|---|---|")
+    for name, path, status, by, _ in rows:
+        print(f"| {name:{w}s} | {path} | {status} | {by} |")
+    print(f"\n{len(rows) - bad}/{len(rows)} caught")
+    return 1 if bad else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
