@@ -2,8 +2,9 @@
 
 Each mutation is one exact text replacement in one file of the runtime (Python
 and C): a flipped sign, a dropped term, a swapped row or index, a wrong branch.
-For each, the tree is copied into a temporary directory (the working tree is
-never touched), the replacement is applied there (its search text must occur
+The working tree is snapshotted once at the start (so it may be edited while
+the run goes on, and is never touched); for each mutation the snapshot is
+copied into a temporary directory, the replacement is applied there (its search text must occur
 exactly once), the extensions are rebuilt in place if a C or Cython file
 changed, and the test suite runs in the copy with ``pytest -x``.  A mutation
 is *caught* when the suite fails, *survived* when it passes.
@@ -41,7 +42,6 @@ TEST_ORDER = [
     "tests/test_deadzone.py",
     "tests/test_planner.py",
     "tests/test_closed_loop.py",
-    "tests",
 ]
 RUN_TIMEOUT_S = 900
 
@@ -60,7 +60,7 @@ MUTATIONS = [
     # ---------------------------------------------------------------- controller.py (§8.4)
     Mutation("py: epsilon dropped from the delta_hat update", "spacerobot/controller.py",
              "z + h * self.gains.epsilon * np.abs(sigma)", "z + h * np.abs(sigma)"),
-    Mutation("py: (1 + a^-1 g1 |e|^(g1-1)) factor dropped", "spacerobot/controller.py",
+    Mutation("py: (1 + a^-1 g1 abs(e)^(g1-1)) factor dropped", "spacerobot/controller.py",
              "sig(ed, 2.0 - g.gamma2) * (1.0 + g.gamma1 / self._alpha * ae ** (g.gamma1 - 1.0))",
              "sig(ed, 2.0 - g.gamma2)"),
     Mutation("py: sigma = Gamma s without D*^-1", "spacerobot/controller.py",
@@ -100,7 +100,7 @@ MUTATIONS = [
     # ---------------------------------------------------------------- engine.c controller (§8.4)
     Mutation("C: epsilon dropped from the delta_hat update", "spacerobot/engine.c",
              "dhat[i] + c->h * c->epsilon * fabs(gs[i])", "dhat[i] + c->h * fabs(gs[i])"),
-    Mutation("C: (1 + a^-1 g1 |e|^(g1-1)) factor dropped", "spacerobot/engine.c",
+    Mutation("C: (1 + a^-1 g1 abs(e)^(g1-1)) factor dropped", "spacerobot/engine.c",
              "* sig_ed_2mg2 * (1.0 + c->gamma1 / c->alpha[i] * pe);", "* sig_ed_2mg2;"),
     Mutation("C: sigma = Gamma s without D*^-1", "spacerobot/engine.c",
              "    chol_solve(Ds, NJ, gs);\n", "\n"),
@@ -137,9 +137,9 @@ MUTATIONS = [
 ]
 
 
-def copy_tree(dst: Path) -> None:
-    """The working tree without the venv, git metadata, results and caches (mtimes kept)."""
-    shutil.copytree(ROOT, dst, ignore=lambda d, names: [n for n in names if n in COPY_EXCLUDE], symlinks=True)
+def copy_tree(src: Path, dst: Path) -> None:
+    """``src`` without the venv, git metadata, results and caches (mtimes kept, so unchanged extensions are not rebuilt)."""
+    shutil.copytree(src, dst, ignore=lambda d, names: [n for n in names if n in COPY_EXCLUDE], symlinks=True)
 
 
 def apply(m: Mutation, tree: Path) -> int:
@@ -160,10 +160,19 @@ def build(tree: Path, log: Path) -> bool:
     return r.returncode == 0
 
 
+def test_files(tree: Path) -> list[str]:
+    """Every test file of ``tree``: :data:`TEST_ORDER` first, then the rest sorted.
+
+    Files are passed one by one (pytest keeps the order of file arguments, but
+    a directory argument would collect everything in alphabetical order)."""
+    rest = sorted(str(p.relative_to(tree)) for p in (tree / "tests").glob("test_*.py"))
+    return [f for f in TEST_ORDER if f in rest] + [f for f in rest if f not in TEST_ORDER]
+
+
 def run_suite(tree: Path) -> tuple[bool, str]:
-    """``pytest -x`` in ``tree``; returns (passed, first failing test id or reason)."""
+    """``pytest -x`` over the whole suite in ``tree``; returns (passed, first failing test id or reason)."""
     env = dict(os.environ, PYTHONPATH=str(tree), MPLBACKEND="Agg")
-    cmd = [sys.executable, "-m", "pytest", "-x", "-q", "-rf", "-p", "no:cacheprovider", *TEST_ORDER]
+    cmd = [sys.executable, "-m", "pytest", "-x", "-q", "-rf", "-p", "no:cacheprovider", *test_files(tree)]
     try:
         r = subprocess.run(cmd, cwd=tree, env=env, capture_output=True, text=True, timeout=RUN_TIMEOUT_S)
     except subprocess.TimeoutExpired:
@@ -188,9 +197,11 @@ def main(argv=None) -> int:
         return 0
     bad = 0
     with tempfile.TemporaryDirectory(prefix="spacerobot-mutants-") as tmp:
+        snapshot = Path(tmp) / "snapshot"
+        copy_tree(ROOT, snapshot)
         if not args.no_baseline:
             base = Path(tmp) / "baseline"
-            copy_tree(base)
+            copy_tree(snapshot, base)
             ok, why = run_suite(base) if build(base, Path(tmp) / "baseline-build.log") else (False, "build failed")
             print(f"baseline (unmutated copy): {'passes' if ok else 'FAILS: ' + why}", flush=True)
             if not ok:
@@ -199,7 +210,7 @@ def main(argv=None) -> int:
         rows = []
         for i, m in enumerate(muts):
             tree = Path(tmp) / f"m{i:02d}"
-            copy_tree(tree)
+            copy_tree(snapshot, tree)
             t0 = time.perf_counter()
             n = apply(m, tree)
             if n != 1:
