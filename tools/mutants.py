@@ -78,9 +78,11 @@ MUTATIONS = [
              "aed ** (g.gamma2 - 1.0)", "aed ** g.gamma2"),
     # ---------------------------------------------------------------- deadzone.py (eq. 2)
     Mutation("py: dead zone negative branch uses d+", "spacerobot/deadzone.py",
-             "k * (u - dm), 0.0)", "k * (u - dp), 0.0)"),
+             "k * (u - dm), np.where(np.isnan(u)", "k * (u - dp), np.where(np.isnan(u)"),
     Mutation("py: dead zone positive branch slope dropped", "spacerobot/deadzone.py",
              "np.where(u > dp, k * (u - dp)", "np.where(u > dp, (u - dp)"),
+    Mutation("py: dead zone hides NaN as zero torque", "spacerobot/deadzone.py",
+             "np.where(np.isnan(u), u, 0.0)", "np.where(np.isnan(u), 0.0, 0.0)"),
     # ---------------------------------------------------------------- planner.py (§8.3)
     Mutation("py: exact planner derivative drops -dD_b G", "spacerobot/planner.py",
              "cho_solve(c, dDj[b, m] - dDj[b, b] @ G, check_finite=False)",
@@ -98,39 +100,43 @@ MUTATIONS = [
     Mutation("py: reference loop never updates delta_hat", "spacerobot/sim.py",
              "x, z_c = x_next, z_c_next", "x, z_c = x_next, z_c"),
     # ---------------------------------------------------------------- engine.c controller (§8.4)
-    Mutation("C: epsilon dropped from the delta_hat update", "spacerobot/engine.c",
+    Mutation("C: epsilon dropped from the delta_hat update", "spacerobot/engine_chain.h",
              "dhat[i] + c->h * c->epsilon * fabs(gs[i])", "dhat[i] + c->h * fabs(gs[i])"),
-    Mutation("C: (1 + a^-1 g1 abs(e)^(g1-1)) factor dropped", "spacerobot/engine.c",
+    Mutation("C: (1 + a^-1 g1 abs(e)^(g1-1)) factor dropped", "spacerobot/engine_chain.h",
              "* sig_ed_2mg2 * (1.0 + c->gamma1 / c->alpha[i] * pe);", "* sig_ed_2mg2;"),
-    Mutation("C: sigma = Gamma s without D*^-1", "spacerobot/engine.c",
+    Mutation("C: sigma = Gamma s without D*^-1", "spacerobot/engine_chain.h",
              "    chol_solve(Ds, NJ, gs);\n", "\n"),
-    Mutation("C: sigma*phi instead of sigma/phi", "spacerobot/engine.c",
+    Mutation("C: sigma*phi instead of sigma/phi", "spacerobot/engine_chain.h",
              "sw = gs[i] / c->boundary_layer;", "sw = gs[i] * c->boundary_layer;"),
-    Mutation("C: u*k instead of u/k", "spacerobot/engine.c",
+    Mutation("C: u*k instead of u/k", "spacerobot/engine_chain.h",
              "u[i] = (u[i] + u2) / c->k_ctrl[i];", "u[i] = (u[i] + u2) * c->k_ctrl[i];"),
-    Mutation("C: reaching law sign (+R)", "spacerobot/engine.c",
+    Mutation("C: reaching law sign (+R)", "spacerobot/engine_chain.h",
              "a[i] = qdd_md[i] - cancel - R;", "a[i] = qdd_md[i] - cancel + R;"),
-    Mutation("C: u2 sign (+sgn(sigma) delta_hat)", "spacerobot/engine.c",
+    Mutation("C: u2 sign (+sgn(sigma) delta_hat)", "spacerobot/engine_chain.h",
              "u2 = -sw * dhat[i];", "u2 = sw * dhat[i];"),
-    Mutation("C: saturation lower branch gives +1", "spacerobot/engine.c",
+    Mutation("C: saturation lower branch gives +1", "spacerobot/engine_chain.h",
              "(sw < -1.0 ? -1.0 : sw)", "(sw < -1.0 ? 1.0 : sw)"),
-    Mutation("C: boundary layer never taken (wrong branch)", "spacerobot/engine.c",
+    Mutation("C: boundary layer never taken (wrong branch)", "spacerobot/engine_chain.h",
              "if (c->boundary_layer > 0) {", "if (c->boundary_layer < 0) {"),
-    Mutation("C: h* sign of the base term", "spacerobot/engine.c",
+    Mutation("C: h* sign of the base term", "spacerobot/engine_chain.h",
              "s -= D[k * NQ + NB + i] * X[NJ][k];", "s += D[k * NQ + NB + i] * X[NJ][k];"),
     # ---------------------------------------------------------------- engine.c dead zone, planner
-    Mutation("C: dead zone negative branch uses d+", "spacerobot/engine.c",
+    Mutation("C: dead zone negative branch uses d+", "spacerobot/engine_chain.h",
              "c->dz_k[i] * (u[i] - c->dz_minus[i])", "c->dz_k[i] * (u[i] - c->dz_plus[i])"),
-    Mutation("C: exact planner derivative drops -dD_b G", "spacerobot/engine.c",
+    Mutation("C: exact planner derivative drops -dD_b G", "spacerobot/engine_chain.h",
              "for (int k = 0; k < NB; ++k) b[i] -= dDj[i * NQ + k] * G[k][col];", ""),
-    Mutation("C: exact planner g = row 2 of G (swapped row)", "spacerobot/engine.c",
+    Mutation("C: exact planner g = row 2 of G (swapped row)", "spacerobot/engine_chain.h",
              "g[i] = G[2][i];", "g[i] = G[1][i];"),
-    Mutation("C: Bdot sign", "spacerobot/engine.c",
+    Mutation("C: Bdot sign", "spacerobot/engine_chain.h",
              "qdd_md[i] = -(gdot[i] * g_xi + g[i] * gd_xi) / n", "qdd_md[i] = (gdot[i] * g_xi + g[i] * gd_xi) / n"),
-    Mutation("C: gdot with dg transposed", "spacerobot/engine.c",
+    Mutation("C: gdot with dg transposed", "spacerobot/engine_chain.h",
              "gdot[i] += dg[j][i] * qd_md[j];", "gdot[i] += dg[i][j] * qd_md[j];"),
-    Mutation("C: projector sign", "spacerobot/engine.c",
+    Mutation("C: projector sign", "spacerobot/engine_chain.h",
              "v[i] = w[i] - g[i] * gw / n;", "v[i] = w[i] + g[i] * gw / n;"),
+    Mutation("C: dead zone hides NaN as zero torque", "spacerobot/engine_chain.h",
+             ": isnan(u[i])           ? u[i]", ": isnan(u[i])           ? 0.0"),
+    Mutation("C: controller model ignored (law uses the plant's D, h)", "spacerobot/engine_chain.h",
+             "controller(c, Dm, hm, x, x + NQ,", "controller(c, D, hv, x, x + NQ,"),
     # ---------------------------------------------------------------- _engine.pyx
     Mutation("pyx: ADC flag ignored (always on)", "spacerobot/_engine.pyx",
              'c.adc = 1 if case["adc"] else 0', "c.adc = 1"),
@@ -152,8 +158,13 @@ def apply(m: Mutation, tree: Path) -> int:
     return n
 
 
-def build(tree: Path, log: Path) -> bool:
-    """Rebuild the extensions in place (only those whose sources are newer than the .so)."""
+def build(tree: Path, log: Path, changed: str | None = None) -> bool:
+    """Rebuild the extensions in place (only those whose sources are newer than the .so).
+
+    setup.py lists no header dependencies, so a changed header touches the
+    engine's C source to have its extension rebuilt."""
+    if changed is not None and changed.endswith(".h"):
+        (tree / "spacerobot" / "engine.c").touch()
     with open(log, "w") as fh:
         r = subprocess.run([sys.executable, "setup.py", "-q", "build_ext", "--inplace"], cwd=tree,
                            stdout=fh, stderr=subprocess.STDOUT)
@@ -215,7 +226,7 @@ def main(argv=None) -> int:
             n = apply(m, tree)
             if n != 1:
                 status, by = "NOT APPLIED", f"search text found {n} times"
-            elif m.path.endswith((".c", ".h", ".pyx")) and not build(tree, Path(tmp) / f"m{i:02d}-build.log"):
+            elif m.path.endswith((".c", ".h", ".pyx")) and not build(tree, Path(tmp) / f"m{i:02d}-build.log", m.path):
                 status, by = "caught", "build fails"
             else:
                 passed, by = run_suite(tree)
