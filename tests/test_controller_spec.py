@@ -4,7 +4,7 @@
 Schur complement of ``Robot.mass_matrix`` / ``Robot.bias`` (no project law
 helper), then s, R, u1, Gamma, sigma, u2, u and the §8.2 discrete update of
 delta_hat, eq. (33).  Both the Python ``NFTSMController`` and the compiled law
-(engine.c ``controller`` through ``_engine.control_law``, the code ``sr_run``
+(engine_chain.h ``controller`` through ``_engine.control_law``, the code ``sr_run``
 calls each step) are held to it at random general states covering every
 feasible sign combination of (e, ed, s, sigma) per joint.
 """

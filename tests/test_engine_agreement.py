@@ -1,4 +1,4 @@
-"""Compiled engine (engine.c) vs the Python reference loop (sim.py) over every branch (issue 7 §6).
+"""Compiled engine (engine.c, engine_chain.h) vs the Python reference loop (sim.py) over every branch (issue 7 §6).
 
 Branches: planner mode ``paper`` / ``exact`` (paper.md §8.3); dead zone eq. (2)
 with asymmetric breakpoints, slopes k != 1 and all three regions (u > d+,
