@@ -133,8 +133,10 @@ MUTATIONS = [
              "gdot[i] += dg[j][i] * qd_md[j];", "gdot[i] += dg[i][j] * qd_md[j];"),
     Mutation("C: projector sign", "spacerobot/engine_chain.h",
              "v[i] = w[i] - g[i] * gw / n;", "v[i] = w[i] + g[i] * gw / n;"),
-    Mutation("C: dead zone hides NaN as zero torque", "spacerobot/engine_chain.h",
-             ": isnan(u[i])           ? u[i]", ": isnan(u[i])           ? 0.0"),
+    # Not listed: the C dead zone's NaN branch (NaN u -> NaN tau).  It is an
+    # equivalent mutant: sr_run checks u before tau and drops the whole row with
+    # the first non-finite value, so a NaN tau is never observable; the Python
+    # dead zone's NaN branch is listed above and caught.
     Mutation("C: controller model ignored (law uses the plant's D, h)", "spacerobot/engine_chain.h",
              "controller(c, Dm, hm, x, x + NQ,", "controller(c, D, hv, x, x + NQ,"),
     # ---------------------------------------------------------------- _engine.pyx
