@@ -11,6 +11,7 @@ import argparse
 import json
 import os
 import platform
+import re
 import statistics
 import subprocess
 import sys
@@ -62,6 +63,74 @@ def rk4_python(f, x0, h, n):
     return x
 
 
+def chain_params(n: int):
+    """The chain of the per-n table: a Table-1-like base, n equal links and a 5 kg tip body."""
+    from spacerobot import RobotParams
+
+    return RobotParams(
+        lengths=(0.5,) + (0.6,) * n,
+        masses=(1430.0,) + (30.0,) * n,
+        inertias=(7090.0,) + (0.6,) * n,
+        tip_mass=5.0,
+        tip_inertia=0.02,
+    )
+
+
+def growth_exponent(ns, values) -> float:
+    """Least-squares slope of log(value) against log(n): ``value ~ n^k``."""
+    return float(np.polyfit(np.log(ns), np.log(values), 1)[0])
+
+
+def chain_table(rep: int, quick: bool, log) -> dict:
+    """Per chain size n: op counts, D+h in a C loop, Pinocchio and MuJoCo from Python, for the same chain."""
+    from spacerobot import Robot, _kernels
+
+    rows = {}
+    n_c = 100_000 if quick else 1_000_000
+    for n in _kernels.SHIPPED_N_LINKS:
+        log(f"  n = {n} ...")
+        robot = Robot(chain_params(n))
+        ks, p = robot.kernels, robot.p
+        q0 = np.r_[0.0, 0.0, -np.pi / 6, np.linspace(0.8, -0.6, n)]
+        qd0 = np.r_[0.0, 0.0, 0.01, np.linspace(0.02, -0.03, n)]
+        tau = np.linspace(0.5, -0.3, n)
+        row = {"op_counts": {k: ks.op_counts[k] for k in ("mass_bias", "mass_matrix", "bias")}}
+        row["Dh_c_loop_ns"] = median_time(lambda: ks.bench_mass_bias(q0, qd0, p, n_c), rep) / n_c * 1e9
+        try:
+            import pinocchio as pin
+
+            from spacerobot.reference_models import pinocchio_model
+
+            pm = pinocchio_model(robot.params)
+            pd = pm.createData()
+            tau_full = np.r_[0.0, 0.0, 0.0, tau]
+            row["pinocchio_crba_nle_us"] = per_call(lambda: (pin.crba(pm, pd, q0), pin.nonLinearEffects(pm, pd, q0, qd0)), 20_000, rep) * 1e6
+            row["pinocchio_aba_us"] = per_call(lambda: pin.aba(pm, pd, q0, qd0, tau_full), 20_000, rep) * 1e6
+            row["ratio_pinocchio_crba_nle_vs_generated_Dh"] = row["pinocchio_crba_nle_us"] * 1e3 / row["Dh_c_loop_ns"]
+        except ImportError:
+            pass
+        try:
+            import mujoco
+
+            from spacerobot.reference_models import mujoco_model
+
+            mm, md = mujoco_model(robot.params)
+            md.qpos[:], md.qvel[:], md.ctrl[:] = q0, qd0, tau
+            row["mujoco_mj_forward_us"] = per_call(lambda: mujoco.mj_forward(mm, md), 20_000, rep) * 1e6
+        except ImportError:
+            pass
+        row["closed_loop_us_per_step"] = None  # needs the n-generic engine (issue 8, engine half)
+        rows[n] = row
+    ns = list(rows)
+    fits = {"Dh_c_loop_ns": growth_exponent(ns, [rows[n]["Dh_c_loop_ns"] for n in ns])}
+    fits["mass_bias_ops"] = growth_exponent(ns, [rows[n]["op_counts"]["mass_bias"] for n in ns])
+    for key in ("pinocchio_crba_nle_us", "pinocchio_aba_us", "mujoco_mj_forward_us"):
+        if key in rows[ns[0]]:
+            fits[key] = growth_exponent(ns, [rows[n][key] for n in ns])
+    return {"chain": "l0 = 0.5, l_i = 0.6 m; m0 = 1430, m_i = 30 kg; J0 = 7090, J_i = 0.6 kg m^2; tip 5 kg, 0.02 kg m^2",
+            "rows": rows, "growth_exponents_n1_to_nmax": fits}
+
+
 def peak_rss_mb(code: str) -> float:
     """Peak RSS [MB] of a fresh ``python -c code``: the child's own VmHWM.
 
@@ -79,14 +148,113 @@ def peak_rss_mb(code: str) -> float:
     raise RuntimeError(f"RSS probe failed: {out.stderr.strip()[-300:]}")
 
 
+MC_PAPER = """
+[sweep]
+base = "{base}"
+case = "adc_on"
+[sweep.monte_carlo]
+samples = {n}
+seed = 2022
+[sweep.monte_carlo.vary."robot.masses"]
+dist = "uniform"
+low = -0.1
+high = 0.1
+relative = true
+{plant_only}
+[sweep.monte_carlo.vary."robot.inertias"]
+dist = "uniform"
+low = -0.1
+high = 0.1
+relative = true
+{plant_only}
+"""
+
+
+def bench_sweep(quick: bool) -> dict:
+    """Sweep throughput (issue #11): threads vs cores x single case, Dask local vs threads, a 10,000-case MC.
+
+    Rates are of the case-running phase (``run_wall_s`` of ``sweep.json``);
+    the 10,000-case Monte Carlo is timed end to end (a subprocess: load,
+    validate, run, table, figures).
+    """
+    from spacerobot.batch import run_batch
+    from spacerobot.sweep import _has_controller_model, load_sweep
+    from spacerobot.sweep import main as sweep_main
+
+    log = lambda *a: print(*a, file=sys.stderr, flush=True)  # noqa: E731
+    out: dict = {}
+    cores = len(os.sched_getaffinity(0))
+    plant_only = "plant_only = true" if _has_controller_model() else ""
+    out["plant_only"] = bool(plant_only)
+    n = 200 if quick else 600
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = Path(tmp)
+        sw = tmp / "mc.toml"
+        sw.write_text(MC_PAPER.format(base=ROOT / "examples" / "paper.toml", n=n, plant_only=plant_only))
+        cases = [sc.case for sc in load_sweep(sw).cases]
+        log(f"sweep: single case rate ({n} cases, 1 thread) ...")
+        t0 = time.perf_counter()
+        run_batch(cases, threads=1)
+        single = n / (time.perf_counter() - t0)
+
+        def sweep_rate(name, *extra):
+            assert sweep_main([str(sw), "--out", str(tmp / name), "--quiet", *extra]) == 0
+            info = json.loads((tmp / name / "sweep.json").read_text())
+            return info["cases_per_s"], info["total_wall_s"]
+
+        log(f"sweep: threads ({cores}) ...")
+        threads, _ = sweep_rate("threads")
+        log("sweep: dask local ...")
+        dask_rate, dask_total = sweep_rate("dask", "--scheduler", "local")
+        n_mc = 2000 if quick else 10_000
+        sw_mc = tmp / "mc10k.toml"
+        sw_mc.write_text(MC_PAPER.format(base=ROOT / "examples" / "paper.toml", n=n_mc, plant_only=plant_only))
+        log(f"sweep: {n_mc}-case Monte Carlo, end to end ...")
+        t0 = time.perf_counter()
+        proc = subprocess.run([sys.executable, "-m", "spacerobot.sweep", str(sw_mc), "--out", str(tmp / "mc10k"), "--quiet"],
+                              cwd=ROOT, capture_output=True, text=True)
+        mc_wall = time.perf_counter() - t0
+        info = json.loads((tmp / "mc10k" / "sweep.json").read_text())
+        out.update({
+            "cores": cores, "cases": n, "single_case_per_s": single, "threads_cases_per_s": threads,
+            "threads_vs_cores_x_single": threads / (cores * single),
+            "dask_local_cases_per_s": dask_rate, "dask_local_total_wall_s_incl_cluster_start": dask_total,
+            "dask_local_vs_threads": dask_rate / threads,
+            "mc_cases": n_mc, "mc_exit": proc.returncode, "mc_wall_s": mc_wall, "mc_run_wall_s": info["run_wall_s"],
+            "mc_figures": info["figures"], "mc_report": info["report"],
+        })
+    log(f"sweep: threads {threads:.0f}/s = {out['threads_vs_cores_x_single'] * 100:.0f}% of {cores} x {single:.0f}/s; "
+        f"dask local {dask_rate:.0f}/s = {out['dask_local_vs_threads'] * 100:.0f}% of threads; "
+        f"{n_mc}-case MC {mc_wall:.1f} s (run {info['run_wall_s']:.1f} s), both within "
+        f"{info['report']['both']['fraction']:.4f}")
+    out["targets"] = [
+        {"target": "sweep threads >= 90% of cores x single-case rate", "measured": out["threads_vs_cores_x_single"] * 100,
+         "goal": 90.0, "op": ">="},
+        {"target": "sweep Dask local >= 70% of threads rate", "measured": out["dask_local_vs_threads"] * 100,
+         "goal": 70.0, "op": ">="},
+        {"target": f"{n_mc}-case Monte Carlo with figures <= 60 s", "measured": mc_wall, "goal": 60.0, "op": "<="},
+    ]
+    for t in out["targets"]:
+        op = t["op"]
+        t["met"] = bool(t["measured"] >= t["goal"] if op == ">=" else t["measured"] <= t["goal"])
+    return out
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="python -m benchmarks", description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="fewer repeats (smoke test)")
     parser.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "results.json")
+    parser.add_argument("--only", choices=["sweep"], default=None, help="run one section (writes its own JSON)")
     args = parser.parse_args(argv)
     rep = 3 if args.quick else 7
+    if args.only == "sweep":
+        r = {"sweep": bench_sweep(args.quick)}
+        out = args.out.with_name("results_sweep.json") if args.out.name == "results.json" else args.out
+        out.write_text(json.dumps(r, indent=2) + "\n")
+        print(f"wrote {out}")
+        return 0
 
-    from spacerobot import Robot, _engine, _kernels
+    from spacerobot import Robot, _engine
     from spacerobot.batch import run_batch
     from spacerobot.config import parse
     from spacerobot.engine import simulate_compiled
@@ -101,18 +269,24 @@ def main(argv=None) -> int:
 
     # ---------------------------------------------------------------- derive
     log("derive ...")
+    derive_logs = []
     with tempfile.TemporaryDirectory() as tmp:
         r["derive_s"] = median_time(
-            lambda: subprocess.run([sys.executable, "-m", "derive", tmp], check=True, cwd=ROOT, capture_output=True), 3
+            lambda: derive_logs.append(
+                subprocess.run([sys.executable, "-m", "derive", tmp], check=True, cwd=ROOT, capture_output=True, text=True).stderr
+            ),
+            3,
         )
-    r["op_counts"] = dict(_kernels.OP_COUNTS)
+    # per-set wall times of the last run ("derive: n = 4: 1.52 s ..."), sets running two at a time
+    r["derive_set_s"] = {int(m[0]): float(m[1]) for m in re.findall(r"n = (\d+): ([0-9.]+) s", derive_logs[-1])}
+    r["op_counts"] = dict(robot.kernels.op_counts)
 
     # --------------------------------------------------------------- kernels
     log("kernels ...")
     n_c = 200_000 if args.quick else 2_000_000
     r["Dh_c_loop_ns"] = median_time(lambda: _engine.bench_mass_bias(3, Q0, QD0, p, n_c), rep) / n_c * 1e9
     D, hv = np.empty(36), np.empty(6)
-    r["Dh_python_call_us"] = per_call(lambda: _kernels.mass_bias(Q0, QD0, p, D, hv), 20_000, rep) * 1e6
+    r["Dh_python_call_us"] = per_call(lambda: robot.kernels.mass_bias(Q0, QD0, p, D, hv), 20_000, rep) * 1e6
     r["Dh_public_api_us"] = per_call(lambda: (robot.mass_matrix(Q0), robot.bias(Q0, QD0)), 5_000, rep) * 1e6
 
     import sympy as sp
@@ -211,6 +385,10 @@ def main(argv=None) -> int:
         "python_reference": N_STEPS / r["closed_loop_python_s"],
     }
 
+    # ------------------------------------------------------ per chain size n
+    log("chains n = 1..N_MAX ...")
+    r["chains"] = chain_table(rep, args.quick, log)
+
     # ------------------------------------------------------------------ batch
     log("batch ...")
     n_batch = 16 if args.quick else 64
@@ -234,6 +412,9 @@ def main(argv=None) -> int:
             f"from spacerobot.run import main; assert main(['examples/paper.toml', '--out', r'{tmp}/o', '--quiet']) == 0"
         )
 
+    # ----------------------------------------------------------------- sweeps
+    r["sweep"] = bench_sweep(args.quick)
+
     # ----------------------------------------------------------------- ratios
     eng_sps = r["closed_loop_steps_per_s"]["engine"]
     r["ratios"] = {f"engine_closed_loop_vs_{k}_plant_only": eng_sps / v for k, v in r["plant_rk4_steps_per_s"].items()}
@@ -250,7 +431,10 @@ def main(argv=None) -> int:
         ("D+h from Python >= 2x Pinocchio", r["ratios"].get("Dh_python_call_vs_pinocchio", float("nan")), 2.0, ">="),
         ("batch parallel efficiency >= 80%", r["batch"]["parallel_efficiency"] * 100, 80.0, ">="),
         ("peak RSS paper case <= 150 MB", r["peak_rss_mb"]["paper_case_engine"], 150.0, "<="),
-        ("make derive < 15 s", r["derive_s"], 15.0, "<"),
+        *[(t["target"], t["measured"], t["goal"], t["op"]) for t in r["sweep"]["targets"]],
+        ("make derive (n = 1..6, 2 cores) <= 60 s", r["derive_s"], 60.0, "<="),
+        ("generated D+h >= 4x Pinocchio crba+nle (from Python) at every n",
+         min((v.get("ratio_pinocchio_crba_nle_vs_generated_Dh", float("nan")) for v in r["chains"]["rows"].values())), 4.0, ">="),
     ]
     r["targets"] = []
     for name, value, goal, op in targets:
@@ -278,10 +462,20 @@ def main(argv=None) -> int:
         ("peak RSS: paper case (engine) / CLI paper.toml", f"{r['peak_rss_mb']['paper_case_engine']:.0f} MB / {r['peak_rss_mb']['cli_paper_toml_3_cases_with_figures']:.0f} MB"),
     ]
     rows += [(f"ratio {k}", f"{v:.1f}x") for k, v in r["ratios"].items()]
+    rows.append(("derive per set (2 at a time)", ", ".join(f"n={n} {t:.1f} s" for n, t in r["derive_set_s"].items())))
     width = max(len(a) for a, _ in rows)
     print(f"spacerobot benchmarks (medians of {rep}; {r['machine']['cpu_count']} cores, {r['machine']['platform']})")
     for a, b in rows:
         print(f"  {a:<{width}}  {b}")
+    chains = r["chains"]
+    print(f"per chain size ({chains['chain']}); D+h in a C loop through sr_kernel_set(n), peers from Python:")
+    print("   n   ops D+h  D+h ns  pin crba+nle us  pin aba us  mj_forward us  pin/generated  closed loop")
+    for n, v in chains["rows"].items():
+        print(f"  {n:2d}  {v['op_counts']['mass_bias']:8d}  {v['Dh_c_loop_ns']:6.0f}  {v.get('pinocchio_crba_nle_us', float('nan')):15.2f}"
+              f"  {v.get('pinocchio_aba_us', float('nan')):10.2f}  {v.get('mujoco_mj_forward_us', float('nan')):13.2f}"
+              f"  {v.get('ratio_pinocchio_crba_nle_vs_generated_Dh', float('nan')):12.1f}x  (n-generic engine: later)")
+    print("  growth exponents (value ~ n^k, fitted over n = 1..N_MAX): "
+          + ", ".join(f"{k} {v:.2f}" for k, v in chains["growth_exponents_n1_to_nmax"].items()))
     print("targets:")
     for t in r["targets"]:
         print(f"  [{'met' if t['met'] else 'MISSED'}] {t['target']}: measured {t['measured']:.4g}")

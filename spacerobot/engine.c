@@ -5,6 +5,8 @@
 #include "engine.h"
 
 #define NB 3 /* base coordinates x0, y0, th0 */
+#define SR_CAT_(a, b) a##b
+#define SR_CAT(a, b) SR_CAT_(a, b)
 
 /* sgn(x) in {-1, 0, 1}; NaN stays NaN, so a broken state is never hidden as zero. */
 static inline double sgn(double x) { return isnan(x) ? x : (double)((x > 0) - (x < 0)); }
@@ -94,19 +96,107 @@ static int check_channel(int channel, const double *v, int n, double limit, sr_f
 }
 
 /* ------------------------------------------------------- one engine per n */
-#define SR_CHAIN_N 3
-#define KERNEL(name) sr_##name
+/* KERNEL(name) is the generated kernel of the chain being instantiated, e.g. sr3_mass_bias_sc.
+ * Chains up to SR_MAX_LINKS (generated/sr_kernel_table.h; `make derive N_MAX=...`) are built. */
+#define KERNEL(name) SR_CAT(SR_CAT(sr, SR_CHAIN_N), SR_CAT(_, name))
+#include "sr1_kernels.h"
+#define SR_CHAIN_N 1
 #include "engine_chain.h"
-#undef KERNEL
 #undef SR_CHAIN_N
+#if SR_MAX_LINKS >= 2
+#include "sr2_kernels.h"
+#define SR_CHAIN_N 2
+#include "engine_chain.h"
+#undef SR_CHAIN_N
+#endif
+#if SR_MAX_LINKS >= 3
+#include "sr3_kernels.h"
+#define SR_CHAIN_N 3
+#include "engine_chain.h"
+#undef SR_CHAIN_N
+#endif
+#if SR_MAX_LINKS >= 4
+#include "sr4_kernels.h"
+#define SR_CHAIN_N 4
+#include "engine_chain.h"
+#undef SR_CHAIN_N
+#endif
+#if SR_MAX_LINKS >= 5
+#include "sr5_kernels.h"
+#define SR_CHAIN_N 5
+#include "engine_chain.h"
+#undef SR_CHAIN_N
+#endif
+#if SR_MAX_LINKS >= 6
+#include "sr6_kernels.h"
+#define SR_CHAIN_N 6
+#include "engine_chain.h"
+#undef SR_CHAIN_N
+#endif
+#if SR_MAX_LINKS >= 7
+#include "sr7_kernels.h"
+#define SR_CHAIN_N 7
+#include "engine_chain.h"
+#undef SR_CHAIN_N
+#endif
+#if SR_MAX_LINKS >= 8
+#include "sr8_kernels.h"
+#define SR_CHAIN_N 8
+#include "engine_chain.h"
+#undef SR_CHAIN_N
+#endif
+#if SR_MAX_LINKS >= 9
+#include "sr9_kernels.h"
+#define SR_CHAIN_N 9
+#include "engine_chain.h"
+#undef SR_CHAIN_N
+#endif
+#if SR_MAX_LINKS >= 10
+#include "sr10_kernels.h"
+#define SR_CHAIN_N 10
+#include "engine_chain.h"
+#undef SR_CHAIN_N
+#endif
+#undef KERNEL
+#if SR_MAX_LINKS > 10
+#error "engine.c instantiates chains up to 10 links; extend the list"
+#endif
 
 /* ---------------------------------------------------------------- dispatch */
-int sr_supported_links(int n_links) { return n_links == 3; }
+int sr_supported_links(int n_links) { return n_links >= 1 && n_links <= SR_MAX_LINKS; }
 
 long sr_run(const sr_case_t *c, const double *q0, const double *qd0, sr_record_t *rec, sr_fault_t *fault)
 {
-    switch (c->n_links) {
+    const int n_links = c->n_links;
+    switch (n_links) {
+    case 1: return sr_run_n1(c, q0, qd0, rec, fault);
+#if SR_MAX_LINKS >= 2
+    case 2: return sr_run_n2(c, q0, qd0, rec, fault);
+#endif
+#if SR_MAX_LINKS >= 3
     case 3: return sr_run_n3(c, q0, qd0, rec, fault);
+#endif
+#if SR_MAX_LINKS >= 4
+    case 4: return sr_run_n4(c, q0, qd0, rec, fault);
+#endif
+#if SR_MAX_LINKS >= 5
+    case 5: return sr_run_n5(c, q0, qd0, rec, fault);
+#endif
+#if SR_MAX_LINKS >= 6
+    case 6: return sr_run_n6(c, q0, qd0, rec, fault);
+#endif
+#if SR_MAX_LINKS >= 7
+    case 7: return sr_run_n7(c, q0, qd0, rec, fault);
+#endif
+#if SR_MAX_LINKS >= 8
+    case 8: return sr_run_n8(c, q0, qd0, rec, fault);
+#endif
+#if SR_MAX_LINKS >= 9
+    case 9: return sr_run_n9(c, q0, qd0, rec, fault);
+#endif
+#if SR_MAX_LINKS >= 10
+    case 10: return sr_run_n10(c, q0, qd0, rec, fault);
+#endif
     default: fault->channel = SR_CH_NONE; return -1;
     }
 }
@@ -124,7 +214,34 @@ int sr_planned_ee_speed(int n_links, const double *p, long n, const double *q_b,
                         const double *q_md, const double *qd_md, double *speed)
 {
     switch (n_links) {
+    case 1: sr_planned_ee_speed_n1(p, n, q_b, q_b_stride, q_md, qd_md, speed); return 0;
+#if SR_MAX_LINKS >= 2
+    case 2: sr_planned_ee_speed_n2(p, n, q_b, q_b_stride, q_md, qd_md, speed); return 0;
+#endif
+#if SR_MAX_LINKS >= 3
     case 3: sr_planned_ee_speed_n3(p, n, q_b, q_b_stride, q_md, qd_md, speed); return 0;
+#endif
+#if SR_MAX_LINKS >= 4
+    case 4: sr_planned_ee_speed_n4(p, n, q_b, q_b_stride, q_md, qd_md, speed); return 0;
+#endif
+#if SR_MAX_LINKS >= 5
+    case 5: sr_planned_ee_speed_n5(p, n, q_b, q_b_stride, q_md, qd_md, speed); return 0;
+#endif
+#if SR_MAX_LINKS >= 6
+    case 6: sr_planned_ee_speed_n6(p, n, q_b, q_b_stride, q_md, qd_md, speed); return 0;
+#endif
+#if SR_MAX_LINKS >= 7
+    case 7: sr_planned_ee_speed_n7(p, n, q_b, q_b_stride, q_md, qd_md, speed); return 0;
+#endif
+#if SR_MAX_LINKS >= 8
+    case 8: sr_planned_ee_speed_n8(p, n, q_b, q_b_stride, q_md, qd_md, speed); return 0;
+#endif
+#if SR_MAX_LINKS >= 9
+    case 9: sr_planned_ee_speed_n9(p, n, q_b, q_b_stride, q_md, qd_md, speed); return 0;
+#endif
+#if SR_MAX_LINKS >= 10
+    case 10: sr_planned_ee_speed_n10(p, n, q_b, q_b_stride, q_md, qd_md, speed); return 0;
+#endif
     default: return -1;
     }
 }
@@ -133,7 +250,34 @@ int sr_plant_run(int n_links, const double *p, const double *x0, const double *t
                  double *x_final)
 {
     switch (n_links) {
+    case 1: sr_plant_run_n1(p, x0, tau, h, n_steps, x_final); return 0;
+#if SR_MAX_LINKS >= 2
+    case 2: sr_plant_run_n2(p, x0, tau, h, n_steps, x_final); return 0;
+#endif
+#if SR_MAX_LINKS >= 3
     case 3: sr_plant_run_n3(p, x0, tau, h, n_steps, x_final); return 0;
+#endif
+#if SR_MAX_LINKS >= 4
+    case 4: sr_plant_run_n4(p, x0, tau, h, n_steps, x_final); return 0;
+#endif
+#if SR_MAX_LINKS >= 5
+    case 5: sr_plant_run_n5(p, x0, tau, h, n_steps, x_final); return 0;
+#endif
+#if SR_MAX_LINKS >= 6
+    case 6: sr_plant_run_n6(p, x0, tau, h, n_steps, x_final); return 0;
+#endif
+#if SR_MAX_LINKS >= 7
+    case 7: sr_plant_run_n7(p, x0, tau, h, n_steps, x_final); return 0;
+#endif
+#if SR_MAX_LINKS >= 8
+    case 8: sr_plant_run_n8(p, x0, tau, h, n_steps, x_final); return 0;
+#endif
+#if SR_MAX_LINKS >= 9
+    case 9: sr_plant_run_n9(p, x0, tau, h, n_steps, x_final); return 0;
+#endif
+#if SR_MAX_LINKS >= 10
+    case 10: sr_plant_run_n10(p, x0, tau, h, n_steps, x_final); return 0;
+#endif
     default: return -1;
     }
 }
@@ -141,7 +285,34 @@ int sr_plant_run(int n_links, const double *p, const double *x0, const double *t
 double sr_bench_mass_bias(int n_links, const double *q0, const double *qd, const double *p, long n)
 {
     switch (n_links) {
+    case 1: return sr_bench_mass_bias_n1(q0, qd, p, n);
+#if SR_MAX_LINKS >= 2
+    case 2: return sr_bench_mass_bias_n2(q0, qd, p, n);
+#endif
+#if SR_MAX_LINKS >= 3
     case 3: return sr_bench_mass_bias_n3(q0, qd, p, n);
+#endif
+#if SR_MAX_LINKS >= 4
+    case 4: return sr_bench_mass_bias_n4(q0, qd, p, n);
+#endif
+#if SR_MAX_LINKS >= 5
+    case 5: return sr_bench_mass_bias_n5(q0, qd, p, n);
+#endif
+#if SR_MAX_LINKS >= 6
+    case 6: return sr_bench_mass_bias_n6(q0, qd, p, n);
+#endif
+#if SR_MAX_LINKS >= 7
+    case 7: return sr_bench_mass_bias_n7(q0, qd, p, n);
+#endif
+#if SR_MAX_LINKS >= 8
+    case 8: return sr_bench_mass_bias_n8(q0, qd, p, n);
+#endif
+#if SR_MAX_LINKS >= 9
+    case 9: return sr_bench_mass_bias_n9(q0, qd, p, n);
+#endif
+#if SR_MAX_LINKS >= 10
+    case 10: return sr_bench_mass_bias_n10(q0, qd, p, n);
+#endif
     default: return 0.0;
     }
 }

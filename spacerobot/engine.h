@@ -10,12 +10,8 @@
 
 #include "spacerobot_kernels.h"
 
-#ifndef SR_MAX_LINKS
-#define SR_MAX_LINKS 6 /* longest chain the engine is built for */
-#endif
+/* SR_MAX_LINKS, SR_MAX_NQ, SR_MAX_NP come from generated/sr_kernel_table.h. */
 #define SR_MAX_NJ SR_MAX_LINKS
-#define SR_MAX_NQ (3 + SR_MAX_LINKS)
-#define SR_MAX_NP (4 * SR_MAX_LINKS + 3)
 
 typedef struct {
     int n_links;                     /* chain length n (joints); arrays use n entries */

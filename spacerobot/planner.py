@@ -22,7 +22,6 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.linalg import cho_factor, cho_solve
 
-from . import _kernels
 from .dynamics import N_BASE, Robot
 from .protocols import Reference
 
@@ -37,17 +36,17 @@ def attitude_row(D: np.ndarray, dD: np.ndarray | None, mode: str) -> tuple[np.nd
 
     Parameters
     ----------
-    D : ndarray, shape (6, 6)
+    D : ndarray, shape (3 + n, 3 + n)
         Inertia matrix at the configuration.
-    dD : ndarray, shape (4, 6, 6) or None
-        ``dD/dth_k`` for ``k = 0..3`` from the generated kernel.  ``None``
+    dD : ndarray, shape (1 + n, 3 + n, 3 + n) or None
+        ``dD/dth_k`` for ``k = 0..n`` from the generated kernel.  ``None``
         skips the derivative.
     mode : {"paper", "exact"}
 
     Returns
     -------
-    g : ndarray, shape (3,), [kg m^2] ("paper") or [-] ("exact")
-    dg : ndarray, shape (3, 3) or None
+    g : ndarray, shape (n,), [kg m^2] ("paper") or [-] ("exact")
+    dg : ndarray, shape (n, n) or None
         ``dg[j] = dg/dth_{j+1}``.
     """
     b, m = slice(0, N_BASE), slice(N_BASE, None)
@@ -62,8 +61,9 @@ def attitude_row(D: np.ndarray, dD: np.ndarray | None, mode: str) -> tuple[np.nd
     G = cho_solve(c, D[b, m], check_finite=False)
     if dD is None:
         return G[2].copy(), None
-    dg = np.empty((3, 3))
-    for j in range(3):
+    n_j = D.shape[0] - N_BASE
+    dg = np.empty((n_j, n_j))
+    for j in range(n_j):
         dDj = dD[j + 1]
         dg[j] = cho_solve(c, dDj[b, m] - dDj[b, b] @ G, check_finite=False)[2]
     return G[2].copy(), dg
@@ -117,11 +117,11 @@ class RNSPlanner:
     def _matrices(self, q_m: np.ndarray, with_partials: bool):
         # g depends on the joint angles only (§8.3), so the base is put at the origin.
         self._q[N_BASE:] = q_m
-        _kernels.mass_matrix(self._q, self.robot.p, self._D)
+        self.robot.kernels.mass_matrix(self._q, self.robot.p, self._D)
         D = self._D.reshape(self.robot.n_q, self.robot.n_q)
         if not with_partials:
             return D, None
-        _kernels.mass_matrix_partials(self._q, self.robot.p, self._dD)
+        self.robot.kernels.mass_matrix_partials(self._q, self.robot.p, self._dD)
         return D, self._dD.reshape(-1, self.robot.n_q, self.robot.n_q)
 
     def coupling_row(self, q_m: np.ndarray) -> np.ndarray:

@@ -114,7 +114,7 @@ def execute(config_path: Path, out: Path, quiet: bool = False) -> int:
     """
     from . import config as cfgmod
     from . import plots
-    from .experiment import TIMESERIES_COLUMNS, run_case, timeseries_table
+    from .experiment import describe, run_case, timeseries_columns, timeseries_table
 
     cfg = cfgmod.load(config_path)
     check_output_dir(out, protect=(config_path,))
@@ -140,12 +140,13 @@ def execute(config_path: Path, out: Path, quiet: bool = False) -> int:
                     tmp / f"timeseries_{case.name}.csv",
                     timeseries_table(run.result),
                     delimiter=",",
-                    header=",".join(TIMESERIES_COLUMNS),
+                    header=",".join(timeseries_columns(run.robot.n_joints)),
                     comments="",
                     fmt="%.17g",
                 )
             if case.output.figures and run.result.t.size > 1:
-                plots.case_figures(run.robot, run.result, case.name, tmp)
+                plots.case_figures(run.robot, run.result, case.name, tmp, describe(case),
+                                   plots.Figures(case.output.format, case.output.dpi))
             if run.result.status != "ok":
                 status = EXIT_DIVERGED
                 print(
