@@ -17,7 +17,6 @@ from spacerobot.deadzone import DeadZone
 from spacerobot.engine import case_struct, simulate_compiled
 from spacerobot.planner import RNSPlanner
 from spacerobot.protocols import Reference
-from spacerobot.sim import simulate
 
 H = 0.01
 PAPER_GAINS = {}  # §8.5 defaults
@@ -191,7 +190,7 @@ def test_delta_hat_follows_the_discrete_law(adaptation_runs, eps):
     """delta_hat_{k+1} = delta_hat_k + h eps |sigma_k| (eq. (33), §8.2): sigma_k recomputed by spec_law
     from the recorded state and reference, accumulated from delta_hat(0), equals the recorded estimate."""
     robot, runs = adaptation_runs
-    res, ctrl, planner = runs[eps]
+    res, ctrl, _ = runs[eps]
     sigma = np.array([
         spec_law(robot, ctrl.gains, ctrl.k, res.q[k], res.qd[k], res.q_md[k], res.qd_md[k],
                  res.qdd_md[k], res.delta_hat[k], H)[4]

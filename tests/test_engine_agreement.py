@@ -60,7 +60,7 @@ def test_every_channel_agrees(case):
 
 
 def test_branches_are_exercised(case):
-    name, (mode, adc, phi, _), (ref, _, planner, ctrl) = case
+    _, (mode, adc, phi, _), (ref, _, planner, ctrl) = case
     tau = ref.tau
     # all three regions of eq. (2) occur (over the joints) ...
     assert (tau > 0).any() and (tau < 0).any() and (tau == 0).any()
