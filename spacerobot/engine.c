@@ -11,6 +11,9 @@
 /* sgn(x) in {-1, 0, 1}; NaN stays NaN, so a broken state is never hidden as zero. */
 static inline double sgn(double x) { return isnan(x) ? x : (double)((x > 0) - (x < 0)); }
 
+/* sat(x) = clamp(x, -1, 1); NaN stays NaN. */
+static inline double sat1(double x) { return x > 1.0 ? 1.0 : (x < -1.0 ? -1.0 : x); }
+
 /* max(a, b) that propagates NaN (fmax would drop it). */
 static inline double max_nan(double a, double b) { return (a > b || isnan(a)) ? a : b; }
 
@@ -205,7 +208,9 @@ int sr_control_law(const sr_case_t *c, const double *q, const double *qd, const 
                    const double *qdd_md, const double *dhat, double *u, double *dhat_next)
 {
     switch (c->n_links) {
+#if SR_MAX_LINKS >= 3
     case 3: sr_control_law_n3(c, q, qd, q_md, qd_md, qdd_md, dhat, u, dhat_next); return 0;
+#endif
     default: return -1;
     }
 }

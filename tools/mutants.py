@@ -138,7 +138,7 @@ MUTATIONS = [
     # the first non-finite value, so a NaN tau is never observable; the Python
     # dead zone's NaN branch is listed above and caught.
     Mutation("C: controller model ignored (law uses the plant's D, h)", "spacerobot/engine_chain.h",
-             "controller(c, Dm, hm, x, x + NQ,", "controller(c, D, hv, x, x + NQ,"),
+             "Dc = Dm, hc = hm;", "Dc = D, hc = hv;"),
     # ---------------------------------------------------------------- _engine.pyx
     Mutation("pyx: ADC flag ignored (always on)", "spacerobot/_engine.pyx",
              'c.adc = 1 if case["adc"] else 0', "c.adc = 1"),
