@@ -5,6 +5,7 @@ with asymmetric breakpoints, slopes k != 1 and all three regions (u > d+,
 u < d-, band); controller k != 1 (``u = k^-1 (u1 + u2)``, §8.4); ADC on / off;
 ``sgn(sigma)`` and the boundary layer ``sat(sigma / phi)`` with samples inside
 and outside the layer; a non-zero initial velocity (so the momentum is not zero).
+Every recorded channel is compared, including the law's (u1, u2, s, sigma) per step.
 Each case is short (3 s) but the assertions below show its branches are taken.
 """
 import numpy as np
@@ -22,7 +23,7 @@ QD0 = np.array([0.002, -0.001, 0.003, 0.4, -0.5, 0.6])
 K = (0.8, 1.25, 2.0)
 DZ = DeadZone(k=K, d_plus=(20.0, 30.0, 8.0), d_minus=(-35.0, -15.0, -12.0))
 GAINS = dict(alpha=(1.5, 2.5, 3.0), beta=(4.0, 6.0, 5.5), mu1=(1.0, 3.0, 2.0), mu2=(2.5, 1.0, 1.5), epsilon=0.8)
-CHANNELS = ("q", "qd", "q_md", "qd_md", "qdd_md", "u", "tau", "delta_hat", "momentum", "energy", "joint_work")
+CHANNELS = ("q", "qd", "q_md", "qd_md", "qdd_md", "u", "tau", "delta_hat", "momentum", "energy", "joint_work", "parts")
 # (mode, adc, boundary layer phi, delta_hat0).  With phi > 0 the layer is a linear
 # gain delta_hat / phi on sigma; a small delta_hat keeps that loop well conditioned
 # (a stiff in-layer loop amplifies rounding, and the two loops would part by
@@ -55,8 +56,10 @@ def test_every_channel_agrees(case):
     assert ref.status == fast.status == "ok" and ref.steps == fast.steps == 300
     for f in CHANNELS:
         a, b = getattr(ref, f), getattr(fast, f)
-        scale = max(1.0, np.abs(a).max())
-        assert np.abs(a - b).max() <= 1e-9 * scale, f
+        # parts = the law's (u1, u2, s, sigma) per step: each on its own scale
+        for j, (aj, bj) in enumerate(zip(np.moveaxis(a, 1, 0), np.moveaxis(b, 1, 0))) if f == "parts" else [(0, (a, b))]:
+            assert np.isfinite(aj).all()
+            assert np.abs(aj - bj).max() <= 1e-9 * max(1.0, np.abs(aj).max()), (f, j)
 
 
 def test_branches_are_exercised(case):
