@@ -31,6 +31,12 @@ derive: venv
 paper: install-run
 	$(BIN)/python -m spacerobot.run examples/paper.toml --out results/paper
 
+# Mutation check of the suite (issue 7 §6): every single-point change in tools/mutants.py
+# must fail a test.  Rebuilds in temporary copies, so it needs the build tools in the venv.
+mutants: install
+	$(BIN)/python -m pip install -q 'cython>=3.0' 'setuptools>=77' wheel
+	$(BIN)/python tools/mutants.py
+
 bench: venv
 	$(BIN)/python -m pip install -q -e '.[bench]'
 	$(BIN)/python -m benchmarks

@@ -20,6 +20,9 @@ extensions = [
     Extension(
         "spacerobot._engine",
         sources=["spacerobot/_engine.pyx", "spacerobot/engine.c", *KERNEL_SOURCES],
+        # header-only edits (engine_chain.h holds the loop) must rebuild the extension
+        depends=["spacerobot/engine.h", "spacerobot/engine_chain.h",
+                 *sorted(str(p) for p in Path("generated").glob("*.h"))],
         include_dirs=["generated", "spacerobot"],
         extra_compile_args=COMPILE_ARGS,
     ),

@@ -85,6 +85,9 @@ cdef extern from "engine.h" nogil:
     int sr_supported_links(int n_links)
     int sr_capture_eval(const sr_case_t *c, const double *q0, double t, const double *z, double *zdot,
                         double *qdd, double *info)
+    int sr_control_law(const sr_case_t *c, const double *q, const double *qd, const double *q_md,
+                       const double *qd_md, const double *qdd_md, const double *dhat, double *u,
+                       double *dhat_next)
     int sr_plant_run(int n_links, const double *p, const double *x0, const double *tau, double h, long n_steps,
                      double *x_final)
     double sr_bench_mass_bias(int n_links, const double *q0, const double *qd, const double *p, long n)
@@ -350,6 +353,42 @@ def capture_eval(dict case, const double[::1] q0, double t, const double[::1] z)
 def user_law(controller, int n_links, double h, reference_type):
     """Wrap a Python controller (protocol of ``spacerobot.protocols.Controller``) for :func:`run`."""
     return _UserLaw(controller, n_links, h, reference_type)
+
+
+def control_law(dict case, const double[::1] q, const double[::1] qd, const double[::1] q_md,
+                const double[::1] qd_md, const double[::1] qdd_md, const double[::1] delta_hat):
+    """One evaluation of the compiled NFTSM + ADC law (engine_chain.h ``controller``, paper.md §8.4).
+
+    Parameters
+    ----------
+    case : dict
+        Fields of ``sr_case_t`` (:func:`spacerobot.engine.case_struct`); D, h
+        come from its controller model ``p_model``.
+    q, qd : ndarray, shape (3 + n,)
+        Measured state.
+    q_md, qd_md, qdd_md : ndarray, shape (n,)
+        Reference.
+    delta_hat : ndarray, shape (n,), [N m]
+        ADC estimate at this step.
+
+    Returns
+    -------
+    u : ndarray, shape (n,), [N m]
+    delta_hat_next : ndarray, shape (n,), [N m]
+        The §8.2 discrete update ``delta_hat + h eps |sigma|`` (unchanged with ADC off).
+    """
+    cdef sr_case_t c
+    cdef int nj = case["n_links"]
+    _check_links(nj)
+    if q.shape[0] != 3 + nj or qd.shape[0] != 3 + nj or q_md.shape[0] != nj or qd_md.shape[0] != nj \
+            or qdd_md.shape[0] != nj or delta_hat.shape[0] != nj:
+        raise ValueError(f"control_law: q, qd need {3 + nj} entries; q_md, qd_md, qdd_md, delta_hat {nj}")
+    _case(case, &c)
+    out_u, out_d = np.empty(nj), np.empty(nj)
+    cdef double[::1] u = out_u, d = out_d
+    if sr_control_law(&c, &q[0], &qd[0], &q_md[0], &qd_md[0], &qdd_md[0], &delta_hat[0], &u[0], &d[0]) != 0:
+        raise ValueError(f"the compiled engine is not built for {nj} links")
+    return out_u, out_d
 
 
 def planned_ee_speed(int n_links, const double[::1] p, const double[:, ::1] q, const double[:, ::1] q_md,

@@ -350,6 +350,42 @@ int sr_capture_eval(const sr_case_t *c, const double *q0, double t, const double
     }
 }
 
+int sr_control_law(const sr_case_t *c, const double *q, const double *qd, const double *q_md, const double *qd_md,
+                   const double *qdd_md, const double *dhat, double *u, double *dhat_next)
+{
+    switch (c->n_links) {
+    case 1: sr_control_law_n1(c, q, qd, q_md, qd_md, qdd_md, dhat, u, dhat_next); return 0;
+#if SR_MAX_LINKS >= 2
+    case 2: sr_control_law_n2(c, q, qd, q_md, qd_md, qdd_md, dhat, u, dhat_next); return 0;
+#endif
+#if SR_MAX_LINKS >= 3
+    case 3: sr_control_law_n3(c, q, qd, q_md, qd_md, qdd_md, dhat, u, dhat_next); return 0;
+#endif
+#if SR_MAX_LINKS >= 4
+    case 4: sr_control_law_n4(c, q, qd, q_md, qd_md, qdd_md, dhat, u, dhat_next); return 0;
+#endif
+#if SR_MAX_LINKS >= 5
+    case 5: sr_control_law_n5(c, q, qd, q_md, qd_md, qdd_md, dhat, u, dhat_next); return 0;
+#endif
+#if SR_MAX_LINKS >= 6
+    case 6: sr_control_law_n6(c, q, qd, q_md, qd_md, qdd_md, dhat, u, dhat_next); return 0;
+#endif
+#if SR_MAX_LINKS >= 7
+    case 7: sr_control_law_n7(c, q, qd, q_md, qd_md, qdd_md, dhat, u, dhat_next); return 0;
+#endif
+#if SR_MAX_LINKS >= 8
+    case 8: sr_control_law_n8(c, q, qd, q_md, qd_md, qdd_md, dhat, u, dhat_next); return 0;
+#endif
+#if SR_MAX_LINKS >= 9
+    case 9: sr_control_law_n9(c, q, qd, q_md, qd_md, qdd_md, dhat, u, dhat_next); return 0;
+#endif
+#if SR_MAX_LINKS >= 10
+    case 10: sr_control_law_n10(c, q, qd, q_md, qd_md, qdd_md, dhat, u, dhat_next); return 0;
+#endif
+    default: return -1;
+    }
+}
+
 int sr_planned_ee_speed(int n_links, const double *p, long n, const double *q_b, long q_b_stride,
                         const double *q_md, const double *qd_md, double *speed)
 {

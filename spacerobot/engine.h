@@ -106,6 +106,13 @@ int sr_capture_eval(const sr_case_t *c, const double *q0, double t, const double
 /* 1 if the engine is compiled for chains of n_links links, else 0. */
 int sr_supported_links(int n_links);
 
+/* One evaluation of the NFTSM + ADC law (§8.4) at state (q, qd) and reference
+ * (q_md, qd_md, qdd_md) with estimate dhat, using D, h of c->p_model: the u and
+ * dhat_next that sr_run computes at a step (same code); for tests of the
+ * compiled law.  Returns -1 for an unsupported chain length. */
+int sr_control_law(const sr_case_t *c, const double *q, const double *qd, const double *q_md, const double *qd_md,
+                   const double *qdd_md, const double *dhat, double *u, double *dhat_next);
+
 /* End-effector speed along the plan [m/s] for n samples: joints at q_md with
  * rates qd_md, base pose q_b and base rates -D_b^-1 D_bm qd_md (zero momentum).
  * Returns -1 for an unsupported chain length. */

@@ -31,6 +31,7 @@
 #define capture_eval SR_CAT(capture_eval, SR_CHAIN_N)
 #define capture_start SR_CAT(capture_start, SR_CHAIN_N)
 #define sr_capture_eval_n SR_CAT(sr_capture_eval_n, SR_CHAIN_N)
+#define sr_control_law_n SR_CAT(sr_control_law_n, SR_CHAIN_N)
 
 /* sc slots of angles k = first..NA-1 from libm, th[k - first] being angle k. */
 static inline void angles_cos_sin(const double *th, int first, double sc[NSC])
@@ -485,6 +486,16 @@ static void baseline_law(const sr_case_t *c, const double D[NQ * NQ], const doub
     }
 }
 
+/* One evaluation of the NFTSM law at (q, qd), with D, h of the controller's model: what sr_run_n does at a step. */
+void sr_control_law_n(const sr_case_t *c, const double q[NQ], const double qd[NQ], const double q_md[NJ],
+                      const double qd_md[NJ], const double qdd_md[NJ], const double dhat[NJ], double u[NJ],
+                      double dhat_next[NJ])
+{
+    double D[NQ * NQ], hv[NQ], parts[4 * NJ];
+    KERNEL(mass_bias)(q, qd, c->p_model, D, hv);
+    controller(c, D, hv, q, qd, q_md, qd_md, qdd_md, dhat, u, dhat_next, parts);
+}
+
 /* tau = DZ(u), eq. (2); a NaN u gives a NaN tau (never a silent zero). */
 static void deadzone(const sr_case_t *c, const double u[NJ], double tau[NJ])
 {
@@ -736,6 +747,7 @@ void sr_planned_ee_speed_n(const double p[NP], long n, const double *q_b, long q
 #undef capture_eval
 #undef capture_start
 #undef sr_capture_eval_n
+#undef sr_control_law_n
 #undef NJ
 #undef NQ
 #undef NA
