@@ -42,8 +42,13 @@ TEST_ORDER = [
     "tests/test_deadzone.py",
     "tests/test_planner.py",
     "tests/test_closed_loop.py",
+    "tests/test_baseline_laws.py",
+    "tests/test_capture.py",
+    "tests/test_model_error.py",
 ]
 RUN_TIMEOUT_S = 900
+BASELINE_TESTS = ("tests/test_baseline_laws.py",)
+CAPTURE_TESTS = ("tests/test_capture.py",)
 
 
 @dataclass(frozen=True)
@@ -54,6 +59,8 @@ class Mutation:
     path: str
     old: str
     new: str
+    first: tuple = ()
+    """Test files to run before :data:`TEST_ORDER` (the ones expected to catch it; the suite still runs whole)."""
 
 
 MUTATIONS = [
@@ -142,6 +149,113 @@ MUTATIONS = [
     # ---------------------------------------------------------------- _engine.pyx
     Mutation("pyx: ADC flag ignored (always on)", "spacerobot/_engine.pyx",
              'c.adc = 1 if case["adc"] else 0', "c.adc = 1"),
+    # ================================================================ issue 9/10 additions (mutants2)
+    # ---------------------------------------------------------------- BaselineController.law (beyond.md §B3)
+    Mutation("py baseline: CT Kp term sign", "spacerobot/controller.py",
+             "- np.asarray(g.kd) * ed - np.asarray(g.kp) * e)", "- np.asarray(g.kd) * ed + np.asarray(g.kp) * e)", first=BASELINE_TESTS),
+    Mutation("py baseline: CT Kd term dropped", "spacerobot/controller.py",
+             "(ref.qdd_md - np.asarray(g.kd) * ed - np.asarray(g.kp) * e)", "(ref.qdd_md - np.asarray(g.kp) * e)", first=BASELINE_TESTS),
+    Mutation("py baseline: SMC sat(s*phi) instead of sat(s/phi)", "spacerobot/controller.py",
+             "np.clip(s / g.phi, -1.0, 1.0)", "np.clip(s * g.phi, -1.0, 1.0)", first=BASELINE_TESTS),
+    Mutation("py baseline: SMC Lambda ed dropped from u_eq", "spacerobot/controller.py",
+             "u_eq = h_star + D_star @ (ref.qdd_md - lam * ed)", "u_eq = h_star + D_star @ ref.qdd_md", first=BASELINE_TESTS),
+    Mutation("py baseline: Lambda dropped from s", "spacerobot/controller.py",
+             "s = ed + lam * e", "s = ed + e", first=BASELINE_TESTS),
+    Mutation("py baseline: switching inverse sign", "spacerobot/controller.py",
+             "u_dz = -delta_hat * np.sign(s)", "u_dz = delta_hat * np.sign(s)", first=BASELINE_TESTS),
+    Mutation("py baseline: smooth inverse tanh(s*w)", "spacerobot/controller.py",
+             "np.tanh(s / g.width)", "np.tanh(s * g.width)", first=BASELINE_TESTS),
+    Mutation("py baseline: smooth inverse uses sgn", "spacerobot/controller.py",
+             "u_dz = -delta_hat * np.tanh(s / g.width)", "u_dz = -delta_hat * np.sign(s)", first=BASELINE_TESTS),
+    Mutation("py baseline: epsilon dropped from the delta_hat update", "spacerobot/controller.py",
+             "z + h * self.gains.epsilon * np.abs(s)", "z + h * np.abs(s)", first=BASELINE_TESTS),
+    # ---------------------------------------------------------------- engine_chain.h baseline_law()
+    Mutation("C baseline: CT Kp term sign", "spacerobot/engine_chain.h",
+             "a_eq[i] = qdd_md[i] - c->kd[i] * ed - c->kp[i] * e;", "a_eq[i] = qdd_md[i] - c->kd[i] * ed + c->kp[i] * e;", first=BASELINE_TESTS),
+    Mutation("C baseline: CT Kd term dropped", "spacerobot/engine_chain.h",
+             "a_eq[i] = qdd_md[i] - c->kd[i] * ed - c->kp[i] * e;", "a_eq[i] = qdd_md[i] - c->kp[i] * e;", first=BASELINE_TESTS),
+    Mutation("C baseline: SMC sat(s*phi) instead of sat(s/phi)", "spacerobot/engine_chain.h",
+             "sat1(s[i] / c->phi)", "sat1(s[i] * c->phi)", first=BASELINE_TESTS),
+    Mutation("C baseline: Lambda dropped from s", "spacerobot/engine_chain.h",
+             "s[i] = ed + c->lam[i] * e;", "s[i] = ed + e;", first=BASELINE_TESTS),
+    Mutation("C baseline: switching inverse sign", "spacerobot/engine_chain.h",
+             "? -dhat[i] * sgn(s[i])", "? dhat[i] * sgn(s[i])", first=BASELINE_TESTS),
+    Mutation("C baseline: smooth inverse tanh(s*w)", "spacerobot/engine_chain.h",
+             "tanh(s[i] / c->width)", "tanh(s[i] * c->width)", first=BASELINE_TESTS),
+    Mutation("C baseline: epsilon dropped from the delta_hat update", "spacerobot/engine_chain.h",
+             "dhat[i] + c->h * c->epsilon * fabs(s[i])", "dhat[i] + c->h * fabs(s[i])", first=BASELINE_TESTS),
+    # ---------------------------------------------------------------- actuation.py, sim.py
+    Mutation("py actuation: saturation lower side clamps to +u_max", "spacerobot/actuation.py",
+             "np.where(u < -u_max, -u_max, u)", "np.where(u < -u_max, u_max, u)", first=BASELINE_TESTS),
+    Mutation("py actuation: saturation lower side not clamped", "spacerobot/actuation.py",
+             "np.where(u < -u_max, -u_max, u)", "np.where(u < -u_max, u, u)", first=BASELINE_TESTS),
+    Mutation("py actuation: disturbance phase dropped", "spacerobot/actuation.py",
+             "* t + np.asarray(self.phase))", "* t)", first=BASELINE_TESTS),
+    Mutation("py actuation: qd noise drawn with the q std", "spacerobot/actuation.py",
+             "n_qd = rng.standard_normal((rows, n)) * np.asarray(self.qd_noise_std)",
+             "n_qd = rng.standard_normal((rows, n)) * np.asarray(self.q_noise_std)", first=BASELINE_TESTS),
+    Mutation("py sim: q noise added to qd", "spacerobot/sim.py",
+             "xm[N_BASE:n] += noise[0][k]", "xm[n + N_BASE:] += noise[0][k]", first=BASELINE_TESTS),
+    Mutation("py sim: q noise added to the base", "spacerobot/sim.py",
+             "xm[N_BASE:n] += noise[0][k]", "xm[:n - N_BASE] += noise[0][k]", first=BASELINE_TESTS),
+    # ---------------------------------------------------------------- engine_chain.h actuate(), measured state
+    Mutation("C actuation: saturation lower side not clamped", "spacerobot/engine_chain.h",
+             "(u[i] < -c->u_max[i] ? -c->u_max[i] : u[i])", "(u[i] < -c->u_max[i] ? u[i] : u[i])", first=BASELINE_TESTS),
+    Mutation("C actuation: disturbance without 2 pi", "spacerobot/engine_chain.h",
+             "sin(2.0 * M_PI * c->dist_freq[i] * t + c->dist_phase[i])", "sin(c->dist_freq[i] * t + c->dist_phase[i])", first=BASELINE_TESTS),
+    Mutation("C actuation: disturbance phase dropped", "spacerobot/engine_chain.h",
+             "* c->dist_freq[i] * t + c->dist_phase[i])", "* c->dist_freq[i] * t)", first=BASELINE_TESTS),
+    Mutation("C noise: qd noise added to q", "spacerobot/engine_chain.h",
+             "xmeas[NQ + NB + i] += c->noise_qd[NJ * k + i];", "xmeas[NB + i] += c->noise_qd[NJ * k + i];", first=BASELINE_TESTS),
+    Mutation("C noise: q noise added to the base", "spacerobot/engine_chain.h",
+             "xmeas[NB + i] += c->noise_q[NJ * k + i];", "xmeas[i] += c->noise_q[NJ * k + i];", first=BASELINE_TESTS),
+    Mutation("C noise: law's model evaluated at the true angles", "spacerobot/engine_chain.h",
+             "(c->noisy ? scm : sc, xm,", "(sc, xm,", first=BASELINE_TESTS),
+    # ---------------------------------------------------------------- metrics.py window_metrics (beyond.md §B4)
+    Mutation("py metrics: sign-change counter u_k u_k-1 <= 0", "spacerobot/metrics.py",
+             "flips = ((u[1:] * u[:-1]) < 0)[pairs]", "flips = ((u[1:] * u[:-1]) <= 0)[pairs]", first=BASELINE_TESTS),
+    Mutation("py metrics: trapezoid drops the 0.5", "spacerobot/metrics.py",
+             "(0.5 * (y[1:] + y[:-1]) * np.diff(t)", "((y[1:] + y[:-1]) * np.diff(t)", first=BASELINE_TESTS),
+    Mutation("py metrics: control energy without dt", "spacerobot/metrics.py",
+             "(uh**2 * dt_held[:, None]).sum(axis=0)", "(uh**2).sum(axis=0)", first=BASELINE_TESTS),
+    Mutation("py metrics: the last (unheld) sample counted in energy", "spacerobot/metrics.py",
+             "held = inside & (t < T)", "held = inside", first=BASELINE_TESTS),
+    Mutation("py metrics: tau energy from u", "spacerobot/metrics.py",
+             "(th**2 * dt_held[:, None])", "(uh**2 * dt_held[:, None])", first=BASELINE_TESTS),
+    # ---------------------------------------------------------------- capture.py (beyond.md §B2)
+    Mutation("py capture: J* = J_m + J_b G", "spacerobot/capture.py",
+             "Js = Jm - Jb @ G", "Js = Jm + Jb @ G", first=CAPTURE_TESTS),
+    Mutation("py capture: attitude row from row 2 of G", "spacerobot/capture.py",
+             "g = G[2].copy() if self.attitude_row", "g = G[1].copy() if self.attitude_row", first=CAPTURE_TESTS),
+    Mutation("py capture: damping rule inverted", "spacerobot/capture.py",
+             "if not sigma < sigma0:", "if sigma < sigma0:", first=CAPTURE_TESTS),
+    Mutation("py capture: quintic coefficient 6 -> 5", "spacerobot/capture.py",
+             "s = tau**3 * (10.0 - 15.0 * tau + 6.0 * tau**2)", "s = tau**3 * (10.0 - 15.0 * tau + 5.0 * tau**2)", first=CAPTURE_TESTS),
+    Mutation("py capture: grasp-point spin sign", "spacerobot/capture.py",
+             "sr = np.stack([-r[..., 1], r[..., 0]], axis=-1)", "sr = np.stack([r[..., 1], -r[..., 0]], axis=-1)", first=CAPTURE_TESTS),
+    Mutation("py capture: qdd term -J_b dG sign", "spacerobot/capture.py",
+             "Jd[:, :nb] @ G - Jb @ Gd", "Jd[:, :nb] @ G + Jb @ Gd", first=CAPTURE_TESTS),
+    Mutation("py capture: dG/dth0 rotation term dropped", "spacerobot/capture.py",
+             "dG[0, :2] = S90 @ G[:2]", "dG[0, :2] = 0.0", first=CAPTURE_TESTS),
+    Mutation("py capture: feedback K (p - p_d)", "spacerobot/capture.py",
+             "v = pd_d + self.gain * (p_d - r)", "v = pd_d + self.gain * (r - p_d)", first=CAPTURE_TESTS),
+    # ---------------------------------------------------------------- engine_chain.h / engine.c capture
+    Mutation("C capture: J* = J_m + J_b G", "spacerobot/engine_chain.h",
+             "for (int k = 0; k < NB; ++k) v -= J[a * NQ + k] * G[k][j];",
+             "for (int k = 0; k < NB; ++k) v += J[a * NQ + k] * G[k][j];", first=CAPTURE_TESTS),
+    Mutation("C capture: attitude row from row 2 of G", "spacerobot/engine_chain.h",
+             "g[j] = c->planner_exact ? G[2][j]", "g[j] = c->planner_exact ? G[1][j]", first=CAPTURE_TESTS),
+    Mutation("C capture: damping rule inverted", "spacerobot/engine.c",
+             "if (!(sigma < c->damping_threshold)) return;", "if (sigma < c->damping_threshold) return;", first=CAPTURE_TESTS),
+    Mutation("C capture: quintic coefficient 6 -> 5", "spacerobot/engine.c",
+             "s = tau * tau * tau * (10.0 - 15.0 * tau + 6.0 * tau * tau);",
+             "s = tau * tau * tau * (10.0 - 15.0 * tau + 5.0 * tau * tau);", first=CAPTURE_TESTS),
+    Mutation("C capture: grasp-point spin sign", "spacerobot/engine.c",
+             "vd[0] = c->target_v[0] - w * ry - sd * d0[0];", "vd[0] = c->target_v[0] + w * ry - sd * d0[0];", first=CAPTURE_TESTS),
+    Mutation("C capture: qdd term -J_b dG sign", "spacerobot/engine_chain.h",
+             "s -= Jd[a][k] * G[k][j] + J[a * NQ + k] * Gd[k][j];", "s -= Jd[a][k] * G[k][j] - J[a * NQ + k] * Gd[k][j];", first=CAPTURE_TESTS),
+    Mutation("C capture: d lambda^2/dt dropped", "spacerobot/engine_chain.h",
+             "const double lam2d = dlam2 * sd;", "const double lam2d = 0.0 * sd;", first=CAPTURE_TESTS),
 ]
 
 
@@ -173,19 +287,20 @@ def build(tree: Path, log: Path, changed: str | None = None) -> bool:
     return r.returncode == 0
 
 
-def test_files(tree: Path) -> list[str]:
-    """Every test file of ``tree``: :data:`TEST_ORDER` first, then the rest sorted.
+def test_files(tree: Path, first=()) -> list[str]:
+    """Every test file of ``tree``: ``first``, then :data:`TEST_ORDER`, then the rest sorted.
 
     Files are passed one by one (pytest keeps the order of file arguments, but
     a directory argument would collect everything in alphabetical order)."""
     rest = sorted(str(p.relative_to(tree)) for p in (tree / "tests").glob("test_*.py"))
-    return [f for f in TEST_ORDER if f in rest] + [f for f in rest if f not in TEST_ORDER]
+    order = [f for f in dict.fromkeys([*first, *TEST_ORDER]) if f in rest]
+    return order + [f for f in rest if f not in order]
 
 
-def run_suite(tree: Path) -> tuple[bool, str]:
+def run_suite(tree: Path, first=()) -> tuple[bool, str]:
     """``pytest -x`` over the whole suite in ``tree``; returns (passed, first failing test id or reason)."""
     env = dict(os.environ, PYTHONPATH=str(tree), MPLBACKEND="Agg")
-    cmd = [sys.executable, "-m", "pytest", "-x", "-q", "-rf", "-p", "no:cacheprovider", *test_files(tree)]
+    cmd = [sys.executable, "-m", "pytest", "-x", "-q", "-rf", "-p", "no:cacheprovider", *test_files(tree, first)]
     try:
         r = subprocess.run(cmd, cwd=tree, env=env, capture_output=True, text=True, timeout=RUN_TIMEOUT_S)
     except subprocess.TimeoutExpired:
@@ -231,7 +346,7 @@ def main(argv=None) -> int:
             elif m.path.endswith((".c", ".h", ".pyx")) and not build(tree, Path(tmp) / f"m{i:02d}-build.log", m.path):
                 status, by = "caught", "build fails"
             else:
-                passed, by = run_suite(tree)
+                passed, by = run_suite(tree, m.first)
                 status = "SURVIVED" if passed else "caught"
             bad += status != "caught"
             rows.append((m.name, m.path, status, by, time.perf_counter() - t0))
