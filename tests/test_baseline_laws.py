@@ -255,3 +255,46 @@ def test_a_case_that_names_its_law_does_not_inherit_the_top_level_keys():
     paper, ct = cfg.cases
     assert paper.controller.adc is False and paper.controller.epsilon == 2.0
     assert ct.controller_type == "computed_torque" and ct.controller.kp == (9.0,) * 3 and ct.controller.epsilon == 0.5
+
+
+def test_sign_changes_count_only_strict_reversals():
+    """beyond.md §B4 counts k with u_k u_{k-1} < 0: a command resting at zero (a stalled joint) is no
+    chattering, and a reversal through a zero sample (+, 0, -) is not a sign change either."""
+    h = 0.01
+    t = np.arange(2001) * h  # window [0, 20] s
+    rest = np.zeros(t.size)
+    # period of 8 samples: +1, +1, 0, 0, -1, -1, 0, 0 (no direct reversal) and +1, -1 alternating (all reversals)
+    through_zero = np.tile([1.0, 1.0, 0.0, 0.0, -1.0, -1.0, 0.0, 0.0], t.size // 8 + 1)[: t.size]
+    alternating = np.where(np.arange(t.size) % 2 == 0, 2.0, -2.0)
+    u = np.column_stack([rest, through_zero, alternating])
+    m = window_metrics(t, np.zeros_like(u), u, u, settle_after=0.0)
+    assert m["u_sign_changes_per_s"][0] == 0.0
+    assert m["u_sign_changes_per_s"][1] == 0.0
+    # the held samples are k = 0 .. 1999: 1999 consecutive pairs, all reversals, over 20 s
+    assert m["u_sign_changes_per_s"][2] == pytest.approx(1999 / 20.0, rel=1e-12)
+    # total variation still sees the through-zero steps (|du| = 1, four per period of 8)
+    assert m["u_total_variation_N_m_per_s"][0] == 0.0
+    assert m["u_total_variation_N_m_per_s"][1] == pytest.approx(np.abs(np.diff(through_zero[:2000])).sum() / 20.0)
+    assert m["u_total_variation_N_m_per_s"][1] == pytest.approx(0.5 * 1999 / 20.0, rel=1e-3)
+    assert m["u_total_variation_N_m_per_s"][2] == pytest.approx(4.0 * 1999 / 20.0, rel=1e-12)
+
+
+def test_sensor_noise_has_the_configured_standard_deviation_per_channel_and_joint():
+    """SensorConfig.draw: independent N(0, std^2) for q and qd, each with its own std per joint (a zero std
+    gives exactly no noise), reproducible from the seed."""
+    from spacerobot.actuation import SensorConfig
+
+    cfg = SensorConfig(q_noise_std=(1e-3, 0.0, 4e-3), qd_noise_std=(0.5, 2e-2, 0.0), seed=9)
+    n_q, n_qd = cfg.draw(40000)
+    assert n_q.shape == n_qd.shape == (40000, 3)
+    for drawn, std in ((n_q, cfg.q_noise_std), (n_qd, cfg.qd_noise_std)):
+        for j, s in enumerate(std):
+            if s == 0.0:
+                assert np.all(drawn[:, j] == 0.0)
+            else:  # sample std of 40000 draws: within ~4 standard errors (0.35 % each)
+                assert drawn[:, j].std() == pytest.approx(s, rel=0.015)
+                assert abs(drawn[:, j].mean()) < 4 * s / np.sqrt(40000)
+    # q and qd noise are not the same draw rescaled
+    assert abs(np.corrcoef(n_q[:, 0], n_qd[:, 0])[0, 1]) < 0.02
+    a, b = cfg.draw(100), cfg.draw(100)
+    assert np.array_equal(a[0], b[0]) and np.array_equal(a[1], b[1])
