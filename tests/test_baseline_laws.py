@@ -298,3 +298,18 @@ def test_sensor_noise_has_the_configured_standard_deviation_per_channel_and_join
     assert abs(np.corrcoef(n_q[:, 0], n_qd[:, 0])[0, 1]) < 0.02
     a, b = cfg.draw(100), cfg.draw(100)
     assert np.array_equal(a[0], b[0]) and np.array_equal(a[1], b[1])
+
+
+def test_control_energy_of_u_and_tau_are_separate():
+    """beyond.md §B4: sum u_k^2 h and sum tau_k^2 h over the held samples, each from its own channel
+    (the dead zone makes them differ)."""
+    h = 0.01
+    t = np.arange(1001) * h  # [0, 10] s, window [4, 10] s: samples 400 .. 999 held, 600 of them
+    u = np.column_stack([np.full(t.size, 3.0), np.where(t < 7.0, 2.0, -1.0)])
+    tau = np.column_stack([np.full(t.size, 0.5), np.zeros(t.size)])
+    m = window_metrics(t, np.zeros_like(u), u, tau, settle_after=4.0)
+    held = (t >= 4.0 - 1e-12) & (t < 10.0)
+    assert held.sum() == 600
+    np.testing.assert_allclose(m["control_energy_u_N2m2s"], [9.0 * 6.0, (u[held, 1] ** 2).sum() * h], rtol=1e-12)
+    np.testing.assert_allclose(m["control_energy_tau_N2m2s"], [0.25 * 6.0, 0.0], rtol=1e-12, atol=0)
+    assert m["u_sign_changes_per_s"] == [0.0, pytest.approx(1 / 6.0)]

@@ -150,6 +150,9 @@ def test_interruption_leaves_nothing_behind(tmp_path, sig, code):
     proc = subprocess.Popen(
         [sys.executable, "-m", "spacerobot.run", str(cfg), "--out", str(out), "--quiet"],
         stderr=subprocess.PIPE, text=True, cwd=ROOT,
+        # as from a terminal: a background launcher (`cmd &` in a script) starts us with SIGINT ignored,
+        # which the child would inherit and then never see the interrupt (Python installs no handler then)
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
     )
     deadline = time.monotonic() + 60
     while not list(tmp_path.glob(".out.spacerobot-partial-*")):
