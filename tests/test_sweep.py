@@ -388,3 +388,30 @@ def test_dask_scheduler_with_a_worker_killed_mid_sweep(tmp_path, long_threads_ru
             if p.poll() is None:
                 p.kill()
             p.wait(timeout=30)
+
+
+def test_sweeps_accept_every_controller_type(tmp_path):
+    """issue #9 §1: a grid over laws by name, and a user class from a file next to the sweep."""
+    (tmp_path / "mine.py").write_text(
+        "import numpy as np\n"
+        "class PD:\n"
+        "    def __init__(self, kp=400.0, kd=40.0):\n"
+        "        self.kp, self.kd = kp, kd\n"
+        "    def initial_state(self):\n"
+        "        return np.zeros(3)\n"
+        "    def __call__(self, t, q, qd, ref, z, h):\n"
+        "        e, ed = q[3:] - ref.q_md, qd[3:] - ref.qd_md\n"
+        "        return -self.kp * e - self.kd * ed - np.array([50.0, 50.0, 20.0]) * np.sign(ed + 2 * e), z\n")
+    sw = write(tmp_path, '[sim]\nT = 2.0\n[controller]\ntype = "computed_torque"\n'
+               '[sweep.grid]\n"controller.kp" = [4.0, 9.0]\n"controller.dz_inverse" = ["none", "switching"]\n')
+    code, out = run(tmp_path, sw)
+    assert code == 0 and len(rows(out)) == 4 and {r["controller_type"] for r in rows(out)} == {"computed_torque"}
+    err = {(r["controller.kp_1"], r["controller.dz_inverse"]): float(r["max_abs_joint_error_2"]) for r in rows(out)}
+    assert err[("4.0", "switching")] < err[("4.0", "none")]
+    sw = write(tmp_path, '[sim]\nT = 2.0\n[controller]\ntype = "python"\nclass = "mine.py:PD"\n'
+               '[sweep.grid]\n"controller.options" = [{kp = 100.0}, {kp = 400.0}]\n', name="user.toml")
+    code, out = run(tmp_path, sw, "out_user")
+    assert code == 0, out
+    table = rows(out)
+    assert len(table) == 2 and {r["controller_type"] for r in table} == {"python"}
+    assert table[0]["max_abs_joint_error_1"] != table[1]["max_abs_joint_error_1"]
