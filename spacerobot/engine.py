@@ -155,7 +155,8 @@ def simulate_compiled(
     ----------
     workspace : Workspace, optional
         Preallocated buffers to reuse across runs (at least ``n_steps``).
-        The returned arrays are copies, never views of it.
+        The returned arrays are then copies, never views of it; without one,
+        the result's arrays are views of the fresh buffers of this run.
 
     Raises
     ------
@@ -175,7 +176,7 @@ def simulate_compiled(
     if progress is not None:
         progress(max(rows - 1, 0))
     return result_from_records(
-        h, rows, fault, rate_limit, wall,
+        h, rows, fault, rate_limit, wall, copy=workspace is not None,  # a fresh workspace is the result's own
         q=ws.q, qd=ws.qd, q_md=ws.q_md, qd_md=ws.qd_md, qdd_md=ws.qdd_md, u=ws.u, tau=ws.tau,
         delta_hat=ws.delta_hat, momentum=ws.momentum[:, :3], energy=ws.momentum[:, 3], joint_work=ws.joint_work,
         parts=ws.parts,

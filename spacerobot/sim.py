@@ -157,8 +157,8 @@ def first_fault(values: dict, rate_limit: float):
 
 
 def result_from_records(h: float, rows: int, fault, rate_limit: float, wall_s: float, plan_info=None,
-                        **channels) -> SimResult:
-    """A :class:`SimResult` holding copies of the first ``rows`` recorded rows.
+                        copy: bool = True, **channels) -> SimResult:
+    """A :class:`SimResult` of the first ``rows`` recorded rows.
 
     Parameters
     ----------
@@ -173,19 +173,23 @@ def result_from_records(h: float, rows: int, fault, rate_limit: float, wall_s: f
         Wall time of the loop [s].
     plan_info : ndarray, shape (>= rows, 2), optional
         ``[sigma_min, lambda]`` of the capture planner per row.
+    copy : bool
+        Copy the rows (needed when the buffers are reused, e.g. a caller's
+        workspace); views otherwise.
     **channels : ndarray
         ``q, qd, q_md, qd_md, qdd_md, u, tau, delta_hat, momentum, energy,
         joint_work``, each with at least ``rows`` rows.
     """
+    take = (lambda v: np.array(v[:rows])) if copy else (lambda v: v[:rows])
     return SimResult(
         t=np.arange(rows) * h,
-        **{name: np.array(v[:rows]) for name, v in channels.items()},
+        **{name: take(v) for name, v in channels.items()},
         status="diverged" if fault else "ok",
         diverged_at=rows * h if fault else None,
         diverged_values=describe_fault(*fault, rows * h, rate_limit) if fault else {},
         wall_s=wall_s,
-        sigma_min=None if plan_info is None else np.array(plan_info[:rows, 0]),
-        damping=None if plan_info is None else np.array(plan_info[:rows, 1]),
+        sigma_min=None if plan_info is None else take(plan_info[:, 0]),
+        damping=None if plan_info is None else take(plan_info[:, 1]),
     )
 
 
@@ -300,7 +304,7 @@ def simulate(
                 progress(k + 1)
     wall = time.perf_counter() - wall0
     return result_from_records(
-        h, m, fault, rate_limit, wall,
+        h, m, fault, rate_limit, wall, copy=False,  # the buffers are this call's own
         q=x_rec[:, :n], qd=x_rec[:, n:], **rec, momentum=mom[:, :3], energy=mom[:, 3], joint_work=work,
         parts=parts,
         plan_info=info if isinstance(planner, CapturePlanner) else None,
