@@ -210,8 +210,23 @@ static int check_channel(int channel, const double *v, int n, double limit, sr_f
 
 /* ------------------------------------------------------- one engine per n */
 /* KERNEL(name) is the generated kernel of the chain being instantiated, e.g. sr3_mass_bias_sc.
- * Chains up to SR_MAX_LINKS (generated/sr_kernel_table.h; `make derive N_MAX=...`) are built. */
+ * Chains up to SR_MAX_LINKS (generated/sr_kernel_table.h; `make derive N_MAX=...`) are built;
+ * each instance is listed once in the table of engines below. */
 #define KERNEL(name) SR_CAT(SR_CAT(sr, SR_CHAIN_N), SR_CAT(_, name))
+#define ENGINE_ENTRY(n) {sr_run_n##n, sr_capture_eval_n##n, sr_control_law_n##n, sr_planned_ee_speed_n##n, \
+                        sr_plant_run_n##n, sr_bench_mass_bias_n##n}
+
+/* The entry points of one chain length (signatures of engine_chain.h). */
+typedef struct {
+    long (*run)(const sr_case_t *, const double *, const double *, sr_record_t *, sr_fault_t *);
+    int (*capture_eval)(const sr_case_t *, const double *, double, const double *, double *, double *, double *);
+    void (*control_law)(const sr_case_t *, const double *, const double *, const double *, const double *,
+                        const double *, const double *, double *, double *);
+    void (*planned_ee_speed)(const double *, long, const double *, long, const double *, const double *, double *);
+    void (*plant_run)(const double *, const double *, const double *, double, long, double *);
+    double (*bench_mass_bias)(const double *, const double *, const double *, long);
+} engine_entry_t;
+
 #include "sr1_kernels.h"
 #define SR_CHAIN_N 1
 #include "engine_chain.h"
@@ -275,220 +290,93 @@ static int check_channel(int channel, const double *v, int n, double limit, sr_f
 #error "engine.c instantiates chains up to 10 links; extend the list"
 #endif
 
+/* ENGINES[n - 1]: the engine of an n-link chain. */
+static const engine_entry_t ENGINES[SR_MAX_LINKS] = {
+    ENGINE_ENTRY(1),
+#if SR_MAX_LINKS >= 2
+    ENGINE_ENTRY(2),
+#endif
+#if SR_MAX_LINKS >= 3
+    ENGINE_ENTRY(3),
+#endif
+#if SR_MAX_LINKS >= 4
+    ENGINE_ENTRY(4),
+#endif
+#if SR_MAX_LINKS >= 5
+    ENGINE_ENTRY(5),
+#endif
+#if SR_MAX_LINKS >= 6
+    ENGINE_ENTRY(6),
+#endif
+#if SR_MAX_LINKS >= 7
+    ENGINE_ENTRY(7),
+#endif
+#if SR_MAX_LINKS >= 8
+    ENGINE_ENTRY(8),
+#endif
+#if SR_MAX_LINKS >= 9
+    ENGINE_ENTRY(9),
+#endif
+#if SR_MAX_LINKS >= 10
+    ENGINE_ENTRY(10),
+#endif
+};
+#undef ENGINE_ENTRY
+
 /* ---------------------------------------------------------------- dispatch */
 int sr_supported_links(int n_links) { return n_links >= 1 && n_links <= SR_MAX_LINKS; }
 
+static const engine_entry_t *engine_for(int n_links)
+{
+    return sr_supported_links(n_links) ? &ENGINES[n_links - 1] : NULL;
+}
+
 long sr_run(const sr_case_t *c, const double *q0, const double *qd0, sr_record_t *rec, sr_fault_t *fault)
 {
-    const int n_links = c->n_links;
-    switch (n_links) {
-    case 1: return sr_run_n1(c, q0, qd0, rec, fault);
-#if SR_MAX_LINKS >= 2
-    case 2: return sr_run_n2(c, q0, qd0, rec, fault);
-#endif
-#if SR_MAX_LINKS >= 3
-    case 3: return sr_run_n3(c, q0, qd0, rec, fault);
-#endif
-#if SR_MAX_LINKS >= 4
-    case 4: return sr_run_n4(c, q0, qd0, rec, fault);
-#endif
-#if SR_MAX_LINKS >= 5
-    case 5: return sr_run_n5(c, q0, qd0, rec, fault);
-#endif
-#if SR_MAX_LINKS >= 6
-    case 6: return sr_run_n6(c, q0, qd0, rec, fault);
-#endif
-#if SR_MAX_LINKS >= 7
-    case 7: return sr_run_n7(c, q0, qd0, rec, fault);
-#endif
-#if SR_MAX_LINKS >= 8
-    case 8: return sr_run_n8(c, q0, qd0, rec, fault);
-#endif
-#if SR_MAX_LINKS >= 9
-    case 9: return sr_run_n9(c, q0, qd0, rec, fault);
-#endif
-#if SR_MAX_LINKS >= 10
-    case 10: return sr_run_n10(c, q0, qd0, rec, fault);
-#endif
-    default: fault->channel = SR_CH_NONE; return -1;
+    const engine_entry_t *e = engine_for(c->n_links);
+    if (!e) {
+        fault->channel = SR_CH_NONE;
+        return -1;
     }
+    return e->run(c, q0, qd0, rec, fault);
 }
 
 int sr_capture_eval(const sr_case_t *c, const double *q0, double t, const double *z, double *zdot, double *qdd,
                     double *info)
 {
-    switch (c->n_links) {
-    case 1: return sr_capture_eval_n1(c, q0, t, z, zdot, qdd, info);
-#if SR_MAX_LINKS >= 2
-    case 2: return sr_capture_eval_n2(c, q0, t, z, zdot, qdd, info);
-#endif
-#if SR_MAX_LINKS >= 3
-    case 3: return sr_capture_eval_n3(c, q0, t, z, zdot, qdd, info);
-#endif
-#if SR_MAX_LINKS >= 4
-    case 4: return sr_capture_eval_n4(c, q0, t, z, zdot, qdd, info);
-#endif
-#if SR_MAX_LINKS >= 5
-    case 5: return sr_capture_eval_n5(c, q0, t, z, zdot, qdd, info);
-#endif
-#if SR_MAX_LINKS >= 6
-    case 6: return sr_capture_eval_n6(c, q0, t, z, zdot, qdd, info);
-#endif
-#if SR_MAX_LINKS >= 7
-    case 7: return sr_capture_eval_n7(c, q0, t, z, zdot, qdd, info);
-#endif
-#if SR_MAX_LINKS >= 8
-    case 8: return sr_capture_eval_n8(c, q0, t, z, zdot, qdd, info);
-#endif
-#if SR_MAX_LINKS >= 9
-    case 9: return sr_capture_eval_n9(c, q0, t, z, zdot, qdd, info);
-#endif
-#if SR_MAX_LINKS >= 10
-    case 10: return sr_capture_eval_n10(c, q0, t, z, zdot, qdd, info);
-#endif
-    default: return -1;
-    }
+    const engine_entry_t *e = engine_for(c->n_links);
+    return e ? e->capture_eval(c, q0, t, z, zdot, qdd, info) : -1;
 }
 
 int sr_control_law(const sr_case_t *c, const double *q, const double *qd, const double *q_md, const double *qd_md,
                    const double *qdd_md, const double *dhat, double *u, double *dhat_next)
 {
-    switch (c->n_links) {
-    case 1: sr_control_law_n1(c, q, qd, q_md, qd_md, qdd_md, dhat, u, dhat_next); return 0;
-#if SR_MAX_LINKS >= 2
-    case 2: sr_control_law_n2(c, q, qd, q_md, qd_md, qdd_md, dhat, u, dhat_next); return 0;
-#endif
-#if SR_MAX_LINKS >= 3
-    case 3: sr_control_law_n3(c, q, qd, q_md, qd_md, qdd_md, dhat, u, dhat_next); return 0;
-#endif
-#if SR_MAX_LINKS >= 4
-    case 4: sr_control_law_n4(c, q, qd, q_md, qd_md, qdd_md, dhat, u, dhat_next); return 0;
-#endif
-#if SR_MAX_LINKS >= 5
-    case 5: sr_control_law_n5(c, q, qd, q_md, qd_md, qdd_md, dhat, u, dhat_next); return 0;
-#endif
-#if SR_MAX_LINKS >= 6
-    case 6: sr_control_law_n6(c, q, qd, q_md, qd_md, qdd_md, dhat, u, dhat_next); return 0;
-#endif
-#if SR_MAX_LINKS >= 7
-    case 7: sr_control_law_n7(c, q, qd, q_md, qd_md, qdd_md, dhat, u, dhat_next); return 0;
-#endif
-#if SR_MAX_LINKS >= 8
-    case 8: sr_control_law_n8(c, q, qd, q_md, qd_md, qdd_md, dhat, u, dhat_next); return 0;
-#endif
-#if SR_MAX_LINKS >= 9
-    case 9: sr_control_law_n9(c, q, qd, q_md, qd_md, qdd_md, dhat, u, dhat_next); return 0;
-#endif
-#if SR_MAX_LINKS >= 10
-    case 10: sr_control_law_n10(c, q, qd, q_md, qd_md, qdd_md, dhat, u, dhat_next); return 0;
-#endif
-    default: return -1;
-    }
+    const engine_entry_t *e = engine_for(c->n_links);
+    if (!e) return -1;
+    e->control_law(c, q, qd, q_md, qd_md, qdd_md, dhat, u, dhat_next);
+    return 0;
 }
 
 int sr_planned_ee_speed(int n_links, const double *p, long n, const double *q_b, long q_b_stride,
                         const double *q_md, const double *qd_md, double *speed)
 {
-    switch (n_links) {
-    case 1: sr_planned_ee_speed_n1(p, n, q_b, q_b_stride, q_md, qd_md, speed); return 0;
-#if SR_MAX_LINKS >= 2
-    case 2: sr_planned_ee_speed_n2(p, n, q_b, q_b_stride, q_md, qd_md, speed); return 0;
-#endif
-#if SR_MAX_LINKS >= 3
-    case 3: sr_planned_ee_speed_n3(p, n, q_b, q_b_stride, q_md, qd_md, speed); return 0;
-#endif
-#if SR_MAX_LINKS >= 4
-    case 4: sr_planned_ee_speed_n4(p, n, q_b, q_b_stride, q_md, qd_md, speed); return 0;
-#endif
-#if SR_MAX_LINKS >= 5
-    case 5: sr_planned_ee_speed_n5(p, n, q_b, q_b_stride, q_md, qd_md, speed); return 0;
-#endif
-#if SR_MAX_LINKS >= 6
-    case 6: sr_planned_ee_speed_n6(p, n, q_b, q_b_stride, q_md, qd_md, speed); return 0;
-#endif
-#if SR_MAX_LINKS >= 7
-    case 7: sr_planned_ee_speed_n7(p, n, q_b, q_b_stride, q_md, qd_md, speed); return 0;
-#endif
-#if SR_MAX_LINKS >= 8
-    case 8: sr_planned_ee_speed_n8(p, n, q_b, q_b_stride, q_md, qd_md, speed); return 0;
-#endif
-#if SR_MAX_LINKS >= 9
-    case 9: sr_planned_ee_speed_n9(p, n, q_b, q_b_stride, q_md, qd_md, speed); return 0;
-#endif
-#if SR_MAX_LINKS >= 10
-    case 10: sr_planned_ee_speed_n10(p, n, q_b, q_b_stride, q_md, qd_md, speed); return 0;
-#endif
-    default: return -1;
-    }
+    const engine_entry_t *e = engine_for(n_links);
+    if (!e) return -1;
+    e->planned_ee_speed(p, n, q_b, q_b_stride, q_md, qd_md, speed);
+    return 0;
 }
 
 int sr_plant_run(int n_links, const double *p, const double *x0, const double *tau, double h, long n_steps,
                  double *x_final)
 {
-    switch (n_links) {
-    case 1: sr_plant_run_n1(p, x0, tau, h, n_steps, x_final); return 0;
-#if SR_MAX_LINKS >= 2
-    case 2: sr_plant_run_n2(p, x0, tau, h, n_steps, x_final); return 0;
-#endif
-#if SR_MAX_LINKS >= 3
-    case 3: sr_plant_run_n3(p, x0, tau, h, n_steps, x_final); return 0;
-#endif
-#if SR_MAX_LINKS >= 4
-    case 4: sr_plant_run_n4(p, x0, tau, h, n_steps, x_final); return 0;
-#endif
-#if SR_MAX_LINKS >= 5
-    case 5: sr_plant_run_n5(p, x0, tau, h, n_steps, x_final); return 0;
-#endif
-#if SR_MAX_LINKS >= 6
-    case 6: sr_plant_run_n6(p, x0, tau, h, n_steps, x_final); return 0;
-#endif
-#if SR_MAX_LINKS >= 7
-    case 7: sr_plant_run_n7(p, x0, tau, h, n_steps, x_final); return 0;
-#endif
-#if SR_MAX_LINKS >= 8
-    case 8: sr_plant_run_n8(p, x0, tau, h, n_steps, x_final); return 0;
-#endif
-#if SR_MAX_LINKS >= 9
-    case 9: sr_plant_run_n9(p, x0, tau, h, n_steps, x_final); return 0;
-#endif
-#if SR_MAX_LINKS >= 10
-    case 10: sr_plant_run_n10(p, x0, tau, h, n_steps, x_final); return 0;
-#endif
-    default: return -1;
-    }
+    const engine_entry_t *e = engine_for(n_links);
+    if (!e) return -1;
+    e->plant_run(p, x0, tau, h, n_steps, x_final);
+    return 0;
 }
 
 double sr_bench_mass_bias(int n_links, const double *q0, const double *qd, const double *p, long n)
 {
-    switch (n_links) {
-    case 1: return sr_bench_mass_bias_n1(q0, qd, p, n);
-#if SR_MAX_LINKS >= 2
-    case 2: return sr_bench_mass_bias_n2(q0, qd, p, n);
-#endif
-#if SR_MAX_LINKS >= 3
-    case 3: return sr_bench_mass_bias_n3(q0, qd, p, n);
-#endif
-#if SR_MAX_LINKS >= 4
-    case 4: return sr_bench_mass_bias_n4(q0, qd, p, n);
-#endif
-#if SR_MAX_LINKS >= 5
-    case 5: return sr_bench_mass_bias_n5(q0, qd, p, n);
-#endif
-#if SR_MAX_LINKS >= 6
-    case 6: return sr_bench_mass_bias_n6(q0, qd, p, n);
-#endif
-#if SR_MAX_LINKS >= 7
-    case 7: return sr_bench_mass_bias_n7(q0, qd, p, n);
-#endif
-#if SR_MAX_LINKS >= 8
-    case 8: return sr_bench_mass_bias_n8(q0, qd, p, n);
-#endif
-#if SR_MAX_LINKS >= 9
-    case 9: return sr_bench_mass_bias_n9(q0, qd, p, n);
-#endif
-#if SR_MAX_LINKS >= 10
-    case 10: return sr_bench_mass_bias_n10(q0, qd, p, n);
-#endif
-    default: return 0.0;
-    }
+    const engine_entry_t *e = engine_for(n_links);
+    return e ? e->bench_mass_bias(q0, qd, p, n) : 0.0;
 }
