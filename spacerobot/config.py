@@ -706,6 +706,28 @@ def parse(data: dict, source: str = "<config>", base_dir: str = ".") -> RunConfi
     return RunConfig(source=source, cases=tuple(cases), inputs=tuple(inputs))
 
 
+def read_toml(path: Path) -> tuple[bytes, dict]:
+    """The bytes of a TOML file and its parsed document.
+
+    Raises
+    ------
+    ConfigError
+        ``PATH: no such file``, ``PATH: cannot read: ...`` or
+        ``PATH: invalid TOML: ...`` (with its line).
+    """
+    try:
+        raw = path.read_bytes()
+        text = raw.decode("utf-8")
+    except FileNotFoundError:
+        raise ConfigError(f"{path}: no such file") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ConfigError(f"{path}: cannot read: {exc}") from None
+    try:
+        return raw, tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{path}: invalid TOML: {exc}") from None
+
+
 def load(path) -> RunConfig:
     """Read and validate a TOML config file.
 
@@ -716,17 +738,7 @@ def load(path) -> RunConfig:
         invalid key or value.
     """
     path = Path(path)
-    try:
-        raw = path.read_bytes()
-        text = raw.decode("utf-8")
-    except FileNotFoundError:
-        raise ConfigError(f"{path}: no such file") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ConfigError(f"{path}: cannot read: {exc}") from None
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{path}: invalid TOML: {exc}") from None
+    raw, data = read_toml(path)
     try:
         return replace(parse(data, str(path), str(path.parent)), sha256=hashlib.sha256(raw).hexdigest())
     except ConfigError as exc:

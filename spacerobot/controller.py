@@ -106,7 +106,26 @@ class NFTSMGains:
             raise ValueError(f"adc: must be true or false, got {self.adc!r}")
 
 
-class NFTSMController:
+class _JointSpaceLaw:
+    """What every built-in law shares: the model, the gains, the slopes k and ``D*, h*`` at a state."""
+
+    def __init__(self, robot: Robot, gains, k):
+        self.robot, self.gains = robot, gains
+        self.k = np.asarray(k, dtype=float)
+        n = robot.n_q
+        self._D, self._h = np.empty(n * n), np.empty(n)
+
+    def initial_state(self) -> np.ndarray:
+        """``delta_hat(0)``, shape (n,), [N m]."""
+        return np.array(self.gains.delta_hat0, dtype=float)
+
+    def reduced(self, q, qd) -> tuple[np.ndarray, np.ndarray]:
+        """``D*, h*`` of the model at ``(q, qd)`` (paper.md §6 item 1), unchecked fast path."""
+        self.robot.kernels.mass_bias(q, qd, self.robot.p, self._D, self._h)
+        return reduce_to_joints(self._D.reshape(self.robot.n_q, -1), self._h)
+
+
+class NFTSMController(_JointSpaceLaw):
     """The built-in controller, implementing the Controller protocol.
 
     Parameters
@@ -123,24 +142,15 @@ class NFTSMController:
     """
 
     def __init__(self, robot: Robot, gains: NFTSMGains, k=(1.0, 1.0, 1.0)):
-        self.robot = robot
-        self.gains = gains
-        self.k = np.asarray(k, dtype=float)
+        _JointSpaceLaw.__init__(self, robot, gains, k)
         g = gains
         self._alpha, self._beta = np.asarray(g.alpha, float), np.asarray(g.beta, float)
         self._mu1, self._mu2 = np.asarray(g.mu1, float), np.asarray(g.mu2, float)
-        n = robot.n_q
-        self._D, self._h = np.empty(n * n), np.empty(n)
-
-    def initial_state(self) -> np.ndarray:
-        """``delta_hat(0)``, shape (3,), [N m]."""
-        return np.array(self.gains.delta_hat0, dtype=float)
 
     def law(self, q, qd, ref: Reference, delta_hat):
-        """Evaluate the law; returns ``(u, u1, u2, s, sigma)``, each shape (3,)."""
+        """Evaluate the law; returns ``(u, u1, u2, s, sigma)``, each shape (n,)."""
         g = self.gains
-        self.robot.kernels.mass_bias(q, qd, self.robot.p, self._D, self._h)
-        D_star, h_star = reduce_to_joints(self._D.reshape(self.robot.n_q, -1), self._h)
+        D_star, h_star = self.reduced(q, qd)
         e = q[3:] - ref.q_md
         ed = qd[3:] - ref.qd_md
         ae, aed = np.abs(e), np.abs(ed)
@@ -272,7 +282,7 @@ class SMCGains(BaselineGains):
         object.__setattr__(self, "phi", check_scalar(self.phi, "phi", 0.0))
 
 
-class BaselineController:
+class BaselineController(_JointSpaceLaw):
     """Computed torque or linear SMC on the reduced dynamics (beyond.md §B3), Controller protocol.
 
     With ``s = ed + Lambda e``::
@@ -294,20 +304,12 @@ class BaselineController:
     def __init__(self, robot: Robot, gains: BaselineGains, k=(1.0, 1.0, 1.0)):
         if not isinstance(gains, (ComputedTorqueGains, SMCGains)):
             raise ValueError(f"gains: must be ComputedTorqueGains or SMCGains, got {type(gains).__name__}")
-        self.robot, self.gains = robot, gains
-        self.k = np.asarray(k, dtype=float)
-        n = robot.n_q
-        self._D, self._h = np.empty(n * n), np.empty(n)
-
-    def initial_state(self) -> np.ndarray:
-        """``delta_hat(0)``, shape (n,), [N m]."""
-        return np.array(self.gains.delta_hat0, dtype=float)
+        _JointSpaceLaw.__init__(self, robot, gains, k)
 
     def law(self, q, qd, ref: Reference, delta_hat):
         """Evaluate the law; returns ``(u, u_eq, u_sw, s)``, each shape (n,)."""
         g = self.gains
-        self.robot.kernels.mass_bias(q, qd, self.robot.p, self._D, self._h)
-        D_star, h_star = reduce_to_joints(self._D.reshape(self.robot.n_q, -1), self._h)
+        D_star, h_star = self.reduced(q, qd)
         e, ed = q[3:] - ref.q_md, qd[3:] - ref.qd_md
         lam = np.asarray(g.lam)
         s = ed + lam * e
