@@ -16,6 +16,7 @@ plotting stays a small share of a run.
 """
 from __future__ import annotations
 
+import textwrap
 from pathlib import Path
 
 import matplotlib
@@ -167,7 +168,7 @@ def ee_path(robot: Robot, res: SimResult, title: str, path: Path, figs: Figures)
     ax.set_aspect("equal", adjustable="datalim")
     ax.set_xlabel("x / m")
     ax.set_ylabel("y / m")
-    ax.set_title(title)
+    ax.set_title(textwrap.fill(title, 48), fontsize=10)  # a narrow figure
     ax.legend(loc="best")
     ax.grid(alpha=0.3)
     return figs.save(fig, path)
