@@ -521,7 +521,7 @@ def _sized(name: str, sections: dict[str, dict], overridden: dict[str, set]) -> 
                 if isinstance(v, float):
                     values[k] = (v,) * size
                 elif len(v) != size:
-                    raise ConfigError(f"{where}: the robot has {n} links ({source}), so {sec}.{k} needs {size} values, got {len(v)}")
+                    raise ConfigError(f"{where}: the robot has {_count(n, 'link')} ({source}), so {sec}.{k} needs {_count(size, 'value')}, got {len(v)}")
                 continue
             if sec == "controller.model" or n == PAPER_LINKS or defaults[k] is None or key.size == "2":
                 continue
@@ -533,10 +533,10 @@ def _sized(name: str, sections: dict[str, dict], overridden: dict[str, set]) -> 
             elif len(set(defaults[k])) == 1:
                 values[k] = (defaults[k][0],) * size
             elif not (sec == "robot" and k == "lengths"):
-                missing.append(f"{sec}.{k} ({size} values)")
+                missing.append(f"{sec}.{k} ({_count(size, 'value')})")
     if missing:
         raise ConfigError(
-            f"{_where(name, 'robot', 'lengths', overridden)}robot.lengths: the robot has {n} links, and the paper's "
+            f"{_where(name, 'robot', 'lengths', overridden)}robot.lengths: the robot has {_count(n, 'link')}, and the paper's "
             f"3-link defaults do not apply to: {', '.join(missing)}; set them"
         )
     return out
@@ -547,6 +547,11 @@ def section_schema(sec: str, values: dict) -> tuple[type, dict[str, Key]]:
     if sec != "controller":
         return SCHEMA[sec]
     return CONTROLLER_TYPES[values.get("type", "nftsm")]
+
+
+def _count(n: int, noun: str) -> str:
+    """``1 link``, ``2 links``."""
+    return f"{n} {noun}" + ("" if n == 1 else "s")
 
 
 def _where(name: str, sec: str, key: str, overridden: dict[str, set]) -> str:
