@@ -190,8 +190,8 @@ def execute(config_path: Path, out: Path, quiet: bool = False) -> int:
                              f"{_fmt_max([s['capture_relative_speed_m_s']])} m/s, sigma_min = "
                              f"{_fmt_max([s['plan_sigma_min']])}")
                 print(
-                    f"{case.name}: ok, {s['steps']} steps in {s['sim_wall_s']:.2f} s; max |e| after 20 s = "
-                    f"{_fmt_max(s['max_abs_joint_error_after_20s'])} rad; "
+                    f"{case.name}: ok, {s['steps']} steps in {s['sim_wall_s']:.2f} s; max |e| after "
+                    f"{s['settle_after_s']:g} s = {_fmt_max(s['max_abs_joint_error_after_settle'])} rad; "
                     f"base attitude dev = {s['base_attitude_max_deviation']:.3g} rad{extra}",
                     file=sys.stderr,
                 )
