@@ -27,7 +27,6 @@ SIGINT / SIGTERM (finished chunks are kept; ``--resume`` continues).
 from __future__ import annotations
 
 import argparse
-import copy
 import csv
 import hashlib
 import io
@@ -209,6 +208,16 @@ def _nominal(base: dict, parts: tuple):
         return _get(base, parts)
     except KeyError:
         return _get(base, ("robot", parts[-1]))
+
+
+def _copy_tables(tables: dict) -> dict:
+    """A copy of nested tables deep enough for :func:`_set`: dicts are copied, leaf values shared.
+
+    Nothing downstream mutates a leaf (``_set`` replaces it, ``config.parse``
+    copies what it keeps), so this replaces a ``copy.deepcopy`` that was a
+    fifth of the cost of generating a case.
+    """
+    return {k: _copy_tables(v) if isinstance(v, dict) else v for k, v in tables.items()}
 
 
 def _set(tables: dict, parts: tuple, value) -> None:
@@ -453,11 +462,11 @@ def _generate(base: dict, axes, samples, seed, vary):
     for key, values in axes:
         grid_points = [gp + ((key, v),) for gp in grid_points for v in values]
     for g, point in enumerate(grid_points):
-        tables = copy.deepcopy(base)
+        tables = _copy_tables(base)
         for key, value in point:
             _set(tables, tuple(key.split(".")), value)
         for s in range(samples or 1):
-            t = copy.deepcopy(tables) if samples else tables
+            t = _copy_tables(tables) if samples else tables
             inputs = dict(point)
             where = ", ".join(f"sweep.grid.{_q(k)} = {show(v)}" for k, v in point)
             if samples:
