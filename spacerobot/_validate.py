@@ -6,8 +6,10 @@ reports exactly the same text behind its ``section.`` prefix.
 """
 from __future__ import annotations
 
+import argparse
 import math
 import re
+import sys
 
 import numpy as np
 
@@ -141,3 +143,11 @@ def check_scalar(value, name: str, low: float | None = None, high: float | None 
         cond = " ".join(parts) if low is not None else f"{name} {parts[0]}"
         raise ValueError(f"{name}: must satisfy {cond}, got {show(v)}")
     return v
+
+
+class CLIParser(argparse.ArgumentParser):
+    """``argparse`` whose usage errors are one line, ``error: ... (see --help)``, and exit 2."""
+
+    def error(self, message):  # noqa: D102 - argparse's hook
+        sys.stderr.write(one_line(f"error: {message} (see {self.prog} --help)") + "\n")
+        sys.exit(2)

@@ -20,7 +20,6 @@ line on stderr, never a traceback.
 """
 from __future__ import annotations
 
-import argparse
 import json
 import signal
 import subprocess
@@ -30,7 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ._validate import one_line
+from ._validate import CLIParser, one_line
 from .output import OutputDir, OutputError, check_output_dir
 
 EXIT_OK, EXIT_INTERNAL, EXIT_USAGE, EXIT_DIVERGED = 0, 1, 2, 3
@@ -223,7 +222,7 @@ def _raise_sigterm(signum, frame):
 
 def main(argv: list[str] | None = None) -> int:
     """CLI entry point; returns the exit status (see module docstring)."""
-    parser = argparse.ArgumentParser(
+    parser = CLIParser(
         prog="python -m spacerobot.run",
         description="Run the cases of a spacerobot TOML config.",
         epilog=(

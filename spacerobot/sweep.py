@@ -26,7 +26,6 @@ SIGINT / SIGTERM (finished chunks are kept; ``--resume`` continues).
 """
 from __future__ import annotations
 
-import argparse
 import csv
 import hashlib
 import io
@@ -45,7 +44,7 @@ import numpy as np
 
 from . import config as cfgmod
 from .config import SCHEMA, CaseConfig, ConfigError, case_tables
-from ._validate import show, toml_value
+from ._validate import CLIParser, show, toml_value
 from .output import OutputDir, OutputError, check_output_dir, extend_marker, read_marker
 
 EXIT_OK, EXIT_INTERNAL, EXIT_USAGE, EXIT_DIVERGED = 0, 1, 2, 3
@@ -1072,7 +1071,7 @@ def _one_line(text: str) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     """CLI entry point; returns the exit status (see module docstring)."""
-    parser = argparse.ArgumentParser(
+    parser = CLIParser(
         prog="python -m spacerobot.sweep",
         description="Run a grid sweep and/or Monte Carlo study of a spacerobot case (keys: docs/sweep.md).",
         epilog="DIR follows the rule of python -m spacerobot.run: a new directory, an empty one or a previous "

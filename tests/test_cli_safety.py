@@ -239,3 +239,14 @@ def test_divergence_at_the_initial_state_writes_a_clean_record(tmp_path, capsys)
     s = _strict((tmp_path / "o" / "summary.json").read_text())["cases"]["default"]
     assert s["steps"] == 0 and s["diverged_at_s"] == 0.0 and s["diverged_values"]["channel"] == "qd"
     assert s["max_abs_joint_error"] is None and "no step was recorded" in s["notes"]["max_abs_joint_error"]
+
+
+@pytest.mark.parametrize("module,args", [("spacerobot.run", []), ("spacerobot.run", ["c.toml", "--bogus"]),
+                                         ("spacerobot.sweep", ["--out"])])
+def test_usage_errors_are_one_line_exit_2(tmp_path, module, args):
+    proc = subprocess.run([sys.executable, "-m", module, *args], capture_output=True, text=True, cwd=tmp_path,
+                          env={**os.environ, "PYTHONPATH": str(ROOT)})
+    assert proc.returncode == 2 and proc.stdout == ""
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: ") and lines[0].endswith(f"(see python -m {module} --help)")
+    assert list(tmp_path.iterdir()) == []
