@@ -14,6 +14,8 @@
 #define base_block_factor SR_CAT(base_block_factor, SR_CHAIN_N)
 #define accelerations SR_CAT(accelerations, SR_CHAIN_N)
 #define attitude_row SR_CAT(attitude_row, SR_CHAIN_N)
+#define coupling_matrix SR_CAT(coupling_matrix, SR_CHAIN_N)
+#define coupling_matrix_partial SR_CAT(coupling_matrix_partial, SR_CHAIN_N)
 #define project SR_CAT(project, SR_CHAIN_N)
 #define planner_rate SR_CAT(planner_rate, SR_CHAIN_N)
 #define planner_reference SR_CAT(planner_reference, SR_CHAIN_N)
@@ -58,7 +60,7 @@ static inline void rotate_cos_sin(const double sc[NSC], const double *d, int fir
 }
 
 /* D_b (top-left 3x3 of D) factored into Lb. */
-static void base_block_factor(const double D[NQ * NQ], double Lb[NB * NB])
+static void base_block_factor(const double *D, double Lb[NB * NB]) /* D: >= NB rows of stride NQ */
 {
     for (int i = 0; i < NB; ++i)
         for (int j = 0; j < NB; ++j) Lb[i * NB + j] = D[i * NQ + j];
@@ -74,6 +76,29 @@ static void accelerations(double D[NQ * NQ], const double h[NQ], const double ta
 }
 
 /* ------------------------------------------------------------------ planner */
+
+/* G = D_b^-1 D_bm from Dr, rows 1-3 of D at zero base pose; Lb receives the factor of D_b
+ * (paper.md §8.3 exact row, beyond.md §B2 generalized Jacobian). */
+static void coupling_matrix(const double Dr[NB * NQ], double Lb[NB * NB], double G[NB][NJ])
+{
+    base_block_factor(Dr, Lb);
+    for (int col = 0; col < NJ; ++col) {
+        double b[NB] = {Dr[0 * NQ + NB + col], Dr[1 * NQ + NB + col], Dr[2 * NQ + NB + col]};
+        chol_solve(Lb, NB, b);
+        for (int i = 0; i < NB; ++i) G[i][col] = b[i];
+    }
+}
+
+/* b = column col of dG/dth_j = D_b^-1 (dD_bm/dth_j - dD_b/dth_j G), from dDj = d(Dr)/dth_j. */
+static void coupling_matrix_partial(const double *dDj, const double Lb[NB * NB], const double G[NB][NJ], int col,
+                                    double b[NB])
+{
+    for (int i = 0; i < NB; ++i) {
+        b[i] = dDj[i * NQ + NB + col];
+        for (int k = 0; k < NB; ++k) b[i] -= dDj[i * NQ + k] * G[k][col];
+    }
+    chol_solve(Lb, NB, b);
+}
 
 /* Coupling row g(q_m) (§8.3) and, if dg != NULL, dg[j][:] = dg/dth_{j+1}.
  * Uses rows 1-3 of D at zero base pose (g is base-pose invariant); sc holds
@@ -93,23 +118,13 @@ static void attitude_row(const sr_case_t *c, const double q_m[NJ], const double 
     if (dg) KERNEL(base_rows_partials_sc)(sc, q, c->p, dDr);
     /* G = D_b^-1 D_bm, g = row 3 of G; dG/dth = D_b^-1 (dD_bm - dD_b G) */
     double Lb[NB * NB], G[NB][NJ];
-    base_block_factor(Dr, Lb);
-    for (int col = 0; col < NJ; ++col) {
-        double b[NB] = {Dr[0 * NQ + NB + col], Dr[1 * NQ + NB + col], Dr[2 * NQ + NB + col]};
-        chol_solve(Lb, NB, b);
-        for (int i = 0; i < NB; ++i) G[i][col] = b[i];
-    }
+    coupling_matrix(Dr, Lb, G);
     for (int i = 0; i < NJ; ++i) g[i] = G[2][i];
     if (!dg) return;
     for (int j = 0; j < NJ; ++j) {
-        const double *dDj = dDr + j * NB * NQ;
         for (int col = 0; col < NJ; ++col) {
             double b[NB];
-            for (int i = 0; i < NB; ++i) {
-                b[i] = dDj[i * NQ + NB + col];
-                for (int k = 0; k < NB; ++k) b[i] -= dDj[i * NQ + k] * G[k][col];
-            }
-            chol_solve(Lb, NB, b);
+            coupling_matrix_partial(dDr + j * NB * NQ, Lb, G, col, b);
             dg[j][col] = b[2];
         }
     }
@@ -174,15 +189,12 @@ static void capture_eval(const sr_case_t *c, const double d0[2], const double qm
     double r[2], J[2 * NQ], Dr[NB * NQ], Lb[NB * NB], G0[NB][NJ], G[NB][NJ];
     KERNEL(end_effector)(z, c->p, r, J);
     KERNEL(base_rows)(z, c->p, Dr); /* rows 1-3 of D at th0 = 0 */
-    base_block_factor(Dr, Lb);
+    coupling_matrix(Dr, Lb, G0);
     const double c0 = cos(z[2]), s0 = sin(z[2]);
-    for (int col = 0; col < NJ; ++col) { /* G0 = D_b^-1 D_bm; rows 1-2 of G rotate with th0 */
-        double b[NB] = {Dr[NB + col], Dr[NQ + NB + col], Dr[2 * NQ + NB + col]};
-        chol_solve(Lb, NB, b);
-        for (int i = 0; i < NB; ++i) G0[i][col] = b[i];
-        G[0][col] = c0 * b[0] - s0 * b[1];
-        G[1][col] = s0 * b[0] + c0 * b[1];
-        G[2][col] = b[2];
+    for (int col = 0; col < NJ; ++col) { /* G0 = D_b^-1 D_bm at th0 = 0; rows 1-2 of G rotate with th0 */
+        G[0][col] = c0 * G0[0][col] - s0 * G0[1][col];
+        G[1][col] = s0 * G0[0][col] + c0 * G0[1][col];
+        G[2][col] = G0[2][col];
     }
     double g[NJ], gn = 0.0, gh[NJ], Js[2][NJ], A[3][NJ], An[3][NJ], anorm[3];
     for (int j = 0; j < NJ; ++j) g[j] = c->planner_exact ? G[2][j] : Dr[2 * NQ + NB + j];
@@ -267,11 +279,7 @@ static void capture_eval(const sr_case_t *c, const double d0[2], const double qm
         const double *dDj = dDr + jj * NB * NQ;
         for (int col = 0; col < NJ; ++col) {
             double b[NB];
-            for (int i = 0; i < NB; ++i) {
-                b[i] = dDj[i * NQ + NB + col];
-                for (int k = 0; k < NB; ++k) b[i] -= dDj[i * NQ + k] * G0[k][col];
-            }
-            chol_solve(Lb, NB, b);
+            coupling_matrix_partial(dDj, Lb, G0, col, b);
             Gd[0][col] += (c0 * b[0] - s0 * b[1]) * qd[jj];
             Gd[1][col] += (s0 * b[0] + c0 * b[1]) * qd[jj];
             Gd[2][col] += b[2] * qd[jj];
@@ -387,7 +395,11 @@ static void reduce_to_joints(const double D[NQ * NQ], const double h[NQ], double
         hs[i] = s;
     }
     for (int i = 0; i < NJ; ++i)
-        for (int j = 0; j < i; ++j) Ds[i * NJ + j] = Ds[j * NJ + i] = 0.5 * (Ds[i * NJ + j] + Ds[j * NJ + i]);
+        for (int j = 0; j < i; ++j) {
+            const double mean = 0.5 * (Ds[i * NJ + j] + Ds[j * NJ + i]);
+            Ds[i * NJ + j] = mean;
+            Ds[j * NJ + i] = mean;
+        }
 }
 
 /* NFTSM + ADC law, §8.4, from D and h at the measured state.  Writes u and
@@ -730,6 +742,8 @@ void sr_planned_ee_speed_n(const double p[NP], long n, const double *q_b, long q
 #undef base_block_factor
 #undef accelerations
 #undef attitude_row
+#undef coupling_matrix
+#undef coupling_matrix_partial
 #undef project
 #undef planner_rate
 #undef planner_reference
