@@ -128,7 +128,7 @@ def run_case(case: CaseConfig, progress: Callable[[int], None] | None = None, wa
         result = simulate_compiled(*args, **extra)
     else:
         result = simulate(*args, **extra)
-    summary = summarize(robot, result, case.metrics.settle_after, case.sim.T)
+    summary = summarize(robot, result, case.metrics.settle_after)
     summary["controller_type"] = case.controller_type
     summary["model_matches_plant"] = case.model_matches_plant
     if isinstance(planner, CapturePlanner):

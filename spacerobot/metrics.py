@@ -128,7 +128,7 @@ def strict_json(record: dict, notes: dict) -> dict:
     return {k: clean(v, k) for k, v in record.items()}
 
 
-def summarize(robot: Robot, res: SimResult, settle_after: float = SETTLE_TIME, T: float | None = None) -> dict:
+def summarize(robot: Robot, res: SimResult, settle_after: float = SETTLE_TIME) -> dict:
     """The summary record of one case.
 
     Parameters
@@ -138,8 +138,6 @@ def summarize(robot: Robot, res: SimResult, settle_after: float = SETTLE_TIME, T
     res : SimResult
     settle_after : float
         Start of the settling window of the window metrics [s] (``[metrics] settle_after``).
-    T : float, optional
-        The configured run length [s], for the notes of a run that stopped early.
 
     Returns
     -------
@@ -177,14 +175,10 @@ def summarize(robot: Robot, res: SimResult, settle_after: float = SETTLE_TIME, T
             "final_delta_hat": _floats(res.delta_hat[-1]),
             "final_time_s": float(res.t[-1]),
         })
-        if not after.any():
-            notes["max_abs_joint_error_after_20s"] = (
-                f"the run ends at {res.t[-1]:.6g} s, before the window starting at {SETTLE_TIME:g} s"
-            )
-        notes["max_abs_joint_error_after_20s"] = notes.get(
-            "max_abs_joint_error_after_20s",
-            "deprecated alias (window from 20 s, whatever metrics.settle_after is); "
-            "use max_abs_joint_error_after_settle")
+        notes["max_abs_joint_error_after_20s"] = (
+            "deprecated alias (window from 20 s, whatever metrics.settle_after is); use max_abs_joint_error_after_settle"
+            if after.any() else f"the run ends at {res.t[-1]:.6g} s, before the window starting at {SETTLE_TIME:g} s"
+        )
         window = window_metrics(res.t, e, res.u, res.tau, settle_after)
         for key in WINDOW_KEYS:
             out[key] = window.get(key)

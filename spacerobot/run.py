@@ -156,6 +156,7 @@ def execute(config_path: Path, out: Path, quiet: bool = False) -> int:
             for w in caught:
                 print(one_line(f"warning: case {case.name}: {w.message}"), file=sys.stderr)
             summary["cases"][case.name] = run.summary
+            what, figs = describe(case), plots.Figures(case.output.format, case.output.dpi)
             if case.output.timeseries:
                 capture = case.planner.mode == "capture"
                 np.savetxt(
@@ -167,11 +168,9 @@ def execute(config_path: Path, out: Path, quiet: bool = False) -> int:
                     fmt="%.17g",
                 )
             if case.output.figures and run.result.t.size > 1:
-                plots.case_figures(run.robot, run.result, case.name, tmp, describe(case),
-                                   plots.Figures(case.output.format, case.output.dpi))
+                plots.case_figures(run.robot, run.result, case.name, tmp, what, figs)
                 if case.planner.mode == "capture":
-                    plots.capture_figures(run.robot, run.result, run.planner, case.name, tmp, describe(case),
-                                          plots.Figures(case.output.format, case.output.dpi))
+                    plots.capture_figures(run.robot, run.result, run.planner, case.name, tmp, what, figs)
             if case.output.animation and case.planner.mode == "capture" and run.result.t.size > 1:
                 plots.capture_animation(run.robot, run.result, run.planner, tmp / f"capture_{case.name}.gif")
             if run.result.status != "ok":
@@ -194,7 +193,7 @@ def execute(config_path: Path, out: Path, quiet: bool = False) -> int:
                     f"base attitude dev = {s['base_attitude_max_deviation']:.3g} rad{extra}",
                     file=sys.stderr,
                 )
-            traces.append(compare.Trace.of(run, describe(case)))  # what the comparison keeps of a case
+            traces.append(compare.Trace.of(run, what))  # what the comparison keeps of a case
             del run
         if len(traces) > 1:
             first = cfg.cases[0].output
