@@ -22,11 +22,12 @@ test: install
 	$(BIN)/python -m pytest
 
 N_MAX ?= 6
+SPATIAL_N_MAX ?= 7
 
 # Regenerate generated/ for chains of 1..N_MAX links (one process per n, 2 cores); then `make install`.
 derive: venv
 	$(BIN)/python -m pip install -q 'sympy==1.14.0'
-	$(BIN)/python -m derive generated --n-max $(N_MAX)
+	$(BIN)/python -m derive generated --n-max $(N_MAX) --spatial-n-max $(SPATIAL_N_MAX)
 
 paper: install-run
 	$(BIN)/python -m spacerobot.run examples/paper.toml --out results/paper

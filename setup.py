@@ -9,10 +9,20 @@ COMPILE_ARGS = ["-O3", "-fno-math-errno"]
 # One kernel set per chain size (sr<n>_kernels.c) and the table sr_kernel_set(n) over them.
 KERNEL_SOURCES = sorted(str(p) for p in Path("generated").glob("sr[0-9]*_kernels.c")) + ["generated/sr_kernel_table.c"]
 
+# The spatial sets (beyond.md §B6): ss<n>_kernels.c and the table ss_kernel_set(n).
+SPATIAL_SOURCES = sorted(str(p) for p in Path("generated").glob("ss[0-9]*_kernels.c")) + ["generated/ss_kernel_table.c"]
+
 extensions = [
     Extension(
         "spacerobot._kernels",
         sources=["generated/_kernels.pyx", *KERNEL_SOURCES],
+        include_dirs=["generated", numpy.get_include()],
+        define_macros=[("NPY_NO_DEPRECATED_API", "NPY_1_7_API_VERSION")],
+        extra_compile_args=COMPILE_ARGS,
+    ),
+    Extension(
+        "spacerobot._spatial_kernels",
+        sources=["generated/_spatial_kernels.pyx", *SPATIAL_SOURCES],
         include_dirs=["generated", numpy.get_include()],
         define_macros=[("NPY_NO_DEPRECATED_API", "NPY_1_7_API_VERSION")],
         extra_compile_args=COMPILE_ARGS,

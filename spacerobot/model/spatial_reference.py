@@ -1,0 +1,168 @@
+"""A spatial URDF in independent libraries (Pinocchio, MuJoCo): the oracle adapters of the tests and benchmarks.
+
+Neither library is a runtime dependency; each builder imports its library on
+call.  Pinocchio reads the URDF itself (``buildModelFromUrdf`` with a
+``JointModelFreeFlyer`` root) and uses spacerobot's conventions already
+(beyond.md §B6).  MuJoCo gets an MJCF written here from the same URDF, the
+fixed-joint links kept as jointless child bodies (MuJoCo welds them; nothing
+is lumped here), and MuJoCo's own conventions are converted at this boundary
+only (:class:`MujocoSpatial`):
+
+- ``qpos[3:7]`` is the quaternion (w, x, y, z), ours (x, y, z, w);
+- a free joint's ``qvel[0:3]`` is the world-frame velocity of the body frame
+  origin, ``qvel[3:6]`` the body-frame angular velocity; ours is
+  ``[v_b, w_b]`` both in the base frame, so ``qvel = T v`` with
+  ``T = diag(R, 1, 1)``.
+"""
+from __future__ import annotations
+
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import numpy as np
+
+
+def pinocchio_spatial_model(urdf):
+    """``(model, data)``: the URDF with a free-flyer root, gravity off.
+
+    Pinocchio models a ``continuous`` joint by (cos, sin) (two ``q`` entries);
+    the adapter reads it as ``revolute`` so ``q`` is spacerobot's.
+    """
+    import pinocchio as pin
+
+    root = ET.parse(urdf).getroot()
+    for joint in root.findall("joint"):
+        if joint.get("type") == "continuous":
+            joint.set("type", "revolute")
+            for old in joint.findall("limit"):
+                joint.remove(old)
+            ET.SubElement(joint, "limit", lower="-1e6", upper="1e6", effort="1e6", velocity="1e6")
+    model = pin.buildModelFromXML(ET.tostring(root, encoding="unicode"), pin.JointModelFreeFlyer())
+    model.gravity = pin.Motion.Zero()
+    return model, model.createData()
+
+
+def pinocchio_momentum(model, data, q, v) -> np.ndarray:
+    """Pinocchio's linear and angular momentum about the inertial origin, inertial frame, shape (6,)."""
+    import pinocchio as pin
+
+    hg = pin.computeCentroidalMomentum(model, data, q, v)  # about the CoM, world-aligned
+    pin.centerOfMass(model, data, q, v)
+    c = data.com[0]
+    return np.r_[hg.linear, hg.angular + np.cross(c, hg.linear)]
+
+
+def _urdf_to_mjcf(urdf: Path, h: float) -> tuple[str, list[str]]:
+    from scipy.spatial.transform import Rotation
+
+    root = ET.parse(urdf).getroot()
+    links = {l.get("name"): l for l in root.findall("link")}
+    joints = root.findall("joint")
+    child_of = {j.find("child").get("link") for j in joints}
+    base = next(name for name in links if name not in child_of)
+    below = {}
+    for j in joints:
+        below.setdefault(j.find("parent").get("link"), []).append(j)
+
+    def frame(elem) -> str:
+        o = elem.find("origin")
+        xyz = [float(v) for v in (o.get("xyz", "0 0 0") if o is not None else "0 0 0").split()]
+        rpy = [float(v) for v in (o.get("rpy", "0 0 0") if o is not None else "0 0 0").split()]
+        x, y, z, w = (float(c) for c in Rotation.from_euler("xyz", rpy).as_quat())  # scipy lowercase = extrinsic = URDF rpy
+        return f'pos="{xyz[0]!r} {xyz[1]!r} {xyz[2]!r}" quat="{w!r} {x!r} {y!r} {z!r}"'
+
+    def inertial(link) -> str:
+        i = link.find("inertial")
+        if i is None:
+            return ""
+        t = i.find("inertia")
+        o = i.find("origin")
+        xyz = (o.get("xyz", "0 0 0") if o is not None else "0 0 0").split()
+        rpy = [float(v) for v in (o.get("rpy", "0 0 0") if o is not None else "0 0 0").split()]
+        xx, xy, xz, yy, yz, zz = (float(t.get(k)) for k in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz"))
+        R = Rotation.from_euler("xyz", rpy).as_matrix()  # MJCF takes fullinertia in the body frame only
+        I = R @ np.array([[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]]) @ R.T
+        full = " ".join(repr(float(v)) for v in (I[0, 0], I[1, 1], I[2, 2], I[0, 1], I[0, 2], I[1, 2]))
+        return f'<inertial pos="{" ".join(xyz)}" mass="{float(i.find("mass").get("value"))!r}" fullinertia="{full}"/>'
+
+    hinges = []
+
+    def body(name, joint=None) -> str:
+        head = f'<body name="{name}"' + (f" {frame(joint)}>" if joint is not None else ">")
+        inner = ""
+        if joint is None:
+            inner += "<freejoint/>"
+        elif joint.get("type") in ("revolute", "continuous"):
+            axis = joint.find("axis").get("xyz") if joint.find("axis") is not None else "1 0 0"
+            inner += f'<joint name="{joint.get("name")}" type="hinge" axis="{axis}"/>'
+            hinges.append(joint.get("name"))
+        inner += inertial(links[name])
+        for j in below.get(name, []):
+            inner += body(j.find("child").get("link"), j)
+        return head + inner + "</body>"
+
+    tree = body(base)
+    motors = "".join(f'<motor joint="{j}" gear="1"/>' for j in hinges)
+    return (
+        '<mujoco model="spatial">'
+        f'<option timestep="{h!r}" integrator="RK4" gravity="0 0 0"><flag contact="disable"/></option>'
+        f"<worldbody>{tree}</worldbody><actuator>{motors}</actuator></mujoco>"
+    ), hinges
+
+
+class MujocoSpatial:
+    """A spatial URDF in MuJoCo, read and written in spacerobot's q and v (module docstring).
+
+    Parameters
+    ----------
+    urdf : str or Path
+    h : float
+        MuJoCo's time step [s] (RK4).
+    """
+
+    def __init__(self, urdf, h: float = 0.01):
+        import mujoco
+
+        self.mujoco = mujoco
+        xml, self.hinges = _urdf_to_mjcf(Path(urdf), h)
+        self.model = mujoco.MjModel.from_xml_string(xml)
+        self.data = mujoco.MjData(self.model)
+        self.nv = self.model.nv
+
+    def set_state(self, q, v, tau=None) -> np.ndarray:
+        """Write ``q = [r0, quat (x, y, z, w), th]`` and ``v = [v_b, w_b (base frame), dth]``; returns ``T``."""
+        q, v = np.asarray(q, float), np.asarray(v, float)
+        d = self.data
+        d.qpos[:3], d.qpos[3:7], d.qpos[7:] = q[:3], np.r_[q[6], q[3:6]], q[7:]
+        x, y, z, w = q[3:7]
+        R = np.array(
+            [
+                [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+                [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+                [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+            ]
+        )
+        T = np.eye(self.nv)
+        T[:3, :3] = R
+        d.qvel[:] = T @ v
+        d.ctrl[:] = 0.0 if tau is None else tau
+        self.mujoco.mj_forward(self.model, d)
+        self._R = R
+        return T
+
+    def dynamics(self, q, v, tau=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(D, h, dv/dt)`` in spacerobot's convention.
+
+        With ``qvel = T v``: ``D = T^T M T``, ``h = T^T (M dT/dt v + c)`` where
+        ``dT/dt v = [R (w_b x v_b); 0]``, and ``dv/dt = T^-1 (qacc - dT/dt v)``.
+        """
+        T = self.set_state(q, v, tau)
+        M = np.zeros((self.nv, self.nv))
+        self.mujoco.mj_fullM(self.model, self.data, M)
+        v = np.asarray(v, float)
+        Tdv = np.zeros(self.nv)
+        Tdv[:3] = self._R @ np.cross(v[3:6], v[:3])
+        D = T.T @ M @ T
+        h = T.T @ (M @ Tdv + self.data.qfrc_bias)
+        acc = np.linalg.solve(T, self.data.qacc - Tdv)
+        return D, h, acc
