@@ -643,7 +643,7 @@ def _expand_urdf(name: str, sections: dict[str, dict], overridden: dict[str, set
             )
         path = Path(given) if Path(given).is_absolute() else Path(base_dir) / given
         try:
-            params = load_urdf(path)
+            params = load_urdf(path, spatial=False)  # the closed loop is planar
         except ValueError as exc:  # naming the file once, then the element
             msg = str(exc) if str(exc).startswith(str(path)) else f"{path}: {exc}"
             raise ConfigError(f"{where}{sec}.urdf: {msg}") from None

@@ -77,11 +77,24 @@ class Robot:
 
     Notes
     -----
+    ``Robot(params)`` with a :class:`spacerobot.model.SpatialParams` returns a
+    :class:`spacerobot.model.SpatialRobot` (beyond.md §B6: ``nq = 7 + n``,
+    ``nv = 6 + n``, the same method names where the meaning is the same).
+
     Every method validates its arguments and returns fresh arrays.  The
     methods of ``robot.kernels`` (``mass_bias(q, qd, p, D, h)``, ...) write
     into caller-owned arrays and check only dtype and size: the fast path of
     the simulation loops.
     """
+
+    def __new__(cls, params=None):
+        from .model.spatial_params import SpatialParams
+
+        if cls is Robot and isinstance(params, SpatialParams):
+            from .model.spatial_robot import SpatialRobot
+
+            return SpatialRobot(params)
+        return super().__new__(cls)
 
     def __init__(self, params: RobotParams | None = None):
         params = RobotParams() if params is None else params

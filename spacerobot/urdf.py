@@ -106,7 +106,7 @@ def _lump(parts: list[_Mass]) -> _Mass:
     return _Mass(m, x, math.fsum(p.izz + p.m * (p.x - x) ** 2 for p in parts))
 
 
-def load_urdf(path, tip_link: str | None = None) -> RobotParams:
+def load_planar_urdf(path, tip_link: str | None = None) -> RobotParams:
     """Read a planar free-floating chain from a URDF file.
 
     Parameters
@@ -230,3 +230,40 @@ def load_urdf(path, tip_link: str | None = None) -> RobotParams:
         )
     except ValueError as exc:
         raise ValueError(f"{path}: {exc}") from None
+
+
+def load_urdf(path, tip_link: str | None = None, spatial: bool | None = None):
+    """Read a free-floating chain from a URDF file: planar parameters for a planar chain, spatial otherwise.
+
+    Parameters
+    ----------
+    path : str or Path
+    tip_link : str, optional
+        The end-effector link (see :func:`load_planar_urdf` and
+        :func:`spacerobot.model.spatial_urdf.load_spatial_urdf`).
+    spatial : bool, optional
+        ``True`` forces the spatial model, ``False`` the planar one; by
+        default a chain the planar model can hold (every axis along z, every
+        offset on the link's x axis, no rpy) is planar and any other chain
+        spatial.
+
+    Returns
+    -------
+    RobotParams or spacerobot.model.SpatialParams
+
+    Raises
+    ------
+    ValueError
+        Naming the URDF element that fits neither model (the spatial loader's
+        message; the planar one's with ``spatial=False``).
+    """
+    from .model.spatial_urdf import load_spatial_urdf
+
+    if spatial is False:
+        return load_planar_urdf(path, tip_link)
+    if not spatial:
+        try:
+            return load_planar_urdf(path, tip_link)
+        except ValueError:
+            pass  # not a planar chain: the spatial loader accepts it or names what fits neither
+    return load_spatial_urdf(path, tip_link)

@@ -166,3 +166,11 @@ class MujocoSpatial:
         h = T.T @ (M @ Tdv + self.data.qfrc_bias)
         acc = np.linalg.solve(T, self.data.qacc - Tdv)
         return D, h, acc
+
+    def momentum(self, q, v) -> np.ndarray:
+        """MuJoCo's linear and angular momentum about the inertial origin, inertial frame, shape (6,)."""
+        self.set_state(q, v)
+        self.mujoco.mj_subtreeVel(self.model, self.data)
+        d, root = self.data, 1  # body 1: the base, root of the whole tree
+        P = self.model.body_subtreemass[root] * d.subtree_linvel[root]
+        return np.r_[P, d.subtree_angmom[root] + np.cross(d.subtree_com[root], P)]  # subtree_angmom: about the subtree CoM
