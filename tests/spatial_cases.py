@@ -79,3 +79,29 @@ def rel_err(a, b) -> float:
     """max |a - b| / max |b|."""
     a, b = np.asarray(a, float), np.asarray(b, float)
     return float(np.max(np.abs(a - b)) / max(np.max(np.abs(b)), 1e-300))
+
+
+def planar_to_spatial(qp, qdp, com0=(0.0, 0.0, 0.0)):
+    """A planar state ``[x0, y0, th0, th..]`` (base CoM, paper.md §1) as spatial ``(q, v)`` (beyond.md §B6).
+
+    ``com0`` is the base CoM in the spatial base frame: ``r0 = r_C0 - R com0``,
+    ``v_b = R^T (dr_C0/dt - w x R com0)``, ``w_b = (0, 0, dth0)``.
+    """
+    qp, qdp = np.asarray(qp, float), np.asarray(qdp, float)
+    c, s = np.cos(qp[2] / 2), np.sin(qp[2] / 2)
+    R = np.array([[np.cos(qp[2]), -np.sin(qp[2]), 0], [np.sin(qp[2]), np.cos(qp[2]), 0], [0, 0, 1]])
+    Rc = R @ np.asarray(com0, float)
+    w = np.array([0.0, 0.0, qdp[2]])
+    r0 = np.r_[qp[:2], 0.0] - Rc
+    vb = R.T @ (np.r_[qdp[:2], 0.0] - np.cross(w, Rc))
+    return np.r_[r0, 0.0, 0.0, s, c, qp[3:]], np.r_[vb, w, qdp[3:]]
+
+
+def spatial_to_planar(q, v, com0=(0.0, 0.0, 0.0)):
+    """Inverse of :func:`planar_to_spatial` for a planar spatial state (z, roll, pitch zero)."""
+    th0 = 2 * np.arctan2(q[5], q[6])
+    R = np.array([[np.cos(th0), -np.sin(th0), 0], [np.sin(th0), np.cos(th0), 0], [0, 0, 1]])
+    Rc = R @ np.asarray(com0, float)
+    rc = q[:3] + Rc
+    vc = R @ v[:3] + np.cross(R @ v[3:6], Rc)
+    return np.r_[rc[:2], th0, q[7:]], np.r_[vc[:2], v[5], v[6:]]

@@ -163,3 +163,72 @@ def test_other_chain_lengths_match_pinocchio(n_links):
         M = np.triu(M) + np.triu(M, 1).T
         np.testing.assert_allclose(np.array(fD(*args), float), M, rtol=1e-10, atol=1e-12)
         np.testing.assert_allclose(np.array(fh(*args), float).ravel(), pin.nonLinearEffects(model, data, q, qd), rtol=1e-10, atol=1e-12)
+
+
+# ------------------------------------------------------------ spatial sets (beyond.md §B6)
+SPATIAL_REDERIVED = (1, 2, 3)
+"""Spatial sets re-derived by the freshness check; the others are checked by their recorded hashes."""
+
+
+@pytest.fixture(scope="module")
+def fresh_spatial_sets():
+    from derive.__main__ import derive_spatial_sets
+
+    return derive_spatial_sets(SPATIAL_REDERIVED, jobs=2)
+
+
+def spatial_stale_files(directory: Path, fresh: dict) -> list[str]:
+    """Diffs of the spatial files of ``directory`` against fresh sets and the shared files rebuilt from all sets."""
+    from derive import spatial_codegen
+    from spacerobot import _spatial_kernels
+
+    problems, expected, metas = [], {}, []
+    for n in _spatial_kernels.SHIPPED_N_JOINTS:
+        if n in fresh:
+            files, meta, _ = fresh[n]
+            expected.update(files)
+        else:
+            try:
+                meta = spatial_codegen.read_meta(directory, n)
+            except ValueError as exc:
+                problems.append(str(exc))
+                continue
+        metas.append(meta)
+    if not problems:
+        expected.update(spatial_codegen.render_shared(metas))
+    for name, text in sorted(expected.items()):
+        committed = (directory / name).read_text() if (directory / name).exists() else ""
+        if committed != text:
+            diff = difflib.unified_diff(committed.splitlines(), text.splitlines(), f"generated/{name}", f"fresh/{name}", lineterm="")
+            problems.append("\n".join(list(diff)[:40]))
+    return problems
+
+
+def test_spatial_generated_is_fresh(fresh_spatial_sets):
+    """Spatial sets n = 1..3 re-derived and diffed, n = 4..7 checked by hash, the shared spatial files rebuilt and diffed."""
+    from spacerobot import _spatial_kernels
+
+    assert _spatial_kernels.SHIPPED_N_JOINTS == tuple(range(1, 8))
+    stale = spatial_stale_files(GENERATED, fresh_spatial_sets)
+    assert not stale, "generated/ is stale; run `make derive`:\n" + "\n".join(stale)
+
+
+@pytest.mark.parametrize("name", ["ss7_kernels.c", "ss5_kernels.h", "ss2_kernels.c", "ss_kernel_table.c", "_spatial_kernels.pyx"])
+def test_spatial_hand_edit_fails_freshness(tmp_path, fresh_spatial_sets, name):
+    shutil.copytree(GENERATED, tmp_path, dirs_exist_ok=True)
+    path = tmp_path / name
+    text = path.read_text()
+    edited = text.replace("+", "-", 1) if "+" in text else text + "\n"
+    path.write_text(edited + "\n")
+    assert spatial_stale_files(tmp_path, fresh_spatial_sets)
+
+
+def test_compiled_spatial_module_matches_derive():
+    from derive.spatial import n_params, param_names
+    from spacerobot import _spatial_kernels
+
+    for n in _spatial_kernels.SHIPPED_N_JOINTS:
+        ks = _spatial_kernels.kernel_set(n)
+        assert (ks.nq, ks.nv, ks.np) == (7 + n, 6 + n, n_params(n)) and ks.param_names == param_names(n)
+        text = (GENERATED / f"ss{n}_kernels.h").read_text()
+        assert ks.inputs_sha256 in text and ks.content_sha256 in text
