@@ -217,12 +217,18 @@ ROBOT_KEYS: dict[str, Key] = {
             "inertias": Key("vector", "J0..Jn about each CoM", "kg m^2", "n+1"),
             "tip_mass": Key("float", "m_t >= 0 of a payload or gripper at the tip of link n, lumped into link n (beyond.md §B1)", "kg"),
             "tip_inertia": Key("float", "J_t >= 0 of the tip body about its own CoM (at the tip)", "kg m^2"),
+            "joint_lower": Key("vector", "lower joint-angle limits (URDF <limit lower>); -inf: none. A plan below them is refused (exit 2), a run below them ends with status 'limit' (exit 5); docs/theory.md eq. (55)", "rad", "n"),
+            "joint_upper": Key("vector", "upper joint-angle limits (URDF <limit upper>); inf: none; the same rule", "rad", "n"),
+            "joint_velocity": Key("vector", "joint-rate limits |thd_i| <= joint_velocity_i (URDF <limit velocity>); inf: none; the same rule on the rates, eq. (56)", "rad/s", "n"),
+            "joint_effort": Key("vector", "actuator bound (URDF <limit effort>); inf: none. It is actuator.u_max when that is not set", "N m", "n"),
             "urdf": Key("str", "read lengths, com_offsets, masses and inertias from this URDF (spacerobot.urdf.load_urdf; "
                         "path relative to the config file); they may not also be set. config.resolved.toml holds the "
                         "numbers read, not the path, so it runs without the URDF"),
         }
 URDF_KEYS = ("lengths", "com_offsets", "masses", "inertias")
 """The ``[robot]`` keys that ``urdf`` provides (and that may then not be set)."""
+LIMIT_KEYS = ("joint_lower", "joint_upper", "joint_velocity", "joint_effort")
+"""The ``[robot]`` keys a URDF's ``<limit>`` gives; set beside ``urdf``, they replace the URDF's values."""
 SOURCE_KEYS = ("urdf",)
 """Keys read to fill in others; not fields of the domain object, not written to ``config.resolved.toml``."""
 
@@ -575,6 +581,7 @@ def _build(name: str, sections: dict[str, dict], overridden: dict[str, set], bas
                 f"{_where(name, 'controller', k, overridden)}controller.{k}: not a key of controller type "
                 f"{show(kind)} (its keys: {', '.join(own)})"
             )
+    effort_is_u_max = "u_max" not in sections.get("actuator", {})
     sections = _sized(name, sections, overridden)
     built = {}
     for sec in SCHEMA:
@@ -591,10 +598,25 @@ def _build(name: str, sections: dict[str, dict], overridden: dict[str, set], bas
             msg = str(exc)
             field = _FIELD.match(msg)
             raise ConfigError(f"{_where(name, sec, field.group(1) if field else '', overridden)}{sec}.{msg}") from None
+    if effort_is_u_max and any(math.isfinite(v) for v in built["robot"].joint_effort):
+        built["actuator"] = ActuatorConfig(u_max=built["robot"].joint_effort)  # effort bounds u, eq. (54)
     case = CaseConfig(name=name, **built)
+    _check_initial_rates(case, name, overridden)
     if case.planner.mode == CAPTURE_MODE:
         _check_capture(case, name, overridden)
     return case
+
+
+def _check_initial_rates(case: CaseConfig, name: str, overridden: dict[str, set]) -> None:
+    """``initial.q`` and ``initial.qd`` inside the joint limits (docs/theory.md eqs. (55)-(56))."""
+    from .limits import first_violation
+
+    r = case.robot
+    v = first_violation([case.initial.q[3:]], [case.initial.qd[3:]], r)
+    if v is not None:
+        key = "qd" if v.kind == "velocity" else "q"
+        limit = {"lower": "joint_lower", "upper": "joint_upper", "velocity": "joint_velocity"}[v.kind]
+        raise ConfigError(f"{_where(name, 'initial', key, overridden)}initial.{key}: {v.describe(0.0)} (robot.{limit})")
 
 
 def _check_capture(case: CaseConfig, name: str, overridden: dict[str, set]) -> None:
@@ -650,6 +672,8 @@ def _expand_urdf(name: str, sections: dict[str, dict], overridden: dict[str, set
         if path not in inputs:
             inputs.append(path)
         values.update({k: getattr(params, k) for k in URDF_KEYS})
+        for k in LIMIT_KEYS:  # the URDF's <limit>, unless the config sets the key
+            values.setdefault(k, getattr(params, k))
         out[sec] = values
     return out
 

@@ -102,6 +102,30 @@ def _plant_and_plan(case: CaseConfig):
     return robot, planner, robot if case.model_matches_plant else Robot(case.controller_model)
 
 
+def check_plan_limits(case: CaseConfig) -> None:
+    """Refuse a case whose plan leaves the robot's joint limits (docs/theory.md eqs. (55)-(56)).
+
+    The plan is integrated alone with the case's planner (it does not depend
+    on the plant), so this runs before anything is simulated.  Costs one
+    Python pass over the plan (about 0.6 s for 6600 steps) and only for a
+    robot with finite ``joint_lower``, ``joint_upper`` or ``joint_velocity``.
+
+    Raises
+    ------
+    ConfigError
+        ``robot.joint_upper: the plan: joint 2 (th2) reaches ... at t = ... s, ...``.
+    """
+    from .limits import plan_violation
+
+    if not case.robot.has_motion_limits:
+        return
+    _, planner, _ = _plant_and_plan(case)
+    why = plan_violation(planner, np.array(case.initial.q[3:]), case.robot, case.sim.h, case.sim.n_steps)
+    if why is not None:
+        key = "joint_velocity" if "velocity limit" in why else ("joint_lower" if "lower limit" in why else "joint_upper")
+        raise ConfigError(f"robot.{key}: {why}")
+
+
 def run_case(case: CaseConfig, progress: Callable[[int], None] | None = None, warn: bool = True,
              controller=None) -> CaseRun:
     """Simulate one case with the engine its config names and summarize it.

@@ -184,7 +184,11 @@ def summarize(robot: Robot, res: SimResult, settle_after: float = SETTLE_TIME) -
             out[key] = window.get(key)
             if key not in window:
                 notes[key] = f"the run ends at {res.t[-1]:.6g} s, not after metrics.settle_after = {settle_after:g} s"
-    if res.status != "ok":
+    if res.status == "limit":  # a joint left its angle or rate limits, docs/theory.md eqs. (55)-(56)
+        out["limit_at_s"] = res.limit_at
+        out["limit_values"] = res.limit_values
+        out["limit_message"] = res.limit_message
+    elif res.status != "ok":
         out["diverged_at_s"] = res.diverged_at
         out["diverged_values"] = res.diverged_values
     out = strict_json(out, notes)

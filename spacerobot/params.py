@@ -6,7 +6,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ._validate import check_positive_vector, check_scalar, check_vector
+from ._validate import _as_real_array, check_positive_vector, check_scalar, check_vector, show
 
 
 def _sized(value, n_links: int, size: int, name: str, check=check_vector) -> np.ndarray:
@@ -50,6 +50,18 @@ def lump_tip(l_n: float, b_n: float, m_n: float, J_n: float, m_t: float, J_t: fl
     return m, b, J_n + m_n * (b_n - b) ** 2 + J_t + m_t * (l_n - b) ** 2
 
 
+def _limits(value, n_links: int, name: str, default: float) -> tuple:
+    """A per-joint limit: ``None`` -> ``default`` for every joint, one number -> every joint; +-inf allowed, NaN not."""
+    if value is None:
+        return (default,) * n_links
+    arr = np.atleast_1d(_as_real_array(value, name)).astype(float)
+    if arr.ndim != 1 or arr.size not in (1, n_links):
+        raise ValueError(f"{name}: the robot has {n_links} links (from lengths), so {name} needs {n_links} values, got {arr.size}")
+    if np.isnan(arr).any():
+        raise ValueError(f"{name}[{int(np.flatnonzero(np.isnan(arr))[0])}]: must be a number, got nan")
+    return tuple(float(v) for v in np.broadcast_to(arr, (n_links,)))
+
+
 @dataclass(frozen=True)
 class RobotParams:
     """Lengths, CoM offsets, masses and inertias of base + n arm links, and an optional tip body.
@@ -76,6 +88,17 @@ class RobotParams:
         link n (default 0).
     tip_inertia : float, [kg m^2], optional
         ``J_t >= 0``, its moment of inertia about its own CoM (default 0).
+    joint_lower, joint_upper : float or sequence of n float, [rad], optional
+        Joint-angle limits ``lower_i < th_i < upper_i`` (URDF ``<limit lower
+        upper>``); default ``-inf`` / ``+inf`` (none).  A plan that leaves them
+        is refused and a run that leaves them ends with status ``"limit"``
+        (docs/theory.md eqs. (55), (56)).
+    joint_velocity : float or sequence of n float, [rad/s], optional
+        ``|thd_i| <= joint_velocity_i`` (URDF ``<limit velocity>``), > 0;
+        default ``inf`` (none).  The same rule as the angle limits.
+    joint_effort : float or sequence of n float, [N m], optional
+        The actuator bound (URDF ``<limit effort>``), > 0; default ``inf``.
+        A config uses it as ``[actuator] u_max`` when that is not set.
 
     Notes
     -----
@@ -98,6 +121,10 @@ class RobotParams:
     inertias: tuple = (7090.0, 0.42, 0.94, 0.63)
     tip_mass: float = 0.0
     tip_inertia: float = 0.0
+    joint_lower: tuple | float | None = None
+    joint_upper: tuple | float | None = None
+    joint_velocity: tuple | float | None = None
+    joint_effort: tuple | float | None = None
     n_links: int = field(init=False)
 
     def __post_init__(self):
@@ -119,6 +146,24 @@ class RobotParams:
         object.__setattr__(self, "tip_mass", check_scalar(self.tip_mass, "tip_mass", 0.0, low_open=False))
         object.__setattr__(self, "tip_inertia", check_scalar(self.tip_inertia, "tip_inertia", 0.0, low_open=False))
         object.__setattr__(self, "n_links", n)
+        lower = _limits(self.joint_lower, n, "joint_lower", -math.inf)
+        upper = _limits(self.joint_upper, n, "joint_upper", math.inf)
+        for i, (lo, hi) in enumerate(zip(lower, upper)):
+            if not lo < hi or lo == math.inf or hi == -math.inf:
+                raise ValueError(f"joint_lower: joint {i + 1} needs joint_lower < joint_upper, got {show(lo)} and {show(hi)}")
+        object.__setattr__(self, "joint_lower", lower)
+        object.__setattr__(self, "joint_upper", upper)
+        for name in ("joint_velocity", "joint_effort"):
+            values = _limits(getattr(self, name), n, name, math.inf)
+            bad = [i for i, v in enumerate(values) if not v > 0]
+            if bad:
+                raise ValueError(f"{name}[{bad[0]}]: must be > 0 (inf: no limit), got {show(values[bad[0]])}")
+            object.__setattr__(self, name, values)
+
+    @property
+    def has_motion_limits(self) -> bool:
+        """Some joint has a finite angle or rate limit (:attr:`joint_lower`, :attr:`joint_upper`, :attr:`joint_velocity`)."""
+        return any(math.isfinite(v) for v in self.joint_lower + self.joint_upper + self.joint_velocity)
 
     @property
     def total_mass(self) -> float:

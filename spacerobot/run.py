@@ -12,9 +12,11 @@ is refused and left untouched.  Results are assembled in a temporary sibling
 ``.<DIR>.spacerobot-partial-*`` and renamed into place, so DIR is never left
 half written.
 
-Exit status: 0 all cases ok; 2 bad input (config, file, output directory:
-one line ``error: ...``, nothing written); 3 a case diverged (its results are
-still written, ``status = "diverged"``); 130 / 143 interrupted by SIGINT /
+Exit status: 0 all cases ok; 2 bad input (config, file, output directory, a
+plan that leaves the joint limits: one line ``error: ...``, nothing written);
+3 a case diverged (its results are still written, ``status = "diverged"``);
+5 a joint left its angle or rate limits (``status = "limit"``, results
+written up to that sample); the largest of these over the cases; 130 / 143 interrupted by SIGINT /
 SIGTERM (nothing written); 1 an unexpected internal error.  Errors are one
 line on stderr, never a traceback.
 """
@@ -33,6 +35,9 @@ from ._validate import CLIParser, one_line
 from .output import OutputDir, OutputError, check_output_dir
 
 EXIT_OK, EXIT_INTERNAL, EXIT_USAGE, EXIT_DIVERGED = 0, 1, 2, 3
+EXIT_LIMIT = 5
+STATUS_EXIT = {"ok": EXIT_OK, "diverged": EXIT_DIVERGED, "limit": EXIT_LIMIT}
+"""Exit status of a case's status; a run of several cases exits with the largest."""
 EXIT_SIGINT, EXIT_SIGTERM = 130, 143
 
 
@@ -128,11 +133,16 @@ def execute(config_path: Path, out: Path, quiet: bool = False) -> int:
     """
     from . import compare, plots
     from . import config as cfgmod
-    from .experiment import build, describe, has_parts, run_case, timeseries_columns, timeseries_table
+    from .experiment import build, check_plan_limits, describe, has_parts, run_case, timeseries_columns, timeseries_table
 
     cfg = cfgmod.load(config_path)
     try:
         controllers = [build(case)[3] for case in cfg.cases]  # every case constructible before any runs
+        for case in cfg.cases:  # and its plan inside the joint limits
+            try:
+                check_plan_limits(case)
+            except cfgmod.ConfigError as exc:
+                raise cfgmod.ConfigError(f"{'cases.' + case.name + '.' if len(cfg.cases) > 1 else ''}{exc}") from None
     except cfgmod.ConfigError as exc:
         raise cfgmod.ConfigError(f"{config_path}: {exc}") from None
     user_files = tuple(c.controller.file for c in cfg.cases if c.controller_type == "python" and c.controller.file)
@@ -173,8 +183,10 @@ def execute(config_path: Path, out: Path, quiet: bool = False) -> int:
                     plots.capture_figures(run.robot, run.result, run.planner, case.name, tmp, what, figs)
             if case.output.animation and case.planner.mode == "capture" and run.result.t.size > 1:
                 plots.capture_animation(run.robot, run.result, run.planner, tmp / f"capture_{case.name}.gif")
-            if run.result.status != "ok":
-                status = EXIT_DIVERGED
+            status = max(status, STATUS_EXIT.get(run.result.status, EXIT_INTERNAL))
+            if run.result.status == "limit":
+                print(f"error: case {case.name} left a joint limit: {run.result.limit_message}", file=sys.stderr)
+            elif run.result.status != "ok":
                 print(
                     f"error: case {case.name} diverged at t = {run.result.diverged_at:.4g} s: "
                     f"{json.dumps(run.result.diverged_values)}",
@@ -228,7 +240,9 @@ def main(argv: list[str] | None = None) -> int:
             "Output rule: DIR must be new, empty, or a previous spacerobot output (it holds the "
             ".spacerobot-output marker and nothing else); anything else -- a folder with other files, "
             "the config's own folder or a parent, '.', '~', '/' -- is refused with exit 2 and left "
-            "untouched. Exit status: 0 ok, 2 bad input, 3 a case diverged, 130/143 interrupted, 1 internal error."
+            "untouched. Exit status: 0 ok, 2 bad input (also a plan that leaves the joint limits), 3 a case "
+            "diverged, 5 a joint left its limits (status limit), the largest over the cases; 130/143 "
+            "interrupted, 1 internal error."
         ),
     )
     parser.add_argument("config", type=Path, help="TOML config (see docs/config.md)")

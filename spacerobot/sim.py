@@ -54,9 +54,17 @@ class SimResult:
     parts : ndarray, shape (n, 4, n_joints), optional
         The law's ``u_eq, u_sw, s, sigma`` per step (``u = k^-1 (u_eq + u_sw)``);
         NaN where the controller does not expose them.
-    status : {"ok", "diverged"}
+    status : {"ok", "diverged", "limit"}
+        ``"limit"``: a joint left its angle or rate limits (docs/theory.md
+        eqs. (55)-(56)); the rows end with the first sample outside them.
     diverged_at : float or None
     diverged_values : dict
+    limit_at : float or None
+        Time of the first sample outside a joint limit [s].
+    limit_values : dict
+        ``{"joint", "kind", "value", "bound", "t_s"}`` of that sample.
+    limit_message : str
+        One line naming the joint, the time and the limit.
     wall_s : float
     sigma_min, damping : ndarray, shape (n,), or None
         The capture planner's smallest row-normalised singular value of
@@ -83,6 +91,9 @@ class SimResult:
     wall_s: float = 0.0
     sigma_min: np.ndarray | None = None
     damping: np.ndarray | None = None
+    limit_at: float | None = None
+    limit_values: dict = field(default_factory=dict)
+    limit_message: str = ""
 
     @property
     def steps(self) -> int:
@@ -157,7 +168,7 @@ def first_fault(values: dict, rate_limit: float):
 
 
 def result_from_records(h: float, rows: int, fault, rate_limit: float, wall_s: float, plan_info=None,
-                        copy: bool = True, **channels) -> SimResult:
+                        copy: bool = True, limits=None, **channels) -> SimResult:
     """A :class:`SimResult` of the first ``rows`` recorded rows.
 
     Parameters
@@ -176,20 +187,36 @@ def result_from_records(h: float, rows: int, fault, rate_limit: float, wall_s: f
     copy : bool
         Copy the rows (needed when the buffers are reused, e.g. a caller's
         workspace); views otherwise.
+    limits : RobotParams, optional
+        The plant's joint limits: the result ends at the first good row
+        outside them (:func:`spacerobot.limits.first_violation`), with status
+        ``"limit"``.  Both loops pass their rows through here, so they apply
+        the same test.
     **channels : ndarray
         ``q, qd, q_md, qd_md, qdd_md, u, tau, delta_hat, momentum, energy,
         joint_work``, each with at least ``rows`` rows.
     """
+    violation = None
+    if limits is not None and rows:
+        from .limits import first_violation
+
+        violation = first_violation(channels["q"][:rows, N_BASE:], channels["qd"][:rows, N_BASE:], limits)
+        if violation is not None:  # the run ends at the first sample outside a limit, eqs. (55)-(56)
+            rows, fault = violation.row + 1, None
     take = (lambda v: np.array(v[:rows])) if copy else (lambda v: v[:rows])
+    t_lim = violation.row * h if violation is not None else None
     return SimResult(
         t=np.arange(rows) * h,
         **{name: take(v) for name, v in channels.items()},
-        status="diverged" if fault else "ok",
+        status="limit" if violation is not None else ("diverged" if fault else "ok"),
         diverged_at=rows * h if fault else None,
         diverged_values=describe_fault(*fault, rows * h, rate_limit) if fault else {},
         wall_s=wall_s,
         sigma_min=None if plan_info is None else take(plan_info[:, 0]),
         damping=None if plan_info is None else take(plan_info[:, 1]),
+        limit_at=t_lim,
+        limit_values=violation.record(t_lim) if violation is not None else {},
+        limit_message=violation.describe(t_lim) if violation is not None else "",
     )
 
 
@@ -308,4 +335,5 @@ def simulate(
         q=x_rec[:, :n], qd=x_rec[:, n:], **rec, momentum=mom[:, :3], energy=mom[:, 3], joint_work=work,
         parts=parts,
         plan_info=info if isinstance(planner, CapturePlanner) else None,
+        limits=robot.params,
     )

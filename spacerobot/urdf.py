@@ -15,10 +15,17 @@ Mapping:
   named by ``tip_link``).
 
 Joints and CoMs must lie on each link's x axis: an origin with a y or z
-offset, a non-zero rpy, an axis not along z, a prismatic or other joint type,
-or a branch does not fit the chain model and is a ``ValueError`` naming the
-element.  With axis (0 0 -1) the URDF joint angle is -th_i; the dynamics in
-th_i are unchanged.
+offset, a non-zero rpy, an axis other than (0 0 1), a prismatic or other joint
+type, or a branch does not fit the chain model and is a ``ValueError`` naming
+the element.  An axis (0 0 -1) is refused rather than silently flipped: its
+URDF angle would be -th_i, so every angle the tools report (``initial.q``, the
+time series, the limits) would have the opposite sign to the URDF's.
+
+Each moving joint's ``<limit>`` gives the joint's ``joint_lower`` /
+``joint_upper`` [rad] (``revolute`` only; a ``continuous`` joint has none),
+``joint_velocity`` [rad/s] and ``joint_effort`` [N m]; an absent element or
+attribute is no limit (URDF itself defaults ``lower``/``upper`` to 0, which
+would lock the joint).  docs/theory.md §7 says how they are enforced.
 """
 from __future__ import annotations
 
@@ -39,6 +46,32 @@ class _Joint:
     parent: str
     child: str
     x: float
+    limits: tuple = (-math.inf, math.inf, math.inf, math.inf)
+    """``(lower, upper, velocity, effort)`` of ``<limit>``; infinite where absent."""
+
+
+def _limit(elem: ET.Element, kind: str, where: str) -> tuple:
+    """``(lower, upper, velocity, effort)`` of a moving joint's ``<limit>`` (none where absent)."""
+    limit = elem.find("limit")
+    out = {"lower": -math.inf, "upper": math.inf, "velocity": math.inf, "effort": math.inf}
+    if limit is None:
+        return tuple(out.values())
+    for attr in out:
+        text = limit.get(attr)
+        if text is None or (kind == "continuous" and attr in ("lower", "upper")):
+            continue
+        try:
+            v = float(text)
+        except ValueError:
+            raise ValueError(f"{where}: <limit {attr}={text!r}> is not a number") from None
+        if not math.isfinite(v):
+            raise ValueError(f"{where}: <limit {attr}={text!r}> must be finite (leave it out for no limit)")
+        if attr in ("velocity", "effort") and not v > 0:
+            raise ValueError(f"{where}: <limit {attr}={text!r}> must be > 0 (leave it out for no limit)")
+        out[attr] = v
+    if not out["lower"] < out["upper"]:
+        raise ValueError(f"{where}: <limit lower={out['lower']:g} upper={out['upper']:g}> needs lower < upper")
+    return tuple(out.values())
 
 
 @dataclass
@@ -122,7 +155,9 @@ def load_urdf(path, tip_link: str | None = None) -> RobotParams:
     -------
     RobotParams
         ``lengths``, ``com_offsets``, ``masses`` and ``inertias`` of the chain,
-        fixed-joint children lumped into their moving link (no tip body).
+        fixed-joint children lumped into their moving link (no tip body), and
+        the joints' ``<limit>`` as ``joint_lower``, ``joint_upper``,
+        ``joint_velocity`` and ``joint_effort`` (infinite where absent).
 
     Raises
     ------
@@ -160,11 +195,19 @@ def load_urdf(path, tip_link: str | None = None) -> RobotParams:
                 raise ValueError(f"{where}: {role} link {link!r} is not defined")
         if child in parent_of:
             raise ValueError(f"{where}: link '{child}' already has parent joint '{parent_of[child].name}'")
+        limits = _Joint.limits
         if kind in MOVING:
             axis = _floats(elem.find("axis"), "xyz", "1 0 0", where)
             if axis[0] != 0.0 or axis[1] != 0.0 or abs(axis[2]) != 1.0:
                 raise ValueError(f"{where}: axis ({' '.join(f'{v:g}' for v in axis)}) is not along z")
-        joint = _Joint(name, kind, parent, child, _planar_origin(elem, where))
+            if axis[2] != 1.0:
+                raise ValueError(
+                    f"{where}: axis (0 0 -1) is refused: spacerobot measures every joint angle about +z, so this "
+                    "joint's angles would have the opposite sign to the URDF's; write axis (0 0 1) and negate the "
+                    "joint's angles (lower/upper become -upper/-lower)"
+                )
+            limits = _limit(elem, kind, where)
+        joint = _Joint(name, kind, parent, child, _planar_origin(elem, where), limits)
         joints.append(joint)
         parent_of[child] = joint
     roots = [name for name in links if name not in parent_of]
@@ -221,12 +264,14 @@ def load_urdf(path, tip_link: str | None = None) -> RobotParams:
             raise ValueError(f"link '{tip_link}': not on the last link '{last[0][0]}' (tip_link)")
         tip_x = tips[0]
     lengths = [revolute[0][1] - lumped[0].x] + [revolute[i][1] for i in range(1, n)] + [tip_x]
+    lower, upper, velocity, effort = zip(*(revolute[i][0].limits for i in range(n)))
     try:
         return RobotParams(
             lengths=tuple(lengths),
             com_offsets=tuple(b.x for b in lumped[1:]),
             masses=tuple(b.m for b in lumped),
             inertias=tuple(b.izz for b in lumped),
+            joint_lower=lower, joint_upper=upper, joint_velocity=velocity, joint_effort=effort,
         )
     except ValueError as exc:
         raise ValueError(f"{path}: {exc}") from None

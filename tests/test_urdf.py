@@ -17,6 +17,9 @@ BY_HAND = RobotParams(
     com_offsets=(0.25, 0.75, 0.375),
     masses=(64.0, 8.0, 8.0, 4.0),
     inertias=(34.25, 0.125, 0.8125, 0.15625),
+    # <limit> of j1 and j3; j2 is continuous without one
+    joint_lower=(-3.14, -float("inf"), -3.14), joint_upper=(3.14, float("inf"), 3.14),
+    joint_velocity=(1.0, float("inf"), 1.0), joint_effort=(100.0, float("inf"), 100.0),
 )
 
 
@@ -59,7 +62,7 @@ def edited(tmp_path, old, new, count=1):
     "old,new,match",
     [
         ('name="j2" type="continuous"', 'name="j2" type="prismatic"', r"^joint 'j2': type 'prismatic' is not supported"),
-        ('<axis xyz="0 0 -1"/>', '<axis xyz="1 0 0"/>', r"^joint 'j2': axis \(1 0 0\) is not along z"),
+        ('<origin xyz="0.75 0 0"/><axis xyz="0 0 1"/>', '<origin xyz="0.75 0 0"/><axis xyz="1 0 0"/>', r"^joint 'j2': axis \(1 0 0\) is not along z"),
         ('<origin xyz="0.75 0 0"/>', '<origin xyz="0.75 0.1 0"/>', r"^joint 'j2': origin xyz \(0\.75 0\.1 0\) is off"),
         ('<origin xyz="1 0 0"/><axis', '<origin xyz="1 0 0" rpy="0 0 0.3"/><axis', r"^joint 'j3': origin rpy \(0 0 0\.3\) is not zero"),
         ('<origin xyz="0.5 0 0"/><mass value="4"/>', '<origin xyz="0.5 0 0.2"/><mass value="4"/>', r"^link 'link2' <inertial>: origin xyz"),

@@ -198,6 +198,17 @@ MUTATIONS = [
              "xm[N_BASE:n] += noise[0][k]", "xm[n + N_BASE:] += noise[0][k]", first=BASELINE_TESTS),
     Mutation("py sim: q noise added to the base", "spacerobot/sim.py",
              "xm[N_BASE:n] += noise[0][k]", "xm[:n - N_BASE] += noise[0][k]", first=BASELINE_TESTS),
+    # ---------------------------------------------------------------- limits.py (theory.md eqs. (55)-(56)), both loops
+    Mutation("py limits: velocity limit on the signed rate", "spacerobot/limits.py",
+             "fast = angles < lower, angles > upper, np.abs(rates) > vmax", "fast = angles < lower, angles > upper, rates > vmax",
+             first=("tests/test_limits.py",)),
+    Mutation("py limits: lower limit compared to the upper", "spacerobot/limits.py",
+             "below, above, fast = angles < lower,", "below, above, fast = angles < upper,", first=("tests/test_limits.py",)),
+    Mutation("py limits: run not ended at the limit sample", "spacerobot/sim.py",
+             "rows, fault = violation.row + 1, None", "fault = None", first=("tests/test_limits.py",)),
+    Mutation("py limits: plan check skipped", "spacerobot/limits.py",
+             "    v = first_violation(angles, rates, params)\n    return None if v is None",
+             "    v = None\n    return None if v is None", first=("tests/test_limits.py",)),
     # ---------------------------------------------------------------- engine_chain.h actuate(), measured state
     Mutation("C actuation: saturation lower side not clamped", "spacerobot/engine_chain.h",
              "(u[i] < -c->u_max[i] ? -c->u_max[i] : u[i])", "(u[i] < -c->u_max[i] ? u[i] : u[i])", first=BASELINE_TESTS),

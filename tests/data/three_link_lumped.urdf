@@ -30,7 +30,7 @@
     <inertial><origin xyz="0.5 0 0"/><mass value="4"/><inertia ixx="0.25" iyy="0.25" izz="0.25" ixy="0" ixz="0" iyz="0"/></inertial>
   </link>
   <joint name="j2" type="continuous">
-    <parent link="link1"/><child link="link2"/><origin xyz="0.75 0 0"/><axis xyz="0 0 -1"/>
+    <parent link="link1"/><child link="link2"/><origin xyz="0.75 0 0"/><axis xyz="0 0 1"/>
   </joint>
   <link name="motor">
     <inertial><origin xyz="0 0 0"/><mass value="4"/><inertia ixx="0.0625" iyy="0.0625" izz="0.0625" ixy="0" ixz="0" iyz="0"/></inertial>
