@@ -160,8 +160,12 @@ class OutputConfig:
     dpi: float = 110.0
     title: str = ""
     animation: bool = False
+    formats: tuple = ("csv",)
 
     def __post_init__(self):
+        from .tables import check_formats
+
+        object.__setattr__(self, "formats", check_formats(self.formats))
         for name in ("timeseries", "figures", "animation"):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"{name}: must be true or false, got {show(getattr(self, name))}")
@@ -188,7 +192,8 @@ class Key:
 
     Attributes
     ----------
-    kind : {"float", "bool", "str", "vector", "table"}
+    kind : {"float", "bool", "str", "vector", "table", "list"}
+        ``"list"`` is a list of strings, each one of ``choices``.
     size : {"n", "n+1", "n+3", "2"}, optional
         Vector length in terms of the robot's n links (from ``robot.lengths``);
         ``"2"`` is a planar vector of fixed length.
@@ -356,6 +361,9 @@ SCHEMA: dict[str, tuple[type, dict[str, Key]]] = {
             "dpi": Key("float", "raster resolution of PNG figures, 10..2000", "1/inch"),
             "title": Key("str", "what the case is, for figure titles; empty: described from the controller and planner"),
             "animation": Key("bool", "capture: write capture_<case>.gif (matplotlib + pillow)"),
+            "formats": Key("list", "time-series (and sweep results) files: any of 'csv' (timeseries_<case>.csv), 'parquet' "
+                           "(timeseries_<case>.parquet; needs pyarrow: pip install 'spacerobot[parquet]'), 'mat' "
+                           "(timeseries.mat, one MATLAB struct per case with the CSV's column names)", choices=("csv", "parquet", "mat")),
         },
     ),
 }
@@ -443,6 +451,13 @@ def _coerce(path: str, key: Key, value):
                 f"{path}: must be one of {', '.join(key.choices)}, got {show(value)}{_suggest(value, key.choices)}"
             )
         return value
+    if key.kind == "list":
+        if not isinstance(value, list) or not all(isinstance(v, str) for v in value):
+            raise ConfigError(f"{path}: expected a list of strings, got {show(value)}")
+        for v in value:
+            if key.choices and v not in key.choices:
+                raise ConfigError(f"{path}: each must be one of {', '.join(key.choices)}, got {show(v)}{_suggest(v, key.choices)}")
+        return tuple(value)
     if key.kind == "table":
         if not isinstance(value, dict):
             raise ConfigError(f"{path}: expected a table, got {show(value)}")
@@ -826,7 +841,8 @@ def reference_markdown() -> str:
         defaults = {f.name: f.default for f in fields(cls)}
         out = ["| key | type | unit | default | meaning |", "|---|---|---|---|---|"]
         for k, key in keys.items():
-            kind = f"{key.size} numbers" + (" or one" if key.size == "n" else "") if key.kind == "vector" else key.kind
+            kind = f"{key.size} numbers" + (" or one" if key.size == "n" else "") if key.kind == "vector" else (
+                "list of str" if key.kind == "list" else key.kind)
             default = defaults.get((rename or {}).get(k, k))
             if not isinstance(default, (bool, int, float, str, tuple)):
                 default = None  # options (a table) and factories have no TOML default

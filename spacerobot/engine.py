@@ -181,5 +181,5 @@ def simulate_compiled(
         delta_hat=ws.delta_hat, momentum=ws.momentum[:, :3], energy=ws.momentum[:, 3], joint_work=ws.joint_work,
         parts=ws.parts,
         plan_info=ws.plan_info if isinstance(planner, CapturePlanner) else None,
-        limits=robot.params,
+        limits=robot.params, noise=(nq, nqd) if noise is not None else None,
     )

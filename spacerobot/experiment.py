@@ -15,28 +15,42 @@ from .metrics import capture_summary, summarize
 from .planner import RNSPlanner
 from .sim import SimResult, simulate
 
-CAPTURE_COLUMNS = ["ee_x", "ee_y", "ee_vx", "ee_vy", "grasp_x", "grasp_y", "pd_x", "pd_y", "sigma_min", "damping"]
-"""Extra columns of a capture case: actual end effector, grasp point, desired path p_d, planner diagnostics."""
+EE_COLUMNS = ["ee_x", "ee_y", "ee_vx", "ee_vy"]
+"""The actual end effector r_E [m] and its velocity J(q) qd [m/s], in every mode."""
+CAPTURE_COLUMNS = ["grasp_x", "grasp_y", "pd_x", "pd_y", "sigma_min", "damping"]
+"""Extra columns of a capture case: grasp point, desired path p_d, planner diagnostics."""
 
 
-def timeseries_columns(n_links: int, parts: bool = False, capture: bool = False) -> list[str]:
+def timeseries_columns(n_links: int, parts: bool = False, capture: bool = False, measured: bool = False) -> list[str]:
     """Columns of ``timeseries_<case>.csv`` for a chain of ``n_links`` links.
 
-    With ``parts``, the law's ``u_eq1.., u_sw1.., s1.., sigma1..`` follow
-    (built-in laws only: u = k^-1 (u_eq + u_sw)); with ``capture``, the
-    :data:`CAPTURE_COLUMNS` come last.
+    ``t``, the state, the plan ``th_d``, ``dth_d``, ``ddth_d`` (q_md, its rate
+    and acceleration), ``u``, ``tau``, ``dhat``, momentum and energy, then
+    :data:`EE_COLUMNS`.  With ``measured`` (sensor noise on), the angles and
+    rates the controller measured, ``th1_meas.., dth1_meas..``; with
+    ``parts``, the law's ``u_eq1.., u_sw1.., s1.., sigma1..`` (built-in laws
+    only: u = k^-1 (u_eq + u_sw)); with ``capture``, the
+    :data:`CAPTURE_COLUMNS` last.
     """
     j = range(1, n_links + 1)
     cols = (
         ["t", "x0", "y0"] + [f"th{i}" for i in range(n_links + 1)]
         + ["dx0", "dy0"] + [f"dth{i}" for i in range(n_links + 1)]
-        + [f"th{i}_d" for i in j] + [f"dth{i}_d" for i in j]
+        + [f"th{i}_d" for i in j] + [f"dth{i}_d" for i in j] + [f"ddth{i}_d" for i in j]
         + [f"u{i}" for i in j] + [f"tau{i}" for i in j] + [f"dhat{i}" for i in j]
-        + ["px", "py", "L", "T"]
+        + ["px", "py", "L", "T"] + EE_COLUMNS
     )
+    if measured:
+        cols += [f"th{i}_meas" for i in j] + [f"dth{i}_meas" for i in j]
     if parts:
         cols += [f"{name}{i}" for name in ("u_eq", "u_sw", "s", "sigma") for i in j]
     return cols + (CAPTURE_COLUMNS if capture else [])
+
+
+def result_columns(res: SimResult, planner=None) -> list[str]:
+    """:func:`timeseries_columns` of a result (what :func:`timeseries_table` holds)."""
+    return timeseries_columns(res.q_md.shape[1], has_parts(res), isinstance(planner, CapturePlanner),
+                              res.q_meas is not None)
 
 
 
@@ -152,7 +166,7 @@ def run_case(case: CaseConfig, progress: Callable[[int], None] | None = None, wa
         result = simulate_compiled(*args, **extra)
     else:
         result = simulate(*args, **extra)
-    summary = summarize(robot, result, case.metrics.settle_after)
+    summary = summarize(robot, result, case.metrics.settle_after, u_max=case.actuator.u_max)
     summary["controller_type"] = case.controller_type
     summary["model_matches_plant"] = case.model_matches_plant
     if isinstance(planner, CapturePlanner):
@@ -201,27 +215,31 @@ def describe(case: CaseConfig) -> str:
     return ", ".join(parts)
 
 
-def timeseries_table(res: SimResult, robot: Robot | None = None, planner=None) -> np.ndarray:
-    """Rows of ``timeseries_<case>.csv`` in :func:`timeseries_columns` order.
+def timeseries_table(res: SimResult, robot: Robot, planner=None) -> np.ndarray:
+    """Rows of ``timeseries_<case>.csv`` in :func:`result_columns` order.
 
     Parameters
     ----------
     res : SimResult
-    robot : Robot, optional
+    robot : Robot
+        The plant (for the end effector's position and velocity).
     planner : CapturePlanner, optional
-        With both, the :data:`CAPTURE_COLUMNS` are appended (after the law's
+        With one, the :data:`CAPTURE_COLUMNS` are appended (after the law's
         parts when the law records them).
     """
-    cols = [res.t, res.q, res.qd, res.q_md, res.qd_md, res.u, res.tau, res.delta_hat, res.momentum, res.energy]
+    from .metrics import end_effector_motion
+
+    ee, vee = end_effector_motion(robot, res.q, res.qd)
+    cols = [res.t, res.q, res.qd, res.q_md, res.qd_md, res.qdd_md, res.u, res.tau, res.delta_hat, res.momentum,
+            res.energy, ee, vee]
+    if res.q_meas is not None:
+        cols += [res.q_meas, res.qd_meas]
     if has_parts(res):
         cols += [res.parts[:, i, :] for i in range(4)]
-    if isinstance(planner, CapturePlanner) and robot is not None:
-        from .metrics import end_effector_motion
-
-        ee, vee = end_effector_motion(robot, res.q, res.qd)
+    if isinstance(planner, CapturePlanner):
         pg = planner.target.grasp(res.t)[0]
         pd = planner.target.desired(res.t, planner.d0)[0]
-        cols += [ee, vee, pg, pd, res.sigma_min, res.damping]
+        cols += [pg, pd, res.sigma_min, res.damping]
     return np.column_stack(cols)
 
 

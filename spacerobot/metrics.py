@@ -128,7 +128,28 @@ def strict_json(record: dict, notes: dict) -> dict:
     return {k: clean(v, k) for k, v in record.items()}
 
 
-def summarize(robot: Robot, res: SimResult, settle_after: float = SETTLE_TIME) -> dict:
+def saturation_fraction(u: np.ndarray, u_max) -> list:
+    """Fraction of the samples at the actuator bound, per joint (docs/theory.md eq. (59)).
+
+    Parameters
+    ----------
+    u : ndarray, shape (m, n), [N m]
+        The commands after saturation (``|u_k,i| <= u_max,i``).
+    u_max : sequence of n float, [N m]
+        The bound; ``inf`` for none (fraction 0).
+
+    Returns
+    -------
+    list of n float
+        ``#{k : |u_k,i| >= u_max,i} / m``; 0 when ``m = 0``.
+    """
+    u = np.asarray(u, float)
+    if u.shape[0] == 0:
+        return [0.0] * u.shape[1]
+    return _floats((np.abs(u) >= np.asarray(u_max, float)).mean(axis=0))
+
+
+def summarize(robot: Robot, res: SimResult, settle_after: float = SETTLE_TIME, u_max=None) -> dict:
     """The summary record of one case.
 
     Parameters
@@ -138,6 +159,9 @@ def summarize(robot: Robot, res: SimResult, settle_after: float = SETTLE_TIME) -
     res : SimResult
     settle_after : float
         Start of the settling window of the window metrics [s] (``[metrics] settle_after``).
+    u_max : sequence of n float, optional
+        The actuator bound [N m] (``[actuator] u_max``; default none) for
+        ``saturation_fraction``, the fraction of samples at it per joint.
 
     Returns
     -------
@@ -154,6 +178,7 @@ def summarize(robot: Robot, res: SimResult, settle_after: float = SETTLE_TIME) -
         for key in ("max_abs_joint_error", "max_abs_joint_error_after_20s", *WINDOW_KEYS, "base_attitude_max_deviation",
                     "momentum_max_drift", "energy_balance_max_residual_J", "plan_final_joints",
                     "plan_max_joint_accel_deg_s2", "ee_speed_min_max_mm_s", "peak_abs_u", "peak_abs_tau",
+                    "saturation_fraction",
                     "final_delta_hat", "final_time_s"):
             out[key] = None
             notes[key] = "no step was recorded: the initial state already held a bad value"
@@ -172,6 +197,7 @@ def summarize(robot: Robot, res: SimResult, settle_after: float = SETTLE_TIME) -
             "ee_speed_min_max_mm_s": [float(ee.min()), float(ee.max())],
             "peak_abs_u": _floats(np.abs(res.u).max(axis=0)),
             "peak_abs_tau": _floats(np.abs(res.tau).max(axis=0)),
+            "saturation_fraction": saturation_fraction(res.u, [np.inf] * res.u.shape[1] if u_max is None else u_max),
             "final_delta_hat": _floats(res.delta_hat[-1]),
             "final_time_s": float(res.t[-1]),
         })

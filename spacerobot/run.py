@@ -1,7 +1,8 @@
 """``python -m spacerobot.run CONFIG [--out DIR] [--quiet]``: the main job.
 
 Runs every case of CONFIG and writes into DIR (default ``results/<config
-stem>``): ``summary.json``, ``timeseries_<case>.csv``, the figures,
+stem>``): ``summary.json``, ``timeseries_<case>.csv`` (and/or ``.parquet``,
+``timeseries.mat``: ``[output] formats``), the figures,
 ``config.resolved.toml`` and the marker ``.spacerobot-output``.
 
 Output rule (:mod:`spacerobot.output`), checked before anything is simulated:
@@ -133,7 +134,8 @@ def execute(config_path: Path, out: Path, quiet: bool = False) -> int:
     """
     from . import compare, plots
     from . import config as cfgmod
-    from .experiment import build, check_plan_limits, describe, has_parts, run_case, timeseries_columns, timeseries_table
+    from . import tables
+    from .experiment import build, check_plan_limits, describe, result_columns, run_case, timeseries_table
 
     cfg = cfgmod.load(config_path)
     try:
@@ -154,7 +156,7 @@ def execute(config_path: Path, out: Path, quiet: bool = False) -> int:
     try:
         tmp = od.tmp
         summary = {"provenance": prov, "cases": {}}
-        traces = []
+        traces, mat = [], {}
         for case, controller in zip(cfg.cases, controllers):
             update, close = _progress_bar(case.sim.n_steps, case.name, quiet)
             try:
@@ -168,15 +170,12 @@ def execute(config_path: Path, out: Path, quiet: bool = False) -> int:
             summary["cases"][case.name] = run.summary
             what, figs = describe(case), plots.Figures(case.output.format, case.output.dpi)
             if case.output.timeseries:
-                capture = case.planner.mode == "capture"
-                np.savetxt(
-                    tmp / f"timeseries_{case.name}.csv",
-                    timeseries_table(run.result, run.robot, run.planner),
-                    delimiter=",",
-                    header=",".join(timeseries_columns(run.robot.n_joints, has_parts(run.result), capture)),
-                    comments="",
-                    fmt="%.17g",
-                )
+                columns = result_columns(run.result, run.planner)
+                table = timeseries_table(run.result, run.robot, run.planner)
+                tables.write_timeseries(tmp, f"timeseries_{case.name}", columns, table, case.output.formats)
+                if "mat" in case.output.formats:
+                    mat[case.name] = tables.struct_of(columns, table)
+                del table
             if case.output.figures and run.result.t.size > 1:
                 plots.case_figures(run.robot, run.result, case.name, tmp, what, figs)
                 if case.planner.mode == "capture":
@@ -211,6 +210,8 @@ def execute(config_path: Path, out: Path, quiet: bool = False) -> int:
             first = cfg.cases[0].output
             compare.write(traces, tmp, plots.Figures(first.format, first.dpi),
                           figures=any(c.output.figures for c in cfg.cases))
+        if mat:  # one struct per case, fields named as the CSV's columns
+            (tmp / "timeseries.mat").write_bytes(tables.mat_bytes(mat))
         _write_json(tmp / "summary.json", summary)
         (tmp / "config.resolved.toml").write_text(cfgmod.dump_resolved(cfg, prov))
         od.commit(prov)

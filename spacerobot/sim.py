@@ -65,6 +65,9 @@ class SimResult:
         ``{"joint", "kind", "value", "bound", "t_s"}`` of that sample.
     limit_message : str
         One line naming the joint, the time and the limit.
+    q_meas, qd_meas : ndarray, shape (n, n_joints), or None
+        The joint angles [rad] and rates [rad/s] the controller measured
+        (plant plus sensor noise, docs/theory.md eq. (54)); ``None`` without noise.
     wall_s : float
     sigma_min, damping : ndarray, shape (n,), or None
         The capture planner's smallest row-normalised singular value of
@@ -94,6 +97,8 @@ class SimResult:
     limit_at: float | None = None
     limit_values: dict = field(default_factory=dict)
     limit_message: str = ""
+    q_meas: np.ndarray | None = None
+    qd_meas: np.ndarray | None = None
 
     @property
     def steps(self) -> int:
@@ -168,7 +173,7 @@ def first_fault(values: dict, rate_limit: float):
 
 
 def result_from_records(h: float, rows: int, fault, rate_limit: float, wall_s: float, plan_info=None,
-                        copy: bool = True, limits=None, **channels) -> SimResult:
+                        copy: bool = True, limits=None, noise=None, **channels) -> SimResult:
     """A :class:`SimResult` of the first ``rows`` recorded rows.
 
     Parameters
@@ -192,6 +197,9 @@ def result_from_records(h: float, rows: int, fault, rate_limit: float, wall_s: f
         outside them (:func:`spacerobot.limits.first_violation`), with status
         ``"limit"``.  Both loops pass their rows through here, so they apply
         the same test.
+    noise : tuple of ndarray, optional
+        ``(n_q, n_qd)`` of the run: the result's ``q_meas``, ``qd_meas`` are
+        the recorded joints plus them (the values both loops gave the law).
     **channels : ndarray
         ``q, qd, q_md, qd_md, qdd_md, u, tau, delta_hat, momentum, energy,
         joint_work``, each with at least ``rows`` rows.
@@ -205,6 +213,10 @@ def result_from_records(h: float, rows: int, fault, rate_limit: float, wall_s: f
             rows, fault = violation.row + 1, None
     take = (lambda v: np.array(v[:rows])) if copy else (lambda v: v[:rows])
     t_lim = violation.row * h if violation is not None else None
+    measured = {}
+    if noise is not None:  # x_meas = x + n exactly as the loops form it (the base is measured exactly)
+        measured = {"q_meas": channels["q"][:rows, N_BASE:] + noise[0][:rows],
+                    "qd_meas": channels["qd"][:rows, N_BASE:] + noise[1][:rows]}
     return SimResult(
         t=np.arange(rows) * h,
         **{name: take(v) for name, v in channels.items()},
@@ -217,6 +229,7 @@ def result_from_records(h: float, rows: int, fault, rate_limit: float, wall_s: f
         limit_at=t_lim,
         limit_values=violation.record(t_lim) if violation is not None else {},
         limit_message=violation.describe(t_lim) if violation is not None else "",
+        **measured,
     )
 
 
@@ -335,5 +348,5 @@ def simulate(
         q=x_rec[:, :n], qd=x_rec[:, n:], **rec, momentum=mom[:, :3], energy=mom[:, 3], joint_work=work,
         parts=parts,
         plan_info=info if isinstance(planner, CapturePlanner) else None,
-        limits=robot.params,
+        limits=robot.params, noise=noise,
     )

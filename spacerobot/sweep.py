@@ -1,5 +1,8 @@
 """``python -m spacerobot.sweep SWEEP.toml --out DIR [--scheduler ADDRESS|local] [--resume] [--quiet]``.
 
+``python -m spacerobot.sweep DIR --case ID --config OUT.toml`` writes the
+runnable config of one case of a sweep's output (:func:`export_case`).
+
 Parameter sweeps and Monte Carlo studies of one base case (README "Sweeps";
 the keys are in docs/sweep.md).  A sweep file holds a base (``sweep.base =
 "paper.toml"``, relative to the sweep file, and/or inline config sections that
@@ -20,8 +23,10 @@ Dask worker's chunks are run again by the scheduler; the final table is the
 same, row for row, as a threads run.
 
 Exit status: 0 every case ok; 2 bad input (one line naming the key or value,
-nothing written); 3 some cases diverged (they are rows with ``status =
-"diverged"``; everything is written); 1 an internal error; 130 / 143 on
+nothing written; also a case whose plan leaves the joint limits); 3 some
+cases diverged (they are rows with ``status = "diverged"``; everything is
+written); 5 some case left a joint limit (``status = "limit"``); the largest
+code among the cases; 1 an internal error; 130 / 143 on
 SIGINT / SIGTERM (finished chunks are kept; ``--resume`` continues).
 """
 from __future__ import annotations
@@ -43,6 +48,7 @@ from pathlib import Path
 import numpy as np
 
 from . import config as cfgmod
+from . import tables
 from .config import SCHEMA, CaseConfig, ConfigError, case_tables
 from ._validate import CLIParser, show, toml_value
 from .output import OutputDir, OutputError, check_output_dir, extend_marker, read_marker
@@ -168,8 +174,12 @@ def case_id(case: CaseConfig, seed: int | None = None, sample: int | None = None
     return canonical_id(obj)
 
 
-def _split_key(where: str, key) -> tuple[str, ...]:
-    """Check a dotted key against the config schema; returns its parts."""
+def _split_key(where: str, key, base: dict | None = None) -> tuple[str, ...]:
+    """Check a dotted key against the config schema; returns its parts.
+
+    ``controller.options.NAME`` (a keyword of a ``type = "python"``
+    controller's constructor) is a key when ``base``'s controller is one.
+    """
     if not isinstance(key, str) or not key:
         raise ConfigError(f"{where}: expected a dotted key such as \"controller.epsilon\"")
     parts = tuple(key.split("."))
@@ -181,6 +191,12 @@ def _split_key(where: str, key) -> tuple[str, ...]:
             raise ConfigError(f"{where}: unknown key '{key}'{cfgmod._suggest(parts[1], SCHEMA[sec][1])}")
         return parts
     if len(parts) == 3 and _has_controller_model() and parts[:2] == ("controller", "model") and parts[2] in SCHEMA["robot"][1]:
+        return parts
+    if len(parts) == 3 and parts[:2] == ("controller", "options") and parts[2]:
+        kind = (base or {}).get("controller", {}).get("type", "nftsm")
+        if kind != "python":
+            raise ConfigError(f"{where}: controller.options belong to a python controller; the base's controller.type "
+                              f"is {show(kind)}")
         return parts
     raise ConfigError(f"{where}: unknown key '{key}'; keys are SECTION.KEY as in docs/config.md")
 
@@ -250,9 +266,12 @@ def _check_table(where: str, table, allowed) -> dict:
 
 def _parse_vary(key: str, spec, base: dict) -> Vary:
     where = f"sweep.monte_carlo.vary.{_q(key)}"
-    parts = _split_key(where, key)
+    parts = _split_key(where, key, base)
     spec = _check_table(where, spec, VARY_KEYS)
-    nominal = _nominal(base, parts)
+    try:
+        nominal = _nominal(base, parts)
+    except KeyError:
+        raise ConfigError(f"{where}: the base sets no {key} to draw around; set it in the base case") from None
     if isinstance(nominal, (bool, str)) or nominal is None:
         raise ConfigError(f"{where}: only numeric keys can be sampled")
     size = len(nominal) if isinstance(nominal, (list, tuple)) else None
@@ -396,7 +415,7 @@ def parse_sweep(data: dict, sweep_path: Path) -> Sweep:
     grid = _check_table("sweep.grid", sweep.get("grid", {}), list(sweep.get("grid", {}) or []))
     for key, values in grid.items():
         where = f"sweep.grid.{_q(key)}"
-        _split_key(where, key)
+        _split_key(where, key, base)
         if not isinstance(values, list) or not values:
             raise ConfigError(f"{where}: expected a non-empty list of values")
         axes.append((key, tuple(values)))
@@ -431,6 +450,13 @@ def parse_sweep(data: dict, sweep_path: Path) -> Sweep:
     cases = tuple(_generate(base, axes, samples, seed, vary))
     ids = {}
     for i, sc in enumerate(cases):
+        if sc.case.robot.has_motion_limits:  # a plan outside the joint limits is bad input, as for a run
+            from .experiment import check_plan_limits
+
+            try:
+                check_plan_limits(sc.case)
+            except ConfigError as exc:
+                raise ConfigError(f"case {i + 1} (id {sc.id}): {exc}") from None
         if sc.id in ids:
             raise ConfigError(
                 f"sweep.grid: cases {ids[sc.id] + 1} and {i + 1} are identical (id {sc.id}); remove the repeated value"
@@ -607,15 +633,16 @@ def run_chunk(cases, keep=frozenset()) -> list[dict]:
         its CSV header, :func:`~spacerobot.experiment.timeseries_columns`) for kept ids.
     """
     from .batch import run_batch
-    from .experiment import has_parts, timeseries_columns, timeseries_table
+    from .experiment import build, result_columns, timeseries_table
 
     keep_any = any(c.name in keep for c in cases)
     out = []
     for c, r in zip(cases, run_batch(cases, threads=1, keep_timeseries=keep_any)):
         rec = {"id": c.name, "summary": r.summary}
         if c.name in keep:
-            rec["timeseries"] = (timeseries_table(r.result),
-                                 ",".join(timeseries_columns(r.result.q_md.shape[1], has_parts(r.result))))
+            robot, _, planner, _ = build(c)
+            rec["timeseries"] = (timeseries_table(r.result, robot, planner),
+                                 ",".join(result_columns(r.result, planner)))
         out.append(rec)
     return out
 
@@ -974,14 +1001,21 @@ def execute(sweep_path: Path, out: Path, scheduler: str | None = None, resume: b
             extend_marker(out, [TIMESERIES])
             (out / TIMESERIES).mkdir(exist_ok=True)
         bar = _progress(len(pending), quiet)
+        formats = sw.cases[0].case.output.formats
         def on_chunk(records):
             lines = []
             for rec in records:
                 ts = rec.pop("timeseries", None)
-                if ts is not None:
-                    buf = io.StringIO()
-                    np.savetxt(buf, ts[0], delimiter=",", header=ts[1], comments="", fmt="%.17g")
-                    _atomic_write(out / TIMESERIES / f"{rec['id']}.csv", buf.getvalue(), out / CHUNKS)
+                if ts is not None:  # timeseries/<id>.csv, .parquet, .mat ([output] formats)
+                    cols = ts[1].split(",")
+                    if "csv" in formats:
+                        _atomic_write(out / TIMESERIES / f"{rec['id']}.csv", tables.csv_bytes(cols, ts[0]), out / CHUNKS)
+                    if "parquet" in formats:
+                        _atomic_write(out / TIMESERIES / f"{rec['id']}.parquet",
+                                      tables.parquet_table_bytes(cols, ts[0]), out / CHUNKS)
+                    if "mat" in formats:
+                        _atomic_write(out / TIMESERIES / f"{rec['id']}.mat",
+                                      tables.mat_bytes({rec["id"]: tables.struct_of(cols, ts[0])}), out / CHUNKS)
                 lines.append(json.dumps(rec))  # key order kept: it is the column order
                 done[rec["id"]] = rec["summary"]
             _atomic_write(out / CHUNKS / f"{records[0]['id']}.jsonl", "\n".join(lines) + "\n", out / CHUNKS)
@@ -1017,12 +1051,17 @@ def _finish(sw, out, done, prov, runner_name, run_wall, n_ran, t_start, quiet) -
     diverged = sum(1 for sc in sw.cases if done[sc.id]["status"] != "ok")
     scratch = out / CHUNKS
     figures = sweep_plots.planned_figures(sw)
-    parquet = parquet_bytes(columns, rows)
-    names = ["results.csv", "sweep.json", *figures] + (["results.parquet"] if parquet is not None else [])
+    formats = sw.cases[0].case.output.formats
+    parquet = parquet_bytes(columns, rows) if "parquet" in formats else None
+    mat = tables.mat_bytes({"results": tables.results_struct(columns, rows)}) if "mat" in formats else None
+    names = ["results.csv", "sweep.json", *figures] + (["results.parquet"] if parquet is not None else []) + (
+        ["results.mat"] if mat is not None else [])
     extend_marker(out, names)
-    _atomic_write(out / "results.csv", csv_text(columns, rows), scratch)
+    _atomic_write(out / "results.csv", csv_text(columns, rows), scratch)  # always: --resume and the report read it
     if parquet is not None:
         _atomic_write(out / "results.parquet", parquet, scratch)
+    if mat is not None:
+        _atomic_write(out / "results.mat", mat, scratch)
     drawn = []
     for name, draw in figures.items():
         tmp = scratch / f".tmp-{os.getpid()}-{name}"
@@ -1052,10 +1091,70 @@ def _finish(sw, out, done, prov, runner_name, run_wall, n_ran, t_start, quiet) -
             file=sys.stderr,
         )
     if diverged:
-        print(f"warning: {diverged} of {len(sw.cases)} cases diverged (status = \"diverged\" in results.csv)",
-              file=sys.stderr)
-        return EXIT_DIVERGED
+        from .run import STATUS_EXIT
+
+        statuses = sorted({done[sc.id]["status"] for sc in sw.cases} - {"ok"})
+        print(f"warning: {diverged} of {len(sw.cases)} cases did not end ok (status {', '.join(statuses)} in "
+              "results.csv)", file=sys.stderr)
+        return max(STATUS_EXIT.get(st, EXIT_INTERNAL) for st in statuses)  # the largest code among the cases
     return EXIT_OK
+
+
+def export_case(out: Path, case: str, config_out: Path) -> Path:
+    """Write the runnable config of one case of a finished (or interrupted) sweep.
+
+    ``python -m spacerobot.sweep DIR --case ID --config OUT.toml``: the case is
+    regenerated from ``DIR/sweep.resolved.toml`` (the same ids) and written as
+    a resolved config, so ``python -m spacerobot.run OUT.toml`` runs it with
+    full time series and figures and gives the numbers of its row, bit for bit.
+
+    Parameters
+    ----------
+    out : Path
+        The sweep's output directory.
+    case : str
+        The case id (``case_id`` of ``results.csv``).
+    config_out : Path
+        The new config file; an existing file is never overwritten.
+
+    Returns
+    -------
+    Path
+        ``config_out``.
+
+    Raises
+    ------
+    ConfigError
+        ``DIR`` is not a sweep output, or has no such id.
+    OutputError
+        ``config_out`` exists (or cannot be written); nothing is written.
+    """
+    from .run import provenance
+
+    resolved = Path(out) / "sweep.resolved.toml"
+    if not resolved.is_file():
+        raise ConfigError(f"{out}: not a sweep output directory (it has no sweep.resolved.toml)")
+    if config_out.exists() or config_out.is_symlink():
+        raise OutputError(f"--config: {config_out} exists; spacerobot never overwrites a file, name a new one")
+    sw = load_sweep(resolved)
+    found = [sc for sc in sw.cases if sc.id == case]
+    if not found:
+        ids = [sc.id for sc in sw.cases]
+        raise ConfigError(f"--case: {out} has no case {show(case)}{cfgmod._suggest(case, ids)} (the ids are the "
+                          "case_id column of results.csv)")
+    prov = provenance(resolved, hashlib.sha256(resolved.read_bytes()).hexdigest())
+    prov.update(sweep_dir=str(out), case_id=case)
+    text = cfgmod.dump_resolved(cfgmod.RunConfig(source=str(resolved), cases=(found[0].case,)), prov)
+    text = text.replace("# Resolved configuration written by python -m spacerobot.run;",
+                        f"# Case {case} of the sweep in {out}, written by python -m spacerobot.sweep --case;", 1)
+    try:
+        with open(config_out, "x", encoding="utf-8") as f:  # "x": never replaces a file that appeared meanwhile
+            f.write(text)
+    except FileExistsError:
+        raise OutputError(f"--config: {config_out} exists; spacerobot never overwrites a file, name a new one") from None
+    except OSError as exc:
+        raise OutputError(f"--config: cannot write {config_out}: {exc.strerror or exc}") from None
+    return config_out
 
 
 def _json_default(o):
@@ -1077,14 +1176,30 @@ def main(argv: list[str] | None = None) -> int:
         epilog="DIR follows the rule of python -m spacerobot.run: a new directory, an empty one or a previous "
         "spacerobot output (replaced); anything else is refused. Finished chunks are kept on interruption.",
     )
-    parser.add_argument("sweep", type=Path, help="sweep TOML file")
+    parser.add_argument("sweep", type=Path, help="sweep TOML file (with --case: the sweep's output DIR)")
     parser.add_argument("--out", type=Path, default=None, help="output directory (default results/<sweep stem>)")
     parser.add_argument("--scheduler", default=None, metavar="ADDRESS",
                         help="Dask scheduler address (tcp://HOST:PORT), or 'local' for a LocalCluster of processes; "
                         "default: threads in this process")
     parser.add_argument("--resume", action="store_true", help="keep the cases already in DIR, run the rest")
     parser.add_argument("--quiet", action="store_true", help="no progress bar or summary line")
+    parser.add_argument("--case", default=None, metavar="ID",
+                        help="with --config: SWEEP is a sweep's output DIR; write the runnable config of case ID")
+    parser.add_argument("--config", type=Path, default=None, metavar="OUT.toml",
+                        help="with --case: the config file to write (never overwritten: an existing file is exit 2)")
     args = parser.parse_args(argv)
+    if (args.case is None) != (args.config is None):
+        parser.error("--case and --config go together: python -m spacerobot.sweep DIR --case ID --config OUT.toml")
+    if args.case is not None:
+        try:
+            export_case(args.sweep, args.case, args.config)
+        except (ConfigError, OutputError) as exc:
+            print(_one_line(f"error: {exc}"), file=sys.stderr)
+            return EXIT_USAGE
+        if not args.quiet:
+            print(f"case {args.case} written to {args.config}; run it with python -m spacerobot.run {args.config}",
+                  file=sys.stderr)
+        return EXIT_OK
     out = args.out if args.out is not None else Path("results") / args.sweep.stem
     kept = None
 
