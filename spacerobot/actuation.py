@@ -1,6 +1,6 @@
 """What lies between the law and the plant: saturation, joint disturbance and sensor noise (issue #9 §2).
 
-Per step ``k`` (both loops, paper.md §8.2 zero-order hold)::
+Per step ``k`` (both loops, theory.md §1 zero-order hold)::
 
     measured q_m, qd_m = q_m + n_q,k, qd_m + n_qd,k          (sensor noise; the base is measured exactly)
     u_k   = clamp(law(measured state), -u_max, u_max)      (saturation, before the dead zone)

@@ -1,15 +1,15 @@
-"""Reactionless capture of a drifting, spinning target (beyond.md §B2): the readable reference.
+"""Reactionless capture of a drifting, spinning target (theory.md §5): the readable reference.
 
 The planner state is the planned configuration ``z = q_p = [x0, y0, th0, q_m]``
 (base pose included, so the planned end effector ``p = r_E(q_p)`` and the
 generalized Jacobian are evaluated where the plan is).  Zero momentum gives
-(beyond.md §B2 "Zero momentum")::
+(theory.md §5 "Zero momentum")::
 
     qd_b = -G qd_m,     G = D_b^-1 D_bm                       (3 x n)
     v_E  = J* qd_m,     J* = J_m - J_b G                      (Umetani & Yoshida)
     th0_dot = -G_3 qd_m                                        (G_3: the exact RNS row)
 
-Resolved rate (beyond.md §B2 "Resolved rate"), with the attitude row ``g``
+Resolved rate (theory.md §5 "Resolved rate"), with the attitude row ``g``
 (``G_3``, or the paper's row 3 of D_bm) scaled to a unit row ``gh = g/|g|``::
 
     A qd_m = b,    A = [gh; J*],  b = [0; v],  v = pd_d + K (p_d - p)
@@ -28,9 +28,9 @@ The secondary objective ``w = -k_null (q_m - q_m(0))`` (posture holding,
 ``[planner] null_gain``) acts only in the null space of A, i.e. for n > 3 (and
 as the damping prior).
 
-Damping rule (beyond.md §B2 "Damped least squares"): with ``s`` the smallest
-singular value of the row-normalised A (each row divided by its norm, beyond.md
-§B2 "Scaling")::
+Damping rule (theory.md §5 "Damped least squares"): with ``s`` the smallest
+singular value of the row-normalised A (each row divided by its norm, theory.md
+theory.md §5)::
 
     lambda^2 = lambda_max^2 (1 - s / s0)^2   for s < s0,   0 otherwise
 
@@ -38,14 +38,14 @@ a C^1 variant of Nakamura & Hanafusa's ``lambda_max^2 (1 - (s/s0)^2)``, so
 ``qd_m`` is C^1 and ``qdd_m`` continuous across the threshold.
 
 ``qdd_md`` is the analytic time derivative of ``qd_md`` along the plan
-(implicit differentiation of the KKT system; beyond.md §B2 "q̈_md = d/dt of
+(implicit differentiation of the KKT system; theory.md §5 "q̈_md = d/dt of
 that"): ``dG/dth`` from the generated ``base_rows_partials`` kernel (plus the
 rotation of rows 1-2 with th0), ``dJ/dt`` from the chain geometry
 ``dc_k/dt = -sum_{i>=k} l_i phid_i e_i`` for the column ``c_k = S (r_E - O_k)``
 of angle k, and ``ds/dt = e^T (Ad_n A_n^T + A_n Ad_n^T) e / (2 s)`` for the
 eigenvector e of the smallest eigenvalue of ``A_n A_n^T``.
 
-Target (beyond.md §B2 "Target", "Closing path")::
+Target (theory.md §5 "Target", "Closing path")::
 
     p_g(t) = c0 + v_t t + R(w t) r_g
     p_d(t) = p_g(t) + (1 - s(tau)) d0,  tau = min(t / T_c, 1),
@@ -79,7 +79,7 @@ def _rot(a: float) -> np.ndarray:
 
 @dataclass(frozen=True)
 class Target:
-    """A target drifting in a straight line and spinning about its centre (beyond.md §B2 "Target").
+    """A target drifting in a straight line and spinning about its centre (theory.md §5 "Target").
 
     Parameters
     ----------
@@ -113,7 +113,7 @@ class Target:
         -------
         p_g, pd_g, pdd_g : ndarray, shape (2,) or (m, 2)
             ``c0 + v_t t + R(w t) r_g``, ``v_t + w S R(w t) r_g`` and
-            ``-w^2 R(w t) r_g`` [m, m/s, m/s^2] (beyond.md §B2 "Target").
+            ``-w^2 R(w t) r_g`` [m, m/s, m/s^2] (theory.md §5 "Target").
         """
         t = np.asarray(t, dtype=float)
         a = self.spin * t
@@ -125,7 +125,7 @@ class Target:
         return c0 + v * t[..., None] + r, v + self.spin * sr, -self.spin**2 * r
 
     def desired(self, t, d0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Closing path ``p_d``, ``pd_d``, ``pdd_d`` at ``t`` (beyond.md §B2 "Closing path").
+        """Closing path ``p_d``, ``pd_d``, ``pdd_d`` at ``t`` (theory.md §5 "Closing path").
 
         Parameters
         ----------
@@ -157,7 +157,7 @@ def quintic_blend(t, T_c: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     -------
     s, sd, sdd : ndarray
         ``s``, ``ds/dt`` [1/s] and ``d2s/dt2`` [1/s^2]; ``s(T_c) = 1`` and
-        ``sd = sdd = 0`` at and after ``T_c`` (beyond.md §B2 "Closing path").
+        ``sd = sdd = 0`` at and after ``T_c`` (theory.md §5 "Closing path").
     """
     tau = np.minimum(np.asarray(t, dtype=float) / T_c, 1.0)
     after = tau >= 1.0
@@ -236,7 +236,7 @@ def check_reachable(robot: Robot, target: Target, q0, T: float, h: float, margin
     return (
         f"the grasp path leaves the arm's reach at t = {t[k]:.4g} s (first of {out.size} steps); worst at "
         f"t = {t[worst]:.4g} s, {dist[worst]:.4g} m from the reach centre, {side} radius "
-        f"({r_in:.4g} .. {r_out:.4g} m with the base attitude held; beyond.md §B2)"
+        f"({r_in:.4g} .. {r_out:.4g} m with the base attitude held; theory.md §5)"
     )
 
 
@@ -244,7 +244,7 @@ def damping(sigma: float, sigma0: float, lambda_max: float) -> tuple[float, floa
     """``lambda^2`` of the damping rule and ``d(lambda^2)/d sigma``.
 
     ``lambda^2 = lambda_max^2 (1 - sigma/sigma0)^2`` below ``sigma0``, else 0
-    (C^1 at ``sigma0``; beyond.md §B2 "Damped least squares").
+    (C^1 at ``sigma0``; theory.md §5 "Damped least squares").
 
     Parameters
     ----------
@@ -283,7 +283,7 @@ class CaptureReference(Reference):
 
 @dataclass
 class CapturePlanner:
-    """Reactionless resolved-rate capture planner (beyond.md §B2); see the module docstring.
+    """Reactionless resolved-rate capture planner (theory.md §5); see the module docstring.
 
     Parameters
     ----------
@@ -369,7 +369,7 @@ class CapturePlanner:
         gh = g / gn
         Js = Jm - Jb @ G  # generalized Jacobian J*
         A = np.vstack([gh, Js])
-        An = A / np.linalg.norm(A, axis=1)[:, None]  # row-normalised (beyond.md §B2 "Scaling")
+        An = A / np.linalg.norm(A, axis=1)[:, None]  # row-normalised (theory.md §5 "Scaling")
         evals, evecs = np.linalg.eigh(An @ An.T)
         sigma = math.sqrt(max(evals[0], 0.0))
         lam2, dlam2 = damping(sigma, self.damping_threshold, self.damping_max)

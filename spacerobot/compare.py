@@ -2,7 +2,7 @@
 
 Written by ``python -m spacerobot.run`` whenever a config has two or more
 cases (``examples/compare.toml`` is the controller study of issue #9).  One
-row per case, every window metric of beyond.md §B4 (worst joint, and per
+row per case, every window metric of theory.md §8 (worst joint, and per
 joint in the CSV), with the figures:
 
 * ``compare_tracking_error``: max_i |e_i(t)| per case, log scale;
@@ -87,7 +87,7 @@ def markdown(traces: list[Trace]) -> str:
     lines = [
         "# Comparison",
         "",
-        f"Window metrics over [t_s, T] with t_s = {settle:g} s (beyond.md §B4); each cell is the worst joint "
+        f"Window metrics over [t_s, T] with t_s = {settle:g} s (theory.md §8); each cell is the worst joint "
         "(comparison.csv has every joint).",
         "",
         "| case | what | status | " + " | ".join(c for c, _ in cols) + " | base attitude dev (rad) |",
@@ -119,45 +119,60 @@ def write(traces: list[Trace], outdir: Path, figs, figures: bool = True) -> list
     return paths
 
 
+def _legend_beside(ax, traces: list[Trace]):
+    """One entry per case, named by the case, to the right of ``ax`` (off the data; the canvas grows to hold it)."""
+    handles = ax.get_legend_handles_labels()[0]
+    return ax.legend(handles, [t.name for t in traces], loc="upper left", bbox_to_anchor=(1.02, 1.0),
+                     borderaxespad=0.0, fontsize=8, title="case", title_fontsize=8)
+
+
+def _color(i: int) -> str:
+    """A distinct colour per case (tab10, then tab20's lighter shades): more than ten cases stay apart."""
+    import matplotlib
+
+    cmap = matplotlib.colormaps["tab10" if i < 10 else "tab20"]
+    return matplotlib.colors.to_hex(cmap(i if i < 10 else 2 * (i - 10) % 20 + 1))
+
+
 def overlay_figures(traces: list[Trace], outdir: Path, figs) -> list[Path]:
-    """The three overlay figures (see the module docstring)."""
+    """The three overlay figures (see the module docstring); the legends name the cases, beside the axes."""
     import matplotlib.pyplot as plt
 
-    from .plots import _trace
+    from .plots import _trace, wrap_title
 
     fig, ax = plt.subplots(figsize=(8, 4.2))
     for i, t in enumerate(traces):
-        ax.semilogy(t.t, np.maximum(t.err, 1e-12), lw=1, color=f"C{i}", label=t.description)
+        ax.semilogy(t.t, np.maximum(t.err, 1e-12), lw=1, color=_color(i), label=t.name)
     ax.set_xlabel("t / s")
     ax.set_ylabel("max_i |e_i| / rad")
-    ax.set_title("Tracking error per controller")
+    wrap_title(ax, "Tracking error per case")
     ax.grid(alpha=0.3, which="both")
-    ax.legend(loc="best", fontsize=7)
-    paths = [figs.save(fig, outdir / "compare_tracking_error")]
+    _legend_beside(ax, traces)
+    paths = [figs.save(fig, outdir / "compare_tracking_error", outside=True)]
 
     fig, (ax, az) = plt.subplots(1, 2, figsize=(11, 4.2), gridspec_kw={"width_ratios": [2, 1]})
     for i, t in enumerate(traces):
-        _trace(ax, t.t, t.u1, f"C{i}", t.description, steps=True, lw=0.8)
+        _trace(ax, t.t, t.u1, _color(i), t.name, steps=True, lw=0.8)
         z = t.t <= 0.5
-        az.plot(t.t[z], t.u1[z], color=f"C{i}", lw=0.8, drawstyle="steps-post")
+        az.plot(t.t[z], t.u1[z], color=_color(i), lw=0.8, drawstyle="steps-post", label=t.name)
     ax.set_xlabel("t / s")
     ax.set_ylabel("u1 / N·m")
-    ax.set_title("Control input, joint 1 (held steps; bands are min/max envelopes)")
+    wrap_title(ax, "Control input, joint 1 (held steps; bands are min/max envelopes)")
     az.set_title("first 0.5 s")
     az.set_xlabel("t / s")
     for a in (ax, az):
         a.grid(alpha=0.3)
-    ax.legend(loc="best", fontsize=7)
-    paths.append(figs.save(fig, outdir / "compare_control"))
+    _legend_beside(az, traces)
+    paths.append(figs.save(fig, outdir / "compare_control", outside=True))
 
     fig, ax = plt.subplots(figsize=(8, 4))
     for i, t in enumerate(traces):
-        ax.plot(t.t, t.th0_dev, lw=1, color=f"C{i}", label=t.description)
+        ax.plot(t.t, t.th0_dev, lw=1, color=_color(i), label=t.name)
     ax.set_xlabel("t / s")
     ax.set_ylabel("θ0 − θ0(0) / rad")
     ax.ticklabel_format(axis="y", style="sci", scilimits=(-2, 2))
-    ax.set_title("Base attitude deviation")
+    wrap_title(ax, "Base attitude deviation")
     ax.grid(alpha=0.3)
-    ax.legend(loc="best", fontsize=7)
-    paths.append(figs.save(fig, outdir / "compare_base_attitude"))
+    _legend_beside(ax, traces)
+    paths.append(figs.save(fig, outdir / "compare_base_attitude", outside=True))
     return paths

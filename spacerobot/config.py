@@ -1,4 +1,4 @@
-"""Run configuration: TOML -> validated, frozen dataclasses (paper.md §8.5 defaults).
+"""Run configuration: TOML -> validated, frozen dataclasses (theory.md §9 defaults).
 
 A config file has the sections of :data:`SCHEMA` (every key optional, the
 default being the paper case) and an optional ``[cases.NAME]`` table per case,
@@ -53,12 +53,12 @@ class ConfigError(ValueError):
 
 CAPTURE_MODE = "capture"
 CONFIG_PLANNER_MODES = PLANNER_MODES + (CAPTURE_MODE,)
-"""``[planner] mode``: the RNS modes of paper.md §8.3 and the capture planner (beyond.md §B2)."""
+"""``[planner] mode``: the RNS modes of theory.md §3 and the capture planner (theory.md §5)."""
 
 
 @dataclass(frozen=True)
 class PlannerConfig:
-    """Planner settings: RNS (paper.md §8.3) or capture (beyond.md §B2, ``mode = "capture"``)."""
+    """Planner settings: RNS (theory.md §3) or capture (theory.md §5, ``mode = "capture"``)."""
 
     mode: str = "paper"
     xi: tuple = (0.03, 0.02, 0.02)
@@ -85,7 +85,7 @@ class PlannerConfig:
 
 @dataclass(frozen=True)
 class TargetConfig:
-    """The capture target (beyond.md §B2 "Target"): p_g(t) = center + velocity t + R(spin t) grasp_offset."""
+    """The capture target (theory.md §5 "Target"): p_g(t) = center + velocity t + R(spin t) grasp_offset."""
 
     center: tuple = (1.34, 0.49)
     velocity: tuple = (-0.02, 0.01)
@@ -106,7 +106,7 @@ class TargetConfig:
 
 @dataclass(frozen=True)
 class InitialConfig:
-    """Initial plant state (paper.md §5.3, §8.5)."""
+    """Initial plant state (theory.md §9)."""
 
     q: tuple = (0.0, 0.0, -math.pi / 6, 0.8, 1.7, -2.65)
     qd: tuple = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
@@ -120,7 +120,7 @@ class InitialConfig:
 
 @dataclass(frozen=True)
 class SimConfig:
-    """Timing and integration (paper.md §8.1-8.2)."""
+    """Timing and integration (theory.md §1)."""
 
     h: float = 0.01
     T: float = 66.0
@@ -178,7 +178,7 @@ class OutputConfig:
 
 @dataclass(frozen=True)
 class MetricsConfig:
-    """Settling window of the summary metrics (issue #9 §3, beyond.md §B4)."""
+    """Settling window of the summary metrics (issue #9 §3, theory.md §8)."""
 
     settle_after: float = 20.0
 
@@ -218,13 +218,13 @@ class Key:
 ROBOT_KEYS: dict[str, Key] = {
             "lengths": Key("vector", "l0 (base CoM to joint 1), then link lengths l1..ln; n links is inferred from it", "m", "n+1"),
             "com_offsets": Key("vector", "b1..bn, joint i to CoM of link i, in [0, l_i]; default l_i/2", "m", "n"),
-            "masses": Key("vector", "m0..mn (paper: m3 = 21.9, paper.md §6 item 12)", "kg", "n+1"),
+            "masses": Key("vector", "m0..mn (paper: m3 = 21.9, theory.md §9)", "kg", "n+1"),
             "inertias": Key("vector", "J0..Jn about each CoM", "kg m^2", "n+1"),
-            "tip_mass": Key("float", "m_t >= 0 of a payload or gripper at the tip of link n, lumped into link n (beyond.md §B1)", "kg"),
+            "tip_mass": Key("float", "m_t >= 0 of a payload or gripper at the tip of link n, lumped into link n (theory.md §1)", "kg"),
             "tip_inertia": Key("float", "J_t >= 0 of the tip body about its own CoM (at the tip)", "kg m^2"),
-            "joint_lower": Key("vector", "lower joint-angle limits (URDF <limit lower>); -inf: none. A plan below them is refused (exit 2), a run below them ends with status 'limit' (exit 5); docs/theory.md eq. (55)", "rad", "n"),
+            "joint_lower": Key("vector", "lower joint-angle limits (URDF <limit lower>); -inf: none. A plan below them is refused (exit 2), a run below them ends with status 'limit' (exit 5); docs/theory.md eq. (56)", "rad", "n"),
             "joint_upper": Key("vector", "upper joint-angle limits (URDF <limit upper>); inf: none; the same rule", "rad", "n"),
-            "joint_velocity": Key("vector", "joint-rate limits |thd_i| <= joint_velocity_i (URDF <limit velocity>); inf: none; the same rule on the rates, eq. (56)", "rad/s", "n"),
+            "joint_velocity": Key("vector", "joint-rate limits |thd_i| <= joint_velocity_i (URDF <limit velocity>); inf: none; the same rule on the rates, eq. (57)", "rad/s", "n"),
             "joint_effort": Key("vector", "actuator bound (URDF <limit effort>); inf: none. It is actuator.u_max when that is not set", "N m", "n"),
             "urdf": Key("str", "read lengths, com_offsets, masses and inertias from this URDF (spacerobot.urdf.load_urdf; "
                         "path relative to the config file); they may not also be set. config.resolved.toml holds the "
@@ -262,12 +262,12 @@ _BASELINE_KEYS: dict[str, Key] = {
 CONTROLLER_TYPES: dict[str, tuple[type, dict[str, Key]]] = {
     "nftsm": (NFTSMGains, NFTSM_KEYS),
     "computed_torque": (ComputedTorqueGains, {
-        "kp": Key("vector", "K_p of computed torque, beyond.md §B3", "1/s^2", "n"),
+        "kp": Key("vector", "K_p of computed torque, theory.md §4", "1/s^2", "n"),
         "kd": Key("vector", "K_d", "1/s", "n"),
         **_BASELINE_KEYS,
     }),
     "smc": (SMCGains, {
-        "reach_gain": Key("vector", "K of the reaching term -K sat(s/phi), beyond.md §B3", "rad/s^2", "n"),
+        "reach_gain": Key("vector", "K of the reaching term -K sat(s/phi), theory.md §4", "rad/s^2", "n"),
         "phi": Key("float", "boundary layer of the reaching term", "rad/s"),
         **_BASELINE_KEYS,
     }),
@@ -278,7 +278,7 @@ CONTROLLER_TYPES: dict[str, tuple[type, dict[str, Key]]] = {
 }
 """``[controller] type`` -> the class holding its keys, and the keys."""
 CONTROLLER_KEYS: dict[str, Key] = {
-    "type": Key("str", "the law: 'nftsm' (paper.md §8.4), 'computed_torque', 'smc' (beyond.md §B3) or 'python' (your class)",
+    "type": Key("str", "the law: 'nftsm' (theory.md §4), 'computed_torque', 'smc' (theory.md §4) or 'python' (your class)",
                 choices=tuple(CONTROLLER_TYPES)),
     **{k: key for _, keys in CONTROLLER_TYPES.values() for k, key in keys.items()},
 }
@@ -297,7 +297,7 @@ SCHEMA: dict[str, tuple[type, dict[str, Key]]] = {
     "planner": (
         PlannerConfig,
         {
-            "mode": Key("str", "'paper' (row 3 of D_bm, eq. 9) or 'exact' (row 3 of D_b^-1 D_bm) RNS planner, or 'capture': the reactionless resolved-rate capture planner of [target] (beyond.md §B2)", choices=CONFIG_PLANNER_MODES),
+            "mode": Key("str", "'paper' (row 3 of D_bm, eq. 9) or 'exact' (row 3 of D_b^-1 D_bm) RNS planner, or 'capture': the reactionless resolved-rate capture planner of [target] (theory.md §5)", choices=CONFIG_PLANNER_MODES),
             "xi": Key("vector", "constant null-space parameter xi0, eq. (14)", "rad/s", "n"),
             "accel_limit_deg_s2": Key("float", "(qdd_m)_in per joint for the vector-norm check, eq. (15)", "deg/s^2"),
             "attitude_row": Key("str", "capture: attitude constraint row g, 'exact' (row 3 of D_b^-1 D_bm) or 'paper' (row 3 of D_bm)", choices=ATTITUDE_ROWS),
@@ -509,7 +509,7 @@ _FIELD = re.compile(r"^([A-Za-z_][A-Za-z0-9_]*)")
 
 
 PAPER_LINKS = 3
-"""Chain length of the paper case, whose defaults (paper.md §8.5) fill unset keys."""
+"""Chain length of the paper case, whose defaults (theory.md §9) fill unset keys."""
 
 
 def _sized(name: str, sections: dict[str, dict], overridden: dict[str, set]) -> dict[str, dict]:
@@ -614,7 +614,7 @@ def _build(name: str, sections: dict[str, dict], overridden: dict[str, set], bas
             field = _FIELD.match(msg)
             raise ConfigError(f"{_where(name, sec, field.group(1) if field else '', overridden)}{sec}.{msg}") from None
     if effort_is_u_max and any(math.isfinite(v) for v in built["robot"].joint_effort):
-        built["actuator"] = ActuatorConfig(u_max=built["robot"].joint_effort)  # effort bounds u, eq. (54)
+        built["actuator"] = ActuatorConfig(u_max=built["robot"].joint_effort)  # effort bounds u, eq. (55)
     case = CaseConfig(name=name, **built)
     _check_initial_rates(case, name, overridden)
     if case.planner.mode == CAPTURE_MODE:
@@ -623,7 +623,7 @@ def _build(name: str, sections: dict[str, dict], overridden: dict[str, set], bas
 
 
 def _check_initial_rates(case: CaseConfig, name: str, overridden: dict[str, set]) -> None:
-    """``initial.q`` and ``initial.qd`` inside the joint limits (docs/theory.md eqs. (55)-(56))."""
+    """``initial.q`` and ``initial.qd`` inside the joint limits (docs/theory.md eqs. (56)-(57))."""
     from .limits import first_violation
 
     r = case.robot
@@ -635,7 +635,7 @@ def _check_initial_rates(case: CaseConfig, name: str, overridden: dict[str, set]
 
 
 def _check_capture(case: CaseConfig, name: str, overridden: dict[str, set]) -> None:
-    """Cross-section checks of a capture case; an unreachable target is refused (beyond.md §B2)."""
+    """Cross-section checks of a capture case; an unreachable target is refused (theory.md §5)."""
     from .dynamics import Robot
 
     if case.target.capture_time > case.sim.T:
@@ -646,7 +646,7 @@ def _check_capture(case: CaseConfig, name: str, overridden: dict[str, set]) -> N
     if any(v != 0.0 for v in case.initial.qd):
         raise ConfigError(
             f"{_where(name, 'initial', 'qd', overridden)}initial.qd: the capture planner assumes zero momentum "
-            f"(beyond.md §B2), so initial.qd must be zero, got {show(list(case.initial.qd))}"
+            f"(theory.md §5), so initial.qd must be zero, got {show(list(case.initial.qd))}"
         )
     why = check_reachable(Robot(case.robot), case.target.target(), case.initial.q, case.sim.T, case.sim.h)
     if why is not None:
@@ -827,7 +827,7 @@ def reference_markdown() -> str:
         "# Configuration reference",
         "",
         "Generated by `python -m spacerobot.config > docs/config.md`; a test keeps it in step with the code.",
-        "Every key is optional; the default is the paper case (paper.md §8.5).",
+        "Every key is optional; the default is the paper case (theory.md §9).",
         "Per-case overrides go in `[cases.NAME.SECTION]` tables; without `[cases]` the file is one case named `default`.",
         "",
         "n is the number of links, inferred from `robot.lengths` (l0, then l1..ln; 3 when unset). A per-joint key",

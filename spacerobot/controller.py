@@ -1,16 +1,16 @@
 """NFTSM controller with double-power reaching law and adaptive dead-zone compensator.
 
 Joint-space form on the reduced dynamics ``D* qdd_m + h* = tau``
-(paper.md §6 items 1-2, resolved in §8.4).  With ``e = q_m - q_md``,
+(theory.md eq. (40); the resolved law of §4).  With ``e = q_m - q_md``,
 ``ed = qd_m - qd_md`` and ``sig(x)^a = |x|^a sgn(x)`` elementwise::
 
     s     = e + alpha^-1 sig(e)^g1 + beta^-1 sig(ed)^g2                  eq. (23)
     R     = (mu1 |s|^r1 + mu2 |s|^r2) (2 + 2 max(|e|, |ed|)) sgn(s)      eq. (30)
-    u1    = h* + D* [qdd_md - beta g2^-1 sig(ed)^(2-g2) (1 + alpha^-1 g1 |e|^(g1-1)) - R]
-    Gamma = diag(beta^-1 g2 |ed|^(g2-1)),  sigma = D*^-1 Gamma s          eq. (28)
-    u2    = -sgn(sigma) delta_hat            (ADC on; 0 when off)         eq. (32)
+    u1    = h* + D* [qdd_md - beta g2^-1 sig(ed)^(2-g2) (1 + alpha^-1 g1 |e|^(g1-1)) - R]   eq. (32)
+    Gamma = diag(beta^-1 g2 |ed|^(g2-1)),  sigma = D*^-1 Gamma s          eq. (45)
+    u2    = -sgn(sigma) delta_hat            (ADC on; 0 when off)         eq. (45)
     u     = k^-1 (u1 + u2)
-    delta_hat_{k+1} = delta_hat_k + h eps |sigma_k|                       eq. (33), §8.2
+    delta_hat_{k+1} = delta_hat_k + h eps |sigma_k|                       eq. (33)
 """
 from __future__ import annotations
 
@@ -31,7 +31,7 @@ def sig(x: np.ndarray, a: float) -> np.ndarray:
 
 @dataclass(frozen=True)
 class NFTSMGains:
-    """Gains of the NFTSM + ADC law (paper.md §5.2, §8.5).
+    """Gains of the NFTSM + ADC law (theory.md §9).
 
     Attributes
     ----------
@@ -39,7 +39,7 @@ class NFTSMGains:
         Surface weights, eq. (23).
     gamma1, gamma2 : float
         Exponents ``p/q`` on e and ``m/n`` on ed; ``1 < gamma2 < 2``,
-        ``gamma1 > gamma2`` (paper.md §6 item 7).
+        ``gamma1 > gamma2`` (theory.md §9).
     mu1, mu2 : tuple of n float, > 0
         Reaching-law coefficients, eq. (30) [rad/s^2].
     r1, r2 : float
@@ -120,7 +120,7 @@ class _JointSpaceLaw:
         return np.array(self.gains.delta_hat0, dtype=float)
 
     def reduced(self, q, qd) -> tuple[np.ndarray, np.ndarray]:
-        """``D*, h*`` of the model at ``(q, qd)`` (paper.md §6 item 1), unchecked fast path."""
+        """``D*, h*`` of the model at ``(q, qd)`` (theory.md eq. (40)), unchecked fast path."""
         self.robot.kernels.mass_bias(q, qd, self.robot.p, self._D, self._h)
         return reduce_to_joints(self._D.reshape(self.robot.n_q, -1), self._h)
 
@@ -160,7 +160,7 @@ class NFTSMController(_JointSpaceLaw):
         # beta g2^-1 sig(ed)^(2-g2) (1 + alpha^-1 g1 |e|^(g1-1)): the N^-1 F term without singularity
         cancel = self._beta / g.gamma2 * sig(ed, 2.0 - g.gamma2) * (1.0 + g.gamma1 / self._alpha * ae ** (g.gamma1 - 1.0))
         u1 = h_star + D_star @ (ref.qdd_md - cancel - R)
-        Gamma = g.gamma2 / self._beta * aed ** (g.gamma2 - 1.0)  # eq. (28); 0 at ed = 0 since g2 > 1
+        Gamma = g.gamma2 / self._beta * aed ** (g.gamma2 - 1.0)  # eq. (45); 0 at ed = 0 since g2 > 1
         sigma = cho_solve(cho_factor(D_star, check_finite=False), Gamma * s, check_finite=False)
         if g.adc:
             switch = np.clip(sigma / g.boundary_layer, -1.0, 1.0) if g.boundary_layer > 0 else np.sign(sigma)
@@ -170,7 +170,7 @@ class NFTSMController(_JointSpaceLaw):
         return (u1 + u2) / self.k, u1, u2, s, sigma
 
     def __call__(self, t, q, qd, ref: Reference, z, h):
-        """Controller protocol: ``(u, delta_hat_next)``; §8.2 discrete ADC update.
+        """Controller protocol: ``(u, delta_hat_next)``; discrete ADC update, theory.md eq. (33).
 
         ``last_parts`` holds ``(u_eq, u_sw, s, sigma)`` of the call (u1, u2, s, sigma).
         """
@@ -181,12 +181,12 @@ class NFTSMController(_JointSpaceLaw):
 
 
 DZ_INVERSES = ("none", "switching", "smooth")
-"""Dead-zone inverses of the baseline laws, beyond.md §B3."""
+"""Dead-zone inverses of the baseline laws, theory.md §4."""
 
 
 @dataclass(frozen=True)
 class BaselineGains:
-    """Gains of the baseline laws on the reduced dynamics (beyond.md §B3).
+    """Gains of the baseline laws on the reduced dynamics (theory.md §4).
 
     Attributes
     ----------
@@ -205,7 +205,7 @@ class BaselineGains:
 
     Notes
     -----
-    beyond.md §B3 writes ``u_dz = delta_hat sgn(ed + Lambda e)``; with
+    theory.md §4 writes ``u_dz = delta_hat sgn(ed + Lambda e)``; with
     ``e = q_m - q_md`` that sign pushes the error further, so the laws here
     use ``-delta_hat sgn(s)``, the sign of the NFTSM's ``u2 = -sgn(sigma) delta_hat``
     (tests/test_baseline_laws.py shows the difference).
@@ -242,7 +242,7 @@ class BaselineGains:
 
 @dataclass(frozen=True)
 class ComputedTorqueGains(BaselineGains):
-    """Computed torque with a dead-zone inverse (beyond.md §B3).
+    """Computed torque with a dead-zone inverse (theory.md §4).
 
     Attributes
     ----------
@@ -263,7 +263,7 @@ class ComputedTorqueGains(BaselineGains):
 
 @dataclass(frozen=True)
 class SMCGains(BaselineGains):
-    """Linear sliding-mode control with a boundary layer and a dead-zone inverse (beyond.md §B3).
+    """Linear sliding-mode control with a boundary layer and a dead-zone inverse (theory.md §4).
 
     Attributes
     ----------
@@ -283,7 +283,7 @@ class SMCGains(BaselineGains):
 
 
 class BaselineController(_JointSpaceLaw):
-    """Computed torque or linear SMC on the reduced dynamics (beyond.md §B3), Controller protocol.
+    """Computed torque or linear SMC on the reduced dynamics (theory.md §4), Controller protocol.
 
     With ``s = ed + Lambda e``::
 

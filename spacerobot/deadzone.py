@@ -1,4 +1,4 @@
-"""Joint dead-zone actuator (paper.md eqs. (2)-(6))."""
+"""Joint dead-zone actuator (theory.md eqs. (2)-(6))."""
 from __future__ import annotations
 
 from dataclasses import dataclass

@@ -1,6 +1,6 @@
 """Free-floating robot dynamics on top of the generated C kernels.
 
-Equation of motion (paper.md eq. (1), (5), §8.1)::
+Equation of motion (theory.md eqs. (1), (5), §1)::
 
     D(q) qdd + H(q, qd) qd = [0_3; tau]
 
@@ -63,7 +63,7 @@ class Robot:
     Parameters
     ----------
     params : RobotParams, optional
-        Physical parameters; default the paper's Table 1 (paper.md §8.5).
+        Physical parameters; default the paper's Table 1 (theory.md §9).
 
     Attributes
     ----------
@@ -166,7 +166,7 @@ class Robot:
         return accelerations(D.reshape(self.n_q, self.n_q), h, tau)
 
     def reduced_dynamics(self, q, qd) -> tuple[np.ndarray, np.ndarray]:
-        """Joint-space dynamics with the base eliminated (paper.md §6 item 1, §8.4).
+        """Joint-space dynamics with the base eliminated (theory.md eq. (40)).
 
         ``D* = D_m - D_bm^T D_b^-1 D_bm`` and ``h* = h_m - D_bm^T D_b^-1 h_b``,
         so that ``D* qdd_m + h* = tau`` under momentum conservation.
@@ -181,7 +181,7 @@ class Robot:
         return reduce_to_joints(D.reshape(self.n_q, self.n_q), h)
 
     def momentum(self, q, qd) -> np.ndarray:
-        """``[p_x, p_y, L]``, L about the inertial origin (paper.md §8.1).
+        """``[p_x, p_y, L]``, L about the inertial origin (theory.md §1).
 
         Returns
         -------
@@ -251,7 +251,7 @@ def reduce_to_joints(D: np.ndarray, h: np.ndarray) -> tuple[np.ndarray, np.ndarr
     Returns
     -------
     D_star : ndarray, shape (n, n)
-        ``D_m - D_bm^T D_b^-1 D_bm`` (paper.md §6 item 1).
+        ``D_m - D_bm^T D_b^-1 D_bm`` (theory.md eq. (40)).
     h_star : ndarray, shape (n,)
         ``h_m - D_bm^T D_b^-1 h_b``.
     """

@@ -96,7 +96,7 @@ def build(case: CaseConfig):
         The plant.
     deadzone : DeadZone
     planner : RNSPlanner or CapturePlanner
-        ``CapturePlanner`` when ``[planner] mode = "capture"`` (beyond.md §B2).
+        ``CapturePlanner`` when ``[planner] mode = "capture"`` (theory.md §5).
     controller : object
         The law of ``[controller] type``; its model is ``[controller.model]``
         (the plant itself when that matches).
@@ -117,7 +117,7 @@ def _plant_and_plan(case: CaseConfig):
 
 
 def check_plan_limits(case: CaseConfig) -> None:
-    """Refuse a case whose plan leaves the robot's joint limits (docs/theory.md eqs. (55)-(56)).
+    """Refuse a case whose plan leaves the robot's joint limits (docs/theory.md eqs. (56)-(57)).
 
     The plan is integrated alone with the case's planner (it does not depend
     on the plant), so this runs before anything is simulated.  Costs one
@@ -241,6 +241,35 @@ def timeseries_table(res: SimResult, robot: Robot, planner=None) -> np.ndarray:
         pd = planner.target.desired(res.t, planner.d0)[0]
         cols += [pg, pd, res.sigma_min, res.damping]
     return np.column_stack(cols)
+
+
+def to_dataframe(run: CaseRun):
+    """The time series of a finished case as a pandas DataFrame.
+
+    Parameters
+    ----------
+    run : CaseRun
+        From :func:`run_case`.
+
+    Returns
+    -------
+    pandas.DataFrame
+        One row per recorded step, the columns of ``timeseries_<case>.csv``
+        (:func:`result_columns`), the same numbers.
+
+    Raises
+    ------
+    ImportError
+        pandas is not installed (it is not a dependency of spacerobot:
+        ``pip install pandas`` or ``pip install 'spacerobot[pandas]'``).
+    """
+    try:
+        import pandas as pd
+    except ImportError:
+        raise ImportError("to_dataframe needs pandas, which spacerobot does not install: "
+                          "pip install pandas (or pip install 'spacerobot[pandas]')") from None
+    return pd.DataFrame(timeseries_table(run.result, run.robot, run.planner),
+                        columns=result_columns(run.result, run.planner))
 
 
 def has_parts(res: SimResult) -> bool:

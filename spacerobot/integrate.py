@@ -1,4 +1,4 @@
-"""Classical fixed-step Runge-Kutta 4 (paper.md §8.1)."""
+"""Classical fixed-step Runge-Kutta 4 (theory.md §1)."""
 from __future__ import annotations
 
 from typing import Callable

@@ -1,4 +1,4 @@
-"""Joint limits: angle and rate bounds of the plan and of the run (docs/theory.md §7, eqs. (55)-(56)).
+"""Joint limits: angle and rate bounds of the plan and of the run (docs/theory.md §7, eqs. (56)-(57)).
 
 A joint i has ``lower_i < th_i < upper_i`` and ``|thd_i| <= velocity_i``
 (:class:`~spacerobot.params.RobotParams` ``joint_lower``, ``joint_upper``,
@@ -61,7 +61,7 @@ class Violation:
 
 
 def first_violation(angles: np.ndarray, rates: np.ndarray, params: RobotParams) -> Violation | None:
-    """The first row where a joint is outside its limits, eqs. (55)-(56).
+    """The first row where a joint is outside its limits, eqs. (56)-(57).
 
     Parameters
     ----------

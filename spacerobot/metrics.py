@@ -10,7 +10,7 @@ from .dynamics import N_BASE, Robot
 from .sim import SimResult
 
 SETTLE_TIME = 20.0
-"""Start of the window of the deprecated alias ``max_abs_joint_error_after_20s`` [s] (paper.md §8.6's reading)."""
+"""Start of the window of the deprecated alias ``max_abs_joint_error_after_20s`` [s] (theory.md §9's reading)."""
 
 
 def _trapezoid(y: np.ndarray, t: np.ndarray) -> np.ndarray:
@@ -21,7 +21,7 @@ def _trapezoid(y: np.ndarray, t: np.ndarray) -> np.ndarray:
 
 
 def window_metrics(t: np.ndarray, e: np.ndarray, u: np.ndarray, tau: np.ndarray, settle_after: float) -> dict:
-    """Tracking, control-energy and chattering metrics over ``[t_s, T]`` (beyond.md §B4).
+    """Tracking, control-energy and chattering metrics over ``[t_s, T]`` (theory.md §8).
 
     Parameters
     ----------
@@ -88,7 +88,7 @@ def planned_ee_speed(robot: Robot, res: SimResult) -> np.ndarray:
 
     The joints follow ``(q_md, qd_md)`` and the base moves as momentum
     conservation dictates, ``Xd_b = -D_b^-1 D_bm qd_md`` (zero momentum); the
-    base pose is the measured one.  This is the quantity of paper.md §5.4
+    base pose is the measured one.  This is the quantity of theory.md §9
     ("End-effector speed is 6.4-9.7 mm/s"; 8.57 mm/s at t = 0).
     """
     return _engine.planned_ee_speed(
@@ -129,7 +129,7 @@ def strict_json(record: dict, notes: dict) -> dict:
 
 
 def saturation_fraction(u: np.ndarray, u_max) -> list:
-    """Fraction of the samples at the actuator bound, per joint (docs/theory.md eq. (59)).
+    """Fraction of the samples at the actuator bound, per joint (docs/theory.md eq. (60)).
 
     Parameters
     ----------
@@ -210,7 +210,7 @@ def summarize(robot: Robot, res: SimResult, settle_after: float = SETTLE_TIME, u
             out[key] = window.get(key)
             if key not in window:
                 notes[key] = f"the run ends at {res.t[-1]:.6g} s, not after metrics.settle_after = {settle_after:g} s"
-    if res.status == "limit":  # a joint left its angle or rate limits, docs/theory.md eqs. (55)-(56)
+    if res.status == "limit":  # a joint left its angle or rate limits, docs/theory.md eqs. (56)-(57)
         out["limit_at_s"] = res.limit_at
         out["limit_values"] = res.limit_values
         out["limit_message"] = res.limit_message
@@ -248,7 +248,7 @@ def end_effector_motion(robot: Robot, q: np.ndarray, qd: np.ndarray) -> tuple[np
 
 
 def capture_summary(robot: Robot, planner, res: SimResult, warn: bool = True) -> dict:
-    """The capture metrics of a run of :class:`~spacerobot.capture.CapturePlanner` (beyond.md §B2).
+    """The capture metrics of a run of :class:`~spacerobot.capture.CapturePlanner` (theory.md §5).
 
     Parameters
     ----------

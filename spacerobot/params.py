@@ -1,4 +1,4 @@
-"""Physical parameters of the free-floating robot (paper.md Table 1, §8.5; beyond.md §B1)."""
+"""Physical parameters of the free-floating robot (theory.md §1, §9)."""
 from __future__ import annotations
 
 import math
@@ -43,7 +43,7 @@ def lump_tip(l_n: float, b_n: float, m_n: float, J_n: float, m_t: float, J_t: fl
 
     References
     ----------
-    beyond.md §B1 "A tip mass is a lumping, not a new derivation".
+    theory.md §1 "A tip mass is a lumping, not a new derivation".
     """
     m = m_n + m_t
     b = (m_n * b_n + m_t * l_n) / m
@@ -77,10 +77,10 @@ class RobotParams:
         ``l0`` (base CoM to joint O1), then the link lengths ``l1..ln``.
     com_offsets : sequence of float, length n, [m], optional
         ``b_i``, distance from joint O_i to the CoM of link i; must lie in
-        ``[0, l_i]``.  Default ``l_i / 2`` (paper.md §1 [A]).
+        ``[0, l_i]``.  Default ``l_i / 2`` (theory.md §9).
     masses : sequence of float, length n+1, [kg]
         ``m0..mn``; all > 0.  The paper's m3 = 2.19 is read as 21.9
-        (paper.md §6 item 12).
+        (theory.md §9).
     inertias : sequence of float, length n+1, [kg m^2]
         ``J0..Jn``, planar moments about each CoM; all > 0.
     tip_mass : float, [kg], optional
@@ -92,7 +92,7 @@ class RobotParams:
         Joint-angle limits ``lower_i < th_i < upper_i`` (URDF ``<limit lower
         upper>``); default ``-inf`` / ``+inf`` (none).  A plan that leaves them
         is refused and a run that leaves them ends with status ``"limit"``
-        (docs/theory.md eqs. (55), (56)).
+        (docs/theory.md eqs. (56), (57)).
     joint_velocity : float or sequence of n float, [rad/s], optional
         ``|thd_i| <= joint_velocity_i`` (URDF ``<limit velocity>``), > 0;
         default ``inf`` (none).  The same rule as the angle limits.
@@ -167,7 +167,7 @@ class RobotParams:
 
     @property
     def total_mass(self) -> float:
-        """``M = sum m_i + m_t`` [kg] (paper.md §1, D11 = D22 = M)."""
+        """``M = sum m_i + m_t`` [kg] (theory.md §1, D11 = D22 = M)."""
         return math.fsum(self.masses + (self.tip_mass,))
 
     def lumped(self) -> tuple[tuple, tuple, tuple]:

@@ -1,15 +1,15 @@
-"""Reaction-null-space (RNS) planner (paper.md §3, eqs. (9), (13)-(19); resolved in §8.3).
+"""Reaction-null-space (RNS) planner (theory.md §3, eqs. (9), (14), (15), (43), (44)).
 
 The planned joint motion keeps the base attitude still:
 
     qd_md  = B(q_md) xi,        B = I - g^T g / (g g^T)           eq. (14)
-    qdd_md = Bdot(q_md, qd_md) xi                                   eqs. (15)-(17)
+    qdd_md = Bdot(q_md, qd_md) xi                                   eq. (44)
 
 with constant ``xi = xi0`` and the coupling row ``g(q_m)`` (1x3):
 
 * ``"paper"``: ``g`` = row 3 of ``D_bm`` (eq. (9));
 * ``"exact"``: ``g`` = row 3 of ``D_b^-1 D_bm``, so ``th0_dot = -g qd_m``
-  once linear and angular momentum vanish (paper.md §6 item 3).
+  once linear and angular momentum vanish (theory.md eq. (43)).
 
 ``dg/dq_m`` comes from the generated ``dD/dth_k`` kernel, never from finite
 differences.
@@ -28,11 +28,11 @@ from .protocols import Reference
 PLANNER_MODES = ("paper", "exact")
 
 DEFAULT_ACCEL_LIMIT_DEG_S2 = 0.05
-"""(qdd_m)_in per joint, paper.md eq. (15) [deg/s^2]."""
+"""(qdd_m)_in per joint, theory.md eq. (15) [deg/s^2]."""
 
 
 def attitude_row(D: np.ndarray, dD: np.ndarray | None, mode: str) -> tuple[np.ndarray, np.ndarray | None]:
-    """Coupling row ``g`` and its joint-angle derivatives (paper.md §8.3).
+    """Coupling row ``g`` and its joint-angle derivatives (theory.md §3).
 
     Parameters
     ----------
@@ -88,7 +88,7 @@ def projector_rate(g: np.ndarray, gdot: np.ndarray) -> np.ndarray:
 
 @dataclass
 class RNSPlanner:
-    """Constant-``xi`` reaction-null-space plan (paper.md §8.3).
+    """Constant-``xi`` reaction-null-space plan (theory.md §3).
 
     Parameters
     ----------
@@ -115,7 +115,7 @@ class RNSPlanner:
         self._dD = np.empty((self.robot.n_joints + 1) * n * n)
 
     def _matrices(self, q_m: np.ndarray, with_partials: bool):
-        # g depends on the joint angles only (§8.3), so the base is put at the origin.
+        # g depends on the joint angles only (theory.md §3), so the base is put at the origin.
         self._q[N_BASE:] = q_m
         self.robot.kernels.mass_matrix(self._q, self.robot.p, self._D)
         D = self._D.reshape(self.robot.n_q, self.robot.n_q)
@@ -148,7 +148,7 @@ class RNSPlanner:
 
     # ------------------------------------------------ Planner protocol
     def initial_state(self, q_m0: np.ndarray) -> np.ndarray:
-        """``q_md(0) = q_m(0)`` (paper.md §8.3)."""
+        """``q_md(0) = q_m(0)`` (theory.md §3)."""
         return np.array(q_m0, dtype=float)
 
     def derivative(self, t: float, z: np.ndarray) -> np.ndarray:

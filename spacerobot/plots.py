@@ -7,7 +7,7 @@ Per case ``<c>`` (extension from ``[output] format``):
 * ``base_attitude_<c>``: the deviation th0(t) - th0(0) on its own scale (Fig. 10);
 * ``tracking_error_<c>``: |e_i(t)| on a log scale;
 * ``control_<c>``: commanded u and delivered tau, drawn as steps (they are
-  held over each step, paper.md §8.2), with a zoom on the first 0.5 s;
+  held over each step, theory.md §1), with a zoom on the first 0.5 s;
 * ``ee_path_<c>``: end-effector path in the inertial frame.
 
 Dense signals are decimated to a min/max envelope of at most
@@ -79,13 +79,37 @@ class Figures:
             raise ValueError(f"format: must be one of {', '.join(FORMATS)}, got {fmt!r}")
         self.fmt, self.dpi = fmt, float(dpi)
 
-    def save(self, fig, path: Path) -> Path:
-        """Save ``fig`` as ``path`` plus this object's extension and close it."""
+    def save(self, fig, path: Path, outside: bool = False) -> Path:
+        """Save ``fig`` as ``path`` plus this object's extension and close it.
+
+        ``outside``: the canvas grows to hold artists placed outside the axes
+        (a legend beside the data), so nothing is cut.
+        """
         path = path.with_suffix(f".{self.fmt}")
         fig.tight_layout()
-        fig.savefig(path, dpi=self.dpi)
+        fig.savefig(path, dpi=self.dpi, **({"bbox_inches": "tight", "pad_inches": 0.1} if outside else {}))
         plt.close(fig)
         return path
+
+
+CHAR_WIDTH_EM = 0.55
+"""Mean glyph width of the title font relative to its size (DejaVu Sans runs about 0.55-0.6)."""
+
+
+def wrap_title(ax, text: str, fontsize: float | None = None):
+    """Set ``text`` as the title of ``ax``, wrapped to the axes' width so that nothing is cut.
+
+    Each line of ``text`` is wrapped at spaces to the number of characters
+    the axes can hold at ``fontsize`` (default: the axes title size).
+    """
+    size = fontsize or plt.rcParams["axes.titlesize"]
+    if isinstance(size, str):
+        size = matplotlib.font_manager.FontProperties(size=size).get_size_in_points()
+    fig = ax.get_figure()
+    width_pt = ax.get_position().width * fig.get_figwidth() * 72.0
+    chars = max(20, int(width_pt / (CHAR_WIDTH_EM * size)))
+    lines = [textwrap.fill(line, chars, break_long_words=False) for line in text.split("\n")]
+    return ax.set_title("\n".join(lines), fontsize=size)
 
 
 def _joint_axes(n: int, width: float = 7.0, cols: int = 1, **kw):
@@ -103,7 +127,7 @@ def joints(res: SimResult, title: str, path: Path, figs: Figures) -> Path:
         ax.set_ylabel(f"θ{i + 1} / rad")
         ax.grid(alpha=0.3)
     axes[0, 0].legend(loc="best")
-    axes[0, 0].set_title(title)
+    wrap_title(axes[0, 0], title)
     axes[-1, 0].set_xlabel("t / s")
     return figs.save(fig, path)
 
@@ -117,7 +141,7 @@ def base_attitude(res: SimResult, title: str, path: Path, figs: Figures) -> Path
     ax.axhline(0.0, color="k", lw=0.8)
     ax.set_xlabel("t / s")
     ax.set_ylabel("θ0 − θ0(0) / rad")
-    ax.set_title(f"{title}\nmax |θ0 − θ0(0)| = {worst:.2e} rad (paper's band: ±0.01 rad)")
+    wrap_title(ax, f"{title}\nmax |θ0 − θ0(0)| = {worst:.2e} rad (paper's band: ±0.01 rad)")
     ax.ticklabel_format(axis="y", style="sci", scilimits=(-2, 2))
     ax.grid(alpha=0.3)
     return figs.save(fig, path)
@@ -131,7 +155,7 @@ def tracking_error(res: SimResult, title: str, path: Path, figs: Figures) -> Pat
         ax.semilogy(res.t, np.maximum(e[:, i], 1e-12), lw=1, label=f"|e{i + 1}|")
     ax.set_xlabel("t / s")
     ax.set_ylabel("|q_m − q_md| / rad")
-    ax.set_title(title)
+    wrap_title(ax, title)
     ax.legend(loc="best")
     ax.grid(alpha=0.3, which="both")
     return figs.save(fig, path)
@@ -149,7 +173,7 @@ def control(res: SimResult, title: str, path: Path, figs: Figures, zoom_s: float
             ax.grid(alpha=0.3)
         axes[i, 0].set_ylabel(f"joint {i + 1} / N·m")
     axes[0, 0].legend(loc="upper right")
-    axes[0, 0].set_title(title)
+    wrap_title(axes[0, 0], title)
     axes[0, 1].set_title(f"first {zoom_s:g} s")
     axes[-1, 0].set_xlabel("t / s")
     axes[-1, 1].set_xlabel("t / s")
@@ -168,7 +192,7 @@ def ee_path(robot: Robot, res: SimResult, title: str, path: Path, figs: Figures)
     ax.set_aspect("equal", adjustable="datalim")
     ax.set_xlabel("x / m")
     ax.set_ylabel("y / m")
-    ax.set_title(textwrap.fill(title, 48), fontsize=10)  # a narrow figure
+    wrap_title(ax, title, fontsize=10)  # a narrow figure
     ax.legend(loc="best")
     ax.grid(alpha=0.3)
     return figs.save(fig, path)
@@ -252,7 +276,7 @@ def capture_workspace(robot: Robot, res: SimResult, planner, title: str, path: P
     ax.set_aspect("equal", adjustable="datalim")
     ax.set_xlabel("x / m")
     ax.set_ylabel("y / m")
-    ax.set_title(title)
+    wrap_title(ax, title)
     ax.legend(loc="best", fontsize=8)
     ax.grid(alpha=0.3)
     return figs.save(fig, path)
@@ -273,7 +297,7 @@ def capture_distance(robot: Robot, res: SimResult, planner, title: str, path: Pa
         ax.set_ylabel(lab)
         ax.grid(alpha=0.3, which="both")
     axes[0].legend(loc="best")
-    axes[0].set_title(title)
+    wrap_title(axes[0], title)
     axes[1].set_xlabel("t / s")
     return figs.save(fig, path)
 

@@ -11,7 +11,7 @@ Planner (its state ``z_p`` is integrated with RK4 in step with the plant)::
     derivative(t, z_p)       -> dz_p/dt             (n_p,)
     reference(t, z_p)        -> Reference           desired joint motion at t
 
-Controller (runs once per step under a zero-order hold, paper.md §8.2)::
+Controller (runs once per step under a zero-order hold, theory.md §1)::
 
     initial_state()          -> z_c0                (n_c,)
     __call__(t, q, qd, ref, z_c, h) -> (u, z_c_next)

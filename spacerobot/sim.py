@@ -1,6 +1,6 @@
 """Closed-loop simulation: planner, ZOH controller, dead zone and the RK4 plant.
 
-Per step ``k`` (paper.md §8.1-8.2)::
+Per step ``k`` (theory.md §1)::
 
     ref_k            = planner.reference(t_k, z_p,k)
     u_k, z_c,k+1     = controller(t_k, q_k, qd_k, ref_k, z_c,k, h)      (zero-order hold)
@@ -56,7 +56,7 @@ class SimResult:
         NaN where the controller does not expose them.
     status : {"ok", "diverged", "limit"}
         ``"limit"``: a joint left its angle or rate limits (docs/theory.md
-        eqs. (55)-(56)); the rows end with the first sample outside them.
+        eqs. (56)-(57)); the rows end with the first sample outside them.
     diverged_at : float or None
     diverged_values : dict
     limit_at : float or None
@@ -67,11 +67,11 @@ class SimResult:
         One line naming the joint, the time and the limit.
     q_meas, qd_meas : ndarray, shape (n, n_joints), or None
         The joint angles [rad] and rates [rad/s] the controller measured
-        (plant plus sensor noise, docs/theory.md eq. (54)); ``None`` without noise.
+        (plant plus sensor noise, docs/theory.md eq. (55)); ``None`` without noise.
     wall_s : float
     sigma_min, damping : ndarray, shape (n,), or None
         The capture planner's smallest row-normalised singular value of
-        ``[g; J*]`` and its damping ``lambda`` [m] per step (beyond.md §B2);
+        ``[g; J*]`` and its damping ``lambda`` [m] per step (theory.md §5);
         ``None`` for other planners.
     """
 
@@ -209,7 +209,7 @@ def result_from_records(h: float, rows: int, fault, rate_limit: float, wall_s: f
         from .limits import first_violation
 
         violation = first_violation(channels["q"][:rows, N_BASE:], channels["qd"][:rows, N_BASE:], limits)
-        if violation is not None:  # the run ends at the first sample outside a limit, eqs. (55)-(56)
+        if violation is not None:  # the run ends at the first sample outside a limit, eqs. (56)-(57)
             rows, fault = violation.row + 1, None
     take = (lambda v: np.array(v[:rows])) if copy else (lambda v: v[:rows])
     t_lim = violation.row * h if violation is not None else None

@@ -13,7 +13,7 @@ a config before anything runs.
 
 Each case has an id, the first 16 hex digits of the SHA-256 of its canonical
 resolved form (every key sorted, floats as ``repr``, the Monte Carlo seed and
-sample number included; beyond.md §B5).  Cases run in chunks of about a second
+sample number included; theory.md §8).  Cases run in chunks of about a second
 of work: on threads over the compiled engine by default (it releases the
 GIL), on a running Dask scheduler (``--scheduler tcp://HOST:PORT``) or on a
 ``distributed.LocalCluster`` of processes (``--scheduler local``).  Each
@@ -139,7 +139,7 @@ def _q(key: str) -> str:
 
 
 def canonical_id(obj) -> str:
-    """First 16 hex digits of the SHA-256 of ``obj`` in canonical JSON (beyond.md §B5).
+    """First 16 hex digits of the SHA-256 of ``obj`` in canonical JSON (theory.md §8).
 
     Parameters
     ----------
@@ -1015,7 +1015,7 @@ def execute(sweep_path: Path, out: Path, scheduler: str | None = None, resume: b
                                       tables.parquet_table_bytes(cols, ts[0]), out / CHUNKS)
                     if "mat" in formats:
                         _atomic_write(out / TIMESERIES / f"{rec['id']}.mat",
-                                      tables.mat_bytes({rec["id"]: tables.struct_of(cols, ts[0])}), out / CHUNKS)
+                                      tables.mat_bytes({f"case_{rec['id']}": tables.struct_of(cols, ts[0])}), out / CHUNKS)
                 lines.append(json.dumps(rec))  # key order kept: it is the column order
                 done[rec["id"]] = rec["summary"]
             _atomic_write(out / CHUNKS / f"{records[0]['id']}.jsonl", "\n".join(lines) + "\n", out / CHUNKS)

@@ -1,4 +1,4 @@
-"""A planar chain read from a URDF file (beyond.md §B1 "URDF -> chain").
+"""A planar chain read from a URDF file (theory.md §1 "URDF -> chain").
 
 Mapping:
 
@@ -131,7 +131,7 @@ def _inertial(link: ET.Element, name: str, required: bool) -> _Mass:
 
 
 def _lump(parts: list[_Mass]) -> _Mass:
-    """One body equivalent to ``parts`` (parallel-axis rule, as for the tip body in beyond.md §B1)."""
+    """One body equivalent to ``parts`` (parallel-axis rule, as for the tip body in theory.md §1)."""
     m = math.fsum(p.m for p in parts)
     if m <= 0:
         return _Mass(m, 0.0, math.fsum(p.izz for p in parts))
@@ -167,7 +167,7 @@ def load_urdf(path, tip_link: str | None = None) -> RobotParams:
 
     References
     ----------
-    beyond.md §B1 "URDF -> chain".
+    theory.md §1 "URDF -> chain".
     """
     path = Path(path)
     try:

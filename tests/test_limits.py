@@ -1,7 +1,7 @@
 """Joint limits (issue #14 point 4): URDF <limit> and axis convention, [robot] joint_* keys, the plan
 refused up front (exit 2), a run that leaves them ends with status "limit" (exit 5) in both loops.
 
-Numbers measured on the paper case shortened to T = 10 s (docs/theory.md eqs. (55)-(56)):
+Numbers measured on the paper case shortened to T = 10 s (docs/theory.md eqs. (56)-(57)):
 with xi = (0.03, 0.02, 0.02) the plant's th2 ends 8.2e-6 rad above the plan's largest th2
 (it leads the plan after the start-up transient); with xi negated its th3 ends 6.6e-6 rad
 below the plan's smallest th3; the plan's joint rates stay below 0.016 rad/s while the

@@ -41,3 +41,63 @@ def test_titles_say_what_the_case_is():
         parse({"output": {"format": "jpg"}})
     with pytest.raises(ConfigError, match=r"^output\.title: must be one line"):
         parse({"output": {"title": "a\nb"}})
+
+
+def _captured(monkeypatch):
+    """Figures.save replaced by one that draws and keeps the figure (to measure its artists)."""
+    kept = []
+
+    def save(self, fig, path, outside=False):
+        fig.tight_layout()
+        fig.canvas.draw()
+        kept.append((path.name, fig, outside))
+        return path
+
+    monkeypatch.setattr(Figures, "save", save)
+    return kept
+
+
+def test_long_titles_are_wrapped_inside_the_figure(tmp_path, monkeypatch):
+    """issue #14 point 6: "4-link ar..." was cut; every title now fits its figure."""
+    case = parse({"sim": {"T": 0.2}, "controller": {"boundary_layer": 3e-4}, "actuator": {"u_max": 100.0},
+                  "sensor": {"q_noise_std": 1e-6, "seed": 1}, "disturbance": {"amplitude": 1.0, "frequency": 0.1}}).cases[0]
+    what = describe(case)
+    assert len(what) >= 120  # a long description: law, planner, saturation, noise, disturbance
+    run = run_case(case)
+    kept = _captured(monkeypatch)
+    case_figures(run.robot, run.result, "c", tmp_path, what, Figures("png", 60))
+    assert len(kept) == 5
+    for name, fig, _ in kept:
+        renderer = fig.canvas.get_renderer()
+        box = fig.bbox
+        for ax in fig.axes:
+            title = ax.title
+            if not title.get_text():
+                continue
+            ext = title.get_window_extent(renderer)
+            assert ext.x0 >= box.x0 - 1 and ext.x1 <= box.x1 + 1, (name, title.get_text())
+            assert "\n" in title.get_text() or ext.width <= box.width
+        assert " ".join(t for ax in fig.axes for t in [ax.title.get_text().replace("\n", " ")]).count(what) == 1, name
+
+
+def test_comparison_legends_name_the_cases_and_stay_off_the_data(tmp_path, monkeypatch):
+    from spacerobot import compare
+    from spacerobot.experiment import run_case as rc
+
+    cases = parse({"sim": {"T": 0.5}, "cases": {"with_adc": {}, "without_adc": {"controller": {"adc": False}},
+                                                "exact_row": {"planner": {"mode": "exact"}}}}).cases
+    traces = [compare.Trace.of(rc(c), describe(c)) for c in cases]
+    kept = _captured(monkeypatch)
+    compare.overlay_figures(traces, tmp_path, Figures("png", 60))
+    assert [k[0] for k in kept] == ["compare_tracking_error", "compare_control", "compare_base_attitude"]
+    for name, fig, outside in kept:
+        legends = [ax.get_legend() for ax in fig.axes if ax.get_legend() is not None]
+        assert len(legends) == 1, name
+        leg = legends[0]
+        assert [t.get_text() for t in leg.get_texts()] == ["with_adc", "without_adc", "exact_row"]
+        renderer = fig.canvas.get_renderer()
+        lb = leg.get_window_extent(renderer)
+        for ax in fig.axes:  # beside every axes, overlapping none of them
+            ab = ax.get_window_extent(renderer)
+            assert lb.x0 >= ab.x1 or lb.x1 <= ab.x0 or lb.y0 >= ab.y1 or lb.y1 <= ab.y0, name
+        assert outside  # saved with the canvas grown to hold it

@@ -198,7 +198,7 @@ MUTATIONS = [
              "xm[N_BASE:n] += noise[0][k]", "xm[n + N_BASE:] += noise[0][k]", first=BASELINE_TESTS),
     Mutation("py sim: q noise added to the base", "spacerobot/sim.py",
              "xm[N_BASE:n] += noise[0][k]", "xm[:n - N_BASE] += noise[0][k]", first=BASELINE_TESTS),
-    # ---------------------------------------------------------------- limits.py (theory.md eqs. (55)-(56)), both loops
+    # ---------------------------------------------------------------- limits.py (theory.md eqs. (56)-(57)), both loops
     Mutation("py limits: velocity limit on the signed rate", "spacerobot/limits.py",
              "fast = angles < lower, angles > upper, np.abs(rates) > vmax", "fast = angles < lower, angles > upper, rates > vmax",
              first=("tests/test_limits.py",)),
