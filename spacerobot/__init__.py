@@ -28,29 +28,35 @@ from .params import RobotParams
 
 __version__ = "0.1.0"
 
-from .actuation import ActuatorConfig, DisturbanceConfig, SensorConfig  # noqa: E402
-from .batch import run_batch  # noqa: E402
-from .capture import CapturePlanner, Target  # noqa: E402
-from .config import CaseConfig, ConfigError, RunConfig  # noqa: E402
-from .config import load as load_config  # noqa: E402
-from .config import parse as parse_config  # noqa: E402
-from .controller import (  # noqa: E402
-    BaselineController,
-    ComputedTorqueGains,
-    NFTSMController,
-    NFTSMGains,
-    SMCGains,
-)
-from .deadzone import DeadZone  # noqa: E402
-from .engine import simulate_compiled  # noqa: E402
-from .experiment import CaseRun, build, run_case, to_dataframe  # noqa: E402
-from .planner import RNSPlanner  # noqa: E402
-from .protocols import Reference  # noqa: E402
-from .sim import SimResult, simulate  # noqa: E402
+_EXPORTS = {
+    "ActuatorConfig": "actuation", "DisturbanceConfig": "actuation", "SensorConfig": "actuation",
+    "run_batch": "batch", "CapturePlanner": "capture", "Target": "capture",
+    "CaseConfig": "config", "ConfigError": "config", "RunConfig": "config",
+    "load_config": ("config", "load"), "parse_config": ("config", "parse"),
+    "BaselineController": "controller", "ComputedTorqueGains": "controller", "NFTSMController": "controller",
+    "NFTSMGains": "controller", "SMCGains": "controller", "DeadZone": "deadzone",
+    "simulate_compiled": "engine", "CaseRun": "experiment", "build": "experiment", "run_case": "experiment",
+    "to_dataframe": "experiment", "RNSPlanner": "planner", "Reference": "protocols",
+    "SimResult": "sim", "simulate": "sim",
+}
+"""Names exported from their modules on first use (PEP 562), so ``import spacerobot`` stays light and
+``python -m spacerobot.config`` / ``.run`` / ``.sweep`` do not import themselves twice."""
 
-__all__ = [
-    "ActuatorConfig", "BaselineController", "CapturePlanner", "CaseConfig", "CaseRun", "ComputedTorqueGains",
-    "ConfigError", "DeadZone", "DisturbanceConfig", "NFTSMController", "NFTSMGains", "RNSPlanner", "Reference",
-    "Robot", "RobotParams", "RunConfig", "SMCGains", "SensorConfig", "SimResult", "Target", "__version__", "build",
-    "load_config", "parse_config", "run_batch", "run_case", "simulate", "simulate_compiled", "to_dataframe",
-]
+
+def __getattr__(name: str):
+    where = _EXPORTS.get(name)
+    if where is None:
+        raise AttributeError(f"module 'spacerobot' has no attribute {name!r}")
+    import importlib
+
+    module, attr = where if isinstance(where, tuple) else (where, name)
+    value = getattr(importlib.import_module(f".{module}", __name__), attr)
+    globals()[name] = value
+    return value
+
+
+def __dir__():
+    return sorted(set(globals()) | set(_EXPORTS))
+
+
+__all__ = ["Robot", "RobotParams", "__version__", *sorted(_EXPORTS)]
