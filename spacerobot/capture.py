@@ -19,10 +19,18 @@ Resolved rate (beyond.md §B2 "Resolved rate"), with the attitude row ``g``
   that is ``A^-1 b``, for n > 3 ``A^+ b + (I - A^+ A) w``;
 * damped (lambda > 0): the attitude row is kept as an exact constraint and
   only the task rows are damped: minimize
-  ``|J* qd_m - v|^2 + lambda^2 |qd_m - w|^2`` subject to ``gh qd_m = 0``,
-  the KKT system ``[J*^T J* + lambda^2 I, gh^T; gh, 0] [qd_m; mu] =
-  [J*^T v + lambda^2 w; 0]``.  As lambda -> 0 it tends to the undamped
-  solution, so ``qd_m`` is continuous where damping starts.
+  ``|J* qd_m - v|^2 + lambda^2 |qd_m - w|^2`` subject to ``gh qd_m = 0``.
+  With ``P = I - gh^T gh`` (the projector onto ``gh qd_m = 0``) and
+  ``B = J* P`` (2 x n) the minimizer is, in task-space form::
+
+      qd_m = P w + B^T (B B^T + lambda^2 I_2)^-1 (v - B w)
+
+  Only a 2 x 2 system is solved; its conditioning is that of ``B B^T``
+  (bounded as lambda -> 0 wherever the undamped problem is regular), not the
+  ``1/lambda^2`` of the joint-space normal equations ``J*^T J* + lambda^2 I``
+  (n x n, rank 2) that n > 3 would give.  As lambda -> 0 it tends to the
+  undamped solution (``P w + B^+ (v - B w)``), so ``qd_m`` is continuous
+  where damping starts.
 
 The secondary objective ``w = -k_null (q_m - q_m(0))`` (posture holding,
 ``[planner] null_gain``) acts only in the null space of A, i.e. for n > 3 (and
@@ -38,8 +46,11 @@ a C^1 variant of Nakamura & Hanafusa's ``lambda_max^2 (1 - (s/s0)^2)``, so
 ``qd_m`` is C^1 and ``qdd_m`` continuous across the threshold.
 
 ``qdd_md`` is the analytic time derivative of ``qd_md`` along the plan
-(implicit differentiation of the KKT system; beyond.md §B2 "q̈_md = d/dt of
-that"): ``dG/dth`` from the generated ``base_rows_partials`` kernel (plus the
+(implicit differentiation of the KKT system, undamped, or of the task-space
+form, damped: ``Pd = -(ghd^T gh + gh^T ghd)``, ``Bd = J*d P + J* Pd``,
+``y = M^-1 r`` with ``M = B B^T + lambda^2 I``, ``r = v - B w``,
+``yd = M^-1 (rd - Md y)``, ``qdd_m = Pd w + P wd + Bd^T y + B^T yd``;
+beyond.md §B2 "q̈_md = d/dt of that"): ``dG/dth`` from the generated ``base_rows_partials`` kernel (plus the
 rotation of rows 1-2 with th0), ``dJ/dt`` from the chain geometry
 ``dc_k/dt = -sum_{i>=k} l_i phid_i e_i`` for the column ``c_k = S (r_E - O_k)``
 of angle k, and ``ds/dt = e^T (Ad_n A_n^T + A_n Ad_n^T) e / (2 s)`` for the
@@ -66,6 +77,9 @@ from .dynamics import N_BASE, Robot
 from .protocols import Reference
 
 ATTITUDE_ROWS = ("exact", "paper")
+MIN_CAPTURE_LINKS = 3
+"""The attitude row and the two task rows of ``A qd_m = b`` need 3 joint rates: with fewer links A
+(3 x n) has rank n < 3, sigma_min = 0 everywhere and no rate holds the attitude and tracks the path."""
 SIGMA_FLOOR = 1e-12
 """Below this sigma_min, d sigma/dt is taken as 0 (sigma is not differentiable at 0)."""
 S90 = np.array([[0.0, -1.0], [1.0, 0.0]])
@@ -316,6 +330,9 @@ class CapturePlanner:
     def __post_init__(self):
         if self.attitude_row not in ATTITUDE_ROWS:
             raise ValueError(f"attitude_row: must be one of {ATTITUDE_ROWS}, got {self.attitude_row!r}")
+        if self.robot.n_joints < MIN_CAPTURE_LINKS:
+            raise ValueError(f"robot: the capture planner needs an arm of at least {MIN_CAPTURE_LINKS} links "
+                             f"(3 rows of [g; J*] qd_m = [0; v]), got {self.robot.n_joints}")
         self.q0 = np.array(self.q0, dtype=float)
         self.d0 = self.robot.end_effector(self.q0) - self.target.grasp(0.0)[0]
         n = self.robot.n_joints
@@ -379,11 +396,14 @@ class CapturePlanner:
         if lam2 == 0.0:  # [I A^T; A 0] [qd; mu] = [w; 0; v]
             K = np.block([[np.eye(n), A.T], [A, np.zeros((3, 3))]])
             rhs = np.concatenate([w, [0.0], v])
-        else:  # [J*^T J* + lam^2 I, gh^T; gh, 0] [qd; mu] = [J*^T v + lam^2 w; 0]
-            K = np.block([[Js.T @ Js + lam2 * np.eye(n), gh[:, None]], [gh[None, :], np.zeros((1, 1))]])
-            rhs = np.concatenate([Js.T @ v + lam2 * w, [0.0]])
-        sol = np.linalg.solve(K, rhs)
-        qd_m, mu = sol[:n], sol[n:]
+            sol = np.linalg.solve(K, rhs)
+            qd_m, mu = sol[:n], sol[n:]
+        else:  # qd = P w + B^T (B B^T + lam^2 I)^-1 (v - B w), P = I - gh^T gh, B = J* P
+            P = np.eye(n) - np.outer(gh, gh)
+            B = Js @ P
+            M = B @ B.T + lam2 * np.eye(2)
+            y = np.linalg.solve(M, v - B @ w)
+            qd_m = P @ w + B.T @ y
         zdot = np.concatenate([-G @ qd_m, qd_m])
         info = (sigma, math.sqrt(lam2))
         if not with_accel:
@@ -401,19 +421,21 @@ class CapturePlanner:
         wd = -self.null_gain * qd_m
         if lam2 == 0.0:
             rhs = np.concatenate([wd - Ad.T @ mu, -Ad @ qd_m + np.concatenate([[0.0], vd])])
-        else:
-            # ds/dt = e^T (Ad_n A_n^T + A_n Ad_n^T) e / (2 s), rows a_i / |a_i| differentiated
-            norms = np.linalg.norm(A, axis=1)[:, None]
-            And = (Ad - np.sum(An * Ad, axis=1)[:, None] * An) / norms
-            e = evecs[:, 0]
-            # sigma is not differentiable where it reaches 0 (a singular A); take ds/dt = 0 there
-            sd = e @ (And @ An.T + An @ And.T) @ e / (2.0 * sigma) if sigma > SIGMA_FLOOR else 0.0
-            lam2d = dlam2 * sd
-            Hd = Jsd.T @ Js + Js.T @ Jsd + lam2d * np.eye(n)
-            top = Jsd.T @ v + Js.T @ vd + lam2d * w + lam2 * wd - Hd @ qd_m - ghd * mu[0]
-            rhs = np.concatenate([top, [-ghd @ qd_m]])
-        qdd_m = np.linalg.solve(K, rhs)[:n]
-        return zdot, qdd_m, info
+            return zdot, np.linalg.solve(K, rhs)[:n], info
+        # ds/dt = e^T (Ad_n A_n^T + A_n Ad_n^T) e / (2 s), rows a_i / |a_i| differentiated
+        norms = np.linalg.norm(A, axis=1)[:, None]
+        And = (Ad - np.sum(An * Ad, axis=1)[:, None] * An) / norms
+        e = evecs[:, 0]
+        # sigma is not differentiable where it reaches 0 (a singular A); take ds/dt = 0 there
+        sd = e @ (And @ An.T + An @ And.T) @ e / (2.0 * sigma) if sigma > SIGMA_FLOOR else 0.0
+        lam2d = dlam2 * sd
+        # d/dt of qd = P w + B^T y, y = M^-1 r: Pd, Bd = J*d P + J* Pd, yd = M^-1 (rd - Md y)
+        Pd = -(np.outer(ghd, gh) + np.outer(gh, ghd))
+        Bd = Jsd @ P + Js @ Pd
+        rd = vd - Bd @ w - B @ wd
+        Md = Bd @ B.T + B @ Bd.T + lam2d * np.eye(2)
+        yd = np.linalg.solve(M, rd - Md @ y)
+        return zdot, Pd @ w + P @ wd + Bd.T @ y + B.T @ yd, info
 
     # ------------------------------------------------ Planner protocol
     def initial_state(self, q_m0: np.ndarray) -> np.ndarray:

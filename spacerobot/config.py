@@ -31,7 +31,7 @@ from .actuation import ActuatorConfig, DisturbanceConfig, SensorConfig
 from .controller import DZ_INVERSES, ComputedTorqueGains, NFTSMGains, SMCGains
 from .deadzone import DeadZone
 from .params import RobotParams
-from .capture import ATTITUDE_ROWS, Target, check_reachable
+from .capture import ATTITUDE_ROWS, MIN_CAPTURE_LINKS, Target, check_reachable
 from .planner import DEFAULT_ACCEL_LIMIT_DEG_S2, PLANNER_MODES
 from .user_controller import PythonControllerSpec
 from .sim import DEFAULT_RATE_LIMIT
@@ -601,6 +601,12 @@ def _check_capture(case: CaseConfig, name: str, overridden: dict[str, set]) -> N
     """Cross-section checks of a capture case; an unreachable target is refused (beyond.md §B2)."""
     from .dynamics import Robot
 
+    if case.robot.n_links < MIN_CAPTURE_LINKS:
+        raise ConfigError(
+            f"{_where(name, 'planner', 'mode', overridden)}planner.mode: 'capture' needs an arm of at least "
+            f"{MIN_CAPTURE_LINKS} links (the attitude row and the two end-effector rows of [g; J*] qd_m = [0; v] "
+            f"take 3 joint rates), got {case.robot.n_links}"
+        )
     if case.target.capture_time > case.sim.T:
         raise ConfigError(
             f"{_where(name, 'target', 'capture_time', overridden)}target.capture_time: must be within (0, sim.T = "

@@ -230,31 +230,49 @@ static void capture_eval(const sr_case_t *c, const double d0[2], const double qm
     v[0] = vd[0] + c->capture_gain * (pd[0] - r[0]); /* v = pd_d + K (p_d - p) */
     v[1] = vd[1] + c->capture_gain * (pd[1] - r[1]);
     for (int j = 0; j < NJ; ++j) w[j] = -c->null_gain * (z[NB + j] - qm0[j]);
-    /* KKT: undamped [I A^T; A 0] [qd; mu] = [w; 0; v], damped
-     * [J*^T J* + lam^2 I, gh^T; gh, 0] [qd; mu] = [J*^T v + lam^2 w; 0] */
-    const int damped = lam2 > 0.0, m = damped ? NJ + 1 : NJ + 3;
-    double K[(NJ + 3) * (NJ + 3)], x[NJ + 3];
+    /* undamped: KKT [I A^T; A 0] [qd; mu] = [w; 0; v];  damped (task-space form, attitude row exact):
+     * qd = P w + B^T y,  y = M^-1 (v - B w),  P = I - gh^T gh,  B = J* P,  M = B B^T + lam^2 I_2 */
+    const int damped = lam2 > 0.0, m = NJ + 3;
+    double K[(NJ + 3) * (NJ + 3)], x[NJ + 3], P[NJ][NJ], B[2][NJ], M2[4], y2[2];
     int piv[NJ + 3];
-    for (int i = 0; i < m * m; ++i) K[i] = 0.0;
     if (!damped) {
+        for (int i = 0; i < m * m; ++i) K[i] = 0.0;
         for (int i = 0; i < NJ; ++i) {
             K[i * m + i] = 1.0;
             for (int k = 0; k < 3; ++k) K[i * m + NJ + k] = K[(NJ + k) * m + i] = A[k][i];
             x[i] = w[i];
         }
         x[NJ] = 0.0; x[NJ + 1] = v[0]; x[NJ + 2] = v[1];
+        lu_factor(K, m, piv);
+        lu_solve(K, m, piv, x);
     } else {
-        for (int i = 0; i < NJ; ++i) {
-            for (int k = 0; k < NJ; ++k) K[i * m + k] = Js[0][i] * Js[0][k] + Js[1][i] * Js[1][k];
-            K[i * m + i] += lam2;
-            K[i * m + NJ] = K[NJ * m + i] = gh[i];
-            x[i] = Js[0][i] * v[0] + Js[1][i] * v[1] + lam2 * w[i];
+        for (int i = 0; i < NJ; ++i)
+            for (int j = 0; j < NJ; ++j) P[i][j] = (i == j ? 1.0 : 0.0) - gh[i] * gh[j];
+        for (int a = 0; a < 2; ++a)
+            for (int j = 0; j < NJ; ++j) {
+                double s = 0.0;
+                for (int k = 0; k < NJ; ++k) s += Js[a][k] * P[k][j];
+                B[a][j] = s;
+            }
+        for (int a = 0; a < 2; ++a) {
+            double s = v[a];
+            for (int j = 0; j < NJ; ++j) s -= B[a][j] * w[j];
+            y2[a] = s;
+            for (int b = 0; b < 2; ++b) {
+                double mm = a == b ? lam2 : 0.0;
+                for (int j = 0; j < NJ; ++j) mm += B[a][j] * B[b][j];
+                M2[a * 2 + b] = mm;
+            }
         }
-        x[NJ] = 0.0;
+        chol_factor(M2, 2);
+        chol_solve(M2, 2, y2);
+        for (int i = 0; i < NJ; ++i) {
+            double s = B[0][i] * y2[0] + B[1][i] * y2[1];
+            for (int k = 0; k < NJ; ++k) s += P[i][k] * w[k];
+            x[i] = s;
+        }
     }
-    lu_factor(K, m, piv);
-    lu_solve(K, m, piv, x);
-    const double *qd = x, *mu = x + NJ;
+    const double *qd = x, *mu = x + NJ; /* mu: the undamped branch's multipliers */
     for (int i = 0; i < NB; ++i) { /* qd_b = -G qd_m */
         double s = 0.0;
         for (int j = 0; j < NJ; ++j) s += G[i][j] * qd[j];
@@ -345,20 +363,34 @@ static void capture_eval(const sr_case_t *c, const double d0[2], const double qm
         for (int j = 0; j < NJ; ++j) sd += ead[j] * ea[j];
         sd = sigma > 1e-12 ? 2.0 * sd / (2.0 * sigma) : 0.0; /* SIGMA_FLOOR of capture.py */
         const double lam2d = dlam2 * sd;
-        /* top = J*'^T v + J*^T v' + lam2' w + lam2 w' - H' qd - gh'^T mu,  H' = J*'^T J* + J*^T J*' + lam2' I */
-        double Jsq[2], Jsdq[2];
+        /* d/dt of qd = P w + B^T y:  Pd = -(gh'^T gh + gh^T gh'),  Bd = J*' P + J* Pd,
+         * yd = M^-1 (rd - Md y),  rd = v' - Bd w - B w',  Md = Bd B^T + B Bd^T + lam2' I */
+        double Pd[NJ][NJ], Bd[2][NJ], yd[2];
+        for (int i = 0; i < NJ; ++i)
+            for (int j = 0; j < NJ; ++j) Pd[i][j] = -(ghd[i] * gh[j] + gh[i] * ghd[j]);
+        for (int a = 0; a < 2; ++a)
+            for (int j = 0; j < NJ; ++j) {
+                double s = 0.0;
+                for (int k = 0; k < NJ; ++k) s += Jsd[a][k] * P[k][j] + Js[a][k] * Pd[k][j];
+                Bd[a][j] = s;
+            }
         for (int a = 0; a < 2; ++a) {
-            Jsq[a] = Jsdq[a] = 0.0;
-            for (int j = 0; j < NJ; ++j) { Jsq[a] += Js[a][j] * qd[j]; Jsdq[a] += Jsd[a][j] * qd[j]; }
+            double s = vdot[a];
+            for (int j = 0; j < NJ; ++j) s -= Bd[a][j] * w[j] + B[a][j] * wd[j];
+            for (int b = 0; b < 2; ++b) {
+                double md = a == b ? lam2d : 0.0;
+                for (int j = 0; j < NJ; ++j) md += Bd[a][j] * B[b][j] + B[a][j] * Bd[b][j];
+                s -= md * y2[b];
+            }
+            yd[a] = s;
         }
-        double ghdq = 0.0;
+        chol_solve(M2, 2, yd);
         for (int i = 0; i < NJ; ++i) {
-            y[i] = Jsd[0][i] * v[0] + Jsd[1][i] * v[1] + Js[0][i] * vdot[0] + Js[1][i] * vdot[1] + lam2d * w[i] +
-                   lam2 * wd[i] - (Jsd[0][i] * Jsq[0] + Jsd[1][i] * Jsq[1] + Js[0][i] * Jsdq[0] + Js[1][i] * Jsdq[1]) -
-                   lam2d * qd[i] - ghd[i] * mu[0];
-            ghdq += ghd[i] * qd[i];
+            double s = Bd[0][i] * y2[0] + Bd[1][i] * y2[1] + B[0][i] * yd[0] + B[1][i] * yd[1];
+            for (int k = 0; k < NJ; ++k) s += Pd[i][k] * w[k] + P[i][k] * wd[k];
+            qdd[i] = s;
         }
-        y[NJ] = -ghdq;
+        return;
     }
     lu_solve(K, m, piv, y);
     for (int j = 0; j < NJ; ++j) qdd[j] = y[j];

@@ -325,3 +325,83 @@ def test_cli_writes_capture_outputs(tmp_path):
         assert im.n_frames >= 10
     summary = json.loads((out / "summary.json").read_text())["cases"]["default"]
     assert summary["capture_position_error_m"] <= 1e-3
+
+
+# ------------------------------------------------- damped branch as lambda -> 0 (issue 16 defect 1)
+def _chain(n):
+    """An n-link arm on the paper's base, its start pose and a nearby drifting target."""
+    robot = Robot(RobotParams(lengths=(0.5,) + (1.08 / n,) * n, masses=(1430.0,) + tuple(30.0 - 3 * i for i in range(n)),
+                              inertias=(7090.0,) + tuple(0.5 + 0.1 * i for i in range(n))))
+    q0 = np.r_[0.0, 0.0, -0.5, np.linspace(0.8, -0.8, n)]
+    p0 = robot.end_effector(q0)
+    return robot, q0, Target(tuple(p0 + [0.1, 0.05]), (0.01, -0.01), 0.03, (-0.05, 0.02), 20.0)
+
+
+def _planner_at_lambda(robot, q0, tg, sigma, lam, lam_max=0.3):
+    """A planner whose threshold puts lambda at exactly ``lam`` where sigma_min = ``sigma``:
+    lambda = lambda_max (1 - sigma / s0)  =>  s0 = sigma / (1 - lam / lambda_max)."""
+    thr = 0.0 if lam == 0.0 else sigma / (1.0 - lam / lam_max)
+    return CapturePlanner(robot, tg, q0, gain=0.5, damping_threshold=thr, damping_max=lam_max, null_gain=0.3)
+
+
+@pytest.mark.parametrize("n", [3, 4, 5, 6])
+def test_damped_branch_tends_to_the_undamped_solution(n):
+    """lambda -> 0+: qd_md converges like lambda^2 and qdd_md like lambda to the undamped (KKT) solution,
+    and the compiled planner stays with the Python one.  The joint-space normal equations
+    J*^T J* + lambda^2 I lose conditioning like 1/lambda^2 for n > 3 (issue 16: |qdd_md| 46 rad/s^2
+    instead of 0.034 on a 4-link arm at lambda = 3e-7 m)."""
+    robot, q0, tg = _chain(n)
+    dz, ctrl = _case(CapturePlanner(robot, tg, q0), n)
+    for z in [q0, *_states(q0, k=2, seed=n)]:
+        P0 = _planner_at_lambda(robot, q0, tg, 0.0, 0.0)
+        ref0 = P0.reference(3.0, z)
+        assert ref0.damping == 0.0
+        scale = max(1.0, np.abs(ref0.qdd_md).max())
+        for lam in (1e-5, 3e-7, 1e-9):
+            P = _planner_at_lambda(robot, q0, tg, ref0.sigma_min, lam)
+            ref = P.reference(3.0, z)
+            assert ref.damping == pytest.approx(lam, rel=1e-6)
+            assert np.abs(ref.qd_md - ref0.qd_md).max() <= 1e4 * lam**2 + 1e-12
+            assert np.abs(ref.qdd_md - ref0.qdd_md).max() <= 1e3 * lam * scale + 1e-9
+            zdot, qdd, info = _engine.capture_eval(case_struct(robot, dz, P, ctrl, 0.01, 10, 1e3), q0, 3.0, z)
+            assert info[1] > 0
+            np.testing.assert_allclose(zdot, P.derivative(3.0, z), rtol=1e-10, atol=1e-13)
+            np.testing.assert_allclose(qdd, ref.qdd_md, rtol=1e-9, atol=1e-12 * scale)
+
+
+@pytest.mark.parametrize("n", [4, 6])
+def test_loops_agree_where_damping_starts(n):
+    """The closed loop with the threshold just above the start's sigma_min: damping switches on at
+    lambda ~ 1e-7 m and grows; the compiled loop follows the Python reference loop."""
+    robot, q0, tg = _chain(n)
+    sigma = CapturePlanner(robot, tg, q0, damping_threshold=0.0).reference(0.0, q0).sigma_min
+    P = CapturePlanner(robot, tg, q0, gain=0.5, damping_threshold=sigma * (1 + 1e-6), damping_max=0.3,
+                       null_gain=0.3)
+    dz, ctrl = _case(P, n)
+    args = (robot, dz, P, ctrl, q0, np.zeros(q0.size), 0.01, 100)
+    a, b = simulate(*args), simulate_compiled(*args)
+    assert 0 < a.damping[0] < 1e-6 and (a.damping > 0).any()
+    for name in ("q", "qd", "q_md", "qd_md", "qdd_md", "u", "sigma_min", "damping"):
+        np.testing.assert_allclose(getattr(b, name), getattr(a, name), rtol=0, atol=1e-9, err_msg=name)
+
+
+# ------------------------------------------------------------ capture needs n >= 3 (issue 16 defect 2)
+def test_capture_with_two_links_is_refused(tmp_path):
+    """n = 2: [g; J*] (3 x 2) has sigma_min = 0 everywhere, so no joint rate holds the attitude and tracks
+    the path.  The CLI refuses it with one line naming planner.mode (exit 2, nothing written); the API too."""
+    doc = (ROOT / "examples" / "two_link.toml").read_text().split("[cases.adc_on]")[0]
+    doc = doc.replace('mode = "paper"', 'mode = "capture"')
+    doc += "\n[target]\ncenter = [1.2, 0.6]\ncapture_time = 20.0\n"
+    cfg = tmp_path / "two.toml"
+    cfg.write_text(doc)
+    out = tmp_path / "out"
+    p = subprocess.run([sys.executable, "-m", "spacerobot.run", str(cfg), "--out", str(out)],
+                       capture_output=True, text=True)
+    assert p.returncode == 2, p.stderr
+    lines = p.stderr.strip().splitlines()
+    assert len(lines) == 1 and "planner.mode: 'capture' needs an arm of at least 3 links" in lines[0]
+    assert "got 2" in lines[0]
+    assert not out.exists()
+    robot = Robot(RobotParams(lengths=(0.5, 0.8, 0.6), masses=(1200.0, 25.0, 15.0), inertias=(6000.0, 1.3, 0.45)))
+    with pytest.raises(ValueError, match="at least 3 links"):
+        CapturePlanner(robot, Target(), np.array([0.0, 0.0, 0.0, 0.6, 1.2]))

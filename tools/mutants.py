@@ -256,6 +256,14 @@ MUTATIONS = [
              "s -= Jd[a][k] * G[k][j] + J[a * NQ + k] * Gd[k][j];", "s -= Jd[a][k] * G[k][j] - J[a * NQ + k] * Gd[k][j];", first=CAPTURE_TESTS),
     Mutation("C capture: d lambda^2/dt dropped", "spacerobot/engine_chain.h",
              "const double lam2d = dlam2 * sd;", "const double lam2d = 0.0 * sd;", first=CAPTURE_TESTS),
+    # ------------------------------------------- issue 16: damped task-space form, capture needs n >= 3
+    Mutation("py capture: damped B = J* (projector P dropped)", "spacerobot/capture.py",
+             "B = Js @ P\n", "B = Js\n", first=CAPTURE_TESTS),
+    Mutation("C capture: damped dP/dt dropped", "spacerobot/engine_chain.h",
+             "Pd[i][j] = -(ghd[i] * gh[j] + gh[i] * ghd[j]);", "Pd[i][j] = 0.0 * ghd[i] * gh[j];",
+             first=CAPTURE_TESTS),
+    Mutation("config: capture accepted for n < 3", "spacerobot/config.py",
+             "if case.robot.n_links < MIN_CAPTURE_LINKS:", "if case.robot.n_links < 0:", first=CAPTURE_TESTS),
 ]
 
 
