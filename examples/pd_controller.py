@@ -7,7 +7,7 @@ The protocol (spacerobot.protocols.Controller):
 - ``__call__(t, q, qd, ref, z, h)`` returns ``(u, z_next)``: the joint command
   held over [t, t + h) and the next state.  ``q``, ``qd`` are the measured state
   (3 + n entries: x0, y0, th0, th1..thn); ``ref`` has ``q_md``, ``qd_md``,
-  ``qdd_md`` (n entries each).  The arrays are reused between calls: copy any you keep.
+  ``qdd_md`` (n entries each).  They are fresh copies each call (editing them changes nothing).
 
 The compiled engine calls it once per step from its C loop; everything else (plant,
 planner, dead zone, recording) stays compiled.  Constructor keywords come from

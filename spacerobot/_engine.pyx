@@ -2,6 +2,8 @@
 """Private wrapper of the compiled closed loop (engine.c); see spacerobot/engine.py."""
 import numpy as np
 
+from spacerobot.protocols import state_row
+
 cdef extern from "engine.h" nogil:
     enum:
         SR_MAX_NJ
@@ -57,7 +59,8 @@ cdef extern from "engine.h" nogil:
         double dist_freq[SR_MAX_NJ]
         double dist_phase[SR_MAX_NJ]
         int (*user_law)(void *ctx, double t, const double *q, const double *qd, const double *q_md,
-                        const double *qd_md, const double *qdd_md, double *u, double *z_next) noexcept
+                        const double *qd_md, const double *qdd_md, const double *plan_info, double *u,
+                        double *z_next, double *parts) noexcept
         void *user_ctx
         double k_ctrl[SR_MAX_NJ]
         double h
@@ -137,35 +140,42 @@ cdef void _fill(double *dst, values, int n) except *:
 cdef class _UserLaw:
     """A Python controller called from the compiled loop once per step (the GIL is re-taken for the call).
 
-    The arrays handed to the controller are reused every step: a controller
-    that keeps them past the call must copy them.
+    What the controller is given and what is recorded is the reference loop's
+    (:mod:`spacerobot.protocols`): fresh copies of the measured state, a fresh
+    reference of the planner's type (``sigma_min``, ``damping`` for the
+    capture planner), the state it returned last (``initial_state()``, called
+    once here, at the first step); its ``last_parts``, if any, are recorded.
     """
-    cdef object controller, ref, z, error
-    cdef object q, qd, q_md, qd_md, qdd_md
-    cdef double[::1] q_v, qd_v, q_md_v, qd_md_v, qdd_md_v
-    cdef int nq, nj
+    cdef object controller, ref_type, z, error
+    cdef int nq, nj, with_info
     cdef double h
 
     def __init__(self, controller, int n_links, double h, reference_type):
         self.controller, self.nj, self.nq, self.h = controller, n_links, 3 + n_links, h
-        self.q, self.qd = np.empty(self.nq), np.empty(self.nq)
-        self.q_md, self.qd_md, self.qdd_md = np.empty(n_links), np.empty(n_links), np.empty(n_links)
-        self.q_v, self.qd_v, self.q_md_v, self.qd_md_v, self.qdd_md_v = self.q, self.qd, self.q_md, self.qd_md, self.qdd_md
-        self.ref = reference_type(self.q_md, self.qd_md, self.qdd_md)
+        self.ref_type = reference_type
+        self.with_info = 1 if hasattr(reference_type, "sigma_min") else 0
         self.z = controller.initial_state()
         self.error = None
 
+    def initial_row(self):
+        """The recorded row of the initial state (``spacerobot.protocols.state_row``), shape (n,)."""
+        return state_row(self.z, self.nj)
+
     cdef int step(self, double t, const double *q, const double *qd, const double *q_md, const double *qd_md,
-                  const double *qdd_md, double *u, double *z_next) except -1:
+                  const double *qdd_md, const double *plan_info, double *u, double *z_next,
+                  double *parts) except -1:
         cdef int i
+        qv, qdv, a, b, c = np.empty(self.nq), np.empty(self.nq), np.empty(self.nj), np.empty(self.nj), np.empty(self.nj)
+        cdef double[::1] qv_ = qv, qdv_ = qdv, a_ = a, b_ = b, c_ = c
         for i in range(self.nq):
-            self.q_v[i] = q[i]
-            self.qd_v[i] = qd[i]
+            qv_[i] = q[i]
+            qdv_[i] = qd[i]
         for i in range(self.nj):
-            self.q_md_v[i] = q_md[i]
-            self.qd_md_v[i] = qd_md[i]
-            self.qdd_md_v[i] = qdd_md[i]
-        out = self.controller(t, self.q, self.qd, self.ref, self.z, self.h)
+            a_[i] = q_md[i]
+            b_[i] = qd_md[i]
+            c_[i] = qdd_md[i]
+        ref = self.ref_type(a, b, c, plan_info[0], plan_info[1]) if self.with_info else self.ref_type(a, b, c)
+        out = self.controller(t, qv, qdv, ref, self.z, self.h)
         if not isinstance(out, tuple) or len(out) != 2:
             raise TypeError(f"the controller must return (u, z_next), got {type(out).__name__}")
         cmd = np.asarray(out[0], dtype=float)
@@ -175,17 +185,24 @@ cdef class _UserLaw:
         for i in range(self.nj):
             u[i] = cv[i]
         self.z = out[1]
-        zr = np.asarray(self.z, dtype=float).ravel() if self.z is not None else np.zeros(0)
+        cdef double[::1] zr = state_row(self.z, self.nj)
         for i in range(self.nj):
-            z_next[i] = zr[i] if i < zr.shape[0] else 0.0
+            z_next[i] = zr[i]
+        lp = getattr(self.controller, "last_parts", None)
+        cdef double[::1] pv
+        if lp is not None:  # the law's u_eq, u_sw, s, sigma (a subclass of a built-in law sets them)
+            pv = np.array(np.broadcast_to(np.asarray(lp, dtype=float), (4, self.nj)), dtype=float).ravel()
+            for i in range(4 * self.nj):
+                parts[i] = pv[i]
         return 0
 
 
 cdef int _call_user(void *ctx, double t, const double *q, const double *qd, const double *q_md,
-                    const double *qd_md, const double *qdd_md, double *u, double *z_next) noexcept with gil:
+                    const double *qd_md, const double *qdd_md, const double *plan_info, double *u,
+                    double *z_next, double *parts) noexcept with gil:
     cdef _UserLaw law = <_UserLaw>ctx
     try:
-        return law.step(t, q, qd, q_md, qd_md, qdd_md, u, z_next)
+        return law.step(t, q, qd, q_md, qd_md, qdd_md, plan_info, u, z_next, parts)
     except BaseException as exc:  # re-raised by run() once the loop has stopped
         law.error = exc
         return 1

@@ -51,10 +51,13 @@ typedef struct {
     const double *noise_q, *noise_qd; /* (n_steps + 1) x n each [rad], [rad/s]  */
     int disturbed;                   /* joint disturbance torque on             */
     double dist_amp[SR_MAX_NJ], dist_freq[SR_MAX_NJ], dist_phase[SR_MAX_NJ]; /* [N m], [Hz], [rad] */
-    /* user controller, called once per step (law == SR_LAW_USER): writes u and the next
-     * recorded controller state (n entries); returns 0, or non-zero to stop the run */
+    /* user controller, called once per step (law == SR_LAW_USER) with the measured state, the
+     * reference and the capture planner's [sigma_min, lambda] (NaN for RNS): writes u, the next
+     * recorded controller state (n entries) and the law's parts (4 n; left NaN if it has none);
+     * returns 0, or non-zero to stop the run */
     int (*user_law)(void *ctx, double t, const double *q, const double *qd, const double *q_md,
-                    const double *qd_md, const double *qdd_md, double *u, double *z_next);
+                    const double *qd_md, const double *qdd_md, const double *plan_info, double *u,
+                    double *z_next, double *parts);
     void *user_ctx;
     double k_ctrl[SR_MAX_NJ];            /* slopes the law assumes: u = k^-1(u1+u2) */
     double h;                        /* step [s]                                */

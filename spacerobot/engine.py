@@ -27,7 +27,7 @@ from .actuation import ActuatorConfig, DisturbanceConfig
 from .controller import BaselineController, ComputedTorqueGains, NFTSMController, NFTSMGains
 from .deadzone import DeadZone
 from .dynamics import Robot
-from .capture import CapturePlanner
+from .capture import CapturePlanner, CaptureReference
 from .planner import RNSPlanner
 from .protocols import Reference
 from .sim import DEFAULT_RATE_LIMIT, SimResult, result_from_records
@@ -68,9 +68,8 @@ def _law_fields(controller, n: int) -> dict:
             fields.update(kp=list(g.kp), kd=list(g.kd))
         else:
             fields.update(reach_gain=list(g.reach_gain), phi=g.phi)
-    else:
-        z0 = np.asarray(controller.initial_state(), dtype=float).ravel()
-        fields.update(law=LAWS["user"], delta_hat0=[float(z0[i]) if i < z0.size else 0.0 for i in range(n)])
+    else:  # delta_hat0: the recorded row of the one initial_state() call, set by simulate_compiled
+        fields.update(law=LAWS["user"], delta_hat0=[0.0] * n)
     return fields
 
 
@@ -168,7 +167,11 @@ def simulate_compiled(
     ws = Workspace(int(n_steps), robot.n_joints) if workspace is None else workspace
     q0 = np.ascontiguousarray(q0, dtype=float)
     qd0 = np.ascontiguousarray(qd0, dtype=float)
-    user = _engine.user_law(controller, robot.n_joints, float(h), Reference) if case["law"] == LAWS["user"] else None
+    user = None
+    if case["law"] == LAWS["user"]:  # a fresh reference of the planner's type each step (spacerobot.protocols)
+        ref_type = CaptureReference if isinstance(planner, CapturePlanner) else Reference
+        user = _engine.user_law(controller, robot.n_joints, float(h), ref_type)
+        case["delta_hat0"] = user.initial_row().tolist()
     nq, nqd = (np.ascontiguousarray(a, dtype=float) for a in noise) if noise is not None else (None, None)
     wall0 = time.perf_counter()
     rows, fault = _engine.run(case, q0, qd0, ws, user, nq, nqd)

@@ -684,13 +684,13 @@ long sr_run_n(const sr_case_t *c, const double q0[NQ], const double qd0[NQ], sr_
         if (c->law == SR_LAW_NFTSM) {
             controller(c, Dc, hc, xm, xm + NQ, qmd, qdmd, qddmd, z_c, u, z_c_next, parts);
         } else if (c->law == SR_LAW_USER) {
-            if (c->user_law(c->user_ctx, k * h, xm, xm + NQ, qmd, qdmd, qddmd, u, z_c_next) != 0) {
+            for (int i = 0; i < 4 * NJ; ++i) parts[i] = NAN;
+            if (c->user_law(c->user_ctx, k * h, xm, xm + NQ, qmd, qdmd, qddmd, info, u, z_c_next, parts) != 0) {
                 fault->channel = SR_CH_USER_ERROR;
                 fault->index = 0;
                 fault->value = 0.0;
                 return k;
             }
-            for (int i = 0; i < 4 * NJ; ++i) parts[i] = NAN;
         } else {
             baseline_law(c, Dc, hc, xm, xm + NQ, qmd, qdmd, qddmd, z_c, u, z_c_next, parts);
         }

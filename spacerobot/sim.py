@@ -24,7 +24,7 @@ from .capture import CapturePlanner
 from .deadzone import DeadZone
 from .dynamics import N_BASE, Robot, accelerations
 from .integrate import rk4_step
-from .protocols import Controller, Planner
+from .protocols import Controller, Planner, reference_copy, state_row
 
 DEFAULT_RATE_LIMIT = 1e3
 """A state rate above this (m/s or rad/s) counts as divergence."""
@@ -271,24 +271,26 @@ def simulate(
             x_rec[k] = x
             robot.kernels.momentum_energy(x[:n], x[n:], robot.p, mom[k])
             ref = planner.reference(t, z_p)
-            xm = x
-            if noise is not None:  # the controller sees the measured joints (base exact)
-                xm = x.copy()
+            rec["q_md"][k], rec["qd_md"][k], rec["qdd_md"][k] = ref.q_md, ref.qd_md, ref.qdd_md
+            info[k] = getattr(ref, "sigma_min", np.nan), getattr(ref, "damping", np.nan)
+            # the controller gets copies of the measured state (joint noise, base exact) and of the
+            # reference, and its state is recorded before the call (spacerobot.protocols)
+            xm = x.copy()
+            if noise is not None:
                 xm[N_BASE:n] += noise[0][k]
                 xm[n + N_BASE:] += noise[1][k]
-            u, z_c_next = controller(t, xm[:n], xm[n:], ref, z_c, h)
+            rec["delta_hat"][k] = state_row(z_c, nj)
+            u, z_c_next = controller(t, xm[:n], xm[n:], reference_copy(ref), z_c, h)
             law_parts = getattr(controller, "last_parts", None)
             if law_parts is not None:
                 parts[k] = law_parts
             if u_max is not None:
                 u = saturate(u, u_max)
             tau = deadzone(u) + (disturbance(t) if disturbed else 0.0)
-            rec["q_md"][k], rec["qd_md"][k], rec["qdd_md"][k] = ref.q_md, ref.qd_md, ref.qdd_md
-            info[k] = getattr(ref, "sigma_min", np.nan), getattr(ref, "damping", np.nan)
-            rec["u"][k], rec["tau"][k], rec["delta_hat"][k, : min(nj, z_c.size)] = u, tau, z_c[:nj]
+            rec["u"][k], rec["tau"][k] = u, tau
             fault = first_fault(
-                {"q_md": ref.q_md, "qd_md": ref.qd_md, "qdd_md": ref.qdd_md, "u": u, "tau": tau,
-                 "delta_hat": z_c[:nj], "momentum": mom[k, :3], "energy": mom[k, 3]},
+                {"q_md": rec["q_md"][k], "qd_md": rec["qd_md"][k], "qdd_md": rec["qdd_md"][k], "u": u, "tau": tau,
+                 "delta_hat": rec["delta_hat"][k], "momentum": mom[k, :3], "energy": mom[k, 3]},
                 rate_limit,
             )
             if fault:

@@ -49,6 +49,7 @@ TEST_ORDER = [
 RUN_TIMEOUT_S = 900
 BASELINE_TESTS = ("tests/test_baseline_laws.py",)
 CAPTURE_TESTS = ("tests/test_capture.py",)
+USER_TESTS = ("tests/test_user_controller_parity.py",)
 
 
 @dataclass(frozen=True)
@@ -264,6 +265,19 @@ MUTATIONS = [
              first=CAPTURE_TESTS),
     Mutation("config: capture accepted for n < 3", "spacerobot/config.py",
              "if case.robot.n_links < MIN_CAPTURE_LINKS:", "if case.robot.n_links < 0:", first=CAPTURE_TESTS),
+    # ------------------------------- issue 16: the user controller in the compiled loop and the reference loop
+    Mutation("C user law: called at t_(k+1)", "spacerobot/engine_chain.h",
+             "c->user_law(c->user_ctx, k * h, xm,", "c->user_law(c->user_ctx, (k + 1) * h, xm,", first=USER_TESTS),
+    Mutation("C user law: sees the true state, not the measured one", "spacerobot/engine_chain.h",
+             "k * h, xm, xm + NQ, qmd, qdmd, qddmd, info,", "k * h, x, x + NQ, qmd, qdmd, qddmd, info,",
+             first=USER_TESTS),
+    Mutation("engine: user initial state not recorded", "spacerobot/engine.py",
+             'case["delta_hat0"] = user.initial_row().tolist()', 'case["delta_hat0"] = [0.0] * robot.n_joints',
+             first=USER_TESTS),
+    Mutation("py loop: controller gets a view of the plant state", "spacerobot/sim.py",
+             "xm = x.copy()\n", "xm = x\n", first=USER_TESTS),
+    Mutation("pyx user law: law parts not recorded", "spacerobot/_engine.pyx",
+             "        if lp is not None:  # the law's", "        if False:  # the law's", first=USER_TESTS),
 ]
 
 
