@@ -374,7 +374,7 @@ def user_law(controller, int n_links, double h, reference_type):
 
 def control_law(dict case, const double[::1] q, const double[::1] qd, const double[::1] q_md,
                 const double[::1] qd_md, const double[::1] qdd_md, const double[::1] delta_hat):
-    """One evaluation of the compiled NFTSM + ADC law (engine_chain.h ``controller``, paper.md §8.4).
+    """One evaluation of the compiled NFTSM + ADC law (engine_chain.h ``controller``, docs/theory.md §4).
 
     Parameters
     ----------
@@ -392,7 +392,7 @@ def control_law(dict case, const double[::1] q, const double[::1] qd, const doub
     -------
     u : ndarray, shape (n,), [N m]
     delta_hat_next : ndarray, shape (n,), [N m]
-        The §8.2 discrete update ``delta_hat + h eps |sigma|`` (unchanged with ADC off).
+        The discrete update, theory.md eq. (33), ``delta_hat + h eps |sigma|`` (unchanged with ADC off).
     """
     cdef sr_case_t c
     cdef int nj = case["n_links"]

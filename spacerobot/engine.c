@@ -1,4 +1,4 @@
-/* Compiled closed loop; see engine.h.  Equation numbers refer to paper.md. */
+/* Compiled closed loop; see engine.h.  Equation numbers refer to docs/theory.md. */
 #include <math.h>
 #include <string.h>
 
@@ -155,7 +155,7 @@ static void sym3_min_eig(const double M[3][3], double *lmin, double e[3])
     for (int k = 0; k < 3; ++k) e[k] = V[k][i];
 }
 
-/* Closing path of the capture planner (beyond.md §B2 "Target", "Closing path"):
+/* Closing path of the capture planner (docs/theory.md eqs. (51)-(52)):
  * p_g = c0 + v_t t + R(w t) r_g, p_d = p_g + (1 - s) d0, s = 10 tau^3 - 15 tau^4 + 6 tau^5,
  * tau = min(t / T_c, 1); writes p_d, pd_d, pdd_d. */
 static void capture_path(const sr_case_t *c, const double d0[2], double t, double pd[2], double vd[2],
@@ -179,7 +179,7 @@ static void capture_path(const sr_case_t *c, const double d0[2], double t, doubl
     ad[1] = -w * w * ry - sdd * d0[1];
 }
 
-/* lambda^2 = lambda_max^2 (1 - s/s0)^2 for s < s0, else 0, and d(lambda^2)/ds (beyond.md §B2). */
+/* lambda^2 = lambda_max^2 (1 - s/s0)^2 for s < s0, else 0, and d(lambda^2)/ds (docs/theory.md eq. (54)). */
 static void capture_damping(const sr_case_t *c, double sigma, double *lam2, double *dlam2)
 {
     *lam2 = *dlam2 = 0.0;

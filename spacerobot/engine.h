@@ -1,5 +1,5 @@
 /* Compiled closed loop of spacerobot: RNS planner, ZOH NFTSM + ADC controller,
- * dead zone and RK4 plant (paper.md §8.1-8.4).  Same algorithm, step for step,
+ * dead zone and RK4 plant (docs/theory.md §1-§4).  Same algorithm, step for step,
  * as the Python reference spacerobot/sim.py; tests hold the two together.
  *
  * Hand-written (not generated); it calls the generated kernels of
@@ -23,7 +23,7 @@ typedef struct {
     double dz_minus[SR_MAX_NJ];          /* d_i- < 0 [N m]                          */
     int planner_exact;               /* 0: g = row 3 of D_bm; 1: of D_b^-1 D_bm */
     double xi[SR_MAX_NJ];                /* constant null-space parameter [rad/s]   */
-    int capture;                     /* 1: capture planner (beyond.md §B2); its row from planner_exact */
+    int capture;                     /* 1: capture planner (docs/theory.md §5); its row from planner_exact */
     double target_c0[2], target_v[2];    /* target centre at t = 0 [m], drift [m/s] */
     double target_spin;                  /* [rad/s]                                 */
     double target_rg[2];                 /* grasp offset in the target frame [m]    */
@@ -109,7 +109,7 @@ int sr_capture_eval(const sr_case_t *c, const double *q0, double t, const double
 /* 1 if the engine is compiled for chains of n_links links, else 0. */
 int sr_supported_links(int n_links);
 
-/* One evaluation of the NFTSM + ADC law (§8.4) at state (q, qd) and reference
+/* One evaluation of the NFTSM + ADC law (docs/theory.md §4) at state (q, qd) and reference
  * (q_md, qd_md, qdd_md) with estimate dhat, using D, h of c->p_model: the u and
  * dhat_next that sr_run computes at a step (same code); for tests of the
  * compiled law.  Returns -1 for an unsupported chain length. */

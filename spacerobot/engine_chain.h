@@ -1,7 +1,7 @@
 /* One closed-loop engine per chain length: included by engine.c once for each
  * SR_CHAIN_N (links) with KERNEL(name) naming that chain's generated kernel.
  * Every size below is a compile-time constant, so the loops unroll as in a
- * hand-written fixed-size engine.  Equation numbers refer to paper.md.
+ * hand-written fixed-size engine.  Equation numbers refer to docs/theory.md.
  * Not a header to include anywhere else. */
 
 #define NJ SR_CHAIN_N            /* actuated joints             */
@@ -78,7 +78,7 @@ static void accelerations(double D[NQ * NQ], const double h[NQ], const double ta
 /* ------------------------------------------------------------------ planner */
 
 /* G = D_b^-1 D_bm from Dr, rows 1-3 of D at zero base pose; Lb receives the factor of D_b
- * (paper.md §8.3 exact row, beyond.md §B2 generalized Jacobian). */
+ * (theory.md eq. (43), the exact row, and eq. (50), the generalized Jacobian). */
 static void coupling_matrix(const double Dr[NB * NQ], double Lb[NB * NB], double G[NB][NJ])
 {
     base_block_factor(Dr, Lb);
@@ -100,7 +100,7 @@ static void coupling_matrix_partial(const double *dDj, const double Lb[NB * NB],
     chol_solve(Lb, NB, b);
 }
 
-/* Coupling row g(q_m) (§8.3) and, if dg != NULL, dg[j][:] = dg/dth_{j+1}.
+/* Coupling row g(q_m) (theory.md §3) and, if dg != NULL, dg[j][:] = dg/dth_{j+1}.
  * Uses rows 1-3 of D at zero base pose (g is base-pose invariant); sc holds
  * cos/sin of th1..th3 (slots of th0 unused). */
 static void attitude_row(const sr_case_t *c, const double q_m[NJ], const double sc[NSC], double g[NJ],
@@ -169,7 +169,7 @@ static void planner_reference(const sr_case_t *c, const double q_md[NJ], const d
 
 
 /* ---------------------------------------------------------- capture planner
- * beyond.md §B2; the same algorithm as spacerobot/capture.py (see its module
+ * theory.md §5; the same algorithm as spacerobot/capture.py (see its module
  * docstring for the derivation).  Plan state z = [x0, y0, th0, q_m]. */
 
 /* d0 = r_E(q0) - p_g(0), the initial offset of the closing path. */
@@ -208,7 +208,7 @@ static void capture_eval(const sr_case_t *c, const double d0[2], const double qm
             Js[a][j] = v;
         }
     for (int j = 0; j < NJ; ++j) { A[0][j] = gh[j]; A[1][j] = Js[0][j]; A[2][j] = Js[1][j]; }
-    for (int i = 0; i < 3; ++i) { /* row-normalised A (beyond.md §B2 "Scaling") */
+    for (int i = 0; i < 3; ++i) { /* row-normalised A (theory.md §5) */
         double nn = 0.0;
         for (int j = 0; j < NJ; ++j) nn += A[i][j] * A[i][j];
         anorm[i] = sqrt(nn);
@@ -407,7 +407,7 @@ int sr_capture_eval_n(const sr_case_t *c, const double q0[NQ], double t, const d
 
 /* --------------------------------------------------------------- controller */
 
-/* D* = D_m - D_bm^T D_b^-1 D_bm, h* = h_m - D_bm^T D_b^-1 h_b (§6 item 1). */
+/* D* = D_m - D_bm^T D_b^-1 D_bm, h* = h_m - D_bm^T D_b^-1 h_b (theory.md eq. (40)). */
 static void reduce_to_joints(const double D[NQ * NQ], const double h[NQ], double Ds[NJ * NJ], double hs[NJ])
 {
     double Lb[NB * NB], X[NJ + 1][NB];
@@ -434,7 +434,7 @@ static void reduce_to_joints(const double D[NQ * NQ], const double h[NQ], double
         }
 }
 
-/* NFTSM + ADC law, §8.4, from D and h at the measured state.  Writes u and
+/* NFTSM + ADC law, theory.md §4, from D and h at the measured state.  Writes u and
  * the next ADC estimate. */
 static void controller(const sr_case_t *c, const double D[NQ * NQ], const double hv[NQ], const double q[NQ],
                        const double qd[NQ], const double q_md[NJ], const double qd_md[NJ], const double qdd_md[NJ],
@@ -480,7 +480,7 @@ static void controller(const sr_case_t *c, const double D[NQ * NQ], const double
                 sw = sgn(gs[i]);
             }
             u2 = -sw * dhat[i];                                /* eq. (32) */
-            dhat_next[i] = dhat[i] + c->h * c->epsilon * fabs(gs[i]); /* eq. (33), §8.2 */
+            dhat_next[i] = dhat[i] + c->h * c->epsilon * fabs(gs[i]); /* eq. (33) */
         }
         parts[i] = u[i];
         parts[NJ + i] = u2;
@@ -490,7 +490,7 @@ static void controller(const sr_case_t *c, const double D[NQ * NQ], const double
     }
 }
 
-/* Baseline laws on the reduced dynamics, beyond.md §B3, with s = ed + Lambda e:
+/* Baseline laws on the reduced dynamics, theory.md eqs. (47)-(49), with s = ed + Lambda e:
  *   computed torque: u = k^-1 [D* (qdd_md - Kd ed - Kp e) + h* + u_dz]
  *   linear SMC:      u = k^-1 [D* (qdd_md - Lambda ed - K sat(s / phi)) + h* + u_dz]
  * u_dz: none 0; switching -dhat sgn(s); smooth -dhat tanh(s / w) (the sign that opposes s,
@@ -562,7 +562,7 @@ static void actuate(const sr_case_t *c, double t, double u[NJ], double tau[NJ])
 
 /* -------------------------------------------------------------------- loop */
 
-/* [p_x, p_y, L, T] from D(q): p = D qd, L = p_3 + x0 p_2 - y0 p_1, T = qd.p / 2 (§8.1). */
+/* [p_x, p_y, L, T] from D(q): p = D qd, L = p_3 + x0 p_2 - y0 p_1, T = qd.p / 2 (theory.md eq. (41)). */
 static void momentum_energy(const double D[NQ * NQ], const double x[2 * NQ], double out[4])
 {
     double p[NQ], T = 0.0;
@@ -663,7 +663,7 @@ long sr_run_n(const sr_case_t *c, const double q0[NQ], const double qd0[NQ], sr_
         }
         rec->plan_info[2 * k] = info[0];
         rec->plan_info[2 * k + 1] = info[1];
-        /* the law sees the measured state (joint noise, §8.2 ZOH) and D, h of its own model there */
+        /* the law sees the measured state (joint noise, theory.md eq. (55); zero-order hold) and D, h of its own model there */
         const double *xm = x, *Dc = D, *hc = hv;
         double xmeas[2 * NQ], Dm[NQ * NQ], hm[NQ];
         if (c->noisy) {

@@ -68,6 +68,8 @@ CASE_OVERHEAD_S = 1e-3
 CHUNK_TARGET_S = 1.0
 """Work per chunk [s]: Dask's per-task overhead is hundreds of microseconds."""
 TABLE_SKIP = ("sim_wall_s",)
+URDF_AXES = ("robot.urdf", "controller.model.urdf")
+"""Grid keys naming a URDF: each value replaces the base's chain (lengths, ..., joint limits)."""
 """Summary keys left out of results.csv: wall times differ between runs."""
 CHUNKS = "chunks"
 TIMESERIES = "timeseries"
@@ -418,6 +420,11 @@ def parse_sweep(data: dict, sweep_path: Path) -> Sweep:
         _split_key(where, key, base)
         if not isinstance(values, list) or not values:
             raise ConfigError(f"{where}: expected a non-empty list of values")
+        if key in URDF_AXES:  # paths relative to the sweep file, as for sweep.base
+            if not all(isinstance(v, str) for v in values):
+                raise ConfigError(f"{where}: expected a list of URDF paths (relative to the sweep file)")
+            values = [v if Path(v).is_absolute() else str(sweep_path.parent / v) for v in values]
+            files += [Path(v) for v in values]
         axes.append((key, tuple(values)))
 
     samples = seed = None
@@ -490,6 +497,12 @@ def _generate(base: dict, axes, samples, seed, vary):
         tables = _copy_tables(base)
         for key, value in point:
             _set(tables, tuple(key.split(".")), value)
+            if key in URDF_AXES:  # the swept URDF gives the chain (and its limits) instead of the base's numbers
+                node = _get(tables, tuple(key.split("."))[:-1])
+                for k in (*cfgmod.URDF_KEYS, *cfgmod.LIMIT_KEYS):
+                    node.pop(k, None)
+            if key in ("robot.urdf", "robot.joint_effort") and _effort_is_u_max(base):
+                tables.get("actuator", {}).pop("u_max", None)  # the bound follows the swept effort, as in the base
         for s in range(samples or 1):
             t = _copy_tables(tables) if samples else tables
             inputs = dict(point)
@@ -516,9 +529,17 @@ def _generate(base: dict, axes, samples, seed, vary):
                     prefix = where or "sweep"
                 raise ConfigError(f"{prefix} gives an invalid case: {exc}") from None
             resolved = resolved_tables(case)
-            inputs = {k: _nominal(resolved, tuple(k.split("."))) for k in inputs}
+            inputs = {k: v if k in URDF_AXES else _nominal(resolved, tuple(k.split("."))) for k, v in inputs.items()}
             cid = case_id(case, seed if samples else None, s if samples else None)
             yield SweepCase(cid, g if axes else None, s if samples else None, inputs, replace(case, name=cid))
+
+
+def _effort_is_u_max(base: dict) -> bool:
+    """The base's actuator bound is its robot's effort limit (``u_max`` was not set: theory.md eq. (55))."""
+    effort = base.get("robot", {}).get("joint_effort")
+    u_max = base.get("actuator", {}).get("u_max")
+    return effort is not None and u_max is not None and list(u_max) == list(effort) and any(
+        math.isfinite(v) for v in effort)
 
 
 def _blames(exc: ConfigError, key: str) -> bool:
@@ -1075,7 +1096,10 @@ def _finish(sw, out, done, prov, runner_name, run_wall, n_ran, t_start, quiet) -
         drawn.append(name)
     info = {
         "provenance": prov, "cases": len(sw.cases), "ran_now": n_ran, "ok": len(sw.cases) - diverged,
-        "diverged": diverged, "runner": runner_name, "run_wall_s": run_wall,
+        "diverged": diverged,
+        "statuses": {st: sum(1 for sc in sw.cases if done[sc.id]["status"] == st)
+                     for st in sorted({done[sc.id]["status"] for sc in sw.cases})},
+        "runner": runner_name, "run_wall_s": run_wall,
         "cases_per_s": n_ran / run_wall if run_wall > 0 and n_ran else None,
         "total_wall_s": time.perf_counter() - t_start, "report": rep, "figures": sorted(drawn),
         "parquet": parquet is not None,

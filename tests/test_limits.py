@@ -203,3 +203,27 @@ def test_cli_limit_status_exit_5_with_results(tmp_path, capsys):
     assert s["limited"]["limit_values"]["t_s"] == 0.01
     rows = (tmp_path / "out" / "timeseries_limited.csv").read_text().strip().splitlines()
     assert len(rows) == 1 + 2  # header, t = 0 and the sample outside the limit
+
+
+def test_sweep_counts_limit_cases_and_exits_5(tmp_path, capsys):
+    """A sweep whose cases leave a joint limit: rows with status limit, counted in sweep.json, exit 5."""
+    from spacerobot.sweep import main as sweep_main
+
+    sw = tmp_path / "s.toml"
+    sw.write_text("[sim]\nT = 1.0\n[sweep.grid]\n\"robot.joint_velocity\" = [[1.0, 1.0, 1.0], [1.0, 0.02, 1.0]]\n")
+    assert sweep_main([str(sw), "--out", str(tmp_path / "out"), "--quiet"]) == 5
+    info = json.loads((tmp_path / "out" / "sweep.json").read_text())
+    assert info["statuses"] == {"limit": 1, "ok": 1}
+    rows = (tmp_path / "out" / "results.csv").read_text()
+    assert ",limit," in rows and ",ok," in rows
+
+
+def test_sweep_refuses_a_case_whose_plan_leaves_the_limits(tmp_path, capsys):
+    from spacerobot.sweep import main as sweep_main
+
+    sw = tmp_path / "s.toml"
+    sw.write_text("[sim]\nT = 10.0\n[sweep.grid]\n\"robot.joint_upper\" = [[3.0, 3.0, 3.0], [3.0, 1.75, 3.0]]\n")
+    assert sweep_main([str(sw), "--out", str(tmp_path / "out"), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert "case 2 (id " in err and "robot.joint_upper: the plan: joint 2 (th2) reaches" in err
+    assert not (tmp_path / "out").exists()

@@ -236,3 +236,22 @@ def test_export_never_overwrites_and_names_a_missing_id(user_sweep, tmp_path, ca
     with pytest.raises(SystemExit) as exc:  # argparse usage error: exit 2, one line
         sweep_main([str(out), "--case", cid])
     assert exc.value.code == 2 and "--case and --config go together" in capsys.readouterr().err
+
+
+def test_a_urdf_is_a_sweep_key(tmp_path):
+    """Sweeping robot.urdf: each value gives the chain and its <limit>s (here a larger effort, so a larger u_max)."""
+    text = (ROOT / "examples" / "four_link.urdf").read_text()
+    (tmp_path / "a.urdf").write_text(text)
+    (tmp_path / "b.urdf").write_text(text.replace('<mass value="30"/>', '<mass value="33"/>').replace('effort="50"', 'effort="9"'))
+    base = (ROOT / "examples" / "four_link.toml").read_text().replace('"four_link.urdf"', '"a.urdf"').replace("T = 60.0", "T = 1.0")
+    (tmp_path / "base.toml").write_text(base)
+    (tmp_path / "s.toml").write_text('[sweep]\nbase = "base.toml"\ncase = "adc_on"\n[sweep.grid]\n"robot.urdf" = ["a.urdf", "b.urdf"]\n')
+    s = sweepmod.load_sweep(tmp_path / "s.toml")
+    a, b = (c.case for c in s.cases)
+    assert a.robot.masses[1] == 30.0 and b.robot.masses[1] == 33.0
+    assert a.actuator.u_max[3] == 50.0 and b.actuator.u_max[3] == 9.0
+    assert tmp_path / "b.urdf" in s.files  # an input: the output directory may not hold it
+    assert sweep_main([str(tmp_path / "s.toml"), "--out", str(tmp_path / "out"), "--quiet"]) == 0
+    table = _rows(tmp_path / "out" / "results.csv")
+    assert [Path(r["robot.urdf"]).name for r in table] == ["a.urdf", "b.urdf"]
+    assert float(table[1]["saturation_fraction_4"]) > 0 == float(table[0]["saturation_fraction_4"])
