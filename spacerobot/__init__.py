@@ -1,8 +1,19 @@
 """spacerobot: free-floating space manipulator dynamics, RNS planning and NFTSM + ADC control.
 
-Public API::
+Public API (README "Python API")::
 
-    from spacerobot import RobotParams, Robot
+    import spacerobot as sr
+    cfg = sr.load_config("examples/paper.toml")   # or sr.parse_config({...}) from a dict
+    run = sr.run_case(cfg.cases[0])               # plant, planner, law; simulate and summarize
+    df = sr.to_dataframe(run)                     # the time series (needs pandas)
+
+and the pieces to build a run from objects: :class:`Robot`,
+:class:`RobotParams`, :class:`DeadZone`, the planners :class:`RNSPlanner`
+and :class:`CapturePlanner` (:class:`Target`), the laws
+:class:`NFTSMController` (:class:`NFTSMGains`) and
+:class:`BaselineController` (:class:`ComputedTorqueGains`,
+:class:`SMCGains`), the loops :func:`simulate_compiled` and
+:func:`simulate`, and :func:`run_batch`.  Equations: docs/theory.md.
 """
 try:
     from . import _kernels  # noqa: F401  (compiled; built by `pip install .`)
@@ -16,4 +27,36 @@ from .dynamics import Robot
 from .params import RobotParams
 
 __version__ = "0.1.0"
-__all__ = ["Robot", "RobotParams", "__version__"]
+
+_EXPORTS = {
+    "ActuatorConfig": "actuation", "DisturbanceConfig": "actuation", "SensorConfig": "actuation",
+    "run_batch": "batch", "CapturePlanner": "capture", "Target": "capture",
+    "CaseConfig": "config", "ConfigError": "config", "RunConfig": "config",
+    "load_config": ("config", "load"), "parse_config": ("config", "parse"),
+    "BaselineController": "controller", "ComputedTorqueGains": "controller", "NFTSMController": "controller",
+    "NFTSMGains": "controller", "SMCGains": "controller", "DeadZone": "deadzone",
+    "simulate_compiled": "engine", "CaseRun": "experiment", "build": "experiment", "run_case": "experiment",
+    "to_dataframe": "experiment", "RNSPlanner": "planner", "Reference": "protocols",
+    "SimResult": "sim", "simulate": "sim",
+}
+"""Names exported from their modules on first use (PEP 562), so ``import spacerobot`` stays light and
+``python -m spacerobot.config`` / ``.run`` / ``.sweep`` do not import themselves twice."""
+
+
+def __getattr__(name: str):
+    where = _EXPORTS.get(name)
+    if where is None:
+        raise AttributeError(f"module 'spacerobot' has no attribute {name!r}")
+    import importlib
+
+    module, attr = where if isinstance(where, tuple) else (where, name)
+    value = getattr(importlib.import_module(f".{module}", __name__), attr)
+    globals()[name] = value
+    return value
+
+
+def __dir__():
+    return sorted(set(globals()) | set(_EXPORTS))
+
+
+__all__ = ["Robot", "RobotParams", "__version__", *sorted(_EXPORTS)]

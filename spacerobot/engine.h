@@ -1,5 +1,5 @@
 /* Compiled closed loop of spacerobot: RNS planner, ZOH NFTSM + ADC controller,
- * dead zone and RK4 plant (paper.md §8.1-8.4).  Same algorithm, step for step,
+ * dead zone and RK4 plant (docs/theory.md §1-§4).  Same algorithm, step for step,
  * as the Python reference spacerobot/sim.py; tests hold the two together.
  *
  * Hand-written (not generated); it calls the generated kernels of
@@ -23,7 +23,7 @@ typedef struct {
     double dz_minus[SR_MAX_NJ];          /* d_i- < 0 [N m]                          */
     int planner_exact;               /* 0: g = row 3 of D_bm; 1: of D_b^-1 D_bm */
     double xi[SR_MAX_NJ];                /* constant null-space parameter [rad/s]   */
-    int capture;                     /* 1: capture planner (beyond.md §B2); its row from planner_exact */
+    int capture;                     /* 1: capture planner (docs/theory.md §5); its row from planner_exact */
     double target_c0[2], target_v[2];    /* target centre at t = 0 [m], drift [m/s] */
     double target_spin;                  /* [rad/s]                                 */
     double target_rg[2];                 /* grasp offset in the target frame [m]    */
@@ -51,10 +51,13 @@ typedef struct {
     const double *noise_q, *noise_qd; /* (n_steps + 1) x n each [rad], [rad/s]  */
     int disturbed;                   /* joint disturbance torque on             */
     double dist_amp[SR_MAX_NJ], dist_freq[SR_MAX_NJ], dist_phase[SR_MAX_NJ]; /* [N m], [Hz], [rad] */
-    /* user controller, called once per step (law == SR_LAW_USER): writes u and the next
-     * recorded controller state (n entries); returns 0, or non-zero to stop the run */
+    /* user controller, called once per step (law == SR_LAW_USER) with the measured state, the
+     * reference and the capture planner's [sigma_min, lambda] (NaN for RNS): writes u, the next
+     * recorded controller state (n entries) and the law's parts (4 n; left NaN if it has none);
+     * returns 0, or non-zero to stop the run */
     int (*user_law)(void *ctx, double t, const double *q, const double *qd, const double *q_md,
-                    const double *qd_md, const double *qdd_md, double *u, double *z_next);
+                    const double *qd_md, const double *qdd_md, const double *plan_info, double *u,
+                    double *z_next, double *parts);
     void *user_ctx;
     double k_ctrl[SR_MAX_NJ];            /* slopes the law assumes: u = k^-1(u1+u2) */
     double h;                        /* step [s]                                */
@@ -106,7 +109,7 @@ int sr_capture_eval(const sr_case_t *c, const double *q0, double t, const double
 /* 1 if the engine is compiled for chains of n_links links, else 0. */
 int sr_supported_links(int n_links);
 
-/* One evaluation of the NFTSM + ADC law (§8.4) at state (q, qd) and reference
+/* One evaluation of the NFTSM + ADC law (docs/theory.md §4) at state (q, qd) and reference
  * (q_md, qd_md, qdd_md) with estimate dhat, using D, h of c->p_model: the u and
  * dhat_next that sr_run computes at a step (same code); for tests of the
  * compiled law.  Returns -1 for an unsupported chain length. */

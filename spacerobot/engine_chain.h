@@ -1,7 +1,7 @@
 /* One closed-loop engine per chain length: included by engine.c once for each
  * SR_CHAIN_N (links) with KERNEL(name) naming that chain's generated kernel.
  * Every size below is a compile-time constant, so the loops unroll as in a
- * hand-written fixed-size engine.  Equation numbers refer to paper.md.
+ * hand-written fixed-size engine.  Equation numbers refer to docs/theory.md.
  * Not a header to include anywhere else. */
 
 #define NJ SR_CHAIN_N            /* actuated joints             */
@@ -78,7 +78,7 @@ static void accelerations(double D[NQ * NQ], const double h[NQ], const double ta
 /* ------------------------------------------------------------------ planner */
 
 /* G = D_b^-1 D_bm from Dr, rows 1-3 of D at zero base pose; Lb receives the factor of D_b
- * (paper.md §8.3 exact row, beyond.md §B2 generalized Jacobian). */
+ * (theory.md eq. (43), the exact row, and eq. (50), the generalized Jacobian). */
 static void coupling_matrix(const double Dr[NB * NQ], double Lb[NB * NB], double G[NB][NJ])
 {
     base_block_factor(Dr, Lb);
@@ -100,7 +100,7 @@ static void coupling_matrix_partial(const double *dDj, const double Lb[NB * NB],
     chol_solve(Lb, NB, b);
 }
 
-/* Coupling row g(q_m) (§8.3) and, if dg != NULL, dg[j][:] = dg/dth_{j+1}.
+/* Coupling row g(q_m) (theory.md §3) and, if dg != NULL, dg[j][:] = dg/dth_{j+1}.
  * Uses rows 1-3 of D at zero base pose (g is base-pose invariant); sc holds
  * cos/sin of th1..th3 (slots of th0 unused). */
 static void attitude_row(const sr_case_t *c, const double q_m[NJ], const double sc[NSC], double g[NJ],
@@ -169,7 +169,7 @@ static void planner_reference(const sr_case_t *c, const double q_md[NJ], const d
 
 
 /* ---------------------------------------------------------- capture planner
- * beyond.md §B2; the same algorithm as spacerobot/capture.py (see its module
+ * theory.md §5; the same algorithm as spacerobot/capture.py (see its module
  * docstring for the derivation).  Plan state z = [x0, y0, th0, q_m]. */
 
 /* d0 = r_E(q0) - p_g(0), the initial offset of the closing path. */
@@ -208,7 +208,7 @@ static void capture_eval(const sr_case_t *c, const double d0[2], const double qm
             Js[a][j] = v;
         }
     for (int j = 0; j < NJ; ++j) { A[0][j] = gh[j]; A[1][j] = Js[0][j]; A[2][j] = Js[1][j]; }
-    for (int i = 0; i < 3; ++i) { /* row-normalised A (beyond.md §B2 "Scaling") */
+    for (int i = 0; i < 3; ++i) { /* row-normalised A (theory.md §5) */
         double nn = 0.0;
         for (int j = 0; j < NJ; ++j) nn += A[i][j] * A[i][j];
         anorm[i] = sqrt(nn);
@@ -230,31 +230,49 @@ static void capture_eval(const sr_case_t *c, const double d0[2], const double qm
     v[0] = vd[0] + c->capture_gain * (pd[0] - r[0]); /* v = pd_d + K (p_d - p) */
     v[1] = vd[1] + c->capture_gain * (pd[1] - r[1]);
     for (int j = 0; j < NJ; ++j) w[j] = -c->null_gain * (z[NB + j] - qm0[j]);
-    /* KKT: undamped [I A^T; A 0] [qd; mu] = [w; 0; v], damped
-     * [J*^T J* + lam^2 I, gh^T; gh, 0] [qd; mu] = [J*^T v + lam^2 w; 0] */
-    const int damped = lam2 > 0.0, m = damped ? NJ + 1 : NJ + 3;
-    double K[(NJ + 3) * (NJ + 3)], x[NJ + 3];
+    /* undamped: KKT [I A^T; A 0] [qd; mu] = [w; 0; v];  damped (task-space form, attitude row exact):
+     * qd = P w + B^T y,  y = M^-1 (v - B w),  P = I - gh^T gh,  B = J* P,  M = B B^T + lam^2 I_2 */
+    const int damped = lam2 > 0.0, m = NJ + 3;
+    double K[(NJ + 3) * (NJ + 3)], x[NJ + 3], P[NJ][NJ], B[2][NJ], M2[4], y2[2];
     int piv[NJ + 3];
-    for (int i = 0; i < m * m; ++i) K[i] = 0.0;
     if (!damped) {
+        for (int i = 0; i < m * m; ++i) K[i] = 0.0;
         for (int i = 0; i < NJ; ++i) {
             K[i * m + i] = 1.0;
             for (int k = 0; k < 3; ++k) K[i * m + NJ + k] = K[(NJ + k) * m + i] = A[k][i];
             x[i] = w[i];
         }
         x[NJ] = 0.0; x[NJ + 1] = v[0]; x[NJ + 2] = v[1];
+        lu_factor(K, m, piv);
+        lu_solve(K, m, piv, x);
     } else {
-        for (int i = 0; i < NJ; ++i) {
-            for (int k = 0; k < NJ; ++k) K[i * m + k] = Js[0][i] * Js[0][k] + Js[1][i] * Js[1][k];
-            K[i * m + i] += lam2;
-            K[i * m + NJ] = K[NJ * m + i] = gh[i];
-            x[i] = Js[0][i] * v[0] + Js[1][i] * v[1] + lam2 * w[i];
+        for (int i = 0; i < NJ; ++i)
+            for (int j = 0; j < NJ; ++j) P[i][j] = (i == j ? 1.0 : 0.0) - gh[i] * gh[j];
+        for (int a = 0; a < 2; ++a)
+            for (int j = 0; j < NJ; ++j) {
+                double s = 0.0;
+                for (int k = 0; k < NJ; ++k) s += Js[a][k] * P[k][j];
+                B[a][j] = s;
+            }
+        for (int a = 0; a < 2; ++a) {
+            double s = v[a];
+            for (int j = 0; j < NJ; ++j) s -= B[a][j] * w[j];
+            y2[a] = s;
+            for (int b = 0; b < 2; ++b) {
+                double mm = a == b ? lam2 : 0.0;
+                for (int j = 0; j < NJ; ++j) mm += B[a][j] * B[b][j];
+                M2[a * 2 + b] = mm;
+            }
         }
-        x[NJ] = 0.0;
+        chol_factor(M2, 2);
+        chol_solve(M2, 2, y2);
+        for (int i = 0; i < NJ; ++i) {
+            double s = B[0][i] * y2[0] + B[1][i] * y2[1];
+            for (int k = 0; k < NJ; ++k) s += P[i][k] * w[k];
+            x[i] = s;
+        }
     }
-    lu_factor(K, m, piv);
-    lu_solve(K, m, piv, x);
-    const double *qd = x, *mu = x + NJ;
+    const double *qd = x, *mu = x + NJ; /* mu: the undamped branch's multipliers */
     for (int i = 0; i < NB; ++i) { /* qd_b = -G qd_m */
         double s = 0.0;
         for (int j = 0; j < NJ; ++j) s += G[i][j] * qd[j];
@@ -345,20 +363,34 @@ static void capture_eval(const sr_case_t *c, const double d0[2], const double qm
         for (int j = 0; j < NJ; ++j) sd += ead[j] * ea[j];
         sd = sigma > 1e-12 ? 2.0 * sd / (2.0 * sigma) : 0.0; /* SIGMA_FLOOR of capture.py */
         const double lam2d = dlam2 * sd;
-        /* top = J*'^T v + J*^T v' + lam2' w + lam2 w' - H' qd - gh'^T mu,  H' = J*'^T J* + J*^T J*' + lam2' I */
-        double Jsq[2], Jsdq[2];
+        /* d/dt of qd = P w + B^T y:  Pd = -(gh'^T gh + gh^T gh'),  Bd = J*' P + J* Pd,
+         * yd = M^-1 (rd - Md y),  rd = v' - Bd w - B w',  Md = Bd B^T + B Bd^T + lam2' I */
+        double Pd[NJ][NJ], Bd[2][NJ], yd[2];
+        for (int i = 0; i < NJ; ++i)
+            for (int j = 0; j < NJ; ++j) Pd[i][j] = -(ghd[i] * gh[j] + gh[i] * ghd[j]);
+        for (int a = 0; a < 2; ++a)
+            for (int j = 0; j < NJ; ++j) {
+                double s = 0.0;
+                for (int k = 0; k < NJ; ++k) s += Jsd[a][k] * P[k][j] + Js[a][k] * Pd[k][j];
+                Bd[a][j] = s;
+            }
         for (int a = 0; a < 2; ++a) {
-            Jsq[a] = Jsdq[a] = 0.0;
-            for (int j = 0; j < NJ; ++j) { Jsq[a] += Js[a][j] * qd[j]; Jsdq[a] += Jsd[a][j] * qd[j]; }
+            double s = vdot[a];
+            for (int j = 0; j < NJ; ++j) s -= Bd[a][j] * w[j] + B[a][j] * wd[j];
+            for (int b = 0; b < 2; ++b) {
+                double md = a == b ? lam2d : 0.0;
+                for (int j = 0; j < NJ; ++j) md += Bd[a][j] * B[b][j] + B[a][j] * Bd[b][j];
+                s -= md * y2[b];
+            }
+            yd[a] = s;
         }
-        double ghdq = 0.0;
+        chol_solve(M2, 2, yd);
         for (int i = 0; i < NJ; ++i) {
-            y[i] = Jsd[0][i] * v[0] + Jsd[1][i] * v[1] + Js[0][i] * vdot[0] + Js[1][i] * vdot[1] + lam2d * w[i] +
-                   lam2 * wd[i] - (Jsd[0][i] * Jsq[0] + Jsd[1][i] * Jsq[1] + Js[0][i] * Jsdq[0] + Js[1][i] * Jsdq[1]) -
-                   lam2d * qd[i] - ghd[i] * mu[0];
-            ghdq += ghd[i] * qd[i];
+            double s = Bd[0][i] * y2[0] + Bd[1][i] * y2[1] + B[0][i] * yd[0] + B[1][i] * yd[1];
+            for (int k = 0; k < NJ; ++k) s += Pd[i][k] * w[k] + P[i][k] * wd[k];
+            qdd[i] = s;
         }
-        y[NJ] = -ghdq;
+        return;
     }
     lu_solve(K, m, piv, y);
     for (int j = 0; j < NJ; ++j) qdd[j] = y[j];
@@ -375,7 +407,7 @@ int sr_capture_eval_n(const sr_case_t *c, const double q0[NQ], double t, const d
 
 /* --------------------------------------------------------------- controller */
 
-/* D* = D_m - D_bm^T D_b^-1 D_bm, h* = h_m - D_bm^T D_b^-1 h_b (§6 item 1). */
+/* D* = D_m - D_bm^T D_b^-1 D_bm, h* = h_m - D_bm^T D_b^-1 h_b (theory.md eq. (40)). */
 static void reduce_to_joints(const double D[NQ * NQ], const double h[NQ], double Ds[NJ * NJ], double hs[NJ])
 {
     double Lb[NB * NB], X[NJ + 1][NB];
@@ -402,7 +434,7 @@ static void reduce_to_joints(const double D[NQ * NQ], const double h[NQ], double
         }
 }
 
-/* NFTSM + ADC law, §8.4, from D and h at the measured state.  Writes u and
+/* NFTSM + ADC law, theory.md §4, from D and h at the measured state.  Writes u and
  * the next ADC estimate. */
 static void controller(const sr_case_t *c, const double D[NQ * NQ], const double hv[NQ], const double q[NQ],
                        const double qd[NQ], const double q_md[NJ], const double qd_md[NJ], const double qdd_md[NJ],
@@ -448,7 +480,7 @@ static void controller(const sr_case_t *c, const double D[NQ * NQ], const double
                 sw = sgn(gs[i]);
             }
             u2 = -sw * dhat[i];                                /* eq. (32) */
-            dhat_next[i] = dhat[i] + c->h * c->epsilon * fabs(gs[i]); /* eq. (33), §8.2 */
+            dhat_next[i] = dhat[i] + c->h * c->epsilon * fabs(gs[i]); /* eq. (33) */
         }
         parts[i] = u[i];
         parts[NJ + i] = u2;
@@ -458,7 +490,7 @@ static void controller(const sr_case_t *c, const double D[NQ * NQ], const double
     }
 }
 
-/* Baseline laws on the reduced dynamics, beyond.md §B3, with s = ed + Lambda e:
+/* Baseline laws on the reduced dynamics, theory.md eqs. (47)-(49), with s = ed + Lambda e:
  *   computed torque: u = k^-1 [D* (qdd_md - Kd ed - Kp e) + h* + u_dz]
  *   linear SMC:      u = k^-1 [D* (qdd_md - Lambda ed - K sat(s / phi)) + h* + u_dz]
  * u_dz: none 0; switching -dhat sgn(s); smooth -dhat tanh(s / w) (the sign that opposes s,
@@ -530,7 +562,7 @@ static void actuate(const sr_case_t *c, double t, double u[NJ], double tau[NJ])
 
 /* -------------------------------------------------------------------- loop */
 
-/* [p_x, p_y, L, T] from D(q): p = D qd, L = p_3 + x0 p_2 - y0 p_1, T = qd.p / 2 (§8.1). */
+/* [p_x, p_y, L, T] from D(q): p = D qd, L = p_3 + x0 p_2 - y0 p_1, T = qd.p / 2 (theory.md eq. (41)). */
 static void momentum_energy(const double D[NQ * NQ], const double x[2 * NQ], double out[4])
 {
     double p[NQ], T = 0.0;
@@ -631,7 +663,7 @@ long sr_run_n(const sr_case_t *c, const double q0[NQ], const double qd0[NQ], sr_
         }
         rec->plan_info[2 * k] = info[0];
         rec->plan_info[2 * k + 1] = info[1];
-        /* the law sees the measured state (joint noise, §8.2 ZOH) and D, h of its own model there */
+        /* the law sees the measured state (joint noise, theory.md eq. (55); zero-order hold) and D, h of its own model there */
         const double *xm = x, *Dc = D, *hc = hv;
         double xmeas[2 * NQ], Dm[NQ * NQ], hm[NQ];
         if (c->noisy) {
@@ -652,13 +684,13 @@ long sr_run_n(const sr_case_t *c, const double q0[NQ], const double qd0[NQ], sr_
         if (c->law == SR_LAW_NFTSM) {
             controller(c, Dc, hc, xm, xm + NQ, qmd, qdmd, qddmd, z_c, u, z_c_next, parts);
         } else if (c->law == SR_LAW_USER) {
-            if (c->user_law(c->user_ctx, k * h, xm, xm + NQ, qmd, qdmd, qddmd, u, z_c_next) != 0) {
+            for (int i = 0; i < 4 * NJ; ++i) parts[i] = NAN;
+            if (c->user_law(c->user_ctx, k * h, xm, xm + NQ, qmd, qdmd, qddmd, info, u, z_c_next, parts) != 0) {
                 fault->channel = SR_CH_USER_ERROR;
                 fault->index = 0;
                 fault->value = 0.0;
                 return k;
             }
-            for (int i = 0; i < 4 * NJ; ++i) parts[i] = NAN;
         } else {
             baseline_law(c, Dc, hc, xm, xm + NQ, qmd, qdmd, qddmd, z_c, u, z_c_next, parts);
         }
