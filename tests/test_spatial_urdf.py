@@ -174,3 +174,30 @@ def test_cli_bad_spatial_urdf_is_exit_2(tmp_path):
     assert proc.stderr.count("\n") == 1 and "Traceback" not in proc.stderr
     assert proc.stderr.rstrip().endswith("r.urdf: joint 'j1': axis (0 1 0) is not along z")
     assert not out.exists()
+
+
+def test_seven_dof_example_loads_and_matches_pinocchio():
+    """examples/seven_dof_satellite.urdf: 7 joints, 1633 kg with the gripper, solar array and tracker kept; equals Pinocchio."""
+    pin = pytest.importorskip("pinocchio")
+    from spacerobot.model.spatial_reference import pinocchio_spatial_model
+
+    path = ROOT / "examples" / "seven_dof_satellite.urdf"
+    params = load_urdf(path)
+    assert isinstance(params, SpatialParams) and params.n_links == 7
+    assert params.total_mass == pytest.approx(1633.0) and params.links[-1].mass == pytest.approx(12.0)
+    robot = Robot(params)
+    np.testing.assert_allclose(robot.end_effector(robot.neutral()), [0.9, 0.0, 4.35], atol=1e-14)  # 3.45 m of arm above the mount
+    model, data = pinocchio_spatial_model(path)
+    q, v = random_state(np.random.default_rng(7), 7)
+    M = pin.crba(model, data, q)
+    assert rel_err(robot.mass_matrix(q), np.triu(M) + np.triu(M, 1).T) <= 1e-12
+    assert rel_err(robot.bias(q, v), pin.nonLinearEffects(model, data, q, v)) <= 1e-12
+
+
+def test_readme_spatial_block_runs(monkeypatch):
+    """The README's "Spatial chains" example runs as written."""
+    text = (ROOT / "README.md").read_text()
+    start = text.index("### Spatial chains")
+    code = text[text.index("```python", start) + len("```python") : text.index("```\n", text.index("```python", start) + 9)]
+    monkeypatch.chdir(ROOT)
+    exec(compile(code, "README.md", "exec"), {})
