@@ -282,10 +282,14 @@ def kernels(chain: PlanarChain, dyn: ChainDynamics | None = None) -> list[Kernel
     return [Kernel(name, doc, ins, outs, prefix(c.n_links)) for name, doc, ins, outs in specs]
 
 
+PLANAR_SOURCES = ("__init__.py", "chain.py", "codegen.py", "lagrange.py")
+"""The derive sources a planar set depends on (the spatial ones, derive/spatial*.py, have their own hash)."""
+
+
 def inputs_hash(chain: PlanarChain) -> str:
-    """SHA-256 over the derive sources, the sympy version and the chain size."""
+    """SHA-256 over the planar derive sources (:data:`PLANAR_SOURCES`), the sympy version and the chain size."""
     digest = hashlib.sha256()
-    for path in sorted(Path(__file__).parent.glob("*.py")):
+    for path in (Path(__file__).parent / name for name in PLANAR_SOURCES):
         digest.update(path.name.encode())
         digest.update(path.read_bytes())
     digest.update(sp.__version__.encode())

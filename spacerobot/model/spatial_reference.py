@@ -1,4 +1,5 @@
-"""A spatial URDF in independent libraries (Pinocchio, MuJoCo): the oracle adapters of the tests and benchmarks.
+"""A spatial URDF in independent libraries (Pinocchio, MuJoCo): the oracle adapters of the tests and benchmarks,
+and random spatial robots written as URDF (:func:`random_spatial_urdf`).
 
 Neither library is a runtime dependency; each builder imports its library on
 call.  Pinocchio reads the URDF itself (``buildModelFromUrdf`` with a
@@ -174,3 +175,64 @@ class MujocoSpatial:
         d, root = self.data, 1  # body 1: the base, root of the whole tree
         P = self.model.body_subtreemass[root] * d.subtree_linvel[root]
         return np.r_[P, d.subtree_angmom[root] + np.cross(d.subtree_com[root], P)]  # subtree_angmom: about the subtree CoM
+
+
+# ------------------------------------------------------------ random robots (tests, benchmarks)
+def _f(v) -> str:
+    return " ".join(repr(float(x)) for x in v)
+
+
+def random_inertia(rng, mass, size=0.3) -> np.ndarray:
+    """A physical inertia about the CoM (a box of random sides, turned by a random rotation), shape (6,)."""
+    a, b, c = rng.uniform(0.3, 1.0, 3) * size
+    principal = mass / 12.0 * np.array([b * b + c * c, a * a + c * c, a * a + b * b])
+    Q, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+    I = Q @ np.diag(principal) @ Q.T
+    return np.array([I[0, 0], I[0, 1], I[0, 2], I[1, 1], I[1, 2], I[2, 2]])
+
+
+def _inertial(rng, mass, size, rpy=True) -> str:
+    I = random_inertia(rng, mass, size)
+    origin = f'<origin xyz="{_f(rng.uniform(-0.2, 0.2, 3) * size / 0.3)}" rpy="{_f(rng.uniform(-np.pi, np.pi, 3) if rpy else (0, 0, 0))}"/>'
+    keys = ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")
+    attrs = " ".join(f'{k}="{float(v)!r}"' for k, v in zip(keys, I))
+    return f'<inertial>{origin}<mass value="{float(mass)!r}"/><inertia {attrs}/></inertial>'
+
+
+def random_spatial_urdf(path: Path, n: int, seed: int, fixed_mid: bool = True, tip_mass: float = 25.0) -> Path:
+    """An n-joint chain with random axes, origins (xyz, rpy), full inertias; fixed-joint bodies.
+
+    Link 1 (for n >= 2) carries a massive body on a fixed joint (an instrument
+    box, lumped into link 1), and the last link carries a ``tip_mass`` kg body on
+    a fixed joint: the end effector and a massive link on a fixed joint at the
+    tip.
+    """
+    rng = np.random.default_rng(seed)
+    parts = ['<?xml version="1.0"?>', f'<robot name="random{n}_{seed}">']
+    parts.append(f'<link name="base">{_inertial(rng, rng.uniform(300, 1500), 1.5)}</link>')
+    parent = "base"
+    for i in range(1, n + 1):
+        axis = rng.normal(size=3)
+        axis /= np.linalg.norm(axis)
+        parts.append(f'<link name="link{i}">{_inertial(rng, rng.uniform(2, 30), 0.6)}</link>')
+        parts.append(
+            f'<joint name="j{i}" type="{"revolute" if i % 2 else "continuous"}"><parent link="{parent}"/><child link="link{i}"/>'
+            f'<origin xyz="{_f(rng.uniform(-0.6, 0.6, 3))}" rpy="{_f(rng.uniform(-np.pi, np.pi, 3))}"/>'
+            f'<axis xyz="{_f(axis)}"/><limit lower="-3" upper="3" effort="100" velocity="2"/></joint>'
+        )
+        if fixed_mid and i == 1 and n >= 2:
+            parts.append(f'<link name="box1">{_inertial(rng, 12.0, 0.4)}</link>')
+            parts.append(
+                f'<joint name="box1_fix" type="fixed"><parent link="link1"/><child link="box1"/>'
+                f'<origin xyz="{_f(rng.uniform(-0.3, 0.3, 3))}" rpy="{_f(rng.uniform(-np.pi, np.pi, 3))}"/></joint>'
+            )
+        parent = f"link{i}"
+    parts.append(f'<link name="tip">{_inertial(rng, tip_mass, 0.3)}</link>')
+    parts.append(
+        f'<joint name="tip_fix" type="fixed"><parent link="{parent}"/><child link="tip"/>'
+        f'<origin xyz="{_f(rng.uniform(-0.5, 0.5, 3))}" rpy="{_f(rng.uniform(-np.pi, np.pi, 3))}"/></joint>'
+    )
+    parts.append("</robot>")
+    path = Path(path)
+    path.write_text("\n".join(parts) + "\n")
+    return path
