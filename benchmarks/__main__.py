@@ -329,7 +329,7 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="python -m benchmarks", description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="fewer repeats (smoke test)")
     parser.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "results.json")
-    parser.add_argument("--only", choices=["sweep", "chains", "controllers"], default=None,
+    parser.add_argument("--only", choices=["sweep", "chains", "controllers", "spatial"], default=None,
                         help="run one section (writes its own JSON)")
     args = parser.parse_args(argv)
     rep = 3 if args.quick else 7
@@ -339,6 +339,10 @@ def main(argv=None) -> int:
 
         if args.only == "sweep":
             r = {"sweep": bench_sweep(args.quick)}
+        elif args.only == "spatial":
+            from benchmarks.spatial import bench_spatial
+
+            r = {"spatial": bench_spatial(rep, args.quick, log)}
         elif args.only == "controllers":
             r = {"controllers": bench_controllers(rep)}
         else:
@@ -351,6 +355,10 @@ def main(argv=None) -> int:
                   f"{r.get('mujoco_rk4_plant_6600_s', float('nan')) * 1e3:.1f} ms, ratio "
                   f"{r.get('ratio_engine_closed_loop_vs_mujoco_rk4_plant_only', float('nan')):.1f}x")
             print_chains(r["chains"])
+        if args.only == "spatial":
+            from benchmarks.spatial import print_spatial
+
+            print_spatial(r["spatial"])
         print(f"wrote {out}")
         return 0
 
@@ -468,6 +476,9 @@ def main(argv=None) -> int:
     # ------------------------------------------------------ per chain size n
     log("chains n = 1..N_MAX ...")
     r["chains"] = chain_table(rep, args.quick, log)
+    from benchmarks.spatial import bench_spatial, print_spatial
+
+    r["spatial"] = bench_spatial(rep, args.quick, log)
 
     # ------------------------------------------------------------------ batch
     log("batch ...")
@@ -517,13 +528,15 @@ def main(argv=None) -> int:
         ("peak RSS paper case <= 150 MB", r["peak_rss_mb"]["paper_case_engine"], 150.0, "<="),
         *[(t["target"], t["measured"], t["goal"], t["op"]) for t in r["sweep"]["targets"]],
         tuple(r["controllers"]["target"][k] for k in ("target", "measured", "goal", "op")),
-        ("make derive (n = 1..6, 2 cores) <= 60 s", r["derive_s"], 60.0, "<="),
+        ("make derive (planar n = 1..6 + spatial n = 1..7, 2 cores) <= 120 s", r["derive_s"], 120.0, "<="),
+        ("generated spatial D+h faster than Pinocchio C++ crba+nle at every n <= 7",
+         min((v.get("ratio_pinocchio_cpp_vs_generated", float("nan")) for v in r["spatial"]["rows"].values())), 1.0, ">"),
         ("generated D+h >= 4x Pinocchio crba+nle (from Python) at every n",
          min((v.get("ratio_pinocchio_crba_nle_vs_generated_Dh", float("nan")) for v in r["chains"]["rows"].values())), 4.0, ">="),
     ]
     r["targets"] = []
     for name, value, goal, op in targets:
-        met = bool(value <= goal if op == "<=" else value >= goal if op == ">=" else value < goal)
+        met = bool(value <= goal if op == "<=" else value >= goal if op == ">=" else value > goal if op == ">" else value < goal)
         r["targets"].append({"target": name, "measured": value, "goal": goal, "met": met})
 
     # ------------------------------------------------------------------ print
@@ -553,6 +566,7 @@ def main(argv=None) -> int:
     for a, b in rows:
         print(f"  {a:<{width}}  {b}")
     print_chains(r["chains"])
+    print_spatial(r["spatial"])
     print("targets:")
     for t in r["targets"]:
         print(f"  [{'met' if t['met'] else 'MISSED'}] {t['target']}: measured {t['measured']:.4g}")

@@ -13,7 +13,9 @@ and :class:`CapturePlanner` (:class:`Target`), the laws
 :class:`NFTSMController` (:class:`NFTSMGains`) and
 :class:`BaselineController` (:class:`ComputedTorqueGains`,
 :class:`SMCGains`), the loops :func:`simulate_compiled` and
-:func:`simulate`, and :func:`run_batch`.  Equations: docs/theory.md.
+:func:`simulate`, and :func:`run_batch`; spatial chains: :class:`SpatialParams`
+(:class:`SpatialBody`, :class:`SpatialLink`) and :class:`SpatialRobot`
+(``Robot(spatial_params)`` returns one).  Equations: docs/theory.md.
 """
 try:
     from . import _kernels  # noqa: F401  (compiled; built by `pip install .`)
@@ -38,6 +40,7 @@ _EXPORTS = {
     "simulate_compiled": "engine", "CaseRun": "experiment", "build": "experiment", "run_case": "experiment",
     "to_dataframe": "experiment", "RNSPlanner": "planner", "Reference": "protocols",
     "SimResult": "sim", "simulate": "sim",
+    "SpatialBody": "model", "SpatialLink": "model", "SpatialParams": "model", "SpatialRobot": "model",
 }
 """Names exported from their modules on first use (PEP 562), so ``import spacerobot`` stays light and
 ``python -m spacerobot.config`` / ``.run`` / ``.sweep`` do not import themselves twice."""

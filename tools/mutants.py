@@ -50,6 +50,7 @@ RUN_TIMEOUT_S = 900
 BASELINE_TESTS = ("tests/test_baseline_laws.py",)
 CAPTURE_TESTS = ("tests/test_capture.py",)
 USER_TESTS = ("tests/test_user_controller_parity.py",)
+SPATIAL_TESTS = ("tests/test_spatial_urdf.py", "tests/test_spatial_oracles.py", "tests/test_spatial_motion.py")
 
 
 @dataclass(frozen=True)
@@ -292,6 +293,22 @@ MUTATIONS = [
              "xm = x.copy()\n", "xm = x\n", first=USER_TESTS),
     Mutation("pyx user law: law parts not recorded", "spacerobot/_engine.pyx",
              "        if lp is not None:  # the law's", "        if False:  # the law's", first=USER_TESTS),
+    # ------------------------------------------------------------ spatial model (docs/theory.md §10)
+    Mutation("spatial: parallel-axis term subtracted (CoM -> frame origin)", "spacerobot/model/spatial_params.py",
+             "IO = Ic + b.mass * (c @ c * np.eye(3) - np.outer(c, c))", "IO = Ic - b.mass * (c @ c * np.eye(3) - np.outer(c, c))",
+             first=SPATIAL_TESTS),
+    Mutation("spatial: lumping about the frame origin, not the combined CoM", "spacerobot/model/spatial_params.py",
+             "        d = ck - c\n", "        d = ck\n", first=SPATIAL_TESTS),
+    Mutation("spatial urdf: a fixed-joint link's mass dropped", "spacerobot/model/spatial_urdf.py",
+             "            if part is not None:\n", "            if part is not None and name == body[0][0]:\n", first=SPATIAL_TESTS),
+    Mutation("spatial: SE(3) exp without the [w]x^2 term of V", "spacerobot/model/spatial_robot.py",
+             "(np.eye(3) + c1 * W + c2 * W @ W) @ np.asarray(u, float)", "(np.eye(3) + c1 * W) @ np.asarray(u, float)",
+             first=SPATIAL_TESTS),
+    Mutation("spatial: RKMK without the dexp^-1 correction", "spacerobot/model/spatial_robot.py",
+             "            k[:6] += -0.5 * b1 + motion_cross(omega[:6], b1) / 12.0", "            k[:6] += 0.0 * b1",
+             first=SPATIAL_TESTS),
+    Mutation("spatial: base velocity taken as world-frame in integrate", "spacerobot/model/spatial_robot.py",
+             "out[:3] = q[:3] + quat_to_matrix(q[3:7]) @ p", "out[:3] = q[:3] + p", first=SPATIAL_TESTS),
 ]
 
 
