@@ -43,7 +43,10 @@ def test_negative_z_axis_is_refused_naming_the_joint(tmp_path):
     bad = tmp_path / "flip.urdf"
     bad.write_text(text.replace('<origin xyz="0.75 0 0"/><axis xyz="0 0 1"/>', '<origin xyz="0.75 0 0"/><axis xyz="0 0 -1"/>'))
     with pytest.raises(ValueError, match=r"^joint 'j2': axis \(0 0 -1\) is refused"):
-        load_urdf(bad)
+        load_urdf(bad, spatial=False)  # the planar model (and so [robot] urdf) refuses it
+    from spacerobot.model import SpatialParams
+
+    assert isinstance(load_urdf(bad), SpatialParams)  # by default the chain is read as the spatial one it is
 
 
 def test_urdf_limits_are_read_and_continuous_joints_have_no_angle_limit():

@@ -77,14 +77,14 @@ def edited(tmp_path, old, new, count=1):
 )
 def test_bad_urdfs_name_the_element(tmp_path, old, new, match):
     with pytest.raises(ValueError, match=match):
-        load_urdf(edited(tmp_path, old, new))
+        load_urdf(edited(tmp_path, old, new), spatial=False)  # misfits of the planar model (spatial ones: test_spatial_urdf.py)
 
 
 def test_two_tips_need_tip_link(tmp_path):
     extra = '<link name="camera"/><joint name="cam" type="fixed"><parent link="link3"/><child link="camera"/><origin xyz="0.25 0 0"/></joint></robot>'
     path = edited(tmp_path, "</robot>", extra)
     with pytest.raises(ValueError, match=r"^link 'link3': the tip of the last link .* 'gripper', 'camera'|'camera', 'gripper'"):
-        load_urdf(path)
+        load_urdf(path, spatial=False)
     assert load_urdf(path, tip_link="gripper") == BY_HAND
 
 

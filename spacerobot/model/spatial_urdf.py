@@ -19,7 +19,8 @@ A prismatic, floating or planar joint, a branch (two moving joints below one
 body), a closed loop (a link with two parents, or links unreachable from the
 root), a base or moving link without ``<inertial>``, or an inertia tensor that
 is not positive definite does not fit the model and is a ``ValueError``
-naming the element.
+naming the element; so is a malformed ``<limit>`` (checked as by
+:mod:`spacerobot.urdf`).
 """
 from __future__ import annotations
 
@@ -29,6 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..urdf import _limit
 from .spatial_params import INERTIA_KEYS, SpatialBody, SpatialLink, SpatialParams, combine, rpy_matrix
 
 MOVING = ("revolute", "continuous")
@@ -135,6 +137,7 @@ def load_spatial_urdf(path, tip_link: str | None = None) -> SpatialParams:
         R, p = _origin(elem, where)
         axis = None
         if kind in MOVING:
+            _limit(elem, kind, where)  # a malformed <limit> is an error here too (the values serve part 2's loop)
             axis = np.array(_floats(elem.find("axis"), "xyz", "1 0 0", where))
             if not np.linalg.norm(axis) > 1e-9:
                 raise ValueError(f"{where}: axis (0 0 0) is not a direction")
