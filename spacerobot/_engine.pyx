@@ -12,6 +12,7 @@ cdef extern from "engine.h" nogil:
         double p[SR_MAX_NP]
         double p_model[SR_MAX_NP]
         int model_differs
+        double p_plan[SR_MAX_NP]
         double dz_k[SR_MAX_NJ]
         double dz_plus[SR_MAX_NJ]
         double dz_minus[SR_MAX_NJ]
@@ -204,6 +205,7 @@ cdef int _case(dict case, sr_case_t *c) except -1:
     _fill(c.p, case["p"], 4 * nj + 3)
     _fill(c.p_model, case["p_model"], 4 * nj + 3)
     c.model_differs = 1 if case["p_model"] != case["p"] else 0
+    _fill(c.p_plan, case["p_plan"], 4 * nj + 3)
     for name in VECTOR_FIELDS:
         if len(case[name]) != nj:
             raise ValueError(f"{name}: expected {nj} values, got {len(case[name])}")

@@ -23,6 +23,8 @@ import math
 import re
 import sys
 import tomllib
+from contextlib import contextmanager
+import warnings
 from dataclasses import dataclass, fields, replace
 from pathlib import Path
 
@@ -32,7 +34,7 @@ from .controller import DZ_INVERSES, ComputedTorqueGains, NFTSMGains, SMCGains
 from .deadzone import DeadZone
 from .params import RobotParams
 from .capture import ATTITUDE_ROWS, Target, check_reachable
-from .planner import DEFAULT_ACCEL_LIMIT_DEG_S2, PLANNER_MODES
+from .planner import DEFAULT_ACCEL_LIMIT_DEG_S2, PLANNER_MODES, default_mode
 from .user_controller import PythonControllerSpec
 from .sim import DEFAULT_RATE_LIMIT
 
@@ -92,15 +94,19 @@ class TargetConfig:
     spin: float = 0.05235987755982989
     grasp_offset: tuple = (-0.15, 0.0)
     capture_time: float = 30.0
+    position_tolerance: float = 1e-3
+    speed_tolerance: float = 0.02
 
     def __post_init__(self):
         for name in ("center", "velocity", "grasp_offset"):
             object.__setattr__(self, name, tuple(float(v) for v in check_vector(getattr(self, name), 2, name)))
         object.__setattr__(self, "spin", check_scalar(self.spin, "spin"))
         object.__setattr__(self, "capture_time", check_scalar(self.capture_time, "capture_time", 0.0))
+        for name in ("position_tolerance", "speed_tolerance"):
+            object.__setattr__(self, name, check_scalar(getattr(self, name), name, 0.0))
 
     def target(self) -> Target:
-        """The :class:`~spacerobot.capture.Target` of these settings."""
+        """The :class:`~spacerobot.capture.Target` of these settings (the tolerances are the run's, not the target's)."""
         return Target(self.center, self.velocity, self.spin, self.grasp_offset, self.capture_time)
 
 
@@ -275,6 +281,7 @@ CONTROLLER_KEYS: dict[str, Key] = {
 
 SCHEMA: dict[str, tuple[type, dict[str, Key]]] = {
     "robot": (RobotParams, ROBOT_KEYS),
+    "model": (RobotParams, ROBOT_KEYS),
     "deadzone": (
         DeadZone,
         {
@@ -286,8 +293,8 @@ SCHEMA: dict[str, tuple[type, dict[str, Key]]] = {
     "planner": (
         PlannerConfig,
         {
-            "mode": Key("str", "'paper' (row 3 of D_bm, eq. 9) or 'exact' (row 3 of D_b^-1 D_bm) RNS planner, or 'capture': the reactionless resolved-rate capture planner of [target] (beyond.md §B2)", choices=CONFIG_PLANNER_MODES),
-            "xi": Key("vector", "constant null-space parameter xi0, eq. (14)", "rad/s", "n"),
+            "mode": Key("str", "'paper' (row 3 of D_bm, eq. 9) or 'exact' (row 3 of D_b^-1 D_bm) RNS planner, or 'capture': the reactionless resolved-rate capture planner of [target] (beyond.md §B2). Default 'paper' on the paper's robot (Table 1) only; on any other [robot] the default is 'exact' (the paper's row lets the base attitude drift on a light base)", choices=CONFIG_PLANNER_MODES),
+            "xi": Key("vector", "constant null-space parameter xi0, eq. (14) (RNS modes; not used, and not required, in capture mode)", "rad/s", "n"),
             "accel_limit_deg_s2": Key("float", "(qdd_m)_in per joint for the vector-norm check, eq. (15)", "deg/s^2"),
             "attitude_row": Key("str", "capture: attitude constraint row g, 'exact' (row 3 of D_b^-1 D_bm) or 'paper' (row 3 of D_bm)", choices=ATTITUDE_ROWS),
             "capture_gain": Key("float", "capture: K in [g; J*] qd_m = [0; pd_d + K (p_d - p)]", "1/s"),
@@ -304,6 +311,8 @@ SCHEMA: dict[str, tuple[type, dict[str, Key]]] = {
             "spin": Key("float", "target spin rate about its centre", "rad/s"),
             "grasp_offset": Key("vector", "grasp point from the centre, target frame at t = 0", "m", "2"),
             "capture_time": Key("float", "T_c: end effector on the grasp point with zero relative velocity and acceleration; 0 < T_c <= sim.T", "s"),
+            "position_tolerance": Key("float", "capture succeeds when the plant's end effector is within this of the grasp point at T_c; otherwise the case ends status = 'missed' (exit 4)", "m"),
+            "speed_tolerance": Key("float", "... and its velocity within this of the grasp point's (the paper's requirement: 0.02 m/s)", "m/s"),
         },
     ),
     "controller": (NFTSMGains, CONTROLLER_KEYS),  # the class of each type: CONTROLLER_TYPES
@@ -323,7 +332,6 @@ SCHEMA: dict[str, tuple[type, dict[str, Key]]] = {
     "metrics": (MetricsConfig, {
         "settle_after": Key("float", "start t_s of the settling window of the summary metrics (paper: 20 s)", "s"),
     }),
-    "controller.model": (RobotParams, ROBOT_KEYS),
     "initial": (
         InitialConfig,
         {
@@ -354,12 +362,38 @@ SCHEMA: dict[str, tuple[type, dict[str, Key]]] = {
     ),
 }
 IGNORED_SECTIONS = ("provenance",)
-SUBSECTIONS = {"controller": ("model",)}
-"""Sub-tables written ``[controller.model]``; SCHEMA names them ``"controller.model"``."""
+ALIASES = {("controller", "model"): "model"}
+"""Deprecated sub-tables: ``[controller.model]`` is read as ``[model]`` (with a warning)."""
 SECTION_DOCS = {
-    "controller.model": "The controller's own model of the robot (model error): every key defaults to the "
-    "plant's `[robot]` value, so an empty or absent table means the model matches the plant.",
+    "model": "The robot as the onboard software knows it (beyond.md §B7): the RNS and capture planners compute "
+    "their coupling rows from it and the built-in controllers their D*, h*, in both engines, while `[robot]` "
+    "is the true plant. Every key defaults to the plant's `[robot]` value, so an empty or absent table means "
+    "the model matches the plant (no model error). `[controller.model]` is a deprecated alias of this table "
+    "(read the same, with a one-line warning). summary.json gives `model_relative_difference`, "
+    "(model - plant) / plant per parameter.",
 }
+
+
+class ConfigDeprecation(FutureWarning):
+    """A deprecated config spelling that still works (shown to the user as one ``warning:`` line)."""
+
+
+@contextmanager
+def deprecations_to_stderr(where: str):
+    """Within the block, print each :class:`ConfigDeprecation` as one ``warning: WHERE: ...`` line on stderr.
+
+    Other warnings pass through unchanged.
+    """
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", ConfigDeprecation)
+        try:
+            yield
+        finally:
+            for w in caught:
+                if issubclass(w.category, ConfigDeprecation):
+                    print(" ".join(f"warning: {where}: {w.message}".split()), file=sys.stderr)
+                else:
+                    warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
 
 
 @dataclass(frozen=True)
@@ -371,7 +405,7 @@ class CaseConfig:
     deadzone: DeadZone
     planner: PlannerConfig
     controller: NFTSMGains | ComputedTorqueGains | SMCGains | PythonControllerSpec
-    controller_model: RobotParams
+    model: RobotParams
     actuator: ActuatorConfig
     sensor: SensorConfig
     disturbance: DisturbanceConfig
@@ -388,8 +422,13 @@ class CaseConfig:
 
     @property
     def model_matches_plant(self) -> bool:
-        """The controller's model is the plant (no model error)."""
-        return self.controller_model.as_array().tolist() == self.robot.as_array().tolist()
+        """The model (``[model]``, of the planner and the controller) is the plant (no model error)."""
+        return self.model.as_array().tolist() == self.robot.as_array().tolist()
+
+    @property
+    def controller_model(self) -> RobotParams:
+        """Deprecated name of :attr:`model` (the controller and the planner share one model)."""
+        return self.model
 
 
 @dataclass(frozen=True)
@@ -454,33 +493,48 @@ def _coerce(path: str, key: Key, value):
 
 
 def _attr(sec: str) -> str:
-    """CaseConfig attribute of a SCHEMA section (``controller.model`` -> ``controller_model``)."""
+    """CaseConfig attribute of a SCHEMA section."""
     return sec.replace(".", "_")
 
 
-def _sections(prefix: str, tables: dict) -> dict[str, dict]:
-    """Validate the section tables of the top level or of one case; sub-tables split out."""
+def _sections(prefix: str, tables: dict, labels: dict | None = None) -> dict[str, dict]:
+    """Validate the section tables of the top level or of one case.
+
+    A deprecated sub-table (:data:`ALIASES`, ``[controller.model]``) is read as
+    its section, with a :class:`ConfigDeprecation` warning; ``labels`` then
+    maps the section to the name the file used, for error messages.
+    """
     out = {}
     for name, table in tables.items():
         if not isinstance(table, dict):
             raise ConfigError(f"{prefix}{name}: expected a table, got {show(table)}")
         table = dict(table)
-        for sub in SUBSECTIONS.get(name, ()):
-            if sub in table:
-                out[f"{name}.{sub}"] = _section(prefix, f"{name}.{sub}", table.pop(sub))
+        for (parent, sub), target in ALIASES.items():
+            if parent != name or sub not in table:
+                continue
+            old = f"{parent}.{sub}"
+            if target in tables:
+                raise ConfigError(f"{prefix}{old}: a deprecated alias of [{target}], which is also set; keep [{target}] only")
+            warnings.warn(ConfigDeprecation(
+                f"{prefix}{old}: deprecated; write it as [{target}] (one model of the robot for the planner and "
+                "the controller, docs/config.md)"), stacklevel=2)
+            out[target] = _section(prefix, target, table.pop(sub), old)
+            if labels is not None:
+                labels[target] = old
         out[name] = _section(prefix, name, table)
     return out
 
 
-def _section(prefix: str, name: str, table) -> dict:
+def _section(prefix: str, name: str, table, label: str | None = None) -> dict:
+    label = label or name
     if not isinstance(table, dict):
-        raise ConfigError(f"{prefix}{name}: expected a table, got {show(table)}")
+        raise ConfigError(f"{prefix}{label}: expected a table, got {show(table)}")
     keys = SCHEMA[name][1]
     out = {}
     for k, v in table.items():
         if k not in keys:
-            raise ConfigError(f"{prefix}{name}.{k}: unknown key{_suggest(k, keys)}")
-        out[k] = _coerce(f"{prefix}{name}.{k}", keys[k], v)
+            raise ConfigError(f"{prefix}{label}.{k}: unknown key{_suggest(k, keys)}")
+        out[k] = _coerce(f"{prefix}{label}.{k}", keys[k], v)
     return out
 
 
@@ -491,7 +545,7 @@ PAPER_LINKS = 3
 """Chain length of the paper case, whose defaults (paper.md §8.5) fill unset keys."""
 
 
-def _sized(name: str, sections: dict[str, dict], overridden: dict[str, set]) -> dict[str, dict]:
+def _sized(name: str, sections: dict[str, dict], overridden: dict[str, set], labels: dict | None = None) -> dict[str, dict]:
     """Every vector key sized for the case's n links, defaults filled in.
 
     n comes from ``robot.lengths`` (3, the paper robot, when unset).  A number
@@ -515,15 +569,19 @@ def _sized(name: str, sections: dict[str, dict], overridden: dict[str, set]) -> 
             if key.kind != "vector":
                 continue
             size = key.length(n)
-            where = f"{_where(name, sec, k, overridden)}{sec}.{k}"
+            label = (labels or {}).get(sec, sec)
+            where = f"{_where(name, sec, k, overridden)}{label}.{k}"
             if k in values:
                 v = values[k]
                 if isinstance(v, float):
                     values[k] = (v,) * size
                 elif len(v) != size:
-                    raise ConfigError(f"{where}: the robot has {_count(n, 'link')} ({source}), so {sec}.{k} needs {_count(size, 'value')}, got {len(v)}")
+                    raise ConfigError(f"{where}: the robot has {_count(n, 'link')} ({source}), so {label}.{k} needs {_count(size, 'value')}, got {len(v)}")
                 continue
-            if sec == "controller.model" or n == PAPER_LINKS or defaults[k] is None or key.size == "2":
+            if sec == "model" or n == PAPER_LINKS or defaults[k] is None or key.size == "2":
+                continue
+            if sec == "planner" and k == "xi" and values.get("mode") == CAPTURE_MODE:
+                values[k] = (0.0,) * size  # not used by the capture planner, so not required
                 continue
             if sec == "deadzone" and k == "d_minus":
                 if "d_plus" in values:  # listed as missing otherwise
@@ -559,7 +617,8 @@ def _where(name: str, sec: str, key: str, overridden: dict[str, set]) -> str:
     return f"cases.{name}." if key in overridden.get(sec, ()) else ""
 
 
-def _build(name: str, sections: dict[str, dict], overridden: dict[str, set], base_dir: str = ".") -> CaseConfig:
+def _build(name: str, sections: dict[str, dict], overridden: dict[str, set], base_dir: str = ".",
+           labels: dict | None = None) -> CaseConfig:
     """Construct the domain objects of one case (they check every range).
 
     ``overridden[sec]`` holds the keys the case itself sets; an error about
@@ -575,14 +634,17 @@ def _build(name: str, sections: dict[str, dict], overridden: dict[str, set], bas
                 f"{_where(name, 'controller', k, overridden)}controller.{k}: not a key of controller type "
                 f"{show(kind)} (its keys: {', '.join(own)})"
             )
-    sections = _sized(name, sections, overridden)
+    sections = _sized(name, sections, overridden, labels)
+    labels = labels or {}
     built = {}
     for sec in SCHEMA:
         values = dict(sections.get(sec, {}))
         cls, _ = section_schema(sec, values)
         values.pop("type", None) if sec == "controller" else None
-        if sec == "controller.model":  # the plant's value for every key the model leaves out
+        if sec == "model":  # the plant's value for every key the model leaves out
             values = {**sections.get("robot", {}), **values}
+        if sec == "planner" and "mode" not in values:  # the paper's row on the paper's robot only (issue 14 §3)
+            values["mode"] = default_mode(built["robot"])
         if cls is PythonControllerSpec:
             values = {"spec": values.get("class", ""), "options": values.get("options", {}), "base_dir": base_dir}
         try:
@@ -590,7 +652,7 @@ def _build(name: str, sections: dict[str, dict], overridden: dict[str, set], bas
         except ValueError as exc:
             msg = str(exc)
             field = _FIELD.match(msg)
-            raise ConfigError(f"{_where(name, sec, field.group(1) if field else '', overridden)}{sec}.{msg}") from None
+            raise ConfigError(f"{_where(name, sec, field.group(1) if field else '', overridden)}{labels.get(sec, sec)}.{msg}") from None
     case = CaseConfig(name=name, **built)
     if case.planner.mode == CAPTURE_MODE:
         _check_capture(case, name, overridden)
@@ -611,14 +673,16 @@ def _check_capture(case: CaseConfig, name: str, overridden: dict[str, set]) -> N
             f"{_where(name, 'initial', 'qd', overridden)}initial.qd: the capture planner assumes zero momentum "
             f"(beyond.md §B2), so initial.qd must be zero, got {show(list(case.initial.qd))}"
         )
-    why = check_reachable(Robot(case.robot), case.target.target(), case.initial.q, case.sim.T, case.sim.h)
+    # the plan is made on the model (beyond.md §B7); a plan the plant cannot follow ends status "missed"
+    why = check_reachable(Robot(case.model), case.target.target(), case.initial.q, case.sim.T, case.sim.h)
     if why is not None:
         keys = overridden.get("target", set())
         raise ConfigError(f"{'cases.' + name + '.' if keys else ''}target: {why}")
 
 
-def _expand_urdf(name: str, sections: dict[str, dict], overridden: dict[str, set], base_dir: Path, inputs: list) -> dict:
-    """``robot.urdf`` (and ``controller.model.urdf``) replaced by the chain the URDF describes.
+def _expand_urdf(name: str, sections: dict[str, dict], overridden: dict[str, set], base_dir: Path, inputs: list,
+                 labels: dict | None = None) -> dict:
+    """``robot.urdf`` (and ``model.urdf``) replaced by the chain the URDF describes.
 
     The path is relative to ``base_dir`` (the config's folder).  Setting any of
     :data:`URDF_KEYS` besides ``urdf`` is an error naming them; a URDF that does
@@ -627,10 +691,11 @@ def _expand_urdf(name: str, sections: dict[str, dict], overridden: dict[str, set
     from .urdf import load_urdf
 
     out = dict(sections)
-    for sec in ("robot", "controller.model"):
+    for sec in ("robot", "model"):
         values = out.get(sec, {})
         if "urdf" not in values:
             continue
+        label = (labels or {}).get(sec, sec)
         values = dict(values)
         given = values.pop("urdf")
         clash = [k for k in URDF_KEYS if k in values]
@@ -638,7 +703,7 @@ def _expand_urdf(name: str, sections: dict[str, dict], overridden: dict[str, set
         where = f"cases.{name}." if own else ""
         if clash:
             raise ConfigError(
-                f"{where}{sec}.urdf: the URDF gives the chain, so {', '.join(f'{sec}.{k}' for k in clash)} "
+                f"{where}{label}.urdf: the URDF gives the chain, so {', '.join(f'{label}.{k}' for k in clash)} "
                 "cannot also be set; remove them or the urdf key"
             )
         path = Path(given) if Path(given).is_absolute() else Path(base_dir) / given
@@ -646,7 +711,7 @@ def _expand_urdf(name: str, sections: dict[str, dict], overridden: dict[str, set
             params = load_urdf(path)
         except ValueError as exc:  # naming the file once, then the element
             msg = str(exc) if str(exc).startswith(str(path)) else f"{path}: {exc}"
-            raise ConfigError(f"{where}{sec}.urdf: {msg}") from None
+            raise ConfigError(f"{where}{label}.urdf: {msg}") from None
         if path not in inputs:
             inputs.append(path)
         values.update({k: getattr(params, k) for k in URDF_KEYS})
@@ -686,7 +751,8 @@ def parse(data: dict, source: str = "<config>", base_dir: str = ".") -> RunConfi
     for name in data:
         if name not in valid:
             raise ConfigError(f"{show(name)[1:-1]}: unknown section{_suggest(name, valid)}")
-    base = _sections("", {name: table for name, table in data.items() if name in SCHEMA})
+    base_labels: dict[str, str] = {}
+    base = _sections("", {name: table for name, table in data.items() if name in SCHEMA}, base_labels)
     cases_table = data.get("cases", {"default": {}})
     if not isinstance(cases_table, dict) or not cases_table:
         raise ConfigError("cases: expected one or more [cases.NAME] tables")
@@ -700,14 +766,14 @@ def parse(data: dict, source: str = "<config>", base_dir: str = ".") -> RunConfi
         for sec in overrides:
             if sec not in top:
                 raise ConfigError(f"cases.{case_name}.{show(sec)[1:-1]}: unknown section{_suggest(sec, top)}")
-        overridden = {}
-        for sec, values in _sections(f"cases.{case_name}.", overrides).items():
+        overridden, labels = {}, dict(base_labels)
+        for sec, values in _sections(f"cases.{case_name}.", overrides, labels).items():
             if sec == "controller" and "type" in values:
                 merged[sec] = {}  # a case that names its law starts from that law's defaults
             merged.setdefault(sec, {}).update(values)
             overridden[sec] = set(values)
-        merged = _expand_urdf(case_name, merged, overridden, Path(base_dir), inputs)
-        cases.append(_build(case_name, merged, overridden, base_dir))
+        merged = _expand_urdf(case_name, merged, overridden, Path(base_dir), inputs, labels)
+        cases.append(_build(case_name, merged, overridden, base_dir, labels))
     return RunConfig(source=source, cases=tuple(cases), inputs=tuple(inputs))
 
 

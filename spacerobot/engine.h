@@ -18,6 +18,7 @@ typedef struct {
     double p[SR_MAX_NP];             /* plant parameters, PARAM_NAMES order     */
     double p_model[SR_MAX_NP];           /* the controller's model of them          */
     int model_differs;               /* 0: the controller reuses the plant's D, h */
+    double p_plan[SR_MAX_NP];            /* the planner's model of them (beyond.md §B7) */
     double dz_k[SR_MAX_NJ];              /* dead-zone slopes, eq. (2)               */
     double dz_plus[SR_MAX_NJ];           /* d_i+ > 0 [N m]                          */
     double dz_minus[SR_MAX_NJ];          /* d_i- < 0 [N m]                          */

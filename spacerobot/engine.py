@@ -13,6 +13,10 @@ them together on every branch).  It runs the built-in
   once per control period, with the GIL taken for that call only (the
   MuJoCo ``mjcb_control`` pattern): the plant, planner and recording stay in C.
 
+The planner plans on its own ``robot`` and a built-in law computes D*, h*
+from its own ``robot`` (the model, beyond.md §B7); only the plant's RK4 uses
+``robot``, exactly as in :func:`spacerobot.sim.simulate`.
+
 User-supplied planners run on the reference loop in :mod:`spacerobot.sim`.
 """
 from __future__ import annotations
@@ -97,6 +101,7 @@ def case_struct(robot: Robot, deadzone: DeadZone, planner: RNSPlanner | CaptureP
         "n_links": n,
         "p": robot.p.tolist(),
         "p_model": controller.robot.p.tolist() if builtin else robot.p.tolist(),
+        "p_plan": _planner_params(robot, planner),
         "dz_k": list(deadzone.k),
         "dz_plus": list(deadzone.d_plus),
         "dz_minus": list(deadzone.d_minus),
@@ -115,6 +120,14 @@ def case_struct(robot: Robot, deadzone: DeadZone, planner: RNSPlanner | CaptureP
         "rate_limit": float(rate_limit),
         "n_steps": int(n_steps),
     }
+
+
+def _planner_params(robot: Robot, planner: RNSPlanner | CapturePlanner) -> list:
+    """The parameters the planner plans on: its own robot (the model, beyond.md §B7), which must be a chain like the plant."""
+    model = planner.robot
+    if model.n_joints != robot.n_joints:
+        raise ValueError(f"planner: its robot has {model.n_joints} links, the plant {robot.n_joints}")
+    return model.p.tolist()
 
 
 def capture_struct(planner: CapturePlanner) -> dict:

@@ -101,7 +101,7 @@ static void coupling_matrix_partial(const double *dDj, const double Lb[NB * NB],
 }
 
 /* Coupling row g(q_m) (§8.3) and, if dg != NULL, dg[j][:] = dg/dth_{j+1}.
- * Uses rows 1-3 of D at zero base pose (g is base-pose invariant); sc holds
+ * Uses rows 1-3 of the planner's model D (p_plan, beyond.md §B7) at zero base pose (g is base-pose invariant); sc holds
  * cos/sin of th1..th3 (slots of th0 unused). */
 static void attitude_row(const sr_case_t *c, const double q_m[NJ], const double sc[NSC], double g[NJ],
                          double dg[NJ][NJ])
@@ -109,13 +109,13 @@ static void attitude_row(const sr_case_t *c, const double q_m[NJ], const double 
     double q[NQ] = {0.0};
     for (int i = 0; i < NJ; ++i) q[NB + i] = q_m[i];
     if (!c->planner_exact) { /* eq. (9): row 3 of D_bm */
-        KERNEL(coupling_row_sc)(sc, q, c->p, g);
-        if (dg) KERNEL(coupling_row_partials_sc)(sc, q, c->p, &dg[0][0]);
+        KERNEL(coupling_row_sc)(sc, q, c->p_plan, g);
+        if (dg) KERNEL(coupling_row_partials_sc)(sc, q, c->p_plan, &dg[0][0]);
         return;
     }
     double Dr[NB * NQ], dDr[NJ * NB * NQ];
-    KERNEL(base_rows_sc)(sc, q, c->p, Dr);
-    if (dg) KERNEL(base_rows_partials_sc)(sc, q, c->p, dDr);
+    KERNEL(base_rows_sc)(sc, q, c->p_plan, Dr);
+    if (dg) KERNEL(base_rows_partials_sc)(sc, q, c->p_plan, dDr);
     /* G = D_b^-1 D_bm, g = row 3 of G; dG/dth = D_b^-1 (dD_bm - dD_b G) */
     double Lb[NB * NB], G[NB][NJ];
     coupling_matrix(Dr, Lb, G);
@@ -172,23 +172,23 @@ static void planner_reference(const sr_case_t *c, const double q_md[NJ], const d
  * beyond.md §B2; the same algorithm as spacerobot/capture.py (see its module
  * docstring for the derivation).  Plan state z = [x0, y0, th0, q_m]. */
 
-/* d0 = r_E(q0) - p_g(0), the initial offset of the closing path. */
+/* d0 = r_E(q0) - p_g(0), the initial offset of the closing path, on the planner's model (p_plan). */
 static void capture_start(const sr_case_t *c, const double q0[NQ], double d0[2])
 {
     double r[2], J[2 * NQ];
-    KERNEL(end_effector)(q0, c->p, r, J);
+    KERNEL(end_effector)(q0, c->p_plan, r, J);
     d0[0] = r[0] - c->target_c0[0] - c->target_rg[0];
     d0[1] = r[1] - c->target_c0[1] - c->target_rg[1];
 }
 
-/* zdot = [-G qd_m; qd_m] with qd_m from the resolved-rate law, and, if qdd != NULL,
+/* zdot = [-G qd_m; qd_m] with qd_m from the resolved-rate law on the planner's model (p_plan), and, if qdd != NULL,
  * qdd_md = d/dt qd_m along the plan; info = [sigma_min, lambda]. */
 static void capture_eval(const sr_case_t *c, const double d0[2], const double qm0[NJ], double t,
                          const double z[NQ], double zdot[NQ], double qdd[NJ], double info[2])
 {
     double r[2], J[2 * NQ], Dr[NB * NQ], Lb[NB * NB], G0[NB][NJ], G[NB][NJ];
-    KERNEL(end_effector)(z, c->p, r, J);
-    KERNEL(base_rows)(z, c->p, Dr); /* rows 1-3 of D at th0 = 0 */
+    KERNEL(end_effector)(z, c->p_plan, r, J);
+    KERNEL(base_rows)(z, c->p_plan, Dr); /* rows 1-3 of D at th0 = 0 */
     coupling_matrix(Dr, Lb, G0);
     const double c0 = cos(z[2]), s0 = sin(z[2]);
     for (int col = 0; col < NJ; ++col) { /* G0 = D_b^-1 D_bm at th0 = 0; rows 1-2 of G rotate with th0 */
@@ -267,7 +267,7 @@ static void capture_eval(const sr_case_t *c, const double d0[2], const double qm
 
     /* d/dt along the plan.  dG/dth0 = [S G_12; 0]; dG/dth_j = R(th0) D_b^-1 (dD_bm,j - dD_b,j G0). */
     double dDr[NJ * NB * NQ], Gd[NB][NJ], gd[NJ], ghd[NJ], Jd[2][NQ], Jsd[2][NJ], Ad[3][NJ];
-    KERNEL(base_rows_partials)(z, c->p, dDr);
+    KERNEL(base_rows_partials)(z, c->p_plan, dDr);
     const double th0d = zdot[2];
     for (int col = 0; col < NJ; ++col) {
         Gd[0][col] = -G[1][col] * th0d;
@@ -297,8 +297,8 @@ static void capture_eval(const sr_case_t *c, const double d0[2], const double qm
         for (int i = 0; i < NA; ++i) {
             phi += z[2 + i];
             phid += zdot[2 + i];
-            tx[i] = -c->p[i] * phid * cos(phi);
-            ty[i] = -c->p[i] * phid * sin(phi);
+            tx[i] = -c->p_plan[i] * phid * cos(phi);
+            ty[i] = -c->p_plan[i] * phid * sin(phi);
         }
         double sx = 0.0, sy = 0.0;
         for (int i = NA - 1; i >= 0; --i) {

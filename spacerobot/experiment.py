@@ -11,7 +11,8 @@ from .config import CAPTURE_MODE, CaseConfig, ConfigError
 from .controller import BaselineController, NFTSMController
 from .dynamics import Robot
 from .engine import simulate_compiled
-from .metrics import capture_summary, summarize
+from .metrics import capture_miss, capture_summary, summarize
+from .params import relative_difference
 from .planner import RNSPlanner
 from .sim import SimResult, simulate
 
@@ -84,22 +85,25 @@ def build(case: CaseConfig):
     planner : RNSPlanner or CapturePlanner
         ``CapturePlanner`` when ``[planner] mode = "capture"`` (beyond.md §B2).
     controller : object
-        The law of ``[controller] type``; its model is ``[controller.model]``
-        (the plant itself when that matches).
+        The law of ``[controller] type``.  The planner and the controller
+        both work on ``[model]``, the robot as the onboard software knows it
+        (beyond.md §B7; the plant itself when that matches).
     """
     robot, planner, model = _plant_and_plan(case)
     return robot, case.deadzone, planner, make_controller(case, model)
 
 
 def _plant_and_plan(case: CaseConfig):
+    """The plant, the planner and the model both the planner and the controller work on (beyond.md §B7)."""
     robot = Robot(case.robot)
+    model = robot if case.model_matches_plant else Robot(case.model)
     pc = case.planner
     if pc.mode == CAPTURE_MODE:
-        planner = CapturePlanner(robot, case.target.target(), np.array(case.initial.q), pc.capture_gain,
+        planner = CapturePlanner(model, case.target.target(), np.array(case.initial.q), pc.capture_gain,
                                  pc.attitude_row, pc.damping_threshold, pc.damping_max, pc.null_gain)
     else:
-        planner = RNSPlanner(robot, np.array(pc.xi), pc.mode, pc.accel_limit_deg_s2)
-    return robot, planner, robot if case.model_matches_plant else Robot(case.controller_model)
+        planner = RNSPlanner(model, np.array(pc.xi), pc.mode, pc.accel_limit_deg_s2)
+    return robot, planner, model
 
 
 def run_case(case: CaseConfig, progress: Callable[[int], None] | None = None, warn: bool = True,
@@ -131,12 +135,21 @@ def run_case(case: CaseConfig, progress: Callable[[int], None] | None = None, wa
     summary = summarize(robot, result, case.metrics.settle_after)
     summary["controller_type"] = case.controller_type
     summary["model_matches_plant"] = case.model_matches_plant
-    if isinstance(planner, CapturePlanner):
-        cap = capture_summary(robot, planner, result, warn=warn)
+    summary["model_relative_difference"] = relative_difference(case.model, case.robot)
+    summary["planner_mode"] = case.planner.mode
+    capture = isinstance(planner, CapturePlanner)
+    summary["planner_attitude_row"] = planner.attitude_row if capture else planner.mode
+    if capture:
+        cap = capture_summary(robot, planner, result, warn=warn, position_tolerance=case.target.position_tolerance,
+                              speed_tolerance=case.target.speed_tolerance)
         notes = cap.pop("notes", {})
         summary.update(cap)
         if notes:
             summary["notes"] = {**summary.get("notes", {}), **notes}
+        miss = capture_miss(summary)
+        if miss is not None and summary["status"] == "ok":  # a run that diverged keeps that status
+            summary["status"] = "missed"
+            summary["status_message"] = miss
         return CaseRun(case, robot, result, summary, planner)
     # vector-norm check of the plan, eq. (15); warns when exceeded
     accel = summary["plan_max_joint_accel_deg_s2"]
@@ -167,7 +180,7 @@ def describe(case: CaseConfig) -> str:
     if case.robot.n_links != 3:
         parts.append(f"{case.robot.n_links}-link arm")
     if not case.model_matches_plant:
-        parts.append("controller model ≠ plant")
+        parts.append("model ≠ plant")
     if case.actuator.limited:
         parts.append("saturated")
     if case.sensor.active:

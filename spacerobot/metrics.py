@@ -217,7 +217,15 @@ def end_effector_motion(robot: Robot, q: np.ndarray, qd: np.ndarray) -> tuple[np
     return pos, vel
 
 
-def capture_summary(robot: Robot, planner, res: SimResult, warn: bool = True) -> dict:
+DEFAULT_POSITION_TOLERANCE_M = 1e-3
+"""Capture succeeds within this distance of the grasp point at T_c [m] (``[target] position_tolerance``)."""
+DEFAULT_SPEED_TOLERANCE_M_S = 0.02
+"""... and this relative speed [m/s]: the paper's requirement Delta v < 0.02 m/s (paper.md §5.3)."""
+
+
+def capture_summary(robot: Robot, planner, res: SimResult, warn: bool = True,
+                    position_tolerance: float = DEFAULT_POSITION_TOLERANCE_M,
+                    speed_tolerance: float = DEFAULT_SPEED_TOLERANCE_M_S) -> dict:
     """The capture metrics of a run of :class:`~spacerobot.capture.CapturePlanner` (beyond.md §B2).
 
     Parameters
@@ -227,6 +235,11 @@ def capture_summary(robot: Robot, planner, res: SimResult, warn: bool = True) ->
     res : SimResult
     warn : bool
         Warn (``UserWarning``) when the planner used damped least squares.
+    position_tolerance : float, [m]
+    speed_tolerance : float, [m/s]
+        The capture succeeds when, at ``capture_time``, the plant's end
+        effector is within ``position_tolerance`` of the grasp point and its
+        velocity within ``speed_tolerance`` of the grasp point's.
 
     Returns
     -------
@@ -234,6 +247,11 @@ def capture_summary(robot: Robot, planner, res: SimResult, warn: bool = True) ->
         ``capture_time_s``; ``capture_position_error_m`` and
         ``capture_relative_speed_m_s`` (actual end effector against the grasp
         point ``p_g`` at the recorded step nearest ``capture_time``);
+        ``capture_position_tolerance_m``, ``capture_speed_tolerance_m_s``,
+        ``capture_within_tolerance`` (``None`` when the run ended before
+        ``capture_time``), ``capture_missed_by_m`` and
+        ``capture_missed_by_m_s`` (how far each error is above its
+        tolerance, 0 when within);
         ``post_capture_max_position_error_m`` and
         ``post_capture_max_relative_speed_m_s`` (over ``t >= capture_time``);
         ``plan_sigma_min`` (smallest row-normalised singular value of
@@ -244,9 +262,11 @@ def capture_summary(robot: Robot, planner, res: SimResult, warn: bool = True) ->
     """
     notes: dict[str, str] = {}
     tgt = planner.target
-    out: dict = {"capture_time_s": float(tgt.capture_time)}
+    out: dict = {"capture_time_s": float(tgt.capture_time), "capture_position_tolerance_m": float(position_tolerance),
+                 "capture_speed_tolerance_m_s": float(speed_tolerance)}
     keys = ("capture_position_error_m", "capture_relative_speed_m_s", "post_capture_max_position_error_m",
-            "post_capture_max_relative_speed_m_s", "plan_sigma_min", "plan_damped_steps", "plan_max_damping_m",
+            "post_capture_max_relative_speed_m_s", "capture_within_tolerance", "capture_missed_by_m",
+            "capture_missed_by_m_s", "plan_sigma_min", "plan_damped_steps", "plan_max_damping_m",
             "peak_abs_joint_rate", "peak_abs_plan_joint_rate")
     if res.t.size == 0:
         for key in keys:
@@ -262,14 +282,19 @@ def capture_summary(robot: Robot, planner, res: SimResult, warn: bool = True) ->
     kc = int(round(tgt.capture_time / h)) if h > 0 else 0
     if kc < res.t.size:
         after = res.t >= res.t[kc]
+        # a non-finite error is a miss (never success): NaN fails both comparisons
+        within = bool(dist[kc] <= position_tolerance and speed[kc] <= speed_tolerance)
         out.update({
             "capture_position_error_m": float(dist[kc]),
             "capture_relative_speed_m_s": float(speed[kc]),
             "post_capture_max_position_error_m": float(dist[after].max()),
             "post_capture_max_relative_speed_m_s": float(speed[after].max()),
+            "capture_within_tolerance": within,
+            "capture_missed_by_m": float(max(dist[kc] - position_tolerance, 0.0)),
+            "capture_missed_by_m_s": float(max(speed[kc] - speed_tolerance, 0.0)),
         })
     else:
-        for key in keys[:4]:
+        for key in keys[:7]:
             out[key] = None
             notes[key] = f"the run ends at {res.t[-1]:.6g} s, before capture_time = {tgt.capture_time:g} s"
     sig = res.sigma_min if res.sigma_min is not None else np.full(res.t.size, np.nan)
@@ -294,3 +319,28 @@ def capture_summary(robot: Robot, planner, res: SimResult, warn: bool = True) ->
     if notes:
         out["notes"] = notes
     return out
+
+
+def capture_miss(summary: dict) -> str | None:
+    """One line saying how a capture missed its tolerances, or ``None`` when it did not miss.
+
+    Parameters
+    ----------
+    summary : dict
+        A record with the keys of :func:`capture_summary`.  A run that ended
+        before ``capture_time`` is not judged here (``capture_within_tolerance``
+        is ``None``; its status says why it ended).
+    """
+    if summary.get("capture_within_tolerance") is not False:
+        return None
+    err, speed = summary.get("capture_position_error_m"), summary.get("capture_relative_speed_m_s")
+    tol_p, tol_v = summary["capture_position_tolerance_m"], summary["capture_speed_tolerance_m_s"]
+
+    def part(value, tol, unit, key, what):
+        shown = "not finite" if value is None else f"{value:.4g} {unit}"
+        over = value is None or value > tol
+        return f"{what} {shown} ({'above' if over else 'within'} target.{key} = {tol:g} {unit})"
+
+    return (f"missed the capture at t = {summary['capture_time_s']:g} s: "
+            + part(err, tol_p, "m", "position_tolerance", "end effector to grasp point")
+            + ", " + part(speed, tol_v, "m/s", "speed_tolerance", "relative speed"))

@@ -153,3 +153,32 @@ class RobotParams:
         return tuple(
             [f"l{i}" for i in r] + [f"b{i}" for i in r if i] + [f"m{i}" for i in r] + [f"J{i}" for i in r]
         )
+
+
+def relative_difference(model: RobotParams, plant: RobotParams) -> dict[str, float | None]:
+    """How a model of the robot differs from the plant, per kernel parameter (beyond.md §B7).
+
+    Parameters
+    ----------
+    model, plant : RobotParams
+        Chains of the same length.
+
+    Returns
+    -------
+    dict
+        ``(model - plant) / plant`` for each of :meth:`RobotParams.names`
+        (``l0..ln, b1..bn, m0..mn, J0..Jn``, the tip body lumped into link n),
+        in that order; ``None`` where the plant's value is 0 and the model's is
+        not (a CoM offset of 0).  All zeros when the model is the plant.
+
+    Raises
+    ------
+    ValueError
+        The chains have different lengths.
+    """
+    if model.n_links != plant.n_links:
+        raise ValueError(f"model: {model.n_links} links, the plant has {plant.n_links}")
+    out = {}
+    for name, m, p in zip(RobotParams.names(plant.n_links), model.as_array(), plant.as_array()):
+        out[name] = float((m - p) / p) if p != 0.0 else (0.0 if m == p else None)
+    return out

@@ -23,9 +23,28 @@ import numpy as np
 from scipy.linalg import cho_factor, cho_solve
 
 from .dynamics import N_BASE, Robot
+from .params import RobotParams
 from .protocols import Reference
 
 PLANNER_MODES = ("paper", "exact")
+
+
+def default_mode(params: RobotParams) -> str:
+    """The attitude row used when none is named: ``"paper"`` on the paper's robot, ``"exact"`` on any other.
+
+    The paper's row (eq. 9) ignores the coupling through base translation
+    (paper.md §6 item 3); on the paper's heavy base that costs about 2e-5 rad
+    over 66 s, but on a light base it drifts the attitude tens of times more
+    than the exact row (issue 14 §3: 6.3e-3 against 1.3e-4 rad on a 4-link arm
+    on a base of a fifth of the paper's mass).  So the paper's row is the
+    default only where the paper chose it: on Table 1's robot (paper.md §8.5).
+
+    Parameters
+    ----------
+    params : RobotParams
+        The robot the planner plans on.
+    """
+    return "paper" if params.as_array().tolist() == RobotParams().as_array().tolist() else "exact"
 
 DEFAULT_ACCEL_LIMIT_DEG_S2 = 0.05
 """(qdd_m)_in per joint, paper.md eq. (15) [deg/s^2]."""
@@ -93,19 +112,25 @@ class RNSPlanner:
     Parameters
     ----------
     robot : Robot
-    xi : array_like, shape (3,), [rad/s]
+        The robot the plan is made on: the model (beyond.md §B7), which both
+        loops honour; the plant is the loops' own ``robot``.
+    xi : array_like, shape (n,), [rad/s]
         Constant null-space parameter ``xi0``.
-    mode : {"paper", "exact"}
+    mode : {"paper", "exact"}, optional
+        The coupling row; default :func:`default_mode` of ``robot`` ("paper"
+        on the paper's robot only).
     accel_limit_deg_s2 : float
         ``(qdd_m)_in`` per joint for the vector-norm check, eq. (15).
     """
 
     robot: Robot
     xi: np.ndarray
-    mode: str = "paper"
+    mode: str | None = None
     accel_limit_deg_s2: float = DEFAULT_ACCEL_LIMIT_DEG_S2
 
     def __post_init__(self):
+        if self.mode is None:
+            self.mode = default_mode(self.robot.params)
         if self.mode not in PLANNER_MODES:
             raise ValueError(f"planner mode must be one of {PLANNER_MODES}, got {self.mode!r}")
         self.xi = np.asarray(self.xi, dtype=float).copy()

@@ -14,9 +14,11 @@ half written.
 
 Exit status: 0 all cases ok; 2 bad input (config, file, output directory:
 one line ``error: ...``, nothing written); 3 a case diverged (its results are
-still written, ``status = "diverged"``); 130 / 143 interrupted by SIGINT /
-SIGTERM (nothing written); 1 an unexpected internal error.  Errors are one
-line on stderr, never a traceback.
+still written, ``status = "diverged"``); 4 a capture missed its tolerances
+(``[target] position_tolerance`` / ``speed_tolerance``; results written,
+``status = "missed"``); 130 / 143 interrupted by SIGINT / SIGTERM (nothing
+written); 1 an unexpected internal error.  With several cases the exit status
+is the largest of theirs.  Errors are one line on stderr, never a traceback.
 """
 from __future__ import annotations
 
@@ -32,8 +34,10 @@ import numpy as np
 from ._validate import CLIParser, one_line
 from .output import OutputDir, OutputError, check_output_dir
 
-EXIT_OK, EXIT_INTERNAL, EXIT_USAGE, EXIT_DIVERGED = 0, 1, 2, 3
+EXIT_OK, EXIT_INTERNAL, EXIT_USAGE, EXIT_DIVERGED, EXIT_MISSED = 0, 1, 2, 3, 4
 EXIT_SIGINT, EXIT_SIGTERM = 130, 143
+STATUS_EXIT = {"ok": EXIT_OK, "diverged": EXIT_DIVERGED, "missed": EXIT_MISSED}
+"""Exit status of each case status; a run exits with the largest of its cases'."""
 
 
 class Interrupted(Exception):
@@ -130,7 +134,8 @@ def execute(config_path: Path, out: Path, quiet: bool = False) -> int:
     from . import config as cfgmod
     from .experiment import build, describe, has_parts, run_case, timeseries_columns, timeseries_table
 
-    cfg = cfgmod.load(config_path)
+    with cfgmod.deprecations_to_stderr(str(config_path)):
+        cfg = cfgmod.load(config_path)
     try:
         controllers = [build(case)[3] for case in cfg.cases]  # every case constructible before any runs
     except cfgmod.ConfigError as exc:
@@ -173,13 +178,17 @@ def execute(config_path: Path, out: Path, quiet: bool = False) -> int:
                     plots.capture_figures(run.robot, run.result, run.planner, case.name, tmp, what, figs)
             if case.output.animation and case.planner.mode == "capture" and run.result.t.size > 1:
                 plots.capture_animation(run.robot, run.result, run.planner, tmp / f"capture_{case.name}.gif")
-            if run.result.status != "ok":
-                status = EXIT_DIVERGED
+            case_status = run.summary["status"]
+            status = max(status, STATUS_EXIT.get(case_status, EXIT_INTERNAL))
+            if case_status == "diverged":
                 print(
                     f"error: case {case.name} diverged at t = {run.result.diverged_at:.4g} s: "
                     f"{json.dumps(run.result.diverged_values)}",
                     file=sys.stderr,
                 )
+            elif case_status != "ok":
+                print(one_line(f"error: case {case.name} {run.summary.get('status_message', case_status)}"),
+                      file=sys.stderr)
             elif not quiet:
                 s = run.summary
                 extra = ""
@@ -228,7 +237,8 @@ def main(argv: list[str] | None = None) -> int:
             "Output rule: DIR must be new, empty, or a previous spacerobot output (it holds the "
             ".spacerobot-output marker and nothing else); anything else -- a folder with other files, "
             "the config's own folder or a parent, '.', '~', '/' -- is refused with exit 2 and left "
-            "untouched. Exit status: 0 ok, 2 bad input, 3 a case diverged, 130/143 interrupted, 1 internal error."
+            "untouched. Exit status (the largest over the cases): 0 ok, 2 bad input, 3 a case diverged, "
+            "4 a capture missed its tolerances, 130/143 interrupted, 1 internal error."
         ),
     )
     parser.add_argument("config", type=Path, help="TOML config (see docs/config.md)")

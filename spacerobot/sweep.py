@@ -21,8 +21,10 @@ same, row for row, as a threads run.
 
 Exit status: 0 every case ok; 2 bad input (one line naming the key or value,
 nothing written); 3 some cases diverged (they are rows with ``status =
-"diverged"``; everything is written); 1 an internal error; 130 / 143 on
-SIGINT / SIGTERM (finished chunks are kept; ``--resume`` continues).
+"diverged"``; everything is written); 4 some captures missed their tolerances
+(``status = "missed"``); the largest of the cases' codes when several apply;
+1 an internal error; 130 / 143 on SIGINT / SIGTERM (finished chunks are kept;
+``--resume`` continues).
 """
 from __future__ import annotations
 
@@ -47,7 +49,11 @@ from .config import SCHEMA, CaseConfig, ConfigError, case_tables
 from ._validate import CLIParser, show, toml_value
 from .output import OutputDir, OutputError, check_output_dir, extend_marker, read_marker
 
-EXIT_OK, EXIT_INTERNAL, EXIT_USAGE, EXIT_DIVERGED = 0, 1, 2, 3
+EXIT_OK, EXIT_INTERNAL, EXIT_USAGE, EXIT_DIVERGED, EXIT_MISSED = 0, 1, 2, 3, 4
+STATUS_EXIT = {"ok": EXIT_OK, "diverged": EXIT_DIVERGED, "missed": EXIT_MISSED}
+"""Exit status of each case status (as ``python -m spacerobot.run``); a sweep exits with the largest."""
+METRIC_STATUSES = ("ok", "missed")
+"""Statuses whose tracking and attitude metrics are counted (a missed capture still ran to the end)."""
 EXIT_SIGINT, EXIT_SIGTERM = 130, 143
 
 SWEEP_KEYS = ("base", "case", "chunk_cases", "keep_timeseries", "grid", "monte_carlo", "report")
@@ -86,7 +92,8 @@ class Vary:
     relative : bool
         ``value = nominal * (1 + draw)`` when true, ``value = draw`` otherwise.
     plant_only : bool
-        Perturb the plant only; the controller's model keeps the nominal value.
+        Perturb the plant only; the model (``[model]``, of the planner and the
+        controller, beyond.md §B7) keeps the nominal value.
     """
 
     key: str
@@ -169,7 +176,11 @@ def case_id(case: CaseConfig, seed: int | None = None, sample: int | None = None
 
 
 def _split_key(where: str, key) -> tuple[str, ...]:
-    """Check a dotted key against the config schema; returns its parts."""
+    """Check a dotted key against the config schema; returns its parts.
+
+    ``controller.model.KEY`` (the deprecated spelling of ``model.KEY``) is
+    returned as ``("model", KEY)``.
+    """
     if not isinstance(key, str) or not key:
         raise ConfigError(f"{where}: expected a dotted key such as \"controller.epsilon\"")
     parts = tuple(key.split("."))
@@ -180,18 +191,14 @@ def _split_key(where: str, key) -> tuple[str, ...]:
         if parts[1] not in SCHEMA[sec][1]:
             raise ConfigError(f"{where}: unknown key '{key}'{cfgmod._suggest(parts[1], SCHEMA[sec][1])}")
         return parts
-    if len(parts) == 3 and _has_controller_model() and parts[:2] == ("controller", "model") and parts[2] in SCHEMA["robot"][1]:
-        return parts
+    if len(parts) == 3 and parts[:2] == ("controller", "model") and parts[2] in SCHEMA["model"][1]:
+        return ("model", parts[2])
     raise ConfigError(f"{where}: unknown key '{key}'; keys are SECTION.KEY as in docs/config.md")
 
 
 def _has_controller_model() -> bool:
-    """Whether this version's config has a ``[controller.model]`` table (the controller's own robot model)."""
-    try:
-        cfgmod.parse({"controller": {"model": {}}})
-    except ConfigError:
-        return False
-    return True
+    """Whether this version's config has a model of the robot apart from the plant (``[model]``, beyond.md §B7)."""
+    return "model" in SCHEMA
 
 
 def _get(tables: dict, parts: tuple):
@@ -202,7 +209,7 @@ def _get(tables: dict, parts: tuple):
 
 
 def _nominal(base: dict, parts: tuple):
-    """The base value of a key; a ``controller.model`` key left to follow the plant has the plant's."""
+    """The base value of a key; a ``model`` key left to follow the plant has the plant's."""
     try:
         return _get(base, parts)
     except KeyError:
@@ -251,6 +258,7 @@ def _check_table(where: str, table, allowed) -> dict:
 def _parse_vary(key: str, spec, base: dict) -> Vary:
     where = f"sweep.monte_carlo.vary.{_q(key)}"
     parts = _split_key(where, key)
+    key = ".".join(parts)
     spec = _check_table(where, spec, VARY_KEYS)
     nominal = _nominal(base, parts)
     if isinstance(nominal, (bool, str)) or nominal is None:
@@ -280,11 +288,6 @@ def _parse_vary(key: str, spec, base: dict) -> Vary:
     if flags["plant_only"]:
         if parts[0] != "robot":
             raise ConfigError(f"{where}.plant_only: applies to robot.* keys only (the plant's parameters)")
-        if not _has_controller_model():
-            raise ConfigError(
-                f"{where}.plant_only: this spacerobot has no [controller.model] table, so the controller "
-                "cannot keep the nominal model while the plant is perturbed"
-            )
     return Vary(key, dist, a, b, flags["relative"], flags["plant_only"])
 
 
@@ -330,6 +333,8 @@ def _resolve_base(data: dict, sweep: dict, sweep_path: Path) -> tuple[dict, list
             if not isinstance(table, dict):
                 raise ConfigError(f"{sec}: expected a table")
             tables.setdefault(sec, {}).update(table)
+        if isinstance(tables.get("controller", {}).get("model"), dict):  # the deprecated spelling of [model]
+            tables.setdefault("model", {}).update(tables["controller"].pop("model"))
     else:
         parsed = cfgmod.parse(inline, base_dir=str(sweep_path.parent))
         files += parsed.inputs
@@ -339,15 +344,15 @@ def _resolve_base(data: dict, sweep: dict, sweep_path: Path) -> tuple[dict, list
 
 
 def resolved_tables(case: CaseConfig) -> dict:
-    """Every key of ``case`` as nested plain tables (``[controller.model]`` under ``controller``).
+    """Every key of ``case`` as nested plain tables.
 
-    The controller's model is left out when it equals the plant, so that in
+    The model (``[model]``) is left out when it equals the plant, so that in
     generated cases it follows the (perturbed) plant, as in a config without
-    ``[controller.model]``; ``plant_only`` keys pin it to the nominal value.
+    ``[model]``; ``plant_only`` keys pin it to the nominal value.
     """
     out = {}
     for sec, table in _plain(case_tables(case)).items():
-        if sec == "controller.model" and case.model_matches_plant:
+        if sec == "model" and case.model_matches_plant:
             continue
         node = out
         *parents, leaf = sec.split(".")
@@ -396,7 +401,7 @@ def parse_sweep(data: dict, sweep_path: Path) -> Sweep:
     grid = _check_table("sweep.grid", sweep.get("grid", {}), list(sweep.get("grid", {}) or []))
     for key, values in grid.items():
         where = f"sweep.grid.{_q(key)}"
-        _split_key(where, key)
+        key = ".".join(_split_key(where, key))
         if not isinstance(values, list) or not values:
             raise ConfigError(f"{where}: expected a non-empty list of values")
         axes.append((key, tuple(values)))
@@ -477,7 +482,7 @@ def _generate(base: dict, axes, samples, seed, vary):
                     inputs[v.key] = _draw(v, nominal, rng)
                     _set(t, parts, inputs[v.key])
                     if v.plant_only:
-                        _set(t, ("controller", "model", parts[1]), nominal)
+                        _set(t, ("model", parts[1]), nominal)
                 where = (where + "; " if where else "") + f"sweep.monte_carlo sample {s}"
             try:
                 case = cfgmod.parse(t).cases[0]
@@ -844,35 +849,51 @@ def wilson_interval(k: int, n: int, z: float = 1.959963984540054) -> tuple[float
 
 
 def main_metrics(summary: dict) -> dict[str, float]:
-    """The metrics the figures and the report use: max over joints of the error after 20 s, base attitude deviation, peak |u|.
+    """The metrics the figures and the report use: max over joints of the error after 20 s, base attitude
+    deviation, peak |u|, and capture success.
 
-    NaN where a metric is missing or the case diverged.
+    NaN where a metric is missing or the case did not run to the end (a
+    missed capture did: its tracking and attitude count).  ``capture_success``
+    is 1.0 for a capture case with ``status = "ok"`` (within the
+    ``[target]`` tolerances), 0.0 for any other capture case (missed,
+    diverged, ...), NaN for a case without the capture planner.
     """
     def mx(v):
         return float(np.max(v)) if v else math.nan
 
-    ok = summary.get("status") == "ok"
+    ok = summary.get("status") in METRIC_STATUSES
     out = {
         "tracking_error_after_20s_rad": mx(summary.get("max_abs_joint_error_after_20s")),
         "base_attitude_max_deviation_rad": summary.get("base_attitude_max_deviation"),
         "peak_abs_u_Nm": mx(summary.get("peak_abs_u")),
     }
-    return {k: (float(v) if ok and v is not None else math.nan) for k, v in out.items()}
+    out = {k: (float(v) if ok and v is not None else math.nan) for k, v in out.items()}
+    capture = summary.get("planner_mode") == "capture" or "capture_time_s" in summary
+    success = summary.get("status") == "ok" and summary.get("capture_within_tolerance") is True
+    out["capture_success"] = (1.0 if success else 0.0) if capture else math.nan
+    return out
 
 
 def within_report(metrics: list[dict], report: dict) -> dict:
     """Fractions of cases within the tracking and attitude thresholds, with Wilson 95 % intervals.
 
-    A diverged case, or one whose metric is missing, counts as outside.
+    A diverged case, or one whose metric is missing, counts as outside.  When
+    the cases use the capture planner, ``capture`` counts the captures within
+    the ``[target]`` tolerances (a missed or diverged case counts as outside)
+    and ``all`` the cases within all three.
     """
     n = len(metrics)
     tr = np.array([m["tracking_error_after_20s_rad"] for m in metrics], float)
     at = np.array([m["base_attitude_max_deviation_rad"] for m in metrics], float)
+    cap = np.array([m.get("capture_success", math.nan) for m in metrics], float)
     tests = {
         "tracking": tr <= report["tracking_rad"],
         "attitude": at <= report["attitude_rad"],
     }
     tests["both"] = tests["tracking"] & tests["attitude"]
+    if np.isfinite(cap).any():
+        tests["capture"] = cap == 1.0
+        tests["all"] = tests["both"] & tests["capture"]
     out = {"thresholds": dict(report), "cases": n}
     for name, ok in tests.items():
         k = int(ok.sum())
@@ -958,7 +979,8 @@ def execute(sweep_path: Path, out: Path, scheduler: str | None = None, resume: b
         Bad input: nothing has been written.
     """
     t_start = time.perf_counter()
-    sw = load_sweep(sweep_path)
+    with cfgmod.deprecations_to_stderr(str(sweep_path)):
+        sw = load_sweep(sweep_path)
     check_output_dir(out, protect=sw.files)
     runner = ThreadRunner(threads) if scheduler is None else DaskRunner(scheduler, threads)
     try:
@@ -1014,7 +1036,10 @@ def _finish(sw, out, done, prov, runner_name, run_wall, n_ran, t_start, quiet) -
         for g in sorted({sc.grid_point for sc in sw.cases}):
             sub = [m for sc, m in zip(sw.cases, metrics) if sc.grid_point == g]
             rep["by_grid_point"].append({"grid_point": g, **within_report(sub, sw.report)})
-    diverged = sum(1 for sc in sw.cases if done[sc.id]["status"] != "ok")
+    statuses = [done[sc.id]["status"] for sc in sw.cases]
+    counts = {st: statuses.count(st) for st in sorted(set(statuses))}
+    diverged = counts.get("diverged", 0)
+    not_ok = len(statuses) - counts.get("ok", 0)
     scratch = out / CHUNKS
     figures = sweep_plots.planned_figures(sw)
     parquet = parquet_bytes(columns, rows)
@@ -1035,8 +1060,8 @@ def _finish(sw, out, done, prov, runner_name, run_wall, n_ran, t_start, quiet) -
         os.replace(tmp, out / name)
         drawn.append(name)
     info = {
-        "provenance": prov, "cases": len(sw.cases), "ran_now": n_ran, "ok": len(sw.cases) - diverged,
-        "diverged": diverged, "runner": runner_name, "run_wall_s": run_wall,
+        "provenance": prov, "cases": len(sw.cases), "ran_now": n_ran, "ok": counts.get("ok", 0),
+        "diverged": diverged, "missed": counts.get("missed", 0), "statuses": counts, "runner": runner_name, "run_wall_s": run_wall,
         "cases_per_s": n_ran / run_wall if run_wall > 0 and n_ran else None,
         "total_wall_s": time.perf_counter() - t_start, "report": rep, "figures": sorted(drawn),
         "parquet": parquet is not None,
@@ -1044,18 +1069,23 @@ def _finish(sw, out, done, prov, runner_name, run_wall, n_ran, t_start, quiet) -
     _atomic_write(out / "sweep.json", json.dumps(info, indent=2, allow_nan=False, default=_json_default) + "\n", scratch)
     if not quiet:
         b, t = rep["both"], sw.report
+        c = rep.get("capture")
+        captured = "" if c is None else (
+            f"; captured within the target tolerances: {c['within']}/{rep['cases']} = {c['fraction']:.3f} "
+            f"(95 % CI {c['ci95_wilson'][0]:.3f}-{c['ci95_wilson'][1]:.3f})")
         print(
             f"{len(sw.cases)} cases ({n_ran} run now on {runner_name} in {run_wall:.1f} s): "
-            f"{len(sw.cases) - diverged} ok, {diverged} diverged; within {t['tracking_rad']:g} rad tracking "
+            + ", ".join(f"{k} {v}" for k, v in {"ok": counts.get("ok", 0), "diverged": diverged, **counts}.items())
+            + f"; within {t['tracking_rad']:g} rad tracking "
             f"and {t['attitude_rad']:g} rad attitude: {b['within']}/{rep['cases']} = {b['fraction']:.3f} "
-            f"(95 % CI {b['ci95_wilson'][0]:.3f}-{b['ci95_wilson'][1]:.3f}); results in {out}",
+            f"(95 % CI {b['ci95_wilson'][0]:.3f}-{b['ci95_wilson'][1]:.3f}){captured}; results in {out}",
             file=sys.stderr,
         )
-    if diverged:
-        print(f"warning: {diverged} of {len(sw.cases)} cases diverged (status = \"diverged\" in results.csv)",
+    if not_ok:
+        what = ", ".join(f"{v} {k}" for k, v in counts.items() if k != "ok")
+        print(f"warning: {not_ok} of {len(sw.cases)} cases are not ok ({what}; the status column of results.csv)",
               file=sys.stderr)
-        return EXIT_DIVERGED
-    return EXIT_OK
+    return max([EXIT_OK] + [STATUS_EXIT.get(st, EXIT_INTERNAL) for st in counts])
 
 
 def _json_default(o):
