@@ -19,7 +19,7 @@ import numpy as np
 
 from .metrics import WINDOW_KEYS
 
-SCALAR_KEYS = ("status", "base_attitude_max_deviation")
+SCALAR_KEYS = ("status", "base_attitude_max_deviation", "model_vs_plant")
 VECTOR_KEYS = ("max_abs_joint_error", *WINDOW_KEYS, "peak_abs_u", "peak_abs_tau")
 """Per-joint summary keys of the comparison, in column order."""
 
@@ -57,6 +57,31 @@ class Trace:
                    (r.q[:, 2] - r.q[0, 2]) if r.t.size else e)
 
 
+def model_difference(summary: dict) -> str:
+    """How the case's model differs from its plant, in words (``= plant`` when it does not; beyond.md §B7).
+
+    From ``model_relative_difference`` ((model - plant) / plant per kernel
+    parameter): runs of consecutive parameters with the same difference are
+    joined, e.g. ``m0 +11.1 %, m1..m4 −9.09 %``.
+    """
+    diff = summary.get("model_relative_difference")
+    if not diff:
+        return "n/a"
+    groups = []  # [name of first, name of last, value]
+    for name, v in diff.items():
+        shown = "differs (plant 0)" if v is None else f"{'+' if v > 0 else '−'}{abs(v) * 100:.3g} %"
+        if v == 0.0:
+            continue
+        last = groups[-1] if groups else None
+        if last and last[2] == shown and last[1][0] == name[0] and int(name[1:]) == int(last[1][1:]) + 1:
+            last[1] = name
+        else:
+            groups.append([name, name, shown])
+    if not groups:
+        return "= plant"
+    return ", ".join(f"{a}{'..' + b if b != a else ''} {v}" for a, b, v in groups)
+
+
 def _worst(v):
     vals = [x for x in (v or []) if x is not None]
     return max(vals) if vals else None
@@ -69,7 +94,7 @@ def rows(traces: list[Trace]) -> tuple[list[str], list[list]]:
     out = []
     for t in traces:
         s = t.summary
-        row = [t.name, t.description, *[s.get(k) for k in SCALAR_KEYS]]
+        row = [t.name, t.description, *[model_difference(s) if k == "model_vs_plant" else s.get(k) for k in SCALAR_KEYS]]
         for k in VECTOR_KEYS:
             v = s.get(k) or [None] * n
             row += list(v) + [None] * (n - len(v))
@@ -88,16 +113,17 @@ def markdown(traces: list[Trace]) -> str:
         "# Comparison",
         "",
         f"Window metrics over [t_s, T] with t_s = {settle:g} s (beyond.md §B4); each cell is the worst joint "
-        "(comparison.csv has every joint).",
+        "(comparison.csv has every joint). \"model vs plant\" is (model - plant) / plant of each parameter that "
+        "differs ([model] against [robot]: the planner and the controller work on the model, beyond.md §B7).",
         "",
-        "| case | what | status | " + " | ".join(c for c, _ in cols) + " | base attitude dev (rad) |",
-        "|---|---|---|" + "---|" * len(cols) + "---|",
+        "| case | what | status | " + " | ".join(c for c, _ in cols) + " | base attitude dev (rad) | model vs plant |",
+        "|---|---|---|" + "---|" * len(cols) + "---|---|",
     ]
     for t in traces:
         s = t.summary
         cells = [_fmt(_worst(s.get(k))) for _, k in cols]
         lines.append(f"| {t.name} | {t.description} | {s['status']} | " + " | ".join(cells)
-                     + f" | {_fmt(s.get('base_attitude_max_deviation'))} |")
+                     + f" | {_fmt(s.get('base_attitude_max_deviation'))} | {model_difference(s)} |")
     return "\n".join(lines) + "\n"
 
 

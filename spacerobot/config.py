@@ -268,7 +268,7 @@ CONTROLLER_TYPES: dict[str, tuple[type, dict[str, Key]]] = {
     }),
     "python": (PythonControllerSpec, {
         "class": Key("str", "'file.py:Class' (path relative to the config file) or 'package.module:Class'"),
-        "options": Key("table", "keyword arguments of the class's constructor (a `robot` parameter receives the controller's model)"),
+        "options": Key("table", "keyword arguments of the class's constructor (a `robot` parameter receives the model, [model])"),
     }),
 }
 """``[controller] type`` -> the class holding its keys, and the keys."""
