@@ -88,7 +88,7 @@ BRANCHES = {
     "nftsm_noisy": {"sensor": {"q_noise_std": 1e-5, "qd_noise_std": 1e-4, "seed": 3}},
     "ct_disturbed": {"controller": {"type": "computed_torque"},
                      "disturbance": {"amplitude": [10.0, 0.0, 5.0], "frequency": [0.5, 0.0, 2.0], "phase": [0.0, 0.0, 1.0]}},
-    "smc_model_error_noise": {"controller": {"type": "smc", "model": {"masses": [1500, 30, 25, 20]}},
+    "smc_model_error_noise": {"controller": {"type": "smc"}, "model": {"masses": [1500, 30, 25, 20]},
                               "sensor": {"qd_noise_std": [1e-4, 2e-4, 1e-4], "seed": 11}, "initial": {"qd": [0, 0, 0, 0.01, -0.01, 0.02]}},
 }
 

@@ -24,7 +24,7 @@ SIX = {  # a 6-link arm on the paper's base, lighter links outwards, a tip body
     "robot": {"lengths": [0.5, 0.5, 0.5, 0.45, 0.4, 0.35, 0.3], "masses": [1430.0, 30, 26, 22, 18, 14, 10],
               "inertias": [7090.0, 0.63, 0.54, 0.37, 0.24, 0.14, 0.075], "tip_mass": 3.0, "tip_inertia": 0.01},
     "deadzone": {"d_plus": [40.0, 35.0, 30.0, 20.0, 15.0, 10.0]},
-    "planner": {"xi": [0.01, 0.01, 0.015, 0.015, 0.02, 0.02]},
+    "planner": {"mode": "paper", "xi": [0.01, 0.01, 0.015, 0.015, 0.02, 0.02]},  # the row named (exact is the default here)
     "controller": {"beta": 5.0, "delta_hat0": [42.0, 37.0, 31.5, 21.0, 16.0, 10.5]},
     "initial": {"q": [0.0, 0.0, 0.2, 0.4, 0.5, 0.4, 0.3, 0.3, 0.2]},
 }

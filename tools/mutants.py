@@ -49,6 +49,7 @@ TEST_ORDER = [
 RUN_TIMEOUT_S = 900
 BASELINE_TESTS = ("tests/test_baseline_laws.py",)
 CAPTURE_TESTS = ("tests/test_capture.py",)
+TRUTH_TESTS = ("tests/test_model_truth.py",)
 
 
 @dataclass(frozen=True)
@@ -256,6 +257,34 @@ MUTATIONS = [
              "s -= Jd[a][k] * G[k][j] + J[a * NQ + k] * Gd[k][j];", "s -= Jd[a][k] * G[k][j] - J[a * NQ + k] * Gd[k][j];", first=CAPTURE_TESTS),
     Mutation("C capture: d lambda^2/dt dropped", "spacerobot/engine_chain.h",
              "const double lam2d = dlam2 * sd;", "const double lam2d = 0.0 * sd;", first=CAPTURE_TESTS),
+    # ------------------------------------------ the model vs the plant (issue 14 §1-3, beyond.md §B7)
+    Mutation("C model: exact RNS row from the plant (p_plan -> p)", "spacerobot/engine_chain.h",
+             "KERNEL(base_rows_sc)(sc, q, c->p_plan, Dr);", "KERNEL(base_rows_sc)(sc, q, c->p, Dr);", first=TRUTH_TESTS),
+    Mutation("C model: paper RNS row from the plant (p_plan -> p)", "spacerobot/engine_chain.h",
+             "KERNEL(coupling_row_sc)(sc, q, c->p_plan, g);", "KERNEL(coupling_row_sc)(sc, q, c->p, g);", first=TRUTH_TESTS),
+    Mutation("C model: capture G from the plant (p_plan -> p)", "spacerobot/engine_chain.h",
+             "KERNEL(base_rows)(z, c->p_plan, Dr);", "KERNEL(base_rows)(z, c->p, Dr);", first=TRUTH_TESTS),
+    Mutation("pyx model: p_plan filled with the plant's parameters", "spacerobot/_engine.pyx",
+             '_fill(c.p_plan, case["p_plan"], 4 * nj + 3)', '_fill(c.p_plan, case["p"], 4 * nj + 3)', first=TRUTH_TESTS),
+    Mutation("py engine: the planner's robot ignored (plans on the plant)", "spacerobot/engine.py",
+             '"p_plan": _planner_params(robot, planner),', '"p_plan": robot.p.tolist(),', first=TRUTH_TESTS),
+    Mutation("py experiment: RNS planner on the plant, not the model", "spacerobot/experiment.py",
+             "planner = RNSPlanner(model, np.array(pc.xi)", "planner = RNSPlanner(robot, np.array(pc.xi)", first=TRUTH_TESTS),
+    Mutation("py experiment: capture planner on the plant, not the model", "spacerobot/experiment.py",
+             "planner = CapturePlanner(model, case.target.target()", "planner = CapturePlanner(robot, case.target.target()",
+             first=TRUTH_TESTS),
+    Mutation("py sweep: plant_only lets the model follow the plant", "spacerobot/sweep.py",
+             '_set(t, ("model", parts[1]), nominal)', '_set(t, ("model", parts[1]), inputs[v.key])', first=TRUTH_TESTS),
+    Mutation("py capture: a miss stays ok", "spacerobot/experiment.py",
+             'summary["status"] = "missed"', 'summary["status"] = "ok"', first=TRUTH_TESTS),
+    Mutation("py capture: the speed tolerance is not checked", "spacerobot/metrics.py",
+             "within = bool(dist[kc] <= position_tolerance and speed[kc] <= speed_tolerance)",
+             "within = bool(dist[kc] <= position_tolerance)", first=TRUTH_TESTS),
+    Mutation("py capture: the position tolerance is not checked", "spacerobot/metrics.py",
+             "within = bool(dist[kc] <= position_tolerance and speed[kc] <= speed_tolerance)",
+             "within = bool(speed[kc] <= speed_tolerance)", first=TRUTH_TESTS),
+    Mutation("py config: the paper row is the default on every robot", "spacerobot/config.py",
+             'values["mode"] = default_mode(built["robot"])', 'values["mode"] = "paper"', first=TRUTH_TESTS),
 ]
 
 
