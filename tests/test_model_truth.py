@@ -369,3 +369,14 @@ def test_examples_name_their_planner_row(path):
     cfg = load(path)
     if all(c.robot == RobotParams() for c in cfg.cases):
         assert doc["planner"]["mode"] in ("paper", "capture")
+
+
+def test_light_base_example_gives_the_readme_numbers():
+    """examples/light_base.toml (README "The model and the plant"): max |th0 - th0(0)| = 4.76e-5 rad with the
+    nominal model, 2.02e-5 without model error, 6.66e-4 with the paper's row."""
+    runs = {c.name: run_case(c, warn=False).summary for c in load(ROOT / "examples" / "light_base.toml").cases}
+    dev = {k: s["base_attitude_max_deviation"] for k, s in runs.items()}
+    assert dev["nominal_model"] == pytest.approx(4.76e-5, rel=0.01)
+    assert dev["no_model_error"] == pytest.approx(2.02e-5, rel=0.01)
+    assert dev["paper_row"] == pytest.approx(6.66e-4, rel=0.01)
+    assert not runs["nominal_model"]["model_matches_plant"] and runs["no_model_error"]["model_matches_plant"]
