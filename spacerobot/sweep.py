@@ -1105,7 +1105,9 @@ def main(argv: list[str] | None = None) -> int:
         prog="python -m spacerobot.sweep",
         description="Run a grid sweep and/or Monte Carlo study of a spacerobot case (keys: docs/sweep.md).",
         epilog="DIR follows the rule of python -m spacerobot.run: a new directory, an empty one or a previous "
-        "spacerobot output (replaced); anything else is refused. Finished chunks are kept on interruption.",
+        "spacerobot output (replaced); anything else is refused. Finished chunks are kept on interruption. "
+        "Exit status (the largest over the cases): 0 all ok, 2 bad input, 3 some cases diverged, 4 some captures "
+        "missed their tolerances, 130/143 interrupted, 1 internal error.",
     )
     parser.add_argument("sweep", type=Path, help="sweep TOML file")
     parser.add_argument("--out", type=Path, default=None, help="output directory (default results/<sweep stem>)")
