@@ -14,7 +14,7 @@ them together on every branch).  It runs the built-in
   MuJoCo ``mjcb_control`` pattern): the plant, planner and recording stay in C.
 
 The planner plans on its own ``robot`` and a built-in law computes D*, h*
-from its own ``robot`` (the model, beyond.md §B7); only the plant's RK4 uses
+from its own ``robot`` (the model, theory.md §1); only the plant's RK4 uses
 ``robot``, exactly as in :func:`spacerobot.sim.simulate`.
 
 User-supplied planners run on the reference loop in :mod:`spacerobot.sim`.
@@ -122,7 +122,7 @@ def case_struct(robot: Robot, deadzone: DeadZone, planner: RNSPlanner | CaptureP
 
 
 def _planner_params(robot: Robot, planner: RNSPlanner | CapturePlanner) -> list:
-    """The parameters the planner plans on: its own robot (the model, beyond.md §B7), which must be a chain like the plant."""
+    """The parameters the planner plans on: its own robot (the model, theory.md §1), which must be a chain like the plant."""
     model = planner.robot
     if model.n_joints != robot.n_joints:
         raise ValueError(f"planner: its robot has {model.n_joints} links, the plant {robot.n_joints}")
@@ -197,4 +197,5 @@ def simulate_compiled(
         delta_hat=ws.delta_hat, momentum=ws.momentum[:, :3], energy=ws.momentum[:, 3], joint_work=ws.joint_work,
         parts=ws.parts,
         plan_info=ws.plan_info if isinstance(planner, CapturePlanner) else None,
+        limits=robot.params, noise=(nq, nqd) if noise is not None else None,
     )

@@ -10,7 +10,7 @@ from .dynamics import N_BASE, Robot
 from .sim import SimResult
 
 SETTLE_TIME = 20.0
-"""Start of the window of the deprecated alias ``max_abs_joint_error_after_20s`` [s] (paper.md §8.6's reading)."""
+"""Start of the window of the deprecated alias ``max_abs_joint_error_after_20s`` [s] (theory.md §9's reading)."""
 
 
 def _trapezoid(y: np.ndarray, t: np.ndarray) -> np.ndarray:
@@ -21,7 +21,7 @@ def _trapezoid(y: np.ndarray, t: np.ndarray) -> np.ndarray:
 
 
 def window_metrics(t: np.ndarray, e: np.ndarray, u: np.ndarray, tau: np.ndarray, settle_after: float) -> dict:
-    """Tracking, control-energy and chattering metrics over ``[t_s, T]`` (beyond.md §B4).
+    """Tracking, control-energy and chattering metrics over ``[t_s, T]`` (theory.md §8).
 
     Parameters
     ----------
@@ -88,7 +88,7 @@ def planned_ee_speed(robot: Robot, res: SimResult) -> np.ndarray:
 
     The joints follow ``(q_md, qd_md)`` and the base moves as momentum
     conservation dictates, ``Xd_b = -D_b^-1 D_bm qd_md`` (zero momentum); the
-    base pose is the measured one.  This is the quantity of paper.md §5.4
+    base pose is the measured one.  This is the quantity of theory.md §9
     ("End-effector speed is 6.4-9.7 mm/s"; 8.57 mm/s at t = 0).
     """
     return _engine.planned_ee_speed(
@@ -128,7 +128,28 @@ def strict_json(record: dict, notes: dict) -> dict:
     return {k: clean(v, k) for k, v in record.items()}
 
 
-def summarize(robot: Robot, res: SimResult, settle_after: float = SETTLE_TIME) -> dict:
+def saturation_fraction(u: np.ndarray, u_max) -> list:
+    """Fraction of the samples at the actuator bound, per joint (docs/theory.md eq. (60)).
+
+    Parameters
+    ----------
+    u : ndarray, shape (m, n), [N m]
+        The commands after saturation (``|u_k,i| <= u_max,i``).
+    u_max : sequence of n float, [N m]
+        The bound; ``inf`` for none (fraction 0).
+
+    Returns
+    -------
+    list of n float
+        ``#{k : |u_k,i| >= u_max,i} / m``; 0 when ``m = 0``.
+    """
+    u = np.asarray(u, float)
+    if u.shape[0] == 0:
+        return [0.0] * u.shape[1]
+    return _floats((np.abs(u) >= np.asarray(u_max, float)).mean(axis=0))
+
+
+def summarize(robot: Robot, res: SimResult, settle_after: float = SETTLE_TIME, u_max=None) -> dict:
     """The summary record of one case.
 
     Parameters
@@ -138,6 +159,9 @@ def summarize(robot: Robot, res: SimResult, settle_after: float = SETTLE_TIME) -
     res : SimResult
     settle_after : float
         Start of the settling window of the window metrics [s] (``[metrics] settle_after``).
+    u_max : sequence of n float, optional
+        The actuator bound [N m] (``[actuator] u_max``; default none) for
+        ``saturation_fraction``, the fraction of samples at it per joint.
 
     Returns
     -------
@@ -154,6 +178,7 @@ def summarize(robot: Robot, res: SimResult, settle_after: float = SETTLE_TIME) -
         for key in ("max_abs_joint_error", "max_abs_joint_error_after_20s", *WINDOW_KEYS, "base_attitude_max_deviation",
                     "momentum_max_drift", "energy_balance_max_residual_J", "plan_final_joints",
                     "plan_max_joint_accel_deg_s2", "ee_speed_min_max_mm_s", "peak_abs_u", "peak_abs_tau",
+                    "saturation_fraction",
                     "final_delta_hat", "final_time_s"):
             out[key] = None
             notes[key] = "no step was recorded: the initial state already held a bad value"
@@ -172,6 +197,7 @@ def summarize(robot: Robot, res: SimResult, settle_after: float = SETTLE_TIME) -
             "ee_speed_min_max_mm_s": [float(ee.min()), float(ee.max())],
             "peak_abs_u": _floats(np.abs(res.u).max(axis=0)),
             "peak_abs_tau": _floats(np.abs(res.tau).max(axis=0)),
+            "saturation_fraction": saturation_fraction(res.u, [np.inf] * res.u.shape[1] if u_max is None else u_max),
             "final_delta_hat": _floats(res.delta_hat[-1]),
             "final_time_s": float(res.t[-1]),
         })
@@ -184,7 +210,11 @@ def summarize(robot: Robot, res: SimResult, settle_after: float = SETTLE_TIME) -
             out[key] = window.get(key)
             if key not in window:
                 notes[key] = f"the run ends at {res.t[-1]:.6g} s, not after metrics.settle_after = {settle_after:g} s"
-    if res.status != "ok":
+    if res.status == "limit":  # a joint left its angle or rate limits, docs/theory.md eqs. (56)-(57)
+        out["limit_at_s"] = res.limit_at
+        out["limit_values"] = res.limit_values
+        out["limit_message"] = res.limit_message
+    elif res.status != "ok":
         out["diverged_at_s"] = res.diverged_at
         out["diverged_values"] = res.diverged_values
     out = strict_json(out, notes)
@@ -220,13 +250,13 @@ def end_effector_motion(robot: Robot, q: np.ndarray, qd: np.ndarray) -> tuple[np
 DEFAULT_POSITION_TOLERANCE_M = 1e-3
 """Capture succeeds within this distance of the grasp point at T_c [m] (``[target] position_tolerance``)."""
 DEFAULT_SPEED_TOLERANCE_M_S = 0.02
-"""... and this relative speed [m/s]: the paper's requirement Delta v < 0.02 m/s (paper.md §5.3)."""
+"""... and this relative speed [m/s]: the paper's requirement Delta v < 0.02 m/s (theory.md §9)."""
 
 
 def capture_summary(robot: Robot, planner, res: SimResult, warn: bool = True,
                     position_tolerance: float = DEFAULT_POSITION_TOLERANCE_M,
                     speed_tolerance: float = DEFAULT_SPEED_TOLERANCE_M_S) -> dict:
-    """The capture metrics of a run of :class:`~spacerobot.capture.CapturePlanner` (beyond.md §B2).
+    """The capture metrics of a run of :class:`~spacerobot.capture.CapturePlanner` (theory.md §5, §8).
 
     Parameters
     ----------

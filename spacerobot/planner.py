@@ -1,15 +1,15 @@
-"""Reaction-null-space (RNS) planner (paper.md §3, eqs. (9), (13)-(19); resolved in §8.3).
+"""Reaction-null-space (RNS) planner (theory.md §3, eqs. (9), (14), (15), (43), (44)).
 
 The planned joint motion keeps the base attitude still:
 
     qd_md  = B(q_md) xi,        B = I - g^T g / (g g^T)           eq. (14)
-    qdd_md = Bdot(q_md, qd_md) xi                                   eqs. (15)-(17)
+    qdd_md = Bdot(q_md, qd_md) xi                                   eq. (44)
 
 with constant ``xi = xi0`` and the coupling row ``g(q_m)`` (1x3):
 
 * ``"paper"``: ``g`` = row 3 of ``D_bm`` (eq. (9));
 * ``"exact"``: ``g`` = row 3 of ``D_b^-1 D_bm``, so ``th0_dot = -g qd_m``
-  once linear and angular momentum vanish (paper.md §6 item 3).
+  once linear and angular momentum vanish (theory.md eq. (43)).
 
 ``dg/dq_m`` comes from the generated ``dD/dth_k`` kernel, never from finite
 differences.
@@ -33,11 +33,11 @@ def default_mode(params: RobotParams) -> str:
     """The attitude row used when none is named: ``"paper"`` on the paper's robot, ``"exact"`` on any other.
 
     The paper's row (eq. 9) ignores the coupling through base translation
-    (paper.md §6 item 3); on the paper's heavy base that costs about 2e-5 rad
-    over 66 s, but on a light base it drifts the attitude tens of times more
-    than the exact row (issue 14 §3: 6.3e-3 against 1.3e-4 rad on a 4-link arm
-    on a base of a fifth of the paper's mass).  So the paper's row is the
-    default only where the paper chose it: on Table 1's robot (paper.md §8.5).
+    (theory.md §3); on the paper's heavy base that costs about 2e-5 rad
+    over 66 s, but on a light base it drifts the attitude many times more
+    than the exact row (examples/light_base.toml, a 4-link arm on a base of a
+    fifth of the paper's mass: 6.7e-4 against 4.8e-5 rad).  So the paper's row is the
+    default only where the paper chose it: on Table 1's robot (theory.md §9).
 
     Parameters
     ----------
@@ -47,11 +47,11 @@ def default_mode(params: RobotParams) -> str:
     return "paper" if params.as_array().tolist() == RobotParams().as_array().tolist() else "exact"
 
 DEFAULT_ACCEL_LIMIT_DEG_S2 = 0.05
-"""(qdd_m)_in per joint, paper.md eq. (15) [deg/s^2]."""
+"""(qdd_m)_in per joint, theory.md eq. (15) [deg/s^2]."""
 
 
 def attitude_row(D: np.ndarray, dD: np.ndarray | None, mode: str) -> tuple[np.ndarray, np.ndarray | None]:
-    """Coupling row ``g`` and its joint-angle derivatives (paper.md §8.3).
+    """Coupling row ``g`` and its joint-angle derivatives (theory.md §3).
 
     Parameters
     ----------
@@ -107,12 +107,12 @@ def projector_rate(g: np.ndarray, gdot: np.ndarray) -> np.ndarray:
 
 @dataclass
 class RNSPlanner:
-    """Constant-``xi`` reaction-null-space plan (paper.md §8.3).
+    """Constant-``xi`` reaction-null-space plan (theory.md §3).
 
     Parameters
     ----------
     robot : Robot
-        The robot the plan is made on: the model (beyond.md §B7), which both
+        The robot the plan is made on: the model (theory.md §1), which both
         loops honour; the plant is the loops' own ``robot``.
     xi : array_like, shape (n,), [rad/s]
         Constant null-space parameter ``xi0``.
@@ -140,7 +140,7 @@ class RNSPlanner:
         self._dD = np.empty((self.robot.n_joints + 1) * n * n)
 
     def _matrices(self, q_m: np.ndarray, with_partials: bool):
-        # g depends on the joint angles only (§8.3), so the base is put at the origin.
+        # g depends on the joint angles only (theory.md §3), so the base is put at the origin.
         self._q[N_BASE:] = q_m
         self.robot.kernels.mass_matrix(self._q, self.robot.p, self._D)
         D = self._D.reshape(self.robot.n_q, self.robot.n_q)
@@ -173,7 +173,7 @@ class RNSPlanner:
 
     # ------------------------------------------------ Planner protocol
     def initial_state(self, q_m0: np.ndarray) -> np.ndarray:
-        """``q_md(0) = q_m(0)`` (paper.md §8.3)."""
+        """``q_md(0) = q_m(0)`` (theory.md §3)."""
         return np.array(q_m0, dtype=float)
 
     def derivative(self, t: float, z: np.ndarray) -> np.ndarray:

@@ -1,7 +1,8 @@
 """``python -m spacerobot.run CONFIG [--out DIR] [--quiet]``: the main job.
 
 Runs every case of CONFIG and writes into DIR (default ``results/<config
-stem>``): ``summary.json``, ``timeseries_<case>.csv``, the figures,
+stem>``): ``summary.json``, ``timeseries_<case>.csv`` (and/or ``.parquet``,
+``timeseries.mat``: ``[output] formats``), the figures,
 ``config.resolved.toml`` and the marker ``.spacerobot-output``.
 
 Output rule (:mod:`spacerobot.output`), checked before anything is simulated:
@@ -12,13 +13,15 @@ is refused and left untouched.  Results are assembled in a temporary sibling
 ``.<DIR>.spacerobot-partial-*`` and renamed into place, so DIR is never left
 half written.
 
-Exit status: 0 all cases ok; 2 bad input (config, file, output directory:
-one line ``error: ...``, nothing written); 3 a case diverged (its results are
-still written, ``status = "diverged"``); 4 a capture missed its tolerances
-(``[target] position_tolerance`` / ``speed_tolerance``; results written,
-``status = "missed"``); 130 / 143 interrupted by SIGINT / SIGTERM (nothing
-written); 1 an unexpected internal error.  With several cases the exit status
-is the largest of theirs.  Errors are one line on stderr, never a traceback.
+Exit status: 0 all cases ok; 2 bad input (config, file, output directory, a
+plan that leaves the joint limits: one line ``error: ...``, nothing written);
+3 a case diverged (its results are still written, ``status = "diverged"``);
+4 a capture missed its tolerances (``[target] position_tolerance`` /
+``speed_tolerance``; results written, ``status = "missed"``); 5 a joint left
+its angle or rate limits (``status = "limit"``, results written up to that
+sample); the largest of these over the cases; 130 / 143 interrupted by SIGINT /
+SIGTERM (nothing written); 1 an unexpected internal error.  Errors are one
+line on stderr, never a traceback.
 """
 from __future__ import annotations
 
@@ -35,9 +38,10 @@ from ._validate import CLIParser, one_line
 from .output import OutputDir, OutputError, check_output_dir
 
 EXIT_OK, EXIT_INTERNAL, EXIT_USAGE, EXIT_DIVERGED, EXIT_MISSED = 0, 1, 2, 3, 4
+EXIT_LIMIT = 5
+STATUS_EXIT = {"ok": EXIT_OK, "diverged": EXIT_DIVERGED, "missed": EXIT_MISSED, "limit": EXIT_LIMIT}
+"""Exit status of a case's status; a run of several cases exits with the largest."""
 EXIT_SIGINT, EXIT_SIGTERM = 130, 143
-STATUS_EXIT = {"ok": EXIT_OK, "diverged": EXIT_DIVERGED, "missed": EXIT_MISSED}
-"""Exit status of each case status; a run exits with the largest of its cases'."""
 
 
 class Interrupted(Exception):
@@ -132,12 +136,18 @@ def execute(config_path: Path, out: Path, quiet: bool = False) -> int:
     """
     from . import compare, plots
     from . import config as cfgmod
-    from .experiment import build, describe, has_parts, run_case, timeseries_columns, timeseries_table
+    from . import tables
+    from .experiment import build, check_plan_limits, describe, result_columns, run_case, timeseries_table
 
     with cfgmod.deprecations_to_stderr(str(config_path)):
         cfg = cfgmod.load(config_path)
     try:
         controllers = [build(case)[3] for case in cfg.cases]  # every case constructible before any runs
+        for case in cfg.cases:  # and its plan inside the joint limits
+            try:
+                check_plan_limits(case)
+            except cfgmod.ConfigError as exc:
+                raise cfgmod.ConfigError(f"{'cases.' + case.name + '.' if len(cfg.cases) > 1 else ''}{exc}") from None
     except cfgmod.ConfigError as exc:
         raise cfgmod.ConfigError(f"{config_path}: {exc}") from None
     user_files = tuple(c.controller.file for c in cfg.cases if c.controller_type == "python" and c.controller.file)
@@ -149,7 +159,7 @@ def execute(config_path: Path, out: Path, quiet: bool = False) -> int:
     try:
         tmp = od.tmp
         summary = {"provenance": prov, "cases": {}}
-        traces = []
+        traces, mat = [], {}
         for case, controller in zip(cfg.cases, controllers):
             update, close = _progress_bar(case.sim.n_steps, case.name, quiet)
             try:
@@ -163,15 +173,12 @@ def execute(config_path: Path, out: Path, quiet: bool = False) -> int:
             summary["cases"][case.name] = run.summary
             what, figs = describe(case), plots.Figures(case.output.format, case.output.dpi)
             if case.output.timeseries:
-                capture = case.planner.mode == "capture"
-                np.savetxt(
-                    tmp / f"timeseries_{case.name}.csv",
-                    timeseries_table(run.result, run.robot, run.planner),
-                    delimiter=",",
-                    header=",".join(timeseries_columns(run.robot.n_joints, has_parts(run.result), capture)),
-                    comments="",
-                    fmt="%.17g",
-                )
+                columns = result_columns(run.result, run.planner)
+                table = timeseries_table(run.result, run.robot, run.planner)
+                tables.write_timeseries(tmp, f"timeseries_{case.name}", columns, table, case.output.formats)
+                if "mat" in case.output.formats:
+                    mat[case.name] = tables.struct_of(columns, table)
+                del table
             if case.output.figures and run.result.t.size > 1:
                 plots.case_figures(run.robot, run.result, case.name, tmp, what, figs)
                 if case.planner.mode == "capture":
@@ -180,7 +187,9 @@ def execute(config_path: Path, out: Path, quiet: bool = False) -> int:
                 plots.capture_animation(run.robot, run.result, run.planner, tmp / f"capture_{case.name}.gif")
             case_status = run.summary["status"]
             status = max(status, STATUS_EXIT.get(case_status, EXIT_INTERNAL))
-            if case_status == "diverged":
+            if case_status == "limit":
+                print(f"error: case {case.name} left a joint limit: {run.result.limit_message}", file=sys.stderr)
+            elif case_status == "diverged":
                 print(
                     f"error: case {case.name} diverged at t = {run.result.diverged_at:.4g} s: "
                     f"{json.dumps(run.result.diverged_values)}",
@@ -208,6 +217,8 @@ def execute(config_path: Path, out: Path, quiet: bool = False) -> int:
             first = cfg.cases[0].output
             compare.write(traces, tmp, plots.Figures(first.format, first.dpi),
                           figures=any(c.output.figures for c in cfg.cases))
+        if mat:  # one struct per case, fields named as the CSV's columns
+            (tmp / "timeseries.mat").write_bytes(tables.mat_bytes(mat))
         _write_json(tmp / "summary.json", summary)
         (tmp / "config.resolved.toml").write_text(cfgmod.dump_resolved(cfg, prov))
         od.commit(prov)
@@ -237,8 +248,9 @@ def main(argv: list[str] | None = None) -> int:
             "Output rule: DIR must be new, empty, or a previous spacerobot output (it holds the "
             ".spacerobot-output marker and nothing else); anything else -- a folder with other files, "
             "the config's own folder or a parent, '.', '~', '/' -- is refused with exit 2 and left "
-            "untouched. Exit status (the largest over the cases): 0 ok, 2 bad input, 3 a case diverged, "
-            "4 a capture missed its tolerances, 130/143 interrupted, 1 internal error."
+            "untouched. Exit status: 0 ok, 2 bad input (also a plan that leaves the joint limits), 3 a case "
+            "diverged, 4 a capture missed its tolerances (status missed), 5 a joint left its limits (status "
+            "limit), the largest over the cases; 130/143 interrupted, 1 internal error."
         ),
     )
     parser.add_argument("config", type=Path, help="TOML config (see docs/config.md)")
