@@ -116,6 +116,11 @@ def _plant_and_plan(case: CaseConfig):
     return robot, planner, robot if case.model_matches_plant else Robot(case.controller_model)
 
 
+PLAN_CHECK_CACHE = 4096
+"""Plans remembered by :func:`check_plan_limits` (keyed by everything the plan depends on)."""
+_PLAN_CHECKS: dict = {}
+
+
 def check_plan_limits(case: CaseConfig) -> None:
     """Refuse a case whose plan leaves the robot's joint limits (docs/theory.md eqs. (56)-(57)).
 
@@ -133,8 +138,15 @@ def check_plan_limits(case: CaseConfig) -> None:
 
     if not case.robot.has_motion_limits:
         return
-    _, planner, _ = _plant_and_plan(case)
-    why = plan_violation(planner, np.array(case.initial.q[3:]), case.robot, case.sim.h, case.sim.n_steps)
+    r = case.robot
+    key = (case.planner, case.target, r.as_array().tobytes(), case.controller_model.as_array().tobytes(),
+           case.initial.q, case.sim.h, case.sim.n_steps, r.joint_lower, r.joint_upper, r.joint_velocity)
+    if key not in _PLAN_CHECKS:  # a sweep's cases often share one plan (e.g. a grid over gains)
+        if len(_PLAN_CHECKS) >= PLAN_CHECK_CACHE:
+            _PLAN_CHECKS.clear()
+        _, planner, _ = _plant_and_plan(case)
+        _PLAN_CHECKS[key] = plan_violation(planner, np.array(case.initial.q[3:]), r, case.sim.h, case.sim.n_steps)
+    why = _PLAN_CHECKS[key]
     if why is not None:
         key = "joint_velocity" if "velocity limit" in why else ("joint_lower" if "lower limit" in why else "joint_upper")
         raise ConfigError(f"robot.{key}: {why}")
