@@ -20,7 +20,7 @@ import numpy as np
 from .metrics import WINDOW_KEYS
 
 SCALAR_KEYS = ("status", "base_attitude_max_deviation")
-VECTOR_KEYS = ("max_abs_joint_error", *WINDOW_KEYS, "peak_abs_u", "peak_abs_tau")
+VECTOR_KEYS = ("max_abs_joint_error", *WINDOW_KEYS, "peak_abs_u", "peak_abs_tau", "saturation_fraction")
 """Per-joint summary keys of the comparison, in column order."""
 
 
@@ -82,12 +82,12 @@ def markdown(traces: list[Trace]) -> str:
     cols = [("max abs e after settle (rad)", "max_abs_joint_error_after_settle"), ("RMS e (rad)", "rms_error_rad"),
             ("IAE (rad s)", "iae_rad_s"), ("∫u² (N²m²s)", "control_energy_u_N2m2s"),
             ("u sign changes /s", "u_sign_changes_per_s"), ("u total variation (N·m/s)", "u_total_variation_N_m_per_s"),
-            ("peak abs u (N·m)", "peak_abs_u")]
+            ("peak abs u (N·m)", "peak_abs_u"), ("at u_max (fraction)", "saturation_fraction")]
     settle = traces[0].summary.get("settle_after_s")
     lines = [
         "# Comparison",
         "",
-        f"Window metrics over [t_s, T] with t_s = {settle:g} s (theory.md §8); each cell is the worst joint "
+        f"Window metrics over [t_s, T] with t_s = {settle:g} s (docs/theory.md §8); each cell is the worst joint "
         "(comparison.csv has every joint).",
         "",
         "| case | what | status | " + " | ".join(c for c, _ in cols) + " | base attitude dev (rad) |",
