@@ -88,8 +88,8 @@ def planned_ee_speed(robot: Robot, res: SimResult) -> np.ndarray:
 
     The joints follow ``(q_md, qd_md)`` and the base moves as momentum
     conservation dictates, ``Xd_b = -D_b^-1 D_bm qd_md`` (zero momentum); the
-    base pose is the measured one.  This is the quantity of theory.md §9
-    ("End-effector speed is 6.4-9.7 mm/s"; 8.57 mm/s at t = 0).
+    base pose is the measured one.  This is the end-effector speed along the
+    plan of theory.md §9 (6-10 mm/s in the paper case).
     """
     return _engine.planned_ee_speed(
         robot.n_joints, robot.p, np.ascontiguousarray(res.q), np.ascontiguousarray(res.q_md), np.ascontiguousarray(res.qd_md)
