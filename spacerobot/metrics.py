@@ -213,7 +213,7 @@ def summarize(robot: Robot, res: SimResult, settle_after: float = SETTLE_TIME, u
     if res.status == "limit":  # a joint left its angle or rate limits, docs/theory.md eqs. (56)-(57)
         out["limit_at_s"] = res.limit_at
         out["limit_values"] = res.limit_values
-        out["limit_message"] = res.limit_message
+        out["status_message"] = f"left a joint limit: {res.limit_message}"  # one line naming joint and time
     elif res.status != "ok":
         out["diverged_at_s"] = res.diverged_at
         out["diverged_values"] = res.diverged_values

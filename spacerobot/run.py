@@ -184,7 +184,7 @@ def execute(config_path: Path, out: Path, quiet: bool = False) -> int:
                 plots.capture_animation(run.robot, run.result, run.planner, tmp / f"capture_{case.name}.gif")
             status = max(status, STATUS_EXIT.get(run.result.status, EXIT_INTERNAL))
             if run.result.status == "limit":
-                print(f"error: case {case.name} left a joint limit: {run.result.limit_message}", file=sys.stderr)
+                print(one_line(f"error: case {case.name} {run.summary['status_message']}"), file=sys.stderr)
             elif run.result.status != "ok":
                 print(
                     f"error: case {case.name} diverged at t = {run.result.diverged_at:.4g} s: "

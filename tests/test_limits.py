@@ -150,7 +150,7 @@ def test_both_loops_end_a_run_at_the_same_limit_sample(free_runs, kind):
         assert res.status == "limit" and s["status"] == "limit"
         assert (s["limit_values"]["joint"], s["limit_values"]["kind"]) == (joint, side)
         assert res.t.size == row + 1 and s["limit_at_s"] == pytest.approx(row * 0.01)
-        assert f"joint {joint} " in s["limit_message"] and f"t = {row * 0.01:.6g} s" in s["limit_message"]
+        assert f"joint {joint} " in s["status_message"] and f"t = {row * 0.01:.6g} s" in s["status_message"]
         ends[engine] = res
     a, b = ends["compiled"], ends["python"]
     assert a.limit_values["joint"] == b.limit_values["joint"] and a.limit_values["kind"] == b.limit_values["kind"]
