@@ -187,9 +187,7 @@ def execute(config_path: Path, out: Path, quiet: bool = False) -> int:
                 plots.capture_animation(run.robot, run.result, run.planner, tmp / f"capture_{case.name}.gif")
             case_status = run.summary["status"]
             status = max(status, STATUS_EXIT.get(case_status, EXIT_INTERNAL))
-            if case_status == "limit":
-                print(f"error: case {case.name} left a joint limit: {run.result.limit_message}", file=sys.stderr)
-            elif case_status == "diverged":
+            if case_status == "diverged":
                 print(
                     f"error: case {case.name} diverged at t = {run.result.diverged_at:.4g} s: "
                     f"{json.dumps(run.result.diverged_values)}",
