@@ -276,6 +276,19 @@ def test_a_capture_that_misses_its_tolerances_is_missed_by_how_much(capture_runs
     assert "above target.position_tolerance = 0.001 m" in off["status_message"]
 
 
+def test_a_target_near_the_workspace_edge_passes_the_reach_check_and_is_missed():
+    """The issue's case: the path stays inside the reach annulus, damping engages near the stretched arm and the
+    end effector lags the grasp point (measured 0.120 m at T_c); that used to end "ok" with only a warning."""
+    doc = {"planner": {"mode": "capture"}, "sim": {"T": 40.0},
+           "target": {"center": [1.90, 0.49], "velocity": [0.0, 0.0], "spin": 0.0, "grasp_offset": [-0.15, 0.0],
+                      "capture_time": 30.0}}
+    case = parse(doc).cases[0]  # the up-front reach check passes
+    s = run_case(case, warn=False).summary
+    assert s["plan_damped_steps"] > 0 and s["capture_position_error_m"] > 0.1
+    assert s["status"] == "missed" and s["capture_missed_by_m"] > 0.1
+    assert s["capture_relative_speed_m_s"] <= 0.02 and s["capture_missed_by_m_s"] == 0.0
+
+
 def test_tolerances_are_keys_of_target(capture_runs):
     case = next(c for c in load(ROOT / "examples" / "capture.toml").cases if c.name == "adc_off")
     s = capture_runs["adc_off"].summary
