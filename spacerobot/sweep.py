@@ -1129,8 +1129,9 @@ def export_case(out: Path, case: str, config_out: Path) -> Path:
 
     ``python -m spacerobot.sweep DIR --case ID --config OUT.toml``: the case is
     regenerated from ``DIR/sweep.resolved.toml`` (the same ids) and written as
-    a resolved config, so ``python -m spacerobot.run OUT.toml`` runs it with
-    full time series and figures and gives the numbers of its row, bit for bit.
+    a resolved config with ``[output] timeseries`` and ``figures`` on, so
+    ``python -m spacerobot.run OUT.toml`` runs it with full time series and
+    figures and gives the numbers of its row, bit for bit.
 
     Parameters
     ----------
@@ -1168,7 +1169,9 @@ def export_case(out: Path, case: str, config_out: Path) -> Path:
                           "case_id column of results.csv)")
     prov = provenance(resolved, hashlib.sha256(resolved.read_bytes()).hexdigest())
     prov.update(sweep_dir=str(out), case_id=case)
-    text = cfgmod.dump_resolved(cfgmod.RunConfig(source=str(resolved), cases=(found[0].case,)), prov)
+    one = found[0].case  # with its time series and figures on, whatever the sweep's base said (the numbers are the same)
+    one = replace(one, output=replace(one.output, timeseries=True, figures=True))
+    text = cfgmod.dump_resolved(cfgmod.RunConfig(source=str(resolved), cases=(one,)), prov)
     text = text.replace("# Resolved configuration written by python -m spacerobot.run;",
                         f"# Case {case} of the sweep in {out}, written by python -m spacerobot.sweep --case;", 1)
     try:

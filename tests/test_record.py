@@ -133,7 +133,7 @@ def user_sweep(tmp_path_factory):
     d = tmp_path_factory.mktemp("user_sweep")
     (d / "mine.py").write_text(USER)
     text = ('[sim]\nT = 2.0\n[controller]\ntype = "python"\nclass = "mine.py:PD"\noptions = {kd = 40.0}\n'
-            '[output]\nformats = ["csv", "parquet", "mat"]\n'
+            '[output]\nformats = ["csv", "parquet", "mat"]\nfigures = false\n'
             '[sweep.grid]\n"controller.options.kp" = [100.0, 400.0]\n'
             '[sweep.monte_carlo]\nsamples = 2\nseed = 5\n'
             '[sweep.monte_carlo.vary."controller.options.kd"]\ndist = "uniform"\nlow = -0.2\nhigh = 0.2\nrelative = true\n')
@@ -218,6 +218,7 @@ def test_one_case_exported_reruns_to_the_same_numbers_bit_for_bit(user_sweep, tm
     assert s == want  # every metric, bit for bit (JSON floats are repr)
     assert float(table[3]["max_abs_joint_error_1"]) == s["max_abs_joint_error"][0]
     assert (tmp_path / "rerun" / f"timeseries_{cid}.csv").is_file()
+    assert (tmp_path / "rerun" / f"joints_{cid}.png").is_file()  # figures on, though the sweep's base had them off
 
 
 def test_export_never_overwrites_and_names_a_missing_id(user_sweep, tmp_path, capsys):
