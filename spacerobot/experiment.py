@@ -139,12 +139,13 @@ def check_plan_limits(case: CaseConfig) -> None:
     if not case.robot.has_motion_limits:
         return
     r = case.robot
-    key = (case.planner, case.target, r.as_array().tobytes(), case.controller_model.as_array().tobytes(),
-           case.initial.q, case.sim.h, case.sim.n_steps, r.joint_lower, r.joint_upper, r.joint_velocity)
-    if key not in _PLAN_CHECKS:  # a sweep's cases often share one plan (e.g. a grid over gains)
+    _, planner, _ = _plant_and_plan(case)
+    # the plan depends on the planner's settings and its own robot (not on the plant it is run against)
+    key = (case.planner, case.target, np.asarray(planner.robot.p).tobytes(), case.initial.q, case.sim.h,
+           case.sim.n_steps, r.joint_lower, r.joint_upper, r.joint_velocity)
+    if key not in _PLAN_CHECKS:  # a sweep's cases often share one plan (a grid over gains, plant_only draws)
         if len(_PLAN_CHECKS) >= PLAN_CHECK_CACHE:
             _PLAN_CHECKS.clear()
-        _, planner, _ = _plant_and_plan(case)
         _PLAN_CHECKS[key] = plan_violation(planner, np.array(case.initial.q[3:]), r, case.sim.h, case.sim.n_steps)
     why = _PLAN_CHECKS[key]
     if why is not None:

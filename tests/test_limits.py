@@ -227,3 +227,19 @@ def test_sweep_refuses_a_case_whose_plan_leaves_the_limits(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "case 2 (id " in err and "robot.joint_upper: the plan: joint 2 (th2) reaches" in err
     assert not (tmp_path / "out").exists()
+
+
+def test_plan_checks_are_remembered_per_distinct_plan():
+    from spacerobot import experiment
+
+    experiment._PLAN_CHECKS.clear()
+    lim = {"joint_upper": [3.0, 1.75, 3.0]}
+    slow = {"sim": {"T": 10.0}, "planner": {"xi": [0.003, 0.002, 0.002]}, "robot": lim}  # th2 stays below 1.75
+    check_plan_limits(parse(slow).cases[0])
+    check_plan_limits(parse({**slow, "controller": {"epsilon": 5.0}}).cases[0])  # another law, the same plan
+    assert len(experiment._PLAN_CHECKS) == 1
+    with pytest.raises(ConfigError, match=r"^robot\.joint_upper: the plan: joint 2"):  # a faster plan crosses 1.75
+        check_plan_limits(parse({**slow, "planner": {"xi": [0.03, 0.02, 0.02]}}).cases[0])
+    assert len(experiment._PLAN_CHECKS) == 2
+    with pytest.raises(ConfigError):  # remembered, still refused
+        check_plan_limits(parse({**slow, "planner": {"xi": [0.03, 0.02, 0.02]}}).cases[0])
