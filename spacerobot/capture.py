@@ -3,13 +3,13 @@
 The planner state is the planned configuration ``z = q_p = [x0, y0, th0, q_m]``
 (base pose included, so the planned end effector ``p = r_E(q_p)`` and the
 generalized Jacobian are evaluated where the plan is).  Zero momentum gives
-(theory.md §5 "Zero momentum")::
+(theory.md eqs. (43), (50))::
 
     qd_b = -G qd_m,     G = D_b^-1 D_bm                       (3 x n)
     v_E  = J* qd_m,     J* = J_m - J_b G                      (Umetani & Yoshida)
     th0_dot = -G_3 qd_m                                        (G_3: the exact RNS row)
 
-Resolved rate (theory.md §5 "Resolved rate"), with the attitude row ``g``
+Resolved rate (theory.md eq. (53)), with the attitude row ``g``
 (``G_3``, or the paper's row 3 of D_bm) scaled to a unit row ``gh = g/|g|``::
 
     A qd_m = b,    A = [gh; J*],  b = [0; v],  v = pd_d + K (p_d - p)
@@ -36,7 +36,7 @@ The secondary objective ``w = -k_null (q_m - q_m(0))`` (posture holding,
 ``[planner] null_gain``) acts only in the null space of A, i.e. for n > 3 (and
 as the damping prior).
 
-Damping rule (theory.md §5 "Damped least squares"): with ``s`` the smallest
+Damping rule (theory.md eq. (54)): with ``s`` the smallest
 singular value of the row-normalised A (each row divided by its norm, theory.md
 §5)::
 
@@ -56,7 +56,7 @@ rotation of rows 1-2 with th0), ``dJ/dt`` from the chain geometry
 of angle k, and ``ds/dt = e^T (Ad_n A_n^T + A_n Ad_n^T) e / (2 s)`` for the
 eigenvector e of the smallest eigenvalue of ``A_n A_n^T``.
 
-Target (theory.md §5 "Target", "Closing path")::
+Target (theory.md eq. (51), "Closing path")::
 
     p_g(t) = c0 + v_t t + R(w t) r_g
     p_d(t) = p_g(t) + (1 - s(tau)) d0,  tau = min(t / T_c, 1),
@@ -93,7 +93,7 @@ def _rot(a: float) -> np.ndarray:
 
 @dataclass(frozen=True)
 class Target:
-    """A target drifting in a straight line and spinning about its centre (theory.md §5 "Target").
+    """A target drifting in a straight line and spinning about its centre (theory.md eq. (51)).
 
     Parameters
     ----------
@@ -127,7 +127,7 @@ class Target:
         -------
         p_g, pd_g, pdd_g : ndarray, shape (2,) or (m, 2)
             ``c0 + v_t t + R(w t) r_g``, ``v_t + w S R(w t) r_g`` and
-            ``-w^2 R(w t) r_g`` [m, m/s, m/s^2] (theory.md §5 "Target").
+            ``-w^2 R(w t) r_g`` [m, m/s, m/s^2] (theory.md eq. (51)).
         """
         t = np.asarray(t, dtype=float)
         a = self.spin * t
@@ -139,7 +139,7 @@ class Target:
         return c0 + v * t[..., None] + r, v + self.spin * sr, -self.spin**2 * r
 
     def desired(self, t, d0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Closing path ``p_d``, ``pd_d``, ``pdd_d`` at ``t`` (theory.md §5 "Closing path").
+        """Closing path ``p_d``, ``pd_d``, ``pdd_d`` at ``t`` (theory.md eq. (52)).
 
         Parameters
         ----------
@@ -171,7 +171,7 @@ def quintic_blend(t, T_c: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     -------
     s, sd, sdd : ndarray
         ``s``, ``ds/dt`` [1/s] and ``d2s/dt2`` [1/s^2]; ``s(T_c) = 1`` and
-        ``sd = sdd = 0`` at and after ``T_c`` (theory.md §5 "Closing path").
+        ``sd = sdd = 0`` at and after ``T_c`` (theory.md eq. (52)).
     """
     tau = np.minimum(np.asarray(t, dtype=float) / T_c, 1.0)
     after = tau >= 1.0
@@ -258,7 +258,7 @@ def damping(sigma: float, sigma0: float, lambda_max: float) -> tuple[float, floa
     """``lambda^2`` of the damping rule and ``d(lambda^2)/d sigma``.
 
     ``lambda^2 = lambda_max^2 (1 - sigma/sigma0)^2`` below ``sigma0``, else 0
-    (C^1 at ``sigma0``; theory.md §5 "Damped least squares").
+    (C^1 at ``sigma0``; theory.md eq. (54)).
 
     Parameters
     ----------
@@ -386,7 +386,7 @@ class CapturePlanner:
         gh = g / gn
         Js = Jm - Jb @ G  # generalized Jacobian J*
         A = np.vstack([gh, Js])
-        An = A / np.linalg.norm(A, axis=1)[:, None]  # row-normalised (theory.md §5 "Scaling")
+        An = A / np.linalg.norm(A, axis=1)[:, None]  # row-normalised (theory.md §5, eq. (54))
         evals, evecs = np.linalg.eigh(An @ An.T)
         sigma = math.sqrt(max(evals[0], 0.0))
         lam2, dlam2 = damping(sigma, self.damping_threshold, self.damping_max)

@@ -85,7 +85,7 @@ class PlannerConfig:
 
 @dataclass(frozen=True)
 class TargetConfig:
-    """The capture target (theory.md §5 "Target"): p_g(t) = center + velocity t + R(spin t) grasp_offset."""
+    """The capture target (theory.md eq. (51)): p_g(t) = center + velocity t + R(spin t) grasp_offset."""
 
     center: tuple = (1.34, 0.49)
     velocity: tuple = (-0.02, 0.01)

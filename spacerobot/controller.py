@@ -205,10 +205,10 @@ class BaselineGains:
 
     Notes
     -----
-    theory.md §4 writes ``u_dz = delta_hat sgn(ed + Lambda e)``; with
-    ``e = q_m - q_md`` that sign pushes the error further, so the laws here
-    use ``-delta_hat sgn(s)``, the sign of the NFTSM's ``u2 = -sgn(sigma) delta_hat``
-    (tests/test_baseline_laws.py shows the difference).
+    ``u_dz = +delta_hat sgn(ed + Lambda e)`` (as first specified) would, with
+    ``e = q_m - q_md``, push the error further, so the laws here use
+    ``-delta_hat sgn(s)``, the sign of the NFTSM's ``u2 = -sgn(sigma) delta_hat``
+    (theory.md eq. (49); tests/test_baseline_laws.py shows the difference).
     """
 
     lam: tuple = (2.0, 2.0, 2.0)

@@ -124,10 +124,12 @@ _PLAN_CHECKS: dict = {}
 def check_plan_limits(case: CaseConfig) -> None:
     """Refuse a case whose plan leaves the robot's joint limits (docs/theory.md eqs. (56)-(57)).
 
-    The plan is integrated alone with the case's planner (it does not depend
-    on the plant), so this runs before anything is simulated.  Costs one
-    Python pass over the plan (about 0.6 s for 6600 steps) and only for a
-    robot with finite ``joint_lower``, ``joint_upper`` or ``joint_velocity``.
+    The plan does not depend on the plant, so it is computed alone before
+    anything is simulated (:func:`spacerobot.limits.plan_rows`: by the
+    compiled planner for ``sim.engine = "compiled"``, about 10 ms for 6600
+    steps; by the Python planner for the reference loop, about 0.6 s).  Only
+    for a robot with finite ``joint_lower``, ``joint_upper`` or
+    ``joint_velocity``, and once per distinct plan.
 
     Raises
     ------
@@ -141,12 +143,13 @@ def check_plan_limits(case: CaseConfig) -> None:
     r = case.robot
     _, planner, _ = _plant_and_plan(case)
     # the plan depends on the planner's settings and its own robot (not on the plant it is run against)
+    compiled = case.sim.engine == "compiled"
     key = (case.planner, case.target, np.asarray(planner.robot.p).tobytes(), case.initial.q, case.sim.h,
-           case.sim.n_steps, r.joint_lower, r.joint_upper, r.joint_velocity)
+           case.sim.n_steps, r.joint_lower, r.joint_upper, r.joint_velocity, compiled)
     if key not in _PLAN_CHECKS:  # a sweep's cases often share one plan (a grid over gains, plant_only draws)
         if len(_PLAN_CHECKS) >= PLAN_CHECK_CACHE:
             _PLAN_CHECKS.clear()
-        _PLAN_CHECKS[key] = plan_violation(planner, np.array(case.initial.q[3:]), r, case.sim.h, case.sim.n_steps)
+        _PLAN_CHECKS[key] = plan_violation(planner, np.array(case.initial.q), r, case.sim.h, case.sim.n_steps, compiled)
     why = _PLAN_CHECKS[key]
     if why is not None:
         key = "joint_velocity" if "velocity limit" in why else ("joint_lower" if "lower limit" in why else "joint_upper")

@@ -99,38 +99,86 @@ def first_violation(angles: np.ndarray, rates: np.ndarray, params: RobotParams) 
     raise AssertionError("unreachable")  # pragma: no cover
 
 
-def plan_violation(planner, q_m0, params: RobotParams, h: float, n_steps: int) -> str | None:
-    """Why the plan leaves the joint limits, or ``None``; the plan is integrated alone (RK4 at ``h``).
+def plan_rows(planner, q0, params: RobotParams, h: float, n_steps: int, compiled: bool = True):
+    """The plan ``(q_md, qd_md)`` of a run, shape (n_steps + 1, n) each, computed before the run.
 
     The planner's state does not depend on the plant (it integrates its own
-    ``q_md``), so the plan of a run is known before the run.  The rate of
-    step k is RK4's first stage ``planner.derivative(t_k, z_k)``.
+    ``q_md``), so the plan of a run is known before it.
+
+    - ``compiled`` and a built-in planner: the compiled loop runs the planner
+      against a plant that no torque reaches (a stand-in law behind a dead
+      zone of width 1e300), so the plant stays at rest and the recorded plan
+      is, bit for bit, the plan the compiled run of the case will follow
+      (about 10 ms for 6600 steps);
+    - otherwise the planner is integrated by RK4 in Python, as the reference
+      loop does (about 0.6 s for 6600 steps).
 
     Parameters
     ----------
     planner : Planner
-        ``initial_state``, ``derivative`` and ``reference`` (RNS or capture).
-    q_m0 : array_like, shape (n,), [rad]
+    q0 : array_like, shape (3 + n,)
+        Initial configuration (the plan starts at its joints).
     params : RobotParams
+        The plant's parameters.
     h : float, [s]
     n_steps : int
-
-    Returns
-    -------
-    str or None
-        ``the plan takes joint 2 (th2) to ... at t = ... s, above its upper limit ...``.
+    compiled : bool
     """
     from .integrate import rk4_step
 
-    if not params.has_motion_limits:
-        return None
-    z = planner.initial_state(np.asarray(q_m0, float))
-    n = len(params.joint_lower)
+    q0 = np.asarray(q0, float)
+    n = params.n_links
+    if compiled:
+        from dataclasses import replace
+
+        from .capture import CapturePlanner
+        from .controller import BaselineController, ComputedTorqueGains
+        from .deadzone import DeadZone
+        from .dynamics import Robot
+        from .engine import simulate_compiled
+        from .planner import RNSPlanner
+
+        if isinstance(planner, (RNSPlanner, CapturePlanner)):
+            free = replace(params, joint_lower=None, joint_upper=None, joint_velocity=None)  # no limit ends it
+            plant = Robot(free)
+            ones = (1.0,) * n
+            law = BaselineController(plant, ComputedTorqueGains(kp=ones, kd=ones, lam=ones, delta_hat0=(0.0,) * n,
+                                                                dz_inverse="none"), ones)
+            wall = DeadZone(k=ones, d_plus=(1e300,) * n, d_minus=(-1e300,) * n)
+            res = simulate_compiled(plant, wall, planner, law, q0, np.zeros(q0.size), h, n_steps)
+            if res.status == "ok" and res.t.size == n_steps + 1:
+                return res.q_md, res.qd_md
+    z = planner.initial_state(q0[3:])
     angles, rates = np.empty((n_steps + 1, n)), np.empty((n_steps + 1, n))
     for k in range(n_steps + 1):
         ref = planner.reference(k * h, z)
         angles[k], rates[k] = ref.q_md, ref.qd_md
         if k < n_steps:
             z = rk4_step(planner.derivative, k * h, z, h)
+    return angles, rates
+
+
+def plan_violation(planner, q0, params: RobotParams, h: float, n_steps: int, compiled: bool = True) -> str | None:
+    """Why the plan leaves the joint limits, or ``None`` (the plan of :func:`plan_rows`, eqs. (56)-(57)).
+
+    Parameters
+    ----------
+    planner : Planner
+        ``initial_state``, ``derivative`` and ``reference`` (RNS or capture).
+    q0 : array_like, shape (3 + n,)
+    params : RobotParams
+    h : float, [s]
+    n_steps : int
+    compiled : bool
+        Use the compiled loop's planner (the run's engine is compiled).
+
+    Returns
+    -------
+    str or None
+        ``the plan: joint 2 (th2) reaches ... rad at t = ... s, above its upper limit ... rad``.
+    """
+    if not params.has_motion_limits:
+        return None
+    angles, rates = plan_rows(planner, q0, params, h, n_steps, compiled)
     v = first_violation(angles, rates, params)
     return None if v is None else "the plan: " + v.describe(v.row * h)

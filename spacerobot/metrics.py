@@ -10,7 +10,7 @@ from .dynamics import N_BASE, Robot
 from .sim import SimResult
 
 SETTLE_TIME = 20.0
-"""Start of the window of the deprecated alias ``max_abs_joint_error_after_20s`` [s] (theory.md §9's reading)."""
+"""Start of the window of the deprecated alias ``max_abs_joint_error_after_20s`` [s] (the paper case's window, theory.md §9)."""
 
 
 def _trapezoid(y: np.ndarray, t: np.ndarray) -> np.ndarray:

@@ -43,7 +43,7 @@ def lump_tip(l_n: float, b_n: float, m_n: float, J_n: float, m_t: float, J_t: fl
 
     References
     ----------
-    theory.md §1 "A tip mass is a lumping, not a new derivation".
+    theory.md eq. (42).
     """
     m = m_n + m_t
     b = (m_n * b_n + m_t * l_n) / m

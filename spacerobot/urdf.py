@@ -1,4 +1,4 @@
-"""A planar chain read from a URDF file (theory.md §1 "URDF -> chain").
+"""A planar chain read from a URDF file (README "Chains of n links"; theory.md eq. (42) for the lumping).
 
 Mapping:
 
@@ -167,7 +167,7 @@ def load_urdf(path, tip_link: str | None = None) -> RobotParams:
 
     References
     ----------
-    theory.md §1 "URDF -> chain".
+    README "Chains of n links"; theory.md eq. (42) for the lumping.
     """
     path = Path(path)
     try:

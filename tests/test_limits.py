@@ -243,3 +243,22 @@ def test_plan_checks_are_remembered_per_distinct_plan():
     assert len(experiment._PLAN_CHECKS) == 2
     with pytest.raises(ConfigError):  # remembered, still refused
         check_plan_limits(parse({**slow, "planner": {"xi": [0.03, 0.02, 0.02]}}).cases[0])
+
+
+@pytest.mark.parametrize("planner", [{"mode": "paper"}, {"mode": "exact"}, {"mode": "capture"}])
+def test_the_plan_checked_up_front_is_the_plan_the_run_follows(planner):
+    """plan_rows: the compiled plan-only pass equals the run's recorded plan bit for bit, and the Python
+    planner's integration to rounding (measured 9e-16 rad, 2e-15 rad/s), on every planner branch."""
+    from spacerobot.experiment import build
+    from spacerobot.limits import plan_rows
+
+    case = parse({"planner": planner, "sim": {"T": 31.0 if planner["mode"] == "capture" else 10.0}}).cases[0]
+    _, _, plan, _ = build(case)
+    q_md, qd_md = plan_rows(plan, case.initial.q, case.robot, case.sim.h, case.sim.n_steps, compiled=True)
+    res = run_case(case).result
+    assert res.status == "ok"
+    assert q_md.tobytes() == res.q_md.tobytes() and qd_md.tobytes() == res.qd_md.tobytes()
+    short = case.sim.n_steps // 10 if planner["mode"] == "capture" else case.sim.n_steps  # the Python capture plan is slow
+    p_md, pd_md = plan_rows(plan, case.initial.q, case.robot, case.sim.h, short, compiled=False)
+    np.testing.assert_allclose(p_md, q_md[:short + 1], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(pd_md, qd_md[:short + 1], rtol=0, atol=1e-12)
