@@ -138,7 +138,9 @@ def plan_rows(planner, q0, params: RobotParams, h: float, n_steps: int, compiled
         from .engine import simulate_compiled
         from .planner import RNSPlanner
 
-        if isinstance(planner, (RNSPlanner, CapturePlanner)):
+        from . import _engine
+
+        if isinstance(planner, (RNSPlanner, CapturePlanner)) and _engine.supported(n):
             free = replace(params, joint_lower=None, joint_upper=None, joint_velocity=None)  # no limit ends it
             plant = Robot(free)
             ones = (1.0,) * n
