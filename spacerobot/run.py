@@ -16,8 +16,10 @@ half written.
 Exit status: 0 all cases ok; 2 bad input (config, file, output directory, a
 plan that leaves the joint limits: one line ``error: ...``, nothing written);
 3 a case diverged (its results are still written, ``status = "diverged"``);
-5 a joint left its angle or rate limits (``status = "limit"``, results
-written up to that sample); the largest of these over the cases; 130 / 143 interrupted by SIGINT /
+4 a capture missed its tolerances (``[target] position_tolerance`` /
+``speed_tolerance``; results written, ``status = "missed"``); 5 a joint left
+its angle or rate limits (``status = "limit"``, results written up to that
+sample); the largest of these over the cases; 130 / 143 interrupted by SIGINT /
 SIGTERM (nothing written); 1 an unexpected internal error.  Errors are one
 line on stderr, never a traceback.
 """
@@ -35,9 +37,9 @@ import numpy as np
 from ._validate import CLIParser, one_line
 from .output import OutputDir, OutputError, check_output_dir
 
-EXIT_OK, EXIT_INTERNAL, EXIT_USAGE, EXIT_DIVERGED = 0, 1, 2, 3
+EXIT_OK, EXIT_INTERNAL, EXIT_USAGE, EXIT_DIVERGED, EXIT_MISSED = 0, 1, 2, 3, 4
 EXIT_LIMIT = 5
-STATUS_EXIT = {"ok": EXIT_OK, "diverged": EXIT_DIVERGED, "limit": EXIT_LIMIT}
+STATUS_EXIT = {"ok": EXIT_OK, "diverged": EXIT_DIVERGED, "missed": EXIT_MISSED, "limit": EXIT_LIMIT}
 """Exit status of a case's status; a run of several cases exits with the largest."""
 EXIT_SIGINT, EXIT_SIGTERM = 130, 143
 
@@ -137,7 +139,8 @@ def execute(config_path: Path, out: Path, quiet: bool = False) -> int:
     from . import tables
     from .experiment import build, check_plan_limits, describe, result_columns, run_case, timeseries_table
 
-    cfg = cfgmod.load(config_path)
+    with cfgmod.deprecations_to_stderr(str(config_path)):
+        cfg = cfgmod.load(config_path)
     try:
         controllers = [build(case)[3] for case in cfg.cases]  # every case constructible before any runs
         for case in cfg.cases:  # and its plan inside the joint limits
@@ -182,15 +185,17 @@ def execute(config_path: Path, out: Path, quiet: bool = False) -> int:
                     plots.capture_figures(run.robot, run.result, run.planner, case.name, tmp, what, figs)
             if case.output.animation and case.planner.mode == "capture" and run.result.t.size > 1:
                 plots.capture_animation(run.robot, run.result, run.planner, tmp / f"capture_{case.name}.gif")
-            status = max(status, STATUS_EXIT.get(run.result.status, EXIT_INTERNAL))
-            if run.result.status == "limit":
-                print(one_line(f"error: case {case.name} {run.summary['status_message']}"), file=sys.stderr)
-            elif run.result.status != "ok":
+            case_status = run.summary["status"]
+            status = max(status, STATUS_EXIT.get(case_status, EXIT_INTERNAL))
+            if case_status == "diverged":
                 print(
                     f"error: case {case.name} diverged at t = {run.result.diverged_at:.4g} s: "
                     f"{json.dumps(run.result.diverged_values)}",
                     file=sys.stderr,
                 )
+            elif case_status != "ok":
+                print(one_line(f"error: case {case.name} {run.summary.get('status_message', case_status)}"),
+                      file=sys.stderr)
             elif not quiet:
                 s = run.summary
                 extra = ""
@@ -242,8 +247,8 @@ def main(argv: list[str] | None = None) -> int:
             ".spacerobot-output marker and nothing else); anything else -- a folder with other files, "
             "the config's own folder or a parent, '.', '~', '/' -- is refused with exit 2 and left "
             "untouched. Exit status: 0 ok, 2 bad input (also a plan that leaves the joint limits), 3 a case "
-            "diverged, 5 a joint left its limits (status limit), the largest over the cases; 130/143 "
-            "interrupted, 1 internal error."
+            "diverged, 4 a capture missed its tolerances (status missed), 5 a joint left its limits (status "
+            "limit), the largest over the cases; 130/143 interrupted, 1 internal error."
         ),
     )
     parser.add_argument("config", type=Path, help="TOML config (see docs/config.md)")
