@@ -245,14 +245,20 @@ def test_plan_checks_are_remembered_per_distinct_plan():
         check_plan_limits(parse({**slow, "planner": {"xi": [0.03, 0.02, 0.02]}}).cases[0])
 
 
-@pytest.mark.parametrize("planner", [{"mode": "paper"}, {"mode": "exact"}, {"mode": "capture"}])
-def test_the_plan_checked_up_front_is_the_plan_the_run_follows(planner):
+@pytest.mark.parametrize("planner, model", [({"mode": "paper"}, None), ({"mode": "exact"}, None),
+                                            ({"mode": "capture"}, None),
+                                            ({"mode": "exact"}, {"masses": [1300.0, 38.0, 25.0, 24.0]})])
+def test_the_plan_checked_up_front_is_the_plan_the_run_follows(planner, model):
     """plan_rows: the compiled plan-only pass equals the run's recorded plan bit for bit, and the Python
     planner's integration to rounding (measured 9e-16 rad, 2e-15 rad/s), on every planner branch."""
     from spacerobot.experiment import build
     from spacerobot.limits import plan_rows
 
-    case = parse({"planner": planner, "sim": {"T": 31.0 if planner["mode"] == "capture" else 10.0}}).cases[0]
+    tables = {"planner": planner, "sim": {"T": 31.0 if planner["mode"] == "capture" else 10.0}}
+    if model is not None:  # the planner plans on the model (theory.md §1), not on the plant
+        tables["model"] = model
+    case = parse(tables).cases[0]
+    assert case.model_matches_plant == (model is None)
     _, _, plan, _ = build(case)
     q_md, qd_md = plan_rows(plan, case.initial.q, case.robot, case.sim.h, case.sim.n_steps, compiled=True)
     res = run_case(case).result
