@@ -2,6 +2,9 @@
 """Private wrapper of the compiled closed loop (engine.c); see spacerobot/engine.py."""
 import numpy as np
 
+from spacerobot.sim import Stopped
+from spacerobot.user_controller import ControllerError, checked_call, initial_state
+
 cdef extern from "engine.h" nogil:
     enum:
         SR_MAX_NJ
@@ -140,24 +143,26 @@ cdef class _UserLaw:
     The arrays handed to the controller are reused every step: a controller
     that keeps them past the call must copy them.
     """
-    cdef object controller, ref, z, error
+    cdef object controller, ref, z, error, stop
     cdef object q, qd, q_md, qd_md, qdd_md
     cdef double[::1] q_v, qd_v, q_md_v, qd_md_v, qdd_md_v
     cdef int nq, nj
     cdef double h
 
-    def __init__(self, controller, int n_links, double h, reference_type):
-        self.controller, self.nj, self.nq, self.h = controller, n_links, 3 + n_links, h
+    def __init__(self, controller, int n_links, double h, reference_type, stop=None):
+        self.controller, self.nj, self.nq, self.h, self.stop = controller, n_links, 3 + n_links, h, stop
         self.q, self.qd = np.empty(self.nq), np.empty(self.nq)
         self.q_md, self.qd_md, self.qdd_md = np.empty(n_links), np.empty(n_links), np.empty(n_links)
         self.q_v, self.qd_v, self.q_md_v, self.qd_md_v, self.qdd_md_v = self.q, self.qd, self.q_md, self.qd_md, self.qdd_md
         self.ref = reference_type(self.q_md, self.qd_md, self.qdd_md)
-        self.z = controller.initial_state()
+        self.z = initial_state(controller)
         self.error = None
 
     cdef int step(self, double t, const double *q, const double *qd, const double *q_md, const double *qd_md,
                   const double *qdd_md, double *u, double *z_next) except -1:
         cdef int i
+        if self.stop is not None and self.stop.is_set():
+            raise Stopped()
         for i in range(self.nq):
             self.q_v[i] = q[i]
             self.qd_v[i] = qd[i]
@@ -165,16 +170,11 @@ cdef class _UserLaw:
             self.q_md_v[i] = q_md[i]
             self.qd_md_v[i] = qd_md[i]
             self.qdd_md_v[i] = qdd_md[i]
-        out = self.controller(t, self.q, self.qd, self.ref, self.z, self.h)
-        if not isinstance(out, tuple) or len(out) != 2:
-            raise TypeError(f"the controller must return (u, z_next), got {type(out).__name__}")
-        cmd = np.asarray(out[0], dtype=float)
-        if cmd.shape != (self.nj,):
-            raise ValueError(f"the controller returned u of shape {cmd.shape}, expected ({self.nj},)")
+        cmd, z_new = checked_call(self.controller, self.nj, t, self.q, self.qd, self.ref, self.z, self.h)
         cdef double[::1] cv = np.ascontiguousarray(cmd)
         for i in range(self.nj):
             u[i] = cv[i]
-        self.z = out[1]
+        self.z = z_new
         zr = np.asarray(self.z, dtype=float).ravel() if self.z is not None else np.zeros(0)
         for i in range(self.nj):
             z_next[i] = zr[i] if i < zr.shape[0] else 0.0
@@ -276,8 +276,12 @@ def run(dict case, const double[::1] q0, const double[::1] qd0, Workspace ws, us
 
     Raises
     ------
-    Exception
-        Whatever the user controller raised; the loop stopped at that step.
+    spacerobot.user_controller.ControllerError
+        The user controller failed; the loop stopped at that step, and the
+        error's ``rows`` holds the rows recorded before it.
+    BaseException
+        An interruption (KeyboardInterrupt, SIGTERM, a sweep's stop flag)
+        that arrived during a controller call, re-raised once the loop stopped.
     """
     cdef sr_case_t c
     cdef sr_record_t rec
@@ -321,6 +325,8 @@ def run(dict case, const double[::1] q0, const double[::1] qd0, Workspace ws, us
     with nogil:
         rows = sr_run(&c, &q0[0], &qd0[0], &rec, &fault)
     if c.law == 3 and law.error is not None:
+        if isinstance(law.error, ControllerError):
+            law.error.rows = rows  # the rows recorded before the failing call
         raise law.error
     if fault.channel < 0:
         return rows, None
@@ -350,9 +356,9 @@ def capture_eval(dict case, const double[::1] q0, double t, const double[::1] z)
     return zdot, qdd, info
 
 
-def user_law(controller, int n_links, double h, reference_type):
+def user_law(controller, int n_links, double h, reference_type, stop=None):
     """Wrap a Python controller (protocol of ``spacerobot.protocols.Controller``) for :func:`run`."""
-    return _UserLaw(controller, n_links, h, reference_type)
+    return _UserLaw(controller, n_links, h, reference_type, stop)
 
 
 def control_law(dict case, const double[::1] q, const double[::1] qd, const double[::1] q_md,

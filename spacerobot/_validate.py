@@ -10,12 +10,38 @@ import argparse
 import math
 import re
 import sys
+from pathlib import Path
 
 import numpy as np
 
 _CONTROL = re.compile(r"[\x00-\x1f\x7f-\x9f\u2028\u2029]")
 SHOW_MAX = 80
 """Longest echoed value in a message [characters]; longer ones are cut with '...'."""
+
+
+def read_limited(path: Path, limit: int, what: str) -> bytes:
+    """The bytes of ``path``, refusing a file over ``limit`` bytes (or an endless one, ``/dev/zero``) unread.
+
+    Raises
+    ------
+    OSError
+        The file cannot be opened or read.
+    ValueError
+        ``PATH: larger than ... (the limit of WHAT)``.
+    """
+    with open(path, "rb") as f:
+        data = f.read(limit + 1)
+    if len(data) > limit:
+        raise ValueError(f"{path}: larger than {limit >> 20} MiB, the limit of {what}")
+    return data
+
+
+class Interrupt(BaseException):
+    """Base of the exceptions that stop a run from outside it (SIGTERM, a sweep's stop flag).
+
+    Never caught as an error of user code: a controller that is running when
+    one arrives lets it through, as it does :class:`KeyboardInterrupt`.
+    """
 
 
 def one_line(text: str) -> str:

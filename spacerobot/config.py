@@ -26,7 +26,7 @@ import tomllib
 from dataclasses import dataclass, fields, replace
 from pathlib import Path
 
-from ._validate import check_scalar, check_vector, show, toml_value
+from ._validate import check_scalar, check_vector, read_limited, show, toml_value
 from .actuation import ActuatorConfig, DisturbanceConfig, SensorConfig
 from .controller import DZ_INVERSES, ComputedTorqueGains, NFTSMGains, SMCGains
 from .deadzone import DeadZone
@@ -592,6 +592,13 @@ def _build(name: str, sections: dict[str, dict], overridden: dict[str, set], bas
             field = _FIELD.match(msg)
             raise ConfigError(f"{_where(name, sec, field.group(1) if field else '', overridden)}{sec}.{msg}") from None
     case = CaseConfig(name=name, **built)
+    from .dynamics import kernels_for
+
+    for sec in ("robot", "controller.model"):
+        try:  # a chain longer than the shipped kernels: Robot's own message, naming the key that set it
+            kernels_for(getattr(case, _attr(sec)).n_links)
+        except ValueError as exc:
+            raise ConfigError(f"{_where(name, sec, 'lengths', overridden)}{sec}.lengths: {exc}") from None
     if case.planner.mode == CAPTURE_MODE:
         _check_capture(case, name, overridden)
     return case
@@ -624,6 +631,7 @@ def _expand_urdf(name: str, sections: dict[str, dict], overridden: dict[str, set
     :data:`URDF_KEYS` besides ``urdf`` is an error naming them; a URDF that does
     not fit the chain model is an error naming its element.
     """
+    from .dynamics import kernels_for
     from .urdf import load_urdf
 
     out = dict(sections)
@@ -644,6 +652,7 @@ def _expand_urdf(name: str, sections: dict[str, dict], overridden: dict[str, set
         path = Path(given) if Path(given).is_absolute() else Path(base_dir) / given
         try:
             params = load_urdf(path)
+            kernels_for(params.n_links)  # a chain longer than the shipped kernels: Robot's own message
         except ValueError as exc:  # naming the file once, then the element
             msg = str(exc) if str(exc).startswith(str(path)) else f"{path}: {exc}"
             raise ConfigError(f"{where}{sec}.urdf: {msg}") from None
@@ -711,22 +720,29 @@ def parse(data: dict, source: str = "<config>", base_dir: str = ".") -> RunConfi
     return RunConfig(source=source, cases=tuple(cases), inputs=tuple(inputs))
 
 
+MAX_TOML_BYTES = 16 << 20
+"""Largest config or sweep file read [bytes] (16 MiB): a bigger or endless one (``/dev/zero``) is refused unread."""
+
+
 def read_toml(path: Path) -> tuple[bytes, dict]:
     """The bytes of a TOML file and its parsed document.
 
     Raises
     ------
     ConfigError
-        ``PATH: no such file``, ``PATH: cannot read: ...`` or
-        ``PATH: invalid TOML: ...`` (with its line).
+        ``PATH: no such file``, ``PATH: cannot read: ...``, ``PATH: larger
+        than 16 MiB ...`` (:data:`MAX_TOML_BYTES`) or ``PATH: invalid TOML:
+        ...`` (with its line).
     """
     try:
-        raw = path.read_bytes()
+        raw = read_limited(path, MAX_TOML_BYTES, "a config or sweep file")
         text = raw.decode("utf-8")
     except FileNotFoundError:
         raise ConfigError(f"{path}: no such file") from None
     except (OSError, UnicodeDecodeError) as exc:
         raise ConfigError(f"{path}: cannot read: {exc}") from None
+    except ValueError as exc:
+        raise ConfigError(str(exc)) from None
     try:
         return raw, tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:

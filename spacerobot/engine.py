@@ -31,6 +31,7 @@ from .capture import CapturePlanner
 from .planner import RNSPlanner
 from .protocols import Reference
 from .sim import DEFAULT_RATE_LIMIT, SimResult, result_from_records
+from .user_controller import ControllerError, initial_state
 
 Workspace = _engine.Workspace
 LAWS = {"nftsm": 0, "computed_torque": 1, "smc": 2, "user": 3}
@@ -69,7 +70,8 @@ def _law_fields(controller, n: int) -> dict:
         else:
             fields.update(reach_gain=list(g.reach_gain), phi=g.phi)
     else:
-        z0 = np.asarray(controller.initial_state(), dtype=float).ravel()
+        z0 = initial_state(controller)
+        z0 = np.zeros(0) if z0 is None else np.asarray(z0, dtype=float).ravel()
         fields.update(law=LAWS["user"], delta_hat0=[float(z0[i]) if i < z0.size else 0.0 for i in range(n)])
     return fields
 
@@ -148,6 +150,7 @@ def simulate_compiled(
     disturbance: DisturbanceConfig | None = None,
     noise: tuple[np.ndarray, np.ndarray] | None = None,
     workspace: Workspace | None = None,
+    stop=None,
 ) -> SimResult:
     """Run the closed loop in C; same arguments and result as :func:`spacerobot.sim.simulate`.
 
@@ -157,26 +160,37 @@ def simulate_compiled(
         Preallocated buffers to reuse across runs (at least ``n_steps``).
         The returned arrays are then copies, never views of it; without one,
         the result's arrays are views of the fresh buffers of this run.
+    stop : threading.Event, optional
+        Checked before each call of a Python controller; once set the run is
+        abandoned with :class:`~spacerobot.sim.Stopped` (the built-in laws run
+        to the end of the case, which the memory limit keeps to seconds).
 
-    Raises
-    ------
-    Exception
-        Whatever a Python controller raised; the run stops at that step.
+    Notes
+    -----
+    A Python controller that fails (raises, ``sys.exit`` included, or returns
+    something other than ``(u, z_next)``) stops the run at that step: the
+    result then has ``status = "controller_error"`` and the rows before it,
+    as :func:`spacerobot.sim.simulate` gives.
     """
-    case = case_struct(robot, deadzone, planner, controller, h, n_steps, rate_limit, actuator, disturbance,
-                       noise is not None)
+    error = None
     ws = Workspace(int(n_steps), robot.n_joints) if workspace is None else workspace
-    q0 = np.ascontiguousarray(q0, dtype=float)
-    qd0 = np.ascontiguousarray(qd0, dtype=float)
-    user = _engine.user_law(controller, robot.n_joints, float(h), Reference) if case["law"] == LAWS["user"] else None
-    nq, nqd = (np.ascontiguousarray(a, dtype=float) for a in noise) if noise is not None else (None, None)
     wall0 = time.perf_counter()
-    rows, fault = _engine.run(case, q0, qd0, ws, user, nq, nqd)
+    try:
+        case = case_struct(robot, deadzone, planner, controller, h, n_steps, rate_limit, actuator, disturbance,
+                           noise is not None)
+        q0 = np.ascontiguousarray(q0, dtype=float)
+        qd0 = np.ascontiguousarray(qd0, dtype=float)
+        user = (_engine.user_law(controller, robot.n_joints, float(h), Reference, stop)
+                if case["law"] == LAWS["user"] else None)
+        nq, nqd = (np.ascontiguousarray(a, dtype=float) for a in noise) if noise is not None else (None, None)
+        rows, fault = _engine.run(case, q0, qd0, ws, user, nq, nqd)
+    except ControllerError as exc:
+        error, rows, fault = exc, exc.rows, None
     wall = time.perf_counter() - wall0
     if progress is not None:
         progress(max(rows - 1, 0))
     return result_from_records(
-        h, rows, fault, rate_limit, wall, copy=workspace is not None,  # a fresh workspace is the result's own
+        h, rows, fault, rate_limit, wall, copy=workspace is not None, error=error,  # a fresh workspace is the result's own
         q=ws.q, qd=ws.qd, q_md=ws.q_md, qd_md=ws.qd_md, qdd_md=ws.qdd_md, u=ws.u, tau=ws.tau,
         delta_hat=ws.delta_hat, momentum=ws.momentum[:, :3], energy=ws.momentum[:, 3], joint_work=ws.joint_work,
         parts=ws.parts,

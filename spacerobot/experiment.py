@@ -103,7 +103,7 @@ def _plant_and_plan(case: CaseConfig):
 
 
 def run_case(case: CaseConfig, progress: Callable[[int], None] | None = None, warn: bool = True,
-             controller=None) -> CaseRun:
+             controller=None, stop=None) -> CaseRun:
     """Simulate one case with the engine its config names and summarize it.
 
     Parameters
@@ -117,13 +117,15 @@ def run_case(case: CaseConfig, progress: Callable[[int], None] | None = None, wa
     controller : object, optional
         A controller already built for this case (by :func:`build`); a
         fresh one otherwise.
+    stop : threading.Event, optional
+        Handed to the loop (see :func:`spacerobot.sim.simulate`).
     """
     robot, planner, model = _plant_and_plan(case)
     controller = make_controller(case, model) if controller is None else controller
     args = (robot, case.deadzone, planner, controller, case.initial.q, case.initial.qd, case.sim.h, case.sim.n_steps)
     extra = dict(rate_limit=case.sim.rate_limit, progress=progress, actuator=case.actuator,
                  disturbance=case.disturbance,
-                 noise=case.sensor.draw(case.sim.n_steps + 1) if case.sensor.active else None)
+                 noise=case.sensor.draw(case.sim.n_steps + 1) if case.sensor.active else None, stop=stop)
     if case.sim.engine == "compiled":
         result = simulate_compiled(*args, **extra)
     else:

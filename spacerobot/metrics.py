@@ -156,7 +156,9 @@ def summarize(robot: Robot, res: SimResult, settle_after: float = SETTLE_TIME) -
                     "plan_max_joint_accel_deg_s2", "ee_speed_min_max_mm_s", "peak_abs_u", "peak_abs_tau",
                     "final_delta_hat", "final_time_s"):
             out[key] = None
-            notes[key] = "no step was recorded: the initial state already held a bad value"
+            notes[key] = ("no step was recorded: the controller failed at the first step"
+                          if res.status == "controller_error" else
+                          "no step was recorded: the initial state already held a bad value")
     else:
         e = res.q[:, N_BASE:] - res.q_md
         after = res.t >= SETTLE_TIME
@@ -184,9 +186,11 @@ def summarize(robot: Robot, res: SimResult, settle_after: float = SETTLE_TIME) -
             out[key] = window.get(key)
             if key not in window:
                 notes[key] = f"the run ends at {res.t[-1]:.6g} s, not after metrics.settle_after = {settle_after:g} s"
-    if res.status != "ok":
+    if res.status == "diverged":
         out["diverged_at_s"] = res.diverged_at
         out["diverged_values"] = res.diverged_values
+    if res.message:
+        out["message"] = res.message
     out = strict_json(out, notes)
     if notes:
         out["notes"] = notes

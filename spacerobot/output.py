@@ -12,15 +12,31 @@ The rule (README "The main job", ``--help``), checked before anything runs:
   run is refused with :class:`OutputError` and nothing is touched.  An empty
   directory that is none of the protected ones is used as if new.
 
+The rule covers the whole tree: every folder spacerobot writes inside DIR
+(a sweep's ``chunks/`` and ``timeseries/``) holds its own :data:`MARKER`, a
+journal listing the names written there (appended *before* each file is
+written), and a folder holding a name its journal does not list is refused
+like the top level.  spacerobot's temporary files are named
+``.spacerobot-output.tmp-*`` wherever they are.
+
 Results are assembled in a temporary sibling named
 ``.<DIR name>.spacerobot-partial-<pid>-<random>`` and renamed into place.  A
 SIGKILL can leave such a sibling behind; the next run into the same DIR
 removes the stale ones (those whose process is gone).
+
+While a run or sweep uses DIR it holds :class:`OutputLock`, an advisory
+``flock`` on the sibling file ``.<DIR name>.spacerobot-lock`` that records its
+pid: a second run into the same DIR is refused naming that pid.  The kernel
+drops the lock when its process dies, so a lock file left by a killed run is
+simply taken over.
 """
 from __future__ import annotations
 
+import errno
+import fcntl
 import json
 import os
+import secrets
 import shutil
 import signal
 import tempfile
@@ -32,6 +48,9 @@ MARKER = ".spacerobot-output"
 
 PARTIAL_TAG = "spacerobot-partial"
 OLD_TAG = "spacerobot-old"
+LOCK_TAG = "spacerobot-lock"
+JOURNAL_HEADER = "spacerobot-journal 1"
+"""First line of the :data:`MARKER` journal of a folder inside an output."""
 
 
 class OutputError(Exception):
@@ -109,6 +128,169 @@ def check_output_dir(out: Path, protect: tuple[Path, ...] = ()) -> None:
             f"output directory {out} holds {foreign[0]!r}, which spacerobot did not write; "
             "move it away or name a new directory"
         )
+    _check_tree(out, out, entries)
+
+
+def _journal_names(folder: Path) -> set[str] | None:
+    """The names a folder's journal lists, or ``None`` without a valid journal."""
+    journal = folder / MARKER
+    if not journal.is_file() or journal.is_symlink():
+        return None
+    try:
+        text = journal.read_text()
+    except (OSError, UnicodeDecodeError):
+        return None
+    lines = text.split("\n")
+    if lines[0] != JOURNAL_HEADER:
+        return None
+    return set(lines[1:-1])  # the last piece is "" or a torn append, whose file was never written
+
+
+def _check_tree(out: Path, folder: Path, entries: list[str]) -> None:
+    """The whole-tree part of the rule: no symbolic link, and every sub-folder journals what it holds."""
+    for name in entries:
+        path = folder / name
+        rel = path.relative_to(out)
+        if path.is_symlink():
+            raise OutputError(
+                f"output directory {out} holds the symbolic link {str(rel)!r}, which spacerobot did not write; "
+                "move it away or name a new directory"
+            )
+        if name.startswith(MARKER) or not path.is_dir():
+            continue
+        try:
+            inner = sorted(p.name for p in path.iterdir())
+        except OSError as exc:
+            raise OutputError(f"cannot read {path}: {exc.strerror or exc}") from None
+        if not inner:
+            continue
+        listed = _journal_names(path)
+        foreign = [e for e in inner if not e.startswith(MARKER) and (listed is None or e not in listed)]
+        if foreign:
+            raise OutputError(
+                f"output directory {out} holds {str(rel / foreign[0])!r}, which spacerobot did not write; "
+                "move it away or name a new directory"
+            )
+        _check_tree(out, path, inner)
+
+
+def journal_add(folder: Path, names) -> None:
+    """List ``names`` in the journal of ``folder`` (created if missing) before they are written.
+
+    Appending is O(1) per name, so a sweep's thousands of chunks cost nothing
+    here; :func:`check_output_dir` reads the journal back.
+    """
+    journal = Path(folder) / MARKER
+    new = not journal.exists()
+    with open(journal, "a") as f:
+        f.write((JOURNAL_HEADER + "\n" if new else "") + "".join(f"{n}\n" for n in names))
+
+
+def make_folder(out: Path, name: str) -> Path:
+    """Create the folder ``out/name`` of a committed output, listed in its marker, with an empty journal."""
+    extend_marker(out, [name])
+    folder = Path(out) / name
+    folder.mkdir(exist_ok=True)
+    if not (folder / MARKER).exists():
+        journal_add(folder, [])
+    return folder
+
+
+def write_atomic(path: Path, data: bytes | str) -> None:
+    """Write ``path`` through ``.spacerobot-output.tmp-*`` in its folder and ``os.replace``.
+
+    The file is complete or absent: any failure (a full disk, an interruption)
+    removes the temporary file and re-raises.
+    """
+    path = Path(path)
+    tmp = path.with_name(f"{MARKER}.tmp-{os.getpid()}-{secrets.token_hex(4)}-{path.name}")
+    if isinstance(data, str):
+        data = data.encode()
+    try:
+        with open(tmp, "wb") as f:
+            f.write(data)
+            f.flush()
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+
+
+def temp_name(path: Path) -> Path:
+    """A temporary name next to ``path`` that the output rule counts as spacerobot's own (ends with its name)."""
+    path = Path(path)
+    return path.with_name(f"{MARKER}.tmp-{os.getpid()}-{secrets.token_hex(4)}-{path.name}")
+
+
+class OutputLock:
+    """An advisory lock on an output directory, held while a run or sweep uses it.
+
+    ``flock`` on the sibling ``.<DIR name>.spacerobot-lock`` (created if
+    missing), which holds the owner's pid.  The kernel releases it when the
+    owner dies, so a lock file left by a killed run is taken over.
+
+    Parameters
+    ----------
+    out : Path
+        The output directory (it need not exist; its parent is created).
+
+    Raises
+    ------
+    OutputError
+        Another process holds the lock (the message names its pid), or the
+        lock file cannot be created.
+    """
+
+    def __init__(self, out: Path):
+        self.out = Path(out)
+        self.path = self.out.parent / f".{self.out.name}.{LOCK_TAG}"
+        self.fd = None
+        try:
+            self.out.parent.mkdir(parents=True, exist_ok=True)
+            while self.fd is None:
+                fd = os.open(self.path, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW, 0o644)
+                try:
+                    fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+                except OSError as exc:
+                    if exc.errno not in (errno.EWOULDBLOCK, errno.EAGAIN):
+                        os.close(fd)
+                        raise
+                    holder = os.read(fd, 64).decode(errors="replace").strip()
+                    os.close(fd)
+                    raise OutputError(
+                        f"output directory {self.out} is in use by another spacerobot run (pid "
+                        f"{holder if holder.isdigit() else 'unknown'}, lock {self.path}); wait for it to end "
+                        "or name another directory"
+                    ) from None
+                try:  # the holder may have removed the file between our open and flock: lock the one in place
+                    same = os.path.samestat(os.fstat(fd), os.stat(self.path, follow_symlinks=False))
+                except FileNotFoundError:
+                    same = False
+                if not same:
+                    os.close(fd)
+                    continue
+                os.ftruncate(fd, 0)
+                os.write(fd, f"{os.getpid()}\n".encode())
+                self.fd = fd
+        except OSError as exc:
+            raise OutputError(f"cannot write output directory {self.out}: {exc.strerror or exc} "
+                              f"(making its lock file {self.path.name})") from None
+
+    def release(self) -> None:
+        """Remove the lock file and drop the lock (safe to call twice)."""
+        if self.fd is not None:
+            try:
+                self.path.unlink(missing_ok=True)
+            except OSError:
+                pass
+            os.close(self.fd)
+            self.fd = None
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.release()
 
 
 def _pid_alive(pid: int) -> bool:
@@ -219,6 +401,9 @@ class OutputDir:
     def commit(self, provenance: dict) -> None:
         """Write the marker and atomically put the assembled directory in place of ``out``."""
         files = sorted(p.name for p in self.tmp.iterdir())
+        for folder in sorted(p for p in self.tmp.rglob("*") if p.is_dir() and not p.is_symlink()):
+            if not (folder / MARKER).exists():
+                journal_add(folder, sorted(p.name for p in folder.iterdir()))
         marker = {"tool": "spacerobot", "written_at_unix_s": time.time(), "files": files, "provenance": provenance}
         (self.tmp / MARKER).write_text(json.dumps(marker, indent=2) + "\n")
         old = None

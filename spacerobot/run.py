@@ -12,11 +12,18 @@ is refused and left untouched.  Results are assembled in a temporary sibling
 ``.<DIR>.spacerobot-partial-*`` and renamed into place, so DIR is never left
 half written.
 
-Exit status: 0 all cases ok; 2 bad input (config, file, output directory:
-one line ``error: ...``, nothing written); 3 a case diverged (its results are
-still written, ``status = "diverged"``); 130 / 143 interrupted by SIGINT /
-SIGTERM (nothing written); 1 an unexpected internal error.  Errors are one
-line on stderr, never a traceback.
+While it runs, DIR is locked (:class:`~spacerobot.output.OutputLock`): a
+second run or sweep into the same DIR is refused naming this one's pid.
+
+Exit status: 0 all cases ok; 2 bad input (config, file, output directory,
+a DIR in use: one line ``error: ...``, nothing written); 3 a case diverged
+(its results are still written, ``status = "diverged"``); 6 a user
+controller failed (it raised, called ``sys.exit``, or returned something
+other than ``(u, z_next)``; results up to that step are written, ``status =
+"controller_error"``, one line naming the class, method and time); 130 / 143
+interrupted by SIGINT / SIGTERM (nothing written); 1 an unexpected internal
+error.  With several cases the largest code wins.  Errors are one line on
+stderr, never a traceback.
 """
 from __future__ import annotations
 
@@ -29,14 +36,17 @@ from pathlib import Path
 
 import numpy as np
 
-from ._validate import CLIParser, one_line
-from .output import OutputDir, OutputError, check_output_dir
+from ._validate import CLIParser, Interrupt, one_line
+from .output import OutputDir, OutputError, OutputLock, check_output_dir
 
 EXIT_OK, EXIT_INTERNAL, EXIT_USAGE, EXIT_DIVERGED = 0, 1, 2, 3
+EXIT_CONTROLLER_ERROR = 6
 EXIT_SIGINT, EXIT_SIGTERM = 130, 143
+STATUS_EXIT = {"ok": EXIT_OK, "diverged": EXIT_DIVERGED, "controller_error": EXIT_CONTROLLER_ERROR}
+"""Exit status of each case status (run and sweep); a job exits with the largest of its cases'."""
 
 
-class Interrupted(Exception):
+class Interrupted(Interrupt):
     """SIGINT or SIGTERM arrived; ``code`` is the exit status (130 or 143)."""
 
     def __init__(self, code: int, written: Path | None = None):
@@ -126,9 +136,8 @@ def execute(config_path: Path, out: Path, quiet: bool = False) -> int:
     Interrupted
         From a KeyboardInterrupt; the temporary directory has been removed.
     """
-    from . import compare, plots
     from . import config as cfgmod
-    from .experiment import build, describe, has_parts, run_case, timeseries_columns, timeseries_table
+    from .experiment import build
 
     cfg = cfgmod.load(config_path)
     try:
@@ -136,7 +145,21 @@ def execute(config_path: Path, out: Path, quiet: bool = False) -> int:
     except cfgmod.ConfigError as exc:
         raise cfgmod.ConfigError(f"{config_path}: {exc}") from None
     user_files = tuple(c.controller.file for c in cfg.cases if c.controller_type == "python" and c.controller.file)
-    check_output_dir(out, protect=(config_path, *cfg.inputs, *user_files))
+    protect = (config_path, *cfg.inputs, *user_files)
+    check_output_dir(out, protect=protect)
+    lock = OutputLock(out)
+    try:
+        check_output_dir(out, protect=protect)  # again, now that no other run can change it
+        return _execute(cfg, config_path, out, quiet, controllers)
+    finally:
+        lock.release()
+
+
+def _execute(cfg, config_path: Path, out: Path, quiet: bool, controllers) -> int:
+    from . import compare, plots
+    from . import config as cfgmod
+    from .experiment import describe, has_parts, run_case, timeseries_columns, timeseries_table
+
     prov = provenance(config_path, cfg.sha256, cfg.inputs)
     prov["sensor_seeds"] = {case.name: case.sensor.seed for case in cfg.cases if case.sensor.active}
     od = OutputDir(out)
@@ -173,13 +196,15 @@ def execute(config_path: Path, out: Path, quiet: bool = False) -> int:
                     plots.capture_figures(run.robot, run.result, run.planner, case.name, tmp, what, figs)
             if case.output.animation and case.planner.mode == "capture" and run.result.t.size > 1:
                 plots.capture_animation(run.robot, run.result, run.planner, tmp / f"capture_{case.name}.gif")
-            if run.result.status != "ok":
-                status = EXIT_DIVERGED
+            status = max(status, STATUS_EXIT.get(run.result.status, EXIT_INTERNAL))
+            if run.result.status == "diverged":
                 print(
                     f"error: case {case.name} diverged at t = {run.result.diverged_at:.4g} s: "
                     f"{json.dumps(run.result.diverged_values)}",
                     file=sys.stderr,
                 )
+            elif run.result.status != "ok":
+                print(one_line(f"error: case {case.name}: {run.result.message}"), file=sys.stderr)
             elif not quiet:
                 s = run.summary
                 extra = ""
@@ -228,7 +253,9 @@ def main(argv: list[str] | None = None) -> int:
             "Output rule: DIR must be new, empty, or a previous spacerobot output (it holds the "
             ".spacerobot-output marker and nothing else); anything else -- a folder with other files, "
             "the config's own folder or a parent, '.', '~', '/' -- is refused with exit 2 and left "
-            "untouched. Exit status: 0 ok, 2 bad input, 3 a case diverged, 130/143 interrupted, 1 internal error."
+            "untouched; a DIR another run is using is refused naming its pid. Exit status: 0 ok, 2 bad input, "
+            "3 a case diverged, 6 a user controller failed (controller_error), 130/143 interrupted, "
+            "1 internal error; with several cases the largest code."
         ),
     )
     parser.add_argument("config", type=Path, help="TOML config (see docs/config.md)")

@@ -19,15 +19,28 @@ from typing import Callable
 
 import numpy as np
 
+from ._validate import Interrupt
 from .actuation import ActuatorConfig, DisturbanceConfig, saturate
 from .capture import CapturePlanner
 from .deadzone import DeadZone
 from .dynamics import N_BASE, Robot, accelerations
 from .integrate import rk4_step
 from .protocols import Controller, Planner
+from .user_controller import ControllerError, checked_call, initial_state
 
 DEFAULT_RATE_LIMIT = 1e3
 """A state rate above this (m/s or rad/s) counts as divergence."""
+
+
+class Stopped(Interrupt):
+    """The run's stop flag was set (an interrupted sweep abandons its running cases)."""
+
+
+def is_builtin(controller) -> bool:
+    """The controller is exactly a built-in law; anything else is user code, called through :func:`checked_call`."""
+    from .controller import BaselineController, NFTSMController
+
+    return type(controller) in (NFTSMController, BaselineController)
 
 
 @dataclass
@@ -54,9 +67,12 @@ class SimResult:
     parts : ndarray, shape (n, 4, n_joints), optional
         The law's ``u_eq, u_sw, s, sigma`` per step (``u = k^-1 (u_eq + u_sw)``);
         NaN where the controller does not expose them.
-    status : {"ok", "diverged"}
+    status : {"ok", "diverged", "controller_error"}
     diverged_at : float or None
     diverged_values : dict
+    message : str or None
+        One line saying why a run that is not ``ok`` stopped (for
+        ``controller_error``: the class, method, time and what was wrong).
     wall_s : float
     sigma_min, damping : ndarray, shape (n,), or None
         The capture planner's smallest row-normalised singular value of
@@ -83,6 +99,7 @@ class SimResult:
     wall_s: float = 0.0
     sigma_min: np.ndarray | None = None
     damping: np.ndarray | None = None
+    message: str | None = None
 
     @property
     def steps(self) -> int:
@@ -157,7 +174,7 @@ def first_fault(values: dict, rate_limit: float):
 
 
 def result_from_records(h: float, rows: int, fault, rate_limit: float, wall_s: float, plan_info=None,
-                        copy: bool = True, **channels) -> SimResult:
+                        copy: bool = True, error: ControllerError | None = None, **channels) -> SimResult:
     """A :class:`SimResult` of the first ``rows`` recorded rows.
 
     Parameters
@@ -176,20 +193,26 @@ def result_from_records(h: float, rows: int, fault, rate_limit: float, wall_s: f
     copy : bool
         Copy the rows (needed when the buffers are reused, e.g. a caller's
         workspace); views otherwise.
+    error : ControllerError, optional
+        The user controller failed at ``t = rows h``: ``status =
+        "controller_error"`` with its message (``fault`` is then ignored).
     **channels : ndarray
         ``q, qd, q_md, qd_md, qdd_md, u, tau, delta_hat, momentum, energy,
         joint_work``, each with at least ``rows`` rows.
     """
     take = (lambda v: np.array(v[:rows])) if copy else (lambda v: v[:rows])
+    if error is not None:
+        fault = None
     return SimResult(
         t=np.arange(rows) * h,
         **{name: take(v) for name, v in channels.items()},
-        status="diverged" if fault else "ok",
+        status="controller_error" if error is not None else "diverged" if fault else "ok",
         diverged_at=rows * h if fault else None,
         diverged_values=describe_fault(*fault, rows * h, rate_limit) if fault else {},
         wall_s=wall_s,
         sigma_min=None if plan_info is None else take(plan_info[:, 0]),
         damping=None if plan_info is None else take(plan_info[:, 1]),
+        message=str(error) if error is not None else None,
     )
 
 
@@ -207,6 +230,7 @@ def simulate(
     actuator: ActuatorConfig | None = None,
     disturbance: DisturbanceConfig | None = None,
     noise: tuple[np.ndarray, np.ndarray] | None = None,
+    stop=None,
 ) -> SimResult:
     """Run the closed loop for ``n_steps`` steps of ``h`` from ``(q0, qd0)``.
 
@@ -234,11 +258,15 @@ def simulate(
     noise : tuple of ndarray, optional
         ``(n_q, n_qd)``, shape (n_steps + 1, n_joints) each: joint measurement
         noise seen by the controller at each step.
+    stop : threading.Event, optional
+        Checked every step; once set the run is abandoned with :class:`Stopped`.
 
     Returns
     -------
     SimResult
-        Truncated at the last finite state if the run diverges.
+        Truncated at the last finite state if the run diverges, or before the
+        step at which a user controller failed (``status =
+        "controller_error"``).
     """
     if not h > 0:
         raise ValueError(f"h must be > 0, got {h}")
@@ -257,12 +285,18 @@ def simulate(
 
     x = np.concatenate([np.asarray(q0, float), np.asarray(qd0, float)])
     z_p = planner.initial_state(x[N_BASE:n])
-    z_c = controller.initial_state()
-    fault, m = None, rows
+    user = not is_builtin(controller)
+    fault, error, m = None, None, rows
+    try:
+        z_c = initial_state(controller) if user else controller.initial_state()
+    except ControllerError as exc:
+        error, m, rows = exc, 0, 0
     wall0 = time.perf_counter()
     with np.errstate(all="ignore"):  # overflow and NaN are caught below and reported as divergence
         for k in range(rows):
             t = k * h
+            if stop is not None and stop.is_set():
+                raise Stopped()
             # divergence (row k is kept only if every channel is good): the state first
             fault = first_fault({"q": x[:n], "qd": x[n:]}, rate_limit)
             if fault:
@@ -276,7 +310,14 @@ def simulate(
                 xm = x.copy()
                 xm[N_BASE:n] += noise[0][k]
                 xm[n + N_BASE:] += noise[1][k]
-            u, z_c_next = controller(t, xm[:n], xm[n:], ref, z_c, h)
+            if user:
+                try:
+                    u, z_c_next = checked_call(controller, nj, t, xm[:n], xm[n:], ref, z_c, h)
+                except ControllerError as exc:
+                    error, m = exc, k
+                    break
+            else:
+                u, z_c_next = controller(t, xm[:n], xm[n:], ref, z_c, h)
             law_parts = getattr(controller, "last_parts", None)
             if law_parts is not None:
                 parts[k] = law_parts
@@ -285,10 +326,11 @@ def simulate(
             tau = deadzone(u) + (disturbance(t) if disturbed else 0.0)
             rec["q_md"][k], rec["qd_md"][k], rec["qdd_md"][k] = ref.q_md, ref.qd_md, ref.qdd_md
             info[k] = getattr(ref, "sigma_min", np.nan), getattr(ref, "damping", np.nan)
-            rec["u"][k], rec["tau"][k], rec["delta_hat"][k, : min(nj, z_c.size)] = u, tau, z_c[:nj]
+            zr = np.zeros(0) if z_c is None else np.asarray(z_c, dtype=float).ravel()
+            rec["u"][k], rec["tau"][k], rec["delta_hat"][k, : min(nj, zr.size)] = u, tau, zr[:nj]
             fault = first_fault(
                 {"q_md": ref.q_md, "qd_md": ref.qd_md, "qdd_md": ref.qdd_md, "u": u, "tau": tau,
-                 "delta_hat": z_c[:nj], "momentum": mom[k, :3], "energy": mom[k, 3]},
+                 "delta_hat": zr[:nj], "momentum": mom[k, :3], "energy": mom[k, 3]},
                 rate_limit,
             )
             if fault:
@@ -304,7 +346,7 @@ def simulate(
                 progress(k + 1)
     wall = time.perf_counter() - wall0
     return result_from_records(
-        h, m, fault, rate_limit, wall, copy=False,  # the buffers are this call's own
+        h, m, fault, rate_limit, wall, copy=False, error=error,  # the buffers are this call's own
         q=x_rec[:, :n], qd=x_rec[:, n:], **rec, momentum=mom[:, :3], energy=mom[:, 3], joint_work=work,
         parts=parts,
         plan_info=info if isinstance(planner, CapturePlanner) else None,

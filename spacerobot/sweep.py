@@ -36,7 +36,6 @@ import secrets
 import signal
 import sys
 import time
-from concurrent.futures import ThreadPoolExecutor, as_completed
 from dataclasses import dataclass, replace
 from pathlib import Path
 
@@ -44,13 +43,19 @@ import numpy as np
 
 from . import config as cfgmod
 from .config import SCHEMA, CaseConfig, ConfigError, case_tables
-from ._validate import CLIParser, show, toml_value
-from .output import OutputDir, OutputError, check_output_dir, extend_marker, read_marker
+from ._validate import CLIParser, Interrupt, show, toml_value
+from .output import (OutputDir, OutputError, OutputLock, check_output_dir, extend_marker, journal_add, make_folder,
+                     read_marker, temp_name, write_atomic)
 
-EXIT_OK, EXIT_INTERNAL, EXIT_USAGE, EXIT_DIVERGED = 0, 1, 2, 3
-EXIT_SIGINT, EXIT_SIGTERM = 130, 143
+from .run import EXIT_DIVERGED, EXIT_INTERNAL, EXIT_OK, EXIT_SIGINT, EXIT_SIGTERM, EXIT_USAGE, STATUS_EXIT  # noqa: F401
 
-SWEEP_KEYS = ("base", "case", "chunk_cases", "keep_timeseries", "grid", "monte_carlo", "report")
+SWEEP_KEYS = ("base", "case", "chunk_cases", "keep_timeseries", "max_cases", "grid", "monte_carlo", "report")
+MAX_CASES = 100_000
+"""Default of ``sweep.max_cases``: a sweep with more cases is refused before any is built.
+
+Every case is generated and validated up front (about 1 ms and a few kB
+each), so this bounds the start-up time and memory of a sweep; a larger study
+raises the key (or is split into several sweeps)."""
 MC_KEYS = ("samples", "seed", "vary")
 DIST_KEYS = {"uniform": ("low", "high"), "normal": ("mean", "std")}
 VARY_KEYS = ("dist", "low", "high", "mean", "std", "relative", "plant_only")
@@ -67,7 +72,7 @@ CHUNKS = "chunks"
 TIMESERIES = "timeseries"
 
 
-class Interrupted(BaseException):
+class Interrupted(Interrupt):
     """SIGTERM received (raised from the signal handler so ``finally`` blocks run)."""
 
 
@@ -125,6 +130,7 @@ class Sweep:
     cases: tuple
     files: tuple
     """Input files the sweep reads (the sweep file and its base)."""
+    max_cases: int = MAX_CASES
 
 
 def _q(key: str) -> str:
@@ -424,6 +430,17 @@ def parse_sweep(data: dict, sweep_path: Path) -> Sweep:
         if not report[k] > 0:
             raise ConfigError(f"sweep.report.{k}: must be > 0, got {v}")
 
+    max_cases = sweep.get("max_cases", MAX_CASES)
+    if not isinstance(max_cases, int) or isinstance(max_cases, bool) or max_cases < 1:
+        raise ConfigError(f"sweep.max_cases: expected a whole number >= 1, got {show(max_cases)}")
+    count = math.prod(len(v) for _, v in axes) * (samples or 1)
+    if count > max_cases:
+        sizes = " x ".join([str(len(v)) for _, v in axes] + ([f"{samples} samples"] if samples else []))
+        raise ConfigError(
+            f"sweep: {count} cases ({sizes}) exceed sweep.max_cases = {max_cases}; every case is generated and "
+            "validated before any runs, so raise sweep.max_cases to run it, or split the study"
+        )
+
     chunk_cases = sweep.get("chunk_cases")
     if chunk_cases is not None and (not isinstance(chunk_cases, int) or isinstance(chunk_cases, bool) or chunk_cases < 1):
         raise ConfigError(f"sweep.chunk_cases: expected a whole number >= 1, got {show(chunk_cases)}")
@@ -451,7 +468,7 @@ def parse_sweep(data: dict, sweep_path: Path) -> Sweep:
     return Sweep(
         source=str(sweep_path), base_tables=base, base_id=base_id, axes=tuple(axes), samples=samples, seed=seed,
         vary=vary, report=report, chunk_cases=chunk_cases, keep_timeseries=frozenset(keep), cases=cases,
-        files=(sweep_path, *files),
+        files=(sweep_path, *files), max_cases=max_cases,
     )
 
 
@@ -550,6 +567,8 @@ def dump_resolved(sw: Sweep, provenance: dict) -> str:
         sweep["chunk_cases"] = sw.chunk_cases
     if sw.keep_timeseries:
         sweep["keep_timeseries"] = sorted(sw.keep_timeseries)
+    if sw.max_cases != MAX_CASES:
+        sweep["max_cases"] = sw.max_cases
     table("sweep", sweep)
     if sw.axes:
         table("sweep.grid", {k: [_plain(v) for v in vals] for k, vals in sw.axes})
@@ -590,7 +609,7 @@ def chunk_size(sw: Sweep, n_cases: int, workers: int) -> int:
     return max(1, min(by_time, math.ceil(n_cases / (4 * max(1, workers)))))
 
 
-def run_chunk(cases, keep=frozenset()) -> list[dict]:
+def run_chunk(cases, keep=frozenset(), stop=None) -> list[dict]:
     """Run one chunk of cases serially (the unit of work of threads and Dask workers).
 
     Parameters
@@ -599,6 +618,10 @@ def run_chunk(cases, keep=frozenset()) -> list[dict]:
         Each named by its case id.
     keep : frozenset of str
         Ids whose time series to return.
+    stop : threading.Event, optional
+        Checked before each case and by the loops (each step of the reference
+        loop, each call of a Python controller in the compiled one): once set,
+        :class:`~spacerobot.sim.Stopped` abandons the chunk.
 
     Returns
     -------
@@ -606,17 +629,21 @@ def run_chunk(cases, keep=frozenset()) -> list[dict]:
         ``{"id", "summary"}`` per case, plus ``"timeseries"`` (the table and
         its CSV header, :func:`~spacerobot.experiment.timeseries_columns`) for kept ids.
     """
-    from .batch import run_batch
-    from .experiment import has_parts, timeseries_columns, timeseries_table
+    from .experiment import has_parts, run_case, timeseries_columns, timeseries_table
+    from .sim import Stopped
 
-    keep_any = any(c.name in keep for c in cases)
     out = []
-    for c, r in zip(cases, run_batch(cases, threads=1, keep_timeseries=keep_any)):
+    for c in cases:
+        if stop is not None and stop.is_set():
+            raise Stopped()
+        # the plan check is reported in summary["plan_accel_within_limit"] instead of a warning
+        r = run_case(c, warn=False, stop=stop)
         rec = {"id": c.name, "summary": r.summary}
         if c.name in keep:
             rec["timeseries"] = (timeseries_table(r.result),
                                  ",".join(timeseries_columns(r.result.q_md.shape[1], has_parts(r.result))))
         out.append(rec)
+        del r
     return out
 
 
@@ -624,8 +651,22 @@ def _workers_local() -> int:
     return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
 
 
+STOP_WAIT_S = 0.5
+"""How long an interrupted sweep waits for its threads to notice the stop flag [s]."""
+
+
 class ThreadRunner:
-    """Chunks on a thread pool in this process (the default)."""
+    """Chunks on daemon threads in this process (the default).
+
+    Interruption (README "Reliability"): when :meth:`run` leaves early (SIGINT,
+    SIGTERM, an error), it sets the stop flag, which the threads check before
+    each chunk and each case and the loops check every step (the reference
+    loop) or every call of a Python controller (the compiled loop).  It waits
+    at most :data:`STOP_WAIT_S` for them; a thread still busy (a controller
+    call that itself takes long, or a compiled case with a built-in law) is a
+    daemon and never holds up the exit.  Its chunk is abandoned and is run
+    again by ``--resume``.
+    """
 
     name = "threads"
 
@@ -634,16 +675,90 @@ class ThreadRunner:
 
     def run(self, chunks, keep, on_chunk) -> None:
         """Run ``chunks``; ``on_chunk(records)`` is called in this thread as each finishes."""
-        pool = ThreadPoolExecutor(max_workers=self.workers, thread_name_prefix="spacerobot-sweep")
+        import queue
+        import threading
+
+        from .sim import Stopped
+
+        stop = threading.Event()
+        todo = iter(list(chunks))
+        take = threading.Lock()
+        results = queue.SimpleQueue()
+
+        def work():
+            try:
+                while not stop.is_set():
+                    with take:
+                        chunk = next(todo, None)
+                    if chunk is None:
+                        break
+                    results.put((True, run_chunk(chunk, keep, stop)))
+            except Stopped:
+                pass
+            except BaseException as exc:  # noqa: BLE001 - handed to the main thread, which raises it
+                results.put((False, exc))
+            finally:
+                results.put(None)
+
+        threads = [threading.Thread(target=work, name=f"spacerobot-sweep-{i}", daemon=True)
+                   for i in range(self.workers)]
+        for t in threads:
+            t.start()
         try:
-            futures = [pool.submit(run_chunk, c, keep) for c in chunks]
-            for f in as_completed(futures):
-                on_chunk(f.result())
+            running = len(threads)
+            while running:
+                try:
+                    item = results.get(timeout=0.1)  # a short wait, so a signal is handled at once
+                except queue.Empty:
+                    continue
+                if item is None:
+                    running -= 1
+                elif item[0]:
+                    on_chunk(item[1])
+                else:
+                    raise item[1]
         finally:
-            pool.shutdown(wait=False, cancel_futures=True)
+            stop.set()
+            deadline = time.monotonic() + STOP_WAIT_S
+            for t in threads:
+                t.join(max(0.0, deadline - time.monotonic()))
 
     def close(self) -> None:
         """Nothing to release."""
+
+
+def _probe(address: str, timeout: float = 5.0) -> None:
+    """Fail at once, saying so, when nothing listens at a ``tcp://HOST:PORT`` scheduler address.
+
+    Dask's own connect retries until its timeout and then says "Timed out";
+    a refused TCP connection is known in a millisecond.  Other schemes are
+    left to Dask.
+
+    Raises
+    ------
+    ConfigError
+        ``--scheduler ADDRESS: connection refused ...`` or the socket error.
+    """
+    import socket
+    from urllib.parse import urlsplit
+
+    if "://" in address and not address.startswith("tcp://"):
+        return
+    parts = urlsplit(address if "://" in address else f"tcp://{address}")
+    try:
+        host, port = parts.hostname, parts.port
+    except ValueError:
+        raise ConfigError(f"--scheduler {address}: not a tcp://HOST:PORT address") from None
+    if not host or port is None:
+        raise ConfigError(f"--scheduler {address}: not a tcp://HOST:PORT address (the port is missing)")
+    try:
+        with socket.create_connection((host, port), timeout=timeout):
+            pass
+    except ConnectionRefusedError:
+        raise ConfigError(f"--scheduler {address}: connection refused (nothing listens on {host} port {port}; "
+                          "is the scheduler running?)") from None
+    except OSError as exc:
+        raise ConfigError(f"--scheduler {address}: cannot connect: {exc.strerror or exc}") from None
 
 
 class DaskRunner:
@@ -668,7 +783,11 @@ class DaskRunner:
                 )
                 self.client = distributed.Client(self.cluster)
             else:
+                _probe(address)
                 self.client = distributed.Client(address, timeout="10s")
+        except ConfigError:
+            self.close()
+            raise
         except (OSError, TimeoutError, ValueError) as exc:
             self.close()
             raise ConfigError(f"--scheduler {address}: cannot connect: {exc}") from None
@@ -701,29 +820,101 @@ class DaskRunner:
 
 
 # ---------------------------------------------------------------- results
-def _atomic_write(path: Path, data: bytes | str, scratch: Path) -> None:
-    """Write ``path`` through a temporary file in ``scratch`` and ``os.replace``."""
-    tmp = scratch / f".tmp-{os.getpid()}-{secrets.token_hex(4)}-{path.name}"
-    if isinstance(data, str):
-        data = data.encode()
-    tmp.write_bytes(data)
-    os.replace(tmp, path)
+ID_CHARS = frozenset("0123456789abcdef")
+CHUNK_END = "chunk_end"
+"""Key of a chunk file's last line, ``{"chunk_end": number of records}``."""
+
+
+def _chunk_records(text: str, stem: str) -> tuple[dict, str | None]:
+    """The ``{id: summary}`` of one chunk file's text, or ``({}, why)`` when it is damaged.
+
+    A chunk is one line per case and a last line ``{"chunk_end": n}``.  It is
+    damaged when a line is not JSON or not ``{"id": 16 hex digits, "summary":
+    {"status": ..., ...}}``, when the last line is missing or counts another
+    number of cases (it was cut), when its first id is not its name, or when
+    it repeats an id.  Ids that are not in the sweep are kept, for the caller to
+    refuse.
+    """
+    lines = text.split("\n")
+    if lines[-1] != "":
+        return {}, "it is truncated"
+    out, end = {}, None
+    for i, line in enumerate(lines[:-1], 1):
+        if end is not None:
+            return {}, f"line {i} follows the chunk's last line"
+        try:
+            rec = json.loads(line)
+        except ValueError:
+            return {}, f"line {i} is not JSON"
+        if isinstance(rec, dict) and CHUNK_END in rec:
+            end = rec[CHUNK_END]
+            continue
+        cid = rec.get("id") if isinstance(rec, dict) else None
+        summary = rec.get("summary") if isinstance(rec, dict) else None
+        if not (isinstance(cid, str) and len(cid) == 16 and set(cid) <= ID_CHARS and isinstance(summary, dict)
+                and isinstance(summary.get("status"), str)):
+            return {}, f"line {i} is not a case record"
+        if not out and cid != stem:
+            return {}, f"its first case id {cid} is not its name"
+        if cid in out:
+            return {}, f"case id {cid} appears twice"
+        out[cid] = summary
+    if end is None:
+        return {}, "it is truncated"
+    if not out or end != len(out) or isinstance(end, bool):
+        return {}, f"it holds {len(out)} case(s) but its last line counts {end!r}"
+    return out, None
 
 
 def read_chunks(out: Path) -> dict[str, dict]:
-    """Summaries already in ``out/chunks``: ``{case id: summary}``."""
-    done = {}
+    """Summaries of the intact chunks in ``out/chunks``: ``{case id: summary}`` (see :func:`scan_chunks`)."""
+    return scan_chunks(out)[0]
+
+
+def scan_chunks(out: Path) -> tuple[dict[str, dict], list[tuple[Path, str]]]:
+    """Summaries already in ``out/chunks`` and the damaged chunk files.
+
+    A chunk claiming a case that an earlier chunk (by name) holds is damaged.
+
+    Returns
+    -------
+    done : dict
+        ``{case id: summary}`` of every intact chunk.
+    damaged : list of (Path, str)
+        Each damaged chunk and why (see :func:`_chunk_records`); none of its
+        records is used.
+    """
+    done, damaged = {}, []
     folder = Path(out) / CHUNKS
     if not folder.is_dir():
-        return done
+        return done, damaged
     for f in sorted(folder.glob("*.jsonl")):
         if f.name.startswith("."):
             continue
-        for line in f.read_text().splitlines():
-            if line.strip():
-                rec = json.loads(line)
-                done[rec["id"]] = rec["summary"]
-    return done
+        try:
+            with open(f, "rb") as fh:
+                raw = fh.read(MAX_CHUNK_BYTES + 1)
+            text = raw.decode("utf-8") if len(raw) <= MAX_CHUNK_BYTES else None
+        except (OSError, UnicodeDecodeError) as exc:
+            damaged.append((f, f"cannot be read: {getattr(exc, 'strerror', None) or exc}"))
+            continue
+        if text is None:
+            damaged.append((f, f"larger than {MAX_CHUNK_BYTES} bytes"))
+            continue
+        recs, why = _chunk_records(text, f.stem)
+        if why is None:
+            clash = next((cid for cid in recs if cid in done), None)
+            if clash is not None:
+                why = f"case id {clash} is also in another chunk"
+        if why is not None:
+            damaged.append((f, why))
+            continue
+        done.update(recs)
+    return done, damaged
+
+
+MAX_CHUNK_BYTES = 1 << 30
+"""A chunk file larger than this is damaged (a chunk is a few kB per case)."""
 
 
 def _flat(prefix: str, value, width: int | None) -> list[tuple[str, object]]:
@@ -898,7 +1089,7 @@ def _sweep_provenance(sw: Sweep, sweep_path: Path) -> dict:
     return prov
 
 
-def _prepare(sw: Sweep, out: Path, resume: bool, prov: dict) -> dict[str, dict]:
+def _prepare(sw: Sweep, out: Path, resume: bool, prov: dict, quiet: bool) -> dict[str, dict]:
     """Create (or, with ``resume``, reopen) DIR with its marker; returns the summaries already there."""
     if resume and out.is_dir() and any(out.iterdir()):
         marker = read_marker(out)
@@ -910,17 +1101,21 @@ def _prepare(sw: Sweep, out: Path, resume: bool, prov: dict) -> dict[str, dict]:
                 f"--resume: the base case changed since {out} was written (base id {old.get('base_id')}, now "
                 f"{sw.base_id}); its rows cannot be mixed with these; name a new directory or drop --resume"
             )
-        done = read_chunks(out)
         ids = {sc.id for sc in sw.cases}
+        done, damaged = scan_chunks(out)
         stray = sorted(set(done) - ids)
         if stray:
             raise OutputError(
                 f"--resume: {out} holds {len(stray)} case(s) that are not in this sweep (e.g. id {stray[0]}); "
                 "the axes or distributions changed; name a new directory or drop --resume"
             )
+        for path, why in damaged:  # spacerobot's own files (the output rule checked the journal): run again
+            print(_one_line(f"warning: --resume: {path} is damaged ({why}); its cases are run again"),
+                  file=sys.stderr)
+            path.unlink(missing_ok=True)
         extend_marker(out, [CHUNKS, "sweep.resolved.toml"], provenance=prov)
-        _atomic_write(out / "sweep.resolved.toml", dump_resolved(sw, prov), out / CHUNKS)
-        return {k: v for k, v in done.items()}
+        write_atomic(out / "sweep.resolved.toml", dump_resolved(sw, prov))
+        return done
     od = OutputDir(out)
     try:
         (od.tmp / CHUNKS).mkdir()
@@ -929,6 +1124,32 @@ def _prepare(sw: Sweep, out: Path, resume: bool, prov: dict) -> dict[str, dict]:
     finally:
         od.discard()
     return {}
+
+
+def check_controllers(sw: Sweep) -> None:
+    """Construct each distinct user controller of the sweep once, so a missing class is refused up front.
+
+    Raises
+    ------
+    ConfigError
+        ``controller.class: ...`` or ``controller.options: ...`` naming the
+        first case (by id) whose controller cannot be built.
+    """
+    from .experiment import build
+
+    seen = set()
+    for sc in sw.cases:
+        c = sc.case
+        if c.controller_type != "python":
+            continue
+        key = (c.controller.resolved(), json.dumps(c.controller.options, sort_keys=True, default=repr))
+        if key in seen:
+            continue
+        seen.add(key)
+        try:
+            build(c)
+        except ConfigError as exc:
+            raise ConfigError(f"case {sc.id}: {exc}") from None
 
 
 def execute(sweep_path: Path, out: Path, scheduler: str | None = None, resume: bool = False,
@@ -955,51 +1176,72 @@ def execute(sweep_path: Path, out: Path, scheduler: str | None = None, resume: b
     Raises
     ------
     ConfigError, OutputError
-        Bad input: nothing has been written.
+        Bad input, a locked or unusable DIR, or (after the start) a failed
+        write such as a full disk; nothing half written.
     """
     t_start = time.perf_counter()
     sw = load_sweep(sweep_path)
-    check_output_dir(out, protect=sw.files)
+    check_controllers(sw)
+    user_files = tuple(sc.case.controller.file for sc in sw.cases
+                       if sc.case.controller_type == "python" and sc.case.controller.file)
+    protect = (*sw.files, *dict.fromkeys(user_files))
+    check_output_dir(out, protect=protect)
     runner = ThreadRunner(threads) if scheduler is None else DaskRunner(scheduler, threads)
+    lock = None
     try:
+        lock = OutputLock(out)
+        check_output_dir(out, protect=protect)  # again, now that no other run can change it
         prov = _sweep_provenance(sw, sweep_path)
         try:
-            done = _prepare(sw, out, resume, prov)
-        except OSError as exc:
-            raise OutputError(f"cannot write output directory {out}: {exc.strerror or exc}") from None
-        pending = [sc.case for sc in sw.cases if sc.id not in done]
-        size = chunk_size(sw, len(pending), runner.workers)
-        chunks = [pending[i:i + size] for i in range(0, len(pending), size)]
-        if sw.keep_timeseries:
-            extend_marker(out, [TIMESERIES])
-            (out / TIMESERIES).mkdir(exist_ok=True)
-        bar = _progress(len(pending), quiet)
-        def on_chunk(records):
-            lines = []
-            for rec in records:
-                ts = rec.pop("timeseries", None)
-                if ts is not None:
-                    buf = io.StringIO()
-                    np.savetxt(buf, ts[0], delimiter=",", header=ts[1], comments="", fmt="%.17g")
-                    _atomic_write(out / TIMESERIES / f"{rec['id']}.csv", buf.getvalue(), out / CHUNKS)
-                lines.append(json.dumps(rec))  # key order kept: it is the column order
-                done[rec["id"]] = rec["summary"]
-            _atomic_write(out / CHUNKS / f"{records[0]['id']}.jsonl", "\n".join(lines) + "\n", out / CHUNKS)
-            if bar is not None:
-                bar.update(len(records))
-
-        t_run = time.perf_counter()
-        try:
-            runner.run(chunks, sw.keep_timeseries, on_chunk)
-        except (KeyboardInterrupt, Interrupted) as exc:
-            exc.kept = (len(done), len(sw.cases))
-            raise
-        finally:
-            if bar is not None:
-                bar.close()
-        run_wall = time.perf_counter() - t_run
+            return _run(sw, out, resume, prov, runner, quiet, t_start)
+        except OSError as exc:  # a full disk, a read-only folder: each file is complete or absent
+            raise OutputError(f"cannot write output directory {out}: {exc.strerror or exc}; finished chunks are "
+                              "kept, --resume continues once there is room") from None
     finally:
         runner.close()
+        if lock is not None:
+            lock.release()
+
+
+def _run(sw, out, resume, prov, runner, quiet, t_start) -> int:
+    done = _prepare(sw, out, resume, prov, quiet)
+    pending = [sc.case for sc in sw.cases if sc.id not in done]
+    size = chunk_size(sw, len(pending), runner.workers)
+    chunks = [pending[i:i + size] for i in range(0, len(pending), size)]
+    if sw.keep_timeseries:
+        make_folder(out, TIMESERIES)
+    bar = _progress(len(pending), quiet)
+
+    def on_chunk(records):
+        lines = []
+        for rec in records:
+            ts = rec.pop("timeseries", None)
+            if ts is not None:
+                buf = io.StringIO()
+                np.savetxt(buf, ts[0], delimiter=",", header=ts[1], comments="", fmt="%.17g")
+                name = f"{rec['id']}.csv"
+                journal_add(out / TIMESERIES, [name])
+                write_atomic(out / TIMESERIES / name, buf.getvalue())
+            lines.append(json.dumps(rec))  # key order kept: it is the column order
+        lines.append(json.dumps({CHUNK_END: len(records)}))  # a chunk cut at a line boundary is still seen as cut
+        name = f"{records[0]['id']}.jsonl"
+        journal_add(out / CHUNKS, [name])
+        write_atomic(out / CHUNKS / name, "\n".join(lines) + "\n")
+        for rec in records:
+            done[rec["id"]] = rec["summary"]
+        if bar is not None:
+            bar.update(len(records))
+
+    t_run = time.perf_counter()
+    try:
+        runner.run(chunks, sw.keep_timeseries, on_chunk)
+    except (KeyboardInterrupt, Interrupted) as exc:
+        exc.kept = (len(done), len(sw.cases))
+        raise
+    finally:
+        if bar is not None:
+            bar.close()
+    run_wall = time.perf_counter() - t_run
     return _finish(sw, out, done, prov, runner.name, run_wall, len(pending), t_start, quiet)
 
 
@@ -1014,20 +1256,27 @@ def _finish(sw, out, done, prov, runner_name, run_wall, n_ran, t_start, quiet) -
         for g in sorted({sc.grid_point for sc in sw.cases}):
             sub = [m for sc, m in zip(sw.cases, metrics) if sc.grid_point == g]
             rep["by_grid_point"].append({"grid_point": g, **within_report(sub, sw.report)})
-    diverged = sum(1 for sc in sw.cases if done[sc.id]["status"] != "ok")
-    scratch = out / CHUNKS
+    counts = {}
+    for sc in sw.cases:
+        st = done[sc.id]["status"]
+        counts[st] = counts.get(st, 0) + 1
+    diverged = counts.get("diverged", 0)
+    not_ok = len(sw.cases) - counts.get("ok", 0)
     figures = sweep_plots.planned_figures(sw)
     parquet = parquet_bytes(columns, rows)
     names = ["results.csv", "sweep.json", *figures] + (["results.parquet"] if parquet is not None else [])
     extend_marker(out, names)
-    _atomic_write(out / "results.csv", csv_text(columns, rows), scratch)
+    write_atomic(out / "results.csv", csv_text(columns, rows))
     if parquet is not None:
-        _atomic_write(out / "results.parquet", parquet, scratch)
+        write_atomic(out / "results.parquet", parquet)
     drawn = []
     for name, draw in figures.items():
-        tmp = scratch / f".tmp-{os.getpid()}-{name}"
+        tmp = temp_name(out / name)
         try:
             draw(sw, metrics, rep, tmp)
+        except OSError:
+            tmp.unlink(missing_ok=True)
+            raise
         except Exception as exc:  # noqa: BLE001 - a figure never costs the results
             print(_one_line(f"warning: figure {name} not drawn: {type(exc).__name__}: {exc}"), file=sys.stderr)
             tmp.unlink(missing_ok=True)
@@ -1035,27 +1284,33 @@ def _finish(sw, out, done, prov, runner_name, run_wall, n_ran, t_start, quiet) -
         os.replace(tmp, out / name)
         drawn.append(name)
     info = {
-        "provenance": prov, "cases": len(sw.cases), "ran_now": n_ran, "ok": len(sw.cases) - diverged,
-        "diverged": diverged, "runner": runner_name, "run_wall_s": run_wall,
+        "provenance": prov, "cases": len(sw.cases), "ran_now": n_ran, "ok": counts.get("ok", 0),
+        "diverged": diverged, "statuses": dict(sorted(counts.items())), "runner": runner_name, "run_wall_s": run_wall,
         "cases_per_s": n_ran / run_wall if run_wall > 0 and n_ran else None,
         "total_wall_s": time.perf_counter() - t_start, "report": rep, "figures": sorted(drawn),
         "parquet": parquet is not None,
     }
-    _atomic_write(out / "sweep.json", json.dumps(info, indent=2, allow_nan=False, default=_json_default) + "\n", scratch)
+    write_atomic(out / "sweep.json", json.dumps(info, indent=2, allow_nan=False, default=_json_default) + "\n")
     if not quiet:
         b, t = rep["both"], sw.report
         print(
             f"{len(sw.cases)} cases ({n_ran} run now on {runner_name} in {run_wall:.1f} s): "
-            f"{len(sw.cases) - diverged} ok, {diverged} diverged; within {t['tracking_rad']:g} rad tracking "
+            f"{_counts_text(counts)}; within {t['tracking_rad']:g} rad tracking "
             f"and {t['attitude_rad']:g} rad attitude: {b['within']}/{rep['cases']} = {b['fraction']:.3f} "
             f"(95 % CI {b['ci95_wilson'][0]:.3f}-{b['ci95_wilson'][1]:.3f}); results in {out}",
             file=sys.stderr,
         )
-    if diverged:
-        print(f"warning: {diverged} of {len(sw.cases)} cases diverged (status = \"diverged\" in results.csv)",
+    if not_ok:
+        bad = ", ".join(f"{n} {st}" for st, n in sorted(counts.items()) if st != "ok")
+        print(f"warning: {not_ok} of {len(sw.cases)} cases are not ok: {bad} (their status in results.csv)",
               file=sys.stderr)
-        return EXIT_DIVERGED
-    return EXIT_OK
+    return max((STATUS_EXIT.get(st, EXIT_INTERNAL) for st in counts), default=EXIT_OK)
+
+
+def _counts_text(counts: dict) -> str:
+    """``"18 ok, 2 diverged"``: the cases per status, ``ok`` first."""
+    order = sorted(counts, key=lambda st: (st != "ok", st))
+    return ", ".join(f"{counts[st]} {st}" for st in order) if counts else "0 ok"
 
 
 def _json_default(o):

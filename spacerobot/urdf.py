@@ -19,6 +19,10 @@ offset, a non-zero rpy, an axis not along z, a prismatic or other joint type,
 or a branch does not fit the chain model and is a ``ValueError`` naming the
 element.  With axis (0 0 -1) the URDF joint angle is -th_i; the dynamics in
 th_i are unchanged.
+
+Limits (README "Reliability"): a file over :data:`MAX_URDF_BYTES` or with
+more than :data:`MAX_URDF_LINKS` links is refused before it is parsed or
+walked; parsing and the walk take time linear in the file.
 """
 from __future__ import annotations
 
@@ -27,9 +31,15 @@ import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from pathlib import Path
 
+from ._validate import read_limited
 from .params import RobotParams
 
 MOVING = ("revolute", "continuous")
+MAX_URDF_BYTES = 16 << 20
+"""Largest URDF read [bytes] (16 MiB; a planar chain needs a few kB)."""
+MAX_URDF_LINKS = 10_000
+"""Most ``<link>`` elements in a URDF (each moving body may lump many fixed ones)."""
+
 
 
 @dataclass
@@ -136,13 +146,16 @@ def load_urdf(path, tip_link: str | None = None) -> RobotParams:
     """
     path = Path(path)
     try:
-        root = ET.parse(path).getroot()
+        root = ET.fromstring(read_limited(path, MAX_URDF_BYTES, "a URDF file"))
     except (ET.ParseError, OSError) as exc:
         raise ValueError(f"{path}: cannot read as XML: {exc}") from None
     if root.tag != "robot":
         raise ValueError(f"{path}: the root element is <{root.tag}>, not <robot>")
     links = {}
-    for link in root.findall("link"):
+    found = root.findall("link")
+    if len(found) > MAX_URDF_LINKS:
+        raise ValueError(f"{path}: {len(found)} links, over the limit of {MAX_URDF_LINKS} links in a URDF")
+    for link in found:
         if link.get("name") in links:
             raise ValueError(f"link '{link.get('name')}': defined twice")
         links[link.get("name")] = link
@@ -170,7 +183,9 @@ def load_urdf(path, tip_link: str | None = None) -> RobotParams:
     roots = [name for name in links if name not in parent_of]
     if len(roots) != 1:
         raise ValueError(f"{path}: needs one root link (the base), found {roots or 'none (a cycle)'}")
-    children = {name: [j for j in joints if j.parent == name] for name in links}
+    children = {name: [] for name in links}
+    for j in joints:  # one pass, in document order (the order the branch check reports)
+        children[j.parent].append(j)
 
     # Walk from the base: every link belongs to a moving body (the base or the
     # child of a revolute joint) at offset x along that body's axis.

@@ -7,6 +7,16 @@ controller's model, a :class:`~spacerobot.dynamics.Robot`) when its
 constructor takes a parameter of that name.  The compiled engine calls it once
 per control period from the C loop (see :mod:`spacerobot.engine`).
 ``examples/pd_controller.py`` is a complete example.
+
+User code never decides how a run ends (README "Reliability"): whatever a
+controller raises -- ``SystemExit`` from ``sys.exit`` included --, a return
+that is not ``(u, z_next)`` with ``u`` of shape ``(n,)``, or a failing
+``initial_state()`` is a :class:`ControllerError`, which both loops turn
+into ``status = "controller_error"`` (exit 6) with one line naming the class,
+the method and the time.  Only :class:`KeyboardInterrupt` and
+:class:`~spacerobot._validate.Interrupt` (SIGTERM, a sweep's stop) pass
+through.  The same holds for importing and constructing the class, which is
+a bad ``controller.class`` / ``controller.options`` (exit 2).
 """
 from __future__ import annotations
 
@@ -17,7 +27,132 @@ import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from ._validate import show
+import numpy as np
+
+from ._validate import Interrupt, one_line, show
+
+PASS_THROUGH = (KeyboardInterrupt, Interrupt)
+"""Exceptions that are not an error of the user's code when they come out of it."""
+MAX_SOURCE_BYTES = 16 << 20
+"""A controller source file larger than this is refused (it is not read)."""
+
+
+class ControllerError(Exception):
+    """A user controller failed: it raised, or returned something other than the protocol asks.
+
+    Attributes
+    ----------
+    cls : str
+        The controller's class name.
+    method : str
+        ``"__call__"`` or ``"initial_state"``.
+    t : float
+        Time of the failing call [s].
+    what : str
+        What was wrong, one line.
+    rows : int
+        Rows of the run recorded before it (set by the loop that stopped).
+    """
+
+    def __init__(self, cls: str, method: str, t: float, what: str):
+        self.cls, self.method, self.t, self.what, self.rows = cls, method, float(t), what, 0
+        super().__init__(one_line(f"controller error: {cls}.{method} at t = {self.t:.6g} s {what}"))
+
+
+def _raised(exc: BaseException) -> str:
+    text = f"raised {type(exc).__name__}"
+    if str(exc):
+        text += f": {exc}"
+    if isinstance(exc, SystemExit):
+        text += " (a controller does not end the run; sys.exit is an error of the controller)"
+    return text
+
+
+def _state_ok(z) -> bool:
+    if z is None:
+        return True
+    try:
+        np.asarray(z, dtype=float)
+    except (TypeError, ValueError):
+        return False
+    return True
+
+
+def initial_state(controller):
+    """``controller.initial_state()``, checked.
+
+    Returns
+    -------
+    object
+        The state as returned (``None`` or anything ``numpy`` reads as numbers).
+
+    Raises
+    ------
+    ControllerError
+        It raised or returned something that is not numbers.
+    """
+    name = type(controller).__name__
+    try:
+        z = controller.initial_state()
+    except PASS_THROUGH:
+        raise
+    except BaseException as exc:  # noqa: BLE001 - user code: SystemExit included
+        raise ControllerError(name, "initial_state", 0.0, _raised(exc)) from None
+    if not _state_ok(z):
+        raise ControllerError(name, "initial_state", 0.0, f"returned {show(z)[:80]}, which is not numbers")
+    return z
+
+
+def checked_call(controller, n_joints: int, t: float, q, qd, ref, z, h: float):
+    """One call ``controller(t, q, qd, ref, z, h)`` with its return checked (both loops use this).
+
+    Parameters
+    ----------
+    controller : object
+        The Controller protocol.
+    n_joints : int
+        ``u`` must have shape ``(n_joints,)``.
+    t, q, qd, ref, z, h
+        The call's arguments.
+
+    Returns
+    -------
+    u : ndarray, shape (n_joints,), [N m]
+    z_next : object
+        As returned.
+
+    Raises
+    ------
+    ControllerError
+        Naming the class, ``__call__``, ``t`` and what was wrong.
+    """
+    try:
+        out = controller(t, q, qd, ref, z, h)
+    except PASS_THROUGH:
+        raise
+    except BaseException as exc:  # noqa: BLE001 - user code: SystemExit included
+        raise ControllerError(type(controller).__name__, "__call__", t, _raised(exc)) from None
+    return check_return(controller, out, n_joints, t)
+
+
+def check_return(controller, out, n_joints: int, t: float):
+    """``(u, z_next)`` of a controller's return value, or :class:`ControllerError` saying what is wrong."""
+    def bad(what):
+        return ControllerError(type(controller).__name__, "__call__", t, what)
+
+    if not isinstance(out, (tuple, list)) or len(out) != 2:
+        got = "None" if out is None else (f"a {type(out).__name__} of length {len(out)}"
+                                          if isinstance(out, (tuple, list)) else f"{type(out).__name__} {show(out)[:60]}")
+        raise bad(f"returned {got}; expected a tuple (u, z_next)")
+    try:
+        u = np.asarray(out[0], dtype=float)
+    except (TypeError, ValueError):
+        raise bad(f"returned u = {show(out[0])[:60]}, which is not numbers") from None
+    if u.shape != (n_joints,):
+        raise bad(f"returned u of shape {u.shape}; expected ({n_joints},), one torque per joint")
+    if not _state_ok(out[1]):
+        raise bad(f"returned z_next = {show(out[1])[:60]}, which is not numbers")
+    return u, out[1]
 
 
 @dataclass(frozen=True)
@@ -69,6 +204,10 @@ class PythonControllerSpec:
         if self.file is not None:
             if not self.file.is_file():
                 raise ValueError(f"class: no file {self.file}")
+            size = self.file.stat().st_size
+            if size > MAX_SOURCE_BYTES:
+                raise ValueError(f"class: {self.file} is {size} bytes, over the {MAX_SOURCE_BYTES >> 20} MiB limit "
+                                 "of a controller source file")
             mod_name = f"spacerobot_user_{abs(hash(str(self.file)))}"
             module = sys.modules.get(mod_name)
             if module is None:
@@ -76,13 +215,17 @@ class PythonControllerSpec:
                 module = importlib.util.module_from_spec(loader)
                 try:
                     loader.loader.exec_module(module)
-                except Exception as exc:  # noqa: BLE001 - user code: report, do not crash
+                except PASS_THROUGH:
+                    raise
+                except BaseException as exc:  # noqa: BLE001 - user code (SystemExit too): report, do not crash
                     raise ValueError(f"class: importing {self.file} failed: {type(exc).__name__}: {exc}") from None
                 sys.modules[mod_name] = module
         else:
             try:
                 module = importlib.import_module(where)
-            except Exception as exc:  # noqa: BLE001
+            except PASS_THROUGH:
+                raise
+            except BaseException as exc:  # noqa: BLE001
                 raise ValueError(f"class: cannot import module {where!r}: {type(exc).__name__}: {exc}") from None
         cls = getattr(module, name, None)
         if not inspect.isclass(cls):
@@ -108,7 +251,9 @@ class PythonControllerSpec:
             kwargs["robot"] = robot
         try:
             obj = cls(**kwargs)
-        except Exception as exc:  # noqa: BLE001
+        except PASS_THROUGH:
+            raise
+        except BaseException as exc:  # noqa: BLE001
             raise ValueError(f"options: {cls.__name__}(**options) failed: {type(exc).__name__}: {exc}") from None
         if not (callable(obj) and callable(getattr(obj, "initial_state", None))):
             raise ValueError(f"class: {cls.__name__} needs initial_state() and __call__(t, q, qd, ref, z, h)")

@@ -77,7 +77,8 @@ def test_a_python_controller_runs_in_the_compiled_loop_exactly_as_in_the_referen
     assert np.isnan(a.parts).all()  # a user law exposes no u_eq/u_sw/s/sigma
 
 
-def test_an_exception_in_a_python_controller_stops_the_compiled_loop_and_propagates():
+def test_an_exception_in_a_python_controller_stops_the_compiled_loop_as_a_controller_error():
+    """It used to propagate (exit 1 from the CLI); now it ends the run (tests/test_user_code_errors.py)."""
     from spacerobot.planner import RNSPlanner
 
     robot = Robot()
@@ -89,14 +90,16 @@ def test_an_exception_in_a_python_controller_stops_the_compiled_loop_and_propaga
                 raise RuntimeError("controller failed at t > 0.05")
             return super().__call__(t, q, qd, ref, z, h)
 
-    with pytest.raises(RuntimeError, match="controller failed"):
-        simulate_compiled(robot, DeadZone(), planner, Boom(robot), np.array([0, 0, -0.5, 0.8, 1.7, -2.65]),
-                          np.zeros(6), 0.01, 100)
+    res = simulate_compiled(robot, DeadZone(), planner, Boom(robot), np.array([0, 0, -0.5, 0.8, 1.7, -2.65]),
+                            np.zeros(6), 0.01, 100)
+    assert res.status == "controller_error" and res.t.size == 6
+    assert res.message == ("controller error: Boom.__call__ at t = 0.06 s raised RuntimeError: "
+                           "controller failed at t > 0.05")
 
     class WrongShape(ComputedTorquePD):
         def __call__(self, t, q, qd, ref, z, h):
             return np.zeros(2), z
 
-    with pytest.raises(ValueError, match=r"returned u of shape \(2,\), expected \(3,\)"):
-        simulate_compiled(robot, DeadZone(), planner, WrongShape(robot), np.array([0, 0, -0.5, 0.8, 1.7, -2.65]),
-                          np.zeros(6), 0.01, 10)
+    res = simulate_compiled(robot, DeadZone(), planner, WrongShape(robot), np.array([0, 0, -0.5, 0.8, 1.7, -2.65]),
+                            np.zeros(6), 0.01, 10)
+    assert res.status == "controller_error" and "returned u of shape (2,); expected (3,)" in res.message

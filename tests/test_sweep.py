@@ -169,7 +169,7 @@ def test_keep_timeseries_for_listed_ids(tmp_path):
     text = GRID.replace("[sweep.grid]", f'[sweep]\nkeep_timeseries = ["{ids[4]}"]\n[sweep.grid]')
     code, out = run(tmp_path, write(tmp_path, text))
     assert code == 0
-    assert [p.name for p in (out / "timeseries").iterdir()] == [f"{ids[4]}.csv"]
+    assert [p.name for p in (out / "timeseries").glob("*.csv")] == [f"{ids[4]}.csv"]
     data = np.loadtxt(out / "timeseries" / f"{ids[4]}.csv", delimiter=",", skiprows=1)
     assert data.shape[0] == 201
 
@@ -264,8 +264,10 @@ def test_output_dir_rules(tmp_path):
     assert [p.name for p in other.iterdir()] == ["chapter1.tex"]
     assert main([str(sw), "--out", str(tmp_path), "--quiet"]) == 2  # the sweep file's folder
     code, out = run(tmp_path, sw)
-    (out / "chunks" / "a").write_text("x")
     assert code == 0 and main([str(sw), "--out", str(out), "--quiet"]) == 0  # a previous output is replaced
+    (out / "chunks" / "a").write_text("x")  # ... but not once the user put a file anywhere in it (issue 15)
+    assert main([str(sw), "--out", str(out), "--quiet"]) == 2
+    assert (out / "chunks" / "a").read_text() == "x"
 
 
 def _wait_for(pred, timeout, what):
@@ -341,7 +343,8 @@ def test_unreachable_scheduler_exit_2_nothing_written(tmp_path):
     sw = write(tmp_path, GRID)
     proc = subprocess.run([sys.executable, "-m", "spacerobot.sweep", str(sw), "--out", str(tmp_path / "o"),
                            "--scheduler", f"tcp://127.0.0.1:{port}"], capture_output=True, text=True, cwd=ROOT, timeout=120)
-    assert proc.returncode == 2 and proc.stderr.count("\n") == 1 and "cannot connect" in proc.stderr
+    # issue 15: it said "Timed out" after 11 s; a refused connection is known at once
+    assert proc.returncode == 2 and proc.stderr.count("\n") == 1 and "connection refused" in proc.stderr, proc.stderr
     assert not (tmp_path / "o").exists()
 
 
