@@ -135,6 +135,30 @@ def checked_call(controller, n_joints: int, t: float, q, qd, ref, z, h: float):
     return check_return(controller, out, n_joints, t)
 
 
+def checked_parts(controller, n_joints: int, t: float):
+    """The controller's ``last_parts`` as an array of shape (4, n_joints), ``None`` without them (both loops).
+
+    Raises
+    ------
+    ControllerError
+        ``last_parts`` is not numbers that broadcast to ``(4, n_joints)``
+        (``u_eq, u_sw, s, sigma`` per joint).
+    """
+    try:
+        lp = getattr(controller, "last_parts", None)
+    except PASS_THROUGH:
+        raise
+    except BaseException as exc:  # noqa: BLE001 - a user property
+        raise ControllerError(type(controller).__name__, "last_parts", t, _raised(exc)) from None
+    if lp is None:
+        return None
+    try:
+        return np.array(np.broadcast_to(np.asarray(lp, dtype=float), (4, n_joints)), dtype=float)
+    except (TypeError, ValueError):
+        raise ControllerError(type(controller).__name__, "last_parts", t,
+                              f"is {show(lp)[:60]}, not numbers of shape (4, {n_joints}) (u_eq, u_sw, s, sigma)") from None
+
+
 def check_return(controller, out, n_joints: int, t: float):
     """``(u, z_next)`` of a controller's return value, or :class:`ControllerError` saying what is wrong."""
     def bad(what):

@@ -190,3 +190,16 @@ def test_sweep_controller_error_is_a_row_and_exit_6(tmp_path, capsys, engine):
     assert [r["status"] for r in rows] == ["controller_error", "ok"]
     assert rows[0]["message"].startswith("controller error: PD.__call__ at t = 0.3 s raised RuntimeError: boom")
     assert json.loads((tmp_path / "out" / "sweep.json").read_text())["statuses"] == {"controller_error": 1, "ok": 1}
+
+
+def test_garbage_last_parts_is_a_controller_error_in_both_loops():
+    class Parts(PD):
+        def __call__(self, t, q, qd, ref, z, h):
+            self.last_parts = "junk" if t > FAIL_AFTER else np.zeros((4, 3))
+            return super().__call__(t, q, qd, ref, z, h)
+
+    for name, run in loops().items():
+        res = run(Parts())
+        assert res.status == "controller_error" and res.t.size == 6, name
+        assert res.message.startswith('controller error: Parts.last_parts at t = 0.06 s is "junk", not numbers'), (
+            name, res.message)
