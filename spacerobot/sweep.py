@@ -19,10 +19,19 @@ sweep keeps what it did and ``--resume`` runs only the missing ids.  A lost
 Dask worker's chunks are run again by the scheduler; the final table is the
 same, row for row, as a threads run.
 
+The whole tree of DIR follows the output rule (:mod:`spacerobot.output`:
+``chunks/`` and ``timeseries/`` journal what they hold), DIR is locked while
+the sweep runs, and nothing is written before every check (every user
+controller class included) has passed.  README "Reliability" has the limits
+(``sweep.max_cases``, input sizes) and the interrupt latency.
+
 Exit status: 0 every case ok; 2 bad input (one line naming the key or value,
-nothing written); 3 some cases diverged (they are rows with ``status =
-"diverged"``; everything is written); 1 an internal error; 130 / 143 on
-SIGINT / SIGTERM (finished chunks are kept; ``--resume`` continues).
+nothing written; a DIR in use, a refused scheduler, a full disk); 3 some
+cases diverged (they are rows with ``status = "diverged"``; everything is
+written); 6 some user controller failed (rows with ``status =
+"controller_error"``); the largest code among the cases; 1 an internal
+error; 130 / 143 on SIGINT / SIGTERM (finished chunks are kept; ``--resume``
+continues).
 """
 from __future__ import annotations
 
@@ -1329,8 +1338,11 @@ def main(argv: list[str] | None = None) -> int:
     parser = CLIParser(
         prog="python -m spacerobot.sweep",
         description="Run a grid sweep and/or Monte Carlo study of a spacerobot case (keys: docs/sweep.md).",
-        epilog="DIR follows the rule of python -m spacerobot.run: a new directory, an empty one or a previous "
-        "spacerobot output (replaced); anything else is refused. Finished chunks are kept on interruption.",
+        epilog="DIR follows the rule of python -m spacerobot.run, over its whole tree: a new directory, an empty one "
+        "or a previous spacerobot output (replaced); anything else, or a DIR another run is using, is refused. "
+        "Finished chunks are kept on interruption. Exit status: 0 ok, 2 bad input, 3 some cases diverged, "
+        "6 some user controller failed (controller_error), 130/143 interrupted, 1 internal error; the largest code "
+        "among the cases.",
     )
     parser.add_argument("sweep", type=Path, help="sweep TOML file")
     parser.add_argument("--out", type=Path, default=None, help="output directory (default results/<sweep stem>)")

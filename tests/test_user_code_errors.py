@@ -203,3 +203,29 @@ def test_garbage_last_parts_is_a_controller_error_in_both_loops():
         assert res.status == "controller_error" and res.t.size == 6, name
         assert res.message.startswith('controller error: Parts.last_parts at t = 0.06 s is "junk", not numbers'), (
             name, res.message)
+
+
+def test_a_set_stop_flag_abandons_a_run_with_a_python_controller_in_both_loops():
+    """What an interrupted sweep relies on (tests/test_sweep_safety.py): the loops poll the flag."""
+    import threading
+
+    from spacerobot.sim import Stopped
+
+    stop = threading.Event()
+    robot = Robot()
+    planner = RNSPlanner(robot, np.array([0.03, 0.02, 0.02]), "paper")
+    calls = []
+
+    class Counting(PD):
+        def __call__(self, t, q, qd, ref, z, h):
+            calls.append(t)
+            if len(calls) == 3:
+                stop.set()
+            return super().__call__(t, q, qd, ref, z, h)
+
+    for loop in (simulate_compiled, simulate):
+        stop.clear()
+        calls.clear()
+        with pytest.raises(Stopped):
+            loop(robot, DeadZone(), planner, Counting(), Q0, np.zeros(6), 0.01, 100, stop=stop)
+        assert len(calls) == 3, loop.__name__

@@ -50,6 +50,7 @@ RUN_TIMEOUT_S = 900
 BASELINE_TESTS = ("tests/test_baseline_laws.py",)
 CAPTURE_TESTS = ("tests/test_capture.py",)
 USER_TESTS = ("tests/test_user_controller_parity.py",)
+ERROR_TESTS = ("tests/test_user_code_errors.py", "tests/test_sweep_safety.py")
 
 
 @dataclass(frozen=True)
@@ -278,6 +279,17 @@ MUTATIONS = [
              "xm = x.copy()\n", "xm = x\n", first=USER_TESTS),
     Mutation("pyx user law: law parts not recorded", "spacerobot/_engine.pyx",
              "        if lp is not None:  # the law's", "        if False:  # the law's", first=USER_TESTS),
+    # ------------------------------- issue 15: a failing user controller ends the run the same way in both loops
+    Mutation("py loop: the failing step's row is kept", "spacerobot/sim.py",
+             "                    error, m = exc, k\n", "                    error, m = exc, k + 1\n", first=ERROR_TESTS),
+    Mutation("pyx: rows before a controller error are dropped", "spacerobot/_engine.pyx",
+             "law.error.rows = rows", "law.error.rows = 0", first=ERROR_TESTS),
+    Mutation("user code: u of any 1-d shape accepted", "spacerobot/user_controller.py",
+             "if u.shape != (n_joints,):", "if u.ndim != 1:", first=ERROR_TESTS),
+    Mutation("pyx: the stop flag is not polled", "spacerobot/_engine.pyx",
+             "if self.stop is not None and self.stop.is_set():", "if False:", first=ERROR_TESTS),
+    Mutation("py loop: the stop flag is not polled", "spacerobot/sim.py",
+             "if stop is not None and stop.is_set():", "if False:", first=ERROR_TESTS),
 ]
 
 
