@@ -183,7 +183,7 @@ def test_resume_runs_only_missing_ids_and_refuses_a_changed_base(tmp_path):
     assert len(chunks) == 4  # chunk_cases = 3
     removed = 0
     for c in chunks[1:3]:
-        removed += len(c.read_text().splitlines())
+        removed += json.loads(c.read_text().splitlines()[-1])["chunk_end"]  # its last line counts its cases
         c.unlink()  # as if the sweep had been stopped before these chunks finished
     assert main([str(sw), "--out", str(part), "--quiet", "--resume"]) == 0
     assert json.loads((part / "sweep.json").read_text())["ran_now"] == removed >= 4
