@@ -172,6 +172,7 @@ def simulate_compiled(
     """
     error = None
     ws = Workspace(int(n_steps), robot.n_joints) if workspace is None else workspace
+    nq, nqd = (np.ascontiguousarray(a, dtype=float) for a in noise) if noise is not None else (None, None)
     wall0 = time.perf_counter()
     try:
         case = case_struct(robot, deadzone, planner, controller, h, n_steps, rate_limit, actuator, disturbance,
@@ -183,7 +184,6 @@ def simulate_compiled(
             ref_type = CaptureReference if isinstance(planner, CapturePlanner) else Reference
             user = _engine.user_law(controller, robot.n_joints, float(h), ref_type, stop)
             case["delta_hat0"] = user.initial_row().tolist()
-        nq, nqd = (np.ascontiguousarray(a, dtype=float) for a in noise) if noise is not None else (None, None)
         rows, fault = _engine.run(case, q0, qd0, ws, user, nq, nqd)
     except ControllerError as exc:
         error, rows, fault = exc, exc.rows, None
@@ -196,4 +196,5 @@ def simulate_compiled(
         delta_hat=ws.delta_hat, momentum=ws.momentum[:, :3], energy=ws.momentum[:, 3], joint_work=ws.joint_work,
         parts=ws.parts,
         plan_info=ws.plan_info if isinstance(planner, CapturePlanner) else None,
+        limits=robot.params, noise=(nq, nqd) if noise is not None else None,
     )

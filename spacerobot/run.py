@@ -1,7 +1,8 @@
 """``python -m spacerobot.run CONFIG [--out DIR] [--quiet]``: the main job.
 
 Runs every case of CONFIG and writes into DIR (default ``results/<config
-stem>``): ``summary.json``, ``timeseries_<case>.csv``, the figures,
+stem>``): ``summary.json``, ``timeseries_<case>.csv`` (and/or ``.parquet``,
+``timeseries.mat``: ``[output] formats``), the figures,
 ``config.resolved.toml`` and the marker ``.spacerobot-output``.
 
 Output rule (:mod:`spacerobot.output`), checked before anything is simulated:
@@ -15,14 +16,16 @@ half written.
 While it runs, DIR is locked (:class:`~spacerobot.output.OutputLock`): a
 second run or sweep into the same DIR is refused naming this one's pid.
 
-Exit status: 0 all cases ok; 2 bad input (config, file, output directory,
-a DIR in use: one line ``error: ...``, nothing written); 3 a case diverged
-(its results are still written, ``status = "diverged"``); 6 a user
-controller failed (it raised, called ``sys.exit``, or returned something
-other than ``(u, z_next)``; results up to that step are written, ``status =
-"controller_error"``, one line naming the class, method and time); 130 / 143
-interrupted by SIGINT / SIGTERM (nothing written); 1 an unexpected internal
-error.  With several cases the largest code wins.  Errors are one line on
+Exit status: 0 all cases ok; 2 bad input (config, file, output directory, a
+plan that leaves the joint limits, a DIR in use: one line ``error: ...``,
+nothing written); 3 a case diverged (its results are still written, ``status
+= "diverged"``); 5 a joint left its angle or rate limits (``status =
+"limit"``, results written up to that sample); 6 a user controller failed (it
+raised, called ``sys.exit``, or returned something other than ``(u,
+z_next)``; results up to that step are written, ``status =
+"controller_error"``, one line naming the class, method and time); the
+largest of these over the cases; 130 / 143 interrupted by SIGINT / SIGTERM
+(nothing written); 1 an unexpected internal error.  Errors are one line on
 stderr, never a traceback.
 """
 from __future__ import annotations
@@ -40,9 +43,9 @@ from ._validate import CLIParser, Interrupt, one_line
 from .output import OutputDir, OutputError, OutputLock, check_output_dir
 
 EXIT_OK, EXIT_INTERNAL, EXIT_USAGE, EXIT_DIVERGED = 0, 1, 2, 3
-EXIT_CONTROLLER_ERROR = 6
+EXIT_LIMIT, EXIT_CONTROLLER_ERROR = 5, 6
 EXIT_SIGINT, EXIT_SIGTERM = 130, 143
-STATUS_EXIT = {"ok": EXIT_OK, "diverged": EXIT_DIVERGED, "controller_error": EXIT_CONTROLLER_ERROR}
+STATUS_EXIT = {"ok": EXIT_OK, "diverged": EXIT_DIVERGED, "limit": EXIT_LIMIT, "controller_error": EXIT_CONTROLLER_ERROR}
 """Exit status of each case status (run and sweep); a job exits with the largest of its cases'."""
 
 
@@ -137,11 +140,16 @@ def execute(config_path: Path, out: Path, quiet: bool = False) -> int:
         From a KeyboardInterrupt; the temporary directory has been removed.
     """
     from . import config as cfgmod
-    from .experiment import build
+    from .experiment import build, check_plan_limits
 
     cfg = cfgmod.load(config_path)
     try:
         controllers = [build(case)[3] for case in cfg.cases]  # every case constructible before any runs
+        for case in cfg.cases:  # and its plan inside the joint limits
+            try:
+                check_plan_limits(case)
+            except cfgmod.ConfigError as exc:
+                raise cfgmod.ConfigError(f"{'cases.' + case.name + '.' if len(cfg.cases) > 1 else ''}{exc}") from None
     except cfgmod.ConfigError as exc:
         raise cfgmod.ConfigError(f"{config_path}: {exc}") from None
     user_files = tuple(c.controller.file for c in cfg.cases if c.controller_type == "python" and c.controller.file)
@@ -156,9 +164,9 @@ def execute(config_path: Path, out: Path, quiet: bool = False) -> int:
 
 
 def _execute(cfg, config_path: Path, out: Path, quiet: bool, controllers) -> int:
-    from . import compare, plots
+    from . import compare, plots, tables
     from . import config as cfgmod
-    from .experiment import describe, has_parts, run_case, timeseries_columns, timeseries_table
+    from .experiment import describe, result_columns, run_case, timeseries_table
 
     prov = provenance(config_path, cfg.sha256, cfg.inputs)
     prov["sensor_seeds"] = {case.name: case.sensor.seed for case in cfg.cases if case.sensor.active}
@@ -167,7 +175,7 @@ def _execute(cfg, config_path: Path, out: Path, quiet: bool, controllers) -> int
     try:
         tmp = od.tmp
         summary = {"provenance": prov, "cases": {}}
-        traces = []
+        traces, mat = [], {}
         for case, controller in zip(cfg.cases, controllers):
             update, close = _progress_bar(case.sim.n_steps, case.name, quiet)
             try:
@@ -181,15 +189,12 @@ def _execute(cfg, config_path: Path, out: Path, quiet: bool, controllers) -> int
             summary["cases"][case.name] = run.summary
             what, figs = describe(case), plots.Figures(case.output.format, case.output.dpi)
             if case.output.timeseries:
-                capture = case.planner.mode == "capture"
-                np.savetxt(
-                    tmp / f"timeseries_{case.name}.csv",
-                    timeseries_table(run.result, run.robot, run.planner),
-                    delimiter=",",
-                    header=",".join(timeseries_columns(run.robot.n_joints, has_parts(run.result), capture)),
-                    comments="",
-                    fmt="%.17g",
-                )
+                columns = result_columns(run.result, run.planner)
+                table = timeseries_table(run.result, run.robot, run.planner)
+                tables.write_timeseries(tmp, f"timeseries_{case.name}", columns, table, case.output.formats)
+                if "mat" in case.output.formats:
+                    mat[case.name] = tables.struct_of(columns, table)
+                del table
             if case.output.figures and run.result.t.size > 1:
                 plots.case_figures(run.robot, run.result, case.name, tmp, what, figs)
                 if case.planner.mode == "capture":
@@ -197,7 +202,9 @@ def _execute(cfg, config_path: Path, out: Path, quiet: bool, controllers) -> int
             if case.output.animation and case.planner.mode == "capture" and run.result.t.size > 1:
                 plots.capture_animation(run.robot, run.result, run.planner, tmp / f"capture_{case.name}.gif")
             status = max(status, STATUS_EXIT.get(run.result.status, EXIT_INTERNAL))
-            if run.result.status == "diverged":
+            if run.result.status == "limit":
+                print(f"error: case {case.name} left a joint limit: {run.result.limit_message}", file=sys.stderr)
+            elif run.result.status == "diverged":
                 print(
                     f"error: case {case.name} diverged at t = {run.result.diverged_at:.4g} s: "
                     f"{json.dumps(run.result.diverged_values)}",
@@ -224,6 +231,8 @@ def _execute(cfg, config_path: Path, out: Path, quiet: bool, controllers) -> int
             first = cfg.cases[0].output
             compare.write(traces, tmp, plots.Figures(first.format, first.dpi),
                           figures=any(c.output.figures for c in cfg.cases))
+        if mat:  # one struct per case, fields named as the CSV's columns
+            (tmp / "timeseries.mat").write_bytes(tables.mat_bytes(mat))
         _write_json(tmp / "summary.json", summary)
         (tmp / "config.resolved.toml").write_text(cfgmod.dump_resolved(cfg, prov))
         od.commit(prov)
@@ -253,9 +262,10 @@ def main(argv: list[str] | None = None) -> int:
             "Output rule: DIR must be new, empty, or a previous spacerobot output (it holds the "
             ".spacerobot-output marker and nothing else); anything else -- a folder with other files, "
             "the config's own folder or a parent, '.', '~', '/' -- is refused with exit 2 and left "
-            "untouched; a DIR another run is using is refused naming its pid. Exit status: 0 ok, 2 bad input, "
-            "3 a case diverged, 6 a user controller failed (controller_error), 130/143 interrupted, "
-            "1 internal error; with several cases the largest code."
+            "untouched; a DIR another run is using is refused naming its pid. Exit status: 0 ok, 2 bad input "
+            "(also a plan that leaves the joint limits), 3 a case diverged, 5 a joint left its limits (status "
+            "limit), 6 a user controller failed (status controller_error), the largest over the cases; 130/143 "
+            "interrupted, 1 internal error."
         ),
     )
     parser.add_argument("config", type=Path, help="TOML config (see docs/config.md)")

@@ -1,5 +1,8 @@
 """``python -m spacerobot.sweep SWEEP.toml --out DIR [--scheduler ADDRESS|local] [--resume] [--quiet]``.
 
+``python -m spacerobot.sweep DIR --case ID --config OUT.toml`` writes the
+runnable config of one case of a sweep's output (:func:`export_case`).
+
 Parameter sweeps and Monte Carlo studies of one base case (README "Sweeps";
 the keys are in docs/sweep.md).  A sweep file holds a base (``sweep.base =
 "paper.toml"``, relative to the sweep file, and/or inline config sections that
@@ -10,7 +13,7 @@ a config before anything runs.
 
 Each case has an id, the first 16 hex digits of the SHA-256 of its canonical
 resolved form (every key sorted, floats as ``repr``, the Monte Carlo seed and
-sample number included; beyond.md §B5).  Cases run in chunks of about a second
+sample number included; theory.md §8).  Cases run in chunks of about a second
 of work: on threads over the compiled engine by default (it releases the
 GIL), on a running Dask scheduler (``--scheduler tcp://HOST:PORT``) or on a
 ``distributed.LocalCluster`` of processes (``--scheduler local``).  Each
@@ -26,12 +29,13 @@ controller class included) has passed.  README "Reliability" has the limits
 (``sweep.max_cases``, input sizes) and the interrupt latency.
 
 Exit status: 0 every case ok; 2 bad input (one line naming the key or value,
-nothing written; a DIR in use, a refused scheduler, a full disk); 3 some
-cases diverged (they are rows with ``status = "diverged"``; everything is
-written); 6 some user controller failed (rows with ``status =
-"controller_error"``); the largest code among the cases; 1 an internal
-error; 130 / 143 on SIGINT / SIGTERM (finished chunks are kept; ``--resume``
-continues).
+nothing written; also a case whose plan leaves the joint limits, a DIR in
+use, a refused scheduler, a full disk); 3 some cases diverged (they are rows
+with ``status = "diverged"``; everything is written); 5 some case left a joint
+limit (``status = "limit"``); 6 some user controller failed (rows with
+``status = "controller_error"``); the largest code among the cases; 1 an
+internal error; 130 / 143 on SIGINT / SIGTERM (finished chunks are kept;
+``--resume`` continues).
 """
 from __future__ import annotations
 
@@ -51,6 +55,7 @@ from pathlib import Path
 import numpy as np
 
 from . import config as cfgmod
+from . import tables
 from .config import SCHEMA, CaseConfig, ConfigError, case_tables
 from ._validate import CLIParser, Interrupt, show, toml_value
 from .output import (OutputDir, OutputError, OutputLock, check_output_dir, extend_marker, journal_add, make_folder,
@@ -148,7 +153,7 @@ def _q(key: str) -> str:
 
 
 def canonical_id(obj) -> str:
-    """First 16 hex digits of the SHA-256 of ``obj`` in canonical JSON (beyond.md §B5).
+    """First 16 hex digits of the SHA-256 of ``obj`` in canonical JSON (theory.md §8).
 
     Parameters
     ----------
@@ -183,8 +188,12 @@ def case_id(case: CaseConfig, seed: int | None = None, sample: int | None = None
     return canonical_id(obj)
 
 
-def _split_key(where: str, key) -> tuple[str, ...]:
-    """Check a dotted key against the config schema; returns its parts."""
+def _split_key(where: str, key, base: dict | None = None) -> tuple[str, ...]:
+    """Check a dotted key against the config schema; returns its parts.
+
+    ``controller.options.NAME`` (a keyword of a ``type = "python"``
+    controller's constructor) is a key when ``base``'s controller is one.
+    """
     if not isinstance(key, str) or not key:
         raise ConfigError(f"{where}: expected a dotted key such as \"controller.epsilon\"")
     parts = tuple(key.split("."))
@@ -196,6 +205,12 @@ def _split_key(where: str, key) -> tuple[str, ...]:
             raise ConfigError(f"{where}: unknown key '{key}'{cfgmod._suggest(parts[1], SCHEMA[sec][1])}")
         return parts
     if len(parts) == 3 and _has_controller_model() and parts[:2] == ("controller", "model") and parts[2] in SCHEMA["robot"][1]:
+        return parts
+    if len(parts) == 3 and parts[:2] == ("controller", "options") and parts[2]:
+        kind = (base or {}).get("controller", {}).get("type", "nftsm")
+        if kind != "python":
+            raise ConfigError(f"{where}: controller.options belong to a python controller; the base's controller.type "
+                              f"is {show(kind)}")
         return parts
     raise ConfigError(f"{where}: unknown key '{key}'; keys are SECTION.KEY as in docs/config.md")
 
@@ -265,9 +280,12 @@ def _check_table(where: str, table, allowed) -> dict:
 
 def _parse_vary(key: str, spec, base: dict) -> Vary:
     where = f"sweep.monte_carlo.vary.{_q(key)}"
-    parts = _split_key(where, key)
+    parts = _split_key(where, key, base)
     spec = _check_table(where, spec, VARY_KEYS)
-    nominal = _nominal(base, parts)
+    try:
+        nominal = _nominal(base, parts)
+    except KeyError:
+        raise ConfigError(f"{where}: the base sets no {key} to draw around; set it in the base case") from None
     if isinstance(nominal, (bool, str)) or nominal is None:
         raise ConfigError(f"{where}: only numeric keys can be sampled")
     size = len(nominal) if isinstance(nominal, (list, tuple)) else None
@@ -411,7 +429,7 @@ def parse_sweep(data: dict, sweep_path: Path) -> Sweep:
     grid = _check_table("sweep.grid", sweep.get("grid", {}), list(sweep.get("grid", {}) or []))
     for key, values in grid.items():
         where = f"sweep.grid.{_q(key)}"
-        _split_key(where, key)
+        _split_key(where, key, base)
         if not isinstance(values, list) or not values:
             raise ConfigError(f"{where}: expected a non-empty list of values")
         axes.append((key, tuple(values)))
@@ -457,6 +475,13 @@ def parse_sweep(data: dict, sweep_path: Path) -> Sweep:
     cases = tuple(_generate(base, axes, samples, seed, vary))
     ids = {}
     for i, sc in enumerate(cases):
+        if sc.case.robot.has_motion_limits:  # a plan outside the joint limits is bad input, as for a run
+            from .experiment import check_plan_limits
+
+            try:
+                check_plan_limits(sc.case)
+            except ConfigError as exc:
+                raise ConfigError(f"case {i + 1} (id {sc.id}): {exc}") from None
         if sc.id in ids:
             raise ConfigError(
                 f"sweep.grid: cases {ids[sc.id] + 1} and {i + 1} are identical (id {sc.id}); remove the repeated value"
@@ -638,7 +663,7 @@ def run_chunk(cases, keep=frozenset(), stop=None) -> list[dict]:
         ``{"id", "summary"}`` per case, plus ``"timeseries"`` (the table and
         its CSV header, :func:`~spacerobot.experiment.timeseries_columns`) for kept ids.
     """
-    from .experiment import has_parts, run_case, timeseries_columns, timeseries_table
+    from .experiment import result_columns, run_case, timeseries_table
     from .sim import Stopped
 
     out = []
@@ -649,8 +674,8 @@ def run_chunk(cases, keep=frozenset(), stop=None) -> list[dict]:
         r = run_case(c, warn=False, stop=stop)
         rec = {"id": c.name, "summary": r.summary}
         if c.name in keep:
-            rec["timeseries"] = (timeseries_table(r.result),
-                                 ",".join(timeseries_columns(r.result.q_md.shape[1], has_parts(r.result))))
+            rec["timeseries"] = (timeseries_table(r.result, r.robot, r.planner),
+                                 ",".join(result_columns(r.result, r.planner)))
         out.append(rec)
         del r
     return out
@@ -1220,17 +1245,25 @@ def _run(sw, out, resume, prov, runner, quiet, t_start) -> int:
     if sw.keep_timeseries:
         make_folder(out, TIMESERIES)
     bar = _progress(len(pending), quiet)
+    formats = sw.cases[0].case.output.formats
 
     def on_chunk(records):
         lines = []
         for rec in records:
             ts = rec.pop("timeseries", None)
-            if ts is not None:
-                buf = io.StringIO()
-                np.savetxt(buf, ts[0], delimiter=",", header=ts[1], comments="", fmt="%.17g")
-                name = f"{rec['id']}.csv"
-                journal_add(out / TIMESERIES, [name])
-                write_atomic(out / TIMESERIES / name, buf.getvalue())
+            if ts is not None:  # timeseries/<id>.csv, .parquet, .mat ([output] formats)
+                cols = ts[1].split(",")
+                files = {}
+                if "csv" in formats:
+                    files[f"{rec['id']}.csv"] = lambda: tables.csv_bytes(cols, ts[0])
+                if "parquet" in formats:
+                    files[f"{rec['id']}.parquet"] = lambda: tables.parquet_table_bytes(cols, ts[0])
+                if "mat" in formats:
+                    files[f"{rec['id']}.mat"] = lambda: tables.mat_bytes(
+                        {f"case_{rec['id']}": tables.struct_of(cols, ts[0])})
+                journal_add(out / TIMESERIES, list(files))
+                for name, data in files.items():
+                    write_atomic(out / TIMESERIES / name, data())
             lines.append(json.dumps(rec))  # key order kept: it is the column order
         lines.append(json.dumps({CHUNK_END: len(records)}))  # a chunk cut at a line boundary is still seen as cut
         name = f"{records[0]['id']}.jsonl"
@@ -1272,12 +1305,17 @@ def _finish(sw, out, done, prov, runner_name, run_wall, n_ran, t_start, quiet) -
     diverged = counts.get("diverged", 0)
     not_ok = len(sw.cases) - counts.get("ok", 0)
     figures = sweep_plots.planned_figures(sw)
-    parquet = parquet_bytes(columns, rows)
-    names = ["results.csv", "sweep.json", *figures] + (["results.parquet"] if parquet is not None else [])
+    formats = sw.cases[0].case.output.formats
+    parquet = parquet_bytes(columns, rows) if "parquet" in formats else None
+    mat = tables.mat_bytes({"results": tables.results_struct(columns, rows)}) if "mat" in formats else None
+    names = ["results.csv", "sweep.json", *figures] + (["results.parquet"] if parquet is not None else []) + (
+        ["results.mat"] if mat is not None else [])
     extend_marker(out, names)
-    write_atomic(out / "results.csv", csv_text(columns, rows))
+    write_atomic(out / "results.csv", csv_text(columns, rows))  # always: --resume and the report read it
     if parquet is not None:
         write_atomic(out / "results.parquet", parquet)
+    if mat is not None:
+        write_atomic(out / "results.mat", mat)
     drawn = []
     for name, draw in figures.items():
         tmp = temp_name(out / name)
@@ -1322,6 +1360,63 @@ def _counts_text(counts: dict) -> str:
     return ", ".join(f"{counts[st]} {st}" for st in order) if counts else "0 ok"
 
 
+def export_case(out: Path, case: str, config_out: Path) -> Path:
+    """Write the runnable config of one case of a finished (or interrupted) sweep.
+
+    ``python -m spacerobot.sweep DIR --case ID --config OUT.toml``: the case is
+    regenerated from ``DIR/sweep.resolved.toml`` (the same ids) and written as
+    a resolved config, so ``python -m spacerobot.run OUT.toml`` runs it with
+    full time series and figures and gives the numbers of its row, bit for bit.
+
+    Parameters
+    ----------
+    out : Path
+        The sweep's output directory.
+    case : str
+        The case id (``case_id`` of ``results.csv``).
+    config_out : Path
+        The new config file; an existing file is never overwritten.
+
+    Returns
+    -------
+    Path
+        ``config_out``.
+
+    Raises
+    ------
+    ConfigError
+        ``DIR`` is not a sweep output, or has no such id.
+    OutputError
+        ``config_out`` exists (or cannot be written); nothing is written.
+    """
+    from .run import provenance
+
+    resolved = Path(out) / "sweep.resolved.toml"
+    if not resolved.is_file():
+        raise ConfigError(f"{out}: not a sweep output directory (it has no sweep.resolved.toml)")
+    if config_out.exists() or config_out.is_symlink():
+        raise OutputError(f"--config: {config_out} exists; spacerobot never overwrites a file, name a new one")
+    sw = load_sweep(resolved)
+    found = [sc for sc in sw.cases if sc.id == case]
+    if not found:
+        ids = [sc.id for sc in sw.cases]
+        raise ConfigError(f"--case: {out} has no case {show(case)}{cfgmod._suggest(case, ids)} (the ids are the "
+                          "case_id column of results.csv)")
+    prov = provenance(resolved, hashlib.sha256(resolved.read_bytes()).hexdigest())
+    prov.update(sweep_dir=str(out), case_id=case)
+    text = cfgmod.dump_resolved(cfgmod.RunConfig(source=str(resolved), cases=(found[0].case,)), prov)
+    text = text.replace("# Resolved configuration written by python -m spacerobot.run;",
+                        f"# Case {case} of the sweep in {out}, written by python -m spacerobot.sweep --case;", 1)
+    try:
+        with open(config_out, "x", encoding="utf-8") as f:  # "x": never replaces a file that appeared meanwhile
+            f.write(text)
+    except FileExistsError:
+        raise OutputError(f"--config: {config_out} exists; spacerobot never overwrites a file, name a new one") from None
+    except OSError as exc:
+        raise OutputError(f"--config: cannot write {config_out}: {exc.strerror or exc}") from None
+    return config_out
+
+
 def _json_default(o):
     if isinstance(o, float) and not math.isfinite(o):
         return None
@@ -1341,17 +1436,33 @@ def main(argv: list[str] | None = None) -> int:
         epilog="DIR follows the rule of python -m spacerobot.run, over its whole tree: a new directory, an empty one "
         "or a previous spacerobot output (replaced); anything else, or a DIR another run is using, is refused. "
         "Finished chunks are kept on interruption. Exit status: 0 ok, 2 bad input, 3 some cases diverged, "
-        "6 some user controller failed (controller_error), 130/143 interrupted, 1 internal error; the largest code "
-        "among the cases.",
+        "5 some case left a joint limit (limit), 6 some user controller failed (controller_error), 130/143 "
+        "interrupted, 1 internal error; the largest code among the cases.",
     )
-    parser.add_argument("sweep", type=Path, help="sweep TOML file")
+    parser.add_argument("sweep", type=Path, help="sweep TOML file (with --case: the sweep's output DIR)")
     parser.add_argument("--out", type=Path, default=None, help="output directory (default results/<sweep stem>)")
     parser.add_argument("--scheduler", default=None, metavar="ADDRESS",
                         help="Dask scheduler address (tcp://HOST:PORT), or 'local' for a LocalCluster of processes; "
                         "default: threads in this process")
     parser.add_argument("--resume", action="store_true", help="keep the cases already in DIR, run the rest")
     parser.add_argument("--quiet", action="store_true", help="no progress bar or summary line")
+    parser.add_argument("--case", default=None, metavar="ID",
+                        help="with --config: SWEEP is a sweep's output DIR; write the runnable config of case ID")
+    parser.add_argument("--config", type=Path, default=None, metavar="OUT.toml",
+                        help="with --case: the config file to write (never overwritten: an existing file is exit 2)")
     args = parser.parse_args(argv)
+    if (args.case is None) != (args.config is None):
+        parser.error("--case and --config go together: python -m spacerobot.sweep DIR --case ID --config OUT.toml")
+    if args.case is not None:
+        try:
+            export_case(args.sweep, args.case, args.config)
+        except (ConfigError, OutputError) as exc:
+            print(_one_line(f"error: {exc}"), file=sys.stderr)
+            return EXIT_USAGE
+        if not args.quiet:
+            print(f"case {args.case} written to {args.config}; run it with python -m spacerobot.run {args.config}",
+                  file=sys.stderr)
+        return EXIT_OK
     out = args.out if args.out is not None else Path("results") / args.sweep.stem
     kept = None
 
