@@ -207,11 +207,7 @@ def test_one_case_exported_reruns_to_the_same_numbers_bit_for_bit(user_sweep, tm
     assert sweep_main([str(out), "--case", cid, "--config", str(cfg), "--quiet"]) == 0
     assert run_main([str(cfg), "--out", str(tmp_path / "rerun"), "--quiet"]) == 0, capsys.readouterr().err
     s = json.loads((tmp_path / "rerun" / "summary.json").read_text())["cases"][cid]
-    chunk = {}
-    for f in (out / "chunks").glob("*.jsonl"):
-        for line in f.read_text().splitlines():
-            rec = json.loads(line)
-            chunk[rec["id"]] = rec["summary"]
+    chunk = sweepmod.read_chunks(out)  # {id: summary} of every intact chunk
     want = chunk[cid]
     for d in (s, want):
         d.pop("sim_wall_s")
