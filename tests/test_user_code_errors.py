@@ -156,7 +156,7 @@ def test_run_cli_controller_error_exit_6_results_written(tmp_path, capsys, engin
     summary = json.loads((tmp_path / "out" / "summary.json").read_text())
     assert summary["cases"]["bad"]["status"] == "controller_error"
     assert summary["cases"]["bad"]["steps"] == 19  # rows at t = 0 .. 0.19 s
-    assert summary["cases"]["bad"]["message"].startswith("controller error: PD.__call__ at t = 0.2 s")
+    assert summary["cases"]["bad"]["status_message"].startswith("controller error: PD.__call__ at t = 0.2 s")
     assert summary["cases"]["good"]["status"] == "ok"
 
 
@@ -188,7 +188,7 @@ def test_sweep_controller_error_is_a_row_and_exit_6(tmp_path, capsys, engine):
     with open(tmp_path / "out" / "results.csv", newline="") as f:
         rows = list(csv.DictReader(f))
     assert [r["status"] for r in rows] == ["controller_error", "ok"]
-    assert rows[0]["message"].startswith("controller error: PD.__call__ at t = 0.3 s raised RuntimeError: boom")
+    assert rows[0]["status_message"].startswith("controller error: PD.__call__ at t = 0.3 s raised RuntimeError: boom")
     assert json.loads((tmp_path / "out" / "sweep.json").read_text())["statuses"] == {"controller_error": 1, "ok": 1}
 
 
