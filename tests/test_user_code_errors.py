@@ -151,12 +151,12 @@ def test_run_cli_controller_error_exit_6_results_written(tmp_path, capsys, engin
     code = main([str(cfg), "--out", str(tmp_path / "out"), "--quiet"])
     err = capsys.readouterr().err
     assert code == 6, err
-    assert err.count("\n") == 1 and err.startswith("error: case bad: controller error: PD.__call__ at t = 0.2 s "
-                                                   "raised SystemExit: 0"), err
+    assert err.count("\n") == 1 and err.startswith("error: case bad stopped on a controller error: PD.__call__ at "
+                                                   "t = 0.2 s raised SystemExit: 0"), err
     summary = json.loads((tmp_path / "out" / "summary.json").read_text())
     assert summary["cases"]["bad"]["status"] == "controller_error"
     assert summary["cases"]["bad"]["steps"] == 19  # rows at t = 0 .. 0.19 s
-    assert summary["cases"]["bad"]["status_message"].startswith("controller error: PD.__call__ at t = 0.2 s")
+    assert summary["cases"]["bad"]["status_message"].startswith("stopped on a controller error: PD.__call__ at t = 0.2 s")
     assert summary["cases"]["good"]["status"] == "ok"
 
 
@@ -188,7 +188,8 @@ def test_sweep_controller_error_is_a_row_and_exit_6(tmp_path, capsys, engine):
     with open(tmp_path / "out" / "results.csv", newline="") as f:
         rows = list(csv.DictReader(f))
     assert [r["status"] for r in rows] == ["controller_error", "ok"]
-    assert rows[0]["status_message"].startswith("controller error: PD.__call__ at t = 0.3 s raised RuntimeError: boom")
+    assert rows[0]["status_message"].startswith(
+        "stopped on a controller error: PD.__call__ at t = 0.3 s raised RuntimeError: boom")
     assert json.loads((tmp_path / "out" / "sweep.json").read_text())["statuses"] == {"controller_error": 1, "ok": 1}
 
 
