@@ -227,3 +227,44 @@ def test_sweep_refuses_a_case_whose_plan_leaves_the_limits(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "case 2 (id " in err and "robot.joint_upper: the plan: joint 2 (th2) reaches" in err
     assert not (tmp_path / "out").exists()
+
+
+def test_plan_checks_are_remembered_per_distinct_plan():
+    from spacerobot import experiment
+
+    experiment._PLAN_CHECKS.clear()
+    lim = {"joint_upper": [3.0, 1.75, 3.0]}
+    slow = {"sim": {"T": 10.0}, "planner": {"xi": [0.003, 0.002, 0.002]}, "robot": lim}  # th2 stays below 1.75
+    check_plan_limits(parse(slow).cases[0])
+    check_plan_limits(parse({**slow, "controller": {"epsilon": 5.0}}).cases[0])  # another law, the same plan
+    assert len(experiment._PLAN_CHECKS) == 1
+    with pytest.raises(ConfigError, match=r"^robot\.joint_upper: the plan: joint 2"):  # a faster plan crosses 1.75
+        check_plan_limits(parse({**slow, "planner": {"xi": [0.03, 0.02, 0.02]}}).cases[0])
+    assert len(experiment._PLAN_CHECKS) == 2
+    with pytest.raises(ConfigError):  # remembered, still refused
+        check_plan_limits(parse({**slow, "planner": {"xi": [0.03, 0.02, 0.02]}}).cases[0])
+
+
+@pytest.mark.parametrize("planner, model", [({"mode": "paper"}, None), ({"mode": "exact"}, None),
+                                            ({"mode": "capture"}, None),
+                                            ({"mode": "exact"}, {"masses": [1300.0, 38.0, 25.0, 24.0]})])
+def test_the_plan_checked_up_front_is_the_plan_the_run_follows(planner, model):
+    """plan_rows: the compiled plan-only pass equals the run's recorded plan bit for bit, and the Python
+    planner's integration to rounding (measured 9e-16 rad, 2e-15 rad/s), on every planner branch."""
+    from spacerobot.experiment import build
+    from spacerobot.limits import plan_rows
+
+    tables = {"planner": planner, "sim": {"T": 31.0 if planner["mode"] == "capture" else 10.0}}
+    if model is not None:  # the planner plans on the model (theory.md §1), not on the plant
+        tables["model"] = model
+    case = parse(tables).cases[0]
+    assert case.model_matches_plant == (model is None)
+    _, _, plan, _ = build(case)
+    q_md, qd_md = plan_rows(plan, case.initial.q, case.robot, case.sim.h, case.sim.n_steps, compiled=True)
+    res = run_case(case).result
+    assert res.status == "ok"
+    assert q_md.tobytes() == res.q_md.tobytes() and qd_md.tobytes() == res.qd_md.tobytes()
+    short = case.sim.n_steps // 10 if planner["mode"] == "capture" else case.sim.n_steps  # the Python capture plan is slow
+    p_md, pd_md = plan_rows(plan, case.initial.q, case.robot, case.sim.h, short, compiled=False)
+    np.testing.assert_allclose(p_md, q_md[:short + 1], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(pd_md, qd_md[:short + 1], rtol=0, atol=1e-12)
