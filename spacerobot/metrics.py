@@ -181,7 +181,9 @@ def summarize(robot: Robot, res: SimResult, settle_after: float = SETTLE_TIME, u
                     "saturation_fraction",
                     "final_delta_hat", "final_time_s"):
             out[key] = None
-            notes[key] = "no step was recorded: the initial state already held a bad value"
+            notes[key] = ("no step was recorded: the controller failed at the first step"
+                          if res.status == "controller_error" else
+                          "no step was recorded: the initial state already held a bad value")
     else:
         e = res.q[:, N_BASE:] - res.q_md
         after = res.t >= SETTLE_TIME
@@ -214,9 +216,11 @@ def summarize(robot: Robot, res: SimResult, settle_after: float = SETTLE_TIME, u
         out["limit_at_s"] = res.limit_at
         out["limit_values"] = res.limit_values
         out["status_message"] = f"left a joint limit: {res.limit_message}"  # one line naming joint and time
-    elif res.status != "ok":
+    elif res.status == "diverged":
         out["diverged_at_s"] = res.diverged_at
         out["diverged_values"] = res.diverged_values
+    if res.status == "controller_error":  # the class, method, time and what was wrong
+        out["status_message"] = f"stopped on a {res.message}"
     out = strict_json(out, notes)
     if notes:
         out["notes"] = notes

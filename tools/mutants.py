@@ -52,6 +52,7 @@ CAPTURE_TESTS = ("tests/test_capture.py",)
 TRUTH_TESTS = ("tests/test_model_truth.py",)
 USER_TESTS = ("tests/test_user_controller_parity.py",)
 SPATIAL_TESTS = ("tests/test_spatial_urdf.py", "tests/test_spatial_oracles.py", "tests/test_spatial_motion.py")
+ERROR_TESTS = ("tests/test_user_code_errors.py", "tests/test_sweep_safety.py")
 
 
 @dataclass(frozen=True)
@@ -338,6 +339,17 @@ MUTATIONS = [
              first=SPATIAL_TESTS),
     Mutation("spatial: base velocity taken as world-frame in integrate", "spacerobot/model/spatial_robot.py",
              "out[:3] = q[:3] + quat_to_matrix(q[3:7]) @ p", "out[:3] = q[:3] + p", first=SPATIAL_TESTS),
+    # ------------------------------- issue 15: a failing user controller ends the run the same way in both loops
+    Mutation("py loop: the failing step's row is kept", "spacerobot/sim.py",
+             "                    error, m = exc, k\n", "                    error, m = exc, k + 1\n", first=ERROR_TESTS),
+    Mutation("pyx: rows before a controller error are dropped", "spacerobot/_engine.pyx",
+             "law.error.rows = rows", "law.error.rows = 0", first=ERROR_TESTS),
+    Mutation("user code: u of any 1-d shape accepted", "spacerobot/user_controller.py",
+             "if u.shape != (n_joints,):", "if u.ndim != 1:", first=ERROR_TESTS),
+    Mutation("pyx: the stop flag is not polled", "spacerobot/_engine.pyx",
+             "if self.stop is not None and self.stop.is_set():", "if False:", first=ERROR_TESTS),
+    Mutation("py loop: the stop flag is not polled", "spacerobot/sim.py",
+             "if stop is not None and stop.is_set():", "if False:", first=ERROR_TESTS),
 ]
 
 
