@@ -167,3 +167,26 @@ def test_planar_special_case_reproduces_the_planar_kernels():
     qp, qdp = spatial_to_planar(q, v)
     np.testing.assert_allclose(np.r_[qp, qdp], xp[-1], rtol=0, atol=1e-8)
     np.testing.assert_allclose(q[[2, 3, 4]], 0, atol=1e-13)
+
+
+def test_lie_rk4_is_fourth_order(seven):
+    """The RKMK step converges at order 4 on a tumbling, drifting robot: halving h divides the pose error by ~16.
+
+    With the dexp^-1 correction of the stage increments dropped, or its 1/2
+    bracket of the wrong sign (as first written), the order is 2 (ratio ~4).
+    """
+    robot, _, _ = seven
+    q0, v0 = robot.neutral(), np.r_[0.8, -0.4, 0.3, 1.2, -0.7, 0.9, 0.1 * np.linspace(-1, 1, 7)]
+
+    def f(t, q, v):
+        return robot.forward_dynamics(q, v, np.zeros(7))
+
+    def run(h, t_end=2.0):
+        q, v = q0.copy(), v0.copy()
+        for k in range(int(round(t_end / h))):
+            q, v = lie_rk4_step(f, k * h, q, v, h, robot.integrate)
+        return q
+
+    ref = run(0.0025)
+    errors = [np.linalg.norm(robot.difference(ref, run(h))) for h in (0.02, 0.01)]
+    assert errors[0] / errors[1] > 12.0, errors

@@ -335,8 +335,11 @@ MUTATIONS = [
              "(np.eye(3) + c1 * W + c2 * W @ W) @ np.asarray(u, float)", "(np.eye(3) + c1 * W) @ np.asarray(u, float)",
              first=SPATIAL_TESTS),
     Mutation("spatial: RKMK without the dexp^-1 correction", "spacerobot/model/spatial_robot.py",
-             "            k[:6] += -0.5 * b1 + motion_cross(omega[:6], b1) / 12.0", "            k[:6] += 0.0 * b1",
+             "            k[:6] += 0.5 * b1 + motion_cross(omega[:6], b1) / 12.0", "            k[:6] += 0.0 * b1",
              first=SPATIAL_TESTS),
+    Mutation("spatial: RKMK dexp^-1 with the sign of the 1/2 bracket flipped", "spacerobot/model/spatial_robot.py",
+             "            k[:6] += 0.5 * b1 + motion_cross(omega[:6], b1) / 12.0",
+             "            k[:6] += -0.5 * b1 + motion_cross(omega[:6], b1) / 12.0", first=SPATIAL_TESTS),
     Mutation("spatial: base velocity taken as world-frame in integrate", "spacerobot/model/spatial_robot.py",
              "out[:3] = q[:3] + quat_to_matrix(q[3:7]) @ p", "out[:3] = q[:3] + p", first=SPATIAL_TESTS),
     # ------------------------------- issue 15: a failing user controller ends the run the same way in both loops

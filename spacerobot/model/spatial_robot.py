@@ -393,7 +393,8 @@ def lie_rk4_step(f, t: float, q: np.ndarray, v: np.ndarray, h: float, integrate)
 
     Each stage's configuration is the step's ``q`` composed with ``exp`` of
     the stage increment ``Omega_i = h sum_j a_ij K_j`` (``integrate(q, Omega_i)``),
-    where ``K_j = dexp^-1_{Omega_j}(v_j) = v_j - 1/2 [Omega_j, v_j] + 1/12 [Omega_j, [Omega_j, v_j]]``
+    where, for the body velocity (``q^-1 dq/dt = v``, so ``v = dexp_{-Omega}(dOmega/dt)``),
+    ``K_j = dexp^-1_{-Omega_j}(v_j) = v_j + 1/2 [Omega_j, v_j] + 1/12 [Omega_j, [Omega_j, v_j]]``
     on the base twist (the truncation that keeps order 4; the joints are
     Euclidean); velocities are stepped as classical RK4 with the same tableau
     (:mod:`spacerobot.integrate`).
@@ -428,7 +429,7 @@ def lie_rk4_step(f, t: float, q: np.ndarray, v: np.ndarray, h: float, integrate)
         k = np.array(vi, dtype=float)
         if c:
             b1 = motion_cross(omega[:6], vi[:6])
-            k[:6] += -0.5 * b1 + motion_cross(omega[:6], b1) / 12.0
+            k[:6] += 0.5 * b1 + motion_cross(omega[:6], b1) / 12.0
         K.append(k)
     omega = sum(h * w * Kj for w, Kj in zip(RK4_W, K))
     return integrate(q, omega), v + sum(h * w * Aj for w, Aj in zip(RK4_W, A))
