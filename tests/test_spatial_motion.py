@@ -122,11 +122,11 @@ def test_free_floating_quintic_matches_converged_pinocchio(seven):
     attitude_error = np.linalg.norm(robot.difference(ref, ours)[3:6])
     turned = np.linalg.norm(robot.difference(q0, ours)[3:6])
     assert turned > 1e-3  # the base really turned (reaction of the arm)
-    assert attitude_error <= 1e-6
+    assert attitude_error <= 1e-6  # measured 7e-13 rad (order-4 RKMK; 1e-8 with the wrong-sign correction)
     np.testing.assert_allclose(ours[7:], q0[7:] + np.pi / 4, atol=1e-10)
     drift = np.linalg.norm(robot.center_of_mass(ours) - robot.center_of_mass(q0))
     moved = np.linalg.norm(robot.end_effector(ours) - robot.end_effector(q0))
-    assert moved > 0.3 and drift <= 1e-8  # the CoM stays within 10 nm (integration error) while the tip moves > 0.3 m
+    assert moved > 0.3 and drift <= 1e-10  # the CoM stays within 0.1 nm (measured 4e-13 m) while the tip moves > 0.3 m
 
 
 def paper_as_spatial(params: RobotParams) -> SpatialParams:
