@@ -19,7 +19,7 @@ import numpy as np
 
 from .metrics import WINDOW_KEYS
 
-SCALAR_KEYS = ("status", "base_attitude_max_deviation")
+SCALAR_KEYS = ("status", "settle_after_s", "base_attitude_max_deviation")
 VECTOR_KEYS = ("max_abs_joint_error", *WINDOW_KEYS, "peak_abs_u", "peak_abs_tau")
 """Per-joint summary keys of the comparison, in column order."""
 
@@ -83,19 +83,22 @@ def markdown(traces: list[Trace]) -> str:
             ("IAE (rad s)", "iae_rad_s"), ("∫u² (N²m²s)", "control_energy_u_N2m2s"),
             ("u sign changes /s", "u_sign_changes_per_s"), ("u total variation (N·m/s)", "u_total_variation_N_m_per_s"),
             ("peak abs u (N·m)", "peak_abs_u")]
-    settle = traces[0].summary.get("settle_after_s")
+    settles = [t.summary.get("settle_after_s") for t in traces]
+    same = len(set(settles)) == 1  # else each case's own metrics.settle_after is a column
+    window = f"t_s = {settles[0]:g} s" if same else "t_s = each case's metrics.settle_after (column t_s)"
     lines = [
         "# Comparison",
         "",
-        f"Window metrics over [t_s, T] with t_s = {settle:g} s (beyond.md §B4); each cell is the worst joint "
+        f"Window metrics over [t_s, T] with {window} (beyond.md §B4); each cell is the worst joint "
         "(comparison.csv has every joint).",
         "",
-        "| case | what | status | " + " | ".join(c for c, _ in cols) + " | base attitude dev (rad) |",
-        "|---|---|---|" + "---|" * len(cols) + "---|",
+        "| case | what | status | " + ("" if same else "t_s (s) | ") + " | ".join(c for c, _ in cols)
+        + " | base attitude dev (rad) |",
+        "|---|---|---|" + ("" if same else "---|") + "---|" * len(cols) + "---|",
     ]
-    for t in traces:
+    for t, settle in zip(traces, settles):
         s = t.summary
-        cells = [_fmt(_worst(s.get(k))) for _, k in cols]
+        cells = ([] if same else [f"{settle:g}"]) + [_fmt(_worst(s.get(k))) for _, k in cols]
         lines.append(f"| {t.name} | {t.description} | {s['status']} | " + " | ".join(cells)
                      + f" | {_fmt(s.get('base_attitude_max_deviation'))} |")
     return "\n".join(lines) + "\n"

@@ -46,6 +46,7 @@ from . import config as cfgmod
 from .config import SCHEMA, CaseConfig, ConfigError, case_tables
 from ._validate import CLIParser, show, toml_value
 from .output import OutputDir, OutputError, check_output_dir, extend_marker, read_marker
+from .user_controller import PythonControllerSpec
 
 EXIT_OK, EXIT_INTERNAL, EXIT_USAGE, EXIT_DIVERGED = 0, 1, 2, 3
 EXIT_SIGINT, EXIT_SIGTERM = 130, 143
@@ -161,11 +162,39 @@ def case_id(case: CaseConfig, seed: int | None = None, sample: int | None = None
     -------
     str
         16 lowercase hex digits.
+
+    Notes
+    -----
+    A ``type = "python"`` controller enters by its class name, its options
+    and the SHA-256 of its source file's content (not the file's path):
+    editing the file gives new ids (``--resume`` reruns those cases), moving
+    the folder keeps them.  Files the controller imports are not hashed.
     """
-    obj = {"case": case_tables(case)}
+    tables = case_tables(case)
+    tables["controller"] = _class_identity(tables["controller"])
+    obj = {"case": tables}
     if seed is not None:
         obj["monte_carlo"] = {"seed": seed, "sample": sample}
     return canonical_id(obj)
+
+
+def _class_identity(controller: dict) -> dict:
+    """A ``[controller]`` table as ids see it: a ``type = "python"`` class by its name and the SHA-256
+    of its source file's content (not by the file's path); other types unchanged.
+
+    Raises
+    ------
+    ConfigError
+        ``controller.class: ...`` when the source cannot be read.
+    """
+    if controller.get("type") != "python":
+        return controller
+    spec = PythonControllerSpec(spec=controller["class"])
+    try:
+        digest = spec.source_digest()
+    except ValueError as exc:
+        raise ConfigError(f"controller.{exc}") from None
+    return {**controller, "class": spec.spec.split(":")[1], "source_sha256": digest}
 
 
 def _split_key(where: str, key) -> tuple[str, ...]:
@@ -390,7 +419,7 @@ def parse_sweep(data: dict, sweep_path: Path) -> Sweep:
     if "grid" not in sweep and "monte_carlo" not in sweep:
         raise ConfigError("sweep: needs a [sweep.grid] or a [sweep.monte_carlo] table (or both)")
     base, files = _resolve_base(data, sweep, sweep_path)
-    base_id = canonical_id({"case": base})
+    base_id = canonical_id({"case": {**base, "controller": _class_identity(base["controller"])}})
 
     axes = []
     grid = _check_table("sweep.grid", sweep.get("grid", {}), list(sweep.get("grid", {}) or []))
@@ -476,8 +505,8 @@ def _generate(base: dict, axes, samples, seed, vary):
                     nominal = _nominal(base, parts)
                     inputs[v.key] = _draw(v, nominal, rng)
                     _set(t, parts, inputs[v.key])
-                    if v.plant_only:
-                        _set(t, ("controller", "model", parts[1]), nominal)
+                    if v.plant_only:  # the model keeps the base's value (its deliberate error, if any)
+                        _set(t, ("controller", "model", parts[1]), _nominal(base, ("controller", "model", parts[1])))
                 where = (where + "; " if where else "") + f"sweep.monte_carlo sample {s}"
             try:
                 case = cfgmod.parse(t).cases[0]
@@ -844,7 +873,8 @@ def wilson_interval(k: int, n: int, z: float = 1.959963984540054) -> tuple[float
 
 
 def main_metrics(summary: dict) -> dict[str, float]:
-    """The metrics the figures and the report use: max over joints of the error after 20 s, base attitude deviation, peak |u|.
+    """The metrics the figures and the report use: max over joints of the error after the case's
+    ``metrics.settle_after`` (``max_abs_joint_error_after_settle``), base attitude deviation, peak |u|.
 
     NaN where a metric is missing or the case diverged.
     """
@@ -853,7 +883,7 @@ def main_metrics(summary: dict) -> dict[str, float]:
 
     ok = summary.get("status") == "ok"
     out = {
-        "tracking_error_after_20s_rad": mx(summary.get("max_abs_joint_error_after_20s")),
+        "tracking_error_after_settle_rad": mx(summary.get("max_abs_joint_error_after_settle")),
         "base_attitude_max_deviation_rad": summary.get("base_attitude_max_deviation"),
         "peak_abs_u_Nm": mx(summary.get("peak_abs_u")),
     }
@@ -866,7 +896,7 @@ def within_report(metrics: list[dict], report: dict) -> dict:
     A diverged case, or one whose metric is missing, counts as outside.
     """
     n = len(metrics)
-    tr = np.array([m["tracking_error_after_20s_rad"] for m in metrics], float)
+    tr = np.array([m["tracking_error_after_settle_rad"] for m in metrics], float)
     at = np.array([m["base_attitude_max_deviation_rad"] for m in metrics], float)
     tests = {
         "tracking": tr <= report["tracking_rad"],
@@ -1009,6 +1039,8 @@ def _finish(sw, out, done, prov, runner_name, run_wall, n_ran, t_start, quiet) -
     columns, rows = results_table(sw, done)
     metrics = [main_metrics(done[sc.id]) for sc in sw.cases]
     rep = within_report(metrics, sw.report)
+    settles = sorted({done[sc.id].get("settle_after_s") for sc in sw.cases} - {None})
+    rep["settle_after_s"] = settles[0] if len(settles) == 1 else settles  # the window the tracking test used
     if sw.axes and sw.samples:
         rep["by_grid_point"] = []
         for g in sorted({sc.grid_point for sc in sw.cases}):

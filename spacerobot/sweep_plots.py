@@ -1,6 +1,6 @@
 """Figures of a sweep (``python -m spacerobot.sweep``).
 
-* one grid axis: ``grid_<key>.png``, the tracking error after 20 s and the base
+* one grid axis: ``grid_<key>.png``, the tracking error after ``metrics.settle_after`` and the base
   attitude deviation against the axis (with Monte Carlo: median and 5-95 %
   band over the samples of each grid point);
 * two grid axes: ``heatmap.png``, the same two metrics as heatmaps (median
@@ -24,7 +24,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 METRICS = (
-    ("tracking_error_after_20s_rad", "max_i |e_i| after 20 s [rad]", "tracking_rad"),
+    ("tracking_error_after_settle_rad", "max_i |e_i| after metrics.settle_after [rad]", "tracking_rad"),
     ("base_attitude_max_deviation_rad", "max |θ0 − θ0(0)| [rad]", "attitude_rad"),
     ("peak_abs_u_Nm", "max_i peak |u_i| [N m]", None),
 )

@@ -53,6 +53,31 @@ class PythonControllerSpec:
         path = Path(where)
         return (path if path.is_absolute() else Path(self.base_dir) / path).resolve()
 
+    def source_digest(self) -> str:
+        """SHA-256 (hex) of the class's source file: the ``.py`` file, or the module's file.
+
+        Raises
+        ------
+        ValueError
+            ``class: ...`` when the file cannot be found or read.
+        """
+        import hashlib
+
+        path = self.file
+        if path is None:
+            where = self.spec.split(":")[0]
+            try:
+                found = importlib.util.find_spec(where)
+            except (ImportError, ValueError) as exc:
+                raise ValueError(f"class: cannot find module {where!r}: {exc}") from None
+            if found is None or not found.origin or not Path(found.origin).is_file():
+                raise ValueError(f"class: cannot find the source of module {where!r}")
+            path = Path(found.origin)
+        try:
+            return hashlib.sha256(path.read_bytes()).hexdigest()
+        except OSError as exc:
+            raise ValueError(f"class: cannot read {path}: {exc.strerror or exc}") from None
+
     def resolved(self) -> str:
         """``spec`` with an absolute file path (what ``config.resolved.toml`` records)."""
         return f"{self.file}:{self.spec.split(':')[1]}" if self.file is not None else self.spec

@@ -50,6 +50,7 @@ RUN_TIMEOUT_S = 900
 BASELINE_TESTS = ("tests/test_baseline_laws.py",)
 CAPTURE_TESTS = ("tests/test_capture.py",)
 USER_TESTS = ("tests/test_user_controller_parity.py",)
+SWEEP_TESTS = ("tests/test_sweep_pieces.py",)
 
 
 @dataclass(frozen=True)
@@ -278,6 +279,27 @@ MUTATIONS = [
              "xm = x.copy()\n", "xm = x\n", first=USER_TESTS),
     Mutation("pyx user law: law parts not recorded", "spacerobot/_engine.pyx",
              "        if lp is not None:  # the law's", "        if False:  # the law's", first=USER_TESTS),
+    # --------------------------------------------- issue 16: sweep seeds, ids, resume, reports
+    Mutation("sweep: one stream for every sample", "spacerobot/sweep.py",
+             "rng = np.random.default_rng([seed, s])", "rng = np.random.default_rng(seed)", first=SWEEP_TESTS),
+    Mutation("sweep: stream seed + s (shared between seeds)", "spacerobot/sweep.py",
+             "rng = np.random.default_rng([seed, s])", "rng = np.random.default_rng(seed + s)", first=SWEEP_TESTS),
+    Mutation("sweep: seed left out of the case id", "spacerobot/sweep.py",
+             'obj["monte_carlo"] = {"seed": seed, "sample": sample}', 'obj["monte_carlo"] = {"sample": sample}',
+             first=SWEEP_TESTS),
+    Mutation("sweep: resume guard against other ids off", "spacerobot/sweep.py",
+             "stray = sorted(set(done) - ids)", "stray = []", first=SWEEP_TESTS),
+    Mutation("sweep: tracking fraction from the 20 s alias", "spacerobot/sweep.py",
+             'mx(summary.get("max_abs_joint_error_after_settle"))', 'mx(summary.get("max_abs_joint_error_after_20s"))',
+             first=SWEEP_TESTS),
+    Mutation("sweep: plant_only pins the model to the plant", "spacerobot/sweep.py",
+             '_nominal(base, ("controller", "model", parts[1])))', "nominal)", first=SWEEP_TESTS),
+    Mutation("sweep: python controller id by path", "spacerobot/sweep.py",
+             '"class": spec.spec.split(":")[1], "source_sha256": digest}', '"source_sha256": digest}',
+             first=SWEEP_TESTS),
+    Mutation("compare: first case's window for all", "spacerobot/compare.py",
+             'SCALAR_KEYS = ("status", "settle_after_s", "base_attitude_max_deviation")',
+             'SCALAR_KEYS = ("status", "base_attitude_max_deviation")', first=SWEEP_TESTS),
 ]
 
 
