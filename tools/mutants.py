@@ -51,6 +51,7 @@ BASELINE_TESTS = ("tests/test_baseline_laws.py",)
 CAPTURE_TESTS = ("tests/test_capture.py",)
 USER_TESTS = ("tests/test_user_controller_parity.py",)
 SWEEP_TESTS = ("tests/test_sweep_pieces.py",)
+PIECES_TESTS = ("tests/test_connecting_pieces.py",)
 
 
 @dataclass(frozen=True)
@@ -297,6 +298,42 @@ MUTATIONS = [
     Mutation("sweep: python controller id by path", "spacerobot/sweep.py",
              '"class": spec.spec.split(":")[1], "source_sha256": digest}', '"source_sha256": digest}',
              first=SWEEP_TESTS),
+    # --------------------------------------- issue 16: connecting pieces (tests/test_connecting_pieces.py)
+    Mutation("C noise: row stride 3 instead of n", "spacerobot/engine_chain.h",
+             "xmeas[NB + i] += c->noise_q[NJ * k + i];", "xmeas[NB + i] += c->noise_q[3 * k + i];", first=PIECES_TESTS),
+    Mutation("reach: CoM without link n", "spacerobot/capture.py",
+             'r_cm = sum(m[i] * pts[f"C{i}"] for i in range(n + 1)) / M',
+             'r_cm = sum(m[i] * pts[f"C{i}"] for i in range(n)) / M', first=PIECES_TESTS),
+    Mutation("reach: CoM offsets b shifted by one", "spacerobot/capture.py",
+             "np.concatenate([[0.0], p[n + 1 : 2 * n + 1]])", "np.concatenate([[0.0], p[n : 2 * n]])",
+             first=PIECES_TESTS),
+    Mutation("config: capture reach checked on the paper robot", "spacerobot/config.py",
+             "why = check_reachable(Robot(case.robot),", "why = check_reachable(Robot(),", first=PIECES_TESTS),
+    Mutation("py actuation: disturbance before the dead zone", "spacerobot/sim.py",
+             "tau = deadzone(u) + (disturbance(t) if disturbed else 0.0)",
+             "tau = deadzone(u + (disturbance(t) if disturbed else 0.0))", first=PIECES_TESTS),
+    Mutation("C actuation: disturbance before the dead zone", "spacerobot/engine_chain.h",
+             "    deadzone(c, u, tau);\n    if (c->disturbed)\n        for (int i = 0; i < NJ; ++i) tau[i] += "
+             "c->dist_amp[i] * sin(2.0 * M_PI * c->dist_freq[i] * t + c->dist_phase[i]);",
+             "    if (c->disturbed)\n        for (int i = 0; i < NJ; ++i) u[i] += "
+             "c->dist_amp[i] * sin(2.0 * M_PI * c->dist_freq[i] * t + c->dist_phase[i]);\n    deadzone(c, u, tau);",
+             first=PIECES_TESTS),
+    Mutation("params: a tip body of mass or inertia only is not lumped", "spacerobot/params.py",
+             "if self.tip_mass == 0.0 and self.tip_inertia == 0.0:", "if self.tip_mass == 0.0 or self.tip_inertia == 0.0:",
+             first=PIECES_TESTS),
+    Mutation("reach: inner radius not checked", "spacerobot/capture.py",
+             "out = np.flatnonzero((dist > r_out - margin) | (dist < r_in + margin))",
+             "out = np.flatnonzero(dist > r_out - margin)", first=PIECES_TESTS),
+    Mutation("reach: inner radius 0", "spacerobot/capture.py",
+             "max(0.0, 2 * W1.max() - W1.sum())", "max(0.0, W1.max() - W1.sum())", first=PIECES_TESTS),
+    Mutation("reach: checked only up to the capture time", "spacerobot/capture.py",
+             "t = np.arange(round(T / h) + 1) * h\n    pd = target.desired(t, d0)[0]",
+             "t = np.arange(round(target.capture_time / h) + 1) * h\n    pd = target.desired(t, d0)[0]",
+             first=PIECES_TESTS),
+    Mutation("urdf: nested fixed offsets not accumulated", "spacerobot/urdf.py",
+             "stack.append((j.child, body, x + j.x))", "stack.append((j.child, body, j.x))", first=PIECES_TESTS),
+    Mutation("urdf: joint on a fixed sub-link placed at the sub-link's own offset", "spacerobot/urdf.py",
+             "revolute[body] = (j, x + j.x)", "revolute[body] = (j, j.x)", first=PIECES_TESTS),
     Mutation("compare: first case's window for all", "spacerobot/compare.py",
              'SCALAR_KEYS = ("status", "settle_after_s", "base_attitude_max_deviation")',
              'SCALAR_KEYS = ("status", "base_attitude_max_deviation")', first=SWEEP_TESTS),
