@@ -530,6 +530,8 @@ def _sized(name: str, sections: dict[str, dict], overridden: dict[str, set]) -> 
                     values[k] = tuple(-x for x in values["d_plus"])
             elif sec == "initial" and k == "qd":
                 values[k] = (0.0,) * size
+            elif sec == "planner" and k == "xi" and values.get("mode") == CAPTURE_MODE:
+                values[k] = (0.0,) * size  # the capture planner does not use xi
             elif len(set(defaults[k])) == 1:
                 values[k] = (defaults[k][0],) * size
             elif not (sec == "robot" and k == "lengths"):

@@ -228,7 +228,7 @@ def test_reach_check_covers_the_inner_radius_and_the_whole_run():
 FOUR = {"robot": {"lengths": [0.5, 0.5, 0.4, 0.6, 0.5], "masses": [1430.0, 30.0, 25.0, 20.0, 15.0],
                   "inertias": [7090.0, 0.5, 0.8, 0.5, 0.3]},
         "initial": {"q": [0.0, 0.0, -0.5, 0.8, 1.2, -1.5, -0.8]},
-        "planner": {"mode": "capture", "null_gain": 0.2, "xi": [0.0] * 4},
+        "planner": {"mode": "capture", "null_gain": 0.2},  # xi is not needed (the capture planner has none)
         "deadzone": {"d_plus": [1.0, 1.0, 1.0, 1.0]},
         "controller": {"delta_hat0": [2.0, 2.0, 2.0, 2.0], "alpha": 2.0, "beta": 5.0, "mu1": 2.0, "mu2": 2.0},
         "sim": {"T": 12.0}}
