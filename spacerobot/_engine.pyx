@@ -184,8 +184,12 @@ cdef class _UserLaw:
         cdef double[::1] cv = np.ascontiguousarray(cmd)
         for i in range(self.nj):
             u[i] = cv[i]
-        self.z = out[1]
-        cdef double[::1] zr = state_row(self.z, self.nj)
+        self.z = z = out[1]
+        cdef const double[:] zr
+        if isinstance(z, np.ndarray) and z.dtype == np.float64 and z.ndim == 1 and z.shape[0] >= self.nj:
+            zr = z  # the common case, without state_row's copies
+        else:
+            zr = state_row(z, self.nj)
         for i in range(self.nj):
             z_next[i] = zr[i]
         lp = getattr(self.controller, "last_parts", None)
