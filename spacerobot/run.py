@@ -1,7 +1,8 @@
 """``python -m spacerobot.run CONFIG [--out DIR] [--quiet]``: the main job.
 
 Runs every case of CONFIG and writes into DIR (default ``results/<config
-stem>``): ``summary.json``, ``timeseries_<case>.csv``, the figures,
+stem>``): ``summary.json``, ``timeseries_<case>.csv`` (and/or ``.parquet``,
+``timeseries.mat``: ``[output] formats``), the figures,
 ``config.resolved.toml`` and the marker ``.spacerobot-output``.
 
 Output rule (:mod:`spacerobot.output`), checked before anything is simulated:
@@ -12,9 +13,11 @@ is refused and left untouched.  Results are assembled in a temporary sibling
 ``.<DIR>.spacerobot-partial-*`` and renamed into place, so DIR is never left
 half written.
 
-Exit status: 0 all cases ok; 2 bad input (config, file, output directory:
-one line ``error: ...``, nothing written); 3 a case diverged (its results are
-still written, ``status = "diverged"``); 130 / 143 interrupted by SIGINT /
+Exit status: 0 all cases ok; 2 bad input (config, file, output directory, a
+plan that leaves the joint limits: one line ``error: ...``, nothing written);
+3 a case diverged (its results are still written, ``status = "diverged"``);
+5 a joint left its angle or rate limits (``status = "limit"``, results
+written up to that sample); the largest of these over the cases; 130 / 143 interrupted by SIGINT /
 SIGTERM (nothing written); 1 an unexpected internal error.  Errors are one
 line on stderr, never a traceback.
 """
@@ -33,6 +36,9 @@ from ._validate import CLIParser, one_line
 from .output import OutputDir, OutputError, check_output_dir
 
 EXIT_OK, EXIT_INTERNAL, EXIT_USAGE, EXIT_DIVERGED = 0, 1, 2, 3
+EXIT_LIMIT = 5
+STATUS_EXIT = {"ok": EXIT_OK, "diverged": EXIT_DIVERGED, "limit": EXIT_LIMIT}
+"""Exit status of a case's status; a run of several cases exits with the largest."""
 EXIT_SIGINT, EXIT_SIGTERM = 130, 143
 
 
@@ -128,11 +134,17 @@ def execute(config_path: Path, out: Path, quiet: bool = False) -> int:
     """
     from . import compare, plots
     from . import config as cfgmod
-    from .experiment import build, describe, has_parts, run_case, timeseries_columns, timeseries_table
+    from . import tables
+    from .experiment import build, check_plan_limits, describe, result_columns, run_case, timeseries_table
 
     cfg = cfgmod.load(config_path)
     try:
         controllers = [build(case)[3] for case in cfg.cases]  # every case constructible before any runs
+        for case in cfg.cases:  # and its plan inside the joint limits
+            try:
+                check_plan_limits(case)
+            except cfgmod.ConfigError as exc:
+                raise cfgmod.ConfigError(f"{'cases.' + case.name + '.' if len(cfg.cases) > 1 else ''}{exc}") from None
     except cfgmod.ConfigError as exc:
         raise cfgmod.ConfigError(f"{config_path}: {exc}") from None
     user_files = tuple(c.controller.file for c in cfg.cases if c.controller_type == "python" and c.controller.file)
@@ -144,7 +156,7 @@ def execute(config_path: Path, out: Path, quiet: bool = False) -> int:
     try:
         tmp = od.tmp
         summary = {"provenance": prov, "cases": {}}
-        traces = []
+        traces, mat = [], {}
         for case, controller in zip(cfg.cases, controllers):
             update, close = _progress_bar(case.sim.n_steps, case.name, quiet)
             try:
@@ -158,23 +170,22 @@ def execute(config_path: Path, out: Path, quiet: bool = False) -> int:
             summary["cases"][case.name] = run.summary
             what, figs = describe(case), plots.Figures(case.output.format, case.output.dpi)
             if case.output.timeseries:
-                capture = case.planner.mode == "capture"
-                np.savetxt(
-                    tmp / f"timeseries_{case.name}.csv",
-                    timeseries_table(run.result, run.robot, run.planner),
-                    delimiter=",",
-                    header=",".join(timeseries_columns(run.robot.n_joints, has_parts(run.result), capture)),
-                    comments="",
-                    fmt="%.17g",
-                )
+                columns = result_columns(run.result, run.planner)
+                table = timeseries_table(run.result, run.robot, run.planner)
+                tables.write_timeseries(tmp, f"timeseries_{case.name}", columns, table, case.output.formats)
+                if "mat" in case.output.formats:
+                    mat[case.name] = tables.struct_of(columns, table)
+                del table
             if case.output.figures and run.result.t.size > 1:
                 plots.case_figures(run.robot, run.result, case.name, tmp, what, figs)
                 if case.planner.mode == "capture":
                     plots.capture_figures(run.robot, run.result, run.planner, case.name, tmp, what, figs)
             if case.output.animation and case.planner.mode == "capture" and run.result.t.size > 1:
                 plots.capture_animation(run.robot, run.result, run.planner, tmp / f"capture_{case.name}.gif")
-            if run.result.status != "ok":
-                status = EXIT_DIVERGED
+            status = max(status, STATUS_EXIT.get(run.result.status, EXIT_INTERNAL))
+            if run.result.status == "limit":
+                print(f"error: case {case.name} left a joint limit: {run.result.limit_message}", file=sys.stderr)
+            elif run.result.status != "ok":
                 print(
                     f"error: case {case.name} diverged at t = {run.result.diverged_at:.4g} s: "
                     f"{json.dumps(run.result.diverged_values)}",
@@ -199,6 +210,8 @@ def execute(config_path: Path, out: Path, quiet: bool = False) -> int:
             first = cfg.cases[0].output
             compare.write(traces, tmp, plots.Figures(first.format, first.dpi),
                           figures=any(c.output.figures for c in cfg.cases))
+        if mat:  # one struct per case, fields named as the CSV's columns
+            (tmp / "timeseries.mat").write_bytes(tables.mat_bytes(mat))
         _write_json(tmp / "summary.json", summary)
         (tmp / "config.resolved.toml").write_text(cfgmod.dump_resolved(cfg, prov))
         od.commit(prov)
@@ -228,7 +241,9 @@ def main(argv: list[str] | None = None) -> int:
             "Output rule: DIR must be new, empty, or a previous spacerobot output (it holds the "
             ".spacerobot-output marker and nothing else); anything else -- a folder with other files, "
             "the config's own folder or a parent, '.', '~', '/' -- is refused with exit 2 and left "
-            "untouched. Exit status: 0 ok, 2 bad input, 3 a case diverged, 130/143 interrupted, 1 internal error."
+            "untouched. Exit status: 0 ok, 2 bad input (also a plan that leaves the joint limits), 3 a case "
+            "diverged, 5 a joint left its limits (status limit), the largest over the cases; 130/143 "
+            "interrupted, 1 internal error."
         ),
     )
     parser.add_argument("config", type=Path, help="TOML config (see docs/config.md)")
