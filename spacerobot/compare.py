@@ -20,7 +20,7 @@ import numpy as np
 from .metrics import WINDOW_KEYS
 
 SCALAR_KEYS = ("status", "settle_after_s", "base_attitude_max_deviation")
-VECTOR_KEYS = ("max_abs_joint_error", *WINDOW_KEYS, "peak_abs_u", "peak_abs_tau")
+VECTOR_KEYS = ("max_abs_joint_error", *WINDOW_KEYS, "peak_abs_u", "peak_abs_tau", "saturation_fraction")
 """Per-joint summary keys of the comparison, in column order."""
 
 
@@ -82,14 +82,14 @@ def markdown(traces: list[Trace]) -> str:
     cols = [("max abs e after settle (rad)", "max_abs_joint_error_after_settle"), ("RMS e (rad)", "rms_error_rad"),
             ("IAE (rad s)", "iae_rad_s"), ("∫u² (N²m²s)", "control_energy_u_N2m2s"),
             ("u sign changes /s", "u_sign_changes_per_s"), ("u total variation (N·m/s)", "u_total_variation_N_m_per_s"),
-            ("peak abs u (N·m)", "peak_abs_u")]
+            ("peak abs u (N·m)", "peak_abs_u"), ("at u_max (fraction)", "saturation_fraction")]
     settles = [t.summary.get("settle_after_s") for t in traces]
     same = len(set(settles)) == 1  # else each case's own metrics.settle_after is a column
     window = f"t_s = {settles[0]:g} s" if same else "t_s = each case's metrics.settle_after (column t_s)"
     lines = [
         "# Comparison",
         "",
-        f"Window metrics over [t_s, T] with {window} (theory.md §8); each cell is the worst joint "
+        f"Window metrics over [t_s, T] with {window} (docs/theory.md §8); each cell is the worst joint "
         "(comparison.csv has every joint).",
         "",
         "| case | what | status | " + ("" if same else "t_s (s) | ") + " | ".join(c for c, _ in cols)
