@@ -119,11 +119,11 @@ def test_a_python_controller_enters_the_id_by_content_and_options_not_path(tmp_p
 
 # --------------------------------------------------------- plant_only and the base's model
 def test_plant_only_keeps_the_base_model_error(tmp_path):
-    """A base whose [controller.model] deliberately differs from the plant: plant_only perturbs the plant
+    """A base whose [model] deliberately differs from the plant: plant_only perturbs the plant
     and leaves the model as the base set it (not the plant's nominal values); keys the base's model
     leaves to the plant are pinned to the plant's nominal values."""
     model_masses = [1300.0, 30.0, 20.0, 20.0]
-    base = (f"[sim]\nT = 2.0\n[controller.model]\nmasses = {model_masses}\n"
+    base = (f"[sim]\nT = 2.0\n[model]\nmasses = {model_masses}\n"
             "[sweep.monte_carlo]\nsamples = 4\nseed = 2\n"
             '[sweep.monte_carlo.vary."robot.masses"]\ndist = "uniform"\nlow = -0.1\nhigh = 0.1\nrelative = true\n'
             "plant_only = true\n"
