@@ -291,7 +291,8 @@ MUTATIONS = [
              "planner = CapturePlanner(model, case.target.target()", "planner = CapturePlanner(robot, case.target.target()",
              first=TRUTH_TESTS),
     Mutation("py sweep: plant_only lets the model follow the plant", "spacerobot/sweep.py",
-             '_set(t, ("model", parts[1]), nominal)', '_set(t, ("model", parts[1]), inputs[v.key])', first=TRUTH_TESTS),
+             '_set(t, ("model", parts[1]), _nominal(base, ("model", parts[1])))', '_set(t, ("model", parts[1]), inputs[v.key])',
+             first=TRUTH_TESTS),
     Mutation("py capture: a miss stays ok", "spacerobot/experiment.py",
              'summary["status"] = "missed"', 'summary["status"] = "ok"', first=TRUTH_TESTS),
     Mutation("py capture: the speed tolerance is not checked", "spacerobot/metrics.py",
@@ -351,7 +352,7 @@ MUTATIONS = [
              "np.concatenate([[0.0], p[n + 1 : 2 * n + 1]])", "np.concatenate([[0.0], p[n : 2 * n]])",
              first=PIECES_TESTS),
     Mutation("config: capture reach checked on the paper robot", "spacerobot/config.py",
-             "why = check_reachable(Robot(case.robot),", "why = check_reachable(Robot(),", first=PIECES_TESTS),
+             "why = check_reachable(Robot(case.model),", "why = check_reachable(Robot(),", first=PIECES_TESTS),
     Mutation("py actuation: disturbance before the dead zone", "spacerobot/sim.py",
              "tau = deadzone(u) + (disturbance(t) if disturbed else 0.0)",
              "tau = deadzone(u + (disturbance(t) if disturbed else 0.0))", first=PIECES_TESTS),
@@ -378,8 +379,8 @@ MUTATIONS = [
     Mutation("urdf: joint on a fixed sub-link placed at the sub-link's own offset", "spacerobot/urdf.py",
              "revolute[body] = (j, x + j.x)", "revolute[body] = (j, j.x)", first=PIECES_TESTS),
     Mutation("compare: first case's window for all", "spacerobot/compare.py",
-             'SCALAR_KEYS = ("status", "settle_after_s", "base_attitude_max_deviation")',
-             'SCALAR_KEYS = ("status", "base_attitude_max_deviation")', first=SWEEP_TESTS),
+             'SCALAR_KEYS = ("status", "settle_after_s", "base_attitude_max_deviation", "model_vs_plant")',
+             'SCALAR_KEYS = ("status", "base_attitude_max_deviation", "model_vs_plant")', first=SWEEP_TESTS),
 ]
 
 
