@@ -3,6 +3,8 @@
 import numpy as np
 
 from spacerobot.protocols import state_row
+from spacerobot.sim import Stopped
+from spacerobot.user_controller import ControllerError, checked_call, checked_parts, initial_state
 
 cdef extern from "engine.h" nogil:
     enum:
@@ -147,15 +149,15 @@ cdef class _UserLaw:
     capture planner), the state it returned last (``initial_state()``, called
     once here, at the first step); its ``last_parts``, if any, are recorded.
     """
-    cdef object controller, ref_type, z, error
+    cdef object controller, ref_type, z, error, stop
     cdef int nq, nj, with_info
     cdef double h
 
-    def __init__(self, controller, int n_links, double h, reference_type):
-        self.controller, self.nj, self.nq, self.h = controller, n_links, 3 + n_links, h
+    def __init__(self, controller, int n_links, double h, reference_type, stop=None):
+        self.controller, self.nj, self.nq, self.h, self.stop = controller, n_links, 3 + n_links, h, stop
         self.ref_type = reference_type
         self.with_info = 1 if hasattr(reference_type, "sigma_min") else 0
-        self.z = controller.initial_state()
+        self.z = initial_state(controller)
         self.error = None
 
     def initial_row(self):
@@ -166,6 +168,8 @@ cdef class _UserLaw:
                   const double *qdd_md, const double *plan_info, double *u, double *z_next,
                   double *parts) except -1:
         cdef int i
+        if self.stop is not None and self.stop.is_set():
+            raise Stopped()
         qv, qdv, a, b, c = np.empty(self.nq), np.empty(self.nq), np.empty(self.nj), np.empty(self.nj), np.empty(self.nj)
         cdef double[::1] qv_ = qv, qdv_ = qdv, a_ = a, b_ = b, c_ = c
         for i in range(self.nq):
@@ -176,16 +180,11 @@ cdef class _UserLaw:
             b_[i] = qd_md[i]
             c_[i] = qdd_md[i]
         ref = self.ref_type(a, b, c, plan_info[0], plan_info[1]) if self.with_info else self.ref_type(a, b, c)
-        out = self.controller(t, qv, qdv, ref, self.z, self.h)
-        if not isinstance(out, tuple) or len(out) != 2:
-            raise TypeError(f"the controller must return (u, z_next), got {type(out).__name__}")
-        cmd = np.asarray(out[0], dtype=float)
-        if cmd.shape != (self.nj,):
-            raise ValueError(f"the controller returned u of shape {cmd.shape}, expected ({self.nj},)")
+        cmd, z_new = checked_call(self.controller, self.nj, t, qv, qdv, ref, self.z, self.h)
         cdef double[::1] cv = np.ascontiguousarray(cmd)
         for i in range(self.nj):
             u[i] = cv[i]
-        self.z = z = out[1]
+        self.z = z = z_new
         cdef const double[:] zr
         if isinstance(z, np.ndarray) and z.dtype == np.float64 and z.ndim == 1 and z.shape[0] >= self.nj:
             zr = z  # the common case, without state_row's copies
@@ -193,10 +192,10 @@ cdef class _UserLaw:
             zr = state_row(z, self.nj)
         for i in range(self.nj):
             z_next[i] = zr[i]
-        lp = getattr(self.controller, "last_parts", None)
+        lp = checked_parts(self.controller, self.nj, t)
         cdef double[::1] pv
         if lp is not None:  # the law's u_eq, u_sw, s, sigma (a subclass of a built-in law sets them)
-            pv = np.array(np.broadcast_to(np.asarray(lp, dtype=float), (4, self.nj)), dtype=float).ravel()
+            pv = lp.ravel()
             for i in range(4 * self.nj):
                 parts[i] = pv[i]
         return 0
@@ -299,8 +298,12 @@ def run(dict case, const double[::1] q0, const double[::1] qd0, Workspace ws, us
 
     Raises
     ------
-    Exception
-        Whatever the user controller raised; the loop stopped at that step.
+    spacerobot.user_controller.ControllerError
+        The user controller failed; the loop stopped at that step, and the
+        error's ``rows`` holds the rows recorded before it.
+    BaseException
+        An interruption (KeyboardInterrupt, SIGTERM, a sweep's stop flag)
+        that arrived during a controller call, re-raised once the loop stopped.
     """
     cdef sr_case_t c
     cdef sr_record_t rec
@@ -344,6 +347,8 @@ def run(dict case, const double[::1] q0, const double[::1] qd0, Workspace ws, us
     with nogil:
         rows = sr_run(&c, &q0[0], &qd0[0], &rec, &fault)
     if c.law == 3 and law.error is not None:
+        if isinstance(law.error, ControllerError):
+            law.error.rows = rows  # the rows recorded before the failing call
         raise law.error
     if fault.channel < 0:
         return rows, None
@@ -373,9 +378,9 @@ def capture_eval(dict case, const double[::1] q0, double t, const double[::1] z)
     return zdot, qdd, info
 
 
-def user_law(controller, int n_links, double h, reference_type):
+def user_law(controller, int n_links, double h, reference_type, stop=None):
     """Wrap a Python controller (protocol of ``spacerobot.protocols.Controller``) for :func:`run`."""
-    return _UserLaw(controller, n_links, h, reference_type)
+    return _UserLaw(controller, n_links, h, reference_type, stop)
 
 
 def control_law(dict case, const double[::1] q, const double[::1] qd, const double[::1] q_md,

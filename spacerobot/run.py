@@ -13,15 +13,21 @@ is refused and left untouched.  Results are assembled in a temporary sibling
 ``.<DIR>.spacerobot-partial-*`` and renamed into place, so DIR is never left
 half written.
 
+While it runs, DIR is locked (:class:`~spacerobot.output.OutputLock`): a
+second run or sweep into the same DIR is refused naming this one's pid.
+
 Exit status: 0 all cases ok; 2 bad input (config, file, output directory, a
-plan that leaves the joint limits: one line ``error: ...``, nothing written);
-3 a case diverged (its results are still written, ``status = "diverged"``);
-4 a capture missed its tolerances (``[target] position_tolerance`` /
-``speed_tolerance``; results written, ``status = "missed"``); 5 a joint left
-its angle or rate limits (``status = "limit"``, results written up to that
-sample); the largest of these over the cases; 130 / 143 interrupted by SIGINT /
-SIGTERM (nothing written); 1 an unexpected internal error.  Errors are one
-line on stderr, never a traceback.
+plan that leaves the joint limits, a DIR in use: one line ``error: ...``,
+nothing written); 3 a case diverged (its results are still written, ``status
+= "diverged"``); 4 a capture missed its tolerances (``[target]
+position_tolerance`` / ``speed_tolerance``; results written, ``status =
+"missed"``); 5 a joint left its angle or rate limits (``status = "limit"``,
+results written up to that sample); 6 a user controller failed (it raised,
+called ``sys.exit``, or returned something other than ``(u, z_next)``;
+results up to that step are written, ``status = "controller_error"``, one
+line naming the class, method and time); the largest of these over the cases;
+130 / 143 interrupted by SIGINT / SIGTERM (nothing written); 1 an unexpected
+internal error.  Errors are one line on stderr, never a traceback.
 """
 from __future__ import annotations
 
@@ -34,17 +40,18 @@ from pathlib import Path
 
 import numpy as np
 
-from ._validate import CLIParser, one_line
-from .output import OutputDir, OutputError, check_output_dir
+from ._validate import CLIParser, Interrupt, one_line
+from .output import OutputDir, OutputError, OutputLock, check_output_dir
 
 EXIT_OK, EXIT_INTERNAL, EXIT_USAGE, EXIT_DIVERGED, EXIT_MISSED = 0, 1, 2, 3, 4
-EXIT_LIMIT = 5
-STATUS_EXIT = {"ok": EXIT_OK, "diverged": EXIT_DIVERGED, "missed": EXIT_MISSED, "limit": EXIT_LIMIT}
-"""Exit status of a case's status; a run of several cases exits with the largest."""
+EXIT_LIMIT, EXIT_CONTROLLER_ERROR = 5, 6
 EXIT_SIGINT, EXIT_SIGTERM = 130, 143
+STATUS_EXIT = {"ok": EXIT_OK, "diverged": EXIT_DIVERGED, "missed": EXIT_MISSED, "limit": EXIT_LIMIT,
+               "controller_error": EXIT_CONTROLLER_ERROR}
+"""Exit status of each case status (run and sweep); a job exits with the largest of its cases'."""
 
 
-class Interrupted(Exception):
+class Interrupted(Interrupt):
     """SIGINT or SIGTERM arrived; ``code`` is the exit status (130 or 143)."""
 
     def __init__(self, code: int, written: Path | None = None):
@@ -134,10 +141,8 @@ def execute(config_path: Path, out: Path, quiet: bool = False) -> int:
     Interrupted
         From a KeyboardInterrupt; the temporary directory has been removed.
     """
-    from . import compare, plots
     from . import config as cfgmod
-    from . import tables
-    from .experiment import build, check_plan_limits, describe, result_columns, run_case, timeseries_table
+    from .experiment import build, check_plan_limits
 
     with cfgmod.deprecations_to_stderr(str(config_path)):
         cfg = cfgmod.load(config_path)
@@ -151,7 +156,21 @@ def execute(config_path: Path, out: Path, quiet: bool = False) -> int:
     except cfgmod.ConfigError as exc:
         raise cfgmod.ConfigError(f"{config_path}: {exc}") from None
     user_files = tuple(c.controller.file for c in cfg.cases if c.controller_type == "python" and c.controller.file)
-    check_output_dir(out, protect=(config_path, *cfg.inputs, *user_files))
+    protect = (config_path, *cfg.inputs, *user_files)
+    check_output_dir(out, protect=protect)
+    lock = OutputLock(out)
+    try:
+        check_output_dir(out, protect=protect)  # again, now that no other run can change it
+        return _execute(cfg, config_path, out, quiet, controllers)
+    finally:
+        lock.release()
+
+
+def _execute(cfg, config_path: Path, out: Path, quiet: bool, controllers) -> int:
+    from . import compare, plots, tables
+    from . import config as cfgmod
+    from .experiment import describe, result_columns, run_case, timeseries_table
+
     prov = provenance(config_path, cfg.sha256, cfg.inputs)
     prov["sensor_seeds"] = {case.name: case.sensor.seed for case in cfg.cases if case.sensor.active}
     od = OutputDir(out)
@@ -246,9 +265,10 @@ def main(argv: list[str] | None = None) -> int:
             "Output rule: DIR must be new, empty, or a previous spacerobot output (it holds the "
             ".spacerobot-output marker and nothing else); anything else -- a folder with other files, "
             "the config's own folder or a parent, '.', '~', '/' -- is refused with exit 2 and left "
-            "untouched. Exit status: 0 ok, 2 bad input (also a plan that leaves the joint limits), 3 a case "
-            "diverged, 4 a capture missed its tolerances (status missed), 5 a joint left its limits (status "
-            "limit), the largest over the cases; 130/143 interrupted, 1 internal error."
+            "untouched; a DIR another run is using is refused naming its pid. Exit status: 0 ok, 2 bad input "
+            "(also a plan that leaves the joint limits), 3 a case diverged, 4 a capture missed its tolerances "
+            "(status missed), 5 a joint left its limits (status limit), 6 a user controller failed (status "
+            "controller_error), the largest over the cases; 130/143 interrupted, 1 internal error."
         ),
     )
     parser.add_argument("config", type=Path, help="TOML config (see docs/config.md)")

@@ -19,15 +19,28 @@ from typing import Callable
 
 import numpy as np
 
+from ._validate import Interrupt
 from .actuation import ActuatorConfig, DisturbanceConfig, saturate
 from .capture import CapturePlanner
 from .deadzone import DeadZone
 from .dynamics import N_BASE, Robot, accelerations
 from .integrate import rk4_step
 from .protocols import Controller, Planner, reference_copy, state_row
+from .user_controller import ControllerError, checked_call, checked_parts, initial_state
 
 DEFAULT_RATE_LIMIT = 1e3
 """A state rate above this (m/s or rad/s) counts as divergence."""
+
+
+class Stopped(Interrupt):
+    """The run's stop flag was set (an interrupted sweep abandons its running cases)."""
+
+
+def is_builtin(controller) -> bool:
+    """The controller is exactly a built-in law; anything else is user code, called through :func:`checked_call`."""
+    from .controller import BaselineController, NFTSMController
+
+    return type(controller) in (NFTSMController, BaselineController)
 
 
 @dataclass
@@ -54,7 +67,7 @@ class SimResult:
     parts : ndarray, shape (n, 4, n_joints), optional
         The law's ``u_eq, u_sw, s, sigma`` per step (``u = k^-1 (u_eq + u_sw)``);
         NaN where the controller does not expose them.
-    status : {"ok", "diverged", "limit"}
+    status : {"ok", "diverged", "limit", "controller_error"}
         ``"limit"``: a joint left its angle or rate limits (docs/theory.md
         eqs. (56)-(57)); the rows end with the first sample outside them.
     diverged_at : float or None
@@ -68,6 +81,9 @@ class SimResult:
     q_meas, qd_meas : ndarray, shape (n, n_joints), or None
         The joint angles [rad] and rates [rad/s] the controller measured
         (plant plus sensor noise, docs/theory.md eq. (55)); ``None`` without noise.
+    message : str or None
+        For ``controller_error``: one line naming the user controller's class,
+        method, the time and what was wrong.
     wall_s : float
     sigma_min, damping : ndarray, shape (n,), or None
         The capture planner's smallest row-normalised singular value of
@@ -99,6 +115,7 @@ class SimResult:
     limit_message: str = ""
     q_meas: np.ndarray | None = None
     qd_meas: np.ndarray | None = None
+    message: str | None = None
 
     @property
     def steps(self) -> int:
@@ -173,7 +190,8 @@ def first_fault(values: dict, rate_limit: float):
 
 
 def result_from_records(h: float, rows: int, fault, rate_limit: float, wall_s: float, plan_info=None,
-                        copy: bool = True, limits=None, noise=None, **channels) -> SimResult:
+                        copy: bool = True, limits=None, noise=None, error: ControllerError | None = None,
+                        **channels) -> SimResult:
     """A :class:`SimResult` of the first ``rows`` recorded rows.
 
     Parameters
@@ -200,6 +218,10 @@ def result_from_records(h: float, rows: int, fault, rate_limit: float, wall_s: f
     noise : tuple of ndarray, optional
         ``(n_q, n_qd)`` of the run: the result's ``q_meas``, ``qd_meas`` are
         the recorded joints plus them (the values both loops gave the law).
+    error : ControllerError, optional
+        The user controller failed at ``t = rows h``: ``status =
+        "controller_error"`` with its message (``fault`` is then ignored),
+        unless a joint limit was left before.
     **channels : ndarray
         ``q, qd, q_md, qd_md, qdd_md, u, tau, delta_hat, momentum, energy,
         joint_work``, each with at least ``rows`` rows.
@@ -212,6 +234,10 @@ def result_from_records(h: float, rows: int, fault, rate_limit: float, wall_s: f
         if violation is not None:  # the run ends at the first sample outside a limit, eqs. (56)-(57)
             rows, fault = violation.row + 1, None
     take = (lambda v: np.array(v[:rows])) if copy else (lambda v: v[:rows])
+    if error is not None:
+        fault = None
+    if violation is not None:  # a limit left before the controller failed ends the run there
+        error = None
     t_lim = violation.row * h if violation is not None else None
     measured = {}
     if noise is not None:  # x_meas = x + n exactly as the loops form it (the base is measured exactly)
@@ -220,7 +246,8 @@ def result_from_records(h: float, rows: int, fault, rate_limit: float, wall_s: f
     return SimResult(
         t=np.arange(rows) * h,
         **{name: take(v) for name, v in channels.items()},
-        status="limit" if violation is not None else ("diverged" if fault else "ok"),
+        status="limit" if violation is not None else "controller_error" if error is not None else (
+            "diverged" if fault else "ok"),
         diverged_at=rows * h if fault else None,
         diverged_values=describe_fault(*fault, rows * h, rate_limit) if fault else {},
         wall_s=wall_s,
@@ -230,6 +257,7 @@ def result_from_records(h: float, rows: int, fault, rate_limit: float, wall_s: f
         limit_values=violation.record(t_lim) if violation is not None else {},
         limit_message=violation.describe(t_lim) if violation is not None else "",
         **measured,
+        message=str(error) if error is not None else None,
     )
 
 
@@ -247,6 +275,7 @@ def simulate(
     actuator: ActuatorConfig | None = None,
     disturbance: DisturbanceConfig | None = None,
     noise: tuple[np.ndarray, np.ndarray] | None = None,
+    stop=None,
 ) -> SimResult:
     """Run the closed loop for ``n_steps`` steps of ``h`` from ``(q0, qd0)``.
 
@@ -274,11 +303,15 @@ def simulate(
     noise : tuple of ndarray, optional
         ``(n_q, n_qd)``, shape (n_steps + 1, n_joints) each: joint measurement
         noise seen by the controller at each step.
+    stop : threading.Event, optional
+        Checked every step; once set the run is abandoned with :class:`Stopped`.
 
     Returns
     -------
     SimResult
-        Truncated at the last finite state if the run diverges.
+        Truncated at the last finite state if the run diverges, or before the
+        step at which a user controller failed (``status =
+        "controller_error"``).
     """
     if not h > 0:
         raise ValueError(f"h must be > 0, got {h}")
@@ -297,12 +330,18 @@ def simulate(
 
     x = np.concatenate([np.asarray(q0, float), np.asarray(qd0, float)])
     z_p = planner.initial_state(x[N_BASE:n])
-    z_c = controller.initial_state()
-    fault, m = None, rows
+    user = not is_builtin(controller)
+    fault, error, m = None, None, rows
+    try:
+        z_c = initial_state(controller) if user else controller.initial_state()
+    except ControllerError as exc:
+        error, m, rows = exc, 0, 0
     wall0 = time.perf_counter()
     with np.errstate(all="ignore"):  # overflow and NaN are caught below and reported as divergence
         for k in range(rows):
             t = k * h
+            if stop is not None and stop.is_set():
+                raise Stopped()
             # divergence (row k is kept only if every channel is good): the state first
             fault = first_fault({"q": x[:n], "qd": x[n:]}, rate_limit)
             if fault:
@@ -320,8 +359,16 @@ def simulate(
                 xm[N_BASE:n] += noise[0][k]
                 xm[n + N_BASE:] += noise[1][k]
             rec["delta_hat"][k] = state_row(z_c, nj)
-            u, z_c_next = controller(t, xm[:n], xm[n:], reference_copy(ref), z_c, h)
-            law_parts = getattr(controller, "last_parts", None)
+            if user:
+                try:
+                    u, z_c_next = checked_call(controller, nj, t, xm[:n], xm[n:], reference_copy(ref), z_c, h)
+                    law_parts = checked_parts(controller, nj, t)
+                except ControllerError as exc:
+                    error, m = exc, k
+                    break
+            else:
+                u, z_c_next = controller(t, xm[:n], xm[n:], reference_copy(ref), z_c, h)
+                law_parts = getattr(controller, "last_parts", None)
             if law_parts is not None:
                 parts[k] = law_parts
             if u_max is not None:
@@ -346,7 +393,7 @@ def simulate(
                 progress(k + 1)
     wall = time.perf_counter() - wall0
     return result_from_records(
-        h, m, fault, rate_limit, wall, copy=False,  # the buffers are this call's own
+        h, m, fault, rate_limit, wall, copy=False, error=error,  # the buffers are this call's own
         q=x_rec[:, :n], qd=x_rec[:, n:], **rec, momentum=mom[:, :3], energy=mom[:, 3], joint_work=work,
         parts=parts,
         plan_info=info if isinstance(planner, CapturePlanner) else None,

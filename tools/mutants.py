@@ -53,6 +53,7 @@ TRUTH_TESTS = ("tests/test_model_truth.py",)
 USER_TESTS = ("tests/test_user_controller_parity.py",)
 SWEEP_TESTS = ("tests/test_sweep_pieces.py",)
 PIECES_TESTS = ("tests/test_connecting_pieces.py",)
+ERROR_TESTS = ("tests/test_user_code_errors.py", "tests/test_sweep_safety.py")
 
 
 @dataclass(frozen=True)
@@ -381,6 +382,17 @@ MUTATIONS = [
     Mutation("compare: first case's window for all", "spacerobot/compare.py",
              'SCALAR_KEYS = ("status", "settle_after_s", "base_attitude_max_deviation", "model_vs_plant")',
              'SCALAR_KEYS = ("status", "base_attitude_max_deviation", "model_vs_plant")', first=SWEEP_TESTS),
+    # ------------------------------- issue 15: a failing user controller ends the run the same way in both loops
+    Mutation("py loop: the failing step's row is kept", "spacerobot/sim.py",
+             "                    error, m = exc, k\n", "                    error, m = exc, k + 1\n", first=ERROR_TESTS),
+    Mutation("pyx: rows before a controller error are dropped", "spacerobot/_engine.pyx",
+             "law.error.rows = rows", "law.error.rows = 0", first=ERROR_TESTS),
+    Mutation("user code: u of any 1-d shape accepted", "spacerobot/user_controller.py",
+             "if u.shape != (n_joints,):", "if u.ndim != 1:", first=ERROR_TESTS),
+    Mutation("pyx: the stop flag is not polled", "spacerobot/_engine.pyx",
+             "if self.stop is not None and self.stop.is_set():", "if False:", first=ERROR_TESTS),
+    Mutation("py loop: the stop flag is not polled", "spacerobot/sim.py",
+             "if stop is not None and stop.is_set():", "if False:", first=ERROR_TESTS),
 ]
 
 
