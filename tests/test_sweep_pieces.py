@@ -150,10 +150,10 @@ def test_sweep_tracking_fraction_uses_metrics_settle_after(tmp_path):
     rep = json.loads((out / "sweep.json").read_text())["report"]
     assert rep["tracking"]["within"] == 2 and rep["both"]["within"] == 2
     assert rep["settle_after_s"] == 3.0
-    for line in (out / "chunks").glob("*.jsonl"):
-        for rec in map(json.loads, line.read_text().splitlines()):
-            s = rec["summary"]
-            assert s["settle_after_s"] == 3.0 and max(s["max_abs_joint_error_after_settle"]) < 1e-3
+    summaries = sweepmod.read_chunks(out)
+    assert len(summaries) == 2
+    for s in summaries.values():
+        assert s["settle_after_s"] == 3.0 and max(s["max_abs_joint_error_after_settle"]) < 1e-3
 
 
 def test_sweep_tracking_threshold_is_tested_after_settle(tmp_path):
