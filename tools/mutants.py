@@ -53,6 +53,7 @@ TRUTH_TESTS = ("tests/test_model_truth.py",)
 USER_TESTS = ("tests/test_user_controller_parity.py",)
 SWEEP_TESTS = ("tests/test_sweep_pieces.py",)
 PIECES_TESTS = ("tests/test_connecting_pieces.py",)
+SPATIAL_TESTS = ("tests/test_spatial_urdf.py", "tests/test_spatial_oracles.py", "tests/test_spatial_motion.py")
 ERROR_TESTS = ("tests/test_user_code_errors.py", "tests/test_sweep_safety.py")
 
 
@@ -382,6 +383,22 @@ MUTATIONS = [
     Mutation("compare: first case's window for all", "spacerobot/compare.py",
              'SCALAR_KEYS = ("status", "settle_after_s", "base_attitude_max_deviation", "model_vs_plant")',
              'SCALAR_KEYS = ("status", "base_attitude_max_deviation", "model_vs_plant")', first=SWEEP_TESTS),
+    # ------------------------------------------------------------ spatial model (docs/theory.md §10)
+    Mutation("spatial: parallel-axis term subtracted (CoM -> frame origin)", "spacerobot/model/spatial_params.py",
+             "IO = Ic + b.mass * (c @ c * np.eye(3) - np.outer(c, c))", "IO = Ic - b.mass * (c @ c * np.eye(3) - np.outer(c, c))",
+             first=SPATIAL_TESTS),
+    Mutation("spatial: lumping about the frame origin, not the combined CoM", "spacerobot/model/spatial_params.py",
+             "        d = ck - c\n", "        d = ck\n", first=SPATIAL_TESTS),
+    Mutation("spatial urdf: a fixed-joint link's mass dropped", "spacerobot/model/spatial_urdf.py",
+             "            if part is not None:\n", "            if part is not None and name == body[0][0]:\n", first=SPATIAL_TESTS),
+    Mutation("spatial: SE(3) exp without the [w]x^2 term of V", "spacerobot/model/spatial_robot.py",
+             "(np.eye(3) + c1 * W + c2 * W @ W) @ np.asarray(u, float)", "(np.eye(3) + c1 * W) @ np.asarray(u, float)",
+             first=SPATIAL_TESTS),
+    Mutation("spatial: RKMK without the dexp^-1 correction", "spacerobot/model/spatial_robot.py",
+             "            k[:6] += -0.5 * b1 + motion_cross(omega[:6], b1) / 12.0", "            k[:6] += 0.0 * b1",
+             first=SPATIAL_TESTS),
+    Mutation("spatial: base velocity taken as world-frame in integrate", "spacerobot/model/spatial_robot.py",
+             "out[:3] = q[:3] + quat_to_matrix(q[3:7]) @ p", "out[:3] = q[:3] + p", first=SPATIAL_TESTS),
     # ------------------------------- issue 15: a failing user controller ends the run the same way in both loops
     Mutation("py loop: the failing step's row is kept", "spacerobot/sim.py",
              "                    error, m = exc, k\n", "                    error, m = exc, k + 1\n", first=ERROR_TESTS),
