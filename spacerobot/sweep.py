@@ -61,6 +61,7 @@ from .config import SCHEMA, CaseConfig, ConfigError, case_tables
 from ._validate import CLIParser, Interrupt, show, toml_value
 from .output import (OutputDir, OutputError, OutputLock, check_output_dir, extend_marker, journal_add, make_folder,
                      read_marker, temp_name, write_atomic)
+from .user_controller import PythonControllerSpec
 
 from .run import EXIT_DIVERGED, EXIT_INTERNAL, EXIT_OK, EXIT_SIGINT, EXIT_SIGTERM, EXIT_USAGE, STATUS_EXIT  # noqa: F401
 METRIC_STATUSES = ("ok", "missed")
@@ -187,11 +188,39 @@ def case_id(case: CaseConfig, seed: int | None = None, sample: int | None = None
     -------
     str
         16 lowercase hex digits.
+
+    Notes
+    -----
+    A ``type = "python"`` controller enters by its class name, its options
+    and the SHA-256 of its source file's content (not the file's path):
+    editing the file gives new ids (``--resume`` reruns those cases), moving
+    the folder keeps them.  Files the controller imports are not hashed.
     """
-    obj = {"case": case_tables(case)}
+    tables = case_tables(case)
+    tables["controller"] = _class_identity(tables["controller"])
+    obj = {"case": tables}
     if seed is not None:
         obj["monte_carlo"] = {"seed": seed, "sample": sample}
     return canonical_id(obj)
+
+
+def _class_identity(controller: dict) -> dict:
+    """A ``[controller]`` table as ids see it: a ``type = "python"`` class by its name and the SHA-256
+    of its source file's content (not by the file's path); other types unchanged.
+
+    Raises
+    ------
+    ConfigError
+        ``controller.class: ...`` when the source cannot be read.
+    """
+    if controller.get("type") != "python":
+        return controller
+    spec = PythonControllerSpec(spec=controller["class"])
+    try:
+        digest = spec.source_digest()
+    except ValueError as exc:
+        raise ConfigError(f"controller.{exc}") from None
+    return {**controller, "class": spec.spec.split(":")[1], "source_sha256": digest}
 
 
 def _split_key(where: str, key, base: dict | None = None) -> tuple[str, ...]:
@@ -425,7 +454,7 @@ def parse_sweep(data: dict, sweep_path: Path) -> Sweep:
     if "grid" not in sweep and "monte_carlo" not in sweep:
         raise ConfigError("sweep: needs a [sweep.grid] or a [sweep.monte_carlo] table (or both)")
     base, files = _resolve_base(data, sweep, sweep_path)
-    base_id = canonical_id({"case": base})
+    base_id = canonical_id({"case": {**base, "controller": _class_identity(base["controller"])}})
 
     axes = []
     grid = _check_table("sweep.grid", sweep.get("grid", {}), list(sweep.get("grid", {}) or []))
@@ -540,8 +569,8 @@ def _generate(base: dict, axes, samples, seed, vary):
                     nominal = _nominal(base, parts)
                     inputs[v.key] = _draw(v, nominal, rng)
                     _set(t, parts, inputs[v.key])
-                    if v.plant_only:
-                        _set(t, ("model", parts[1]), nominal)
+                    if v.plant_only:  # the model keeps the base's value (its deliberate error, if any)
+                        _set(t, ("model", parts[1]), _nominal(base, ("model", parts[1])))
                 where = (where + "; " if where else "") + f"sweep.monte_carlo sample {s}"
             try:
                 case = cfgmod.parse(t).cases[0]
@@ -1090,8 +1119,9 @@ def wilson_interval(k: int, n: int, z: float = 1.959963984540054) -> tuple[float
 
 
 def main_metrics(summary: dict) -> dict[str, float]:
-    """The metrics the figures and the report use: max over joints of the error after 20 s, base attitude
-    deviation, peak |u|, and capture success.
+    """The metrics the figures and the report use: max over joints of the error after the case's
+    ``metrics.settle_after`` (``max_abs_joint_error_after_settle``), base attitude deviation, peak |u|,
+    and capture success.
 
     NaN where a metric is missing or the case did not run to the end (a
     missed capture did: its tracking and attitude count).  ``capture_success``
@@ -1104,7 +1134,7 @@ def main_metrics(summary: dict) -> dict[str, float]:
 
     ok = summary.get("status") in METRIC_STATUSES
     out = {
-        "tracking_error_after_20s_rad": mx(summary.get("max_abs_joint_error_after_20s")),
+        "tracking_error_after_settle_rad": mx(summary.get("max_abs_joint_error_after_settle")),
         "base_attitude_max_deviation_rad": summary.get("base_attitude_max_deviation"),
         "peak_abs_u_Nm": mx(summary.get("peak_abs_u")),
     }
@@ -1124,7 +1154,7 @@ def within_report(metrics: list[dict], report: dict) -> dict:
     and ``all`` the cases within all three.
     """
     n = len(metrics)
-    tr = np.array([m["tracking_error_after_20s_rad"] for m in metrics], float)
+    tr = np.array([m["tracking_error_after_settle_rad"] for m in metrics], float)
     at = np.array([m["base_attitude_max_deviation_rad"] for m in metrics], float)
     cap = np.array([m.get("capture_success", math.nan) for m in metrics], float)
     tests = {
@@ -1331,6 +1361,8 @@ def _finish(sw, out, done, prov, runner_name, run_wall, n_ran, t_start, quiet) -
     columns, rows = results_table(sw, done)
     metrics = [main_metrics(done[sc.id]) for sc in sw.cases]
     rep = within_report(metrics, sw.report)
+    settles = sorted({done[sc.id].get("settle_after_s") for sc in sw.cases} - {None})
+    rep["settle_after_s"] = settles[0] if len(settles) == 1 else settles  # the window the tracking test used
     if sw.axes and sw.samples:
         rep["by_grid_point"] = []
         for g in sorted({sc.grid_point for sc in sw.cases}):
