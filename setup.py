@@ -14,26 +14,26 @@ SPATIAL_SOURCES = sorted(str(p) for p in Path("generated").glob("ss[0-9]*_kernel
 
 extensions = [
     Extension(
-        "spacerobot._kernels",
+        "spacerobot.model._kernels",
         sources=["generated/_kernels.pyx", *KERNEL_SOURCES],
         include_dirs=["generated", numpy.get_include()],
         define_macros=[("NPY_NO_DEPRECATED_API", "NPY_1_7_API_VERSION")],
         extra_compile_args=COMPILE_ARGS,
     ),
     Extension(
-        "spacerobot._spatial_kernels",
+        "spacerobot.model._spatial_kernels",
         sources=["generated/_spatial_kernels.pyx", *SPATIAL_SOURCES],
         include_dirs=["generated", numpy.get_include()],
         define_macros=[("NPY_NO_DEPRECATED_API", "NPY_1_7_API_VERSION")],
         extra_compile_args=COMPILE_ARGS,
     ),
     Extension(
-        "spacerobot._engine",
-        sources=["spacerobot/_engine.pyx", "spacerobot/engine.c", *KERNEL_SOURCES],
+        "spacerobot.sim._engine",
+        sources=["spacerobot/sim/_engine.pyx", "spacerobot/sim/engine.c", *KERNEL_SOURCES],
         # header-only edits (engine_chain.h holds the loop) must rebuild the extension
-        depends=["spacerobot/engine.h", "spacerobot/engine_chain.h",
+        depends=["spacerobot/sim/engine.h", "spacerobot/sim/engine_chain.h",
                  *sorted(str(p) for p in Path("generated").glob("*.h"))],
-        include_dirs=["generated", "spacerobot"],
+        include_dirs=["generated", "spacerobot/sim"],
         extra_compile_args=COMPILE_ARGS,
     ),
 ]

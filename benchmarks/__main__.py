@@ -48,7 +48,7 @@ def per_call(fn, calls: int, repeat: int) -> float:
 
 
 def rk4_python(f, x0, h, n):
-    """Classical RK4 (the tableau of spacerobot.integrate) written out lean.
+    """Classical RK4 (the tableau of spacerobot.sim.rk4) written out lean.
 
     Deliberately not ``integrate.rk4_step``: its generic tableau loop costs
     more per step, which would slow the peers and flatter our ratios.
@@ -78,7 +78,7 @@ def chain_params(n: int):
 
 def chain_case(n: int):
     """A closed-loop case on :func:`chain_params`: the paper's law and 66 s at h = 0.01, dead bands 20 N m."""
-    from spacerobot.config import parse
+    from spacerobot.study.config import parse
 
     p = chain_params(n)
     return parse({
@@ -93,8 +93,8 @@ def chain_case(n: int):
 
 def closed_loop_s(case, rep: int) -> float:
     """Median wall time of the compiled closed loop of ``case`` [s], buffers allocated once."""
-    from spacerobot.engine import Workspace, simulate_compiled
-    from spacerobot.experiment import build
+    from spacerobot.sim.engine import Workspace, simulate_compiled
+    from spacerobot.study.case import build
 
     args = (*build(case), case.initial.q, case.initial.qd, case.sim.h, case.sim.n_steps)
     ws = Workspace(case.sim.n_steps, case.robot.n_links)
@@ -105,7 +105,7 @@ def mujoco_plant_loop_s(params, rep: int):
     """Median wall time of 6600 MuJoCo ``mj_step`` (RK4) driven from Python for the 3-link robot, and the final state."""
     import mujoco
 
-    from spacerobot.reference_models import mujoco_model
+    from spacerobot.testing.peers import mujoco_model
 
     mm, md = mujoco_model(params, H)
 
@@ -123,7 +123,7 @@ def mujoco_plant_loop_s(params, rep: int):
 def bench_chains(rep: int, quick: bool, log) -> dict:
     """``--only chains``: the per-n table and the paper case's closed loop against MuJoCo's plant loop, in one run."""
     from spacerobot import Robot
-    from spacerobot.config import parse
+    from spacerobot.study.config import parse
 
     out = {"load_average_at_start": os.getloadavg()}
     log("paper case closed loop and MuJoCo plant loop, interleaved ...")
@@ -154,7 +154,8 @@ def growth_exponent(ns, values) -> float:
 
 def chain_table(rep: int, quick: bool, log) -> dict:
     """Per chain size n: op counts, D+h in a C loop, Pinocchio and MuJoCo from Python, for the same chain."""
-    from spacerobot import Robot, _kernels
+    from spacerobot import Robot
+    from spacerobot.model import _kernels
 
     rows = {}
     n_c = 100_000 if quick else 1_000_000
@@ -170,7 +171,7 @@ def chain_table(rep: int, quick: bool, log) -> dict:
         try:
             import pinocchio as pin
 
-            from spacerobot.reference_models import pinocchio_model
+            from spacerobot.testing.peers import pinocchio_model
 
             pm = pinocchio_model(robot.params)
             pd = pm.createData()
@@ -183,7 +184,7 @@ def chain_table(rep: int, quick: bool, log) -> dict:
         try:
             import mujoco
 
-            from spacerobot.reference_models import mujoco_model
+            from spacerobot.testing.peers import mujoco_model
 
             mm, md = mujoco_model(robot.params)
             md.qpos[:], md.qvel[:], md.ctrl[:] = q0, qd0, tau
@@ -250,9 +251,9 @@ def bench_sweep(quick: bool) -> dict:
     the 10,000-case Monte Carlo is timed end to end (a subprocess: load,
     validate, run, table, figures).
     """
-    from spacerobot.batch import run_batch
-    from spacerobot.sweep import _has_controller_model, load_sweep
-    from spacerobot.sweep import main as sweep_main
+    from spacerobot.study.batch import run_batch
+    from spacerobot.sweep.spec import _has_controller_model, load_sweep
+    from spacerobot.sweep.cli import main as sweep_main
 
     log = lambda *a: print(*a, file=sys.stderr, flush=True)  # noqa: E731
     out: dict = {}
@@ -362,11 +363,12 @@ def main(argv=None) -> int:
         print(f"wrote {out}")
         return 0
 
-    from spacerobot import Robot, _engine
-    from spacerobot.batch import run_batch
-    from spacerobot.config import parse
-    from spacerobot.experiment import build
-    from spacerobot.sim import simulate
+    from spacerobot import Robot
+    from spacerobot.sim import _engine
+    from spacerobot.study.batch import run_batch
+    from spacerobot.study.config import parse
+    from spacerobot.study.case import build
+    from spacerobot.sim.reference import simulate
 
     robot = Robot()
     p = robot.p
@@ -416,7 +418,7 @@ def main(argv=None) -> int:
     try:
         import pinocchio as pin
 
-        from spacerobot.reference_models import pinocchio_model
+        from spacerobot.testing.peers import pinocchio_model
 
         pm = pinocchio_model(robot.params)
         pd = pm.createData()
@@ -495,7 +497,7 @@ def main(argv=None) -> int:
     log("peak RSS ...")
     r["peak_rss_mb"] = {
         "paper_case_engine": peak_rss_mb(
-            "from spacerobot.config import parse; from spacerobot.experiment import run_case; run_case(parse({}).cases[0])"
+            "from spacerobot.study.config import parse; from spacerobot.study.case import run_case; run_case(parse({}).cases[0])"
         ),
     }
     with tempfile.TemporaryDirectory() as tmp:

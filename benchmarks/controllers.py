@@ -35,8 +35,8 @@ def bench_controllers(rep: int) -> dict:
     dict
         Medians [s] and the target check of issue #9 (user law <= 150 ms).
     """
-    from spacerobot.config import parse
-    from spacerobot.experiment import run_case
+    from spacerobot.study.config import parse
+    from spacerobot.study.case import run_case
 
     case = parse({}).cases[0]
     python_case = parse({"sim": {"engine": "python"}}).cases[0]

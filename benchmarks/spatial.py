@@ -2,7 +2,7 @@
 
 For every n the robot is the same kind of random chain the tests use
 (random axes, origins and full inertias, a fixed-joint box and a massive
-fixed-joint tip body; spacerobot.model.spatial_reference.random_spatial_urdf).
+fixed-joint tip body; spacerobot.testing.spatial_peers.random_spatial_urdf).
 
 - generated D+h: ``SpatialKernelSet.bench_mass_bias``, the ``ss<n>_mass_bias``
   kernel through the C table in a C loop, and one call from Python through the
@@ -80,8 +80,8 @@ def bench_spatial(rep: int, quick: bool, log) -> dict:
     from benchmarks.__main__ import median_time, per_call
     from derive.__main__ import derive_spatial_set
     from spacerobot import Robot
-    from spacerobot.model.spatial_reference import pinocchio_spatial_model, random_spatial_urdf
-    from spacerobot.urdf import load_urdf
+    from spacerobot.testing.spatial_peers import pinocchio_spatial_model, random_spatial_urdf
+    from spacerobot.model.urdf import load_urdf
 
     out = {"load_average_at_start": os.getloadavg()[0], "rows": {}}
     binary, why = build_harness(log)

@@ -8,7 +8,7 @@ One kernel set per chain size n is emitted, with the prefix ``sr<n>_``
 (``sr<n>_kernels.{h,c}``, :func:`render`).  The files shared by all sets
 (:func:`render_shared`) are the C table ``sr_kernel_set(n)`` of function
 pointers, the 3-link compatibility names ``sr_*`` / ``SR_*`` used by
-``spacerobot/engine.c``, and the Cython wrapper ``spacerobot._kernels``.
+``spacerobot/sim/engine.c``, and the Cython wrapper ``spacerobot.model._kernels``.
 Each set's header records a SHA-256 of its own two files, so a set can be
 checked without re-deriving it (:func:`read_meta`).
 """
@@ -26,7 +26,7 @@ from .chain import PlanarChain
 from .lagrange import ChainDynamics
 
 LEGACY_N_LINKS = 3
-"""The chain size behind the unprefixed ``sr_*`` / ``SR_*`` names (``spacerobot/engine.c``)."""
+"""The chain size behind the unprefixed ``sr_*`` / ``SR_*`` names (``spacerobot/sim/engine.c``)."""
 LEGACY_HEADER = "spacerobot_kernels.h"
 TABLE_HEADER = "sr_kernel_table.h"
 TABLE_SOURCE = "sr_kernel_table.c"
@@ -433,7 +433,7 @@ def _table_fields(ks: list[Kernel]) -> list[tuple[str, str, str]]:
 
 
 def _render_pyx(lines: list[str], metas: list[SetMeta], ks: list[Kernel]) -> str:
-    """The Cython wrapper ``spacerobot._kernels`` over the table."""
+    """The Cython wrapper ``spacerobot.model._kernels`` over the table."""
     meta = {}
     for m in metas:
         c = PlanarChain(m.n_links)
@@ -540,7 +540,7 @@ def render_shared(metas: list[SetMeta]) -> dict[str, str]:
     files[TABLE_SOURCE] = "\n".join(tc)
 
     legacy = prefix(LEGACY_N_LINKS)
-    lh = _c_banner([f"unprefixed names of the n = {LEGACY_N_LINKS} set, for the 3-link engine (spacerobot/engine.c)"])
+    lh = _c_banner([f"unprefixed names of the n = {LEGACY_N_LINKS} set, for the 3-link engine (spacerobot/sim/engine.c)"])
     lh += ["#ifndef SPACEROBOT_KERNELS_H", "#define SPACEROBOT_KERNELS_H", ""]
     lh += [f'#include "{TABLE_HEADER}"', f'#include "{set_files(LEGACY_N_LINKS)[0]}"', ""]
     lh += [f"#define SR_{m} {legacy.upper()}{m}" for m in ("NQ", "NP", "NA", "NPOINTS", "NSC")] + [""]

@@ -3,7 +3,7 @@
 One kernel set per joint count n, prefix ``ss<n>_`` (``ss<n>_kernels.{h,c}``);
 the shared files are the C table ``ss_kernel_set(n)`` (``ss_kernel_table.{h,c}``),
 ``ss_kernels.pxd`` and the wrapper ``_spatial_kernels.pyx`` (module
-``spacerobot._spatial_kernels``).  Each set's header records a SHA-256 of its
+``spacerobot.model._spatial_kernels``).  Each set's header records a SHA-256 of its
 derive inputs and of its own two files, as for the planar sets (derive/codegen.py).
 """
 from __future__ import annotations

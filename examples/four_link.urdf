@@ -1,5 +1,5 @@
 <?xml version="1.0"?>
-<!-- A planar 4-link arm on a free-floating spacecraft, for spacerobot.urdf.load_urdf.
+<!-- A planar 4-link arm on a free-floating spacecraft, for spacerobot.model.urdf.load_urdf.
      Joints rotate about z; joints and CoMs lie on each link's x axis (theory.md §1).
      A star tracker is lumped into the base and a gripper into link 4 by fixed joints;
      the gripper frame is the tip. -->

@@ -1,6 +1,6 @@
 """A user controller for ``[controller] type = "python"`` (see examples/compare.toml).
 
-The protocol (spacerobot.protocols.Controller):
+The protocol (spacerobot.control.protocols.Controller):
 
 - ``initial_state()`` returns the controller's state z0 (its first n entries are
   recorded as ``dhat1..dhatn`` in the time series);

@@ -1,6 +1,6 @@
 <?xml version="1.0"?>
 <!-- A 7-DoF arm on a free-flying satellite (spatial chain, docs/theory.md §10):
-     spacerobot.urdf.load_urdf(...) returns SpatialParams (n = 7, nq = 14, nv = 13).
+     spacerobot.model.urdf.load_urdf(...) returns SpatialParams (n = 7, nq = 14, nv = 13).
 
      Plausible numbers, not a specific flight system.  Scale: a chaser of 1.5-2 t
      with an arm of a few metres and about 5 % of the system mass is the class of

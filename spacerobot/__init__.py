@@ -18,32 +18,33 @@ and :class:`CapturePlanner` (:class:`Target`), the laws
 (``Robot(spatial_params)`` returns one).  Equations: docs/theory.md.
 """
 try:
-    from . import _kernels  # noqa: F401  (compiled; built by `pip install .`)
+    from .model import _kernels  # noqa: F401  (compiled; built by `pip install .`)
 except ImportError as exc:  # pragma: no cover - exercised only on a broken install
     raise ImportError(
-        "spacerobot's compiled kernels (spacerobot._kernels) are missing. Build them with "
+        "spacerobot's compiled kernels (spacerobot.model._kernels) are missing. Build them with "
         "`pip install .` (or `make install`) from the source tree; spacerobot has no slow fallback."
     ) from exc
 
-from .dynamics import Robot
-from .params import RobotParams
+from .model.robot import Robot
+from .model.params import RobotParams
 
 __version__ = "0.1.0"
 
 _EXPORTS = {
-    "ActuatorConfig": "actuation", "DisturbanceConfig": "actuation", "SensorConfig": "actuation",
-    "run_batch": "batch", "CapturePlanner": "capture", "Target": "capture",
-    "CaseConfig": "config", "ConfigError": "config", "RunConfig": "config",
-    "load_config": ("config", "load"), "parse_config": ("config", "parse"),
-    "BaselineController": "controller", "ComputedTorqueGains": "controller", "NFTSMController": "controller",
-    "NFTSMGains": "controller", "SMCGains": "controller", "DeadZone": "deadzone",
-    "simulate_compiled": "engine", "CaseRun": "experiment", "build": "experiment", "run_case": "experiment",
-    "to_dataframe": "experiment", "RNSPlanner": "planner", "Reference": "protocols",
-    "SimResult": "sim", "simulate": "sim",
+    "ActuatorConfig": "control.actuation", "DisturbanceConfig": "control.actuation",
+    "SensorConfig": "control.actuation", "DeadZone": "control.deadzone",
+    "BaselineController": "control.laws", "ComputedTorqueGains": "control.laws", "NFTSMController": "control.laws",
+    "NFTSMGains": "control.laws", "SMCGains": "control.laws", "Reference": "control.protocols",
+    "CapturePlanner": "plan.capture", "Target": "plan.capture", "RNSPlanner": "plan.rns",
+    "simulate_compiled": "sim.engine", "SimResult": "sim.reference", "simulate": "sim.reference",
+    "CaseConfig": "study.schema", "ConfigError": "study.schema", "RunConfig": "study.schema",
+    "load_config": ("study.config", "load"), "parse_config": ("study.config", "parse"),
+    "CaseRun": "study.case", "build": "study.case", "run_case": "study.case", "to_dataframe": "study.case",
+    "run_batch": "study.batch",
     "SpatialBody": "model", "SpatialLink": "model", "SpatialParams": "model", "SpatialRobot": "model",
 }
 """Names exported from their modules on first use (PEP 562), so ``import spacerobot`` stays light and
-``python -m spacerobot.config`` / ``.run`` / ``.sweep`` do not import themselves twice."""
+``python -m spacerobot.study.config_docs`` / ``.run`` / ``.sweep`` do not import themselves twice."""
 
 
 def __getattr__(name: str):
@@ -63,3 +64,7 @@ def __dir__():
 
 
 __all__ = ["Robot", "RobotParams", "__version__", *sorted(_EXPORTS)]
+
+from . import _aliases as _old_paths
+
+_old_paths.install()

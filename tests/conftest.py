@@ -38,6 +38,6 @@ def random_states(n, seed=0):
 def pinocchio_model(params):
     """The robot in Pinocchio (skips the test if Pinocchio is absent)."""
     pytest.importorskip("pinocchio")
-    from spacerobot.reference_models import pinocchio_model as build
+    from spacerobot.testing.peers import pinocchio_model as build
 
     return build(params)

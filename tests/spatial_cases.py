@@ -6,7 +6,10 @@ from pathlib import Path
 import numpy as np
 
 
-from spacerobot.model.spatial_reference import random_inertia, random_spatial_urdf as random_urdf  # noqa: E402,F401
+from spacerobot.testing.spatial_peers import (  # noqa: E402,F401
+    random_inertia,
+    random_spatial_urdf as random_urdf,
+)
 
 
 def random_state(rng, n: int, speed: float = 1.0) -> tuple[np.ndarray, np.ndarray]:

@@ -6,11 +6,13 @@ API's behind a ``section.`` prefix (tests/test_cli.py checks that side).
 import numpy as np
 import pytest
 
-from spacerobot import Robot, RobotParams, _kernels
-from spacerobot.batch import run_batch
-from spacerobot.config import ConfigError, parse
-from spacerobot.controller import NFTSMGains
-from spacerobot.deadzone import DeadZone
+from spacerobot import Robot, RobotParams
+from spacerobot.model import _kernels
+from spacerobot.study.batch import run_batch
+from spacerobot.study.schema import ConfigError
+from spacerobot.study.config import parse
+from spacerobot.control.laws import NFTSMGains
+from spacerobot.control.deadzone import DeadZone
 
 Q = np.array([0, 0, -np.pi / 6, 0.8, 1.7, -2.65])
 

@@ -13,16 +13,17 @@ import numpy as np
 import pytest
 
 from spacerobot import Robot
-from spacerobot.actuation import DisturbanceConfig
-from spacerobot.batch import run_batch
-from spacerobot.config import ConfigError, parse
-from spacerobot.controller import BaselineController, ComputedTorqueGains, SMCGains
-from spacerobot.engine import simulate_compiled
-from spacerobot.experiment import build, run_case
-from spacerobot.metrics import window_metrics
-from spacerobot.protocols import Reference
-from spacerobot.run import main
-from spacerobot.sim import simulate
+from spacerobot.control.actuation import DisturbanceConfig
+from spacerobot.study.batch import run_batch
+from spacerobot.study.schema import ConfigError
+from spacerobot.study.config import parse
+from spacerobot.control.laws import BaselineController, ComputedTorqueGains, SMCGains
+from spacerobot.sim.engine import simulate_compiled
+from spacerobot.study.case import build, run_case
+from spacerobot.study.metrics import window_metrics
+from spacerobot.control.protocols import Reference
+from spacerobot.study.run import main
+from spacerobot.sim.reference import simulate
 
 Q = np.array([0.1, -0.2, -np.pi / 6, 0.8, 1.7, -2.65])
 
@@ -282,7 +283,7 @@ def test_sign_changes_count_only_strict_reversals():
 def test_sensor_noise_has_the_configured_standard_deviation_per_channel_and_joint():
     """SensorConfig.draw: independent N(0, std^2) for q and qd, each with its own std per joint (a zero std
     gives exactly no noise), reproducible from the seed."""
-    from spacerobot.actuation import SensorConfig
+    from spacerobot.control.actuation import SensorConfig
 
     cfg = SensorConfig(q_noise_std=(1e-3, 0.0, 4e-3), qd_noise_std=(0.5, 2e-2, 0.0), seed=9)
     n_q, n_qd = cfg.draw(40000)

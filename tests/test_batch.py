@@ -1,9 +1,9 @@
 """Batch runs equal one-by-one runs in any order and thread count (issue #4 item 2)."""
 import pytest
 
-from spacerobot.batch import run_batch
-from spacerobot.config import parse
-from spacerobot.experiment import run_case
+from spacerobot.study.batch import run_batch
+from spacerobot.study.config import parse
+from spacerobot.study.case import run_case
 
 
 @pytest.fixture(scope="module")

@@ -14,14 +14,16 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from spacerobot import Robot, RobotParams, _engine
-from spacerobot.capture import CapturePlanner, Target, quintic_blend, reach_annulus
-from spacerobot.config import ConfigError, load, parse
-from spacerobot.controller import NFTSMController, NFTSMGains
-from spacerobot.deadzone import DeadZone
-from spacerobot.engine import case_struct, simulate_compiled
-from spacerobot.experiment import build, run_case
-from spacerobot.sim import simulate
+from spacerobot import Robot, RobotParams
+from spacerobot.sim import _engine
+from spacerobot.plan.capture import CapturePlanner, Target, quintic_blend, reach_annulus
+from spacerobot.study.schema import ConfigError
+from spacerobot.study.config import load, parse
+from spacerobot.control.laws import NFTSMController, NFTSMGains
+from spacerobot.control.deadzone import DeadZone
+from spacerobot.sim.engine import case_struct, simulate_compiled
+from spacerobot.study.case import build, run_case
+from spacerobot.sim.reference import simulate
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLE = ROOT / "examples" / "capture.toml"
@@ -137,7 +139,7 @@ def _case(P, n):
 
 @pytest.mark.parametrize("n,row,thr", BRANCHES)
 def test_compiled_planner_matches_python(n, row, thr):
-    """The C capture planner (engine_chain.h) equals spacerobot/capture.py on every branch."""
+    """The C capture planner (engine_chain.h) equals spacerobot/plan/capture.py on every branch."""
     P = _planner(n, row, thr)
     dz, ctrl = _case(P, n)
     case = case_struct(P.robot, dz, P, ctrl, 0.01, 10, 1e3)

@@ -7,8 +7,8 @@ from pathlib import Path
 
 import pytest
 
-from spacerobot.experiment import timeseries_columns
-from spacerobot.run import main
+from spacerobot.study.case import timeseries_columns
+from spacerobot.study.run import main
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLES = ROOT / "examples"

@@ -9,11 +9,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from spacerobot.config import parse
-from spacerobot.engine import simulate_compiled
-from spacerobot.experiment import build, run_case
-from spacerobot.integrate import integrate_fixed
-from spacerobot.sim import simulate
+from spacerobot.study.config import parse
+from spacerobot.sim.engine import simulate_compiled
+from spacerobot.study.case import build, run_case
+from spacerobot.sim.rk4 import integrate_fixed
+from spacerobot.sim.reference import simulate
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLES = ROOT / "examples"

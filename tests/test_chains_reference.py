@@ -6,8 +6,9 @@ tip of link n, so they check the lumping of beyond.md §B1 as well.
 import numpy as np
 import pytest
 
-from spacerobot import Robot, RobotParams, _kernels
-from spacerobot.reference_models import mujoco_model, pinocchio_model
+from spacerobot import Robot, RobotParams
+from spacerobot.model import _kernels
+from spacerobot.testing.peers import mujoco_model, pinocchio_model
 
 pin = pytest.importorskip("pinocchio")
 mujoco = pytest.importorskip("mujoco")

@@ -8,8 +8,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from spacerobot.experiment import timeseries_columns
-from spacerobot.run import main
+from spacerobot.study.case import timeseries_columns
+from spacerobot.study.run import main
 
 ROOT = Path(__file__).resolve().parents[1]
 SHORT = """
@@ -182,9 +182,9 @@ def test_no_traceback_from_subprocess_on_bad_input(tmp_path):
 
 
 def test_config_reference_is_current():
-    from spacerobot.config import reference_markdown
+    from spacerobot.study.config_docs import reference_markdown
 
-    assert (ROOT / "docs" / "config.md").read_text() == reference_markdown(), "run: python -m spacerobot.config > docs/config.md"
+    assert (ROOT / "docs" / "config.md").read_text() == reference_markdown(), "run: python -m spacerobot.study.config_docs > docs/config.md"
 
 
 def test_plan_over_the_accel_limit_warns_but_runs(tmp_path, capsys):

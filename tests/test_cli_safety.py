@@ -14,13 +14,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from spacerobot import experiment
-from spacerobot.config import parse
-from spacerobot.engine import simulate_compiled
-from spacerobot.experiment import build
-from spacerobot.output import MARKER
-from spacerobot.run import main
-from spacerobot.sim import simulate
+from spacerobot.study import case as experiment
+from spacerobot.study.config import parse
+from spacerobot.sim.engine import simulate_compiled
+from spacerobot.study.case import build
+from spacerobot.study.output import MARKER
+from spacerobot.study.run import main
+from spacerobot.sim.reference import simulate
 
 ROOT = Path(__file__).resolve().parents[1]
 SHORT = "[sim]\nT = 0.5\n[output]\nfigures = false\n"

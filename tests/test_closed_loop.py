@@ -8,10 +8,10 @@ a bound-like figure (max |e| after 20 s, momentum drift).
 import numpy as np
 import pytest
 
-from spacerobot.config import load, parse
-from spacerobot.experiment import build, run_case
-from spacerobot.sim import simulate
-from spacerobot.engine import simulate_compiled
+from spacerobot.study.config import load, parse
+from spacerobot.study.case import build, run_case
+from spacerobot.sim.reference import simulate
+from spacerobot.sim.engine import simulate_compiled
 from pathlib import Path
 
 PAPER = Path(__file__).resolve().parents[1] / "examples" / "paper.toml"
@@ -86,7 +86,7 @@ def test_plan_matches_spec(runs):
 def test_ee_speed_at_start(runs):
     """paper.md §5.4: 8.57 mm/s at t = 0 along the plan; 6.4-9.7 mm/s over the plotted 0-70 s."""
     res = runs["adc_on"]
-    from spacerobot.metrics import planned_ee_speed
+    from spacerobot.study.metrics import planned_ee_speed
 
     assert planned_ee_speed(res.robot, res.result)[0] * 1e3 == pytest.approx(8.57, abs=0.01)
     lo, hi = res.summary["ee_speed_min_max_mm_s"]

@@ -1,7 +1,8 @@
 """Config for any chain length: n from robot.lengths, per-joint scalars, defaults only where they apply (issue #8)."""
 import pytest
 
-from spacerobot.config import ConfigError, parse
+from spacerobot.study.schema import ConfigError
+from spacerobot.study.config import parse
 
 TWO = {"lengths": [0.5, 0.8, 0.6], "masses": [1000, 20, 15], "inertias": [5000, 0.5, 0.3]}
 

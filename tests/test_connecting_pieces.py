@@ -10,17 +10,18 @@ import numpy as np
 import pytest
 
 from spacerobot import Robot, RobotParams
-from spacerobot.actuation import ActuatorConfig, DisturbanceConfig
-from spacerobot.capture import Target, check_reachable, reach_annulus
-from spacerobot.config import ConfigError, parse
-from spacerobot.controller import NFTSMController, NFTSMGains
-from spacerobot.deadzone import DeadZone
-from spacerobot.engine import simulate_compiled
-from spacerobot.experiment import run_case
-from spacerobot.planner import RNSPlanner
-from spacerobot.reference_models import pinocchio_model
-from spacerobot.sim import simulate
-from spacerobot.urdf import load_urdf
+from spacerobot.control.actuation import ActuatorConfig, DisturbanceConfig
+from spacerobot.plan.capture import Target, check_reachable, reach_annulus
+from spacerobot.study.schema import ConfigError
+from spacerobot.study.config import parse
+from spacerobot.control.laws import NFTSMController, NFTSMGains
+from spacerobot.control.deadzone import DeadZone
+from spacerobot.sim.engine import simulate_compiled
+from spacerobot.study.case import run_case
+from spacerobot.plan.rns import RNSPlanner
+from spacerobot.testing.peers import pinocchio_model
+from spacerobot.sim.reference import simulate
+from spacerobot.model.urdf import load_urdf
 
 LOOPS = {"python": simulate, "compiled": simulate_compiled}
 

@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from spacerobot import Robot
-from spacerobot.controller import NFTSMController, NFTSMGains
-from spacerobot.protocols import Reference
+from spacerobot.control.laws import NFTSMController, NFTSMGains
+from spacerobot.control.protocols import Reference
 
 Q = np.array([0.0, 0.0, -np.pi / 6, 0.8, 1.7, -2.65])
 

@@ -11,12 +11,13 @@ feasible sign combination of (e, ed, s, sigma) per joint.
 import numpy as np
 import pytest
 
-from spacerobot import Robot, _engine
-from spacerobot.controller import NFTSMController, NFTSMGains
-from spacerobot.deadzone import DeadZone
-from spacerobot.engine import case_struct, simulate_compiled
-from spacerobot.planner import RNSPlanner
-from spacerobot.protocols import Reference
+from spacerobot import Robot
+from spacerobot.sim import _engine
+from spacerobot.control.laws import NFTSMController, NFTSMGains
+from spacerobot.control.deadzone import DeadZone
+from spacerobot.sim.engine import case_struct, simulate_compiled
+from spacerobot.plan.rns import RNSPlanner
+from spacerobot.control.protocols import Reference
 
 H = 0.01
 PAPER_GAINS = {}  # §8.5 defaults

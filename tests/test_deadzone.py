@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from spacerobot.deadzone import DeadZone
+from spacerobot.control.deadzone import DeadZone
 
 
 @pytest.fixture

@@ -13,7 +13,7 @@ from derive.codegen import kernels, read_meta, render_shared
 from derive.lagrange import derive, group_on_rates
 from pathlib import Path
 
-from spacerobot import _kernels
+from spacerobot.model import _kernels
 
 GENERATED = Path(__file__).resolve().parents[1] / "generated"
 REDERIVED = (1, 2, 3)
@@ -140,7 +140,7 @@ def test_other_chain_lengths_match_pinocchio(n_links):
     """The derivation is data-driven: an n-link chain (lambdified) equals Pinocchio's model of it."""
     pin = pytest.importorskip("pinocchio")
     from spacerobot import RobotParams
-    from spacerobot.reference_models import pinocchio_model
+    from spacerobot.testing.peers import pinocchio_model
 
     dyn = derive(PlanarChain(n_links))
     c = dyn.chain
@@ -180,7 +180,7 @@ def fresh_spatial_sets():
 def spatial_stale_files(directory: Path, fresh: dict) -> list[str]:
     """Diffs of the spatial files of ``directory`` against fresh sets and the shared files rebuilt from all sets."""
     from derive import spatial_codegen
-    from spacerobot import _spatial_kernels
+    from spacerobot.model import _spatial_kernels
 
     problems, expected, metas = [], {}, []
     for n in _spatial_kernels.SHIPPED_N_JOINTS:
@@ -206,7 +206,7 @@ def spatial_stale_files(directory: Path, fresh: dict) -> list[str]:
 
 def test_spatial_generated_is_fresh(fresh_spatial_sets):
     """Spatial sets n = 1..3 re-derived and diffed, n = 4..7 checked by hash, the shared spatial files rebuilt and diffed."""
-    from spacerobot import _spatial_kernels
+    from spacerobot.model import _spatial_kernels
 
     assert _spatial_kernels.SHIPPED_N_JOINTS == tuple(range(1, 8))
     stale = spatial_stale_files(GENERATED, fresh_spatial_sets)
@@ -225,7 +225,7 @@ def test_spatial_hand_edit_fails_freshness(tmp_path, fresh_spatial_sets, name):
 
 def test_compiled_spatial_module_matches_derive():
     from derive.spatial import n_params, param_names
-    from spacerobot import _spatial_kernels
+    from spacerobot.model import _spatial_kernels
 
     for n in _spatial_kernels.SHIPPED_N_JOINTS:
         ks = _spatial_kernels.kernel_set(n)

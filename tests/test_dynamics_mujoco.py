@@ -4,8 +4,8 @@ import pytest
 
 from conftest import random_states
 from spacerobot import Robot
-from spacerobot.integrate import integrate_fixed
-from spacerobot.reference_models import mujoco_model
+from spacerobot.sim.rk4 import integrate_fixed
+from spacerobot.testing.peers import mujoco_model
 
 mujoco = pytest.importorskip("mujoco")
 

@@ -4,7 +4,7 @@ import pytest
 
 from conftest import random_states
 from spacerobot import Robot
-from spacerobot.planner import attitude_row
+from spacerobot.plan.rns import attitude_row
 
 STATES = list(random_states(20, seed=3))
 

@@ -12,11 +12,11 @@ import numpy as np
 import pytest
 
 from spacerobot import Robot
-from spacerobot.controller import NFTSMController, NFTSMGains
-from spacerobot.deadzone import DeadZone
-from spacerobot.engine import simulate_compiled
-from spacerobot.planner import RNSPlanner
-from spacerobot.sim import simulate
+from spacerobot.control.laws import NFTSMController, NFTSMGains
+from spacerobot.control.deadzone import DeadZone
+from spacerobot.sim.engine import simulate_compiled
+from spacerobot.plan.rns import RNSPlanner
+from spacerobot.sim.reference import simulate
 
 Q0 = np.array([0.0, 0.0, -np.pi / 6, 0.8, 1.7, -2.65])
 QD0 = np.array([0.002, -0.001, 0.003, 0.4, -0.5, 0.6])

@@ -8,8 +8,8 @@ from pathlib import Path
 
 import pytest
 
-from spacerobot import urdf
-from spacerobot.run import main
+from spacerobot.model import urdf
+from spacerobot.study.run import main
 
 LINK = '<link name="{n}"><inertial><origin xyz="0.5 0 0"/><mass value="5"/><inertia izz="0.4"/></inertial></link>'
 
@@ -84,7 +84,7 @@ def _toml(tables: dict) -> str:
 
 @pytest.mark.parametrize("source", ["urdf", "lengths"])
 def test_a_chain_beyond_the_shipped_kernels_is_exit_2_with_the_robot_message(tmp_path, capsys, source):
-    from spacerobot import _kernels
+    from spacerobot.model import _kernels
 
     n = _kernels.MAX_LINKS + 1
     if n != 7:

@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 
 from spacerobot import Robot
-from spacerobot.integrate import RK4_A, RK4_C, RK4_W, integrate_fixed
+from spacerobot.sim.rk4 import RK4_A, RK4_C, RK4_W, integrate_fixed
 
 
 def test_tableau_rows_sum_to_nodes():

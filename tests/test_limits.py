@@ -16,11 +16,12 @@ import numpy as np
 import pytest
 
 from spacerobot import RobotParams
-from spacerobot.config import ConfigError, parse
-from spacerobot.experiment import check_plan_limits, run_case
-from spacerobot.limits import first_violation
-from spacerobot.run import main
-from spacerobot.urdf import load_urdf
+from spacerobot.study.schema import ConfigError
+from spacerobot.study.config import parse
+from spacerobot.study.case import check_plan_limits, run_case
+from spacerobot.sim.limits import first_violation
+from spacerobot.study.run import main
+from spacerobot.model.urdf import load_urdf
 
 ROOT = Path(__file__).resolve().parents[1]
 DATA = Path(__file__).resolve().parent / "data"
@@ -210,7 +211,7 @@ def test_cli_limit_status_exit_5_with_results(tmp_path, capsys):
 
 def test_sweep_counts_limit_cases_and_exits_5(tmp_path, capsys):
     """A sweep whose cases leave a joint limit: rows with status limit, counted in sweep.json, exit 5."""
-    from spacerobot.sweep import main as sweep_main
+    from spacerobot.sweep.cli import main as sweep_main
 
     sw = tmp_path / "s.toml"
     sw.write_text("[sim]\nT = 1.0\n[sweep.grid]\n\"robot.joint_velocity\" = [[1.0, 1.0, 1.0], [1.0, 0.02, 1.0]]\n")
@@ -222,7 +223,7 @@ def test_sweep_counts_limit_cases_and_exits_5(tmp_path, capsys):
 
 
 def test_sweep_refuses_a_case_whose_plan_leaves_the_limits(tmp_path, capsys):
-    from spacerobot.sweep import main as sweep_main
+    from spacerobot.sweep.cli import main as sweep_main
 
     sw = tmp_path / "s.toml"
     sw.write_text("[sim]\nT = 10.0\n[sweep.grid]\n\"robot.joint_upper\" = [[3.0, 3.0, 3.0], [3.0, 1.75, 3.0]]\n")
@@ -233,7 +234,7 @@ def test_sweep_refuses_a_case_whose_plan_leaves_the_limits(tmp_path, capsys):
 
 
 def test_plan_checks_are_remembered_per_distinct_plan():
-    from spacerobot import experiment
+    from spacerobot.study import case as experiment
 
     experiment._PLAN_CHECKS.clear()
     lim = {"joint_upper": [3.0, 1.75, 3.0]}
@@ -254,8 +255,8 @@ def test_plan_checks_are_remembered_per_distinct_plan():
 def test_the_plan_checked_up_front_is_the_plan_the_run_follows(planner, model):
     """plan_rows: the compiled plan-only pass equals the run's recorded plan bit for bit, and the Python
     planner's integration to rounding (measured 9e-16 rad, 2e-15 rad/s), on every planner branch."""
-    from spacerobot.experiment import build
-    from spacerobot.limits import plan_rows
+    from spacerobot.study.case import build
+    from spacerobot.sim.limits import plan_rows
 
     tables = {"planner": planner, "sim": {"T": 31.0 if planner["mode"] == "capture" else 10.0}}
     if model is not None:  # the planner plans on the model (theory.md §1), not on the plant

@@ -7,10 +7,11 @@ agree on the mismatched case.
 import numpy as np
 import pytest
 
-from spacerobot.config import ConfigDeprecation, ConfigError, parse
-from spacerobot.engine import simulate_compiled
-from spacerobot.experiment import build, run_case
-from spacerobot.sim import simulate
+from spacerobot.study.config import ConfigDeprecation, parse
+from spacerobot.study.schema import ConfigError
+from spacerobot.sim.engine import simulate_compiled
+from spacerobot.study.case import build, run_case
+from spacerobot.sim.reference import simulate
 
 OFF = {"masses": [1430 * 0.9, 35 * 1.3, 22.5 * 0.7, 21.9 * 1.3], "inertias": [7090 * 1.1, 0.42 * 0.7, 0.94 * 1.3, 0.63 * 0.7]}
 

@@ -22,13 +22,14 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from spacerobot.config import ConfigDeprecation, ConfigError, load, parse
-from spacerobot.dynamics import Robot
-from spacerobot.engine import simulate_compiled
-from spacerobot.experiment import build, make_controller, run_case
-from spacerobot.params import RobotParams, relative_difference
-from spacerobot.planner import RNSPlanner
-from spacerobot.sim import simulate
+from spacerobot.study.config import ConfigDeprecation, load, parse
+from spacerobot.study.schema import ConfigError
+from spacerobot.model.robot import Robot
+from spacerobot.sim.engine import simulate_compiled
+from spacerobot.study.case import build, make_controller, run_case
+from spacerobot.model.params import RobotParams, relative_difference
+from spacerobot.plan.rns import RNSPlanner
+from spacerobot.sim.reference import simulate
 
 ROOT = Path(__file__).resolve().parents[1]
 LENGTHS = [0.5, 0.6, 0.6, 0.5, 0.4]
@@ -242,7 +243,7 @@ def test_compiled_loop_honours_a_planner_given_its_own_robot():
 
 
 def test_monte_carlo_plant_only_keeps_the_planner_and_controller_on_the_nominal_model(tmp_path):
-    from spacerobot.sweep import load_sweep
+    from spacerobot.sweep.spec import load_sweep
 
     sw = tmp_path / "mc.toml"
     sw.write_text(
@@ -323,7 +324,10 @@ def test_xi_is_not_required_in_capture_mode():
     del doc["planner"]["xi"]
     case = parse(doc).cases[0]
     assert case.planner.xi == (0.0,) * 4
-    from spacerobot.config import dump_resolved, case_tables  # the resolved config parses back to the same case
+    from spacerobot.study.resolved import (  # the resolved config parses back to the same case
+        dump_resolved,
+        case_tables,
+    )
     import tomllib
 
     again = parse({k: v for k, v in tomllib.loads(dump_resolved(parse(doc), {}))["cases"]["default"].items()})
@@ -331,7 +335,7 @@ def test_xi_is_not_required_in_capture_mode():
 
 
 def test_sweep_counts_capture_success_with_wilson_intervals(tmp_path):
-    from spacerobot.sweep import wilson_interval
+    from spacerobot.sweep.results import wilson_interval
 
     sw = tmp_path / "cap.toml"
     sw.write_text(f'[sweep]\nbase = "{ROOT / "examples" / "capture.toml"}"\ncase = "adc_on"\n'

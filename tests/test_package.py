@@ -16,21 +16,20 @@ ROOT = Path(__file__).resolve().parents[1]
 
 def test_missing_extension_says_how_to_build(tmp_path):
     """A source tree without the compiled modules fails at import with build instructions."""
-    pkg = tmp_path / "spacerobot"
-    pkg.mkdir()
-    for src in (ROOT / "spacerobot").glob("*.py"):
-        shutil.copy(src, pkg / src.name)
+    # the whole source tree, without any compiled module
+    shutil.copytree(ROOT / "spacerobot", tmp_path / "spacerobot",
+                    ignore=shutil.ignore_patterns("*.so", "*.pyd", "__pycache__"))
     # -S: no site hooks, so the editable install's finder cannot map spacerobot to the built tree
     proc = subprocess.run([sys.executable, "-S", "-c", "import spacerobot"], cwd=tmp_path, capture_output=True, text=True)
     assert proc.returncode != 0
-    assert "compiled kernels (spacerobot._kernels) are missing" in proc.stderr and "pip install ." in proc.stderr
+    assert "compiled kernels (spacerobot.model._kernels) are missing" in proc.stderr and "pip install ." in proc.stderr
 
 
 def public_objects():
-    for info in pkgutil.iter_modules(spacerobot.__path__):
-        if info.name.startswith("_"):
+    for info in pkgutil.walk_packages(spacerobot.__path__, "spacerobot."):
+        if any(part.startswith("_") for part in info.name.split(".")):
             continue
-        mod = importlib.import_module(f"spacerobot.{info.name}")
+        mod = importlib.import_module(info.name)
         for name, obj in vars(mod).items():
             if name.startswith("_") or getattr(obj, "__module__", None) != mod.__name__:
                 continue

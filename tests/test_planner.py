@@ -3,8 +3,8 @@ import numpy as np
 import pytest
 
 from spacerobot import Robot
-from spacerobot.integrate import integrate_fixed
-from spacerobot.planner import RNSPlanner, attitude_row, projector
+from spacerobot.sim.rk4 import integrate_fixed
+from spacerobot.plan.rns import RNSPlanner, attitude_row, projector
 
 Q_M0 = np.array([0.8, 1.7, -2.65])  # paper.md §5.3
 XI0 = np.array([0.03, 0.02, 0.02])

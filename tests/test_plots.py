@@ -2,9 +2,10 @@
 import numpy as np
 import pytest
 
-from spacerobot.config import ConfigError, parse
-from spacerobot.experiment import describe, run_case
-from spacerobot.plots import ENVELOPE_BINS, Figures, case_figures, envelope
+from spacerobot.study.schema import ConfigError
+from spacerobot.study.config import parse
+from spacerobot.study.case import describe, run_case
+from spacerobot.study.plots import ENVELOPE_BINS, Figures, case_figures, envelope
 
 
 def test_envelope_keeps_every_extreme():
@@ -81,8 +82,8 @@ def test_long_titles_are_wrapped_inside_the_figure(tmp_path, monkeypatch):
 
 
 def test_comparison_legends_name_the_cases_and_stay_off_the_data(tmp_path, monkeypatch):
-    from spacerobot import compare
-    from spacerobot.experiment import run_case as rc
+    from spacerobot.study import compare
+    from spacerobot.study.case import run_case as rc
 
     cases = parse({"sim": {"T": 0.5}, "cases": {"with_adc": {}, "without_adc": {"controller": {"adc": False}},
                                                 "exact_row": {"planner": {"mode": "exact"}}}}).cases

@@ -3,10 +3,10 @@ import numpy as np
 import pytest
 
 from spacerobot import Robot
-from spacerobot.deadzone import DeadZone
-from spacerobot.engine import simulate_compiled
-from spacerobot.protocols import Controller, Planner, Reference
-from spacerobot.sim import simulate
+from spacerobot.control.deadzone import DeadZone
+from spacerobot.sim.engine import simulate_compiled
+from spacerobot.control.protocols import Controller, Planner, Reference
+from spacerobot.sim.reference import simulate
 
 
 class SinePlanner:
@@ -61,7 +61,7 @@ def test_compiled_engine_rejects_a_custom_planner():
 
 def test_a_python_controller_runs_in_the_compiled_loop_exactly_as_in_the_reference_loop():
     """The compiled plant calls the user's controller once per step (ZOH, §8.2): same numbers as simulate()."""
-    from spacerobot.planner import RNSPlanner
+    from spacerobot.plan.rns import RNSPlanner
 
     robot = Robot()
     planner = RNSPlanner(robot, np.array([0.03, 0.02, 0.02]), "paper")
@@ -79,7 +79,7 @@ def test_a_python_controller_runs_in_the_compiled_loop_exactly_as_in_the_referen
 
 def test_an_exception_in_a_python_controller_stops_the_compiled_loop_as_a_controller_error():
     """It used to propagate (exit 1 from the CLI); now it ends the run (tests/test_user_code_errors.py)."""
-    from spacerobot.planner import RNSPlanner
+    from spacerobot.plan.rns import RNSPlanner
 
     robot = Robot()
     planner = RNSPlanner(robot, np.array([0.03, 0.02, 0.02]), "paper")

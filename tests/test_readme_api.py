@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 import spacerobot as sr
+from spacerobot.study.case import result_columns
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -28,7 +29,7 @@ def test_python_api_block_runs(capsys):
         os.chdir(cwd)
     run, df, res = ns["run"], ns["df"], ns["res"]
     # the DataFrame is the time series of the run, column for column
-    assert list(df.columns) == sr.experiment.result_columns(run.result, run.planner)
+    assert list(df.columns) == result_columns(run.result, run.planner)
     np.testing.assert_array_equal(df["th2"].to_numpy(), run.result.q[:, 4])
     np.testing.assert_array_equal(df["th2_d"].to_numpy(), run.result.q_md[:, 1])
     # the paper case tracks (theory.md §9: ~2e-5 rad after 20 s) and the exact row holds the base still

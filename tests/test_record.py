@@ -11,11 +11,12 @@ import scipy.io
 
 from spacerobot import Robot
 from spacerobot import sweep as sweepmod
-from spacerobot import tables
-from spacerobot.config import ConfigError, parse
-from spacerobot.experiment import result_columns, run_case, timeseries_columns, timeseries_table
-from spacerobot.run import main as run_main
-from spacerobot.sweep import main as sweep_main
+from spacerobot.study import tables
+from spacerobot.study.schema import ConfigError
+from spacerobot.study.config import parse
+from spacerobot.study.case import result_columns, run_case, timeseries_columns, timeseries_table
+from spacerobot.study.run import main as run_main
+from spacerobot.sweep.cli import main as sweep_main
 
 pa = pytest.importorskip("pyarrow")  # in the test extra: its output is tested
 import pyarrow.parquet as pq  # noqa: E402

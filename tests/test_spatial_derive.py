@@ -244,7 +244,7 @@ def test_generated_D_and_h_equal_symbolic_lagrange():
 
 def test_staged_program_grows_linearly():
     """Staging keeps D + h linear in n (no expression swell): ops(n=7) < 7/3 ops(n=3) x 1.2."""
-    from spacerobot import _spatial_kernels
+    from spacerobot.model import _spatial_kernels
 
     ops = {n: _spatial_kernels.kernel_set(n).op_counts["mass_bias"] for n in (3, 7)}
     assert ops[7] < 7 / 3 * ops[3] * 1.2

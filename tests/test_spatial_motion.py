@@ -4,16 +4,17 @@ import pytest
 
 from spatial_cases import planar_to_spatial, random_state, random_urdf, rel_err, spatial_to_planar
 from spacerobot import Robot, RobotParams
-from spacerobot.integrate import integrate_fixed
-from spacerobot.model import SpatialBody, SpatialLink, SpatialParams, lie_rk4_step
-from spacerobot.urdf import load_urdf
+from spacerobot.sim.rk4 import integrate_fixed
+from spacerobot.model import SpatialBody, SpatialLink, SpatialParams
+from spacerobot.sim.rk4 import lie_rk4_step
+from spacerobot.model.urdf import load_urdf
 
 pin = pytest.importorskip("pinocchio")
 
 
 @pytest.fixture(scope="module")
 def seven(tmp_path_factory):
-    from spacerobot.model.spatial_reference import pinocchio_spatial_model
+    from spacerobot.testing.spatial_peers import pinocchio_spatial_model
 
     path = random_urdf(tmp_path_factory.mktemp("seven") / "r7.urdf", 7, seed=77)
     model, data = pinocchio_spatial_model(path)

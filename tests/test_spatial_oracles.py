@@ -11,7 +11,7 @@ import pytest
 
 from spatial_cases import random_state, random_urdf, rel_err
 from spacerobot import Robot
-from spacerobot.urdf import load_urdf
+from spacerobot.model.urdf import load_urdf
 
 pin = pytest.importorskip("pinocchio")
 
@@ -23,7 +23,7 @@ STATES = 4
 
 @pytest.fixture(scope="module")
 def cases(tmp_path_factory):
-    from spacerobot.model.spatial_reference import MujocoSpatial, pinocchio_spatial_model
+    from spacerobot.testing.spatial_peers import MujocoSpatial, pinocchio_spatial_model
 
     out = {}
     folder = tmp_path_factory.mktemp("spatial")
@@ -60,7 +60,7 @@ def test_dynamics_match_pinocchio(cases, n, k):
 @pytest.mark.parametrize("k", ROBOTS)
 @pytest.mark.parametrize("n", SIZES)
 def test_kinematics_and_momentum_match_pinocchio(cases, n, k):
-    from spacerobot.model.spatial_reference import pinocchio_momentum
+    from spacerobot.testing.spatial_peers import pinocchio_momentum
 
     _, robot, model, data, _ = cases[n, k]
     tip = model.getFrameId("tip")
@@ -113,7 +113,7 @@ def test_dynamics_match_mujoco(cases, n, k):
 def test_mujoco_free_joint_convention_is_what_the_adapter_assumes(tmp_path):
     """qvel[0:3] of a free joint is the world-frame velocity of the body origin, qvel[3:6] the body-frame angular velocity."""
     mujoco = pytest.importorskip("mujoco")
-    from spacerobot.model.spatial_reference import MujocoSpatial
+    from spacerobot.testing.spatial_peers import MujocoSpatial
 
     mj = MujocoSpatial(random_urdf(tmp_path / "r.urdf", 1, seed=3))
     rng = np.random.default_rng(0)

@@ -7,7 +7,7 @@ import pytest
 from spatial_cases import planar_to_spatial, random_state, random_urdf, rel_err
 from spacerobot import Robot, RobotParams
 from spacerobot.model import SpatialBody, SpatialLink, SpatialParams, load_spatial_urdf
-from spacerobot.urdf import load_urdf
+from spacerobot.model.urdf import load_urdf
 
 DATA = Path(__file__).resolve().parent / "data"
 ROOT = Path(__file__).resolve().parents[1]
@@ -60,7 +60,7 @@ def test_massive_fixed_tip_link_keeps_its_mass(tmp_path):
 def test_fixed_tip_link_equals_tip_body(tmp_path):
     """The loader's lumping of a fixed tip link equals SpatialParams' tip_body lumping, and both equal Pinocchio."""
     pin = pytest.importorskip("pinocchio")
-    from spacerobot.model.spatial_reference import pinocchio_spatial_model
+    from spacerobot.testing.spatial_peers import pinocchio_spatial_model
 
     path = write(tmp_path, chain(30.0))
     loaded = load_urdf(path)
@@ -179,7 +179,7 @@ def test_cli_bad_spatial_urdf_is_exit_2(tmp_path):
 def test_seven_dof_example_loads_and_matches_pinocchio():
     """examples/seven_dof_satellite.urdf: 7 joints, 1633 kg with the gripper, solar array and tracker kept; equals Pinocchio."""
     pin = pytest.importorskip("pinocchio")
-    from spacerobot.model.spatial_reference import pinocchio_spatial_model
+    from spacerobot.testing.spatial_peers import pinocchio_spatial_model
 
     path = ROOT / "examples" / "seven_dof_satellite.urdf"
     params = load_urdf(path)

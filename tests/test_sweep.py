@@ -14,9 +14,12 @@ import numpy as np
 import pytest
 
 from spacerobot import sweep as sweepmod
-from spacerobot.config import case_tables, parse
-from spacerobot.output import MARKER
-from spacerobot.sweep import load_sweep, main, wilson_interval
+from spacerobot.study.resolved import case_tables
+from spacerobot.study.config import parse
+from spacerobot.study.output import MARKER
+from spacerobot.sweep.spec import load_sweep
+from spacerobot.sweep.cli import main
+from spacerobot.sweep.results import wilson_interval
 
 ROOT = Path(__file__).resolve().parents[1]
 GRID = """
@@ -86,7 +89,7 @@ def test_grid_table_ids_figures_and_marker(tmp_path):
     assert table[3]["case_id"] == hashlib.sha256(text.encode()).hexdigest()[:16]
     assert len({r["case_id"] for r in table}) == 6
     # each row's metrics are the case run on its own
-    from spacerobot.experiment import run_case
+    from spacerobot.study.case import run_case
 
     s = run_case(cfg.cases[0]).summary
     assert [float(table[3][f"peak_abs_u_{i}"]) for i in (1, 2, 3)] == s["peak_abs_u"]

@@ -11,9 +11,10 @@ import numpy as np
 import pytest
 
 from spacerobot import sweep as sweepmod
-from spacerobot.config import parse
-from spacerobot.run import main as run_main
-from spacerobot.sweep import load_sweep, main
+from spacerobot.study.config import parse
+from spacerobot.study.run import main as run_main
+from spacerobot.sweep.spec import load_sweep
+from spacerobot.sweep.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]
 NOMINAL_MASSES = (1430.0, 35.0, 22.5, 21.9)

@@ -17,7 +17,8 @@ from pathlib import Path
 import pytest
 
 from spacerobot import sweep as sweepmod
-from spacerobot.sweep import main, scan_chunks
+from spacerobot.sweep.cli import main
+from spacerobot.sweep.chunks import scan_chunks
 
 ROOT = Path(__file__).resolve().parents[1]
 SMALL = """
@@ -73,7 +74,7 @@ def test_a_user_file_anywhere_in_a_sweep_output_is_never_deleted(tmp_path, capsy
 
 def test_the_run_command_uses_the_same_whole_tree_rule(tmp_path, capsys):
     """A folder the user made under a name the marker lists was deleted with its contents."""
-    from spacerobot.run import main as run_main
+    from spacerobot.study.run import main as run_main
 
     cfg = write(tmp_path, "[sim]\nT = 0.3\n[output]\nfigures = false\n", "c.toml")
     out = tmp_path / "out"
@@ -329,8 +330,11 @@ def test_an_endless_input_file_is_refused_unread(tmp_path, tool):
 def _interrupt(tmp_path, signum, delay):
     sw, flag = slow_sweep(tmp_path, delay)
     out = tmp_path / "out"
+    # as from a terminal: a background launcher (`cmd &` in a script, CI) starts us with SIGINT ignored,
+    # which the child would inherit
     proc = subprocess.Popen([sys.executable, "-m", "spacerobot.sweep", sw, "--out", out, "--quiet"], cwd=ROOT,
-                            stderr=subprocess.PIPE, text=True)
+                            stderr=subprocess.PIPE, text=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     try:
         t0 = time.monotonic()
         while not (out / "chunks").is_dir():

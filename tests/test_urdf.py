@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from spacerobot import Robot, RobotParams
-from spacerobot.urdf import load_urdf
+from spacerobot.model.urdf import load_urdf
 
 DATA = Path(__file__).resolve().parent / "data"
 ROOT = Path(__file__).resolve().parents[1]

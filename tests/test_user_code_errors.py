@@ -15,10 +15,10 @@ import numpy as np
 import pytest
 
 from spacerobot import Robot
-from spacerobot.deadzone import DeadZone
-from spacerobot.engine import simulate_compiled
-from spacerobot.planner import RNSPlanner
-from spacerobot.sim import simulate
+from spacerobot.control.deadzone import DeadZone
+from spacerobot.sim.engine import simulate_compiled
+from spacerobot.plan.rns import RNSPlanner
+from spacerobot.sim.reference import simulate
 
 Q0 = np.array([0.0, 0.0, -0.5, 0.8, 1.7, -2.65])
 FAIL_AFTER = 0.05  # s: the faulty controllers work for t <= 0.05, i.e. steps 0..5 at h = 0.01
@@ -141,7 +141,7 @@ class PD:
 
 @pytest.mark.parametrize("engine", ["compiled", "python"])
 def test_run_cli_controller_error_exit_6_results_written(tmp_path, capsys, engine):
-    from spacerobot.run import main
+    from spacerobot.study.run import main
 
     (tmp_path / "mine.py").write_text(CONTROLLER)
     cfg = tmp_path / "c.toml"
@@ -161,7 +161,7 @@ def test_run_cli_controller_error_exit_6_results_written(tmp_path, capsys, engin
 
 
 def test_run_cli_sys_exit_while_importing_or_constructing_is_exit_2(tmp_path, capsys):
-    from spacerobot.run import main
+    from spacerobot.study.run import main
 
     (tmp_path / "quits.py").write_text("import sys\nsys.exit(0)\n")
     (tmp_path / "ctor.py").write_text("import sys\nclass C:\n    def __init__(self):\n        sys.exit(3)\n")
@@ -176,7 +176,7 @@ def test_run_cli_sys_exit_while_importing_or_constructing_is_exit_2(tmp_path, ca
 
 @pytest.mark.parametrize("engine", ["compiled", "python"])
 def test_sweep_controller_error_is_a_row_and_exit_6(tmp_path, capsys, engine):
-    from spacerobot.sweep import main
+    from spacerobot.sweep.cli import main
 
     (tmp_path / "mine.py").write_text(CONTROLLER)
     sw = tmp_path / "s.toml"
@@ -210,7 +210,7 @@ def test_a_set_stop_flag_abandons_a_run_with_a_python_controller_in_both_loops()
     """What an interrupted sweep relies on (tests/test_sweep_safety.py): the loops poll the flag."""
     import threading
 
-    from spacerobot.sim import Stopped
+    from spacerobot.sim.reference import Stopped
 
     stop = threading.Event()
     robot = Robot()

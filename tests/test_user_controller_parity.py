@@ -1,7 +1,7 @@
-"""The user-controller path is the same in both loops (issue 16 defects 3, 4; spacerobot.protocols).
+"""The user-controller path is the same in both loops (issue 16 defects 3, 4; spacerobot.control.protocols).
 
-Each test runs one controller through the reference loop (:func:`spacerobot.sim.simulate`) and the
-compiled loop (:func:`spacerobot.engine.simulate_compiled`) and checks what the controller was given
+Each test runs one controller through the reference loop (:func:`spacerobot.sim.reference.simulate`) and the
+compiled loop (:func:`spacerobot.sim.engine.simulate_compiled`) and checks what the controller was given
 (time, measured state, reference type and values, its own state) and what was recorded (its state
 before the call, its law parts), against the loop's own recorded channels and against each other.
 """
@@ -11,13 +11,13 @@ import numpy as np
 import pytest
 
 from spacerobot import Robot
-from spacerobot.capture import CapturePlanner, CaptureReference, Target
-from spacerobot.controller import NFTSMController, NFTSMGains
-from spacerobot.deadzone import DeadZone
-from spacerobot.engine import simulate_compiled
-from spacerobot.planner import RNSPlanner
-from spacerobot.protocols import Reference
-from spacerobot.sim import simulate
+from spacerobot.plan.capture import CapturePlanner, CaptureReference, Target
+from spacerobot.control.laws import NFTSMController, NFTSMGains
+from spacerobot.control.deadzone import DeadZone
+from spacerobot.sim.engine import simulate_compiled
+from spacerobot.plan.rns import RNSPlanner
+from spacerobot.control.protocols import Reference
+from spacerobot.sim.reference import simulate
 
 Q0 = np.array([0.0, 0.0, -math.pi / 6, 0.8, 1.7, -2.65])
 TINY = DeadZone(d_plus=(1e-9,) * 3, d_minus=(-1e-9,) * 3)

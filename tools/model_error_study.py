@@ -23,11 +23,11 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from spacerobot.config import load  # noqa: E402
-from spacerobot.engine import simulate_compiled  # noqa: E402
-from spacerobot.experiment import build  # noqa: E402
-from spacerobot.planner import RNSPlanner  # noqa: E402
-from spacerobot.sim import simulate  # noqa: E402
+from spacerobot.study.config import load  # noqa: E402
+from spacerobot.sim.engine import simulate_compiled  # noqa: E402
+from spacerobot.study.case import build  # noqa: E402
+from spacerobot.plan.rns import RNSPlanner  # noqa: E402
+from spacerobot.sim.reference import simulate  # noqa: E402
 
 
 def main(argv=None) -> int:

@@ -21,7 +21,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.linalg import cho_factor, cho_solve
 
-from .. import _spatial_kernels
+from . import _spatial_kernels
 from .._validate import check_vector
 from .spatial_params import SpatialParams
 
@@ -113,7 +113,7 @@ class SpatialRobot:
         The kernels' parameter array (:meth:`SpatialParams.as_array`).
     nq, nv, n_joints : int
         ``7 + n``, ``6 + n`` and ``n``.
-    kernels : spacerobot._spatial_kernels.SpatialKernelSet
+    kernels : spacerobot.model._spatial_kernels.SpatialKernelSet
         The unchecked fast kernels (``mass_bias(q, v, p, D, h)``, ...).
     """
 
@@ -386,49 +386,3 @@ class SpatialRobot:
         frame Jacobian).
         """
         return self._end_effector(q)[1].copy()
-
-
-def lie_rk4_step(f, t: float, q: np.ndarray, v: np.ndarray, h: float, integrate):
-    """One Runge-Kutta-Munthe-Kaas step of order 4 on SE(3) x R^n (beyond.md §B6 "Integration").
-
-    Each stage's configuration is the step's ``q`` composed with ``exp`` of
-    the stage increment ``Omega_i = h sum_j a_ij K_j`` (``integrate(q, Omega_i)``),
-    where ``K_j = dexp^-1_{Omega_j}(v_j) = v_j - 1/2 [Omega_j, v_j] + 1/12 [Omega_j, [Omega_j, v_j]]``
-    on the base twist (the truncation that keeps order 4; the joints are
-    Euclidean); velocities are stepped as classical RK4 with the same tableau
-    (:mod:`spacerobot.integrate`).
-
-    Parameters
-    ----------
-    f : callable ``f(t, q, v) -> dv/dt``
-    t : float, [s]
-    q : ndarray, shape (n_q,)
-        ``[r0, quat (x, y, z, w), th]``.
-    v : ndarray, shape (n_v,)
-        ``[v_b, w_b (base frame), dth]``.
-    h : float, [s]
-    integrate : callable ``integrate(q, dv) -> q``
-        The exponential map, e.g. :meth:`SpatialRobot.integrate` (or
-        ``pinocchio.integrate`` for a reference run).
-
-    Returns
-    -------
-    q, v : ndarray
-        At ``t + h``.
-    """
-    from ..integrate import RK4_A, RK4_C, RK4_W
-
-    zero = np.zeros(np.size(v))
-    K, A = [], []
-    for c, a in zip(RK4_C, RK4_A):
-        omega = sum((h * aj * Kj for aj, Kj in zip(a, K) if aj), zero)
-        vi = v + sum((h * aj * Aj for aj, Aj in zip(a, A) if aj), zero)
-        qi = integrate(q, omega) if c else q
-        A.append(f(t + c * h, qi, vi))
-        k = np.array(vi, dtype=float)
-        if c:
-            b1 = motion_cross(omega[:6], vi[:6])
-            k[:6] += -0.5 * b1 + motion_cross(omega[:6], b1) / 12.0
-        K.append(k)
-    omega = sum(h * w * Kj for w, Kj in zip(RK4_W, K))
-    return integrate(q, omega), v + sum(h * w * Aj for w, Aj in zip(RK4_W, A))

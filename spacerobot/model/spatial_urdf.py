@@ -20,7 +20,7 @@ body), a closed loop (a link with two parents, or links unreachable from the
 root), a base or moving link without ``<inertial>``, or an inertia tensor that
 is not positive definite does not fit the model and is a ``ValueError``
 naming the element; so is a malformed ``<limit>`` (checked as by
-:mod:`spacerobot.urdf`).
+:mod:`spacerobot.model.urdf`).
 """
 from __future__ import annotations
 
@@ -30,7 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..urdf import _limit
+from .urdf import _limit
 from .spatial_params import INERTIA_KEYS, SpatialBody, SpatialLink, SpatialParams, combine, rpy_matrix
 
 MOVING = ("revolute", "continuous")

@@ -1,0 +1,1 @@
+"""Reference planners: reaction-null-space (RNS) and reactionless capture."""

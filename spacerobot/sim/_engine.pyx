@@ -1,0 +1,459 @@
+# cython: language_level=3, boundscheck=False, wraparound=False
+"""Private wrapper of the compiled closed loop (engine.c); see spacerobot/sim/engine.py."""
+import numpy as np
+
+from spacerobot.control.protocols import state_row
+from spacerobot.sim.reference import Stopped
+from spacerobot.control.user import ControllerError, checked_call, checked_parts, initial_state
+
+cdef extern from "engine.h" nogil:
+    enum:
+        SR_MAX_NJ
+        SR_MAX_NQ
+        SR_MAX_NP
+    ctypedef struct sr_case_t:
+        int n_links
+        double p[SR_MAX_NP]
+        double p_model[SR_MAX_NP]
+        int model_differs
+        double p_plan[SR_MAX_NP]
+        double dz_k[SR_MAX_NJ]
+        double dz_plus[SR_MAX_NJ]
+        double dz_minus[SR_MAX_NJ]
+        int planner_exact
+        double xi[SR_MAX_NJ]
+        int capture
+        double target_c0[2]
+        double target_v[2]
+        double target_spin
+        double target_rg[2]
+        double capture_time
+        double capture_gain
+        double damping_threshold
+        double damping_max
+        double null_gain
+        double alpha[SR_MAX_NJ]
+        double beta[SR_MAX_NJ]
+        double gamma1
+        double gamma2
+        double mu1[SR_MAX_NJ]
+        double mu2[SR_MAX_NJ]
+        double r1
+        double r2
+        double epsilon
+        double delta_hat0[SR_MAX_NJ]
+        int adc
+        double boundary_layer
+        int law
+        double kp[SR_MAX_NJ]
+        double kd[SR_MAX_NJ]
+        double lam[SR_MAX_NJ]
+        double reach_gain[SR_MAX_NJ]
+        double phi
+        double width
+        int dz_inverse
+        int adapt
+        double u_max[SR_MAX_NJ]
+        int noisy
+        const double *noise_q
+        const double *noise_qd
+        int disturbed
+        double dist_amp[SR_MAX_NJ]
+        double dist_freq[SR_MAX_NJ]
+        double dist_phase[SR_MAX_NJ]
+        int (*user_law)(void *ctx, double t, const double *q, const double *qd, const double *q_md,
+                        const double *qd_md, const double *qdd_md, const double *plan_info, double *u,
+                        double *z_next, double *parts) noexcept
+        void *user_ctx
+        double k_ctrl[SR_MAX_NJ]
+        double h
+        double rate_limit
+        long n_steps
+    ctypedef struct sr_record_t:
+        double *q
+        double *qd
+        double *q_md
+        double *qd_md
+        double *qdd_md
+        double *u
+        double *tau
+        double *delta_hat
+        double *momentum
+        double *joint_work
+        double *parts
+        double *plan_info
+    ctypedef struct sr_fault_t:
+        int channel
+        int index
+        double value
+    long sr_run(const sr_case_t *c, const double *q0, const double *qd0, sr_record_t *rec,
+                sr_fault_t *fault)
+    int sr_supported_links(int n_links)
+    int sr_capture_eval(const sr_case_t *c, const double *q0, double t, const double *z, double *zdot,
+                        double *qdd, double *info)
+    int sr_control_law(const sr_case_t *c, const double *q, const double *qd, const double *q_md,
+                       const double *qd_md, const double *qdd_md, const double *dhat, double *u,
+                       double *dhat_next)
+    int sr_plant_run(int n_links, const double *p, const double *x0, const double *tau, double h, long n_steps,
+                     double *x_final)
+    double sr_bench_mass_bias(int n_links, const double *q0, const double *qd, const double *p, long n)
+    int sr_planned_ee_speed(int n_links, const double *p, long n, const double *q_b, long q_b_stride,
+                            const double *q_md, const double *qd_md, double *speed)
+
+MAX_LINKS = SR_MAX_NJ
+
+
+def supported(int n_links):
+    """Whether the engine is compiled for chains of ``n_links`` links."""
+    return 1 <= n_links <= SR_MAX_NJ and sr_supported_links(n_links) == 1
+
+
+cdef int _check_links(int n_links) except -1:
+    if not supported(n_links):
+        raise ValueError(f"the compiled engine is not built for {n_links} links")
+    return 0
+
+
+cdef class Workspace:
+    """Preallocated recording buffers for runs of up to ``n_steps`` steps of an ``n_links`` chain (Model/Data split)."""
+    cdef public object q, qd, q_md, qd_md, qdd_md, u, tau, delta_hat, momentum, joint_work, parts, plan_info
+    cdef public long n_steps
+    cdef public int n_links
+
+    def __init__(self, long n_steps, int n_links=3):
+        _check_links(n_links)
+        rows, nq, nj = n_steps + 1, 3 + n_links, n_links
+        self.n_steps, self.n_links = n_steps, n_links
+        self.q, self.qd = np.empty((rows, nq)), np.empty((rows, nq))
+        self.q_md, self.qd_md, self.qdd_md = np.empty((rows, nj)), np.empty((rows, nj)), np.empty((rows, nj))
+        self.u, self.tau, self.delta_hat = np.empty((rows, nj)), np.empty((rows, nj)), np.empty((rows, nj))
+        self.momentum, self.joint_work = np.empty((rows, 4)), np.empty(rows)
+        self.parts = np.empty((rows, 4, nj))  # u_eq, u_sw, s, sigma per row
+        self.plan_info = np.empty((rows, 2))  # capture planner: sigma_min, lambda per row
+
+
+cdef void _fill(double *dst, values, int n) except *:
+    cdef int i
+    if len(values) != n:
+        raise ValueError(f"expected {n} values, got {len(values)}")
+    for i in range(n):
+        dst[i] = values[i]
+
+
+cdef class _UserLaw:
+    """A Python controller called from the compiled loop once per step (the GIL is re-taken for the call).
+
+    What the controller is given and what is recorded is the reference loop's
+    (:mod:`spacerobot.control.protocols`): fresh copies of the measured state, a fresh
+    reference of the planner's type (``sigma_min``, ``damping`` for the
+    capture planner), the state it returned last (``initial_state()``, called
+    once here, at the first step); its ``last_parts``, if any, are recorded.
+    """
+    cdef object controller, ref_type, z, error, stop
+    cdef int nq, nj, with_info
+    cdef double h
+
+    def __init__(self, controller, int n_links, double h, reference_type, stop=None):
+        self.controller, self.nj, self.nq, self.h, self.stop = controller, n_links, 3 + n_links, h, stop
+        self.ref_type = reference_type
+        self.with_info = 1 if hasattr(reference_type, "sigma_min") else 0
+        self.z = initial_state(controller)
+        self.error = None
+
+    def initial_row(self):
+        """The recorded row of the initial state (``spacerobot.control.protocols.state_row``), shape (n,)."""
+        return state_row(self.z, self.nj)
+
+    cdef int step(self, double t, const double *q, const double *qd, const double *q_md, const double *qd_md,
+                  const double *qdd_md, const double *plan_info, double *u, double *z_next,
+                  double *parts) except -1:
+        cdef int i
+        if self.stop is not None and self.stop.is_set():
+            raise Stopped()
+        qv, qdv, a, b, c = np.empty(self.nq), np.empty(self.nq), np.empty(self.nj), np.empty(self.nj), np.empty(self.nj)
+        cdef double[::1] qv_ = qv, qdv_ = qdv, a_ = a, b_ = b, c_ = c
+        for i in range(self.nq):
+            qv_[i] = q[i]
+            qdv_[i] = qd[i]
+        for i in range(self.nj):
+            a_[i] = q_md[i]
+            b_[i] = qd_md[i]
+            c_[i] = qdd_md[i]
+        ref = self.ref_type(a, b, c, plan_info[0], plan_info[1]) if self.with_info else self.ref_type(a, b, c)
+        cmd, z_new = checked_call(self.controller, self.nj, t, qv, qdv, ref, self.z, self.h)
+        cdef double[::1] cv = np.ascontiguousarray(cmd)
+        for i in range(self.nj):
+            u[i] = cv[i]
+        self.z = z = z_new
+        cdef const double[:] zr
+        if isinstance(z, np.ndarray) and z.dtype == np.float64 and z.ndim == 1 and z.shape[0] >= self.nj:
+            zr = z  # the common case, without state_row's copies
+        else:
+            zr = state_row(z, self.nj)
+        for i in range(self.nj):
+            z_next[i] = zr[i]
+        lp = checked_parts(self.controller, self.nj, t)
+        cdef double[::1] pv
+        if lp is not None:  # the law's u_eq, u_sw, s, sigma (a subclass of a built-in law sets them)
+            pv = lp.ravel()
+            for i in range(4 * self.nj):
+                parts[i] = pv[i]
+        return 0
+
+
+cdef int _call_user(void *ctx, double t, const double *q, const double *qd, const double *q_md,
+                    const double *qd_md, const double *qdd_md, const double *plan_info, double *u,
+                    double *z_next, double *parts) noexcept with gil:
+    cdef _UserLaw law = <_UserLaw>ctx
+    try:
+        return law.step(t, q, qd, q_md, qd_md, qdd_md, plan_info, u, z_next, parts)
+    except BaseException as exc:  # re-raised by run() once the loop has stopped
+        law.error = exc
+        return 1
+
+
+VECTOR_FIELDS = ("dz_k", "dz_plus", "dz_minus", "xi", "alpha", "beta", "mu1", "mu2", "delta_hat0", "k_ctrl",
+                 "kp", "kd", "lam", "reach_gain", "u_max", "dist_amp", "dist_freq", "dist_phase")
+"""Per-joint fields of the case dict (n values each)."""
+
+
+cdef int _case(dict case, sr_case_t *c) except -1:
+    """Fill ``c`` from the dict of :func:`spacerobot.sim.engine.case_struct` (the noise and user-law pointers excepted)."""
+    cdef int nj = case["n_links"]
+    _check_links(nj)
+    c.n_links = nj
+    _fill(c.p, case["p"], 4 * nj + 3)
+    _fill(c.p_model, case["p_model"], 4 * nj + 3)
+    c.model_differs = 1 if case["p_model"] != case["p"] else 0
+    _fill(c.p_plan, case["p_plan"], 4 * nj + 3)
+    for name in VECTOR_FIELDS:
+        if len(case[name]) != nj:
+            raise ValueError(f"{name}: expected {nj} values, got {len(case[name])}")
+    _fill(c.dz_k, case["dz_k"], nj)
+    _fill(c.dz_plus, case["dz_plus"], nj)
+    _fill(c.dz_minus, case["dz_minus"], nj)
+    _fill(c.xi, case["xi"], nj)
+    _fill(c.alpha, case["alpha"], nj)
+    _fill(c.beta, case["beta"], nj)
+    _fill(c.mu1, case["mu1"], nj)
+    _fill(c.mu2, case["mu2"], nj)
+    _fill(c.delta_hat0, case["delta_hat0"], nj)
+    _fill(c.k_ctrl, case["k_ctrl"], nj)
+    _fill(c.kp, case["kp"], nj)
+    _fill(c.kd, case["kd"], nj)
+    _fill(c.lam, case["lam"], nj)
+    _fill(c.reach_gain, case["reach_gain"], nj)
+    _fill(c.u_max, case["u_max"], nj)
+    _fill(c.dist_amp, case["dist_amp"], nj)
+    _fill(c.dist_freq, case["dist_freq"], nj)
+    _fill(c.dist_phase, case["dist_phase"], nj)
+    c.gamma1, c.gamma2 = case["gamma1"], case["gamma2"]
+    c.r1, c.r2, c.epsilon = case["r1"], case["r2"], case["epsilon"]
+    c.boundary_layer = case["boundary_layer"]
+    c.law, c.dz_inverse, c.adapt = case["law"], case["dz_inverse"], 1 if case["adapt"] else 0
+    c.phi, c.width = case["phi"], case["width"]
+    c.disturbed = 1 if case["disturbed"] else 0
+    c.h, c.rate_limit = case["h"], case["rate_limit"]
+    c.planner_exact = 1 if case["planner_exact"] else 0
+    c.adc = 1 if case["adc"] else 0
+    c.n_steps = case["n_steps"]
+    cap = case.get("capture")
+    c.capture = 0 if cap is None else 1
+    if cap is not None:
+        _fill(c.target_c0, cap["center"], 2)
+        _fill(c.target_v, cap["velocity"], 2)
+        _fill(c.target_rg, cap["grasp_offset"], 2)
+        c.target_spin, c.capture_time = cap["spin"], cap["capture_time"]
+        c.capture_gain, c.null_gain = cap["gain"], cap["null_gain"]
+        c.damping_threshold, c.damping_max = cap["damping_threshold"], cap["damping_max"]
+    c.noisy = 0
+    c.noise_q = c.noise_qd = NULL
+    c.user_law, c.user_ctx = NULL, NULL
+    return 0
+
+
+def run(dict case, const double[::1] q0, const double[::1] qd0, Workspace ws, user_law=None,
+        noise_q=None, noise_qd=None):
+    """Run the closed loop described by ``case`` into ``ws``.
+
+    Parameters
+    ----------
+    case : dict
+        The fields of ``sr_case_t`` (see ``spacerobot.sim.engine.case_struct``).
+    q0, qd0 : ndarray, shape (3 + n,)
+    ws : Workspace
+    user_law : _UserLaw, optional
+        Required when ``case["law"]`` is the user law.
+    noise_q, noise_qd : ndarray, shape (n_steps + 1, n), optional
+        Joint measurement noise, required when ``case["noisy"]``.
+
+    Returns
+    -------
+    rows : int
+        Number of recorded rows (all channels finite).
+    fault : tuple or None
+        ``(channel, index, value)`` of the first bad value, at ``t = rows h``;
+        ``channel`` indexes :data:`spacerobot.sim.reference.CHANNELS`.  ``None`` if the
+        run completed.
+
+    Raises
+    ------
+    spacerobot.control.user.ControllerError
+        The user controller failed; the loop stopped at that step, and the
+        error's ``rows`` holds the rows recorded before it.
+    BaseException
+        An interruption (KeyboardInterrupt, SIGTERM, a sweep's stop flag)
+        that arrived during a controller call, re-raised once the loop stopped.
+    """
+    cdef sr_case_t c
+    cdef sr_record_t rec
+    cdef sr_fault_t fault
+    cdef long rows
+    cdef double[:, ::1] q = ws.q, qd = ws.qd, q_md = ws.q_md, qd_md = ws.qd_md, qdd_md = ws.qdd_md
+    cdef double[:, ::1] u = ws.u, tau = ws.tau, dhat = ws.delta_hat, mom = ws.momentum
+    cdef double[:, :, ::1] parts = ws.parts
+    cdef double[:, ::1] info = ws.plan_info
+    cdef double[::1] work = ws.joint_work
+    cdef double[:, ::1] nq_v, nqd_v
+    cdef int nj = case["n_links"]
+    _check_links(nj)
+    if nj != ws.n_links:
+        raise ValueError(f"workspace is for {ws.n_links} links, case has {nj}")
+    if q0.shape[0] != 3 + nj or qd0.shape[0] != 3 + nj:
+        raise ValueError(f"q0 and qd0 must have length {3 + nj}")
+    _case(case, &c)
+    if c.n_steps > ws.n_steps:
+        raise ValueError(f"workspace holds {ws.n_steps} steps, case needs {c.n_steps}")
+    c.noisy = 1 if case["noisy"] else 0
+    c.noise_q = c.noise_qd = NULL
+    if c.noisy:
+        nq_v, nqd_v = noise_q, noise_qd
+        if nq_v.shape[0] < c.n_steps + 1 or nq_v.shape[1] != nj or nqd_v.shape[0] < c.n_steps + 1 or nqd_v.shape[1] != nj:
+            raise ValueError("noise arrays must have shape (n_steps + 1, n)")
+        c.noise_q, c.noise_qd = &nq_v[0, 0], &nqd_v[0, 0]
+    c.user_law, c.user_ctx = NULL, NULL
+    cdef _UserLaw law
+    if c.law == 3:
+        if not isinstance(user_law, _UserLaw):
+            raise ValueError("a user law needs its _UserLaw")
+        law = user_law
+        c.user_law, c.user_ctx = _call_user, <void *>law
+    rec.q, rec.qd = &q[0, 0], &qd[0, 0]
+    rec.q_md, rec.qd_md, rec.qdd_md = &q_md[0, 0], &qd_md[0, 0], &qdd_md[0, 0]
+    rec.u, rec.tau, rec.delta_hat = &u[0, 0], &tau[0, 0], &dhat[0, 0]
+    rec.momentum, rec.joint_work = &mom[0, 0], &work[0]
+    rec.parts = &parts[0, 0, 0]
+    rec.plan_info = &info[0, 0]
+    with nogil:
+        rows = sr_run(&c, &q0[0], &qd0[0], &rec, &fault)
+    if c.law == 3 and law.error is not None:
+        if isinstance(law.error, ControllerError):
+            law.error.rows = rows  # the rows recorded before the failing call
+        raise law.error
+    if fault.channel < 0:
+        return rows, None
+    return rows, (fault.channel, fault.index, fault.value)
+
+
+def capture_eval(dict case, const double[::1] q0, double t, const double[::1] z):
+    """The compiled capture planner once (tests; see engine.h ``sr_capture_eval``).
+
+    Returns
+    -------
+    zdot : ndarray, shape (3 + n,)
+        Rate of the plan state ``[q_b; q_md]``.
+    qdd_md : ndarray, shape (n,)
+    info : ndarray, shape (2,)
+        ``[sigma_min, lambda]``.
+    """
+    cdef sr_case_t c
+    _case(case, &c)
+    if not c.capture:
+        raise ValueError("capture_eval: the case has no capture planner")
+    if q0.shape[0] != 3 + c.n_links or z.shape[0] != 3 + c.n_links:
+        raise ValueError(f"capture_eval: q0 and z must have length {3 + c.n_links}")
+    zdot, qdd, info = np.empty(3 + c.n_links), np.empty(c.n_links), np.empty(2)
+    cdef double[::1] zd_ = zdot, qdd_ = qdd, info_ = info
+    sr_capture_eval(&c, &q0[0], t, &z[0], &zd_[0], &qdd_[0], &info_[0])
+    return zdot, qdd, info
+
+
+def user_law(controller, int n_links, double h, reference_type, stop=None):
+    """Wrap a Python controller (protocol of ``spacerobot.control.protocols.Controller``) for :func:`run`."""
+    return _UserLaw(controller, n_links, h, reference_type, stop)
+
+
+def control_law(dict case, const double[::1] q, const double[::1] qd, const double[::1] q_md,
+                const double[::1] qd_md, const double[::1] qdd_md, const double[::1] delta_hat):
+    """One evaluation of the compiled NFTSM + ADC law (engine_chain.h ``controller``, docs/theory.md §4).
+
+    Parameters
+    ----------
+    case : dict
+        Fields of ``sr_case_t`` (:func:`spacerobot.sim.engine.case_struct`); D, h
+        come from its controller model ``p_model``.
+    q, qd : ndarray, shape (3 + n,)
+        Measured state.
+    q_md, qd_md, qdd_md : ndarray, shape (n,)
+        Reference.
+    delta_hat : ndarray, shape (n,), [N m]
+        ADC estimate at this step.
+
+    Returns
+    -------
+    u : ndarray, shape (n,), [N m]
+    delta_hat_next : ndarray, shape (n,), [N m]
+        The discrete update, theory.md eq. (33), ``delta_hat + h eps |sigma|`` (unchanged with ADC off).
+    """
+    cdef sr_case_t c
+    cdef int nj = case["n_links"]
+    _check_links(nj)
+    if q.shape[0] != 3 + nj or qd.shape[0] != 3 + nj or q_md.shape[0] != nj or qd_md.shape[0] != nj \
+            or qdd_md.shape[0] != nj or delta_hat.shape[0] != nj:
+        raise ValueError(f"control_law: q, qd need {3 + nj} entries; q_md, qd_md, qdd_md, delta_hat {nj}")
+    _case(case, &c)
+    out_u, out_d = np.empty(nj), np.empty(nj)
+    cdef double[::1] u = out_u, d = out_d
+    if sr_control_law(&c, &q[0], &qd[0], &q_md[0], &qd_md[0], &qdd_md[0], &delta_hat[0], &u[0], &d[0]) != 0:
+        raise ValueError(f"the compiled engine is not built for {nj} links")
+    return out_u, out_d
+
+
+def planned_ee_speed(int n_links, const double[::1] p, const double[:, ::1] q, const double[:, ::1] q_md,
+                     const double[:, ::1] qd_md):
+    """End-effector speed along the plan [m/s], shape (n,); see engine.h."""
+    _check_links(n_links)
+    cdef long n = q_md.shape[0]
+    if (p.shape[0] != 4 * n_links + 3 or q.shape[0] != n or qd_md.shape[0] != n or q.shape[1] != 3 + n_links
+            or q_md.shape[1] != n_links or qd_md.shape[1] != n_links):
+        raise ValueError("planned_ee_speed: inconsistent shapes")
+    out = np.empty(n)
+    cdef double[::1] speed = out
+    if n == 0:
+        return out
+    with nogil:
+        sr_planned_ee_speed(n_links, &p[0], n, &q[0, 0], 3 + n_links, &q_md[0, 0], &qd_md[0, 0], &speed[0])
+    return out
+
+
+def plant_run(int n_links, const double[::1] p, const double[::1] x0, const double[::1] tau, double h, long n_steps):
+    """Plant-only RK4 loop in C under constant joint torque; returns the final state (2 (3 + n),)."""
+    _check_links(n_links)
+    if p.shape[0] != 4 * n_links + 3 or x0.shape[0] != 2 * (3 + n_links) or tau.shape[0] != n_links:
+        raise ValueError("plant_run: inconsistent sizes of p, x0, tau")
+    out = np.empty(2 * (3 + n_links))
+    cdef double[::1] xf = out
+    with nogil:
+        sr_plant_run(n_links, &p[0], &x0[0], &tau[0], h, n_steps, &xf[0])
+    return out
+
+
+def bench_mass_bias(int n_links, const double[::1] q0, const double[::1] qd, const double[::1] p, long n):
+    """Call the D+h kernel n times in a C loop; returns a checksum."""
+    _check_links(n_links)
+    if q0.shape[0] != 3 + n_links or qd.shape[0] != 3 + n_links or p.shape[0] != 4 * n_links + 3:
+        raise ValueError("bench_mass_bias: inconsistent sizes of q0, qd, p")
+    cdef double acc
+    with nogil:
+        acc = sr_bench_mass_bias(n_links, &q0[0], &qd[0], &p[0], n)
+    return acc

@@ -1,0 +1,382 @@
+/* Compiled closed loop; see engine.h.  Equation numbers refer to docs/theory.md. */
+#include <math.h>
+#include <string.h>
+
+#include "engine.h"
+
+#define NB 3 /* base coordinates x0, y0, th0 */
+#define SR_CAT_(a, b) a##b
+#define SR_CAT(a, b) SR_CAT_(a, b)
+
+/* sgn(x) in {-1, 0, 1}; NaN stays NaN, so a broken state is never hidden as zero. */
+static inline double sgn(double x) { return isnan(x) ? x : (double)((x > 0) - (x < 0)); }
+
+/* sat(x) = clamp(x, -1, 1); NaN stays NaN. */
+static inline double sat1(double x) { return x > 1.0 ? 1.0 : (x < -1.0 ? -1.0 : x); }
+
+/* max(a, b) that propagates NaN (fmax would drop it). */
+static inline double max_nan(double a, double b) { return (a > b || isnan(a)) ? a : b; }
+
+/* ----------------------------------------------------------- trigonometry
+ * Kernels take sc = [cos th0, sin th0, ..., cos th3, sin th3].  sc is computed
+ * with libm at each step's start point; RK4 stage points differ from it by
+ * small increments d, for which sc is rotated by cos d, sin d from their Taylor
+ * series (|d| <= 0.05 rad: truncation < 3e-20, below rounding). */
+#define SMALL_ANGLE 0.05
+
+static inline void increment_cos_sin(double d, double *c, double *s)
+{
+    if (fabs(d) > SMALL_ANGLE) {
+        *c = cos(d);
+        *s = sin(d);
+        return;
+    }
+    /* cos d = sum (-1)^k d^2k / (2k)!,  sin d = sum (-1)^k d^(2k+1) / (2k+1)!,  k <= 4 (Horner) */
+    static const double C2 = -1.0 / 2.0, C4 = 1.0 / 24.0, C6 = -1.0 / 720.0, C8 = 1.0 / 40320.0;
+    static const double S3 = -1.0 / 6.0, S5 = 1.0 / 120.0, S7 = -1.0 / 5040.0, S9 = 1.0 / 362880.0;
+    const double d2 = d * d;
+    *c = 1.0 + d2 * (C2 + d2 * (C4 + d2 * (C6 + d2 * C8)));
+    *s = d * (1.0 + d2 * (S3 + d2 * (S5 + d2 * (S7 + d2 * S9))));
+}
+
+/* In-place Cholesky A = L L^T of an n x n row-major SPD matrix (lower part);
+ * the diagonal is stored inverted, 1 / L_jj, so solves multiply instead of divide. */
+static inline void chol_factor(double *A, int n)
+{
+#pragma GCC unroll 6
+    for (int j = 0; j < n; ++j) {
+        double d = A[j * n + j];
+#pragma GCC unroll 6
+        for (int k = 0; k < j; ++k) d -= A[j * n + k] * A[j * n + k];
+        const double inv = 1.0 / sqrt(d);
+        A[j * n + j] = inv;
+#pragma GCC unroll 6
+        for (int i = j + 1; i < n; ++i) {
+            double s = A[i * n + j];
+#pragma GCC unroll 6
+            for (int k = 0; k < j; ++k) s -= A[i * n + k] * A[j * n + k];
+            A[i * n + j] = s * inv;
+        }
+    }
+}
+
+/* Solve L L^T x = b in place (b overwritten by x), L from chol_factor. */
+static inline void chol_solve(const double *L, int n, double *b)
+{
+#pragma GCC unroll 6
+    for (int i = 0; i < n; ++i) {
+        double s = b[i];
+#pragma GCC unroll 6
+        for (int k = 0; k < i; ++k) s -= L[i * n + k] * b[k];
+        b[i] = s * L[i * n + i];
+    }
+#pragma GCC unroll 6
+    for (int i = n - 1; i >= 0; --i) {
+        double s = b[i];
+#pragma GCC unroll 6
+        for (int k = i + 1; k < n; ++k) s -= L[k * n + i] * b[k];
+        b[i] = s * L[i * n + i];
+    }
+}
+
+/* In-place LU factorization with partial pivoting of an n x n row-major matrix
+ * (the KKT systems of the capture planner, n <= SR_MAX_NJ + 3).  Returns 0, or
+ * -1 if a pivot is exactly zero (then the solve yields non-finite values). */
+static int lu_factor(double *A, int n, int *piv)
+{
+    int bad = 0;
+    for (int j = 0; j < n; ++j) {
+        int p = j;
+        for (int i = j + 1; i < n; ++i)
+            if (fabs(A[i * n + j]) > fabs(A[p * n + j])) p = i;
+        piv[j] = p;
+        if (p != j)
+            for (int k = 0; k < n; ++k) { double t = A[j * n + k]; A[j * n + k] = A[p * n + k]; A[p * n + k] = t; }
+        if (A[j * n + j] == 0.0) { bad = -1; continue; }
+        for (int i = j + 1; i < n; ++i) {
+            double f = A[i * n + j] / A[j * n + j];
+            A[i * n + j] = f;
+            for (int k = j + 1; k < n; ++k) A[i * n + k] -= f * A[j * n + k];
+        }
+    }
+    return bad;
+}
+
+/* Solve A x = b in place from lu_factor's output. */
+static void lu_solve(const double *LU, int n, const int *piv, double *b)
+{
+    for (int j = 0; j < n; ++j)
+        if (piv[j] != j) { double t = b[j]; b[j] = b[piv[j]]; b[piv[j]] = t; }
+    for (int i = 0; i < n; ++i)
+        for (int k = 0; k < i; ++k) b[i] -= LU[i * n + k] * b[k];
+    for (int i = n - 1; i >= 0; --i) {
+        for (int k = i + 1; k < n; ++k) b[i] -= LU[i * n + k] * b[k];
+        b[i] /= LU[i * n + i];
+    }
+}
+
+/* Smallest eigenvalue and its unit eigenvector of a symmetric 3 x 3 matrix
+ * (cyclic Jacobi rotations, A' = P^T A P; Numerical Recipes' tan rule). */
+static void sym3_min_eig(const double M[3][3], double *lmin, double e[3])
+{
+    double a[3][3], V[3][3] = {{1.0, 0.0, 0.0}, {0.0, 1.0, 0.0}, {0.0, 0.0, 1.0}};
+    memcpy(a, M, sizeof a);
+    for (int sweep = 0; sweep < 50; ++sweep) {
+        double off = a[0][1] * a[0][1] + a[0][2] * a[0][2] + a[1][2] * a[1][2];
+        double diag = a[0][0] * a[0][0] + a[1][1] * a[1][1] + a[2][2] * a[2][2];
+        if (!(off > 1e-34 * diag)) break;
+        for (int p = 0; p < 2; ++p)
+            for (int q = p + 1; q < 3; ++q) {
+                if (a[p][q] == 0.0) continue;
+                double theta = (a[q][q] - a[p][p]) / (2.0 * a[p][q]);
+                double t = (theta >= 0.0 ? 1.0 : -1.0) / (fabs(theta) + sqrt(theta * theta + 1.0));
+                double cs = 1.0 / sqrt(t * t + 1.0), sn = t * cs;
+                for (int k = 0; k < 3; ++k) {
+                    double akp = a[k][p], akq = a[k][q];
+                    a[k][p] = cs * akp - sn * akq;
+                    a[k][q] = sn * akp + cs * akq;
+                }
+                for (int k = 0; k < 3; ++k) {
+                    double apk = a[p][k], aqk = a[q][k];
+                    a[p][k] = cs * apk - sn * aqk;
+                    a[q][k] = sn * apk + cs * aqk;
+                }
+                for (int k = 0; k < 3; ++k) {
+                    double vkp = V[k][p], vkq = V[k][q];
+                    V[k][p] = cs * vkp - sn * vkq;
+                    V[k][q] = sn * vkp + cs * vkq;
+                }
+            }
+    }
+    int i = 0;
+    if (a[1][1] < a[i][i]) i = 1;
+    if (a[2][2] < a[i][i]) i = 2;
+    *lmin = a[i][i];
+    for (int k = 0; k < 3; ++k) e[k] = V[k][i];
+}
+
+/* Closing path of the capture planner (docs/theory.md eqs. (51)-(52)):
+ * p_g = c0 + v_t t + R(w t) r_g, p_d = p_g + (1 - s) d0, s = 10 tau^3 - 15 tau^4 + 6 tau^5,
+ * tau = min(t / T_c, 1); writes p_d, pd_d, pdd_d. */
+static void capture_path(const sr_case_t *c, const double d0[2], double t, double pd[2], double vd[2],
+                         double ad[2])
+{
+    const double a = c->target_spin * t, ca = cos(a), sa = sin(a), w = c->target_spin;
+    const double rx = ca * c->target_rg[0] - sa * c->target_rg[1], ry = sa * c->target_rg[0] + ca * c->target_rg[1];
+    double tau = t / c->capture_time, s, sd = 0.0, sdd = 0.0;
+    if (tau >= 1.0) {
+        tau = 1.0;
+    } else {
+        sd = 30.0 * tau * tau * (1.0 - tau) * (1.0 - tau) / c->capture_time;
+        sdd = 60.0 * tau * (1.0 - 3.0 * tau + 2.0 * tau * tau) / (c->capture_time * c->capture_time);
+    }
+    s = tau * tau * tau * (10.0 - 15.0 * tau + 6.0 * tau * tau);
+    pd[0] = c->target_c0[0] + c->target_v[0] * t + rx + (1.0 - s) * d0[0];
+    pd[1] = c->target_c0[1] + c->target_v[1] * t + ry + (1.0 - s) * d0[1];
+    vd[0] = c->target_v[0] - w * ry - sd * d0[0];
+    vd[1] = c->target_v[1] + w * rx - sd * d0[1];
+    ad[0] = -w * w * rx - sdd * d0[0];
+    ad[1] = -w * w * ry - sdd * d0[1];
+}
+
+/* lambda^2 = lambda_max^2 (1 - s/s0)^2 for s < s0, else 0, and d(lambda^2)/ds (docs/theory.md eq. (54)). */
+static void capture_damping(const sr_case_t *c, double sigma, double *lam2, double *dlam2)
+{
+    *lam2 = *dlam2 = 0.0;
+    if (!(sigma < c->damping_threshold)) return;
+    const double r = 1.0 - sigma / c->damping_threshold, l2 = c->damping_max * c->damping_max;
+    *lam2 = l2 * r * r;
+    *dlam2 = -2.0 * l2 * r / c->damping_threshold;
+}
+
+/* Classical RK4 tableau, as spacerobot/sim/rk4.py. */
+static const double RK4_C[4] = {0.0, 0.5, 0.5, 1.0};
+static const double RK4_W[4] = {1.0 / 6.0, 1.0 / 3.0, 1.0 / 3.0, 1.0 / 6.0};
+
+/* First bad entry of an n-vector: non-finite, or |v| > limit when limit > 0.
+ * Fills *f (channel, index, value) and returns 1; 0 if all entries are good. */
+static int check_channel(int channel, const double *v, int n, double limit, sr_fault_t *f)
+{
+    for (int i = 0; i < n; ++i) {
+        if (!isfinite(v[i]) || (limit > 0.0 && fabs(v[i]) > limit)) {
+            f->channel = channel;
+            f->index = i;
+            f->value = v[i];
+            return 1;
+        }
+    }
+    return 0;
+}
+
+/* ------------------------------------------------------- one engine per n */
+/* KERNEL(name) is the generated kernel of the chain being instantiated, e.g. sr3_mass_bias_sc.
+ * Chains up to SR_MAX_LINKS (generated/sr_kernel_table.h; `make derive N_MAX=...`) are built;
+ * each instance is listed once in the table of engines below. */
+#define KERNEL(name) SR_CAT(SR_CAT(sr, SR_CHAIN_N), SR_CAT(_, name))
+#define ENGINE_ENTRY(n) {sr_run_n##n, sr_capture_eval_n##n, sr_control_law_n##n, sr_planned_ee_speed_n##n, \
+                        sr_plant_run_n##n, sr_bench_mass_bias_n##n}
+
+/* The entry points of one chain length (signatures of engine_chain.h). */
+typedef struct {
+    long (*run)(const sr_case_t *, const double *, const double *, sr_record_t *, sr_fault_t *);
+    int (*capture_eval)(const sr_case_t *, const double *, double, const double *, double *, double *, double *);
+    void (*control_law)(const sr_case_t *, const double *, const double *, const double *, const double *,
+                        const double *, const double *, double *, double *);
+    void (*planned_ee_speed)(const double *, long, const double *, long, const double *, const double *, double *);
+    void (*plant_run)(const double *, const double *, const double *, double, long, double *);
+    double (*bench_mass_bias)(const double *, const double *, const double *, long);
+} engine_entry_t;
+
+#include "sr1_kernels.h"
+#define SR_CHAIN_N 1
+#include "engine_chain.h"
+#undef SR_CHAIN_N
+#if SR_MAX_LINKS >= 2
+#include "sr2_kernels.h"
+#define SR_CHAIN_N 2
+#include "engine_chain.h"
+#undef SR_CHAIN_N
+#endif
+#if SR_MAX_LINKS >= 3
+#include "sr3_kernels.h"
+#define SR_CHAIN_N 3
+#include "engine_chain.h"
+#undef SR_CHAIN_N
+#endif
+#if SR_MAX_LINKS >= 4
+#include "sr4_kernels.h"
+#define SR_CHAIN_N 4
+#include "engine_chain.h"
+#undef SR_CHAIN_N
+#endif
+#if SR_MAX_LINKS >= 5
+#include "sr5_kernels.h"
+#define SR_CHAIN_N 5
+#include "engine_chain.h"
+#undef SR_CHAIN_N
+#endif
+#if SR_MAX_LINKS >= 6
+#include "sr6_kernels.h"
+#define SR_CHAIN_N 6
+#include "engine_chain.h"
+#undef SR_CHAIN_N
+#endif
+#if SR_MAX_LINKS >= 7
+#include "sr7_kernels.h"
+#define SR_CHAIN_N 7
+#include "engine_chain.h"
+#undef SR_CHAIN_N
+#endif
+#if SR_MAX_LINKS >= 8
+#include "sr8_kernels.h"
+#define SR_CHAIN_N 8
+#include "engine_chain.h"
+#undef SR_CHAIN_N
+#endif
+#if SR_MAX_LINKS >= 9
+#include "sr9_kernels.h"
+#define SR_CHAIN_N 9
+#include "engine_chain.h"
+#undef SR_CHAIN_N
+#endif
+#if SR_MAX_LINKS >= 10
+#include "sr10_kernels.h"
+#define SR_CHAIN_N 10
+#include "engine_chain.h"
+#undef SR_CHAIN_N
+#endif
+#undef KERNEL
+#if SR_MAX_LINKS > 10
+#error "engine.c instantiates chains up to 10 links; extend the list"
+#endif
+
+/* ENGINES[n - 1]: the engine of an n-link chain. */
+static const engine_entry_t ENGINES[SR_MAX_LINKS] = {
+    ENGINE_ENTRY(1),
+#if SR_MAX_LINKS >= 2
+    ENGINE_ENTRY(2),
+#endif
+#if SR_MAX_LINKS >= 3
+    ENGINE_ENTRY(3),
+#endif
+#if SR_MAX_LINKS >= 4
+    ENGINE_ENTRY(4),
+#endif
+#if SR_MAX_LINKS >= 5
+    ENGINE_ENTRY(5),
+#endif
+#if SR_MAX_LINKS >= 6
+    ENGINE_ENTRY(6),
+#endif
+#if SR_MAX_LINKS >= 7
+    ENGINE_ENTRY(7),
+#endif
+#if SR_MAX_LINKS >= 8
+    ENGINE_ENTRY(8),
+#endif
+#if SR_MAX_LINKS >= 9
+    ENGINE_ENTRY(9),
+#endif
+#if SR_MAX_LINKS >= 10
+    ENGINE_ENTRY(10),
+#endif
+};
+#undef ENGINE_ENTRY
+
+/* ---------------------------------------------------------------- dispatch */
+int sr_supported_links(int n_links) { return n_links >= 1 && n_links <= SR_MAX_LINKS; }
+
+static const engine_entry_t *engine_for(int n_links)
+{
+    return sr_supported_links(n_links) ? &ENGINES[n_links - 1] : NULL;
+}
+
+long sr_run(const sr_case_t *c, const double *q0, const double *qd0, sr_record_t *rec, sr_fault_t *fault)
+{
+    const engine_entry_t *e = engine_for(c->n_links);
+    if (!e) {
+        fault->channel = SR_CH_NONE;
+        return -1;
+    }
+    return e->run(c, q0, qd0, rec, fault);
+}
+
+int sr_capture_eval(const sr_case_t *c, const double *q0, double t, const double *z, double *zdot, double *qdd,
+                    double *info)
+{
+    const engine_entry_t *e = engine_for(c->n_links);
+    return e ? e->capture_eval(c, q0, t, z, zdot, qdd, info) : -1;
+}
+
+int sr_control_law(const sr_case_t *c, const double *q, const double *qd, const double *q_md, const double *qd_md,
+                   const double *qdd_md, const double *dhat, double *u, double *dhat_next)
+{
+    const engine_entry_t *e = engine_for(c->n_links);
+    if (!e) return -1;
+    e->control_law(c, q, qd, q_md, qd_md, qdd_md, dhat, u, dhat_next);
+    return 0;
+}
+
+int sr_planned_ee_speed(int n_links, const double *p, long n, const double *q_b, long q_b_stride,
+                        const double *q_md, const double *qd_md, double *speed)
+{
+    const engine_entry_t *e = engine_for(n_links);
+    if (!e) return -1;
+    e->planned_ee_speed(p, n, q_b, q_b_stride, q_md, qd_md, speed);
+    return 0;
+}
+
+int sr_plant_run(int n_links, const double *p, const double *x0, const double *tau, double h, long n_steps,
+                 double *x_final)
+{
+    const engine_entry_t *e = engine_for(n_links);
+    if (!e) return -1;
+    e->plant_run(p, x0, tau, h, n_steps, x_final);
+    return 0;
+}
+
+double sr_bench_mass_bias(int n_links, const double *q0, const double *qd, const double *p, long n)
+{
+    const engine_entry_t *e = engine_for(n_links);
+    return e ? e->bench_mass_bias(q0, qd, p, n) : 0.0;
+}

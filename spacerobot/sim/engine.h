@@ -1,0 +1,133 @@
+/* Compiled closed loop of spacerobot: RNS planner, ZOH NFTSM + ADC controller,
+ * dead zone and RK4 plant (docs/theory.md §1-§4).  Same algorithm, step for step,
+ * as the Python reference spacerobot/sim/reference.py; tests hold the two together.
+ *
+ * Hand-written (not generated); it calls the generated kernels of
+ * generated/spacerobot_kernels.h.  No allocation, no Python, thread-safe:
+ * all state lives in the caller's sr_case_t / sr_record_t. */
+#ifndef SPACEROBOT_ENGINE_H
+#define SPACEROBOT_ENGINE_H
+
+#include "spacerobot_kernels.h"
+
+/* SR_MAX_LINKS, SR_MAX_NQ, SR_MAX_NP come from generated/sr_kernel_table.h. */
+#define SR_MAX_NJ SR_MAX_LINKS
+
+typedef struct {
+    int n_links;                     /* chain length n (joints); arrays use n entries */
+    double p[SR_MAX_NP];             /* plant parameters, PARAM_NAMES order     */
+    double p_model[SR_MAX_NP];           /* the controller's model of them          */
+    int model_differs;               /* 0: the controller reuses the plant's D, h */
+    double p_plan[SR_MAX_NP];            /* the planner's model of them (theory.md §1) */
+    double dz_k[SR_MAX_NJ];              /* dead-zone slopes, eq. (2)               */
+    double dz_plus[SR_MAX_NJ];           /* d_i+ > 0 [N m]                          */
+    double dz_minus[SR_MAX_NJ];          /* d_i- < 0 [N m]                          */
+    int planner_exact;               /* 0: g = row 3 of D_bm; 1: of D_b^-1 D_bm */
+    double xi[SR_MAX_NJ];                /* constant null-space parameter [rad/s]   */
+    int capture;                     /* 1: capture planner (docs/theory.md §5); its row from planner_exact */
+    double target_c0[2], target_v[2];    /* target centre at t = 0 [m], drift [m/s] */
+    double target_spin;                  /* [rad/s]                                 */
+    double target_rg[2];                 /* grasp offset in the target frame [m]    */
+    double capture_time;                 /* T_c [s]                                 */
+    double capture_gain;                 /* K [1/s]                                 */
+    double damping_threshold;            /* s0 (row-normalised sigma_min); 0: off   */
+    double damping_max;                  /* lambda_max [m]                          */
+    double null_gain;                    /* k_null [1/s], w = -k_null (q_m - q_m0)  */
+    double alpha[SR_MAX_NJ], beta[SR_MAX_NJ];
+    double gamma1, gamma2;
+    double mu1[SR_MAX_NJ], mu2[SR_MAX_NJ];
+    double r1, r2, epsilon;
+    double delta_hat0[SR_MAX_NJ];
+    int adc;
+    double boundary_layer;
+    int law;                         /* SR_LAW_*                                */
+    double kp[SR_MAX_NJ], kd[SR_MAX_NJ]; /* computed torque [1/s^2], [1/s]      */
+    double lam[SR_MAX_NJ];           /* Lambda of s = ed + Lambda e [1/s]       */
+    double reach_gain[SR_MAX_NJ];    /* SMC K [rad/s^2]                         */
+    double phi, width;               /* SMC boundary layer, smooth width [rad/s] */
+    int dz_inverse;                  /* SR_DZI_*                                */
+    int adapt;                       /* baseline laws: dhat adapted, eq. (33)   */
+    double u_max[SR_MAX_NJ];         /* actuator saturation [N m] (inf: none)   */
+    int noisy;                       /* joint measurement noise on              */
+    const double *noise_q, *noise_qd; /* (n_steps + 1) x n each [rad], [rad/s]  */
+    int disturbed;                   /* joint disturbance torque on             */
+    double dist_amp[SR_MAX_NJ], dist_freq[SR_MAX_NJ], dist_phase[SR_MAX_NJ]; /* [N m], [Hz], [rad] */
+    /* user controller, called once per step (law == SR_LAW_USER) with the measured state, the
+     * reference and the capture planner's [sigma_min, lambda] (NaN for RNS): writes u, the next
+     * recorded controller state (n entries) and the law's parts (4 n; left NaN if it has none);
+     * returns 0, or non-zero to stop the run */
+    int (*user_law)(void *ctx, double t, const double *q, const double *qd, const double *q_md,
+                    const double *qd_md, const double *qdd_md, const double *plan_info, double *u,
+                    double *z_next, double *parts);
+    void *user_ctx;
+    double k_ctrl[SR_MAX_NJ];            /* slopes the law assumes: u = k^-1(u1+u2) */
+    double h;                        /* step [s]                                */
+    double rate_limit;               /* divergence threshold on |qd|            */
+    long n_steps;
+} sr_case_t;
+
+/* Caller-owned recording buffers, (n_steps + 1) rows each, row-major. */
+enum { SR_LAW_NFTSM = 0, SR_LAW_COMPUTED_TORQUE = 1, SR_LAW_SMC = 2, SR_LAW_USER = 3 };
+enum { SR_DZI_NONE = 0, SR_DZI_SWITCHING = 1, SR_DZI_SMOOTH = 2 };
+
+typedef struct {
+    double *q, *qd;                  /* 3 + n per row */
+    double *q_md, *qd_md, *qdd_md;   /* n per row  */
+    double *u, *tau, *delta_hat;     /* n per row  */
+    double *momentum;                /* 4 per row: p_x, p_y, L, T */
+    double *joint_work;              /* 1 per row  */
+    double *parts;                   /* 4 n per row: u_eq, u_sw, s, sigma of the law (NaN: user law) */
+    double *plan_info;               /* 2 per row: capture planner's sigma_min, lambda (NaN for RNS) */
+} sr_record_t;
+
+/* Recorded channels, in the order the divergence check visits them. */
+enum {
+    SR_CH_NONE = -1, SR_CH_Q = 0, SR_CH_QD, SR_CH_Q_MD, SR_CH_QD_MD, SR_CH_QDD_MD,
+    SR_CH_U, SR_CH_TAU, SR_CH_DELTA_HAT, SR_CH_MOMENTUM, SR_CH_ENERGY, SR_CH_USER_ERROR
+};
+
+/* The first bad value of a run: channel (SR_CH_*, SR_CH_NONE if none), its
+ * index within the channel's row, and the value (non-finite, or |qd| above
+ * rate_limit). */
+typedef struct {
+    int channel;
+    int index;
+    double value;
+} sr_fault_t;
+
+/* Run the closed loop from (q0, qd0), sizes from c->n_links.  Returns the number of recorded rows:
+ * n_steps + 1, or on divergence k, the row whose channels first held a bad
+ * value (rows 0..k-1 are all good; fault says what was bad at t = k h); -1 if
+ * the chain length is not compiled in (see sr_supported_links). */
+long sr_run(const sr_case_t *c, const double *q0, const double *qd0, sr_record_t *rec, sr_fault_t *fault);
+
+/* The capture planner once (tests): the plan-state rate zdot (3 + n), qdd_md (n) and
+ * info = [sigma_min, lambda] at time t and plan state z, for a plan that started at q0.
+ * Returns -1 for an unsupported chain length. */
+int sr_capture_eval(const sr_case_t *c, const double *q0, double t, const double *z, double *zdot, double *qdd,
+                    double *info);
+
+/* 1 if the engine is compiled for chains of n_links links, else 0. */
+int sr_supported_links(int n_links);
+
+/* One evaluation of the NFTSM + ADC law (docs/theory.md §4) at state (q, qd) and reference
+ * (q_md, qd_md, qdd_md) with estimate dhat, using D, h of c->p_model: the u and
+ * dhat_next that sr_run computes at a step (same code); for tests of the
+ * compiled law.  Returns -1 for an unsupported chain length. */
+int sr_control_law(const sr_case_t *c, const double *q, const double *qd, const double *q_md, const double *qd_md,
+                   const double *qdd_md, const double *dhat, double *u, double *dhat_next);
+
+/* End-effector speed along the plan [m/s] for n samples: joints at q_md with
+ * rates qd_md, base pose q_b and base rates -D_b^-1 D_bm qd_md (zero momentum).
+ * Returns -1 for an unsupported chain length. */
+int sr_planned_ee_speed(int n_links, const double *p, long n, const double *q_b, long q_b_stride,
+                        const double *q_md, const double *qd_md, double *speed);
+
+/* Plant only: n_steps RK4 steps of eq. (5) under a constant tau (benchmarks). */
+int sr_plant_run(int n_links, const double *p, const double *x0, const double *tau, double h, long n_steps,
+                 double *x_final);
+
+/* n calls of the D+h kernel at slowly varying states; returns a checksum (benchmarks). */
+double sr_bench_mass_bias(int n_links, const double *q0, const double *qd, const double *p, long n);
+
+#endif

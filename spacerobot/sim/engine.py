@@ -1,0 +1,213 @@
+"""The compiled closed loop: planner, law, actuator and plant in C, GIL released.
+
+:func:`simulate_compiled` has the signature and result of
+:func:`spacerobot.sim.reference.simulate` and reproduces it step for step (tests hold
+them together on every branch).  It runs the built-in
+:class:`~spacerobot.plan.rns.RNSPlanner` with any controller:
+
+- :class:`~spacerobot.control.laws.NFTSMController` and
+  :class:`~spacerobot.control.laws.BaselineController` (computed torque, SMC)
+  run in C;
+- any other object with the Controller protocol (``initial_state()``,
+  ``__call__(t, q, qd, ref, z, h) -> (u, z_next)``) is called from the C loop
+  once per control period, with the GIL taken for that call only (the
+  MuJoCo ``mjcb_control`` pattern): the plant, planner and recording stay in C.
+
+The planner plans on its own ``robot`` and a built-in law computes D*, h*
+from its own ``robot`` (the model, theory.md §1); only the plant's RK4 uses
+``robot``, exactly as in :func:`spacerobot.sim.reference.simulate`.
+
+User-supplied planners run on the reference loop in :mod:`spacerobot.sim.reference`.
+"""
+from __future__ import annotations
+
+import time
+from typing import Callable
+
+import numpy as np
+
+from . import _engine
+from ..control.actuation import ActuatorConfig, DisturbanceConfig
+from ..control.laws import BaselineController, ComputedTorqueGains, NFTSMController, NFTSMGains
+from ..control.deadzone import DeadZone
+from ..model.robot import Robot
+from ..plan.capture import CapturePlanner, CaptureReference
+from ..plan.rns import RNSPlanner
+from ..control.protocols import Reference
+from .reference import DEFAULT_RATE_LIMIT, SimResult, result_from_records
+from ..control.user import ControllerError
+
+Workspace = _engine.Workspace
+LAWS = {"nftsm": 0, "computed_torque": 1, "smc": 2, "user": 3}
+"""``sr_case_t.law`` codes (engine.h SR_LAW_*)."""
+DZ_INVERSE_CODES = {"none": 0, "switching": 1, "smooth": 2}
+
+
+def _builtin(controller) -> bool:
+    """The controller is exactly a built-in law (a subclass may override it, so it runs as Python)."""
+    return type(controller) in (NFTSMController, BaselineController)
+
+
+def _law_fields(controller, n: int) -> dict:
+    """The law's part of ``sr_case_t``; unused fields hold inert defaults."""
+    nftsm = controller.gains if type(controller) is NFTSMController else NFTSMGains(
+        alpha=(2.0,) * n, beta=(5.0,) * n, mu1=(2.0,) * n, mu2=(2.0,) * n, delta_hat0=(0.0,) * n)
+    fields = {
+        "alpha": list(nftsm.alpha), "beta": list(nftsm.beta), "gamma1": nftsm.gamma1, "gamma2": nftsm.gamma2,
+        "mu1": list(nftsm.mu1), "mu2": list(nftsm.mu2), "r1": nftsm.r1, "r2": nftsm.r2,
+        "epsilon": nftsm.epsilon, "delta_hat0": list(nftsm.delta_hat0), "adc": bool(nftsm.adc),
+        "boundary_layer": nftsm.boundary_layer,
+        "kp": [1.0] * n, "kd": [1.0] * n, "lam": [1.0] * n, "reach_gain": [0.0] * n, "phi": 1.0, "width": 1.0,
+        "dz_inverse": 0, "adapt": False,
+    }
+    if type(controller) is NFTSMController:
+        fields["law"] = LAWS["nftsm"]
+    elif type(controller) is BaselineController:
+        g = controller.gains
+        ct = isinstance(g, ComputedTorqueGains)
+        fields.update(
+            law=LAWS["computed_torque" if ct else "smc"], lam=list(g.lam), dz_inverse=DZ_INVERSE_CODES[g.dz_inverse],
+            width=g.width, adapt=bool(g.adapt), epsilon=g.epsilon, delta_hat0=list(g.delta_hat0),
+        )
+        if ct:
+            fields.update(kp=list(g.kp), kd=list(g.kd))
+        else:
+            fields.update(reach_gain=list(g.reach_gain), phi=g.phi)
+    else:  # delta_hat0: the recorded row of the one initial_state() call, set by simulate_compiled
+        fields.update(law=LAWS["user"], delta_hat0=[0.0] * n)
+    return fields
+
+
+def case_struct(robot: Robot, deadzone: DeadZone, planner: RNSPlanner | CapturePlanner, controller, h, n_steps, rate_limit,
+                actuator: ActuatorConfig | None = None, disturbance: DisturbanceConfig | None = None,
+                noisy: bool = False) -> dict:
+    """The fields of the C ``sr_case_t`` for one run."""
+    if not isinstance(planner, (RNSPlanner, CapturePlanner)):
+        raise ValueError(
+            "the compiled engine runs only the built-in RNSPlanner and CapturePlanner; "
+            "use spacerobot.sim.reference.simulate (engine = 'python') for a custom planner"
+        )
+    if not callable(controller) or not hasattr(controller, "initial_state"):
+        raise ValueError(f"controller: needs initial_state() and __call__ (the Controller protocol), got {type(controller).__name__}")
+    n = robot.n_joints
+    if not _engine.supported(n):
+        raise ValueError(f"the compiled engine is not built for {n} links (at most {_engine.MAX_LINKS})")
+    if not h > 0:
+        raise ValueError(f"h must be > 0, got {h}")
+    builtin = _builtin(controller)
+    dist = disturbance if disturbance is not None and disturbance.active else None
+    capture = isinstance(planner, CapturePlanner)
+    return {
+        "n_links": n,
+        "p": robot.p.tolist(),
+        "p_model": controller.robot.p.tolist() if builtin else robot.p.tolist(),
+        "p_plan": _planner_params(robot, planner),
+        "dz_k": list(deadzone.k),
+        "dz_plus": list(deadzone.d_plus),
+        "dz_minus": list(deadzone.d_minus),
+        "planner_exact": (planner.attitude_row if capture else planner.mode) == "exact",
+        "xi": [0.0] * n if capture else planner.xi.tolist(),
+        "capture": capture_struct(planner) if capture else None,
+        **_law_fields(controller, n),
+        "k_ctrl": controller.k.tolist() if builtin else [1.0] * n,
+        "u_max": list(actuator.u_max) if actuator is not None else [float("inf")] * n,
+        "disturbed": dist is not None,
+        "dist_amp": list(dist.amplitude) if dist else [0.0] * n,
+        "dist_freq": list(dist.frequency) if dist else [0.0] * n,
+        "dist_phase": list(dist.phase) if dist else [0.0] * n,
+        "noisy": bool(noisy),
+        "h": float(h),
+        "rate_limit": float(rate_limit),
+        "n_steps": int(n_steps),
+    }
+
+
+def _planner_params(robot: Robot, planner: RNSPlanner | CapturePlanner) -> list:
+    """The parameters the planner plans on: its own robot (the model, theory.md §1), which must be a chain like the plant."""
+    model = planner.robot
+    if model.n_joints != robot.n_joints:
+        raise ValueError(f"planner: its robot has {model.n_joints} links, the plant {robot.n_joints}")
+    return model.p.tolist()
+
+
+def capture_struct(planner: CapturePlanner) -> dict:
+    """The capture fields of ``sr_case_t`` (target, gain, damping rule, secondary objective)."""
+    t = planner.target
+    return {
+        "center": [float(v) for v in t.center],
+        "velocity": [float(v) for v in t.velocity],
+        "spin": float(t.spin),
+        "grasp_offset": [float(v) for v in t.grasp_offset],
+        "capture_time": float(t.capture_time),
+        "gain": float(planner.gain),
+        "damping_threshold": float(planner.damping_threshold),
+        "damping_max": float(planner.damping_max),
+        "null_gain": float(planner.null_gain),
+    }
+
+
+def simulate_compiled(
+    robot: Robot,
+    deadzone: DeadZone,
+    planner: RNSPlanner,
+    controller,
+    q0,
+    qd0,
+    h: float,
+    n_steps: int,
+    rate_limit: float = DEFAULT_RATE_LIMIT,
+    progress: Callable[[int], None] | None = None,
+    actuator: ActuatorConfig | None = None,
+    disturbance: DisturbanceConfig | None = None,
+    noise: tuple[np.ndarray, np.ndarray] | None = None,
+    workspace: Workspace | None = None,
+    stop=None,
+) -> SimResult:
+    """Run the closed loop in C; same arguments and result as :func:`spacerobot.sim.reference.simulate`.
+
+    Parameters
+    ----------
+    workspace : Workspace, optional
+        Preallocated buffers to reuse across runs (at least ``n_steps``).
+        The returned arrays are then copies, never views of it; without one,
+        the result's arrays are views of the fresh buffers of this run.
+    stop : threading.Event, optional
+        Checked before each call of a Python controller; once set the run is
+        abandoned with :class:`~spacerobot.sim.reference.Stopped` (the built-in laws run
+        to the end of the case, which the memory limit keeps to seconds).
+
+    Notes
+    -----
+    A Python controller that fails (raises, ``sys.exit`` included, or returns
+    something other than ``(u, z_next)``) stops the run at that step: the
+    result then has ``status = "controller_error"`` and the rows before it,
+    as :func:`spacerobot.sim.reference.simulate` gives.
+    """
+    error = None
+    ws = Workspace(int(n_steps), robot.n_joints) if workspace is None else workspace
+    nq, nqd = (np.ascontiguousarray(a, dtype=float) for a in noise) if noise is not None else (None, None)
+    wall0 = time.perf_counter()
+    try:
+        case = case_struct(robot, deadzone, planner, controller, h, n_steps, rate_limit, actuator, disturbance,
+                           noise is not None)
+        q0 = np.ascontiguousarray(q0, dtype=float)
+        qd0 = np.ascontiguousarray(qd0, dtype=float)
+        user = None
+        if case["law"] == LAWS["user"]:  # a fresh reference of the planner's type each step (spacerobot.control.protocols)
+            ref_type = CaptureReference if isinstance(planner, CapturePlanner) else Reference
+            user = _engine.user_law(controller, robot.n_joints, float(h), ref_type, stop)
+            case["delta_hat0"] = user.initial_row().tolist()
+        rows, fault = _engine.run(case, q0, qd0, ws, user, nq, nqd)
+    except ControllerError as exc:
+        error, rows, fault = exc, exc.rows, None
+    wall = time.perf_counter() - wall0
+    if progress is not None:
+        progress(max(rows - 1, 0))
+    return result_from_records(
+        h, rows, fault, rate_limit, wall, copy=workspace is not None, error=error,  # a fresh workspace is the result's own
+        q=ws.q, qd=ws.qd, q_md=ws.q_md, qd_md=ws.qd_md, qdd_md=ws.qdd_md, u=ws.u, tau=ws.tau,
+        delta_hat=ws.delta_hat, momentum=ws.momentum[:, :3], energy=ws.momentum[:, 3], joint_work=ws.joint_work,
+        parts=ws.parts,
+        plan_info=ws.plan_info if isinstance(planner, CapturePlanner) else None,
+        limits=robot.params, noise=(nq, nqd) if noise is not None else None,
+    )

@@ -1,0 +1,801 @@
+/* One closed-loop engine per chain length: included by engine.c once for each
+ * SR_CHAIN_N (links) with KERNEL(name) naming that chain's generated kernel.
+ * Every size below is a compile-time constant, so the loops unroll as in a
+ * hand-written fixed-size engine.  Equation numbers refer to docs/theory.md.
+ * Not a header to include anywhere else. */
+
+#define NJ SR_CHAIN_N            /* actuated joints             */
+#define NQ (3 + SR_CHAIN_N)      /* generalized coordinates     */
+#define NA (1 + SR_CHAIN_N)      /* angles th0..thn             */
+#define NSC (2 * NA)             /* their cos/sin pairs         */
+#define NP (4 * SR_CHAIN_N + 3)  /* parameters l, b, m, J       */
+#define angles_cos_sin SR_CAT(angles_cos_sin, SR_CHAIN_N)
+#define rotate_cos_sin SR_CAT(rotate_cos_sin, SR_CHAIN_N)
+#define base_block_factor SR_CAT(base_block_factor, SR_CHAIN_N)
+#define accelerations SR_CAT(accelerations, SR_CHAIN_N)
+#define attitude_row SR_CAT(attitude_row, SR_CHAIN_N)
+#define coupling_matrix SR_CAT(coupling_matrix, SR_CHAIN_N)
+#define coupling_matrix_partial SR_CAT(coupling_matrix_partial, SR_CHAIN_N)
+#define project SR_CAT(project, SR_CHAIN_N)
+#define planner_rate SR_CAT(planner_rate, SR_CHAIN_N)
+#define planner_reference SR_CAT(planner_reference, SR_CHAIN_N)
+#define reduce_to_joints SR_CAT(reduce_to_joints, SR_CHAIN_N)
+#define controller SR_CAT(controller, SR_CHAIN_N)
+#define baseline_law SR_CAT(baseline_law, SR_CHAIN_N)
+#define actuate SR_CAT(actuate, SR_CHAIN_N)
+#define deadzone SR_CAT(deadzone, SR_CHAIN_N)
+#define momentum_energy SR_CAT(momentum_energy, SR_CHAIN_N)
+#define plant_rk4_step SR_CAT(plant_rk4_step, SR_CHAIN_N)
+#define sr_plant_run_n SR_CAT(sr_plant_run_n, SR_CHAIN_N)
+#define sr_bench_mass_bias_n SR_CAT(sr_bench_mass_bias_n, SR_CHAIN_N)
+#define sr_run_n SR_CAT(sr_run_n, SR_CHAIN_N)
+#define sr_planned_ee_speed_n SR_CAT(sr_planned_ee_speed_n, SR_CHAIN_N)
+#define capture_eval SR_CAT(capture_eval, SR_CHAIN_N)
+#define capture_start SR_CAT(capture_start, SR_CHAIN_N)
+#define sr_capture_eval_n SR_CAT(sr_capture_eval_n, SR_CHAIN_N)
+#define sr_control_law_n SR_CAT(sr_control_law_n, SR_CHAIN_N)
+
+/* sc slots of angles k = first..NA-1 from libm, th[k - first] being angle k. */
+static inline void angles_cos_sin(const double *th, int first, double sc[NSC])
+{
+    for (int k = first; k < NA; ++k) {
+        sc[2 * k] = cos(th[k - first]);
+        sc[2 * k + 1] = sin(th[k - first]);
+    }
+}
+
+/* out = sc rotated by the increments d[k - first] of angles k = first..NA-1. */
+static inline void rotate_cos_sin(const double sc[NSC], const double *d, int first, double out[NSC])
+{
+    for (int k = 0; k < first; ++k) {
+        out[2 * k] = sc[2 * k];
+        out[2 * k + 1] = sc[2 * k + 1];
+    }
+    for (int k = first; k < NA; ++k) {
+        double cd, sd;
+        increment_cos_sin(d[k - first], &cd, &sd);
+        out[2 * k] = sc[2 * k] * cd - sc[2 * k + 1] * sd;
+        out[2 * k + 1] = sc[2 * k + 1] * cd + sc[2 * k] * sd;
+    }
+}
+
+/* D_b (top-left 3x3 of D) factored into Lb. */
+static void base_block_factor(const double *D, double Lb[NB * NB]) /* D: >= NB rows of stride NQ */
+{
+    for (int i = 0; i < NB; ++i)
+        for (int j = 0; j < NB; ++j) Lb[i * NB + j] = D[i * NQ + j];
+    chol_factor(Lb, NB);
+}
+
+/* qdd = D^-1 ([0; tau] - h), eq. (5). */
+static void accelerations(double D[NQ * NQ], const double h[NQ], const double tau[NJ], double qdd[NQ])
+{
+    for (int i = 0; i < NQ; ++i) qdd[i] = -h[i] + (i >= NB ? tau[i - NB] : 0.0);
+    chol_factor(D, NQ);
+    chol_solve(D, NQ, qdd);
+}
+
+/* ------------------------------------------------------------------ planner */
+
+/* G = D_b^-1 D_bm from Dr, rows 1-3 of D at zero base pose; Lb receives the factor of D_b
+ * (theory.md eq. (43), the exact row, and eq. (50), the generalized Jacobian). */
+static void coupling_matrix(const double Dr[NB * NQ], double Lb[NB * NB], double G[NB][NJ])
+{
+    base_block_factor(Dr, Lb);
+    for (int col = 0; col < NJ; ++col) {
+        double b[NB] = {Dr[0 * NQ + NB + col], Dr[1 * NQ + NB + col], Dr[2 * NQ + NB + col]};
+        chol_solve(Lb, NB, b);
+        for (int i = 0; i < NB; ++i) G[i][col] = b[i];
+    }
+}
+
+/* b = column col of dG/dth_j = D_b^-1 (dD_bm/dth_j - dD_b/dth_j G), from dDj = d(Dr)/dth_j. */
+static void coupling_matrix_partial(const double *dDj, const double Lb[NB * NB], const double G[NB][NJ], int col,
+                                    double b[NB])
+{
+    for (int i = 0; i < NB; ++i) {
+        b[i] = dDj[i * NQ + NB + col];
+        for (int k = 0; k < NB; ++k) b[i] -= dDj[i * NQ + k] * G[k][col];
+    }
+    chol_solve(Lb, NB, b);
+}
+
+/* Coupling row g(q_m) (theory.md §3) and, if dg != NULL, dg[j][:] = dg/dth_{j+1}.
+ * Uses rows 1-3 of the planner's model D (p_plan: the model, not the plant) at zero base pose (g is base-pose invariant); sc holds
+ * cos/sin of th1..th3 (slots of th0 unused). */
+static void attitude_row(const sr_case_t *c, const double q_m[NJ], const double sc[NSC], double g[NJ],
+                         double dg[NJ][NJ])
+{
+    double q[NQ] = {0.0};
+    for (int i = 0; i < NJ; ++i) q[NB + i] = q_m[i];
+    if (!c->planner_exact) { /* eq. (9): row 3 of D_bm */
+        KERNEL(coupling_row_sc)(sc, q, c->p_plan, g);
+        if (dg) KERNEL(coupling_row_partials_sc)(sc, q, c->p_plan, &dg[0][0]);
+        return;
+    }
+    double Dr[NB * NQ], dDr[NJ * NB * NQ];
+    KERNEL(base_rows_sc)(sc, q, c->p_plan, Dr);
+    if (dg) KERNEL(base_rows_partials_sc)(sc, q, c->p_plan, dDr);
+    /* G = D_b^-1 D_bm, g = row 3 of G; dG/dth = D_b^-1 (dD_bm - dD_b G) */
+    double Lb[NB * NB], G[NB][NJ];
+    coupling_matrix(Dr, Lb, G);
+    for (int i = 0; i < NJ; ++i) g[i] = G[2][i];
+    if (!dg) return;
+    for (int j = 0; j < NJ; ++j) {
+        for (int col = 0; col < NJ; ++col) {
+            double b[NB];
+            coupling_matrix_partial(dDr + j * NB * NQ, Lb, G, col, b);
+            dg[j][col] = b[2];
+        }
+    }
+}
+
+/* v = B w with B = I - g g^T / (g.g), eq. (14). */
+static void project(const double g[NJ], const double w[NJ], double v[NJ])
+{
+    double n = 0.0, gw = 0.0;
+    for (int i = 0; i < NJ; ++i) { n += g[i] * g[i]; gw += g[i] * w[i]; }
+    for (int i = 0; i < NJ; ++i) v[i] = w[i] - g[i] * gw / n;
+}
+
+/* qd_md = B(q_md) xi; sc: cos/sin of q_md. */
+static void planner_rate(const sr_case_t *c, const double q_md[NJ], const double sc[NSC], double qd_md[NJ])
+{
+    double g[NJ];
+    attitude_row(c, q_md, sc, g, NULL);
+    project(g, c->xi, qd_md);
+}
+
+/* qd_md = B xi and qdd_md = Bdot xi with
+ * Bdot = -(gdot g^T + g gdot^T)/n + 2 (g.gdot) g g^T / n^2,  gdot = sum_j dg_j qd_md,j. */
+static void planner_reference(const sr_case_t *c, const double q_md[NJ], const double sc[NSC], double qd_md[NJ],
+                              double qdd_md[NJ])
+{
+    double g[NJ], dg[NJ][NJ], gdot[NJ] = {0.0};
+    attitude_row(c, q_md, sc, g, dg);
+    project(g, c->xi, qd_md);
+    for (int j = 0; j < NJ; ++j)
+        for (int i = 0; i < NJ; ++i) gdot[i] += dg[j][i] * qd_md[j];
+    double n = 0.0, g_xi = 0.0, gd_xi = 0.0, g_gd = 0.0;
+    for (int i = 0; i < NJ; ++i) {
+        n += g[i] * g[i];
+        g_xi += g[i] * c->xi[i];
+        gd_xi += gdot[i] * c->xi[i];
+        g_gd += g[i] * gdot[i];
+    }
+    for (int i = 0; i < NJ; ++i)
+        qdd_md[i] = -(gdot[i] * g_xi + g[i] * gd_xi) / n + 2.0 * g_gd * g[i] * g_xi / (n * n);
+}
+
+
+/* ---------------------------------------------------------- capture planner
+ * theory.md §5; the same algorithm as spacerobot/plan/capture.py (see its module
+ * docstring for the derivation).  Plan state z = [x0, y0, th0, q_m]. */
+
+/* d0 = r_E(q0) - p_g(0), the initial offset of the closing path, on the planner's model (p_plan). */
+static void capture_start(const sr_case_t *c, const double q0[NQ], double d0[2])
+{
+    double r[2], J[2 * NQ];
+    KERNEL(end_effector)(q0, c->p_plan, r, J);
+    d0[0] = r[0] - c->target_c0[0] - c->target_rg[0];
+    d0[1] = r[1] - c->target_c0[1] - c->target_rg[1];
+}
+
+/* zdot = [-G qd_m; qd_m] with qd_m from the resolved-rate law on the planner's model (p_plan), and, if qdd != NULL,
+ * qdd_md = d/dt qd_m along the plan; info = [sigma_min, lambda]. */
+static void capture_eval(const sr_case_t *c, const double d0[2], const double qm0[NJ], double t,
+                         const double z[NQ], double zdot[NQ], double qdd[NJ], double info[2])
+{
+    double r[2], J[2 * NQ], Dr[NB * NQ], Lb[NB * NB], G0[NB][NJ], G[NB][NJ];
+    KERNEL(end_effector)(z, c->p_plan, r, J);
+    KERNEL(base_rows)(z, c->p_plan, Dr); /* rows 1-3 of D at th0 = 0 */
+    coupling_matrix(Dr, Lb, G0);
+    const double c0 = cos(z[2]), s0 = sin(z[2]);
+    for (int col = 0; col < NJ; ++col) { /* G0 = D_b^-1 D_bm at th0 = 0; rows 1-2 of G rotate with th0 */
+        G[0][col] = c0 * G0[0][col] - s0 * G0[1][col];
+        G[1][col] = s0 * G0[0][col] + c0 * G0[1][col];
+        G[2][col] = G0[2][col];
+    }
+    double g[NJ], gn = 0.0, gh[NJ], Js[2][NJ], A[3][NJ], An[3][NJ], anorm[3];
+    for (int j = 0; j < NJ; ++j) g[j] = c->planner_exact ? G[2][j] : Dr[2 * NQ + NB + j];
+    for (int j = 0; j < NJ; ++j) gn += g[j] * g[j];
+    gn = sqrt(gn);
+    for (int j = 0; j < NJ; ++j) gh[j] = g[j] / gn;
+    for (int a = 0; a < 2; ++a) /* J* = J_m - J_b G */
+        for (int j = 0; j < NJ; ++j) {
+            double v = J[a * NQ + NB + j];
+            for (int k = 0; k < NB; ++k) v -= J[a * NQ + k] * G[k][j];
+            Js[a][j] = v;
+        }
+    for (int j = 0; j < NJ; ++j) { A[0][j] = gh[j]; A[1][j] = Js[0][j]; A[2][j] = Js[1][j]; }
+    for (int i = 0; i < 3; ++i) { /* row-normalised A (theory.md §5) */
+        double nn = 0.0;
+        for (int j = 0; j < NJ; ++j) nn += A[i][j] * A[i][j];
+        anorm[i] = sqrt(nn);
+        for (int j = 0; j < NJ; ++j) An[i][j] = A[i][j] / anorm[i];
+    }
+    double M[3][3], mu_min, e[3];
+    for (int i = 0; i < 3; ++i)
+        for (int k = 0; k < 3; ++k) {
+            double v = 0.0;
+            for (int j = 0; j < NJ; ++j) v += An[i][j] * An[k][j];
+            M[i][k] = v;
+        }
+    sym3_min_eig(M, &mu_min, e);
+    const double sigma = sqrt(mu_min > 0.0 ? mu_min : 0.0);
+    double lam2, dlam2;
+    capture_damping(c, sigma, &lam2, &dlam2);
+    double pd[2], vd[2], ad[2], v[2], w[NJ];
+    capture_path(c, d0, t, pd, vd, ad);
+    v[0] = vd[0] + c->capture_gain * (pd[0] - r[0]); /* v = pd_d + K (p_d - p) */
+    v[1] = vd[1] + c->capture_gain * (pd[1] - r[1]);
+    for (int j = 0; j < NJ; ++j) w[j] = -c->null_gain * (z[NB + j] - qm0[j]);
+    /* undamped: KKT [I A^T; A 0] [qd; mu] = [w; 0; v];  damped (task-space form, attitude row exact):
+     * qd = P w + B^T y,  y = M^-1 (v - B w),  P = I - gh^T gh,  B = J* P,  M = B B^T + lam^2 I_2 */
+    const int damped = lam2 > 0.0, m = NJ + 3;
+    double K[(NJ + 3) * (NJ + 3)], x[NJ + 3], P[NJ][NJ], B[2][NJ], M2[4], y2[2];
+    int piv[NJ + 3];
+    if (!damped) {
+        for (int i = 0; i < m * m; ++i) K[i] = 0.0;
+        for (int i = 0; i < NJ; ++i) {
+            K[i * m + i] = 1.0;
+            for (int k = 0; k < 3; ++k) K[i * m + NJ + k] = K[(NJ + k) * m + i] = A[k][i];
+            x[i] = w[i];
+        }
+        x[NJ] = 0.0; x[NJ + 1] = v[0]; x[NJ + 2] = v[1];
+        lu_factor(K, m, piv);
+        lu_solve(K, m, piv, x);
+    } else {
+        for (int i = 0; i < NJ; ++i)
+            for (int j = 0; j < NJ; ++j) P[i][j] = (i == j ? 1.0 : 0.0) - gh[i] * gh[j];
+        for (int a = 0; a < 2; ++a)
+            for (int j = 0; j < NJ; ++j) {
+                double s = 0.0;
+                for (int k = 0; k < NJ; ++k) s += Js[a][k] * P[k][j];
+                B[a][j] = s;
+            }
+        for (int a = 0; a < 2; ++a) {
+            double s = v[a];
+            for (int j = 0; j < NJ; ++j) s -= B[a][j] * w[j];
+            y2[a] = s;
+            for (int b = 0; b < 2; ++b) {
+                double mm = a == b ? lam2 : 0.0;
+                for (int j = 0; j < NJ; ++j) mm += B[a][j] * B[b][j];
+                M2[a * 2 + b] = mm;
+            }
+        }
+        chol_factor(M2, 2);
+        chol_solve(M2, 2, y2);
+        for (int i = 0; i < NJ; ++i) {
+            double s = B[0][i] * y2[0] + B[1][i] * y2[1];
+            for (int k = 0; k < NJ; ++k) s += P[i][k] * w[k];
+            x[i] = s;
+        }
+    }
+    const double *qd = x, *mu = x + NJ; /* mu: the undamped branch's multipliers */
+    for (int i = 0; i < NB; ++i) { /* qd_b = -G qd_m */
+        double s = 0.0;
+        for (int j = 0; j < NJ; ++j) s += G[i][j] * qd[j];
+        zdot[i] = -s;
+    }
+    for (int j = 0; j < NJ; ++j) zdot[NB + j] = qd[j];
+    info[0] = sigma;
+    info[1] = sqrt(lam2);
+    if (!qdd) return;
+
+    /* d/dt along the plan.  dG/dth0 = [S G_12; 0]; dG/dth_j = R(th0) D_b^-1 (dD_bm,j - dD_b,j G0). */
+    double dDr[NJ * NB * NQ], Gd[NB][NJ], gd[NJ], ghd[NJ], Jd[2][NQ], Jsd[2][NJ], Ad[3][NJ];
+    KERNEL(base_rows_partials)(z, c->p_plan, dDr);
+    const double th0d = zdot[2];
+    for (int col = 0; col < NJ; ++col) {
+        Gd[0][col] = -G[1][col] * th0d;
+        Gd[1][col] = G[0][col] * th0d;
+        Gd[2][col] = 0.0;
+    }
+    for (int j = 0; j < NJ; ++j) gd[j] = 0.0;
+    for (int jj = 0; jj < NJ; ++jj) {
+        const double *dDj = dDr + jj * NB * NQ;
+        for (int col = 0; col < NJ; ++col) {
+            double b[NB];
+            coupling_matrix_partial(dDj, Lb, G0, col, b);
+            Gd[0][col] += (c0 * b[0] - s0 * b[1]) * qd[jj];
+            Gd[1][col] += (s0 * b[0] + c0 * b[1]) * qd[jj];
+            Gd[2][col] += b[2] * qd[jj];
+            if (!c->planner_exact) gd[col] += dDj[2 * NQ + NB + col] * qd[jj]; /* paper row: th0-invariant */
+        }
+    }
+    if (c->planner_exact)
+        for (int j = 0; j < NJ; ++j) gd[j] = Gd[2][j];
+    double gh_gd = 0.0;
+    for (int j = 0; j < NJ; ++j) gh_gd += gh[j] * gd[j];
+    for (int j = 0; j < NJ; ++j) ghd[j] = (gd[j] - gh_gd * gh[j]) / gn;
+    /* dJ/dt: column of angle k, c_k = S (r_E - O_k), dc_k/dt = -sum_{i>=k} l_i phid_i e_i */
+    {
+        double phi = 0.0, phid = 0.0, tx[NA], ty[NA];
+        for (int i = 0; i < NA; ++i) {
+            phi += z[2 + i];
+            phid += zdot[2 + i];
+            tx[i] = -c->p_plan[i] * phid * cos(phi);
+            ty[i] = -c->p_plan[i] * phid * sin(phi);
+        }
+        double sx = 0.0, sy = 0.0;
+        for (int i = NA - 1; i >= 0; --i) {
+            sx += tx[i];
+            sy += ty[i];
+            Jd[0][2 + i] = sx;
+            Jd[1][2 + i] = sy;
+        }
+        Jd[0][0] = Jd[0][1] = Jd[1][0] = Jd[1][1] = 0.0;
+    }
+    for (int a = 0; a < 2; ++a) /* J*' = J_m' - J_b' G - J_b G' */
+        for (int j = 0; j < NJ; ++j) {
+            double s = Jd[a][NB + j];
+            for (int k = 0; k < NB; ++k) s -= Jd[a][k] * G[k][j] + J[a * NQ + k] * Gd[k][j];
+            Jsd[a][j] = s;
+        }
+    for (int j = 0; j < NJ; ++j) { Ad[0][j] = ghd[j]; Ad[1][j] = Jsd[0][j]; Ad[2][j] = Jsd[1][j]; }
+    double pdot[2] = {0.0, 0.0}, vdot[2], wd[NJ], y[NJ + 3];
+    for (int j = 0; j < NJ; ++j) { pdot[0] += Js[0][j] * qd[j]; pdot[1] += Js[1][j] * qd[j]; }
+    vdot[0] = ad[0] + c->capture_gain * (vd[0] - pdot[0]);
+    vdot[1] = ad[1] + c->capture_gain * (vd[1] - pdot[1]);
+    for (int j = 0; j < NJ; ++j) wd[j] = -c->null_gain * qd[j];
+    if (!damped) { /* [I A^T; A 0] [qdd; mud] = [wd - Ad^T mu; [0; vd] - Ad qd] */
+        for (int i = 0; i < NJ; ++i) {
+            y[i] = wd[i];
+            for (int k = 0; k < 3; ++k) y[i] -= Ad[k][i] * mu[k];
+        }
+        for (int k = 0; k < 3; ++k) {
+            double s = k == 0 ? 0.0 : vdot[k - 1];
+            for (int j = 0; j < NJ; ++j) s -= Ad[k][j] * qd[j];
+            y[NJ + k] = s;
+        }
+    } else {
+        /* ds/dt = e^T (And An^T + An And^T) e / (2 s), And rows (ad - (an.ad) an) / |a| */
+        double And[3][NJ], ea[NJ] = {0.0}, ead[NJ] = {0.0};
+        for (int i = 0; i < 3; ++i) {
+            double pr = 0.0;
+            for (int j = 0; j < NJ; ++j) pr += An[i][j] * Ad[i][j];
+            for (int j = 0; j < NJ; ++j) And[i][j] = (Ad[i][j] - pr * An[i][j]) / anorm[i];
+        }
+        for (int j = 0; j < NJ; ++j)
+            for (int i = 0; i < 3; ++i) { ea[j] += e[i] * An[i][j]; ead[j] += e[i] * And[i][j]; }
+        double sd = 0.0;
+        for (int j = 0; j < NJ; ++j) sd += ead[j] * ea[j];
+        sd = sigma > 1e-12 ? 2.0 * sd / (2.0 * sigma) : 0.0; /* SIGMA_FLOOR of capture.py */
+        const double lam2d = dlam2 * sd;
+        /* d/dt of qd = P w + B^T y:  Pd = -(gh'^T gh + gh^T gh'),  Bd = J*' P + J* Pd,
+         * yd = M^-1 (rd - Md y),  rd = v' - Bd w - B w',  Md = Bd B^T + B Bd^T + lam2' I */
+        double Pd[NJ][NJ], Bd[2][NJ], yd[2];
+        for (int i = 0; i < NJ; ++i)
+            for (int j = 0; j < NJ; ++j) Pd[i][j] = -(ghd[i] * gh[j] + gh[i] * ghd[j]);
+        for (int a = 0; a < 2; ++a)
+            for (int j = 0; j < NJ; ++j) {
+                double s = 0.0;
+                for (int k = 0; k < NJ; ++k) s += Jsd[a][k] * P[k][j] + Js[a][k] * Pd[k][j];
+                Bd[a][j] = s;
+            }
+        for (int a = 0; a < 2; ++a) {
+            double s = vdot[a];
+            for (int j = 0; j < NJ; ++j) s -= Bd[a][j] * w[j] + B[a][j] * wd[j];
+            for (int b = 0; b < 2; ++b) {
+                double md = a == b ? lam2d : 0.0;
+                for (int j = 0; j < NJ; ++j) md += Bd[a][j] * B[b][j] + B[a][j] * Bd[b][j];
+                s -= md * y2[b];
+            }
+            yd[a] = s;
+        }
+        chol_solve(M2, 2, yd);
+        for (int i = 0; i < NJ; ++i) {
+            double s = Bd[0][i] * y2[0] + Bd[1][i] * y2[1] + B[0][i] * yd[0] + B[1][i] * yd[1];
+            for (int k = 0; k < NJ; ++k) s += Pd[i][k] * w[k] + P[i][k] * wd[k];
+            qdd[i] = s;
+        }
+        return;
+    }
+    lu_solve(K, m, piv, y);
+    for (int j = 0; j < NJ; ++j) qdd[j] = y[j];
+}
+
+int sr_capture_eval_n(const sr_case_t *c, const double q0[NQ], double t, const double z[NQ], double zdot[NQ],
+                      double qdd[NJ], double info[2])
+{
+    double d0[2];
+    capture_start(c, q0, d0);
+    capture_eval(c, d0, q0 + NB, t, z, zdot, qdd, info);
+    return 0;
+}
+
+/* --------------------------------------------------------------- controller */
+
+/* D* = D_m - D_bm^T D_b^-1 D_bm, h* = h_m - D_bm^T D_b^-1 h_b (theory.md eq. (40)). */
+static void reduce_to_joints(const double D[NQ * NQ], const double h[NQ], double Ds[NJ * NJ], double hs[NJ])
+{
+    double Lb[NB * NB], X[NJ + 1][NB];
+    base_block_factor(D, Lb);
+    for (int col = 0; col <= NJ; ++col) {
+        for (int i = 0; i < NB; ++i) X[col][i] = col < NJ ? D[i * NQ + NB + col] : h[i];
+        chol_solve(Lb, NB, X[col]);
+    }
+    for (int i = 0; i < NJ; ++i) {
+        for (int j = 0; j < NJ; ++j) {
+            double s = D[(NB + i) * NQ + NB + j];
+            for (int k = 0; k < NB; ++k) s -= D[k * NQ + NB + i] * X[j][k];
+            Ds[i * NJ + j] = s;
+        }
+        double s = h[NB + i];
+        for (int k = 0; k < NB; ++k) s -= D[k * NQ + NB + i] * X[NJ][k];
+        hs[i] = s;
+    }
+    for (int i = 0; i < NJ; ++i)
+        for (int j = 0; j < i; ++j) {
+            const double mean = 0.5 * (Ds[i * NJ + j] + Ds[j * NJ + i]);
+            Ds[i * NJ + j] = mean;
+            Ds[j * NJ + i] = mean;
+        }
+}
+
+/* NFTSM + ADC law, theory.md §4, from D and h at the measured state.  Writes u and
+ * the next ADC estimate. */
+static void controller(const sr_case_t *c, const double D[NQ * NQ], const double hv[NQ], const double q[NQ],
+                       const double qd[NQ], const double q_md[NJ], const double qd_md[NJ], const double qdd_md[NJ],
+                       const double dhat[NJ], double u[NJ], double dhat_next[NJ], double parts[4 * NJ])
+{
+    double Ds[NJ * NJ], hs[NJ], a[NJ], s[NJ], gs[NJ], e[NJ], ed[NJ];
+    reduce_to_joints(D, hv, Ds, hs);
+    for (int i = 0; i < NJ; ++i) {
+        e[i] = q[NB + i] - q_md[i];
+        ed[i] = qd[NB + i] - qd_md[i];
+        double ae = fabs(e[i]), aed = fabs(ed[i]);
+        /* one pow per base: |e|^(g1-1) gives sig(e)^g1 = e |e|^(g1-1); |ed|^(g2-1) gives
+         * sig(ed)^g2 = ed |ed|^(g2-1) and sig(ed)^(2-g2) = ed / |ed|^(g2-1) (both 0 at ed = 0) */
+        double pe = pow(ae, c->gamma1 - 1.0);
+        double ped = aed == 0.0 ? 0.0 : pow(aed, c->gamma2 - 1.0);
+        double sig_ed_g2 = ed[i] * ped, sig_ed_2mg2 = aed == 0.0 ? 0.0 : ed[i] / ped;
+        s[i] = e[i] + e[i] * pe / c->alpha[i] + sig_ed_g2 / c->beta[i]; /* eq. (23) */
+        double as = fabs(s[i]);
+        double R = (c->mu1[i] * pow(as, c->r1) + c->mu2[i] * pow(as, c->r2)) * (2.0 + 2.0 * max_nan(ae, aed)) *
+                   sgn(s[i]);                                                                 /* eq. (30) */
+        double cancel = c->beta[i] / c->gamma2 * sig_ed_2mg2 * (1.0 + c->gamma1 / c->alpha[i] * pe);
+        a[i] = qdd_md[i] - cancel - R;
+        double Gamma = c->gamma2 / c->beta[i] * ped; /* eq. (28): -> 0 as ed -> 0 since g2 > 1 */
+        gs[i] = Gamma * s[i];
+    }
+    for (int i = 0; i < NJ; ++i) { /* u1 = h* + D* a */
+        double u1 = hs[i];
+        for (int j = 0; j < NJ; ++j) u1 += Ds[i * NJ + j] * a[j];
+        u[i] = u1;
+    }
+    /* sigma = D*^-1 Gamma s */
+    chol_factor(Ds, NJ);
+    chol_solve(Ds, NJ, gs);
+    for (int i = 0; i < NJ; ++i) {
+        double u2 = 0.0;
+        dhat_next[i] = dhat[i];
+        if (c->adc) {
+            double sw;
+            if (c->boundary_layer > 0) {
+                sw = gs[i] / c->boundary_layer;
+                sw = sw > 1.0 ? 1.0 : (sw < -1.0 ? -1.0 : sw);
+            } else {
+                sw = sgn(gs[i]);
+            }
+            u2 = -sw * dhat[i];                                /* eq. (32) */
+            dhat_next[i] = dhat[i] + c->h * c->epsilon * fabs(gs[i]); /* eq. (33) */
+        }
+        parts[i] = u[i];
+        parts[NJ + i] = u2;
+        parts[2 * NJ + i] = s[i];
+        parts[3 * NJ + i] = gs[i];
+        u[i] = (u[i] + u2) / c->k_ctrl[i];
+    }
+}
+
+/* Baseline laws on the reduced dynamics, theory.md eqs. (47)-(49), with s = ed + Lambda e:
+ *   computed torque: u = k^-1 [D* (qdd_md - Kd ed - Kp e) + h* + u_dz]
+ *   linear SMC:      u = k^-1 [D* (qdd_md - Lambda ed - K sat(s / phi)) + h* + u_dz]
+ * u_dz: none 0; switching -dhat sgn(s); smooth -dhat tanh(s / w) (the sign that opposes s,
+ * as the NFTSM's u2 = -sgn(sigma) dhat).  dhat adapts as eq. (33) with |s| when c->adapt. */
+static void baseline_law(const sr_case_t *c, const double D[NQ * NQ], const double hv[NQ], const double q[NQ],
+                         const double qd[NQ], const double q_md[NJ], const double qd_md[NJ], const double qdd_md[NJ],
+                         const double dhat[NJ], double u[NJ], double dhat_next[NJ], double parts[4 * NJ])
+{
+    double Ds[NJ * NJ], hs[NJ], a_eq[NJ], a_sw[NJ], s[NJ], dz[NJ];
+    reduce_to_joints(D, hv, Ds, hs);
+    for (int i = 0; i < NJ; ++i) {
+        const double e = q[NB + i] - q_md[i], ed = qd[NB + i] - qd_md[i];
+        s[i] = ed + c->lam[i] * e;
+        if (c->law == SR_LAW_COMPUTED_TORQUE) {
+            a_eq[i] = qdd_md[i] - c->kd[i] * ed - c->kp[i] * e;
+            a_sw[i] = 0.0;
+        } else {
+            a_eq[i] = qdd_md[i] - c->lam[i] * ed;
+            a_sw[i] = -c->reach_gain[i] * sat1(s[i] / c->phi);
+        }
+        dz[i] = c->dz_inverse == SR_DZI_SWITCHING ? -dhat[i] * sgn(s[i])
+                : c->dz_inverse == SR_DZI_SMOOTH  ? -dhat[i] * tanh(s[i] / c->width)
+                                                  : 0.0;
+        dhat_next[i] = c->adapt ? dhat[i] + c->h * c->epsilon * fabs(s[i]) : dhat[i];
+    }
+    for (int i = 0; i < NJ; ++i) {
+        double ueq = hs[i], usw = dz[i];
+        for (int j = 0; j < NJ; ++j) {
+            ueq += Ds[i * NJ + j] * a_eq[j];
+            usw += Ds[i * NJ + j] * a_sw[j];
+        }
+        parts[i] = ueq;
+        parts[NJ + i] = usw;
+        parts[2 * NJ + i] = s[i];
+        parts[3 * NJ + i] = s[i];
+        u[i] = (ueq + usw) / c->k_ctrl[i];
+    }
+}
+
+/* One evaluation of the NFTSM law at (q, qd), with D, h of the controller's model: what sr_run_n does at a step. */
+void sr_control_law_n(const sr_case_t *c, const double q[NQ], const double qd[NQ], const double q_md[NJ],
+                      const double qd_md[NJ], const double qdd_md[NJ], const double dhat[NJ], double u[NJ],
+                      double dhat_next[NJ])
+{
+    double D[NQ * NQ], hv[NQ], parts[4 * NJ];
+    KERNEL(mass_bias)(q, qd, c->p_model, D, hv);
+    controller(c, D, hv, q, qd, q_md, qd_md, qdd_md, dhat, u, dhat_next, parts);
+}
+
+/* tau = DZ(u), eq. (2); a NaN u gives a NaN tau (never a silent zero). */
+static void deadzone(const sr_case_t *c, const double u[NJ], double tau[NJ])
+{
+    for (int i = 0; i < NJ; ++i)
+        tau[i] = u[i] > c->dz_plus[i]    ? c->dz_k[i] * (u[i] - c->dz_plus[i])
+                 : u[i] < c->dz_minus[i] ? c->dz_k[i] * (u[i] - c->dz_minus[i])
+                 : isnan(u[i])           ? u[i]
+                                         : 0.0;
+}
+
+/* The actuator chain of one step: u saturated at +-u_max (before the dead zone), tau = DZ(u)
+ * plus the joint disturbance A sin(2 pi f t + phase), held over [t, t + h). */
+static void actuate(const sr_case_t *c, double t, double u[NJ], double tau[NJ])
+{
+    for (int i = 0; i < NJ; ++i) u[i] = u[i] > c->u_max[i] ? c->u_max[i] : (u[i] < -c->u_max[i] ? -c->u_max[i] : u[i]);
+    deadzone(c, u, tau);
+    if (c->disturbed)
+        for (int i = 0; i < NJ; ++i) tau[i] += c->dist_amp[i] * sin(2.0 * M_PI * c->dist_freq[i] * t + c->dist_phase[i]);
+}
+
+/* -------------------------------------------------------------------- loop */
+
+/* [p_x, p_y, L, T] from D(q): p = D qd, L = p_3 + x0 p_2 - y0 p_1, T = qd.p / 2 (theory.md eq. (41)). */
+static void momentum_energy(const double D[NQ * NQ], const double x[2 * NQ], double out[4])
+{
+    double p[NQ], T = 0.0;
+    for (int i = 0; i < NQ; ++i) {
+        p[i] = 0.0;
+        for (int j = 0; j < NQ; ++j) p[i] += D[i * NQ + j] * x[NQ + j];
+        T += 0.5 * x[NQ + i] * p[i];
+    }
+    out[0] = p[0];
+    out[1] = p[1];
+    out[2] = p[2] + x[0] * p[1] - x[1] * p[0];
+    out[3] = T;
+}
+
+/* One RK4 step of x' = [qd; D^-1([0; tau] - h)] under the held tau, eq. (5).
+ * On entry D, hv hold D(q_k), h(q_k, qd_k) (reused for stage 1; clobbered) and
+ * sc the cos/sin of the angles of x. */
+static void plant_rk4_step(const double p[NP], const double x[2 * NQ], const double sc[NSC],
+                           const double tau[NJ], double h, double D[NQ * NQ], double hv[NQ], double xn[2 * NQ])
+{
+    double xs[2 * NQ], kx[4][2 * NQ], scs[NSC], dth[NA];
+    for (int st = 0; st < 4; ++st) {
+        const double *xi = x;
+        if (st > 0) {
+            for (int i = 0; i < 2 * NQ; ++i) xs[i] = x[i] + h * RK4_C[st] * kx[st - 1][i];
+            for (int k = 0; k < NA; ++k) dth[k] = h * RK4_C[st] * kx[st - 1][2 + k];
+            rotate_cos_sin(sc, dth, 0, scs);
+            xi = xs;
+            KERNEL(mass_bias_sc)(scs, xi, xi + NQ, p, D, hv);
+        }
+        memcpy(kx[st], xi + NQ, sizeof(double) * NQ);
+        accelerations(D, hv, tau, kx[st] + NQ);
+    }
+    for (int i = 0; i < 2 * NQ; ++i)
+        xn[i] = x[i] + h * RK4_W[0] * kx[0][i] + h * RK4_W[1] * kx[1][i] + h * RK4_W[2] * kx[2][i] +
+                h * RK4_W[3] * kx[3][i];
+}
+
+void sr_plant_run_n(const double p[NP], const double x0[2 * NQ], const double tau[NJ], double h, long n_steps,
+                  double x_final[2 * NQ])
+{
+    double x[2 * NQ], D[NQ * NQ], hv[NQ], sc[NSC];
+    memcpy(x, x0, sizeof x);
+    for (long k = 0; k < n_steps; ++k) {
+        angles_cos_sin(x + 2, 0, sc);
+        KERNEL(mass_bias_sc)(sc, x, x + NQ, p, D, hv);
+        plant_rk4_step(p, x, sc, tau, h, D, hv, x_final);
+        memcpy(x, x_final, sizeof x);
+    }
+    memcpy(x_final, x, sizeof x);
+}
+
+double sr_bench_mass_bias_n(const double q0[NQ], const double qd[NQ], const double p[NP], long n)
+{
+    double q[NQ], D[NQ * NQ], hv[NQ], acc = 0.0;
+    memcpy(q, q0, sizeof q);
+    for (long k = 0; k < n; ++k) {
+        q[3] += 1e-9; /* a new state each call: nothing can be hoisted out of the loop */
+        KERNEL(mass_bias)(q, qd, p, D, hv);
+        acc += D[NQ * NQ - 1] + hv[NQ - 1];
+    }
+    return acc;
+}
+
+long sr_run_n(const sr_case_t *c, const double q0[NQ], const double qd0[NQ], sr_record_t *rec, sr_fault_t *fault)
+{
+    const double h = c->h;
+    double x[2 * NQ], z_c[NJ], z_c_next[NJ];
+    /* planner state: RNS q_md (z_p), capture the plan's configuration [q_b; q_md] (zq; z_p = zq + NB) */
+    double zq[NQ], d0[2] = {0.0, 0.0}, zqdot[NQ], info[2] = {NAN, NAN};
+    double *z_p = zq + NB;
+    memcpy(x, q0, sizeof(double) * NQ);
+    memcpy(x + NQ, qd0, sizeof(double) * NQ);
+    memcpy(zq, q0, sizeof(double) * NQ); /* q_md(0) = q_m(0); the capture plan also starts at q_b(0) */
+    if (c->capture) capture_start(c, q0, d0);
+    memcpy(z_c, c->delta_hat0, sizeof(double) * NJ);
+    fault->channel = SR_CH_NONE;
+    for (long k = 0; k <= c->n_steps; ++k) {
+        double D[NQ * NQ], hv[NQ], u[NJ], tau[NJ];
+        double *qmd = rec->q_md + NJ * k, *qdmd = rec->qd_md + NJ * k, *qddmd = rec->qdd_md + NJ * k;
+        double *mom = rec->momentum + 4 * k;
+        /* divergence (row k is kept only if every channel is good): the state first */
+        if (check_channel(SR_CH_Q, x, NQ, 0.0, fault) || check_channel(SR_CH_QD, x + NQ, NQ, c->rate_limit, fault))
+            return k;
+        memcpy(rec->q + NQ * k, x, sizeof(double) * NQ);
+        memcpy(rec->qd + NQ * k, x + NQ, sizeof(double) * NQ);
+        double sc[NSC], sc_p[NSC] = {1.0, 0.0};
+        angles_cos_sin(x + 2, 0, sc);
+        KERNEL(mass_bias_sc)(sc, x, x + NQ, c->p, D, hv);
+        momentum_energy(D, x, mom);
+        memcpy(qmd, z_p, sizeof(double) * NJ);
+        angles_cos_sin(z_p, 1, sc_p); /* planner: th0 = 0, th1..th3 = q_md */
+        if (c->capture) {
+            capture_eval(c, d0, q0 + NB, k * h, zq, zqdot, qddmd, info);
+            memcpy(qdmd, zqdot + NB, sizeof(double) * NJ);
+        } else {
+            planner_reference(c, z_p, sc_p, qdmd, qddmd);
+        }
+        rec->plan_info[2 * k] = info[0];
+        rec->plan_info[2 * k + 1] = info[1];
+        /* the law sees the measured state (joint noise, theory.md eq. (55); zero-order hold) and D, h of its own model there */
+        const double *xm = x, *Dc = D, *hc = hv;
+        double xmeas[2 * NQ], Dm[NQ * NQ], hm[NQ];
+        if (c->noisy) {
+            memcpy(xmeas, x, sizeof xmeas);
+            for (int i = 0; i < NJ; ++i) {
+                xmeas[NB + i] += c->noise_q[NJ * k + i];
+                xmeas[NQ + NB + i] += c->noise_qd[NJ * k + i];
+            }
+            xm = xmeas;
+        }
+        if (c->model_differs || c->noisy) {
+            double scm[NSC];
+            if (c->noisy) angles_cos_sin(xm + 2, 0, scm);
+            KERNEL(mass_bias_sc)(c->noisy ? scm : sc, xm, xm + NQ, c->p_model, Dm, hm);
+            Dc = Dm, hc = hm;
+        }
+        double *parts = rec->parts + 4 * NJ * k;
+        if (c->law == SR_LAW_NFTSM) {
+            controller(c, Dc, hc, xm, xm + NQ, qmd, qdmd, qddmd, z_c, u, z_c_next, parts);
+        } else if (c->law == SR_LAW_USER) {
+            for (int i = 0; i < 4 * NJ; ++i) parts[i] = NAN;
+            if (c->user_law(c->user_ctx, k * h, xm, xm + NQ, qmd, qdmd, qddmd, info, u, z_c_next, parts) != 0) {
+                fault->channel = SR_CH_USER_ERROR;
+                fault->index = 0;
+                fault->value = 0.0;
+                return k;
+            }
+        } else {
+            baseline_law(c, Dc, hc, xm, xm + NQ, qmd, qdmd, qddmd, z_c, u, z_c_next, parts);
+        }
+        actuate(c, k * h, u, tau);
+        memcpy(rec->u + NJ * k, u, sizeof u);
+        memcpy(rec->tau + NJ * k, tau, sizeof tau);
+        memcpy(rec->delta_hat + NJ * k, z_c, sizeof z_c);
+        /* ... then every other recorded channel, in SR_CH_* order */
+        if (check_channel(SR_CH_Q_MD, qmd, NJ, 0.0, fault) || check_channel(SR_CH_QD_MD, qdmd, NJ, 0.0, fault) ||
+            check_channel(SR_CH_QDD_MD, qddmd, NJ, 0.0, fault) || check_channel(SR_CH_U, u, NJ, 0.0, fault) ||
+            check_channel(SR_CH_TAU, tau, NJ, 0.0, fault) || check_channel(SR_CH_DELTA_HAT, z_c, NJ, 0.0, fault) ||
+            check_channel(SR_CH_MOMENTUM, mom, 3, 0.0, fault) || check_channel(SR_CH_ENERGY, mom + 3, 1, 0.0, fault))
+            return k;
+        if (k == 0) rec->joint_work[0] = 0.0;
+        if (k == c->n_steps) return k + 1;
+
+        double xn[2 * NQ];
+        plant_rk4_step(c->p, x, sc, tau, h, D, hv, xn);
+        double w = rec->joint_work[k];
+        for (int i = 0; i < NJ; ++i) w += tau[i] * (xn[NB + i] - x[NB + i]);
+        rec->joint_work[k + 1] = w;
+
+        if (c->capture) { /* plan state [q_b; q_md]' = [-G qd_m; qd_m], RK4 */
+            double kc[4][NQ], zs[NQ], inf[2];
+            memcpy(kc[0], zqdot, sizeof kc[0]);
+            for (int st = 1; st < 4; ++st) {
+                for (int i = 0; i < NQ; ++i) zs[i] = zq[i] + h * RK4_C[st] * kc[st - 1][i];
+                capture_eval(c, d0, q0 + NB, k * h + RK4_C[st] * h, zs, kc[st], NULL, inf);
+            }
+            for (int i = 0; i < NQ; ++i)
+                zq[i] = zq[i] + h * RK4_W[0] * kc[0][i] + h * RK4_W[1] * kc[1][i] + h * RK4_W[2] * kc[2][i] +
+                        h * RK4_W[3] * kc[3][i];
+            memcpy(x, xn, sizeof x);
+            memcpy(z_c, z_c_next, sizeof z_c);
+            continue;
+        }
+        /* planner state: q_md' = B(q_md) xi, RK4 */
+        double kp[4][NJ], zs[NJ], dz[NJ], sc_s[NSC];
+        memcpy(kp[0], qdmd, sizeof kp[0]); /* stage 1 = B(q_md,k) xi, already in the reference */
+        for (int st = 1; st < 4; ++st) {
+            for (int i = 0; i < NJ; ++i) {
+                dz[i] = h * RK4_C[st] * kp[st - 1][i];
+                zs[i] = z_p[i] + dz[i];
+            }
+            rotate_cos_sin(sc_p, dz, 1, sc_s);
+            planner_rate(c, zs, sc_s, kp[st]);
+        }
+        for (int i = 0; i < NJ; ++i)
+            z_p[i] = z_p[i] + h * RK4_W[0] * kp[0][i] + h * RK4_W[1] * kp[1][i] + h * RK4_W[2] * kp[2][i] +
+                     h * RK4_W[3] * kp[3][i];
+        memcpy(x, xn, sizeof x);
+        memcpy(z_c, z_c_next, sizeof z_c);
+    }
+    return c->n_steps + 1;
+}
+
+void sr_planned_ee_speed_n(const double p[NP], long n, const double *q_b, long q_b_stride, const double *q_md,
+                         const double *qd_md, double *speed)
+{
+    for (long k = 0; k < n; ++k) {
+        double q[NQ], qd[NQ], D[NQ * NQ], Lb[NB * NB], r[2], J[2 * NQ];
+        for (int i = 0; i < NB; ++i) q[i] = q_b[k * q_b_stride + i];
+        for (int i = 0; i < NJ; ++i) { q[NB + i] = q_md[NJ * k + i]; qd[NB + i] = qd_md[NJ * k + i]; }
+        KERNEL(mass_matrix)(q, p, D);
+        KERNEL(end_effector)(q, p, r, J);
+        base_block_factor(D, Lb);
+        for (int i = 0; i < NB; ++i) { /* Xd_b = -D_b^-1 D_bm qd_md */
+            double s = 0.0;
+            for (int j = 0; j < NJ; ++j) s += D[i * NQ + NB + j] * qd[NB + j];
+            qd[i] = -s;
+        }
+        chol_solve(Lb, NB, qd);
+        double v0 = 0.0, v1 = 0.0;
+        for (int i = 0; i < NQ; ++i) { v0 += J[i] * qd[i]; v1 += J[NQ + i] * qd[i]; }
+        speed[k] = sqrt(v0 * v0 + v1 * v1);
+    }
+}
+
+#undef angles_cos_sin
+#undef rotate_cos_sin
+#undef base_block_factor
+#undef accelerations
+#undef attitude_row
+#undef coupling_matrix
+#undef coupling_matrix_partial
+#undef project
+#undef planner_rate
+#undef planner_reference
+#undef reduce_to_joints
+#undef controller
+#undef baseline_law
+#undef actuate
+#undef deadzone
+#undef momentum_energy
+#undef plant_rk4_step
+#undef sr_plant_run_n
+#undef sr_bench_mass_bias_n
+#undef sr_run_n
+#undef sr_planned_ee_speed_n
+#undef capture_eval
+#undef capture_start
+#undef sr_capture_eval_n
+#undef sr_control_law_n
+#undef NJ
+#undef NQ
+#undef NA
+#undef NSC
+#undef NP

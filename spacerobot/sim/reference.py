@@ -1,0 +1,401 @@
+"""Closed-loop simulation: planner, ZOH controller, dead zone and the RK4 plant.
+
+Per step ``k`` (theory.md §1)::
+
+    ref_k            = planner.reference(t_k, z_p,k)
+    u_k, z_c,k+1     = controller(t_k, q_k, qd_k, ref_k, z_c,k, h)      (zero-order hold)
+    tau_k            = DZ(u_k)                                          eq. (2)
+    x_k+1            = RK4(x' = [qd; D^-1([0; tau_k] - h)], x_k, h)     eq. (5)
+    z_p,k+1          = RK4(z_p' = planner.derivative, z_p,k, h)
+
+This is the readable reference implementation; it accepts any planner and
+controller that follow :mod:`spacerobot.control.protocols`.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+
+from .._validate import Interrupt
+from ..control.actuation import ActuatorConfig, DisturbanceConfig, saturate
+from ..plan.capture import CapturePlanner
+from ..control.deadzone import DeadZone
+from ..model.robot import N_BASE, Robot, accelerations
+from .rk4 import rk4_step
+from ..control.protocols import Controller, Planner, reference_copy, state_row
+from ..control.user import ControllerError, checked_call, checked_parts, initial_state
+
+DEFAULT_RATE_LIMIT = 1e3
+"""A state rate above this (m/s or rad/s) counts as divergence."""
+
+
+class Stopped(Interrupt):
+    """The run's stop flag was set (an interrupted sweep abandons its running cases)."""
+
+
+def is_builtin(controller) -> bool:
+    """The controller is exactly a built-in law; anything else is user code, called through :func:`checked_call`."""
+    from ..control.laws import BaselineController, NFTSMController
+
+    return type(controller) in (NFTSMController, BaselineController)
+
+
+@dataclass
+class SimResult:
+    """Time series of one closed-loop run, one row per recorded step.
+
+    Attributes
+    ----------
+    t : ndarray, shape (n,), [s]
+    q, qd : ndarray, shape (n, 6)
+        Plant state ``[x0, y0, th0, th1, ..., thn]`` and its rates.
+    q_md, qd_md, qdd_md : ndarray, shape (n, n_joints)
+        Planned joint angles, rates and accelerations.
+    u, tau : ndarray, shape (n, n_joints), [N m]
+        Commanded input and delivered (dead-zone) torque held over
+        ``[t_k, t_k + h)``; the last row is what would be applied at ``t_n``.
+    delta_hat : ndarray, shape (n, n_joints), [N m]
+        Controller state (its first n_joints entries), the ADC estimate.
+    momentum : ndarray, shape (n, 3)
+        ``[p_x, p_y, L]``.
+    energy : ndarray, shape (n,), [J]
+    joint_work : ndarray, shape (n,), [J]
+        ``sum_k tau_k . (q_m,k+1 - q_m,k)``, the work of the held torques.
+    parts : ndarray, shape (n, 4, n_joints), optional
+        The law's ``u_eq, u_sw, s, sigma`` per step (``u = k^-1 (u_eq + u_sw)``);
+        NaN where the controller does not expose them.
+    status : {"ok", "diverged", "limit", "controller_error"}
+        ``"limit"``: a joint left its angle or rate limits (docs/theory.md
+        eqs. (56)-(57)); the rows end with the first sample outside them.
+    diverged_at : float or None
+    diverged_values : dict
+    limit_at : float or None
+        Time of the first sample outside a joint limit [s].
+    limit_values : dict
+        ``{"joint", "kind", "value", "bound", "t_s"}`` of that sample.
+    limit_message : str
+        One line naming the joint, the time and the limit.
+    q_meas, qd_meas : ndarray, shape (n, n_joints), or None
+        The joint angles [rad] and rates [rad/s] the controller measured
+        (plant plus sensor noise, docs/theory.md eq. (55)); ``None`` without noise.
+    message : str or None
+        For ``controller_error``: one line naming the user controller's class,
+        method, the time and what was wrong.
+    wall_s : float
+    sigma_min, damping : ndarray, shape (n,), or None
+        The capture planner's smallest row-normalised singular value of
+        ``[g; J*]`` and its damping ``lambda`` [m] per step (theory.md §5);
+        ``None`` for other planners.
+    """
+
+    t: np.ndarray
+    q: np.ndarray
+    qd: np.ndarray
+    q_md: np.ndarray
+    qd_md: np.ndarray
+    qdd_md: np.ndarray
+    u: np.ndarray
+    tau: np.ndarray
+    delta_hat: np.ndarray
+    momentum: np.ndarray
+    energy: np.ndarray
+    joint_work: np.ndarray
+    parts: np.ndarray | None = None
+    status: str = "ok"
+    diverged_at: float | None = None
+    diverged_values: dict = field(default_factory=dict)
+    wall_s: float = 0.0
+    sigma_min: np.ndarray | None = None
+    damping: np.ndarray | None = None
+    limit_at: float | None = None
+    limit_values: dict = field(default_factory=dict)
+    limit_message: str = ""
+    q_meas: np.ndarray | None = None
+    qd_meas: np.ndarray | None = None
+    message: str | None = None
+
+    @property
+    def steps(self) -> int:
+        """Number of completed integration steps."""
+        return self.t.size - 1
+
+
+def plant_rhs(robot: Robot) -> Callable:
+    """``f(t, x, tau)`` for ``x = [q; qd]``, eq. (5), with preallocated kernel buffers."""
+    n = robot.n_q
+    D, hv = np.empty(n * n), np.empty(n)
+
+    def f(t, x, tau):
+        q, qd = x[:n], x[n:]
+        robot.kernels.mass_bias(np.ascontiguousarray(q), np.ascontiguousarray(qd), robot.p, D, hv)
+        return np.concatenate([qd, accelerations(D.reshape(n, n), hv, tau)])
+
+    return f
+
+
+CHANNELS = ("q", "qd", "q_md", "qd_md", "qdd_md", "u", "tau", "delta_hat", "momentum", "energy", "user_controller")
+"""Recorded channels, in the order the divergence check visits them each step
+(the compiled engine's ``SR_CH_*`` order)."""
+
+
+def _json_number(v: float):
+    return float(v) if np.isfinite(v) else repr(float(v))
+
+
+def describe_fault(channel: int, index: int, value: float, t: float, rate_limit: float) -> dict:
+    """The ``diverged_values`` record of the first bad value of a run (strict-JSON ready).
+
+    Parameters
+    ----------
+    channel : int
+        Index into :data:`CHANNELS`.
+    index : int
+        Entry within the channel's row.
+    value : float
+        The offending value (non-finite, or a rate above ``rate_limit``).
+    t : float
+        Time of the sample [s].
+    rate_limit : float
+        The divergence threshold on ``|qd|``.
+    """
+    reason = "non-finite" if not np.isfinite(value) else f"|value| above sim.rate_limit = {rate_limit!r}"
+    return {"channel": CHANNELS[channel], "index": int(index), "value": _json_number(value), "reason": reason,
+            "t_s": float(t)}
+
+
+def first_fault(values: dict, rate_limit: float):
+    """``(channel, index, value)`` of the first bad entry of one step's channels, or ``None``.
+
+    Parameters
+    ----------
+    values : dict
+        Channel name -> array; visited in :data:`CHANNELS` order.  ``qd`` is
+        also bad above ``rate_limit``.
+    rate_limit : float
+    """
+    for c, name in enumerate(CHANNELS):
+        if name not in values:
+            continue
+        v = np.atleast_1d(np.asarray(values[name], dtype=float))
+        bad = ~np.isfinite(v)
+        if name == "qd":
+            bad |= np.abs(v) > rate_limit
+        if bad.any():
+            i = int(np.flatnonzero(bad)[0])
+            return c, i, float(v[i])
+    return None
+
+
+def result_from_records(h: float, rows: int, fault, rate_limit: float, wall_s: float, plan_info=None,
+                        copy: bool = True, limits=None, noise=None, error: ControllerError | None = None,
+                        **channels) -> SimResult:
+    """A :class:`SimResult` of the first ``rows`` recorded rows.
+
+    Parameters
+    ----------
+    h : float
+        Step [s].
+    rows : int
+        Good rows recorded.
+    fault : tuple or None
+        ``(channel, index, value)`` of the first bad value, found at ``t = rows h``.
+    rate_limit : float
+    wall_s : float
+        Wall time of the loop [s].
+    plan_info : ndarray, shape (>= rows, 2), optional
+        ``[sigma_min, lambda]`` of the capture planner per row.
+    copy : bool
+        Copy the rows (needed when the buffers are reused, e.g. a caller's
+        workspace); views otherwise.
+    limits : RobotParams, optional
+        The plant's joint limits: the result ends at the first good row
+        outside them (:func:`spacerobot.sim.limits.first_violation`), with status
+        ``"limit"``.  Both loops pass their rows through here, so they apply
+        the same test.
+    noise : tuple of ndarray, optional
+        ``(n_q, n_qd)`` of the run: the result's ``q_meas``, ``qd_meas`` are
+        the recorded joints plus them (the values both loops gave the law).
+    error : ControllerError, optional
+        The user controller failed at ``t = rows h``: ``status =
+        "controller_error"`` with its message (``fault`` is then ignored),
+        unless a joint limit was left before.
+    **channels : ndarray
+        ``q, qd, q_md, qd_md, qdd_md, u, tau, delta_hat, momentum, energy,
+        joint_work``, each with at least ``rows`` rows.
+    """
+    violation = None
+    if limits is not None and rows:
+        from .limits import first_violation
+
+        violation = first_violation(channels["q"][:rows, N_BASE:], channels["qd"][:rows, N_BASE:], limits)
+        if violation is not None:  # the run ends at the first sample outside a limit, eqs. (56)-(57)
+            rows, fault = violation.row + 1, None
+    take = (lambda v: np.array(v[:rows])) if copy else (lambda v: v[:rows])
+    if error is not None:
+        fault = None
+    if violation is not None:  # a limit left before the controller failed ends the run there
+        error = None
+    t_lim = violation.row * h if violation is not None else None
+    measured = {}
+    if noise is not None:  # x_meas = x + n exactly as the loops form it (the base is measured exactly)
+        measured = {"q_meas": channels["q"][:rows, N_BASE:] + noise[0][:rows],
+                    "qd_meas": channels["qd"][:rows, N_BASE:] + noise[1][:rows]}
+    return SimResult(
+        t=np.arange(rows) * h,
+        **{name: take(v) for name, v in channels.items()},
+        status="limit" if violation is not None else "controller_error" if error is not None else (
+            "diverged" if fault else "ok"),
+        diverged_at=rows * h if fault else None,
+        diverged_values=describe_fault(*fault, rows * h, rate_limit) if fault else {},
+        wall_s=wall_s,
+        sigma_min=None if plan_info is None else take(plan_info[:, 0]),
+        damping=None if plan_info is None else take(plan_info[:, 1]),
+        limit_at=t_lim,
+        limit_values=violation.record(t_lim) if violation is not None else {},
+        limit_message=violation.describe(t_lim) if violation is not None else "",
+        **measured,
+        message=str(error) if error is not None else None,
+    )
+
+
+def simulate(
+    robot: Robot,
+    deadzone: DeadZone,
+    planner: Planner,
+    controller: Controller,
+    q0,
+    qd0,
+    h: float,
+    n_steps: int,
+    rate_limit: float = DEFAULT_RATE_LIMIT,
+    progress: Callable[[int], None] | None = None,
+    actuator: ActuatorConfig | None = None,
+    disturbance: DisturbanceConfig | None = None,
+    noise: tuple[np.ndarray, np.ndarray] | None = None,
+    stop=None,
+) -> SimResult:
+    """Run the closed loop for ``n_steps`` steps of ``h`` from ``(q0, qd0)``.
+
+    Parameters
+    ----------
+    robot : Robot
+        The plant.
+    deadzone : DeadZone
+        Actuator between the controller's ``u`` and the plant's ``tau``.
+    planner : Planner
+    controller : Controller
+    q0, qd0 : array_like, shape (6,)
+    h : float
+        Step [s], > 0.
+    n_steps : int
+        Number of steps.
+    rate_limit : float
+        Divergence threshold on ``|qd|``.
+    progress : callable, optional
+        Called with the number of steps done, every 100 steps.
+    actuator : ActuatorConfig, optional
+        Saturation of ``u`` before the dead zone (see :mod:`spacerobot.control.actuation`).
+    disturbance : DisturbanceConfig, optional
+        Joint torque added after the dead zone.
+    noise : tuple of ndarray, optional
+        ``(n_q, n_qd)``, shape (n_steps + 1, n_joints) each: joint measurement
+        noise seen by the controller at each step.
+    stop : threading.Event, optional
+        Checked every step; once set the run is abandoned with :class:`Stopped`.
+
+    Returns
+    -------
+    SimResult
+        Truncated at the last finite state if the run diverges, or before the
+        step at which a user controller failed (``status =
+        "controller_error"``).
+    """
+    if not h > 0:
+        raise ValueError(f"h must be > 0, got {h}")
+    n = robot.n_q
+    rows = int(n_steps) + 1
+    nj = robot.n_joints
+    rec = {name: np.full((rows, nj), np.nan) for name in ("q_md", "qd_md", "qdd_md", "u", "tau", "delta_hat")}
+    parts = np.full((rows, 4, nj), np.nan)
+    u_max = actuator.u_max if actuator is not None else None
+    disturbed = disturbance is not None and disturbance.active
+    x_rec = np.empty((rows, 2 * n))
+    mom = np.empty((rows, 4))
+    work = np.zeros(rows)
+    info = np.full((rows, 2), np.nan)
+    f = plant_rhs(robot)
+
+    x = np.concatenate([np.asarray(q0, float), np.asarray(qd0, float)])
+    z_p = planner.initial_state(x[N_BASE:n])
+    user = not is_builtin(controller)
+    fault, error, m = None, None, rows
+    try:
+        z_c = initial_state(controller) if user else controller.initial_state()
+    except ControllerError as exc:
+        error, m, rows = exc, 0, 0
+    wall0 = time.perf_counter()
+    with np.errstate(all="ignore"):  # overflow and NaN are caught below and reported as divergence
+        for k in range(rows):
+            t = k * h
+            if stop is not None and stop.is_set():
+                raise Stopped()
+            # divergence (row k is kept only if every channel is good): the state first
+            fault = first_fault({"q": x[:n], "qd": x[n:]}, rate_limit)
+            if fault:
+                m = k
+                break
+            x_rec[k] = x
+            robot.kernels.momentum_energy(x[:n], x[n:], robot.p, mom[k])
+            ref = planner.reference(t, z_p)
+            rec["q_md"][k], rec["qd_md"][k], rec["qdd_md"][k] = ref.q_md, ref.qd_md, ref.qdd_md
+            info[k] = getattr(ref, "sigma_min", np.nan), getattr(ref, "damping", np.nan)
+            # the controller gets copies of the measured state (joint noise, base exact) and of the
+            # reference, and its state is recorded before the call (spacerobot.control.protocols)
+            xm = x.copy()
+            if noise is not None:
+                xm[N_BASE:n] += noise[0][k]
+                xm[n + N_BASE:] += noise[1][k]
+            rec["delta_hat"][k] = state_row(z_c, nj)
+            if user:
+                try:
+                    u, z_c_next = checked_call(controller, nj, t, xm[:n], xm[n:], reference_copy(ref), z_c, h)
+                    law_parts = checked_parts(controller, nj, t)
+                except ControllerError as exc:
+                    error, m = exc, k
+                    break
+            else:
+                u, z_c_next = controller(t, xm[:n], xm[n:], reference_copy(ref), z_c, h)
+                law_parts = getattr(controller, "last_parts", None)
+            if law_parts is not None:
+                parts[k] = law_parts
+            if u_max is not None:
+                u = saturate(u, u_max)
+            tau = deadzone(u) + (disturbance(t) if disturbed else 0.0)
+            rec["u"][k], rec["tau"][k] = u, tau
+            fault = first_fault(
+                {"q_md": rec["q_md"][k], "qd_md": rec["qd_md"][k], "qdd_md": rec["qdd_md"][k], "u": u, "tau": tau,
+                 "delta_hat": rec["delta_hat"][k], "momentum": mom[k, :3], "energy": mom[k, 3]},
+                rate_limit,
+            )
+            if fault:
+                m = k
+                break
+            if k == rows - 1:
+                break
+            x_next = rk4_step(lambda tt, xx: f(tt, xx, tau), t, x, h)
+            work[k + 1] = work[k] + tau @ (x_next[N_BASE:n] - x[N_BASE:n])
+            z_p = rk4_step(planner.derivative, t, z_p, h)
+            x, z_c = x_next, z_c_next
+            if progress is not None and (k + 1) % 100 == 0:
+                progress(k + 1)
+    wall = time.perf_counter() - wall0
+    return result_from_records(
+        h, m, fault, rate_limit, wall, copy=False, error=error,  # the buffers are this call's own
+        q=x_rec[:, :n], qd=x_rec[:, n:], **rec, momentum=mom[:, :3], energy=mom[:, 3], joint_work=work,
+        parts=parts,
+        plan_info=info if isinstance(planner, CapturePlanner) else None,
+        limits=robot.params, noise=noise,
+    )

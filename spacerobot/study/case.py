@@ -1,0 +1,308 @@
+"""From a validated :class:`~spacerobot.study.schema.CaseConfig` to a simulated, summarized case."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+
+from ..plan.capture import CapturePlanner
+from .schema import CAPTURE_MODE, CaseConfig, ConfigError
+from ..control.laws import BaselineController, NFTSMController
+from ..model.robot import Robot
+from ..sim.engine import simulate_compiled
+from .metrics import capture_miss, capture_summary, summarize
+from ..model.params import relative_difference
+from ..plan.rns import RNSPlanner
+from ..sim.reference import SimResult, simulate
+
+EE_COLUMNS = ["ee_x", "ee_y", "ee_vx", "ee_vy"]
+"""The actual end effector r_E [m] and its velocity J(q) qd [m/s], in every mode."""
+CAPTURE_COLUMNS = ["grasp_x", "grasp_y", "pd_x", "pd_y", "sigma_min", "damping"]
+"""Extra columns of a capture case: grasp point, desired path p_d, planner diagnostics."""
+
+
+def timeseries_columns(n_links: int, parts: bool = False, capture: bool = False, measured: bool = False) -> list[str]:
+    """Columns of ``timeseries_<case>.csv`` for a chain of ``n_links`` links.
+
+    ``t``, the state, the plan ``th_d``, ``dth_d``, ``ddth_d`` (q_md, its rate
+    and acceleration), ``u``, ``tau``, ``dhat``, momentum and energy, then
+    :data:`EE_COLUMNS`.  With ``measured`` (sensor noise on), the angles and
+    rates the controller measured, ``th1_meas.., dth1_meas..``; with
+    ``parts``, the law's ``u_eq1.., u_sw1.., s1.., sigma1..`` (built-in laws
+    only: u = k^-1 (u_eq + u_sw)); with ``capture``, the
+    :data:`CAPTURE_COLUMNS` last.
+    """
+    j = range(1, n_links + 1)
+    cols = (
+        ["t", "x0", "y0"] + [f"th{i}" for i in range(n_links + 1)]
+        + ["dx0", "dy0"] + [f"dth{i}" for i in range(n_links + 1)]
+        + [f"th{i}_d" for i in j] + [f"dth{i}_d" for i in j] + [f"ddth{i}_d" for i in j]
+        + [f"u{i}" for i in j] + [f"tau{i}" for i in j] + [f"dhat{i}" for i in j]
+        + ["px", "py", "L", "T"] + EE_COLUMNS
+    )
+    if measured:
+        cols += [f"th{i}_meas" for i in j] + [f"dth{i}_meas" for i in j]
+    if parts:
+        cols += [f"{name}{i}" for name in ("u_eq", "u_sw", "s", "sigma") for i in j]
+    return cols + (CAPTURE_COLUMNS if capture else [])
+
+
+def result_columns(res: SimResult, planner=None) -> list[str]:
+    """:func:`timeseries_columns` of a result (what :func:`timeseries_table` holds)."""
+    return timeseries_columns(res.q_md.shape[1], has_parts(res), isinstance(planner, CapturePlanner),
+                              res.q_meas is not None)
+
+
+
+
+@dataclass
+class CaseRun:
+    """A finished case: its objects, time series and summary record."""
+
+    case: CaseConfig
+    robot: Robot
+    result: SimResult
+    summary: dict
+    planner: object = None
+
+
+def make_controller(case: CaseConfig, model: Robot):
+    """The controller ``[controller] type`` names, on the robot model ``model``.
+
+    Raises
+    ------
+    ConfigError
+        A ``"python"`` controller that cannot be imported or constructed
+        (the message names ``controller.class`` or ``controller.options``).
+    """
+    g, k = case.controller, case.deadzone.k
+    kind = case.controller_type
+    if kind == "nftsm":
+        return NFTSMController(model, g, k)
+    if kind in ("computed_torque", "smc"):
+        return BaselineController(model, g, k)
+    try:
+        return g.build(model)
+    except ValueError as exc:
+        raise ConfigError(f"controller.{exc}") from None
+
+
+def build(case: CaseConfig):
+    """The plant, dead zone, planner and controller of a case.
+
+    Returns
+    -------
+    robot : Robot
+        The plant.
+    deadzone : DeadZone
+    planner : RNSPlanner or CapturePlanner
+        ``CapturePlanner`` when ``[planner] mode = "capture"`` (theory.md §5).
+    controller : object
+        The law of ``[controller] type``.  The planner and the controller
+        both work on ``[model]``, the robot as the onboard software knows it
+        (theory.md §1; the plant itself when that matches).
+    """
+    robot, planner, model = _plant_and_plan(case)
+    return robot, case.deadzone, planner, make_controller(case, model)
+
+
+def _plant_and_plan(case: CaseConfig):
+    """The plant, the planner and the model both the planner and the controller work on (theory.md §1)."""
+    robot = Robot(case.robot)
+    model = robot if case.model_matches_plant else Robot(case.model)
+    pc = case.planner
+    if pc.mode == CAPTURE_MODE:
+        planner = CapturePlanner(model, case.target.target(), np.array(case.initial.q), pc.capture_gain,
+                                 pc.attitude_row, pc.damping_threshold, pc.damping_max, pc.null_gain)
+    else:
+        planner = RNSPlanner(model, np.array(pc.xi), pc.mode, pc.accel_limit_deg_s2)
+    return robot, planner, model
+
+
+PLAN_CHECK_CACHE = 4096
+"""Plans remembered by :func:`check_plan_limits` (keyed by everything the plan depends on)."""
+_PLAN_CHECKS: dict = {}
+
+
+def check_plan_limits(case: CaseConfig) -> None:
+    """Refuse a case whose plan leaves the robot's joint limits (docs/theory.md eqs. (56)-(57)).
+
+    The plan does not depend on the plant, so it is computed alone before
+    anything is simulated (:func:`spacerobot.sim.limits.plan_rows`: by the
+    compiled planner for ``sim.engine = "compiled"``, about 10 ms for 6600
+    steps; by the Python planner for the reference loop, about 0.6 s).  Only
+    for a robot with finite ``joint_lower``, ``joint_upper`` or
+    ``joint_velocity``, and once per distinct plan.
+
+    Raises
+    ------
+    ConfigError
+        ``robot.joint_upper: the plan: joint 2 (th2) reaches ... at t = ... s, ...``.
+    """
+    from ..sim.limits import plan_violation
+
+    if not case.robot.has_motion_limits:
+        return
+    r = case.robot
+    _, planner, _ = _plant_and_plan(case)
+    # the plan depends on the planner's settings and its own robot (not on the plant it is run against)
+    compiled = case.sim.engine == "compiled"
+    key = (case.planner, case.target, np.asarray(planner.robot.p).tobytes(), case.initial.q, case.sim.h,
+           case.sim.n_steps, r.joint_lower, r.joint_upper, r.joint_velocity, compiled)
+    if key not in _PLAN_CHECKS:  # a sweep's cases often share one plan (a grid over gains, plant_only draws)
+        if len(_PLAN_CHECKS) >= PLAN_CHECK_CACHE:
+            _PLAN_CHECKS.clear()
+        _PLAN_CHECKS[key] = plan_violation(planner, np.array(case.initial.q), r, case.sim.h, case.sim.n_steps, compiled)
+    why = _PLAN_CHECKS[key]
+    if why is not None:
+        key = "joint_velocity" if "velocity limit" in why else ("joint_lower" if "lower limit" in why else "joint_upper")
+        raise ConfigError(f"robot.{key}: {why}")
+
+
+def run_case(case: CaseConfig, progress: Callable[[int], None] | None = None, warn: bool = True,
+             controller=None, stop=None) -> CaseRun:
+    """Simulate one case with the engine its config names and summarize it.
+
+    Parameters
+    ----------
+    case : CaseConfig
+    progress : callable, optional
+        Called with the number of steps done.
+    warn : bool
+        Warn (``UserWarning``) when the plan breaks the eq. (15) limit; the
+        result is in ``summary["plan_accel_within_limit"]`` either way.
+    controller : object, optional
+        A controller already built for this case (by :func:`build`); a
+        fresh one otherwise.
+    stop : threading.Event, optional
+        Handed to the loop (see :func:`spacerobot.sim.reference.simulate`).
+    """
+    robot, planner, model = _plant_and_plan(case)
+    controller = make_controller(case, model) if controller is None else controller
+    args = (robot, case.deadzone, planner, controller, case.initial.q, case.initial.qd, case.sim.h, case.sim.n_steps)
+    extra = dict(rate_limit=case.sim.rate_limit, progress=progress, actuator=case.actuator,
+                 disturbance=case.disturbance,
+                 noise=case.sensor.draw(case.sim.n_steps + 1) if case.sensor.active else None, stop=stop)
+    if case.sim.engine == "compiled":
+        result = simulate_compiled(*args, **extra)
+    else:
+        result = simulate(*args, **extra)
+    summary = summarize(robot, result, case.metrics.settle_after, u_max=case.actuator.u_max)
+    summary["controller_type"] = case.controller_type
+    summary["model_matches_plant"] = case.model_matches_plant
+    summary["model_relative_difference"] = relative_difference(case.model, case.robot)
+    summary["planner_mode"] = case.planner.mode
+    capture = isinstance(planner, CapturePlanner)
+    summary["planner_attitude_row"] = planner.attitude_row if capture else planner.mode
+    if capture:
+        cap = capture_summary(robot, planner, result, warn=warn, position_tolerance=case.target.position_tolerance,
+                              speed_tolerance=case.target.speed_tolerance)
+        notes = cap.pop("notes", {})
+        summary.update(cap)
+        if notes:
+            summary["notes"] = {**summary.get("notes", {}), **notes}
+        miss = capture_miss(summary)
+        if miss is not None and summary["status"] == "ok":  # a run that diverged keeps that status
+            summary["status"] = "missed"
+            summary["status_message"] = miss
+        return CaseRun(case, robot, result, summary, planner)
+    # vector-norm check of the plan, eq. (15); warns when exceeded
+    accel = summary["plan_max_joint_accel_deg_s2"]
+    summary["plan_accel_within_limit"] = None if accel is None else planner.check_accel(np.array(accel), warn=warn)
+    return CaseRun(case, robot, result, summary, planner)
+
+
+def describe(case: CaseConfig) -> str:
+    """What a case is, in words, for figure titles (``[output] title`` when set)."""
+    if case.output.title:
+        return case.output.title
+    g, kind = case.controller, case.controller_type
+    if kind == "nftsm":
+        law = f"NFTSM + ADC (ε = {g.epsilon:g})" if g.adc else "NFTSM, no dead-zone compensation"
+        if g.adc and g.boundary_layer > 0:
+            law += f", boundary layer φ = {g.boundary_layer:g}"
+    elif kind == "python":
+        law = f"user controller {g.spec.split(':')[1]}"
+    else:
+        name = "computed torque" if kind == "computed_torque" else "linear SMC"
+        inverse = {"none": "no dead-zone inverse", "switching": "switching dead-zone inverse",
+                   "smooth": f"smooth dead-zone inverse (w = {g.width:g})"}[g.dz_inverse]
+        law = f"{name}, {inverse}" + (" (adapted)" if g.adapt and g.dz_inverse != "none" else "")
+    if case.planner.mode == CAPTURE_MODE:
+        parts = [law, f"capture planner ({case.planner.attitude_row} attitude row)"]
+    else:
+        parts = [law, f"{case.planner.mode} RNS planner"]
+    if case.robot.n_links != 3:
+        parts.append(f"{case.robot.n_links}-link arm")
+    if not case.model_matches_plant:
+        parts.append("model ≠ plant")
+    if case.actuator.limited:
+        parts.append("saturated")
+    if case.sensor.active:
+        parts.append(f"sensor noise (seed {case.sensor.seed})")
+    if case.disturbance.active:
+        parts.append("joint disturbance")
+    return ", ".join(parts)
+
+
+def timeseries_table(res: SimResult, robot: Robot, planner=None) -> np.ndarray:
+    """Rows of ``timeseries_<case>.csv`` in :func:`result_columns` order.
+
+    Parameters
+    ----------
+    res : SimResult
+    robot : Robot
+        The plant (for the end effector's position and velocity).
+    planner : CapturePlanner, optional
+        With one, the :data:`CAPTURE_COLUMNS` are appended (after the law's
+        parts when the law records them).
+    """
+    from .metrics import end_effector_motion
+
+    ee, vee = end_effector_motion(robot, res.q, res.qd)
+    cols = [res.t, res.q, res.qd, res.q_md, res.qd_md, res.qdd_md, res.u, res.tau, res.delta_hat, res.momentum,
+            res.energy, ee, vee]
+    if res.q_meas is not None:
+        cols += [res.q_meas, res.qd_meas]
+    if has_parts(res):
+        cols += [res.parts[:, i, :] for i in range(4)]
+    if isinstance(planner, CapturePlanner):
+        pg = planner.target.grasp(res.t)[0]
+        pd = planner.target.desired(res.t, planner.d0)[0]
+        cols += [pg, pd, res.sigma_min, res.damping]
+    return np.column_stack(cols)
+
+
+def to_dataframe(run: CaseRun):
+    """The time series of a finished case as a pandas DataFrame.
+
+    Parameters
+    ----------
+    run : CaseRun
+        From :func:`run_case`.
+
+    Returns
+    -------
+    pandas.DataFrame
+        One row per recorded step, the columns of ``timeseries_<case>.csv``
+        (:func:`result_columns`), the same numbers.
+
+    Raises
+    ------
+    ImportError
+        pandas is not installed (it is not a dependency of spacerobot:
+        ``pip install pandas`` or ``pip install 'spacerobot[pandas]'``).
+    """
+    try:
+        import pandas as pd
+    except ImportError:
+        raise ImportError("to_dataframe needs pandas, which spacerobot does not install: "
+                          "pip install pandas (or pip install 'spacerobot[pandas]')") from None
+    return pd.DataFrame(timeseries_table(run.result, run.robot, run.planner),
+                        columns=result_columns(run.result, run.planner))
+
+
+def has_parts(res: SimResult) -> bool:
+    """The run recorded the law's u_eq, u_sw, s, sigma (a built-in law)."""
+    return res.parts is not None and res.parts.size > 0 and bool(np.isfinite(res.parts).all())

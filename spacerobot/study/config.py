@@ -1,0 +1,503 @@
+"""Run configuration: TOML -> validated, frozen dataclasses (theory.md §9 defaults).
+
+A config file has the sections of :data:`SCHEMA` (every key optional, the
+default being the paper case) and an optional ``[cases.NAME]`` table per case,
+whose sub-tables override the top-level sections for that case only::
+
+    [controller]
+    adc = true
+
+    [cases.adc_off.controller]
+    adc = false
+
+Without ``[cases]`` the file describes one case named ``default``.  A
+``[provenance]`` table (written into ``config.resolved.toml``) is ignored.
+
+``python -m spacerobot.study.config`` prints the key reference (docs/config.md).
+"""
+from __future__ import annotations
+
+import hashlib
+import math
+import re
+import sys
+import tomllib
+from contextlib import contextmanager
+import warnings
+from dataclasses import fields, replace
+from pathlib import Path
+
+from .._validate import read_limited, show
+from ..control.actuation import ActuatorConfig
+from ..plan.capture import MIN_CAPTURE_LINKS, check_reachable
+from ..plan.rns import default_mode
+from ..control.user import PythonControllerSpec
+from .schema import (
+    CAPTURE_MODE,
+    CASE_NAME_MAX,
+    CONTROLLER_TYPES,
+    CaseConfig,
+    ConfigError,
+    IGNORED_SECTIONS,
+    Key,
+    RunConfig,
+    SCHEMA,
+    URDF_KEYS,
+    _suggest,
+    section_schema,
+)
+
+
+"""Longest case name [characters] (it becomes part of file names)."""
+
+
+"""Peak memory per recorded step of a 3-link case [bytes]: the engine's recording
+buffers (47 doubles, with the law's parts), the :class:`~spacerobot.sim.reference.SimResult`
+copy (48), the CSV table (52) and the sensor noise (6).  The CLI holds one case
+at a time."""
+
+
+"""``[planner] mode``: the RNS modes of theory.md §3 and the capture planner (theory.md §5)."""
+
+
+"""The ``[robot]`` keys that ``urdf`` provides (and that may then not be set)."""
+LIMIT_KEYS = ("joint_lower", "joint_upper", "joint_velocity", "joint_effort")
+"""The ``[robot]`` keys a URDF's ``<limit>`` gives; set beside ``urdf``, they replace the URDF's values."""
+
+
+"""Keys read to fill in others; not fields of the domain object, not written to ``config.resolved.toml``."""
+
+
+"""``[controller] type`` -> the class holding its keys, and the keys."""
+
+
+"""Every key any controller type has (a type's own subset is checked in _build)."""
+
+
+ALIASES = {("controller", "model"): "model"}
+"""Deprecated sub-tables: ``[controller.model]`` is read as ``[model]`` (with a warning)."""
+
+
+class ConfigDeprecation(FutureWarning):
+    """A deprecated config spelling that still works (shown to the user as one ``warning:`` line)."""
+
+
+@contextmanager
+def deprecations_to_stderr(where: str):
+    """Within the block, print each :class:`ConfigDeprecation` as one ``warning: WHERE: ...`` line on stderr.
+
+    Other warnings pass through unchanged.
+    """
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", ConfigDeprecation)
+        try:
+            yield
+        finally:
+            for w in caught:
+                if issubclass(w.category, ConfigDeprecation):
+                    print(" ".join(f"warning: {where}: {w.message}".split()), file=sys.stderr)
+                else:
+                    warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+
+
+def _coerce(path: str, key: Key, value):
+    """Type- and shape-check one TOML value; returns the Python value.
+
+    Ranges are checked by the domain classes (``NFTSMGains``, ``DeadZone``,
+    ...), so the Python API and the config give the same messages.
+    """
+    def is_num(v):
+        return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+    if key.kind == "bool":
+        if not isinstance(value, bool):
+            raise ConfigError(f"{path}: expected true or false, got {show(value)}")
+        return value
+    if key.kind == "str":
+        if not isinstance(value, str):
+            raise ConfigError(f"{path}: expected a string, got {show(value)}")
+        if key.choices and value not in key.choices:
+            raise ConfigError(
+                f"{path}: must be one of {', '.join(key.choices)}, got {show(value)}{_suggest(value, key.choices)}"
+            )
+        return value
+    if key.kind == "list":
+        if not isinstance(value, list) or not all(isinstance(v, str) for v in value):
+            raise ConfigError(f"{path}: expected a list of strings, got {show(value)}")
+        for v in value:
+            if key.choices and v not in key.choices:
+                raise ConfigError(f"{path}: each must be one of {', '.join(key.choices)}, got {show(v)}{_suggest(v, key.choices)}")
+        return tuple(value)
+    if key.kind == "table":
+        if not isinstance(value, dict):
+            raise ConfigError(f"{path}: expected a table, got {show(value)}")
+        return dict(value)
+    if key.kind == "float":
+        if not is_num(value):
+            raise ConfigError(f"{path}: expected a number, got {show(value)}")
+        return float(value)
+    if key.size == "n" and is_num(value):
+        return float(value)  # one value for every joint; sized in _build
+    if not isinstance(value, list) or not all(is_num(v) for v in value) or not value:
+        also = " (or one number for every joint)" if key.size == "n" else ""
+        raise ConfigError(f"{path}: expected a list of {key.size} numbers{also}, got {show(value)}")
+    return tuple(float(v) for v in value)
+
+
+def _attr(sec: str) -> str:
+    """CaseConfig attribute of a SCHEMA section."""
+    return sec.replace(".", "_")
+
+
+def _sections(prefix: str, tables: dict, labels: dict | None = None) -> dict[str, dict]:
+    """Validate the section tables of the top level or of one case.
+
+    A deprecated sub-table (:data:`ALIASES`, ``[controller.model]``) is read as
+    its section, with a :class:`ConfigDeprecation` warning; ``labels`` then
+    maps the section to the name the file used, for error messages.
+    """
+    out = {}
+    for name, table in tables.items():
+        if not isinstance(table, dict):
+            raise ConfigError(f"{prefix}{name}: expected a table, got {show(table)}")
+        table = dict(table)
+        for (parent, sub), target in ALIASES.items():
+            if parent != name or sub not in table:
+                continue
+            old = f"{parent}.{sub}"
+            if target in tables:
+                raise ConfigError(f"{prefix}{old}: a deprecated alias of [{target}], which is also set; keep [{target}] only")
+            warnings.warn(ConfigDeprecation(
+                f"{prefix}{old}: deprecated; write it as [{target}] (one model of the robot for the planner and "
+                "the controller, docs/config.md)"), stacklevel=2)
+            out[target] = _section(prefix, target, table.pop(sub), old)
+            if labels is not None:
+                labels[target] = old
+        out[name] = _section(prefix, name, table)
+    return out
+
+
+def _section(prefix: str, name: str, table, label: str | None = None) -> dict:
+    label = label or name
+    if not isinstance(table, dict):
+        raise ConfigError(f"{prefix}{label}: expected a table, got {show(table)}")
+    keys = SCHEMA[name][1]
+    out = {}
+    for k, v in table.items():
+        if k not in keys:
+            raise ConfigError(f"{prefix}{label}.{k}: unknown key{_suggest(k, keys)}")
+        out[k] = _coerce(f"{prefix}{label}.{k}", keys[k], v)
+    return out
+
+
+_FIELD = re.compile(r"^([A-Za-z_][A-Za-z0-9_]*)")
+
+
+PAPER_LINKS = 3
+"""Chain length of the paper case, whose defaults (theory.md §9) fill unset keys."""
+
+
+def _sized(name: str, sections: dict[str, dict], overridden: dict[str, set], labels: dict | None = None) -> dict[str, dict]:
+    """Every vector key sized for the case's n links, defaults filled in.
+
+    n comes from ``robot.lengths`` (3, the paper robot, when unset).  A number
+    given for a per-joint key is used for every joint.  Unset keys take the
+    paper defaults when n = 3; for another n, only defaults that are the same
+    for every joint carry over (``d_minus`` defaults to ``-d_plus``), and the
+    rest must be set -- the error lists them.
+    """
+    lengths = sections.get("robot", {}).get("lengths")
+    n = len(lengths) - 1 if isinstance(lengths, tuple) else PAPER_LINKS
+    source = "from robot.lengths" if isinstance(lengths, tuple) else "the paper robot; robot.lengths is unset"
+    if n < 1:
+        raise ConfigError(f"{_where(name, 'robot', 'lengths', overridden)}robot.lengths: expected l0 and at least one link length, got {len(lengths)} value(s)")
+    out = {sec: dict(v) for sec, v in sections.items()}
+    missing = []
+    for sec in SCHEMA:
+        values = out.setdefault(sec, {})
+        cls, keys = section_schema(sec, values)
+        defaults = {f.name: f.default for f in fields(cls)}
+        for k, key in keys.items():
+            if key.kind != "vector":
+                continue
+            size = key.length(n)
+            label = (labels or {}).get(sec, sec)
+            where = f"{_where(name, sec, k, overridden)}{label}.{k}"
+            if k in values:
+                v = values[k]
+                if isinstance(v, float):
+                    values[k] = (v,) * size
+                elif len(v) != size:
+                    raise ConfigError(f"{where}: the robot has {_count(n, 'link')} ({source}), so {label}.{k} needs {_count(size, 'value')}, got {len(v)}")
+                continue
+            if sec == "model" or n == PAPER_LINKS or defaults[k] is None or key.size == "2":
+                continue
+            if sec == "planner" and k == "xi" and values.get("mode") == CAPTURE_MODE:
+                values[k] = (0.0,) * size  # not used by the capture planner, so not required
+                continue
+            if sec == "deadzone" and k == "d_minus":
+                if "d_plus" in values:  # listed as missing otherwise
+                    values[k] = tuple(-x for x in values["d_plus"])
+            elif sec == "initial" and k == "qd":
+                values[k] = (0.0,) * size
+            elif sec == "planner" and k == "xi" and values.get("mode") == CAPTURE_MODE:
+                values[k] = (0.0,) * size  # the capture planner does not use xi
+            elif len(set(defaults[k])) == 1:
+                values[k] = (defaults[k][0],) * size
+            elif not (sec == "robot" and k == "lengths"):
+                missing.append(f"{sec}.{k} ({_count(size, 'value')})")
+    if missing:
+        raise ConfigError(
+            f"{_where(name, 'robot', 'lengths', overridden)}robot.lengths: the robot has {_count(n, 'link')}, and the paper's "
+            f"3-link defaults do not apply to: {', '.join(missing)}; set them"
+        )
+    return out
+
+
+def _count(n: int, noun: str) -> str:
+    """``1 link``, ``2 links``."""
+    return f"{n} {noun}" + ("" if n == 1 else "s")
+
+
+def _where(name: str, sec: str, key: str, overridden: dict[str, set]) -> str:
+    """``cases.NAME.`` when the case itself sets ``sec.key``, else nothing (a top-level value)."""
+    return f"cases.{name}." if key in overridden.get(sec, ()) else ""
+
+
+def _build(name: str, sections: dict[str, dict], overridden: dict[str, set], base_dir: str = ".",
+           labels: dict | None = None) -> CaseConfig:
+    """Construct the domain objects of one case (they check every range).
+
+    ``overridden[sec]`` holds the keys the case itself sets; an error about
+    any other key comes from the top-level sections and is not prefixed with
+    the case name.
+    """
+    ctrl = sections.get("controller", {})
+    kind = ctrl.get("type", "nftsm")
+    own = CONTROLLER_TYPES[kind][1]
+    for k in ctrl:
+        if k != "type" and k not in own:
+            raise ConfigError(
+                f"{_where(name, 'controller', k, overridden)}controller.{k}: not a key of controller type "
+                f"{show(kind)} (its keys: {', '.join(own)})"
+            )
+    effort_is_u_max = "u_max" not in sections.get("actuator", {})
+    sections = _sized(name, sections, overridden, labels)
+    labels = labels or {}
+    built = {}
+    for sec in SCHEMA:
+        values = dict(sections.get(sec, {}))
+        cls, _ = section_schema(sec, values)
+        values.pop("type", None) if sec == "controller" else None
+        if sec == "model":  # the plant's value for every key the model leaves out
+            values = {**sections.get("robot", {}), **values}
+        if sec == "planner" and "mode" not in values:  # the paper's row on the paper's robot only (issue 14 §3)
+            values["mode"] = default_mode(built["robot"])
+        if cls is PythonControllerSpec:
+            values = {"spec": values.get("class", ""), "options": values.get("options", {}), "base_dir": base_dir}
+        try:
+            built[_attr(sec)] = cls(**values)
+        except ValueError as exc:
+            msg = str(exc)
+            field = _FIELD.match(msg)
+            raise ConfigError(f"{_where(name, sec, field.group(1) if field else '', overridden)}{labels.get(sec, sec)}.{msg}") from None
+    if effort_is_u_max and any(math.isfinite(v) for v in built["robot"].joint_effort):
+        built["actuator"] = ActuatorConfig(u_max=built["robot"].joint_effort)  # effort bounds u, eq. (55)
+    case = CaseConfig(name=name, **built)
+    from ..model.robot import kernels_for
+
+    for sec in ("robot", "controller.model"):
+        try:  # a chain longer than the shipped kernels: Robot's own message, naming the key that set it
+            kernels_for(getattr(case, _attr(sec)).n_links)
+        except ValueError as exc:
+            raise ConfigError(f"{_where(name, sec, 'lengths', overridden)}{sec}.lengths: {exc}") from None
+    _check_initial_rates(case, name, overridden)
+    if case.planner.mode == CAPTURE_MODE:
+        _check_capture(case, name, overridden)
+    return case
+
+
+def _check_initial_rates(case: CaseConfig, name: str, overridden: dict[str, set]) -> None:
+    """``initial.q`` and ``initial.qd`` inside the joint limits (docs/theory.md eqs. (56)-(57))."""
+    from ..sim.limits import first_violation
+
+    r = case.robot
+    v = first_violation([case.initial.q[3:]], [case.initial.qd[3:]], r)
+    if v is not None:
+        key = "qd" if v.kind == "velocity" else "q"
+        limit = {"lower": "joint_lower", "upper": "joint_upper", "velocity": "joint_velocity"}[v.kind]
+        raise ConfigError(f"{_where(name, 'initial', key, overridden)}initial.{key}: {v.describe(0.0)} (robot.{limit})")
+
+
+def _check_capture(case: CaseConfig, name: str, overridden: dict[str, set]) -> None:
+    """Cross-section checks of a capture case; an unreachable target is refused (theory.md §5)."""
+    from ..model.robot import Robot
+
+    if case.robot.n_links < MIN_CAPTURE_LINKS:
+        raise ConfigError(
+            f"{_where(name, 'planner', 'mode', overridden)}planner.mode: 'capture' needs an arm of at least "
+            f"{MIN_CAPTURE_LINKS} links (the attitude row and the two end-effector rows of [g; J*] qd_m = [0; v] "
+            f"take 3 joint rates), got {case.robot.n_links}"
+        )
+    if case.target.capture_time > case.sim.T:
+        raise ConfigError(
+            f"{_where(name, 'target', 'capture_time', overridden)}target.capture_time: must be within (0, sim.T = "
+            f"{show(case.sim.T)}], got {show(case.target.capture_time)}"
+        )
+    if any(v != 0.0 for v in case.initial.qd):
+        raise ConfigError(
+            f"{_where(name, 'initial', 'qd', overridden)}initial.qd: the capture planner assumes zero momentum "
+            f"(theory.md §5), so initial.qd must be zero, got {show(list(case.initial.qd))}"
+        )
+    # the plan is made on the model (theory.md §1); a plan the plant cannot follow ends status "missed"
+    why = check_reachable(Robot(case.model), case.target.target(), case.initial.q, case.sim.T, case.sim.h)
+    if why is not None:
+        keys = overridden.get("target", set())
+        raise ConfigError(f"{'cases.' + name + '.' if keys else ''}target: {why}")
+
+
+def _expand_urdf(name: str, sections: dict[str, dict], overridden: dict[str, set], base_dir: Path, inputs: list,
+                 labels: dict | None = None) -> dict:
+    """``robot.urdf`` (and ``model.urdf``) replaced by the chain the URDF describes.
+
+    The path is relative to ``base_dir`` (the config's folder).  Setting any of
+    :data:`URDF_KEYS` besides ``urdf`` is an error naming them; a URDF that does
+    not fit the chain model is an error naming its element.
+    """
+    from ..model.robot import kernels_for
+    from ..model.urdf import load_urdf
+
+    out = dict(sections)
+    for sec in ("robot", "model"):
+        values = out.get(sec, {})
+        if "urdf" not in values:
+            continue
+        label = (labels or {}).get(sec, sec)
+        values = dict(values)
+        given = values.pop("urdf")
+        clash = [k for k in URDF_KEYS if k in values]
+        own = {"urdf", *clash} & overridden.get(sec, set())
+        where = f"cases.{name}." if own else ""
+        if clash:
+            raise ConfigError(
+                f"{where}{label}.urdf: the URDF gives the chain, so {', '.join(f'{label}.{k}' for k in clash)} "
+                "cannot also be set; remove them or the urdf key"
+            )
+        path = Path(given) if Path(given).is_absolute() else Path(base_dir) / given
+        try:
+            params = load_urdf(path, spatial=False)  # the closed loop is planar
+            kernels_for(params.n_links)  # a chain longer than the shipped kernels: Robot's own message
+        except ValueError as exc:  # naming the file once, then the element
+            msg = str(exc) if str(exc).startswith(str(path)) else f"{path}: {exc}"
+            raise ConfigError(f"{where}{label}.urdf: {msg}") from None
+        if path not in inputs:
+            inputs.append(path)
+        values.update({k: getattr(params, k) for k in URDF_KEYS})
+        for k in LIMIT_KEYS:  # the URDF's <limit>, unless the config sets the key
+            values.setdefault(k, getattr(params, k))
+        out[sec] = values
+    return out
+
+
+def _check_case_name(name: str) -> None:
+    if len(name) > CASE_NAME_MAX:
+        raise ConfigError(f"cases.{show(name)}: case names have at most {CASE_NAME_MAX} characters, got {len(name)}")
+    if not name or not name.replace("_", "").replace("-", "").isalnum() or not name.isascii():
+        raise ConfigError(f"cases.{show(name)}: case names may hold only ASCII letters, digits, '_' and '-'")
+
+
+def parse(data: dict, source: str = "<config>", base_dir: str = ".") -> RunConfig:
+    """Validate a parsed TOML document.
+
+    Parameters
+    ----------
+    data : dict
+        ``tomllib`` output.
+    source : str
+        Name used in error messages.
+    base_dir : str or Path
+        Folder that relative paths in the config (``robot.urdf``, a controller's
+        file) are taken from; default the working directory.
+
+    Raises
+    ------
+    ConfigError
+        One line naming the key: ``section.key: ...`` for a top-level value,
+        ``cases.NAME.section.key: ...`` for a case's own override.  Every
+        case name is checked before any case is built.
+    """
+    top = [s for s in SCHEMA if "." not in s]
+    valid = top + ["cases", *IGNORED_SECTIONS]
+    for name in data:
+        if name not in valid:
+            raise ConfigError(f"{show(name)[1:-1]}: unknown section{_suggest(name, valid)}")
+    base_labels: dict[str, str] = {}
+    base = _sections("", {name: table for name, table in data.items() if name in SCHEMA}, base_labels)
+    cases_table = data.get("cases", {"default": {}})
+    if not isinstance(cases_table, dict) or not cases_table:
+        raise ConfigError("cases: expected one or more [cases.NAME] tables")
+    for case_name, overrides in cases_table.items():
+        _check_case_name(case_name)
+        if not isinstance(overrides, dict):
+            raise ConfigError(f"cases.{case_name}: expected a table, got {show(overrides)}")
+    cases, inputs = [], []
+    for case_name, overrides in cases_table.items():
+        merged = {sec: dict(v) for sec, v in base.items()}
+        for sec in overrides:
+            if sec not in top:
+                raise ConfigError(f"cases.{case_name}.{show(sec)[1:-1]}: unknown section{_suggest(sec, top)}")
+        overridden, labels = {}, dict(base_labels)
+        for sec, values in _sections(f"cases.{case_name}.", overrides, labels).items():
+            if sec == "controller" and "type" in values:
+                merged[sec] = {}  # a case that names its law starts from that law's defaults
+            merged.setdefault(sec, {}).update(values)
+            overridden[sec] = set(values)
+        merged = _expand_urdf(case_name, merged, overridden, Path(base_dir), inputs, labels)
+        cases.append(_build(case_name, merged, overridden, base_dir, labels))
+    return RunConfig(source=source, cases=tuple(cases), inputs=tuple(inputs))
+
+
+MAX_TOML_BYTES = 16 << 20
+"""Largest config or sweep file read [bytes] (16 MiB): a bigger or endless one (``/dev/zero``) is refused unread."""
+
+
+def read_toml(path: Path) -> tuple[bytes, dict]:
+    """The bytes of a TOML file and its parsed document.
+
+    Raises
+    ------
+    ConfigError
+        ``PATH: no such file``, ``PATH: cannot read: ...``, ``PATH: larger
+        than 16 MiB ...`` (:data:`MAX_TOML_BYTES`) or ``PATH: invalid TOML:
+        ...`` (with its line).
+    """
+    try:
+        raw = read_limited(path, MAX_TOML_BYTES, "a config or sweep file")
+        text = raw.decode("utf-8")
+    except FileNotFoundError:
+        raise ConfigError(f"{path}: no such file") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ConfigError(f"{path}: cannot read: {exc}") from None
+    except ValueError as exc:
+        raise ConfigError(str(exc)) from None
+    try:
+        return raw, tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{path}: invalid TOML: {exc}") from None
+
+
+def load(path) -> RunConfig:
+    """Read and validate a TOML config file.
+
+    Raises
+    ------
+    ConfigError
+        Missing or unreadable file, broken TOML (with its line), or any
+        invalid key or value.
+    """
+    path = Path(path)
+    raw, data = read_toml(path)
+    try:
+        return replace(parse(data, str(path), str(path.parent)), sha256=hashlib.sha256(raw).hexdigest())
+    except ConfigError as exc:
+        raise ConfigError(f"{path}: {exc}") from None

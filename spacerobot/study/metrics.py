@@ -1,0 +1,380 @@
+"""Summary numbers of one closed-loop run (the records of ``summary.json``)."""
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+
+from ..sim import _engine
+from ..model.robot import N_BASE, Robot
+from ..sim.reference import SimResult
+
+SETTLE_TIME = 20.0
+"""Start of the window of the deprecated alias ``max_abs_joint_error_after_20s`` [s] (the paper case's window, theory.md §9)."""
+
+
+def _trapezoid(y: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """``integral y dt`` per column by the trapezoid rule (0 for fewer than two samples)."""
+    if t.size < 2:
+        return np.zeros(y.shape[1])
+    return (0.5 * (y[1:] + y[:-1]) * np.diff(t)[:, None]).sum(axis=0)
+
+
+def window_metrics(t: np.ndarray, e: np.ndarray, u: np.ndarray, tau: np.ndarray, settle_after: float) -> dict:
+    """Tracking, control-energy and chattering metrics over ``[t_s, T]`` (theory.md §8).
+
+    Parameters
+    ----------
+    t : ndarray, shape (m,), [s]
+        Sample times ``t_k``; ``T = t[-1]``.
+    e : ndarray, shape (m, n), [rad]
+        Joint error ``q_m - q_md``.
+    u, tau : ndarray, shape (m, n), [N m]
+        Commands and torques held over ``[t_k, t_k + h)``.
+    settle_after : float
+        ``t_s`` [s].
+
+    Returns
+    -------
+    dict
+        ``iae_rad_s``, ``ise_rad2_s``, ``rms_error_rad`` (trapezoid rule on
+        the samples in the window), ``max_abs_joint_error_after_settle``,
+        ``control_energy_u_N2m2s`` and ``control_energy_tau_N2m2s``
+        (``sum u_k^2 h`` over the held samples inside the window),
+        ``u_sign_changes_per_s`` (count of ``u_k u_{k-1} < 0``) and
+        ``u_total_variation_N_m_per_s`` (``sum |u_k - u_{k-1}|``), both per
+        second of window; per joint.  Empty (``{}``) when the run ends
+        before ``t_s``.
+
+    Notes
+    -----
+    Known answers: ``u = A sgn(sin 2 pi f t)`` gives ``2 f`` sign changes and
+    ``4 A f`` total variation per second; a constant gives 0 for both.
+    """
+    T = float(t[-1])
+    span = T - settle_after
+    if span <= 0:
+        return {}
+    inside = t >= settle_after - 1e-9 * max(1.0, abs(settle_after))
+    held = inside & (t < T)  # u_k acts on [t_k, t_k + h), inside [t_s, T] for k < last
+    te, ee = t[inside], e[inside]
+    iae, ise = _trapezoid(np.abs(ee), te), _trapezoid(ee**2, te)
+    h = np.diff(t)
+    dt_held = np.append(h, h[-1] if h.size else 0.0)[held]
+    uh, th = u[held], tau[held]
+    pairs = held[1:] & held[:-1]
+    du = (u[1:] - u[:-1])[pairs]
+    flips = ((u[1:] * u[:-1]) < 0)[pairs]
+    return {
+        "iae_rad_s": _floats(iae),
+        "ise_rad2_s": _floats(ise),
+        "rms_error_rad": _floats(np.sqrt(ise / span)),
+        "max_abs_joint_error_after_settle": _floats(np.abs(ee).max(axis=0)),
+        "control_energy_u_N2m2s": _floats((uh**2 * dt_held[:, None]).sum(axis=0)),
+        "control_energy_tau_N2m2s": _floats((th**2 * dt_held[:, None]).sum(axis=0)),
+        "u_sign_changes_per_s": _floats(flips.sum(axis=0) / span),
+        "u_total_variation_N_m_per_s": _floats(np.abs(du).sum(axis=0) / span),
+    }
+
+
+WINDOW_KEYS = ("iae_rad_s", "ise_rad2_s", "rms_error_rad", "max_abs_joint_error_after_settle",
+               "control_energy_u_N2m2s", "control_energy_tau_N2m2s", "u_sign_changes_per_s",
+               "u_total_variation_N_m_per_s")
+"""Keys of :func:`window_metrics`, in report order."""
+
+
+def planned_ee_speed(robot: Robot, res: SimResult) -> np.ndarray:
+    """End-effector speed along the plan [m/s], shape (n,).
+
+    The joints follow ``(q_md, qd_md)`` and the base moves as momentum
+    conservation dictates, ``Xd_b = -D_b^-1 D_bm qd_md`` (zero momentum); the
+    base pose is the measured one.  This is the end-effector speed along the
+    plan of theory.md §9 (6-10 mm/s in the paper case).
+    """
+    return _engine.planned_ee_speed(
+        robot.n_joints, robot.p, np.ascontiguousarray(res.q), np.ascontiguousarray(res.q_md), np.ascontiguousarray(res.qd_md)
+    )
+
+
+def _floats(a) -> list:
+    return [float(v) for v in np.atleast_1d(a)]
+
+
+def strict_json(record: dict, notes: dict) -> dict:
+    """``record`` with every non-finite float replaced by ``None`` and a note saying so.
+
+    Parameters
+    ----------
+    record : dict
+        A summary record (nested dicts, lists, floats).
+    notes : dict
+        Key -> reason; a reason is added for each key that held NaN or Inf.
+
+    Returns
+    -------
+    dict
+        Safe for ``json.dumps(..., allow_nan=False)``.
+    """
+    def clean(v, key):
+        if isinstance(v, float) and not np.isfinite(v):
+            notes.setdefault(key, f"not finite ({v!r}); the run produced non-finite numbers")
+            return None
+        if isinstance(v, dict):
+            return {k: clean(x, k if key is None else key) for k, x in v.items()}
+        if isinstance(v, (list, tuple)):
+            return [clean(x, key) for x in v]
+        return v
+
+    return {k: clean(v, k) for k, v in record.items()}
+
+
+def saturation_fraction(u: np.ndarray, u_max) -> list:
+    """Fraction of the samples at the actuator bound, per joint (docs/theory.md eq. (60)).
+
+    Parameters
+    ----------
+    u : ndarray, shape (m, n), [N m]
+        The commands after saturation (``|u_k,i| <= u_max,i``).
+    u_max : sequence of n float, [N m]
+        The bound; ``inf`` for none (fraction 0).
+
+    Returns
+    -------
+    list of n float
+        ``#{k : |u_k,i| >= u_max,i} / m``; 0 when ``m = 0``.
+    """
+    u = np.asarray(u, float)
+    if u.shape[0] == 0:
+        return [0.0] * u.shape[1]
+    return _floats((np.abs(u) >= np.asarray(u_max, float)).mean(axis=0))
+
+
+def summarize(robot: Robot, res: SimResult, settle_after: float = SETTLE_TIME, u_max=None) -> dict:
+    """The summary record of one case.
+
+    Parameters
+    ----------
+    robot : Robot
+        The plant.
+    res : SimResult
+    settle_after : float
+        Start of the settling window of the window metrics [s] (``[metrics] settle_after``).
+    u_max : sequence of n float, optional
+        The actuator bound [N m] (``[actuator] u_max``; default none) for
+        ``saturation_fraction``, the fraction of samples at it per joint.
+
+    Returns
+    -------
+    dict
+        Strict-JSON ready (no NaN or Inf): vectors are lists, angles in rad
+        unless the key says otherwise.  A metric that cannot be computed is
+        ``None`` and ``notes[key]`` says why.  See README "The main job".
+    """
+    notes: dict[str, str] = {}
+    rows = res.t.size
+    out = {"status": res.status, "steps": int(res.steps) if rows else 0, "sim_wall_s": float(res.wall_s),
+           "settle_after_s": float(settle_after)}
+    if rows == 0:
+        for key in ("max_abs_joint_error", "max_abs_joint_error_after_20s", *WINDOW_KEYS, "base_attitude_max_deviation",
+                    "momentum_max_drift", "energy_balance_max_residual_J", "plan_final_joints",
+                    "plan_max_joint_accel_deg_s2", "ee_speed_min_max_mm_s", "peak_abs_u", "peak_abs_tau",
+                    "saturation_fraction",
+                    "final_delta_hat", "final_time_s"):
+            out[key] = None
+            notes[key] = ("no step was recorded: the controller failed at the first step"
+                          if res.status == "controller_error" else
+                          "no step was recorded: the initial state already held a bad value")
+    else:
+        e = res.q[:, N_BASE:] - res.q_md
+        after = res.t >= SETTLE_TIME
+        ee = planned_ee_speed(robot, res) * 1e3
+        out.update({
+            "max_abs_joint_error": _floats(np.abs(e).max(axis=0)),
+            "max_abs_joint_error_after_20s": _floats(np.abs(e[after]).max(axis=0)) if after.any() else None,
+            "base_attitude_max_deviation": float(np.abs(res.q[:, 2] - res.q[0, 2]).max()),
+            "momentum_max_drift": _floats(np.abs(res.momentum - res.momentum[0]).max(axis=0)),
+            "energy_balance_max_residual_J": float(np.abs(res.energy - res.energy[0] - res.joint_work).max()),
+            "plan_final_joints": _floats(res.q_md[-1]),
+            "plan_max_joint_accel_deg_s2": _floats(np.degrees(np.abs(res.qdd_md)).max(axis=0)),
+            "ee_speed_min_max_mm_s": [float(ee.min()), float(ee.max())],
+            "peak_abs_u": _floats(np.abs(res.u).max(axis=0)),
+            "peak_abs_tau": _floats(np.abs(res.tau).max(axis=0)),
+            "saturation_fraction": saturation_fraction(res.u, [np.inf] * res.u.shape[1] if u_max is None else u_max),
+            "final_delta_hat": _floats(res.delta_hat[-1]),
+            "final_time_s": float(res.t[-1]),
+        })
+        notes["max_abs_joint_error_after_20s"] = (
+            "deprecated alias (window from 20 s, whatever metrics.settle_after is); use max_abs_joint_error_after_settle"
+            if after.any() else f"the run ends at {res.t[-1]:.6g} s, before the window starting at {SETTLE_TIME:g} s"
+        )
+        window = window_metrics(res.t, e, res.u, res.tau, settle_after)
+        for key in WINDOW_KEYS:
+            out[key] = window.get(key)
+            if key not in window:
+                notes[key] = f"the run ends at {res.t[-1]:.6g} s, not after metrics.settle_after = {settle_after:g} s"
+    if res.status == "limit":  # a joint left its angle or rate limits, docs/theory.md eqs. (56)-(57)
+        out["limit_at_s"] = res.limit_at
+        out["limit_values"] = res.limit_values
+        out["status_message"] = f"left a joint limit: {res.limit_message}"  # one line naming joint and time
+    elif res.status == "diverged":
+        out["diverged_at_s"] = res.diverged_at
+        out["diverged_values"] = res.diverged_values
+    if res.status == "controller_error":  # the class, method, time and what was wrong
+        out["status_message"] = f"stopped on a {res.message}"
+    out = strict_json(out, notes)
+    if notes:
+        out["notes"] = notes
+    return out
+
+
+def end_effector_motion(robot: Robot, q: np.ndarray, qd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Actual end-effector position and velocity of recorded states.
+
+    Parameters
+    ----------
+    robot : Robot
+    q, qd : ndarray, shape (m, 3 + n)
+
+    Returns
+    -------
+    r_E : ndarray, shape (m, 2), [m]
+    v_E : ndarray, shape (m, 2), [m/s]
+        ``J(q) qd`` (the full Jacobian: the base moves too).
+    """
+    m, nq = q.shape
+    r, J = np.empty(2), np.empty(2 * nq)
+    pos, vel = np.empty((m, 2)), np.empty((m, 2))
+    for k in range(m):
+        robot.kernels.end_effector(np.ascontiguousarray(q[k]), robot.p, r, J)
+        pos[k] = r
+        vel[k] = J.reshape(2, nq) @ qd[k]
+    return pos, vel
+
+
+DEFAULT_POSITION_TOLERANCE_M = 1e-3
+"""Capture succeeds within this distance of the grasp point at T_c [m] (``[target] position_tolerance``)."""
+DEFAULT_SPEED_TOLERANCE_M_S = 0.02
+"""... and this relative speed [m/s]: the paper's requirement Delta v < 0.02 m/s (theory.md §9)."""
+
+
+def capture_summary(robot: Robot, planner, res: SimResult, warn: bool = True,
+                    position_tolerance: float = DEFAULT_POSITION_TOLERANCE_M,
+                    speed_tolerance: float = DEFAULT_SPEED_TOLERANCE_M_S) -> dict:
+    """The capture metrics of a run of :class:`~spacerobot.plan.capture.CapturePlanner` (theory.md §5, §8).
+
+    Parameters
+    ----------
+    robot : Robot
+    planner : CapturePlanner
+    res : SimResult
+    warn : bool
+        Warn (``UserWarning``) when the planner used damped least squares.
+    position_tolerance : float, [m]
+    speed_tolerance : float, [m/s]
+        The capture succeeds when, at ``capture_time``, the plant's end
+        effector is within ``position_tolerance`` of the grasp point and its
+        velocity within ``speed_tolerance`` of the grasp point's.
+
+    Returns
+    -------
+    dict
+        ``capture_time_s``; ``capture_position_error_m`` and
+        ``capture_relative_speed_m_s`` (actual end effector against the grasp
+        point ``p_g`` at the recorded step nearest ``capture_time``);
+        ``capture_position_tolerance_m``, ``capture_speed_tolerance_m_s``,
+        ``capture_within_tolerance`` (``None`` when the run ended before
+        ``capture_time``), ``capture_missed_by_m`` and
+        ``capture_missed_by_m_s`` (how far each error is above its
+        tolerance, 0 when within);
+        ``post_capture_max_position_error_m`` and
+        ``post_capture_max_relative_speed_m_s`` (over ``t >= capture_time``);
+        ``plan_sigma_min`` (smallest row-normalised singular value of
+        ``[g; J*]`` along the plan), ``plan_damped_steps``, ``plan_max_damping_m``;
+        ``peak_abs_joint_rate`` and ``peak_abs_plan_joint_rate`` [rad/s].
+        Strict-JSON ready; a value that cannot be computed is ``None`` with a
+        reason in ``notes``.
+    """
+    notes: dict[str, str] = {}
+    tgt = planner.target
+    out: dict = {"capture_time_s": float(tgt.capture_time), "capture_position_tolerance_m": float(position_tolerance),
+                 "capture_speed_tolerance_m_s": float(speed_tolerance)}
+    keys = ("capture_position_error_m", "capture_relative_speed_m_s", "post_capture_max_position_error_m",
+            "post_capture_max_relative_speed_m_s", "capture_within_tolerance", "capture_missed_by_m",
+            "capture_missed_by_m_s", "plan_sigma_min", "plan_damped_steps", "plan_max_damping_m",
+            "peak_abs_joint_rate", "peak_abs_plan_joint_rate")
+    if res.t.size == 0:
+        for key in keys:
+            out[key] = None
+            notes[key] = "no step was recorded"
+        out["notes"] = notes
+        return out
+    ee, vee = end_effector_motion(robot, res.q, res.qd)
+    pg, vg, _ = tgt.grasp(res.t)
+    dist = np.linalg.norm(ee - pg, axis=1)
+    speed = np.linalg.norm(vee - vg, axis=1)
+    h = res.t[1] - res.t[0] if res.t.size > 1 else 0.0
+    kc = int(round(tgt.capture_time / h)) if h > 0 else 0
+    if kc < res.t.size:
+        after = res.t >= res.t[kc]
+        # a non-finite error is a miss (never success): NaN fails both comparisons
+        within = bool(dist[kc] <= position_tolerance and speed[kc] <= speed_tolerance)
+        out.update({
+            "capture_position_error_m": float(dist[kc]),
+            "capture_relative_speed_m_s": float(speed[kc]),
+            "post_capture_max_position_error_m": float(dist[after].max()),
+            "post_capture_max_relative_speed_m_s": float(speed[after].max()),
+            "capture_within_tolerance": within,
+            "capture_missed_by_m": float(max(dist[kc] - position_tolerance, 0.0)),
+            "capture_missed_by_m_s": float(max(speed[kc] - speed_tolerance, 0.0)),
+        })
+    else:
+        for key in keys[:7]:
+            out[key] = None
+            notes[key] = f"the run ends at {res.t[-1]:.6g} s, before capture_time = {tgt.capture_time:g} s"
+    sig = res.sigma_min if res.sigma_min is not None else np.full(res.t.size, np.nan)
+    lam = res.damping if res.damping is not None else np.zeros(res.t.size)
+    damped = int(np.count_nonzero(lam > 0))
+    out.update({
+        "plan_sigma_min": float(np.nanmin(sig)) if np.isfinite(sig).any() else None,
+        "plan_damped_steps": damped,
+        "plan_max_damping_m": float(np.nanmax(lam)) if np.isfinite(lam).any() else None,
+        "peak_abs_joint_rate": _floats(np.abs(res.qd[:, N_BASE:]).max(axis=0)),
+        "peak_abs_plan_joint_rate": _floats(np.abs(res.qd_md).max(axis=0)),
+    })
+    if damped and warn:
+        warnings.warn(
+            f"the capture planner used damped least squares on {damped} of {res.t.size} steps "
+            f"(sigma_min of the row-normalised [g; J*] reached {np.nanmin(sig):.3g} < damping_threshold = "
+            f"{planner.damping_threshold:g}; lambda up to {np.nanmax(lam):.3g} m): the end effector lags the "
+            "closing path there",
+            stacklevel=2,
+        )
+    out = strict_json(out, notes)
+    if notes:
+        out["notes"] = notes
+    return out
+
+
+def capture_miss(summary: dict) -> str | None:
+    """One line saying how a capture missed its tolerances, or ``None`` when it did not miss.
+
+    Parameters
+    ----------
+    summary : dict
+        A record with the keys of :func:`capture_summary`.  A run that ended
+        before ``capture_time`` is not judged here (``capture_within_tolerance``
+        is ``None``; its status says why it ended).
+    """
+    if summary.get("capture_within_tolerance") is not False:
+        return None
+    err, speed = summary.get("capture_position_error_m"), summary.get("capture_relative_speed_m_s")
+    tol_p, tol_v = summary["capture_position_tolerance_m"], summary["capture_speed_tolerance_m_s"]
+
+    def part(value, tol, unit, key, what):
+        shown = "not finite" if value is None else f"{value:.4g} {unit}"
+        over = value is None or value > tol
+        return f"{what} {shown} ({'above' if over else 'within'} target.{key} = {tol:g} {unit})"
+
+    return (f"missed the capture at t = {summary['capture_time_s']:g} s: "
+            + part(err, tol_p, "m", "position_tolerance", "end effector to grasp point")
+            + ", " + part(speed, tol_v, "m/s", "speed_tolerance", "relative speed"))

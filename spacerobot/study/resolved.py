@@ -1,0 +1,38 @@
+"""The resolved form of a case: its tables, and the re-runnable ``config.resolved.toml``."""
+from __future__ import annotations
+
+from .._validate import toml_value
+from .schema import CONTROLLER_TYPES, CaseConfig, RunConfig, SCHEMA, SOURCE_KEYS
+from .config import _attr
+
+
+# ----------------------------------------------------------------- writing
+def case_tables(case: CaseConfig) -> dict[str, dict]:
+    """Every key of a case, defaults filled in, as plain TOML-ready values."""
+    out = {}
+    for sec, (_, keys) in SCHEMA.items():
+        obj = getattr(case, _attr(sec))
+        if sec == "controller":
+            kind = case.controller_type
+            if kind == "python":
+                out[sec] = {"type": kind, "class": obj.resolved(), "options": dict(obj.options)}
+            else:
+                out[sec] = {"type": kind, **{k: getattr(obj, k) for k in CONTROLLER_TYPES[kind][1]}}
+            continue
+        out[sec] = {k: getattr(obj, k) for k in keys if k not in SOURCE_KEYS}
+    return out
+
+
+def dump_resolved(cfg: RunConfig, provenance: dict) -> str:
+    """``config.resolved.toml``: each case fully resolved; re-running it gives the same run."""
+    lines = ["# Resolved configuration written by python -m spacerobot.run; every default filled in.", ""]
+    if cfg.inputs:
+        lines += [f"# The robot chain was read from {', '.join(str(p) for p in cfg.inputs)} and is written here as",
+                  "# numbers (lengths, com_offsets, masses, inertias), so this file runs without it.", ""]
+    lines.append("[provenance]")
+    lines += [f"{k} = {toml_value(v)}" for k, v in provenance.items() if v is not None]
+    for case in cfg.cases:
+        for sec, table in case_tables(case).items():
+            lines += ["", f"[cases.{case.name}.{sec}]"]
+            lines += [f"{k} = {toml_value(v)}" for k, v in table.items()]
+    return "\n".join(lines) + "\n"

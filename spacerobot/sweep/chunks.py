@@ -1,0 +1,105 @@
+"""The chunk store: each finished chunk written atomically to ``DIR/chunks/``, read back and checked on ``--resume``."""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+
+
+CHUNKS = "chunks"
+
+
+# ---------------------------------------------------------------- results
+ID_CHARS = frozenset("0123456789abcdef")
+CHUNK_END = "chunk_end"
+
+
+def _chunk_records(text: str, stem: str) -> tuple[dict, str | None]:
+    """The ``{id: summary}`` of one chunk file's text, or ``({}, why)`` when it is damaged.
+
+    A chunk is one line per case and a last line ``{"chunk_end": n}``.  It is
+    damaged when a line is not JSON or not ``{"id": 16 hex digits, "summary":
+    {"status": ..., ...}}``, when the last line is missing or counts another
+    number of cases (it was cut), when its first id is not its name, or when
+    it repeats an id.  Ids that are not in the sweep are kept, for the caller to
+    refuse.
+    """
+    lines = text.split("\n")
+    if lines[-1] != "":
+        return {}, "it is truncated"
+    out, end = {}, None
+    for i, line in enumerate(lines[:-1], 1):
+        if end is not None:
+            return {}, f"line {i} follows the chunk's last line"
+        try:
+            rec = json.loads(line)
+        except ValueError:
+            return {}, f"line {i} is not JSON"
+        if isinstance(rec, dict) and CHUNK_END in rec:
+            end = rec[CHUNK_END]
+            continue
+        cid = rec.get("id") if isinstance(rec, dict) else None
+        summary = rec.get("summary") if isinstance(rec, dict) else None
+        if not (isinstance(cid, str) and len(cid) == 16 and set(cid) <= ID_CHARS and isinstance(summary, dict)
+                and isinstance(summary.get("status"), str)):
+            return {}, f"line {i} is not a case record"
+        if not out and cid != stem:
+            return {}, f"its first case id {cid} is not its name"
+        if cid in out:
+            return {}, f"case id {cid} appears twice"
+        out[cid] = summary
+    if end is None:
+        return {}, "it is truncated"
+    if not out or end != len(out) or isinstance(end, bool):
+        return {}, f"it holds {len(out)} case(s) but its last line counts {end!r}"
+    return out, None
+
+
+def read_chunks(out: Path) -> dict[str, dict]:
+    """Summaries of the intact chunks in ``out/chunks``: ``{case id: summary}`` (see :func:`scan_chunks`)."""
+    return scan_chunks(out)[0]
+
+
+def scan_chunks(out: Path) -> tuple[dict[str, dict], list[tuple[Path, str]]]:
+    """Summaries already in ``out/chunks`` and the damaged chunk files.
+
+    A chunk claiming a case that an earlier chunk (by name) holds is damaged.
+
+    Returns
+    -------
+    done : dict
+        ``{case id: summary}`` of every intact chunk.
+    damaged : list of (Path, str)
+        Each damaged chunk and why (see :func:`_chunk_records`); none of its
+        records is used.
+    """
+    done, damaged = {}, []
+    folder = Path(out) / CHUNKS
+    if not folder.is_dir():
+        return done, damaged
+    for f in sorted(folder.glob("*.jsonl")):
+        if f.name.startswith("."):
+            continue
+        try:
+            with open(f, "rb") as fh:
+                raw = fh.read(MAX_CHUNK_BYTES + 1)
+            text = raw.decode("utf-8") if len(raw) <= MAX_CHUNK_BYTES else None
+        except (OSError, UnicodeDecodeError) as exc:
+            damaged.append((f, f"cannot be read: {getattr(exc, 'strerror', None) or exc}"))
+            continue
+        if text is None:
+            damaged.append((f, f"larger than {MAX_CHUNK_BYTES} bytes"))
+            continue
+        recs, why = _chunk_records(text, f.stem)
+        if why is None:
+            clash = next((cid for cid in recs if cid in done), None)
+            if clash is not None:
+                why = f"case id {clash} is also in another chunk"
+        if why is not None:
+            damaged.append((f, why))
+            continue
+        done.update(recs)
+    return done, damaged
+
+
+MAX_CHUNK_BYTES = 1 << 30

@@ -1,0 +1,189 @@
+"""The results table of a sweep: rows, CSV / Parquet writers and the report statistics."""
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+
+import numpy as np
+
+from .spec import Sweep
+
+
+METRIC_STATUSES = ("ok", "missed")
+
+
+TABLE_SKIP = ("sim_wall_s",)
+
+
+def _flat(prefix: str, value, width: int | None) -> list[tuple[str, object]]:
+    if width is None:
+        return [(prefix, value)]
+    vals = list(value) if isinstance(value, (list, tuple)) else [None] * width
+    return [(f"{prefix}_{i + 1}", v) for i, v in enumerate(vals)]
+
+
+def results_table(sw: Sweep, summaries: dict[str, dict]) -> tuple[list[str], list[list]]:
+    """Columns and rows of ``results.csv``, one row per case in sweep order.
+
+    Columns: ``case_id``, ``grid_point`` and/or ``sample``, every swept input
+    (vectors flattened to ``KEY_1..KEY_n``), ``status``, then every summary
+    metric flattened the same way (e.g. ``max_abs_joint_error_after_20s_1``);
+    dict-valued entries (``diverged_values``, ``notes``) are JSON text.
+    ``sim_wall_s`` is left out so that repeated runs give identical tables.
+    """
+    widths: dict[str, int | None | str] = {}
+    for sc in sw.cases:
+        for k, v in summaries[sc.id].items():
+            if k == "status" or k in TABLE_SKIP:
+                continue
+            if isinstance(v, dict):
+                widths[k] = "json"
+            elif isinstance(v, (list, tuple)):
+                w = widths.get(k)
+                widths[k] = max(len(v), w if isinstance(w, int) else 0)
+            else:
+                widths.setdefault(k, None)
+    in_keys = [k for k, _ in sw.axes] + [v.key for v in sw.vary]
+    rows, columns = [], None
+    for sc in sw.cases:
+        s = summaries[sc.id]
+        cells = [("case_id", sc.id)]
+        if sw.axes:
+            cells.append(("grid_point", sc.grid_point))
+        if sw.samples:
+            cells.append(("sample", sc.sample))
+        for k in in_keys:
+            v = sc.inputs[k]
+            cells += _flat(k, v, len(v) if isinstance(v, (list, tuple)) else None)
+        cells.append(("status", s["status"]))
+        for k, w in widths.items():
+            v = s.get(k)
+            if w == "json":
+                cells.append((k, None if v is None else json.dumps(v, sort_keys=True)))
+            else:
+                cells += _flat(k, v, w)
+        if columns is None:
+            columns = [c for c, _ in cells]
+        rows.append([v for _, v in cells])
+    return columns, rows
+
+
+def _cell(v) -> str:
+    if v is None:
+        return ""
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, float):
+        return repr(v)
+    if isinstance(v, (list, tuple)):
+        return json.dumps(v)
+    return str(v)
+
+
+def csv_text(columns: list[str], rows: list[list]) -> str:
+    """``results.csv`` text: floats as ``repr`` (they read back bit for bit), empty cells for missing values."""
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(columns)
+    for r in rows:
+        w.writerow([_cell(v) for v in r])
+    return buf.getvalue()
+
+
+def parquet_bytes(columns: list[str], rows: list[list]) -> bytes | None:
+    """``results.parquet`` contents, or ``None`` when pyarrow is not installed."""
+    try:
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+    except ImportError:
+        return None
+    data = {}
+    for j, c in enumerate(columns):
+        col = [r[j] for r in rows]
+        if any(isinstance(v, (list, tuple)) for v in col):
+            col = [None if v is None else json.dumps(v) for v in col]
+        data[c] = col
+    buf = pa.BufferOutputStream()
+    pq.write_table(pa.table(data), buf)
+    return buf.getvalue().to_pybytes()
+
+
+def wilson_interval(k: int, n: int, z: float = 1.959963984540054) -> tuple[float, float]:
+    """Wilson score interval of a binomial proportion ``k / n`` (95 % by default).
+
+    Parameters
+    ----------
+    k, n : int
+        Successes and trials, ``0 <= k <= n``.
+    z : float
+        Standard-normal quantile of the confidence level.
+
+    Returns
+    -------
+    (float, float)
+        Lower and upper bound; ``(0, 1)`` when ``n = 0``.
+    """
+    if n == 0:
+        return 0.0, 1.0
+    p = k / n
+    den = 1 + z * z / n
+    mid = (p + z * z / (2 * n)) / den
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / den
+    return max(0.0, mid - half), min(1.0, mid + half)
+
+
+def main_metrics(summary: dict) -> dict[str, float]:
+    """The metrics the figures and the report use: max over joints of the error after the case's
+    ``metrics.settle_after`` (``max_abs_joint_error_after_settle``), base attitude deviation, peak |u|,
+    and capture success.
+
+    NaN where a metric is missing or the case did not run to the end (a
+    missed capture did: its tracking and attitude count).  ``capture_success``
+    is 1.0 for a capture case with ``status = "ok"`` (within the
+    ``[target]`` tolerances), 0.0 for any other capture case (missed,
+    diverged, ...), NaN for a case without the capture planner.
+    """
+    def mx(v):
+        return float(np.max(v)) if v else math.nan
+
+    ok = summary.get("status") in METRIC_STATUSES
+    out = {
+        "tracking_error_after_settle_rad": mx(summary.get("max_abs_joint_error_after_settle")),
+        "base_attitude_max_deviation_rad": summary.get("base_attitude_max_deviation"),
+        "peak_abs_u_Nm": mx(summary.get("peak_abs_u")),
+    }
+    out = {k: (float(v) if ok and v is not None else math.nan) for k, v in out.items()}
+    capture = summary.get("planner_mode") == "capture" or "capture_time_s" in summary
+    success = summary.get("status") == "ok" and summary.get("capture_within_tolerance") is True
+    out["capture_success"] = (1.0 if success else 0.0) if capture else math.nan
+    return out
+
+
+def within_report(metrics: list[dict], report: dict) -> dict:
+    """Fractions of cases within the tracking and attitude thresholds, with Wilson 95 % intervals.
+
+    A diverged case, or one whose metric is missing, counts as outside.  When
+    the cases use the capture planner, ``capture`` counts the captures within
+    the ``[target]`` tolerances (a missed or diverged case counts as outside)
+    and ``all`` the cases within all three.
+    """
+    n = len(metrics)
+    tr = np.array([m["tracking_error_after_settle_rad"] for m in metrics], float)
+    at = np.array([m["base_attitude_max_deviation_rad"] for m in metrics], float)
+    cap = np.array([m.get("capture_success", math.nan) for m in metrics], float)
+    tests = {
+        "tracking": tr <= report["tracking_rad"],
+        "attitude": at <= report["attitude_rad"],
+    }
+    tests["both"] = tests["tracking"] & tests["attitude"]
+    if np.isfinite(cap).any():
+        tests["capture"] = cap == 1.0
+        tests["all"] = tests["both"] & tests["capture"]
+    out = {"thresholds": dict(report), "cases": n}
+    for name, ok in tests.items():
+        k = int(ok.sum())
+        lo, hi = wilson_interval(k, n)
+        out[name] = {"within": k, "fraction": k / n if n else math.nan, "ci95_wilson": [lo, hi]}
+    return out

@@ -1,0 +1,1 @@
+"""Peer models (Pinocchio, MuJoCo) of the same robot, for tests and benchmarks."""
