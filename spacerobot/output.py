@@ -203,7 +203,7 @@ def write_atomic(path: Path, data: bytes | str) -> None:
     removes the temporary file and re-raises.
     """
     path = Path(path)
-    tmp = path.with_name(f"{MARKER}.tmp-{os.getpid()}-{secrets.token_hex(4)}-{path.name}")
+    tmp = temp_name(path)
     if isinstance(data, str):
         data = data.encode()
     try:
