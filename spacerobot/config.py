@@ -759,7 +759,7 @@ def _expand_urdf(name: str, sections: dict[str, dict], overridden: dict[str, set
             )
         path = Path(given) if Path(given).is_absolute() else Path(base_dir) / given
         try:
-            params = load_urdf(path)
+            params = load_urdf(path, spatial=False)  # the closed loop is planar
             kernels_for(params.n_links)  # a chain longer than the shipped kernels: Robot's own message
         except ValueError as exc:  # naming the file once, then the element
             msg = str(exc) if str(exc).startswith(str(path)) else f"{path}: {exc}"
