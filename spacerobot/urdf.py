@@ -48,6 +48,27 @@ MAX_URDF_LINKS = 10_000
 """Most ``<link>`` elements in a URDF (each moving body may lump many fixed ones)."""
 
 
+def read_root(path: Path) -> ET.Element:
+    """The root element of a URDF file, within the limits (both loaders read through this).
+
+    Raises
+    ------
+    ValueError
+        ``PATH: larger than 16 MiB ...`` (:data:`MAX_URDF_BYTES`; the file is
+        not read further, so an endless one is safe), ``PATH: cannot read as
+        XML: ...``, or ``PATH: N links, over the limit ...``
+        (:data:`MAX_URDF_LINKS`).
+    """
+    try:
+        root = ET.fromstring(read_limited(path, MAX_URDF_BYTES, "a URDF file"))
+    except (ET.ParseError, OSError) as exc:
+        raise ValueError(f"{path}: cannot read as XML: {exc}") from None
+    n = sum(1 for _ in root.iterfind("link"))
+    if n > MAX_URDF_LINKS:
+        raise ValueError(f"{path}: {n} links, over the limit of {MAX_URDF_LINKS} links in a URDF")
+    return root
+
+
 
 @dataclass
 class _Joint:
@@ -180,17 +201,11 @@ def load_planar_urdf(path, tip_link: str | None = None) -> RobotParams:
     README "Chains of n links"; theory.md eq. (42) for the lumping.
     """
     path = Path(path)
-    try:
-        root = ET.fromstring(read_limited(path, MAX_URDF_BYTES, "a URDF file"))
-    except (ET.ParseError, OSError) as exc:
-        raise ValueError(f"{path}: cannot read as XML: {exc}") from None
+    root = read_root(path)
     if root.tag != "robot":
         raise ValueError(f"{path}: the root element is <{root.tag}>, not <robot>")
     links = {}
-    found = root.findall("link")
-    if len(found) > MAX_URDF_LINKS:
-        raise ValueError(f"{path}: {len(found)} links, over the limit of {MAX_URDF_LINKS} links in a URDF")
-    for link in found:
+    for link in root.findall("link"):
         if link.get("name") in links:
             raise ValueError(f"link '{link.get('name')}': defined twice")
         links[link.get("name")] = link

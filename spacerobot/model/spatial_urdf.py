@@ -30,7 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..urdf import _limit
+from ..urdf import _limit, read_root
 from .spatial_params import INERTIA_KEYS, SpatialBody, SpatialLink, SpatialParams, combine, rpy_matrix
 
 MOVING = ("revolute", "continuous")
@@ -109,10 +109,7 @@ def load_spatial_urdf(path, tip_link: str | None = None) -> SpatialParams:
         Naming the element that does not fit (module docstring), or the file.
     """
     path = Path(path)
-    try:
-        root = ET.parse(path).getroot()
-    except (ET.ParseError, OSError) as exc:
-        raise ValueError(f"{path}: cannot read as XML: {exc}") from None
+    root = read_root(path)  # within the size and link-count limits of spacerobot.urdf
     if root.tag != "robot":
         raise ValueError(f"{path}: the root element is <{root.tag}>, not <robot>")
     links = {}
