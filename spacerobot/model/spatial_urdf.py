@@ -25,7 +25,6 @@ naming the element; so is a malformed ``<limit>`` (checked as by
 from __future__ import annotations
 
 import math
-import xml.etree.ElementTree as ET
 from pathlib import Path
 
 import numpy as np
