@@ -157,6 +157,19 @@ def test_wilson_interval_known_values():
     assert wilson_interval(0, 0) == (0.0, 1.0)
 
 
+@pytest.mark.parametrize("n", [1, 7, 100, 1000, 10_000])
+def test_wilson_interval_is_the_closed_form(n):
+    """SciPy's interval equals docs/theory.md's closed form to rounding, at every k."""
+    z = 1.959963984540054
+    for k in sorted({0, 1, n // 3, n // 2, n - 1, n}):
+        p = k / n
+        mid = (p + z * z / (2 * n)) / (1 + z * z / n)
+        half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
+        lo, hi = wilson_interval(k, n)
+        assert abs(lo - max(0.0, mid - half)) < 1e-15 and abs(hi - min(1.0, mid + half)) < 1e-15, (k, n)
+        assert 0.0 <= lo <= p <= hi <= 1.0
+
+
 def test_ids_change_with_any_key_but_not_int_vs_float():
     def cid(d):
         return sweepmod.case_id(parse(d).cases[0])
