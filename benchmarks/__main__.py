@@ -120,6 +120,126 @@ def mujoco_plant_loop_s(params, rep: int):
     return median_time(mj_loop, rep), final
 
 
+def closed_loop_min_s(case, rep: int) -> float:
+    """Minimum wall time of the compiled closed loop of ``case`` over ``rep`` runs [s], buffers allocated once."""
+    from spacerobot.engine import Workspace, simulate_compiled
+    from spacerobot.experiment import build
+
+    args = (*build(case), case.initial.q, case.initial.qd, case.sim.h, case.sim.n_steps)
+    ws = Workspace(case.sim.n_steps, case.robot.n_links)
+    return min(simulate_compiled(*args, workspace=ws).wall_s for _ in range(rep))
+
+
+def mujoco_rollout_s(params, q0, qd0, tau, rep: int, n_steps: int = N_STEPS):
+    """Minimum wall time of MuJoCo's own C rollout (``mujoco.rollout.rollout``, RK4, h = 0.01) [s], and the final state.
+
+    One trajectory of ``n_steps`` under the constant joint torques ``tau``,
+    the state of every step written to a preallocated array (as the engine
+    records every step); one thread, so it is one core against one core.
+    """
+    import mujoco
+    from mujoco import rollout
+
+    from spacerobot.reference_models import mujoco_model
+
+    mm, md = mujoco_model(params, H)
+    md.qpos[:], md.qvel[:], md.ctrl[:] = q0, qd0, tau
+    spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
+    x0 = np.empty((1, mujoco.mj_stateSize(mm, spec)))
+    mujoco.mj_getState(mm, md, x0[0], spec)
+    ctrl = np.tile(np.asarray(tau, float), (1, n_steps, 1))
+    state = np.empty((1, n_steps, x0.shape[1]))
+    times = []
+    for _ in range(rep):
+        t0 = time.perf_counter()
+        rollout.rollout(mm, md, x0, ctrl, nstep=n_steps, state=state)
+        times.append(time.perf_counter() - t0)
+    nq = mm.nq
+    return min(times), state[0, -1, 1:1 + 2 * nq].copy()  # FULLPHYSICS: [time, qpos, qvel, ...]
+
+
+def bench_engine(rep: int, quick: bool, log) -> dict:
+    """``--only engine`` (issue #20): the paper case's closed loop against MuJoCo's own C rollout.
+
+    Minimum of ``rep`` runs of each, interleaved so a change of load on the
+    shared machine hits both; then the same for the chains n = 1..N_MAX of
+    :func:`chain_case`, with MuJoCo's ``mj_step`` loop from Python beside.
+    Ratios > 1: the engine's closed loop is faster than MuJoCo's plant alone.
+    """
+    from spacerobot import Robot, _kernels
+    from spacerobot.config import load
+
+    out: dict = {"load_average_at_start": os.getloadavg(), "runs_per_figure": rep, "statistic": "min"}
+    paper = next(c for c in load(ROOT / "examples" / "paper.toml").cases if c.name == "adc_on")
+    params = Robot().params
+    log("paper case adc_on closed loop vs mujoco.rollout (RK4, h = 0.01, 6600 steps), interleaved ...")
+    eng, roll, py = [], [], []
+    for _ in range(rep):
+        eng.append(closed_loop_min_s(paper, 1))
+        roll.append(mujoco_rollout_s(params, Q0, QD0, TAU, 1)[0])
+        py.append(mujoco_plant_loop_s(params, 1)[0])
+    e, r_, p_ = min(eng), min(roll), min(py)
+    out["paper"] = {
+        "engine_closed_loop_s": e, "mujoco_rollout_s": r_, "mujoco_python_mj_step_s": p_,
+        "engine_us_per_step": e / N_STEPS * 1e6, "mujoco_rollout_us_per_step": r_ / N_STEPS * 1e6,
+        "mujoco_python_us_per_step": p_ / N_STEPS * 1e6,
+        "ratio_vs_mujoco_rollout": r_ / e, "ratio_vs_mujoco_python": p_ / e,
+        "ratio_per_pair_vs_rollout": [b / a for a, b in zip(eng, roll)],
+    }
+    rows = {}
+    for n in _kernels.SHIPPED_N_LINKS:
+        log(f"  n = {n} ...")
+        case = chain_case(n)
+        q0 = np.r_[0.0, 0.0, -np.pi / 6, np.linspace(0.8, -0.6, n)]
+        qd0 = np.r_[0.0, 0.0, 0.01, np.linspace(0.02, -0.03, n)]
+        tau = np.linspace(0.5, -0.3, n)
+        eng, roll = [], []
+        for _ in range(max(2, rep // 2) if quick else rep):
+            eng.append(closed_loop_min_s(case, 1))
+            roll.append(mujoco_rollout_s(chain_params(n), q0, qd0, tau, 1)[0])
+        e, r_ = min(eng), min(roll)
+        row = {"engine_closed_loop_us_per_step": e / case.sim.n_steps * 1e6,
+               "mujoco_rollout_us_per_step": r_ / N_STEPS * 1e6}
+        import mujoco
+
+        from spacerobot.reference_models import mujoco_model
+
+        mm, md = mujoco_model(chain_params(n), H)
+
+        def mj_loop():
+            mujoco.mj_resetData(mm, md)
+            md.qpos[:], md.qvel[:], md.ctrl[:] = q0, qd0, tau
+            for _ in range(N_STEPS):
+                mujoco.mj_step(mm, md)
+
+        row["mujoco_python_us_per_step"] = min(median_time(mj_loop, 1) for _ in range(2 if quick else 3)) / N_STEPS * 1e6
+        row["ratio_vs_mujoco_rollout"] = row["mujoco_rollout_us_per_step"] / row["engine_closed_loop_us_per_step"]
+        rows[n] = row
+    out["chains"] = {"closed_loop": "chain_case(n) (see --only chains); MuJoCo: chain_params(n) under constant torques",
+                     "rows": rows}
+    out["target"] = {"target": "paper case closed loop >= 10x mujoco.rollout (RK4, plant only)",
+                     "measured": out["paper"]["ratio_vs_mujoco_rollout"], "goal": 10.0, "op": ">=",
+                     "met": bool(out["paper"]["ratio_vs_mujoco_rollout"] >= 10.0)}
+    out["load_average_at_end"] = os.getloadavg()
+    return out
+
+
+def print_engine(r: dict) -> None:
+    """Print the table of :func:`bench_engine`."""
+    p = r["paper"]
+    print(f"load average {r['load_average_at_start']} -> {r['load_average_at_end']}; minimum of {r['runs_per_figure']} runs")
+    print(f"paper case adc_on closed loop {p['engine_us_per_step']:.3f} us/step; mujoco.rollout RK4 plant "
+          f"{p['mujoco_rollout_us_per_step']:.3f} us/step; MuJoCo mj_step from Python {p['mujoco_python_us_per_step']:.3f} us/step")
+    print(f"  ratio vs rollout {p['ratio_vs_mujoco_rollout']:.2f}x (per pair "
+          + ", ".join(f"{v:.1f}" for v in p["ratio_per_pair_vs_rollout"]) + f"); vs Python loop {p['ratio_vs_mujoco_python']:.2f}x")
+    print("   n  engine closed loop us/step  mujoco.rollout us/step  mj_step from Python us/step  ratio vs rollout")
+    for n, v in r["chains"]["rows"].items():
+        print(f"  {n:2d}  {v['engine_closed_loop_us_per_step']:26.3f}  {v['mujoco_rollout_us_per_step']:22.3f}"
+              f"  {v['mujoco_python_us_per_step']:27.3f}  {v['ratio_vs_mujoco_rollout']:15.2f}x")
+    t = r["target"]
+    print(f"  [{'met' if t['met'] else 'MISSED'}] {t['target']}: measured {t['measured']:.3g}")
+
+
 def bench_chains(rep: int, quick: bool, log) -> dict:
     """``--only chains``: the per-n table and the paper case's closed loop against MuJoCo's plant loop, in one run."""
     from spacerobot import Robot
@@ -329,7 +449,7 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="python -m benchmarks", description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="fewer repeats (smoke test)")
     parser.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "results.json")
-    parser.add_argument("--only", choices=["sweep", "chains", "controllers"], default=None,
+    parser.add_argument("--only", choices=["sweep", "chains", "controllers", "engine"], default=None,
                         help="run one section (writes its own JSON)")
     args = parser.parse_args(argv)
     rep = 3 if args.quick else 7
@@ -341,6 +461,8 @@ def main(argv=None) -> int:
             r = {"sweep": bench_sweep(args.quick)}
         elif args.only == "controllers":
             r = {"controllers": bench_controllers(rep)}
+        elif args.only == "engine":
+            r = bench_engine(rep, args.quick, log)
         else:
             r = bench_chains(rep, args.quick, log)
         out = args.out.with_name(f"results_{args.only}.json") if args.out.name == "results.json" else args.out
@@ -351,6 +473,8 @@ def main(argv=None) -> int:
                   f"{r.get('mujoco_rk4_plant_6600_s', float('nan')) * 1e3:.1f} ms, ratio "
                   f"{r.get('ratio_engine_closed_loop_vs_mujoco_rk4_plant_only', float('nan')):.1f}x")
             print_chains(r["chains"])
+        if args.only == "engine":
+            print_engine(r)
         print(f"wrote {out}")
         return 0
 
