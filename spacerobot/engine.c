@@ -60,6 +60,41 @@ static inline void chol_factor(double *A, int n)
     }
 }
 
+/* The diagonal of a mass matrix's translational block: rows 0 and 1 of D are [m, 0, ...] and
+ * [0, m, ...] (m the total mass), so L_00 = L_11 = 1 / sqrt(m) in D = L L^T.  A run keeps one
+ * per model and reuses 1 / sqrt(m) for as long as D[0] equals m (m = NaN: none yet). */
+typedef struct {
+    double m, inv_sqrt_m;
+} mass_diag_t;
+
+/* chol_factor of a mass matrix (or its base block), the same numbers bit for bit: when rows 0, 1
+ * have the structure of mass_diag_t, the first two pivots 1 / sqrt(d) are md's (d = A_00 = m at j = 0,
+ * d = A_11 - L_10^2 = m - 0 at j = 1), which takes two square roots and divisions off the
+ * factorization's critical path.  Any other matrix is factored as chol_factor does. */
+static inline void chol_factor_mass(double *A, int n, mass_diag_t *md)
+{
+    const int fast = A[0] > 0.0 && A[n] == 0.0 && A[n + 1] == A[0];
+    if (fast && A[0] != md->m) {
+        md->m = A[0];
+        md->inv_sqrt_m = 1.0 / sqrt(A[0]);
+    }
+#pragma GCC unroll 6
+    for (int j = 0; j < n; ++j) {
+        double d = A[j * n + j];
+#pragma GCC unroll 6
+        for (int k = 0; k < j; ++k) d -= A[j * n + k] * A[j * n + k];
+        const double inv = fast && j < 2 ? md->inv_sqrt_m : 1.0 / sqrt(d);
+        A[j * n + j] = inv;
+#pragma GCC unroll 6
+        for (int i = j + 1; i < n; ++i) {
+            double s = A[i * n + j];
+#pragma GCC unroll 6
+            for (int k = 0; k < j; ++k) s -= A[i * n + k] * A[j * n + k];
+            A[i * n + j] = s * inv;
+        }
+    }
+}
+
 /* Solve L L^T x = b in place (b overwritten by x), L from chol_factor. */
 static inline void chol_solve(const double *L, int n, double *b)
 {

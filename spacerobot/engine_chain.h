@@ -59,19 +59,20 @@ static inline void rotate_cos_sin(const double sc[NSC], const double *d, int fir
     }
 }
 
-/* D_b (top-left 3x3 of D) factored into Lb. */
-static void base_block_factor(const double *D, double Lb[NB * NB]) /* D: >= NB rows of stride NQ */
+/* D_b (top-left 3x3 of D) factored into Lb; md: the diagonal cache of D's model (chol_factor_mass). */
+static void base_block_factor(const double *D, double Lb[NB * NB], mass_diag_t *md) /* D: >= NB rows of stride NQ */
 {
     for (int i = 0; i < NB; ++i)
         for (int j = 0; j < NB; ++j) Lb[i * NB + j] = D[i * NQ + j];
-    chol_factor(Lb, NB);
+    chol_factor_mass(Lb, NB, md);
 }
 
 /* qdd = D^-1 ([0; tau] - h), eq. (5). */
-static void accelerations(double D[NQ * NQ], const double h[NQ], const double tau[NJ], double qdd[NQ])
+static void accelerations(double D[NQ * NQ], const double h[NQ], const double tau[NJ], double qdd[NQ],
+                          mass_diag_t *md)
 {
     for (int i = 0; i < NQ; ++i) qdd[i] = -h[i] + (i >= NB ? tau[i - NB] : 0.0);
-    chol_factor(D, NQ);
+    chol_factor_mass(D, NQ, md);
     chol_solve(D, NQ, qdd);
 }
 
@@ -81,7 +82,8 @@ static void accelerations(double D[NQ * NQ], const double h[NQ], const double ta
  * (theory.md eq. (43), the exact row, and eq. (50), the generalized Jacobian). */
 static void coupling_matrix(const double Dr[NB * NQ], double Lb[NB * NB], double G[NB][NJ])
 {
-    base_block_factor(Dr, Lb);
+    mass_diag_t md = {NAN, NAN};
+    base_block_factor(Dr, Lb, &md);
     for (int col = 0; col < NJ; ++col) {
         double b[NB] = {Dr[0 * NQ + NB + col], Dr[1 * NQ + NB + col], Dr[2 * NQ + NB + col]};
         chol_solve(Lb, NB, b);
@@ -408,10 +410,11 @@ int sr_capture_eval_n(const sr_case_t *c, const double q0[NQ], double t, const d
 /* --------------------------------------------------------------- controller */
 
 /* D* = D_m - D_bm^T D_b^-1 D_bm, h* = h_m - D_bm^T D_b^-1 h_b (theory.md eq. (40)). */
-static void reduce_to_joints(const double D[NQ * NQ], const double h[NQ], double Ds[NJ * NJ], double hs[NJ])
+static void reduce_to_joints(const double D[NQ * NQ], const double h[NQ], double Ds[NJ * NJ], double hs[NJ],
+                             mass_diag_t *md)
 {
     double Lb[NB * NB], X[NJ + 1][NB];
-    base_block_factor(D, Lb);
+    base_block_factor(D, Lb, md);
     for (int col = 0; col <= NJ; ++col) {
         for (int i = 0; i < NB; ++i) X[col][i] = col < NJ ? D[i * NQ + NB + col] : h[i];
         chol_solve(Lb, NB, X[col]);
@@ -438,10 +441,11 @@ static void reduce_to_joints(const double D[NQ * NQ], const double h[NQ], double
  * the next ADC estimate. */
 static void controller(const sr_case_t *c, const double D[NQ * NQ], const double hv[NQ], const double q[NQ],
                        const double qd[NQ], const double q_md[NJ], const double qd_md[NJ], const double qdd_md[NJ],
-                       const double dhat[NJ], double u[NJ], double dhat_next[NJ], double parts[4 * NJ])
+                       const double dhat[NJ], double u[NJ], double dhat_next[NJ], double parts[4 * NJ],
+                       mass_diag_t *md)
 {
     double Ds[NJ * NJ], hs[NJ], a[NJ], s[NJ], gs[NJ], e[NJ], ed[NJ];
-    reduce_to_joints(D, hv, Ds, hs);
+    reduce_to_joints(D, hv, Ds, hs, md);
     for (int i = 0; i < NJ; ++i) {
         e[i] = q[NB + i] - q_md[i];
         ed[i] = qd[NB + i] - qd_md[i];
@@ -497,10 +501,11 @@ static void controller(const sr_case_t *c, const double D[NQ * NQ], const double
  * as the NFTSM's u2 = -sgn(sigma) dhat).  dhat adapts as eq. (33) with |s| when c->adapt. */
 static void baseline_law(const sr_case_t *c, const double D[NQ * NQ], const double hv[NQ], const double q[NQ],
                          const double qd[NQ], const double q_md[NJ], const double qd_md[NJ], const double qdd_md[NJ],
-                         const double dhat[NJ], double u[NJ], double dhat_next[NJ], double parts[4 * NJ])
+                         const double dhat[NJ], double u[NJ], double dhat_next[NJ], double parts[4 * NJ],
+                         mass_diag_t *md)
 {
     double Ds[NJ * NJ], hs[NJ], a_eq[NJ], a_sw[NJ], s[NJ], dz[NJ];
-    reduce_to_joints(D, hv, Ds, hs);
+    reduce_to_joints(D, hv, Ds, hs, md);
     for (int i = 0; i < NJ; ++i) {
         const double e = q[NB + i] - q_md[i], ed = qd[NB + i] - qd_md[i];
         s[i] = ed + c->lam[i] * e;
@@ -536,8 +541,9 @@ void sr_control_law_n(const sr_case_t *c, const double q[NQ], const double qd[NQ
                       double dhat_next[NJ])
 {
     double D[NQ * NQ], hv[NQ], parts[4 * NJ];
+    mass_diag_t md = {NAN, NAN};
     KERNEL(mass_bias)(q, qd, c->p_model, D, hv);
-    controller(c, D, hv, q, qd, q_md, qd_md, qdd_md, dhat, u, dhat_next, parts);
+    controller(c, D, hv, q, qd, q_md, qd_md, qdd_md, dhat, u, dhat_next, parts, &md);
 }
 
 /* tau = DZ(u), eq. (2); a NaN u gives a NaN tau (never a silent zero). */
@@ -581,7 +587,8 @@ static void momentum_energy(const double D[NQ * NQ], const double x[2 * NQ], dou
  * On entry D, hv hold D(q_k), h(q_k, qd_k) (reused for stage 1; clobbered) and
  * sc the cos/sin of the angles of x. */
 static void plant_rk4_step(const double p[NP], const double x[2 * NQ], const double sc[NSC],
-                           const double tau[NJ], double h, double D[NQ * NQ], double hv[NQ], double xn[2 * NQ])
+                           const double tau[NJ], double h, double D[NQ * NQ], double hv[NQ], double xn[2 * NQ],
+                           mass_diag_t *md)
 {
     double xs[2 * NQ], kx[4][2 * NQ], scs[NSC], dth[NA];
     for (int st = 0; st < 4; ++st) {
@@ -594,7 +601,7 @@ static void plant_rk4_step(const double p[NP], const double x[2 * NQ], const dou
             KERNEL(mass_bias_sc)(scs, xi, xi + NQ, p, D, hv);
         }
         memcpy(kx[st], xi + NQ, sizeof(double) * NQ);
-        accelerations(D, hv, tau, kx[st] + NQ);
+        accelerations(D, hv, tau, kx[st] + NQ, md);
     }
     for (int i = 0; i < 2 * NQ; ++i)
         xn[i] = x[i] + h * RK4_W[0] * kx[0][i] + h * RK4_W[1] * kx[1][i] + h * RK4_W[2] * kx[2][i] +
@@ -605,11 +612,12 @@ void sr_plant_run_n(const double p[NP], const double x0[2 * NQ], const double ta
                   double x_final[2 * NQ])
 {
     double x[2 * NQ], D[NQ * NQ], hv[NQ], sc[NSC];
+    mass_diag_t md = {NAN, NAN};
     memcpy(x, x0, sizeof x);
     for (long k = 0; k < n_steps; ++k) {
         angles_cos_sin(x + 2, 0, sc);
         KERNEL(mass_bias_sc)(sc, x, x + NQ, p, D, hv);
-        plant_rk4_step(p, x, sc, tau, h, D, hv, x_final);
+        plant_rk4_step(p, x, sc, tau, h, D, hv, x_final, &md);
         memcpy(x, x_final, sizeof x);
     }
     memcpy(x_final, x, sizeof x);
@@ -634,6 +642,7 @@ long sr_run_n(const sr_case_t *c, const double q0[NQ], const double qd0[NQ], sr_
     /* planner state: RNS q_md (z_p), capture the plan's configuration [q_b; q_md] (zq; z_p = zq + NB) */
     double zq[NQ], d0[2] = {0.0, 0.0}, zqdot[NQ], info[2] = {NAN, NAN};
     double *z_p = zq + NB;
+    mass_diag_t md_plant = {NAN, NAN}, md_model = {NAN, NAN}; /* chol_factor_mass's caches */
     memcpy(x, q0, sizeof(double) * NQ);
     memcpy(x + NQ, qd0, sizeof(double) * NQ);
     memcpy(zq, q0, sizeof(double) * NQ); /* q_md(0) = q_m(0); the capture plan also starts at q_b(0) */
@@ -682,7 +691,7 @@ long sr_run_n(const sr_case_t *c, const double q0[NQ], const double qd0[NQ], sr_
         }
         double *parts = rec->parts + 4 * NJ * k;
         if (c->law == SR_LAW_NFTSM) {
-            controller(c, Dc, hc, xm, xm + NQ, qmd, qdmd, qddmd, z_c, u, z_c_next, parts);
+            controller(c, Dc, hc, xm, xm + NQ, qmd, qdmd, qddmd, z_c, u, z_c_next, parts, Dc == D ? &md_plant : &md_model);
         } else if (c->law == SR_LAW_USER) {
             for (int i = 0; i < 4 * NJ; ++i) parts[i] = NAN;
             if (c->user_law(c->user_ctx, k * h, xm, xm + NQ, qmd, qdmd, qddmd, info, u, z_c_next, parts) != 0) {
@@ -692,7 +701,7 @@ long sr_run_n(const sr_case_t *c, const double q0[NQ], const double qd0[NQ], sr_
                 return k;
             }
         } else {
-            baseline_law(c, Dc, hc, xm, xm + NQ, qmd, qdmd, qddmd, z_c, u, z_c_next, parts);
+            baseline_law(c, Dc, hc, xm, xm + NQ, qmd, qdmd, qddmd, z_c, u, z_c_next, parts, Dc == D ? &md_plant : &md_model);
         }
         actuate(c, k * h, u, tau);
         memcpy(rec->u + NJ * k, u, sizeof u);
@@ -708,7 +717,7 @@ long sr_run_n(const sr_case_t *c, const double q0[NQ], const double qd0[NQ], sr_
         if (k == c->n_steps) return k + 1;
 
         double xn[2 * NQ];
-        plant_rk4_step(c->p, x, sc, tau, h, D, hv, xn);
+        plant_rk4_step(c->p, x, sc, tau, h, D, hv, xn, &md_plant);
         double w = rec->joint_work[k];
         for (int i = 0; i < NJ; ++i) w += tau[i] * (xn[NB + i] - x[NB + i]);
         rec->joint_work[k + 1] = w;
@@ -752,11 +761,12 @@ void sr_planned_ee_speed_n(const double p[NP], long n, const double *q_b, long q
 {
     for (long k = 0; k < n; ++k) {
         double q[NQ], qd[NQ], D[NQ * NQ], Lb[NB * NB], r[2], J[2 * NQ];
+        mass_diag_t md = {NAN, NAN};
         for (int i = 0; i < NB; ++i) q[i] = q_b[k * q_b_stride + i];
         for (int i = 0; i < NJ; ++i) { q[NB + i] = q_md[NJ * k + i]; qd[NB + i] = qd_md[NJ * k + i]; }
         KERNEL(mass_matrix)(q, p, D);
         KERNEL(end_effector)(q, p, r, J);
-        base_block_factor(D, Lb);
+        base_block_factor(D, Lb, &md);
         for (int i = 0; i < NB; ++i) { /* Xd_b = -D_b^-1 D_bm qd_md */
             double s = 0.0;
             for (int j = 0; j < NJ; ++j) s += D[i * NQ + NB + j] * qd[NB + j];
