@@ -633,6 +633,8 @@ def main(argv=None) -> int:
     from benchmarks.controllers import bench_controllers
 
     r["controllers"] = bench_controllers(rep)
+    log("engine vs mujoco.rollout ...")
+    r["engine"] = bench_engine(rep, args.quick, log)
 
     # ----------------------------------------------------------------- ratios
     eng_sps = r["closed_loop_steps_per_s"]["engine"]
@@ -652,6 +654,7 @@ def main(argv=None) -> int:
         ("peak RSS paper case <= 150 MB", r["peak_rss_mb"]["paper_case_engine"], 150.0, "<="),
         *[(t["target"], t["measured"], t["goal"], t["op"]) for t in r["sweep"]["targets"]],
         tuple(r["controllers"]["target"][k] for k in ("target", "measured", "goal", "op")),
+        tuple(r["engine"]["target"][k] for k in ("target", "measured", "goal", "op")),
         ("make derive (planar n = 1..6 + spatial n = 1..7, 2 cores) <= 120 s", r["derive_s"], 120.0, "<="),
         ("generated spatial D+h faster than Pinocchio C++ crba+nle at every n <= 7",
          min((v.get("ratio_pinocchio_cpp_vs_generated", float("nan")) for v in r["spatial"]["rows"].values())), 1.0, ">"),
@@ -691,6 +694,7 @@ def main(argv=None) -> int:
         print(f"  {a:<{width}}  {b}")
     print_chains(r["chains"])
     print_spatial(r["spatial"])
+    print_engine(r["engine"])
     print("targets:")
     for t in r["targets"]:
         print(f"  [{'met' if t['met'] else 'MISSED'}] {t['target']}: measured {t['measured']:.4g}")
