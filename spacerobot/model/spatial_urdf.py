@@ -20,17 +20,16 @@ body), a closed loop (a link with two parents, or links unreachable from the
 root), a base or moving link without ``<inertial>``, or an inertia tensor that
 is not positive definite does not fit the model and is a ``ValueError``
 naming the element; so is a malformed ``<limit>`` (checked as by
-:mod:`spacerobot.urdf`).
+:mod:`spacerobot.model.urdf`).
 """
 from __future__ import annotations
 
 import math
-import xml.etree.ElementTree as ET
 from pathlib import Path
 
 import numpy as np
 
-from ..urdf import _limit, read_root
+from .urdf import _limit, read_root
 from .spatial_params import INERTIA_KEYS, SpatialBody, SpatialLink, SpatialParams, combine, rpy_matrix
 
 MOVING = ("revolute", "continuous")
