@@ -122,8 +122,8 @@ def mujoco_plant_loop_s(params, rep: int):
 
 def closed_loop_min_s(case, rep: int) -> float:
     """Minimum wall time of the compiled closed loop of ``case`` over ``rep`` runs [s], buffers allocated once."""
-    from spacerobot.engine import Workspace, simulate_compiled
-    from spacerobot.experiment import build
+    from spacerobot.sim.engine import Workspace, simulate_compiled
+    from spacerobot.study.case import build
 
     args = (*build(case), case.initial.q, case.initial.qd, case.sim.h, case.sim.n_steps)
     ws = Workspace(case.sim.n_steps, case.robot.n_links)
@@ -140,7 +140,7 @@ def mujoco_rollout_s(params, q0, qd0, tau, rep: int, n_steps: int = N_STEPS):
     import mujoco
     from mujoco import rollout
 
-    from spacerobot.reference_models import mujoco_model
+    from spacerobot.testing.peers import mujoco_model
 
     mm, md = mujoco_model(params, H)
     md.qpos[:], md.qvel[:], md.ctrl[:] = q0, qd0, tau
@@ -166,8 +166,9 @@ def bench_engine(rep: int, quick: bool, log) -> dict:
     :func:`chain_case`, with MuJoCo's ``mj_step`` loop from Python beside.
     Ratios > 1: the engine's closed loop is faster than MuJoCo's plant alone.
     """
-    from spacerobot import Robot, _kernels
-    from spacerobot.config import load
+    from spacerobot import Robot
+    from spacerobot.model import _kernels
+    from spacerobot.study.config import load
 
     out: dict = {"load_average_at_start": os.getloadavg(), "runs_per_figure": rep, "statistic": "min"}
     paper = next(c for c in load(ROOT / "examples" / "paper.toml").cases if c.name == "adc_on")
@@ -202,7 +203,7 @@ def bench_engine(rep: int, quick: bool, log) -> dict:
                "mujoco_rollout_us_per_step": r_ / N_STEPS * 1e6}
         import mujoco
 
-        from spacerobot.reference_models import mujoco_model
+        from spacerobot.testing.peers import mujoco_model
 
         mm, md = mujoco_model(chain_params(n), H)
 

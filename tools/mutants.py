@@ -113,7 +113,7 @@ MUTATIONS = [
     Mutation("py: reference loop never updates delta_hat", "spacerobot/sim/reference.py",
              "x, z_c = x_next, z_c_next", "x, z_c = x_next, z_c"),
     # ---------------------------------------------------------------- engine.c mass-matrix Cholesky (issue 20)
-    Mutation("C: the cached pivot 1/sqrt(m) also taken for a third pivot", "spacerobot/engine.c",
+    Mutation("C: the cached pivot 1/sqrt(m) also taken for a third pivot", "spacerobot/sim/engine.c",
              "fast && j < 2 ? md->inv_sqrt_m", "fast && j < 3 ? md->inv_sqrt_m"),
     # ---------------------------------------------------------------- engine.c controller (§8.4)
     Mutation("C: epsilon dropped from the delta_hat update", "spacerobot/sim/engine_chain.h",
