@@ -11,7 +11,7 @@ fixed-joint tip body; spacerobot.testing.spatial_peers.random_spatial_urdf).
 - Pinocchio from C++: ``benchmarks/pinocchio_crba_nle.cpp``, compiled once
   with g++ against the pin wheel's headers and ``libpinocchio_default``
   (cmeel prefix inside the installed package) and Eigen's headers
-  (``apt-get install libeigen3-dev``: the wheel ships none); the model is the
+  (the ``bench`` extra's ``cmeel-eigen`` puts them beside the pin wheel's, which ships none); the model is the
   Python one, saved with ``Model.saveToBinary`` (the wheel ships no urdfdom
   headers for the C++ URDF parser);
 - op counts after CSE and the derive time of every set (one process, serial).
@@ -51,7 +51,7 @@ def build_harness(log) -> tuple[Path | None, str]:
         return None, "no cmeel.prefix with Pinocchio's headers inside the installed pin package"
     eigen = next((p for p in (Path("/usr/include/eigen3"), prefix / "include" / "eigen3") if (p / "Eigen").is_dir()), None)
     if eigen is None:
-        return None, "Eigen's headers not found (the pin wheel ships none): apt-get install libeigen3-dev"
+        return None, "Eigen's headers not found (the pin wheel ships none): pip install cmeel-eigen (in the bench extra)"
     if shutil.which("g++") is None:
         return None, "no g++"
     digest = hashlib.sha256(HARNESS.read_bytes() + str(prefix).encode()).hexdigest()[:16]
