@@ -29,10 +29,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .urdf import _limit, read_root
+from .urdf import MOVING, _limit, read_joints
 from .spatial_params import INERTIA_KEYS, SpatialBody, SpatialLink, SpatialParams, combine, rpy_matrix
-
-MOVING = ("revolute", "continuous")
 
 
 def _floats(elem, attr: str, default: str, where: str) -> tuple:
@@ -108,28 +106,9 @@ def load_spatial_urdf(path, tip_link: str | None = None) -> SpatialParams:
         Naming the element that does not fit (module docstring), or the file.
     """
     path = Path(path)
-    root = read_root(path)  # within the size and link-count limits of spacerobot.urdf
-    if root.tag != "robot":
-        raise ValueError(f"{path}: the root element is <{root.tag}>, not <robot>")
-    links = {}
-    for link in root.findall("link"):
-        if link.get("name") in links:
-            raise ValueError(f"link '{link.get('name')}': defined twice")
-        links[link.get("name")] = link
+    links, elements = read_joints(path, "revolute, continuous and fixed")  # the planar loader's scan and limits
     joints, parent_of, children = [], {}, {name: [] for name in links}
-    for elem in root.findall("joint"):
-        name, kind = elem.get("name"), elem.get("type")
-        where = f"joint '{name}'"
-        if kind not in MOVING + ("fixed",):
-            raise ValueError(f"{where}: type '{kind}' is not supported (only revolute, continuous and fixed)")
-        parent, child = elem.find("parent"), elem.find("child")
-        parent = parent.get("link") if parent is not None else None
-        child = child.get("link") if child is not None else None
-        for role, link in (("parent", parent), ("child", child)):
-            if link not in links:
-                raise ValueError(f"{where}: {role} link {link!r} is not defined")
-        if child in parent_of:
-            raise ValueError(f"{where}: link '{child}' already has parent joint '{parent_of[child][0]}' (a closed loop)")
+    for elem, name, kind, where, parent, child in elements:
         R, p = _origin(elem, where)
         axis = None
         if kind in MOVING:

@@ -35,6 +35,7 @@ from __future__ import annotations
 
 import math
 import xml.etree.ElementTree as ET
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -79,6 +80,61 @@ class _Joint:
     x: float
     limits: tuple = (-math.inf, math.inf, math.inf, math.inf)
     """``(lower, upper, velocity, effort)`` of ``<limit>``; infinite where absent."""
+
+
+def read_joints(path: Path, supported: str) -> tuple[dict[str, ET.Element], Iterator[tuple]]:
+    """The links and joints of a serial-chain URDF, checked as both loaders need them.
+
+    Parameters
+    ----------
+    path : Path
+        The URDF (read within :func:`read_root`'s size and link-count limits).
+    supported : str
+        The joint types the caller's model takes, for the message naming one it does not.
+
+    Returns
+    -------
+    links : dict
+        ``<link>`` elements by name.
+    joints : iterator of (element, name, type, where, parent, child)
+        In document order, each checked as it is reached (so a caller's own
+        check of an earlier joint is reported first); ``where`` is
+        ``"joint 'NAME'"`` for messages.
+
+    Raises
+    ------
+    ValueError
+        The root is not ``<robot>``, a link is defined twice, a joint has another
+        type, names a link that does not exist, or gives a link a second parent.
+    """
+    root = read_root(path)
+    if root.tag != "robot":
+        raise ValueError(f"{path}: the root element is <{root.tag}>, not <robot>")
+    links = {}
+    for link in root.findall("link"):
+        if link.get("name") in links:
+            raise ValueError(f"link '{link.get('name')}': defined twice")
+        links[link.get("name")] = link
+
+    def joints():
+        parent_joint = {}
+        for elem in root.findall("joint"):
+            name, kind = elem.get("name"), elem.get("type")
+            where = f"joint '{name}'"
+            if kind not in MOVING + ("fixed",):
+                raise ValueError(f"{where}: type '{kind}' is not supported (only {supported})")
+            parent, child = elem.find("parent"), elem.find("child")
+            parent = parent.get("link") if parent is not None else None
+            child = child.get("link") if child is not None else None
+            for role, link in (("parent", parent), ("child", child)):
+                if link not in links:
+                    raise ValueError(f"{where}: {role} link {link!r} is not defined")
+            if child in parent_joint:
+                raise ValueError(f"{where}: link '{child}' already has parent joint '{parent_joint[child]}' (a closed loop)")
+            parent_joint[child] = name
+            yield elem, name, kind, where, parent, child
+
+    return links, joints()
 
 
 def _limit(elem: ET.Element, kind: str, where: str) -> tuple:
@@ -201,28 +257,9 @@ def load_planar_urdf(path, tip_link: str | None = None) -> RobotParams:
     README "Chains of n links"; theory.md eq. (42) for the lumping.
     """
     path = Path(path)
-    root = read_root(path)
-    if root.tag != "robot":
-        raise ValueError(f"{path}: the root element is <{root.tag}>, not <robot>")
-    links = {}
-    for link in root.findall("link"):
-        if link.get("name") in links:
-            raise ValueError(f"link '{link.get('name')}': defined twice")
-        links[link.get("name")] = link
+    links, elements = read_joints(path, "revolute/continuous about z, and fixed")
     joints, parent_of = [], {}
-    for elem in root.findall("joint"):
-        name, kind = elem.get("name"), elem.get("type")
-        where = f"joint '{name}'"
-        if kind not in MOVING + ("fixed",):
-            raise ValueError(f"{where}: type '{kind}' is not supported (only revolute/continuous about z, and fixed)")
-        parent, child = elem.find("parent"), elem.find("child")
-        parent = parent.get("link") if parent is not None else None
-        child = child.get("link") if child is not None else None
-        for role, link in (("parent", parent), ("child", child)):
-            if link not in links:
-                raise ValueError(f"{where}: {role} link {link!r} is not defined")
-        if child in parent_of:
-            raise ValueError(f"{where}: link '{child}' already has parent joint '{parent_of[child].name}'")
+    for elem, name, kind, where, parent, child in elements:
         limits = _Joint.limits
         if kind in MOVING:
             axis = _floats(elem.find("axis"), "xyz", "1 0 0", where)
