@@ -253,13 +253,15 @@ def accelerations(D: np.ndarray, h: np.ndarray, tau: np.ndarray) -> np.ndarray:
     return cho_solve(cho_factor(D, check_finite=False), rhs, check_finite=False)
 
 
-def reduce_to_joints(D: np.ndarray, h: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def reduce_to_joints(D: np.ndarray, h: np.ndarray, n_base: int = N_BASE) -> tuple[np.ndarray, np.ndarray]:
     """Eliminate the unactuated base from ``D qdd + h = [0; tau]``.
 
     Parameters
     ----------
-    D : ndarray, shape (n_q, n_q)
-    h : ndarray, shape (n_q,)
+    D : ndarray, shape (n_base + n, n_base + n)
+    h : ndarray, shape (n_base + n,)
+    n_base : int
+        Base degrees of freedom: 3 for a planar base, 6 for a spatial one.
 
     Returns
     -------
@@ -268,8 +270,8 @@ def reduce_to_joints(D: np.ndarray, h: np.ndarray) -> tuple[np.ndarray, np.ndarr
     h_star : ndarray, shape (n,)
         ``h_m - D_bm^T D_b^-1 h_b``.
     """
-    b = slice(0, N_BASE)
-    m = slice(N_BASE, None)
+    b = slice(0, n_base)
+    m = slice(n_base, None)
     c = cho_factor(D[b, b], check_finite=False)
     X = cho_solve(c, np.column_stack([D[b, m], h[b]]), check_finite=False)
     D_star = D[m, m] - D[b, m].T @ X[:, :-1]

@@ -23,6 +23,7 @@ from scipy.linalg import cho_factor, cho_solve
 
 from . import _spatial_kernels
 from .._validate import check_vector
+from .robot import reduce_to_joints
 from .spatial_params import SpatialParams
 
 N_BASE = 6
@@ -285,11 +286,7 @@ class SpatialRobot:
         D_star : ndarray, shape (n, n), [kg m^2]
         h_star : ndarray, shape (n,), [N m]
         """
-        D, h = self._mass_bias(q, v)
-        b, m = slice(0, N_BASE), slice(N_BASE, None)
-        X = cho_solve(cho_factor(D[b, b], check_finite=False), np.column_stack([D[b, m], h[b]]), check_finite=False)
-        D_star = D[m, m] - D[b, m].T @ X[:, :-1]
-        return 0.5 * (D_star + D_star.T), h[m] - D[b, m].T @ X[:, -1]
+        return reduce_to_joints(*self._mass_bias(q, v), n_base=N_BASE)
 
     def mass_matrix_partials(self, q) -> np.ndarray:
         """``dD/dth_k`` for k = 1..n.
