@@ -9,14 +9,16 @@ from spacerobot.control.user import ControllerError, checked_call, checked_parts
 cdef extern from "engine.h" nogil:
     enum:
         SR_MAX_NJ
-        SR_MAX_NQ
-        SR_MAX_NP
+        SR_MAX_LINKS
+        SS_MAX_JOINTS
+        SR_CASE_NP
     ctypedef struct sr_case_t:
         int n_links
-        double p[SR_MAX_NP]
-        double p_model[SR_MAX_NP]
+        int spatial
+        double p[SR_CASE_NP]
+        double p_model[SR_CASE_NP]
         int model_differs
-        double p_plan[SR_MAX_NP]
+        double p_plan[SR_CASE_NP]
         double dz_k[SR_MAX_NJ]
         double dz_plus[SR_MAX_NJ]
         double dz_minus[SR_MAX_NJ]
@@ -89,6 +91,10 @@ cdef extern from "engine.h" nogil:
     long sr_run(const sr_case_t *c, const double *q0, const double *qd0, sr_record_t *rec,
                 sr_fault_t *fault)
     int sr_supported_links(int n_links)
+    int sr_supported(int spatial, int n_joints)
+    int sr_rns_eval(const sr_case_t *c, const double *q_md, double *qd_md, double *qdd_md)
+    int sr_spatial_plant_run(int n_joints, const double *p, const double *x0, const double *tau, double h,
+                             long n_steps, double *x_final)
     int sr_capture_eval(const sr_case_t *c, const double *q0, double t, const double *z, double *zdot,
                         double *qdd, double *info)
     int sr_control_law(const sr_case_t *c, const double *q, const double *qd, const double *q_md,
@@ -100,34 +106,57 @@ cdef extern from "engine.h" nogil:
     int sr_planned_ee_speed(int n_links, const double *p, long n, const double *q_b, long q_b_stride,
                             const double *q_md, const double *qd_md, double *speed)
 
-MAX_LINKS = SR_MAX_NJ
+MAX_LINKS = SR_MAX_LINKS
+"""Longest planar chain compiled in."""
+MAX_SPATIAL_JOINTS = SS_MAX_JOINTS
+"""Longest spatial chain compiled in (beyond.md §B6)."""
 
 
-def supported(int n_links):
-    """Whether the engine is compiled for chains of ``n_links`` links."""
-    return 1 <= n_links <= SR_MAX_NJ and sr_supported_links(n_links) == 1
+def supported(int n_links, bint spatial=False):
+    """Whether the engine is compiled for chains of ``n_links`` joints (planar, or spatial with ``spatial``)."""
+    return 1 <= n_links <= SR_MAX_NJ and sr_supported(1 if spatial else 0, n_links) == 1
 
 
-cdef int _check_links(int n_links) except -1:
-    if not supported(n_links):
-        raise ValueError(f"the compiled engine is not built for {n_links} links")
+def sizes(int n_links, bint spatial=False):
+    """``(n_q, n_v, n_mom)`` of a chain: configuration, velocity and momentum sizes.
+
+    Planar ``(3 + n, 3 + n, 3)``; spatial ``(7 + n, 6 + n, 6)`` (beyond.md §B6).
+    """
+    return (7 + n_links, 6 + n_links, 6) if spatial else (3 + n_links, 3 + n_links, 3)
+
+
+def n_params(int n_links, bint spatial=False):
+    """Length of the kernels' parameter array: ``4 n + 3`` planar, ``22 + 31 n`` spatial."""
+    return 22 + 31 * n_links if spatial else 4 * n_links + 3
+
+
+cdef int _check_links(int n_links, bint spatial=False) except -1:
+    if not supported(n_links, spatial):
+        raise ValueError(f"the compiled engine is not built for {'spatial ' if spatial else ''}chains of {n_links} "
+                         f"{'joints' if spatial else 'links'}")
     return 0
 
 
 cdef class Workspace:
-    """Preallocated recording buffers for runs of up to ``n_steps`` steps of an ``n_links`` chain (Model/Data split)."""
+    """Preallocated recording buffers for runs of up to ``n_steps`` steps of an ``n_links`` chain (Model/Data split).
+
+    ``q``, ``qd``: (rows, n_q), (rows, n_v); ``momentum``: (rows, n_mom + 1), the momentum and
+    the kinetic energy last (:func:`sizes`; planar or ``spatial``).
+    """
     cdef public object q, qd, q_md, qd_md, qdd_md, u, tau, delta_hat, momentum, joint_work, parts, plan_info
     cdef public long n_steps
     cdef public int n_links
+    cdef public bint spatial
 
-    def __init__(self, long n_steps, int n_links=3):
-        _check_links(n_links)
-        rows, nq, nj = n_steps + 1, 3 + n_links, n_links
-        self.n_steps, self.n_links = n_steps, n_links
-        self.q, self.qd = np.empty((rows, nq)), np.empty((rows, nq))
+    def __init__(self, long n_steps, int n_links=3, bint spatial=False):
+        _check_links(n_links, spatial)
+        nq, nv, nmom = sizes(n_links, spatial)
+        rows, nj = n_steps + 1, n_links
+        self.n_steps, self.n_links, self.spatial = n_steps, n_links, spatial
+        self.q, self.qd = np.empty((rows, nq)), np.empty((rows, nv))
         self.q_md, self.qd_md, self.qdd_md = np.empty((rows, nj)), np.empty((rows, nj)), np.empty((rows, nj))
         self.u, self.tau, self.delta_hat = np.empty((rows, nj)), np.empty((rows, nj)), np.empty((rows, nj))
-        self.momentum, self.joint_work = np.empty((rows, 4)), np.empty(rows)
+        self.momentum, self.joint_work = np.empty((rows, nmom + 1)), np.empty(rows)
         self.parts = np.empty((rows, 4, nj))  # u_eq, u_sw, s, sigma per row
         self.plan_info = np.empty((rows, 2))  # capture planner: sigma_min, lambda per row
 
@@ -150,11 +179,12 @@ cdef class _UserLaw:
     once here, at the first step); its ``last_parts``, if any, are recorded.
     """
     cdef object controller, ref_type, z, error, stop
-    cdef int nq, nj, with_info
+    cdef int nq, nv, nj, with_info
     cdef double h
 
-    def __init__(self, controller, int n_links, double h, reference_type, stop=None):
-        self.controller, self.nj, self.nq, self.h, self.stop = controller, n_links, 3 + n_links, h, stop
+    def __init__(self, controller, int n_links, double h, reference_type, stop=None, bint spatial=False):
+        self.controller, self.nj, self.h, self.stop = controller, n_links, h, stop
+        self.nq, self.nv, _ = sizes(n_links, spatial)
         self.ref_type = reference_type
         self.with_info = 1 if hasattr(reference_type, "sigma_min") else 0
         self.z = initial_state(controller)
@@ -170,10 +200,11 @@ cdef class _UserLaw:
         cdef int i
         if self.stop is not None and self.stop.is_set():
             raise Stopped()
-        qv, qdv, a, b, c = np.empty(self.nq), np.empty(self.nq), np.empty(self.nj), np.empty(self.nj), np.empty(self.nj)
+        qv, qdv, a, b, c = np.empty(self.nq), np.empty(self.nv), np.empty(self.nj), np.empty(self.nj), np.empty(self.nj)
         cdef double[::1] qv_ = qv, qdv_ = qdv, a_ = a, b_ = b, c_ = c
         for i in range(self.nq):
             qv_[i] = q[i]
+        for i in range(self.nv):
             qdv_[i] = qd[i]
         for i in range(self.nj):
             a_[i] = q_md[i]
@@ -220,12 +251,15 @@ VECTOR_FIELDS = ("dz_k", "dz_plus", "dz_minus", "xi", "alpha", "beta", "mu1", "m
 cdef int _case(dict case, sr_case_t *c) except -1:
     """Fill ``c`` from the dict of :func:`spacerobot.sim.engine.case_struct` (the noise and user-law pointers excepted)."""
     cdef int nj = case["n_links"]
-    _check_links(nj)
+    cdef bint spatial = case.get("spatial", False)
+    _check_links(nj, spatial)
     c.n_links = nj
-    _fill(c.p, case["p"], 4 * nj + 3)
-    _fill(c.p_model, case["p_model"], 4 * nj + 3)
+    c.spatial = 1 if spatial else 0
+    npar = n_params(nj, spatial)
+    _fill(c.p, case["p"], npar)
+    _fill(c.p_model, case["p_model"], npar)
     c.model_differs = 1 if case["p_model"] != case["p"] else 0
-    _fill(c.p_plan, case["p_plan"], 4 * nj + 3)
+    _fill(c.p_plan, case["p_plan"], npar)
     for name in VECTOR_FIELDS:
         if len(case[name]) != nj:
             raise ValueError(f"{name}: expected {nj} values, got {len(case[name])}")
@@ -259,6 +293,10 @@ cdef int _case(dict case, sr_case_t *c) except -1:
     c.n_steps = case["n_steps"]
     cap = case.get("capture")
     c.capture = 0 if cap is None else 1
+    if cap is not None and spatial:
+        raise ValueError("the compiled engine has no spatial capture planner")
+    if spatial and not c.planner_exact:
+        raise ValueError("a spatial RNS plan uses the exact attitude rows only")
     if cap is not None:
         _fill(c.target_c0, cap["center"], 2)
         _fill(c.target_v, cap["velocity"], 2)
@@ -280,7 +318,8 @@ def run(dict case, const double[::1] q0, const double[::1] qd0, Workspace ws, us
     ----------
     case : dict
         The fields of ``sr_case_t`` (see ``spacerobot.sim.engine.case_struct``).
-    q0, qd0 : ndarray, shape (3 + n,)
+    q0, qd0 : ndarray, shape (n_q,), (n_v,)
+        ``n_q = n_v = 3 + n`` planar; ``7 + n``, ``6 + n`` spatial (:func:`sizes`).
     ws : Workspace
     user_law : _UserLaw, optional
         Required when ``case["law"]`` is the user law.
@@ -316,11 +355,14 @@ def run(dict case, const double[::1] q0, const double[::1] qd0, Workspace ws, us
     cdef double[::1] work = ws.joint_work
     cdef double[:, ::1] nq_v, nqd_v
     cdef int nj = case["n_links"]
-    _check_links(nj)
-    if nj != ws.n_links:
-        raise ValueError(f"workspace is for {ws.n_links} links, case has {nj}")
-    if q0.shape[0] != 3 + nj or qd0.shape[0] != 3 + nj:
-        raise ValueError(f"q0 and qd0 must have length {3 + nj}")
+    cdef bint spatial = case.get("spatial", False)
+    _check_links(nj, spatial)
+    if nj != ws.n_links or spatial != ws.spatial:
+        raise ValueError(f"workspace is for {ws.n_links} {'spatial ' if ws.spatial else ''}links, case has {nj}"
+                         f"{' spatial' if spatial else ''}")
+    nq, nv, _ = sizes(nj, spatial)
+    if q0.shape[0] != nq or qd0.shape[0] != nv:
+        raise ValueError(f"q0 and qd0 must have lengths {nq} and {nv}")
     _case(case, &c)
     if c.n_steps > ws.n_steps:
         raise ValueError(f"workspace holds {ws.n_steps} steps, case needs {c.n_steps}")
@@ -378,9 +420,9 @@ def capture_eval(dict case, const double[::1] q0, double t, const double[::1] z)
     return zdot, qdd, info
 
 
-def user_law(controller, int n_links, double h, reference_type, stop=None):
+def user_law(controller, int n_links, double h, reference_type, stop=None, bint spatial=False):
     """Wrap a Python controller (protocol of ``spacerobot.control.protocols.Controller``) for :func:`run`."""
-    return _UserLaw(controller, n_links, h, reference_type, stop)
+    return _UserLaw(controller, n_links, h, reference_type, stop, spatial)
 
 
 def control_law(dict case, const double[::1] q, const double[::1] qd, const double[::1] q_md,
@@ -392,8 +434,8 @@ def control_law(dict case, const double[::1] q, const double[::1] qd, const doub
     case : dict
         Fields of ``sr_case_t`` (:func:`spacerobot.sim.engine.case_struct`); D, h
         come from its controller model ``p_model``.
-    q, qd : ndarray, shape (3 + n,)
-        Measured state.
+    q, qd : ndarray, shape (n_q,), (n_v,)
+        Measured state (:func:`sizes`).
     q_md, qd_md, qdd_md : ndarray, shape (n,)
         Reference.
     delta_hat : ndarray, shape (n,), [N m]
@@ -407,10 +449,12 @@ def control_law(dict case, const double[::1] q, const double[::1] qd, const doub
     """
     cdef sr_case_t c
     cdef int nj = case["n_links"]
-    _check_links(nj)
-    if q.shape[0] != 3 + nj or qd.shape[0] != 3 + nj or q_md.shape[0] != nj or qd_md.shape[0] != nj \
+    cdef bint spatial = case.get("spatial", False)
+    _check_links(nj, spatial)
+    nq, nv, _ = sizes(nj, spatial)
+    if q.shape[0] != nq or qd.shape[0] != nv or q_md.shape[0] != nj or qd_md.shape[0] != nj \
             or qdd_md.shape[0] != nj or delta_hat.shape[0] != nj:
-        raise ValueError(f"control_law: q, qd need {3 + nj} entries; q_md, qd_md, qdd_md, delta_hat {nj}")
+        raise ValueError(f"control_law: q, qd need {nq}, {nv} entries; q_md, qd_md, qdd_md, delta_hat {nj}")
     _case(case, &c)
     out_u, out_d = np.empty(nj), np.empty(nj)
     cdef double[::1] u = out_u, d = out_d
@@ -457,3 +501,49 @@ def bench_mass_bias(int n_links, const double[::1] q0, const double[::1] qd, con
     with nogil:
         acc = sr_bench_mass_bias(n_links, &q0[0], &qd[0], &p[0], n)
     return acc
+
+
+def rns_eval(dict case, const double[::1] q_md):
+    """The compiled RNS planner once at ``q_md`` (tests; engine.h ``sr_rns_eval``).
+
+    Planar: theory.md eqs. (14), (44); spatial: beyond.md §B6, ``qd_md = P xi``,
+    ``qdd_md = Pdot xi`` with the exact attitude rows of the planner's model ``p_plan``.
+
+    Returns
+    -------
+    qd_md : ndarray, shape (n,), [rad/s]
+    qdd_md : ndarray, shape (n,), [rad/s^2]
+    """
+    cdef sr_case_t c
+    _case(case, &c)
+    if q_md.shape[0] != c.n_links:
+        raise ValueError(f"rns_eval: q_md must have length {c.n_links}")
+    qd, qdd = np.empty(c.n_links), np.empty(c.n_links)
+    cdef double[::1] qd_ = qd, qdd_ = qdd
+    if sr_rns_eval(&c, &q_md[0], &qd_[0], &qdd_[0]) != 0:
+        raise ValueError("rns_eval: the case has no RNS planner")
+    return qd, qdd
+
+
+def spatial_plant_run(int n_joints, const double[::1] p, const double[::1] x0, const double[::1] tau, double h,
+                      long n_steps):
+    """Plant-only Lie-group RK4 loop of a spatial chain in C under constant joint torque (beyond.md §B6).
+
+    Parameters
+    ----------
+    x0 : ndarray, shape (13 + 2 n,)
+        ``[q (7 + n); v (6 + n)]``.
+
+    Returns
+    -------
+    ndarray, shape (13 + 2 n,)
+        The final ``[q; v]``.
+    """
+    _check_links(n_joints, True)
+    if p.shape[0] != n_params(n_joints, True) or x0.shape[0] != 13 + 2 * n_joints or tau.shape[0] != n_joints:
+        raise ValueError("spatial_plant_run: inconsistent sizes of p, x0, tau")
+    out = np.empty(13 + 2 * n_joints)
+    cdef double[::1] xf = out
+    with nogil:
+        sr_spatial_plant_run(n_joints, &p[0], &x0[0], &tau[0], h, n_steps, &xf[0])
+    return out

@@ -4,7 +4,6 @@
 
 #include "engine.h"
 
-#define NB 3 /* base coordinates x0, y0, th0 */
 #define SR_CAT_(a, b) a##b
 #define SR_CAT(a, b) SR_CAT_(a, b)
 
@@ -243,13 +242,80 @@ static int check_channel(int channel, const double *v, int n, double limit, sr_f
     return 0;
 }
 
+
+/* ------------------------------------------------------------- Lie group
+ * The spatial base (beyond.md §B6): q = [r0, quat (x, y, z, w) scalar last, th], v = [v_b, w_b (both
+ * base frame), dth]; the same maps as spacerobot/model/spatial_robot.py (integrate, se3_exp,
+ * motion_cross), operation for operation. */
+
+/* out = ad_x y for twists [lin; ang]: [w_x x v_y + v_x x w_y; w_x x w_y]. */
+static void motion_cross(const double x[6], const double y[6], double out[6])
+{
+    const double *vx = x, *wx = x + 3, *vy = y, *wy = y + 3;
+    out[0] = (wx[1] * vy[2] - wx[2] * vy[1]) + (vx[1] * wy[2] - vx[2] * wy[1]);
+    out[1] = (wx[2] * vy[0] - wx[0] * vy[2]) + (vx[2] * wy[0] - vx[0] * wy[2]);
+    out[2] = (wx[0] * vy[1] - wx[1] * vy[0]) + (vx[0] * wy[1] - vx[1] * wy[0]);
+    out[3] = wx[1] * wy[2] - wx[2] * wy[1];
+    out[4] = wx[2] * wy[0] - wx[0] * wy[2];
+    out[5] = wx[0] * wy[1] - wx[1] * wy[0];
+}
+
+/* out = integrate(q, dv) (SpatialRobot.integrate with dt = 1): the base pose composed with exp of the
+ * body twist (u, w) = dv[0:6], i.e. r0 += R(quat) V(w) u, quat = quat (x) (sin(a/2) w/a, cos(a/2)),
+ * renormalised, with V = I + (1 - cos a)/a^2 [w]x + (a - sin a)/a^3 [w]x^2, a = |w|; th += dv[6:]. */
+static void lie_integrate(const double *q, const double *dv, int nj, double *out)
+{
+    const double *u = dv, *w = dv + 3, *qv = q + 3;
+    const double a = sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2]);
+    double c1, c2, half;
+    if (a < 1e-6) { /* series, error < a^4 */
+        c1 = 0.5 - a * a / 24.0;
+        c2 = 1.0 / 6.0 - a * a / 120.0;
+        half = 0.5 - a * a / 48.0;
+    } else {
+        c1 = (1.0 - cos(a)) / (a * a);
+        c2 = (a - sin(a)) / (a * a * a);
+        half = sin(a / 2) / a;
+    }
+    const double W[3][3] = {{0.0, -w[2], w[1]}, {w[2], 0.0, -w[0]}, {-w[1], w[0], 0.0}};
+    double V[3][3], p[3], R[3][3], dq[4];
+    for (int i = 0; i < 3; ++i)
+        for (int j = 0; j < 3; ++j) {
+            double ww = 0.0;
+            for (int k = 0; k < 3; ++k) ww += W[i][k] * W[k][j];
+            V[i][j] = (i == j ? 1.0 : 0.0) + c1 * W[i][j] + c2 * ww;
+        }
+    for (int i = 0; i < 3; ++i) p[i] = V[i][0] * u[0] + V[i][1] * u[1] + V[i][2] * u[2];
+    dq[0] = half * w[0], dq[1] = half * w[1], dq[2] = half * w[2], dq[3] = cos(a / 2);
+    {   /* R(quat), quat = (x, y, z, w) */
+        const double x = qv[0], y = qv[1], z = qv[2], s = qv[3];
+        R[0][0] = 1 - 2 * (y * y + z * z), R[0][1] = 2 * (x * y - s * z), R[0][2] = 2 * (x * z + s * y);
+        R[1][0] = 2 * (x * y + s * z), R[1][1] = 1 - 2 * (x * x + z * z), R[1][2] = 2 * (y * z - s * x);
+        R[2][0] = 2 * (x * z - s * y), R[2][1] = 2 * (y * z + s * x), R[2][2] = 1 - 2 * (x * x + y * y);
+    }
+    for (int i = 0; i < 3; ++i) out[i] = q[i] + (R[i][0] * p[0] + R[i][1] * p[1] + R[i][2] * p[2]);
+    /* Hamilton product quat (x) dq, scalar last: [a_w b_v + b_w a_v + a_v x b_v, a_w b_w - a_v . b_v] */
+    const double aw = qv[3], bw = dq[3];
+    double qn[4];
+    qn[0] = aw * dq[0] + bw * qv[0] + (qv[1] * dq[2] - qv[2] * dq[1]);
+    qn[1] = aw * dq[1] + bw * qv[1] + (qv[2] * dq[0] - qv[0] * dq[2]);
+    qn[2] = aw * dq[2] + bw * qv[2] + (qv[0] * dq[1] - qv[1] * dq[0]);
+    qn[3] = aw * bw - (qv[0] * dq[0] + qv[1] * dq[1] + qv[2] * dq[2]);
+    const double nrm = sqrt(qn[0] * qn[0] + qn[1] * qn[1] + qn[2] * qn[2] + qn[3] * qn[3]);
+    for (int i = 0; i < 4; ++i) out[3 + i] = qn[i] / nrm;
+    for (int i = 0; i < nj; ++i) out[7 + i] = q[7 + i] + dv[6 + i];
+}
+
 /* ------------------------------------------------------- one engine per n */
 /* KERNEL(name) is the generated kernel of the chain being instantiated, e.g. sr3_mass_bias_sc.
  * Chains up to SR_MAX_LINKS (generated/sr_kernel_table.h; `make derive N_MAX=...`) are built;
  * each instance is listed once in the table of engines below. */
-#define KERNEL(name) SR_CAT(SR_CAT(sr, SR_CHAIN_N), SR_CAT(_, name))
+#define KERNEL(name) SR_CAT(SR_CAT(SR_KERNEL_PREFIX, SR_CHAIN_N), SR_CAT(_, name))
 #define ENGINE_ENTRY(n) {sr_run_n##n, sr_capture_eval_n##n, sr_control_law_n##n, sr_planned_ee_speed_n##n, \
-                        sr_plant_run_n##n, sr_bench_mass_bias_n##n}
+                        sr_plant_run_n##n, sr_bench_mass_bias_n##n, sr_rns_eval_n##n}
+/* A spatial chain's engine (no capture planner, no planned end-effector speed in the spatial engine yet). */
+#define SPATIAL_ENTRY(n) {sr_run_ns##n, NULL, sr_control_law_ns##n, NULL, sr_plant_run_ns##n, \
+                          sr_bench_mass_bias_ns##n, sr_rns_eval_ns##n}
 
 /* The entry points of one chain length (signatures of engine_chain.h). */
 typedef struct {
@@ -260,7 +326,11 @@ typedef struct {
     void (*planned_ee_speed)(const double *, long, const double *, long, const double *, const double *, double *);
     void (*plant_run)(const double *, const double *, const double *, double, long, double *);
     double (*bench_mass_bias)(const double *, const double *, const double *, long);
+    void (*rns_eval)(const sr_case_t *, const double *, double *, double *);
 } engine_entry_t;
+
+#define SR_SPATIAL 0
+#define SR_KERNEL_PREFIX sr
 
 #include "sr1_kernels.h"
 #define SR_CHAIN_N 1
@@ -320,9 +390,88 @@ typedef struct {
 #include "engine_chain.h"
 #undef SR_CHAIN_N
 #endif
-#undef KERNEL
+#undef SR_SPATIAL
+#undef SR_KERNEL_PREFIX
 #if SR_MAX_LINKS > 10
 #error "engine.c instantiates chains up to 10 links; extend the list"
+#endif
+
+/* The spatial chains (beyond.md §B6), n = 1..SS_MAX_JOINTS (generated/ss_kernel_table.h). */
+#define SR_SPATIAL 1
+#define SR_KERNEL_PREFIX ss
+#include "ss1_kernels.h"
+_Static_assert(SS1_NP == 22 + 31 * 1 && SS1_NP <= SR_CASE_NP, "ss1: parameter count of derive/spatial.py");
+#define SR_CHAIN_N 1
+#include "engine_chain.h"
+#undef SR_CHAIN_N
+#if SS_MAX_JOINTS >= 2
+#include "ss2_kernels.h"
+_Static_assert(SS2_NP == 22 + 31 * 2 && SS2_NP <= SR_CASE_NP, "ss2: parameter count of derive/spatial.py");
+#define SR_CHAIN_N 2
+#include "engine_chain.h"
+#undef SR_CHAIN_N
+#endif
+#if SS_MAX_JOINTS >= 3
+#include "ss3_kernels.h"
+_Static_assert(SS3_NP == 22 + 31 * 3 && SS3_NP <= SR_CASE_NP, "ss3: parameter count of derive/spatial.py");
+#define SR_CHAIN_N 3
+#include "engine_chain.h"
+#undef SR_CHAIN_N
+#endif
+#if SS_MAX_JOINTS >= 4
+#include "ss4_kernels.h"
+_Static_assert(SS4_NP == 22 + 31 * 4 && SS4_NP <= SR_CASE_NP, "ss4: parameter count of derive/spatial.py");
+#define SR_CHAIN_N 4
+#include "engine_chain.h"
+#undef SR_CHAIN_N
+#endif
+#if SS_MAX_JOINTS >= 5
+#include "ss5_kernels.h"
+_Static_assert(SS5_NP == 22 + 31 * 5 && SS5_NP <= SR_CASE_NP, "ss5: parameter count of derive/spatial.py");
+#define SR_CHAIN_N 5
+#include "engine_chain.h"
+#undef SR_CHAIN_N
+#endif
+#if SS_MAX_JOINTS >= 6
+#include "ss6_kernels.h"
+_Static_assert(SS6_NP == 22 + 31 * 6 && SS6_NP <= SR_CASE_NP, "ss6: parameter count of derive/spatial.py");
+#define SR_CHAIN_N 6
+#include "engine_chain.h"
+#undef SR_CHAIN_N
+#endif
+#if SS_MAX_JOINTS >= 7
+#include "ss7_kernels.h"
+_Static_assert(SS7_NP == 22 + 31 * 7 && SS7_NP <= SR_CASE_NP, "ss7: parameter count of derive/spatial.py");
+#define SR_CHAIN_N 7
+#include "engine_chain.h"
+#undef SR_CHAIN_N
+#endif
+#if SS_MAX_JOINTS >= 8
+#include "ss8_kernels.h"
+_Static_assert(SS8_NP == 22 + 31 * 8 && SS8_NP <= SR_CASE_NP, "ss8: parameter count of derive/spatial.py");
+#define SR_CHAIN_N 8
+#include "engine_chain.h"
+#undef SR_CHAIN_N
+#endif
+#if SS_MAX_JOINTS >= 9
+#include "ss9_kernels.h"
+_Static_assert(SS9_NP == 22 + 31 * 9 && SS9_NP <= SR_CASE_NP, "ss9: parameter count of derive/spatial.py");
+#define SR_CHAIN_N 9
+#include "engine_chain.h"
+#undef SR_CHAIN_N
+#endif
+#if SS_MAX_JOINTS >= 10
+#include "ss10_kernels.h"
+_Static_assert(SS10_NP == 22 + 31 * 10 && SS10_NP <= SR_CASE_NP, "ss10: parameter count of derive/spatial.py");
+#define SR_CHAIN_N 10
+#include "engine_chain.h"
+#undef SR_CHAIN_N
+#endif
+#undef SR_SPATIAL
+#undef SR_KERNEL_PREFIX
+#undef KERNEL
+#if SS_MAX_JOINTS > 10
+#error "engine.c instantiates spatial chains up to 10 joints; extend the list"
 #endif
 
 /* ENGINES[n - 1]: the engine of an n-link chain. */
@@ -356,19 +505,59 @@ static const engine_entry_t ENGINES[SR_MAX_LINKS] = {
     ENGINE_ENTRY(10),
 #endif
 };
+/* SPATIAL_ENGINES[n - 1]: the engine of an n-joint spatial chain. */
+static const engine_entry_t SPATIAL_ENGINES[SS_MAX_JOINTS] = {
+    SPATIAL_ENTRY(1),
+#if SS_MAX_JOINTS >= 2
+    SPATIAL_ENTRY(2),
+#endif
+#if SS_MAX_JOINTS >= 3
+    SPATIAL_ENTRY(3),
+#endif
+#if SS_MAX_JOINTS >= 4
+    SPATIAL_ENTRY(4),
+#endif
+#if SS_MAX_JOINTS >= 5
+    SPATIAL_ENTRY(5),
+#endif
+#if SS_MAX_JOINTS >= 6
+    SPATIAL_ENTRY(6),
+#endif
+#if SS_MAX_JOINTS >= 7
+    SPATIAL_ENTRY(7),
+#endif
+#if SS_MAX_JOINTS >= 8
+    SPATIAL_ENTRY(8),
+#endif
+#if SS_MAX_JOINTS >= 9
+    SPATIAL_ENTRY(9),
+#endif
+#if SS_MAX_JOINTS >= 10
+    SPATIAL_ENTRY(10),
+#endif
+};
+#undef SPATIAL_ENTRY
 #undef ENGINE_ENTRY
 
 /* ---------------------------------------------------------------- dispatch */
 int sr_supported_links(int n_links) { return n_links >= 1 && n_links <= SR_MAX_LINKS; }
 
-static const engine_entry_t *engine_for(int n_links)
+int sr_supported(int spatial, int n_joints)
 {
-    return sr_supported_links(n_links) ? &ENGINES[n_links - 1] : NULL;
+    return spatial ? n_joints >= 1 && n_joints <= SS_MAX_JOINTS : sr_supported_links(n_joints);
 }
+
+static const engine_entry_t *engine_of(int spatial, int n_joints)
+{
+    if (!sr_supported(spatial, n_joints)) return NULL;
+    return spatial ? &SPATIAL_ENGINES[n_joints - 1] : &ENGINES[n_joints - 1];
+}
+
+static const engine_entry_t *engine_for(int n_links) { return engine_of(0, n_links); }
 
 long sr_run(const sr_case_t *c, const double *q0, const double *qd0, sr_record_t *rec, sr_fault_t *fault)
 {
-    const engine_entry_t *e = engine_for(c->n_links);
+    const engine_entry_t *e = engine_of(c->spatial, c->n_links);
     if (!e) {
         fault->channel = SR_CH_NONE;
         return -1;
@@ -379,14 +568,14 @@ long sr_run(const sr_case_t *c, const double *q0, const double *qd0, sr_record_t
 int sr_capture_eval(const sr_case_t *c, const double *q0, double t, const double *z, double *zdot, double *qdd,
                     double *info)
 {
-    const engine_entry_t *e = engine_for(c->n_links);
-    return e ? e->capture_eval(c, q0, t, z, zdot, qdd, info) : -1;
+    const engine_entry_t *e = engine_of(c->spatial, c->n_links);
+    return e && e->capture_eval ? e->capture_eval(c, q0, t, z, zdot, qdd, info) : -1;
 }
 
 int sr_control_law(const sr_case_t *c, const double *q, const double *qd, const double *q_md, const double *qd_md,
                    const double *qdd_md, const double *dhat, double *u, double *dhat_next)
 {
-    const engine_entry_t *e = engine_for(c->n_links);
+    const engine_entry_t *e = engine_of(c->spatial, c->n_links);
     if (!e) return -1;
     e->control_law(c, q, qd, q_md, qd_md, qdd_md, dhat, u, dhat_next);
     return 0;
@@ -414,4 +603,21 @@ double sr_bench_mass_bias(int n_links, const double *q0, const double *qd, const
 {
     const engine_entry_t *e = engine_for(n_links);
     return e ? e->bench_mass_bias(q0, qd, p, n) : 0.0;
+}
+
+int sr_rns_eval(const sr_case_t *c, const double *q_md, double *qd_md, double *qdd_md)
+{
+    const engine_entry_t *e = engine_of(c->spatial, c->n_links);
+    if (!e || c->capture) return -1;
+    e->rns_eval(c, q_md, qd_md, qdd_md);
+    return 0;
+}
+
+int sr_spatial_plant_run(int n_joints, const double *p, const double *x0, const double *tau, double h, long n_steps,
+                         double *x_final)
+{
+    const engine_entry_t *e = engine_of(1, n_joints);
+    if (!e) return -1;
+    e->plant_run(p, x0, tau, h, n_steps, x_final);
+    return 0;
 }

@@ -1,5 +1,6 @@
 /* Compiled closed loop of spacerobot: RNS planner, ZOH NFTSM + ADC controller,
- * dead zone and RK4 plant (docs/theory.md §1-§4).  Same algorithm, step for step,
+ * dead zone and RK4 plant (docs/theory.md §1-§4), for planar chains and for spatial chains
+ * (beyond.md §B6: 6-DoF base, Lie-group RK4, the 3-D RNS planner).  Same algorithm, step for step,
  * as the Python reference spacerobot/sim/reference.py; tests hold the two together.
  *
  * Hand-written (not generated); it calls the generated kernels of
@@ -9,22 +10,28 @@
 #define SPACEROBOT_ENGINE_H
 
 #include "spacerobot_kernels.h"
+#include "ss_kernel_table.h"
 
-/* SR_MAX_LINKS, SR_MAX_NQ, SR_MAX_NP come from generated/sr_kernel_table.h. */
-#define SR_MAX_NJ SR_MAX_LINKS
+/* SR_MAX_LINKS, SR_MAX_NQ, SR_MAX_NP come from generated/sr_kernel_table.h, SS_MAX_JOINTS from
+ * generated/ss_kernel_table.h.  A case's arrays hold either family: SR_MAX_NJ joints, SR_CASE_NP
+ * parameters (a spatial chain of n joints has 22 + 31 n, derive/spatial.py; engine.c checks it). */
+#define SR_MAX2(a, b) ((a) > (b) ? (a) : (b))
+#define SR_MAX_NJ SR_MAX2(SR_MAX_LINKS, SS_MAX_JOINTS)
+#define SR_CASE_NP SR_MAX2(SR_MAX_NP, 22 + 31 * SS_MAX_JOINTS)
 
 typedef struct {
     int n_links;                     /* chain length n (joints); arrays use n entries */
-    double p[SR_MAX_NP];             /* plant parameters, PARAM_NAMES order     */
-    double p_model[SR_MAX_NP];           /* the controller's model of them          */
+    int spatial;                     /* 0: planar chain (q, v: 3 + n); 1: spatial (q: 7 + n, v: 6 + n, §B6) */
+    double p[SR_CASE_NP];            /* plant parameters, PARAM_NAMES order (spatial: SpatialParams.as_array) */
+    double p_model[SR_CASE_NP];          /* the controller's model of them          */
     int model_differs;               /* 0: the controller reuses the plant's D, h */
-    double p_plan[SR_MAX_NP];            /* the planner's model of them (theory.md §1) */
+    double p_plan[SR_CASE_NP];           /* the planner's model of them (theory.md §1) */
     double dz_k[SR_MAX_NJ];              /* dead-zone slopes, eq. (2)               */
     double dz_plus[SR_MAX_NJ];           /* d_i+ > 0 [N m]                          */
     double dz_minus[SR_MAX_NJ];          /* d_i- < 0 [N m]                          */
-    int planner_exact;               /* 0: g = row 3 of D_bm; 1: of D_b^-1 D_bm */
+    int planner_exact;               /* 0: g = row 3 of D_bm; 1: of D_b^-1 D_bm (spatial: always rows 4-6) */
     double xi[SR_MAX_NJ];                /* constant null-space parameter [rad/s]   */
-    int capture;                     /* 1: capture planner (docs/theory.md §5); its row from planner_exact */
+    int capture;                     /* 1: capture planner (docs/theory.md §5); its row from planner_exact; planar only */
     double target_c0[2], target_v[2];    /* target centre at t = 0 [m], drift [m/s] */
     double target_spin;                  /* [rad/s]                                 */
     double target_rg[2];                 /* grasp offset in the target frame [m]    */
@@ -66,15 +73,16 @@ typedef struct {
     long n_steps;
 } sr_case_t;
 
-/* Caller-owned recording buffers, (n_steps + 1) rows each, row-major. */
+/* Caller-owned recording buffers, (n_steps + 1) rows each, row-major.  n_q = 3 + n planar, 7 + n spatial;
+ * n_v = 3 + n planar, 6 + n spatial; n_mom = 3 planar, 6 spatial. */
 enum { SR_LAW_NFTSM = 0, SR_LAW_COMPUTED_TORQUE = 1, SR_LAW_SMC = 2, SR_LAW_USER = 3 };
 enum { SR_DZI_NONE = 0, SR_DZI_SWITCHING = 1, SR_DZI_SMOOTH = 2 };
 
 typedef struct {
-    double *q, *qd;                  /* 3 + n per row */
+    double *q, *qd;                  /* n_q, n_v per row */
     double *q_md, *qd_md, *qdd_md;   /* n per row  */
     double *u, *tau, *delta_hat;     /* n per row  */
-    double *momentum;                /* 4 per row: p_x, p_y, L, T */
+    double *momentum;                /* n_mom + 1 per row: p_x, p_y, L, T; spatial p (3), L (3), T (inertial frame) */
     double *joint_work;              /* 1 per row  */
     double *parts;                   /* 4 n per row: u_eq, u_sw, s, sigma of the law (NaN: user law) */
     double *plan_info;               /* 2 per row: capture planner's sigma_min, lambda (NaN for RNS) */
@@ -107,8 +115,15 @@ long sr_run(const sr_case_t *c, const double *q0, const double *qd0, sr_record_t
 int sr_capture_eval(const sr_case_t *c, const double *q0, double t, const double *z, double *zdot, double *qdd,
                     double *info);
 
-/* 1 if the engine is compiled for chains of n_links links, else 0. */
+/* 1 if the engine is compiled for planar chains of n_links links, else 0. */
 int sr_supported_links(int n_links);
+
+/* 1 if the engine is compiled for chains of n_joints joints of the kind (0 planar, 1 spatial), else 0. */
+int sr_supported(int spatial, int n_joints);
+
+/* The RNS planner once (tests): qd_md and qdd_md (n each) at q_md (n), on c->p_plan, of the kind
+ * c->spatial.  Returns -1 for an unsupported chain or a capture case. */
+int sr_rns_eval(const sr_case_t *c, const double *q_md, double *qd_md, double *qdd_md);
 
 /* One evaluation of the NFTSM + ADC law (docs/theory.md §4) at state (q, qd) and reference
  * (q_md, qd_md, qdd_md) with estimate dhat, using D, h of c->p_model: the u and
@@ -126,6 +141,11 @@ int sr_planned_ee_speed(int n_links, const double *p, long n, const double *q_b,
 /* Plant only: n_steps RK4 steps of eq. (5) under a constant tau (benchmarks). */
 int sr_plant_run(int n_links, const double *p, const double *x0, const double *tau, double h, long n_steps,
                  double *x_final);
+
+/* Plant only, spatial chain: n_steps Lie-group RK4 steps (beyond.md §B6) under a constant tau from
+ * x0 = [q (7 + n); v (6 + n)] (benchmarks, tests). */
+int sr_spatial_plant_run(int n_joints, const double *p, const double *x0, const double *tau, double h, long n_steps,
+                         double *x_final);
 
 /* n calls of the D+h kernel at slowly varying states; returns a checksum (benchmarks). */
 double sr_bench_mass_bias(int n_links, const double *q0, const double *qd, const double *p, long n);

@@ -17,6 +17,14 @@ The planner plans on its own ``robot`` and a built-in law computes D*, h*
 from its own ``robot`` (the model, theory.md §1); only the plant's RK4 uses
 ``robot``, exactly as in :func:`spacerobot.sim.reference.simulate`.
 
+The plant is a planar :class:`~spacerobot.model.robot.Robot` or a
+:class:`~spacerobot.model.spatial_robot.SpatialRobot` (beyond.md §B6: ``q`` of
+7 + n entries with the base quaternion (x, y, z, w), ``qd`` of 6 + n; the plant
+stepped by Lie-group RK4 as :func:`spacerobot.sim.rk4.lie_rk4_step`; the 3-D RNS
+planner with the exact attitude rows; momentum ``[p (3), L (3)]``).  The same C
+laws serve both (engine_chain.h's base-kind hooks).  Spatial robots run the
+RNS planner only (no compiled spatial capture planner yet).
+
 User-supplied planners run on the reference loop in :mod:`spacerobot.sim.reference`.
 """
 from __future__ import annotations
@@ -31,6 +39,7 @@ from ..control.actuation import ActuatorConfig, DisturbanceConfig
 from ..control.laws import BaselineController, ComputedTorqueGains, NFTSMController, NFTSMGains
 from ..control.deadzone import DeadZone
 from ..model.robot import Robot
+from ..model.spatial_robot import SpatialRobot
 from ..plan.capture import CapturePlanner, CaptureReference
 from ..plan.rns import RNSPlanner
 from ..control.protocols import Reference
@@ -78,10 +87,16 @@ def _law_fields(controller, n: int) -> dict:
     return fields
 
 
-def case_struct(robot: Robot, deadzone: DeadZone, planner: RNSPlanner | CapturePlanner, controller, h, n_steps, rate_limit,
-                actuator: ActuatorConfig | None = None, disturbance: DisturbanceConfig | None = None,
+def _is_spatial(robot) -> bool:
+    """The plant is a spatial chain (beyond.md §B6)."""
+    return isinstance(robot, SpatialRobot)
+
+
+def case_struct(robot: Robot | SpatialRobot, deadzone: DeadZone, planner: RNSPlanner | CapturePlanner, controller, h,
+                n_steps, rate_limit, actuator: ActuatorConfig | None = None, disturbance: DisturbanceConfig | None = None,
                 noisy: bool = False) -> dict:
     """The fields of the C ``sr_case_t`` for one run."""
+    spatial = _is_spatial(robot)
     if not isinstance(planner, (RNSPlanner, CapturePlanner)):
         raise ValueError(
             "the compiled engine runs only the built-in RNSPlanner and CapturePlanner; "
@@ -90,22 +105,32 @@ def case_struct(robot: Robot, deadzone: DeadZone, planner: RNSPlanner | CaptureP
     if not callable(controller) or not hasattr(controller, "initial_state"):
         raise ValueError(f"controller: needs initial_state() and __call__ (the Controller protocol), got {type(controller).__name__}")
     n = robot.n_joints
-    if not _engine.supported(n):
+    if spatial and not _engine.supported(n, True):
+        raise ValueError(f"the compiled engine is not built for spatial chains of {n} joints "
+                         f"(at most {_engine.MAX_SPATIAL_JOINTS})")
+    if not spatial and not _engine.supported(n):
         raise ValueError(f"the compiled engine is not built for {n} links (at most {_engine.MAX_LINKS})")
     if not h > 0:
         raise ValueError(f"h must be > 0, got {h}")
     builtin = _builtin(controller)
     dist = disturbance if disturbance is not None and disturbance.active else None
     capture = isinstance(planner, CapturePlanner)
+    if spatial and capture:
+        raise ValueError("the compiled engine has no spatial capture planner; "
+                         "use spacerobot.sim.reference.simulate (engine = 'python')")
+    exact = (planner.attitude_row if capture else planner.mode) == "exact"
+    if spatial and not exact:
+        raise ValueError(f"planner mode: a spatial RNS plan uses the exact attitude rows, got {planner.mode!r}")
     return {
         "n_links": n,
+        "spatial": spatial,
         "p": robot.p.tolist(),
         "p_model": controller.robot.p.tolist() if builtin else robot.p.tolist(),
         "p_plan": _planner_params(robot, planner),
         "dz_k": list(deadzone.k),
         "dz_plus": list(deadzone.d_plus),
         "dz_minus": list(deadzone.d_minus),
-        "planner_exact": (planner.attitude_row if capture else planner.mode) == "exact",
+        "planner_exact": exact,
         "xi": [0.0] * n if capture else planner.xi.tolist(),
         "capture": capture_struct(planner) if capture else None,
         **_law_fields(controller, n),
@@ -125,6 +150,8 @@ def case_struct(robot: Robot, deadzone: DeadZone, planner: RNSPlanner | CaptureP
 def _planner_params(robot: Robot, planner: RNSPlanner | CapturePlanner) -> list:
     """The parameters the planner plans on: its own robot (the model, theory.md §1), which must be a chain like the plant."""
     model = planner.robot
+    if _is_spatial(model) != _is_spatial(robot):
+        raise ValueError("planner: its robot and the plant must both be planar or both spatial")
     if model.n_joints != robot.n_joints:
         raise ValueError(f"planner: its robot has {model.n_joints} links, the plant {robot.n_joints}")
     return model.p.tolist()
@@ -184,7 +211,8 @@ def simulate_compiled(
     as :func:`spacerobot.sim.reference.simulate` gives.
     """
     error = None
-    ws = Workspace(int(n_steps), robot.n_joints) if workspace is None else workspace
+    spatial = _is_spatial(robot)
+    ws = Workspace(int(n_steps), robot.n_joints, spatial) if workspace is None else workspace
     nq, nqd = (np.ascontiguousarray(a, dtype=float) for a in noise) if noise is not None else (None, None)
     wall0 = time.perf_counter()
     try:
@@ -195,7 +223,7 @@ def simulate_compiled(
         user = None
         if case["law"] == LAWS["user"]:  # a fresh reference of the planner's type each step (spacerobot.control.protocols)
             ref_type = CaptureReference if isinstance(planner, CapturePlanner) else Reference
-            user = _engine.user_law(controller, robot.n_joints, float(h), ref_type, stop)
+            user = _engine.user_law(controller, robot.n_joints, float(h), ref_type, stop, spatial)
             case["delta_hat0"] = user.initial_row().tolist()
         rows, fault = _engine.run(case, q0, qd0, ws, user, nq, nqd)
     except ControllerError as exc:
@@ -206,8 +234,9 @@ def simulate_compiled(
     return result_from_records(
         h, rows, fault, rate_limit, wall, copy=workspace is not None, error=error,  # a fresh workspace is the result's own
         q=ws.q, qd=ws.qd, q_md=ws.q_md, qd_md=ws.qd_md, qdd_md=ws.qdd_md, u=ws.u, tau=ws.tau,
-        delta_hat=ws.delta_hat, momentum=ws.momentum[:, :3], energy=ws.momentum[:, 3], joint_work=ws.joint_work,
+        delta_hat=ws.delta_hat, momentum=ws.momentum[:, :-1], energy=ws.momentum[:, -1], joint_work=ws.joint_work,
         parts=ws.parts,
         plan_info=ws.plan_info if isinstance(planner, CapturePlanner) else None,
-        limits=robot.params, noise=(nq, nqd) if noise is not None else None,
+        limits=robot.params if hasattr(robot.params, "has_motion_limits") else None,  # spatial: no joint limits yet
+        noise=(nq, nqd) if noise is not None else None,
     )

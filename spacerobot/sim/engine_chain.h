@@ -1,40 +1,88 @@
-/* One closed-loop engine per chain length: included by engine.c once for each
- * SR_CHAIN_N (links) with KERNEL(name) naming that chain's generated kernel.
+/* One closed-loop engine per chain length and base kind: included by engine.c once for each
+ * SR_CHAIN_N (joints) and SR_SPATIAL (0: planar base [x0, y0, th0]; 1: spatial base, q = [r0, quat
+ * (x, y, z, w), th], v = [v_b, w_b (base frame), dth], beyond.md §B6), with KERNEL(name) naming
+ * that chain's generated kernel (sr<n>_... planar, ss<n>_... spatial).
  * Every size below is a compile-time constant, so the loops unroll as in a
  * hand-written fixed-size engine.  Equation numbers refer to docs/theory.md.
+ *
+ * The laws (NFTSM + ADC, the baseline laws, the dead-zone inverses), the actuator chain,
+ * the user-law call, recording and the divergence checks are written once below and
+ * shared by both base kinds.  What differs between them is a small set of base-kind hooks,
+ * each defined once per kind:
+ *   sizes     NB (base velocity coordinates 3 / 6), NR (attitude rows 1 / 3), NQ, NV, QJ;
+ *   pose_t, pose_of, mass_bias_at   the kernel calls at a state (planar: cos/sin cached);
+ *   base_momentum                  the recorded momentum (3 / 6 values) and energy;
+ *   plant_step                     planar RK4 (eq. (5)) / Lie-group RK4 (sim/rk4.py lie_rk4_step);
+ *   plan_t, plan_init, plan_reference, plan_advance   the planner (planar RNS or capture /
+ *                                  3-D RNS with the exact attitude rows G_w, beyond.md §B6).
  * Not a header to include anywhere else. */
 
-#define NJ SR_CHAIN_N            /* actuated joints             */
-#define NQ (3 + SR_CHAIN_N)      /* generalized coordinates     */
-#define NA (1 + SR_CHAIN_N)      /* angles th0..thn             */
-#define NSC (2 * NA)             /* their cos/sin pairs         */
-#define NP (4 * SR_CHAIN_N + 3)  /* parameters l, b, m, J       */
-#define angles_cos_sin SR_CAT(angles_cos_sin, SR_CHAIN_N)
-#define rotate_cos_sin SR_CAT(rotate_cos_sin, SR_CHAIN_N)
-#define base_block_factor SR_CAT(base_block_factor, SR_CHAIN_N)
-#define accelerations SR_CAT(accelerations, SR_CHAIN_N)
-#define attitude_row SR_CAT(attitude_row, SR_CHAIN_N)
-#define coupling_matrix SR_CAT(coupling_matrix, SR_CHAIN_N)
-#define coupling_matrix_partial SR_CAT(coupling_matrix_partial, SR_CHAIN_N)
-#define project SR_CAT(project, SR_CHAIN_N)
-#define planner_rate SR_CAT(planner_rate, SR_CHAIN_N)
-#define planner_reference SR_CAT(planner_reference, SR_CHAIN_N)
-#define reduce_to_joints SR_CAT(reduce_to_joints, SR_CHAIN_N)
-#define controller SR_CAT(controller, SR_CHAIN_N)
-#define baseline_law SR_CAT(baseline_law, SR_CHAIN_N)
-#define actuate SR_CAT(actuate, SR_CHAIN_N)
-#define deadzone SR_CAT(deadzone, SR_CHAIN_N)
-#define momentum_energy SR_CAT(momentum_energy, SR_CHAIN_N)
-#define plant_rk4_step SR_CAT(plant_rk4_step, SR_CHAIN_N)
-#define sr_plant_run_n SR_CAT(sr_plant_run_n, SR_CHAIN_N)
-#define sr_bench_mass_bias_n SR_CAT(sr_bench_mass_bias_n, SR_CHAIN_N)
-#define sr_run_n SR_CAT(sr_run_n, SR_CHAIN_N)
-#define sr_planned_ee_speed_n SR_CAT(sr_planned_ee_speed_n, SR_CHAIN_N)
-#define capture_eval SR_CAT(capture_eval, SR_CHAIN_N)
-#define capture_start SR_CAT(capture_start, SR_CHAIN_N)
-#define sr_capture_eval_n SR_CAT(sr_capture_eval_n, SR_CHAIN_N)
-#define sr_control_law_n SR_CAT(sr_control_law_n, SR_CHAIN_N)
+#define NJ SR_CHAIN_N            /* actuated joints                                    */
+#if SR_SPATIAL
+#define NB 6                     /* base velocity coordinates v_b, w_b                  */
+#define NR 3                     /* attitude rows: w_b = -G_w dth (rows 4-6 of G)       */
+#define NQ (7 + SR_CHAIN_N)      /* configuration [r0, quat (x, y, z, w), th]          */
+#define NV (6 + SR_CHAIN_N)      /* velocity [v_b, w_b, dth]                            */
+#define NP (22 + 31 * SR_CHAIN_N) /* parameters, derive/spatial.py                      */
+#define NMOM 6                   /* [p (3), L (3)] inertial frame, about the origin      */
+#define SR_SUFFIX SR_CAT(s, SR_CHAIN_N)
+#else
+#define NB 3                     /* base coordinates x0, y0, th0                        */
+#define NR 1                     /* attitude row: th0 (eq. (43))                        */
+#define NQ (3 + SR_CHAIN_N)      /* generalized coordinates                             */
+#define NV NQ                    /* their rates                                         */
+#define NA (1 + SR_CHAIN_N)      /* angles th0..thn                                     */
+#define NSC (2 * NA)             /* their cos/sin pairs                                 */
+#define NP (4 * SR_CHAIN_N + 3)  /* parameters l, b, m, J                               */
+#define NMOM 3                   /* [p_x, p_y, L]                                       */
+#define SR_SUFFIX SR_CHAIN_N
+#endif
+#define QJ (NQ - NJ)             /* first joint angle in q                              */
+#define VJ NB                    /* first joint rate in v                               */
+#define NX (NQ + NV)             /* plant state [q; v]                                  */
+#define SR_N(name) SR_CAT(name, SR_SUFFIX)
+#define angles_cos_sin SR_N(angles_cos_sin)
+#define rotate_cos_sin SR_N(rotate_cos_sin)
+#define base_block_factor SR_N(base_block_factor)
+#define accelerations SR_N(accelerations)
+#define attitude_row SR_N(attitude_row)
+#define coupling_matrix SR_N(coupling_matrix)
+#define coupling_matrix_partial SR_N(coupling_matrix_partial)
+#define project SR_N(project)
+#define planner_rate SR_N(planner_rate)
+#define planner_reference SR_N(planner_reference)
+#define reduce_to_joints SR_N(reduce_to_joints)
+#define controller SR_N(controller)
+#define baseline_law SR_N(baseline_law)
+#define actuate SR_N(actuate)
+#define deadzone SR_N(deadzone)
+#if !SR_SPATIAL /* the spatial kernel of that name is called instead */
+#define momentum_energy SR_N(momentum_energy)
+#endif
+#define neutral_base SR_N(neutral_base)
+#define plant_rk4_step SR_N(plant_rk4_step)
+#define sr_plant_run_n SR_N(sr_plant_run_n)
+#define sr_bench_mass_bias_n SR_N(sr_bench_mass_bias_n)
+#define sr_run_n SR_N(sr_run_n)
+#define sr_planned_ee_speed_n SR_N(sr_planned_ee_speed_n)
+#define capture_eval SR_N(capture_eval)
+#define capture_start SR_N(capture_start)
+#define sr_capture_eval_n SR_N(sr_capture_eval_n)
+#define sr_control_law_n SR_N(sr_control_law_n)
+#define sr_rns_eval_n SR_N(sr_rns_eval_n)
+#define pose_t SR_N(pose_t)
+#define pose_of SR_N(pose_of)
+#define mass_bias_at SR_N(mass_bias_at)
+#define base_momentum SR_N(base_momentum)
+#define plant_step SR_N(plant_step)
+#define plan_t SR_N(plan_t)
+#define plan_init SR_N(plan_init)
+#define plan_reference SR_N(plan_reference)
+#define plan_advance SR_N(plan_advance)
+#define attitude_rows SR_N(attitude_rows)
+#define rns_project SR_N(rns_project)
 
+#if !SR_SPATIAL
 /* sc slots of angles k = first..NA-1 from libm, th[k - first] being angle k. */
 static inline void angles_cos_sin(const double *th, int first, double sc[NSC])
 {
@@ -59,48 +107,80 @@ static inline void rotate_cos_sin(const double sc[NSC], const double *d, int fir
     }
 }
 
-/* D_b (top-left 3x3 of D) factored into Lb; md: the diagonal cache of D's model (chol_factor_mass). */
-static void base_block_factor(const double *D, double Lb[NB * NB], mass_diag_t *md) /* D: >= NB rows of stride NQ */
+/* Base-kind hook: what the kernels need of a state beyond q itself (planar: cos/sin of th0..thn). */
+typedef struct {
+    double sc[NSC];
+} pose_t;
+
+static inline void pose_of(const double x[NQ], pose_t *ps) { angles_cos_sin(x + 2, 0, ps->sc); }
+
+/* Base-kind hook: D(q), h(q, v) of parameters p at x = [q; v], ps = pose_of(x). */
+static inline void mass_bias_at(const double p[NP], const double x[NX], const pose_t *ps, double D[NV * NV],
+                                double hv[NV])
+{
+    KERNEL(mass_bias_sc)(ps->sc, x, x + NQ, p, D, hv);
+}
+#else
+typedef struct {
+    char unused; /* the spatial kernels take q itself */
+} pose_t;
+
+static inline void pose_of(const double x[NQ], pose_t *ps) { (void)x; (void)ps; }
+
+static inline void mass_bias_at(const double p[NP], const double x[NX], const pose_t *ps, double D[NV * NV],
+                                double hv[NV])
+{
+    (void)ps;
+    KERNEL(mass_bias)(x, x + NQ, p, D, hv);
+}
+#endif
+
+/* D_b (top-left NB x NB of D) factored into Lb; md: the diagonal cache of D's model (chol_factor_mass). */
+static void base_block_factor(const double *D, double Lb[NB * NB], mass_diag_t *md) /* D: >= NB rows of stride NV */
 {
     for (int i = 0; i < NB; ++i)
-        for (int j = 0; j < NB; ++j) Lb[i * NB + j] = D[i * NQ + j];
+        for (int j = 0; j < NB; ++j) Lb[i * NB + j] = D[i * NV + j];
     chol_factor_mass(Lb, NB, md);
 }
 
-/* qdd = D^-1 ([0; tau] - h), eq. (5). */
-static void accelerations(double D[NQ * NQ], const double h[NQ], const double tau[NJ], double qdd[NQ],
+/* qdd = D^-1 ([0; tau] - h), eq. (5) (beyond.md §B6: dv/dt of the spatial chain). */
+static void accelerations(double D[NV * NV], const double h[NV], const double tau[NJ], double qdd[NV],
                           mass_diag_t *md)
 {
-    for (int i = 0; i < NQ; ++i) qdd[i] = -h[i] + (i >= NB ? tau[i - NB] : 0.0);
-    chol_factor_mass(D, NQ, md);
-    chol_solve(D, NQ, qdd);
+    for (int i = 0; i < NV; ++i) qdd[i] = -h[i] + (i >= NB ? tau[i - NB] : 0.0);
+    chol_factor_mass(D, NV, md);
+    chol_solve(D, NV, qdd);
 }
 
 /* ------------------------------------------------------------------ planner */
 
-/* G = D_b^-1 D_bm from Dr, rows 1-3 of D at zero base pose; Lb receives the factor of D_b
- * (theory.md eq. (43), the exact row, and eq. (50), the generalized Jacobian). */
-static void coupling_matrix(const double Dr[NB * NQ], double Lb[NB * NB], double G[NB][NJ])
+/* G = D_b^-1 D_bm from Dr, rows 1..NB of D (stride NV; planar: at zero base pose); Lb receives the
+ * factor of D_b (theory.md eq. (43), the exact row, and eq. (50), the generalized Jacobian;
+ * beyond.md §B6 "Zero-momentum relations" for the spatial base). */
+static void coupling_matrix(const double Dr[NB * NV], double Lb[NB * NB], double G[NB][NJ])
 {
     mass_diag_t md = {NAN, NAN};
     base_block_factor(Dr, Lb, &md);
     for (int col = 0; col < NJ; ++col) {
-        double b[NB] = {Dr[0 * NQ + NB + col], Dr[1 * NQ + NB + col], Dr[2 * NQ + NB + col]};
+        double b[NB];
+        for (int i = 0; i < NB; ++i) b[i] = Dr[i * NV + NB + col];
         chol_solve(Lb, NB, b);
         for (int i = 0; i < NB; ++i) G[i][col] = b[i];
     }
 }
 
-/* b = column col of dG/dth_j = D_b^-1 (dD_bm/dth_j - dD_b/dth_j G), from dDj = d(Dr)/dth_j. */
+/* b = column col of dG/dth_j = D_b^-1 (dD_bm/dth_j - dD_b/dth_j G), from dDj = d(Dr)/dth_j (stride NV). */
 static void coupling_matrix_partial(const double *dDj, const double Lb[NB * NB], const double G[NB][NJ], int col,
                                     double b[NB])
 {
     for (int i = 0; i < NB; ++i) {
-        b[i] = dDj[i * NQ + NB + col];
-        for (int k = 0; k < NB; ++k) b[i] -= dDj[i * NQ + k] * G[k][col];
+        b[i] = dDj[i * NV + NB + col];
+        for (int k = 0; k < NB; ++k) b[i] -= dDj[i * NV + k] * G[k][col];
     }
     chol_solve(Lb, NB, b);
 }
+
+#if !SR_SPATIAL
 
 /* Coupling row g(q_m) (theory.md §3) and, if dg != NULL, dg[j][:] = dg/dth_{j+1}.
  * Uses rows 1-3 of the planner's model D (p_plan: the model, not the plant) at zero base pose (g is base-pose invariant); sc holds
@@ -407,26 +487,368 @@ int sr_capture_eval_n(const sr_case_t *c, const double q0[NQ], double t, const d
     return 0;
 }
 
+
+/* ------------------------------------------------- planar base-kind hooks */
+
+/* [p_x, p_y, L, T] from D(q): p = D qd, L = p_3 + x0 p_2 - y0 p_1, T = qd.p / 2 (theory.md eq. (41)). */
+static void momentum_energy(const double D[NQ * NQ], const double x[2 * NQ], double out[4])
+{
+    double p[NQ], T = 0.0;
+    for (int i = 0; i < NQ; ++i) {
+        p[i] = 0.0;
+        for (int j = 0; j < NQ; ++j) p[i] += D[i * NQ + j] * x[NQ + j];
+        T += 0.5 * x[NQ + i] * p[i];
+    }
+    out[0] = p[0];
+    out[1] = p[1];
+    out[2] = p[2] + x[0] * p[1] - x[1] * p[0];
+    out[3] = T;
+}
+
+/* Base-kind hook: the recorded [momentum (NMOM); kinetic energy] at x, D = D(q) of the plant p. */
+static inline void base_momentum(const double p[NP], const double D[NV * NV], const double x[NX], double out[NMOM + 1])
+{
+    (void)p;
+    momentum_energy(D, x, out);
+}
+
+/* One RK4 step of x' = [qd; D^-1([0; tau] - h)] under the held tau, eq. (5).
+ * On entry D, hv hold D(q_k), h(q_k, qd_k) (reused for stage 1; clobbered) and
+ * sc the cos/sin of the angles of x. */
+static void plant_rk4_step(const double p[NP], const double x[2 * NQ], const double sc[NSC],
+                           const double tau[NJ], double h, double D[NQ * NQ], double hv[NQ], double xn[2 * NQ],
+                           mass_diag_t *md)
+{
+    double xs[2 * NQ], kx[4][2 * NQ], scs[NSC], dth[NA];
+    for (int st = 0; st < 4; ++st) {
+        const double *xi = x;
+        if (st > 0) {
+            for (int i = 0; i < 2 * NQ; ++i) xs[i] = x[i] + h * RK4_C[st] * kx[st - 1][i];
+            for (int k = 0; k < NA; ++k) dth[k] = h * RK4_C[st] * kx[st - 1][2 + k];
+            rotate_cos_sin(sc, dth, 0, scs);
+            xi = xs;
+            KERNEL(mass_bias_sc)(scs, xi, xi + NQ, p, D, hv);
+        }
+        memcpy(kx[st], xi + NQ, sizeof(double) * NQ);
+        accelerations(D, hv, tau, kx[st] + NQ, md);
+    }
+    for (int i = 0; i < 2 * NQ; ++i)
+        xn[i] = x[i] + h * RK4_W[0] * kx[0][i] + h * RK4_W[1] * kx[1][i] + h * RK4_W[2] * kx[2][i] +
+                h * RK4_W[3] * kx[3][i];
+}
+
+/* Base-kind hook: one plant step under the held tau (planar: RK4 on eq. (5)); D, hv as plant_rk4_step. */
+static inline void plant_step(const double p[NP], const double x[NX], const pose_t *ps, const double tau[NJ], double h,
+                              double D[NV * NV], double hv[NV], double xn[NX], mass_diag_t *md)
+{
+    plant_rk4_step(p, x, ps->sc, tau, h, D, hv, xn, md);
+}
+
+/* Base-kind hook: the planner's state.  RNS: q_md (z_p = zq + NB); capture: the plan's
+ * configuration [q_b; q_md] (zq), with the closing path's d0 and the last rate zqdot;
+ * sc_p: cos/sin of [0, q_md] at the step's start. */
+typedef struct {
+    double zq[NQ], d0[2], zqdot[NQ], sc_p[NSC];
+} plan_t;
+
+/* q_md(0) = q_m(0); the capture plan also starts at q_b(0). */
+static void plan_init(const sr_case_t *c, const double q0[NQ], plan_t *pl)
+{
+    memcpy(pl->zq, q0, sizeof(double) * NQ);
+    pl->d0[0] = pl->d0[1] = 0.0;
+    if (c->capture) capture_start(c, q0, pl->d0);
+}
+
+/* The reference at step time t: q_md, qd_md, qdd_md and the capture planner's info (left as is for RNS). */
+static void plan_reference(const sr_case_t *c, plan_t *pl, const double q0[NQ], double t, double qmd[NJ],
+                           double qdmd[NJ], double qddmd[NJ], double info[2])
+{
+    const double *z_p = pl->zq + NB;
+    memcpy(qmd, z_p, sizeof(double) * NJ);
+    for (int i = 0; i < NSC; ++i) pl->sc_p[i] = i == 0 ? 1.0 : 0.0;
+    angles_cos_sin(z_p, 1, pl->sc_p); /* planner: th0 = 0, th1..thn = q_md */
+    if (c->capture) {
+        capture_eval(c, pl->d0, q0 + NB, t, pl->zq, pl->zqdot, qddmd, info);
+        memcpy(qdmd, pl->zqdot + NB, sizeof(double) * NJ);
+    } else {
+        planner_reference(c, z_p, pl->sc_p, qdmd, qddmd);
+    }
+}
+
+/* One RK4 step of the plan state from t (qdmd: the rate plan_reference gave at t). */
+static void plan_advance(const sr_case_t *c, plan_t *pl, const double q0[NQ], double t, double h,
+                         const double qdmd[NJ])
+{
+    if (c->capture) { /* plan state [q_b; q_md]' = [-G qd_m; qd_m], RK4 */
+        double kc[4][NQ], zs[NQ], inf[2];
+        memcpy(kc[0], pl->zqdot, sizeof kc[0]);
+        for (int st = 1; st < 4; ++st) {
+            for (int i = 0; i < NQ; ++i) zs[i] = pl->zq[i] + h * RK4_C[st] * kc[st - 1][i];
+            capture_eval(c, pl->d0, q0 + NB, t + RK4_C[st] * h, zs, kc[st], NULL, inf);
+        }
+        for (int i = 0; i < NQ; ++i)
+            pl->zq[i] = pl->zq[i] + h * RK4_W[0] * kc[0][i] + h * RK4_W[1] * kc[1][i] + h * RK4_W[2] * kc[2][i] +
+                        h * RK4_W[3] * kc[3][i];
+        return;
+    }
+    /* planner state: q_md' = B(q_md) xi, RK4 */
+    double *z_p = pl->zq + NB;
+    double kp[4][NJ], zs[NJ], dz[NJ], sc_s[NSC];
+    memcpy(kp[0], qdmd, sizeof kp[0]); /* stage 1 = B(q_md,k) xi, already in the reference */
+    for (int st = 1; st < 4; ++st) {
+        for (int i = 0; i < NJ; ++i) {
+            dz[i] = h * RK4_C[st] * kp[st - 1][i];
+            zs[i] = z_p[i] + dz[i];
+        }
+        rotate_cos_sin(pl->sc_p, dz, 1, sc_s);
+        planner_rate(c, zs, sc_s, kp[st]);
+    }
+    for (int i = 0; i < NJ; ++i)
+        z_p[i] = z_p[i] + h * RK4_W[0] * kp[0][i] + h * RK4_W[1] * kp[1][i] + h * RK4_W[2] * kp[2][i] +
+                 h * RK4_W[3] * kp[3][i];
+}
+
+/* The RNS planner once at q_md (tests): qd_md and qdd_md. */
+void sr_rns_eval_n(const sr_case_t *c, const double q_md[NJ], double qd_md[NJ], double qdd_md[NJ])
+{
+    double sc_p[NSC] = {1.0, 0.0};
+    angles_cos_sin(q_md, 1, sc_p);
+    planner_reference(c, q_md, sc_p, qd_md, qdd_md);
+}
+
+void sr_planned_ee_speed_n(const double p[NP], long n, const double *q_b, long q_b_stride, const double *q_md,
+                         const double *qd_md, double *speed)
+{
+    for (long k = 0; k < n; ++k) {
+        double q[NQ], qd[NQ], D[NQ * NQ], Lb[NB * NB], r[2], J[2 * NQ];
+        mass_diag_t md = {NAN, NAN};
+        for (int i = 0; i < NB; ++i) q[i] = q_b[k * q_b_stride + i];
+        for (int i = 0; i < NJ; ++i) { q[NB + i] = q_md[NJ * k + i]; qd[NB + i] = qd_md[NJ * k + i]; }
+        KERNEL(mass_matrix)(q, p, D);
+        KERNEL(end_effector)(q, p, r, J);
+        base_block_factor(D, Lb, &md);
+        for (int i = 0; i < NB; ++i) { /* Xd_b = -D_b^-1 D_bm qd_md */
+            double s = 0.0;
+            for (int j = 0; j < NJ; ++j) s += D[i * NQ + NB + j] * qd[NB + j];
+            qd[i] = -s;
+        }
+        chol_solve(Lb, NB, qd);
+        double v0 = 0.0, v1 = 0.0;
+        for (int i = 0; i < NQ; ++i) { v0 += J[i] * qd[i]; v1 += J[NQ + i] * qd[i]; }
+        speed[k] = sqrt(v0 * v0 + v1 * v1);
+    }
+}
+
+#else /* ------------------------------------------- spatial base-kind hooks */
+
+/* q with the base frame at the origin (identity attitude) and joints q_m: D and G depend on th only (§B6). */
+static inline void neutral_base(const double q_m[NJ], double q[NQ])
+{
+    for (int i = 0; i < QJ; ++i) q[i] = 0.0;
+    q[6] = 1.0; /* quat (x, y, z, w) = (0, 0, 0, 1) */
+    for (int i = 0; i < NJ; ++i) q[QJ + i] = q_m[i];
+}
+
+/* G = D_b^-1 D_bm (6 x n) of the planner's model (p_plan, beyond.md §B7) at joints q_m, Lb the factor of
+ * D_b; its rows NB-NR.. are the attitude rows G_w (w_b = -G_w dth at zero momentum).  If dD != NULL it
+ * receives dD/dth_j, j = 1..n (n x NV x NV). */
+static void attitude_rows(const sr_case_t *c, const double q_m[NJ], double Lb[NB * NB], double G[NB][NJ],
+                          double *dD)
+{
+    double q[NQ], D[NV * NV];
+    neutral_base(q_m, q);
+    KERNEL(mass_matrix)(q, c->p_plan, D);
+    if (dD) KERNEL(mass_matrix_partials)(q, c->p_plan, dD);
+    coupling_matrix(D, Lb, G);
+}
+
+/* qd = P xi with P = I - G_w^+ G_w, G_w^+ = G_w^T (G_w G_w^T)^-1 (beyond.md §B6): M receives the
+ * Cholesky factor of G_w G_w^T and y = (G_w G_w^T)^-1 G_w xi, so qd = xi - G_w^T y. */
+static void rns_project(const double G[NB][NJ], const double xi[NJ], double M[NR * NR], double y[NR], double qd[NJ])
+{
+    const double(*Gw)[NJ] = G + (NB - NR);
+    for (int a = 0; a < NR; ++a) {
+        double s = 0.0;
+        for (int j = 0; j < NJ; ++j) s += Gw[a][j] * xi[j];
+        y[a] = s;
+        for (int b = 0; b < NR; ++b) {
+            double m = 0.0;
+            for (int j = 0; j < NJ; ++j) m += Gw[a][j] * Gw[b][j];
+            M[a * NR + b] = m;
+        }
+    }
+    chol_factor(M, NR);
+    chol_solve(M, NR, y);
+    for (int j = 0; j < NJ; ++j) {
+        double s = xi[j];
+        for (int a = 0; a < NR; ++a) s -= Gw[a][j] * y[a];
+        qd[j] = s;
+    }
+}
+
+/* qd_md = P(q_md) xi (planner state rate). */
+static void planner_rate(const sr_case_t *c, const double q_md[NJ], double qd_md[NJ])
+{
+    double Lb[NB * NB], G[NB][NJ], M[NR * NR], y[NR];
+    attitude_rows(c, q_md, Lb, G, NULL);
+    rns_project(G, c->xi, M, y, qd_md);
+}
+
+/* qd_md = P xi and qdd_md = Pdot xi (beyond.md §B6), Pdot = -G_w^+ Gdot_w P - (G_w^+ Gdot_w P)^T with
+ * Gdot_w = sum_j dG_w/dth_j qd_md,j, dG/dth_j = D_b^-1 (dD_bm/dth_j - dD_b/dth_j G) from the kernel's
+ * dD/dth_j.  dG/dth_j is linear in dD/dth_j, so the sum is taken first: Gdot = D_b^-1 (Ddot_bm - Ddot_b G),
+ * Ddot = sum_j dD/dth_j qd_md,j (rows 1..6).  With y = M^-1 G_w xi (rns_project):
+ *   qdd_md = -G_w^T M^-1 (Gdot_w qd_md) - P Gdot_w^T y. */
+static void planner_reference(const sr_case_t *c, const double q_md[NJ], double qd_md[NJ], double qdd_md[NJ])
+{
+    double Lb[NB * NB], G[NB][NJ], dD[NJ * NV * NV], M[NR * NR], y[NR], Dd[NB * NV], Gd[NR][NJ];
+    attitude_rows(c, q_md, Lb, G, dD);
+    rns_project(G, c->xi, M, y, qd_md);
+    for (int i = 0; i < NB; ++i)
+        for (int k = 0; k < NV; ++k) {
+            double s = 0.0;
+            for (int j = 0; j < NJ; ++j) s += dD[j * NV * NV + i * NV + k] * qd_md[j];
+            Dd[i * NV + k] = s;
+        }
+    for (int col = 0; col < NJ; ++col) {
+        double b[NB];
+        coupling_matrix_partial(Dd, Lb, G, col, b);
+        for (int r = 0; r < NR; ++r) Gd[r][col] = b[NB - NR + r];
+    }
+    const double(*Gw)[NJ] = G + (NB - NR);
+    double a[NR], w[NJ], bw[NR];
+    for (int r = 0; r < NR; ++r) {
+        double s = 0.0;
+        for (int j = 0; j < NJ; ++j) s += Gd[r][j] * qd_md[j];
+        a[r] = s;
+    }
+    chol_solve(M, NR, a);
+    for (int j = 0; j < NJ; ++j) {
+        double s = 0.0;
+        for (int r = 0; r < NR; ++r) s += Gd[r][j] * y[r];
+        w[j] = s;
+    }
+    for (int r = 0; r < NR; ++r) {
+        double s = 0.0;
+        for (int j = 0; j < NJ; ++j) s += Gw[r][j] * w[j];
+        bw[r] = s;
+    }
+    chol_solve(M, NR, bw);
+    for (int j = 0; j < NJ; ++j) {
+        double s = w[j];
+        for (int r = 0; r < NR; ++r) s += Gw[r][j] * (a[r] - bw[r]);
+        qdd_md[j] = -s;
+    }
+}
+
+/* Base-kind hook: [p (3), L (3), T], the momentum about the inertial origin in the inertial frame and the
+ * kinetic energy (SpatialRobot.momentum, .kinetic_energy). */
+static inline void base_momentum(const double p[NP], const double D[NV * NV], const double x[NX], double out[NMOM + 1])
+{
+    (void)D;
+    KERNEL(momentum_energy)(x, x + NQ, p, out);
+}
+
+/* Base-kind hook: one Runge-Kutta-Munthe-Kaas step of order 4 on SE(3) x R^n, exactly
+ * spacerobot.sim.rk4.lie_rk4_step with SpatialRobot.integrate as the exponential map (beyond.md §B6
+ * "Integration"): stage configurations q_i = integrate(q, Omega_i), Omega_i = h a_i,i-1 K_i-1,
+ * K_j = v_j + 1/2 [Omega_j, v_j] + 1/12 [Omega_j, [Omega_j, v_j]] on the base twist (joints Euclidean),
+ * velocities by the same tableau; q_k+1 = integrate(q, h sum w_j K_j) (quaternion renormalised).
+ * On entry D, hv hold D(q_k), h(q_k, v_k) (stage 1; clobbered). */
+static void plant_step(const double p[NP], const double x[NX], const pose_t *ps, const double tau[NJ], double h,
+                       double D[NV * NV], double hv[NV], double xn[NX], mass_diag_t *md)
+{
+    (void)ps;
+    const double *q = x, *v = x + NQ;
+    double K[4][NV], A[4][NV], om[NV], xs[NX];
+    for (int st = 0; st < 4; ++st) {
+        const double *vi = v;
+        if (st > 0) { /* RK4_A is sub-diagonal with a_i,i-1 = RK4_C[i] */
+            const double ha = h * RK4_C[st];
+            for (int i = 0; i < NV; ++i) {
+                om[i] = ha * K[st - 1][i];
+                xs[NQ + i] = v[i] + ha * A[st - 1][i];
+            }
+            lie_integrate(q, om, NJ, xs);
+            vi = xs + NQ;
+            KERNEL(mass_bias)(xs, vi, p, D, hv);
+        }
+        accelerations(D, hv, tau, A[st], md);
+        memcpy(K[st], vi, sizeof K[st]);
+        if (st > 0) { /* dexp^-1 truncated at order 4 */
+            double b1[6], b2[6];
+            motion_cross(om, vi, b1);
+            motion_cross(om, b1, b2);
+            for (int i = 0; i < 6; ++i) K[st][i] += 0.5 * b1[i] + b2[i] / 12.0;
+        }
+    }
+    for (int i = 0; i < NV; ++i)
+        om[i] = h * RK4_W[0] * K[0][i] + h * RK4_W[1] * K[1][i] + h * RK4_W[2] * K[2][i] + h * RK4_W[3] * K[3][i];
+    lie_integrate(q, om, NJ, xn);
+    for (int i = 0; i < NV; ++i)
+        xn[NQ + i] = v[i] + (h * RK4_W[0] * A[0][i] + h * RK4_W[1] * A[1][i] + h * RK4_W[2] * A[2][i] +
+                             h * RK4_W[3] * A[3][i]);
+}
+
+/* Base-kind hook: the planner's state q_md (3-D RNS; no capture planner in the spatial engine). */
+typedef struct {
+    double z[NJ];
+} plan_t;
+
+static void plan_init(const sr_case_t *c, const double q0[NQ], plan_t *pl)
+{
+    (void)c;
+    memcpy(pl->z, q0 + QJ, sizeof(double) * NJ);
+}
+
+static void plan_reference(const sr_case_t *c, plan_t *pl, const double q0[NQ], double t, double qmd[NJ],
+                           double qdmd[NJ], double qddmd[NJ], double info[2])
+{
+    (void)q0, (void)t, (void)info;
+    memcpy(qmd, pl->z, sizeof(double) * NJ);
+    planner_reference(c, pl->z, qdmd, qddmd);
+}
+
+static void plan_advance(const sr_case_t *c, plan_t *pl, const double q0[NQ], double t, double h,
+                         const double qdmd[NJ])
+{
+    (void)q0, (void)t;
+    double kp[4][NJ], zs[NJ];
+    memcpy(kp[0], qdmd, sizeof kp[0]); /* stage 1 = P(q_md,k) xi, already in the reference */
+    for (int st = 1; st < 4; ++st) {
+        for (int i = 0; i < NJ; ++i) zs[i] = pl->z[i] + h * RK4_C[st] * kp[st - 1][i];
+        planner_rate(c, zs, kp[st]);
+    }
+    for (int i = 0; i < NJ; ++i)
+        pl->z[i] = pl->z[i] + h * RK4_W[0] * kp[0][i] + h * RK4_W[1] * kp[1][i] + h * RK4_W[2] * kp[2][i] +
+                   h * RK4_W[3] * kp[3][i];
+}
+
+void sr_rns_eval_n(const sr_case_t *c, const double q_md[NJ], double qd_md[NJ], double qdd_md[NJ])
+{
+    planner_reference(c, q_md, qd_md, qdd_md);
+}
+#endif
 /* --------------------------------------------------------------- controller */
 
 /* D* = D_m - D_bm^T D_b^-1 D_bm, h* = h_m - D_bm^T D_b^-1 h_b (theory.md eq. (40)). */
-static void reduce_to_joints(const double D[NQ * NQ], const double h[NQ], double Ds[NJ * NJ], double hs[NJ],
+static void reduce_to_joints(const double D[NV * NV], const double h[NV], double Ds[NJ * NJ], double hs[NJ],
                              mass_diag_t *md)
 {
     double Lb[NB * NB], X[NJ + 1][NB];
     base_block_factor(D, Lb, md);
     for (int col = 0; col <= NJ; ++col) {
-        for (int i = 0; i < NB; ++i) X[col][i] = col < NJ ? D[i * NQ + NB + col] : h[i];
+        for (int i = 0; i < NB; ++i) X[col][i] = col < NJ ? D[i * NV + NB + col] : h[i];
         chol_solve(Lb, NB, X[col]);
     }
     for (int i = 0; i < NJ; ++i) {
         for (int j = 0; j < NJ; ++j) {
-            double s = D[(NB + i) * NQ + NB + j];
-            for (int k = 0; k < NB; ++k) s -= D[k * NQ + NB + i] * X[j][k];
+            double s = D[(NB + i) * NV + NB + j];
+            for (int k = 0; k < NB; ++k) s -= D[k * NV + NB + i] * X[j][k];
             Ds[i * NJ + j] = s;
         }
         double s = h[NB + i];
-        for (int k = 0; k < NB; ++k) s -= D[k * NQ + NB + i] * X[NJ][k];
+        for (int k = 0; k < NB; ++k) s -= D[k * NV + NB + i] * X[NJ][k];
         hs[i] = s;
     }
     for (int i = 0; i < NJ; ++i)
@@ -439,16 +861,16 @@ static void reduce_to_joints(const double D[NQ * NQ], const double h[NQ], double
 
 /* NFTSM + ADC law, theory.md §4, from D and h at the measured state.  Writes u and
  * the next ADC estimate. */
-static void controller(const sr_case_t *c, const double D[NQ * NQ], const double hv[NQ], const double q[NQ],
-                       const double qd[NQ], const double q_md[NJ], const double qd_md[NJ], const double qdd_md[NJ],
+static void controller(const sr_case_t *c, const double D[NV * NV], const double hv[NV], const double q[NQ],
+                       const double qd[NV], const double q_md[NJ], const double qd_md[NJ], const double qdd_md[NJ],
                        const double dhat[NJ], double u[NJ], double dhat_next[NJ], double parts[4 * NJ],
                        mass_diag_t *md)
 {
     double Ds[NJ * NJ], hs[NJ], a[NJ], s[NJ], gs[NJ], e[NJ], ed[NJ];
     reduce_to_joints(D, hv, Ds, hs, md);
     for (int i = 0; i < NJ; ++i) {
-        e[i] = q[NB + i] - q_md[i];
-        ed[i] = qd[NB + i] - qd_md[i];
+        e[i] = q[QJ + i] - q_md[i];
+        ed[i] = qd[VJ + i] - qd_md[i];
         double ae = fabs(e[i]), aed = fabs(ed[i]);
         /* one pow per base: |e|^(g1-1) gives sig(e)^g1 = e |e|^(g1-1); |ed|^(g2-1) gives
          * sig(ed)^g2 = ed |ed|^(g2-1) and sig(ed)^(2-g2) = ed / |ed|^(g2-1) (both 0 at ed = 0) */
@@ -499,15 +921,15 @@ static void controller(const sr_case_t *c, const double D[NQ * NQ], const double
  *   linear SMC:      u = k^-1 [D* (qdd_md - Lambda ed - K sat(s / phi)) + h* + u_dz]
  * u_dz: none 0; switching -dhat sgn(s); smooth -dhat tanh(s / w) (the sign that opposes s,
  * as the NFTSM's u2 = -sgn(sigma) dhat).  dhat adapts as eq. (33) with |s| when c->adapt. */
-static void baseline_law(const sr_case_t *c, const double D[NQ * NQ], const double hv[NQ], const double q[NQ],
-                         const double qd[NQ], const double q_md[NJ], const double qd_md[NJ], const double qdd_md[NJ],
+static void baseline_law(const sr_case_t *c, const double D[NV * NV], const double hv[NV], const double q[NQ],
+                         const double qd[NV], const double q_md[NJ], const double qd_md[NJ], const double qdd_md[NJ],
                          const double dhat[NJ], double u[NJ], double dhat_next[NJ], double parts[4 * NJ],
                          mass_diag_t *md)
 {
     double Ds[NJ * NJ], hs[NJ], a_eq[NJ], a_sw[NJ], s[NJ], dz[NJ];
     reduce_to_joints(D, hv, Ds, hs, md);
     for (int i = 0; i < NJ; ++i) {
-        const double e = q[NB + i] - q_md[i], ed = qd[NB + i] - qd_md[i];
+        const double e = q[QJ + i] - q_md[i], ed = qd[VJ + i] - qd_md[i];
         s[i] = ed + c->lam[i] * e;
         if (c->law == SR_LAW_COMPUTED_TORQUE) {
             a_eq[i] = qdd_md[i] - c->kd[i] * ed - c->kp[i] * e;
@@ -536,11 +958,11 @@ static void baseline_law(const sr_case_t *c, const double D[NQ * NQ], const doub
 }
 
 /* One evaluation of the NFTSM law at (q, qd), with D, h of the controller's model: what sr_run_n does at a step. */
-void sr_control_law_n(const sr_case_t *c, const double q[NQ], const double qd[NQ], const double q_md[NJ],
+void sr_control_law_n(const sr_case_t *c, const double q[NQ], const double qd[NV], const double q_md[NJ],
                       const double qd_md[NJ], const double qdd_md[NJ], const double dhat[NJ], double u[NJ],
                       double dhat_next[NJ])
 {
-    double D[NQ * NQ], hv[NQ], parts[4 * NJ];
+    double D[NV * NV], hv[NV], parts[4 * NJ];
     mass_diag_t md = {NAN, NAN};
     KERNEL(mass_bias)(q, qd, c->p_model, D, hv);
     controller(c, D, hv, q, qd, q_md, qd_md, qdd_md, dhat, u, dhat_next, parts, &md);
@@ -566,127 +988,80 @@ static void actuate(const sr_case_t *c, double t, double u[NJ], double tau[NJ])
         for (int i = 0; i < NJ; ++i) tau[i] += c->dist_amp[i] * sin(2.0 * M_PI * c->dist_freq[i] * t + c->dist_phase[i]);
 }
 
+
 /* -------------------------------------------------------------------- loop */
 
-/* [p_x, p_y, L, T] from D(q): p = D qd, L = p_3 + x0 p_2 - y0 p_1, T = qd.p / 2 (theory.md eq. (41)). */
-static void momentum_energy(const double D[NQ * NQ], const double x[2 * NQ], double out[4])
+/* Plant only: n_steps steps under a constant tau (benchmarks); x = [q; v]. */
+void sr_plant_run_n(const double p[NP], const double x0[NX], const double tau[NJ], double h, long n_steps,
+                    double x_final[NX])
 {
-    double p[NQ], T = 0.0;
-    for (int i = 0; i < NQ; ++i) {
-        p[i] = 0.0;
-        for (int j = 0; j < NQ; ++j) p[i] += D[i * NQ + j] * x[NQ + j];
-        T += 0.5 * x[NQ + i] * p[i];
-    }
-    out[0] = p[0];
-    out[1] = p[1];
-    out[2] = p[2] + x[0] * p[1] - x[1] * p[0];
-    out[3] = T;
-}
-
-/* One RK4 step of x' = [qd; D^-1([0; tau] - h)] under the held tau, eq. (5).
- * On entry D, hv hold D(q_k), h(q_k, qd_k) (reused for stage 1; clobbered) and
- * sc the cos/sin of the angles of x. */
-static void plant_rk4_step(const double p[NP], const double x[2 * NQ], const double sc[NSC],
-                           const double tau[NJ], double h, double D[NQ * NQ], double hv[NQ], double xn[2 * NQ],
-                           mass_diag_t *md)
-{
-    double xs[2 * NQ], kx[4][2 * NQ], scs[NSC], dth[NA];
-    for (int st = 0; st < 4; ++st) {
-        const double *xi = x;
-        if (st > 0) {
-            for (int i = 0; i < 2 * NQ; ++i) xs[i] = x[i] + h * RK4_C[st] * kx[st - 1][i];
-            for (int k = 0; k < NA; ++k) dth[k] = h * RK4_C[st] * kx[st - 1][2 + k];
-            rotate_cos_sin(sc, dth, 0, scs);
-            xi = xs;
-            KERNEL(mass_bias_sc)(scs, xi, xi + NQ, p, D, hv);
-        }
-        memcpy(kx[st], xi + NQ, sizeof(double) * NQ);
-        accelerations(D, hv, tau, kx[st] + NQ, md);
-    }
-    for (int i = 0; i < 2 * NQ; ++i)
-        xn[i] = x[i] + h * RK4_W[0] * kx[0][i] + h * RK4_W[1] * kx[1][i] + h * RK4_W[2] * kx[2][i] +
-                h * RK4_W[3] * kx[3][i];
-}
-
-void sr_plant_run_n(const double p[NP], const double x0[2 * NQ], const double tau[NJ], double h, long n_steps,
-                  double x_final[2 * NQ])
-{
-    double x[2 * NQ], D[NQ * NQ], hv[NQ], sc[NSC];
+    double x[NX], D[NV * NV], hv[NV];
+    pose_t ps;
     mass_diag_t md = {NAN, NAN};
     memcpy(x, x0, sizeof x);
     for (long k = 0; k < n_steps; ++k) {
-        angles_cos_sin(x + 2, 0, sc);
-        KERNEL(mass_bias_sc)(sc, x, x + NQ, p, D, hv);
-        plant_rk4_step(p, x, sc, tau, h, D, hv, x_final, &md);
+        pose_of(x, &ps);
+        mass_bias_at(p, x, &ps, D, hv);
+        plant_step(p, x, &ps, tau, h, D, hv, x_final, &md);
         memcpy(x, x_final, sizeof x);
     }
     memcpy(x_final, x, sizeof x);
 }
 
-double sr_bench_mass_bias_n(const double q0[NQ], const double qd[NQ], const double p[NP], long n)
+double sr_bench_mass_bias_n(const double q0[NQ], const double qd[NV], const double p[NP], long n)
 {
-    double q[NQ], D[NQ * NQ], hv[NQ], acc = 0.0;
+    double q[NQ], D[NV * NV], hv[NV], acc = 0.0;
     memcpy(q, q0, sizeof q);
     for (long k = 0; k < n; ++k) {
-        q[3] += 1e-9; /* a new state each call: nothing can be hoisted out of the loop */
+        q[QJ] += 1e-9; /* a new state each call: nothing can be hoisted out of the loop */
         KERNEL(mass_bias)(q, qd, p, D, hv);
-        acc += D[NQ * NQ - 1] + hv[NQ - 1];
+        acc += D[NV * NV - 1] + hv[NV - 1];
     }
     return acc;
 }
 
-long sr_run_n(const sr_case_t *c, const double q0[NQ], const double qd0[NQ], sr_record_t *rec, sr_fault_t *fault)
+long sr_run_n(const sr_case_t *c, const double q0[NQ], const double qd0[NV], sr_record_t *rec, sr_fault_t *fault)
 {
     const double h = c->h;
-    double x[2 * NQ], z_c[NJ], z_c_next[NJ];
-    /* planner state: RNS q_md (z_p), capture the plan's configuration [q_b; q_md] (zq; z_p = zq + NB) */
-    double zq[NQ], d0[2] = {0.0, 0.0}, zqdot[NQ], info[2] = {NAN, NAN};
-    double *z_p = zq + NB;
+    double x[NX], z_c[NJ], z_c_next[NJ], info[2] = {NAN, NAN};
+    plan_t plan;
     mass_diag_t md_plant = {NAN, NAN}, md_model = {NAN, NAN}; /* chol_factor_mass's caches */
     memcpy(x, q0, sizeof(double) * NQ);
-    memcpy(x + NQ, qd0, sizeof(double) * NQ);
-    memcpy(zq, q0, sizeof(double) * NQ); /* q_md(0) = q_m(0); the capture plan also starts at q_b(0) */
-    if (c->capture) capture_start(c, q0, d0);
+    memcpy(x + NQ, qd0, sizeof(double) * NV);
+    plan_init(c, q0, &plan);
     memcpy(z_c, c->delta_hat0, sizeof(double) * NJ);
     fault->channel = SR_CH_NONE;
     for (long k = 0; k <= c->n_steps; ++k) {
-        double D[NQ * NQ], hv[NQ], u[NJ], tau[NJ];
+        double D[NV * NV], hv[NV], u[NJ], tau[NJ];
         double *qmd = rec->q_md + NJ * k, *qdmd = rec->qd_md + NJ * k, *qddmd = rec->qdd_md + NJ * k;
-        double *mom = rec->momentum + 4 * k;
+        double *mom = rec->momentum + (NMOM + 1) * k;
         /* divergence (row k is kept only if every channel is good): the state first */
-        if (check_channel(SR_CH_Q, x, NQ, 0.0, fault) || check_channel(SR_CH_QD, x + NQ, NQ, c->rate_limit, fault))
+        if (check_channel(SR_CH_Q, x, NQ, 0.0, fault) || check_channel(SR_CH_QD, x + NQ, NV, c->rate_limit, fault))
             return k;
         memcpy(rec->q + NQ * k, x, sizeof(double) * NQ);
-        memcpy(rec->qd + NQ * k, x + NQ, sizeof(double) * NQ);
-        double sc[NSC], sc_p[NSC] = {1.0, 0.0};
-        angles_cos_sin(x + 2, 0, sc);
-        KERNEL(mass_bias_sc)(sc, x, x + NQ, c->p, D, hv);
-        momentum_energy(D, x, mom);
-        memcpy(qmd, z_p, sizeof(double) * NJ);
-        angles_cos_sin(z_p, 1, sc_p); /* planner: th0 = 0, th1..th3 = q_md */
-        if (c->capture) {
-            capture_eval(c, d0, q0 + NB, k * h, zq, zqdot, qddmd, info);
-            memcpy(qdmd, zqdot + NB, sizeof(double) * NJ);
-        } else {
-            planner_reference(c, z_p, sc_p, qdmd, qddmd);
-        }
+        memcpy(rec->qd + NV * k, x + NQ, sizeof(double) * NV);
+        pose_t ps;
+        pose_of(x, &ps);
+        mass_bias_at(c->p, x, &ps, D, hv);
+        base_momentum(c->p, D, x, mom);
+        plan_reference(c, &plan, q0, k * h, qmd, qdmd, qddmd, info);
         rec->plan_info[2 * k] = info[0];
         rec->plan_info[2 * k + 1] = info[1];
         /* the law sees the measured state (joint noise, theory.md eq. (55); zero-order hold) and D, h of its own model there */
         const double *xm = x, *Dc = D, *hc = hv;
-        double xmeas[2 * NQ], Dm[NQ * NQ], hm[NQ];
+        double xmeas[NX], Dm[NV * NV], hm[NV];
         if (c->noisy) {
             memcpy(xmeas, x, sizeof xmeas);
             for (int i = 0; i < NJ; ++i) {
-                xmeas[NB + i] += c->noise_q[NJ * k + i];
-                xmeas[NQ + NB + i] += c->noise_qd[NJ * k + i];
+                xmeas[QJ + i] += c->noise_q[NJ * k + i];
+                xmeas[NQ + VJ + i] += c->noise_qd[NJ * k + i];
             }
             xm = xmeas;
         }
         if (c->model_differs || c->noisy) {
-            double scm[NSC];
-            if (c->noisy) angles_cos_sin(xm + 2, 0, scm);
-            KERNEL(mass_bias_sc)(c->noisy ? scm : sc, xm, xm + NQ, c->p_model, Dm, hm);
+            pose_t psm;
+            if (c->noisy) pose_of(xm, &psm);
+            mass_bias_at(c->p_model, xm, c->noisy ? &psm : &ps, Dm, hm);
             Dc = Dm, hc = hm;
         }
         double *parts = rec->parts + 4 * NJ * k;
@@ -711,72 +1086,21 @@ long sr_run_n(const sr_case_t *c, const double q0[NQ], const double qd0[NQ], sr_
         if (check_channel(SR_CH_Q_MD, qmd, NJ, 0.0, fault) || check_channel(SR_CH_QD_MD, qdmd, NJ, 0.0, fault) ||
             check_channel(SR_CH_QDD_MD, qddmd, NJ, 0.0, fault) || check_channel(SR_CH_U, u, NJ, 0.0, fault) ||
             check_channel(SR_CH_TAU, tau, NJ, 0.0, fault) || check_channel(SR_CH_DELTA_HAT, z_c, NJ, 0.0, fault) ||
-            check_channel(SR_CH_MOMENTUM, mom, 3, 0.0, fault) || check_channel(SR_CH_ENERGY, mom + 3, 1, 0.0, fault))
+            check_channel(SR_CH_MOMENTUM, mom, NMOM, 0.0, fault) || check_channel(SR_CH_ENERGY, mom + NMOM, 1, 0.0, fault))
             return k;
         if (k == 0) rec->joint_work[0] = 0.0;
         if (k == c->n_steps) return k + 1;
 
-        double xn[2 * NQ];
-        plant_rk4_step(c->p, x, sc, tau, h, D, hv, xn, &md_plant);
+        double xn[NX];
+        plant_step(c->p, x, &ps, tau, h, D, hv, xn, &md_plant);
         double w = rec->joint_work[k];
-        for (int i = 0; i < NJ; ++i) w += tau[i] * (xn[NB + i] - x[NB + i]);
+        for (int i = 0; i < NJ; ++i) w += tau[i] * (xn[QJ + i] - x[QJ + i]);
         rec->joint_work[k + 1] = w;
-
-        if (c->capture) { /* plan state [q_b; q_md]' = [-G qd_m; qd_m], RK4 */
-            double kc[4][NQ], zs[NQ], inf[2];
-            memcpy(kc[0], zqdot, sizeof kc[0]);
-            for (int st = 1; st < 4; ++st) {
-                for (int i = 0; i < NQ; ++i) zs[i] = zq[i] + h * RK4_C[st] * kc[st - 1][i];
-                capture_eval(c, d0, q0 + NB, k * h + RK4_C[st] * h, zs, kc[st], NULL, inf);
-            }
-            for (int i = 0; i < NQ; ++i)
-                zq[i] = zq[i] + h * RK4_W[0] * kc[0][i] + h * RK4_W[1] * kc[1][i] + h * RK4_W[2] * kc[2][i] +
-                        h * RK4_W[3] * kc[3][i];
-            memcpy(x, xn, sizeof x);
-            memcpy(z_c, z_c_next, sizeof z_c);
-            continue;
-        }
-        /* planner state: q_md' = B(q_md) xi, RK4 */
-        double kp[4][NJ], zs[NJ], dz[NJ], sc_s[NSC];
-        memcpy(kp[0], qdmd, sizeof kp[0]); /* stage 1 = B(q_md,k) xi, already in the reference */
-        for (int st = 1; st < 4; ++st) {
-            for (int i = 0; i < NJ; ++i) {
-                dz[i] = h * RK4_C[st] * kp[st - 1][i];
-                zs[i] = z_p[i] + dz[i];
-            }
-            rotate_cos_sin(sc_p, dz, 1, sc_s);
-            planner_rate(c, zs, sc_s, kp[st]);
-        }
-        for (int i = 0; i < NJ; ++i)
-            z_p[i] = z_p[i] + h * RK4_W[0] * kp[0][i] + h * RK4_W[1] * kp[1][i] + h * RK4_W[2] * kp[2][i] +
-                     h * RK4_W[3] * kp[3][i];
+        plan_advance(c, &plan, q0, k * h, h, qdmd);
         memcpy(x, xn, sizeof x);
         memcpy(z_c, z_c_next, sizeof z_c);
     }
     return c->n_steps + 1;
-}
-
-void sr_planned_ee_speed_n(const double p[NP], long n, const double *q_b, long q_b_stride, const double *q_md,
-                         const double *qd_md, double *speed)
-{
-    for (long k = 0; k < n; ++k) {
-        double q[NQ], qd[NQ], D[NQ * NQ], Lb[NB * NB], r[2], J[2 * NQ];
-        mass_diag_t md = {NAN, NAN};
-        for (int i = 0; i < NB; ++i) q[i] = q_b[k * q_b_stride + i];
-        for (int i = 0; i < NJ; ++i) { q[NB + i] = q_md[NJ * k + i]; qd[NB + i] = qd_md[NJ * k + i]; }
-        KERNEL(mass_matrix)(q, p, D);
-        KERNEL(end_effector)(q, p, r, J);
-        base_block_factor(D, Lb, &md);
-        for (int i = 0; i < NB; ++i) { /* Xd_b = -D_b^-1 D_bm qd_md */
-            double s = 0.0;
-            for (int j = 0; j < NJ; ++j) s += D[i * NQ + NB + j] * qd[NB + j];
-            qd[i] = -s;
-        }
-        chol_solve(Lb, NB, qd);
-        double v0 = 0.0, v1 = 0.0;
-        for (int i = 0; i < NQ; ++i) { v0 += J[i] * qd[i]; v1 += J[NQ + i] * qd[i]; }
-        speed[k] = sqrt(v0 * v0 + v1 * v1);
-    }
 }
 
 #undef angles_cos_sin
@@ -804,8 +1128,32 @@ void sr_planned_ee_speed_n(const double p[NP], long n, const double *q_b, long q
 #undef capture_start
 #undef sr_capture_eval_n
 #undef sr_control_law_n
+#undef sr_rns_eval_n
+#undef pose_t
+#undef pose_of
+#undef mass_bias_at
+#undef base_momentum
+#undef plant_step
+#undef plan_t
+#undef plan_init
+#undef plan_reference
+#undef plan_advance
+#undef attitude_rows
+#undef rns_project
+#undef neutral_base
+#undef SR_N
+#undef SR_SUFFIX
 #undef NJ
+#undef NB
+#undef NR
 #undef NQ
+#undef NV
+#undef QJ
+#undef VJ
+#undef NX
+#undef NP
+#undef NMOM
+#if !SR_SPATIAL
 #undef NA
 #undef NSC
-#undef NP
+#endif

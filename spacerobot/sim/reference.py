@@ -227,10 +227,11 @@ def result_from_records(h: float, rows: int, fault, rate_limit: float, wall_s: f
         joint_work``, each with at least ``rows`` rows.
     """
     violation = None
+    nj = channels["q_md"].shape[1]  # the joints are the last nj columns of q and qd (planar and spatial)
     if limits is not None and rows:
         from .limits import first_violation
 
-        violation = first_violation(channels["q"][:rows, N_BASE:], channels["qd"][:rows, N_BASE:], limits)
+        violation = first_violation(channels["q"][:rows, -nj:], channels["qd"][:rows, -nj:], limits)
         if violation is not None:  # the run ends at the first sample outside a limit, eqs. (56)-(57)
             rows, fault = violation.row + 1, None
     take = (lambda v: np.array(v[:rows])) if copy else (lambda v: v[:rows])
@@ -241,8 +242,8 @@ def result_from_records(h: float, rows: int, fault, rate_limit: float, wall_s: f
     t_lim = violation.row * h if violation is not None else None
     measured = {}
     if noise is not None:  # x_meas = x + n exactly as the loops form it (the base is measured exactly)
-        measured = {"q_meas": channels["q"][:rows, N_BASE:] + noise[0][:rows],
-                    "qd_meas": channels["qd"][:rows, N_BASE:] + noise[1][:rows]}
+        measured = {"q_meas": channels["q"][:rows, -nj:] + noise[0][:rows],
+                    "qd_meas": channels["qd"][:rows, -nj:] + noise[1][:rows]}
     return SimResult(
         t=np.arange(rows) * h,
         **{name: take(v) for name, v in channels.items()},
