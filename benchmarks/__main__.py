@@ -451,7 +451,8 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="python -m benchmarks", description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="fewer repeats (smoke test)")
     parser.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "results.json")
-    parser.add_argument("--only", choices=["sweep", "chains", "controllers", "spatial", "engine"], default=None,
+    parser.add_argument("--only", choices=["sweep", "chains", "controllers", "spatial", "engine", "spatial_engine"],
+                        default=None,
                         help="run one section (writes its own JSON)")
     args = parser.parse_args(argv)
     rep = 3 if args.quick else 7
@@ -469,6 +470,10 @@ def main(argv=None) -> int:
             r = {"controllers": bench_controllers(rep)}
         elif args.only == "engine":
             r = bench_engine(rep, args.quick, log)
+        elif args.only == "spatial_engine":
+            from benchmarks.spatial_engine import bench_spatial_engine
+
+            r = {"spatial_engine": bench_spatial_engine(rep, log)}
         else:
             r = bench_chains(rep, args.quick, log)
         out = args.out.with_name(f"results_{args.only}.json") if args.out.name == "results.json" else args.out
@@ -485,6 +490,10 @@ def main(argv=None) -> int:
             from benchmarks.spatial import print_spatial
 
             print_spatial(r["spatial"])
+        if args.only == "spatial_engine":
+            from benchmarks.spatial_engine import print_spatial_engine
+
+            print_spatial_engine(r["spatial_engine"])
         print(f"wrote {out}")
         return 0
 
