@@ -11,6 +11,11 @@ Joint-space form on the reduced dynamics ``D* qdd_m + h* = tau``
     u2    = -sgn(sigma) delta_hat            (ADC on; 0 when off)         eq. (45)
     u     = k^-1 (u1 + u2)
     delta_hat_{k+1} = delta_hat_k + h eps |sigma_k|                       eq. (33)
+
+The same laws act on a spatial robot's n joints (beyond.md §B6 "Reduced
+dynamics"): the measured joints are ``q[7:]``, ``qd[6:]`` and ``D*, h*``
+eliminate the 6-DoF base (:meth:`SpatialRobot.reduced_dynamics`, the same
+``reduce_to_joints``); :func:`spacerobot.model.family.family` gives the offsets.
 """
 from __future__ import annotations
 
@@ -20,6 +25,7 @@ import numpy as np
 from scipy.linalg import cho_factor, cho_solve
 
 from .._validate import check_positive_vector, check_scalar
+from ..model.family import family
 from ..model.robot import Robot, reduce_to_joints
 from .protocols import Reference
 
@@ -112,7 +118,9 @@ class _JointSpaceLaw:
     def __init__(self, robot: Robot, gains, k):
         self.robot, self.gains = robot, gains
         self.k = np.asarray(k, dtype=float)
-        n = robot.n_q
+        fam = family(robot)
+        self._bq, self._bv, self._nv = fam.base_q, fam.base_v, fam.n_v  # joints q[bq:], qd[bv:]
+        n = fam.n_v
         self._D, self._h = np.empty(n * n), np.empty(n)
 
     def initial_state(self) -> np.ndarray:
@@ -120,9 +128,9 @@ class _JointSpaceLaw:
         return np.array(self.gains.delta_hat0, dtype=float)
 
     def reduced(self, q, qd) -> tuple[np.ndarray, np.ndarray]:
-        """``D*, h*`` of the model at ``(q, qd)`` (theory.md eq. (40)), unchecked fast path."""
+        """``D*, h*`` of the model at ``(q, qd)`` (theory.md eq. (40); beyond.md §B6 with a 6-DoF base), unchecked fast path."""
         self.robot.kernels.mass_bias(q, qd, self.robot.p, self._D, self._h)
-        return reduce_to_joints(self._D.reshape(self.robot.n_q, -1), self._h)
+        return reduce_to_joints(self._D.reshape(self._nv, -1), self._h, n_base=self._bv)
 
 
 class NFTSMController(_JointSpaceLaw):
@@ -130,7 +138,7 @@ class NFTSMController(_JointSpaceLaw):
 
     Parameters
     ----------
-    robot : Robot
+    robot : Robot or SpatialRobot
         Model used for ``D*`` and ``h*`` (the plant's own, in the paper case).
     gains : NFTSMGains
     k : array_like, shape (n,)
@@ -151,8 +159,8 @@ class NFTSMController(_JointSpaceLaw):
         """Evaluate the law; returns ``(u, u1, u2, s, sigma)``, each shape (n,)."""
         g = self.gains
         D_star, h_star = self.reduced(q, qd)
-        e = q[3:] - ref.q_md
-        ed = qd[3:] - ref.qd_md
+        e = q[self._bq:] - ref.q_md
+        ed = qd[self._bv:] - ref.qd_md
         ae, aed = np.abs(e), np.abs(ed)
         s = e + sig(e, g.gamma1) / self._alpha + sig(ed, g.gamma2) / self._beta
         a_s = np.abs(s)
@@ -294,7 +302,7 @@ class BaselineController(_JointSpaceLaw):
 
     Parameters
     ----------
-    robot : Robot
+    robot : Robot or SpatialRobot
         The controller's model.
     gains : ComputedTorqueGains or SMCGains
     k : array_like, shape (n,)
@@ -310,7 +318,7 @@ class BaselineController(_JointSpaceLaw):
         """Evaluate the law; returns ``(u, u_eq, u_sw, s)``, each shape (n,)."""
         g = self.gains
         D_star, h_star = self.reduced(q, qd)
-        e, ed = q[3:] - ref.q_md, qd[3:] - ref.qd_md
+        e, ed = q[self._bq:] - ref.q_md, qd[self._bv:] - ref.qd_md
         lam = np.asarray(g.lam)
         s = ed + lam * e
         if isinstance(g, ComputedTorqueGains):

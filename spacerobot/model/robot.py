@@ -235,21 +235,23 @@ class Robot:
         return {name: r[2 * i : 2 * i + 2].copy() for i, name in enumerate(self.kernels.point_names)}
 
 
-def accelerations(D: np.ndarray, h: np.ndarray, tau: np.ndarray) -> np.ndarray:
-    """Solve ``D qdd = [0; tau] - h`` (eq. (5)) by Cholesky factorization of D.
+def accelerations(D: np.ndarray, h: np.ndarray, tau: np.ndarray, n_base: int = N_BASE) -> np.ndarray:
+    """Solve ``D qdd = [0; tau] - h`` (eq. (5); (62) for a spatial base) by Cholesky factorization of D.
 
     Parameters
     ----------
-    D : ndarray, shape (n_q, n_q)
-    h : ndarray, shape (n_q,)
+    D : ndarray, shape (n_base + n, n_base + n)
+    h : ndarray, shape (n_base + n,)
     tau : ndarray, shape (n,), [N m]
+    n_base : int
+        Unactuated base velocity coordinates: 3 (planar) or 6 (spatial).
 
     Returns
     -------
-    ndarray, shape (n_q,)
+    ndarray, shape (n_base + n,)
     """
     rhs = -h
-    rhs[N_BASE:] += tau
+    rhs[n_base:] += tau
     return cho_solve(cho_factor(D, check_finite=False), rhs, check_finite=False)
 
 

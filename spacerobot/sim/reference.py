@@ -8,6 +8,14 @@ Per step ``k`` (theory.md §1)::
     x_k+1            = RK4(x' = [qd; D^-1([0; tau_k] - h)], x_k, h)     eq. (5)
     z_p,k+1          = RK4(z_p' = planner.derivative, z_p,k, h)
 
+A spatial robot (:class:`~spacerobot.model.spatial_robot.SpatialRobot`, beyond.md
+§B6) is run by the same loop: ``q = [r0, quat (x, y, z, w), th]`` and
+``qd = v = [v_b, w_b (base frame), dth]``, the plant stepped by
+:func:`~spacerobot.sim.rk4.lie_rk4_step` (RK4 on SE(3) x R^n, theory.md §10,
+eq. (62) under the held tau); the planner, the controller, the dead zone and
+every check act on the n joints ``q[7:]``, ``qd[6:]``
+(:func:`spacerobot.model.family.family` gives the offsets).
+
 This is the readable reference implementation; it accepts any planner and
 controller that follow :mod:`spacerobot.control.protocols`.
 """
@@ -23,8 +31,9 @@ from .._validate import Interrupt
 from ..control.actuation import ActuatorConfig, DisturbanceConfig, saturate
 from ..plan.capture import CapturePlanner
 from ..control.deadzone import DeadZone
+from ..model.family import family
 from ..model.robot import N_BASE, Robot, accelerations
-from .rk4 import rk4_step
+from .rk4 import lie_rk4_step, rk4_step
 from ..control.protocols import Controller, Planner, reference_copy, state_row
 from ..control.user import ControllerError, checked_call, checked_parts, initial_state
 
@@ -50,8 +59,10 @@ class SimResult:
     Attributes
     ----------
     t : ndarray, shape (n,), [s]
-    q, qd : ndarray, shape (n, 6)
-        Plant state ``[x0, y0, th0, th1, ..., thn]`` and its rates.
+    q, qd : ndarray, shape (n, 3 + n_joints), or (n, 7 + n_joints) and (n, 6 + n_joints)
+        Plant state ``[x0, y0, th0, th1, ..., thn]`` and its rates; for a
+        spatial robot ``q = [r0, quat (x, y, z, w), th]`` and
+        ``qd = [v_b, w_b (base frame), dth]`` (beyond.md §B6).
     q_md, qd_md, qdd_md : ndarray, shape (n, n_joints)
         Planned joint angles, rates and accelerations.
     u, tau : ndarray, shape (n, n_joints), [N m]
@@ -59,8 +70,10 @@ class SimResult:
         ``[t_k, t_k + h)``; the last row is what would be applied at ``t_n``.
     delta_hat : ndarray, shape (n, n_joints), [N m]
         Controller state (its first n_joints entries), the ADC estimate.
-    momentum : ndarray, shape (n, 3)
-        ``[p_x, p_y, L]``.
+    momentum : ndarray, shape (n, 3) or (n, 6)
+        ``[p_x, p_y, L]``; for a spatial robot ``[p (3), L (3)]``, linear and
+        angular momentum about the inertial origin in the inertial frame
+        (:meth:`SpatialRobot.momentum`).
     energy : ndarray, shape (n,), [J]
     joint_work : ndarray, shape (n,), [J]
         ``sum_k tau_k . (q_m,k+1 - q_m,k)``, the work of the held torques.
@@ -123,8 +136,25 @@ class SimResult:
         return self.t.size - 1
 
 
+def spatial_plant_rhs(robot) -> Callable:
+    """``f(t, q, v, tau) -> dv/dt`` of a SpatialRobot, eq. (62), with preallocated kernel buffers.
+
+    ``D(th) dv/dt = [0_6; tau] - h(th, v)`` solved by Cholesky (the math of
+    :meth:`SpatialRobot.forward_dynamics`, unchecked); ``q``, ``v`` contiguous,
+    shapes (7 + n,), (6 + n,).
+    """
+    nv = robot.nv
+    D, hv = np.empty(nv * nv), np.empty(nv)
+
+    def f(t, q, v, tau):
+        robot.kernels.mass_bias(q, v, robot.p, D, hv)
+        return accelerations(D.reshape(nv, nv), hv, tau, n_base=6)
+
+    return f
+
+
 def plant_rhs(robot: Robot) -> Callable:
-    """``f(t, x, tau)`` for ``x = [q; qd]``, eq. (5), with preallocated kernel buffers."""
+    """``f(t, x, tau)`` for ``x = [q; qd]``, eq. (5), with preallocated kernel buffers (planar robots)."""
     n = robot.n_q
     D, hv = np.empty(n * n), np.empty(n)
 
@@ -191,7 +221,7 @@ def first_fault(values: dict, rate_limit: float):
 
 def result_from_records(h: float, rows: int, fault, rate_limit: float, wall_s: float, plan_info=None,
                         copy: bool = True, limits=None, noise=None, error: ControllerError | None = None,
-                        **channels) -> SimResult:
+                        base_q: int = N_BASE, base_v: int = N_BASE, **channels) -> SimResult:
     """A :class:`SimResult` of the first ``rows`` recorded rows.
 
     Parameters
@@ -222,6 +252,10 @@ def result_from_records(h: float, rows: int, fault, rate_limit: float, wall_s: f
         The user controller failed at ``t = rows h``: ``status =
         "controller_error"`` with its message (``fault`` is then ignored),
         unless a joint limit was left before.
+    base_q, base_v : int
+        Base entries of the ``q`` and ``qd`` rows (3, 3 planar; 7, 6 spatial,
+        :class:`spacerobot.model.family.Family`): the joints are
+        ``q[:, base_q:]``, ``qd[:, base_v:]``.
     **channels : ndarray
         ``q, qd, q_md, qd_md, qdd_md, u, tau, delta_hat, momentum, energy,
         joint_work``, each with at least ``rows`` rows.
@@ -230,7 +264,7 @@ def result_from_records(h: float, rows: int, fault, rate_limit: float, wall_s: f
     if limits is not None and rows:
         from .limits import first_violation
 
-        violation = first_violation(channels["q"][:rows, N_BASE:], channels["qd"][:rows, N_BASE:], limits)
+        violation = first_violation(channels["q"][:rows, base_q:], channels["qd"][:rows, base_v:], limits)
         if violation is not None:  # the run ends at the first sample outside a limit, eqs. (56)-(57)
             rows, fault = violation.row + 1, None
     take = (lambda v: np.array(v[:rows])) if copy else (lambda v: v[:rows])
@@ -241,8 +275,8 @@ def result_from_records(h: float, rows: int, fault, rate_limit: float, wall_s: f
     t_lim = violation.row * h if violation is not None else None
     measured = {}
     if noise is not None:  # x_meas = x + n exactly as the loops form it (the base is measured exactly)
-        measured = {"q_meas": channels["q"][:rows, N_BASE:] + noise[0][:rows],
-                    "qd_meas": channels["qd"][:rows, N_BASE:] + noise[1][:rows]}
+        measured = {"q_meas": channels["q"][:rows, base_q:] + noise[0][:rows],
+                    "qd_meas": channels["qd"][:rows, base_v:] + noise[1][:rows]}
     return SimResult(
         t=np.arange(rows) * h,
         **{name: take(v) for name, v in channels.items()},
@@ -281,13 +315,15 @@ def simulate(
 
     Parameters
     ----------
-    robot : Robot
+    robot : Robot or SpatialRobot
         The plant.
     deadzone : DeadZone
         Actuator between the controller's ``u`` and the plant's ``tau``.
     planner : Planner
     controller : Controller
-    q0, qd0 : array_like, shape (6,)
+    q0, qd0 : array_like, shape (3 + n,) each
+        Initial state; for a SpatialRobot ``q0 = [r0, quat (x, y, z, w), th]``
+        (7 + n, unit quaternion) and ``qd0 = [v_b, w_b (base frame), dth]`` (6 + n).
     h : float
         Step [s], > 0.
     n_steps : int
@@ -315,21 +351,27 @@ def simulate(
     """
     if not h > 0:
         raise ValueError(f"h must be > 0, got {h}")
-    n = robot.n_q
+    fam = family(robot)
+    n, bq, bv, nm = fam.n_q, fam.base_q, fam.base_v, fam.n_momentum  # x = [q (n); qd]; joints q[bq:], qd[bv:]
     rows = int(n_steps) + 1
     nj = robot.n_joints
     rec = {name: np.full((rows, nj), np.nan) for name in ("q_md", "qd_md", "qdd_md", "u", "tau", "delta_hat")}
     parts = np.full((rows, 4, nj), np.nan)
     u_max = actuator.u_max if actuator is not None else None
     disturbed = disturbance is not None and disturbance.active
-    x_rec = np.empty((rows, 2 * n))
-    mom = np.empty((rows, 4))
+    x_rec = np.empty((rows, fam.n_q + fam.n_v))
+    mom = np.empty((rows, nm + 1))
     work = np.zeros(rows)
     info = np.full((rows, 2), np.nan)
-    f = plant_rhs(robot)
+    if fam.spatial:  # RK4 on SE(3) x R^n (theory.md §10 "Integration"), the exp map unchecked
+        f_s, integ = spatial_plant_rhs(robot), robot._integrate
+    else:
+        f = plant_rhs(robot)
 
     x = np.concatenate([np.asarray(q0, float), np.asarray(qd0, float)])
-    z_p = planner.initial_state(x[N_BASE:n])
+    if x.size != fam.n_q + fam.n_v:
+        raise ValueError(f"q0, qd0: need {fam.n_q} and {fam.n_v} values for this robot, got {x.size} in all")
+    z_p = planner.initial_state(x[bq:n])
     user = not is_builtin(controller)
     fault, error, m = None, None, rows
     try:
@@ -356,8 +398,8 @@ def simulate(
             # reference, and its state is recorded before the call (spacerobot.control.protocols)
             xm = x.copy()
             if noise is not None:
-                xm[N_BASE:n] += noise[0][k]
-                xm[n + N_BASE:] += noise[1][k]
+                xm[bq:n] += noise[0][k]
+                xm[n + bv:] += noise[1][k]
             rec["delta_hat"][k] = state_row(z_c, nj)
             if user:
                 try:
@@ -377,7 +419,7 @@ def simulate(
             rec["u"][k], rec["tau"][k] = u, tau
             fault = first_fault(
                 {"q_md": rec["q_md"][k], "qd_md": rec["qd_md"][k], "qdd_md": rec["qdd_md"][k], "u": u, "tau": tau,
-                 "delta_hat": rec["delta_hat"][k], "momentum": mom[k, :3], "energy": mom[k, 3]},
+                 "delta_hat": rec["delta_hat"][k], "momentum": mom[k, :nm], "energy": mom[k, nm]},
                 rate_limit,
             )
             if fault:
@@ -385,8 +427,12 @@ def simulate(
                 break
             if k == rows - 1:
                 break
-            x_next = rk4_step(lambda tt, xx: f(tt, xx, tau), t, x, h)
-            work[k + 1] = work[k] + tau @ (x_next[N_BASE:n] - x[N_BASE:n])
+            if fam.spatial:
+                q_next, v_next = lie_rk4_step(lambda tt, qq, vv: f_s(tt, qq, vv, tau), t, x[:n], x[n:], h, integ)
+                x_next = np.concatenate([q_next, v_next])
+            else:
+                x_next = rk4_step(lambda tt, xx: f(tt, xx, tau), t, x, h)
+            work[k + 1] = work[k] + tau @ (x_next[bq:n] - x[bq:n])
             z_p = rk4_step(planner.derivative, t, z_p, h)
             x, z_c = x_next, z_c_next
             if progress is not None and (k + 1) % 100 == 0:
@@ -394,8 +440,9 @@ def simulate(
     wall = time.perf_counter() - wall0
     return result_from_records(
         h, m, fault, rate_limit, wall, copy=False, error=error,  # the buffers are this call's own
-        q=x_rec[:, :n], qd=x_rec[:, n:], **rec, momentum=mom[:, :3], energy=mom[:, 3], joint_work=work,
+        q=x_rec[:, :n], qd=x_rec[:, n:], **rec, momentum=mom[:, :nm], energy=mom[:, nm], joint_work=work,
         parts=parts,
         plan_info=info if isinstance(planner, CapturePlanner) else None,
-        limits=robot.params, noise=noise,
+        limits=robot.params if hasattr(robot.params, "has_motion_limits") else None, noise=noise,
+        base_q=bq, base_v=bv,
     )

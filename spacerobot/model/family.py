@@ -1,0 +1,129 @@
+"""The two robot families, told apart in one place (beyond.md §B6 "Planar is a special case").
+
+The loops, planners and laws ask :func:`family` for the sizes that differ
+between a planar :class:`~spacerobot.model.robot.Robot` and a spatial
+:class:`~spacerobot.model.spatial_robot.SpatialRobot` instead of testing types
+everywhere::
+
+                      planar                    spatial
+    q                 [x0, y0, th0, th]         [r0 (3), quat (x, y, z, w), th]
+    qd / v            [xd0, yd0, thd0, thd]     [v_b (3), w_b (3), thd]
+    base_q, base_v    3, 3                      7, 6
+    momentum          [p_x, p_y, L] (3)         [p (3), L (3)] inertial (6)
+    attitude rows     row 3 of G (1)            rows 4-6 of G = G_w (3)
+
+``G = D_b^-1 D_bm`` is the zero-momentum coupling (theory.md eq. (43),
+beyond.md §B6 "Zero-momentum relations").
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class Family:
+    """Sizes of one robot's coordinates.
+
+    Attributes
+    ----------
+    spatial : bool
+        A 6-DoF base (beyond.md §B6) rather than a planar 3-DoF one.
+    n_joints : int
+        ``n``.
+    base_q, base_v : int
+        Base entries of the configuration ``q`` and of the velocity ``qd``:
+        3, 3 (planar) or 7, 6 (spatial).  The joints are ``q[base_q:]``,
+        ``qd[base_v:]``.
+    n_q, n_v : int
+        ``base_q + n`` and ``base_v + n``.
+    n_momentum : int
+        Entries of the recorded momentum: 3 (``[p_x, p_y, L]``) or 6 (``[p; L]``).
+    attitude : slice
+        The rows of ``G = D_b^-1 D_bm`` that give the base angular velocity,
+        ``w = -G[attitude] qd_m``: ``slice(2, 3)`` or ``slice(3, 6)``.
+    """
+
+    spatial: bool
+    n_joints: int
+    base_q: int
+    base_v: int
+    n_momentum: int
+    attitude: slice
+
+    @property
+    def n_q(self) -> int:
+        return self.base_q + self.n_joints
+
+    @property
+    def n_v(self) -> int:
+        return self.base_v + self.n_joints
+
+    @property
+    def attitude_rows(self) -> int:
+        """1 (planar) or 3 (spatial)."""
+        return self.attitude.stop - self.attitude.start
+
+
+def is_spatial(robot) -> bool:
+    """``robot`` is a :class:`~spacerobot.model.spatial_robot.SpatialRobot` (6-DoF base)."""
+    from .spatial_robot import SpatialRobot
+
+    return isinstance(robot, SpatialRobot)
+
+
+def family(robot) -> Family:
+    """The :class:`Family` sizes of a planar ``Robot`` or a ``SpatialRobot``.
+
+    Parameters
+    ----------
+    robot : Robot or SpatialRobot
+
+    Raises
+    ------
+    ValueError
+        For any other object, naming its type.
+    """
+    from .robot import Robot
+
+    n = robot.n_joints if hasattr(robot, "n_joints") else None
+    if is_spatial(robot):
+        return Family(True, n, 7, 6, 6, slice(3, 6))
+    if isinstance(robot, Robot):
+        return Family(False, n, 3, 3, 3, slice(2, 3))
+    raise ValueError(f"robot must be a Robot or a SpatialRobot, got {type(robot).__name__}")
+
+
+PLANAR_TOL = 1e-12
+"""Relative size below which an out-of-plane parameter counts as zero in :func:`stays_planar`."""
+
+
+def stays_planar(robot) -> bool:
+    """A spatial chain that stays planar: every joint axis along the base z axis, every offset in the x-y plane, every inertia aligned with z.
+
+    Then the joints couple only to ``v_x, v_y, w_z`` of the base (beyond.md §B6
+    "Planar is a special case"): rows ``v_z, w_x, w_y`` of ``G = D_b^-1 D_bm``
+    vanish identically and only the z row of ``G_w`` is an attitude row
+    (theory.md eq. (66)).  Read from the kernels' parameter array
+    (derive/spatial.py, aligned frames): joint rotations ``R_i`` keep z
+    (``R_02 = R_12 = R_20 = R_21 = 0``), joint offsets ``p_z = 0``, first
+    moments ``h_z = 0`` and inertia products ``I_xz = I_yz = 0`` for the base
+    and every link, each to :data:`PLANAR_TOL` of the largest of its kind.
+    ``False`` for a planar :class:`Robot` (not a spatial chain).
+    """
+    if not is_spatial(robot):
+        return False
+    p = dict(zip(robot.kernels.param_names, robot.p))
+    n = robot.n_joints
+
+    def small(names, scale_names):
+        scale = max([abs(p[s]) for s in scale_names] + [1e-300])
+        return all(abs(p[k]) <= PLANAR_TOL * scale for k in names)
+
+    rot = [f"R{i}_{ab}" for i in range(1, n + 1) for ab in ("02", "12", "20", "21")]
+    offs = [f"p{i}_z" for i in range(1, n + 1)]
+    moments = [f"hz{i}" for i in range(n + 1)]
+    products = [f"I{c}{i}" for i in range(n + 1) for c in ("xz", "yz")]
+    return (small(rot, ["R1_22"])
+            and small(offs, [f"p{i}_{c}" for i in range(1, n + 1) for c in "xyz"])
+            and small(moments, [f"h{c}{i}" for i in range(n + 1) for c in "xyz"])
+            and small(products, [f"I{c}{i}" for i in range(n + 1) for c in ("xx", "yy", "zz")]))
