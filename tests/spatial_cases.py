@@ -51,3 +51,21 @@ def spatial_to_planar(q, v, com0=(0.0, 0.0, 0.0)):
     rc = q[:3] + Rc
     vc = R @ v[:3] + np.cross(R @ v[3:6], Rc)
     return np.r_[rc[:2], th0, q[7:]], np.r_[vc[:2], v[5], v[6:]]
+
+
+def planar_params_as_spatial(params):
+    """A planar chain (RobotParams) as a spatial one that stays planar (beyond.md §B6 "Planar is a special case").
+
+    Every axis along z, joint i at ``l_{i-1}`` and CoM i at ``b_i`` on the link's x
+    axis, inertias ``J_i`` about every axis (aligned with z), the base frame at the
+    base CoM, the end effector at ``l_n`` on link n's x axis (a tip body already
+    lumped into ``params.as_array()`` is not used: pass params without one).
+    """
+    from spacerobot.model import SpatialBody, SpatialLink, SpatialParams
+
+    l, b, m, J = params.lengths, params.com_offsets, params.masses, params.inertias
+    links = []
+    for i in range(1, params.n_links + 1):
+        links.append(SpatialLink(m[i], (b[i - 1], 0, 0), (J[i], 0, 0, J[i], 0, J[i]), origin_xyz=(l[i - 1], 0, 0),
+                                 axis=(0, 0, 1)))
+    return SpatialParams(SpatialBody(m[0], (0, 0, 0), (J[0], 0, 0, J[0], 0, J[0])), tuple(links), tip_xyz=(l[-1], 0, 0))
