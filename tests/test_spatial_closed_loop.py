@@ -285,3 +285,38 @@ def test_lie_rk4_plant_step_converges_in_10_s(sat):
     assert err <= 1e-6, err  # measured 7.3e-8 rad
     assert attitude_deviation(np.array([sat.neutral(), fine]))[1] > 1.0  # the base did tumble (2.0 rad)
     assert np.abs(fine[7:] - Q7).max() > 1.0  # and the joints travel
+
+
+class _UserNFTSM(NFTSMController):
+    """A user controller (not exactly a built-in type, so called through the user-code checks) equal to the law."""
+
+
+class _Blowup:
+    def initial_state(self):
+        return np.zeros(N7)
+
+    def __call__(self, t, q, qd, ref, z, h):
+        assert q.shape == (14,) and qd.shape == (13,)
+        return np.full(N7, 1e9 if t > 0.05 else 0.0), z
+
+
+class _WrongSize(_Blowup):
+    def __call__(self, t, q, qd, ref, z, h):
+        return np.zeros(3), z
+
+
+def test_user_controllers_and_checks_on_a_spatial_robot(sat):
+    """A user law sees q (7 + n), qd (6 + n) and runs as the built-in does; divergence and bad returns end the run."""
+    planner = RNSPlanner(sat, XI7)
+    dz = DeadZone(k=(1.0,) * N7, d_plus=tuple(DZ7), d_minus=tuple(-DZ7))
+    q0, qd0 = on_plan_state(sat, planner, Q7)
+    g = nftsm7(sat).gains
+    built = simulate(sat, dz, planner, NFTSMController(sat, g, k=(1.0,) * N7), q0, qd0, 0.01, 30)
+    user = simulate(sat, dz, planner, _UserNFTSM(sat, g, k=(1.0,) * N7), q0, qd0, 0.01, 30)
+    for name in ("q", "qd", "u", "tau", "delta_hat", "momentum", "parts"):
+        np.testing.assert_array_equal(getattr(user, name), getattr(built, name))
+    bad = simulate(sat, dz, planner, _Blowup(), q0, qd0, 0.01, 100)
+    assert bad.status == "diverged" and bad.diverged_values["channel"] == "qd" and 0.05 < bad.diverged_at < 1.0
+    assert np.isfinite(bad.q).all() and bad.q.shape[1] == 14
+    wrong = simulate(sat, dz, planner, _WrongSize(), q0, qd0, 0.01, 10)
+    assert wrong.status == "controller_error" and "shape (3,)" in wrong.message and "(7,)" in wrong.message

@@ -54,6 +54,7 @@ USER_TESTS = ("tests/test_user_controller_parity.py",)
 SWEEP_TESTS = ("tests/test_sweep_pieces.py",)
 PIECES_TESTS = ("tests/test_connecting_pieces.py",)
 SPATIAL_TESTS = ("tests/test_spatial_urdf.py", "tests/test_spatial_oracles.py", "tests/test_spatial_motion.py")
+SPATIAL_LOOP_TESTS = ("tests/test_spatial_closed_loop.py",)
 ERROR_TESTS = ("tests/test_user_code_errors.py", "tests/test_sweep_safety.py")
 
 
@@ -405,6 +406,29 @@ MUTATIONS = [
              "            k[:6] += -0.5 * b1 + motion_cross(omega[:6], b1) / 12.0", first=SPATIAL_TESTS),
     Mutation("spatial: base velocity taken as world-frame in integrate", "spacerobot/model/spatial_robot.py",
              "out[:3] = q[:3] + quat_to_matrix(q[3:7]) @ p", "out[:3] = q[:3] + p", first=SPATIAL_TESTS),
+    # ------------------------------------------- spatial reference loop and planners (issue 19, theory.md (65)-(70))
+    Mutation("spatial rns: G_w from rows 3-5 of G (attitude rows off by one)", "spacerobot/plan/rns.py",
+             "SPATIAL_ROWS = (3, 4, 5)", "SPATIAL_ROWS = (2, 3, 4)", first=SPATIAL_LOOP_TESTS),
+    Mutation("spatial rns: Pdot without its transposed term", "spacerobot/plan/rns.py",
+             "    return -X - X.T\n", "    return -X\n", first=SPATIAL_LOOP_TESTS),
+    Mutation("spatial rns: dG_w drops -dD_b G", "spacerobot/plan/rns.py",
+             "dD[j][b, m] - dD[j][b, b] @ G", "dD[j][b, m]", first=SPATIAL_LOOP_TESTS),
+    Mutation("spatial rns: Gdot_w summed over the wrong index of dG_w", "spacerobot/plan/rns.py",
+             "Gw_dot = np.tensordot(qd_md, dGw, axes=1)", "Gw_dot = np.tensordot(dGw, qd_md, axes=1)",
+             first=SPATIAL_LOOP_TESTS),
+    Mutation("spatial loop: Lie step composes the quaternion on the left (w_b taken in the world frame)",
+             "spacerobot/model/spatial_robot.py", "quat = quat_multiply(q[3:7], dq)", "quat = quat_multiply(dq, q[3:7])",
+             first=SPATIAL_LOOP_TESTS),
+    Mutation("spatial loop: quaternion increment conjugated (scalar-first/-last sign convention)",
+             "spacerobot/model/spatial_robot.py", "dq = np.r_[half * np.asarray(w, float), np.cos(a / 2)]",
+             "dq = np.r_[-half * np.asarray(w, float), np.cos(a / 2)]", first=SPATIAL_LOOP_TESTS),
+    Mutation("spatial loop: the plant stepped with the stage-1 configuration only", "spacerobot/sim/rk4.py",
+             "        qi = integrate(q, omega) if c else q\n", "        qi = q\n", first=SPATIAL_LOOP_TESTS),
+    Mutation("spatial loop: joint noise also on the last base velocity", "spacerobot/sim/reference.py",
+             "                xm[n + bv:] += noise[1][k]", "                xm[n + bv - 1:-1] += noise[1][k]",
+             first=SPATIAL_LOOP_TESTS),
+    Mutation("spatial laws: D* with a 3-DoF base block", "spacerobot/control/laws.py",
+             "self._h, n_base=self._bv)", "self._h, n_base=3)", first=SPATIAL_LOOP_TESTS),
     # ------------------------------- issue 15: a failing user controller ends the run the same way in both loops
     Mutation("py loop: the failing step's row is kept", "spacerobot/sim/reference.py",
              "                    error, m = exc, k\n", "                    error, m = exc, k + 1\n", first=ERROR_TESTS),

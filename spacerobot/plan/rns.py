@@ -144,15 +144,14 @@ def spatial_attitude_rows(D: np.ndarray, dD: np.ndarray | None, rows=SPATIAL_ROW
     """
     b, m = slice(0, 6), slice(6, None)
     rows = list(rows)
-    c = cho_factor(D[b, b], check_finite=False)
-    G = cho_solve(c, D[b, m], check_finite=False)  # eq. (65)
+    Db = cho_factor(D[b, b], check_finite=False)
+    G = cho_solve(Db, D[b, m], check_finite=False)  # eq. (65)
     if dD is None:
         return G[rows], None
     n_j = D.shape[0] - 6
     dG = np.empty((n_j, len(rows), n_j))
-    for j in range(n_j):
-        dDj = dD[j]
-        dG[j] = cho_solve(c, dDj[b, m] - dDj[b, b] @ G, check_finite=False)[rows]
+    for j in range(n_j):  # eq. (67): dG/dth_j = D_b^-1 (dD_bm/dth_j - dD_b/dth_j G)
+        dG[j] = cho_solve(Db, dD[j][b, m] - dD[j][b, b] @ G, check_finite=False)[rows]
     return G[rows], dG
 
 
