@@ -31,10 +31,8 @@ def robots(tmp_path_factory):
 
 
 def spatial_rns(robot, xi):
-    """An exact-row RNS plan on a spatial model, as the engine reads it (robot, xi, mode)."""
-    planner = object.__new__(RNSPlanner)  # the Python planner of spatial robots comes from sp-core
-    planner.robot, planner.xi, planner.mode = robot, np.asarray(xi, float), "exact"
-    return planner
+    """The exact-row RNS plan on a spatial model."""
+    return RNSPlanner(robot, np.asarray(xi, float))
 
 
 def numpy_rns(robot, xi, q_m):
@@ -190,7 +188,7 @@ def test_spatial_refusals(robots):
     with pytest.raises(ValueError, match="exact attitude rows"):
         case_struct(robot, _deadzone(4), planner, _zero_law(4), 0.01, 1, 1e3)
     with pytest.raises(ValueError, match="both be planar or both spatial"):
-        case_struct(robot, _deadzone(4), spatial_rns(Robot(), np.zeros(3)), _zero_law(4), 0.01, 1, 1e3)
+        case_struct(robot, _deadzone(4), RNSPlanner(Robot(), np.zeros(3), "exact"), _zero_law(4), 0.01, 1, 1e3)
 
 
 @pytest.mark.parametrize("adc, phi", [(True, 0.0), (True, 0.01), (False, 0.0)])
@@ -207,19 +205,13 @@ def test_nftsm_law_on_spatial_states(robots, adc, phi):
     gains = NFTSMGains(alpha=tuple(rng.uniform(1, 3, n)), beta=tuple(rng.uniform(4, 6, n)), mu1=(2.0,) * n,
                        mu2=(1.5,) * n, delta_hat0=(1.0,) * n, adc=adc, boundary_layer=phi)
     k = rng.uniform(0.8, 1.5, n)
-    ctrl = object.__new__(NFTSMController)  # the spatial Python laws come from sp-core; set what both read
-    ctrl.robot, ctrl.gains, ctrl.k = robot, gains, k
-    ctrl._alpha, ctrl._beta = np.asarray(gains.alpha), np.asarray(gains.beta)
-    ctrl._mu1, ctrl._mu2 = np.asarray(gains.mu1), np.asarray(gains.mu2)
+    ctrl = NFTSMController(robot, gains, k)
     case = case_struct(robot, _deadzone(n), spatial_rns(robot, np.zeros(n)), ctrl, 0.01, 1, 1e3)
     for _ in range(5):
         q, v = random_state(rng, n, speed=0.2)
         q_md, qd_md, qdd_md = q[7:] + rng.normal(0, 0.05, n), v[6:] + rng.normal(0, 0.05, n), rng.normal(0, 0.1, n)
         dhat = rng.uniform(0, 3, n)
         u_c, d_c = _engine.control_law(case, q, v, q_md, qd_md, qdd_md, dhat)
-        ctrl.reduced = lambda *_: robot.reduced_dynamics(q, v)
-        # the planar Python law reads joints after 3 base entries: give it the joints in that layout
-        u_p, _, _, _, sigma = ctrl.law(np.r_[0.0, 0.0, 0.0, q[7:]], np.r_[0.0, 0.0, 0.0, v[6:]],
-                                       Reference(q_md, qd_md, qdd_md), dhat)
+        u_p, _, _, _, sigma = ctrl.law(q, v, Reference(q_md, qd_md, qdd_md), dhat)
         assert rel_err(u_c, u_p) < 1e-12
         np.testing.assert_allclose(d_c, dhat + 0.01 * gains.epsilon * np.abs(sigma) if adc else dhat, rtol=1e-12)

@@ -23,6 +23,8 @@ cdef extern from "engine.h" nogil:
         double dz_plus[SR_MAX_NJ]
         double dz_minus[SR_MAX_NJ]
         int planner_exact
+        int n_att_rows
+        int att_rows[3]
         double xi[SR_MAX_NJ]
         int capture
         double target_c0[2]
@@ -289,6 +291,12 @@ cdef int _case(dict case, sr_case_t *c) except -1:
     c.disturbed = 1 if case["disturbed"] else 0
     c.h, c.rate_limit = case["h"], case["rate_limit"]
     c.planner_exact = 1 if case["planner_exact"] else 0
+    rows = case.get("att_rows", ())
+    if spatial and not 1 <= len(rows) <= 3 or any(not 0 <= r < 6 for r in rows):
+        raise ValueError(f"att_rows: 1 to 3 rows of G (0..5) for a spatial plan, got {list(rows)}")
+    c.n_att_rows = len(rows)
+    for i in range(3):
+        c.att_rows[i] = rows[i] if i < len(rows) else 0
     c.adc = 1 if case["adc"] else 0
     c.n_steps = case["n_steps"]
     cap = case.get("capture")

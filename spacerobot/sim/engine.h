@@ -29,7 +29,9 @@ typedef struct {
     double dz_k[SR_MAX_NJ];              /* dead-zone slopes, eq. (2)               */
     double dz_plus[SR_MAX_NJ];           /* d_i+ > 0 [N m]                          */
     double dz_minus[SR_MAX_NJ];          /* d_i- < 0 [N m]                          */
-    int planner_exact;               /* 0: g = row 3 of D_bm; 1: of D_b^-1 D_bm (spatial: always rows 4-6) */
+    int planner_exact;               /* 0: g = row 3 of D_bm; 1: of D_b^-1 D_bm (spatial: always exact) */
+    int n_att_rows;                  /* spatial: the rows of G = D_b^-1 D_bm that are G_w, 1..3 of them */
+    int att_rows[3];                 /* (3, 4, 5), or (5,) for a chain that stays planar (RNSPlanner.rows) */
     double xi[SR_MAX_NJ];                /* constant null-space parameter [rad/s]   */
     int capture;                     /* 1: capture planner (docs/theory.md §5); its row from planner_exact; planar only */
     double target_c0[2], target_v[2];    /* target centre at t = 0 [m], drift [m/s] */

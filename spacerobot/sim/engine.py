@@ -38,6 +38,7 @@ from . import _engine
 from ..control.actuation import ActuatorConfig, DisturbanceConfig
 from ..control.laws import BaselineController, ComputedTorqueGains, NFTSMController, NFTSMGains
 from ..control.deadzone import DeadZone
+from ..model.family import family, is_spatial
 from ..model.robot import Robot
 from ..model.spatial_robot import SpatialRobot
 from ..plan.capture import CapturePlanner, CaptureReference
@@ -87,16 +88,11 @@ def _law_fields(controller, n: int) -> dict:
     return fields
 
 
-def _is_spatial(robot) -> bool:
-    """The plant is a spatial chain (beyond.md §B6)."""
-    return isinstance(robot, SpatialRobot)
-
-
 def case_struct(robot: Robot | SpatialRobot, deadzone: DeadZone, planner: RNSPlanner | CapturePlanner, controller, h,
                 n_steps, rate_limit, actuator: ActuatorConfig | None = None, disturbance: DisturbanceConfig | None = None,
                 noisy: bool = False) -> dict:
     """The fields of the C ``sr_case_t`` for one run."""
-    spatial = _is_spatial(robot)
+    spatial = is_spatial(robot)
     if not isinstance(planner, (RNSPlanner, CapturePlanner)):
         raise ValueError(
             "the compiled engine runs only the built-in RNSPlanner and CapturePlanner; "
@@ -131,6 +127,7 @@ def case_struct(robot: Robot | SpatialRobot, deadzone: DeadZone, planner: RNSPla
         "dz_plus": list(deadzone.d_plus),
         "dz_minus": list(deadzone.d_minus),
         "planner_exact": exact,
+        "att_rows": list(planner.rows) if spatial else [],  # the rows of G that are G_w (RNSPlanner.rows)
         "xi": [0.0] * n if capture else planner.xi.tolist(),
         "capture": capture_struct(planner) if capture else None,
         **_law_fields(controller, n),
@@ -150,7 +147,7 @@ def case_struct(robot: Robot | SpatialRobot, deadzone: DeadZone, planner: RNSPla
 def _planner_params(robot: Robot, planner: RNSPlanner | CapturePlanner) -> list:
     """The parameters the planner plans on: its own robot (the model, theory.md §1), which must be a chain like the plant."""
     model = planner.robot
-    if _is_spatial(model) != _is_spatial(robot):
+    if is_spatial(model) != is_spatial(robot):
         raise ValueError("planner: its robot and the plant must both be planar or both spatial")
     if model.n_joints != robot.n_joints:
         raise ValueError(f"planner: its robot has {model.n_joints} links, the plant {robot.n_joints}")
@@ -211,7 +208,8 @@ def simulate_compiled(
     as :func:`spacerobot.sim.reference.simulate` gives.
     """
     error = None
-    spatial = _is_spatial(robot)
+    fam = family(robot)
+    spatial = fam.spatial
     ws = Workspace(int(n_steps), robot.n_joints, spatial) if workspace is None else workspace
     nq, nqd = (np.ascontiguousarray(a, dtype=float) for a in noise) if noise is not None else (None, None)
     wall0 = time.perf_counter()
@@ -238,5 +236,5 @@ def simulate_compiled(
         parts=ws.parts,
         plan_info=ws.plan_info if isinstance(planner, CapturePlanner) else None,
         limits=robot.params if hasattr(robot.params, "has_motion_limits") else None,  # spatial: no joint limits yet
-        noise=(nq, nqd) if noise is not None else None,
+        noise=(nq, nqd) if noise is not None else None, base_q=fam.base_q, base_v=fam.base_v,
     )

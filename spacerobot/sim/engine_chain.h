@@ -20,7 +20,7 @@
 #define NJ SR_CHAIN_N            /* actuated joints                                    */
 #if SR_SPATIAL
 #define NB 6                     /* base velocity coordinates v_b, w_b                  */
-#define NR 3                     /* attitude rows: w_b = -G_w dth (rows 4-6 of G)       */
+#define NR 3                     /* attitude rows at most: w_b = -G_w dth (rows 4-6 of G; c->n_att_rows) */
 #define NQ (7 + SR_CHAIN_N)      /* configuration [r0, quat (x, y, z, w), th]          */
 #define NV (6 + SR_CHAIN_N)      /* velocity [v_b, w_b, dth]                            */
 #define NP (22 + 31 * SR_CHAIN_N) /* parameters, derive/spatial.py                      */
@@ -662,26 +662,31 @@ static void attitude_rows(const sr_case_t *c, const double q_m[NJ], double Lb[NB
     coupling_matrix(D, Lb, G);
 }
 
-/* qd = P xi with P = I - G_w^+ G_w, G_w^+ = G_w^T (G_w G_w^T)^-1 (beyond.md §B6): M receives the
- * Cholesky factor of G_w G_w^T and y = (G_w G_w^T)^-1 G_w xi, so qd = xi - G_w^T y. */
-static void rns_project(const double G[NB][NJ], const double xi[NJ], double M[NR * NR], double y[NR], double qd[NJ])
+/* qd = P xi with P = I - G_w^+ G_w, G_w^+ = G_w^T (G_w G_w^T)^-1 (beyond.md §B6), G_w the rows
+ * c->att_rows[0..nr-1] of G (rows 4-6; the w_z row alone for a chain that stays planar, as the planner's
+ * ``rows``): Gw receives them, M the Cholesky factor of G_w G_w^T (nr x nr, stride nr) and
+ * y = (G_w G_w^T)^-1 G_w xi, so qd = xi - G_w^T y. */
+static void rns_project(const sr_case_t *c, const double G[NB][NJ], const double xi[NJ], double Gw[NR][NJ],
+                        double M[NR * NR], double y[NR], double qd[NJ])
 {
-    const double(*Gw)[NJ] = G + (NB - NR);
-    for (int a = 0; a < NR; ++a) {
+    const int nr = c->n_att_rows;
+    for (int a = 0; a < nr; ++a)
+        for (int j = 0; j < NJ; ++j) Gw[a][j] = G[c->att_rows[a]][j];
+    for (int a = 0; a < nr; ++a) {
         double s = 0.0;
         for (int j = 0; j < NJ; ++j) s += Gw[a][j] * xi[j];
         y[a] = s;
-        for (int b = 0; b < NR; ++b) {
+        for (int b = 0; b < nr; ++b) {
             double m = 0.0;
             for (int j = 0; j < NJ; ++j) m += Gw[a][j] * Gw[b][j];
-            M[a * NR + b] = m;
+            M[a * nr + b] = m;
         }
     }
-    chol_factor(M, NR);
-    chol_solve(M, NR, y);
+    chol_factor(M, nr);
+    chol_solve(M, nr, y);
     for (int j = 0; j < NJ; ++j) {
         double s = xi[j];
-        for (int a = 0; a < NR; ++a) s -= Gw[a][j] * y[a];
+        for (int a = 0; a < nr; ++a) s -= Gw[a][j] * y[a];
         qd[j] = s;
     }
 }
@@ -689,9 +694,9 @@ static void rns_project(const double G[NB][NJ], const double xi[NJ], double M[NR
 /* qd_md = P(q_md) xi (planner state rate). */
 static void planner_rate(const sr_case_t *c, const double q_md[NJ], double qd_md[NJ])
 {
-    double Lb[NB * NB], G[NB][NJ], M[NR * NR], y[NR];
+    double Lb[NB * NB], G[NB][NJ], Gw[NR][NJ], M[NR * NR], y[NR];
     attitude_rows(c, q_md, Lb, G, NULL);
-    rns_project(G, c->xi, M, y, qd_md);
+    rns_project(c, G, c->xi, Gw, M, y, qd_md);
 }
 
 /* qd_md = P xi and qdd_md = Pdot xi (beyond.md §B6), Pdot = -G_w^+ Gdot_w P - (G_w^+ Gdot_w P)^T with
@@ -701,9 +706,10 @@ static void planner_rate(const sr_case_t *c, const double q_md[NJ], double qd_md
  *   qdd_md = -G_w^T M^-1 (Gdot_w qd_md) - P Gdot_w^T y. */
 static void planner_reference(const sr_case_t *c, const double q_md[NJ], double qd_md[NJ], double qdd_md[NJ])
 {
-    double Lb[NB * NB], G[NB][NJ], dD[NJ * NV * NV], M[NR * NR], y[NR], Dd[NB * NV], Gd[NR][NJ];
+    double Lb[NB * NB], G[NB][NJ], dD[NJ * NV * NV], Gw[NR][NJ], M[NR * NR], y[NR], Dd[NB * NV], Gd[NR][NJ];
+    const int nr = c->n_att_rows;
     attitude_rows(c, q_md, Lb, G, dD);
-    rns_project(G, c->xi, M, y, qd_md);
+    rns_project(c, G, c->xi, Gw, M, y, qd_md);
     for (int i = 0; i < NB; ++i)
         for (int k = 0; k < NV; ++k) {
             double s = 0.0;
@@ -713,30 +719,29 @@ static void planner_reference(const sr_case_t *c, const double q_md[NJ], double 
     for (int col = 0; col < NJ; ++col) {
         double b[NB];
         coupling_matrix_partial(Dd, Lb, G, col, b);
-        for (int r = 0; r < NR; ++r) Gd[r][col] = b[NB - NR + r];
+        for (int r = 0; r < nr; ++r) Gd[r][col] = b[c->att_rows[r]];
     }
-    const double(*Gw)[NJ] = G + (NB - NR);
     double a[NR], w[NJ], bw[NR];
-    for (int r = 0; r < NR; ++r) {
+    for (int r = 0; r < nr; ++r) {
         double s = 0.0;
         for (int j = 0; j < NJ; ++j) s += Gd[r][j] * qd_md[j];
         a[r] = s;
     }
-    chol_solve(M, NR, a);
+    chol_solve(M, nr, a);
     for (int j = 0; j < NJ; ++j) {
         double s = 0.0;
-        for (int r = 0; r < NR; ++r) s += Gd[r][j] * y[r];
+        for (int r = 0; r < nr; ++r) s += Gd[r][j] * y[r];
         w[j] = s;
     }
-    for (int r = 0; r < NR; ++r) {
+    for (int r = 0; r < nr; ++r) {
         double s = 0.0;
         for (int j = 0; j < NJ; ++j) s += Gw[r][j] * w[j];
         bw[r] = s;
     }
-    chol_solve(M, NR, bw);
+    chol_solve(M, nr, bw);
     for (int j = 0; j < NJ; ++j) {
         double s = w[j];
-        for (int r = 0; r < NR; ++r) s += Gw[r][j] * (a[r] - bw[r]);
+        for (int r = 0; r < nr; ++r) s += Gw[r][j] * (a[r] - bw[r]);
         qdd_md[j] = -s;
     }
 }
