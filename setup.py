@@ -29,7 +29,9 @@ extensions = [
     ),
     Extension(
         "spacerobot.sim._engine",
-        sources=["spacerobot/sim/_engine.pyx", "spacerobot/sim/engine.c", *KERNEL_SOURCES, *SPATIAL_SOURCES],
+        # the spatial kernels are not compiled again here: the engine calls spacerobot.model._spatial_kernels'
+        # own through its table (a capsule, handed over when _engine is imported)
+        sources=["spacerobot/sim/_engine.pyx", "spacerobot/sim/engine.c", *KERNEL_SOURCES],
         # header-only edits (engine_chain.h holds the loop) must rebuild the extension
         depends=["spacerobot/sim/engine.h", "spacerobot/sim/engine_chain.h",
                  *sorted(str(p) for p in Path("generated").glob("*.h"))],

@@ -16,6 +16,7 @@ beyond.md §B6 (q with the quaternion scalar last, nu with base-frame velocities
 """
 cimport numpy as cnp
 cimport ss_kernels as K
+from cpython.pycapsule cimport PyCapsule_New
 
 cnp.import_array()
 
@@ -31,6 +32,9 @@ _META = {
     7: {'op_counts': {'mass_matrix': 2194, 'bias': 1954, 'mass_bias': 4022, 'mass_matrix_partials': 9924, 'body_poses': 910, 'end_effector': 784, 'momentum_energy': 1265}, 'inputs_sha256': 'e0d335898940db480bd551a09f4c6666317e0f6f4da9f27f35b047c872a3da5a', 'content_sha256': 'e42d34854926aa94971266d4b69f82a9d94ad2eac4762186c8baa277fb215d61', 'param_names': ('m0', 'hx0', 'hy0', 'hz0', 'Ixx0', 'Ixy0', 'Ixz0', 'Iyy0', 'Iyz0', 'Izz0', 'R1_00', 'R1_01', 'R1_02', 'R1_10', 'R1_11', 'R1_12', 'R1_20', 'R1_21', 'R1_22', 'p1_x', 'p1_y', 'p1_z', 'm1', 'hx1', 'hy1', 'hz1', 'Ixx1', 'Ixy1', 'Ixz1', 'Iyy1', 'Iyz1', 'Izz1', 'R2_00', 'R2_01', 'R2_02', 'R2_10', 'R2_11', 'R2_12', 'R2_20', 'R2_21', 'R2_22', 'p2_x', 'p2_y', 'p2_z', 'm2', 'hx2', 'hy2', 'hz2', 'Ixx2', 'Ixy2', 'Ixz2', 'Iyy2', 'Iyz2', 'Izz2', 'R3_00', 'R3_01', 'R3_02', 'R3_10', 'R3_11', 'R3_12', 'R3_20', 'R3_21', 'R3_22', 'p3_x', 'p3_y', 'p3_z', 'm3', 'hx3', 'hy3', 'hz3', 'Ixx3', 'Ixy3', 'Ixz3', 'Iyy3', 'Iyz3', 'Izz3', 'R4_00', 'R4_01', 'R4_02', 'R4_10', 'R4_11', 'R4_12', 'R4_20', 'R4_21', 'R4_22', 'p4_x', 'p4_y', 'p4_z', 'm4', 'hx4', 'hy4', 'hz4', 'Ixx4', 'Ixy4', 'Ixz4', 'Iyy4', 'Iyz4', 'Izz4', 'R5_00', 'R5_01', 'R5_02', 'R5_10', 'R5_11', 'R5_12', 'R5_20', 'R5_21', 'R5_22', 'p5_x', 'p5_y', 'p5_z', 'm5', 'hx5', 'hy5', 'hz5', 'Ixx5', 'Ixy5', 'Ixz5', 'Iyy5', 'Iyz5', 'Izz5', 'R6_00', 'R6_01', 'R6_02', 'R6_10', 'R6_11', 'R6_12', 'R6_20', 'R6_21', 'R6_22', 'p6_x', 'p6_y', 'p6_z', 'm6', 'hx6', 'hy6', 'hz6', 'Ixx6', 'Ixy6', 'Ixz6', 'Iyy6', 'Iyz6', 'Izz6', 'R7_00', 'R7_01', 'R7_02', 'R7_10', 'R7_11', 'R7_12', 'R7_20', 'R7_21', 'R7_22', 'p7_x', 'p7_y', 'p7_z', 'm7', 'hx7', 'hy7', 'hz7', 'Ixx7', 'Ixy7', 'Ixz7', 'Iyy7', 'Iyz7', 'Izz7', 'RE_00', 'RE_01', 'RE_02', 'RE_10', 'RE_11', 'RE_12', 'RE_20', 'RE_21', 'RE_22', 'pE_x', 'pE_y', 'pE_z', 'U1_00', 'U1_01', 'U1_02', 'U1_10', 'U1_11', 'U1_12', 'U1_20', 'U1_21', 'U1_22', 'U2_00', 'U2_01', 'U2_02', 'U2_10', 'U2_11', 'U2_12', 'U2_20', 'U2_21', 'U2_22', 'U3_00', 'U3_01', 'U3_02', 'U3_10', 'U3_11', 'U3_12', 'U3_20', 'U3_21', 'U3_22', 'U4_00', 'U4_01', 'U4_02', 'U4_10', 'U4_11', 'U4_12', 'U4_20', 'U4_21', 'U4_22', 'U5_00', 'U5_01', 'U5_02', 'U5_10', 'U5_11', 'U5_12', 'U5_20', 'U5_21', 'U5_22', 'U6_00', 'U6_01', 'U6_02', 'U6_10', 'U6_11', 'U6_12', 'U6_20', 'U6_21', 'U6_22', 'U7_00', 'U7_01', 'U7_02', 'U7_10', 'U7_11', 'U7_12', 'U7_20', 'U7_21', 'U7_22')},
 }
 _SETS = {}
+TABLE = PyCapsule_New(<void*>K.ss_kernel_set, b"spacerobot.ss_kernel_set", NULL)
+"""The C table ``ss_kernel_set(n)`` (ss_kernel_table.h) as a capsule: the compiled engine
+(spacerobot/sim/_engine.pyx) calls the kernels of this module through it."""
 
 
 cdef inline double* _data(cnp.ndarray a, Py_ssize_t n, str name, bint out) except NULL:

@@ -55,6 +55,7 @@ SWEEP_TESTS = ("tests/test_sweep_pieces.py",)
 PIECES_TESTS = ("tests/test_connecting_pieces.py",)
 SPATIAL_TESTS = ("tests/test_spatial_urdf.py", "tests/test_spatial_oracles.py", "tests/test_spatial_motion.py")
 SPATIAL_LOOP_TESTS = ("tests/test_spatial_closed_loop.py",)
+SPATIAL_ENGINE_TESTS = ("tests/test_spatial_engine.py", "tests/test_spatial_engine_agreement.py")
 ERROR_TESTS = ("tests/test_user_code_errors.py", "tests/test_sweep_safety.py")
 
 
@@ -136,12 +137,12 @@ MUTATIONS = [
     Mutation("C: boundary layer never taken (wrong branch)", "spacerobot/sim/engine_chain.h",
              "if (c->boundary_layer > 0) {", "if (c->boundary_layer < 0) {"),
     Mutation("C: h* sign of the base term", "spacerobot/sim/engine_chain.h",
-             "s -= D[k * NQ + NB + i] * X[NJ][k];", "s += D[k * NQ + NB + i] * X[NJ][k];"),
+             "s -= D[k * NV + NB + i] * X[NJ][k];", "s += D[k * NV + NB + i] * X[NJ][k];"),
     # ---------------------------------------------------------------- engine.c dead zone, planner
     Mutation("C: dead zone negative branch uses d+", "spacerobot/sim/engine_chain.h",
              "c->dz_k[i] * (u[i] - c->dz_minus[i])", "c->dz_k[i] * (u[i] - c->dz_plus[i])"),
     Mutation("C: exact planner derivative drops -dD_b G", "spacerobot/sim/engine_chain.h",
-             "for (int k = 0; k < NB; ++k) b[i] -= dDj[i * NQ + k] * G[k][col];", ""),
+             "for (int k = 0; k < NB; ++k) b[i] -= dDj[i * NV + k] * G[k][col];", ""),
     Mutation("C: exact planner g = row 2 of G (swapped row)", "spacerobot/sim/engine_chain.h",
              "g[i] = G[2][i];", "g[i] = G[1][i];"),
     Mutation("C: Bdot sign", "spacerobot/sim/engine_chain.h",
@@ -205,9 +206,9 @@ MUTATIONS = [
              "n_qd = rng.standard_normal((rows, n)) * np.asarray(self.qd_noise_std)",
              "n_qd = rng.standard_normal((rows, n)) * np.asarray(self.q_noise_std)", first=BASELINE_TESTS),
     Mutation("py sim: q noise added to qd", "spacerobot/sim/reference.py",
-             "xm[N_BASE:n] += noise[0][k]", "xm[n + N_BASE:] += noise[0][k]", first=BASELINE_TESTS),
+             "xm[bq:n] += noise[0][k]", "xm[n + bv:] += noise[0][k]", first=BASELINE_TESTS),
     Mutation("py sim: q noise added to the base", "spacerobot/sim/reference.py",
-             "xm[N_BASE:n] += noise[0][k]", "xm[:n - N_BASE] += noise[0][k]", first=BASELINE_TESTS),
+             "xm[bq:n] += noise[0][k]", "xm[:n - bq] += noise[0][k]", first=BASELINE_TESTS),
     # ---------------------------------------------------------------- limits.py (theory.md eqs. (56)-(57)), both loops
     Mutation("py limits: velocity limit on the signed rate", "spacerobot/sim/limits.py",
              "fast = angles < lower, angles > upper, np.abs(rates) > vmax", "fast = angles < lower, angles > upper, rates > vmax",
@@ -230,11 +231,11 @@ MUTATIONS = [
     Mutation("C actuation: disturbance phase dropped", "spacerobot/sim/engine_chain.h",
              "* c->dist_freq[i] * t + c->dist_phase[i])", "* c->dist_freq[i] * t)", first=BASELINE_TESTS),
     Mutation("C noise: qd noise added to q", "spacerobot/sim/engine_chain.h",
-             "xmeas[NQ + NB + i] += c->noise_qd[NJ * k + i];", "xmeas[NB + i] += c->noise_qd[NJ * k + i];", first=BASELINE_TESTS),
+             "xmeas[NQ + VJ + i] += c->noise_qd[NJ * k + i];", "xmeas[QJ + i] += c->noise_qd[NJ * k + i];", first=BASELINE_TESTS),
     Mutation("C noise: q noise added to the base", "spacerobot/sim/engine_chain.h",
-             "xmeas[NB + i] += c->noise_q[NJ * k + i];", "xmeas[i] += c->noise_q[NJ * k + i];", first=BASELINE_TESTS),
+             "xmeas[QJ + i] += c->noise_q[NJ * k + i];", "xmeas[i] += c->noise_q[NJ * k + i];", first=BASELINE_TESTS),
     Mutation("C noise: law's model evaluated at the true angles", "spacerobot/sim/engine_chain.h",
-             "(c->noisy ? scm : sc, xm,", "(sc, xm,", first=BASELINE_TESTS),
+             "xm, c->noisy ? &psm : &ps, Dm, hm", "xm, &ps, Dm, hm", first=BASELINE_TESTS),
     # ---------------------------------------------------------------- metrics.py window_metrics (beyond.md §B4)
     Mutation("py metrics: sign-change counter u_k u_k-1 <= 0", "spacerobot/study/metrics.py",
              "flips = ((u[1:] * u[:-1]) < 0)[pairs]", "flips = ((u[1:] * u[:-1]) <= 0)[pairs]", first=BASELINE_TESTS),
@@ -288,7 +289,7 @@ MUTATIONS = [
     Mutation("C model: capture G from the plant (p_plan -> p)", "spacerobot/sim/engine_chain.h",
              "KERNEL(base_rows)(z, c->p_plan, Dr);", "KERNEL(base_rows)(z, c->p, Dr);", first=TRUTH_TESTS),
     Mutation("pyx model: p_plan filled with the plant's parameters", "spacerobot/sim/_engine.pyx",
-             '_fill(c.p_plan, case["p_plan"], 4 * nj + 3)', '_fill(c.p_plan, case["p"], 4 * nj + 3)', first=TRUTH_TESTS),
+             '_fill(c.p_plan, case["p_plan"], npar)', '_fill(c.p_plan, case["p"], npar)', first=TRUTH_TESTS),
     Mutation("py engine: the planner's robot ignored (plans on the plant)", "spacerobot/sim/engine.py",
              '"p_plan": _planner_params(robot, planner),', '"p_plan": robot.p.tolist(),', first=TRUTH_TESTS),
     Mutation("py experiment: RNS planner on the plant, not the model", "spacerobot/study/case.py",
@@ -350,7 +351,7 @@ MUTATIONS = [
              first=SWEEP_TESTS),
     # --------------------------------------- issue 16: connecting pieces (tests/test_connecting_pieces.py)
     Mutation("C noise: row stride 3 instead of n", "spacerobot/sim/engine_chain.h",
-             "xmeas[NB + i] += c->noise_q[NJ * k + i];", "xmeas[NB + i] += c->noise_q[3 * k + i];", first=PIECES_TESTS),
+             "xmeas[QJ + i] += c->noise_q[NJ * k + i];", "xmeas[QJ + i] += c->noise_q[3 * k + i];", first=PIECES_TESTS),
     Mutation("reach: CoM without link n", "spacerobot/plan/capture.py",
              'r_cm = sum(m[i] * pts[f"C{i}"] for i in range(n + 1)) / M',
              'r_cm = sum(m[i] * pts[f"C{i}"] for i in range(n)) / M', first=PIECES_TESTS),
@@ -440,6 +441,46 @@ MUTATIONS = [
              "if self.stop is not None and self.stop.is_set():", "if False:", first=ERROR_TESTS),
     Mutation("py loop: the stop flag is not polled", "spacerobot/sim/reference.py",
              "if stop is not None and stop.is_set():", "if False:", first=ERROR_TESTS),
+    # ---------------------------------------------------------------- the spatial engine (engine_chain.h spatial hooks, engine.c Lie group)
+    Mutation("C spatial: attitude rows G_w taken one row up (rows 3-5 of G)", "spacerobot/sim/engine_chain.h",
+             "Gw[a][j] = G[c->att_rows[a]][j];", "Gw[a][j] = G[c->att_rows[a] - 1][j];", first=SPATIAL_ENGINE_TESTS),
+    Mutation("C spatial: Gdot_w from the linear rows of Gdot", "spacerobot/sim/engine_chain.h",
+             "Gd[r][col] = b[c->att_rows[r]];", "Gd[r][col] = b[c->att_rows[r] - 3];", first=SPATIAL_ENGINE_TESTS),
+    Mutation("C spatial: Pdot without the transposed term", "spacerobot/sim/engine_chain.h",
+             "double s = w[j];\n        for (int r = 0; r < nr; ++r) s += Gw[r][j] * (a[r] - bw[r]);",
+             "double s = 0.0;\n        for (int r = 0; r < nr; ++r) s += Gw[r][j] * a[r];", first=SPATIAL_ENGINE_TESTS),
+    Mutation("C spatial: Pdot sign", "spacerobot/sim/engine_chain.h",
+             "        qdd_md[j] = -s;\n", "        qdd_md[j] = s;\n", first=SPATIAL_ENGINE_TESTS),
+    Mutation("C spatial: Ddot weighted by xi instead of qd_md", "spacerobot/sim/engine_chain.h",
+             "s += dD[j * NV * NV + i * NV + k] * qd_md[j];", "s += dD[j * NV * NV + i * NV + k] * c->xi[j];",
+             first=SPATIAL_ENGINE_TESTS),
+    Mutation("C spatial: planner state starts at the base's rates slot (q0 + 6)", "spacerobot/sim/engine_chain.h",
+             "memcpy(pl->z, q0 + QJ, sizeof(double) * NJ);", "memcpy(pl->z, q0 + NB, sizeof(double) * NJ);",
+             first=SPATIAL_ENGINE_TESTS),
+    Mutation("C spatial: Lie step dexp^-1 with -1/2 [Omega, v]", "spacerobot/sim/engine_chain.h",
+             "K[st][i] += 0.5 * b1[i] + b2[i] / 12.0;", "K[st][i] += -0.5 * b1[i] + b2[i] / 12.0;",
+             first=SPATIAL_ENGINE_TESTS),
+    Mutation("C spatial: Lie step stages at the step's pose (no exp of Omega_i)", "spacerobot/sim/engine_chain.h",
+             "lie_integrate(q, om, NJ, xs);", "memcpy(xs, q, sizeof(double) * NQ);", first=SPATIAL_ENGINE_TESTS),
+    Mutation("C spatial: exp without V(w) (r0 += R u)", "spacerobot/sim/engine.c",
+             "for (int i = 0; i < 3; ++i) p[i] = V[i][0] * u[0] + V[i][1] * u[1] + V[i][2] * u[2];",
+             "for (int i = 0; i < 3; ++i) p[i] = u[i];", first=SPATIAL_ENGINE_TESTS),
+    Mutation("C spatial: quaternion not renormalised", "spacerobot/sim/engine.c",
+             "out[3 + i] = qn[i] / nrm;", "out[3 + i] = qn[i];", first=SPATIAL_ENGINE_TESTS),
+    Mutation("C spatial: quaternion read w first (w, x, y, z)", "spacerobot/sim/engine.c",
+             "const double x = qv[0], y = qv[1], z = qv[2], s = qv[3];",
+             "const double s = qv[0], x = qv[1], y = qv[2], z = qv[3];", first=SPATIAL_ENGINE_TESTS),
+    Mutation("C spatial: quaternion product order (dq quat)", "spacerobot/sim/engine.c",
+             "qn[0] = aw * dq[0] + bw * qv[0] + (qv[1] * dq[2] - qv[2] * dq[1]);",
+             "qn[0] = aw * dq[0] + bw * qv[0] + (dq[1] * qv[2] - dq[2] * qv[1]);", first=SPATIAL_ENGINE_TESTS),
+    Mutation("C spatial: the law reads the joints at the velocity offset", "spacerobot/sim/engine_chain.h",
+             "e[i] = q[QJ + i] - q_md[i];", "e[i] = q[VJ + i] - q_md[i];", first=SPATIAL_ENGINE_TESTS),
+    Mutation("C spatial: joint work from the velocity offset", "spacerobot/sim/engine_chain.h",
+             "w += tau[i] * (xn[QJ + i] - x[QJ + i]);", "w += tau[i] * (xn[VJ + i] - x[VJ + i]);",
+             first=SPATIAL_ENGINE_TESTS),
+    Mutation("py engine: spatial plan on all three rows of a planar-staying chain", "spacerobot/sim/engine.py",
+             '"att_rows": list(planner.rows) if spatial else [],', '"att_rows": [3, 4, 5] if spatial else [],',
+             first=SPATIAL_ENGINE_TESTS),
 ]
 
 
@@ -464,7 +505,7 @@ def build(tree: Path, log: Path, changed: str | None = None) -> bool:
     setup.py lists no header dependencies, so a changed header touches the
     engine's C source to have its extension rebuilt."""
     if changed is not None and changed.endswith(".h"):
-        (tree / "spacerobot" / "engine.c").touch()
+        (tree / "spacerobot" / "sim" / "engine.c").touch()
     with open(log, "w") as fh:
         r = subprocess.run([sys.executable, "setup.py", "-q", "build_ext", "--inplace"], cwd=tree,
                            stdout=fh, stderr=subprocess.STDOUT)

@@ -7,6 +7,9 @@ from spacerobot.sim.reference import Stopped
 from spacerobot.control.user import ControllerError, checked_call, checked_parts, initial_state
 
 cdef extern from "engine.h" nogil:
+    ctypedef struct ss_kernel_set_t:
+        pass
+    int sr_use_spatial_kernels(const ss_kernel_set_t *(*lookup)(int n) noexcept nogil)
     enum:
         SR_MAX_NJ
         SR_MAX_LINKS
@@ -107,6 +110,15 @@ cdef extern from "engine.h" nogil:
     double sr_bench_mass_bias(int n_links, const double *q0, const double *qd, const double *p, long n)
     int sr_planned_ee_speed(int n_links, const double *p, long n, const double *q_b, long q_b_stride,
                             const double *q_md, const double *qd_md, double *speed)
+
+from cpython.pycapsule cimport PyCapsule_GetPointer
+from spacerobot.model import _spatial_kernels
+
+# the spatial kernels, compiled once in spacerobot.model._spatial_kernels: the engine calls them through its table
+ctypedef const ss_kernel_set_t *(*ss_lookup_t)(int n) noexcept nogil
+if sr_use_spatial_kernels(<ss_lookup_t>PyCapsule_GetPointer(_spatial_kernels.TABLE, b"spacerobot.ss_kernel_set")) != 0:
+    raise ImportError("spacerobot.sim._engine and spacerobot.model._spatial_kernels were built from different "
+                      "generated/ kernels; rebuild both (make install)")
 
 MAX_LINKS = SR_MAX_LINKS
 """Longest planar chain compiled in."""

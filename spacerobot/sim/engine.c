@@ -310,7 +310,7 @@ static void lie_integrate(const double *q, const double *dv, int nj, double *out
 /* KERNEL(name) is the generated kernel of the chain being instantiated, e.g. sr3_mass_bias_sc.
  * Chains up to SR_MAX_LINKS (generated/sr_kernel_table.h; `make derive N_MAX=...`) are built;
  * each instance is listed once in the table of engines below. */
-#define KERNEL(name) SR_CAT(SR_CAT(SR_KERNEL_PREFIX, SR_CHAIN_N), SR_CAT(_, name))
+#define KERNEL(name) SR_CAT(SR_CAT(sr, SR_CHAIN_N), SR_CAT(_, name))
 #define ENGINE_ENTRY(n) {sr_run_n##n, sr_capture_eval_n##n, sr_control_law_n##n, sr_planned_ee_speed_n##n, \
                         sr_plant_run_n##n, sr_bench_mass_bias_n##n, sr_rns_eval_n##n}
 /* A spatial chain's engine (no capture planner, no planned end-effector speed in the spatial engine yet). */
@@ -330,7 +330,6 @@ typedef struct {
 } engine_entry_t;
 
 #define SR_SPATIAL 0
-#define SR_KERNEL_PREFIX sr
 
 #include "sr1_kernels.h"
 #define SR_CHAIN_N 1
@@ -391,14 +390,17 @@ typedef struct {
 #undef SR_CHAIN_N
 #endif
 #undef SR_SPATIAL
-#undef SR_KERNEL_PREFIX
+#undef KERNEL
 #if SR_MAX_LINKS > 10
 #error "engine.c instantiates chains up to 10 links; extend the list"
 #endif
 
-/* The spatial chains (beyond.md §B6), n = 1..SS_MAX_JOINTS (generated/ss_kernel_table.h). */
+/* The spatial chains (beyond.md §B6), n = 1..SS_MAX_JOINTS (generated/ss_kernel_table.h).  Their kernels are
+ * compiled once, into spacerobot.model._spatial_kernels; the engine calls them through that module's table
+ * ss_kernel_set(n), handed over at import (sr_use_spatial_kernels), so KERNEL(name) is the table's entry. */
+static const ss_kernel_set_t *SS_SETS[SS_MAX_JOINTS + 1]; /* SS_SETS[n]: the set of n joints; NULL until handed over */
 #define SR_SPATIAL 1
-#define SR_KERNEL_PREFIX ss
+#define KERNEL(name) (SS_SETS[SR_CHAIN_N]->name)
 #include "ss1_kernels.h"
 _Static_assert(SS1_NP == 22 + 31 * 1 && SS1_NP <= SR_CASE_NP, "ss1: parameter count of derive/spatial.py");
 #define SR_CHAIN_N 1
@@ -468,7 +470,6 @@ _Static_assert(SS10_NP == 22 + 31 * 10 && SS10_NP <= SR_CASE_NP, "ss10: paramete
 #undef SR_CHAIN_N
 #endif
 #undef SR_SPATIAL
-#undef SR_KERNEL_PREFIX
 #undef KERNEL
 #if SS_MAX_JOINTS > 10
 #error "engine.c instantiates spatial chains up to 10 joints; extend the list"
@@ -544,7 +545,20 @@ int sr_supported_links(int n_links) { return n_links >= 1 && n_links <= SR_MAX_L
 
 int sr_supported(int spatial, int n_joints)
 {
-    return spatial ? n_joints >= 1 && n_joints <= SS_MAX_JOINTS : sr_supported_links(n_joints);
+    return spatial ? n_joints >= 1 && n_joints <= SS_MAX_JOINTS && SS_SETS[n_joints] != NULL
+                   : sr_supported_links(n_joints);
+}
+
+int sr_use_spatial_kernels(const ss_kernel_set_t *(*lookup)(int n))
+{
+    const ss_kernel_set_t *sets[SS_MAX_JOINTS + 1] = {NULL};
+    for (int n = 1; n <= SS_MAX_JOINTS; ++n) { /* the sizes this engine was compiled for (derive/spatial.py) */
+        const ss_kernel_set_t *k = lookup(n);
+        if (!k || k->n != n || k->nq != 7 + n || k->nv != 6 + n || k->np != 22 + 31 * n) return -1;
+        sets[n] = k;
+    }
+    for (int n = 1; n <= SS_MAX_JOINTS; ++n) SS_SETS[n] = sets[n];
+    return 0;
 }
 
 static const engine_entry_t *engine_of(int spatial, int n_joints)

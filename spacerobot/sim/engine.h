@@ -120,8 +120,13 @@ int sr_capture_eval(const sr_case_t *c, const double *q0, double t, const double
 /* 1 if the engine is compiled for planar chains of n_links links, else 0. */
 int sr_supported_links(int n_links);
 
-/* 1 if the engine is compiled for chains of n_joints joints of the kind (0 planar, 1 spatial), else 0. */
+/* 1 if the engine is compiled for chains of n_joints joints of the kind (0 planar, 1 spatial; the spatial
+ * kernels handed over), else 0. */
 int sr_supported(int spatial, int n_joints);
+
+/* Hand the engine the spatial kernels (spacerobot.model._spatial_kernels' table ss_kernel_set, n = 1..SS_MAX_JOINTS),
+ * once before any spatial run.  Returns 0, or -1 (nothing set) if a set is missing or its sizes are not this build's. */
+int sr_use_spatial_kernels(const ss_kernel_set_t *(*lookup)(int n));
 
 /* The RNS planner once (tests): qd_md and qdd_md (n each) at q_md (n), on c->p_plan, of the kind
  * c->spatial.  Returns -1 for an unsupported chain or a capture case. */

@@ -649,7 +649,7 @@ static inline void neutral_base(const double q_m[NJ], double q[NQ])
     for (int i = 0; i < NJ; ++i) q[QJ + i] = q_m[i];
 }
 
-/* G = D_b^-1 D_bm (6 x n) of the planner's model (p_plan, beyond.md §B7) at joints q_m, Lb the factor of
+/* G = D_b^-1 D_bm (6 x n, theory.md eq. (65)) of the planner's model (p_plan, beyond.md §B7) at joints q_m, Lb the factor of
  * D_b; its rows NB-NR.. are the attitude rows G_w (w_b = -G_w dth at zero momentum).  If dD != NULL it
  * receives dD/dth_j, j = 1..n (n x NV x NV). */
 static void attitude_rows(const sr_case_t *c, const double q_m[NJ], double Lb[NB * NB], double G[NB][NJ],
@@ -662,7 +662,7 @@ static void attitude_rows(const sr_case_t *c, const double q_m[NJ], double Lb[NB
     coupling_matrix(D, Lb, G);
 }
 
-/* qd = P xi with P = I - G_w^+ G_w, G_w^+ = G_w^T (G_w G_w^T)^-1 (beyond.md §B6), G_w the rows
+/* qd = P xi with P = I - G_w^+ G_w, G_w^+ = G_w^T (G_w G_w^T)^-1 (theory.md eq. (66)), G_w the rows
  * c->att_rows[0..nr-1] of G (rows 4-6; the w_z row alone for a chain that stays planar, as the planner's
  * ``rows``): Gw receives them, M the Cholesky factor of G_w G_w^T (nr x nr, stride nr) and
  * y = (G_w G_w^T)^-1 G_w xi, so qd = xi - G_w^T y. */
@@ -699,9 +699,9 @@ static void planner_rate(const sr_case_t *c, const double q_md[NJ], double qd_md
     rns_project(c, G, c->xi, Gw, M, y, qd_md);
 }
 
-/* qd_md = P xi and qdd_md = Pdot xi (beyond.md §B6), Pdot = -G_w^+ Gdot_w P - (G_w^+ Gdot_w P)^T with
- * Gdot_w = sum_j dG_w/dth_j qd_md,j, dG/dth_j = D_b^-1 (dD_bm/dth_j - dD_b/dth_j G) from the kernel's
- * dD/dth_j.  dG/dth_j is linear in dD/dth_j, so the sum is taken first: Gdot = D_b^-1 (Ddot_bm - Ddot_b G),
+/* qd_md = P xi and qdd_md = Pdot xi (theory.md eqs. (66), (70)), Pdot = -G_w^+ Gdot_w P - (G_w^+ Gdot_w P)^T
+ * (eq. (69)) with Gdot_w = sum_j dG_w/dth_j qd_md,j (eq. (68)), dG/dth_j = D_b^-1 (dD_bm/dth_j - dD_b/dth_j G)
+ * (eq. (67)) from the kernel's dD/dth_j.  dG/dth_j is linear in dD/dth_j, so the sum is taken first: Gdot = D_b^-1 (Ddot_bm - Ddot_b G),
  * Ddot = sum_j dD/dth_j qd_md,j (rows 1..6).  With y = M^-1 G_w xi (rns_project):
  *   qdd_md = -G_w^T M^-1 (Gdot_w qd_md) - P Gdot_w^T y. */
 static void planner_reference(const sr_case_t *c, const double q_md[NJ], double qd_md[NJ], double qdd_md[NJ])
@@ -754,7 +754,7 @@ static inline void base_momentum(const double p[NP], const double D[NV * NV], co
     KERNEL(momentum_energy)(x, x + NQ, p, out);
 }
 
-/* Base-kind hook: one Runge-Kutta-Munthe-Kaas step of order 4 on SE(3) x R^n, exactly
+/* Base-kind hook: one Runge-Kutta-Munthe-Kaas step of order 4 on SE(3) x R^n of theory.md eq. (62), exactly
  * spacerobot.sim.rk4.lie_rk4_step with SpatialRobot.integrate as the exponential map (beyond.md §B6
  * "Integration"): stage configurations q_i = integrate(q, Omega_i), Omega_i = h a_i,i-1 K_i-1,
  * K_j = v_j + 1/2 [Omega_j, v_j] + 1/12 [Omega_j, [Omega_j, v_j]] on the base twist (joints Euclidean),
