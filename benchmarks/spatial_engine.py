@@ -26,16 +26,18 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 H, N_STEPS = 0.01, 6600
 URDF = ROOT / "examples" / "seven_dof_satellite.urdf"
-XI = 0.02 * np.array([1.0, -1.0, 1.0, -1.0, 1.0, -1.0, 1.0])  # [rad/s]: joints travel 2..75 deg in 66 s
-THETA0 = np.array([0.3, -0.5, 0.4, 1.0, -0.3, 0.6, 0.2])  # [rad]
-DEAD_ZONE = 0.5  # [N m], every joint
+# the satellite case of tests/test_spatial_closed_loop.py: a bent pose of the S-R-S arm, xi moving the joints
+# ~80 degrees in 66 s, dead bands in proportion to the joints' reduced inertias
+XI = np.array([0.02, -0.015, 0.02, 0.01, -0.02, 0.015, 0.01])  # [rad/s]
+THETA0 = np.array([0.3, 0.6, -0.2, 1.2, 0.4, 0.8, -0.3])  # [rad]
+DEAD_ZONE = np.array([20.0, 20.0, 10.0, 10.0, 2.0, 2.0, 0.5])  # [N m]
 TAU = np.linspace(0.8, -0.4, 7)  # [N m], MuJoCo's constant torques (plant only)
 
 
 class SpatialPD:
     """u = -Kp e - Kd ed - d sgn(ed + 2 e) on the joints of a spatial state (q[7:], qd[6:]); NumPy only."""
 
-    def __init__(self, kp=4.0, kd=4.0, d=DEAD_ZONE):
+    def __init__(self, kp=4.0, kd=2.0, d=1.1 * DEAD_ZONE):
         self.kp, self.kd, self.d = kp, kd, d
 
     def initial_state(self):
@@ -57,9 +59,9 @@ def spatial_case():
     robot = Robot(load_urdf(URDF))
     n = robot.n_joints
     gains = NFTSMGains(alpha=(2.0,) * n, beta=(5.0,) * n, mu1=(2.0,) * n, mu2=(2.0,) * n,
-                       delta_hat0=(0.6,) * n, adc=True, boundary_layer=0.01, epsilon=0.5)
+                       delta_hat0=tuple(1.2 * DEAD_ZONE), adc=True)
     ctrl = NFTSMController(robot, gains, k=(1.0,) * n)
-    dz = DeadZone(k=(1.0,) * n, d_plus=(DEAD_ZONE,) * n, d_minus=(-DEAD_ZONE,) * n)
+    dz = DeadZone(k=(1.0,) * n, d_plus=tuple(DEAD_ZONE), d_minus=tuple(-DEAD_ZONE))
     q0 = robot.neutral()
     q0[7:] = THETA0
     return robot, dz, RNSPlanner(robot, XI, "exact"), ctrl, q0, np.zeros(robot.nv)
@@ -93,7 +95,7 @@ def bench_spatial_engine(rep: int, log) -> dict:
     robot, dz, planner, ctrl, q0, qd0 = spatial_case()
     n = robot.n_joints
     out: dict = {"load_average_at_start": os.getloadavg(), "runs_per_figure": rep, "statistic": "min",
-                 "case": f"{URDF.name}, RNS xi = {XI.tolist()} rad/s, NFTSM + ADC, dead zone {DEAD_ZONE} N m, "
+                 "case": f"{URDF.name}, RNS xi = {XI.tolist()} rad/s, NFTSM + ADC, dead zone {DEAD_ZONE.tolist()} N m, "
                          f"h = {H}, {N_STEPS} steps"}
     ws = Workspace(N_STEPS, n, True)
     x0 = np.r_[q0, qd0]
