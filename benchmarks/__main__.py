@@ -647,6 +647,10 @@ def main(argv=None) -> int:
     r["controllers"] = bench_controllers(rep)
     log("engine vs mujoco.rollout ...")
     r["engine"] = bench_engine(rep, args.quick, log)
+    log("spatial engine vs mujoco.rollout ...")
+    from benchmarks.spatial_engine import bench_spatial_engine
+
+    r["spatial_engine"] = bench_spatial_engine(rep, log)
 
     # ----------------------------------------------------------------- ratios
     eng_sps = r["closed_loop_steps_per_s"]["engine"]
@@ -667,6 +671,7 @@ def main(argv=None) -> int:
         *[(t["target"], t["measured"], t["goal"], t["op"]) for t in r["sweep"]["targets"]],
         tuple(r["controllers"]["target"][k] for k in ("target", "measured", "goal", "op")),
         tuple(r["engine"]["target"][k] for k in ("target", "measured", "goal", "op")),
+        *[tuple(t[k] for k in ("target", "measured", "goal", "op")) for t in r["spatial_engine"]["targets"]],
         ("make derive (planar n = 1..6 + spatial n = 1..7, 2 cores) <= 120 s", r["derive_s"], 120.0, "<="),
         ("generated spatial D+h faster than Pinocchio C++ crba+nle at every n <= 7",
          min((v.get("ratio_pinocchio_cpp_vs_generated", float("nan")) for v in r["spatial"]["rows"].values())), 1.0, ">"),

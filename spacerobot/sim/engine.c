@@ -189,6 +189,97 @@ static void sym3_min_eig(const double M[3][3], double *lmin, double e[3])
     for (int k = 0; k < 3; ++k) e[k] = V[k][i];
 }
 
+/* Smallest eigenvalue and its unit eigenvector of a symmetric k x k matrix M (row-major, k <= 6): cyclic
+ * Jacobi rotations as sym3_min_eig (the spatial capture planner's row-normalised A An^T, 6 x 6). */
+static void sym_min_eig(int k, const double *M, double *lmin, double *e)
+{
+    double a[6][6], V[6][6];
+    for (int i = 0; i < k; ++i)
+        for (int j = 0; j < k; ++j) { a[i][j] = M[i * k + j]; V[i][j] = i == j ? 1.0 : 0.0; }
+    for (int sweep = 0; sweep < 100; ++sweep) {
+        double off = 0.0, diag = 0.0;
+        for (int i = 0; i < k; ++i) {
+            diag += a[i][i] * a[i][i];
+            for (int j = i + 1; j < k; ++j) off += a[i][j] * a[i][j];
+        }
+        if (!(off > 1e-34 * diag)) break;
+        for (int p = 0; p < k - 1; ++p)
+            for (int q = p + 1; q < k; ++q) {
+                if (a[p][q] == 0.0) continue;
+                double theta = (a[q][q] - a[p][p]) / (2.0 * a[p][q]);
+                double t = (theta >= 0.0 ? 1.0 : -1.0) / (fabs(theta) + sqrt(theta * theta + 1.0));
+                double cs = 1.0 / sqrt(t * t + 1.0), sn = t * cs;
+                for (int r = 0; r < k; ++r) {
+                    double arp = a[r][p], arq = a[r][q];
+                    a[r][p] = cs * arp - sn * arq;
+                    a[r][q] = sn * arp + cs * arq;
+                }
+                for (int r = 0; r < k; ++r) {
+                    double apr = a[p][r], aqr = a[q][r];
+                    a[p][r] = cs * apr - sn * aqr;
+                    a[q][r] = sn * apr + cs * aqr;
+                }
+                for (int r = 0; r < k; ++r) {
+                    double vrp = V[r][p], vrq = V[r][q];
+                    V[r][p] = cs * vrp - sn * vrq;
+                    V[r][q] = sn * vrp + cs * vrq;
+                }
+            }
+    }
+    int m = 0;
+    for (int i = 1; i < k; ++i)
+        if (a[i][i] < a[m][m]) m = i;
+    *lmin = a[m][m];
+    for (int r = 0; r < k; ++r) e[r] = V[r][m];
+}
+
+/* The 3-D target and closing path (theory.md eq. (71), eq. (52) in 3-D): R(t) = exp(t [w_t]x) R_t0,
+ * p_g = c0 + v_t t + R(t) r_g, pd_g = v_t + w_t x R r_g, pdd_g = w_t x (w_t x R r_g); p_d = p_g + (1 - s) d0,
+ * pd_d = pd_g - sd d0, pdd_d = pdd_g - sdd d0 with the quintic s(t / T_c) of capture_path. */
+static void capture_path3(const sr_case_t *c, double t, double pd[3], double vd[3], double ad[3])
+{
+    const double *w = c->cap_w;
+    double wt[3] = {t * w[0], t * w[1], t * w[2]}, E[3][3], R[3][3], r[3], wr[3], wwr[3];
+    const double a = sqrt(wt[0] * wt[0] + wt[1] * wt[1] + wt[2] * wt[2]);
+    const double W[3][3] = {{0.0, -wt[2], wt[1]}, {wt[2], 0.0, -wt[0]}, {-wt[1], wt[0], 0.0}};
+    double c1, c2; /* Rodrigues: exp([a]x) = I + sin a / a [a]x + (1 - cos a) / a^2 [a]x^2 */
+    if (a < 1e-8) {
+        c1 = 1.0;
+        c2 = 0.5;
+    } else {
+        c1 = sin(a) / a;
+        c2 = (1.0 - cos(a)) / (a * a);
+    }
+    for (int i = 0; i < 3; ++i)
+        for (int j = 0; j < 3; ++j) {
+            double ww = 0.0;
+            for (int k = 0; k < 3; ++k) ww += W[i][k] * W[k][j];
+            E[i][j] = (i == j ? 1.0 : 0.0) + c1 * W[i][j] + c2 * ww;
+        }
+    for (int i = 0; i < 3; ++i)
+        for (int j = 0; j < 3; ++j) {
+            double v = 0.0;
+            for (int k = 0; k < 3; ++k) v += E[i][k] * c->cap_Rt0[3 * k + j];
+            R[i][j] = v;
+        }
+    for (int i = 0; i < 3; ++i) r[i] = R[i][0] * c->cap_rg[0] + R[i][1] * c->cap_rg[1] + R[i][2] * c->cap_rg[2];
+    wr[0] = w[1] * r[2] - w[2] * r[1], wr[1] = w[2] * r[0] - w[0] * r[2], wr[2] = w[0] * r[1] - w[1] * r[0];
+    wwr[0] = w[1] * wr[2] - w[2] * wr[1], wwr[1] = w[2] * wr[0] - w[0] * wr[2], wwr[2] = w[0] * wr[1] - w[1] * wr[0];
+    double tau = t / c->capture_time, s, sd = 0.0, sdd = 0.0;
+    if (tau >= 1.0) {
+        tau = 1.0;
+    } else {
+        sd = 30.0 * tau * tau * (1.0 - tau) * (1.0 - tau) / c->capture_time;
+        sdd = 60.0 * tau * (1.0 - 3.0 * tau + 2.0 * tau * tau) / (c->capture_time * c->capture_time);
+    }
+    s = tau * tau * tau * (10.0 - 15.0 * tau + 6.0 * tau * tau);
+    for (int i = 0; i < 3; ++i) {
+        pd[i] = c->cap_c0[i] + t * c->cap_v[i] + r[i] + (1.0 - s) * c->cap_d0[i];
+        vd[i] = c->cap_v[i] + wr[i] - sd * c->cap_d0[i];
+        ad[i] = wwr[i] - sdd * c->cap_d0[i];
+    }
+}
+
 /* Closing path of the capture planner (docs/theory.md eqs. (51)-(52)):
  * p_g = c0 + v_t t + R(w t) r_g, p_d = p_g + (1 - s) d0, s = 10 tau^3 - 15 tau^4 + 6 tau^5,
  * tau = min(t / T_c, 1); writes p_d, pd_d, pdd_d. */
@@ -313,8 +404,8 @@ static void lie_integrate(const double *q, const double *dv, int nj, double *out
 #define KERNEL(name) SR_CAT(SR_CAT(sr, SR_CHAIN_N), SR_CAT(_, name))
 #define ENGINE_ENTRY(n) {sr_run_n##n, sr_capture_eval_n##n, sr_control_law_n##n, sr_planned_ee_speed_n##n, \
                         sr_plant_run_n##n, sr_bench_mass_bias_n##n, sr_rns_eval_n##n}
-/* A spatial chain's engine (no capture planner, no planned end-effector speed in the spatial engine yet). */
-#define SPATIAL_ENTRY(n) {sr_run_ns##n, NULL, sr_control_law_ns##n, NULL, sr_plant_run_ns##n, \
+/* A spatial chain's engine (no planned end-effector speed in the spatial engine). */
+#define SPATIAL_ENTRY(n) {sr_run_ns##n, sr_capture_eval_ns##n, sr_control_law_ns##n, NULL, sr_plant_run_ns##n, \
                           sr_bench_mass_bias_ns##n, sr_rns_eval_ns##n}
 
 /* The entry points of one chain length (signatures of engine_chain.h). */

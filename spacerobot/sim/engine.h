@@ -42,6 +42,16 @@ typedef struct {
     double damping_threshold;            /* s0 (row-normalised sigma_min); 0: off   */
     double damping_max;                  /* lambda_max [m]                          */
     double null_gain;                    /* k_null [1/s], w = -k_null (q_m - q_m0)  */
+    /* spatial capture (capture && spatial; theory.md eqs. (71)-(78)), on the planner's model: */
+    double cap_c0[3], cap_v[3];          /* target centre at t = 0 [m], drift [m/s] (inertial)             */
+    double cap_w[3], cap_Rt0[9];         /* spin w_t [rad/s]; R(t) = exp(t [w_t]x) R_t0 (row-major)        */
+    double cap_rg[3];                    /* grasp offset in the target frame [m]                           */
+    double cap_d0[3];                    /* d0 = r_E(q0) - p_g(0) [m]                                      */
+    double cap_rcm[3], cap_R0[9], cap_quat0[4]; /* CoM of q0 [m], base attitude of q0, its quaternion (x,y,z,w) */
+    double cap_qm0[SR_MAX_NJ];           /* q0's joints (w = -k_null (q_md - q_m0)) [rad]                  */
+    double body_mass[SR_MAX_NJ + 1];     /* masses of bodies 0..n [kg] (SpatialRobot.center_of_mass)       */
+    double body_com[3 * (SR_MAX_NJ + 1)]; /* their CoMs in the body (URDF link) frames [m]                 */
+    double joint_axis[3 * SR_MAX_NJ];    /* joint axes in their link frames (unit)                         */
     double alpha[SR_MAX_NJ], beta[SR_MAX_NJ];
     double gamma1, gamma2;
     double mu1[SR_MAX_NJ], mu2[SR_MAX_NJ];

@@ -60,6 +60,9 @@
 #define momentum_energy SR_N(momentum_energy)
 #endif
 #define neutral_base SR_N(neutral_base)
+#define capture3_configuration SR_N(capture3_configuration)
+#define capture3_jacobian_rate SR_N(capture3_jacobian_rate)
+#define capture3_eval SR_N(capture3_eval)
 #define plant_rk4_step SR_N(plant_rk4_step)
 #define sr_plant_run_n SR_N(sr_plant_run_n)
 #define sr_bench_mass_bias_n SR_N(sr_bench_mass_bias_n)
@@ -795,7 +798,274 @@ static void plant_step(const double p[NP], const double x[NX], const pose_t *ps,
                              h * RK4_W[3] * A[3][i]);
 }
 
-/* Base-kind hook: the planner's state q_md (3-D RNS; no capture planner in the spatial engine). */
+/* ------------------------------------------------- spatial capture planner
+ * theory.md §10 eqs. (71)-(78); the same algorithm as spacerobot.plan.capture.SpatialCapturePlanner (its
+ * docstrings for the derivation).  Plan state z = q_md (n); the planned configuration is a function of it. */
+
+/* q_p(z) = [r_cm - R0(0) c_b(z), quat(0), z] (eq. (74)), on the planner's model; Xb: scratch for the body poses. */
+static void capture3_configuration(const sr_case_t *c, const double z[NJ], double q[NQ], double Xb[12 * (NJ + 1)])
+{
+    double cb[3] = {0.0, 0.0, 0.0}, m = 0.0;
+    neutral_base(z, q);
+    KERNEL(body_poses)(q, c->p_plan, Xb); /* c_b: the system CoM with the base at the neutral pose */
+    for (int b = 0; b <= NJ; ++b) {
+        const double *o = Xb + 12 * b, *R = o + 3, *com = c->body_com + 3 * b;
+        for (int i = 0; i < 3; ++i) cb[i] += c->body_mass[b] * (o[i] + (R[3 * i] * com[0] + R[3 * i + 1] * com[1] + R[3 * i + 2] * com[2]));
+    }
+    for (int b = 0; b <= NJ; ++b) m += c->body_mass[b];
+    for (int i = 0; i < 3; ++i) cb[i] /= m;
+    for (int i = 0; i < 3; ++i)
+        q[i] = c->cap_rcm[i] - (c->cap_R0[3 * i] * cb[0] + c->cap_R0[3 * i + 1] * cb[1] + c->cap_R0[3 * i + 2] * cb[2]);
+    for (int i = 0; i < 4; ++i) q[3 + i] = c->cap_quat0[i];
+}
+
+/* Rows 1-3 of dJ/dt (eq. (76)) along nu = [v_b, w_b, qd] at the body poses Xb, end effector at rE. */
+static void capture3_jacobian_rate(const sr_case_t *c, const double Xb[12 * (NJ + 1)], const double nu[NV],
+                                   const double rE[3], double Jd[3][NV])
+{
+    const double *r0 = Xb, *R0 = Xb + 3, *qd = nu + 6;
+    double a[NJ][3], wj[NJ][3], w0[3], v0[3];
+    for (int j = 0; j < NJ; ++j) {
+        const double *R = Xb + 12 * (j + 1) + 3, *ax = c->joint_axis + 3 * j;
+        for (int i = 0; i < 3; ++i) a[j][i] = R[3 * i] * ax[0] + R[3 * i + 1] * ax[1] + R[3 * i + 2] * ax[2];
+    }
+    for (int i = 0; i < 3; ++i) {
+        w0[i] = R0[3 * i] * nu[3] + R0[3 * i + 1] * nu[4] + R0[3 * i + 2] * nu[5];
+        v0[i] = R0[3 * i] * nu[0] + R0[3 * i + 1] * nu[1] + R0[3 * i + 2] * nu[2];
+    }
+    for (int j = 0; j < NJ; ++j) /* w_j = w_0 + sum_{k <= j} a_k qd_k */
+        for (int i = 0; i < 3; ++i) wj[j][i] = (j ? wj[j - 1][i] : w0[i]) + a[j][i] * qd[j];
+#define CROSS(u, v, out) ((out)[0] = (u)[1] * (v)[2] - (u)[2] * (v)[1], (out)[1] = (u)[2] * (v)[0] - (u)[0] * (v)[2], \
+                          (out)[2] = (u)[0] * (v)[1] - (u)[1] * (v)[0])
+    double vE[3], tmp[3], d[3];
+    /* vel(x, upto) = v0 + w0 x (x - r0) + sum_{j < upto} qd_j a_j x (x - o_j) */
+#define VEL(x, upto, out) do { \
+        for (int i_ = 0; i_ < 3; ++i_) d[i_] = (x)[i_] - r0[i_]; \
+        CROSS(w0, d, tmp); \
+        for (int i_ = 0; i_ < 3; ++i_) (out)[i_] = v0[i_] + tmp[i_]; \
+        for (int j_ = 0; j_ < (upto); ++j_) { \
+            const double *o_ = Xb + 12 * (j_ + 1); \
+            for (int i_ = 0; i_ < 3; ++i_) d[i_] = (x)[i_] - o_[i_]; \
+            CROSS(a[j_], d, tmp); \
+            for (int i_ = 0; i_ < 3; ++i_) (out)[i_] += qd[j_] * tmp[i_]; \
+        } \
+    } while (0)
+    VEL(rE, NJ, vE);
+    const double W0[3][3] = {{0.0, -w0[2], w0[1]}, {w0[2], 0.0, -w0[0]}, {-w0[1], w0[0], 0.0}};
+    double rel[3], drel[3];
+    for (int i = 0; i < 3; ++i) { rel[i] = rE[i] - r0[i]; drel[i] = vE[i] - v0[i]; }
+    const double Sd[3][3] = {{0.0, -drel[2], drel[1]}, {drel[2], 0.0, -drel[0]}, {-drel[1], drel[0], 0.0}};
+    const double Sr[3][3] = {{0.0, -rel[2], rel[1]}, {rel[2], 0.0, -rel[0]}, {-rel[1], rel[0], 0.0}};
+    for (int i = 0; i < 3; ++i)
+        for (int k = 0; k < 3; ++k) {
+            double wr = 0.0, sdr = 0.0, srwr = 0.0;
+            for (int l = 0; l < 3; ++l) {
+                wr += W0[i][l] * R0[3 * l + k];
+                sdr += Sd[i][l] * R0[3 * l + k];
+                double wr_lk = 0.0;
+                for (int m = 0; m < 3; ++m) wr_lk += W0[l][m] * R0[3 * m + k];
+                srwr += Sr[i][l] * wr_lk;
+            }
+            Jd[i][k] = wr;              /* [w0]x R0 */
+            Jd[i][3 + k] = -(sdr + srwr); /* -([drel]x R0 + [rel]x [w0]x R0) */
+        }
+    for (int j = 0; j < NJ; ++j) {
+        double ad[3], oj_dot[3], t1[3], t2[3], e1[3], e2[3];
+        const double *oj = Xb + 12 * (j + 1);
+        CROSS(wj[j], a[j], ad);
+        VEL(oj, j, oj_dot);
+        for (int i = 0; i < 3; ++i) { e1[i] = rE[i] - oj[i]; e2[i] = vE[i] - oj_dot[i]; }
+        CROSS(ad, e1, t1);
+        CROSS(a[j], e2, t2);
+        for (int i = 0; i < 3; ++i) Jd[i][6 + j] = t1[i] + t2[i];
+    }
+#undef VEL
+#undef CROSS
+}
+
+/* qd_md (eq. (75)) at time t and plan state z and, if qdd != NULL, qdd_md (eq. (77)); info = [sigma_min, lambda]. */
+static void capture3_eval(const sr_case_t *c, double t, const double z[NJ], double qd[NJ], double *qdd, double info[2])
+{
+    double q[NQ], Xb[12 * (NJ + 1)], X[12], J[6 * NV], D[NV * NV], Lb[NB * NB], G[NB][NJ];
+    double dD[NJ * NV * NV];
+    capture3_configuration(c, z, q, Xb);
+    KERNEL(end_effector)(q, c->p_plan, X, J);
+    KERNEL(mass_matrix)(q, c->p_plan, D);
+    if (qdd) KERNEL(mass_matrix_partials)(q, c->p_plan, dD);
+    coupling_matrix(D, Lb, G); /* G = D_b^-1 D_bm, eq. (65) */
+    const double(*Gw)[NJ] = G + 3;
+    double Js[3][NJ], M3[9], Gp[NJ][3], P[NJ][NJ];
+    for (int a = 0; a < 3; ++a) /* J*_v = (J_m - J_b G)[0:3], eq. (72) */
+        for (int j = 0; j < NJ; ++j) {
+            double v = J[a * NV + 6 + j], s = 0.0;
+            for (int k = 0; k < 6; ++k) s += J[a * NV + k] * G[k][j];
+            Js[a][j] = v - s;
+        }
+    /* P = I - G_w^+ G_w, G_w^+ = G_w^T (G_w G_w^T)^-1 (eq. (66)) */
+    for (int a = 0; a < 3; ++a)
+        for (int b = 0; b < 3; ++b) {
+            double m = 0.0;
+            for (int j = 0; j < NJ; ++j) m += Gw[a][j] * Gw[b][j];
+            M3[a * 3 + b] = m;
+        }
+    chol_factor(M3, 3);
+    for (int j = 0; j < NJ; ++j) {
+        double col[3] = {Gw[0][j], Gw[1][j], Gw[2][j]};
+        chol_solve(M3, 3, col);
+        for (int a = 0; a < 3; ++a) Gp[j][a] = col[a];
+    }
+    for (int i = 0; i < NJ; ++i)
+        for (int j = 0; j < NJ; ++j) {
+            double s = 0.0;
+            for (int a = 0; a < 3; ++a) s += Gp[i][a] * Gw[a][j];
+            P[i][j] = (i == j ? 1.0 : 0.0) - s;
+        }
+    /* sigma: smallest singular value of the row-normalised A = [G_w; J*_v] (eq. (54)) */
+    double A[6][NJ], An[6][NJ], norms[6], K6[36], mu, e[6];
+    for (int j = 0; j < NJ; ++j)
+        for (int a = 0; a < 3; ++a) { A[a][j] = Gw[a][j]; A[3 + a][j] = Js[a][j]; }
+    for (int i = 0; i < 6; ++i) {
+        double nn = 0.0;
+        for (int j = 0; j < NJ; ++j) nn += A[i][j] * A[i][j];
+        norms[i] = sqrt(nn);
+        for (int j = 0; j < NJ; ++j) An[i][j] = A[i][j] / norms[i];
+    }
+    for (int i = 0; i < 6; ++i)
+        for (int k = 0; k < 6; ++k) {
+            double v = 0.0;
+            for (int j = 0; j < NJ; ++j) v += An[i][j] * An[k][j];
+            K6[i * 6 + k] = v;
+        }
+    sym_min_eig(6, K6, &mu, e);
+    const double sigma = sqrt(mu > 0.0 ? mu : 0.0);
+    double lam2, dlam2;
+    capture_damping(c, sigma, &lam2, &dlam2);
+    double pdes[3], vdes[3], ades[3], v[3], w[NJ], B[3][NJ], M[9], Mf[9], y[3];
+    int piv[3];
+    capture_path3(c, t, pdes, vdes, ades);
+    for (int i = 0; i < 3; ++i) v[i] = vdes[i] + c->capture_gain * (pdes[i] - X[i]); /* v = pd_d + K (p_d - p) */
+    for (int j = 0; j < NJ; ++j) w[j] = -c->null_gain * (z[j] - c->cap_qm0[j]);
+    for (int a = 0; a < 3; ++a) /* B = J*_v P */
+        for (int j = 0; j < NJ; ++j) {
+            double s = 0.0;
+            for (int k = 0; k < NJ; ++k) s += Js[a][k] * P[k][j];
+            B[a][j] = s;
+        }
+    for (int a = 0; a < 3; ++a) { /* M = B B^T + lam^2 I, y = M^-1 (v - B w) */
+        double s = 0.0;
+        for (int j = 0; j < NJ; ++j) s += B[a][j] * w[j];
+        y[a] = v[a] - s;
+        for (int b = 0; b < 3; ++b) {
+            double m = 0.0;
+            for (int j = 0; j < NJ; ++j) m += B[a][j] * B[b][j];
+            M[a * 3 + b] = m + (a == b ? lam2 : 0.0);
+        }
+    }
+    memcpy(Mf, M, sizeof M);
+    lu_factor(Mf, 3, piv);
+    lu_solve(Mf, 3, piv, y);
+    for (int i = 0; i < NJ; ++i) { /* qd = P w + B^T y, eq. (75) */
+        double s = 0.0, s2 = 0.0;
+        for (int k = 0; k < NJ; ++k) s += P[i][k] * w[k];
+        for (int a = 0; a < 3; ++a) s2 += B[a][i] * y[a];
+        qd[i] = s + s2;
+    }
+    info[0] = sigma;
+    info[1] = sqrt(lam2);
+    if (!qdd) return;
+
+    /* d/dt along the plan (eq. (77)): nu = [-G qd; qd], Gdot = sum_j dG/dth_j qd_j = D_b^-1 (Ddot_bm - Ddot_b G) */
+    double nu[NV], Dd[NB * NV], Gd[NB][NJ], Jd[3][NV], Jsd[3][NJ], Pd[NJ][NJ], Bd[3][NJ];
+    for (int i = 0; i < 6; ++i) {
+        double s = 0.0;
+        for (int j = 0; j < NJ; ++j) s += G[i][j] * qd[j];
+        nu[i] = -s;
+    }
+    for (int j = 0; j < NJ; ++j) nu[6 + j] = qd[j];
+    for (int i = 0; i < NB; ++i)
+        for (int k = 0; k < NV; ++k) {
+            double s = 0.0;
+            for (int j = 0; j < NJ; ++j) s += dD[j * NV * NV + i * NV + k] * qd[j];
+            Dd[i * NV + k] = s;
+        }
+    for (int col = 0; col < NJ; ++col) {
+        double b[NB];
+        coupling_matrix_partial(Dd, Lb, G, col, b);
+        for (int i = 0; i < NB; ++i) Gd[i][col] = b[i];
+    }
+    KERNEL(body_poses)(q, c->p_plan, Xb); /* at q_p itself: the Jacobian's rate, eq. (76) */
+    capture3_jacobian_rate(c, Xb, nu, X, Jd);
+    for (int a = 0; a < 3; ++a) /* J*_v' = (J_m' - J_b' G - J_b G')[0:3] */
+        for (int j = 0; j < NJ; ++j) {
+            double s = 0.0;
+            for (int k = 0; k < 6; ++k) s += Jd[a][k] * G[k][j] + J[a * NV + k] * Gd[k][j];
+            Jsd[a][j] = Jd[a][6 + j] - s;
+        }
+    {   /* Pdot = -X - X^T, X = G_w^+ Gdot_w P (eq. (69)) */
+        double GG[NJ][NJ], Xm[NJ][NJ];
+        for (int i = 0; i < NJ; ++i)
+            for (int j = 0; j < NJ; ++j) {
+                double s = 0.0;
+                for (int a = 0; a < 3; ++a) s += Gp[i][a] * Gd[3 + a][j];
+                GG[i][j] = s;
+            }
+        for (int i = 0; i < NJ; ++i)
+            for (int j = 0; j < NJ; ++j) {
+                double s = 0.0;
+                for (int k = 0; k < NJ; ++k) s += GG[i][k] * P[k][j];
+                Xm[i][j] = s;
+            }
+        for (int i = 0; i < NJ; ++i)
+            for (int j = 0; j < NJ; ++j) Pd[i][j] = -Xm[i][j] - Xm[j][i];
+    }
+    for (int a = 0; a < 3; ++a) /* Bdot = J*_v' P + J*_v Pdot */
+        for (int j = 0; j < NJ; ++j) {
+            double s = 0.0;
+            for (int k = 0; k < NJ; ++k) s += Jsd[a][k] * P[k][j] + Js[a][k] * Pd[k][j];
+            Bd[a][j] = s;
+        }
+    double vdot[3], wd[NJ], lam2d = 0.0, rd[3], yd[3];
+    for (int a = 0; a < 3; ++a) {
+        double s = 0.0;
+        for (int j = 0; j < NJ; ++j) s += Js[a][j] * qd[j];
+        vdot[a] = ades[a] + c->capture_gain * (vdes[a] - s);
+    }
+    for (int j = 0; j < NJ; ++j) wd[j] = -c->null_gain * qd[j];
+    if (lam2 > 0.0 && sigma > 1e-12) { /* eq. (78), SIGMA_FLOOR of capture.py */
+        double Ad[6][NJ], And[6][NJ], ea[NJ] = {0.0}, ead[NJ] = {0.0}, sd = 0.0;
+        for (int j = 0; j < NJ; ++j)
+            for (int a = 0; a < 3; ++a) { Ad[a][j] = Gd[3 + a][j]; Ad[3 + a][j] = Jsd[a][j]; }
+        for (int i = 0; i < 6; ++i) {
+            double pr = 0.0;
+            for (int j = 0; j < NJ; ++j) pr += An[i][j] * Ad[i][j];
+            for (int j = 0; j < NJ; ++j) And[i][j] = (Ad[i][j] - pr * An[i][j]) / norms[i];
+        }
+        for (int j = 0; j < NJ; ++j)
+            for (int i = 0; i < 6; ++i) { ea[j] += e[i] * An[i][j]; ead[j] += e[i] * And[i][j]; }
+        for (int j = 0; j < NJ; ++j) sd += ead[j] * ea[j];
+        lam2d = dlam2 * (2.0 * sd) / (2.0 * sigma);
+    }
+    for (int a = 0; a < 3; ++a) { /* rd - Md y, rd = vd - Bd w - B wd, Md = Bd B^T + B Bd^T + lam2' I */
+        double s = vdot[a];
+        for (int j = 0; j < NJ; ++j) s -= Bd[a][j] * w[j] + B[a][j] * wd[j];
+        rd[a] = s;
+        for (int b = 0; b < 3; ++b) {
+            double md = a == b ? lam2d : 0.0;
+            for (int j = 0; j < NJ; ++j) md += Bd[a][j] * B[b][j] + B[a][j] * Bd[b][j];
+            rd[a] -= md * y[b];
+        }
+        yd[a] = rd[a];
+    }
+    lu_solve(Mf, 3, piv, yd);
+    for (int i = 0; i < NJ; ++i) { /* qdd = Pd w + P wd + Bd^T y + B^T yd */
+        double s = 0.0;
+        for (int k = 0; k < NJ; ++k) s += Pd[i][k] * w[k] + P[i][k] * wd[k];
+        for (int a = 0; a < 3; ++a) s += Bd[a][i] * y[a] + B[a][i] * yd[a];
+        qdd[i] = s;
+    }
+}
+
+/* Base-kind hook: the planner's state q_md (3-D RNS, or the 3-D capture planner's, eq. (74)). */
 typedef struct {
     double z[NJ];
 } plan_t;
@@ -809,20 +1079,26 @@ static void plan_init(const sr_case_t *c, const double q0[NQ], plan_t *pl)
 static void plan_reference(const sr_case_t *c, plan_t *pl, const double q0[NQ], double t, double qmd[NJ],
                            double qdmd[NJ], double qddmd[NJ], double info[2])
 {
-    (void)q0, (void)t, (void)info;
+    (void)q0;
     memcpy(qmd, pl->z, sizeof(double) * NJ);
-    planner_reference(c, pl->z, qdmd, qddmd);
+    if (c->capture)
+        capture3_eval(c, t, pl->z, qdmd, qddmd, info);
+    else
+        planner_reference(c, pl->z, qdmd, qddmd);
 }
 
 static void plan_advance(const sr_case_t *c, plan_t *pl, const double q0[NQ], double t, double h,
                          const double qdmd[NJ])
 {
-    (void)q0, (void)t;
-    double kp[4][NJ], zs[NJ];
-    memcpy(kp[0], qdmd, sizeof kp[0]); /* stage 1 = P(q_md,k) xi, already in the reference */
+    (void)q0;
+    double kp[4][NJ], zs[NJ], inf[2];
+    memcpy(kp[0], qdmd, sizeof kp[0]); /* stage 1: the rate of the reference at t */
     for (int st = 1; st < 4; ++st) {
         for (int i = 0; i < NJ; ++i) zs[i] = pl->z[i] + h * RK4_C[st] * kp[st - 1][i];
-        planner_rate(c, zs, kp[st]);
+        if (c->capture)
+            capture3_eval(c, t + RK4_C[st] * h, zs, kp[st], NULL, inf);
+        else
+            planner_rate(c, zs, kp[st]);
     }
     for (int i = 0; i < NJ; ++i)
         pl->z[i] = pl->z[i] + h * RK4_W[0] * kp[0][i] + h * RK4_W[1] * kp[1][i] + h * RK4_W[2] * kp[2][i] +
@@ -832,6 +1108,15 @@ static void plan_advance(const sr_case_t *c, plan_t *pl, const double q0[NQ], do
 void sr_rns_eval_n(const sr_case_t *c, const double q_md[NJ], double qd_md[NJ], double qdd_md[NJ])
 {
     planner_reference(c, q_md, qd_md, qdd_md);
+}
+
+/* The 3-D capture planner once (tests): qd_md (zdot), qdd_md and info at t and plan state z = q_md. */
+int sr_capture_eval_n(const sr_case_t *c, const double q0[NQ], double t, const double z[NJ], double zdot[NJ],
+                      double qdd[NJ], double info[2])
+{
+    (void)q0;
+    capture3_eval(c, t, z, zdot, qdd, info);
+    return 0;
 }
 #endif
 /* --------------------------------------------------------------- controller */
@@ -1146,6 +1431,9 @@ long sr_run_n(const sr_case_t *c, const double q0[NQ], const double qd0[NV], sr_
 #undef attitude_rows
 #undef rns_project
 #undef neutral_base
+#undef capture3_configuration
+#undef capture3_jacobian_rate
+#undef capture3_eval
 #undef SR_N
 #undef SR_SUFFIX
 #undef NJ
