@@ -73,6 +73,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.linalg import cho_factor, cho_solve
 
+from ..model.family import family
 from ..model.robot import N_BASE, Robot
 from ..control.protocols import Reference
 
@@ -235,7 +236,12 @@ def check_reachable(robot: Robot, target: Target, q0, T: float, h: float, margin
     -------
     str or None
         One line saying when and by how much the path is out of reach.
+
+    A SpatialRobot with a :class:`SpatialTarget` is checked by
+    :func:`check_reachable_spatial` (the reach ball, eq. (73)).
     """
+    if family(robot).spatial:
+        return check_reachable_spatial(robot, target, q0, T, h, margin)
     centre, r_in, r_out = reach_annulus(robot, q0)
     d0 = robot.end_effector(q0) - target.grasp(0.0)[0]
     t = np.arange(round(T / h) + 1) * h
@@ -455,3 +461,412 @@ class CapturePlanner:
         """``v = pd_d + K (p_d - p)`` at plan state ``z``, shape (2,), [m/s]."""
         p_d, pd_d, _ = self.target.desired(t, self.d0)
         return pd_d + self.gain * (p_d - self.robot.end_effector(z))
+
+
+# =============================================================== spatial robots (beyond.md §B6 "Capture in 3-D")
+MIN_SPATIAL_CAPTURE_JOINTS = 6
+"""The 3 attitude rows ``G_w`` and the 3 position rows ``J*_v`` of ``A qd_m = b`` need 6 joint rates
+(theory.md eq. (72)); fewer joints leave no rate that holds the attitude and tracks the path."""
+
+
+def _unit_axis(axis, rate: float) -> np.ndarray:
+    from .._validate import check_vector
+
+    a = check_vector(axis, 3, "spin_axis")
+    norm = float(np.linalg.norm(a))
+    if not norm > 0:
+        if rate == 0.0:
+            return np.array([0.0, 0.0, 1.0])
+        raise ValueError(f"spin_axis: must not be zero when spin_rate = {rate!r}, got {tuple(a)}")
+    return a / norm
+
+
+def _so3_exp(w: np.ndarray) -> np.ndarray:
+    """``exp([w]x)`` (Rodrigues), shape (3, 3)."""
+    a = float(np.linalg.norm(w))
+    W = np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
+    if a < 1e-8:
+        return np.eye(3) + W + 0.5 * W @ W
+    return np.eye(3) + math.sin(a) / a * W + (1.0 - math.cos(a)) / a**2 * W @ W
+
+
+@dataclass(frozen=True)
+class SpatialTarget:
+    """A target drifting in a straight line and spinning about a fixed axis through its centre (theory.md eq. (71)).
+
+    Parameters
+    ----------
+    center : array_like, shape (3,), [m]
+        Centre ``c0`` at t = 0, inertial frame.
+    velocity : array_like, shape (3,), [m/s]
+        Drift ``v_t`` of the centre.
+    spin_axis : array_like, shape (3,)
+        Spin axis (inertial frame), normalised; may be zero only when ``spin_rate = 0``.
+    spin_rate : float, [rad/s]
+        ``|w_t|``: ``w_t = spin_rate * spin_axis`` and ``R(t) = exp(t [w_t]x) R_t0``.
+    orientation : 3x3 array_like, optional
+        ``R_t0``, the target frame at t = 0 (default identity).
+    grasp_offset : array_like, shape (3,), [m]
+        Grasp point ``r_g`` relative to the centre, in the target frame.
+    capture_time : float, [s]
+        ``T_c``: the end effector reaches the grasp point with zero relative
+        position, velocity and acceleration.
+    position_tolerance : float, [m]
+    speed_tolerance : float, [m/s]
+        The capture succeeds when, at ``T_c``, the plant's end effector is
+        within these of the grasp point and of its velocity (else ``missed``).
+    """
+
+    center: tuple = (2.0, 0.0, 0.0)
+    velocity: tuple = (0.0, 0.0, 0.0)
+    spin_axis: tuple = (0.0, 0.0, 1.0)
+    spin_rate: float = 0.0
+    orientation: tuple | None = None
+    grasp_offset: tuple = (0.0, 0.0, 0.0)
+    capture_time: float = 10.0
+    position_tolerance: float = 1e-3
+    speed_tolerance: float = 0.02
+
+    def __post_init__(self):
+        from .._validate import check_scalar, check_vector
+
+        rate = check_scalar(self.spin_rate, "spin_rate")
+        object.__setattr__(self, "spin_rate", rate)
+        object.__setattr__(self, "spin_axis", tuple(_unit_axis(self.spin_axis, rate)))
+        for name in ("center", "velocity", "grasp_offset"):
+            object.__setattr__(self, name, tuple(float(x) for x in check_vector(getattr(self, name), 3, name)))
+        R = np.eye(3) if self.orientation is None else np.asarray(self.orientation, dtype=float)
+        if R.shape != (3, 3) or not np.all(np.isfinite(R)) or not np.allclose(R.T @ R, np.eye(3), atol=1e-9) \
+                or np.linalg.det(R) < 0:
+            raise ValueError("orientation: must be a 3x3 rotation matrix")
+        object.__setattr__(self, "orientation", tuple(map(tuple, R)))
+        object.__setattr__(self, "capture_time", check_scalar(self.capture_time, "capture_time", 0.0))
+        object.__setattr__(self, "position_tolerance", check_scalar(self.position_tolerance, "position_tolerance", 0.0))
+        object.__setattr__(self, "speed_tolerance", check_scalar(self.speed_tolerance, "speed_tolerance", 0.0))
+
+    @property
+    def omega(self) -> np.ndarray:
+        """``w_t`` [rad/s], shape (3,)."""
+        return self.spin_rate * np.asarray(self.spin_axis)
+
+    def rotation(self, t: float) -> np.ndarray:
+        """``R(t) = exp(t [w_t]x) R_t0``, shape (3, 3)."""
+        return _so3_exp(float(t) * self.omega) @ np.asarray(self.orientation)
+
+    def grasp(self, t) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Grasp point, its velocity and acceleration at ``t`` (eq. (71)).
+
+        Parameters
+        ----------
+        t : float or ndarray, shape (m,), [s]
+
+        Returns
+        -------
+        p_g, pd_g, pdd_g : ndarray, shape (3,) or (m, 3)
+            ``c0 + v_t t + R(t) r_g``, ``v_t + w_t x R(t) r_g`` and
+            ``w_t x (w_t x R(t) r_g)`` [m, m/s, m/s^2].
+        """
+        ts = np.atleast_1d(np.asarray(t, dtype=float))
+        w, rg = self.omega, np.asarray(self.grasp_offset)
+        r = np.array([self.rotation(tk) @ rg for tk in ts])
+        wr = np.cross(w, r)
+        p = np.asarray(self.center) + ts[:, None] * np.asarray(self.velocity) + r
+        out = (p, np.asarray(self.velocity) + wr, np.cross(w, wr))
+        return out if np.ndim(t) else tuple(a[0] for a in out)
+
+    def desired(self, t, d0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Closing path ``p_d``, ``pd_d``, ``pdd_d`` at ``t`` (eq. (52) in 3-D).
+
+        Parameters
+        ----------
+        t : float or ndarray, shape (m,), [s]
+        d0 : array_like, shape (3,), [m]
+            ``p(0) - p_g(0)``.
+
+        Returns
+        -------
+        p_d, pd_d, pdd_d : ndarray, shape (3,) or (m, 3)
+            ``p_g + (1 - s) d0``, ``pd_g - sd d0``, ``pdd_g - sdd d0``.
+        """
+        s, sd, sdd = quintic_blend(t, self.capture_time)
+        pg, vg, ag = self.grasp(t)
+        d0 = np.asarray(d0, float)
+        s, sd, sdd = (np.asarray(x)[..., None] for x in (s, sd, sdd))
+        return pg + (1.0 - s) * d0, vg - sd * d0, ag - sdd * d0
+
+
+def _virtual_links(params):
+    """``W_0`` (base frame) and the virtual-link lengths ``|v_k|`` of a spatial chain (theory.md eq. (73)).
+
+    With the CoM fixed, ``r_E = r_cm + R0 W_0 + sum_k R_k v_k``,
+    ``v_k = (M_k d_k - m_k c_k) / M`` in link k's frame: ``d_k`` from joint
+    k to joint k + 1 (the end effector for k = n), ``c_k`` link k's CoM,
+    ``M_k = m_0 + ... + m_k``; ``W_0 = m_0 (o_1 - c_0) / M``.
+    """
+    links = params.lumped_links()
+    masses = np.array([params.base.mass] + [l.mass for l in links])
+    M = masses.sum()
+    W0 = masses[0] * (np.array(links[0].origin_xyz) - np.array(params.base.com)) / M
+    lengths = []
+    for k, link in enumerate(links, start=1):
+        d = np.array(links[k].origin_xyz) if k < len(links) else np.array(params.tip_xyz)
+        lengths.append(float(np.linalg.norm((masses[:k + 1].sum() * d - link.mass * np.array(link.com)) / M)))
+    return W0, np.array(lengths)
+
+
+def reach_sphere(robot, q0) -> tuple[np.ndarray, float]:
+    """A ball that holds every end-effector position with zero momentum and the base attitude held at ``R0(0)``.
+
+    Parameters
+    ----------
+    robot : SpatialRobot
+    q0 : array_like, shape (7 + n,)
+        Initial configuration (it fixes the system CoM ``r_cm`` and ``R0``).
+
+    Returns
+    -------
+    centre : ndarray, shape (3,), [m]
+        ``r_cm + R0 W_0`` (eq. (73)).
+    r_out : float, [m]
+        ``sum_k |v_k|``; the reachable set lies inside (a necessary condition:
+        a point inside may still be out of reach of the chain's joints).
+    """
+    from ..model.spatial_robot import quat_to_matrix
+
+    q0 = np.asarray(q0, float)
+    W0, lengths = _virtual_links(robot.params)
+    return robot.center_of_mass(q0) + quat_to_matrix(q0[3:7]) @ W0, float(lengths.sum())
+
+
+def check_reachable_spatial(robot, target: SpatialTarget, q0, T: float, h: float, margin: float = 0.0) -> str | None:
+    """Why the 3-D closing path leaves the reach ball (:func:`reach_sphere`), or ``None`` if it stays inside.
+
+    The path ``p_d(t)`` is sampled at every step ``t = k h`` of ``[0, T]``.
+    """
+    centre, r_out = reach_sphere(robot, q0)
+    d0 = robot.end_effector(q0) - target.grasp(0.0)[0]
+    t = np.arange(round(T / h) + 1) * h
+    dist = np.linalg.norm(target.desired(t, d0)[0] - centre, axis=1)
+    out = np.flatnonzero(dist > r_out - margin)
+    if out.size == 0:
+        return None
+    worst = int(np.argmax(dist))
+    return (f"the grasp path leaves the arm's reach at t = {t[out[0]]:.4g} s (first of {out.size} steps); worst at "
+            f"t = {t[worst]:.4g} s, {dist[worst]:.4g} m from the reach centre, beyond the radius {r_out:.4g} m "
+            f"(zero momentum, base attitude held; theory.md eq. (73))")
+
+
+@dataclass
+class SpatialCapturePlanner:
+    """Reactionless resolved-rate capture for a spatial robot (theory.md §10, eqs. (71)-(78)).
+
+    The planner state is ``z = q_md`` (n), stepped by classical RK4 with the
+    plant as every planner's.  The planned configuration is a function of it
+    (:meth:`planned_configuration`): along the plan ``w_b = -G_w qd_md = 0``
+    exactly (the attitude rows are constraints), so the planned base attitude
+    is ``R0(0)``, and zero momentum fixes the system CoM, so the planned base
+    origin is ``r_cm - R0 c_b(q_md)`` (eq. (74)).
+
+    Rates (eq. (76)), with ``P = I - G_w^+ G_w`` (eq. (66)), ``B = J*_v P``::
+
+        qd_md = P w + B^T (B B^T + lambda^2 I_3)^-1 (v - B w)
+        v = pd_d + K (p_d - p),   w = -k_null (q_md - q_m(0))
+
+    ``lambda = 0`` above the damping threshold (the exact solution of
+    ``[G_w; J*_v] qd = [0; v]`` closest to ``w``), the rule of eq. (54) below.
+    ``qdd_md`` is its analytic time derivative (eq. (77)).
+
+    Parameters
+    ----------
+    robot : SpatialRobot
+        The model the plan is made on (beyond.md §B7).
+    target : SpatialTarget
+    q0 : array_like, shape (7 + n,)
+        The initial configuration ``[r0, quat (x, y, z, w), th]``.
+    gain : float, [1/s]
+        ``K``.
+    damping_threshold : float
+        ``s0`` of the damping rule (row-normalised singular value of ``[G_w; J*_v]``); 0 disables it.
+    damping_max : float, [m]
+        ``lambda_max``.
+    null_gain : float, [1/s]
+        ``k_null`` of ``w``.
+    orientation : bool
+        The end-effector orientation as 3 more task rows; needs n >= 9 joints
+        (3 + 6 rows), more than this build's spatial kernels (n <= 7), so it is
+        refused with that message.
+
+    Raises
+    ------
+    ValueError
+        Fewer than :data:`MIN_SPATIAL_CAPTURE_JOINTS` joints, a robot that is
+        not spatial, ``orientation = True``, or a ``q0`` of the wrong size.
+    """
+
+    robot: object
+    target: SpatialTarget
+    q0: np.ndarray
+    gain: float = 1.0
+    damping_threshold: float = 0.05
+    damping_max: float = 0.05
+    null_gain: float = 0.0
+    orientation: bool = False
+    attitude_row: str = field(default="exact", init=False)
+    d0: np.ndarray = field(init=False)
+
+    def __post_init__(self):
+        from ..model.family import family
+        from ..model.spatial_robot import quat_to_matrix
+
+        if not family(self.robot).spatial:
+            raise ValueError("robot: the spatial capture planner needs a SpatialRobot (use CapturePlanner for a planar one)")
+        n = self.robot.n_joints
+        rows = 9 if self.orientation else MIN_SPATIAL_CAPTURE_JOINTS
+        if self.orientation:
+            raise ValueError(f"orientation: the orientation task needs n >= 9 joints (3 attitude + 6 task rows of "
+                             f"[G_w; J*] qd_m = [0; v, w]); this robot has {n} and this build's spatial kernels go "
+                             f"up to n = 7")
+        if n < rows:
+            raise ValueError(f"robot: the spatial capture planner needs at least {rows} joints (3 attitude rows G_w "
+                             f"and 3 position rows J*_v of A qd_m = [0; v]), got {n}")
+        self.q0 = np.array(self.q0, dtype=float)
+        if self.q0.shape != (self.robot.nq,):
+            raise ValueError(f"q0: must have {self.robot.nq} values [r0, quat (x, y, z, w), th], got shape {self.q0.shape}")
+        self._R0 = quat_to_matrix(self.q0[3:7])
+        self._rcm = self.robot.center_of_mass(self.q0)
+        self.d0 = self.robot.end_effector(self.q0) - self.target.grasp(0.0)[0]
+        links = self.robot.params.lumped_links()
+        self._axes = np.array([l.axis for l in links])  # joint axes in their link frames
+        nv = self.robot.nv
+        self._D, self._dD = np.empty(nv * nv), np.empty(n * nv * nv)
+        self._X, self._J = np.empty(12), np.empty(6 * nv)
+        self._Xb = np.empty(12 * (n + 1))
+
+    # ------------------------------------------------------------ geometry
+    def planned_configuration(self, z: np.ndarray) -> np.ndarray:
+        """``q_p = [r_cm - R0 c_b(z), quat(0), z]``, shape (7 + n,) (eq. (74)): the planned base pose."""
+        q = self.robot.neutral()
+        q[7:] = z
+        c_b = self.robot.center_of_mass(q)  # the CoM in the base frame (base at the neutral pose)
+        q[:3] = self._rcm - self._R0 @ c_b
+        q[3:7] = self.q0[3:7]
+        return q
+
+    def _G(self, q: np.ndarray, partials: bool):
+        """``G = D_b^-1 D_bm`` (6 x n) and ``dG/dth_j`` (n, 6, n), eqs. (65), (67)."""
+        from .rns import spatial_attitude_rows
+
+        nv = self.robot.nv
+        self.robot.kernels.mass_matrix(q, self.robot.p, self._D)
+        dD = None
+        if partials:
+            self.robot.kernels.mass_matrix_partials(q, self.robot.p, self._dD)
+            dD = self._dD.reshape(-1, nv, nv)
+        return spatial_attitude_rows(self._D.reshape(nv, nv), dD, rows=range(6))
+
+    def _jacobian_rate(self, q: np.ndarray, nu: np.ndarray, r_E: np.ndarray) -> np.ndarray:
+        """``dJ/dt`` (6, 6 + n) of the inertial end-effector Jacobian along ``nu = [v_b, w_b, qd]`` (eq. (75)).
+
+        Columns: base linear ``R0``, base angular ``-[r_E - r0]x R0``; joint j
+        ``[a_j x (r_E - o_j); a_j]``.  With world angular velocities
+        ``w_k = R0 w_b + sum_{j<=k} a_j qd_j`` and point velocities
+        ``dx/dt = R0 v_b + (R0 w_b) x (x - r0) + sum_j a_j qd_j x (x - o_j)``
+        (joints below x), ``da_j/dt = w_j x a_j``.
+        """
+        n = self.robot.n_joints
+        self.robot.kernels.body_poses(q, self.robot.p, self._Xb)
+        X = self._Xb.reshape(n + 1, 12)
+        R0, r0 = X[0, 3:].reshape(3, 3), X[0, :3]
+        o = X[1:, :3]
+        a = np.array([X[j + 1, 3:].reshape(3, 3) @ self._axes[j] for j in range(n)])
+        qd = nu[6:]
+        w0, v0 = R0 @ nu[3:6], R0 @ nu[:3]
+        wj = w0 + np.cumsum(a * qd[:, None], axis=0)  # w_j: body j's angular velocity
+
+        def vel(x, upto):
+            v = v0 + np.cross(w0, x - r0)
+            for j in range(upto):
+                v = v + qd[j] * np.cross(a[j], x - o[j])
+            return v
+
+        vE = vel(r_E, n)
+        Jd = np.zeros((6, 6 + n))
+        W0 = np.array([[0.0, -w0[2], w0[1]], [w0[2], 0.0, -w0[0]], [-w0[1], w0[0], 0.0]])
+        Jd[:3, :3] = W0 @ R0
+        rel, drel = r_E - r0, vE - v0
+        S = lambda x: np.array([[0.0, -x[2], x[1]], [x[2], 0.0, -x[0]], [-x[1], x[0], 0.0]])  # noqa: E731
+        Jd[:3, 3:6] = -(S(drel) @ R0 + S(rel) @ W0 @ R0)
+        for j in range(n):
+            ad = np.cross(wj[j], a[j])
+            oj_dot = vel(o[j], j)
+            Jd[:3, 6 + j] = np.cross(ad, r_E - o[j]) + np.cross(a[j], vE - oj_dot)
+            Jd[3:, 6 + j] = ad
+        return Jd
+
+    def _evaluate(self, t: float, z: np.ndarray, with_accel: bool):
+        from .rns import rows_projector, rows_projector_rate
+
+        n = self.robot.n_joints
+        q = self.planned_configuration(z)
+        self.robot.kernels.end_effector(q, self.robot.p, self._X, self._J)
+        r = self._X[:3].copy()
+        J = self._J.reshape(6, -1)
+        G, dG = self._G(q, with_accel)
+        Gw = G[3:6]
+        Js = (J[:, 6:] - J[:, :6] @ G)[:3]  # J*_v, eq. (72)
+        P, Gp = rows_projector(Gw)
+        A = np.vstack([Gw, Js])
+        norms = np.linalg.norm(A, axis=1)[:, None]
+        An = A / norms  # row-normalised (eq. (54))
+        evals, evecs = np.linalg.eigh(An @ An.T)
+        sigma = math.sqrt(max(evals[0], 0.0))
+        lam2, dlam2 = damping(sigma, self.damping_threshold, self.damping_max)
+        p_d, pd_d, pdd_d = self.target.desired(t, self.d0)
+        v = pd_d + self.gain * (p_d - r)
+        w = -self.null_gain * (z - self.q0[7:])
+        B = Js @ P
+        M = B @ B.T + lam2 * np.eye(3)
+        y = np.linalg.solve(M, v - B @ w)
+        qd_m = P @ w + B.T @ y  # eq. (76)
+        info = (sigma, math.sqrt(lam2))
+        if not with_accel:
+            return qd_m, None, info
+        # d/dt along the plan (eq. (77)): nu = [-G qd_m; qd_m], Gdot = sum_j dG/dth_j qd_j
+        nu = np.concatenate([-G @ qd_m, qd_m])
+        Gd = np.tensordot(qd_m, dG, axes=1)
+        Jd = self._jacobian_rate(q, nu, r)
+        Jsd = (Jd[:, 6:] - Jd[:, :6] @ G - J[:, :6] @ Gd)[:3]
+        Pd = rows_projector_rate(Gp, Gd[3:6], P)
+        Bd = Jsd @ P + Js @ Pd
+        vd = pdd_d + self.gain * (pd_d - Js @ qd_m)
+        wd = -self.null_gain * qd_m
+        if lam2 > 0.0 and sigma > SIGMA_FLOOR:
+            Ad = np.vstack([Gd[3:6], Jsd])
+            And = (Ad - np.sum(An * Ad, axis=1)[:, None] * An) / norms
+            e = evecs[:, 0]
+            lam2d = dlam2 * (e @ (And @ An.T + An @ And.T) @ e) / (2.0 * sigma)
+        else:
+            lam2d = 0.0
+        rd = vd - Bd @ w - B @ wd
+        Md = Bd @ B.T + B @ Bd.T + lam2d * np.eye(3)
+        yd = np.linalg.solve(M, rd - Md @ y)
+        return qd_m, Pd @ w + P @ wd + Bd.T @ y + B.T @ yd, info
+
+    # ------------------------------------------------ Planner protocol
+    def initial_state(self, q_m0: np.ndarray) -> np.ndarray:
+        """``q_md(0) = q_m(0)``."""
+        return np.array(q_m0, dtype=float)
+
+    def derivative(self, t: float, z: np.ndarray) -> np.ndarray:
+        """``dq_md/dt = qd_md``, eq. (76)."""
+        return self._evaluate(t, z, False)[0]
+
+    def reference(self, t: float, z: np.ndarray) -> CaptureReference:
+        """Desired joint motion at plan state ``z``, with ``sigma_min`` and ``damping``."""
+        qd, qdd, (sigma, lam) = self._evaluate(t, z, True)
+        return CaptureReference(np.array(z, dtype=float), qd, qdd, sigma, lam)
+
+    def commanded_velocity(self, t: float, z: np.ndarray) -> np.ndarray:
+        """``v = pd_d + K (p_d - p)`` at plan state ``z``, shape (3,), [m/s]."""
+        p_d, pd_d, _ = self.target.desired(t, self.d0)
+        return pd_d + self.gain * (p_d - self.robot.end_effector(self.planned_configuration(z)))

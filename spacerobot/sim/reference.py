@@ -29,7 +29,7 @@ import numpy as np
 
 from .._validate import Interrupt
 from ..control.actuation import ActuatorConfig, DisturbanceConfig, saturate
-from ..plan.capture import CapturePlanner
+from ..plan.capture import CapturePlanner, SpatialCapturePlanner
 from ..control.deadzone import DeadZone
 from ..model.family import family
 from ..model.robot import N_BASE, Robot, accelerations
@@ -442,7 +442,7 @@ def simulate(
         h, m, fault, rate_limit, wall, copy=False, error=error,  # the buffers are this call's own
         q=x_rec[:, :n], qd=x_rec[:, n:], **rec, momentum=mom[:, :nm], energy=mom[:, nm], joint_work=work,
         parts=parts,
-        plan_info=info if isinstance(planner, CapturePlanner) else None,
+        plan_info=info if isinstance(planner, (CapturePlanner, SpatialCapturePlanner)) else None,
         limits=robot.params if hasattr(robot.params, "has_motion_limits") else None, noise=noise,
         base_q=bq, base_v=bv,
     )

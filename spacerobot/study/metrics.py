@@ -6,6 +6,7 @@ import warnings
 import numpy as np
 
 from ..sim import _engine
+from ..model.family import family
 from ..model.robot import N_BASE, Robot
 from ..sim.reference import SimResult
 
@@ -232,16 +233,23 @@ def end_effector_motion(robot: Robot, q: np.ndarray, qd: np.ndarray) -> tuple[np
 
     Parameters
     ----------
-    robot : Robot
-    q, qd : ndarray, shape (m, 3 + n)
+    robot : Robot or SpatialRobot
+    q, qd : ndarray, shape (m, 3 + n), or (m, 7 + n) and (m, 6 + n)
 
     Returns
     -------
-    r_E : ndarray, shape (m, 2), [m]
-    v_E : ndarray, shape (m, 2), [m/s]
+    r_E : ndarray, shape (m, 2) or (m, 3), [m]
+    v_E : ndarray, shape (m, 2) or (m, 3), [m/s]
         ``J(q) qd`` (the full Jacobian: the base moves too).
     """
     m, nq = q.shape
+    if family(robot).spatial:  # J (6, 6 + n) in the inertial frame, linear rows first (beyond.md §B6)
+        X, J = np.empty(12), np.empty(6 * qd.shape[1])
+        pos, vel = np.empty((m, 3)), np.empty((m, 3))
+        for k in range(m):
+            robot.kernels.end_effector(np.ascontiguousarray(q[k]), robot.p, X, J)
+            pos[k], vel[k] = X[:3], J.reshape(6, -1)[:3] @ qd[k]
+        return pos, vel
     r, J = np.empty(2), np.empty(2 * nq)
     pos, vel = np.empty((m, 2)), np.empty((m, 2))
     for k in range(m):
@@ -338,7 +346,7 @@ def capture_summary(robot: Robot, planner, res: SimResult, warn: bool = True,
         "plan_sigma_min": float(np.nanmin(sig)) if np.isfinite(sig).any() else None,
         "plan_damped_steps": damped,
         "plan_max_damping_m": float(np.nanmax(lam)) if np.isfinite(lam).any() else None,
-        "peak_abs_joint_rate": _floats(np.abs(res.qd[:, N_BASE:]).max(axis=0)),
+        "peak_abs_joint_rate": _floats(np.abs(res.qd[:, family(robot).base_v:]).max(axis=0)),
         "peak_abs_plan_joint_rate": _floats(np.abs(res.qd_md).max(axis=0)),
     })
     if damped and warn:
