@@ -68,7 +68,7 @@ def test_target_motion_is_a_drift_and_a_spin_about_the_axis():
 
 
 def test_analytic_rates_match_central_differences(sat):
-    """Jdot (eq. (75)) and qdd_md (eq. (77)), undamped and damped (with dlambda/dt), against central differences."""
+    """Jdot (eq. (76)) and qdd_md (eq. (77)), undamped and damped (with dlambda/dt), against central differences."""
     q0 = start(sat)
     for thr, lam_max in ((0.0, 0.0), (0.5, 0.05)):
         pl = SpatialCapturePlanner(sat, target(sat), q0, damping_threshold=thr, damping_max=lam_max)

@@ -55,6 +55,7 @@ SWEEP_TESTS = ("tests/test_sweep_pieces.py",)
 PIECES_TESTS = ("tests/test_connecting_pieces.py",)
 SPATIAL_TESTS = ("tests/test_spatial_urdf.py", "tests/test_spatial_oracles.py", "tests/test_spatial_motion.py")
 SPATIAL_LOOP_TESTS = ("tests/test_spatial_closed_loop.py",)
+SPATIAL_CAPTURE_TESTS = ("tests/test_spatial_capture.py",)
 ERROR_TESTS = ("tests/test_user_code_errors.py", "tests/test_sweep_safety.py")
 
 
@@ -205,9 +206,9 @@ MUTATIONS = [
              "n_qd = rng.standard_normal((rows, n)) * np.asarray(self.qd_noise_std)",
              "n_qd = rng.standard_normal((rows, n)) * np.asarray(self.q_noise_std)", first=BASELINE_TESTS),
     Mutation("py sim: q noise added to qd", "spacerobot/sim/reference.py",
-             "xm[N_BASE:n] += noise[0][k]", "xm[n + N_BASE:] += noise[0][k]", first=BASELINE_TESTS),
+             "xm[bq:n] += noise[0][k]", "xm[n + bv:] += noise[0][k]", first=BASELINE_TESTS),
     Mutation("py sim: q noise added to the base", "spacerobot/sim/reference.py",
-             "xm[N_BASE:n] += noise[0][k]", "xm[:n - N_BASE] += noise[0][k]", first=BASELINE_TESTS),
+             "xm[bq:n] += noise[0][k]", "xm[:n - bq] += noise[0][k]", first=BASELINE_TESTS),
     # ---------------------------------------------------------------- limits.py (theory.md eqs. (56)-(57)), both loops
     Mutation("py limits: velocity limit on the signed rate", "spacerobot/sim/limits.py",
              "fast = angles < lower, angles > upper, np.abs(rates) > vmax", "fast = angles < lower, angles > upper, rates > vmax",
@@ -429,6 +430,19 @@ MUTATIONS = [
              first=SPATIAL_LOOP_TESTS),
     Mutation("spatial laws: D* with a 3-DoF base block", "spacerobot/control/laws.py",
              "self._h, n_base=self._bv)", "self._h, n_base=3)", first=SPATIAL_LOOP_TESTS),
+    Mutation("spatial capture: J* without -J_b G (task rows)", "spacerobot/plan/capture.py",
+             "Js = (J[:, 6:] - J[:, :6] @ G)[:3]", "Js = J[:3, 6:]", first=SPATIAL_CAPTURE_TESTS),
+    Mutation("spatial capture: task rows from the angular rows of J*", "spacerobot/plan/capture.py",
+             "Js = (J[:, 6:] - J[:, :6] @ G)[:3]", "Js = (J[:, 6:] - J[:, :6] @ G)[3:]", first=SPATIAL_CAPTURE_TESTS),
+    Mutation("spatial capture: attitude rows damped too (B = J* without P)", "spacerobot/plan/capture.py",
+             "        Bs = Js @ P\n", "        Bs = Js\n", first=SPATIAL_CAPTURE_TESTS),
+    Mutation("spatial capture: Jdot of the joint columns without da_j/dt", "spacerobot/plan/capture.py",
+             "Jd[:3, 6 + j] = np.cross(ad, r_E - o[j]) + np.cross(a[j], vE - oj_dot)",
+             "Jd[:3, 6 + j] = np.cross(a[j], vE - oj_dot)", first=SPATIAL_CAPTURE_TESTS),
+    Mutation("spatial capture: planned base origin held at q0 (CoM not fixed)", "spacerobot/plan/capture.py",
+             "q[:3] = self._rcm - self._R0 @ c_b", "q[:3] = self.q0[:3]", first=SPATIAL_CAPTURE_TESTS),
+    Mutation("spatial capture: dlambda^2/dt dropped", "spacerobot/plan/capture.py",
+             "lam2d = dlam2 * (e @", "lam2d = 0.0 * (e @", first=SPATIAL_CAPTURE_TESTS),
     # ------------------------------- issue 15: a failing user controller ends the run the same way in both loops
     Mutation("py loop: the failing step's row is kept", "spacerobot/sim/reference.py",
              "                    error, m = exc, k\n", "                    error, m = exc, k + 1\n", first=ERROR_TESTS),

@@ -667,7 +667,7 @@ class SpatialCapturePlanner:
     is ``R0(0)``, and zero momentum fixes the system CoM, so the planned base
     origin is ``r_cm - R0 c_b(q_md)`` (eq. (74)).
 
-    Rates (eq. (76)), with ``P = I - G_w^+ G_w`` (eq. (66)), ``B = J*_v P``::
+    Rates (eq. (75)), with ``P = I - G_w^+ G_w`` (eq. (66)), ``B = J*_v P``::
 
         qd_md = P w + B^T (B B^T + lambda^2 I_3)^-1 (v - B w)
         v = pd_d + K (p_d - p),   w = -k_null (q_md - q_m(0))
@@ -765,7 +765,7 @@ class SpatialCapturePlanner:
         return spatial_attitude_rows(self._D.reshape(nv, nv), dD, rows=range(6))
 
     def _jacobian_rate(self, q: np.ndarray, nu: np.ndarray, r_E: np.ndarray) -> np.ndarray:
-        """``dJ/dt`` (6, 6 + n) of the inertial end-effector Jacobian along ``nu = [v_b, w_b, qd]`` (eq. (75)).
+        """``dJ/dt`` (6, 6 + n) of the inertial end-effector Jacobian along ``nu = [v_b, w_b, qd]`` (eq. (76)).
 
         Columns: base linear ``R0``, base angular ``-[r_E - r0]x R0``; joint j
         ``[a_j x (r_E - o_j); a_j]``.  With world angular velocities
@@ -809,7 +809,7 @@ class SpatialCapturePlanner:
         n = self.robot.n_joints
         q = self.planned_configuration(z)
         self.robot.kernels.end_effector(q, self.robot.p, self._X, self._J)
-        r = self._X[:3].copy()
+        pe = self._X[:3].copy()
         J = self._J.reshape(6, -1)
         G, dG = self._G(q, with_accel)
         Gw = G[3:6]
@@ -822,22 +822,22 @@ class SpatialCapturePlanner:
         sigma = math.sqrt(max(evals[0], 0.0))
         lam2, dlam2 = damping(sigma, self.damping_threshold, self.damping_max)
         p_d, pd_d, pdd_d = self.target.desired(t, self.d0)
-        v = pd_d + self.gain * (p_d - r)
+        v = pd_d + self.gain * (p_d - pe)
         w = -self.null_gain * (z - self.q0[7:])
-        B = Js @ P
-        M = B @ B.T + lam2 * np.eye(3)
-        y = np.linalg.solve(M, v - B @ w)
-        qd_m = P @ w + B.T @ y  # eq. (76)
+        Bs = Js @ P
+        M = Bs @ Bs.T + lam2 * np.eye(3)
+        y = np.linalg.solve(M, v - Bs @ w)
+        qd_m = P @ w + Bs.T @ y  # eq. (75)
         info = (sigma, math.sqrt(lam2))
         if not with_accel:
             return qd_m, None, info
         # d/dt along the plan (eq. (77)): nu = [-G qd_m; qd_m], Gdot = sum_j dG/dth_j qd_j
         nu = np.concatenate([-G @ qd_m, qd_m])
         Gd = np.tensordot(qd_m, dG, axes=1)
-        Jd = self._jacobian_rate(q, nu, r)
+        Jd = self._jacobian_rate(q, nu, pe)
         Jsd = (Jd[:, 6:] - Jd[:, :6] @ G - J[:, :6] @ Gd)[:3]
         Pd = rows_projector_rate(Gp, Gd[3:6], P)
-        Bd = Jsd @ P + Js @ Pd
+        Bsd = Jsd @ P + Js @ Pd
         vd = pdd_d + self.gain * (pd_d - Js @ qd_m)
         wd = -self.null_gain * qd_m
         if lam2 > 0.0 and sigma > SIGMA_FLOOR:
@@ -847,10 +847,10 @@ class SpatialCapturePlanner:
             lam2d = dlam2 * (e @ (And @ An.T + An @ And.T) @ e) / (2.0 * sigma)
         else:
             lam2d = 0.0
-        rd = vd - Bd @ w - B @ wd
-        Md = Bd @ B.T + B @ Bd.T + lam2d * np.eye(3)
+        rd = vd - Bsd @ w - Bs @ wd
+        Md = Bsd @ Bs.T + Bs @ Bsd.T + lam2d * np.eye(3)
         yd = np.linalg.solve(M, rd - Md @ y)
-        return qd_m, Pd @ w + P @ wd + Bd.T @ y + B.T @ yd, info
+        return qd_m, Pd @ w + P @ wd + Bsd.T @ y + Bs.T @ yd, info
 
     # ------------------------------------------------ Planner protocol
     def initial_state(self, q_m0: np.ndarray) -> np.ndarray:
@@ -858,7 +858,7 @@ class SpatialCapturePlanner:
         return np.array(q_m0, dtype=float)
 
     def derivative(self, t: float, z: np.ndarray) -> np.ndarray:
-        """``dq_md/dt = qd_md``, eq. (76)."""
+        """``dq_md/dt = qd_md``, eq. (75)."""
         return self._evaluate(t, z, False)[0]
 
     def reference(self, t: float, z: np.ndarray) -> CaptureReference:
