@@ -233,3 +233,69 @@ def test_random_chain_agrees(tmp_path):
     for f in CHANNELS[:-1]:
         a, b = getattr(ref, f), getattr(fast, f)
         assert np.abs(a - b).max() <= 1e-9 * max(1.0, np.abs(a).max()), f
+
+
+# ------------------------------------------------------------------ the 3-D capture planner (theory.md (71)-(78))
+QC = np.array([0.659, -1.746, 1.884, 1.834, 1.524, 1.736, -1.383])
+OFFSET = np.array([0.0628, -0.0929, -0.0997])
+
+
+def capture_planner(robot, model=None, thr=0.0, lam_max=0.0, null_gain=0.0, T_c=4.0):
+    from spacerobot.plan.capture import SpatialCapturePlanner, SpatialTarget
+
+    model = model or robot
+    q0 = robot.neutral()
+    q0[7:] = QC
+    tgt = SpatialTarget(center=tuple(model.end_effector(q0) + OFFSET), velocity=(0.005, 0.005, -0.003),
+                        spin_axis=(0.3, -0.2, 1.0), spin_rate=0.05, grasp_offset=(0.1, 0.0, 0.0), capture_time=T_c)
+    return SpatialCapturePlanner(model, tgt, q0, gain=1.0, damping_threshold=thr, damping_max=lam_max,
+                                 null_gain=null_gain), q0
+
+
+@pytest.mark.parametrize("thr, lam_max, null_gain", [(0.0, 0.0, 0.0), (0.5, 0.05, 0.3)], ids=["exact", "damped-null"])
+def test_capture_planner_matches_python(sat, thr, lam_max, null_gain):
+    """qd_md, qdd_md and [sigma_min, lambda] of the C planner = SpatialCapturePlanner's at plan states along the plan."""
+    from spacerobot.sim import _engine
+    from spacerobot.sim.engine import case_struct
+    from spacerobot.sim.rk4 import rk4_step
+
+    planner, q0 = capture_planner(sat, thr=thr, lam_max=lam_max, null_gain=null_gain)
+    case = case_struct(sat, deadzone(), planner, nftsm(sat), 0.01, 1, 1e3)
+    z = planner.initial_state(QC)
+    for k in range(120):
+        if k % 30 == 0:
+            qd, qdd, (sigma, lam) = planner._evaluate(k * 0.01, z, True)
+            zd_c, qdd_c, info = _engine.capture_eval(case, q0, k * 0.01, z)
+            assert np.abs(zd_c - qd).max() <= 1e-10 * np.abs(qd).max()
+            assert np.abs(qdd_c - qdd).max() <= 1e-8 * np.abs(qdd).max()
+            assert abs(info[0] - sigma) <= 1e-10 and abs(info[1] - lam) <= 1e-12
+            assert (lam > 0) == (thr > 0)
+        z = rk4_step(planner.derivative, k * 0.01, z, 0.01)
+
+
+@pytest.mark.parametrize("thr, lam_max", [(0.0, 0.0), (0.5, 0.05)], ids=["exact", "damped"])
+def test_capture_closed_loop_agrees(sat, thr, lam_max):
+    """The 7-DoF satellite catches the drifting, spinning target: both loops alike on every channel, sigma and lambda."""
+    planner, q0 = capture_planner(sat, thr=thr, lam_max=lam_max)
+    dz = DeadZone(k=(1.0,) * N, d_plus=tuple(DZ7), d_minus=tuple(-DZ7))
+    g = NFTSMGains(alpha=(2.0,) * N, beta=(5.0,) * N, mu1=(2.0,) * N, mu2=(2.0,) * N, delta_hat0=tuple(1.2 * DZ7))
+    args = (sat, dz, planner, NFTSMController(sat, g, k=(1.0,) * N), q0, np.zeros(sat.nv), 0.01, 150)
+    ref, fast = simulate(*args), simulate_compiled(*args)
+    assert_agree(ref, fast, steps=150)
+    for f in ("sigma_min", "damping"):
+        a, b = getattr(ref, f), getattr(fast, f)
+        assert a is not None and np.abs(a - b).max() <= 1e-9 * max(np.abs(a).max(), 1e-3), f
+    assert (ref.damping > 0).any() == (thr > 0)
+
+
+def test_capture_model_differs(sat):
+    """beyond.md §B7: the capture plan on a model ~10 % off the plant, in both loops alike."""
+    from dataclasses import replace
+
+    p = sat.params
+    model = Robot(replace(p, links=tuple(replace(l, mass=0.9 * l.mass) for l in p.links)))
+    planner, q0 = capture_planner(sat, model=model)
+    g = NFTSMGains(alpha=(2.0,) * N, beta=(5.0,) * N, mu1=(2.0,) * N, mu2=(2.0,) * N, delta_hat0=tuple(1.2 * DZ7))
+    dz = DeadZone(k=(1.0,) * N, d_plus=tuple(DZ7), d_minus=tuple(-DZ7))
+    args = (sat, dz, planner, NFTSMController(model, g, k=(1.0,) * N), q0, np.zeros(sat.nv), 0.01, 100)
+    assert_agree(simulate(*args), simulate_compiled(*args), steps=100)

@@ -39,6 +39,19 @@ cdef extern from "engine.h" nogil:
         double damping_threshold
         double damping_max
         double null_gain
+        double cap_c0[3]
+        double cap_v[3]
+        double cap_w[3]
+        double cap_Rt0[9]
+        double cap_rg[3]
+        double cap_d0[3]
+        double cap_rcm[3]
+        double cap_R0[9]
+        double cap_quat0[4]
+        double cap_qm0[SR_MAX_NJ]
+        double body_mass[SR_MAX_NJ + 1]
+        double body_com[3 * (SR_MAX_NJ + 1)]
+        double joint_axis[3 * SR_MAX_NJ]
         double alpha[SR_MAX_NJ]
         double beta[SR_MAX_NJ]
         double gamma1
@@ -313,11 +326,25 @@ cdef int _case(dict case, sr_case_t *c) except -1:
     c.n_steps = case["n_steps"]
     cap = case.get("capture")
     c.capture = 0 if cap is None else 1
-    if cap is not None and spatial:
-        raise ValueError("the compiled engine has no spatial capture planner")
     if spatial and not c.planner_exact:
         raise ValueError("a spatial RNS plan uses the exact attitude rows only")
-    if cap is not None:
+    if cap is not None and spatial:  # theory.md eqs. (71)-(78)
+        _fill(c.cap_c0, cap["center"], 3)
+        _fill(c.cap_v, cap["velocity"], 3)
+        _fill(c.cap_w, cap["omega"], 3)
+        _fill(c.cap_Rt0, cap["orientation"], 9)
+        _fill(c.cap_rg, cap["grasp_offset"], 3)
+        _fill(c.cap_d0, cap["d0"], 3)
+        _fill(c.cap_rcm, cap["rcm"], 3)
+        _fill(c.cap_R0, cap["R0"], 9)
+        _fill(c.cap_quat0, cap["quat0"], 4)
+        _fill(c.cap_qm0, cap["qm0"], nj)
+        _fill(c.body_mass, cap["body_mass"], nj + 1)
+        _fill(c.body_com, cap["body_com"], 3 * (nj + 1))
+        _fill(c.joint_axis, cap["joint_axis"], 3 * nj)
+        c.capture_time, c.capture_gain, c.null_gain = cap["capture_time"], cap["gain"], cap["null_gain"]
+        c.damping_threshold, c.damping_max = cap["damping_threshold"], cap["damping_max"]
+    elif cap is not None:
         _fill(c.target_c0, cap["center"], 2)
         _fill(c.target_v, cap["velocity"], 2)
         _fill(c.target_rg, cap["grasp_offset"], 2)
@@ -422,8 +449,8 @@ def capture_eval(dict case, const double[::1] q0, double t, const double[::1] z)
 
     Returns
     -------
-    zdot : ndarray, shape (3 + n,)
-        Rate of the plan state ``[q_b; q_md]``.
+    zdot : ndarray, shape (3 + n,), or (n,) spatial
+        Rate of the plan state ``[q_b; q_md]`` (planar) or ``q_md`` (spatial, theory.md eq. (75)).
     qdd_md : ndarray, shape (n,)
     info : ndarray, shape (2,)
         ``[sigma_min, lambda]``.
@@ -432,9 +459,11 @@ def capture_eval(dict case, const double[::1] q0, double t, const double[::1] z)
     _case(case, &c)
     if not c.capture:
         raise ValueError("capture_eval: the case has no capture planner")
-    if q0.shape[0] != 3 + c.n_links or z.shape[0] != 3 + c.n_links:
-        raise ValueError(f"capture_eval: q0 and z must have length {3 + c.n_links}")
-    zdot, qdd, info = np.empty(3 + c.n_links), np.empty(c.n_links), np.empty(2)
+    nq, _, _ = sizes(c.n_links, c.spatial)
+    nz = c.n_links if c.spatial else 3 + c.n_links  # the plan state: q_md (spatial), [q_b; q_md] (planar)
+    if q0.shape[0] != nq or z.shape[0] != nz:
+        raise ValueError(f"capture_eval: q0 and z must have lengths {nq} and {nz}")
+    zdot, qdd, info = np.empty(nz), np.empty(c.n_links), np.empty(2)
     cdef double[::1] zd_ = zdot, qdd_ = qdd, info_ = info
     sr_capture_eval(&c, &q0[0], t, &z[0], &zd_[0], &qdd_[0], &info_[0])
     return zdot, qdd, info

@@ -149,54 +149,15 @@ static void lu_solve(const double *LU, int n, const int *piv, double *b)
     }
 }
 
-/* Smallest eigenvalue and its unit eigenvector of a symmetric 3 x 3 matrix
- * (cyclic Jacobi rotations, A' = P^T A P; Numerical Recipes' tan rule). */
-static void sym3_min_eig(const double M[3][3], double *lmin, double e[3])
-{
-    double a[3][3], V[3][3] = {{1.0, 0.0, 0.0}, {0.0, 1.0, 0.0}, {0.0, 0.0, 1.0}};
-    memcpy(a, M, sizeof a);
-    for (int sweep = 0; sweep < 50; ++sweep) {
-        double off = a[0][1] * a[0][1] + a[0][2] * a[0][2] + a[1][2] * a[1][2];
-        double diag = a[0][0] * a[0][0] + a[1][1] * a[1][1] + a[2][2] * a[2][2];
-        if (!(off > 1e-34 * diag)) break;
-        for (int p = 0; p < 2; ++p)
-            for (int q = p + 1; q < 3; ++q) {
-                if (a[p][q] == 0.0) continue;
-                double theta = (a[q][q] - a[p][p]) / (2.0 * a[p][q]);
-                double t = (theta >= 0.0 ? 1.0 : -1.0) / (fabs(theta) + sqrt(theta * theta + 1.0));
-                double cs = 1.0 / sqrt(t * t + 1.0), sn = t * cs;
-                for (int k = 0; k < 3; ++k) {
-                    double akp = a[k][p], akq = a[k][q];
-                    a[k][p] = cs * akp - sn * akq;
-                    a[k][q] = sn * akp + cs * akq;
-                }
-                for (int k = 0; k < 3; ++k) {
-                    double apk = a[p][k], aqk = a[q][k];
-                    a[p][k] = cs * apk - sn * aqk;
-                    a[q][k] = sn * apk + cs * aqk;
-                }
-                for (int k = 0; k < 3; ++k) {
-                    double vkp = V[k][p], vkq = V[k][q];
-                    V[k][p] = cs * vkp - sn * vkq;
-                    V[k][q] = sn * vkp + cs * vkq;
-                }
-            }
-    }
-    int i = 0;
-    if (a[1][1] < a[i][i]) i = 1;
-    if (a[2][2] < a[i][i]) i = 2;
-    *lmin = a[i][i];
-    for (int k = 0; k < 3; ++k) e[k] = V[k][i];
-}
-
 /* Smallest eigenvalue and its unit eigenvector of a symmetric k x k matrix M (row-major, k <= 6): cyclic
- * Jacobi rotations as sym3_min_eig (the spatial capture planner's row-normalised A An^T, 6 x 6). */
+ * Jacobi rotations, A' = P^T A P, Numerical Recipes' tan rule (the capture planners' row-normalised
+ * A_n A_n^T: 3 x 3 planar, 6 x 6 spatial). */
 static void sym_min_eig(int k, const double *M, double *lmin, double *e)
 {
     double a[6][6], V[6][6];
     for (int i = 0; i < k; ++i)
         for (int j = 0; j < k; ++j) { a[i][j] = M[i * k + j]; V[i][j] = i == j ? 1.0 : 0.0; }
-    for (int sweep = 0; sweep < 100; ++sweep) {
+    for (int sweep = 0; sweep < 50; ++sweep) {
         double off = 0.0, diag = 0.0;
         for (int i = 0; i < k; ++i) {
             diag += a[i][i] * a[i][i];
@@ -233,6 +194,21 @@ static void sym_min_eig(int k, const double *M, double *lmin, double *e)
     for (int r = 0; r < k; ++r) e[r] = V[r][m];
 }
 
+/* s(tau) = 10 tau^3 - 15 tau^4 + 6 tau^5, tau = min(t / T_c, 1), and its time derivatives (theory.md eq. (52));
+ * sd = sdd = 0 at and after T_c. */
+static inline void quintic_blend(double t, double T_c, double *s, double *sd, double *sdd)
+{
+    double tau = t / T_c;
+    *sd = *sdd = 0.0;
+    if (tau >= 1.0) {
+        tau = 1.0;
+    } else {
+        *sd = 30.0 * tau * tau * (1.0 - tau) * (1.0 - tau) / T_c;
+        *sdd = 60.0 * tau * (1.0 - 3.0 * tau + 2.0 * tau * tau) / (T_c * T_c);
+    }
+    *s = tau * tau * tau * (10.0 - 15.0 * tau + 6.0 * tau * tau);
+}
+
 /* The 3-D target and closing path (theory.md eq. (71), eq. (52) in 3-D): R(t) = exp(t [w_t]x) R_t0,
  * p_g = c0 + v_t t + R(t) r_g, pd_g = v_t + w_t x R r_g, pdd_g = w_t x (w_t x R r_g); p_d = p_g + (1 - s) d0,
  * pd_d = pd_g - sd d0, pdd_d = pdd_g - sdd d0 with the quintic s(t / T_c) of capture_path. */
@@ -265,14 +241,8 @@ static void capture_path3(const sr_case_t *c, double t, double pd[3], double vd[
     for (int i = 0; i < 3; ++i) r[i] = R[i][0] * c->cap_rg[0] + R[i][1] * c->cap_rg[1] + R[i][2] * c->cap_rg[2];
     wr[0] = w[1] * r[2] - w[2] * r[1], wr[1] = w[2] * r[0] - w[0] * r[2], wr[2] = w[0] * r[1] - w[1] * r[0];
     wwr[0] = w[1] * wr[2] - w[2] * wr[1], wwr[1] = w[2] * wr[0] - w[0] * wr[2], wwr[2] = w[0] * wr[1] - w[1] * wr[0];
-    double tau = t / c->capture_time, s, sd = 0.0, sdd = 0.0;
-    if (tau >= 1.0) {
-        tau = 1.0;
-    } else {
-        sd = 30.0 * tau * tau * (1.0 - tau) * (1.0 - tau) / c->capture_time;
-        sdd = 60.0 * tau * (1.0 - 3.0 * tau + 2.0 * tau * tau) / (c->capture_time * c->capture_time);
-    }
-    s = tau * tau * tau * (10.0 - 15.0 * tau + 6.0 * tau * tau);
+    double s, sd, sdd;
+    quintic_blend(t, c->capture_time, &s, &sd, &sdd);
     for (int i = 0; i < 3; ++i) {
         pd[i] = c->cap_c0[i] + t * c->cap_v[i] + r[i] + (1.0 - s) * c->cap_d0[i];
         vd[i] = c->cap_v[i] + wr[i] - sd * c->cap_d0[i];
@@ -288,14 +258,8 @@ static void capture_path(const sr_case_t *c, const double d0[2], double t, doubl
 {
     const double a = c->target_spin * t, ca = cos(a), sa = sin(a), w = c->target_spin;
     const double rx = ca * c->target_rg[0] - sa * c->target_rg[1], ry = sa * c->target_rg[0] + ca * c->target_rg[1];
-    double tau = t / c->capture_time, s, sd = 0.0, sdd = 0.0;
-    if (tau >= 1.0) {
-        tau = 1.0;
-    } else {
-        sd = 30.0 * tau * tau * (1.0 - tau) * (1.0 - tau) / c->capture_time;
-        sdd = 60.0 * tau * (1.0 - 3.0 * tau + 2.0 * tau * tau) / (c->capture_time * c->capture_time);
-    }
-    s = tau * tau * tau * (10.0 - 15.0 * tau + 6.0 * tau * tau);
+    double s, sd, sdd;
+    quintic_blend(t, c->capture_time, &s, &sd, &sdd);
     pd[0] = c->target_c0[0] + c->target_v[0] * t + rx + (1.0 - s) * d0[0];
     pd[1] = c->target_c0[1] + c->target_v[1] * t + ry + (1.0 - s) * d0[1];
     vd[0] = c->target_v[0] - w * ry - sd * d0[0];

@@ -41,7 +41,7 @@ from ..control.deadzone import DeadZone
 from ..model.family import family, is_spatial
 from ..model.robot import Robot
 from ..model.spatial_robot import SpatialRobot
-from ..plan.capture import CapturePlanner, CaptureReference
+from ..plan.capture import CapturePlanner, CaptureReference, SpatialCapturePlanner
 from ..plan.rns import RNSPlanner
 from ..control.protocols import Reference
 from .reference import DEFAULT_RATE_LIMIT, SimResult, result_from_records
@@ -93,7 +93,7 @@ def case_struct(robot: Robot | SpatialRobot, deadzone: DeadZone, planner: RNSPla
                 noisy: bool = False) -> dict:
     """The fields of the C ``sr_case_t`` for one run."""
     spatial = is_spatial(robot)
-    if not isinstance(planner, (RNSPlanner, CapturePlanner)):
+    if not isinstance(planner, (RNSPlanner, CapturePlanner, SpatialCapturePlanner)):
         raise ValueError(
             "the compiled engine runs only the built-in RNSPlanner and CapturePlanner; "
             "use spacerobot.sim.reference.simulate (engine = 'python') for a custom planner"
@@ -110,10 +110,9 @@ def case_struct(robot: Robot | SpatialRobot, deadzone: DeadZone, planner: RNSPla
         raise ValueError(f"h must be > 0, got {h}")
     builtin = _builtin(controller)
     dist = disturbance if disturbance is not None and disturbance.active else None
-    capture = isinstance(planner, CapturePlanner)
-    if spatial and capture:
-        raise ValueError("the compiled engine has no spatial capture planner; "
-                         "use spacerobot.sim.reference.simulate (engine = 'python')")
+    capture = isinstance(planner, (CapturePlanner, SpatialCapturePlanner))
+    if capture and isinstance(planner, SpatialCapturePlanner) != spatial:
+        raise ValueError(f"planner: a {type(planner).__name__} cannot plan for a {'spatial' if spatial else 'planar'} robot")
     exact = (planner.attitude_row if capture else planner.mode) == "exact"
     if spatial and not exact:
         raise ValueError(f"planner mode: a spatial RNS plan uses the exact attitude rows, got {planner.mode!r}")
@@ -127,9 +126,9 @@ def case_struct(robot: Robot | SpatialRobot, deadzone: DeadZone, planner: RNSPla
         "dz_plus": list(deadzone.d_plus),
         "dz_minus": list(deadzone.d_minus),
         "planner_exact": exact,
-        "att_rows": list(planner.rows) if spatial else [],  # the rows of G that are G_w (RNSPlanner.rows)
+        "att_rows": list(planner.rows) if spatial and not capture else [3, 4, 5] if spatial else [],  # G_w (RNSPlanner.rows)
         "xi": [0.0] * n if capture else planner.xi.tolist(),
-        "capture": capture_struct(planner) if capture else None,
+        "capture": (spatial_capture_struct(planner) if spatial else capture_struct(planner)) if capture else None,
         **_law_fields(controller, n),
         "k_ctrl": controller.k.tolist() if builtin else [1.0] * n,
         "u_max": list(actuator.u_max) if actuator is not None else [float("inf")] * n,
@@ -167,6 +166,31 @@ def capture_struct(planner: CapturePlanner) -> dict:
         "damping_threshold": float(planner.damping_threshold),
         "damping_max": float(planner.damping_max),
         "null_gain": float(planner.null_gain),
+    }
+
+
+def spatial_capture_struct(planner: SpatialCapturePlanner) -> dict:
+    """The spatial capture fields of ``sr_case_t`` (theory.md eqs. (71)-(78)), from the planner and its model.
+
+    ``r_cm``, ``R0`` and the bodies' masses, CoMs and joint axes are the model's
+    (``SpatialRobot.center_of_mass``'s), ``d0`` the planner's own.
+    """
+    from ..model.spatial_robot import quat_to_matrix
+
+    t, model = planner.target, planner.robot
+    params, q0 = model.params, np.asarray(planner.q0, float)
+    links = params.lumped_links()
+    return {
+        "center": list(t.center), "velocity": list(t.velocity), "omega": t.omega.tolist(),
+        "orientation": np.asarray(t.orientation, float).ravel().tolist(), "grasp_offset": list(t.grasp_offset),
+        "capture_time": float(t.capture_time), "gain": float(planner.gain),
+        "damping_threshold": float(planner.damping_threshold), "damping_max": float(planner.damping_max),
+        "null_gain": float(planner.null_gain), "d0": np.asarray(planner.d0, float).tolist(),
+        "rcm": model.center_of_mass(q0).tolist(), "R0": quat_to_matrix(q0[3:7]).ravel().tolist(),
+        "quat0": q0[3:7].tolist(), "qm0": q0[7:].tolist(),
+        "body_mass": [float(params.base.mass)] + [float(l.mass) for l in links],
+        "body_com": np.ravel([params.base.com] + [l.com for l in links]).astype(float).tolist(),
+        "joint_axis": np.ravel([l.axis for l in links]).astype(float).tolist(),
     }
 
 
@@ -220,7 +244,7 @@ def simulate_compiled(
         qd0 = np.ascontiguousarray(qd0, dtype=float)
         user = None
         if case["law"] == LAWS["user"]:  # a fresh reference of the planner's type each step (spacerobot.control.protocols)
-            ref_type = CaptureReference if isinstance(planner, CapturePlanner) else Reference
+            ref_type = CaptureReference if isinstance(planner, (CapturePlanner, SpatialCapturePlanner)) else Reference
             user = _engine.user_law(controller, robot.n_joints, float(h), ref_type, stop, spatial)
             case["delta_hat0"] = user.initial_row().tolist()
         rows, fault = _engine.run(case, q0, qd0, ws, user, nq, nqd)
@@ -234,7 +258,7 @@ def simulate_compiled(
         q=ws.q, qd=ws.qd, q_md=ws.q_md, qd_md=ws.qd_md, qdd_md=ws.qdd_md, u=ws.u, tau=ws.tau,
         delta_hat=ws.delta_hat, momentum=ws.momentum[:, :-1], energy=ws.momentum[:, -1], joint_work=ws.joint_work,
         parts=ws.parts,
-        plan_info=ws.plan_info if isinstance(planner, CapturePlanner) else None,
+        plan_info=ws.plan_info if isinstance(planner, (CapturePlanner, SpatialCapturePlanner)) else None,
         limits=robot.params if hasattr(robot.params, "has_motion_limits") else None,  # spatial: no joint limits yet
         noise=(nq, nqd) if noise is not None else None, base_q=fam.base_q, base_v=fam.base_v,
     )

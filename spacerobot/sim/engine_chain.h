@@ -306,7 +306,7 @@ static void capture_eval(const sr_case_t *c, const double d0[2], const double qm
             for (int j = 0; j < NJ; ++j) v += An[i][j] * An[k][j];
             M[i][k] = v;
         }
-    sym3_min_eig(M, &mu_min, e);
+    sym_min_eig(3, &M[0][0], &mu_min, e);
     const double sigma = sqrt(mu_min > 0.0 ? mu_min : 0.0);
     double lam2, dlam2;
     capture_damping(c, sigma, &lam2, &dlam2);
