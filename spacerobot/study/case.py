@@ -15,6 +15,9 @@ from .metrics import capture_miss, capture_summary, summarize
 from ..model.params import relative_difference
 from ..plan.rns import RNSPlanner
 from ..sim.reference import SimResult, simulate
+from . import spatial_output
+from .spatial_chain import SpatialChain
+from .spatial_chain import relative_difference as spatial_relative_difference
 
 EE_COLUMNS = ["ee_x", "ee_y", "ee_vx", "ee_vy"]
 """The actual end effector r_E [m] and its velocity J(q) qd [m/s], in every mode."""
@@ -50,6 +53,8 @@ def timeseries_columns(n_links: int, parts: bool = False, capture: bool = False,
 
 def result_columns(res: SimResult, planner=None) -> list[str]:
     """:func:`timeseries_columns` of a result (what :func:`timeseries_table` holds)."""
+    if spatial_output.is_spatial_result(res):
+        return spatial_output.timeseries_columns(res.q_md.shape[1], has_parts(res), res.q_meas is not None)
     return timeseries_columns(res.q_md.shape[1], has_parts(res), isinstance(planner, CapturePlanner),
                               res.q_meas is not None)
 
@@ -109,8 +114,8 @@ def build(case: CaseConfig):
 
 def _plant_and_plan(case: CaseConfig):
     """The plant, the planner and the model both the planner and the controller work on (theory.md §1)."""
-    robot = Robot(case.robot)
-    model = robot if case.model_matches_plant else Robot(case.model)
+    robot = robot_of(case.robot)
+    model = robot if case.model_matches_plant else robot_of(case.model)
     pc = case.planner
     if pc.mode == CAPTURE_MODE:
         planner = CapturePlanner(model, case.target.target(), np.array(case.initial.q), pc.capture_gain,
@@ -118,6 +123,11 @@ def _plant_and_plan(case: CaseConfig):
     else:
         planner = RNSPlanner(model, np.array(pc.xi), pc.mode, pc.accel_limit_deg_s2)
     return robot, planner, model
+
+
+def robot_of(params):
+    """The robot of a case's ``[robot]`` or ``[model]``: a planar :class:`Robot` or a :class:`SpatialRobot`."""
+    return Robot(params.params if isinstance(params, SpatialChain) else params)
 
 
 PLAN_CHECK_CACHE = 4096
@@ -188,10 +198,13 @@ def run_case(case: CaseConfig, progress: Callable[[int], None] | None = None, wa
         result = simulate_compiled(*args, **extra)
     else:
         result = simulate(*args, **extra)
-    summary = summarize(robot, result, case.metrics.settle_after, u_max=case.actuator.u_max)
+    summarizer = spatial_output.summarize if isinstance(case.robot, SpatialChain) else summarize
+    summary = summarizer(robot, result, case.metrics.settle_after, u_max=case.actuator.u_max)
     summary["controller_type"] = case.controller_type
     summary["model_matches_plant"] = case.model_matches_plant
-    summary["model_relative_difference"] = relative_difference(case.model, case.robot)
+    summary["model_relative_difference"] = (spatial_relative_difference(case.model, case.robot)
+                                            if isinstance(case.robot, SpatialChain) else
+                                            relative_difference(case.model, case.robot))
     summary["planner_mode"] = case.planner.mode
     capture = isinstance(planner, CapturePlanner)
     summary["planner_attitude_row"] = planner.attitude_row if capture else planner.mode
@@ -233,7 +246,9 @@ def describe(case: CaseConfig) -> str:
         parts = [law, f"capture planner ({case.planner.attitude_row} attitude row)"]
     else:
         parts = [law, f"{case.planner.mode} RNS planner"]
-    if case.robot.n_links != 3:
+    if isinstance(case.robot, SpatialChain):
+        parts.append(f"spatial {case.robot.n_links}-DoF arm")
+    elif case.robot.n_links != 3:
         parts.append(f"{case.robot.n_links}-link arm")
     if not case.model_matches_plant:
         parts.append("model ≠ plant")
@@ -260,6 +275,8 @@ def timeseries_table(res: SimResult, robot: Robot, planner=None) -> np.ndarray:
     """
     from .metrics import end_effector_motion
 
+    if spatial_output.is_spatial_result(res):
+        return spatial_output.timeseries_table(res, robot, has_parts(res))
     ee, vee = end_effector_motion(robot, res.q, res.qd)
     cols = [res.t, res.q, res.qd, res.q_md, res.qd_md, res.qdd_md, res.u, res.tau, res.delta_hat, res.momentum,
             res.energy, ee, vee]

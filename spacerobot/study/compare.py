@@ -12,6 +12,7 @@ joint in the CSV), with the figures:
 from __future__ import annotations
 
 import csv
+import re
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -47,14 +48,18 @@ class Trace:
     err: np.ndarray
     u1: np.ndarray
     th0_dev: np.ndarray
+    spatial: bool = False
+    """A spatial run: ``th0_dev`` is the angle of R0(0)^T R0(t) (beyond.md §B6)."""
 
     @classmethod
     def of(cls, run, description: str) -> "Trace":
         """From a :class:`~spacerobot.study.case.CaseRun`."""
+        from .spatial_output import attitude_deviation, base_offsets, is_spatial_result
+
         r = run.result
-        e = np.abs(r.q[:, 3:] - r.q_md).max(axis=1) if r.t.size else np.zeros(0)
+        e = np.abs(r.q[:, base_offsets(r)[0]:] - r.q_md).max(axis=1) if r.t.size else np.zeros(0)
         return cls(run.case.name, description, run.summary, r.t.copy(), e, r.u[:, 0].copy() if r.t.size else e,
-                   (r.q[:, 2] - r.q[0, 2]) if r.t.size else e)
+                   attitude_deviation(r), is_spatial_result(r))
 
 
 def model_difference(summary: dict) -> str:
@@ -73,13 +78,19 @@ def model_difference(summary: dict) -> str:
         if v == 0.0:
             continue
         last = groups[-1] if groups else None
-        if last and last[2] == shown and last[1][0] == name[0] and int(name[1:]) == int(last[1][1:]) + 1:
+        if last and last[2] == shown and _consecutive(last[1], name):
             last[1] = name
         else:
             groups.append([name, name, shown])
     if not groups:
         return "= plant"
     return ", ".join(f"{a}{'..' + b if b != a else ''} {v}" for a, b, v in groups)
+
+
+def _consecutive(a: str, b: str) -> bool:
+    """``b`` names the parameter after ``a``: ``m1``, ``m2`` (planar) or ``masses[1]``, ``masses[2]`` (spatial)."""
+    ma, mb = re.fullmatch(r"(\D+?)\[?(\d+)\]?", a), re.fullmatch(r"(\D+?)\[?(\d+)\]?", b)
+    return bool(ma and mb and ma.group(1) == mb.group(1) and int(mb.group(2)) == int(ma.group(2)) + 1)
 
 
 def _worst(v):
@@ -198,7 +209,8 @@ def overlay_figures(traces: list[Trace], outdir: Path, figs) -> list[Path]:
     for i, t in enumerate(traces):
         ax.plot(t.t, t.th0_dev, lw=1, color=_color(i), label=t.name)
     ax.set_xlabel("t / s")
-    ax.set_ylabel("θ0 − θ0(0) / rad")
+    spatial = any(t.spatial for t in traces)
+    ax.set_ylabel("angle of R0(0)ᵀR0(t) / rad" if spatial else "θ0 − θ0(0) / rad")
     ax.ticklabel_format(axis="y", style="sci", scilimits=(-2, 2))
     wrap_title(ax, "Base attitude deviation")
     ax.grid(alpha=0.3)

@@ -42,10 +42,14 @@ from .schema import (
     Key,
     RunConfig,
     SCHEMA,
+    PLANAR_ONLY_KEYS,
+    SPATIAL_ONLY_KEYS,
     URDF_KEYS,
     _suggest,
     section_schema,
 )
+from ..model.spatial_params import SpatialParams
+from .spatial_chain import SPATIAL_KEYS, SpatialChain
 
 
 """Longest case name [characters] (it becomes part of file names)."""
@@ -206,11 +210,22 @@ def _sized(name: str, sections: dict[str, dict], overridden: dict[str, set], lab
     for every joint carry over (``d_minus`` defaults to ``-d_plus``), and the
     rest must be set -- the error lists them.
     """
-    lengths = sections.get("robot", {}).get("lengths")
-    n = len(lengths) - 1 if isinstance(lengths, tuple) else PAPER_LINKS
-    source = "from robot.lengths" if isinstance(lengths, tuple) else "the paper robot; robot.lengths is unset"
-    if n < 1:
-        raise ConfigError(f"{_where(name, 'robot', 'lengths', overridden)}robot.lengths: expected l0 and at least one link length, got {len(lengths)} value(s)")
+    spatial = is_spatial_table(sections.get("robot", {}))
+    if spatial:
+        _check_kind(name, sections, overridden, labels)
+        masses = sections["robot"].get("masses")
+        if not isinstance(masses, tuple) or len(masses) < 2:
+            got = "it is not set" if masses is None else f"got {1 if isinstance(masses, float) else len(masses)} value(s)"
+            raise ConfigError(f"{_where(name, 'robot', 'masses', overridden)}robot.masses: a spatial robot needs "
+                              f"[m0 (base), m1, ..., mn], n >= 1 joints from its length; {got}")
+        n, source = len(masses) - 1, "from robot.masses"
+    else:
+        _check_kind(name, sections, overridden, labels)
+        lengths = sections.get("robot", {}).get("lengths")
+        n = len(lengths) - 1 if isinstance(lengths, tuple) else PAPER_LINKS
+        source = "from robot.lengths" if isinstance(lengths, tuple) else "the paper robot; robot.lengths is unset"
+        if n < 1:
+            raise ConfigError(f"{_where(name, 'robot', 'lengths', overridden)}robot.lengths: expected l0 and at least one link length, got {len(lengths)} value(s)")
     out = {sec: dict(v) for sec, v in sections.items()}
     missing = []
     for sec in SCHEMA:
@@ -220,7 +235,7 @@ def _sized(name: str, sections: dict[str, dict], overridden: dict[str, set], lab
         for k, key in keys.items():
             if key.kind != "vector":
                 continue
-            size = key.length(n)
+            size = key.length(n, spatial)
             label = (labels or {}).get(sec, sec)
             where = f"{_where(name, sec, k, overridden)}{label}.{k}"
             if k in values:
@@ -228,9 +243,12 @@ def _sized(name: str, sections: dict[str, dict], overridden: dict[str, set], lab
                 if isinstance(v, float):
                     values[k] = (v,) * size
                 elif len(v) != size:
-                    raise ConfigError(f"{where}: the robot has {_count(n, 'link')} ({source}), so {label}.{k} needs {_count(size, 'value')}, got {len(v)}")
+                    what = _count(n, "joint") if spatial else _count(n, "link")
+                    raise ConfigError(f"{where}: the robot has {what} ({source}), so {label}.{k} needs {_count(size, 'value')}, got {len(v)}")
                 continue
-            if sec == "model" or n == PAPER_LINKS or defaults[k] is None or key.size == "2":
+            if sec in ("robot", "model") and spatial:
+                continue  # SpatialChain fills its own defaults and names what is missing
+            if sec == "model" or (n == PAPER_LINKS and not spatial) or defaults[k] is None or key.size in ("2", "3"):
                 continue
             if sec == "planner" and k == "xi" and values.get("mode") == CAPTURE_MODE:
                 values[k] = (0.0,) * size  # not used by the capture planner, so not required
@@ -247,11 +265,44 @@ def _sized(name: str, sections: dict[str, dict], overridden: dict[str, set], lab
             elif not (sec == "robot" and k == "lengths"):
                 missing.append(f"{sec}.{k} ({_count(size, 'value')})")
     if missing:
+        if spatial:
+            raise ConfigError(
+                f"{_where(name, 'robot', 'masses', overridden)}robot.masses: a spatial robot of {_count(n, 'joint')}; the "
+                f"planar paper's defaults do not apply to: {', '.join(missing)}; set them"
+            )
         raise ConfigError(
             f"{_where(name, 'robot', 'lengths', overridden)}robot.lengths: the robot has {_count(n, 'link')}, and the paper's "
             f"3-link defaults do not apply to: {', '.join(missing)}; set them"
         )
     return out
+
+
+def is_spatial_table(robot: dict) -> bool:
+    """A ``[robot]`` (or ``[model]``) table describes a spatial chain: ``spatial = true``."""
+    return robot.get("spatial") is True
+
+
+def _check_kind(name: str, sections: dict[str, dict], overridden: dict[str, set], labels: dict | None) -> None:
+    """The plant and the model are one kind (planar or spatial), and each sets only its kind's keys."""
+    spatial = is_spatial_table(sections.get("robot", {}))
+    for sec in ("robot", "model"):
+        values = sections.get(sec, {})
+        label = (labels or {}).get(sec, sec)
+        if sec == "model" and "spatial" in values and values["spatial"] is not spatial:
+            raise ConfigError(
+                f"{_where(name, sec, 'spatial', overridden)}{label}.spatial: the model is the plant's robot as the "
+                f"onboard software knows it, so it is {'spatial' if spatial else 'planar'} as [robot] is; remove it")
+        wrong = PLANAR_ONLY_KEYS if spatial else SPATIAL_ONLY_KEYS
+        for k in wrong:
+            if k in values:
+                if spatial:
+                    why = ("a planar chain's key; a spatial robot (robot.spatial = true) is written with masses, coms, "
+                           "inertias, joint_xyz, joint_rpy, joint_axes, tip_xyz and tip_rpy (docs/config.md)")
+                    if k.startswith("joint_"):
+                        why = "joint limits are not supported on a spatial robot yet; remove it"
+                else:
+                    why = "a spatial robot's key; set robot.spatial = true (or remove it)"
+                raise ConfigError(f"{_where(name, sec, k, overridden)}{label}.{k}: {why}")
 
 
 def _count(n: int, noun: str) -> str:
@@ -291,6 +342,11 @@ def _build(name: str, sections: dict[str, dict], overridden: dict[str, set], bas
         values.pop("type", None) if sec == "controller" else None
         if sec == "model":  # the plant's value for every key the model leaves out
             values = {**sections.get("robot", {}), **values}
+        if sec in ("robot", "model"):
+            if is_spatial_table(values):
+                cls = SpatialChain
+            else:
+                values.pop("spatial", None)  # spatial = false: the planar chain
         if sec == "planner" and "mode" not in values:  # the paper's row on the paper's robot only (issue 14 §3)
             values["mode"] = default_mode(built["robot"])
         if cls is PythonControllerSpec:
@@ -307,14 +363,42 @@ def _build(name: str, sections: dict[str, dict], overridden: dict[str, set], bas
     from ..model.robot import kernels_for
 
     for sec in ("robot", "controller.model"):
+        if isinstance(getattr(case, _attr(sec)), SpatialChain):
+            continue  # SpatialChain checked its kernels (naming robot.masses)
         try:  # a chain longer than the shipped kernels: Robot's own message, naming the key that set it
             kernels_for(getattr(case, _attr(sec)).n_links)
         except ValueError as exc:
             raise ConfigError(f"{_where(name, sec, 'lengths', overridden)}{sec}.lengths: {exc}") from None
+    if isinstance(case.robot, SpatialChain):
+        _check_spatial(case, name, overridden)
     _check_initial_rates(case, name, overridden)
     if case.planner.mode == CAPTURE_MODE:
         _check_capture(case, name, overridden)
     return case
+
+
+def _check_spatial(case: CaseConfig, name: str, overridden: dict[str, set]) -> None:
+    """Cross-section checks of a spatial case: the unit base quaternion, the planner's rows (beyond.md §B6)."""
+    from ..model.spatial_robot import QUAT_TOL
+
+    quat = case.initial.q[3:7]
+    norm = math.sqrt(math.fsum(v * v for v in quat))
+    if not abs(norm - 1.0) <= QUAT_TOL:
+        raise ConfigError(
+            f"{_where(name, 'initial', 'q', overridden)}initial.q: values 4..7 are the base quaternion (x, y, z, w), "
+            f"which must have unit norm (within {QUAT_TOL:g}), got {show(list(quat))} of norm {norm:.9g}")
+    if case.planner.mode == "paper":
+        raise ConfigError(
+            f"{_where(name, 'planner', 'mode', overridden)}planner.mode: 'paper' (row 3 of D_bm, the planar paper's row) "
+            "has no spatial form; a spatial robot uses 'exact' (the attitude rows of D_b^-1 D_bm, beyond.md §B6)")
+    if case.planner.mode != CAPTURE_MODE and case.robot.n_links < 4:
+        raise ConfigError(
+            f"{_where(name, 'robot', 'masses', overridden)}robot.masses: the RNS planner of a spatial robot needs at "
+            f"least 4 joints (the 3 attitude rows leave n - 3 free), got {case.robot.n_links}: there is no null space")
+    if case.planner.mode == CAPTURE_MODE:
+        raise ConfigError(
+            f"{_where(name, 'planner', 'mode', overridden)}planner.mode: 'capture' is not available for a spatial "
+            "robot in this version (the 3-D capture planner, issue 19)")
 
 
 def _check_initial_rates(case: CaseConfig, name: str, overridden: dict[str, set]) -> None:
@@ -322,6 +406,8 @@ def _check_initial_rates(case: CaseConfig, name: str, overridden: dict[str, set]
     from ..sim.limits import first_violation
 
     r = case.robot
+    if isinstance(r, SpatialChain):
+        return  # a spatial chain has no joint limits (yet)
     v = first_violation([case.initial.q[3:]], [case.initial.qd[3:]], r)
     if v is not None:
         key = "qd" if v.kind == "velocity" else "q"
@@ -384,14 +470,40 @@ def _expand_urdf(name: str, sections: dict[str, dict], overridden: dict[str, set
                 "cannot also be set; remove them or the urdf key"
             )
         path = Path(given) if Path(given).is_absolute() else Path(base_dir) / given
+        spatial = values.get("spatial")
+        if sec == "model" and spatial is None:
+            spatial = out.get("robot", {}).get("spatial")  # the model is the plant's kind
+        if spatial is True:
+            clash = [k for k in SPATIAL_KEYS if k in values]
+            if clash:
+                raise ConfigError(
+                    f"{where}{label}.urdf: the URDF gives the chain, so {', '.join(f'{label}.{k}' for k in clash)} "
+                    "cannot also be set; remove them or the urdf key")
         try:
-            params = load_urdf(path, spatial=False)  # the closed loop is planar
-            kernels_for(params.n_links)  # a chain longer than the shipped kernels: Robot's own message
+            params = load_urdf(path, spatial=spatial)
+            if not isinstance(params, SpatialParams):
+                kernels_for(params.n_links)  # a chain longer than the shipped kernels: Robot's own message
         except ValueError as exc:  # naming the file once, then the element
             msg = str(exc) if str(exc).startswith(str(path)) else f"{path}: {exc}"
+            if spatial is False:
+                msg += f" ({label}.spatial = false reads it as a planar chain)"
             raise ConfigError(f"{where}{label}.urdf: {msg}") from None
         if path not in inputs:
             inputs.append(path)
+        if isinstance(params, SpatialParams):
+            clash = [k for k in SPATIAL_KEYS if k in values]
+            if clash:
+                raise ConfigError(
+                    f"{where}{label}.urdf: the URDF gives the chain, so {', '.join(f'{label}.{k}' for k in clash)} "
+                    "cannot also be set; remove them or the urdf key")
+            try:
+                chain = SpatialChain.from_params(params)
+            except ValueError as exc:
+                raise ConfigError(f"{where}{label}.urdf: {path}: {exc}") from None
+            values.update({k: getattr(chain, k) for k in SPATIAL_KEYS})
+            values["spatial"] = True
+            out[sec] = values
+            continue
         values.update({k: getattr(params, k) for k in URDF_KEYS})
         for k in LIMIT_KEYS:  # the URDF's <limit>, unless the config sets the key
             values.setdefault(k, getattr(params, k))

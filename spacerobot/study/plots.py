@@ -119,11 +119,13 @@ def _joint_axes(n: int, width: float = 7.0, cols: int = 1, **kw):
 
 def joints(res: SimResult, title: str, path: Path, figs: Figures) -> Path:
     """Desired (dashed) vs actual joint angles, one panel per joint (Figs 4-9)."""
-    n = res.q_md.shape[1]
+    from .spatial_output import base_offsets
+
+    n, bq = res.q_md.shape[1], base_offsets(res)[0]
     fig, axes = _joint_axes(n)
     for i, ax in enumerate(axes[:, 0]):
         ax.plot(res.t, res.q_md[:, i], "k--", lw=1.2, label="desired")
-        ax.plot(res.t, res.q[:, N_BASE + i], "C3", lw=1.0, label="actual")
+        ax.plot(res.t, res.q[:, bq + i], "C3", lw=1.0, label="actual")
         ax.set_ylabel(f"θ{i + 1} / rad")
         ax.grid(alpha=0.3)
     axes[0, 0].legend(loc="best")
@@ -149,8 +151,10 @@ def base_attitude(res: SimResult, title: str, path: Path, figs: Figures) -> Path
 
 def tracking_error(res: SimResult, title: str, path: Path, figs: Figures) -> Path:
     """|q_m - q_md| per joint on a log scale."""
+    from .spatial_output import base_offsets
+
     fig, ax = plt.subplots(figsize=(7, 3.8))
-    e = np.abs(res.q[:, N_BASE:] - res.q_md)
+    e = np.abs(res.q[:, base_offsets(res)[0]:] - res.q_md)
     for i in range(e.shape[1]):
         ax.semilogy(res.t, np.maximum(e[:, i], 1e-12), lw=1, label=f"|e{i + 1}|")
     ax.set_xlabel("t / s")
@@ -217,6 +221,18 @@ def case_figures(robot: Robot, res: SimResult, case: str, outdir: Path, descript
     """
     figs = figs or Figures()
     what = description or f"case {case}"
+    from .spatial_output import is_spatial_result
+
+    if is_spatial_result(res):  # the base attitude of R0(0)^T R0(t) and the arm in 3-D (spatial_plots)
+        from . import spatial_plots
+
+        return [
+            spatial_plots.joints(res, f"Joint angles: {what}", outdir / f"joints_{case}", figs),
+            spatial_plots.base_attitude(res, f"Base attitude: {what}", outdir / f"base_attitude_{case}", figs),
+            tracking_error(res, f"Tracking error: {what}", outdir / f"tracking_error_{case}", figs),
+            spatial_plots.control(res, f"Control input and torque: {what}", outdir / f"control_{case}", figs),
+            spatial_plots.arm3d(robot, res, f"Arm and end-effector path: {what}", outdir / f"arm3d_{case}", figs),
+        ]
     return [
         joints(res, f"Joint angles: {what}", outdir / f"joints_{case}", figs),
         base_attitude(res, f"Base attitude: {what}", outdir / f"base_attitude_{case}", figs),

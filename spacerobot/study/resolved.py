@@ -4,6 +4,8 @@ from __future__ import annotations
 from .._validate import toml_value
 from .schema import CONTROLLER_TYPES, CaseConfig, RunConfig, SCHEMA, SOURCE_KEYS
 from .config import _attr
+from .schema import SPATIAL_ONLY_KEYS
+from .spatial_chain import SPATIAL_KEYS, SpatialChain
 
 
 # ----------------------------------------------------------------- writing
@@ -19,8 +21,19 @@ def case_tables(case: CaseConfig) -> dict[str, dict]:
             else:
                 out[sec] = {"type": kind, **{k: getattr(obj, k) for k in CONTROLLER_TYPES[kind][1]}}
             continue
+        if sec in ("robot", "model"):
+            out[sec] = robot_table(obj)
+            continue
         out[sec] = {k: getattr(obj, k) for k in keys if k not in SOURCE_KEYS}
     return out
+
+
+def robot_table(obj) -> dict:
+    """The ``[robot]`` (or ``[model]``) keys of a planar ``RobotParams`` or a :class:`SpatialChain`."""
+    if isinstance(obj, SpatialChain):
+        return {"spatial": True, **{k: getattr(obj, k) for k in SPATIAL_KEYS}}
+    return {k: getattr(obj, k) for k in SCHEMA["robot"][1]
+            if k not in SOURCE_KEYS and k != "spatial" and k not in SPATIAL_ONLY_KEYS}
 
 
 def dump_resolved(cfg: RunConfig, provenance: dict) -> str:
@@ -28,7 +41,8 @@ def dump_resolved(cfg: RunConfig, provenance: dict) -> str:
     lines = ["# Resolved configuration written by python -m spacerobot.run; every default filled in.", ""]
     if cfg.inputs:
         lines += [f"# The robot chain was read from {', '.join(str(p) for p in cfg.inputs)} and is written here as",
-                  "# numbers (lengths, com_offsets, masses, inertias), so this file runs without it.", ""]
+                  "# numbers (planar: lengths, com_offsets, masses, inertias; spatial: masses, coms, inertias, joint_xyz,",
+                  "# joint_rpy, joint_axes, tip_xyz, tip_rpy), so this file runs without it.", ""]
     lines.append("[provenance]")
     lines += [f"{k} = {toml_value(v)}" for k, v in provenance.items() if v is not None]
     for case in cfg.cases:

@@ -93,7 +93,10 @@ class InitialConfig:
 
     def __post_init__(self):
         q = check_vector(self.q, None, "q")
-        qd = check_vector(self.qd, q.size, "qd")
+        # planar: qd matches q; spatial: q holds a quaternion (4) for the 3 angular rates, so qd has one fewer
+        qd = check_vector(self.qd, None, "qd")
+        if qd.size not in (q.size, q.size - 1):
+            raise ValueError(f"qd: must have {q.size} values (planar) or {q.size - 1} (spatial), as q has {q.size}; got {qd.size}")
         object.__setattr__(self, "q", tuple(float(v) for v in q))
         object.__setattr__(self, "qd", tuple(float(v) for v in qd))
 
@@ -187,30 +190,55 @@ class Key:
     unit: str = "-"
     size: str | None = None
     choices: tuple = ()
+    spatial_size: str | None = None
+    """The length for a spatial robot when it differs (``"6n+6"`` for ``robot.inertias``)."""
 
-    def length(self, n_links: int) -> int:
-        """Vector length for a robot of ``n_links`` links."""
-        if self.size == "2":
-            return 2
-        return n_links + {"n": 0, "n+1": 1, "n+3": 3}[self.size]
+    def length(self, n_links: int, spatial: bool = False) -> int:
+        """Vector length for a robot of ``n_links`` links (joints), planar or ``spatial``."""
+        size = self.spatial_size if spatial and self.spatial_size else self.size
+        return SIZES[size](n_links)
+
+
+SIZES = {"n": lambda n: n, "n+1": lambda n: n + 1, "n+3": lambda n: n + 3, "n+6": lambda n: n + 6,
+         "n+7": lambda n: n + 7, "2": lambda n: 2, "3": lambda n: 3, "3n": lambda n: 3 * n,
+         "3n+3": lambda n: 3 * n + 3, "6n+6": lambda n: 6 * n + 6}
+"""Vector lengths of :attr:`Key.size` for n links."""
 
 
 ROBOT_KEYS: dict[str, Key] = {
             "lengths": Key("vector", "l0 (base CoM to joint 1), then link lengths l1..ln; n links is inferred from it", "m", "n+1"),
             "com_offsets": Key("vector", "b1..bn, joint i to CoM of link i, in [0, l_i]; default l_i/2", "m", "n"),
-            "masses": Key("vector", "m0..mn (paper: m3 = 21.9, theory.md §9)", "kg", "n+1"),
-            "inertias": Key("vector", "J0..Jn about each CoM", "kg m^2", "n+1"),
+            "masses": Key("vector", "m0..mn (paper: m3 = 21.9, theory.md §9). Spatial: m0 (base), m1..mn; n joints from its length", "kg", "n+1"),
+            "inertias": Key("vector", "J0..Jn about each CoM. Spatial: 6 values per body, base first, each (ixx, ixy, ixz, iyy, iyz, izz) about its CoM in its own frame (6n+6 numbers), positive definite", "kg m^2", "n+1", spatial_size="6n+6"),
             "tip_mass": Key("float", "m_t >= 0 of a payload or gripper at the tip of link n, lumped into link n (theory.md §1)", "kg"),
             "tip_inertia": Key("float", "J_t >= 0 of the tip body about its own CoM (at the tip)", "kg m^2"),
             "joint_lower": Key("vector", "lower joint-angle limits (URDF <limit lower>); -inf: none. A plan below them is refused (exit 2), a run below them ends with status 'limit' (exit 5); docs/theory.md eq. (56)", "rad", "n"),
             "joint_upper": Key("vector", "upper joint-angle limits (URDF <limit upper>); inf: none; the same rule", "rad", "n"),
             "joint_velocity": Key("vector", "joint-rate limits |thd_i| <= joint_velocity_i (URDF <limit velocity>); inf: none; the same rule on the rates, eq. (57)", "rad/s", "n"),
             "joint_effort": Key("vector", "actuator bound (URDF <limit effort>); inf: none. It is actuator.u_max when that is not set", "N m", "n"),
-            "urdf": Key("str", "read lengths, com_offsets, masses and inertias from this URDF (spacerobot.model.urdf.load_urdf; "
-                        "path relative to the config file); they may not also be set. config.resolved.toml holds the "
-                        "numbers read, not the path, so it runs without the URDF"),
+            "urdf": Key("str", "read the chain from this URDF (spacerobot.model.urdf.load_urdf; path relative to the config "
+                        "file): planar (lengths, com_offsets, masses, inertias and the joint limits) when every moving "
+                        "joint's axis is (0 0 1) and every joint origin and CoM lies on its link's x axis with no rpy "
+                        "(load_urdf's planar rules), spatial (the spatial keys below) otherwise or with spatial = true. "
+                        "The keys it gives may not also be set. config.resolved.toml holds the numbers read, not the "
+                        "path, so it runs without the URDF"),
+            "spatial": Key("bool", "true: a spatial robot (a free-flying 6-DoF base and n revolute joints, beyond.md §B6), "
+                           "written with the spatial keys (masses, coms, inertias, joint_xyz, joint_rpy, joint_axes, "
+                           "tip_xyz, tip_rpy) or read from robot.urdf; false: planar (a URDF that is not planar is refused). "
+                           "Unset: a URDF's own kind, else planar"),
+            "coms": Key("vector", "spatial: each body's CoM in its own frame, 3 values per body, base first (default 0)", "m", "3n+3"),
+            "joint_xyz": Key("vector", "spatial: joint i's origin in link i-1's frame (the base frame for joint 1; URDF <origin xyz>), 3 values per joint", "m", "3n"),
+            "joint_rpy": Key("vector", "spatial: joint i's origin orientation (URDF <origin rpy>, R = Rz(yaw) Ry(pitch) Rx(roll)), 3 values per joint (default 0)", "rad", "3n"),
+            "joint_axes": Key("vector", "spatial: joint i's axis in link i's frame (URDF <axis>), 3 values per joint, each non-zero (normalised)", "-", "3n"),
+            "tip_xyz": Key("vector", "spatial: the end-effector frame's origin in link n's frame (default 0)", "m", "3"),
+            "tip_rpy": Key("vector", "spatial: the end-effector frame's orientation in link n's frame (default 0)", "rad", "3"),
         }
 URDF_KEYS = ("lengths", "com_offsets", "masses", "inertias")
+PLANAR_ONLY_KEYS = ("lengths", "com_offsets", "tip_mass", "tip_inertia", "joint_lower", "joint_upper", "joint_velocity",
+                    "joint_effort")
+"""``[robot]`` keys of a planar chain only."""
+SPATIAL_ONLY_KEYS = ("coms", "joint_xyz", "joint_rpy", "joint_axes", "tip_xyz", "tip_rpy")
+"""``[robot]`` keys of a spatial chain only (``masses`` and ``inertias`` are both kinds')."""
 
 
 SOURCE_KEYS = ("urdf",)
@@ -320,8 +348,10 @@ SCHEMA: dict[str, tuple[type, dict[str, Key]]] = {
     "initial": (
         InitialConfig,
         {
-            "q": Key("vector", "q(0) = [x0, y0, th0, th1..thn]", "m, rad", "n+3"),
-            "qd": Key("vector", "qd(0); zero gives zero momentum", "m/s, rad/s", "n+3"),
+            "q": Key("vector", "q(0) = [x0, y0, th0, th1..thn]. Spatial: [r0 (3), quat (x, y, z, w; unit norm within 1e-6), "
+                     "th1..thn] (n+7 numbers): the base frame origin in the inertial frame and its orientation, scalar last", "m, rad", "n+3", spatial_size="n+7"),
+            "qd": Key("vector", "qd(0); zero gives zero momentum. Spatial: [v_b (3), w_b (3), dth1..dthn] (n+6 numbers): the "
+                      "base frame origin's velocity and the base angular velocity, both in the base frame", "m/s, rad/s", "n+3", spatial_size="n+6"),
         },
     ),
     "sim": (

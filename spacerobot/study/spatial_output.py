@@ -1,0 +1,298 @@
+"""Time series and summary numbers of a spatial run (beyond.md §B6; the spatial contract of issue 19).
+
+A spatial :class:`~spacerobot.sim.reference.SimResult` holds ``q = [r0 (3),
+quat (x, y, z, w), th]`` (n + 7 columns), ``qd = [v_b, w_b (base frame), dth]``
+(n + 6) and the momentum ``[p (3), L (3)]`` about the inertial origin in the
+inertial frame.  The base attitude is read through ``R0(0)^T R0(t)``, the
+rotation from the initial base frame to the current one:
+
+- its rotation vector (:func:`attitude_rotvec`, the readable attitude columns
+  ``att_x, att_y, att_z`` [rad], in the initial base frame);
+- its angle in [0, pi] (:func:`attitude_angle`, column ``att_angle`` and the
+  summary's ``base_attitude_max_deviation``).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from .metrics import SETTLE_TIME, WINDOW_KEYS, _floats, saturation_fraction, strict_json, window_metrics
+
+BASE_Q, BASE_V = 7, 6
+"""Base entries of a spatial q and qd."""
+SPATIAL_EE_COLUMNS = ["ee_x", "ee_y", "ee_z", "ee_vx", "ee_vy", "ee_vz"]
+"""The end-effector frame origin [m] and its velocity ``J v`` [m/s], inertial frame."""
+
+
+def is_spatial_result(res) -> bool:
+    """The result is a spatial run: q holds a quaternion, one column more than qd (n + 7 against n + 6)."""
+    return res.q.ndim == 2 and res.q.shape[1] == res.qd.shape[1] + 1
+
+
+def base_offsets(res) -> tuple[int, int]:
+    """``(base_q, base_v)``: the joints are ``q[:, base_q:]`` and ``qd[:, base_v:]`` (3, 3 planar; 7, 6 spatial)."""
+    return (BASE_Q, BASE_V) if is_spatial_result(res) else (3, 3)
+
+
+def relative_quaternions(quat: np.ndarray) -> np.ndarray:
+    """``conj(quat_0) (x) quat_k`` per row, the quaternion (x, y, z, w) of ``R0(0)^T R0(t_k)``, scalar made >= 0.
+
+    Parameters
+    ----------
+    quat : ndarray, shape (m, 4)
+        Base quaternions (x, y, z, w), unit norm; row 0 is the reference.
+
+    Returns
+    -------
+    ndarray, shape (m, 4)
+    """
+    quat = np.asarray(quat, float)
+    if quat.shape[0] == 0:
+        return quat.copy()
+    av, aw = -quat[0, :3], quat[0, 3]  # the conjugate of quat_0
+    bv, bw = quat[:, :3], quat[:, 3]
+    v = aw * bv + bw[:, None] * av + np.cross(av, bv)
+    w = aw * bw - bv @ av
+    out = np.column_stack([v, w])
+    out[w < 0] *= -1.0  # the same rotation; keeps the angle in [0, pi]
+    return out
+
+
+def attitude_angle(quat: np.ndarray) -> np.ndarray:
+    """Angle of ``R0(0)^T R0(t)`` per row [rad], in [0, pi] (the base attitude deviation).
+
+    ``2 atan2(|v|, w)`` of :func:`relative_quaternions`, accurate for small angles too.
+    """
+    d = relative_quaternions(quat)
+    return 2.0 * np.arctan2(np.linalg.norm(d[:, :3], axis=1), d[:, 3])
+
+
+def attitude_rotvec(quat: np.ndarray) -> np.ndarray:
+    """Rotation vector of ``R0(0)^T R0(t)`` per row [rad], shape (m, 3), in the initial base frame.
+
+    Its norm is :func:`attitude_angle`; its direction the axis.
+    """
+    d = relative_quaternions(quat)
+    s = np.linalg.norm(d[:, :3], axis=1)
+    angle = 2.0 * np.arctan2(s, d[:, 3])
+    # angle / s -> 2 / w as s -> 0 (the series of 2 atan2(s, w) / s)
+    scale = np.where(s > 1e-12, angle / np.where(s > 1e-12, s, 1.0), 2.0 / np.maximum(d[:, 3], 1e-300))
+    return d[:, :3] * scale[:, None]
+
+
+def attitude_deviation(res) -> np.ndarray:
+    """The base attitude deviation per row [rad]: ``th0 - th0(0)`` (planar, signed) or the angle of ``R0(0)^T R0(t)`` (spatial)."""
+    if res.t.size == 0:
+        return np.zeros(0)
+    if is_spatial_result(res):
+        return attitude_angle(res.q[:, 3:7])
+    return res.q[:, 2] - res.q[0, 2]
+
+
+def timeseries_columns(n: int, parts: bool = False, measured: bool = False) -> list[str]:
+    """Columns of a spatial run's ``timeseries_<case>.csv``.
+
+    ``t``; the base position ``x0 y0 z0`` [m] and quaternion ``qx qy qz qw``;
+    the readable attitude ``att_x att_y att_z`` (rotation vector of
+    ``R0(0)^T R0(t)``) and ``att_angle`` [rad]; the joints ``th1..thn``; the
+    base velocities ``vb_x vb_y vb_z`` [m/s] and ``wb_x wb_y wb_z`` [rad/s]
+    (base frame); ``dth1..dthn``; the plan ``th_d, dth_d, ddth_d``; ``u``,
+    ``tau``, ``dhat``; the momentum ``px py pz`` [N s] and ``Lx Ly Lz``
+    [N m s] (about the inertial origin, inertial frame); the kinetic energy
+    ``T``; the end effector :data:`SPATIAL_EE_COLUMNS`; then, as for planar
+    runs, the measured joints with sensor noise and the law's parts.
+    """
+    j = range(1, n + 1)
+    cols = (
+        ["t", "x0", "y0", "z0", "qx", "qy", "qz", "qw", "att_x", "att_y", "att_z", "att_angle"]
+        + [f"th{i}" for i in j]
+        + ["vb_x", "vb_y", "vb_z", "wb_x", "wb_y", "wb_z"] + [f"dth{i}" for i in j]
+        + [f"th{i}_d" for i in j] + [f"dth{i}_d" for i in j] + [f"ddth{i}_d" for i in j]
+        + [f"u{i}" for i in j] + [f"tau{i}" for i in j] + [f"dhat{i}" for i in j]
+        + ["px", "py", "pz", "Lx", "Ly", "Lz", "T"] + SPATIAL_EE_COLUMNS
+    )
+    if measured:
+        cols += [f"th{i}_meas" for i in j] + [f"dth{i}_meas" for i in j]
+    if parts:
+        cols += [f"{name}{i}" for name in ("u_eq", "u_sw", "s", "sigma") for i in j]
+    return cols
+
+
+def end_effector_motion(robot, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """End-effector position and linear velocity of recorded spatial states.
+
+    Parameters
+    ----------
+    robot : SpatialRobot
+    q : ndarray, shape (m, n + 7)
+    v : ndarray, shape (m, n + 6)
+
+    Returns
+    -------
+    r_E : ndarray, shape (m, 3), [m]
+    v_E : ndarray, shape (m, 3), [m/s]
+        Rows 0..2 of ``J(q) v`` (inertial frame; the base moves too).
+    """
+    m, nv = q.shape[0], robot.nv
+    X, J = np.empty(12), np.empty(6 * nv)
+    pos, vel = np.empty((m, 3)), np.empty((m, 3))
+    for k in range(m):
+        robot.kernels.end_effector(np.ascontiguousarray(q[k]), robot.p, X, J)
+        pos[k] = X[:3]
+        vel[k] = J.reshape(6, nv)[:3] @ v[k]
+    return pos, vel
+
+
+def timeseries_table(res, robot, parts: bool) -> np.ndarray:
+    """Rows of a spatial run's time series in :func:`timeseries_columns` order.
+
+    Parameters
+    ----------
+    res : SimResult
+        A spatial run.
+    robot : SpatialRobot
+        The plant.
+    parts : bool
+        Append the law's ``u_eq, u_sw, s, sigma``.
+    """
+    ee, vee = end_effector_motion(robot, res.q, res.qd)
+    quat = res.q[:, 3:7]
+    cols = [res.t, res.q[:, :7], attitude_rotvec(quat), attitude_angle(quat), res.q[:, BASE_Q:], res.qd,
+            res.q_md, res.qd_md, res.qdd_md, res.u, res.tau, res.delta_hat, res.momentum, res.energy, ee, vee]
+    if res.q_meas is not None:
+        cols += [res.q_meas, res.qd_meas]
+    if parts:
+        cols += [res.parts[:, i, :] for i in range(4)]
+    return np.column_stack(cols)
+
+
+def arm_momentum_scale(robot, q: np.ndarray, v: np.ndarray) -> tuple[float, float]:
+    """The momentum scale of the joints' motion: ``max_t |p|`` and ``max_t |L|`` with the base velocity zeroed.
+
+    The momentum the arm's motion would carry if the base did not react
+    (``SpatialRobot.momentum(q, [0_6, dth])``); the drift of the total
+    momentum is reported relative to it (:func:`summarize`).
+
+    Returns
+    -------
+    (p_scale [N s], L_scale [N m s]) : tuple of float
+    """
+    out = np.empty(7)
+    w = np.zeros(robot.nv)
+    p, L = 0.0, 0.0
+    for k in range(q.shape[0]):
+        w[BASE_V:] = v[k, BASE_V:]
+        robot.kernels.momentum_energy(np.ascontiguousarray(q[k]), w, robot.p, out)
+        p, L = max(p, float(np.linalg.norm(out[:3]))), max(L, float(np.linalg.norm(out[3:6])))
+    return p, L
+
+
+def planned_ee_speed(robot, q: np.ndarray, q_md: np.ndarray, qd_md: np.ndarray) -> np.ndarray:
+    """End-effector speed along the plan [m/s], shape (m,).
+
+    The joints follow ``(q_md, qd_md)`` and the base moves by the
+    zero-momentum relation ``[v_b; w_b] = -G qd_md``, ``G = D_b^-1 D_bm``
+    (beyond.md §B6); the base pose is the measured one (as the planar
+    :func:`spacerobot.study.metrics.planned_ee_speed`).
+    """
+    m, nv = q.shape[0], robot.nv
+    D, X, J = np.empty(nv * nv), np.empty(12), np.empty(6 * nv)
+    out = np.empty(m)
+    x = np.empty(robot.nq)
+    v = np.empty(nv)
+    for k in range(m):
+        x[:BASE_Q], x[BASE_Q:] = q[k, :BASE_Q], q_md[k]
+        robot.kernels.mass_matrix(x, robot.p, D)
+        Dm = D.reshape(nv, nv)
+        v[:BASE_V] = -np.linalg.solve(Dm[:BASE_V, :BASE_V], Dm[:BASE_V, BASE_V:] @ qd_md[k])
+        v[BASE_V:] = qd_md[k]
+        robot.kernels.end_effector(x, robot.p, X, J)
+        out[k] = np.linalg.norm(J.reshape(6, nv)[:3] @ v)
+    return out
+
+
+def summarize(robot, res, settle_after: float = SETTLE_TIME, u_max=None) -> dict:
+    """The summary record of a spatial case (the keys of :func:`spacerobot.study.metrics.summarize`).
+
+    Differences from the planar record: ``base_attitude_max_deviation`` is
+    the largest angle of ``R0(0)^T R0(t)`` [rad]; ``momentum_max_drift`` has
+    six entries ``[p (3) N s, L (3) N m s]`` (``max_t |M_i(t) - M_i(0)|``);
+    ``momentum_max_drift_relative`` is ``[max_t |p(t) - p(0)| / p_scale,
+    max_t |L(t) - L(0)| / L_scale]`` with the scales of
+    :func:`arm_momentum_scale` (``None`` when the arm does not move);
+    ``base_max_displacement_m`` is ``max_t |r0(t) - r0(0)|``.
+
+    Parameters
+    ----------
+    robot : SpatialRobot
+        The plant.
+    res : SimResult
+        A spatial run.
+    settle_after : float, [s]
+    u_max : sequence of n float, optional, [N m]
+    """
+    notes: dict[str, str] = {}
+    rows = res.t.size
+    out = {"status": res.status, "steps": int(res.steps) if rows else 0, "sim_wall_s": float(res.wall_s),
+           "settle_after_s": float(settle_after)}
+    keys = ("max_abs_joint_error", "max_abs_joint_error_after_20s", *WINDOW_KEYS, "base_attitude_max_deviation",
+            "base_attitude_final_rotvec", "base_max_displacement_m", "momentum_max_drift",
+            "momentum_max_drift_relative", "energy_balance_max_residual_J", "plan_final_joints",
+            "plan_max_joint_accel_deg_s2", "ee_speed_min_max_mm_s", "peak_abs_u", "peak_abs_tau",
+            "saturation_fraction", "final_delta_hat", "final_time_s")
+    if rows == 0:
+        for key in keys:
+            out[key] = None
+            notes[key] = ("no step was recorded: the controller failed at the first step"
+                          if res.status == "controller_error" else
+                          "no step was recorded: the initial state already held a bad value")
+    else:
+        e = res.q[:, BASE_Q:] - res.q_md
+        after = res.t >= SETTLE_TIME
+        drift = np.abs(res.momentum - res.momentum[0])
+        p_scale, L_scale = arm_momentum_scale(robot, res.q, res.qd)
+        dp = float(np.linalg.norm(res.momentum[:, :3] - res.momentum[0, :3], axis=1).max())
+        dL = float(np.linalg.norm(res.momentum[:, 3:] - res.momentum[0, 3:], axis=1).max())
+        rel = [dp / p_scale if p_scale > 0 else None, dL / L_scale if L_scale > 0 else None]
+        ee = planned_ee_speed(robot, res.q, res.q_md, res.qd_md) * 1e3
+        out.update({
+            "max_abs_joint_error": _floats(np.abs(e).max(axis=0)),
+            "max_abs_joint_error_after_20s": _floats(np.abs(e[after]).max(axis=0)) if after.any() else None,
+            "base_attitude_max_deviation": float(attitude_angle(res.q[:, 3:7]).max()),
+            "base_attitude_final_rotvec": _floats(attitude_rotvec(res.q[:, 3:7])[-1]),
+            "base_max_displacement_m": float(np.linalg.norm(res.q[:, :3] - res.q[0, :3], axis=1).max()),
+            "momentum_max_drift": _floats(drift.max(axis=0)),
+            "momentum_max_drift_relative": rel,
+            "energy_balance_max_residual_J": float(np.abs(res.energy - res.energy[0] - res.joint_work).max()),
+            "plan_final_joints": _floats(res.q_md[-1]),
+            "plan_max_joint_accel_deg_s2": _floats(np.degrees(np.abs(res.qdd_md)).max(axis=0)),
+            "ee_speed_min_max_mm_s": [float(ee.min()), float(ee.max())],
+            "peak_abs_u": _floats(np.abs(res.u).max(axis=0)),
+            "peak_abs_tau": _floats(np.abs(res.tau).max(axis=0)),
+            "saturation_fraction": saturation_fraction(res.u, [np.inf] * res.u.shape[1] if u_max is None else u_max),
+            "final_delta_hat": _floats(res.delta_hat[-1]),
+            "final_time_s": float(res.t[-1]),
+        })
+        if None in rel:
+            notes["momentum_max_drift_relative"] = "the joints do not move, so there is no arm momentum to compare with"
+        notes["max_abs_joint_error_after_20s"] = (
+            "deprecated alias (window from 20 s, whatever metrics.settle_after is); use max_abs_joint_error_after_settle"
+            if after.any() else f"the run ends at {res.t[-1]:.6g} s, before the window starting at {SETTLE_TIME:g} s"
+        )
+        window = window_metrics(res.t, e, res.u, res.tau, settle_after)
+        for key in WINDOW_KEYS:
+            out[key] = window.get(key)
+            if key not in window:
+                notes[key] = f"the run ends at {res.t[-1]:.6g} s, not after metrics.settle_after = {settle_after:g} s"
+    if res.status == "limit":
+        out["limit_at_s"] = res.limit_at
+        out["limit_values"] = res.limit_values
+        out["status_message"] = f"left a joint limit: {res.limit_message}"
+    elif res.status == "diverged":
+        out["diverged_at_s"] = res.diverged_at
+        out["diverged_values"] = res.diverged_values
+    if res.status == "controller_error":
+        out["status_message"] = f"stopped on a {res.message}"
+    out = strict_json(out, notes)
+    if notes:
+        out["notes"] = notes
+    return out
