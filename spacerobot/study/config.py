@@ -219,6 +219,12 @@ def _sized(name: str, sections: dict[str, dict], overridden: dict[str, set], lab
             raise ConfigError(f"{_where(name, 'robot', 'masses', overridden)}robot.masses: a spatial robot needs "
                               f"[m0 (base), m1, ..., mn], n >= 1 joints from its length; {got}")
         n, source = len(masses) - 1, "from robot.masses"
+        from ..model.spatial_robot import kernels_for as spatial_kernels_for
+
+        try:  # before any size is judged: more joints than the shipped kernels is the first thing to say
+            spatial_kernels_for(n)
+        except ValueError as exc:
+            raise ConfigError(f"{_where(name, 'robot', 'masses', overridden)}robot.masses: {exc}") from None
     else:
         _check_kind(name, sections, overridden, labels)
         lengths = sections.get("robot", {}).get("lengths")
@@ -248,7 +254,7 @@ def _sized(name: str, sections: dict[str, dict], overridden: dict[str, set], lab
                 continue
             if sec in ("robot", "model") and spatial:
                 continue  # SpatialChain fills its own defaults and names what is missing
-            if sec == "model" or (n == PAPER_LINKS and not spatial) or defaults[k] is None or key.size in ("2", "3"):
+            if sec == "model" or (n == PAPER_LINKS and not spatial) or defaults.get(k) is None or key.size in ("2", "3"):
                 continue
             if sec == "planner" and k == "xi" and values.get("mode") == CAPTURE_MODE:
                 values[k] = (0.0,) * size  # not used by the capture planner, so not required
