@@ -130,6 +130,37 @@ def robot_of(params):
     return Robot(params.params if isinstance(params, SpatialChain) else params)
 
 
+def compiled_runs_spatial(n: int) -> bool:
+    """This build's compiled loop runs spatial chains of ``n`` joints (issue 19's spatial engine)."""
+    from ..sim import _engine
+
+    return int(getattr(_engine, "MAX_SPATIAL_JOINTS", 0)) >= n
+
+
+def initial_velocity(case: CaseConfig, robot, planner) -> tuple:
+    """``qd(0)`` of a case: ``initial.qd``, or with ``initial.on_plan`` the plan's start (beyond.md §B6).
+
+    On the plan the joints move at ``qd_md(0) = planner.rate(q_m(0))`` (``B xi``
+    planar, ``P xi`` spatial, from the model) and the base at the plant's
+    zero-momentum reaction ``-D_b^-1 D_bm qd_md(0)`` (the same formula for both
+    families, D of the plant at q(0)), so the run starts with zero tracking
+    error and zero momentum.
+
+    Returns
+    -------
+    tuple of float
+        ``qd(0)``, shape (n_v,).
+    """
+    if not case.initial.on_plan:
+        return case.initial.qd
+    q0 = np.array(case.initial.q)
+    nb = robot.nv - robot.n_joints if hasattr(robot, "nv") else robot.n_q - robot.n_joints
+    w = np.asarray(planner.rate(q0[q0.size - robot.n_joints:]), float)
+    D = robot.mass_matrix(q0)
+    vb = -np.linalg.solve(D[:nb, :nb], D[:nb, nb:] @ w)
+    return tuple(float(x) for x in np.r_[vb, w])
+
+
 PLAN_CHECK_CACHE = 4096
 """Plans remembered by :func:`check_plan_limits` (keyed by everything the plan depends on)."""
 _PLAN_CHECKS: dict = {}
@@ -190,16 +221,25 @@ def run_case(case: CaseConfig, progress: Callable[[int], None] | None = None, wa
     """
     robot, planner, model = _plant_and_plan(case)
     controller = make_controller(case, model) if controller is None else controller
-    args = (robot, case.deadzone, planner, controller, case.initial.q, case.initial.qd, case.sim.h, case.sim.n_steps)
+    qd0 = initial_velocity(case, robot, planner)
+    args = (robot, case.deadzone, planner, controller, case.initial.q, qd0, case.sim.h, case.sim.n_steps)
     extra = dict(rate_limit=case.sim.rate_limit, progress=progress, actuator=case.actuator,
                  disturbance=case.disturbance,
                  noise=case.sensor.draw(case.sim.n_steps + 1) if case.sensor.active else None, stop=stop)
-    if case.sim.engine == "compiled":
+    engine = case.sim.engine
+    if engine == "compiled" and isinstance(case.robot, SpatialChain) and not compiled_runs_spatial(robot.n_joints):
+        engine = "python"  # this build's compiled loop is planar only: the reference loop runs the case
+    if engine == "compiled":
         result = simulate_compiled(*args, **extra)
     else:
         result = simulate(*args, **extra)
     summarizer = spatial_output.summarize if isinstance(case.robot, SpatialChain) else summarize
     summary = summarizer(robot, result, case.metrics.settle_after, u_max=case.actuator.u_max)
+    if isinstance(case.robot, SpatialChain):
+        summary["engine"] = engine  # the loop that ran it (see compiled_runs_spatial)
+    if engine != case.sim.engine:
+        summary.setdefault("notes", {})["engine"] = (
+            "sim.engine = 'compiled', but this build's compiled loop has no spatial chains; the reference loop ran it")
     summary["controller_type"] = case.controller_type
     summary["model_matches_plant"] = case.model_matches_plant
     summary["model_relative_difference"] = (spatial_relative_difference(case.model, case.robot)

@@ -377,6 +377,7 @@ def _build(name: str, sections: dict[str, dict], overridden: dict[str, set], bas
             raise ConfigError(f"{_where(name, sec, 'lengths', overridden)}{sec}.lengths: {exc}") from None
     if isinstance(case.robot, SpatialChain):
         _check_spatial(case, name, overridden)
+    _check_on_plan(case, name, overridden)
     _check_initial_rates(case, name, overridden)
     if case.planner.mode == CAPTURE_MODE:
         _check_capture(case, name, overridden)
@@ -405,6 +406,12 @@ def _check_spatial(case: CaseConfig, name: str, overridden: dict[str, set]) -> N
         raise ConfigError(
             f"{_where(name, 'planner', 'mode', overridden)}planner.mode: 'capture' is not available for a spatial "
             "robot in this version (the 3-D capture planner, issue 19)")
+
+
+def _check_on_plan(case: CaseConfig, name: str, overridden: dict[str, set]) -> None:
+    if case.initial.on_plan and case.planner.mode == CAPTURE_MODE:
+        raise ConfigError(f"{_where(name, 'initial', 'on_plan', overridden)}initial.on_plan: starts on an RNS plan; the "
+                          "capture planner starts at rest (initial.qd zero), so set it false")
 
 
 def _check_initial_rates(case: CaseConfig, name: str, overridden: dict[str, set]) -> None:

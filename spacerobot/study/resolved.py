@@ -25,6 +25,8 @@ def case_tables(case: CaseConfig) -> dict[str, dict]:
             out[sec] = robot_table(obj)
             continue
         out[sec] = {k: getattr(obj, k) for k in keys if k not in SOURCE_KEYS}
+        if sec == "initial" and not obj.on_plan:
+            del out[sec]["on_plan"]  # written only when set, so the ids of existing cases stay as they were
     return out
 
 

@@ -90,8 +90,15 @@ class InitialConfig:
 
     q: tuple = (0.0, 0.0, -math.pi / 6, 0.8, 1.7, -2.65)
     qd: tuple = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    on_plan: bool = False
+    """Start on the RNS plan: qd(0) from :func:`spacerobot.study.case.initial_velocity` (qd must be zero)."""
 
     def __post_init__(self):
+        if not isinstance(self.on_plan, bool):
+            raise ValueError(f"on_plan: must be true or false, got {show(self.on_plan)}")
+        if self.on_plan and any(v != 0.0 for v in self.qd):
+            raise ValueError("on_plan: qd(0) is then the plan's, so initial.qd must be zero (or unset); "
+                             f"got {show(list(self.qd))}")
         q = check_vector(self.q, None, "q")
         # planar: qd matches q; spatial: q holds a quaternion (4) for the 3 angular rates, so qd has one fewer
         qd = check_vector(self.qd, None, "qd")
@@ -350,6 +357,10 @@ SCHEMA: dict[str, tuple[type, dict[str, Key]]] = {
         {
             "q": Key("vector", "q(0) = [x0, y0, th0, th1..thn]. Spatial: [r0 (3), quat (x, y, z, w; unit norm within 1e-6), "
                      "th1..thn] (n+7 numbers): the base frame origin in the inertial frame and its orientation, scalar last", "m, rad", "n+3", spatial_size="n+7"),
+            "on_plan": Key("bool", "start the arm moving on the RNS plan instead of at rest: the joint rates are the "
+                           "plan's qd_md(0) = P xi at q(0) (from the model) and the base velocity the plant's zero-momentum "
+                           "reaction -D_b^-1 D_bm qd_md(0) (beyond.md §B6), so the run starts with zero tracking error and "
+                           "zero momentum; initial.qd must be zero. RNS planner modes only"),
             "qd": Key("vector", "qd(0); zero gives zero momentum. Spatial: [v_b (3), w_b (3), dth1..dthn] (n+6 numbers): the "
                       "base frame origin's velocity and the base angular velocity, both in the base frame", "m/s, rad/s", "n+3", spatial_size="n+6"),
         },
