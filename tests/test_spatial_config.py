@@ -220,3 +220,11 @@ def test_the_cli_refuses_a_bad_spatial_config_with_one_line_and_writes_nothing(t
     lines = r.stderr.strip().splitlines()
     assert len(lines) == 1 and "robot.masses: a spatial robot of 7 joints" in lines[0] and "deadzone.d_plus (7 values)" in lines[0]
     assert not out.exists()
+
+
+def test_a_urdf_read_as_spatial_beside_planar_keys_says_why_it_is_spatial():
+    msg = error({"robot": {"urdf": "seven_dof_satellite.urdf", "tip_mass": 2.0}, **REST})
+    assert msg.startswith("robot.urdf: ") and (
+        "seven_dof_satellite.urdf: joint 'array_mount': origin xyz (0 2.4 0) is off the link's x axis (y and z must be "
+        "0), so the chain is read as a spatial robot, which has no robot.tip_mass (planar keys); set robot.spatial = "
+        "false to read it as a planar chain, or remove them") in msg, msg

@@ -492,8 +492,16 @@ def _expand_urdf(name: str, sections: dict[str, dict], overridden: dict[str, set
                 raise ConfigError(
                     f"{where}{label}.urdf: the URDF gives the chain, so {', '.join(f'{label}.{k}' for k in clash)} "
                     "cannot also be set; remove them or the urdf key")
+        why_spatial = None
         try:
-            params = load_urdf(path, spatial=spatial)
+            if spatial is None:  # load_urdf's rule, keeping why a chain is not planar
+                try:
+                    params = load_urdf(path, spatial=False)
+                except ValueError as exc:
+                    why_spatial = str(exc)
+                    params = load_urdf(path, spatial=True)
+            else:
+                params = load_urdf(path, spatial=spatial)
             if not isinstance(params, SpatialParams):
                 kernels_for(params.n_links)  # a chain longer than the shipped kernels: Robot's own message
         except ValueError as exc:  # naming the file once, then the element
@@ -504,6 +512,13 @@ def _expand_urdf(name: str, sections: dict[str, dict], overridden: dict[str, set
         if path not in inputs:
             inputs.append(path)
         if isinstance(params, SpatialParams):
+            planar_keys = [k for k in PLANAR_ONLY_KEYS if k in values]
+            if planar_keys and why_spatial is not None:
+                why = why_spatial if why_spatial.startswith(str(path)) else f"{path}: {why_spatial}"
+                raise ConfigError(
+                    f"{where}{label}.urdf: {why}, so the chain is read as a spatial robot, which has no "
+                    f"{', '.join(f'{label}.{k}' for k in planar_keys)} (planar keys); set {label}.spatial = false "
+                    "to read it as a planar chain, or remove them")
             clash = [k for k in SPATIAL_KEYS if k in values]
             if clash:
                 raise ConfigError(

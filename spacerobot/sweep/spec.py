@@ -489,7 +489,7 @@ def _generate(base: dict, axes, samples, seed, vary):
             _set(tables, tuple(key.split(".")), value)
             if key in URDF_AXES:  # the swept URDF gives the chain (and its limits) instead of the base's numbers
                 node = _get(tables, tuple(key.split("."))[:-1])
-                for k in (*URDF_KEYS, *cfgmod.LIMIT_KEYS):
+                for k in (*URDF_KEYS, *cfgmod.LIMIT_KEYS, *cfgmod.SPATIAL_KEYS, "spatial"):  # planar or spatial chain
                     node.pop(k, None)
             if key in ("robot.urdf", "robot.joint_effort") and _effort_is_u_max(base):
                 tables.get("actuator", {}).pop("u_max", None)  # the bound follows the swept effort, as in the base
