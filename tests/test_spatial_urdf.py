@@ -161,7 +161,11 @@ def test_bad_parameters_in_python_name_the_field():
 
 
 def test_cli_bad_spatial_urdf_is_exit_2(tmp_path):
-    """The run CLI's [robot].urdf (a planar closed loop) names the first element it cannot hold, exit 2, nothing written."""
+    """The run CLI's [robot].urdf that fits neither model names the element, exit 2, nothing written.
+
+    The chain is not planar (axis (0 1 0)), so the config reads it as spatial (issue 19), and the spatial
+    loader names what it cannot hold (the prismatic joint); ``spatial = false`` gives the planar loader's message.
+    """
     import subprocess
     import sys
 
@@ -172,7 +176,13 @@ def test_cli_bad_spatial_urdf_is_exit_2(tmp_path):
     proc = subprocess.run([sys.executable, "-m", "spacerobot.run", str(config), "--out", str(out)], capture_output=True, text=True)
     assert proc.returncode == 2, proc.stderr
     assert proc.stderr.count("\n") == 1 and "Traceback" not in proc.stderr
-    assert proc.stderr.rstrip().endswith("r.urdf: joint 'j1': axis (0 1 0) is not along z")
+    assert proc.stderr.rstrip().endswith("r.urdf: joint 'j2': type 'prismatic' is not supported (only revolute, continuous and fixed)")
+    assert not out.exists()
+    config.write_text(f'[robot]\nurdf = "{path.name}"\nspatial = false\n')
+    proc = subprocess.run([sys.executable, "-m", "spacerobot.run", str(config), "--out", str(out)], capture_output=True, text=True)
+    assert proc.returncode == 2 and proc.stderr.count("\n") == 1, proc.stderr
+    assert proc.stderr.rstrip().endswith(
+        "r.urdf: joint 'j1': axis (0 1 0) is not along z (robot.spatial = false reads it as a planar chain)")
     assert not out.exists()
 
 
