@@ -182,8 +182,18 @@ def test_initial_state_and_planner_of_a_spatial_case():
              "joint_xyz": [0.5, 0, 0, 0, 0, 0.5, 0, 0, 0.5], "joint_axes": [0, 0, 1, 0, 1, 0, 1, 0, 0]}
     msg = error({"robot": three, "initial": {"q": [0, 0, 0, 0, 0, 0, 1, 0.1, 0.2, 0.3]}, "planner": {"xi": [0.01] * 3},
                  "deadzone": {"d_plus": 5.0}, "controller": {"beta": 5.0, "delta_hat0": 6.0}})
-    assert msg == ("robot.masses: the RNS planner of a spatial robot needs at least 4 joints (the 3 attitude rows "
-                   "leave n - 3 free), got 3: there is no null space")
+    assert msg == ("robot.masses: the RNS planner of this spatial robot needs more joints than its 3 attitude rows "
+                   "(G_w), got 3: there is no null space")
+    # a spatial chain that stays planar has one attitude row (w_z), so 2 joints have a null space
+    flat = {"spatial": True, "masses": [100.0, 5.0, 5.0], "inertias": [10, 0, 0, 10, 0, 10] + [1, 0, 0, 1, 0, 1] * 2,
+            "joint_xyz": [0.5, 0, 0, 1.0, 0, 0], "joint_axes": [0, 0, 1, 0, 0, 1]}
+    rest = {"initial": {"q": [0, 0, 0, 0, 0, 0, 1, 0.1, 0.2]}, "planner": {"xi": [0.01] * 2}, "deadzone": {"d_plus": 5.0},
+            "controller": {"beta": 5.0, "delta_hat0": 6.0}}
+    assert parse({"robot": flat, **rest}).cases[0].robot.n_links == 2
+    one = {**flat, "masses": [100.0, 5.0], "inertias": flat["inertias"][:12], "joint_xyz": [0.5, 0, 0], "joint_axes": [0, 0, 1]}
+    assert error({"robot": one, **{**rest, "initial": {"q": [0, 0, 0, 0, 0, 0, 1, 0.1]}, "planner": {"xi": [0.01]}}}) == (
+        "robot.masses: the RNS planner of this spatial robot needs more joints than its 1 attitude row (G_w), got 1: "
+        "there is no null space")
 
 
 def test_a_case_override_is_named_and_the_model_follows_the_plant():

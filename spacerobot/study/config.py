@@ -398,10 +398,17 @@ def _check_spatial(case: CaseConfig, name: str, overridden: dict[str, set]) -> N
         raise ConfigError(
             f"{_where(name, 'planner', 'mode', overridden)}planner.mode: 'paper' (row 3 of D_bm, the planar paper's row) "
             "has no spatial form; a spatial robot uses 'exact' (the attitude rows of D_b^-1 D_bm, beyond.md §B6)")
-    if case.planner.mode != CAPTURE_MODE and case.robot.n_links < 4:
-        raise ConfigError(
-            f"{_where(name, 'robot', 'masses', overridden)}robot.masses: the RNS planner of a spatial robot needs at "
-            f"least 4 joints (the 3 attitude rows leave n - 3 free), got {case.robot.n_links}: there is no null space")
+    if case.planner.mode != CAPTURE_MODE:
+        from ..model.family import stays_planar
+        from ..model.spatial_robot import SpatialRobot
+
+        # the planner's rows: G_w (3), or its z row alone on a chain that stays planar (plan/rns.py)
+        rows = 1 if stays_planar(SpatialRobot(case.model.params)) else 3
+        if case.robot.n_links <= rows:
+            raise ConfigError(
+                f"{_where(name, 'robot', 'masses', overridden)}robot.masses: the RNS planner of this spatial robot "
+                f"needs more joints than its {rows} attitude row{'s' if rows > 1 else ''} (G_w), got "
+                f"{case.robot.n_links}: there is no null space")
     if case.planner.mode == CAPTURE_MODE:
         raise ConfigError(
             f"{_where(name, 'planner', 'mode', overridden)}planner.mode: 'capture' is not available for a spatial "

@@ -229,7 +229,7 @@ def case_figures(robot: Robot, res: SimResult, case: str, outdir: Path, descript
         return [
             spatial_plots.joints(res, f"Joint angles: {what}", outdir / f"joints_{case}", figs),
             spatial_plots.base_attitude(res, f"Base attitude: {what}", outdir / f"base_attitude_{case}", figs),
-            tracking_error(res, f"Tracking error: {what}", outdir / f"tracking_error_{case}", figs),
+            spatial_plots.tracking_error(res, f"Tracking error: {what}", outdir / f"tracking_error_{case}", figs),
             spatial_plots.control(res, f"Control input and torque: {what}", outdir / f"control_{case}", figs),
             spatial_plots.arm3d(robot, res, f"Arm and end-effector path: {what}", outdir / f"arm3d_{case}", figs),
         ]

@@ -142,3 +142,27 @@ def control(res, title: str, path: Path, figs: Figures, zoom_s: float = 0.5) -> 
     axes[0].legend(loc="upper right", fontsize=7, ncol=2)
     wrap_title(axes[0], title)
     return figs.save(fig, path)
+
+
+def tracking_error(res, title: str, path: Path, figs: Figures) -> Path:
+    """|q_m - q_md| per joint on a log scale, drawn as its per-bin maximum when dense (the upper envelope)."""
+    from .plots import envelope
+
+    fig, ax = plt.subplots(figsize=(7, 3.8))
+    e = np.abs(res.q[:, 7:] - res.q_md)
+    top = float(e.max()) if e.size and np.isfinite(e).all() and e.max() > 0 else 1.0
+    floor = top * 1e-8  # eight decades below the worst error: a dozen decades of minor ticks draw slowly
+    for i in range(e.shape[1]):
+        tb, _, hi = envelope(res.t, e[:, i])
+        ax.semilogy(tb, np.maximum(hi, floor), lw=1, label=f"|e{i + 1}|")
+    ax.set_ylim(floor, top * 2)
+    from matplotlib.ticker import FuncFormatter, NullFormatter
+
+    ax.yaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:.0e}"))  # plain text: mathtext labels lay out slowly
+    ax.yaxis.set_minor_formatter(NullFormatter())
+    ax.set_xlabel("t / s")
+    ax.set_ylabel("|q_m − q_md| / rad")
+    wrap_title(ax, title)
+    ax.legend(loc="center left", bbox_to_anchor=(1.01, 0.5), fontsize=8)
+    ax.grid(alpha=0.3)
+    return figs.save(fig, path, outside=True)

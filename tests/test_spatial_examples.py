@@ -1,0 +1,103 @@
+"""The spatial examples end to end through the CLI (issue 19), shortened; numbers checked against physics."""
+import csv
+import json
+import subprocess
+import sys
+import tomllib
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from spacerobot.model.spatial_robot import SpatialRobot
+from spacerobot.study.config import load
+from spacerobot.study.case import robot_of
+from spacerobot.study.spatial_output import attitude_angle
+
+ROOT = Path(__file__).resolve().parents[1]
+EXAMPLES = ROOT / "examples"
+
+
+def shortened(tmp_path, name: str, T: float, **sections) -> Path:
+    """A copy of examples/NAME.toml with sim.T = T (and other top-level keys replaced), the URDF path absolute."""
+    text = (EXAMPLES / name).read_text().replace('urdf = "seven_dof_satellite.urdf"',
+                                                  f'urdf = "{EXAMPLES / "seven_dof_satellite.urdf"}"')
+    data = tomllib.loads(text)
+    assert "sim" in data
+    out = tmp_path / name
+    extra = "".join(f"\n[{sec}]\n" + "".join(f"{k} = {json.dumps(v)}\n" for k, v in table.items())
+                    for sec, table in sections.items())
+    out.write_text(text.replace("T = 66.0", f"T = {T}") + extra)
+    return out
+
+
+def run(cfg: Path, out: Path):
+    return subprocess.run([sys.executable, "-m", "spacerobot.run", str(cfg), "--out", str(out), "--quiet"],
+                          capture_output=True, text=True, cwd=ROOT)
+
+
+def read_csv(path: Path) -> dict[str, np.ndarray]:
+    with open(path) as f:
+        rows = list(csv.reader(f))
+    data = np.array(rows[1:], float)
+    return {name: data[:, i] for i, name in enumerate(rows[0])}
+
+
+@pytest.fixture(scope="module")
+def rns(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("spatial_rns")
+    cfg = shortened(tmp, "spatial_rns.toml", 4.0)
+    out = tmp / "out"
+    r = run(cfg, out)
+    return cfg, out, r
+
+
+def test_spatial_rns_runs_and_writes_everything(rns):
+    cfg, out, r = rns
+    assert r.returncode == 0, r.stderr
+    names = {p.name for p in out.iterdir()}
+    for case in ("adc_on", "adc_off"):
+        for f in (f"timeseries_{case}.csv", f"arm3d_{case}.png", f"base_attitude_{case}.png", f"joints_{case}.png",
+                  f"tracking_error_{case}.png", f"control_{case}.png"):
+            assert f in names, f
+    assert {"summary.json", "comparison.md", "comparison.csv", "config.resolved.toml"} <= names
+
+
+def test_spatial_rns_numbers_against_physics(rns):
+    cfg, out, r = rns
+    summary = json.loads((out / "summary.json").read_text())["cases"]
+    case = load(cfg).cases[0]
+    robot = robot_of(case.robot)
+    assert isinstance(robot, SpatialRobot) and robot.n_joints == 7
+    ts = read_csv(out / "timeseries_adc_on.csv")
+    n = 7
+    q = np.column_stack([ts[k] for k in ("x0", "y0", "z0", "qx", "qy", "qz", "qw")] + [ts[f"th{i}"] for i in range(1, n + 1)])
+    v = np.column_stack([ts[k] for k in ("vb_x", "vb_y", "vb_z", "wb_x", "wb_y", "wb_z")] + [ts[f"dth{i}"] for i in range(1, n + 1)])
+    M = np.column_stack([ts[k] for k in ("px", "py", "pz", "Lx", "Ly", "Lz")])
+    for k in (0, 150, len(ts["t"]) - 1):  # the momentum columns are SpatialRobot.momentum of the recorded state
+        np.testing.assert_allclose(M[k], robot.momentum(q[k], v[k]), rtol=0, atol=1e-13)
+    # started on the plan (initial.on_plan): zero momentum, the joints at the plan's rates, zero error
+    assert np.abs(M[0]).max() < 1e-12
+    np.testing.assert_array_equal(v[0, 6:], [ts[f"dth{i}_d"][0] for i in range(1, n + 1)])
+    s = summary["adc_on"]
+    assert s["status"] == "ok" and s["steps"] == 400
+    # the base attitude: the summary's maximum is the att_angle column's, and the planner holds it (issue: <= 1e-5 rad)
+    assert s["base_attitude_max_deviation"] == pytest.approx(ts["att_angle"].max(), rel=1e-12)
+    np.testing.assert_allclose(ts["att_angle"], attitude_angle(q[:, 3:7]), rtol=1e-12, atol=1e-18)
+    assert s["base_attitude_max_deviation"] <= 1e-5
+    # momentum conserved by the plant (issue: <= 1e-7 relative to the arm's momentum)
+    assert all(x is not None and x <= 1e-7 for x in s["momentum_max_drift_relative"]), s["momentum_max_drift_relative"]
+    # the work of the held torques is the kinetic energy gained
+    assert s["energy_balance_max_residual_J"] <= 1e-6 * max(ts["T"].max(), 1e-9) + 1e-12
+    # ADC off: the dead zone is left uncompensated, so tracking is far worse than with ADC on
+    off = summary["adc_off"]
+    assert max(off["max_abs_joint_error"]) > 10 * max(s["max_abs_joint_error"])
+
+
+def test_the_resolved_spatial_config_reruns_bit_for_bit(rns, tmp_path):
+    cfg, out, r = rns
+    resolved = out / "config.resolved.toml"
+    again = tmp_path / "again"
+    r2 = run(resolved, again)
+    assert r2.returncode == 0, r2.stderr
+    assert (again / "timeseries_adc_on.csv").read_bytes() == (out / "timeseries_adc_on.csv").read_bytes()
