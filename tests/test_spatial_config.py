@@ -238,3 +238,14 @@ def test_a_urdf_read_as_spatial_beside_planar_keys_says_why_it_is_spatial():
         "seven_dof_satellite.urdf: joint 'array_mount': origin xyz (0 2.4 0) is off the link's x axis (y and z must be "
         "0), so the chain is read as a spatial robot, which has no robot.tip_mass (planar keys); set robot.spatial = "
         "false to read it as a planar chain, or remove them") in msg, msg
+
+
+def test_the_readme_spatial_toml_block_is_a_valid_robot():
+    text = (ROOT / "README.md").read_text()
+    block = text[text.index("## Spatial studies"):].split("```toml")[1].split("```")[0]
+    robot = tomllib.loads(block)["robot"]
+    case = parse({"robot": robot, "initial": {"q": [0, 0, 0, 0, 0, 0, 1, 0.1, 0.2, 0.3, 0.4]},
+                  "planner": {"xi": [0.01] * 4}, "deadzone": {"d_plus": 2.0},
+                  "controller": {"beta": 5.0, "delta_hat0": 2.1}}).cases[0]
+    assert isinstance(case.robot, SpatialChain) and case.robot.n_links == 4
+    assert SpatialRobot(case.robot.params).mass_matrix(np.array(case.initial.q)).shape == (10, 10)
