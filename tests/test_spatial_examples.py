@@ -101,3 +101,32 @@ def test_the_resolved_spatial_config_reruns_bit_for_bit(rns, tmp_path):
     r2 = run(resolved, again)
     assert r2.returncode == 0, r2.stderr
     assert (again / "timeseries_adc_on.csv").read_bytes() == (out / "timeseries_adc_on.csv").read_bytes()
+
+
+def test_spatial_monte_carlo_shortened_through_the_sweep_cli(tmp_path):
+    base = shortened(tmp_path, "spatial_rns.toml", 1.0)
+    text = (EXAMPLES / "spatial_monte_carlo.toml").read_text()
+    assert 'base = "spatial_rns.toml"' in text and "samples = 500" in text
+    sweep = tmp_path / "mc.toml"
+    sweep.write_text(text.replace("samples = 500", "samples = 3").replace('base = "spatial_rns.toml"', f'base = "{base}"'))
+    out = tmp_path / "out"
+    r = subprocess.run([sys.executable, "-m", "spacerobot.sweep", str(sweep), "--out", str(out)], capture_output=True,
+                       text=True, cwd=ROOT)
+    assert r.returncode == 0, r.stderr
+    report = json.loads((out / "sweep.json").read_text())
+    text_all = json.dumps(report)
+    assert "wilson" in text_all.lower() or "ci" in text_all.lower()
+    with open(out / "results.csv") as f:
+        rows = list(csv.DictReader(f))
+    assert len(rows) == 3 and all(row["status"] == "ok" for row in rows)
+    # each case's plant differs from the nominal model (plant_only), element by element
+    from spacerobot.sweep.spec import load_sweep
+
+    cases = load_sweep(sweep).cases
+    nominal = load(base).cases[0].robot
+    for sc in cases:
+        assert sc.case.model.as_array().tobytes() == nominal.as_array().tobytes()
+        plant, nom = np.array(sc.case.robot.inertias), np.array(nominal.inertias)
+        rel = plant[nom != 0] / nom[nom != 0] - 1
+        assert np.all(np.abs(rel) <= 0.1 + 1e-12) and len(set(np.round(rel, 12))) == rel.size  # each its own draw
+        assert np.all(plant[nom == 0] == 0)
