@@ -249,3 +249,21 @@ def test_the_readme_spatial_toml_block_is_a_valid_robot():
                   "controller": {"beta": 5.0, "delta_hat0": 2.1}}).cases[0]
     assert isinstance(case.robot, SpatialChain) and case.robot.n_links == 4
     assert SpatialRobot(case.robot.params).mass_matrix(np.array(case.initial.q)).shape == (10, 10)
+
+
+def test_a_monte_carlo_draw_can_sample_one_link_s_inertia_tensor_alone(tmp_path):
+    from spacerobot.sweep.spec import parse_sweep
+
+    spread = [0.0] * 48
+    spread[6:12] = [0.1] * 6  # link 1's ixx..izz only
+    data = {**spatial(), "sim": {"T": 1.0},
+            "sweep": {"monte_carlo": {"samples": 4, "seed": 5, "vary": {"robot.inertias": {
+                "dist": "uniform", "low": [-x for x in spread], "high": spread, "relative": True, "plant_only": True}}}}}
+    sw = parse_sweep(data, tmp_path / "s.toml")
+    nominal = np.array(parse(spatial()).cases[0].robot.inertias)
+    for sc in sw.cases:
+        plant = np.array(sc.case.robot.inertias)
+        changed = np.flatnonzero(plant != nominal)
+        assert set(changed) <= set(range(6, 12)) and len(changed) >= 2  # link 1's non-zero elements (ixx, iyy, izz)
+        assert np.all(np.abs(plant[6:12] / np.where(nominal[6:12] == 0, 1, nominal[6:12]) - 1)[nominal[6:12] != 0] <= 0.1)
+        assert np.array(sc.case.model.inertias).tolist() == nominal.tolist()

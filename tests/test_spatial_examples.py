@@ -114,8 +114,19 @@ def test_spatial_monte_carlo_shortened_through_the_sweep_cli(tmp_path):
                        text=True, cwd=ROOT)
     assert r.returncode == 0, r.stderr
     report = json.loads((out / "sweep.json").read_text())
-    text_all = json.dumps(report)
-    assert "wilson" in text_all.lower() or "ci" in text_all.lower()
+    found = []
+
+    def walk(node):  # the report's fractions with their Wilson intervals, wherever sweep.json nests them
+        if isinstance(node, dict):
+            if "ci95_wilson" in node:
+                found.append(node)
+            for v in node.values():
+                walk(v)
+    walk(report)
+    assert found, report
+    for w in found:  # 3 cases: each fraction k/3 inside its own interval
+        lo, hi = w["ci95_wilson"]
+        assert w["fraction"] in (0.0, 1 / 3, 2 / 3, 1.0) and lo <= w["fraction"] <= hi
     with open(out / "results.csv") as f:
         rows = list(csv.DictReader(f))
     assert len(rows) == 3 and all(row["status"] == "ok" for row in rows)

@@ -142,3 +142,35 @@ def test_the_figures_are_written(run, tmp_path):
     assert names == ["arm3d_c.png", "base_attitude_c.png", "control_c.png", "joints_c.png", "tracking_error_c.png"]
     for p in paths:
         assert p.stat().st_size > 10_000
+
+
+def test_parquet_and_mat_hold_the_csv_s_numbers_for_a_spatial_run(run, tmp_path):
+    import csv
+
+    import pyarrow.parquet as pq
+    import scipy.io
+
+    from spacerobot.study import tables
+
+    robot, res = run
+    cols, table = result_columns(res), timeseries_table(res, robot)
+    tables.write_timeseries(tmp_path, "timeseries_c", cols, table, ("csv", "parquet"))
+    (tmp_path / "timeseries.mat").write_bytes(tables.mat_bytes({"c": tables.struct_of(cols, table)}))
+    with open(tmp_path / "timeseries_c.csv") as f:
+        rows = list(csv.reader(f))
+    assert rows[0] == cols
+    csv_data = np.array(rows[1:], float)
+    par = pq.read_table(tmp_path / "timeseries_c.parquet")
+    mat = scipy.io.loadmat(tmp_path / "timeseries.mat", squeeze_me=True)["c"]
+    for i, name in enumerate(cols):
+        assert np.array_equal(par.column(name).to_numpy(), csv_data[:, i])
+        assert np.array_equal(np.atleast_1d(mat[name].item()), csv_data[:, i])
+
+
+def test_the_comparison_names_spatial_model_differences():
+    from spacerobot.study.compare import model_difference
+
+    diff = {"masses[0]": 0.1, "masses[1]": 0.1, "masses[2]": 0.0, "inertias[6]": -0.05, "inertias[7]": -0.05,
+            "coms[3]": None}
+    assert model_difference({"model_relative_difference": diff}) == (
+        "masses[0]..masses[1] +10 %, inertias[6]..inertias[7] −5 %, coms[3] differs (plant 0)")

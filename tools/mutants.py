@@ -70,6 +70,10 @@ class Mutation:
     """Test files to run before :data:`TEST_ORDER` (the ones expected to catch it; the suite still runs whole)."""
 
 
+SPATIAL_STUDY_TESTS = ("tests/test_spatial_output.py", "tests/test_on_plan.py", "tests/test_spatial_examples.py")
+"""The spatial studies' outputs, metrics and examples (issue 19)."""
+
+
 MUTATIONS = [
     # ---------------------------------------------------------------- controller.py (§8.4)
     Mutation("py: epsilon dropped from the delta_hat update", "spacerobot/control/laws.py",
@@ -440,6 +444,19 @@ MUTATIONS = [
              "if self.stop is not None and self.stop.is_set():", "if False:", first=ERROR_TESTS),
     Mutation("py loop: the stop flag is not polled", "spacerobot/sim/reference.py",
              "if stop is not None and stop.is_set():", "if False:", first=ERROR_TESTS),
+    # ------------------------------- issue 19: spatial studies (outputs, metrics, the start on the plan)
+    Mutation("spatial output: attitude relative to R0(0) without the conjugate", "spacerobot/study/spatial_output.py",
+             "av, aw = -quat[0, :3], quat[0, 3]", "av, aw = quat[0, :3], quat[0, 3]", first=SPATIAL_STUDY_TESTS),
+    Mutation("spatial output: attitude angle without the factor 2", "spacerobot/study/spatial_output.py",
+             "return 2.0 * np.arctan2(np.linalg.norm(d[:, :3], axis=1), d[:, 3])",
+             "return np.arctan2(np.linalg.norm(d[:, :3], axis=1), d[:, 3])", first=SPATIAL_STUDY_TESTS),
+    Mutation("spatial output: end-effector velocity from the angular rows", "spacerobot/study/spatial_output.py",
+             "vel[k] = J.reshape(6, nv)[:3] @ v[k]", "vel[k] = J.reshape(6, nv)[3:] @ v[k]", first=SPATIAL_STUDY_TESTS),
+    Mutation("spatial metrics: the arm's momentum scale keeps the base velocity", "spacerobot/study/spatial_output.py",
+             "w[BASE_V:] = v[k, BASE_V:]", "w[:] = v[k]", first=SPATIAL_STUDY_TESTS),
+    Mutation("case: on_plan's base reaction with the wrong sign", "spacerobot/study/case.py",
+             "vb = -np.linalg.solve(D[:nb, :nb], D[:nb, nb:] @ w)", "vb = np.linalg.solve(D[:nb, :nb], D[:nb, nb:] @ w)",
+             first=SPATIAL_STUDY_TESTS),
 ]
 
 
