@@ -78,7 +78,8 @@ def test_spatial_rns_numbers_against_physics(rns):
         np.testing.assert_allclose(M[k], robot.momentum(q[k], v[k]), rtol=0, atol=1e-13)
     # started on the plan (initial.on_plan): zero momentum, the joints at the plan's rates, zero error
     assert np.abs(M[0]).max() < 1e-12
-    np.testing.assert_array_equal(v[0, 6:], [ts[f"dth{i}_d"][0] for i in range(1, n + 1)])
+    # (the compiled planner's qd_md(0) equals the Python planner's, which on_plan uses, to rounding)
+    np.testing.assert_allclose(v[0, 6:], [ts[f"dth{i}_d"][0] for i in range(1, n + 1)], rtol=1e-12, atol=1e-18)
     s = summary["adc_on"]
     assert s["status"] == "ok" and s["steps"] == 400
     # the base attitude: the summary's maximum is the att_angle column's, and the planner holds it (issue: <= 1e-5 rad)

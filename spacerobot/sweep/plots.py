@@ -25,7 +25,7 @@ import numpy as np  # noqa: E402
 
 METRICS = (
     ("tracking_error_after_settle_rad", "max_i |e_i| after metrics.settle_after [rad]", "tracking_rad"),
-    ("base_attitude_max_deviation_rad", "max |θ0 − θ0(0)| [rad]", "attitude_rad"),
+    ("base_attitude_max_deviation_rad", "max base attitude deviation [rad]", "attitude_rad"),
     ("peak_abs_u_Nm", "max_i peak |u_i| [N m]", None),
 )
 
