@@ -6,7 +6,7 @@ from typing import Callable
 
 import numpy as np
 
-from ..plan.capture import CapturePlanner
+from ..plan.capture import CapturePlanner, SpatialCapturePlanner
 from .schema import CAPTURE_MODE, CaseConfig, ConfigError
 from ..control.laws import BaselineController, NFTSMController
 from ..model.robot import Robot
@@ -54,7 +54,8 @@ def timeseries_columns(n_links: int, parts: bool = False, capture: bool = False,
 def result_columns(res: SimResult, planner=None) -> list[str]:
     """:func:`timeseries_columns` of a result (what :func:`timeseries_table` holds)."""
     if spatial_output.is_spatial_result(res):
-        return spatial_output.timeseries_columns(res.q_md.shape[1], has_parts(res), res.q_meas is not None)
+        return spatial_output.timeseries_columns(res.q_md.shape[1], has_parts(res), res.q_meas is not None,
+                                                 isinstance(planner, SpatialCapturePlanner))
     return timeseries_columns(res.q_md.shape[1], has_parts(res), isinstance(planner, CapturePlanner),
                               res.q_meas is not None)
 
@@ -117,7 +118,10 @@ def _plant_and_plan(case: CaseConfig):
     robot = robot_of(case.robot)
     model = robot if case.model_matches_plant else robot_of(case.model)
     pc = case.planner
-    if pc.mode == CAPTURE_MODE:
+    if pc.mode == CAPTURE_MODE and isinstance(case.robot, SpatialChain):  # theory.md eqs. (71)-(78)
+        planner = SpatialCapturePlanner(model, case.target.spatial_target(), np.array(case.initial.q), pc.capture_gain,
+                                        pc.damping_threshold, pc.damping_max, pc.null_gain)
+    elif pc.mode == CAPTURE_MODE:
         planner = CapturePlanner(model, case.target.target(), np.array(case.initial.q), pc.capture_gain,
                                  pc.attitude_row, pc.damping_threshold, pc.damping_max, pc.null_gain)
     else:
@@ -227,8 +231,10 @@ def run_case(case: CaseConfig, progress: Callable[[int], None] | None = None, wa
                  disturbance=case.disturbance,
                  noise=case.sensor.draw(case.sim.n_steps + 1) if case.sensor.active else None, stop=stop)
     engine = case.sim.engine
-    if engine == "compiled" and isinstance(case.robot, SpatialChain) and not compiled_runs_spatial(robot.n_joints):
-        engine = "python"  # this build's compiled loop is planar only: the reference loop runs the case
+    spatial_capture = isinstance(planner, SpatialCapturePlanner)
+    if engine == "compiled" and isinstance(case.robot, SpatialChain) and (
+            spatial_capture or not compiled_runs_spatial(robot.n_joints)):
+        engine = "python"  # this build's compiled loop has no spatial chains, or no spatial capture planner
     if engine == "compiled":
         result = simulate_compiled(*args, **extra)
     else:
@@ -239,14 +245,15 @@ def run_case(case: CaseConfig, progress: Callable[[int], None] | None = None, wa
         summary["engine"] = engine  # the loop that ran it (see compiled_runs_spatial)
     if engine != case.sim.engine:
         summary.setdefault("notes", {})["engine"] = (
-            "sim.engine = 'compiled', but this build's compiled loop has no spatial chains; the reference loop ran it")
+            "sim.engine = 'compiled', but this build's compiled loop has no spatial "
+            f"{'capture planner' if spatial_capture else 'chains'}; the reference loop ran it")
     summary["controller_type"] = case.controller_type
     summary["model_matches_plant"] = case.model_matches_plant
     summary["model_relative_difference"] = (spatial_relative_difference(case.model, case.robot)
                                             if isinstance(case.robot, SpatialChain) else
                                             relative_difference(case.model, case.robot))
     summary["planner_mode"] = case.planner.mode
-    capture = isinstance(planner, CapturePlanner)
+    capture = isinstance(planner, (CapturePlanner, SpatialCapturePlanner))
     summary["planner_attitude_row"] = planner.attitude_row if capture else planner.mode
     if capture:
         cap = capture_summary(robot, planner, result, warn=warn, position_tolerance=case.target.position_tolerance,
@@ -283,7 +290,8 @@ def describe(case: CaseConfig) -> str:
                    "smooth": f"smooth dead-zone inverse (w = {g.width:g})"}[g.dz_inverse]
         law = f"{name}, {inverse}" + (" (adapted)" if g.adapt and g.dz_inverse != "none" else "")
     if case.planner.mode == CAPTURE_MODE:
-        parts = [law, f"capture planner ({case.planner.attitude_row} attitude row)"]
+        rows = "exact attitude rows" if isinstance(case.robot, SpatialChain) else f"{case.planner.attitude_row} attitude row"
+        parts = [law, f"capture planner ({rows})"]
     else:
         parts = [law, f"{case.planner.mode} RNS planner"]
     if isinstance(case.robot, SpatialChain):
@@ -316,7 +324,8 @@ def timeseries_table(res: SimResult, robot: Robot, planner=None) -> np.ndarray:
     from .metrics import end_effector_motion
 
     if spatial_output.is_spatial_result(res):
-        return spatial_output.timeseries_table(res, robot, has_parts(res))
+        return spatial_output.timeseries_table(res, robot, has_parts(res),
+                                               planner if isinstance(planner, SpatialCapturePlanner) else None)
     ee, vee = end_effector_motion(robot, res.q, res.qd)
     cols = [res.t, res.q, res.qd, res.q_md, res.qd_md, res.qdd_md, res.u, res.tau, res.delta_hat, res.momentum,
             res.energy, ee, vee]

@@ -246,6 +246,8 @@ def _sized(name: str, sections: dict[str, dict], overridden: dict[str, set], lab
             where = f"{_where(name, sec, k, overridden)}{label}.{k}"
             if k in values:
                 v = values[k]
+                if sec == "target" and spatial and out.get("planner", {}).get("mode") != CAPTURE_MODE:
+                    continue  # an RNS case's target is not used (config.resolved.toml writes the planar default)
                 if isinstance(v, float):
                     values[k] = (v,) * size
                 elif len(v) != size:
@@ -379,7 +381,7 @@ def _build(name: str, sections: dict[str, dict], overridden: dict[str, set], bas
         _check_spatial(case, name, overridden)
     _check_on_plan(case, name, overridden)
     _check_initial_rates(case, name, overridden)
-    if case.planner.mode == CAPTURE_MODE:
+    if case.planner.mode == CAPTURE_MODE and not isinstance(case.robot, SpatialChain):
         _check_capture(case, name, overridden)
     return case
 
@@ -410,9 +412,44 @@ def _check_spatial(case: CaseConfig, name: str, overridden: dict[str, set]) -> N
                 f"needs more joints than its {rows} attitude row{'s' if rows > 1 else ''} (G_w), got "
                 f"{case.robot.n_links}: there is no null space")
     if case.planner.mode == CAPTURE_MODE:
+        _check_spatial_capture(case, name, overridden)
+
+
+def _check_spatial_capture(case: CaseConfig, name: str, overridden: dict[str, set]) -> None:
+    """A spatial capture case (theory.md eqs. (71)-(78)): 3-D target, enough joints, the exact rows, in reach."""
+    from ..model.spatial_robot import SpatialRobot
+    from ..plan.capture import MIN_SPATIAL_CAPTURE_JOINTS, check_reachable
+
+    if case.robot.n_links < MIN_SPATIAL_CAPTURE_JOINTS:
         raise ConfigError(
-            f"{_where(name, 'planner', 'mode', overridden)}planner.mode: 'capture' is not available for a spatial "
-            "robot in this version (the 3-D capture planner, issue 19)")
+            f"{_where(name, 'robot', 'masses', overridden)}robot.masses: 'capture' on a spatial robot needs at least "
+            f"{MIN_SPATIAL_CAPTURE_JOINTS} joints (the 3 attitude rows and the 3 end-effector rows of [G_w; J*_v]), "
+            f"got {case.robot.n_links}")
+    if case.planner.attitude_row != "exact":
+        raise ConfigError(
+            f"{_where(name, 'planner', 'attitude_row', overridden)}planner.attitude_row: a spatial robot's capture "
+            f"planner holds the exact attitude rows G_w; 'paper' has no spatial form")
+    for key in ("center", "velocity", "grasp_offset"):
+        if len(getattr(case.target, key)) != 3:
+            raise ConfigError(
+                f"{_where(name, 'target', key, overridden)}target.{key}: a spatial robot's target needs 3 values "
+                f"(x, y, z), got {show(list(getattr(case.target, key)))}; set it")
+    if case.target.capture_time > case.sim.T:
+        raise ConfigError(
+            f"{_where(name, 'target', 'capture_time', overridden)}target.capture_time: must be within (0, sim.T = "
+            f"{show(case.sim.T)}], got {show(case.target.capture_time)}")
+    if any(v != 0.0 for v in case.initial.qd):
+        raise ConfigError(
+            f"{_where(name, 'initial', 'qd', overridden)}initial.qd: the capture planner assumes zero momentum "
+            f"(theory.md §10), so initial.qd must be zero, got {show(list(case.initial.qd))}")
+    try:
+        target = case.target.spatial_target()
+    except ValueError as exc:
+        raise ConfigError(f"{_where(name, 'target', 'spin_axis', overridden)}target.{exc}") from None
+    why = check_reachable(SpatialRobot(case.model.params), target, case.initial.q, case.sim.T, case.sim.h)
+    if why is not None:
+        keys = overridden.get("target", set())
+        raise ConfigError(f"{'cases.' + name + '.' if keys else ''}target: {why}")
 
 
 def _check_on_plan(case: CaseConfig, name: str, overridden: dict[str, set]) -> None:
@@ -439,6 +476,11 @@ def _check_capture(case: CaseConfig, name: str, overridden: dict[str, set]) -> N
     """Cross-section checks of a capture case; an unreachable target is refused (theory.md §5)."""
     from ..model.robot import Robot
 
+    if case.target.spin_axis != (0.0, 0.0, 1.0) or len(case.target.center) != 2:
+        key = "spin_axis" if case.target.spin_axis != (0.0, 0.0, 1.0) else "center"
+        raise ConfigError(
+            f"{_where(name, 'target', key, overridden)}target.{key}: a planar robot's target moves in the plane "
+            "(2 values for center, velocity and grasp_offset) and spins about z (spin_axis unset)")
     if case.robot.n_links < MIN_CAPTURE_LINKS:
         raise ConfigError(
             f"{_where(name, 'planner', 'mode', overridden)}planner.mode: 'capture' needs an arm of at least "

@@ -337,7 +337,12 @@ def capture_animation(robot: Robot, res: SimResult, planner, path: Path, fps: fl
     dpi : float
     """
     from matplotlib.animation import FuncAnimation, PillowWriter
+    from .spatial_output import is_spatial_result
 
+    if is_spatial_result(res):
+        from . import spatial_plots
+
+        return spatial_plots.capture_animation(robot, res, planner, path, fps, sim_seconds_per_frame, dpi)
     tgt = planner.target
     h = res.t[1] - res.t[0]
     step = max(1, int(round(sim_seconds_per_frame / h)))
@@ -396,6 +401,15 @@ def capture_figures(robot: Robot, res: SimResult, planner, case: str, outdir: Pa
     """
     figs = figs or Figures()
     what = description or f"case {case}"
+    from .spatial_output import is_spatial_result
+
+    if is_spatial_result(res):  # the workspace in 3-D (spatial_plots); the distances are family-independent
+        from . import spatial_plots
+
+        return [
+            spatial_plots.capture_workspace(robot, res, planner, f"Capture: {what}", outdir / f"capture_workspace_{case}", figs),
+            capture_distance(robot, res, planner, f"Relative motion: {what}", outdir / f"capture_distance_{case}", figs),
+        ]
     return [
         capture_workspace(robot, res, planner, f"Capture: {what}", outdir / f"capture_workspace_{case}", figs),
         capture_distance(robot, res, planner, f"Relative motion: {what}", outdir / f"capture_distance_{case}", figs),

@@ -27,6 +27,8 @@ def case_tables(case: CaseConfig) -> dict[str, dict]:
         out[sec] = {k: getattr(obj, k) for k in keys if k not in SOURCE_KEYS}
         if sec == "initial" and not obj.on_plan:
             del out[sec]["on_plan"]  # written only when set, so the ids of existing cases stay as they were
+        if sec == "target" and len(obj.center) == 2:
+            del out[sec]["spin_axis"]  # a planar target's (always z): not written, so planar ids stay as they were
     return out
 
 

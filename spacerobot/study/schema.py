@@ -70,10 +70,16 @@ class TargetConfig:
     capture_time: float = 30.0
     position_tolerance: float = 1e-3
     speed_tolerance: float = 0.02
+    spin_axis: tuple = (0.0, 0.0, 1.0)
+    """A spatial target's spin axis (inertial frame); a planar target spins about z."""
 
     def __post_init__(self):
-        for name in ("center", "velocity", "grasp_offset"):
-            object.__setattr__(self, name, tuple(float(v) for v in check_vector(getattr(self, name), 2, name)))
+        for name in ("center", "velocity", "grasp_offset"):  # 2 (planar) or 3 (spatial): the config checks which
+            v = check_vector(getattr(self, name), None, name)
+            if v.size not in (2, 3):
+                raise ValueError(f"{name}: must have 2 values (planar) or 3 (spatial), got {v.size}")
+            object.__setattr__(self, name, tuple(float(x) for x in v))
+        object.__setattr__(self, "spin_axis", tuple(float(v) for v in check_vector(self.spin_axis, 3, "spin_axis")))
         object.__setattr__(self, "spin", check_scalar(self.spin, "spin"))
         object.__setattr__(self, "capture_time", check_scalar(self.capture_time, "capture_time", 0.0))
         for name in ("position_tolerance", "speed_tolerance"):
@@ -82,6 +88,14 @@ class TargetConfig:
     def target(self) -> Target:
         """The :class:`~spacerobot.plan.capture.Target` of these settings (the tolerances are the run's, not the target's)."""
         return Target(self.center, self.velocity, self.spin, self.grasp_offset, self.capture_time)
+
+    def spatial_target(self):
+        """The :class:`~spacerobot.plan.capture.SpatialTarget` of these settings (3-D centre, velocity, offset; spin about ``spin_axis``)."""
+        from ..plan.capture import SpatialTarget
+
+        return SpatialTarget(center=self.center, velocity=self.velocity, spin_axis=self.spin_axis, spin_rate=self.spin,
+                             grasp_offset=self.grasp_offset, capture_time=self.capture_time,
+                             position_tolerance=self.position_tolerance, speed_tolerance=self.speed_tolerance)
 
 
 @dataclass(frozen=True)
@@ -326,10 +340,11 @@ SCHEMA: dict[str, tuple[type, dict[str, Key]]] = {
     "target": (
         TargetConfig,
         {
-            "center": Key("vector", "target centre at t = 0 (planner.mode = 'capture')", "m", "2"),
-            "velocity": Key("vector", "drift of the target centre", "m/s", "2"),
-            "spin": Key("float", "target spin rate about its centre", "rad/s"),
-            "grasp_offset": Key("vector", "grasp point from the centre, target frame at t = 0", "m", "2"),
+            "center": Key("vector", "target centre at t = 0 (planner.mode = 'capture'); spatial robots: 3 values, inertial frame", "m", "2", spatial_size="3"),
+            "velocity": Key("vector", "drift of the target centre (spatial: 3 values)", "m/s", "2", spatial_size="3"),
+            "spin": Key("float", "target spin rate about its centre (spatial: about spin_axis)", "rad/s"),
+            "spin_axis": Key("vector", "spatial: the target's spin axis in the inertial frame (normalised; R(t) = exp(t spin [axis]x), theory.md eq. (71)); a planar target spins about z, so it may not be set", "-", "3"),
+            "grasp_offset": Key("vector", "grasp point from the centre, target frame at t = 0 (spatial: 3 values)", "m", "2", spatial_size="3"),
             "capture_time": Key("float", "T_c: end effector on the grasp point with zero relative velocity and acceleration; 0 < T_c <= sim.T", "s"),
             "position_tolerance": Key("float", "capture succeeds when the plant's end effector is within this of the grasp point at T_c; otherwise the case ends status = 'missed' (exit 4)", "m"),
             "speed_tolerance": Key("float", "... and its velocity within this of the grasp point's (the paper's requirement: 0.02 m/s)", "m/s"),

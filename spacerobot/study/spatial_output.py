@@ -88,7 +88,11 @@ def attitude_deviation(res) -> np.ndarray:
     return res.q[:, 2] - res.q[0, 2]
 
 
-def timeseries_columns(n: int, parts: bool = False, measured: bool = False) -> list[str]:
+SPATIAL_CAPTURE_COLUMNS = ["grasp_x", "grasp_y", "grasp_z", "pd_x", "pd_y", "pd_z", "sigma_min", "damping"]
+"""Extra columns of a spatial capture case: the grasp point p_g, the closing path p_d [m], the planner's diagnostics."""
+
+
+def timeseries_columns(n: int, parts: bool = False, measured: bool = False, capture: bool = False) -> list[str]:
     """Columns of a spatial run's ``timeseries_<case>.csv``.
 
     ``t``; the base position ``x0 y0 z0`` [m] and quaternion ``qx qy qz qw``;
@@ -114,7 +118,7 @@ def timeseries_columns(n: int, parts: bool = False, measured: bool = False) -> l
         cols += [f"th{i}_meas" for i in j] + [f"dth{i}_meas" for i in j]
     if parts:
         cols += [f"{name}{i}" for name in ("u_eq", "u_sw", "s", "sigma") for i in j]
-    return cols
+    return cols + (SPATIAL_CAPTURE_COLUMNS if capture else [])
 
 
 def end_effector_motion(robot, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -142,7 +146,7 @@ def end_effector_motion(robot, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray
     return pos, vel
 
 
-def timeseries_table(res, robot, parts: bool) -> np.ndarray:
+def timeseries_table(res, robot, parts: bool, planner=None) -> np.ndarray:
     """Rows of a spatial run's time series in :func:`timeseries_columns` order.
 
     Parameters
@@ -153,6 +157,8 @@ def timeseries_table(res, robot, parts: bool) -> np.ndarray:
         The plant.
     parts : bool
         Append the law's ``u_eq, u_sw, s, sigma``.
+    planner : SpatialCapturePlanner, optional
+        With one, the :data:`SPATIAL_CAPTURE_COLUMNS` are appended.
     """
     ee, vee = end_effector_motion(robot, res.q, res.qd)
     quat = res.q[:, 3:7]
@@ -162,6 +168,10 @@ def timeseries_table(res, robot, parts: bool) -> np.ndarray:
         cols += [res.q_meas, res.qd_meas]
     if parts:
         cols += [res.parts[:, i, :] for i in range(4)]
+    if planner is not None:
+        nan = np.full(res.t.size, np.nan)
+        cols += [planner.target.grasp(res.t)[0], planner.target.desired(res.t, planner.d0)[0],
+                 nan if res.sigma_min is None else res.sigma_min, nan if res.damping is None else res.damping]
     return np.column_stack(cols)
 
 

@@ -166,3 +166,90 @@ def tracking_error(res, title: str, path: Path, figs: Figures) -> Path:
     ax.legend(loc="center left", bbox_to_anchor=(1.01, 0.5), fontsize=8)
     ax.grid(alpha=0.3)
     return figs.save(fig, path, outside=True)
+
+
+def _capture_view(ax, pts: np.ndarray, pad: float = 0.2) -> None:
+    lo, hi = pts.min(axis=0), pts.max(axis=0)
+    mid, span = (lo + hi) / 2, max(float((hi - lo).max()), 1e-3) / 2 + pad
+    ax.set_xlim(mid[0] - span, mid[0] + span)
+    ax.set_ylim(mid[1] - span, mid[1] + span)
+    ax.set_zlim(mid[2] - span, mid[2] + span)
+    ax.set_box_aspect((1, 1, 1))
+    ax.set_xlabel("x / m")
+    ax.set_ylabel("y / m")
+    ax.set_zlabel("z / m")
+
+
+def capture_workspace(robot, res, planner, title: str, path: Path, figs: Figures, snapshots: int = SNAPSHOTS) -> Path:
+    """A spatial capture in 3-D: the arm at a few instants, the grasp point's path p_g(t), the closing path p_d(t) and the end effector."""
+    tgt = planner.target
+    m = res.t.size
+    idx = _decimate(m)
+    t = res.t[idx]
+    ee = np.array([robot.end_effector(res.q[k]) for k in idx])
+    pg = tgt.grasp(t)[0]
+    pd = tgt.desired(t, planner.d0)[0]
+    kc = min(int(round(tgt.capture_time / (res.t[1] - res.t[0]))), m - 1)
+    ks = sorted(set(np.linspace(0, kc, max(snapshots - 1, 1)).astype(int).tolist() + [m - 1]))
+    arms = [arm_points(robot, res.q[k]) for k in ks]
+    fig = plt.figure(figsize=(7, 6))
+    ax = fig.add_subplot(projection="3d")
+    for i, arm in enumerate(arms):
+        shade = 0.3 + 0.7 * i / max(len(arms) - 1, 1)
+        ax.plot(arm[:, 0], arm[:, 1], arm[:, 2], "-o", color=(0.1, 0.2, 0.6, shade), ms=3, lw=2,
+                label="arm at t = " + ", ".join(f"{res.t[j]:.3g}" for j in ks) + " s" if i == len(arms) - 1 else None)
+    o0, R0 = robot.body_poses(res.q[0])[0]
+    half = max(float(np.abs(R0.T @ (arms[0][1] - arms[0][0])).max()), 0.05)  # the base box, as in arm3d
+    for edge in _box(o0, R0, half):
+        ax.plot(edge[:, 0], edge[:, 1], edge[:, 2], color=(0.3, 0.3, 0.3, 0.6), lw=0.8)
+    ax.plot(pg[:, 0], pg[:, 1], pg[:, 2], "C1", lw=1.2, label="grasp point p_g(t)")
+    ax.plot(pd[:, 0], pd[:, 1], pd[:, 2], "k--", lw=1.0, label="closing path p_d(t)")
+    ax.plot(ee[:, 0], ee[:, 1], ee[:, 2], "C3", lw=1.0, label="end effector")
+    gc = tgt.grasp(res.t[kc])[0]
+    ax.plot(*np.reshape(gc, 3), "k*", ms=10, label=f"capture, t = {res.t[kc]:.3g} s")
+    _capture_view(ax, np.vstack([*arms, pg, ee, o0 + half, o0 - half]), pad=0.1)
+    ax.legend(loc="upper left", fontsize=7)
+    wrap_title(ax, title, fontsize=10)
+    return figs.save(fig, path)
+
+
+def capture_animation(robot, res, planner, path: Path, fps: float = 5.0, sim_seconds_per_frame: float = 1.0,
+                      dpi: float = 70.0) -> Path:
+    """``capture_<case>.gif`` of a spatial capture: the arm in 3-D, the grasp point and the end-effector trail,
+    one frame per ``sim_seconds_per_frame`` of simulated time (matplotlib's PillowWriter)."""
+    from matplotlib.animation import FuncAnimation, PillowWriter
+
+    tgt = planner.target
+    h = res.t[1] - res.t[0]
+    step = max(1, int(round(sim_seconds_per_frame / h)))
+    ks = list(range(0, res.t.size, step))
+    if ks[-1] != res.t.size - 1:
+        ks.append(res.t.size - 1)
+    arms = [arm_points(robot, res.q[k]) for k in ks]
+    trail_idx = _decimate(res.t.size)
+    ee = np.array([robot.end_effector(res.q[k]) for k in trail_idx])
+    pg = tgt.grasp(res.t[trail_idx])[0]
+    fig = plt.figure(figsize=(5.5, 5))
+    ax = fig.add_subplot(projection="3d")
+    _capture_view(ax, np.vstack([*arms, pg]), pad=0.1)
+    ax.plot(pg[:, 0], pg[:, 1], pg[:, 2], "C1", lw=0.8, alpha=0.6)
+    (trail,) = ax.plot([], [], [], "C3", lw=0.8)
+    (arm_line,) = ax.plot([], [], [], "-o", color="C0", lw=2.5, ms=4)
+    (grasp_pt,) = ax.plot([], [], [], "C1*", ms=10)
+    label = ax.set_title("", fontsize=9)
+
+    def draw(i):
+        k = ks[i]
+        arm_line.set_data_3d(arms[i][:, 0], arms[i][:, 1], arms[i][:, 2])
+        g = tgt.grasp(res.t[k])[0].reshape(3)
+        grasp_pt.set_data_3d([g[0]], [g[1]], [g[2]])
+        n_tr = int(np.searchsorted(trail_idx, k, side="right"))
+        trail.set_data_3d(ee[:n_tr, 0], ee[:n_tr, 1], ee[:n_tr, 2])
+        label.set_text(f"t = {res.t[k]:5.1f} s  |r_E − p_g| = {np.linalg.norm(arms[i][-1] - g) * 1e3:.2f} mm")
+        return arm_line, grasp_pt, trail, label
+
+    anim = FuncAnimation(fig, draw, frames=len(ks), blit=False)
+    path = Path(path).with_suffix(".gif")
+    anim.save(path, writer=PillowWriter(fps=fps), dpi=dpi)
+    plt.close(fig)
+    return path
