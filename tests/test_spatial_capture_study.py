@@ -82,7 +82,7 @@ def test_spatial_capture_through_the_cli_meets_the_tolerances(capture_run):
     cfg, out, r, Tc = capture_run
     assert r.returncode == 0, r.stderr
     s = json.loads((out / "summary.json").read_text())["cases"]["adc_on"]
-    assert s["status"] == "ok" and s["engine"] == "python"
+    assert s["status"] == "ok" and s["engine"] == "compiled"
     assert s["capture_within_tolerance"] is True
     assert s["capture_position_error_m"] <= 1e-3 and s["capture_relative_speed_m_s"] <= 0.02
     assert s["base_attitude_max_deviation"] <= 1e-4

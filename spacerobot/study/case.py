@@ -231,10 +231,8 @@ def run_case(case: CaseConfig, progress: Callable[[int], None] | None = None, wa
                  disturbance=case.disturbance,
                  noise=case.sensor.draw(case.sim.n_steps + 1) if case.sensor.active else None, stop=stop)
     engine = case.sim.engine
-    spatial_capture = isinstance(planner, SpatialCapturePlanner)
-    if engine == "compiled" and isinstance(case.robot, SpatialChain) and (
-            spatial_capture or not compiled_runs_spatial(robot.n_joints)):
-        engine = "python"  # this build's compiled loop has no spatial chains, or no spatial capture planner
+    if engine == "compiled" and isinstance(case.robot, SpatialChain) and not compiled_runs_spatial(robot.n_joints):
+        engine = "python"  # this build's compiled loop has no spatial chains of this length
     if engine == "compiled":
         result = simulate_compiled(*args, **extra)
     else:
@@ -245,8 +243,8 @@ def run_case(case: CaseConfig, progress: Callable[[int], None] | None = None, wa
         summary["engine"] = engine  # the loop that ran it (see compiled_runs_spatial)
     if engine != case.sim.engine:
         summary.setdefault("notes", {})["engine"] = (
-            "sim.engine = 'compiled', but this build's compiled loop has no spatial "
-            f"{'capture planner' if spatial_capture else 'chains'}; the reference loop ran it")
+            "sim.engine = 'compiled', but this build's compiled loop has no spatial chains of "
+            f"{robot.n_joints} joints; the reference loop ran it")
     summary["controller_type"] = case.controller_type
     summary["model_matches_plant"] = case.model_matches_plant
     summary["model_relative_difference"] = (spatial_relative_difference(case.model, case.robot)
