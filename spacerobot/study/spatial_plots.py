@@ -101,7 +101,7 @@ def base_attitude(res, title: str, path: Path, figs: Figures) -> Path:
     az.axhline(0.0, color="k", lw=0.8)
     az.set_ylabel("rad (initial base frame)")
     az.ticklabel_format(axis="y", style="sci", scilimits=(-2, 2))
-    az.legend(loc="best", fontsize=8)
+    az.legend(loc="upper right", fontsize=8)  # a fixed place: "best" searches every sample
     az.set_xlabel("t / s")
     for a in (ax, az):
         a.grid(alpha=0.3)
@@ -118,10 +118,10 @@ def joints(res, title: str, path: Path, figs: Figures) -> Path:
     ax.plot([], [], "k-", lw=0.9, label="actual")
     ax.set_xlabel("t / s")
     ax.set_ylabel("θ / rad")
-    ax.legend(loc="center left", bbox_to_anchor=(1.01, 0.5), fontsize=8)
+    ax.legend(loc="upper left", fontsize=7, ncol=3)
     ax.grid(alpha=0.3)
     wrap_title(ax, title)
-    return figs.save(fig, path, outside=True)
+    return figs.save(fig, path)
 
 
 def control(res, title: str, path: Path, figs: Figures, zoom_s: float = 0.5) -> Path:
@@ -163,9 +163,9 @@ def tracking_error(res, title: str, path: Path, figs: Figures) -> Path:
     ax.set_xlabel("t / s")
     ax.set_ylabel("|q_m − q_md| / rad")
     wrap_title(ax, title)
-    ax.legend(loc="center left", bbox_to_anchor=(1.01, 0.5), fontsize=8)
+    ax.legend(loc="lower left", fontsize=7, ncol=4)
     ax.grid(alpha=0.3)
-    return figs.save(fig, path, outside=True)
+    return figs.save(fig, path)
 
 
 def _capture_view(ax, pts: np.ndarray, pad: float = 0.2) -> None:
