@@ -142,3 +142,13 @@ def test_spatial_monte_carlo_shortened_through_the_sweep_cli(tmp_path):
         rel = plant[nom != 0] / nom[nom != 0] - 1
         assert np.all(np.abs(rel) <= 0.1 + 1e-12) and len(set(np.round(rel, 12))) == rel.size  # each its own draw
         assert np.all(plant[nom == 0] == 0)
+
+
+def test_every_figure_the_readme_shows_exists():
+    import re
+
+    text = (ROOT / "README.md").read_text()
+    images = re.findall(r"!\[[^\]]*\]\(([^)]+)\)", text)
+    assert any("spatial" in p for p in images)
+    missing = [p for p in images if not (ROOT / p).is_file()]
+    assert not missing, f"README shows figures that are not in the repository: {missing}"
