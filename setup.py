@@ -5,7 +5,7 @@ import numpy
 from Cython.Build import cythonize
 from setuptools import Extension, setup
 
-COMPILE_ARGS = ["-O3", "-fno-math-errno"]
+COMPILE_ARGS = ["-O3", "-fno-math-errno", "-ffp-contract=off"]
 # One kernel set per chain size (sr<n>_kernels.c) and the table sr_kernel_set(n) over them.
 KERNEL_SOURCES = sorted(str(p) for p in Path("generated").glob("sr[0-9]*_kernels.c")) + ["generated/sr_kernel_table.c"]
 
@@ -35,6 +35,7 @@ extensions = [
                  *sorted(str(p) for p in Path("generated").glob("*.h"))],
         include_dirs=["generated", "spacerobot/sim"],
         extra_compile_args=COMPILE_ARGS,
+        libraries=["m"],
     ),
 ]
 

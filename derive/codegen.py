@@ -23,6 +23,7 @@ import sympy as sp
 from sympy.printing.c import C99CodePrinter
 
 from .chain import PlanarChain
+from .hoist import Hoister
 from .lagrange import ChainDynamics
 
 LEGACY_N_LINKS = 3
@@ -84,35 +85,47 @@ class Kernel:
     inputs: tuple
     outputs: tuple
     prefix: str
+    hoisted: bool = False
 
     @property
     def c_name(self) -> str:
         """C function name, ``sr<n>_<name>``."""
         return self.prefix + self.name
 
-    def signature(self, trig_input: bool = False) -> str:
-        """C prototype; with ``trig_input`` the ``_sc`` variant taking ``sc`` first."""
+    def signature(self, trig_input: bool = False, constants: bool = False) -> str:
+        """C prototype; with ``trig_input`` the ``_sc`` variant taking ``sc`` first; with
+        ``constants`` the ``_k`` variant, ``sc`` first and the set's constants ``k`` after ``p``."""
         args = [f"const double {a.name}[{a.size}]" for a in self.inputs]
+        if constants:
+            args.append(f"const double k[{self.prefix.upper()}NK]")
         args += [f"double {a.name}[{a.size}]" for a in self.outputs]
+        if constants:
+            return f"void {self.c_name}_k(const double sc[{self.prefix.upper()}NSC], {', '.join(args)})"
         if trig_input:
             return f"void {self.c_name}_sc(const double sc[{self.prefix.upper()}NSC], {', '.join(args)})"
         return f"void {self.c_name}({', '.join(args)})"
 
-    def render(self, angles: tuple) -> tuple[str, int]:
+    def render(self, angles: tuple, hoister: Hoister | None = None) -> tuple[str, int]:
         """C source of the kernel and its op count after CSE.
 
-        Two functions are emitted.  ``sr<n>_<name>_sc(sc, ...)`` takes
+        Two functions are emitted (three if ``hoister`` is given and the kernel is
+        :attr:`hoisted`).  ``sr<n>_<name>_sc(sc, ...)`` takes
         ``sc = [cos th0, sin th0, cos th1, sin th1, ...]`` from the caller
         (the compiled engine updates it incrementally); ``sr<n>_<name>(...)``
         computes the ``sin``/``cos`` it needs from ``q`` and calls it.
         Trigonometric functions of angle sums are never called: they are
         built from single angles by the addition theorems
-        (:func:`angle_sums`).
+        (:func:`angle_sums`).  ``sr<n>_<name>_k(sc, ..., p, k, ...)`` is the
+        ``_sc`` body with its parameter-only subexpressions read from the
+        set's constants ``k`` (:mod:`derive.hoist`): the same outputs bit for
+        bit, for the compiled loop, which computes ``k`` once per run.
 
         Parameters
         ----------
         angles : tuple of sympy.Symbol
             The angle coordinates ``th0..thn``, in ``sc`` order.
+        hoister : Hoister, optional
+            The set's constants, which the ``_k`` variant adds to.
         """
         exprs = [e for a in self.outputs for e in a.expr]
         trig_defs, trig_subs = angle_sums(exprs)
@@ -135,13 +148,14 @@ class Kernel:
             slot = 2 * k + (1 if isinstance(f, sp.sin) else 0)
             lines.append(f"    const double {sym} = sc[{slot}];")
             wrapper.append(f"    sc[{slot}] = {type(f).__name__}({q_arg.name}[{q_arg.symbols.index(f.args[0])}]);")
-        for sym, r in composite + replacements:
-            lines.append(f"    const double {sym} = {printer.doprint(r)};")
-        k = 0
+        n_inputs = len(lines)
+        defs = [(str(sym), printer.doprint(r)) for sym, r in composite + replacements]
+        outs, k = [], 0
         for a in self.outputs:
             for i in range(a.size):
-                lines.append(f"    {a.name}[{i}] = {printer.doprint(reduced[k])};")
+                outs.append((f"{a.name}[{i}]", printer.doprint(reduced[k])))
                 k += 1
+        lines += [f"    const double {name} = {e};" for name, e in defs] + [f"    {lhs} = {e};" for lhs, e in outs]
         call = ", ".join(["sc"] + [a.name for a in self.inputs + self.outputs])
         wrapper.append(f"    {self.c_name}_sc({call});")
         text = "\n".join(
@@ -151,6 +165,16 @@ class Kernel:
             + wrapper
             + ["}", ""]
         )
+        if hoister is not None and self.hoisted:
+            hdefs, houts = hoister.kernel(defs, outs)
+            body = [f"    const double {name} = {e};" for name, e in hdefs] + [f"    {lhs} = {e};" for lhs, e in houts]
+            used = set(re.findall(r"[A-Za-z_]\w*", "\n".join(body)))
+            loads = [ln for ln in lines[:n_inputs] if ln.split()[2] in used]
+            text += "\n".join(
+                [f"/* {self.doc}; sin/cos from sc, parameter-only subexpressions from k = {self.prefix}constants(p)"
+                 f" (the _sc outputs bit for bit) */", self.signature(constants=True), "{"]
+                + loads + body + ["}", ""]
+            )
         return text, int(ops)
 
 
@@ -279,10 +303,14 @@ def kernels(chain: PlanarChain, dyn: ChainDynamics | None = None) -> list[Kernel
         ("coupling_row_partials", "joint-angle partials of coupling_row", (q, p), (dg,)),
         ("momentum_energy", "momentum about the inertial origin and kinetic energy, §8.1", (q, qd, p), (mom,)),
     ]
-    return [Kernel(name, doc, ins, outs, prefix(c.n_links)) for name, doc, ins, outs in specs]
+    return [Kernel(name, doc, ins, outs, prefix(c.n_links), name in HOISTED) for name, doc, ins, outs in specs]
 
 
-PLANAR_SOURCES = ("__init__.py", "chain.py", "codegen.py", "lagrange.py")
+HOISTED = ("mass_bias", "end_effector", "base_rows", "base_rows_partials", "coupling_row", "coupling_row_partials")
+"""The kernels with a ``_k`` variant (:meth:`Kernel.render`): those the compiled loop calls every step."""
+
+
+PLANAR_SOURCES = ("__init__.py", "chain.py", "codegen.py", "hoist.py", "lagrange.py")
 """The derive sources a planar set depends on (the spatial ones, derive/spatial*.py, have their own hash)."""
 
 
@@ -311,12 +339,15 @@ class SetMeta:
     content_sha256 : str
         SHA-256 of the set's header and source, each with this hash replaced
         by :data:`CONTENT_PLACEHOLDER`.
+    nk : int
+        Entries of the set's constants ``k`` (``sr<n>_NK``, :mod:`derive.hoist`).
     """
 
     n_links: int
     ops: dict
     inputs_sha256: str
     content_sha256: str
+    nk: int
 
 
 def _sha256(texts) -> str:
@@ -347,7 +378,9 @@ def render(dyn: ChainDynamics) -> tuple[dict[str, str], SetMeta]:
     chain = dyn.chain
     n = chain.n_links
     ks = kernels(chain, dyn)
-    bodies = {k.name: k.render(chain.joint_angles) for k in ks}
+    hoister = Hoister(s.name for s in chain.params)
+    bodies = {k.name: k.render(chain.joint_angles, hoister) for k in ks}
+    nk = max(1, len(hoister.entries))
     ops = {k.name: bodies[k.name][1] for k in ks}
     pre, PRE = prefix(n), prefix(n).upper()
     header_name, source_name = set_files(n)
@@ -366,7 +399,8 @@ def render(dyn: ChainDynamics) -> tuple[dict[str, str], SetMeta]:
     h = banner + [f"#ifndef {guard}", f"#define {guard}", ""]
     h += [f"#define {PRE}NQ {chain.n_q}", f"#define {PRE}NP {len(chain.params)}", f"#define {PRE}NA {n + 1}"]
     h += [f"#define {PRE}NPOINTS {len(chain.points())}"]
-    h += [f"#define {PRE}NSC (2 * {PRE}NA) /* sc = [cos th0, sin th0, ..., cos thn, sin thn] */", ""]
+    h += [f"#define {PRE}NSC (2 * {PRE}NA) /* sc = [cos th0, sin th0, ..., cos thn, sin thn] */"]
+    h += [f"#define {PRE}NK {nk} /* k = {pre}constants(p): the parameter-only subexpressions of the _k kernels */", ""]
     for k in ks:
         h.append(f"/* {k.doc}.")
         for a in k.inputs + k.outputs:
@@ -374,14 +408,30 @@ def render(dyn: ChainDynamics) -> tuple[dict[str, str], SetMeta]:
         h.append(" */")
         h.append(k.signature() + ";")
         h.append(k.signature(True) + ";")
+        if k.hoisted:
+            h.append(k.signature(constants=True) + ";")
         h.append("")
-    h.append("#endif")
+    h += [
+        "/* The per-robot constants k of the _k kernels (derive/hoist.py), computed once per parameter vector.",
+        f" *   p[{len(chain.params)}]: parameters, see PARAM_NAMES",
+        f" *   k[{nk}]: parameter-only subexpressions",
+        " */",
+        f"void {pre}constants(const double p[{len(chain.params)}], double k[{PRE}NK]);",
+        "",
+        "#endif",
+    ]
     c = banner + ["#include <math.h>", f'#include "{header_name}"', ""]
     c += [bodies[k.name][0] for k in ks]
+    used = set(re.findall(r"[A-Za-z_]\w*", "\n".join(hoister.entries)))
+    c += [f"/* The per-robot constants of the _k kernels, {len(hoister.entries)} entries. */",
+          f"void {pre}constants(const double p[{len(chain.params)}], double k[{PRE}NK])", "{"]
+    c += [f"    const double {sym.name} = p[{i}];" for i, sym in enumerate(chain.params) if sym.name in used]
+    c += [f"    k[{i}] = {e};" for i, e in enumerate(hoister.entries)] + (["    k[0] = 0;"] if not hoister.entries else [])
+    c += ["}", ""]
     texts = ["\n".join(h) + "\n", "\n".join(c)]
     digest = _sha256(texts)
     files = {name: text.replace(CONTENT_PLACEHOLDER, digest) for name, text in zip((header_name, source_name), texts)}
-    return files, SetMeta(n, ops, inputs_hash(chain), digest)
+    return files, SetMeta(n, ops, inputs_hash(chain), digest, nk)
 
 
 def read_meta(outdir: Path, n_links: int) -> SetMeta:
@@ -418,7 +468,8 @@ def read_meta(outdir: Path, n_links: int) -> SetMeta:
     if not found or found.group(1) != inputs_hash(PlanarChain(n_links)):
         raise ValueError(f"{names[0]} was derived from other derive/ sources or another sympy (stale); run `make derive`")
     ops = {m.group(1): int(m.group(2)) for m in re.finditer(rf"\* {prefix(n_links)}(\w+): Total ops: (\d+)", texts[0])}
-    return SetMeta(n_links, ops, found.group(1), recorded)
+    nk = re.search(rf"#define {prefix(n_links).upper()}NK (\d+)", texts[0])
+    return SetMeta(n_links, ops, found.group(1), recorded, int(nk.group(1)) if nk else 1)
 
 
 def _table_fields(ks: list[Kernel]) -> list[tuple[str, str, str]]:
@@ -429,6 +480,11 @@ def _table_fields(ks: list[Kernel]) -> list[tuple[str, str, str]]:
         shapes = ", ".join(f"{a.name}[{a.shape}]" for a in k.inputs + k.outputs)
         rows.append((k.name, f"void (*{k.name})({', '.join(args)})", f"{k.doc}: {shapes}"))
         rows.append((k.name + "_sc", f"void (*{k.name}_sc)(const double *sc, {', '.join(args)})", "the same, sin/cos from sc[nsc]"))
+        if k.hoisted:
+            kargs = [f"const double *{a.name}" for a in k.inputs] + ["const double *k"] + [f"double *{a.name}" for a in k.outputs]
+            rows.append((k.name + "_k", f"void (*{k.name}_k)(const double *sc, {', '.join(kargs)})",
+                         "the same, sin/cos from sc[nsc], constants from k[nk] (bit for bit)"))
+    rows.append(("constants", "void (*constants)(const double *p, double *k)", "k[nk] of the _k kernels from p[np]"))
     return rows
 
 
@@ -463,6 +519,19 @@ def _render_pyx(lines: list[str], metas: list[SetMeta], ks: list[Kernel]) -> str
             pyx.append(f"        cdef double* {a.name}_ = _data({a.name}, {size}, {a.name!r}, {a in k.outputs})")
         call = ", ".join(f"{a.name}_" for a in k.inputs + k.outputs)
         pyx += ["        with nogil:", f"            self.ks.{k.name}({call})"]
+        if not k.hoisted:
+            continue
+        pyx += ["", f"    def {k.name}_hoisted(self, {', '.join(args)}):"]
+        pyx.append(f'        """{k.name} through its _k variant (constants from p computed first); the same outputs bit for bit."""')
+        for a in k.inputs + k.outputs:
+            size = re.sub(r"\b(%s)\b" % "|".join(DIMENSIONS), r"self.\1", a.shape)
+            pyx.append(f"        cdef double* {a.name}_ = _data({a.name}, {size}, {a.name!r}, {a in k.outputs})")
+        pyx += ["        cdef double sc[2 * (K.SR_MAX_LINKS + 1)]", "        cdef double kc[K.SR_MAX_NK]", "        cdef int i"]
+        q_arg = next(a for a in k.inputs if a.name == "q")
+        pyx += ["        for i in range(self.n + 1):", f"            sc[2 * i] = cos({q_arg.name}_[2 + i])",
+                f"            sc[2 * i + 1] = sin({q_arg.name}_[2 + i])"]
+        kcall = ", ".join(["sc"] + [f"{a.name}_" for a in k.inputs] + ["kc"] + [f"{a.name}_" for a in k.outputs])
+        pyx += ["        with nogil:", "            self.ks.constants(p_, kc)", f"            self.ks.{k.name}_k({kcall})"]
     return "\n".join(pyx) + "\n"
 
 
@@ -498,6 +567,7 @@ def render_shared(metas: list[SetMeta]) -> dict[str, str]:
         "#define SR_MAX_NQ (3 + SR_MAX_LINKS)",
         "#define SR_MAX_NP (4 * SR_MAX_LINKS + 3)",
         "#define SR_MAX_NSC (2 * (SR_MAX_LINKS + 1))",
+        f"#define SR_MAX_NK {max(m.nk for m in metas)} /* the largest sr<n>_NK */",
         "",
         "/* The kernels of one chain size.  Array sizes are in n = n_links, nq = 3 + n,",
         " * np = 4n + 3, npoints = 2n + 2; symbol orders as in sr<n>_kernels.h.  Every",
@@ -509,6 +579,7 @@ def render_shared(metas: list[SetMeta]) -> dict[str, str]:
         "    int na;      /* n + 1: angles th0..thn */",
         "    int nsc;     /* 2 na: sc = [cos th0, sin th0, ..., cos thn, sin thn] */",
         "    int npoints; /* 2n + 2: C0..Cn, O1..On, E */",
+        "    int nk;      /* sr<n>_NK: the constants of the _k kernels */",
     ]
     th += [f"    {decl}; /* {doc} */" for _, decl, doc in fields]
     th += [
@@ -525,7 +596,7 @@ def render_shared(metas: list[SetMeta]) -> dict[str, str]:
     tc += [f'#include "{set_files(n)[0]}"' for n in sizes] + ["", "static const sr_kernel_set_t SETS[SR_MAX_LINKS] = {"]
     for n in sizes:
         PRE = prefix(n).upper()
-        tc.append(f"    {{.n_links = {n}, .nq = {PRE}NQ, .np = {PRE}NP, .na = {PRE}NA, .nsc = {PRE}NSC, .npoints = {PRE}NPOINTS,")
+        tc.append(f"    {{.n_links = {n}, .nq = {PRE}NQ, .np = {PRE}NP, .na = {PRE}NA, .nsc = {PRE}NSC, .npoints = {PRE}NPOINTS, .nk = {PRE}NK,")
         tc += [f"     .{f} = {prefix(n)}{f}," for f, _, _ in fields]
         tc.append("    },")
     tc += [
@@ -547,9 +618,9 @@ def render_shared(metas: list[SetMeta]) -> dict[str, str]:
     lh += [f"#define sr_{f} {legacy}{f}" for f, _, _ in fields] + ["", "#endif"]
     files[LEGACY_HEADER] = "\n".join(lh) + "\n"
 
-    pxd = [_banner("#", lines) + f'cdef extern from "{TABLE_HEADER}" nogil:', "    enum: SR_MAX_LINKS"]
+    pxd = [_banner("#", lines) + f'cdef extern from "{TABLE_HEADER}" nogil:', "    enum: SR_MAX_LINKS", "    enum: SR_MAX_NK"]
     pxd += ["    ctypedef struct sr_kernel_set_t:"]
-    pxd += [f"        int {f}" for f in ("n_links", "nq", "np", "na", "nsc", "npoints")]
+    pxd += [f"        int {f}" for f in ("n_links", "nq", "np", "na", "nsc", "npoints", "nk")]
     pxd += [f"        {decl.replace('double *', 'double* ')} noexcept nogil" for _, decl, _ in fields]
     pxd += ["    const sr_kernel_set_t* sr_kernel_set(int n_links)", ""]
     files[PXD_NAME] = "\n".join(pxd)

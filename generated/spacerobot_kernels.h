@@ -20,21 +20,28 @@
 #define sr_bias_sc sr3_bias_sc
 #define sr_mass_bias sr3_mass_bias
 #define sr_mass_bias_sc sr3_mass_bias_sc
+#define sr_mass_bias_k sr3_mass_bias_k
 #define sr_mass_matrix_partials sr3_mass_matrix_partials
 #define sr_mass_matrix_partials_sc sr3_mass_matrix_partials_sc
 #define sr_points sr3_points
 #define sr_points_sc sr3_points_sc
 #define sr_end_effector sr3_end_effector
 #define sr_end_effector_sc sr3_end_effector_sc
+#define sr_end_effector_k sr3_end_effector_k
 #define sr_base_rows sr3_base_rows
 #define sr_base_rows_sc sr3_base_rows_sc
+#define sr_base_rows_k sr3_base_rows_k
 #define sr_base_rows_partials sr3_base_rows_partials
 #define sr_base_rows_partials_sc sr3_base_rows_partials_sc
+#define sr_base_rows_partials_k sr3_base_rows_partials_k
 #define sr_coupling_row sr3_coupling_row
 #define sr_coupling_row_sc sr3_coupling_row_sc
+#define sr_coupling_row_k sr3_coupling_row_k
 #define sr_coupling_row_partials sr3_coupling_row_partials
 #define sr_coupling_row_partials_sc sr3_coupling_row_partials_sc
+#define sr_coupling_row_partials_k sr3_coupling_row_partials_k
 #define sr_momentum_energy sr3_momentum_energy
 #define sr_momentum_energy_sc sr3_momentum_energy_sc
+#define sr_constants sr3_constants
 
 #endif

@@ -9,6 +9,7 @@
 #define NA (1 + SR_CHAIN_N)      /* angles th0..thn             */
 #define NSC (2 * NA)             /* their cos/sin pairs         */
 #define NP (4 * SR_CHAIN_N + 3)  /* parameters l, b, m, J       */
+#define NK SR_CAT(SR_CAT(SR, SR_CHAIN_N), _NK) /* constants k = KERNEL(constants)(p) of the _k kernels */
 #define angles_cos_sin SR_CAT(angles_cos_sin, SR_CHAIN_N)
 #define rotate_cos_sin SR_CAT(rotate_cos_sin, SR_CHAIN_N)
 #define base_block_factor SR_CAT(base_block_factor, SR_CHAIN_N)
@@ -104,20 +105,20 @@ static void coupling_matrix_partial(const double *dDj, const double Lb[NB * NB],
 
 /* Coupling row g(q_m) (theory.md §3) and, if dg != NULL, dg[j][:] = dg/dth_{j+1}.
  * Uses rows 1-3 of the planner's model D (p_plan: the model, not the plant) at zero base pose (g is base-pose invariant); sc holds
- * cos/sin of th1..th3 (slots of th0 unused). */
-static void attitude_row(const sr_case_t *c, const double q_m[NJ], const double sc[NSC], double g[NJ],
-                         double dg[NJ][NJ])
+ * cos/sin of th1..th3 (slots of th0 unused); k_plan: KERNEL(constants)(c->p_plan). */
+static void attitude_row(const sr_case_t *c, const double k_plan[NK], const double q_m[NJ], const double sc[NSC],
+                         double g[NJ], double dg[NJ][NJ])
 {
     double q[NQ] = {0.0};
     for (int i = 0; i < NJ; ++i) q[NB + i] = q_m[i];
     if (!c->planner_exact) { /* eq. (9): row 3 of D_bm */
-        KERNEL(coupling_row_sc)(sc, q, c->p_plan, g);
-        if (dg) KERNEL(coupling_row_partials_sc)(sc, q, c->p_plan, &dg[0][0]);
+        KERNEL(coupling_row_k)(sc, q, c->p_plan, k_plan, g);
+        if (dg) KERNEL(coupling_row_partials_k)(sc, q, c->p_plan, k_plan, &dg[0][0]);
         return;
     }
     double Dr[NB * NQ], dDr[NJ * NB * NQ];
-    KERNEL(base_rows_sc)(sc, q, c->p_plan, Dr);
-    if (dg) KERNEL(base_rows_partials_sc)(sc, q, c->p_plan, dDr);
+    KERNEL(base_rows_k)(sc, q, c->p_plan, k_plan, Dr);
+    if (dg) KERNEL(base_rows_partials_k)(sc, q, c->p_plan, k_plan, dDr);
     /* G = D_b^-1 D_bm, g = row 3 of G; dG/dth = D_b^-1 (dD_bm - dD_b G) */
     double Lb[NB * NB], G[NB][NJ];
     coupling_matrix(Dr, Lb, G);
@@ -141,20 +142,21 @@ static void project(const double g[NJ], const double w[NJ], double v[NJ])
 }
 
 /* qd_md = B(q_md) xi; sc: cos/sin of q_md. */
-static void planner_rate(const sr_case_t *c, const double q_md[NJ], const double sc[NSC], double qd_md[NJ])
+static void planner_rate(const sr_case_t *c, const double k_plan[NK], const double q_md[NJ], const double sc[NSC],
+                         double qd_md[NJ])
 {
     double g[NJ];
-    attitude_row(c, q_md, sc, g, NULL);
+    attitude_row(c, k_plan, q_md, sc, g, NULL);
     project(g, c->xi, qd_md);
 }
 
 /* qd_md = B xi and qdd_md = Bdot xi with
  * Bdot = -(gdot g^T + g gdot^T)/n + 2 (g.gdot) g g^T / n^2,  gdot = sum_j dg_j qd_md,j. */
-static void planner_reference(const sr_case_t *c, const double q_md[NJ], const double sc[NSC], double qd_md[NJ],
-                              double qdd_md[NJ])
+static void planner_reference(const sr_case_t *c, const double k_plan[NK], const double q_md[NJ], const double sc[NSC],
+                              double qd_md[NJ], double qdd_md[NJ])
 {
     double g[NJ], dg[NJ][NJ], gdot[NJ] = {0.0};
-    attitude_row(c, q_md, sc, g, dg);
+    attitude_row(c, k_plan, q_md, sc, g, dg);
     project(g, c->xi, qd_md);
     for (int j = 0; j < NJ; ++j)
         for (int i = 0; i < NJ; ++i) gdot[i] += dg[j][i] * qd_md[j];
@@ -585,8 +587,8 @@ static void momentum_energy(const double D[NQ * NQ], const double x[2 * NQ], dou
 
 /* One RK4 step of x' = [qd; D^-1([0; tau] - h)] under the held tau, eq. (5).
  * On entry D, hv hold D(q_k), h(q_k, qd_k) (reused for stage 1; clobbered) and
- * sc the cos/sin of the angles of x. */
-static void plant_rk4_step(const double p[NP], const double x[2 * NQ], const double sc[NSC],
+ * sc the cos/sin of the angles of x; k = KERNEL(constants)(p). */
+static void plant_rk4_step(const double p[NP], const double k[NK], const double x[2 * NQ], const double sc[NSC],
                            const double tau[NJ], double h, double D[NQ * NQ], double hv[NQ], double xn[2 * NQ],
                            mass_diag_t *md)
 {
@@ -598,7 +600,7 @@ static void plant_rk4_step(const double p[NP], const double x[2 * NQ], const dou
             for (int k = 0; k < NA; ++k) dth[k] = h * RK4_C[st] * kx[st - 1][2 + k];
             rotate_cos_sin(sc, dth, 0, scs);
             xi = xs;
-            KERNEL(mass_bias_sc)(scs, xi, xi + NQ, p, D, hv);
+            KERNEL(mass_bias_k)(scs, xi, xi + NQ, p, k, D, hv);
         }
         memcpy(kx[st], xi + NQ, sizeof(double) * NQ);
         accelerations(D, hv, tau, kx[st] + NQ, md);
@@ -611,13 +613,14 @@ static void plant_rk4_step(const double p[NP], const double x[2 * NQ], const dou
 void sr_plant_run_n(const double p[NP], const double x0[2 * NQ], const double tau[NJ], double h, long n_steps,
                   double x_final[2 * NQ])
 {
-    double x[2 * NQ], D[NQ * NQ], hv[NQ], sc[NSC];
+    double x[2 * NQ], D[NQ * NQ], hv[NQ], sc[NSC], kp[NK];
     mass_diag_t md = {NAN, NAN};
     memcpy(x, x0, sizeof x);
+    KERNEL(constants)(p, kp);
     for (long k = 0; k < n_steps; ++k) {
         angles_cos_sin(x + 2, 0, sc);
-        KERNEL(mass_bias_sc)(sc, x, x + NQ, p, D, hv);
-        plant_rk4_step(p, x, sc, tau, h, D, hv, x_final, &md);
+        KERNEL(mass_bias_k)(sc, x, x + NQ, p, kp, D, hv);
+        plant_rk4_step(p, kp, x, sc, tau, h, D, hv, x_final, &md);
         memcpy(x, x_final, sizeof x);
     }
     memcpy(x_final, x, sizeof x);
@@ -643,6 +646,10 @@ long sr_run_n(const sr_case_t *c, const double q0[NQ], const double qd0[NQ], sr_
     double zq[NQ], d0[2] = {0.0, 0.0}, zqdot[NQ], info[2] = {NAN, NAN};
     double *z_p = zq + NB;
     mass_diag_t md_plant = {NAN, NAN}, md_model = {NAN, NAN}; /* chol_factor_mass's caches */
+    double k_plant[NK], k_model[NK], k_plan[NK]; /* the _k kernels' constants of each model */
+    KERNEL(constants)(c->p, k_plant);
+    KERNEL(constants)(c->p_model, k_model);
+    KERNEL(constants)(c->p_plan, k_plan);
     memcpy(x, q0, sizeof(double) * NQ);
     memcpy(x + NQ, qd0, sizeof(double) * NQ);
     memcpy(zq, q0, sizeof(double) * NQ); /* q_md(0) = q_m(0); the capture plan also starts at q_b(0) */
@@ -660,7 +667,7 @@ long sr_run_n(const sr_case_t *c, const double q0[NQ], const double qd0[NQ], sr_
         memcpy(rec->qd + NQ * k, x + NQ, sizeof(double) * NQ);
         double sc[NSC], sc_p[NSC] = {1.0, 0.0};
         angles_cos_sin(x + 2, 0, sc);
-        KERNEL(mass_bias_sc)(sc, x, x + NQ, c->p, D, hv);
+        KERNEL(mass_bias_k)(sc, x, x + NQ, c->p, k_plant, D, hv);
         momentum_energy(D, x, mom);
         memcpy(qmd, z_p, sizeof(double) * NJ);
         angles_cos_sin(z_p, 1, sc_p); /* planner: th0 = 0, th1..th3 = q_md */
@@ -668,7 +675,7 @@ long sr_run_n(const sr_case_t *c, const double q0[NQ], const double qd0[NQ], sr_
             capture_eval(c, d0, q0 + NB, k * h, zq, zqdot, qddmd, info);
             memcpy(qdmd, zqdot + NB, sizeof(double) * NJ);
         } else {
-            planner_reference(c, z_p, sc_p, qdmd, qddmd);
+            planner_reference(c, k_plan, z_p, sc_p, qdmd, qddmd);
         }
         rec->plan_info[2 * k] = info[0];
         rec->plan_info[2 * k + 1] = info[1];
@@ -686,7 +693,7 @@ long sr_run_n(const sr_case_t *c, const double q0[NQ], const double qd0[NQ], sr_
         if (c->model_differs || c->noisy) {
             double scm[NSC];
             if (c->noisy) angles_cos_sin(xm + 2, 0, scm);
-            KERNEL(mass_bias_sc)(c->noisy ? scm : sc, xm, xm + NQ, c->p_model, Dm, hm);
+            KERNEL(mass_bias_k)(c->noisy ? scm : sc, xm, xm + NQ, c->p_model, k_model, Dm, hm);
             Dc = Dm, hc = hm;
         }
         double *parts = rec->parts + 4 * NJ * k;
@@ -717,7 +724,7 @@ long sr_run_n(const sr_case_t *c, const double q0[NQ], const double qd0[NQ], sr_
         if (k == c->n_steps) return k + 1;
 
         double xn[2 * NQ];
-        plant_rk4_step(c->p, x, sc, tau, h, D, hv, xn, &md_plant);
+        plant_rk4_step(c->p, k_plant, x, sc, tau, h, D, hv, xn, &md_plant);
         double w = rec->joint_work[k];
         for (int i = 0; i < NJ; ++i) w += tau[i] * (xn[NB + i] - x[NB + i]);
         rec->joint_work[k + 1] = w;
@@ -745,7 +752,7 @@ long sr_run_n(const sr_case_t *c, const double q0[NQ], const double qd0[NQ], sr_
                 zs[i] = z_p[i] + dz[i];
             }
             rotate_cos_sin(sc_p, dz, 1, sc_s);
-            planner_rate(c, zs, sc_s, kp[st]);
+            planner_rate(c, k_plan, zs, sc_s, kp[st]);
         }
         for (int i = 0; i < NJ; ++i)
             z_p[i] = z_p[i] + h * RK4_W[0] * kp[0][i] + h * RK4_W[1] * kp[1][i] + h * RK4_W[2] * kp[2][i] +
@@ -809,3 +816,4 @@ void sr_planned_ee_speed_n(const double p[NP], long n, const double *q_b, long q
 #undef NA
 #undef NSC
 #undef NP
+#undef NK
