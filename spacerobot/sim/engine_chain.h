@@ -10,6 +10,8 @@
  * shared by both base kinds.  What differs between them is a small set of base-kind hooks,
  * each defined once per kind:
  *   sizes     NB (base velocity coordinates 3 / 6), NR (attitude rows 1 / 3), NQ, NV, QJ;
+ *   NK, model_constants            per-robot constants of the kernels (planar: k = sr<n>_constants(p),
+ *                                  derive/hoist.py; spatial: none);
  *   pose_t, pose_of, mass_bias_at   the kernel calls at a state (planar: cos/sin cached);
  *   base_momentum                  the recorded momentum (3 / 6 values) and energy;
  *   plant_step                     planar RK4 (eq. (5)) / Lie-group RK4 (sim/rk4.py lie_rk4_step);
@@ -25,6 +27,7 @@
 #define NV (6 + SR_CHAIN_N)      /* velocity [v_b, w_b, dth]                            */
 #define NP (22 + 31 * SR_CHAIN_N) /* parameters, derive/spatial.py                      */
 #define NMOM 6                   /* [p (3), L (3)] inertial frame, about the origin      */
+#define NK 1                     /* no per-robot kernel constants                       */
 #define SR_SUFFIX SR_CAT(s, SR_CHAIN_N)
 #else
 #define NB 3                     /* base coordinates x0, y0, th0                        */
@@ -35,6 +38,7 @@
 #define NSC (2 * NA)             /* their cos/sin pairs                                 */
 #define NP (4 * SR_CHAIN_N + 3)  /* parameters l, b, m, J                               */
 #define NMOM 3                   /* [p_x, p_y, L]                                       */
+#define NK SR_CAT(SR_CAT(SR, SR_CHAIN_N), _NK) /* constants k = KERNEL(constants)(p) of the _k kernels */
 #define SR_SUFFIX SR_CHAIN_N
 #endif
 #define QJ (NQ - NJ)             /* first joint angle in q                              */
@@ -76,6 +80,7 @@
 #define pose_t SR_N(pose_t)
 #define pose_of SR_N(pose_of)
 #define mass_bias_at SR_N(mass_bias_at)
+#define model_constants SR_N(model_constants)
 #define base_momentum SR_N(base_momentum)
 #define plant_step SR_N(plant_step)
 #define plan_t SR_N(plan_t)
@@ -117,11 +122,14 @@ typedef struct {
 
 static inline void pose_of(const double x[NQ], pose_t *ps) { angles_cos_sin(x + 2, 0, ps->sc); }
 
-/* Base-kind hook: D(q), h(q, v) of parameters p at x = [q; v], ps = pose_of(x). */
-static inline void mass_bias_at(const double p[NP], const double x[NX], const pose_t *ps, double D[NV * NV],
-                                double hv[NV])
+/* Base-kind hook: the per-robot constants k of parameters p (the _k kernels' parameter-only subexpressions). */
+static inline void model_constants(const double p[NP], double k[NK]) { KERNEL(constants)(p, k); }
+
+/* Base-kind hook: D(q), h(q, v) of parameters p (constants k = model_constants(p)) at x = [q; v], ps = pose_of(x). */
+static inline void mass_bias_at(const double p[NP], const double k[NK], const double x[NX], const pose_t *ps,
+                                double D[NV * NV], double hv[NV])
 {
-    KERNEL(mass_bias_sc)(ps->sc, x, x + NQ, p, D, hv);
+    KERNEL(mass_bias_k)(ps->sc, x, x + NQ, p, k, D, hv);
 }
 #else
 typedef struct {
@@ -130,10 +138,13 @@ typedef struct {
 
 static inline void pose_of(const double x[NQ], pose_t *ps) { (void)x; (void)ps; }
 
-static inline void mass_bias_at(const double p[NP], const double x[NX], const pose_t *ps, double D[NV * NV],
-                                double hv[NV])
+static inline void model_constants(const double p[NP], double k[NK]) { (void)p; k[0] = 0.0; }
+
+static inline void mass_bias_at(const double p[NP], const double k[NK], const double x[NX], const pose_t *ps,
+                                double D[NV * NV], double hv[NV])
 {
     (void)ps;
+    (void)k;
     KERNEL(mass_bias)(x, x + NQ, p, D, hv);
 }
 #endif
@@ -187,20 +198,20 @@ static void coupling_matrix_partial(const double *dDj, const double Lb[NB * NB],
 
 /* Coupling row g(q_m) (theory.md §3) and, if dg != NULL, dg[j][:] = dg/dth_{j+1}.
  * Uses rows 1-3 of the planner's model D (p_plan: the model, not the plant) at zero base pose (g is base-pose invariant); sc holds
- * cos/sin of th1..th3 (slots of th0 unused). */
-static void attitude_row(const sr_case_t *c, const double q_m[NJ], const double sc[NSC], double g[NJ],
-                         double dg[NJ][NJ])
+ * cos/sin of th1..th3 (slots of th0 unused); k_plan = model_constants(c->p_plan). */
+static void attitude_row(const sr_case_t *c, const double k_plan[NK], const double q_m[NJ], const double sc[NSC],
+                         double g[NJ], double dg[NJ][NJ])
 {
     double q[NQ] = {0.0};
     for (int i = 0; i < NJ; ++i) q[NB + i] = q_m[i];
     if (!c->planner_exact) { /* eq. (9): row 3 of D_bm */
-        KERNEL(coupling_row_sc)(sc, q, c->p_plan, g);
-        if (dg) KERNEL(coupling_row_partials_sc)(sc, q, c->p_plan, &dg[0][0]);
+        KERNEL(coupling_row_k)(sc, q, c->p_plan, k_plan, g);
+        if (dg) KERNEL(coupling_row_partials_k)(sc, q, c->p_plan, k_plan, &dg[0][0]);
         return;
     }
     double Dr[NB * NQ], dDr[NJ * NB * NQ];
-    KERNEL(base_rows_sc)(sc, q, c->p_plan, Dr);
-    if (dg) KERNEL(base_rows_partials_sc)(sc, q, c->p_plan, dDr);
+    KERNEL(base_rows_k)(sc, q, c->p_plan, k_plan, Dr);
+    if (dg) KERNEL(base_rows_partials_k)(sc, q, c->p_plan, k_plan, dDr);
     /* G = D_b^-1 D_bm, g = row 3 of G; dG/dth = D_b^-1 (dD_bm - dD_b G) */
     double Lb[NB * NB], G[NB][NJ];
     coupling_matrix(Dr, Lb, G);
@@ -224,20 +235,21 @@ static void project(const double g[NJ], const double w[NJ], double v[NJ])
 }
 
 /* qd_md = B(q_md) xi; sc: cos/sin of q_md. */
-static void planner_rate(const sr_case_t *c, const double q_md[NJ], const double sc[NSC], double qd_md[NJ])
+static void planner_rate(const sr_case_t *c, const double k_plan[NK], const double q_md[NJ], const double sc[NSC],
+                         double qd_md[NJ])
 {
     double g[NJ];
-    attitude_row(c, q_md, sc, g, NULL);
+    attitude_row(c, k_plan, q_md, sc, g, NULL);
     project(g, c->xi, qd_md);
 }
 
 /* qd_md = B xi and qdd_md = Bdot xi with
  * Bdot = -(gdot g^T + g gdot^T)/n + 2 (g.gdot) g g^T / n^2,  gdot = sum_j dg_j qd_md,j. */
-static void planner_reference(const sr_case_t *c, const double q_md[NJ], const double sc[NSC], double qd_md[NJ],
-                              double qdd_md[NJ])
+static void planner_reference(const sr_case_t *c, const double k_plan[NK], const double q_md[NJ], const double sc[NSC],
+                              double qd_md[NJ], double qdd_md[NJ])
 {
     double g[NJ], dg[NJ][NJ], gdot[NJ] = {0.0};
-    attitude_row(c, q_md, sc, g, dg);
+    attitude_row(c, k_plan, q_md, sc, g, dg);
     project(g, c->xi, qd_md);
     for (int j = 0; j < NJ; ++j)
         for (int i = 0; i < NJ; ++i) gdot[i] += dg[j][i] * qd_md[j];
@@ -517,8 +529,8 @@ static inline void base_momentum(const double p[NP], const double D[NV * NV], co
 
 /* One RK4 step of x' = [qd; D^-1([0; tau] - h)] under the held tau, eq. (5).
  * On entry D, hv hold D(q_k), h(q_k, qd_k) (reused for stage 1; clobbered) and
- * sc the cos/sin of the angles of x. */
-static void plant_rk4_step(const double p[NP], const double x[2 * NQ], const double sc[NSC],
+ * sc the cos/sin of the angles of x; k = model_constants(p). */
+static void plant_rk4_step(const double p[NP], const double k[NK], const double x[2 * NQ], const double sc[NSC],
                            const double tau[NJ], double h, double D[NQ * NQ], double hv[NQ], double xn[2 * NQ],
                            mass_diag_t *md)
 {
@@ -530,7 +542,7 @@ static void plant_rk4_step(const double p[NP], const double x[2 * NQ], const dou
             for (int k = 0; k < NA; ++k) dth[k] = h * RK4_C[st] * kx[st - 1][2 + k];
             rotate_cos_sin(sc, dth, 0, scs);
             xi = xs;
-            KERNEL(mass_bias_sc)(scs, xi, xi + NQ, p, D, hv);
+            KERNEL(mass_bias_k)(scs, xi, xi + NQ, p, k, D, hv);
         }
         memcpy(kx[st], xi + NQ, sizeof(double) * NQ);
         accelerations(D, hv, tau, kx[st] + NQ, md);
@@ -540,24 +552,27 @@ static void plant_rk4_step(const double p[NP], const double x[2 * NQ], const dou
                 h * RK4_W[3] * kx[3][i];
 }
 
-/* Base-kind hook: one plant step under the held tau (planar: RK4 on eq. (5)); D, hv as plant_rk4_step. */
-static inline void plant_step(const double p[NP], const double x[NX], const pose_t *ps, const double tau[NJ], double h,
-                              double D[NV * NV], double hv[NV], double xn[NX], mass_diag_t *md)
+/* Base-kind hook: one plant step under the held tau (planar: RK4 on eq. (5)); D, hv as plant_rk4_step;
+ * k = model_constants(p). */
+static inline void plant_step(const double p[NP], const double k[NK], const double x[NX], const pose_t *ps,
+                              const double tau[NJ], double h, double D[NV * NV], double hv[NV], double xn[NX],
+                              mass_diag_t *md)
 {
-    plant_rk4_step(p, x, ps->sc, tau, h, D, hv, xn, md);
+    plant_rk4_step(p, k, x, ps->sc, tau, h, D, hv, xn, md);
 }
 
 /* Base-kind hook: the planner's state.  RNS: q_md (z_p = zq + NB); capture: the plan's
  * configuration [q_b; q_md] (zq), with the closing path's d0 and the last rate zqdot;
- * sc_p: cos/sin of [0, q_md] at the step's start. */
+ * sc_p: cos/sin of [0, q_md] at the step's start; k_plan: model_constants(c->p_plan). */
 typedef struct {
-    double zq[NQ], d0[2], zqdot[NQ], sc_p[NSC];
+    double zq[NQ], d0[2], zqdot[NQ], sc_p[NSC], k_plan[NK];
 } plan_t;
 
 /* q_md(0) = q_m(0); the capture plan also starts at q_b(0). */
 static void plan_init(const sr_case_t *c, const double q0[NQ], plan_t *pl)
 {
     memcpy(pl->zq, q0, sizeof(double) * NQ);
+    model_constants(c->p_plan, pl->k_plan);
     pl->d0[0] = pl->d0[1] = 0.0;
     if (c->capture) capture_start(c, q0, pl->d0);
 }
@@ -574,7 +589,7 @@ static void plan_reference(const sr_case_t *c, plan_t *pl, const double q0[NQ], 
         capture_eval(c, pl->d0, q0 + NB, t, pl->zq, pl->zqdot, qddmd, info);
         memcpy(qdmd, pl->zqdot + NB, sizeof(double) * NJ);
     } else {
-        planner_reference(c, z_p, pl->sc_p, qdmd, qddmd);
+        planner_reference(c, pl->k_plan, z_p, pl->sc_p, qdmd, qddmd);
     }
 }
 
@@ -604,7 +619,7 @@ static void plan_advance(const sr_case_t *c, plan_t *pl, const double q0[NQ], do
             zs[i] = z_p[i] + dz[i];
         }
         rotate_cos_sin(pl->sc_p, dz, 1, sc_s);
-        planner_rate(c, zs, sc_s, kp[st]);
+        planner_rate(c, pl->k_plan, zs, sc_s, kp[st]);
     }
     for (int i = 0; i < NJ; ++i)
         z_p[i] = z_p[i] + h * RK4_W[0] * kp[0][i] + h * RK4_W[1] * kp[1][i] + h * RK4_W[2] * kp[2][i] +
@@ -614,9 +629,10 @@ static void plan_advance(const sr_case_t *c, plan_t *pl, const double q0[NQ], do
 /* The RNS planner once at q_md (tests): qd_md and qdd_md. */
 void sr_rns_eval_n(const sr_case_t *c, const double q_md[NJ], double qd_md[NJ], double qdd_md[NJ])
 {
-    double sc_p[NSC] = {1.0, 0.0};
+    double sc_p[NSC] = {1.0, 0.0}, k_plan[NK];
     angles_cos_sin(q_md, 1, sc_p);
-    planner_reference(c, q_md, sc_p, qd_md, qdd_md);
+    model_constants(c->p_plan, k_plan);
+    planner_reference(c, k_plan, q_md, sc_p, qd_md, qdd_md);
 }
 
 void sr_planned_ee_speed_n(const double p[NP], long n, const double *q_b, long q_b_stride, const double *q_md,
@@ -763,10 +779,11 @@ static inline void base_momentum(const double p[NP], const double D[NV * NV], co
  * K_j = v_j + 1/2 [Omega_j, v_j] + 1/12 [Omega_j, [Omega_j, v_j]] on the base twist (joints Euclidean),
  * velocities by the same tableau; q_k+1 = integrate(q, h sum w_j K_j) (quaternion renormalised).
  * On entry D, hv hold D(q_k), h(q_k, v_k) (stage 1; clobbered). */
-static void plant_step(const double p[NP], const double x[NX], const pose_t *ps, const double tau[NJ], double h,
-                       double D[NV * NV], double hv[NV], double xn[NX], mass_diag_t *md)
+static void plant_step(const double p[NP], const double k[NK], const double x[NX], const pose_t *ps,
+                       const double tau[NJ], double h, double D[NV * NV], double hv[NV], double xn[NX], mass_diag_t *md)
 {
     (void)ps;
+    (void)k;
     const double *q = x, *v = x + NQ;
     double K[4][NV], A[4][NV], om[NV], xs[NX];
     for (int st = 0; st < 4; ++st) {
@@ -1288,11 +1305,13 @@ void sr_plant_run_n(const double p[NP], const double x0[NX], const double tau[NJ
     double x[NX], D[NV * NV], hv[NV];
     pose_t ps;
     mass_diag_t md = {NAN, NAN};
+    double kp[NK];
     memcpy(x, x0, sizeof x);
+    model_constants(p, kp);
     for (long k = 0; k < n_steps; ++k) {
         pose_of(x, &ps);
-        mass_bias_at(p, x, &ps, D, hv);
-        plant_step(p, x, &ps, tau, h, D, hv, x_final, &md);
+        mass_bias_at(p, kp, x, &ps, D, hv);
+        plant_step(p, kp, x, &ps, tau, h, D, hv, x_final, &md);
         memcpy(x, x_final, sizeof x);
     }
     memcpy(x_final, x, sizeof x);
@@ -1316,6 +1335,9 @@ long sr_run_n(const sr_case_t *c, const double q0[NQ], const double qd0[NV], sr_
     double x[NX], z_c[NJ], z_c_next[NJ], info[2] = {NAN, NAN};
     plan_t plan;
     mass_diag_t md_plant = {NAN, NAN}, md_model = {NAN, NAN}; /* chol_factor_mass's caches */
+    double k_plant[NK], k_model[NK]; /* model_constants of the plant and of the law's model */
+    model_constants(c->p, k_plant);
+    model_constants(c->p_model, k_model);
     memcpy(x, q0, sizeof(double) * NQ);
     memcpy(x + NQ, qd0, sizeof(double) * NV);
     plan_init(c, q0, &plan);
@@ -1332,7 +1354,7 @@ long sr_run_n(const sr_case_t *c, const double q0[NQ], const double qd0[NV], sr_
         memcpy(rec->qd + NV * k, x + NQ, sizeof(double) * NV);
         pose_t ps;
         pose_of(x, &ps);
-        mass_bias_at(c->p, x, &ps, D, hv);
+        mass_bias_at(c->p, k_plant, x, &ps, D, hv);
         base_momentum(c->p, D, x, mom);
         plan_reference(c, &plan, q0, k * h, qmd, qdmd, qddmd, info);
         rec->plan_info[2 * k] = info[0];
@@ -1351,7 +1373,7 @@ long sr_run_n(const sr_case_t *c, const double q0[NQ], const double qd0[NV], sr_
         if (c->model_differs || c->noisy) {
             pose_t psm;
             if (c->noisy) pose_of(xm, &psm);
-            mass_bias_at(c->p_model, xm, c->noisy ? &psm : &ps, Dm, hm);
+            mass_bias_at(c->p_model, k_model, xm, c->noisy ? &psm : &ps, Dm, hm);
             Dc = Dm, hc = hm;
         }
         double *parts = rec->parts + 4 * NJ * k;
@@ -1382,7 +1404,7 @@ long sr_run_n(const sr_case_t *c, const double q0[NQ], const double qd0[NV], sr_
         if (k == c->n_steps) return k + 1;
 
         double xn[NX];
-        plant_step(c->p, x, &ps, tau, h, D, hv, xn, &md_plant);
+        plant_step(c->p, k_plant, x, &ps, tau, h, D, hv, xn, &md_plant);
         double w = rec->joint_work[k];
         for (int i = 0; i < NJ; ++i) w += tau[i] * (xn[QJ + i] - x[QJ + i]);
         rec->joint_work[k + 1] = w;
@@ -1422,6 +1444,7 @@ long sr_run_n(const sr_case_t *c, const double q0[NQ], const double qd0[NV], sr_
 #undef pose_t
 #undef pose_of
 #undef mass_bias_at
+#undef model_constants
 #undef base_momentum
 #undef plant_step
 #undef plan_t
@@ -1446,6 +1469,7 @@ long sr_run_n(const sr_case_t *c, const double q0[NQ], const double qd0[NV], sr_
 #undef NX
 #undef NP
 #undef NMOM
+#undef NK
 #if !SR_SPATIAL
 #undef NA
 #undef NSC
