@@ -36,6 +36,11 @@ extensions = [
         include_dirs=["generated", "spacerobot/sim"],
         extra_compile_args=COMPILE_ARGS,
     ),
+    Extension(  # the summary's reductions over a run's records (spacerobot/study/metrics.py)
+        "spacerobot.study._summary",
+        sources=["spacerobot/study/_summary.pyx"],
+        extra_compile_args=[*COMPILE_ARGS, "-ffp-contract=off"],  # NumPy's roundings, no fused multiply-add
+    ),
 ]
 
 setup(

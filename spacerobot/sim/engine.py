@@ -162,6 +162,7 @@ def simulate_compiled(
     noise: tuple[np.ndarray, np.ndarray] | None = None,
     workspace: Workspace | None = None,
     stop=None,
+    copy: bool | None = None,
 ) -> SimResult:
     """Run the closed loop in C; same arguments and result as :func:`spacerobot.sim.reference.simulate`.
 
@@ -169,12 +170,17 @@ def simulate_compiled(
     ----------
     workspace : Workspace, optional
         Preallocated buffers to reuse across runs (at least ``n_steps``).
-        The returned arrays are then copies, never views of it; without one,
-        the result's arrays are views of the fresh buffers of this run.
+        The returned arrays are then copies, never views of it (unless
+        ``copy`` is false); without one, the result's arrays are views of the
+        fresh buffers of this run.
     stop : threading.Event, optional
         Checked before each call of a Python controller; once set the run is
         abandoned with :class:`~spacerobot.sim.reference.Stopped` (the built-in laws run
         to the end of the case, which the memory limit keeps to seconds).
+    copy : bool, optional
+        With ``workspace``: ``False`` returns views of it, valid until its next
+        run (a sweep summarizes each case before the next; no 2.5 MB copy per
+        case).  Default: copy when a workspace is given.
 
     Notes
     -----
@@ -204,7 +210,8 @@ def simulate_compiled(
     if progress is not None:
         progress(max(rows - 1, 0))
     return result_from_records(
-        h, rows, fault, rate_limit, wall, copy=workspace is not None, error=error,  # a fresh workspace is the result's own
+        h, rows, fault, rate_limit, wall, error=error,  # a fresh workspace is the result's own
+        copy=(workspace is not None) if copy is None else bool(copy and workspace is not None),
         q=ws.q, qd=ws.qd, q_md=ws.q_md, qd_md=ws.qd_md, qdd_md=ws.qdd_md, u=ws.u, tau=ws.tau,
         delta_hat=ws.delta_hat, momentum=ws.momentum[:, :3], energy=ws.momentum[:, 3], joint_work=ws.joint_work,
         parts=ws.parts,

@@ -760,12 +760,13 @@ void sr_planned_ee_speed_n(const double p[NP], long n, const double *q_b, long q
                          const double *qd_md, double *speed)
 {
     for (long k = 0; k < n; ++k) {
-        double q[NQ], qd[NQ], D[NQ * NQ], Lb[NB * NB], r[2], J[2 * NQ];
+        double q[NQ], qd[NQ], D[NQ * NQ], Lb[NB * NB], r[2], J[2 * NQ], sc[NSC];
         mass_diag_t md = {NAN, NAN};
         for (int i = 0; i < NB; ++i) q[i] = q_b[k * q_b_stride + i];
         for (int i = 0; i < NJ; ++i) { q[NB + i] = q_md[NJ * k + i]; qd[NB + i] = qd_md[NJ * k + i]; }
-        KERNEL(mass_matrix)(q, p, D);
-        KERNEL(end_effector)(q, p, r, J);
+        angles_cos_sin(q + 2, 0, sc); /* one cos/sin per angle for both kernels: the values each computes itself */
+        KERNEL(mass_matrix_sc)(sc, q, p, D);
+        KERNEL(end_effector_sc)(sc, q, p, r, J);
         base_block_factor(D, Lb, &md);
         for (int i = 0; i < NB; ++i) { /* Xd_b = -D_b^-1 D_bm qd_md */
             double s = 0.0;

@@ -161,7 +161,7 @@ def check_plan_limits(case: CaseConfig) -> None:
 
 
 def run_case(case: CaseConfig, progress: Callable[[int], None] | None = None, warn: bool = True,
-             controller=None, stop=None) -> CaseRun:
+             controller=None, stop=None, workspace=None) -> CaseRun:
     """Simulate one case with the engine its config names and summarize it.
 
     Parameters
@@ -177,6 +177,10 @@ def run_case(case: CaseConfig, progress: Callable[[int], None] | None = None, wa
         fresh one otherwise.
     stop : threading.Event, optional
         Handed to the loop (see :func:`spacerobot.sim.reference.simulate`).
+    workspace : spacerobot.sim.engine.Workspace, optional
+        Recording buffers the compiled loop reuses (a sweep's thread keeps
+        one): the result's arrays are then views of it, valid until its next
+        run.  Ignored by the reference loop.
     """
     robot, planner, model = _plant_and_plan(case)
     controller = make_controller(case, model) if controller is None else controller
@@ -185,7 +189,7 @@ def run_case(case: CaseConfig, progress: Callable[[int], None] | None = None, wa
                  disturbance=case.disturbance,
                  noise=case.sensor.draw(case.sim.n_steps + 1) if case.sensor.active else None, stop=stop)
     if case.sim.engine == "compiled":
-        result = simulate_compiled(*args, **extra)
+        result = simulate_compiled(*args, **extra, workspace=workspace, copy=False)
     else:
         result = simulate(*args, **extra)
     summary = summarize(robot, result, case.metrics.settle_after, u_max=case.actuator.u_max)

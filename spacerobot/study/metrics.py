@@ -6,6 +6,7 @@ import warnings
 import numpy as np
 
 from ..sim import _engine
+from . import _summary
 from ..model.robot import N_BASE, Robot
 from ..sim.reference import SimResult
 
@@ -55,7 +56,7 @@ def window_metrics(t: np.ndarray, e: np.ndarray, u: np.ndarray, tau: np.ndarray,
     span = T - settle_after
     if span <= 0:
         return {}
-    inside = t >= settle_after - 1e-9 * max(1.0, abs(settle_after))
+    inside = t >= _inside_from(settle_after)
     held = inside & (t < T)  # u_k acts on [t_k, t_k + h), inside [t_s, T] for k < last
     te, ee = t[inside], e[inside]
     iae, ise = _trapezoid(np.abs(ee), te), _trapezoid(ee**2, te)
@@ -149,7 +150,54 @@ def saturation_fraction(u: np.ndarray, u_max) -> list:
     return _floats((np.abs(u) >= np.asarray(u_max, float)).mean(axis=0))
 
 
-def summarize(robot: Robot, res: SimResult, settle_after: float = SETTLE_TIME, u_max=None) -> dict:
+def _inside_from(settle_after: float) -> float:
+    """First time of the window [s]: ``t_s`` less a relative 1e-9, so that the sample at ``t_s`` is inside."""
+    return settle_after - 1e-9 * max(1.0, abs(settle_after))
+
+
+def _compiled_reductions(robot, res: SimResult, settle_after: float, u_max) -> dict | None:
+    """:func:`spacerobot.study._summary.reductions` of a planar run, or ``None`` when it does not cover it.
+
+    It covers a :class:`~spacerobot.model.robot.Robot` (planar chain, any n)
+    whose recorded rows are all finite; anything else (a spatial robot, a row
+    with NaN or Inf) is left to the NumPy expressions of :func:`summarize`.
+    """
+    if not isinstance(robot, Robot) or res.q.ndim != 2 or res.q.shape[1] != N_BASE + res.q_md.shape[1]:
+        return None
+    n = res.q_md.shape[1]
+    T = float(res.t[-1])
+    span = T - settle_after
+    bound = np.full(n, np.inf) if u_max is None else np.asarray(u_max, float)
+    try:
+        red = _summary.reductions(res.t, res.q, res.q_md, res.qdd_md, res.u, res.tau, res.momentum, res.energy,
+                                  res.joint_work, bound, SETTLE_TIME, _inside_from(settle_after), int(span > 0))
+    except (ValueError, TypeError):  # shapes or dtypes it does not take
+        return None
+    if red is not None:
+        red["span"] = span
+    return red
+
+
+def _window_from(red: dict, t: np.ndarray, settle_after: float) -> dict:
+    """:func:`window_metrics` from the compiled sums (the same final expressions)."""
+    span = red["span"]
+    if span <= 0:
+        return {}
+    ise = red["ise"]
+    return {
+        "iae_rad_s": _floats(red["iae"]),
+        "ise_rad2_s": _floats(ise),
+        "rms_error_rad": _floats(np.sqrt(ise / span)),
+        "max_abs_joint_error_after_settle": _floats(red["max_abs_e_inside"]),
+        "control_energy_u_N2m2s": _floats(red["energy_u"]),
+        "control_energy_tau_N2m2s": _floats(red["energy_tau"]),
+        "u_sign_changes_per_s": _floats(red["flips"] / span),
+        "u_total_variation_N_m_per_s": _floats(red["variation"] / span),
+    }
+
+
+def summarize(robot: Robot, res: SimResult, settle_after: float = SETTLE_TIME, u_max=None,
+              compiled: bool | None = None) -> dict:
     """The summary record of one case.
 
     Parameters
@@ -169,6 +217,16 @@ def summarize(robot: Robot, res: SimResult, settle_after: float = SETTLE_TIME, u
         Strict-JSON ready (no NaN or Inf): vectors are lists, angles in rad
         unless the key says otherwise.  A metric that cannot be computed is
         ``None`` and ``notes[key]`` says why.  See README "The main job".
+
+    Other Parameters
+    ----------------
+    compiled : bool, optional
+        The maxima, sums and counts over the rows in one C pass
+        (:mod:`spacerobot.study._summary`, no NumPy temporaries) when
+        ``None`` (default) and it covers the run (a planar robot, finite
+        rows), else the NumPy expressions; ``False`` always the NumPy
+        expressions; ``True`` the C pass or ``ValueError``.  Both give the
+        same numbers bit for bit (tests/test_summary_c.py).
     """
     notes: dict[str, str] = {}
     rows = res.t.size
@@ -185,29 +243,56 @@ def summarize(robot: Robot, res: SimResult, settle_after: float = SETTLE_TIME, u
                           if res.status == "controller_error" else
                           "no step was recorded: the initial state already held a bad value")
     else:
-        e = res.q[:, N_BASE:] - res.q_md
-        after = res.t >= SETTLE_TIME
+        red = _compiled_reductions(robot, res, settle_after, u_max) if compiled is not False else None
+        if compiled and red is None:
+            raise ValueError("summarize: the compiled reductions do not cover this run (a spatial robot or a "
+                             "non-finite value)")
+        e = None if red is not None else res.q[:, N_BASE:] - res.q_md
+        if red is not None:
+            any_after = red["max_abs_e_after"] is not None
+        else:
+            after = res.t >= SETTLE_TIME
+            any_after = bool(after.any())
         ee = planned_ee_speed(robot, res) * 1e3
-        out.update({
-            "max_abs_joint_error": _floats(np.abs(e).max(axis=0)),
-            "max_abs_joint_error_after_20s": _floats(np.abs(e[after]).max(axis=0)) if after.any() else None,
-            "base_attitude_max_deviation": float(np.abs(res.q[:, 2] - res.q[0, 2]).max()),
-            "momentum_max_drift": _floats(np.abs(res.momentum - res.momentum[0]).max(axis=0)),
-            "energy_balance_max_residual_J": float(np.abs(res.energy - res.energy[0] - res.joint_work).max()),
-            "plan_final_joints": _floats(res.q_md[-1]),
-            "plan_max_joint_accel_deg_s2": _floats(np.degrees(np.abs(res.qdd_md)).max(axis=0)),
-            "ee_speed_min_max_mm_s": [float(ee.min()), float(ee.max())],
-            "peak_abs_u": _floats(np.abs(res.u).max(axis=0)),
-            "peak_abs_tau": _floats(np.abs(res.tau).max(axis=0)),
-            "saturation_fraction": saturation_fraction(res.u, [np.inf] * res.u.shape[1] if u_max is None else u_max),
-            "final_delta_hat": _floats(res.delta_hat[-1]),
-            "final_time_s": float(res.t[-1]),
-        })
+        if red is not None:  # the same numbers as the NumPy expressions below, bit for bit
+            m = res.t.size
+            out.update({
+                "max_abs_joint_error": _floats(red["max_abs_e"]),
+                "max_abs_joint_error_after_20s": _floats(red["max_abs_e_after"]) if any_after else None,
+                "base_attitude_max_deviation": float(red["attitude"]),
+                "momentum_max_drift": _floats(red["momentum_drift"]),
+                "energy_balance_max_residual_J": float(red["energy_residual"]),
+                "plan_final_joints": _floats(res.q_md[-1]),
+                "plan_max_joint_accel_deg_s2": _floats(np.degrees(red["max_abs_qdd"])),
+                "ee_speed_min_max_mm_s": [float(ee.min()), float(ee.max())],
+                "peak_abs_u": _floats(red["peak_u"]),
+                "peak_abs_tau": _floats(red["peak_tau"]),
+                "saturation_fraction": _floats(red["saturated"] / m),
+                "final_delta_hat": _floats(res.delta_hat[-1]),
+                "final_time_s": float(res.t[-1]),
+            })
+        else:
+            out.update({
+                "max_abs_joint_error": _floats(np.abs(e).max(axis=0)),
+                "max_abs_joint_error_after_20s": _floats(np.abs(e[after]).max(axis=0)) if any_after else None,
+                "base_attitude_max_deviation": float(np.abs(res.q[:, 2] - res.q[0, 2]).max()),
+                "momentum_max_drift": _floats(np.abs(res.momentum - res.momentum[0]).max(axis=0)),
+                "energy_balance_max_residual_J": float(np.abs(res.energy - res.energy[0] - res.joint_work).max()),
+                "plan_final_joints": _floats(res.q_md[-1]),
+                "plan_max_joint_accel_deg_s2": _floats(np.degrees(np.abs(res.qdd_md)).max(axis=0)),
+                "ee_speed_min_max_mm_s": [float(ee.min()), float(ee.max())],
+                "peak_abs_u": _floats(np.abs(res.u).max(axis=0)),
+                "peak_abs_tau": _floats(np.abs(res.tau).max(axis=0)),
+                "saturation_fraction": saturation_fraction(res.u, [np.inf] * res.u.shape[1] if u_max is None else u_max),
+                "final_delta_hat": _floats(res.delta_hat[-1]),
+                "final_time_s": float(res.t[-1]),
+            })
         notes["max_abs_joint_error_after_20s"] = (
             "deprecated alias (window from 20 s, whatever metrics.settle_after is); use max_abs_joint_error_after_settle"
-            if after.any() else f"the run ends at {res.t[-1]:.6g} s, before the window starting at {SETTLE_TIME:g} s"
+            if any_after else f"the run ends at {res.t[-1]:.6g} s, before the window starting at {SETTLE_TIME:g} s"
         )
-        window = window_metrics(res.t, e, res.u, res.tau, settle_after)
+        window = _window_from(red, res.t, settle_after) if red is not None else window_metrics(
+            res.t, e, res.u, res.tau, settle_after)
         for key in WINDOW_KEYS:
             out[key] = window.get(key)
             if key not in window:

@@ -110,12 +110,20 @@ def parquet_bytes(columns: list[str], rows: list[list]) -> bytes | None:
     return buf.getvalue().to_pybytes()
 
 
+Z_95 = 1.959963984540054
+"""``scipy.special.ndtri(0.975)``: the two-sided 95 % normal quantile of :func:`wilson_interval`."""
+
+
 def wilson_interval(k: int, n: int, confidence: float = 0.95) -> tuple[float, float]:
     """Wilson score interval of a binomial proportion ``k / n`` (docs/theory.md §9).
 
-    From :meth:`scipy.stats.binomtest`'s ``proportion_ci(method="wilson")``;
-    within one rounding (1.1e-16) of the closed form
-    ``(p + z²/2n ± z sqrt(p(1-p)/n + z²/4n²)) / (1 + z²/n)``.
+    The operations of :meth:`scipy.stats.binomtest`'s
+    ``proportion_ci(method="wilson")`` (Newcombe 1998, without continuity
+    correction), so its numbers bit for bit (tests/test_sweep_fast.py),
+    without importing ``scipy.stats`` (a second of a sweep's start-up):
+    ``center = (2 n p + z²) / (2 (n + z²))``, ``delta = z / (2 (n + z²))
+    sqrt(4 n p q + z²)``, the bounds ``center ∓ delta``, 0 when ``k = 0``
+    and 1 when ``k = n``.
 
     Parameters
     ----------
@@ -131,10 +139,21 @@ def wilson_interval(k: int, n: int, confidence: float = 0.95) -> tuple[float, fl
     """
     if n == 0:
         return 0.0, 1.0
-    from scipy.stats import binomtest
+    k, n = int(k), int(n)
+    if confidence == 0.95:
+        z = Z_95
+    else:
+        from scipy.special import ndtri
 
-    ci = binomtest(int(k), int(n)).proportion_ci(confidence_level=confidence, method="wilson")
-    return float(ci.low), float(ci.high)
+        z = float(ndtri(0.5 + 0.5 * confidence))
+    p = k / n
+    denom = 2 * (n + z**2)
+    center = (2 * n * p + z**2) / denom
+    q = 1 - p
+    delta = z / denom * math.sqrt(4 * n * p * q + z**2)
+    lo = 0.0 if k == 0 else center - delta
+    hi = 1.0 if k == n else center + delta
+    return float(lo), float(hi)
 
 
 def main_metrics(summary: dict) -> dict[str, float]:

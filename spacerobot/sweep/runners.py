@@ -4,6 +4,7 @@ from __future__ import annotations
 import math
 import os
 import secrets
+import threading
 import time
 
 from ..study.schema import ConfigError
@@ -77,7 +78,7 @@ def run_chunk(cases, keep=frozenset(), stop=None) -> list[dict]:
         if stop is not None and stop.is_set():
             raise Stopped()
         # the plan check is reported in summary["plan_accel_within_limit"] instead of a warning
-        r = run_case(c, warn=False, stop=stop)
+        r = run_case(c, warn=False, stop=stop, workspace=_workspace(c))
         rec = {"id": c.name, "summary": r.summary}
         if c.name in keep:
             rec["timeseries"] = (timeseries_table(r.result, r.robot, r.planner),
@@ -85,6 +86,28 @@ def run_chunk(cases, keep=frozenset(), stop=None) -> list[dict]:
         out.append(rec)
         del r
     return out
+
+
+_LOCAL = threading.local()
+
+
+def _workspace(case):
+    """This thread's recording buffers for ``case`` (compiled engine), reused from case to case.
+
+    A fresh 2.5 MB workspace per case costs its page faults (about a tenth
+    of the paper case's loop); the result's arrays are views of it, used
+    (summarized, or tabled for ``keep_timeseries``) before the next case.
+    ``None`` for the reference loop or a chain the engine is not built for.
+    """
+    from ..model.params import RobotParams
+    from ..sim import _engine
+
+    if case.sim.engine != "compiled" or type(case.robot) is not RobotParams or not _engine.supported(case.robot.n_links):
+        return None
+    ws = getattr(_LOCAL, "workspace", None)
+    if ws is None or ws.n_links != case.robot.n_links or ws.n_steps < case.sim.n_steps:
+        ws = _LOCAL.workspace = _engine.Workspace(int(case.sim.n_steps), case.robot.n_links)
+    return ws
 
 
 def _workers_local() -> int:

@@ -12,7 +12,7 @@ import numpy as np
 from ..study import config as cfgmod
 
 from ..study.schema import URDF_KEYS, _suggest
-from ..study.schema import SCHEMA, CaseConfig, ConfigError
+from ..study.schema import SCHEMA, SOURCE_KEYS, CaseConfig, ConfigError
 from ..study.resolved import case_tables
 from .._validate import show, toml_value
 from ..control.user import PythonControllerSpec
@@ -493,7 +493,18 @@ def _generate(base: dict, axes, samples, seed, vary):
                     node.pop(k, None)
             if key in ("robot.urdf", "robot.joint_effort") and _effort_is_u_max(base):
                 tables.get("actuator", {}).pop("u_max", None)  # the bound follows the swept effort, as in the base
+        fast = None  # the validated case of this grid point, for samples that change only FAST_KEYS
         for s in range(samples or 1):
+            if samples and fast is not False:
+                if fast is None:
+                    fast = _FastSamples.start(tables, vary, base, seed, g if axes else None, dict(point))
+                if fast:
+                    sc = fast.case(s)
+                    if sc is not None:
+                        yield sc
+                        continue
+                    if fast.broken:
+                        fast = False
             t = _copy_tables(tables) if samples else tables
             inputs = dict(point)
             where = ", ".join(f"sweep.grid.{_q(k)} = {show(v)}" for k, v in point)
@@ -522,6 +533,107 @@ def _generate(base: dict, axes, samples, seed, vary):
             inputs = {k: v if k in URDF_AXES else _nominal(resolved, tuple(k.split("."))) for k, v in inputs.items()}
             cid = case_id(case, seed if samples else None, s if samples else None)
             yield SweepCase(cid, g if axes else None, s if samples else None, inputs, replace(case, name=cid))
+
+
+FAST_KEYS = {
+    "robot": ("com_offsets", "masses", "inertias", "tip_mass", "tip_inertia"),
+    "model": ("com_offsets", "masses", "inertias", "tip_mass", "tip_inertia"),
+    "deadzone": ("k", "d_plus", "d_minus"),
+}
+"""Monte Carlo keys whose draws :class:`_FastSamples` validates alone: each is a field of its section's
+domain object, whose constructor checks its range, and no other key of the case follows it but the
+model's copy of a plant key (theory.md §1)."""
+
+
+class _FastSamples:
+    """The Monte Carlo samples of one grid point, validated once per grid point and once per drawn key.
+
+    A sample that draws only :data:`FAST_KEYS` differs from the grid point's
+    validated case (``config.parse``, once) in those fields: each draw is
+    checked by its section's constructor (``dataclasses.replace``, the ranges
+    of ``RobotParams``, ``DeadZone``), the model takes a drawn plant value it
+    does not set itself (``plant_only`` pins it), and the id hashes the same
+    canonical JSON (theory.md §8) with the unchanged sections' text kept.
+    Sample 0 is also built the full way and must come out equal, or the grid
+    point is left to the full way; a draw the constructor refuses is rebuilt
+    the full way for its message.  The cases are equal to
+    ``config.parse``'s (tests/test_sweep_fast.py).
+    """
+
+    def __init__(self, proto, tables, vary, base, seed, grid_point, point):
+        self.proto, self.tables, self.vary, self.base, self.seed = proto, tables, vary, base, seed
+        self.grid_point, self.point, self.broken = grid_point, point, False
+        model_set = set(tables.get("model", {}))
+        self.pinned = {v.key.split(".")[1] for v in vary if v.plant_only} | model_set
+        self.sections = sorted({v.key.split(".")[0] for v in vary} | (
+            {"model"} if any(v.key.startswith("robot.") for v in vary) else set()))
+        ct = case_tables(proto)
+        ct["controller"] = _class_identity(ct["controller"])
+        self.text = {sec: json.dumps(tab, sort_keys=True, separators=(",", ":"), allow_nan=True)
+                     for sec, tab in ct.items()}
+        resolved = resolved_tables(proto)
+        self.inputs0 = {k: v if k in URDF_AXES else _nominal(resolved, tuple(k.split("."))) for k, v in point.items()}
+
+    @classmethod
+    def start(cls, tables, vary, base, seed, grid_point, point):
+        """The fast samples of a grid point, or ``False`` when its draws or its base need the full way."""
+        if not all(len(v.key.split(".")) == 2 and v.key.split(".")[1] in FAST_KEYS.get(v.key.split(".")[0], ())
+                   for v in vary):
+            return False
+        try:
+            proto = cfgmod.parse(_copy_tables(tables)).cases[0]
+        except ConfigError:
+            return False  # the full way gives the message
+        if proto.planner.mode == cfgmod.CAPTURE_MODE:
+            return False  # the capture checks read the model
+        return cls(proto, tables, vary, base, seed, grid_point, point)
+
+    def case(self, s: int) -> SweepCase | None:
+        """Sample ``s``, or ``None`` to build it the full way (a refused draw; sample 0 not as the full way)."""
+        rng = np.random.default_rng([self.seed, s])
+        inputs = dict(self.inputs0)
+        changes: dict[str, dict] = {}
+        for v in self.vary:
+            sec, key = v.key.split(".")
+            value = _draw(v, _nominal(self.base, (sec, key)), rng)
+            inputs[v.key] = value
+            changes.setdefault(sec, {})[key] = tuple(value) if isinstance(value, list) else float(value)
+            if sec == "robot" and key not in self.pinned:  # the model follows the plant where it sets nothing
+                changes.setdefault("model", {})[key] = changes["robot"][key]
+        try:
+            parts = {sec: replace(getattr(self.proto, sec), **f) for sec, f in changes.items()}
+        except (ValueError, TypeError):
+            return None
+        case = replace(self.proto, **parts)
+        text = dict(self.text)
+        for sec, obj in parts.items():  # the sections of case_tables that changed (none is the controller's)
+            tab = {k: getattr(obj, k) for k in SCHEMA[sec][1] if k not in SOURCE_KEYS}
+            text[sec] = json.dumps(tab, sort_keys=True, separators=(",", ":"), allow_nan=True)
+        body = ",".join(f"{json.dumps(sec)}:{text[sec]}" for sec in sorted(text))
+        obj = f'{{"case":{{{body}}},"monte_carlo":{{"sample":{s},"seed":{self.seed}}}}}'
+        cid = hashlib.sha256(obj.encode()).hexdigest()[:16]
+        sc = SweepCase(cid, self.grid_point, s, {k: (list(v) if isinstance(v, tuple) else v)
+                                                   for k, v in inputs.items()}, replace(case, name=cid))
+        if s == 0 and not self._agrees(sc):
+            return None
+        return sc
+
+    def _agrees(self, sc: SweepCase) -> bool:
+        """Sample 0 built the full way gives this case, id and inputs; otherwise the grid point goes the full way."""
+        t = _copy_tables(self.tables)
+        rng = np.random.default_rng([self.seed, 0])
+        for v in self.vary:
+            parts = tuple(v.key.split("."))
+            _set(t, parts, _draw(v, _nominal(self.base, parts), rng))
+            if v.plant_only:
+                _set(t, ("model", parts[1]), _nominal(self.base, ("model", parts[1])))
+        try:
+            full = replace(cfgmod.parse(t).cases[0], name=sc.id)
+        except ConfigError:
+            full = None
+        ok = full == sc.case and case_id(full, self.seed, 0) == sc.id
+        self.broken = not ok
+        return ok
 
 
 def _effort_is_u_max(base: dict) -> bool:
