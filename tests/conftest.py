@@ -1,6 +1,11 @@
 """Shared fixtures: parameter sets, random states, and the Pinocchio reference model."""
+import os
+
 import numpy as np
 import pytest
+
+# every summary of the suite (subprocesses too) is taken by the C reductions and again by NumPy's: they must agree
+os.environ.setdefault("SPACEROBOT_CHECK_SUMMARY", "1")
 
 from spacerobot import Robot, RobotParams
 

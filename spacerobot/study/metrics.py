@@ -1,6 +1,7 @@
 """Summary numbers of one closed-loop run (the records of ``summary.json``)."""
 from __future__ import annotations
 
+import os
 import warnings
 
 import numpy as np
@@ -230,6 +231,7 @@ def summarize(robot: Robot, res: SimResult, settle_after: float = SETTLE_TIME, u
     """
     notes: dict[str, str] = {}
     rows = res.t.size
+    red = None
     out = {"status": res.status, "steps": int(res.steps) if rows else 0, "sim_wall_s": float(res.wall_s),
            "settle_after_s": float(settle_after)}
     if rows == 0:
@@ -309,7 +311,31 @@ def summarize(robot: Robot, res: SimResult, settle_after: float = SETTLE_TIME, u
     out = strict_json(out, notes)
     if notes:
         out["notes"] = notes
+    if red is not None and rows and os.environ.get(CHECK_ENV):  # the test suite's cross-check of the two paths
+        _check_agree(out, summarize(robot, res, settle_after, u_max, compiled=False))
     return out
+
+
+CHECK_ENV = "SPACEROBOT_CHECK_SUMMARY"
+"""When set (tests/conftest.py sets it for the whole suite, subprocesses included), every summary
+taken by the compiled reductions is taken again by the NumPy expressions and must agree to 1e-12."""
+
+
+def _check_agree(fast: dict, ref: dict, rtol: float = 1e-12) -> None:
+    """Raise ``AssertionError`` naming the first key where the two summaries differ by more than ``rtol``."""
+    def same(a, b):
+        if isinstance(a, dict) and isinstance(b, dict):
+            return a.keys() == b.keys() and all(same(a[k], b[k]) for k in a)
+        if isinstance(a, list) and isinstance(b, list):
+            return len(a) == len(b) and all(same(x, y) for x, y in zip(a, b))
+        if isinstance(a, float) and isinstance(b, float):
+            return a == b or abs(a - b) <= rtol * max(abs(a), abs(b))
+        return a == b
+
+    for key in fast.keys() | ref.keys():
+        if key != "sim_wall_s" and not same(fast.get(key), ref.get(key)):
+            raise AssertionError(f"summarize: the compiled reductions give {key} = {fast.get(key)!r}, "
+                                 f"the NumPy expressions {ref.get(key)!r}")
 
 
 def end_effector_motion(robot: Robot, q: np.ndarray, qd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -1,0 +1,109 @@
+"""The summary's reductions in C (spacerobot/study/_summary.pyx) against its NumPy expressions (issue #20).
+
+``summarize`` takes its maxima, trapezoid integrals, held-sample sums and
+sign-change counts in one C pass when the run is planar and finite, and
+falls back to the NumPy expressions otherwise.  The two give the same
+numbers bit for bit: sums down the rows are sequential for n >= 2 and
+pairwise (NumPy's own pairwise summation) for n = 1.  The whole suite also
+cross-checks every summary it takes (``SPACEROBOT_CHECK_SUMMARY``, set in
+conftest.py).
+"""
+import json
+import tomllib
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from spacerobot.study import metrics
+from spacerobot.study.case import run_case
+from spacerobot.study.config import parse
+
+EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
+
+
+def example(stem, case, **sections):
+    data = tomllib.loads((EXAMPLES / f"{stem}.toml").read_text())
+    for sec, values in sections.items():
+        data.setdefault(sec, {}).update(values)
+    return next(c for c in parse(data, stem, str(EXAMPLES)).cases if c.name == case)
+
+
+ONE_LINK = {"robot": {"lengths": [0.5, 0.8], "masses": [100.0, 10.0], "inertias": [50.0, 1.0]},
+            "deadzone": {"d_plus": [5.0]}, "planner": {"xi": [0.02]},
+            "controller": {"delta_hat0": [6.0], "beta": 5.0}, "initial": {"q": [0.0, 0.0, 0.0, 0.3]}}
+
+CASES = {
+    "paper adc on": lambda: parse({"sim": {"T": 24.0}}).cases[0],
+    "paper adc off": lambda: example("paper", "adc_off", sim={"T": 24.0}),
+    "paper exact": lambda: example("paper", "exact_adc_on", sim={"T": 24.0}),
+    "saturated": lambda: parse({"sim": {"T": 22.0}, "actuator": {"u_max": [40.0, 40.0, 14.0]}}).cases[0],
+    "window empty (T < settle_after)": lambda: parse({"sim": {"T": 5.0}}).cases[0],
+    "settle_after 0": lambda: parse({"sim": {"T": 3.0}, "metrics": {"settle_after": 0.0}}).cases[0],
+    "n = 1 (pairwise sums)": lambda: parse({**ONE_LINK, "sim": {"T": 25.0}}).cases[0],
+    "n = 2": lambda: example("two_link", "adc_on", sim={"T": 22.0}),
+    "n = 4": lambda: example("four_link", "exact_adc_on", sim={"T": 21.0}),
+    "n = 5": lambda: example("five_link", "adc_off", sim={"T": 21.0}),
+    "capture": lambda: example("capture", "adc_on", sim={"T": 31.0}),
+    "reference loop": lambda: parse({"sim": {"T": 0.6, "engine": "python"}, "metrics": {"settle_after": 0.25}}).cases[0],
+}
+
+
+def both(run, case):
+    fast = metrics.summarize(run.robot, run.result, case.metrics.settle_after, u_max=case.actuator.u_max, compiled=True)
+    ref = metrics.summarize(run.robot, run.result, case.metrics.settle_after, u_max=case.actuator.u_max, compiled=False)
+    return fast, ref
+
+
+@pytest.mark.parametrize("name", sorted(CASES))
+def test_compiled_summary_is_numpys_bit_for_bit(name):
+    case = CASES[name]()
+    run = run_case(case, warn=False)
+    fast, ref = both(run, case)
+    assert json.dumps(fast) == json.dumps(ref)  # every key, every float repr
+    assert fast["status"] == "ok"
+
+
+@pytest.mark.parametrize("n", [1, 2, 3, 6])
+def test_compiled_summary_on_chattering_commands(n):
+    """Random commands (sign changes, variation, energy on every step) on rows of an n-link run; m not a multiple of 8."""
+    six = {"robot": {"lengths": [0.5] + [0.4] * n, "masses": [200.0] + [5.0] * n, "inertias": [90.0] + [0.2] * n},
+           "deadzone": {"d_plus": [3.0] * n}, "planner": {"mode": "paper", "xi": [0.01] * n},
+           "controller": {"delta_hat0": [3.5] * n, "beta": 5.0}, "initial": {"q": [0.0, 0.0, 0.1] + [0.3] * n},
+           "sim": {"T": 2.37}, "metrics": {"settle_after": 0.41}}
+    case = parse(six).cases[0]
+    run = run_case(case, warn=False)
+    rng = np.random.default_rng(n)
+    m = run.result.t.size
+    res = replace(run.result, u=rng.normal(size=(m, n)), tau=rng.normal(size=(m, n)) * 3,
+                  q_md=run.result.q_md + rng.normal(scale=1e-3, size=(m, n)))
+    fast = metrics.summarize(run.robot, res, 0.41, u_max=[1.5] * n, compiled=True)
+    ref = metrics.summarize(run.robot, res, 0.41, u_max=[1.5] * n, compiled=False)
+    assert json.dumps(fast) == json.dumps(ref)
+    assert all(v > 10 for v in fast["u_sign_changes_per_s"])  # the counts are exercised
+    assert 0 < fast["saturation_fraction"][0] < 1
+
+
+def test_nonfinite_rows_go_the_numpy_way():
+    """A NaN in the rows: the C pass declines (None), the default path gives NumPy's record, compiled=True refuses."""
+    case = parse({"sim": {"T": 1.0}, "metrics": {"settle_after": 0.5}}).cases[0]
+    run = run_case(case, warn=False)
+    u = run.result.u.copy()
+    u[40, 1] = np.nan
+    res = replace(run.result, u=u)
+    assert metrics._compiled_reductions(run.robot, res, 0.5, None) is None
+    auto = metrics.summarize(run.robot, res, 0.5)
+    ref = metrics.summarize(run.robot, res, 0.5, compiled=False)
+    auto.pop("sim_wall_s"), ref.pop("sim_wall_s")
+    assert auto == ref and auto["peak_abs_u"][1] is None  # NumPy's max is NaN, reported as missing
+    with pytest.raises(ValueError, match="compiled reductions do not cover"):
+        metrics.summarize(run.robot, res, 0.5, compiled=True)
+
+
+def test_cross_check_names_the_key():
+    """The suite's cross-check fails on a difference above 1e-12 and names the key."""
+    a = {"status": "ok", "iae_rad_s": [1.0, 2.0], "sim_wall_s": 1.0}
+    metrics._check_agree(a, {**a, "iae_rad_s": [1.0, 2.0 * (1 + 1e-13)], "sim_wall_s": 9.0})
+    with pytest.raises(AssertionError, match="iae_rad_s"):
+        metrics._check_agree(a, {**a, "iae_rad_s": [1.0, 2.0 * (1 + 1e-10)]})
