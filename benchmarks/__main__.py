@@ -365,23 +365,94 @@ relative = true
 """
 
 
+def engine_only(cases, threads: int) -> dict:
+    """The compiled loop alone over ``cases``: each case's ``sr_run`` on a reused workspace, on ``threads`` threads.
+
+    The case structs are built first (not timed); each thread takes every
+    ``threads``-th case and times its own runs with ``time.thread_time`` (CPU
+    of that thread) as well as the wall of the whole.
+
+    Returns
+    -------
+    dict
+        ``wall_s`` (all threads), ``cpu_s`` (sum over cases of the loop's
+        thread CPU time) and ``cases``.
+    """
+    import threading
+
+    from spacerobot.sim import _engine
+    from spacerobot.sim.engine import case_struct
+    from spacerobot.study.case import _plant_and_plan, make_controller
+
+    structs = []
+    for c in cases:
+        robot, planner, model = _plant_and_plan(c)
+        ctrl = make_controller(c, model)
+        structs.append((case_struct(robot, c.deadzone, planner, ctrl, c.sim.h, c.sim.n_steps, c.sim.rate_limit,
+                                    c.actuator, c.disturbance, False), np.array(c.initial.q), np.array(c.initial.qd)))
+    cpu = [0.0] * threads
+
+    def work(i):
+        ws = _engine.Workspace(cases[0].sim.n_steps, cases[0].robot.n_links)
+        for s, q0, qd0 in structs[i::threads]:
+            t0 = time.thread_time()
+            _engine.run(s, q0, qd0, ws)
+            cpu[i] += time.thread_time() - t0
+
+    t0 = time.perf_counter()
+    pool = [threading.Thread(target=work, args=(i,)) for i in range(threads)]
+    for t in pool:
+        t.start()
+    for t in pool:
+        t.join()
+    return {"wall_s": time.perf_counter() - t0, "cpu_s": sum(cpu), "cases": len(cases)}
+
+
+def sweep_cli(sweep: Path, out: Path) -> dict:
+    """``python -m spacerobot.sweep SWEEP --out OUT --quiet`` in a child: wall, CPU (user + sys), peak RSS, sweep.json."""
+    import resource
+
+    probe = ("import sys\nfrom spacerobot.sweep.cli import main\nrc = main(sys.argv[1:])\n"
+             "for _l in open('/proc/self/status'):\n"
+             "    if _l.startswith('VmHWM:'): print('PEAK_RSS_KB', _l.split()[1])\nsys.exit(rc)")
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    t0 = time.perf_counter()
+    proc = subprocess.run([sys.executable, "-c", probe, str(sweep), "--out", str(out), "--quiet"], cwd=ROOT,
+                          capture_output=True, text=True)
+    wall = time.perf_counter() - t0
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    rss = next((int(line.split()[1]) / 1024.0 for line in proc.stdout.splitlines() if line.startswith("PEAK_RSS_KB")),
+               float("nan"))
+    info = json.loads((out / "sweep.json").read_text()) if (out / "sweep.json").is_file() else {}
+    return {"exit": proc.returncode, "wall_s": wall, "peak_rss_mb": rss, "stderr": proc.stderr.strip()[-300:],
+            "cpu_s": (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime),
+            "run_wall_s": info.get("run_wall_s"), "report": info.get("report"), "figures": info.get("figures")}
+
+
 def bench_sweep(quick: bool) -> dict:
-    """Sweep throughput (issue #11): threads vs cores x single case, Dask local vs threads, a 10,000-case MC.
+    """Sweep throughput (issues #11, #20): a 10^4-case Monte Carlo end to end against the engine alone, its memory.
 
     Rates are of the case-running phase (``run_wall_s`` of ``sweep.json``);
-    the 10,000-case Monte Carlo is timed end to end (a subprocess: load,
-    validate, run, table, figures).
+    the Monte Carlo of the paper case (``plant_only``, ±10 % masses and
+    inertias) is timed end to end as ``python -m spacerobot.sweep`` in a child
+    (load, validate, run on threads over the cores, table, figures), against
+    the engine-only time of the same cases on as many threads (issue #20:
+    <= 1.15 x).  Peak RSS of the same command for 10^3 and 10^4 cases (issue
+    #20: within 20 %).  The machine's load average is recorded at the start
+    and the end (the session shares its cores).
     """
     from spacerobot.study.batch import run_batch
     from spacerobot.sweep.spec import _has_controller_model, load_sweep
     from spacerobot.sweep.cli import main as sweep_main
 
     log = lambda *a: print(*a, file=sys.stderr, flush=True)  # noqa: E731
-    out: dict = {}
+    out: dict = {"load_average_at_start": list(os.getloadavg())}
     cores = len(os.sched_getaffinity(0))
     plant_only = "plant_only = true" if _has_controller_model() else ""
     out["plant_only"] = bool(plant_only)
     n = 200 if quick else 600
+    n_mc = 2000 if quick else 10_000
+    n_small = n_mc // 10
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         sw = tmp / "mc.toml"
@@ -401,37 +472,59 @@ def bench_sweep(quick: bool) -> dict:
         threads, _ = sweep_rate("threads")
         log("sweep: dask local ...")
         dask_rate, dask_total = sweep_rate("dask", "--scheduler", "local")
-        n_mc = 2000 if quick else 10_000
         sw_mc = tmp / "mc10k.toml"
         sw_mc.write_text(MC_PAPER.format(base=ROOT / "examples" / "paper.toml", n=n_mc, plant_only=plant_only))
-        log(f"sweep: {n_mc}-case Monte Carlo, end to end ...")
-        t0 = time.perf_counter()
-        proc = subprocess.run([sys.executable, "-m", "spacerobot.sweep", str(sw_mc), "--out", str(tmp / "mc10k"), "--quiet"],
-                              cwd=ROOT, capture_output=True, text=True)
-        mc_wall = time.perf_counter() - t0
-        info = json.loads((tmp / "mc10k" / "sweep.json").read_text())
+        log(f"sweep: engine only, {n_mc} cases on {cores} threads ...")
+        eng = engine_only([sc.case for sc in load_sweep(sw_mc).cases], cores)
+        log(f"sweep: {n_mc}-case Monte Carlo, end to end (python -m spacerobot.sweep) ...")
+        mc = sweep_cli(sw_mc, tmp / "mc10k")
+        sw_small = tmp / "mc1k.toml"
+        sw_small.write_text(MC_PAPER.format(base=ROOT / "examples" / "paper.toml", n=n_small, plant_only=plant_only))
+        log(f"sweep: {n_small}-case Monte Carlo, end to end (peak RSS) ...")
+        small = sweep_cli(sw_small, tmp / "mc1k")
         out.update({
             "cores": cores, "cases": n, "single_case_per_s": single, "threads_cases_per_s": threads,
             "threads_vs_cores_x_single": threads / (cores * single),
             "dask_local_cases_per_s": dask_rate, "dask_local_total_wall_s_incl_cluster_start": dask_total,
             "dask_local_vs_threads": dask_rate / threads,
-            "mc_cases": n_mc, "mc_exit": proc.returncode, "mc_wall_s": mc_wall, "mc_run_wall_s": info["run_wall_s"],
-            "mc_figures": info["figures"], "mc_report": info["report"],
+            "mc_cases": n_mc, "mc_exit": mc["exit"], "mc_wall_s": mc["wall_s"], "mc_run_wall_s": mc["run_wall_s"],
+            "mc_cpu_s": mc["cpu_s"], "mc_figures": mc["figures"], "mc_report": mc["report"],
+            "engine_only_wall_s": eng["wall_s"], "engine_only_cpu_s": eng["cpu_s"],
+            "engine_only_cpu_per_case_ms": eng["cpu_s"] / n_mc * 1e3,
+            "engine_only_cpu_over_cores_s": eng["cpu_s"] / cores,
+            "mc_wall_vs_engine_only_cpu_over_cores": mc["wall_s"] / (eng["cpu_s"] / cores),
+            "mc_wall_vs_engine_only_wall": mc["wall_s"] / eng["wall_s"],
+            "mc_cpu_vs_engine_only_cpu": mc["cpu_s"] / eng["cpu_s"],
+            "small_cases": n_small, "small_exit": small["exit"], "small_wall_s": small["wall_s"],
+            "peak_rss_mb_small": small["peak_rss_mb"], "peak_rss_mb_mc": mc["peak_rss_mb"],
+            "peak_rss_mc_vs_small": mc["peak_rss_mb"] / small["peak_rss_mb"],
+            "load_average_at_end": list(os.getloadavg()),
         })
+        if mc["exit"] or small["exit"]:
+            log(f"sweep: the Monte Carlo exited {mc['exit']} / {small['exit']}: {mc['stderr']} {small['stderr']}")
     log(f"sweep: threads {threads:.0f}/s = {out['threads_vs_cores_x_single'] * 100:.0f}% of {cores} x {single:.0f}/s; "
         f"dask local {dask_rate:.0f}/s = {out['dask_local_vs_threads'] * 100:.0f}% of threads; "
-        f"{n_mc}-case MC {mc_wall:.1f} s (run {info['run_wall_s']:.1f} s), both within "
-        f"{info['report']['both']['fraction']:.4f}")
+        f"{n_mc}-case MC {mc['wall_s']:.1f} s end to end (run {mc['run_wall_s'] or float('nan'):.1f} s, CPU "
+        f"{mc['cpu_s']:.1f} s); engine only {eng['wall_s']:.1f} s on {cores} threads (CPU {eng['cpu_s']:.1f} s, "
+        f"{out['engine_only_cpu_per_case_ms']:.2f} ms/case): ratio {out['mc_wall_vs_engine_only_cpu_over_cores']:.3f} "
+        f"(wall / (engine CPU / cores)), {out['mc_wall_vs_engine_only_wall']:.3f} (wall / engine wall), "
+        f"{out['mc_cpu_vs_engine_only_cpu']:.3f} (CPU / engine CPU); peak RSS {n_small} cases "
+        f"{small['peak_rss_mb']:.0f} MB, {n_mc} cases {mc['peak_rss_mb']:.0f} MB; load {out['load_average_at_start']} "
+        f"-> {out['load_average_at_end']}")
     out["targets"] = [
         {"target": "sweep threads >= 90% of cores x single-case rate", "measured": out["threads_vs_cores_x_single"] * 100,
          "goal": 90.0, "op": ">="},
         {"target": "sweep Dask local >= 70% of threads rate", "measured": out["dask_local_vs_threads"] * 100,
          "goal": 70.0, "op": ">="},
-        {"target": f"{n_mc}-case Monte Carlo with figures <= 60 s", "measured": mc_wall, "goal": 60.0, "op": "<="},
+        {"target": f"{n_mc}-case Monte Carlo with figures <= 60 s", "measured": mc["wall_s"], "goal": 60.0, "op": "<="},
+        {"target": f"{n_mc}-case Monte Carlo end to end <= 1.15 x engine-only time / cores (issue #20)",
+         "measured": out["mc_wall_vs_engine_only_cpu_over_cores"], "goal": 1.15, "op": "<="},
+        {"target": f"peak RSS of {n_mc} vs {n_small} cases < 1.2 x (issue #20)",
+         "measured": out["peak_rss_mc_vs_small"], "goal": 1.2, "op": "<"},
     ]
     for t in out["targets"]:
-        op = t["op"]
-        t["met"] = bool(t["measured"] >= t["goal"] if op == ">=" else t["measured"] <= t["goal"])
+        op, v, g = t["op"], t["measured"], t["goal"]
+        t["met"] = bool(v >= g if op == ">=" else v <= g if op == "<=" else v < g)
     return out
 
 
@@ -481,6 +574,9 @@ def main(argv=None) -> int:
             print_chains(r["chains"])
         if args.only == "engine":
             print_engine(r)
+        if args.only == "sweep":
+            for t in r["sweep"]["targets"]:
+                print(f"  [{'met' if t['met'] else 'MISSED'}] {t['target']}: measured {t['measured']:.4g}")
         if args.only == "spatial":
             from benchmarks.spatial import print_spatial
 

@@ -116,3 +116,45 @@ def test_wilson_interval_is_scipys():
             for level in (0.95, 0.9):
                 ci = binomtest(k, n).proportion_ci(confidence_level=level, method="wilson")
                 assert wilson_interval(k, n, level) == (float(ci.low), float(ci.high))
+
+
+def test_lazy_samples_hold_ids_and_inputs_only(tmp_path, monkeypatch):
+    """Samples after the first keep no config (memory proportional to a chunk); reading .case builds the full way's."""
+    path = sweep_file(tmp_path, MC.format(n=25, plant_only="true"))
+    sw = spec.load_sweep(path)
+    assert sw.cases[0]._case is not None and all(sc._case is None for sc in sw.cases[1:])
+    full = full_way(monkeypatch, path)
+    for a, b in zip(sw.cases, full.cases):
+        assert a.case == b.case and a.case is not a.case or a.sample == 0  # built again on each read
+        assert a.template.controller == b.case.controller and a.template.robot.lengths == b.case.robot.lengths
+
+
+def test_summaries_store_round_trips():
+    import numpy as np
+
+    from spacerobot.sweep.results import Summaries
+
+    recs = {
+        "a" * 16: {"status": "ok", "x": [1.0, -0.0, 1e-300], "n": 3, "flag": True, "none": None,
+                   "notes": {"k": "text"}, "pair": (1.5, 2.5)},
+        "b" * 16: {"status": "diverged", "x": [float("inf")], "diverged_values": {"q": [1.0]}},
+        "c" * 16: {"status": "ok", "x": [np.float64(0.1)]},  # not marshal's: kept as JSON text
+    }
+    store = Summaries(recs)
+    assert len(store) == 3 and "a" * 16 in store and "d" * 16 not in store
+    for cid, rec in recs.items():
+        back = store[cid]
+        assert back == rec and [type(v) for v in back["x"]] == [float] * len(rec["x"])
+    assert str(store["a" * 16]["x"][1]) == "-0.0"
+
+
+def test_streamed_csv_is_csv_text(tmp_path):
+    from spacerobot.sweep.results import Summaries, csv_text, results_table, write_csv
+
+    sw = spec.load_sweep(sweep_file(tmp_path, MC.format(n=4, plant_only="true")))
+    done = Summaries()
+    for i, sc in enumerate(sw.cases):
+        done[sc.id] = {"status": "ok" if i % 2 else "diverged", "peak_abs_u": [0.1 * i, 2.0, 3.0][: 3 - i % 2],
+                       "diverged_values": {"u": [1.0]} if i % 2 == 0 else None, "sim_wall_s": 1.0}
+    write_csv(tmp_path / "r.csv", sw, done)
+    assert (tmp_path / "r.csv").read_text() == csv_text(*results_table(sw, done))

@@ -74,7 +74,7 @@ from ..study.output import (
 from ..study.run import EXIT_INTERNAL, EXIT_OK, EXIT_SIGINT, EXIT_SIGTERM, EXIT_USAGE, STATUS_EXIT
 from .spec import Sweep, dump_resolved, load_sweep
 from .runners import DaskRunner, Interrupted, ThreadRunner, chunk_size
-from .results import csv_text, main_metrics, parquet_bytes, results_table, within_report
+from .results import Summaries, main_metrics, parquet_bytes, results_table, within_report, write_csv
 from .chunks import CHUNKS, CHUNK_END, scan_chunks
 
 
@@ -180,7 +180,7 @@ def check_controllers(sw: Sweep) -> None:
 
     seen = set()
     for sc in sw.cases:
-        c = sc.case
+        c = sc.template  # the controller is never a lazily drawn key
         if c.controller_type != "python":
             continue
         key = (c.controller.resolved(), json.dumps(c.controller.options, sort_keys=True, default=repr))
@@ -224,8 +224,8 @@ def execute(sweep_path: Path, out: Path, scheduler: str | None = None, resume: b
     with cfgmod.deprecations_to_stderr(str(sweep_path)):
         sw = load_sweep(sweep_path)
     check_controllers(sw)
-    user_files = tuple(sc.case.controller.file for sc in sw.cases
-                       if sc.case.controller_type == "python" and sc.case.controller.file)
+    user_files = tuple(sc.template.controller.file for sc in sw.cases
+                       if sc.template.controller_type == "python" and sc.template.controller.file)
     protect = (*sw.files, *dict.fromkeys(user_files))
     check_output_dir(out, protect=protect)
     runner = ThreadRunner(threads) if scheduler is None else DaskRunner(scheduler, threads)
@@ -246,14 +246,14 @@ def execute(sweep_path: Path, out: Path, scheduler: str | None = None, resume: b
 
 
 def _run(sw, out, resume, prov, runner, quiet, t_start) -> int:
-    done = _prepare(sw, out, resume, prov, quiet)
-    pending = [sc.case for sc in sw.cases if sc.id not in done]
+    done = Summaries(_prepare(sw, out, resume, prov, quiet))  # compact: a kB a case, not a dict of lists
+    pending = [sc for sc in sw.cases if sc.id not in done]
     size = chunk_size(sw, len(pending), runner.workers)
     chunks = [pending[i:i + size] for i in range(0, len(pending), size)]
     if sw.keep_timeseries:
         make_folder(out, TIMESERIES)
     bar = _progress(len(pending), quiet)
-    formats = sw.cases[0].case.output.formats
+    formats = sw.cases[0].template.output.formats
 
     def on_chunk(records):
         lines = []
@@ -298,28 +298,32 @@ def _run(sw, out, resume, prov, runner, quiet, t_start) -> int:
 def _finish(sw, out, done, prov, runner_name, run_wall, n_ran, t_start, quiet) -> int:
     from . import plots as sweep_plots
 
-    columns, rows = results_table(sw, done)
-    metrics = [main_metrics(done[sc.id]) for sc in sw.cases]
+    metrics, settle_set, statuses = [], set(), []
+    for sc in sw.cases:  # one summary at a time out of the compact store
+        s = done[sc.id]
+        metrics.append(main_metrics(s))
+        settle_set.add(s.get("settle_after_s"))
+        statuses.append(s["status"])
     rep = within_report(metrics, sw.report)
-    settles = sorted({done[sc.id].get("settle_after_s") for sc in sw.cases} - {None})
+    settles = sorted(settle_set - {None})
     rep["settle_after_s"] = settles[0] if len(settles) == 1 else settles  # the window the tracking test used
     if sw.axes and sw.samples:
         rep["by_grid_point"] = []
         for g in sorted({sc.grid_point for sc in sw.cases}):
             sub = [m for sc, m in zip(sw.cases, metrics) if sc.grid_point == g]
             rep["by_grid_point"].append({"grid_point": g, **within_report(sub, sw.report)})
-    statuses = [done[sc.id]["status"] for sc in sw.cases]
     counts = {st: statuses.count(st) for st in sorted(set(statuses))}
     diverged = counts.get("diverged", 0)
     not_ok = len(statuses) - counts.get("ok", 0)
     figures = sweep_plots.planned_figures(sw)
-    formats = sw.cases[0].case.output.formats
+    formats = sw.cases[0].template.output.formats
+    columns, rows = results_table(sw, done) if {"parquet", "mat"} & set(formats) else (None, None)
     parquet = parquet_bytes(columns, rows) if "parquet" in formats else None
     mat = tables.mat_bytes({"results": tables.results_struct(columns, rows)}) if "mat" in formats else None
     names = ["results.csv", "sweep.json", *figures] + (["results.parquet"] if parquet is not None else []) + (
         ["results.mat"] if mat is not None else [])
     extend_marker(out, names)
-    write_atomic(out / "results.csv", csv_text(columns, rows))  # always: --resume and the report read it
+    write_csv(out / "results.csv", sw, done)  # always: --resume and the report read it; row by row
     if parquet is not None:
         write_atomic(out / "results.parquet", parquet)
     if mat is not None:

@@ -4,7 +4,9 @@ from __future__ import annotations
 import csv
 import io
 import json
+import marshal
 import math
+import os
 
 import numpy as np
 
@@ -24,15 +26,52 @@ def _flat(prefix: str, value, width: int | None) -> list[tuple[str, object]]:
     return [(f"{prefix}_{i + 1}", v) for i, v in enumerate(vals)]
 
 
-def results_table(sw: Sweep, summaries: dict[str, dict]) -> tuple[list[str], list[list]]:
-    """Columns and rows of ``results.csv``, one row per case in sweep order.
+class Summaries:
+    """``{case id: summary}`` held compactly while a sweep runs (issue #20's memory target).
 
-    Columns: ``case_id``, ``grid_point`` and/or ``sample``, every swept input
-    (vectors flattened to ``KEY_1..KEY_n``), ``status``, then every summary
-    metric flattened the same way (e.g. ``max_abs_joint_error_after_20s_1``);
-    dict-valued entries (``diverged_values``, ``notes``) are JSON text.
-    ``sim_wall_s`` is left out so that repeated runs give identical tables.
+    A summary is a few dozen keys, the same for every case of a status, and
+    their numbers: each is kept as its key tuple (one shared tuple per
+    shape) and its values in :mod:`marshal` form (binary floats, exact), about
+    a kB instead of the eight of a dict of lists of floats.  Reading one
+    gives a fresh dict, equal to the one stored.
     """
+
+    def __init__(self, items: dict | None = None):
+        self._shapes: dict[tuple, tuple] = {}
+        self._data: dict[str, tuple] = {}
+        for cid, summary in (items or {}).items():
+            self[cid] = summary
+
+    def __setitem__(self, cid: str, summary: dict) -> None:
+        keys = tuple(summary)
+        keys = self._shapes.setdefault(keys, keys)
+        values = list(summary.values())
+        try:
+            blob = marshal.dumps(values)
+            exact = marshal.loads(blob) == values  # marshal writes a NumPy scalar as its bytes: refused here
+        except ValueError:
+            exact = False
+        self._data[cid] = (keys, blob) if exact else (None, json.dumps(summary))  # else its JSON text
+
+    def __getitem__(self, cid: str) -> dict:
+        keys, blob = self._data[cid]
+        return json.loads(blob) if keys is None else dict(zip(keys, marshal.loads(blob)))
+
+    def __contains__(self, cid) -> bool:
+        return cid in self._data
+
+    def __len__(self) -> int:
+        return len(self._data)
+
+    def __iter__(self):
+        return iter(self._data)
+
+    def get(self, cid, default=None):
+        return self[cid] if cid in self._data else default
+
+
+def table_widths(sw: Sweep, summaries) -> dict:
+    """The flattened width of each summary key over all cases (``None`` scalar, ``"json"`` a table)."""
     widths: dict[str, int | None | str] = {}
     for sc in sw.cases:
         for k, v in summaries[sc.id].items():
@@ -45,8 +84,12 @@ def results_table(sw: Sweep, summaries: dict[str, dict]) -> tuple[list[str], lis
                 widths[k] = max(len(v), w if isinstance(w, int) else 0)
             else:
                 widths.setdefault(k, None)
+    return widths
+
+
+def table_rows(sw: Sweep, summaries, widths: dict):
+    """``(columns, row)`` of each case in sweep order (see :func:`results_table`), one summary read at a time."""
     in_keys = [k for k, _ in sw.axes] + [v.key for v in sw.vary]
-    rows, columns = [], None
     for sc in sw.cases:
         s = summaries[sc.id]
         cells = [("case_id", sc.id)]
@@ -64,9 +107,48 @@ def results_table(sw: Sweep, summaries: dict[str, dict]) -> tuple[list[str], lis
                 cells.append((k, None if v is None else json.dumps(v, sort_keys=True)))
             else:
                 cells += _flat(k, v, w)
+        yield [c for c, _ in cells], [v for _, v in cells]
+
+
+def write_csv(path, sw: Sweep, summaries) -> None:
+    """``results.csv`` (:func:`csv_text`'s bytes) written row by row, atomically: the table is never all in memory."""
+    from ..study.output import temp_name
+
+    widths = table_widths(sw, summaries)
+    tmp = temp_name(path)
+    try:
+        with open(tmp, "w", newline="", encoding="utf-8") as f:
+            w = csv.writer(f, lineterminator="\n")
+            header = True
+            for columns, row in table_rows(sw, summaries, widths):
+                if header:
+                    w.writerow(columns)
+                    header = False
+                w.writerow([_cell(v) for v in row])
+            if header:
+                w.writerow([])
+            f.flush()
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+
+
+def results_table(sw: Sweep, summaries: dict[str, dict]) -> tuple[list[str], list[list]]:
+    """Columns and rows of ``results.csv``, one row per case in sweep order.
+
+    Columns: ``case_id``, ``grid_point`` and/or ``sample``, every swept input
+    (vectors flattened to ``KEY_1..KEY_n``), ``status``, then every summary
+    metric flattened the same way (e.g. ``max_abs_joint_error_after_20s_1``);
+    dict-valued entries (``diverged_values``, ``notes``) are JSON text.
+    ``sim_wall_s`` is left out so that repeated runs give identical tables.
+    """
+    widths = table_widths(sw, summaries)
+    rows, columns = [], None
+    for cols, row in table_rows(sw, summaries, widths):
         if columns is None:
-            columns = [c for c, _ in cells]
-        rows.append([v for _, v in cells])
+            columns = cols
+        rows.append(row)
     return columns, rows
 
 

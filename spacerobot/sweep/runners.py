@@ -44,7 +44,7 @@ def chunk_size(sw: Sweep, n_cases: int, workers: int) -> int:
     """
     if sw.chunk_cases is not None:
         return sw.chunk_cases
-    c = sw.cases[0].case
+    c = sw.cases[0].template
     per_case = c.sim.n_steps * STEP_COST_S[c.sim.engine] + CASE_OVERHEAD_S
     by_time = max(1, int(CHUNK_TARGET_S / per_case))
     return max(1, min(by_time, math.ceil(n_cases / (4 * max(1, workers)))))
@@ -136,7 +136,12 @@ class ThreadRunner:
         self.workers = threads or _workers_local()
 
     def run(self, chunks, keep, on_chunk) -> None:
-        """Run ``chunks``; ``on_chunk(records)`` is called in this thread as each finishes."""
+        """Run ``chunks``; ``on_chunk(records)`` is called in this thread as each finishes.
+
+        ``chunks`` are lists of :class:`~spacerobot.sweep.spec.SweepCase`; a
+        thread builds the configs of the chunk it takes (lazy Monte Carlo
+        samples), so only the chunks in flight hold configs.
+        """
         import queue
         import threading
 
@@ -154,7 +159,7 @@ class ThreadRunner:
                         chunk = next(todo, None)
                     if chunk is None:
                         break
-                    results.put((True, run_chunk(chunk, keep, stop)))
+                    results.put((True, run_chunk([sc.case for sc in chunk], keep, stop)))
             except Stopped:
                 pass
             except BaseException as exc:  # noqa: BLE001 - handed to the main thread, which raises it
@@ -260,6 +265,7 @@ class DaskRunner:
         from distributed import as_completed as dask_completed
 
         token = secrets.token_hex(4)
+        chunks = [[sc.case for sc in chunk] for chunk in chunks]  # configs travel to the workers (all built here)
         futures = self.client.map(
             run_chunk, chunks, keep=keep, key=[f"spacerobot-sweep-{token}-{i}" for i in range(len(chunks))],
             pure=False, retries=2,

@@ -59,15 +59,46 @@ class Vary:
     plant_only: bool
 
 
-@dataclass(frozen=True)
 class SweepCase:
-    """One generated case: its id, place in the sweep, swept inputs and config."""
+    """One generated case: its id, place in the sweep, swept inputs and config.
 
-    id: str
-    grid_point: int | None
-    sample: int | None
-    inputs: dict
-    case: CaseConfig
+    A Monte Carlo sample validated the fast way (:class:`_FastSamples`)
+    keeps only its id, place and inputs (well under a kB); :attr:`case`
+    builds its config again from the grid point's validated case and the
+    drawn inputs whenever it is read, so a sweep holds the configs of the
+    chunks it is running, not of every case (issue #20).
+    """
+
+    __slots__ = ("id", "grid_point", "sample", "inputs", "_case", "_maker")
+
+    def __init__(self, id: str, grid_point: int | None, sample: int | None, inputs: dict,
+                 case: CaseConfig | None = None, maker=None):
+        if (case is None) == (maker is None):
+            raise ValueError("SweepCase: give the case or its maker")
+        self.id, self.grid_point, self.sample, self.inputs = id, grid_point, sample, inputs
+        self._case, self._maker = case, maker
+
+    @property
+    def case(self) -> CaseConfig:
+        """The case's config, named by its id (built on each read for a lazy sample)."""
+        return self._case if self._case is not None else self._maker.build(self)
+
+    @property
+    def template(self) -> CaseConfig:
+        """A config equal to :attr:`case` but for the drawn keys (:data:`FAST_KEYS`): what checks of the
+        controller, the output formats or the engine read, without building the case."""
+        return self._case if self._case is not None else self._maker.proto
+
+    def __eq__(self, other) -> bool:
+        if not isinstance(other, SweepCase):
+            return NotImplemented
+        return (self.id, self.grid_point, self.sample, self.inputs, self.case) == (
+            other.id, other.grid_point, other.sample, other.inputs, other.case)
+
+    __hash__ = None
+
+    def __repr__(self) -> str:
+        return f"SweepCase(id={self.id!r}, grid_point={self.grid_point!r}, sample={self.sample!r}, inputs={self.inputs!r})"
 
 
 @dataclass(frozen=True)
@@ -447,7 +478,7 @@ def parse_sweep(data: dict, sweep_path: Path) -> Sweep:
     cases = tuple(_generate(base, axes, samples, seed, vary))
     ids = {}
     for i, sc in enumerate(cases):
-        if sc.case.robot.has_motion_limits:  # a plan outside the joint limits is bad input, as for a run
+        if sc.template.robot.has_motion_limits:  # the limits are never a lazily drawn key  # a plan outside the joint limits is bad input, as for a run
             from ..study.case import check_plan_limits
 
             try:
@@ -612,11 +643,23 @@ class _FastSamples:
         body = ",".join(f"{json.dumps(sec)}:{text[sec]}" for sec in sorted(text))
         obj = f'{{"case":{{{body}}},"monte_carlo":{{"sample":{s},"seed":{self.seed}}}}}'
         cid = hashlib.sha256(obj.encode()).hexdigest()[:16]
-        sc = SweepCase(cid, self.grid_point, s, {k: (list(v) if isinstance(v, tuple) else v)
-                                                   for k, v in inputs.items()}, replace(case, name=cid))
-        if s == 0 and not self._agrees(sc):
-            return None
-        return sc
+        inputs = {k: (list(v) if isinstance(v, tuple) else v) for k, v in inputs.items()}
+        if s == 0:
+            sc = SweepCase(cid, self.grid_point, s, inputs, replace(case, name=cid))
+            return sc if self._agrees(sc) else None
+        return SweepCase(cid, self.grid_point, s, inputs, maker=self)
+
+    def build(self, sc: SweepCase) -> CaseConfig:
+        """The config of a lazy sample from its drawn inputs (validated when it was generated)."""
+        changes: dict[str, dict] = {}
+        for v in self.vary:
+            sec, key = v.key.split(".")
+            value = sc.inputs[v.key]
+            changes.setdefault(sec, {})[key] = tuple(value) if isinstance(value, list) else float(value)
+            if sec == "robot" and key not in self.pinned:
+                changes.setdefault("model", {})[key] = changes["robot"][key]
+        parts = {sec: replace(getattr(self.proto, sec), **f) for sec, f in changes.items()}
+        return replace(self.proto, **parts, name=sc.id)
 
     def _agrees(self, sc: SweepCase) -> bool:
         """Sample 0 built the full way gives this case, id and inputs; otherwise the grid point goes the full way."""
