@@ -158,3 +158,18 @@ def test_streamed_csv_is_csv_text(tmp_path):
                        "diverged_values": {"u": [1.0]} if i % 2 == 0 else None, "sim_wall_s": 1.0}
     write_csv(tmp_path / "r.csv", sw, done)
     assert (tmp_path / "r.csv").read_text() == csv_text(*results_table(sw, done))
+
+
+def test_limit_tuples_pass_as_lists_do():
+    """RobotParams' limit check takes a validated tuple as is; the values are those a list gives, NaN still refused."""
+    import math
+
+    from spacerobot.model.params import RobotParams
+
+    for lims in ([-1.0, -0.0, -math.inf], [math.inf, 2.0, 3.0]):
+        a = RobotParams(joint_lower=[-9.0] * 3 if lims[0] == math.inf else lims,
+                        joint_upper=lims if lims[0] == math.inf else [9.0] * 3)
+        b = RobotParams(joint_lower=tuple(a.joint_lower), joint_upper=tuple(a.joint_upper))
+        assert a == b and [str(v) for v in a.joint_lower] == [str(v) for v in b.joint_lower]
+    with pytest.raises(ValueError, match="joint_velocity"):
+        RobotParams(joint_velocity=(1.0, float("nan"), 1.0))

@@ -54,6 +54,8 @@ def _limits(value, n_links: int, name: str, default: float) -> tuple:
     """A per-joint limit: ``None`` -> ``default`` for every joint, one number -> every joint; +-inf allowed, NaN not."""
     if value is None:
         return (default,) * n_links
+    if type(value) is tuple and len(value) == n_links and all(type(v) is float and v == v for v in value):
+        return value  # already such a tuple (a copy of validated params, e.g. a sweep's draw): as the path below gives
     arr = np.atleast_1d(_as_real_array(value, name)).astype(float)
     if arr.ndim != 1 or arr.size not in (1, n_links):
         raise ValueError(f"{name}: the robot has {n_links} links (from lengths), so {name} needs {n_links} values, got {arr.size}")
