@@ -74,7 +74,7 @@ from ..study.output import (
 from ..study.run import EXIT_INTERNAL, EXIT_OK, EXIT_SIGINT, EXIT_SIGTERM, EXIT_USAGE, STATUS_EXIT
 from .spec import Sweep, dump_resolved, load_sweep
 from .runners import DaskRunner, Interrupted, ThreadRunner, chunk_size
-from .results import Summaries, main_metrics, parquet_bytes, results_table, within_report, write_csv
+from .results import MainMetrics, Summaries, main_metrics, parquet_bytes, results_table, within_report, write_csv
 from .chunks import CHUNKS, CHUNK_END, scan_chunks
 
 
@@ -301,7 +301,7 @@ def _finish(sw, out, done, prov, runner_name, run_wall, n_ran, t_start, quiet) -
     metrics, settle_set, statuses = [], set(), []
     for sc in sw.cases:  # one summary at a time out of the compact store
         s = done[sc.id]
-        metrics.append(main_metrics(s))
+        metrics.append(MainMetrics(main_metrics(s)))
         settle_set.add(s.get("settle_after_s"))
         statuses.append(s["status"])
     rep = within_report(metrics, sw.report)

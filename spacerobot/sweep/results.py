@@ -265,6 +265,29 @@ def main_metrics(summary: dict) -> dict[str, float]:
     return out
 
 
+class MainMetrics:
+    """:func:`main_metrics` of one case in four slots (a sweep keeps one per case for the report and figures).
+
+    Read like the dict: ``m["peak_abs_u_Nm"]``, ``m.get("capture_success", nan)``.
+    """
+
+    __slots__ = ("tracking_error_after_settle_rad", "base_attitude_max_deviation_rad", "peak_abs_u_Nm",
+                 "capture_success")
+
+    def __init__(self, metrics: dict):
+        for k in self.__slots__:
+            setattr(self, k, metrics[k])
+
+    def __getitem__(self, key: str) -> float:
+        try:
+            return getattr(self, key)
+        except AttributeError:
+            raise KeyError(key) from None
+
+    def get(self, key: str, default=None):
+        return getattr(self, key, default) if key in self.__slots__ else default
+
+
 def within_report(metrics: list[dict], report: dict) -> dict:
     """Fractions of cases within the tracking and attitude thresholds, with Wilson 95 % intervals.
 

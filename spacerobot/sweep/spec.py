@@ -4,6 +4,7 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+from array import array
 from dataclasses import dataclass, replace
 from pathlib import Path
 
@@ -69,14 +70,19 @@ class SweepCase:
     chunks it is running, not of every case (issue #20).
     """
 
-    __slots__ = ("id", "grid_point", "sample", "inputs", "_case", "_maker")
+    __slots__ = ("id", "grid_point", "sample", "_inputs", "_case", "_maker")
 
-    def __init__(self, id: str, grid_point: int | None, sample: int | None, inputs: dict,
+    def __init__(self, id: str, grid_point: int | None, sample: int | None, inputs,
                  case: CaseConfig | None = None, maker=None):
         if (case is None) == (maker is None):
             raise ValueError("SweepCase: give the case or its maker")
-        self.id, self.grid_point, self.sample, self.inputs = id, grid_point, sample, inputs
+        self.id, self.grid_point, self.sample, self._inputs = id, grid_point, sample, inputs
         self._case, self._maker = case, maker
+
+    @property
+    def inputs(self) -> dict:
+        """The swept keys' values of this case (``{dotted key: value}``, vectors as lists)."""
+        return self._inputs if self._case is not None else self._maker.unpack(self._inputs)
 
     @property
     def case(self) -> CaseConfig:
@@ -604,6 +610,10 @@ class _FastSamples:
                      for sec, tab in ct.items()}
         resolved = resolved_tables(proto)
         self.inputs0 = {k: v if k in URDF_AXES else _nominal(resolved, tuple(k.split("."))) for k, v in point.items()}
+        self.sizes = {}
+        for v in vary:  # a vector key draws one number per element of its nominal value
+            nominal = _nominal(base, tuple(v.key.split(".")))
+            self.sizes[v.key] = len(nominal) if isinstance(nominal, (list, tuple)) else None
 
     @classmethod
     def start(cls, tables, vary, base, seed, grid_point, point):
@@ -647,7 +657,27 @@ class _FastSamples:
         if s == 0:
             sc = SweepCase(cid, self.grid_point, s, inputs, replace(case, name=cid))
             return sc if self._agrees(sc) else None
-        return SweepCase(cid, self.grid_point, s, inputs, maker=self)
+        flat = array("d")  # the drawn numbers, 8 bytes each (a lazy sample's whole record is its id and these)
+        for v in self.vary:
+            value = inputs[v.key]
+            if isinstance(value, list):
+                flat.extend(value)
+            else:
+                flat.append(value)
+        return SweepCase(cid, self.grid_point, s, flat, maker=self)
+
+    def unpack(self, flat) -> dict:
+        """The inputs of a lazy sample from its drawn numbers (the grid point's values first)."""
+        out, i = dict(self.inputs0), 0
+        for v in self.vary:
+            size = self.sizes[v.key]
+            if size is None:
+                out[v.key] = flat[i]
+                i += 1
+            else:
+                out[v.key] = list(flat[i:i + size])
+                i += size
+        return out
 
     def build(self, sc: SweepCase) -> CaseConfig:
         """The config of a lazy sample from its drawn inputs (validated when it was generated)."""
