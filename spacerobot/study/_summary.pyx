@@ -57,8 +57,8 @@ cdef inline double amax(double m, double x) noexcept nogil:
     return x if x > m else m
 
 
-def reductions(const double[:] t, const double[:, :] q, const double[:, :] q_md, const double[:, :] qdd_md,
-               const double[:, :] u, const double[:, :] tau, const double[:, :] momentum,
+def reductions(const double[:] t, const double[:, ::1] q, const double[:, ::1] q_md, const double[:, ::1] qdd_md,
+               const double[:, ::1] u, const double[:, ::1] tau, const double[:, :] momentum,
                const double[:] energy, const double[:] joint_work, const double[:] u_max,
                double after_time, double inside_from, int window):
     """The reductions of one run's rows (see :func:`spacerobot.study.metrics.summarize`).
@@ -66,7 +66,7 @@ def reductions(const double[:] t, const double[:, :] q, const double[:, :] q_md,
     Parameters
     ----------
     t : ndarray, shape (m,), [s]
-    q : ndarray, shape (m, 3 + n)
+    q : ndarray, shape (m, 3 + n), C-contiguous (as ``q_md``, ``qdd_md``, ``u``, ``tau``; else ``ValueError``)
         Plant coordinates; the joint error is ``e = q[:, 3:] - q_md`` [rad].
     q_md, qdd_md, u, tau : ndarray, shape (m, n)
     momentum : ndarray, shape (m, 3)

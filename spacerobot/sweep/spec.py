@@ -688,7 +688,7 @@ class _FastSamples:
             changes.setdefault(sec, {})[key] = tuple(value) if isinstance(value, list) else float(value)
             if sec == "robot" and key not in self.pinned:
                 changes.setdefault("model", {})[key] = changes["robot"][key]
-        parts = {sec: replace(getattr(self.proto, sec), **f) for sec, f in changes.items()}
+        parts = {sec: _validated_copy(getattr(self.proto, sec), f) for sec, f in changes.items()}
         return replace(self.proto, **parts, name=sc.id)
 
     def _agrees(self, sc: SweepCase) -> bool:
@@ -707,6 +707,17 @@ class _FastSamples:
         ok = full == sc.case and case_id(full, self.seed, 0) == sc.id
         self.broken = not ok
         return ok
+
+
+def _validated_copy(obj, values: dict):
+    """A copy of the domain object ``obj`` with ``values`` (already checked by its constructor when the
+    sample was generated, and in the form it keeps them: tuples of floats, floats) set without checking
+    them again; the lazy samples' configs are built this way, equal to the checked ones (tests)."""
+    new = object.__new__(type(obj))
+    new.__dict__.update(obj.__dict__)
+    for k, v in values.items():
+        object.__setattr__(new, k, v)
+    return new
 
 
 def _effort_is_u_max(base: dict) -> bool:
