@@ -124,7 +124,8 @@ def write_csv(path, sw: Sweep, summaries) -> None:
                 if header:
                     w.writerow(columns)
                     header = False
-                w.writerow([_cell(v) for v in row])
+                # csv writes a float as its repr, an int or str as str, None as "": _cell's text for those
+                w.writerow([_cell(v) if isinstance(v, (bool, list, tuple)) else v for v in row])
             if header:
                 w.writerow([])
             f.flush()
