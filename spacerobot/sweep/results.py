@@ -43,6 +43,7 @@ class Summaries:
             self[cid] = summary
 
     def __setitem__(self, cid: str, summary: dict) -> None:
+        """Keep ``summary`` (a plain JSON-ready record) under the case id ``cid``."""
         keys = tuple(summary)
         keys = self._shapes.setdefault(keys, keys)
         values = list(summary.values())
@@ -54,19 +55,24 @@ class Summaries:
         self._data[cid] = (keys, blob) if exact else (None, json.dumps(summary))  # else its JSON text
 
     def __getitem__(self, cid: str) -> dict:
+        """A fresh dict equal to the summary kept under ``cid`` (``KeyError`` if none)."""
         keys, blob = self._data[cid]
         return json.loads(blob) if keys is None else dict(zip(keys, marshal.loads(blob)))
 
     def __contains__(self, cid) -> bool:
+        """Whether a summary is kept under ``cid``."""
         return cid in self._data
 
     def __len__(self) -> int:
+        """The number of summaries kept."""
         return len(self._data)
 
     def __iter__(self):
+        """The case ids, in the order their summaries were kept."""
         return iter(self._data)
 
     def get(self, cid, default=None):
+        """The summary under ``cid`` (a fresh dict), or ``default``."""
         return self[cid] if cid in self._data else default
 
 
@@ -280,12 +286,14 @@ class MainMetrics:
             setattr(self, k, metrics[k])
 
     def __getitem__(self, key: str) -> float:
+        """The metric named ``key`` (``KeyError`` for another name)."""
         try:
             return getattr(self, key)
         except AttributeError:
             raise KeyError(key) from None
 
     def get(self, key: str, default=None):
+        """The metric named ``key``, or ``default`` for another name."""
         return getattr(self, key, default) if key in self.__slots__ else default
 
 
