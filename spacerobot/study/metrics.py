@@ -170,8 +170,9 @@ def _compiled_reductions(robot, res: SimResult, settle_after: float, u_max) -> d
     span = T - settle_after
     bound = np.full(n, np.inf) if u_max is None else np.asarray(u_max, float)
     try:
-        red = _summary.reductions(res.t, res.q, res.q_md, res.qdd_md, res.u, res.tau, res.momentum, res.energy,
-                                  res.joint_work, bound, SETTLE_TIME, _inside_from(settle_after), int(span > 0))
+        c = np.ascontiguousarray  # the engine's rows already are; the reference loop's q is a view of [q, qd]
+        red = _summary.reductions(res.t, c(res.q), c(res.q_md), c(res.qdd_md), c(res.u), c(res.tau), res.momentum,
+                                  res.energy, res.joint_work, bound, SETTLE_TIME, _inside_from(settle_after), int(span > 0))
     except (ValueError, TypeError):  # shapes or dtypes it does not take
         return None
     if red is not None:
