@@ -56,6 +56,7 @@ PIECES_TESTS = ("tests/test_connecting_pieces.py",)
 SPATIAL_TESTS = ("tests/test_spatial_urdf.py", "tests/test_spatial_oracles.py", "tests/test_spatial_motion.py")
 SPATIAL_LOOP_TESTS = ("tests/test_spatial_closed_loop.py",)
 SPATIAL_CAPTURE_TESTS = ("tests/test_spatial_capture.py",)
+SUMMARY_TESTS = ("tests/test_summary_c.py",)
 ERROR_TESTS = ("tests/test_user_code_errors.py", "tests/test_sweep_safety.py")
 
 
@@ -247,6 +248,16 @@ MUTATIONS = [
              "held = inside & (t < T)", "held = inside", first=BASELINE_TESTS),
     Mutation("py metrics: tau energy from u", "spacerobot/study/metrics.py",
              "(th**2 * dt_held[:, None])", "(uh**2 * dt_held[:, None])", first=BASELINE_TESTS),
+    # ---------------------------------------------------------------- study/_summary.pyx (the same metrics in C, issue #20)
+    Mutation("C summary: trapezoid drops the 0.5", "spacerobot/study/_summary.pyx",
+             "iae[j] += 0.5 * (fabs(e) + fabs(ep)) * dt", "iae[j] += (fabs(e) + fabs(ep)) * dt", first=SUMMARY_TESTS),
+    Mutation("C summary: sign-change counter u_k u_k-1 <= 0", "spacerobot/study/_summary.pyx",
+             "if u[k, j] * u[k - 1, j] < 0:", "if u[k, j] * u[k - 1, j] <= 0:", first=SUMMARY_TESTS),
+    Mutation("C summary: saturation counted strictly above u_max", "spacerobot/study/_summary.pyx",
+             "if fabs(u[k, j]) >= u_max[j]:", "if fabs(u[k, j]) > u_max[j]:", first=SUMMARY_TESTS),
+    Mutation("C summary: pairwise sum's block added in another order (n = 1)", "spacerobot/study/_summary.pyx",
+             "res = ((r[0] + r[1]) + (r[2] + r[3])) + ((r[4] + r[5]) + (r[6] + r[7]))",
+             "res = (((r[0] + r[1]) + r[2]) + r[3]) + ((r[4] + r[5]) + (r[6] + r[7]))", first=SUMMARY_TESTS),
     # ---------------------------------------------------------------- capture.py (beyond.md §B2)
     Mutation("py capture: J* = J_m + J_b G", "spacerobot/plan/capture.py",
              "Js = Jm - Jb @ G", "Js = Jm + Jb @ G", first=CAPTURE_TESTS),
