@@ -17,6 +17,7 @@ from ..study.schema import SCHEMA, SOURCE_KEYS, CaseConfig, ConfigError
 from ..study.resolved import case_tables
 from .._validate import show, toml_value
 from ..control.user import PythonControllerSpec
+from ..model.params import RobotParams
 
 
 
@@ -526,7 +527,7 @@ def _generate(base: dict, axes, samples, seed, vary):
             _set(tables, tuple(key.split(".")), value)
             if key in URDF_AXES:  # the swept URDF gives the chain (and its limits) instead of the base's numbers
                 node = _get(tables, tuple(key.split("."))[:-1])
-                for k in (*URDF_KEYS, *cfgmod.LIMIT_KEYS):
+                for k in (*URDF_KEYS, *cfgmod.LIMIT_KEYS, *cfgmod.SPATIAL_KEYS, "spatial"):  # planar or spatial chain
                     node.pop(k, None)
             if key in ("robot.urdf", "robot.joint_effort") and _effort_is_u_max(base):
                 tables.get("actuator", {}).pop("u_max", None)  # the bound follows the swept effort, as in the base
@@ -627,6 +628,8 @@ class _FastSamples:
             return False  # the full way gives the message
         if proto.planner.mode == cfgmod.CAPTURE_MODE:
             return False  # the capture checks read the model
+        if type(proto.robot) is not RobotParams or type(proto.model) is not RobotParams:
+            return False  # FAST_KEYS are planar RobotParams fields (a spatial chain goes the full way)
         return cls(proto, tables, vary, base, seed, grid_point, point)
 
     def case(self, s: int) -> SweepCase | None:
