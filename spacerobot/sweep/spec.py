@@ -14,7 +14,7 @@ from ..study import config as cfgmod
 
 from ..study.schema import URDF_KEYS, _suggest
 from ..study.schema import SCHEMA, SOURCE_KEYS, CaseConfig, ConfigError
-from ..study.resolved import case_tables
+from ..study.resolved import case_tables, robot_table
 from .._validate import show, toml_value
 from ..control.user import PythonControllerSpec
 from ..model.params import RobotParams
@@ -651,7 +651,8 @@ class _FastSamples:
         case = replace(self.proto, **parts)
         text = dict(self.text)
         for sec, obj in parts.items():  # the sections of case_tables that changed (none is the controller's)
-            tab = {k: getattr(obj, k) for k in SCHEMA[sec][1] if k not in SOURCE_KEYS}
+            tab = robot_table(obj) if sec in ("robot", "model") else {  # case_tables' rule for each section
+                k: getattr(obj, k) for k in SCHEMA[sec][1] if k not in SOURCE_KEYS}
             text[sec] = json.dumps(tab, sort_keys=True, separators=(",", ":"), allow_nan=True)
         body = ",".join(f"{json.dumps(sec)}:{text[sec]}" for sec in sorted(text))
         obj = f'{{"case":{{{body}}},"monte_carlo":{{"sample":{s},"seed":{self.seed}}}}}'
