@@ -39,6 +39,11 @@ extensions = [
         extra_compile_args=COMPILE_ARGS,
         libraries=["m"],
     ),
+    Extension(  # the summary's reductions over a run's records (spacerobot/study/metrics.py)
+        "spacerobot.study._summary",
+        sources=["spacerobot/study/_summary.pyx"],
+        extra_compile_args=[*COMPILE_ARGS, "-ffp-contract=off"],  # NumPy's roundings, no fused multiply-add
+    ),
 ]
 
 setup(

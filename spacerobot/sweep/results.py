@@ -4,7 +4,9 @@ from __future__ import annotations
 import csv
 import io
 import json
+import marshal
 import math
+import os
 
 import numpy as np
 
@@ -24,15 +26,58 @@ def _flat(prefix: str, value, width: int | None) -> list[tuple[str, object]]:
     return [(f"{prefix}_{i + 1}", v) for i, v in enumerate(vals)]
 
 
-def results_table(sw: Sweep, summaries: dict[str, dict]) -> tuple[list[str], list[list]]:
-    """Columns and rows of ``results.csv``, one row per case in sweep order.
+class Summaries:
+    """``{case id: summary}`` held compactly while a sweep runs (issue #20's memory target).
 
-    Columns: ``case_id``, ``grid_point`` and/or ``sample``, every swept input
-    (vectors flattened to ``KEY_1..KEY_n``), ``status``, then every summary
-    metric flattened the same way (e.g. ``max_abs_joint_error_after_20s_1``);
-    dict-valued entries (``diverged_values``, ``notes``) are JSON text.
-    ``sim_wall_s`` is left out so that repeated runs give identical tables.
+    A summary is a few dozen keys, the same for every case of a status, and
+    their numbers: each is kept as its key tuple (one shared tuple per
+    shape) and its values in :mod:`marshal` form (binary floats, exact), about
+    a kB instead of the eight of a dict of lists of floats.  Reading one
+    gives a fresh dict, equal to the one stored.
     """
+
+    def __init__(self, items: dict | None = None):
+        self._shapes: dict[tuple, tuple] = {}
+        self._data: dict[str, tuple] = {}
+        for cid, summary in (items or {}).items():
+            self[cid] = summary
+
+    def __setitem__(self, cid: str, summary: dict) -> None:
+        """Keep ``summary`` (a plain JSON-ready record) under the case id ``cid``."""
+        keys = tuple(summary)
+        keys = self._shapes.setdefault(keys, keys)
+        values = list(summary.values())
+        try:
+            blob = marshal.dumps(values)
+            exact = marshal.loads(blob) == values  # marshal writes a NumPy scalar as its bytes: refused here
+        except ValueError:
+            exact = False
+        self._data[cid] = (keys, blob) if exact else (None, json.dumps(summary))  # else its JSON text
+
+    def __getitem__(self, cid: str) -> dict:
+        """A fresh dict equal to the summary kept under ``cid`` (``KeyError`` if none)."""
+        keys, blob = self._data[cid]
+        return json.loads(blob) if keys is None else dict(zip(keys, marshal.loads(blob)))
+
+    def __contains__(self, cid) -> bool:
+        """Whether a summary is kept under ``cid``."""
+        return cid in self._data
+
+    def __len__(self) -> int:
+        """The number of summaries kept."""
+        return len(self._data)
+
+    def __iter__(self):
+        """The case ids, in the order their summaries were kept."""
+        return iter(self._data)
+
+    def get(self, cid, default=None):
+        """The summary under ``cid`` (a fresh dict), or ``default``."""
+        return self[cid] if cid in self._data else default
+
+
+def table_widths(sw: Sweep, summaries) -> dict:
+    """The flattened width of each summary key over all cases (``None`` scalar, ``"json"`` a table)."""
     widths: dict[str, int | None | str] = {}
     for sc in sw.cases:
         for k, v in summaries[sc.id].items():
@@ -45,8 +90,12 @@ def results_table(sw: Sweep, summaries: dict[str, dict]) -> tuple[list[str], lis
                 widths[k] = max(len(v), w if isinstance(w, int) else 0)
             else:
                 widths.setdefault(k, None)
+    return widths
+
+
+def table_rows(sw: Sweep, summaries, widths: dict):
+    """``(columns, row)`` of each case in sweep order (see :func:`results_table`), one summary read at a time."""
     in_keys = [k for k, _ in sw.axes] + [v.key for v in sw.vary]
-    rows, columns = [], None
     for sc in sw.cases:
         s = summaries[sc.id]
         cells = [("case_id", sc.id)]
@@ -64,9 +113,49 @@ def results_table(sw: Sweep, summaries: dict[str, dict]) -> tuple[list[str], lis
                 cells.append((k, None if v is None else json.dumps(v, sort_keys=True)))
             else:
                 cells += _flat(k, v, w)
+        yield [c for c, _ in cells], [v for _, v in cells]
+
+
+def write_csv(path, sw: Sweep, summaries) -> None:
+    """``results.csv`` (:func:`csv_text`'s bytes) written row by row, atomically: the table is never all in memory."""
+    from ..study.output import temp_name
+
+    widths = table_widths(sw, summaries)
+    tmp = temp_name(path)
+    try:
+        with open(tmp, "w", newline="", encoding="utf-8") as f:
+            w = csv.writer(f, lineterminator="\n")
+            header = True
+            for columns, row in table_rows(sw, summaries, widths):
+                if header:
+                    w.writerow(columns)
+                    header = False
+                # csv writes a float as its repr, an int or str as str, None as "": _cell's text for those
+                w.writerow([_cell(v) if isinstance(v, (bool, list, tuple)) else v for v in row])
+            if header:
+                w.writerow([])
+            f.flush()
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+
+
+def results_table(sw: Sweep, summaries: dict[str, dict]) -> tuple[list[str], list[list]]:
+    """Columns and rows of ``results.csv``, one row per case in sweep order.
+
+    Columns: ``case_id``, ``grid_point`` and/or ``sample``, every swept input
+    (vectors flattened to ``KEY_1..KEY_n``), ``status``, then every summary
+    metric flattened the same way (e.g. ``max_abs_joint_error_after_20s_1``);
+    dict-valued entries (``diverged_values``, ``notes``) are JSON text.
+    ``sim_wall_s`` is left out so that repeated runs give identical tables.
+    """
+    widths = table_widths(sw, summaries)
+    rows, columns = [], None
+    for cols, row in table_rows(sw, summaries, widths):
         if columns is None:
-            columns = [c for c, _ in cells]
-        rows.append([v for _, v in cells])
+            columns = cols
+        rows.append(row)
     return columns, rows
 
 
@@ -110,12 +199,20 @@ def parquet_bytes(columns: list[str], rows: list[list]) -> bytes | None:
     return buf.getvalue().to_pybytes()
 
 
+Z_95 = 1.959963984540054
+"""``scipy.special.ndtri(0.975)``: the two-sided 95 % normal quantile of :func:`wilson_interval`."""
+
+
 def wilson_interval(k: int, n: int, confidence: float = 0.95) -> tuple[float, float]:
     """Wilson score interval of a binomial proportion ``k / n`` (docs/theory.md §9).
 
-    From :meth:`scipy.stats.binomtest`'s ``proportion_ci(method="wilson")``;
-    within one rounding (1.1e-16) of the closed form
-    ``(p + z²/2n ± z sqrt(p(1-p)/n + z²/4n²)) / (1 + z²/n)``.
+    The operations of :meth:`scipy.stats.binomtest`'s
+    ``proportion_ci(method="wilson")`` (Newcombe 1998, without continuity
+    correction), so its numbers bit for bit (tests/test_sweep_fast.py),
+    without importing ``scipy.stats`` (a second of a sweep's start-up):
+    ``center = (2 n p + z²) / (2 (n + z²))``, ``delta = z / (2 (n + z²))
+    sqrt(4 n p q + z²)``, the bounds ``center ∓ delta``, 0 when ``k = 0``
+    and 1 when ``k = n``.
 
     Parameters
     ----------
@@ -131,10 +228,21 @@ def wilson_interval(k: int, n: int, confidence: float = 0.95) -> tuple[float, fl
     """
     if n == 0:
         return 0.0, 1.0
-    from scipy.stats import binomtest
+    k, n = int(k), int(n)
+    if confidence == 0.95:
+        z = Z_95
+    else:
+        from scipy.special import ndtri
 
-    ci = binomtest(int(k), int(n)).proportion_ci(confidence_level=confidence, method="wilson")
-    return float(ci.low), float(ci.high)
+        z = float(ndtri(0.5 + 0.5 * confidence))
+    p = k / n
+    denom = 2 * (n + z**2)
+    center = (2 * n * p + z**2) / denom
+    q = 1 - p
+    delta = z / denom * math.sqrt(4 * n * p * q + z**2)
+    lo = 0.0 if k == 0 else center - delta
+    hi = 1.0 if k == n else center + delta
+    return float(lo), float(hi)
 
 
 def main_metrics(summary: dict) -> dict[str, float]:
@@ -162,6 +270,31 @@ def main_metrics(summary: dict) -> dict[str, float]:
     success = summary.get("status") == "ok" and summary.get("capture_within_tolerance") is True
     out["capture_success"] = (1.0 if success else 0.0) if capture else math.nan
     return out
+
+
+class MainMetrics:
+    """:func:`main_metrics` of one case in four slots (a sweep keeps one per case for the report and figures).
+
+    Read like the dict: ``m["peak_abs_u_Nm"]``, ``m.get("capture_success", nan)``.
+    """
+
+    __slots__ = ("tracking_error_after_settle_rad", "base_attitude_max_deviation_rad", "peak_abs_u_Nm",
+                 "capture_success")
+
+    def __init__(self, metrics: dict):
+        for k in self.__slots__:
+            setattr(self, k, metrics[k])
+
+    def __getitem__(self, key: str) -> float:
+        """The metric named ``key`` (``KeyError`` for another name)."""
+        try:
+            return getattr(self, key)
+        except AttributeError:
+            raise KeyError(key) from None
+
+    def get(self, key: str, default=None):
+        """The metric named ``key``, or ``default`` for another name."""
+        return getattr(self, key, default) if key in self.__slots__ else default
 
 
 def within_report(metrics: list[dict], report: dict) -> dict:

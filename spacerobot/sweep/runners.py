@@ -4,6 +4,7 @@ from __future__ import annotations
 import math
 import os
 import secrets
+import threading
 import time
 
 from ..study.schema import ConfigError
@@ -43,7 +44,7 @@ def chunk_size(sw: Sweep, n_cases: int, workers: int) -> int:
     """
     if sw.chunk_cases is not None:
         return sw.chunk_cases
-    c = sw.cases[0].case
+    c = sw.cases[0].template
     per_case = c.sim.n_steps * STEP_COST_S[c.sim.engine] + CASE_OVERHEAD_S
     by_time = max(1, int(CHUNK_TARGET_S / per_case))
     return max(1, min(by_time, math.ceil(n_cases / (4 * max(1, workers)))))
@@ -77,7 +78,7 @@ def run_chunk(cases, keep=frozenset(), stop=None) -> list[dict]:
         if stop is not None and stop.is_set():
             raise Stopped()
         # the plan check is reported in summary["plan_accel_within_limit"] instead of a warning
-        r = run_case(c, warn=False, stop=stop)
+        r = run_case(c, warn=False, stop=stop, workspace=_workspace(c))
         rec = {"id": c.name, "summary": r.summary}
         if c.name in keep:
             rec["timeseries"] = (timeseries_table(r.result, r.robot, r.planner),
@@ -85,6 +86,28 @@ def run_chunk(cases, keep=frozenset(), stop=None) -> list[dict]:
         out.append(rec)
         del r
     return out
+
+
+_LOCAL = threading.local()
+
+
+def _workspace(case):
+    """This thread's recording buffers for ``case`` (compiled engine), reused from case to case.
+
+    A fresh 2.5 MB workspace per case costs its page faults (about a tenth
+    of the paper case's loop); the result's arrays are views of it, used
+    (summarized, or tabled for ``keep_timeseries``) before the next case.
+    ``None`` for the reference loop or a chain the engine is not built for.
+    """
+    from ..model.params import RobotParams
+    from ..sim import _engine
+
+    if case.sim.engine != "compiled" or type(case.robot) is not RobotParams or not _engine.supported(case.robot.n_links):
+        return None
+    ws = getattr(_LOCAL, "workspace", None)
+    if ws is None or ws.n_links != case.robot.n_links or ws.n_steps < case.sim.n_steps:
+        ws = _LOCAL.workspace = _engine.Workspace(int(case.sim.n_steps), case.robot.n_links)
+    return ws
 
 
 def _workers_local() -> int:
@@ -113,7 +136,12 @@ class ThreadRunner:
         self.workers = threads or _workers_local()
 
     def run(self, chunks, keep, on_chunk) -> None:
-        """Run ``chunks``; ``on_chunk(records)`` is called in this thread as each finishes."""
+        """Run ``chunks``; ``on_chunk(records)`` is called in this thread as each finishes.
+
+        ``chunks`` are lists of :class:`~spacerobot.sweep.spec.SweepCase`; a
+        thread builds the configs of the chunk it takes (lazy Monte Carlo
+        samples), so only the chunks in flight hold configs.
+        """
         import queue
         import threading
 
@@ -131,7 +159,7 @@ class ThreadRunner:
                         chunk = next(todo, None)
                     if chunk is None:
                         break
-                    results.put((True, run_chunk(chunk, keep, stop)))
+                    results.put((True, run_chunk([sc.case for sc in chunk], keep, stop)))
             except Stopped:
                 pass
             except BaseException as exc:  # noqa: BLE001 - handed to the main thread, which raises it
@@ -237,6 +265,7 @@ class DaskRunner:
         from distributed import as_completed as dask_completed
 
         token = secrets.token_hex(4)
+        chunks = [[sc.case for sc in chunk] for chunk in chunks]  # configs travel to the workers (all built here)
         futures = self.client.map(
             run_chunk, chunks, keep=keep, key=[f"spacerobot-sweep-{token}-{i}" for i in range(len(chunks))],
             pure=False, retries=2,

@@ -4,6 +4,7 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+from array import array
 from dataclasses import dataclass, replace
 from pathlib import Path
 
@@ -12,10 +13,11 @@ import numpy as np
 from ..study import config as cfgmod
 
 from ..study.schema import URDF_KEYS, _suggest
-from ..study.schema import SCHEMA, CaseConfig, ConfigError
-from ..study.resolved import case_tables
+from ..study.schema import SCHEMA, SOURCE_KEYS, CaseConfig, ConfigError
+from ..study.resolved import case_tables, robot_table
 from .._validate import show, toml_value
 from ..control.user import PythonControllerSpec
+from ..model.params import RobotParams
 
 
 
@@ -59,15 +61,51 @@ class Vary:
     plant_only: bool
 
 
-@dataclass(frozen=True)
 class SweepCase:
-    """One generated case: its id, place in the sweep, swept inputs and config."""
+    """One generated case: its id, place in the sweep, swept inputs and config.
 
-    id: str
-    grid_point: int | None
-    sample: int | None
-    inputs: dict
-    case: CaseConfig
+    A Monte Carlo sample validated the fast way (:class:`_FastSamples`)
+    keeps only its id, place and inputs (well under a kB); :attr:`case`
+    builds its config again from the grid point's validated case and the
+    drawn inputs whenever it is read, so a sweep holds the configs of the
+    chunks it is running, not of every case (issue #20).
+    """
+
+    __slots__ = ("id", "grid_point", "sample", "_inputs", "_case", "_maker")
+
+    def __init__(self, id: str, grid_point: int | None, sample: int | None, inputs,
+                 case: CaseConfig | None = None, maker=None):
+        if (case is None) == (maker is None):
+            raise ValueError("SweepCase: give the case or its maker")
+        self.id, self.grid_point, self.sample, self._inputs = id, grid_point, sample, inputs
+        self._case, self._maker = case, maker
+
+    @property
+    def inputs(self) -> dict:
+        """The swept keys' values of this case (``{dotted key: value}``, vectors as lists)."""
+        return self._inputs if self._case is not None else self._maker.unpack(self._inputs)
+
+    @property
+    def case(self) -> CaseConfig:
+        """The case's config, named by its id (built on each read for a lazy sample)."""
+        return self._case if self._case is not None else self._maker.build(self)
+
+    @property
+    def template(self) -> CaseConfig:
+        """A config equal to :attr:`case` but for the drawn keys (:data:`FAST_KEYS`): what checks of the
+        controller, the output formats or the engine read, without building the case."""
+        return self._case if self._case is not None else self._maker.proto
+
+    def __eq__(self, other) -> bool:
+        if not isinstance(other, SweepCase):
+            return NotImplemented
+        return (self.id, self.grid_point, self.sample, self.inputs, self.case) == (
+            other.id, other.grid_point, other.sample, other.inputs, other.case)
+
+    __hash__ = None
+
+    def __repr__(self) -> str:
+        return f"SweepCase(id={self.id!r}, grid_point={self.grid_point!r}, sample={self.sample!r}, inputs={self.inputs!r})"
 
 
 @dataclass(frozen=True)
@@ -447,7 +485,7 @@ def parse_sweep(data: dict, sweep_path: Path) -> Sweep:
     cases = tuple(_generate(base, axes, samples, seed, vary))
     ids = {}
     for i, sc in enumerate(cases):
-        if sc.case.robot.has_motion_limits:  # a plan outside the joint limits is bad input, as for a run
+        if sc.template.robot.has_motion_limits:  # the limits are never a lazily drawn key  # a plan outside the joint limits is bad input, as for a run
             from ..study.case import check_plan_limits
 
             try:
@@ -493,7 +531,18 @@ def _generate(base: dict, axes, samples, seed, vary):
                     node.pop(k, None)
             if key in ("robot.urdf", "robot.joint_effort") and _effort_is_u_max(base):
                 tables.get("actuator", {}).pop("u_max", None)  # the bound follows the swept effort, as in the base
+        fast = None  # the validated case of this grid point, for samples that change only FAST_KEYS
         for s in range(samples or 1):
+            if samples and fast is not False:
+                if fast is None:
+                    fast = _FastSamples.start(tables, vary, base, seed, g if axes else None, dict(point))
+                if fast:
+                    sc = fast.case(s)
+                    if sc is not None:
+                        yield sc
+                        continue
+                    if fast.broken:
+                        fast = False
             t = _copy_tables(tables) if samples else tables
             inputs = dict(point)
             where = ", ".join(f"sweep.grid.{_q(k)} = {show(v)}" for k, v in point)
@@ -522,6 +571,157 @@ def _generate(base: dict, axes, samples, seed, vary):
             inputs = {k: v if k in URDF_AXES else _nominal(resolved, tuple(k.split("."))) for k, v in inputs.items()}
             cid = case_id(case, seed if samples else None, s if samples else None)
             yield SweepCase(cid, g if axes else None, s if samples else None, inputs, replace(case, name=cid))
+
+
+FAST_KEYS = {
+    "robot": ("com_offsets", "masses", "inertias", "tip_mass", "tip_inertia"),
+    "model": ("com_offsets", "masses", "inertias", "tip_mass", "tip_inertia"),
+    "deadzone": ("k", "d_plus", "d_minus"),
+}
+"""Monte Carlo keys whose draws :class:`_FastSamples` validates alone: each is a field of its section's
+domain object, whose constructor checks its range, and no other key of the case follows it but the
+model's copy of a plant key (theory.md §1)."""
+
+
+class _FastSamples:
+    """The Monte Carlo samples of one grid point, validated once per grid point and once per drawn key.
+
+    A sample that draws only :data:`FAST_KEYS` differs from the grid point's
+    validated case (``config.parse``, once) in those fields: each draw is
+    checked by its section's constructor (``dataclasses.replace``, the ranges
+    of ``RobotParams``, ``DeadZone``), the model takes a drawn plant value it
+    does not set itself (``plant_only`` pins it), and the id hashes the same
+    canonical JSON (theory.md §8) with the unchanged sections' text kept.
+    Sample 0 is also built the full way and must come out equal, or the grid
+    point is left to the full way; a draw the constructor refuses is rebuilt
+    the full way for its message.  The cases are equal to
+    ``config.parse``'s (tests/test_sweep_fast.py).
+    """
+
+    def __init__(self, proto, tables, vary, base, seed, grid_point, point):
+        self.proto, self.tables, self.vary, self.base, self.seed = proto, tables, vary, base, seed
+        self.grid_point, self.point, self.broken = grid_point, point, False
+        model_set = set(tables.get("model", {}))
+        self.pinned = {v.key.split(".")[1] for v in vary if v.plant_only} | model_set
+        self.sections = sorted({v.key.split(".")[0] for v in vary} | (
+            {"model"} if any(v.key.startswith("robot.") for v in vary) else set()))
+        ct = case_tables(proto)
+        ct["controller"] = _class_identity(ct["controller"])
+        self.text = {sec: json.dumps(tab, sort_keys=True, separators=(",", ":"), allow_nan=True)
+                     for sec, tab in ct.items()}
+        resolved = resolved_tables(proto)
+        self.inputs0 = {k: v if k in URDF_AXES else _nominal(resolved, tuple(k.split("."))) for k, v in point.items()}
+        self.sizes = {}
+        for v in vary:  # a vector key draws one number per element of its nominal value
+            nominal = _nominal(base, tuple(v.key.split(".")))
+            self.sizes[v.key] = len(nominal) if isinstance(nominal, (list, tuple)) else None
+
+    @classmethod
+    def start(cls, tables, vary, base, seed, grid_point, point):
+        """The fast samples of a grid point, or ``False`` when its draws or its base need the full way."""
+        if not all(len(v.key.split(".")) == 2 and v.key.split(".")[1] in FAST_KEYS.get(v.key.split(".")[0], ())
+                   for v in vary):
+            return False
+        try:
+            proto = cfgmod.parse(_copy_tables(tables)).cases[0]
+        except ConfigError:
+            return False  # the full way gives the message
+        if proto.planner.mode == cfgmod.CAPTURE_MODE:
+            return False  # the capture checks read the model
+        if type(proto.robot) is not RobotParams or type(proto.model) is not RobotParams:
+            return False  # FAST_KEYS are planar RobotParams fields (a spatial chain goes the full way)
+        return cls(proto, tables, vary, base, seed, grid_point, point)
+
+    def case(self, s: int) -> SweepCase | None:
+        """Sample ``s``, or ``None`` to build it the full way (a refused draw; sample 0 not as the full way)."""
+        rng = np.random.default_rng([self.seed, s])
+        inputs = dict(self.inputs0)
+        changes: dict[str, dict] = {}
+        for v in self.vary:
+            sec, key = v.key.split(".")
+            value = _draw(v, _nominal(self.base, (sec, key)), rng)
+            inputs[v.key] = value
+            changes.setdefault(sec, {})[key] = tuple(value) if isinstance(value, list) else float(value)
+            if sec == "robot" and key not in self.pinned:  # the model follows the plant where it sets nothing
+                changes.setdefault("model", {})[key] = changes["robot"][key]
+        try:
+            parts = {sec: replace(getattr(self.proto, sec), **f) for sec, f in changes.items()}
+        except (ValueError, TypeError):
+            return None
+        case = replace(self.proto, **parts)
+        text = dict(self.text)
+        for sec, obj in parts.items():  # the sections of case_tables that changed (none is the controller's)
+            tab = robot_table(obj) if sec in ("robot", "model") else {  # case_tables' rule for each section
+                k: getattr(obj, k) for k in SCHEMA[sec][1] if k not in SOURCE_KEYS}
+            text[sec] = json.dumps(tab, sort_keys=True, separators=(",", ":"), allow_nan=True)
+        body = ",".join(f"{json.dumps(sec)}:{text[sec]}" for sec in sorted(text))
+        obj = f'{{"case":{{{body}}},"monte_carlo":{{"sample":{s},"seed":{self.seed}}}}}'
+        cid = hashlib.sha256(obj.encode()).hexdigest()[:16]
+        inputs = {k: (list(v) if isinstance(v, tuple) else v) for k, v in inputs.items()}
+        if s == 0:
+            sc = SweepCase(cid, self.grid_point, s, inputs, replace(case, name=cid))
+            return sc if self._agrees(sc) else None
+        flat = array("d")  # the drawn numbers, 8 bytes each (a lazy sample's whole record is its id and these)
+        for v in self.vary:
+            value = inputs[v.key]
+            if isinstance(value, list):
+                flat.extend(value)
+            else:
+                flat.append(value)
+        return SweepCase(cid, self.grid_point, s, flat, maker=self)
+
+    def unpack(self, flat) -> dict:
+        """The inputs of a lazy sample from its drawn numbers (the grid point's values first)."""
+        out, i = dict(self.inputs0), 0
+        for v in self.vary:
+            size = self.sizes[v.key]
+            if size is None:
+                out[v.key] = flat[i]
+                i += 1
+            else:
+                out[v.key] = list(flat[i:i + size])
+                i += size
+        return out
+
+    def build(self, sc: SweepCase) -> CaseConfig:
+        """The config of a lazy sample from its drawn inputs (validated when it was generated)."""
+        changes: dict[str, dict] = {}
+        for v in self.vary:
+            sec, key = v.key.split(".")
+            value = sc.inputs[v.key]
+            changes.setdefault(sec, {})[key] = tuple(value) if isinstance(value, list) else float(value)
+            if sec == "robot" and key not in self.pinned:
+                changes.setdefault("model", {})[key] = changes["robot"][key]
+        parts = {sec: _validated_copy(getattr(self.proto, sec), f) for sec, f in changes.items()}
+        return replace(self.proto, **parts, name=sc.id)
+
+    def _agrees(self, sc: SweepCase) -> bool:
+        """Sample 0 built the full way gives this case, id and inputs; otherwise the grid point goes the full way."""
+        t = _copy_tables(self.tables)
+        rng = np.random.default_rng([self.seed, 0])
+        for v in self.vary:
+            parts = tuple(v.key.split("."))
+            _set(t, parts, _draw(v, _nominal(self.base, parts), rng))
+            if v.plant_only:
+                _set(t, ("model", parts[1]), _nominal(self.base, ("model", parts[1])))
+        try:
+            full = replace(cfgmod.parse(t).cases[0], name=sc.id)
+        except ConfigError:
+            full = None
+        ok = full == sc.case and case_id(full, self.seed, 0) == sc.id
+        self.broken = not ok
+        return ok
+
+
+def _validated_copy(obj, values: dict):
+    """A copy of the domain object ``obj`` with ``values`` (already checked by its constructor when the
+    sample was generated, and in the form it keeps them: tuples of floats, floats) set without checking
+    them again; the lazy samples' configs are built this way, equal to the checked ones (tests)."""
+    new = object.__new__(type(obj))
+    new.__dict__.update(obj.__dict__)
+    for k, v in values.items():
+        object.__setattr__(new, k, v)
+    return new
 
 
 def _effort_is_u_max(base: dict) -> bool:

@@ -1,0 +1,175 @@
+"""A sweep's cases validated once per grid point and per drawn key (issue #20), equal to config.parse's.
+
+Monte Carlo draws of robot, model and deadzone keys are checked by their
+section's constructor against the grid point's parsed case
+(:class:`spacerobot.sweep.spec._FastSamples`); the cases, ids and inputs must
+be exactly those of the full way (every sample through ``config.parse``), and
+a refused draw must give the full way's message.
+"""
+from pathlib import Path
+
+import pytest
+
+from spacerobot.study.schema import ConfigError
+from spacerobot.sweep import spec
+from spacerobot.sweep.results import wilson_interval
+
+PAPER = Path(__file__).resolve().parents[1] / "examples" / "paper.toml"
+
+
+def sweep_file(tmp_path, body: str) -> Path:
+    path = tmp_path / "sw.toml"
+    path.write_text(f'[sweep]\nbase = "{PAPER.as_posix()}"\ncase = "adc_on"\n' + body)
+    return path
+
+
+def full_way(monkeypatch, path):
+    with monkeypatch.context() as m:
+        m.setattr(spec._FastSamples, "start", classmethod(lambda cls, *a: False))
+        return spec.load_sweep(path)
+
+
+MC = """
+[sweep.monte_carlo]
+samples = {n}
+seed = 7
+[sweep.monte_carlo.vary."robot.masses"]
+dist = "uniform"
+low = -0.1
+high = 0.1
+relative = true
+plant_only = {plant_only}
+[sweep.monte_carlo.vary."robot.inertias"]
+dist = "normal"
+mean = 0.0
+std = 0.05
+relative = true
+plant_only = {plant_only}
+"""
+
+
+@pytest.mark.parametrize("body", [
+    MC.format(n=40, plant_only="true"),
+    MC.format(n=40, plant_only="false"),
+    MC.format(n=12, plant_only="true") + '[sweep.grid]\n"controller.epsilon" = [0.3, 0.5]\n',
+    MC.format(n=12, plant_only="false") + '[model]\ninertias = [7000.0, 0.4, 0.9, 0.6]\n',
+    """
+[sweep.monte_carlo]
+samples = 30
+seed = 3
+[sweep.monte_carlo.vary."deadzone.d_plus"]
+dist = "uniform"
+low = [30.0, 40.0, 10.0]
+high = [40.0, 50.0, 20.0]
+[sweep.monte_carlo.vary."robot.tip_mass"]
+dist = "uniform"
+low = 0.0
+high = 2.0
+""",
+], ids=["plant_only", "model follows plant", "with a grid", "model set", "deadzone and a scalar"])
+def test_fast_cases_are_the_full_ways(tmp_path, monkeypatch, body):
+    path = sweep_file(tmp_path, body)
+    taken = []
+    real = spec._FastSamples.case
+
+    def spy(self, s):
+        out = real(self, s)
+        taken.append(out is not None)
+        return out
+
+    monkeypatch.setattr(spec._FastSamples, "case", spy)
+    fast = spec.load_sweep(path)
+    monkeypatch.setattr(spec._FastSamples, "case", real)
+    full = full_way(monkeypatch, path)
+    assert taken and all(taken), "the fast way was not taken"
+    assert len(fast.cases) == len(full.cases)
+    for a, b in zip(fast.cases, full.cases):
+        assert a == b  # id, grid point, sample, inputs, and the CaseConfig field by field
+    assert len({sc.id for sc in fast.cases}) == len(fast.cases)
+
+
+def test_refused_draw_gives_the_full_ways_message(tmp_path, monkeypatch):
+    path = sweep_file(tmp_path, """
+[sweep.monte_carlo]
+samples = 20
+seed = 1
+[sweep.monte_carlo.vary."robot.masses"]
+dist = "uniform"
+low = -1.5
+high = 0.1
+relative = true
+plant_only = true
+""")
+    with pytest.raises(ConfigError) as fast:
+        spec.load_sweep(path)
+    with pytest.raises(ConfigError) as full:
+        full_way(monkeypatch, path)
+    assert str(fast.value) == str(full.value)
+    assert "sweep.monte_carlo.vary.\"robot.masses\": sample" in str(fast.value) and "masses" in str(fast.value)
+
+
+def test_wilson_interval_is_scipys():
+    from scipy.stats import binomtest
+
+    for n in (1, 2, 9, 100, 2000, 10_000):
+        for k in sorted({0, 1, n // 3, n - 1, n}):
+            for level in (0.95, 0.9):
+                ci = binomtest(k, n).proportion_ci(confidence_level=level, method="wilson")
+                assert wilson_interval(k, n, level) == (float(ci.low), float(ci.high))
+
+
+def test_lazy_samples_hold_ids_and_inputs_only(tmp_path, monkeypatch):
+    """Samples after the first keep no config (memory proportional to a chunk); reading .case builds the full way's."""
+    path = sweep_file(tmp_path, MC.format(n=25, plant_only="true"))
+    sw = spec.load_sweep(path)
+    assert sw.cases[0]._case is not None and all(sc._case is None for sc in sw.cases[1:])
+    full = full_way(monkeypatch, path)
+    for a, b in zip(sw.cases, full.cases):
+        assert a.case == b.case and a.case is not a.case or a.sample == 0  # built again on each read
+        assert a.template.controller == b.case.controller and a.template.robot.lengths == b.case.robot.lengths
+
+
+def test_summaries_store_round_trips():
+    import numpy as np
+
+    from spacerobot.sweep.results import Summaries
+
+    recs = {
+        "a" * 16: {"status": "ok", "x": [1.0, -0.0, 1e-300], "n": 3, "flag": True, "none": None,
+                   "notes": {"k": "text"}, "pair": (1.5, 2.5)},
+        "b" * 16: {"status": "diverged", "x": [float("inf")], "diverged_values": {"q": [1.0]}},
+        "c" * 16: {"status": "ok", "x": [np.float64(0.1)]},  # not marshal's: kept as JSON text
+    }
+    store = Summaries(recs)
+    assert len(store) == 3 and "a" * 16 in store and "d" * 16 not in store
+    for cid, rec in recs.items():
+        back = store[cid]
+        assert back == rec and [type(v) for v in back["x"]] == [float] * len(rec["x"])
+    assert str(store["a" * 16]["x"][1]) == "-0.0"
+
+
+def test_streamed_csv_is_csv_text(tmp_path):
+    from spacerobot.sweep.results import Summaries, csv_text, results_table, write_csv
+
+    sw = spec.load_sweep(sweep_file(tmp_path, MC.format(n=4, plant_only="true")))
+    done = Summaries()
+    for i, sc in enumerate(sw.cases):
+        done[sc.id] = {"status": "ok" if i % 2 else "diverged", "peak_abs_u": [0.1 * i, 2.0, 3.0][: 3 - i % 2],
+                       "diverged_values": {"u": [1.0]} if i % 2 == 0 else None, "sim_wall_s": 1.0}
+    write_csv(tmp_path / "r.csv", sw, done)
+    assert (tmp_path / "r.csv").read_text() == csv_text(*results_table(sw, done))
+
+
+def test_limit_tuples_pass_as_lists_do():
+    """RobotParams' limit check takes a validated tuple as is; the values are those a list gives, NaN still refused."""
+    import math
+
+    from spacerobot.model.params import RobotParams
+
+    for lims in ([-1.0, -0.0, -math.inf], [math.inf, 2.0, 3.0]):
+        a = RobotParams(joint_lower=[-9.0] * 3 if lims[0] == math.inf else lims,
+                        joint_upper=lims if lims[0] == math.inf else [9.0] * 3)
+        b = RobotParams(joint_lower=tuple(a.joint_lower), joint_upper=tuple(a.joint_upper))
+        assert a == b and [str(v) for v in a.joint_lower] == [str(v) for v in b.joint_lower]
+    with pytest.raises(ValueError, match="joint_velocity"):
+        RobotParams(joint_velocity=(1.0, float("nan"), 1.0))
