@@ -299,9 +299,9 @@ MUTATIONS = [
              "const double lam2d = dlam2 * sd;", "const double lam2d = 0.0 * sd;", first=CAPTURE_TESTS),
     # ------------------------------------------ the model vs the plant (issue 14 §1-3, beyond.md §B7)
     Mutation("C model: exact RNS row from the plant (p_plan -> p)", "spacerobot/sim/engine_chain.h",
-             "KERNEL(base_rows_sc)(sc, q, c->p_plan, Dr);", "KERNEL(base_rows_sc)(sc, q, c->p, Dr);", first=TRUTH_TESTS),
+             "KERNEL(base_rows_k)(sc, q, c->p_plan, k_plan, Dr);", "KERNEL(base_rows_sc)(sc, q, c->p, Dr);", first=TRUTH_TESTS),
     Mutation("C model: paper RNS row from the plant (p_plan -> p)", "spacerobot/sim/engine_chain.h",
-             "KERNEL(coupling_row_sc)(sc, q, c->p_plan, g);", "KERNEL(coupling_row_sc)(sc, q, c->p, g);", first=TRUTH_TESTS),
+             "KERNEL(coupling_row_k)(sc, q, c->p_plan, k_plan, g);", "KERNEL(coupling_row_sc)(sc, q, c->p, g);", first=TRUTH_TESTS),
     Mutation("C model: capture G from the plant (p_plan -> p)", "spacerobot/sim/engine_chain.h",
              "KERNEL(base_rows)(z, c->p_plan, Dr);", "KERNEL(base_rows)(z, c->p, Dr);", first=TRUTH_TESTS),
     Mutation("pyx model: p_plan filled with the plant's parameters", "spacerobot/sim/_engine.pyx",
