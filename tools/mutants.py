@@ -23,6 +23,7 @@ text is not found exactly once, or the unmutated copy fails its own suite.
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import os
 import re
 import shutil
@@ -607,6 +608,12 @@ def main(argv=None) -> int:
         for m in muts:
             print(f"{m.path:28s} {m.name}")
         return 0
+    missing = [mod for mod in ("Cython", "setuptools") if importlib.util.find_spec(mod) is None]
+    if missing and any(m.path.endswith((".c", ".h", ".pyx")) for m in muts):
+        # Without the build tools every C mutation's rebuild fails, which would count as "caught".
+        print(f"mutants: {', '.join(missing)} not installed in {sys.executable}; the C mutations cannot be "
+              "rebuilt (`make mutants` installs them)", file=sys.stderr)
+        return 2
     bad = 0
     with tempfile.TemporaryDirectory(prefix="spacerobot-mutants-") as tmp:
         snapshot = Path(tmp) / "snapshot"
