@@ -29,19 +29,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .urdf import MOVING, _limit, read_joints
+from .urdf import MOVING, _floats, _limit, read_joints
 from .spatial_params import INERTIA_KEYS, SpatialBody, SpatialLink, SpatialParams, combine, rpy_matrix
-
-
-def _floats(elem, attr: str, default: str, where: str) -> tuple:
-    text = elem.get(attr, default) if elem is not None else default
-    try:
-        values = tuple(float(v) for v in text.split())
-    except ValueError:
-        raise ValueError(f"{where}: {attr}={text!r} is not a list of numbers") from None
-    if len(values) != 3 or not all(math.isfinite(v) for v in values):
-        raise ValueError(f"{where}: {attr}={text!r} needs 3 finite numbers")
-    return values
 
 
 def _origin(elem, where: str) -> tuple[np.ndarray, np.ndarray]:

@@ -483,8 +483,10 @@ def _unit_axis(axis, rate: float) -> np.ndarray:
 
 def _so3_exp(w: np.ndarray) -> np.ndarray:
     """``exp([w]x)`` (Rodrigues), shape (3, 3)."""
+    from ..model.spatial_robot import skew
+
     a = float(np.linalg.norm(w))
-    W = np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
+    W = skew(w)
     if a < 1e-8:
         return np.eye(3) + W + 0.5 * W @ W
     return np.eye(3) + math.sin(a) / a * W + (1.0 - math.cos(a)) / a**2 * W @ W

@@ -237,15 +237,8 @@ def summarize(robot: Robot, res: SimResult, settle_after: float = SETTLE_TIME, u
     out = {"status": res.status, "steps": int(res.steps) if rows else 0, "sim_wall_s": float(res.wall_s),
            "settle_after_s": float(settle_after)}
     if rows == 0:
-        for key in ("max_abs_joint_error", "max_abs_joint_error_after_20s", *WINDOW_KEYS, "base_attitude_max_deviation",
-                    "momentum_max_drift", "energy_balance_max_residual_J", "plan_final_joints",
-                    "plan_max_joint_accel_deg_s2", "ee_speed_min_max_mm_s", "peak_abs_u", "peak_abs_tau",
-                    "saturation_fraction",
-                    "final_delta_hat", "final_time_s"):
-            out[key] = None
-            notes[key] = ("no step was recorded: the controller failed at the first step"
-                          if res.status == "controller_error" else
-                          "no step was recorded: the initial state already held a bad value")
+        no_rows(out, notes, res, ("max_abs_joint_error", "max_abs_joint_error_after_20s", *WINDOW_KEYS,
+                                  "base_attitude_max_deviation", "momentum_max_drift", *JOINT_CHANNEL_KEYS))
     else:
         red = _compiled_reductions(robot, res, settle_after, u_max) if compiled is not False else None
         if compiled and red is None:
@@ -281,26 +274,70 @@ def summarize(robot: Robot, res: SimResult, settle_after: float = SETTLE_TIME, u
                 "max_abs_joint_error_after_20s": _floats(np.abs(e[after]).max(axis=0)) if any_after else None,
                 "base_attitude_max_deviation": float(np.abs(res.q[:, 2] - res.q[0, 2]).max()),
                 "momentum_max_drift": _floats(np.abs(res.momentum - res.momentum[0]).max(axis=0)),
-                "energy_balance_max_residual_J": float(np.abs(res.energy - res.energy[0] - res.joint_work).max()),
-                "plan_final_joints": _floats(res.q_md[-1]),
-                "plan_max_joint_accel_deg_s2": _floats(np.degrees(np.abs(res.qdd_md)).max(axis=0)),
-                "ee_speed_min_max_mm_s": [float(ee.min()), float(ee.max())],
-                "peak_abs_u": _floats(np.abs(res.u).max(axis=0)),
-                "peak_abs_tau": _floats(np.abs(res.tau).max(axis=0)),
-                "saturation_fraction": saturation_fraction(res.u, [np.inf] * res.u.shape[1] if u_max is None else u_max),
-                "final_delta_hat": _floats(res.delta_hat[-1]),
-                "final_time_s": float(res.t[-1]),
             })
-        notes["max_abs_joint_error_after_20s"] = (
-            "deprecated alias (window from 20 s, whatever metrics.settle_after is); use max_abs_joint_error_after_settle"
-            if any_after else f"the run ends at {res.t[-1]:.6g} s, before the window starting at {SETTLE_TIME:g} s"
-        )
+            out.update(joint_channels(res, ee, u_max))
         window = _window_from(red, res.t, settle_after) if red is not None else window_metrics(
             res.t, e, res.u, res.tau, settle_after)
-        for key in WINDOW_KEYS:
-            out[key] = window.get(key)
-            if key not in window:
-                notes[key] = f"the run ends at {res.t[-1]:.6g} s, not after metrics.settle_after = {settle_after:g} s"
+        window_into(out, notes, window, res.t[-1], settle_after, any_after)
+    out = finish(out, notes, res)
+    if red is not None and rows and os.environ.get(CHECK_ENV):  # the test suite's cross-check of the two paths
+        _check_agree(out, summarize(robot, res, settle_after, u_max, compiled=False))
+    return out
+
+
+JOINT_CHANNEL_KEYS = ("energy_balance_max_residual_J", "plan_final_joints", "plan_max_joint_accel_deg_s2",
+                      "ee_speed_min_max_mm_s", "peak_abs_u", "peak_abs_tau", "saturation_fraction",
+                      "final_delta_hat", "final_time_s")
+"""The summary keys that depend on the joints and the plan only: the same for planar and spatial robots."""
+
+
+def no_rows(out: dict, notes: dict, res: SimResult, keys) -> None:
+    """``out[key] = None`` for each of ``keys``, with the note saying why a run recorded no row."""
+    for key in keys:
+        out[key] = None
+        notes[key] = ("no step was recorded: the controller failed at the first step"
+                      if res.status == "controller_error" else
+                      "no step was recorded: the initial state already held a bad value")
+
+
+def joint_channels(res: SimResult, ee: np.ndarray, u_max=None) -> dict:
+    """The :data:`JOINT_CHANNEL_KEYS` entries of a summary, by the NumPy expressions.
+
+    Parameters
+    ----------
+    res : SimResult
+        A run with at least one row (planar or spatial).
+    ee : ndarray, shape (rows,), [mm/s]
+        The planned end-effector speed.
+    u_max : sequence of n float, optional, [N m]
+    """
+    return {
+        "energy_balance_max_residual_J": float(np.abs(res.energy - res.energy[0] - res.joint_work).max()),
+        "plan_final_joints": _floats(res.q_md[-1]),
+        "plan_max_joint_accel_deg_s2": _floats(np.degrees(np.abs(res.qdd_md)).max(axis=0)),
+        "ee_speed_min_max_mm_s": [float(ee.min()), float(ee.max())],
+        "peak_abs_u": _floats(np.abs(res.u).max(axis=0)),
+        "peak_abs_tau": _floats(np.abs(res.tau).max(axis=0)),
+        "saturation_fraction": saturation_fraction(res.u, [np.inf] * res.u.shape[1] if u_max is None else u_max),
+        "final_delta_hat": _floats(res.delta_hat[-1]),
+        "final_time_s": float(res.t[-1]),
+    }
+
+
+def window_into(out: dict, notes: dict, window: dict, t_end: float, settle_after: float, any_after: bool) -> None:
+    """The note on the deprecated 20 s key, and the :data:`WINDOW_KEYS` of ``window`` (``None`` plus a note when missing)."""
+    notes["max_abs_joint_error_after_20s"] = (
+        "deprecated alias (window from 20 s, whatever metrics.settle_after is); use max_abs_joint_error_after_settle"
+        if any_after else f"the run ends at {t_end:.6g} s, before the window starting at {SETTLE_TIME:g} s"
+    )
+    for key in WINDOW_KEYS:
+        out[key] = window.get(key)
+        if key not in window:
+            notes[key] = f"the run ends at {t_end:.6g} s, not after metrics.settle_after = {settle_after:g} s"
+
+
+def finish(out: dict, notes: dict, res: SimResult) -> dict:
+    """``out`` with the status's own fields, made strict JSON, with ``notes`` (if any) under ``"notes"``."""
     if res.status == "limit":  # a joint left its angle or rate limits, docs/theory.md eqs. (56)-(57)
         out["limit_at_s"] = res.limit_at
         out["limit_values"] = res.limit_values
@@ -313,8 +350,6 @@ def summarize(robot: Robot, res: SimResult, settle_after: float = SETTLE_TIME, u
     out = strict_json(out, notes)
     if notes:
         out["notes"] = notes
-    if red is not None and rows and os.environ.get(CHECK_ENV):  # the test suite's cross-check of the two paths
-        _check_agree(out, summarize(robot, res, settle_after, u_max, compiled=False))
     return out
 
 

@@ -15,7 +15,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .metrics import SETTLE_TIME, WINDOW_KEYS, _floats, saturation_fraction, strict_json, window_metrics
+from .metrics import (JOINT_CHANNEL_KEYS, SETTLE_TIME, WINDOW_KEYS, _floats, finish, joint_channels, no_rows,
+                      window_into, window_metrics)
 
 BASE_Q, BASE_V = 7, 6
 """Base entries of a spatial q and qd."""
@@ -246,15 +247,9 @@ def summarize(robot, res, settle_after: float = SETTLE_TIME, u_max=None) -> dict
            "settle_after_s": float(settle_after)}
     keys = ("max_abs_joint_error", "max_abs_joint_error_after_20s", *WINDOW_KEYS, "base_attitude_max_deviation",
             "base_attitude_final_rotvec", "base_max_displacement_m", "momentum_max_drift",
-            "momentum_max_drift_relative", "energy_balance_max_residual_J", "plan_final_joints",
-            "plan_max_joint_accel_deg_s2", "ee_speed_min_max_mm_s", "peak_abs_u", "peak_abs_tau",
-            "saturation_fraction", "final_delta_hat", "final_time_s")
+            "momentum_max_drift_relative", *JOINT_CHANNEL_KEYS)
     if rows == 0:
-        for key in keys:
-            out[key] = None
-            notes[key] = ("no step was recorded: the controller failed at the first step"
-                          if res.status == "controller_error" else
-                          "no step was recorded: the initial state already held a bad value")
+        no_rows(out, notes, res, keys)
     else:
         e = res.q[:, BASE_Q:] - res.q_md
         after = res.t >= SETTLE_TIME
@@ -272,37 +267,10 @@ def summarize(robot, res, settle_after: float = SETTLE_TIME, u_max=None) -> dict
             "base_max_displacement_m": float(np.linalg.norm(res.q[:, :3] - res.q[0, :3], axis=1).max()),
             "momentum_max_drift": _floats(drift.max(axis=0)),
             "momentum_max_drift_relative": rel,
-            "energy_balance_max_residual_J": float(np.abs(res.energy - res.energy[0] - res.joint_work).max()),
-            "plan_final_joints": _floats(res.q_md[-1]),
-            "plan_max_joint_accel_deg_s2": _floats(np.degrees(np.abs(res.qdd_md)).max(axis=0)),
-            "ee_speed_min_max_mm_s": [float(ee.min()), float(ee.max())],
-            "peak_abs_u": _floats(np.abs(res.u).max(axis=0)),
-            "peak_abs_tau": _floats(np.abs(res.tau).max(axis=0)),
-            "saturation_fraction": saturation_fraction(res.u, [np.inf] * res.u.shape[1] if u_max is None else u_max),
-            "final_delta_hat": _floats(res.delta_hat[-1]),
-            "final_time_s": float(res.t[-1]),
         })
+        out.update(joint_channels(res, ee, u_max))
         if None in rel:
             notes["momentum_max_drift_relative"] = "the joints do not move, so there is no arm momentum to compare with"
-        notes["max_abs_joint_error_after_20s"] = (
-            "deprecated alias (window from 20 s, whatever metrics.settle_after is); use max_abs_joint_error_after_settle"
-            if after.any() else f"the run ends at {res.t[-1]:.6g} s, before the window starting at {SETTLE_TIME:g} s"
-        )
-        window = window_metrics(res.t, e, res.u, res.tau, settle_after)
-        for key in WINDOW_KEYS:
-            out[key] = window.get(key)
-            if key not in window:
-                notes[key] = f"the run ends at {res.t[-1]:.6g} s, not after metrics.settle_after = {settle_after:g} s"
-    if res.status == "limit":
-        out["limit_at_s"] = res.limit_at
-        out["limit_values"] = res.limit_values
-        out["status_message"] = f"left a joint limit: {res.limit_message}"
-    elif res.status == "diverged":
-        out["diverged_at_s"] = res.diverged_at
-        out["diverged_values"] = res.diverged_values
-    if res.status == "controller_error":
-        out["status_message"] = f"stopped on a {res.message}"
-    out = strict_json(out, notes)
-    if notes:
-        out["notes"] = notes
-    return out
+        window_into(out, notes, window_metrics(res.t, e, res.u, res.tau, settle_after), res.t[-1], settle_after,
+                    bool(after.any()))
+    return finish(out, notes, res)
