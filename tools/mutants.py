@@ -17,8 +17,15 @@ Usage::
 
     python tools/mutants.py [--only NAME ...] [--list]
 
-Exit status: 0 when every mutation is caught; 1 when one survives, a search
-text is not found exactly once, or the unmutated copy fails its own suite.
+A mutation gets no verdict (and counts against the run) when its tree does
+not build or pytest ends without a verdict (exit status other than 0 or 1:
+an import error in conftest, a usage error, nothing collected): such a run
+says nothing about the tests.  The snapshot's extensions are built once up
+front, so every copy imports whatever the state of the source tree's build.
+
+Exit status: 0 when every mutation is caught; 1 when one survives, gets no
+verdict, has a search text not found exactly once, or the unmutated copy
+fails its own suite; 2 when the build tools are missing.
 """
 from __future__ import annotations
 
@@ -559,16 +566,16 @@ def apply(m: Mutation, tree: Path) -> int:
     return n
 
 
-def build(tree: Path, log: Path, changed: str | None = None) -> bool:
-    """Rebuild the extensions in place (only those whose sources are newer than the .so).
+def build(tree: Path, log: Path, changed: str | None = None, force: bool = False) -> bool:
+    """Rebuild the extensions in place (only those whose sources are newer than the .so, or all with ``force``).
 
     setup.py lists no header dependencies, so a changed header touches the
     engine's C source to have its extension rebuilt."""
     if changed is not None and changed.endswith(".h"):
         (tree / "spacerobot" / "sim" / "engine.c").touch()
     with open(log, "w") as fh:
-        r = subprocess.run([sys.executable, "setup.py", "-q", "build_ext", "--inplace"], cwd=tree,
-                           stdout=fh, stderr=subprocess.STDOUT)
+        r = subprocess.run([sys.executable, "setup.py", "-q", "build_ext", "--inplace", *(["--force"] if force else [])],
+                           cwd=tree, stdout=fh, stderr=subprocess.STDOUT)
     return r.returncode == 0
 
 
@@ -582,6 +589,10 @@ def test_files(tree: Path, first=()) -> list[str]:
     return order + [f for f in rest if f not in order]
 
 
+class SuiteDidNotRun(RuntimeError):
+    """pytest ended without running the suite to a verdict (exit status other than 0 or 1)."""
+
+
 def run_suite(tree: Path, first=()) -> tuple[bool, str]:
     """``pytest -x`` over the whole suite in ``tree``; returns (passed, first failing test id or reason)."""
     env = dict(os.environ, PYTHONPATH=str(tree), MPLBACKEND="Agg")
@@ -592,6 +603,12 @@ def run_suite(tree: Path, first=()) -> tuple[bool, str]:
         return False, f"timeout after {RUN_TIMEOUT_S} s"
     if r.returncode == 0:
         return True, ""
+    if r.returncode != 1:
+        # pytest exits 1 only when tests ran and one failed; 2-5 mean the suite did not run
+        # (interrupted, internal error, usage or conftest import error, nothing collected),
+        # which says nothing about the mutation and must not count as "caught".
+        tail = (r.stdout + r.stderr).strip().splitlines()[-3:]
+        raise SuiteDidNotRun(f"pytest exit {r.returncode}: {' | '.join(tail)}")
     failed = re.findall(r"^(?:FAILED|ERROR) (\S+)", r.stdout, re.M)
     return False, failed[0] if failed else f"pytest exit {r.returncode}: {r.stdout.strip().splitlines()[-1:]}"
 
@@ -610,7 +627,7 @@ def main(argv=None) -> int:
         return 0
     missing = [mod for mod in ("Cython", "setuptools") if importlib.util.find_spec(mod) is None]
     if missing and any(m.path.endswith((".c", ".h", ".pyx")) for m in muts):
-        # Without the build tools every C mutation's rebuild fails, which would count as "caught".
+        # Without the build tools every C mutation's rebuild fails, and no mutation would get a verdict.
         print(f"mutants: {', '.join(missing)} not installed in {sys.executable}; the C mutations cannot be "
               "rebuilt (`make mutants` installs them)", file=sys.stderr)
         return 2
@@ -618,10 +635,18 @@ def main(argv=None) -> int:
     with tempfile.TemporaryDirectory(prefix="spacerobot-mutants-") as tmp:
         snapshot = Path(tmp) / "snapshot"
         copy_tree(ROOT, snapshot)
+        # Build the extensions once in the snapshot, so every copy (Python mutations included)
+        # has them whatever the state of the source tree's in-place build.
+        if not build(snapshot, Path(tmp) / "snapshot-build.log", force=True):
+            print("mutants: the unmutated tree does not build; see setup.py build_ext", file=sys.stderr)
+            return 1
         if not args.no_baseline:
             base = Path(tmp) / "baseline"
             copy_tree(snapshot, base)
-            ok, why = run_suite(base) if build(base, Path(tmp) / "baseline-build.log") else (False, "build failed")
+            try:
+                ok, why = run_suite(base)
+            except SuiteDidNotRun as e:
+                ok, why = False, str(e)
             print(f"baseline (unmutated copy): {'passes' if ok else 'FAILS: ' + why}", flush=True)
             if not ok:
                 return 1
@@ -635,10 +660,13 @@ def main(argv=None) -> int:
             if n != 1:
                 status, by = "NOT APPLIED", f"search text found {n} times"
             elif m.path.endswith((".c", ".h", ".pyx")) and not build(tree, Path(tmp) / f"m{i:02d}-build.log", m.path):
-                status, by = "caught", "build fails"
+                status, by = "NO VERDICT", "the mutated tree does not build"
             else:
-                passed, by = run_suite(tree, m.first)
-                status = "SURVIVED" if passed else "caught"
+                try:
+                    passed, by = run_suite(tree, m.first)
+                    status = "SURVIVED" if passed else "caught"
+                except SuiteDidNotRun as e:
+                    status, by = "NO VERDICT", str(e)
             bad += status != "caught"
             rows.append((m.name, m.path, status, by, time.perf_counter() - t0))
             print(f"[{i + 1:2d}/{len(muts)}] {status:8s} {m.name}  ({by}, {rows[-1][4]:.0f} s)", flush=True)
