@@ -107,3 +107,37 @@ def test_cross_check_names_the_key():
     metrics._check_agree(a, {**a, "iae_rad_s": [1.0, 2.0 * (1 + 1e-13)], "sim_wall_s": 9.0})
     with pytest.raises(AssertionError, match="iae_rad_s"):
         metrics._check_agree(a, {**a, "iae_rad_s": [1.0, 2.0 * (1 + 1e-10)]})
+
+
+@pytest.mark.parametrize("n", [1, 2, 3, 4, 5, 6])
+def test_planned_ee_speed_range_is_the_arrays_min_and_max_bit_for_bit(n):
+    """The summary's end-effector speed range in one C pass (issue #20) equals min and max of the speed array.
+
+    The rows are random (base pose, planned joints and rates), so the extremes fall anywhere; the speed
+    itself is checked against an independent NumPy evaluation of |J (Xd_b, qd_md)| at zero momentum.
+    """
+    from spacerobot.model.params import RobotParams
+    from spacerobot.model.robot import Robot
+    from spacerobot.sim import _engine
+
+    robot = Robot(RobotParams(lengths=[0.5] + [0.4] * n, masses=[200.0] + [5.0 + j for j in range(n)],
+                              inertias=[90.0] + [0.2] * n))
+    rng = np.random.default_rng(10 + n)
+    m = 1001
+    q = rng.normal(size=(m, 3 + n))
+    q_md, qd_md = rng.normal(size=(m, n)), rng.normal(scale=0.05, size=(m, n))
+    speed = _engine.planned_ee_speed(n, robot.p, q, q_md, qd_md)
+    lo, hi = _engine.planned_ee_speed_range(n, robot.p, q, q_md, qd_md)
+    assert (lo, hi) == (float(speed.min()), float(speed.max()))
+    assert (lo * 1e3, hi * 1e3) == (float((speed * 1e3).min()), float((speed * 1e3).max()))
+    for k in (int(speed.argmin()), int(speed.argmax())):  # the extremes are the physical speed
+        qk = np.r_[q[k, :3], q_md[k]]
+        D = robot.mass_matrix(qk)
+        vb = -np.linalg.solve(D[:3, :3], D[:3, 3:] @ qd_md[k])
+        r, J = np.empty(2), np.empty(2 * (3 + n))
+        robot.kernels.end_effector(qk, robot.p, r, J)
+        assert np.linalg.norm(J.reshape(2, -1) @ np.r_[vb, qd_md[k]]) == pytest.approx(speed[k], rel=1e-12)
+    bad = qd_md.copy()
+    bad[m // 2, 0] = np.nan
+    assert all(np.isnan(v) for v in _engine.planned_ee_speed_range(n, robot.p, q, q_md, bad))
+    assert all(np.isnan(v) for v in _engine.planned_ee_speed_range(n, robot.p, q[:0], q_md[:0], qd_md[:0]))

@@ -122,7 +122,7 @@ cdef extern from "engine.h" nogil:
                      double *x_final)
     double sr_bench_mass_bias(int n_links, const double *q0, const double *qd, const double *p, long n)
     int sr_planned_ee_speed(int n_links, const double *p, long n, const double *q_b, long q_b_stride,
-                            const double *q_md, const double *qd_md, double *speed)
+                            const double *q_md, const double *qd_md, double *speed, double *range)
 
 from cpython.pycapsule cimport PyCapsule_GetPointer
 from spacerobot.model import _spatial_kernels
@@ -512,21 +512,45 @@ def control_law(dict case, const double[::1] q, const double[::1] qd, const doub
     return out_u, out_d
 
 
-def planned_ee_speed(int n_links, const double[::1] p, const double[:, ::1] q, const double[:, ::1] q_md,
-                     const double[:, ::1] qd_md):
-    """End-effector speed along the plan [m/s], shape (n,); see engine.h."""
+cdef int _ee_shapes(int n_links, const double[::1] p, const double[:, ::1] q, const double[:, ::1] q_md,
+                    const double[:, ::1] qd_md) except -1:
     _check_links(n_links)
     cdef long n = q_md.shape[0]
     if (p.shape[0] != 4 * n_links + 3 or q.shape[0] != n or qd_md.shape[0] != n or q.shape[1] != 3 + n_links
             or q_md.shape[1] != n_links or qd_md.shape[1] != n_links):
         raise ValueError("planned_ee_speed: inconsistent shapes")
+    return 0
+
+
+def planned_ee_speed(int n_links, const double[::1] p, const double[:, ::1] q, const double[:, ::1] q_md,
+                     const double[:, ::1] qd_md):
+    """End-effector speed along the plan [m/s], shape (n,); see engine.h."""
+    _ee_shapes(n_links, p, q, q_md, qd_md)
+    cdef long n = q_md.shape[0]
     out = np.empty(n)
     cdef double[::1] speed = out
     if n == 0:
         return out
     with nogil:
-        sr_planned_ee_speed(n_links, &p[0], n, &q[0, 0], 3 + n_links, &q_md[0, 0], &qd_md[0, 0], &speed[0])
+        sr_planned_ee_speed(n_links, &p[0], n, &q[0, 0], 3 + n_links, &q_md[0, 0], &qd_md[0, 0], &speed[0], NULL)
     return out
+
+
+def planned_ee_speed_range(int n_links, const double[::1] p, const double[:, ::1] q, const double[:, ::1] q_md,
+                           const double[:, ::1] qd_md):
+    """``(min, max)`` of :func:`planned_ee_speed` [m/s], equal to NumPy's bit for bit, without the array; see engine.h.
+
+    NaN for no rows or a NaN speed.
+    """
+    _ee_shapes(n_links, p, q, q_md, qd_md)
+    cdef long n = q_md.shape[0]
+    cdef double rng[2]
+    rng[0] = rng[1] = float("nan")
+    if n == 0:
+        return rng[0], rng[1]
+    with nogil:
+        sr_planned_ee_speed(n_links, &p[0], n, &q[0, 0], 3 + n_links, &q_md[0, 0], &qd_md[0, 0], NULL, rng)
+    return rng[0], rng[1]
 
 
 def plant_run(int n_links, const double[::1] p, const double[::1] x0, const double[::1] tau, double h, long n_steps):

@@ -378,7 +378,8 @@ typedef struct {
     int (*capture_eval)(const sr_case_t *, const double *, double, const double *, double *, double *, double *);
     void (*control_law)(const sr_case_t *, const double *, const double *, const double *, const double *,
                         const double *, const double *, double *, double *);
-    void (*planned_ee_speed)(const double *, long, const double *, long, const double *, const double *, double *);
+    void (*planned_ee_speed)(const double *, long, const double *, long, const double *, const double *, double *,
+                             double *);
     void (*plant_run)(const double *, const double *, const double *, double, long, double *);
     double (*bench_mass_bias)(const double *, const double *, const double *, long);
     void (*rns_eval)(const sr_case_t *, const double *, double *, double *);
@@ -651,11 +652,11 @@ int sr_control_law(const sr_case_t *c, const double *q, const double *qd, const 
 }
 
 int sr_planned_ee_speed(int n_links, const double *p, long n, const double *q_b, long q_b_stride,
-                        const double *q_md, const double *qd_md, double *speed)
+                        const double *q_md, const double *qd_md, double *speed, double *range)
 {
     const engine_entry_t *e = engine_for(n_links);
     if (!e) return -1;
-    e->planned_ee_speed(p, n, q_b, q_b_stride, q_md, qd_md, speed);
+    e->planned_ee_speed(p, n, q_b, q_b_stride, q_md, qd_md, speed, range);
     return 0;
 }
 

@@ -151,9 +151,10 @@ int sr_control_law(const sr_case_t *c, const double *q, const double *qd, const 
 
 /* End-effector speed along the plan [m/s] for n samples: joints at q_md with
  * rates qd_md, base pose q_b and base rates -D_b^-1 D_bm qd_md (zero momentum).
- * Returns -1 for an unsupported chain length. */
+ * speed (n values) and range ([min, max] of them, equal to NumPy's bit for bit; NaN when n = 0)
+ * may each be NULL.  Returns -1 for an unsupported chain length. */
 int sr_planned_ee_speed(int n_links, const double *p, long n, const double *q_b, long q_b_stride,
-                        const double *q_md, const double *qd_md, double *speed);
+                        const double *q_md, const double *qd_md, double *speed, double *range);
 
 /* Plant only: n_steps RK4 steps of eq. (5) under a constant tau (benchmarks). */
 int sr_plant_run(int n_links, const double *p, const double *x0, const double *tau, double h, long n_steps,

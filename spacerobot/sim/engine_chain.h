@@ -635,12 +635,19 @@ void sr_rns_eval_n(const sr_case_t *c, const double q_md[NJ], double qd_md[NJ], 
     planner_reference(c, k_plan, q_md, sc_p, qd_md, qdd_md);
 }
 
+/* The planned end-effector speed of n rows (engine.h); speed (n) and/or range = [min, max] of it may be NULL.
+ * The range is the sqrt of the extreme squared speeds: sqrt is monotone under rounding, so it equals
+ * [min(speed), max(speed)] bit for bit, with one sqrt per run instead of one per row.  The base block's
+ * diagonal cache (chol_factor_mass) is kept from row to row: it holds 1 / sqrt(total mass), the same
+ * number on every row. */
 void sr_planned_ee_speed_n(const double p[NP], long n, const double *q_b, long q_b_stride, const double *q_md,
-                         const double *qd_md, double *speed)
+                         const double *qd_md, double *speed, double range[2])
 {
+    mass_diag_t md = {NAN, NAN};
+    double lo = INFINITY, hi = -INFINITY;
+    int nan = 0;
     for (long k = 0; k < n; ++k) {
         double q[NQ], qd[NQ], D[NQ * NQ], Lb[NB * NB], r[2], J[2 * NQ], sc[NSC];
-        mass_diag_t md = {NAN, NAN};
         for (int i = 0; i < NB; ++i) q[i] = q_b[k * q_b_stride + i];
         for (int i = 0; i < NJ; ++i) { q[NB + i] = q_md[NJ * k + i]; qd[NB + i] = qd_md[NJ * k + i]; }
         angles_cos_sin(q + 2, 0, sc); /* one cos/sin per angle for both kernels: the values each computes itself */
@@ -655,7 +662,15 @@ void sr_planned_ee_speed_n(const double p[NP], long n, const double *q_b, long q
         chol_solve(Lb, NB, qd);
         double v0 = 0.0, v1 = 0.0;
         for (int i = 0; i < NQ; ++i) { v0 += J[i] * qd[i]; v1 += J[NQ + i] * qd[i]; }
-        speed[k] = sqrt(v0 * v0 + v1 * v1);
+        const double s2 = v0 * v0 + v1 * v1;
+        if (speed) speed[k] = sqrt(s2);
+        nan |= isnan(s2); /* a NaN row makes the range NaN, as NumPy's min and max */
+        if (s2 < lo) lo = s2;
+        if (s2 > hi) hi = s2;
+    }
+    if (range) {
+        range[0] = n && !nan ? sqrt(lo) : NAN;
+        range[1] = n && !nan ? sqrt(hi) : NAN;
     }
 }
 

@@ -99,6 +99,18 @@ def planned_ee_speed(robot: Robot, res: SimResult) -> np.ndarray:
     )
 
 
+def planned_ee_speed_range(robot: Robot, res: SimResult) -> tuple[float, float]:
+    """``(min, max)`` of :func:`planned_ee_speed` [m/s], bit for bit, in one C pass without the array.
+
+    Each row's speed is the square root of its squared speed, and the square
+    root rounds monotonically, so the extremes are the roots of the extreme
+    squares (one root per run instead of one per row).
+    """
+    return _engine.planned_ee_speed_range(
+        robot.n_joints, robot.p, np.ascontiguousarray(res.q), np.ascontiguousarray(res.q_md), np.ascontiguousarray(res.qd_md)
+    )
+
+
 def _floats(a) -> list:
     return [float(v) for v in np.atleast_1d(a)]
 
@@ -250,9 +262,9 @@ def summarize(robot: Robot, res: SimResult, settle_after: float = SETTLE_TIME, u
         else:
             after = res.t >= SETTLE_TIME
             any_after = bool(after.any())
-        ee = planned_ee_speed(robot, res) * 1e3
         if red is not None:  # the same numbers as the NumPy expressions below, bit for bit
             m = res.t.size
+            lo, hi = planned_ee_speed_range(robot, res)  # x 1e3 rounds monotonically too: min(1e3 v) = 1e3 min(v)
             out.update({
                 "max_abs_joint_error": _floats(red["max_abs_e"]),
                 "max_abs_joint_error_after_20s": _floats(red["max_abs_e_after"]) if any_after else None,
@@ -261,7 +273,7 @@ def summarize(robot: Robot, res: SimResult, settle_after: float = SETTLE_TIME, u
                 "energy_balance_max_residual_J": float(red["energy_residual"]),
                 "plan_final_joints": _floats(res.q_md[-1]),
                 "plan_max_joint_accel_deg_s2": _floats(np.degrees(red["max_abs_qdd"])),
-                "ee_speed_min_max_mm_s": [float(ee.min()), float(ee.max())],
+                "ee_speed_min_max_mm_s": [lo * 1e3, hi * 1e3],
                 "peak_abs_u": _floats(red["peak_u"]),
                 "peak_abs_tau": _floats(red["peak_tau"]),
                 "saturation_fraction": _floats(red["saturated"] / m),
@@ -275,7 +287,7 @@ def summarize(robot: Robot, res: SimResult, settle_after: float = SETTLE_TIME, u
                 "base_attitude_max_deviation": float(np.abs(res.q[:, 2] - res.q[0, 2]).max()),
                 "momentum_max_drift": _floats(np.abs(res.momentum - res.momentum[0]).max(axis=0)),
             })
-            out.update(joint_channels(res, ee, u_max))
+            out.update(joint_channels(res, planned_ee_speed(robot, res) * 1e3, u_max))
         window = _window_from(red, res.t, settle_after) if red is not None else window_metrics(
             res.t, e, res.u, res.tau, settle_after)
         window_into(out, notes, window, res.t[-1], settle_after, any_after)
