@@ -173,3 +173,24 @@ def test_limit_tuples_pass_as_lists_do():
         assert a == b and [str(v) for v in a.joint_lower] == [str(v) for v in b.joint_lower]
     with pytest.raises(ValueError, match="joint_velocity"):
         RobotParams(joint_velocity=(1.0, float("nan"), 1.0))
+
+
+def test_positive_draws_skip_only_the_checks_the_constructor_would_pass():
+    """A draw of masses or inertias (finite floats > 0, the field's length) is set without the constructor's
+    run and gives the object ``replace`` gives; any other draw goes through ``replace`` (and its checks)."""
+    from dataclasses import replace
+
+    from spacerobot.model.params import RobotParams
+    from spacerobot.sweep.spec import _positive_draws, _validated_copy
+
+    r = RobotParams()
+    good = {"masses": (1400.0, 36.0, 22.0, 21.0), "inertias": (7000.0, 0.5, 0.9, 0.6)}
+    assert _positive_draws(r, good)
+    assert _validated_copy(r, good) == replace(r, **good)
+    for bad in ({"masses": (1400.0, 0.0, 22.0, 21.0)}, {"masses": (1400.0, -1.0, 22.0, 21.0)},
+                {"inertias": (7000.0, float("nan"), 0.9, 0.6)}, {"inertias": (7000.0, float("inf"), 0.9, 0.6)},
+                {"masses": (1400.0, 36.0, 22.0)}, {"masses": (1400, 36.0, 22.0, 21.0)},
+                {"masses": [1400.0, 36.0, 22.0, 21.0]}, {"lengths": (0.5, 0.36, 0.86, 0.64)},
+                {"tip_mass": 1.0}):
+        assert not _positive_draws(r, bad), bad
+    assert not _positive_draws(object(), good)

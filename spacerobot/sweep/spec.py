@@ -607,8 +607,12 @@ class _FastSamples:
             {"model"} if any(v.key.startswith("robot.") for v in vary) else set()))
         ct = case_tables(proto)
         ct["controller"] = _class_identity(ct["controller"])
-        self.text = {sec: json.dumps(tab, sort_keys=True, separators=(",", ":"), allow_nan=True)
-                     for sec, tab in ct.items()}
+        self.text = {sec: _json(tab) for sec, tab in ct.items()}
+        # each key's JSON text of the sections a draw changes (a flat table's canonical JSON is its sorted
+        # fragments joined), so a sample re-writes only its drawn keys' text
+        self.fragments = {sec: {k: f"{_json(k)}:{_json(ct[sec][k])}" for k in sorted(ct[sec])} for sec in self.sections
+                          if sec in ct and isinstance(ct[sec], dict)}
+        self.keys = {sec: _json(sec) for sec in ct}
         resolved = resolved_tables(proto)
         self.inputs0 = {k: v if k in URDF_AXES else _nominal(resolved, tuple(k.split("."))) for k, v in point.items()}
         self.sizes = {}
@@ -645,16 +649,22 @@ class _FastSamples:
             if sec == "robot" and key not in self.pinned:  # the model follows the plant where it sets nothing
                 changes.setdefault("model", {})[key] = changes["robot"][key]
         try:
-            parts = {sec: replace(getattr(self.proto, sec), **f) for sec, f in changes.items()}
+            parts = {sec: _validated_copy(getattr(self.proto, sec), f) if _positive_draws(getattr(self.proto, sec), f)
+                     else replace(getattr(self.proto, sec), **f) for sec, f in changes.items()}
         except (ValueError, TypeError):
             return None
         case = replace(self.proto, **parts)
         text = dict(self.text)
         for sec, obj in parts.items():  # the sections of case_tables that changed (none is the controller's)
+            frags = self.fragments.get(sec)
+            if frags is not None and changes[sec].keys() <= frags.keys():  # the section's JSON with the drawn keys re-written
+                frags = {**frags, **{k: f"{_json(k)}:{_json(getattr(obj, k))}" for k in changes[sec]}}
+                text[sec] = "{" + ",".join(frags.values()) + "}"
+                continue
             tab = robot_table(obj) if sec in ("robot", "model") else {  # case_tables' rule for each section
                 k: getattr(obj, k) for k in SCHEMA[sec][1] if k not in SOURCE_KEYS}
-            text[sec] = json.dumps(tab, sort_keys=True, separators=(",", ":"), allow_nan=True)
-        body = ",".join(f"{json.dumps(sec)}:{text[sec]}" for sec in sorted(text))
+            text[sec] = _json(tab)
+        body = ",".join(f"{self.keys[sec]}:{text[sec]}" for sec in sorted(text))
         obj = f'{{"case":{{{body}}},"monte_carlo":{{"sample":{s},"seed":{self.seed}}}}}'
         cid = hashlib.sha256(obj.encode()).hexdigest()[:16]
         inputs = {k: (list(v) if isinstance(v, tuple) else v) for k, v in inputs.items()}
@@ -711,6 +721,29 @@ class _FastSamples:
         ok = full == sc.case and case_id(full, self.seed, 0) == sc.id
         self.broken = not ok
         return ok
+
+
+def _json(obj) -> str:
+    """Canonical JSON text (:func:`canonical_id`'s form: keys sorted, no spaces, floats as ``repr``)."""
+    return json.dumps(obj, sort_keys=True, separators=(",", ":"), allow_nan=True)
+
+
+POSITIVE_FIELDS = ("masses", "inertias")
+"""``RobotParams`` fields whose whole check is "n + 1 finite numbers > 0" (``check_positive_vector``)."""
+
+
+def _positive_draws(obj, values: dict) -> bool:
+    """Whether ``values`` are drawn masses or inertias of the planar ``RobotParams`` ``obj`` that its
+    constructor would keep as they are: tuples of finite floats > 0, as long as the field's own.  Such
+    a draw needs no constructor run (:func:`_validated_copy`); any other goes through ``replace``."""
+    if type(obj) is not RobotParams:
+        return False
+    for k, v in values.items():
+        if k not in POSITIVE_FIELDS or type(v) is not tuple or len(v) != len(getattr(obj, k)):
+            return False
+        if not all(type(x) is float and 0.0 < x < math.inf for x in v):
+            return False
+    return True
 
 
 def _validated_copy(obj, values: dict):
