@@ -194,3 +194,64 @@ def test_positive_draws_skip_only_the_checks_the_constructor_would_pass():
                 {"tip_mass": 1.0}):
         assert not _positive_draws(r, bad), bad
     assert not _positive_draws(object(), good)
+
+
+def _old_table_widths(cases, summaries):
+    """results.csv's widths as the table rule was first written (before StreamedTable): the oracle."""
+    widths = {}
+    for sc in cases:
+        for k, v in summaries[sc.id].items():
+            if k == "status" or k == "sim_wall_s":
+                continue
+            if isinstance(v, dict):
+                widths[k] = "json"
+            elif isinstance(v, (list, tuple)):
+                w = widths.get(k)
+                widths[k] = max(len(v), w if isinstance(w, int) else 0)
+            else:
+                widths.setdefault(k, None)
+    return widths
+
+
+SHAPES = {  # summaries whose keys and widths differ from case to case (diverged, no rows, a dict, a longer list)
+    "same": [{"status": "ok", "a": [1.0, 2.0], "b": 0.5, "sim_wall_s": 0.1, "flag": True}] * 5,
+    "widened later": [{"status": "ok", "a": [1.0, 2.0], "b": 0.5}] * 3 + [
+        {"status": "diverged", "a": [1.0, 2.0, 3.0], "b": None, "c": {"x": 1.5}, "d": 7}] + [
+        {"status": "ok", "a": None, "b": 0.25}],
+    "dict after list": [{"status": "ok", "a": [1.0]}, {"status": "ok", "a": {"k": 2}}, {"status": "ok", "a": [3.0, 4.0]},
+                        {"status": "ok", "a": None}, {"status": "ok", "e": "text"}],
+}
+
+
+@pytest.mark.parametrize("shape", sorted(SHAPES))
+def test_streamed_table_is_write_csvs_or_gives_way_to_it(tmp_path, monkeypatch, shape):
+    """results.csv written as the chunks come in (issue #20) has write_csv's bytes; a case that widens the
+    table after rows were written drops the streamed file (nothing left behind) and write_csv writes it."""
+    import random
+
+    from spacerobot.sweep.results import StreamedTable, Summaries, table_widths, write_csv
+
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "g.toml").write_text('[sweep.grid]\n"controller.epsilon" = [0.1, 0.2, 0.3, 0.4, 0.5]\n')
+    sw = spec.load_sweep(tmp_path / "g.toml")
+    summaries = {sc.id: dict(s) for sc, s in zip(sw.cases, SHAPES[shape])}
+    assert table_widths(sw, summaries) == _old_table_widths(sw.cases, summaries)
+    write_csv(tmp_path / "full.csv", sw, summaries)
+    out = tmp_path / "out"
+    out.mkdir()
+    done = Summaries()
+    table = StreamedTable(out / "results.csv", sw, done)
+    order = list(sw.cases)
+    random.Random(3).shuffle(order)  # chunks finish in any order
+    for sc in order:
+        done[sc.id] = summaries[sc.id]
+        table.advance()
+    assert table.next == len(sw.cases) and table.statuses == [summaries[sc.id]["status"] for sc in sw.cases]
+    if shape == "same":
+        assert table.complete()
+        table.commit()
+        assert (out / "results.csv").read_bytes() == (tmp_path / "full.csv").read_bytes()
+    else:
+        assert not table.complete()
+    table.drop()
+    assert [p.name for p in out.iterdir()] == (["results.csv"] if shape == "same" else [])

@@ -74,7 +74,8 @@ from ..study.output import (
 from ..study.run import EXIT_INTERNAL, EXIT_OK, EXIT_SIGINT, EXIT_SIGTERM, EXIT_USAGE, STATUS_EXIT
 from .spec import Sweep, dump_resolved, load_sweep
 from .runners import DaskRunner, Interrupted, ThreadRunner, chunk_size
-from .results import MainMetrics, Summaries, main_metrics, parquet_bytes, results_table, within_report, write_csv
+from .results import (MainMetrics, StreamedTable, Summaries, main_metrics, parquet_bytes, results_table, within_report,
+                      write_csv)
 from .chunks import CHUNKS, CHUNK_END, scan_chunks
 
 
@@ -254,6 +255,8 @@ def _run(sw, out, resume, prov, runner, quiet, t_start) -> int:
         make_folder(out, TIMESERIES)
     bar = _progress(len(pending), quiet)
     formats = sw.cases[0].template.output.formats
+    table = StreamedTable(out / "results.csv", sw, done)  # rows written as their chunks come in
+    figures = _import_figures(sw)  # matplotlib loads on a thread while the cases run
 
     def on_chunk(records):
         lines = []
@@ -279,31 +282,60 @@ def _run(sw, out, resume, prov, runner, quiet, t_start) -> int:
         write_atomic(out / CHUNKS / name, "\n".join(lines) + "\n")
         for rec in records:
             done[rec["id"]] = rec["summary"]
+        table.advance()
         if bar is not None:
             bar.update(len(records))
 
     t_run = time.perf_counter()
     try:
-        runner.run(chunks, sw.keep_timeseries, on_chunk)
-    except (KeyboardInterrupt, Interrupted) as exc:
-        exc.kept = (len(done), len(sw.cases))
-        raise
+        table.advance()  # the cases already there (--resume)
+        try:
+            runner.run(chunks, sw.keep_timeseries, on_chunk)
+        except (KeyboardInterrupt, Interrupted) as exc:
+            exc.kept = (len(done), len(sw.cases))
+            raise
+        finally:
+            if bar is not None:
+                bar.close()
+        run_wall = time.perf_counter() - t_run
+        if figures is not None:
+            figures.join()
+        return _finish(sw, out, done, prov, runner.name, run_wall, len(pending), t_start, quiet, table)
     finally:
-        if bar is not None:
-            bar.close()
-    run_wall = time.perf_counter() - t_run
-    return _finish(sw, out, done, prov, runner.name, run_wall, len(pending), t_start, quiet)
+        table.drop()  # unless committed: a temporary name, removed
 
 
-def _finish(sw, out, done, prov, runner_name, run_wall, n_ran, t_start, quiet) -> int:
+def _import_figures(sw):
+    """A thread importing :mod:`spacerobot.sweep.plots` (matplotlib, about a second) while the cases run, or
+    ``None`` when the sweep draws no figure (:func:`~spacerobot.sweep.plots.planned_figures`' shapes)."""
+    import threading
+
+    if not (sw.samples or len(sw.axes) in (1, 2)):
+        return None
+
+    def load():
+        try:
+            from . import plots  # noqa: F401
+        except Exception:  # noqa: BLE001 - _finish imports it again and reports the error there
+            pass
+
+    t = threading.Thread(target=load, name="spacerobot-sweep-import", daemon=True)
+    t.start()
+    return t
+
+
+def _finish(sw, out, done, prov, runner_name, run_wall, n_ran, t_start, quiet, table=None) -> int:
     from . import plots as sweep_plots
 
-    metrics, settle_set, statuses = [], set(), []
-    for sc in sw.cases:  # one summary at a time out of the compact store
-        s = done[sc.id]
-        metrics.append(MainMetrics(main_metrics(s)))
-        settle_set.add(s.get("settle_after_s"))
-        statuses.append(s["status"])
+    if table is not None and table.next == len(sw.cases):  # read as the chunks came in
+        metrics, settle_set, statuses = table.metrics, table.settles, table.statuses
+    else:
+        metrics, settle_set, statuses = [], set(), []
+        for sc in sw.cases:  # one summary at a time out of the compact store
+            s = done[sc.id]
+            metrics.append(MainMetrics(main_metrics(s)))
+            settle_set.add(s.get("settle_after_s"))
+            statuses.append(s["status"])
     rep = within_report(metrics, sw.report)
     settles = sorted(settle_set - {None})
     rep["settle_after_s"] = settles[0] if len(settles) == 1 else settles  # the window the tracking test used
@@ -323,7 +355,10 @@ def _finish(sw, out, done, prov, runner_name, run_wall, n_ran, t_start, quiet) -
     names = ["results.csv", "sweep.json", *figures] + (["results.parquet"] if parquet is not None else []) + (
         ["results.mat"] if mat is not None else [])
     extend_marker(out, names)
-    write_csv(out / "results.csv", sw, done)  # always: --resume and the report read it; row by row
+    if table is not None and table.complete():  # always: --resume and the report read it
+        table.commit()
+    else:  # a case widened the table after the rows above it were written (or none was streamed)
+        write_csv(out / "results.csv", sw, done)
     if parquet is not None:
         write_atomic(out / "results.parquet", parquet)
     if mat is not None:

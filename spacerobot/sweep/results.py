@@ -7,6 +7,7 @@ import json
 import marshal
 import math
 import os
+from pathlib import Path
 
 import numpy as np
 
@@ -76,44 +77,66 @@ class Summaries:
         return self[cid] if cid in self._data else default
 
 
+def widen(widths: dict, summary: dict) -> bool:
+    """Take one more case's ``summary`` into ``widths`` (:func:`table_widths`' rule); whether they changed."""
+    changed = False
+    for k, v in summary.items():
+        if k == "status" or k in TABLE_SKIP:
+            continue
+        w = widths.get(k, widths)  # widths itself: the key is new
+        if isinstance(v, dict):
+            new = "json"
+        elif isinstance(v, (list, tuple)):
+            new = max(len(v), w if isinstance(w, int) else 0)
+        elif w is widths:
+            new = None
+        else:
+            continue
+        if new != w or w is widths:
+            widths[k] = new
+            changed = True
+    return changed
+
+
 def table_widths(sw: Sweep, summaries) -> dict:
     """The flattened width of each summary key over all cases (``None`` scalar, ``"json"`` a table)."""
     widths: dict[str, int | None | str] = {}
     for sc in sw.cases:
-        for k, v in summaries[sc.id].items():
-            if k == "status" or k in TABLE_SKIP:
-                continue
-            if isinstance(v, dict):
-                widths[k] = "json"
-            elif isinstance(v, (list, tuple)):
-                w = widths.get(k)
-                widths[k] = max(len(v), w if isinstance(w, int) else 0)
-            else:
-                widths.setdefault(k, None)
+        widen(widths, summaries[sc.id])
     return widths
+
+
+def table_row(sw: Sweep, sc, s: dict, widths: dict) -> tuple[list, list]:
+    """``(columns, row)`` of the case ``sc`` with summary ``s`` (see :func:`results_table`)."""
+    cells = [("case_id", sc.id)]
+    if sw.axes:
+        cells.append(("grid_point", sc.grid_point))
+    if sw.samples:
+        cells.append(("sample", sc.sample))
+    inputs = sc.inputs
+    for k in [k for k, _ in sw.axes] + [v.key for v in sw.vary]:
+        v = inputs[k]
+        cells += _flat(k, v, len(v) if isinstance(v, (list, tuple)) else None)
+    cells.append(("status", s["status"]))
+    for k, w in widths.items():
+        v = s.get(k)
+        if w == "json":
+            cells.append((k, None if v is None else json.dumps(v, sort_keys=True)))
+        else:
+            cells += _flat(k, v, w)
+    return [c for c, _ in cells], [v for _, v in cells]
 
 
 def table_rows(sw: Sweep, summaries, widths: dict):
     """``(columns, row)`` of each case in sweep order (see :func:`results_table`), one summary read at a time."""
-    in_keys = [k for k, _ in sw.axes] + [v.key for v in sw.vary]
     for sc in sw.cases:
-        s = summaries[sc.id]
-        cells = [("case_id", sc.id)]
-        if sw.axes:
-            cells.append(("grid_point", sc.grid_point))
-        if sw.samples:
-            cells.append(("sample", sc.sample))
-        for k in in_keys:
-            v = sc.inputs[k]
-            cells += _flat(k, v, len(v) if isinstance(v, (list, tuple)) else None)
-        cells.append(("status", s["status"]))
-        for k, w in widths.items():
-            v = s.get(k)
-            if w == "json":
-                cells.append((k, None if v is None else json.dumps(v, sort_keys=True)))
-            else:
-                cells += _flat(k, v, w)
-        yield [c for c, _ in cells], [v for _, v in cells]
+        yield table_row(sw, sc, summaries[sc.id], widths)
+
+
+def csv_cells(row: list) -> list:
+    """A row as ``csv.writer`` writes ``results.csv``: it writes a float as its repr, an int or str as str,
+    None as "" (:func:`_cell`'s text for those); booleans and vectors are given as :func:`_cell`'s text."""
+    return [_cell(v) if isinstance(v, (bool, list, tuple)) else v for v in row]
 
 
 def write_csv(path, sw: Sweep, summaries) -> None:
@@ -130,8 +153,7 @@ def write_csv(path, sw: Sweep, summaries) -> None:
                 if header:
                     w.writerow(columns)
                     header = False
-                # csv writes a float as its repr, an int or str as str, None as "": _cell's text for those
-                w.writerow([_cell(v) if isinstance(v, (bool, list, tuple)) else v for v in row])
+                w.writerow(csv_cells(row))
             if header:
                 w.writerow([])
             f.flush()
@@ -139,6 +161,79 @@ def write_csv(path, sw: Sweep, summaries) -> None:
     except BaseException:
         tmp.unlink(missing_ok=True)
         raise
+
+
+class StreamedTable:
+    """``results.csv`` written while the sweep runs, in sweep order, as each case's summary arrives (issue #20).
+
+    :meth:`advance` writes the rows of the cases whose summaries are in
+    (chunks finish nearly in order, so few wait), each with the widths of
+    the cases up to it, and keeps what the report and figures need of it
+    (:class:`MainMetrics`, status, window).  The widths of all cases are
+    the widths of the last (:func:`widen` is monotone); when a case widens
+    them, the rows before it were written too narrow, so the table is
+    dropped and :meth:`finish` says so (the caller writes it the whole way,
+    :func:`write_csv`).  The file is a temporary name of the output rule
+    until :meth:`commit` renames it, so ``results.csv`` is complete or
+    absent, as :func:`write_csv`'s.
+
+    Parameters
+    ----------
+    path : Path
+        ``DIR/results.csv``.
+    sw : Sweep
+    summaries : Summaries
+        Filled as chunks finish.
+    """
+
+    def __init__(self, path, sw: Sweep, summaries):
+        from ..study.output import temp_name
+
+        self.path, self.sw, self.summaries = Path(path), sw, summaries
+        self.widths: dict = {}
+        self.next = 0
+        self.metrics: list[MainMetrics] = []
+        self.statuses: list[str] = []
+        self.settles: set = set()
+        self.tmp = temp_name(self.path)
+        self.file = open(self.tmp, "w", newline="", encoding="utf-8")
+        self.writer = csv.writer(self.file, lineterminator="\n")
+
+    def advance(self) -> None:
+        """Write the rows of the next cases in sweep order whose summaries are in."""
+        cases, summaries = self.sw.cases, self.summaries
+        while self.next < len(cases) and cases[self.next].id in summaries:
+            sc = cases[self.next]
+            s = summaries[sc.id]
+            self.metrics.append(MainMetrics(main_metrics(s)))
+            self.statuses.append(s["status"])
+            self.settles.add(s.get("settle_after_s"))
+            if self.writer is not None:
+                if widen(self.widths, s) and self.next:  # the rows above are narrower than the table: drop it
+                    self.drop()
+                else:
+                    columns, row = table_row(self.sw, sc, s, self.widths)
+                    if not self.next:
+                        self.writer.writerow(columns)
+                    self.writer.writerow(csv_cells(row))
+            self.next += 1
+
+    def complete(self) -> bool:
+        """Every case's row is written (none widened the table)."""
+        return self.writer is not None and self.next == len(self.sw.cases) and self.next > 0
+
+    def commit(self) -> None:
+        """Rename the complete table to ``results.csv`` (:meth:`complete` must hold)."""
+        self.file.close()
+        os.replace(self.tmp, self.path)
+        self.writer = None
+
+    def drop(self) -> None:
+        """Close and remove the temporary table (safe to call twice)."""
+        self.writer = None
+        if not self.file.closed:
+            self.file.close()
+        self.tmp.unlink(missing_ok=True)
 
 
 def results_table(sw: Sweep, summaries: dict[str, dict]) -> tuple[list[str], list[list]]:
