@@ -363,20 +363,7 @@ def _finish(sw, out, done, prov, runner_name, run_wall, n_ran, t_start, quiet, t
         write_atomic(out / "results.parquet", parquet)
     if mat is not None:
         write_atomic(out / "results.mat", mat)
-    drawn = []
-    for name, draw in figures.items():
-        tmp = temp_name(out / name)
-        try:
-            draw(sw, metrics, rep, tmp)
-        except OSError:
-            tmp.unlink(missing_ok=True)
-            raise
-        except Exception as exc:  # noqa: BLE001 - a figure never costs the results
-            print(_one_line(f"warning: figure {name} not drawn: {type(exc).__name__}: {exc}"), file=sys.stderr)
-            tmp.unlink(missing_ok=True)
-            continue
-        os.replace(tmp, out / name)
-        drawn.append(name)
+    drawn = _draw_figures(figures, sw, metrics, rep, out)
     info = {
         "provenance": prov, "cases": len(sw.cases), "ran_now": n_ran, "ok": counts.get("ok", 0),
         "diverged": diverged, "missed": counts.get("missed", 0), "statuses": counts, "runner": runner_name,
@@ -404,6 +391,105 @@ def _finish(sw, out, done, prov, runner_name, run_wall, n_ran, t_start, quiet, t
         print(f"warning: {not_ok} of {len(sw.cases)} cases are not ok: {bad} (their status in results.csv)",
               file=sys.stderr)
     return max((STATUS_EXIT.get(st, EXIT_INTERNAL) for st in counts), default=EXIT_OK)
+
+
+def _draw_figures(figures: dict, sw, metrics, rep, out: Path) -> list[str]:
+    """Draw ``figures`` (``{name: draw}``) into ``out``; returns the names drawn, in order.
+
+    Each figure is drawn to a temporary name of the output rule and renamed
+    when complete.  Where ``os.fork`` exists, every figure but the last is
+    drawn by a forked child of this process (matplotlib is already loaded)
+    while this process draws the last, so the figures of a Monte Carlo
+    take the time of one on a machine with the cores for it; the files are
+    the same.  A figure that fails is a ``warning:`` line (a figure never
+    costs the results); a write that fails (``OSError``) is raised, as for
+    any other file.  On an interruption the children are stopped and their
+    files removed.
+    """
+    items = list(figures.items())
+    forked = items[:-1] if hasattr(os, "fork") and len(items) > 1 else []
+    outcome: dict[str, tuple] = {}  # name -> (tmp, None | ("error", text) | ("oserror", errno, text))
+    children = {}
+    try:
+        for name, draw in forked:
+            tmp = temp_name(out / name)
+            r, w = os.pipe()
+            pid = os.fork()
+            if pid == 0:  # the child: draw, say how it went on the pipe, and leave without any of the parent's cleanup
+                code = 0
+                try:
+                    os.close(r)
+                    try:
+                        draw(sw, metrics, rep, tmp)
+                        msg = {}
+                    except OSError as exc:
+                        msg = {"oserror": [exc.errno, exc.strerror or str(exc), str(exc)]}
+                    except BaseException as exc:  # noqa: BLE001 - reported by the parent
+                        msg = {"error": f"{type(exc).__name__}: {exc}"}
+                    os.write(w, json.dumps(msg).encode()[:60000])
+                except BaseException:  # noqa: BLE001 - nothing may run past this point in the child
+                    code = 1
+                finally:
+                    os._exit(code)
+            os.close(w)
+            children[pid] = (name, tmp, r)
+        for name, draw in items[len(forked):]:
+            tmp = temp_name(out / name)
+            try:
+                draw(sw, metrics, rep, tmp)
+                outcome[name] = (tmp, None)
+            except Exception as exc:  # noqa: BLE001 - a figure never costs the results
+                if isinstance(exc, OSError):
+                    tmp.unlink(missing_ok=True)
+                    raise
+                outcome[name] = (tmp, ("error", f"{type(exc).__name__}: {exc}"))
+            except BaseException:  # interrupted while drawing
+                tmp.unlink(missing_ok=True)
+                raise
+        while children:
+            pid = next(iter(children))
+            name, tmp, r = children[pid]
+            with os.fdopen(r, "rb") as f:
+                text = f.read()
+            _, status = os.waitpid(pid, 0)
+            del children[pid]
+            try:
+                msg = json.loads(text) if text else {"error": "the drawing process ended without a word"}
+            except ValueError:
+                msg = {"error": "the drawing process gave an unreadable report"}
+            if os.waitstatus_to_exitcode(status) != 0 and not msg:
+                msg = {"error": f"the drawing process exited with {os.waitstatus_to_exitcode(status)}"}
+            if "oserror" in msg:
+                tmp.unlink(missing_ok=True)
+                errno, strerror, _ = msg["oserror"]
+                raise OSError(errno, strerror)
+            outcome[name] = (tmp, ("error", msg["error"]) if "error" in msg else None)
+    except BaseException:
+        for tmp, _ in outcome.values():  # drawn but not yet renamed
+            tmp.unlink(missing_ok=True)
+        raise
+    finally:
+        for pid, (name, tmp, r) in children.items():  # interrupted: stop the children still drawing
+            try:
+                os.kill(pid, signal.SIGKILL)
+                os.waitpid(pid, 0)
+            except OSError:
+                pass
+            try:
+                os.close(r)
+            except OSError:
+                pass
+            tmp.unlink(missing_ok=True)
+    drawn = []
+    for name, _ in items:
+        tmp, err = outcome[name]
+        if err is not None:
+            print(_one_line(f"warning: figure {name} not drawn: {err[1]}"), file=sys.stderr)
+            tmp.unlink(missing_ok=True)
+            continue
+        os.replace(tmp, out / name)
+        drawn.append(name)
+    return drawn
 
 
 def _counts_text(counts: dict) -> str:
