@@ -1,6 +1,7 @@
 """Summary numbers of one closed-loop run (the records of ``summary.json``)."""
 from __future__ import annotations
 
+import math
 import os
 import warnings
 
@@ -131,12 +132,16 @@ def strict_json(record: dict, notes: dict) -> dict:
         Safe for ``json.dumps(..., allow_nan=False)``.
     """
     def clean(v, key):
-        if isinstance(v, float) and not np.isfinite(v):
+        if isinstance(v, float):
+            if math.isfinite(v):
+                return v
             notes.setdefault(key, f"not finite ({v!r}); the run produced non-finite numbers")
             return None
         if isinstance(v, dict):
             return {k: clean(x, k if key is None else key) for k, x in v.items()}
         if isinstance(v, (list, tuple)):
+            if all(type(x) is float and math.isfinite(x) for x in v):  # the common case: finite numbers, kept
+                return list(v)
             return [clean(x, key) for x in v]
         return v
 
