@@ -17,7 +17,10 @@
        I_xx = I_yy = m (6 r^2 + L^2) / 12, I_zz = m r^2;
        gripper: 8 kg on a fixed joint at the flange (kept in link 7 by the loader),
        its frame is the end effector.
-     CoMs lie at mid-length along each link's z axis. -->
+     CoMs lie at mid-length along each link's z axis.
+     Joint limits (<limit>, read by both loaders): angles about those of such arms, the wrist
+     pitch j6 to +-2.5 rad (the capture example's path reaches 2.37 rad); j7 rolls without
+     an angle limit; rates 0.2-0.5 rad/s; efforts 60-10 N m (actuator.u_max). -->
 <robot name="seven_dof_satellite">
   <link name="bus">
     <inertial><origin xyz="0 0 0"/><mass value="1500"/><inertia ixx="810" ixy="0" ixz="0" iyy="810" iyz="0" izz="810"/></inertial>
@@ -75,7 +78,7 @@
   </link>
   <joint name="j6" type="revolute">
     <parent link="forearm"/><child link="wrist_pitch"/><origin xyz="0 0 1.2"/><axis xyz="0 1 0"/>
-    <limit lower="-2.1" upper="2.1" effort="20" velocity="0.4"/>
+    <limit lower="-2.5" upper="2.5" effort="20" velocity="0.4"/>
   </joint>
   <link name="wrist_roll">
     <inertial><origin xyz="0 0 0.075"/><mass value="4"/><inertia ixx="0.0124" ixy="0" ixz="0" iyy="0.0124" iyz="0" izz="0.0098"/></inertial>

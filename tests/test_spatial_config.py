@@ -152,8 +152,7 @@ def test_keys_of_the_other_kind_are_refused():
     robot = satellite_tables()
     assert error(spatial({**robot, "lengths": [1.0, 2.0]})).startswith(
         "robot.lengths: a planar chain's key; a spatial robot (robot.spatial = true) is written with masses, coms")
-    assert error(spatial({**robot, "joint_upper": 1.0})) == (
-        "robot.joint_upper: joint limits are not supported on a spatial robot yet; remove it")
+    assert error(spatial({**robot, "tip_mass": 1.0})).startswith("robot.tip_mass: a planar chain's key; a spatial robot")
     assert error({"robot": {"coms": [0.0] * 12}}) == "robot.coms: a spatial robot's key; set robot.spatial = true (or remove it)"
     assert error(spatial(robot, model={"spatial": False})) == (
         "model.spatial: the model is the plant's robot as the onboard software knows it, so it is spatial as "

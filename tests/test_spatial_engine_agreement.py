@@ -8,9 +8,11 @@ computed torque and SMC with each dead-zone inverse (fixed and adapted), saturat
 sensor noise, a joint disturbance, a user controller (and one that fails:
 controller_error), divergence, a model that differs from the plant (planner and law), and a
 spatial chain that stays planar (one attitude row).  Every recorded channel is compared, and
-each case asserts that its branch is taken.  (Joint limits: SpatialParams has none, so the
-``limit`` status does not exist for a spatial plant yet.)
+each case asserts that its branch is taken.  The satellite here has its URDF's joint limits removed
+(the divergence case would end at a rate limit first); the ``limit`` branch is held together in
+tests/test_spatial_limits.py.
 """
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -38,7 +40,8 @@ STEPS = 200
 
 @pytest.fixture(scope="module")
 def sat():
-    return Robot(load_urdf(EXAMPLES / "seven_dof_satellite.urdf", spatial=True))
+    p = load_urdf(EXAMPLES / "seven_dof_satellite.urdf", spatial=True)
+    return Robot(replace(p, joint_lower=None, joint_upper=None, joint_velocity=None))  # limits: test_spatial_limits.py
 
 
 def deadzone(scale=1.0, k=K7):

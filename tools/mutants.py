@@ -230,6 +230,20 @@ MUTATIONS = [
     Mutation("py limits: plan check skipped", "spacerobot/sim/limits.py",
              "    v = first_violation(angles, rates, params)\n    return None if v is None",
              "    v = None\n    return None if v is None", first=("tests/test_limits.py",)),
+    # spatial joint limits (issue 19): the URDF's <limit>, the joint columns of a spatial row, the initial check
+    Mutation("py spatial limits: URDF <limit> dropped", "spacerobot/model/spatial_urdf.py",
+             "        limits.append(limit)\n", "        limits.append((-math.inf, math.inf, math.inf, math.inf))\n",
+             first=("tests/test_spatial_limits.py",)),
+    Mutation("py spatial limits: planar joint columns judged on a spatial row", "spacerobot/sim/reference.py",
+             "violation = first_violation(channels[\"q\"][:rows, base_q:], channels[\"qd\"][:rows, base_v:], limits)",
+             "violation = first_violation(channels[\"q\"][:rows, 3:3 + limits.n_links], "
+             "channels[\"qd\"][:rows, 3:3 + limits.n_links], limits)", first=("tests/test_spatial_limits.py",)),
+    Mutation("py spatial limits: plan judged from the planar joint offset", "spacerobot/sim/limits.py",
+             "z = planner.initial_state(q0[base_q:])", "z = planner.initial_state(q0[3:3 + n])",
+             first=("tests/test_spatial_limits.py",)),
+    Mutation("py spatial limits: initial state judged on the base entries", "spacerobot/study/config.py",
+             "base_q, base_v = (7, 6) if isinstance(r, SpatialChain) else (3, 3)", "base_q, base_v = 3, 3",
+             first=("tests/test_spatial_limits.py",)),
     # ---------------------------------------------------------------- engine_chain.h actuate(), measured state
     Mutation("C actuation: saturation lower side not clamped", "spacerobot/sim/engine_chain.h",
              "(u[i] < -c->u_max[i] ? -c->u_max[i] : u[i])", "(u[i] < -c->u_max[i] ? u[i] : u[i])", first=BASELINE_TESTS),

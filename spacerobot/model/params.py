@@ -50,7 +50,11 @@ def lump_tip(l_n: float, b_n: float, m_n: float, J_n: float, m_t: float, J_t: fl
     return m, b, J_n + m_n * (b_n - b) ** 2 + J_t + m_t * (l_n - b) ** 2
 
 
-def _limits(value, n_links: int, name: str, default: float) -> tuple:
+LIMIT_FIELDS = ("joint_lower", "joint_upper", "joint_velocity", "joint_effort")
+"""The joint-limit fields both parameter families carry (URDF ``<limit lower upper velocity effort>``)."""
+
+
+def _limits(value, n_links: int, name: str, default: float, size_of: str = "links (from lengths)") -> tuple:
     """A per-joint limit: ``None`` -> ``default`` for every joint, one number -> every joint; +-inf allowed, NaN not."""
     if value is None:
         return (default,) * n_links
@@ -58,10 +62,43 @@ def _limits(value, n_links: int, name: str, default: float) -> tuple:
         return value  # already such a tuple (a copy of validated params, e.g. a sweep's draw): as the path below gives
     arr = np.atleast_1d(_as_real_array(value, name)).astype(float)
     if arr.ndim != 1 or arr.size not in (1, n_links):
-        raise ValueError(f"{name}: the robot has {n_links} links (from lengths), so {name} needs {n_links} values, got {arr.size}")
+        raise ValueError(f"{name}: the robot has {n_links} {size_of}, so {name} needs {n_links} values, got {arr.size}")
     if np.isnan(arr).any():
         raise ValueError(f"{name}[{int(np.flatnonzero(np.isnan(arr))[0])}]: must be a number, got nan")
     return tuple(float(v) for v in np.broadcast_to(arr, (n_links,)))
+
+
+def set_joint_limits(params, n: int, size_of: str = "links (from lengths)") -> None:
+    """Check and set the :data:`LIMIT_FIELDS` of a frozen parameter set (planar or spatial), in place.
+
+    ``joint_lower < joint_upper`` per joint (``-inf``/``inf``: none),
+    ``joint_velocity`` and ``joint_effort`` > 0 (``inf``: none); each field
+    becomes a tuple of ``n`` floats.  One rule and one set of messages for both
+    families (docs/theory.md eqs. (56)-(57)).
+
+    Raises
+    ------
+    ValueError
+        ``joint_lower: joint 2 needs joint_lower < joint_upper, ...``, ``joint_velocity[1]: must be > 0 ...``.
+    """
+    lower = _limits(params.joint_lower, n, "joint_lower", -math.inf, size_of)
+    upper = _limits(params.joint_upper, n, "joint_upper", math.inf, size_of)
+    for i, (lo, hi) in enumerate(zip(lower, upper)):
+        if not lo < hi or lo == math.inf or hi == -math.inf:
+            raise ValueError(f"joint_lower: joint {i + 1} needs joint_lower < joint_upper, got {show(lo)} and {show(hi)}")
+    object.__setattr__(params, "joint_lower", lower)
+    object.__setattr__(params, "joint_upper", upper)
+    for name in ("joint_velocity", "joint_effort"):
+        values = _limits(getattr(params, name), n, name, math.inf, size_of)
+        bad = [i for i, v in enumerate(values) if not v > 0]
+        if bad:
+            raise ValueError(f"{name}[{bad[0]}]: must be > 0 (inf: no limit), got {show(values[bad[0]])}")
+        object.__setattr__(params, name, values)
+
+
+def has_motion_limits(params) -> bool:
+    """Some joint of ``params`` has a finite angle or rate limit (``joint_lower``, ``joint_upper``, ``joint_velocity``)."""
+    return any(math.isfinite(v) for v in params.joint_lower + params.joint_upper + params.joint_velocity)
 
 
 @dataclass(frozen=True)
@@ -148,24 +185,12 @@ class RobotParams:
         object.__setattr__(self, "tip_mass", check_scalar(self.tip_mass, "tip_mass", 0.0, low_open=False))
         object.__setattr__(self, "tip_inertia", check_scalar(self.tip_inertia, "tip_inertia", 0.0, low_open=False))
         object.__setattr__(self, "n_links", n)
-        lower = _limits(self.joint_lower, n, "joint_lower", -math.inf)
-        upper = _limits(self.joint_upper, n, "joint_upper", math.inf)
-        for i, (lo, hi) in enumerate(zip(lower, upper)):
-            if not lo < hi or lo == math.inf or hi == -math.inf:
-                raise ValueError(f"joint_lower: joint {i + 1} needs joint_lower < joint_upper, got {show(lo)} and {show(hi)}")
-        object.__setattr__(self, "joint_lower", lower)
-        object.__setattr__(self, "joint_upper", upper)
-        for name in ("joint_velocity", "joint_effort"):
-            values = _limits(getattr(self, name), n, name, math.inf)
-            bad = [i for i, v in enumerate(values) if not v > 0]
-            if bad:
-                raise ValueError(f"{name}[{bad[0]}]: must be > 0 (inf: no limit), got {show(values[bad[0]])}")
-            object.__setattr__(self, name, values)
+        set_joint_limits(self, n)
 
     @property
     def has_motion_limits(self) -> bool:
         """Some joint has a finite angle or rate limit (:attr:`joint_lower`, :attr:`joint_upper`, :attr:`joint_velocity`)."""
-        return any(math.isfinite(v) for v in self.joint_lower + self.joint_upper + self.joint_velocity)
+        return has_motion_limits(self)
 
     @property
     def total_mass(self) -> float:

@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .._validate import check_vector
+from .params import has_motion_limits, set_joint_limits
 
 INERTIA_KEYS = ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")
 """Order of the six inertia values (URDF's attribute names)."""
@@ -150,6 +151,16 @@ class SpatialParams:
         A rigid payload or gripper fixed in the end-effector frame (its CoM and
         inertia given in that frame); lumped into link n by
         :meth:`lumped_links` (3-D parallel-axis rule), its mass kept.
+    joint_lower, joint_upper : float or sequence of n float, [rad], optional
+        Joint-angle limits ``lower_i < th_i < upper_i`` (URDF ``<limit lower
+        upper>``); default ``-inf`` / ``+inf`` (none).  As
+        :class:`~spacerobot.model.params.RobotParams`' (same checks, same
+        messages): a plan that leaves them is refused and a run that leaves
+        them ends with status ``"limit"`` (docs/theory.md eqs. (56), (57)).
+    joint_velocity : float or sequence of n float, [rad/s], optional
+        ``|thd_i| <= joint_velocity_i`` (URDF ``<limit velocity>``), > 0; default ``inf``.
+    joint_effort : float or sequence of n float, [N m], optional
+        The actuator bound (URDF ``<limit effort>``), > 0; default ``inf``.
 
     Notes
     -----
@@ -163,6 +174,10 @@ class SpatialParams:
     tip_rpy: tuple = (0.0, 0.0, 0.0)
     tip_body: SpatialBody | None = None
     tip_rotation: tuple | None = None
+    joint_lower: tuple | float | None = None
+    joint_upper: tuple | float | None = None
+    joint_velocity: tuple | float | None = None
+    joint_effort: tuple | float | None = None
     n_links: int = field(init=False)
 
     def __post_init__(self):
@@ -181,6 +196,12 @@ class SpatialParams:
         if self.tip_body is not None and not isinstance(self.tip_body, SpatialBody):
             raise ValueError(f"tip_body must be a SpatialBody or None, got {type(self.tip_body).__name__}")
         object.__setattr__(self, "n_links", len(links))
+        set_joint_limits(self, len(links), "joints")
+
+    @property
+    def has_motion_limits(self) -> bool:
+        """Some joint has a finite angle or rate limit (as :attr:`RobotParams.has_motion_limits`)."""
+        return has_motion_limits(self)
 
     @property
     def total_mass(self) -> float:

@@ -21,6 +21,11 @@ root), a base or moving link without ``<inertial>``, or an inertia tensor that
 is not positive definite does not fit the model and is a ``ValueError``
 naming the element; so is a malformed ``<limit>`` (checked as by
 :mod:`spacerobot.model.urdf`).
+
+Each moving joint's ``<limit>`` gives ``joint_lower`` / ``joint_upper`` [rad]
+(``revolute`` only; a ``continuous`` joint has none), ``joint_velocity``
+[rad/s] and ``joint_effort`` [N m], exactly as the planar loader reads them;
+an absent element or attribute is no limit.
 """
 from __future__ import annotations
 
@@ -99,13 +104,13 @@ def load_spatial_urdf(path, tip_link: str | None = None) -> SpatialParams:
     joints, parent_of, children = [], {}, {name: [] for name in links}
     for elem, name, kind, where, parent, child in elements:
         R, p = _origin(elem, where)
-        axis = None
+        axis, limits = None, None
         if kind in MOVING:
-            _limit(elem, kind, where)  # a malformed <limit> is an error here too (the values serve part 2's loop)
+            limits = _limit(elem, kind, where)  # (lower, upper, velocity, effort), as the planar loader reads them
             axis = np.array(_floats(elem.find("axis"), "xyz", "1 0 0", where))
             if not np.linalg.norm(axis) > 1e-9:
                 raise ValueError(f"{where}: axis (0 0 0) is not a direction")
-        joint = (name, kind, parent, child, R, p, axis)
+        joint = (name, kind, parent, child, R, p, axis, limits)
         joints.append(joint)
         parent_of[child] = joint
         children[parent].append(joint)
@@ -123,7 +128,7 @@ def load_spatial_urdf(path, tip_link: str | None = None) -> SpatialParams:
         seen.add(name)
         bodies[body].append((name, R, p))
         for j in reversed(children[name]):
-            jname, kind, _, child, Rj, pj, axis = j
+            jname, kind, _, child, Rj, pj, axis, _ = j
             Rc, pc = R @ Rj, p + R @ pj
             if kind == "fixed":
                 stack.append((child, body, Rc, pc))
@@ -165,10 +170,13 @@ def load_spatial_urdf(path, tip_link: str | None = None) -> SpatialParams:
             raise ValueError(f"link '{tip_link}': not on the last moving link '{last[0][0]}' (tip_link)")
         tip = tips[0]
     _, R_tip, p_tip = tip
-    links_out = []
+    links_out, limits = [], []
     for i in range(1, n + 1):
-        (jname, _, _, _, _, _, axis), Rj, pj = moving[i - 1]
+        (jname, _, _, _, _, _, axis, limit), Rj, pj = moving[i - 1]
         b = lumped[i]
         links_out.append(SpatialLink(b.mass, b.com, b.inertia, origin_xyz=tuple(pj), axis=tuple(axis), origin_rotation=Rj))
-    return SpatialParams(lumped[0], tuple(links_out), tip_xyz=tuple(p_tip), tip_rotation=R_tip)
+        limits.append(limit)
+    lower, upper, velocity, effort = zip(*limits)
+    return SpatialParams(lumped[0], tuple(links_out), tip_xyz=tuple(p_tip), tip_rotation=R_tip,
+                         joint_lower=lower, joint_upper=upper, joint_velocity=velocity, joint_effort=effort)
 

@@ -266,6 +266,6 @@ def simulate_compiled(
         delta_hat=ws.delta_hat, momentum=ws.momentum[:, :-1], energy=ws.momentum[:, -1], joint_work=ws.joint_work,
         parts=ws.parts,
         plan_info=ws.plan_info if isinstance(planner, (CapturePlanner, SpatialCapturePlanner)) else None,
-        limits=robot.params if hasattr(robot.params, "has_motion_limits") else None,  # spatial: no joint limits yet
+        limits=robot.params,  # planar or spatial: the same rule, eqs. (56)-(57)
         noise=(nq, nqd) if noise is not None else None, base_q=fam.base_q, base_v=fam.base_v,
     )

@@ -69,7 +69,7 @@ def first_violation(angles: np.ndarray, rates: np.ndarray, params: RobotParams) 
         Joint angles ``th_1..th_n`` per sample.
     rates : ndarray, shape (m, n), [rad/s]
         Joint rates per sample.
-    params : RobotParams
+    params : RobotParams or SpatialParams
         Its ``joint_lower``, ``joint_upper`` and ``joint_velocity``.
 
     Returns
@@ -116,9 +116,9 @@ def plan_rows(planner, q0, params: RobotParams, h: float, n_steps: int, compiled
     Parameters
     ----------
     planner : Planner
-    q0 : array_like, shape (3 + n,)
-        Initial configuration (the plan starts at its joints).
-    params : RobotParams
+    q0 : array_like, shape (3 + n,) or (7 + n,)
+        Initial configuration, planar or spatial (the plan starts at its joints).
+    params : RobotParams or SpatialParams
         The plant's parameters.
     h : float, [s]
     n_steps : int
@@ -128,10 +128,12 @@ def plan_rows(planner, q0, params: RobotParams, h: float, n_steps: int, compiled
 
     q0 = np.asarray(q0, float)
     n = params.n_links
+    spatial = not isinstance(params, RobotParams)  # SpatialParams: q0 = [r0, quat, th], qd0 = [v_b, w_b, thd]
+    base_q, base_v = (7, 6) if spatial else (3, 3)
     if compiled:
         from dataclasses import replace
 
-        from ..plan.capture import CapturePlanner
+        from ..plan.capture import CapturePlanner, SpatialCapturePlanner
         from ..control.laws import BaselineController, ComputedTorqueGains
         from ..control.deadzone import DeadZone
         from ..model.robot import Robot
@@ -140,17 +142,17 @@ def plan_rows(planner, q0, params: RobotParams, h: float, n_steps: int, compiled
 
         from . import _engine
 
-        if isinstance(planner, (RNSPlanner, CapturePlanner)) and _engine.supported(n):
+        if isinstance(planner, (RNSPlanner, CapturePlanner, SpatialCapturePlanner)) and _engine.supported(n, spatial):
             free = replace(params, joint_lower=None, joint_upper=None, joint_velocity=None)  # no limit ends it
             plant = Robot(free)
             ones = (1.0,) * n
             law = BaselineController(plant, ComputedTorqueGains(kp=ones, kd=ones, lam=ones, delta_hat0=(0.0,) * n,
                                                                 dz_inverse="none"), ones)
             wall = DeadZone(k=ones, d_plus=(1e300,) * n, d_minus=(-1e300,) * n)
-            res = simulate_compiled(plant, wall, planner, law, q0, np.zeros(q0.size), h, n_steps)
+            res = simulate_compiled(plant, wall, planner, law, q0, np.zeros(base_v + n), h, n_steps)
             if res.status == "ok" and res.t.size == n_steps + 1:
                 return res.q_md, res.qd_md
-    z = planner.initial_state(q0[3:])
+    z = planner.initial_state(q0[base_q:])
     angles, rates = np.empty((n_steps + 1, n)), np.empty((n_steps + 1, n))
     for k in range(n_steps + 1):
         ref = planner.reference(k * h, z)
@@ -167,8 +169,8 @@ def plan_violation(planner, q0, params: RobotParams, h: float, n_steps: int, com
     ----------
     planner : Planner
         ``initial_state``, ``derivative`` and ``reference`` (RNS or capture).
-    q0 : array_like, shape (3 + n,)
-    params : RobotParams
+    q0 : array_like, shape (3 + n,) or (7 + n,)
+    params : RobotParams or SpatialParams
     h : float, [s]
     n_steps : int
     compiled : bool

@@ -443,6 +443,6 @@ def simulate(
         q=x_rec[:, :n], qd=x_rec[:, n:], **rec, momentum=mom[:, :nm], energy=mom[:, nm], joint_work=work,
         parts=parts,
         plan_info=info if isinstance(planner, (CapturePlanner, SpatialCapturePlanner)) else None,
-        limits=robot.params if hasattr(robot.params, "has_motion_limits") else None, noise=noise,
+        limits=robot.params, noise=noise,
         base_q=bq, base_v=bv,
     )

@@ -198,7 +198,9 @@ def check_plan_limits(case: CaseConfig) -> None:
     if key not in _PLAN_CHECKS:  # a sweep's cases often share one plan (a grid over gains, plant_only draws)
         if len(_PLAN_CHECKS) >= PLAN_CHECK_CACHE:
             _PLAN_CHECKS.clear()
-        _PLAN_CHECKS[key] = plan_violation(planner, np.array(case.initial.q), r, case.sim.h, case.sim.n_steps, compiled)
+        params = r.params if isinstance(r, SpatialChain) else r  # the plant's SpatialParams or RobotParams
+        _PLAN_CHECKS[key] = plan_violation(planner, np.array(case.initial.q), params, case.sim.h, case.sim.n_steps,
+                                           compiled)
     why = _PLAN_CHECKS[key]
     if why is not None:
         key = "joint_velocity" if "velocity limit" in why else ("joint_lower" if "lower limit" in why else "joint_upper")

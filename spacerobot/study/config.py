@@ -306,8 +306,6 @@ def _check_kind(name: str, sections: dict[str, dict], overridden: dict[str, set]
                 if spatial:
                     why = ("a planar chain's key; a spatial robot (robot.spatial = true) is written with masses, coms, "
                            "inertias, joint_xyz, joint_rpy, joint_axes, tip_xyz and tip_rpy (docs/config.md)")
-                    if k.startswith("joint_"):
-                        why = "joint limits are not supported on a spatial robot yet; remove it"
                 else:
                     why = "a spatial robot's key; set robot.spatial = true (or remove it)"
                 raise ConfigError(f"{_where(name, sec, k, overridden)}{label}.{k}: {why}")
@@ -463,9 +461,8 @@ def _check_initial_rates(case: CaseConfig, name: str, overridden: dict[str, set]
     from ..sim.limits import first_violation
 
     r = case.robot
-    if isinstance(r, SpatialChain):
-        return  # a spatial chain has no joint limits (yet)
-    v = first_violation([case.initial.q[3:]], [case.initial.qd[3:]], r)
+    base_q, base_v = (7, 6) if isinstance(r, SpatialChain) else (3, 3)  # model.family's sizes
+    v = first_violation([case.initial.q[base_q:]], [case.initial.qd[base_v:]], r)
     if v is not None:
         key = "qd" if v.kind == "velocity" else "q"
         limit = {"lower": "joint_lower", "upper": "joint_upper", "velocity": "joint_velocity"}[v.kind]
@@ -578,6 +575,8 @@ def _expand_urdf(name: str, sections: dict[str, dict], overridden: dict[str, set
             except ValueError as exc:
                 raise ConfigError(f"{where}{label}.urdf: {path}: {exc}") from None
             values.update({k: getattr(chain, k) for k in SPATIAL_KEYS})
+            for k in LIMIT_KEYS:  # the URDF's <limit>, unless the config sets the key (as for a planar chain)
+                values.setdefault(k, getattr(chain, k))
             values["spatial"] = True
             out[sec] = values
             continue

@@ -1,7 +1,10 @@
 """The resolved form of a case: its tables, and the re-runnable ``config.resolved.toml``."""
 from __future__ import annotations
 
+import math
+
 from .._validate import toml_value
+from ..model.params import LIMIT_FIELDS
 from .schema import CONTROLLER_TYPES, CaseConfig, RunConfig, SCHEMA, SOURCE_KEYS
 from .config import _attr
 from .schema import SPATIAL_ONLY_KEYS
@@ -35,7 +38,11 @@ def case_tables(case: CaseConfig) -> dict[str, dict]:
 def robot_table(obj) -> dict:
     """The ``[robot]`` (or ``[model]``) keys of a planar ``RobotParams`` or a :class:`SpatialChain`."""
     if isinstance(obj, SpatialChain):
-        return {"spatial": True, **{k: getattr(obj, k) for k in SPATIAL_KEYS}}
+        table = {"spatial": True, **{k: getattr(obj, k) for k in SPATIAL_KEYS}}
+        for k in LIMIT_FIELDS:  # written only when some joint has the limit, so unlimited robots keep their case ids
+            if any(math.isfinite(v) for v in getattr(obj, k)):
+                table[k] = getattr(obj, k)
+        return table
     return {k: getattr(obj, k) for k in SCHEMA["robot"][1]
             if k not in SOURCE_KEYS and k != "spatial" and k not in SPATIAL_ONLY_KEYS}
 

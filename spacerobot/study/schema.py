@@ -233,14 +233,14 @@ ROBOT_KEYS: dict[str, Key] = {
             "inertias": Key("vector", "J0..Jn about each CoM. Spatial: 6 values per body, base first, each (ixx, ixy, ixz, iyy, iyz, izz) about its CoM in its own frame (6n+6 numbers), positive definite", "kg m^2", "n+1", spatial_size="6n+6"),
             "tip_mass": Key("float", "m_t >= 0 of a payload or gripper at the tip of link n, lumped into link n (theory.md §1)", "kg"),
             "tip_inertia": Key("float", "J_t >= 0 of the tip body about its own CoM (at the tip)", "kg m^2"),
-            "joint_lower": Key("vector", "lower joint-angle limits (URDF <limit lower>); -inf: none. A plan below them is refused (exit 2), a run below them ends with status 'limit' (exit 5); docs/theory.md eq. (56)", "rad", "n"),
+            "joint_lower": Key("vector", "lower joint-angle limits (URDF <limit lower>; planar and spatial robots alike); -inf: none. A plan below them is refused (exit 2), a run below them ends with status 'limit' (exit 5); docs/theory.md eq. (56)", "rad", "n"),
             "joint_upper": Key("vector", "upper joint-angle limits (URDF <limit upper>); inf: none; the same rule", "rad", "n"),
             "joint_velocity": Key("vector", "joint-rate limits |thd_i| <= joint_velocity_i (URDF <limit velocity>); inf: none; the same rule on the rates, eq. (57)", "rad/s", "n"),
-            "joint_effort": Key("vector", "actuator bound (URDF <limit effort>); inf: none. It is actuator.u_max when that is not set", "N m", "n"),
+            "joint_effort": Key("vector", "actuator bound (URDF <limit effort>; planar and spatial); inf: none. It is actuator.u_max when that is not set", "N m", "n"),
             "urdf": Key("str", "read the chain from this URDF (spacerobot.model.urdf.load_urdf; path relative to the config "
                         "file): planar (lengths, com_offsets, masses, inertias and the joint limits) when every moving "
                         "joint's axis is (0 0 1) and every joint origin and CoM lies on its link's x axis with no rpy "
-                        "(load_urdf's planar rules), spatial (the spatial keys below) otherwise or with spatial = true. "
+                        "(load_urdf's planar rules), spatial (the spatial keys below and the joint limits) otherwise or with spatial = true. "
                         "The keys it gives may not also be set. config.resolved.toml holds the numbers read, not the "
                         "path, so it runs without the URDF"),
             "spatial": Key("bool", "true: a spatial robot (a free-flying 6-DoF base and n revolute joints, beyond.md §B6), "
@@ -255,8 +255,7 @@ ROBOT_KEYS: dict[str, Key] = {
             "tip_rpy": Key("vector", "spatial: the end-effector frame's orientation in link n's frame (default 0)", "rad", "3"),
         }
 URDF_KEYS = ("lengths", "com_offsets", "masses", "inertias")
-PLANAR_ONLY_KEYS = ("lengths", "com_offsets", "tip_mass", "tip_inertia", "joint_lower", "joint_upper", "joint_velocity",
-                    "joint_effort")
+PLANAR_ONLY_KEYS = ("lengths", "com_offsets", "tip_mass", "tip_inertia")
 """``[robot]`` keys of a planar chain only."""
 SPATIAL_ONLY_KEYS = ("coms", "joint_xyz", "joint_rpy", "joint_axes", "tip_xyz", "tip_rpy")
 """``[robot]`` keys of a spatial chain only (``masses`` and ``inertias`` are both kinds')."""

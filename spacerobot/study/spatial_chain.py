@@ -29,6 +29,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .._validate import check_vector, show
+from ..model.params import LIMIT_FIELDS
 from ..model.spatial_params import INERTIA_KEYS, SpatialBody, SpatialLink, SpatialParams, rpy_matrix
 
 SPATIAL_KEYS = ("masses", "coms", "inertias", "joint_xyz", "joint_rpy", "joint_axes", "tip_xyz", "tip_rpy")
@@ -86,6 +87,10 @@ class SpatialChain:
         Joint i's axis in link i's frame, each non-zero (normalised); required.
     tip_xyz, tip_rpy : sequence of 3 float, [m, rad]
         The end-effector frame in link n's frame; default link n's origin.
+    joint_lower, joint_upper, joint_velocity, joint_effort : sequence of n float, optional
+        The joint limits [rad, rad, rad/s, N m], as a planar robot's (the same
+        keys, checks and messages, :data:`~spacerobot.model.params.LIMIT_FIELDS`);
+        a URDF's ``<limit>`` gives them; default none (``-inf`` / ``inf``).
     spatial : bool
         Always true (the key that selects this form).
 
@@ -108,6 +113,10 @@ class SpatialChain:
     joint_axes: tuple | None = None
     tip_xyz: tuple = (0.0, 0.0, 0.0)
     tip_rpy: tuple = (0.0, 0.0, 0.0)
+    joint_lower: tuple | None = None
+    joint_upper: tuple | None = None
+    joint_velocity: tuple | None = None
+    joint_effort: tuple | None = None
     spatial: bool = True
     params: SpatialParams = field(init=False, repr=False, compare=False)
 
@@ -168,8 +177,11 @@ class SpatialChain:
             links.append(SpatialLink(m, com, six, origin_xyz=values["joint_xyz"][3 * j:3 * j + 3],
                                      origin_rpy=values["joint_rpy"][3 * j:3 * j + 3], axis=axis))
         m, com, six = bodies[0]
-        params = SpatialParams(SpatialBody(m, com, six), tuple(links), tip_xyz=values["tip_xyz"], tip_rpy=values["tip_rpy"])
+        params = SpatialParams(SpatialBody(m, com, six), tuple(links), tip_xyz=values["tip_xyz"], tip_rpy=values["tip_rpy"],
+                               **{k: getattr(self, k) for k in LIMIT_FIELDS})
         object.__setattr__(self, "params", params)
+        for k in LIMIT_FIELDS:  # n floats each, as RobotParams holds them
+            object.__setattr__(self, k, getattr(params, k))
 
     @classmethod
     def from_params(cls, params: SpatialParams) -> "SpatialChain":
@@ -189,6 +201,7 @@ class SpatialChain:
             joint_axes=tuple(x for l in links for x in l.axis),
             tip_xyz=params.tip_xyz,
             tip_rpy=matrix_rpy(params.tip_rotation),
+            **{k: getattr(params, k) for k in LIMIT_FIELDS},
         )
 
     # the attributes the study reads of any robot (RobotParams has the same)
@@ -199,28 +212,8 @@ class SpatialChain:
 
     @property
     def has_motion_limits(self) -> bool:
-        """Always false: joint limits are not part of a spatial chain's config (yet)."""
-        return False
-
-    @property
-    def joint_lower(self) -> tuple:
-        """No limits: ``-inf`` per joint [rad]."""
-        return (-math.inf,) * self.n_links
-
-    @property
-    def joint_upper(self) -> tuple:
-        """No limits: ``inf`` per joint [rad]."""
-        return (math.inf,) * self.n_links
-
-    @property
-    def joint_velocity(self) -> tuple:
-        """No limits: ``inf`` per joint [rad/s]."""
-        return (math.inf,) * self.n_links
-
-    @property
-    def joint_effort(self) -> tuple:
-        """No limits: ``inf`` per joint [N m]."""
-        return (math.inf,) * self.n_links
+        """Some joint has a finite angle or rate limit (:attr:`SpatialParams.has_motion_limits`)."""
+        return self.params.has_motion_limits
 
     def as_array(self) -> np.ndarray:
         """The spatial kernels' parameter array (:meth:`SpatialParams.as_array`)."""
