@@ -205,7 +205,8 @@ def random_spatial_urdf(path: Path, n: int, seed: int, fixed_mid: bool = True, t
     Link 1 (for n >= 2) carries a massive body on a fixed joint (an instrument
     box, lumped into link 1), and the last link carries a ``tip_mass`` kg body on
     a fixed joint: the end effector and a massive link on a fixed joint at the
-    tip.
+    tip.  Every joint has a ``<limit>`` too wide to bind (100 rad, 100 rad/s): the
+    random states and torques of the tests that use these chains stay far inside it.
     """
     rng = np.random.default_rng(seed)
     parts = ['<?xml version="1.0"?>', f'<robot name="random{n}_{seed}">']
@@ -218,7 +219,7 @@ def random_spatial_urdf(path: Path, n: int, seed: int, fixed_mid: bool = True, t
         parts.append(
             f'<joint name="j{i}" type="{"revolute" if i % 2 else "continuous"}"><parent link="{parent}"/><child link="link{i}"/>'
             f'<origin xyz="{_f(rng.uniform(-0.6, 0.6, 3))}" rpy="{_f(rng.uniform(-np.pi, np.pi, 3))}"/>'
-            f'<axis xyz="{_f(axis)}"/><limit lower="-3" upper="3" effort="100" velocity="2"/></joint>'
+            f'<axis xyz="{_f(axis)}"/><limit lower="-100" upper="100" effort="100" velocity="100"/></joint>'
         )
         if fixed_mid and i == 1 and n >= 2:
             parts.append(f'<link name="box1">{_inertial(rng, 12.0, 0.4)}</link>')
