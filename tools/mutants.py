@@ -619,8 +619,15 @@ def main(argv=None) -> int:
     ap.add_argument("--only", nargs="*", help="substrings of mutation names to run")
     ap.add_argument("--list", action="store_true", help="list the mutations and exit")
     ap.add_argument("--no-baseline", action="store_true", help="skip the unmutated run")
+    ap.add_argument("--shard", metavar="K/N", help="run only every N-th selected mutation from the K-th "
+                    "(1-based), e.g. 1/2 and 2/2 in two processes")
     args = ap.parse_args(argv)
     muts = [m for m in MUTATIONS if not args.only or any(s in m.name for s in args.only)]
+    if args.shard:
+        k, _, n = args.shard.partition("/")
+        if not (k.isdigit() and n.isdigit() and 1 <= int(k) <= int(n)):
+            ap.error(f"--shard {args.shard!r}: expected K/N with 1 <= K <= N")
+        muts = muts[int(k) - 1::int(n)]
     if args.list:
         for m in muts:
             print(f"{m.path:28s} {m.name}")
