@@ -201,7 +201,10 @@ def test_resume_runs_only_missing_ids_and_refuses_a_changed_base(tmp_path):
     for c in chunks[1:3]:
         removed += json.loads(c.read_text().splitlines()[-1])["chunk_end"]  # its last line counts its cases
         c.unlink()  # as if the sweep had been stopped before these chunks finished
+    stale = part / ".spacerobot-output.tmp-999999-0badc0de-results.csv"  # a SIGKILLed run's streamed table
+    stale.write_text("case_id\n")
     assert main([str(sw), "--out", str(part), "--quiet", "--resume"]) == 0
+    assert not stale.exists()
     assert json.loads((part / "sweep.json").read_text())["ran_now"] == removed >= 4
     assert (part / "results.csv").read_text() == (full / "results.csv").read_text()
     # more samples, same seed: the first 10 are kept and only 10 more run

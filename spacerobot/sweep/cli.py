@@ -59,6 +59,7 @@ from ..study import tables
 from ..study.schema import ConfigError
 from .._validate import CLIParser, show
 from ..study.output import (
+    MARKER,
     OutputDir,
     OutputError,
     OutputLock,
@@ -151,6 +152,9 @@ def _prepare(sw: Sweep, out: Path, resume: bool, prov: dict, quiet: bool) -> dic
                 f"--resume: {out} holds {len(stray)} case(s) that are not in this sweep (e.g. id {stray[0]}); "
                 "the axes or distributions changed; name a new directory or drop --resume"
             )
+        for stale in out.glob(f"{MARKER}.tmp-*"):  # a killed run's temporary files (the streamed table): DIR is ours
+            if stale.is_file() and not stale.is_symlink():
+                stale.unlink(missing_ok=True)
         for path, why in damaged:  # spacerobot's own files (the output rule checked the journal): run again
             print(_one_line(f"warning: --resume: {path} is damaged ({why}); its cases are run again"),
                   file=sys.stderr)
