@@ -233,18 +233,22 @@ def test_resume_reports_damaged_chunks_and_runs_their_cases_again(tmp_path, caps
     assert not scan_chunks(tmp_path / "out")[1]
 
 
-def test_a_full_disk_is_a_clean_error_with_nothing_half_written(tmp_path, capsys, monkeypatch):
-    """ENOSPC was exit 1 and left a .tmp chunk behind."""
+@pytest.mark.parametrize("counted, kept", [(".jsonl", {4}), ("results.csv", {2, 4})])
+def test_a_full_disk_is_a_clean_error_with_nothing_half_written(tmp_path, capsys, monkeypatch, counted, kept):
+    """ENOSPC was exit 1 and left a .tmp chunk behind.  The disk fills after two writes of the chunks, or of
+    the results table streamed beside them (its header and first row: the first chunk in sweep order is
+    kept, and the second too when it finished first)."""
     sw = write(tmp_path, SMALL)
     assert sweep(tmp_path, sw, "clean") == 0
     real_open, writes = open, []
 
     class Full:
-        def __init__(self, f):
-            self.f = f
+        def __init__(self, f, chunk):
+            self.f, self.chunk = f, chunk
 
         def write(self, data):
-            writes.append(1)
+            if self.chunk:  # the counted writer's writes (results.csv is streamed beside the chunks, row by row)
+                writes.append(1)
             if len(writes) > 2:  # two chunks fit, then the disk is full
                 self.f.write(data[: len(data) // 2])
                 raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
@@ -261,7 +265,7 @@ def test_a_full_disk_is_a_clean_error_with_nothing_half_written(tmp_path, capsys
 
     def full_open(path, mode="r", *a, **k):
         f = real_open(path, mode, *a, **k)
-        return Full(f) if "w" in mode and ".tmp-" in str(path) else f
+        return Full(f, str(path).endswith(counted)) if "w" in mode and ".tmp-" in str(path) else f
 
     import builtins
     import io
@@ -275,7 +279,7 @@ def test_a_full_disk_is_a_clean_error_with_nothing_half_written(tmp_path, capsys
     out = tmp_path / "out"
     assert not [p for p in out.rglob("*") if ".tmp" in p.name], list(out.rglob("*"))
     done, damaged = scan_chunks(out)
-    assert len(done) == 4 and not damaged  # the two chunks written are whole
+    assert len(done) in kept and not damaged  # the chunks written are whole
     assert not (out / "results.csv").exists()
     monkeypatch.undo()
     assert sweep(tmp_path, sw, "out", "--resume") == 0
