@@ -19,6 +19,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numpy as np
+
 
 @dataclass(frozen=True)
 class Family:
@@ -127,3 +129,59 @@ def stays_planar(robot) -> bool:
             and small(offs, [f"p{i}_{c}" for i in range(1, n + 1) for c in "xyz"])
             and small(moments, [f"h{c}{i}" for i in range(n + 1) for c in "xyz"])
             and small(products, [f"I{c}{i}" for i in range(n + 1) for c in ("xx", "yy", "zz")]))
+
+
+def relative_quaternions(quat: np.ndarray) -> np.ndarray:
+    """``conj(quat_0) (x) quat_k`` per row, the quaternion (x, y, z, w) of ``R0(0)^T R0(t_k)``, scalar made >= 0.
+
+    Parameters
+    ----------
+    quat : ndarray, shape (m, 4)
+        Base quaternions (x, y, z, w), unit norm; row 0 is the reference.
+
+    Returns
+    -------
+    ndarray, shape (m, 4)
+    """
+    quat = np.asarray(quat, float)
+    if quat.shape[0] == 0:
+        return quat.copy()
+    av, aw = -quat[0, :3], quat[0, 3]  # the conjugate of quat_0
+    bv, bw = quat[:, :3], quat[:, 3]
+    v = aw * bv + bw[:, None] * av + np.cross(av, bv)
+    w = aw * bw - bv @ av
+    out = np.column_stack([v, w])
+    out[w < 0] *= -1.0  # the same rotation; keeps the angle in [0, pi]
+    return out
+
+
+def attitude_angle(quat: np.ndarray) -> np.ndarray:
+    """Angle of ``R0(0)^T R0(t)`` per row [rad], in [0, pi] (the spatial base attitude deviation).
+
+    ``2 atan2(|v|, w)`` of :func:`relative_quaternions`, accurate for small angles too (no arccos of a
+    number near 1).
+    """
+    d = relative_quaternions(quat)
+    return 2.0 * np.arctan2(np.linalg.norm(d[:, :3], axis=1), d[:, 3])
+
+
+def attitude_deviation(robot, q: np.ndarray) -> np.ndarray:
+    """The base attitude deviation of recorded configurations [rad], shape (m,): the base-kind hook's Python form.
+
+    Planar ``|th0(t) - th0(0)|``; spatial the angle of ``R0(0)^T R0(t)`` in [0, pi]
+    (:func:`attitude_angle`).  The compiled loop records the same per row
+    (``attitude_deviation`` in engine_chain.h, ``SimResult.attitude``);
+    tests/test_attitude_hook.py holds the two together.
+
+    Parameters
+    ----------
+    robot : Robot or SpatialRobot
+    q : ndarray, shape (m, n_q)
+        Row 0 is the reference (the initial configuration).
+    """
+    q = np.asarray(q, float)
+    if q.shape[0] == 0:
+        return np.zeros(0)
+    if family(robot).spatial:
+        return attitude_angle(q[:, 3:7])
+    return np.abs(q[:, 2] - q[0, 2])

@@ -102,6 +102,7 @@ cdef extern from "engine.h" nogil:
         double *joint_work
         double *parts
         double *plan_info
+        double *attitude
     ctypedef struct sr_fault_t:
         int channel
         int index
@@ -171,6 +172,7 @@ cdef class Workspace:
     the kinetic energy last (:func:`sizes`; planar or ``spatial``).
     """
     cdef public object q, qd, q_md, qd_md, qdd_md, u, tau, delta_hat, momentum, joint_work, parts, plan_info
+    cdef public object attitude
     cdef public long n_steps
     cdef public int n_links
     cdef public bint spatial
@@ -186,6 +188,7 @@ cdef class Workspace:
         self.momentum, self.joint_work = np.empty((rows, nmom + 1)), np.empty(rows)
         self.parts = np.empty((rows, 4, nj))  # u_eq, u_sw, s, sigma per row
         self.plan_info = np.empty((rows, 2))  # capture planner: sigma_min, lambda per row
+        self.attitude = np.empty(rows)  # base attitude deviation per row [rad] (the attitude_deviation hook)
 
 
 cdef void _fill(double *dst, values, int n) except *:
@@ -400,6 +403,7 @@ def run(dict case, const double[::1] q0, const double[::1] qd0, Workspace ws, us
     cdef double[:, :, ::1] parts = ws.parts
     cdef double[:, ::1] info = ws.plan_info
     cdef double[::1] work = ws.joint_work
+    cdef double[::1] att = ws.attitude
     cdef double[:, ::1] nq_v, nqd_v
     cdef int nj = case["n_links"]
     cdef bint spatial = case.get("spatial", False)
@@ -433,6 +437,7 @@ def run(dict case, const double[::1] q0, const double[::1] qd0, Workspace ws, us
     rec.momentum, rec.joint_work = &mom[0, 0], &work[0]
     rec.parts = &parts[0, 0, 0]
     rec.plan_info = &info[0, 0]
+    rec.attitude = &att[0]
     with nogil:
         rows = sr_run(&c, &q0[0], &qd0[0], &rec, &fault)
     if c.law == 3 and law.error is not None:

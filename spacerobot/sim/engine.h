@@ -98,6 +98,8 @@ typedef struct {
     double *joint_work;              /* 1 per row  */
     double *parts;                   /* 4 n per row: u_eq, u_sw, s, sigma of the law (NaN: user law) */
     double *plan_info;               /* 2 per row: capture planner's sigma_min, lambda (NaN for RNS) */
+    double *attitude;                /* 1 per row: base attitude deviation [rad], the attitude_deviation hook
+                                        (planar |th0 - th0(0)|, spatial the angle of R0(0)^T R0(t)); may be NULL */
 } sr_record_t;
 
 /* Recorded channels, in the order the divergence check visits them. */

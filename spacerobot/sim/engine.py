@@ -264,7 +264,7 @@ def simulate_compiled(
         copy=(workspace is not None) if copy is None else bool(copy and workspace is not None),
         q=ws.q, qd=ws.qd, q_md=ws.q_md, qd_md=ws.qd_md, qdd_md=ws.qdd_md, u=ws.u, tau=ws.tau,
         delta_hat=ws.delta_hat, momentum=ws.momentum[:, :-1], energy=ws.momentum[:, -1], joint_work=ws.joint_work,
-        parts=ws.parts,
+        parts=ws.parts, attitude=ws.attitude,
         plan_info=ws.plan_info if isinstance(planner, (CapturePlanner, SpatialCapturePlanner)) else None,
         limits=robot.params,  # planar or spatial: the same rule, eqs. (56)-(57)
         noise=(nq, nqd) if noise is not None else None, base_q=fam.base_q, base_v=fam.base_v,

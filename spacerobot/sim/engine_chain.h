@@ -82,6 +82,7 @@
 #define mass_bias_at SR_N(mass_bias_at)
 #define model_constants SR_N(model_constants)
 #define base_momentum SR_N(base_momentum)
+#define attitude_deviation SR_N(attitude_deviation)
 #define plant_step SR_N(plant_step)
 #define plan_t SR_N(plan_t)
 #define plan_init SR_N(plan_init)
@@ -527,6 +528,9 @@ static inline void base_momentum(const double p[NP], const double D[NV * NV], co
     momentum_energy(D, x, out);
 }
 
+/* Base-kind hook: the base attitude deviation of q from q0 [rad], |th0 - th0(0)| (theory.md §8). */
+static inline double attitude_deviation(const double q0[NQ], const double q[NQ]) { return fabs(q[2] - q0[2]); }
+
 /* One RK4 step of x' = [qd; D^-1([0; tau] - h)] under the held tau, eq. (5).
  * On entry D, hv hold D(q_k), h(q_k, qd_k) (reused for stage 1; clobbered) and
  * sc the cos/sin of the angles of x; k = model_constants(p). */
@@ -772,6 +776,20 @@ static inline void base_momentum(const double p[NP], const double D[NV * NV], co
 {
     (void)D;
     KERNEL(momentum_energy)(x, x + NQ, p, out);
+}
+
+/* Base-kind hook: the base attitude deviation of q from q0 [rad], the angle of R0(0)^T R0(t) in [0, pi]:
+ * d = conj(quat0) (x) quat = (v, w) (x, y, z, w scalar last), angle = 2 atan2(|v|, |w|) (|w|: d and -d are
+ * one rotation), accurate at small angles where acos(w) is not (model.family.attitude_angle in NumPy). */
+static inline double attitude_deviation(const double q0[NQ], const double q[NQ])
+{
+    const double ax = -q0[3], ay = -q0[4], az = -q0[5], aw = q0[6]; /* conj(quat0) */
+    const double bx = q[3], by = q[4], bz = q[5], bw = q[6];
+    const double vx = aw * bx + bw * ax + (ay * bz - az * by);
+    const double vy = aw * by + bw * ay + (az * bx - ax * bz);
+    const double vz = aw * bz + bw * az + (ax * by - ay * bx);
+    const double w = aw * bw - (bx * ax + by * ay + bz * az);
+    return 2.0 * atan2(sqrt(vx * vx + vy * vy + vz * vz), fabs(w));
 }
 
 /* Base-kind hook: one Runge-Kutta-Munthe-Kaas step of order 4 on SE(3) x R^n of theory.md eq. (62), exactly
@@ -1353,6 +1371,7 @@ long sr_run_n(const sr_case_t *c, const double q0[NQ], const double qd0[NV], sr_
             return k;
         memcpy(rec->q + NQ * k, x, sizeof(double) * NQ);
         memcpy(rec->qd + NV * k, x + NQ, sizeof(double) * NV);
+        if (rec->attitude) rec->attitude[k] = attitude_deviation(q0, x);
         pose_t ps;
         pose_of(x, &ps);
         mass_bias_at(c->p, k_plant, x, &ps, D, hv);
@@ -1447,6 +1466,7 @@ long sr_run_n(const sr_case_t *c, const double q0[NQ], const double qd0[NV], sr_
 #undef mass_bias_at
 #undef model_constants
 #undef base_momentum
+#undef attitude_deviation
 #undef plant_step
 #undef plan_t
 #undef plan_init

@@ -31,7 +31,7 @@ from .._validate import Interrupt
 from ..control.actuation import ActuatorConfig, DisturbanceConfig, saturate
 from ..plan.capture import CapturePlanner, SpatialCapturePlanner
 from ..control.deadzone import DeadZone
-from ..model.family import family
+from ..model.family import attitude_deviation, family
 from ..model.robot import N_BASE, Robot, accelerations
 from .rk4 import lie_rk4_step, rk4_step
 from ..control.protocols import Controller, Planner, reference_copy, state_row
@@ -102,6 +102,12 @@ class SimResult:
         The capture planner's smallest row-normalised singular value of
         ``[g; J*]`` and its damping ``lambda`` [m] per step (theory.md §5);
         ``None`` for other planners.
+    attitude : ndarray, shape (n,), [rad], or None
+        The base attitude deviation per row, as the loop evaluated it (the
+        base-kind hook ``attitude_deviation``: planar ``|th0(t) - th0(0)|``,
+        spatial the angle of ``R0(0)^T R0(t)`` in [0, pi];
+        :func:`spacerobot.model.family.attitude_deviation`); ``None`` for a
+        result built without it.
     """
 
     t: np.ndarray
@@ -129,6 +135,7 @@ class SimResult:
     q_meas: np.ndarray | None = None
     qd_meas: np.ndarray | None = None
     message: str | None = None
+    attitude: np.ndarray | None = None
 
     @property
     def steps(self) -> int:
@@ -258,7 +265,7 @@ def result_from_records(h: float, rows: int, fault, rate_limit: float, wall_s: f
         ``q[:, base_q:]``, ``qd[:, base_v:]``.
     **channels : ndarray
         ``q, qd, q_md, qd_md, qdd_md, u, tau, delta_hat, momentum, energy,
-        joint_work``, each with at least ``rows`` rows.
+        joint_work`` (and ``attitude``, ``parts``), each with at least ``rows`` rows.
     """
     violation = None
     if limits is not None and rows:
@@ -438,10 +445,12 @@ def simulate(
             if progress is not None and (k + 1) % 100 == 0:
                 progress(k + 1)
     wall = time.perf_counter() - wall0
+    attitude = np.zeros(x_rec.shape[0])
+    attitude[:m] = attitude_deviation(robot, x_rec[:m, :n])  # the base-kind hook, as the compiled loop records it
     return result_from_records(
         h, m, fault, rate_limit, wall, copy=False, error=error,  # the buffers are this call's own
         q=x_rec[:, :n], qd=x_rec[:, n:], **rec, momentum=mom[:, :nm], energy=mom[:, nm], joint_work=work,
-        parts=parts,
+        parts=parts, attitude=attitude,
         plan_info=info if isinstance(planner, (CapturePlanner, SpatialCapturePlanner)) else None,
         limits=robot.params, noise=noise,
         base_q=bq, base_v=bv,

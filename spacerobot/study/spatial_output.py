@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..model.family import attitude_angle, relative_quaternions  # noqa: F401  (re-exported: this module's API)
 from .metrics import (JOINT_CHANNEL_KEYS, SETTLE_TIME, WINDOW_KEYS, _floats, finish, joint_channels, no_rows,
                       window_into, window_metrics)
 
@@ -34,39 +35,6 @@ def base_offsets(res) -> tuple[int, int]:
     return (BASE_Q, BASE_V) if is_spatial_result(res) else (3, 3)
 
 
-def relative_quaternions(quat: np.ndarray) -> np.ndarray:
-    """``conj(quat_0) (x) quat_k`` per row, the quaternion (x, y, z, w) of ``R0(0)^T R0(t_k)``, scalar made >= 0.
-
-    Parameters
-    ----------
-    quat : ndarray, shape (m, 4)
-        Base quaternions (x, y, z, w), unit norm; row 0 is the reference.
-
-    Returns
-    -------
-    ndarray, shape (m, 4)
-    """
-    quat = np.asarray(quat, float)
-    if quat.shape[0] == 0:
-        return quat.copy()
-    av, aw = -quat[0, :3], quat[0, 3]  # the conjugate of quat_0
-    bv, bw = quat[:, :3], quat[:, 3]
-    v = aw * bv + bw[:, None] * av + np.cross(av, bv)
-    w = aw * bw - bv @ av
-    out = np.column_stack([v, w])
-    out[w < 0] *= -1.0  # the same rotation; keeps the angle in [0, pi]
-    return out
-
-
-def attitude_angle(quat: np.ndarray) -> np.ndarray:
-    """Angle of ``R0(0)^T R0(t)`` per row [rad], in [0, pi] (the base attitude deviation).
-
-    ``2 atan2(|v|, w)`` of :func:`relative_quaternions`, accurate for small angles too.
-    """
-    d = relative_quaternions(quat)
-    return 2.0 * np.arctan2(np.linalg.norm(d[:, :3], axis=1), d[:, 3])
-
-
 def attitude_rotvec(quat: np.ndarray) -> np.ndarray:
     """Rotation vector of ``R0(0)^T R0(t)`` per row [rad], shape (m, 3), in the initial base frame.
 
@@ -80,12 +48,18 @@ def attitude_rotvec(quat: np.ndarray) -> np.ndarray:
     return d[:, :3] * scale[:, None]
 
 
+def spatial_attitude(res) -> np.ndarray:
+    """The angle of ``R0(0)^T R0(t)`` per row of a spatial run [rad]: the loop's own (``res.attitude``, the
+    engine's base-kind hook) when it recorded one, else :func:`attitude_angle` of the recorded quaternions."""
+    return res.attitude if res.attitude is not None else attitude_angle(res.q[:, 3:7])
+
+
 def attitude_deviation(res) -> np.ndarray:
     """The base attitude deviation per row [rad]: ``th0 - th0(0)`` (planar, signed) or the angle of ``R0(0)^T R0(t)`` (spatial)."""
     if res.t.size == 0:
         return np.zeros(0)
     if is_spatial_result(res):
-        return attitude_angle(res.q[:, 3:7])
+        return spatial_attitude(res)
     return res.q[:, 2] - res.q[0, 2]
 
 
@@ -163,7 +137,7 @@ def timeseries_table(res, robot, parts: bool, planner=None) -> np.ndarray:
     """
     ee, vee = end_effector_motion(robot, res.q, res.qd)
     quat = res.q[:, 3:7]
-    cols = [res.t, res.q[:, :7], attitude_rotvec(quat), attitude_angle(quat), res.q[:, BASE_Q:], res.qd,
+    cols = [res.t, res.q[:, :7], attitude_rotvec(quat), spatial_attitude(res), res.q[:, BASE_Q:], res.qd,
             res.q_md, res.qd_md, res.qdd_md, res.u, res.tau, res.delta_hat, res.momentum, res.energy, ee, vee]
     if res.q_meas is not None:
         cols += [res.q_meas, res.qd_meas]
@@ -225,7 +199,8 @@ def summarize(robot, res, settle_after: float = SETTLE_TIME, u_max=None) -> dict
     """The summary record of a spatial case (the keys of :func:`spacerobot.study.metrics.summarize`).
 
     Differences from the planar record: ``base_attitude_max_deviation`` is
-    the largest angle of ``R0(0)^T R0(t)`` [rad]; ``momentum_max_drift`` has
+    the largest angle of ``R0(0)^T R0(t)`` [rad] (``res.attitude``, as the
+    loop evaluated it); ``momentum_max_drift`` has
     six entries ``[p (3) N s, L (3) N m s]`` (``max_t |M_i(t) - M_i(0)|``);
     ``momentum_max_drift_relative`` is ``[max_t |p(t) - p(0)| / p_scale,
     max_t |L(t) - L(0)| / L_scale]`` with the scales of
@@ -262,8 +237,10 @@ def summarize(robot, res, settle_after: float = SETTLE_TIME, u_max=None) -> dict
         out.update({
             "max_abs_joint_error": _floats(np.abs(e).max(axis=0)),
             "max_abs_joint_error_after_20s": _floats(np.abs(e[after]).max(axis=0)) if after.any() else None,
-            "base_attitude_max_deviation": float(attitude_angle(res.q[:, 3:7]).max()),
-            "base_attitude_final_rotvec": _floats(attitude_rotvec(res.q[:, 3:7])[-1]),
+            # the angle as the loop evaluated it (the engine's attitude_deviation hook); the final rotation
+            # vector from the first and last quaternions only
+            "base_attitude_max_deviation": float(spatial_attitude(res).max()),
+            "base_attitude_final_rotvec": _floats(attitude_rotvec(res.q[[0, -1], 3:7])[-1]),
             "base_max_displacement_m": float(np.linalg.norm(res.q[:, :3] - res.q[0, :3], axis=1).max()),
             "momentum_max_drift": _floats(drift.max(axis=0)),
             "momentum_max_drift_relative": rel,

@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from .plots import Figures, plt, wrap_title
-from .spatial_output import attitude_angle, attitude_rotvec
+from .spatial_output import attitude_rotvec, spatial_attitude
 
 SNAPSHOTS = 4
 """Instants at which the arm is drawn in ``arm3d_<case>``."""
@@ -89,7 +89,7 @@ def arm3d(robot, res, title: str, path: Path, figs: Figures, snapshots: int = SN
 
 def base_attitude(res, title: str, path: Path, figs: Figures) -> Path:
     """The base attitude deviation: the angle of ``R0(0)^T R0(t)`` and its rotation vector's components."""
-    angle = attitude_angle(res.q[:, 3:7])
+    angle = spatial_attitude(res)
     rv = attitude_rotvec(res.q[:, 3:7])
     fig, (ax, az) = plt.subplots(2, 1, figsize=(7, 5.5), sharex=True)
     ax.plot(res.t, angle, "C0", lw=1.0)
