@@ -4,6 +4,7 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+import re
 from array import array
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -263,6 +264,64 @@ def _set(tables: dict, parts: tuple, value) -> None:
     node[parts[-1]] = value
 
 
+_ELEMENT = re.compile(r"^(?P<key>[^\[\]]+)\[(?P<index>[^\[\]]*)\]$")
+"""A grid axis over one element of a vector key: ``SECTION.KEY[i]`` (0-based, as the config's messages name elements)."""
+
+
+def _element(key: str) -> tuple[str, int | None]:
+    """``("robot.masses", 0)`` of ``"robot.masses[0]"``; ``(key, None)`` for a whole key (no brackets).
+
+    The index text is returned unparsed as ``-1`` when it is not a whole number >= 0 (the caller names it).
+    """
+    m = _ELEMENT.match(key) if isinstance(key, str) else None
+    if m is None:
+        return key, None
+    text = m.group("index")
+    return m.group("key"), int(text) if text.isdigit() else -1
+
+
+def _axis_value(tables: dict, key: str):
+    """The value of a grid axis in resolved ``tables``: the key's, or its element's for ``KEY[i]``."""
+    whole, index = _element(key)
+    value = _nominal(tables, tuple(whole.split(".")))
+    return value if index is None else value[index]
+
+
+def _set_axis(tables: dict, key: str, value) -> None:
+    """Set a grid axis in ``tables``: the whole key, or element ``i`` of ``KEY[i]`` (the rest as the tables hold it)."""
+    whole, index = _element(key)
+    parts = tuple(whole.split("."))
+    if index is None:
+        _set(tables, parts, value)
+        return
+    vector = list(_nominal(tables, parts))  # a model key that follows the plant starts from the plant's vector
+    vector[index] = value
+    _set(tables, parts, vector)
+
+
+def _grid_element(where: str, key: str, index: int, values, base: dict) -> str:
+    """Check a grid axis over element ``index`` of vector key ``key``; returns its canonical name ``key[index]``."""
+    if index < 0:
+        raise ConfigError(f"{where}: the element index must be a whole number >= 0 in brackets, as in "
+                          f"\"{key}[0]\"")
+    parts = tuple(key.split("."))
+    kinds = SCHEMA[parts[0]][1] if parts[0] in SCHEMA else {}
+    spec = kinds.get(parts[-1]) if len(parts) == 2 else None
+    try:
+        nominal = _nominal(base, parts)
+    except KeyError:
+        nominal = None
+    if spec is None or spec.kind != "vector" or not isinstance(nominal, (list, tuple)):
+        raise ConfigError(f"{where}: {key} is not a vector key, so it has no elements to sweep; sweep it whole")
+    if index >= len(nominal):
+        raise ConfigError(f"{where}: {key} has {len(nominal)} value{'s' if len(nominal) != 1 else ''} in the base "
+                          f"(elements 0..{len(nominal) - 1}), so there is no element {index}")
+    bad = [v for v in values if not (isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v))]
+    if bad:
+        raise ConfigError(f"{where}: an element takes one finite number per case, got {show(bad[0])}")
+    return f"{key}[{index}]"
+
+
 def _numbers(where: str, value, size: int | None) -> tuple:
     """A number or a list of ``size`` numbers (a scalar is broadcast), as floats."""
     def is_num(v):
@@ -434,9 +493,19 @@ def parse_sweep(data: dict, sweep_path: Path) -> Sweep:
     grid = _check_table("sweep.grid", sweep.get("grid", {}), list(sweep.get("grid", {}) or []))
     for key, values in grid.items():
         where = f"sweep.grid.{_q(key)}"
+        key, index = _element(key)
         key = ".".join(_split_key(where, key, base))
         if not isinstance(values, list) or not values:
             raise ConfigError(f"{where}: expected a non-empty list of values")
+        if index is not None:  # one element of a vector key: "robot.masses[0]" = [...]
+            key = _grid_element(where, key, index, values, base)
+            whole = [k for k, _ in axes if _element(k)[0] == _element(key)[0] and (k == key or _element(k)[1] is None)]
+            if whole:
+                raise ConfigError(f"{where}: {show(whole[0])} is also a grid axis; sweep a key (or an element) one "
+                                  "way only")
+        elif any(_element(k)[0] == key for k, _ in axes):
+            raise ConfigError(f"{where}: an element of {key} is also a grid axis; sweep a key (or an element) one "
+                              "way only")
         if key in URDF_AXES:  # paths relative to the sweep file, as for sweep.base
             if not all(isinstance(v, str) for v in values):
                 raise ConfigError(f"{where}: expected a list of URDF paths (relative to the sweep file)")
@@ -457,7 +526,7 @@ def parse_sweep(data: dict, sweep_path: Path) -> Sweep:
         if not vtab:
             raise ConfigError("sweep.monte_carlo.vary: name at least one key to sample")
         vary = tuple(_parse_vary(k, s, base) for k, s in vtab.items())
-        clash = {a for a, _ in axes} & {v.key for v in vary}
+        clash = {_element(a)[0] for a, _ in axes} & {v.key for v in vary}
         if clash:
             raise ConfigError(f"sweep.monte_carlo.vary.{_q(sorted(clash)[0])}: also a grid axis; sweep a key one way only")
 
@@ -524,7 +593,7 @@ def _generate(base: dict, axes, samples, seed, vary):
     for g, point in enumerate(grid_points):
         tables = _copy_tables(base)
         for key, value in point:
-            _set(tables, tuple(key.split(".")), value)
+            _set_axis(tables, key, value)
             if key in URDF_AXES:  # the swept URDF gives the chain (and its limits) instead of the base's numbers
                 node = _get(tables, tuple(key.split("."))[:-1])
                 for k in (*URDF_KEYS, *cfgmod.LIMIT_KEYS, *cfgmod.SPATIAL_KEYS, "spatial"):  # planar or spatial chain
@@ -568,7 +637,7 @@ def _generate(base: dict, axes, samples, seed, vary):
                     prefix = where or "sweep"
                 raise ConfigError(f"{prefix} gives an invalid case: {exc}") from None
             resolved = resolved_tables(case)
-            inputs = {k: v if k in URDF_AXES else _nominal(resolved, tuple(k.split("."))) for k, v in inputs.items()}
+            inputs = {k: v if k in URDF_AXES else _axis_value(resolved, k) for k, v in inputs.items()}
             cid = case_id(case, seed if samples else None, s if samples else None)
             yield SweepCase(cid, g if axes else None, s if samples else None, inputs, replace(case, name=cid))
 
@@ -610,7 +679,7 @@ class _FastSamples:
         self.text = {sec: json.dumps(tab, sort_keys=True, separators=(",", ":"), allow_nan=True)
                      for sec, tab in ct.items()}
         resolved = resolved_tables(proto)
-        self.inputs0 = {k: v if k in URDF_AXES else _nominal(resolved, tuple(k.split("."))) for k, v in point.items()}
+        self.inputs0 = {k: v if k in URDF_AXES else _axis_value(resolved, k) for k, v in point.items()}
         self.sizes = {}
         for v in vary:  # a vector key draws one number per element of its nominal value
             nominal = _nominal(base, tuple(v.key.split(".")))
