@@ -80,8 +80,14 @@ def capture_run(tmp_path_factory):
 
 def test_spatial_capture_through_the_cli_meets_the_tolerances(capture_run):
     cfg, out, r, Tc = capture_run
-    assert r.returncode == 0, r.stderr
-    s = json.loads((out / "summary.json").read_text())["cases"]["adc_on"]
+    # the ADC-off case beside it stalls in the dead zone and misses (exit 4, its results written)
+    assert r.returncode == 4, r.stderr
+    assert r.stderr.count("\n") == 1 and r.stderr.startswith("error: case adc_off missed the capture at t = 10 s")
+    cases = json.loads((out / "summary.json").read_text())["cases"]
+    s, off = cases["adc_on"], cases["adc_off"]
+    assert off["status"] == "missed" and off["capture_position_error_m"] > 10 * off["capture_position_tolerance_m"]
+    assert off["base_attitude_max_deviation"] > 10 * s["base_attitude_max_deviation"]
+    assert (out / "timeseries_adc_off.csv").stat().st_size > 0
     assert s["status"] == "ok" and s["engine"] == "compiled"
     assert s["capture_within_tolerance"] is True
     assert s["capture_position_error_m"] <= 1e-3 and s["capture_relative_speed_m_s"] <= 0.02

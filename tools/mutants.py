@@ -237,6 +237,10 @@ MUTATIONS = [
     Mutation("py limits: plan check skipped", "spacerobot/sim/limits.py",
              "    v = first_violation(angles, rates, params)\n    return None if v is None",
              "    v = None\n    return None if v is None", first=("tests/test_limits.py",)),
+    # the spatial capture planner's damping threshold default (issue 19)
+    Mutation("py capture: a spatial case takes the planar damping threshold", "spacerobot/study/config.py",
+             'values["damping_threshold"] = SPATIAL_DAMPING_THRESHOLD', 'values["damping_threshold"] = 0.04',
+             first=("tests/test_spatial_damping.py",)),
     # a grid axis over one element of a vector key (issue 19, docs/sweep.md)
     Mutation("py sweep: element axis sets element 0", "spacerobot/sweep/spec.py",
              "    vector[index] = value\n", "    vector[0] = value\n", first=("tests/test_sweep_element.py",)),

@@ -658,6 +658,18 @@ def check_reachable_spatial(robot, target: SpatialTarget, q0, T: float, h: float
             f"(zero momentum, base attitude held; theory.md eq. (73))")
 
 
+SPATIAL_DAMPING_THRESHOLD = 0.004
+"""Default ``s0`` of the damping rule (eq. (54)) for a spatial robot (:class:`SpatialCapturePlanner`; the config's
+``planner.damping_threshold`` of a spatial case).
+
+The row-normalised ``[G_w; J*_v]`` has 6 rows against the planar ``[g; J*]``'s 3, so its smallest
+singular value is about ten times smaller at comparable poses: over 2000 random poses (every joint
+uniform in [-pi, pi]) of examples/seven_dof_satellite.urdf its percentiles 10 / 25 / 50 / 90 % are
+0.0010 / 0.0029 / 0.0078 / 0.033, against 0.013 / 0.033 / 0.071 / 0.33 for the planar paper arm, where
+the planar default 0.04 damps 30 % of the poses.  0.004 damps the same share of the satellite arm's
+poses (30 %); 0.04 would damp 93 % (tests/test_spatial_damping.py)."""
+
+
 @dataclass
 class SpatialCapturePlanner:
     """Reactionless resolved-rate capture for a spatial robot (theory.md §10, eqs. (71)-(78)).
@@ -688,7 +700,8 @@ class SpatialCapturePlanner:
     gain : float, [1/s]
         ``K``.
     damping_threshold : float
-        ``s0`` of the damping rule (row-normalised singular value of ``[G_w; J*_v]``); 0 disables it.
+        ``s0`` of the damping rule (row-normalised singular value of ``[G_w; J*_v]``); 0 disables it;
+        default :data:`SPATIAL_DAMPING_THRESHOLD`.
     damping_max : float, [m]
         ``lambda_max``.
     null_gain : float, [1/s]
@@ -709,7 +722,7 @@ class SpatialCapturePlanner:
     target: SpatialTarget
     q0: np.ndarray
     gain: float = 1.0
-    damping_threshold: float = 0.05
+    damping_threshold: float = SPATIAL_DAMPING_THRESHOLD
     damping_max: float = 0.05
     null_gain: float = 0.0
     orientation: bool = False

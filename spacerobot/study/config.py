@@ -29,7 +29,7 @@ from pathlib import Path
 
 from .._validate import read_limited, show
 from ..control.actuation import ActuatorConfig
-from ..plan.capture import MIN_CAPTURE_LINKS, check_reachable
+from ..plan.capture import MIN_CAPTURE_LINKS, SPATIAL_DAMPING_THRESHOLD, check_reachable
 from ..plan.rns import default_mode
 from ..control.user import PythonControllerSpec
 from .schema import (
@@ -355,6 +355,8 @@ def _build(name: str, sections: dict[str, dict], overridden: dict[str, set], bas
                 values.pop("spatial", None)  # spatial = false: the planar chain
         if sec == "planner" and "mode" not in values:  # the paper's row on the paper's robot only (issue 14 §3)
             values["mode"] = default_mode(built["robot"])
+        if sec == "planner" and "damping_threshold" not in values and isinstance(built["robot"], SpatialChain):
+            values["damping_threshold"] = SPATIAL_DAMPING_THRESHOLD  # the spatial family's s0 (eq. (54))
         if cls is PythonControllerSpec:
             values = {"spec": values.get("class", ""), "options": values.get("options", {}), "base_dir": base_dir}
         try:

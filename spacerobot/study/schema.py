@@ -331,7 +331,7 @@ SCHEMA: dict[str, tuple[type, dict[str, Key]]] = {
             "accel_limit_deg_s2": Key("float", "(qdd_m)_in per joint for the vector-norm check, eq. (15)", "deg/s^2"),
             "attitude_row": Key("str", "capture: attitude constraint row g, 'exact' (row 3 of D_b^-1 D_bm) or 'paper' (row 3 of D_bm)", choices=ATTITUDE_ROWS),
             "capture_gain": Key("float", "capture: K in [g; J*] qd_m = [0; pd_d + K (p_d - p)]", "1/s"),
-            "damping_threshold": Key("float", "capture: s0; damped least squares when the row-normalised sigma_min of [g; J*] < s0 (0: never)", "-"),
+            "damping_threshold": Key("float", "capture: s0; damped least squares when the row-normalised sigma_min of [g; J*] < s0 (0: never). A spatial robot's default is 0.004 (spacerobot.plan.capture.SPATIAL_DAMPING_THRESHOLD): its 6-row [G_w; J*_v] has a sigma_min about a tenth of the planar one's, and 0.004 damps the share of random poses (about 30 %) that 0.04 damps on the paper arm", "-"),
             "damping_max": Key("float", "capture: lambda_max; lambda^2 = lambda_max^2 (1 - sigma_min/s0)^2 below s0", "m"),
             "null_gain": Key("float", "capture: k_null of the secondary objective w = -k_null (q_m - q_m(0)) in the null space of [g; J*] (n > 3; 0: minimum joint rate)", "1/s"),
         },
