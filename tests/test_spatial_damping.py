@@ -26,10 +26,10 @@ PLANAR_DEFAULT = 0.04
 
 
 def spatial_capture_data(q_joints=None, offset=None):
-    """examples/spatial_capture.toml as tables, its damping keys removed (the defaults apply)."""
+    """examples/spatial_capture.toml as tables, with the damping defaults (the example sets no damping key)."""
     data = tomllib.loads((EXAMPLES / "spatial_capture.toml").read_text())
-    data["planner"].pop("damping_threshold")
-    data["planner"].pop("damping_max")
+    data["planner"].pop("damping_threshold", None)
+    data["planner"].pop("damping_max", None)
     data.pop("cases")
     if q_joints is not None:
         sat = Robot(load_urdf(EXAMPLES / "seven_dof_satellite.urdf"))
