@@ -425,6 +425,8 @@ KERNELS = (
     ("bias", "h(th, nu) = RNEA(q, nu, 0) without gravity, (n_v,)"),
     ("mass_bias", "D and h together (shared CSE)"),
     ("mass_matrix_partials", "dD/dth_k for k = 1..n, each (n_v x n_v) row-major"),
+    ("base_rows_rate", "rows 1..6 of D, [D_b D_bm] (6 x n_v), and their rate along dth = nu[6:], sum_k dD/dth_k dth_k "
+     "(one forward-mode pass)"),
     ("body_poses", "world pose of the base and of every link frame: [o (3), R (9 row-major)] per body"),
     ("end_effector", "end-effector pose [o (3), R (9)] and its 6 x n_v Jacobian (inertial frame, linear rows first)"),
     ("momentum_energy", "[linear momentum (3), angular momentum about the inertial origin (3)] (inertial frame) and T"),
@@ -471,6 +473,14 @@ def kernel_programs(n: int) -> list[KernelProgram]:
     for k in range(n):
         dD += derivative(P, D, {ch.cos[k]: -ch.sin[k], ch.sin[k]: ch.cos[k]})
     out.append(KernelProgram("mass_matrix_partials", docs["mass_matrix_partials"], ("q", "p"), [("dD", "dD/dth_k, k = 1..n", dD)], P))
+    # the planner's rows only (theory.md eqs. (65), (67)-(68)): Ddot = sum_k dD/dth_k dth_k is the derivative
+    # along the direction dth, so a single forward-mode pass with d c_k = -s_k dth_k, d s_k = c_k dth_k
+    P = new()
+    Dr = flat(ch.crba(P, ch.joint_rotations(P)))[: 6 * ch.nv]
+    dth = ch.v[6:]
+    Drd = derivative(P, Dr, {s: e for k in range(n) for s, e in ((ch.cos[k], -ch.sin[k] * dth[k]), (ch.sin[k], ch.cos[k] * dth[k]))})
+    out.append(KernelProgram("base_rows_rate", docs["base_rows_rate"], ("q", "v", "p"),
+                             [("Dr", "rows 1..6 of D", Dr), ("Drd", "their rate [kg/s, kg m/s, kg m^2/s]", Drd)], P))
     P = new()
     frames = ch.world_frames(P, ch.joint_rotations(P))
     poses = []

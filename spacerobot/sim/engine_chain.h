@@ -721,21 +721,20 @@ static void planner_rate(const sr_case_t *c, const double q_md[NJ], double qd_md
 
 /* qd_md = P xi and qdd_md = Pdot xi (theory.md eqs. (66), (70)), Pdot = -G_w^+ Gdot_w P - (G_w^+ Gdot_w P)^T
  * (eq. (69)) with Gdot_w = sum_j dG_w/dth_j qd_md,j (eq. (68)), dG/dth_j = D_b^-1 (dD_bm/dth_j - dD_b/dth_j G)
- * (eq. (67)) from the kernel's dD/dth_j.  dG/dth_j is linear in dD/dth_j, so the sum is taken first: Gdot = D_b^-1 (Ddot_bm - Ddot_b G),
- * Ddot = sum_j dD/dth_j qd_md,j (rows 1..6).  With y = M^-1 G_w xi (rns_project):
+ * (eq. (67)).  dG/dth_j is linear in dD/dth_j, so the sum is taken first: Gdot = D_b^-1 (Ddot_bm - Ddot_b G),
+ * Ddot = sum_j dD/dth_j qd_md,j (rows 1..6), which the kernel base_rows_rate gives in one forward-mode pass
+ * along qd_md (no n partial matrices).  With y = M^-1 G_w xi (rns_project):
  *   qdd_md = -G_w^T M^-1 (Gdot_w qd_md) - P Gdot_w^T y. */
 static void planner_reference(const sr_case_t *c, const double q_md[NJ], double qd_md[NJ], double qdd_md[NJ])
 {
-    double Lb[NB * NB], G[NB][NJ], dD[NJ * NV * NV], Gw[NR][NJ], M[NR * NR], y[NR], Dd[NB * NV], Gd[NR][NJ];
+    double Lb[NB * NB], G[NB][NJ], Gw[NR][NJ], M[NR * NR], y[NR], Dr[NB * NV], Dd[NB * NV], Gd[NR][NJ];
+    double q[NQ], v[NV];
     const int nr = c->n_att_rows;
-    attitude_rows(c, q_md, Lb, G, dD);
+    attitude_rows(c, q_md, Lb, G, NULL);
     rns_project(c, G, c->xi, Gw, M, y, qd_md);
-    for (int i = 0; i < NB; ++i)
-        for (int k = 0; k < NV; ++k) {
-            double s = 0.0;
-            for (int j = 0; j < NJ; ++j) s += dD[j * NV * NV + i * NV + k] * qd_md[j];
-            Dd[i * NV + k] = s;
-        }
+    neutral_base(q_md, q);
+    for (int i = 0; i < NV; ++i) v[i] = i < NB ? 0.0 : qd_md[i - NB]; /* the direction dth = qd_md */
+    KERNEL(base_rows_rate)(q, v, c->p_plan, Dr, Dd);
     for (int col = 0; col < NJ; ++col) {
         double b[NB];
         coupling_matrix_partial(Dd, Lb, G, col, b);
