@@ -87,8 +87,11 @@
 #define plan_init SR_N(plan_init)
 #define plan_reference SR_N(plan_reference)
 #define plan_advance SR_N(plan_advance)
-#define attitude_rows SR_N(attitude_rows)
 #define rns_project SR_N(rns_project)
+#define base_inverse_t SR_N(base_inverse_t)
+#define base_inverse SR_N(base_inverse)
+#define base_solve SR_N(base_solve)
+#define rns_coupling SR_N(rns_coupling)
 
 #if !SR_SPATIAL
 /* sc slots of angles k = first..NA-1 from libm, th[k - first] being angle k. */
@@ -669,17 +672,50 @@ static inline void neutral_base(const double q_m[NJ], double q[NQ])
     for (int i = 0; i < NJ; ++i) q[QJ + i] = q_m[i];
 }
 
-/* G = D_b^-1 D_bm (6 x n, theory.md eq. (65)) of the planner's model (p_plan, beyond.md §B7) at joints q_m, Lb the factor of
- * D_b; its rows NB-NR.. are the attitude rows G_w (w_b = -G_w dth at zero momentum).  If dD != NULL it
- * receives dD/dth_j, j = 1..n (n x NV x NV). */
-static void attitude_rows(const sr_case_t *c, const double q_m[NJ], double Lb[NB * NB], double G[NB][NJ],
-                          double *dD)
+/* D_b = [[m 1, -[h]x], [[h]x, I_O]] (rows 1..6 of D, stride NV: m the total mass, h = m c its first moment,
+ * I_O the rotational inertia about the base origin, base frame) solved in closed form (theory.md eq. (79)):
+ * D_b [x; y] = [F; N] gives y = I_C^-1 (N - h x F / m), x = (F + h x y) / m, with I_C = I_O + [h]x^2 / m the
+ * rotational inertia about the CoM (the 3-D parallel-axis rule), here its 3 x 3 Cholesky factor. */
+typedef struct {
+    double m, h[3], Lc[9];
+} base_inverse_t;
+
+static void base_inverse(const double Dr[NB * NV], base_inverse_t *bi)
 {
-    double q[NQ], D[NV * NV];
-    neutral_base(q_m, q);
-    KERNEL(mass_matrix)(q, c->p_plan, D);
-    if (dD) KERNEL(mass_matrix_partials)(q, c->p_plan, dD);
-    coupling_matrix(D, Lb, G);
+    const double m = Dr[0], *h = bi->h;
+    bi->m = m;
+    bi->h[0] = Dr[1 * NV + 5], bi->h[1] = -Dr[0 * NV + 5], bi->h[2] = Dr[0 * NV + 4];
+    const double hh = h[0] * h[0] + h[1] * h[1] + h[2] * h[2];
+    for (int r = 0; r < 3; ++r)
+        for (int k = 0; k < 3; ++k) /* [h]x^2 = h h^T - |h|^2 1 */
+            bi->Lc[r * 3 + k] = Dr[(3 + r) * NV + 3 + k] + (h[r] * h[k] - (r == k ? hh : 0.0)) / m;
+    chol_factor(bi->Lc, 3);
+}
+
+/* b = D_b^-1 b in place (b = [F; N], 6). */
+static void base_solve(const base_inverse_t *bi, double b[NB])
+{
+    const double *h = bi->h, m = bi->m;
+    double y[3] = {b[3] - (h[1] * b[2] - h[2] * b[1]) / m, b[4] - (h[2] * b[0] - h[0] * b[2]) / m,
+                   b[5] - (h[0] * b[1] - h[1] * b[0]) / m};
+    chol_solve(bi->Lc, 3, y);
+    b[0] = (b[0] + (h[1] * y[2] - h[2] * y[1])) / m;
+    b[1] = (b[1] + (h[2] * y[0] - h[0] * y[2])) / m;
+    b[2] = (b[2] + (h[0] * y[1] - h[1] * y[0])) / m;
+    b[3] = y[0], b[4] = y[1], b[5] = y[2];
+}
+
+/* G = D_b^-1 D_bm (6 x n, eq. (65)) by base_solve, from Dr = rows 1..6 of the planner model's D (p_plan, beyond.md §B7;
+ * stride NV) at the neutral base pose; its rows 3-5 are the attitude rows G_w (w_b = -G_w dth at zero momentum). */
+static void rns_coupling(const double Dr[NB * NV], base_inverse_t *bi, double G[NB][NJ])
+{
+    base_inverse(Dr, bi);
+    for (int col = 0; col < NJ; ++col) {
+        double b[NB];
+        for (int i = 0; i < NB; ++i) b[i] = Dr[i * NV + NB + col];
+        base_solve(bi, b);
+        for (int i = 0; i < NB; ++i) G[i][col] = b[i];
+    }
 }
 
 /* qd = P xi with P = I - G_w^+ G_w, G_w^+ = G_w^T (G_w G_w^T)^-1 (theory.md eq. (66)), G_w the rows
@@ -714,8 +750,11 @@ static void rns_project(const sr_case_t *c, const double G[NB][NJ], const double
 /* qd_md = P(q_md) xi (planner state rate). */
 static void planner_rate(const sr_case_t *c, const double q_md[NJ], double qd_md[NJ])
 {
-    double Lb[NB * NB], G[NB][NJ], Gw[NR][NJ], M[NR * NR], y[NR];
-    attitude_rows(c, q_md, Lb, G, NULL);
+    double q[NQ], D[NV * NV], G[NB][NJ], Gw[NR][NJ], M[NR * NR], y[NR];
+    base_inverse_t bi;
+    neutral_base(q_md, q);
+    KERNEL(mass_matrix)(q, c->p_plan, D);
+    rns_coupling(D, &bi, G);
     rns_project(c, G, c->xi, Gw, M, y, qd_md);
 }
 
@@ -727,17 +766,22 @@ static void planner_rate(const sr_case_t *c, const double q_md[NJ], double qd_md
  *   qdd_md = -G_w^T M^-1 (Gdot_w qd_md) - P Gdot_w^T y. */
 static void planner_reference(const sr_case_t *c, const double q_md[NJ], double qd_md[NJ], double qdd_md[NJ])
 {
-    double Lb[NB * NB], G[NB][NJ], Gw[NR][NJ], M[NR * NR], y[NR], Dr[NB * NV], Dd[NB * NV], Gd[NR][NJ];
-    double q[NQ], v[NV];
+    double q[NQ], v[NV], D[NV * NV], G[NB][NJ], Gw[NR][NJ], M[NR * NR], y[NR], Dr[NB * NV], Dd[NB * NV], Gd[NR][NJ];
+    base_inverse_t bi;
     const int nr = c->n_att_rows;
-    attitude_rows(c, q_md, Lb, G, NULL);
-    rns_project(c, G, c->xi, Gw, M, y, qd_md);
     neutral_base(q_md, q);
+    KERNEL(mass_matrix)(q, c->p_plan, D);
+    rns_coupling(D, &bi, G);
+    rns_project(c, G, c->xi, Gw, M, y, qd_md);
     for (int i = 0; i < NV; ++i) v[i] = i < NB ? 0.0 : qd_md[i - NB]; /* the direction dth = qd_md */
     KERNEL(base_rows_rate)(q, v, c->p_plan, Dr, Dd);
-    for (int col = 0; col < NJ; ++col) {
+    for (int col = 0; col < NJ; ++col) { /* column col of Gdot = D_b^-1 (Ddot_bm - Ddot_b G) */
         double b[NB];
-        coupling_matrix_partial(Dd, Lb, G, col, b);
+        for (int i = 0; i < NB; ++i) {
+            b[i] = Dd[i * NV + NB + col];
+            for (int k = 0; k < NB; ++k) b[i] -= Dd[i * NV + k] * G[k][col];
+        }
+        base_solve(&bi, b);
         for (int r = 0; r < nr; ++r) Gd[r][col] = b[c->att_rows[r]];
     }
     double a[NR], w[NJ], bw[NR];
@@ -769,8 +813,31 @@ static void planner_reference(const sr_case_t *c, const double q_md[NJ], double 
  * kinetic energy (SpatialRobot.momentum, .kinetic_energy). */
 static inline void base_momentum(const double p[NP], const double D[NV * NV], const double x[NX], double out[NMOM + 1])
 {
-    (void)D;
-    KERNEL(momentum_energy)(x, x + NQ, p, out);
+    /* from D = D(q) (theory.md §10 "Momentum"): [P_b; L_b] = (D nu)_b, P = R P_b, L = R L_b + r0 x P, T = nu^T D nu / 2
+     * (the kernel momentum_energy computes the same from the bodies' twists) */
+    (void)p;
+    const double *q = x, *v = x + NQ, *qv = x + 3;
+    double mb[NB], R[3][3], T = 0.0;
+    for (int i = 0; i < NV; ++i) {
+        double s = 0.0;
+        for (int k = 0; k < NV; ++k) s += D[i * NV + k] * v[k];
+        if (i < NB) mb[i] = s;
+        T += v[i] * s;
+    }
+    {   /* R(quat), quat = (x, y, z, w) */
+        const double a = qv[0], b = qv[1], cz = qv[2], w = qv[3];
+        R[0][0] = 1 - 2 * (b * b + cz * cz), R[0][1] = 2 * (a * b - w * cz), R[0][2] = 2 * (a * cz + w * b);
+        R[1][0] = 2 * (a * b + w * cz), R[1][1] = 1 - 2 * (a * a + cz * cz), R[1][2] = 2 * (b * cz - w * a);
+        R[2][0] = 2 * (a * cz - w * b), R[2][1] = 2 * (b * cz + w * a), R[2][2] = 1 - 2 * (a * a + b * b);
+    }
+    for (int i = 0; i < 3; ++i) {
+        out[i] = R[i][0] * mb[0] + R[i][1] * mb[1] + R[i][2] * mb[2];
+        out[3 + i] = R[i][0] * mb[3] + R[i][1] * mb[4] + R[i][2] * mb[5];
+    }
+    out[3] += q[1] * out[2] - q[2] * out[1];
+    out[4] += q[2] * out[0] - q[0] * out[2];
+    out[5] += q[0] * out[1] - q[1] * out[0];
+    out[6] = 0.5 * T;
 }
 
 /* Base-kind hook: one Runge-Kutta-Munthe-Kaas step of order 4 on SE(3) x R^n of theory.md eq. (62), exactly
@@ -1451,8 +1518,11 @@ long sr_run_n(const sr_case_t *c, const double q0[NQ], const double qd0[NV], sr_
 #undef plan_init
 #undef plan_reference
 #undef plan_advance
-#undef attitude_rows
 #undef rns_project
+#undef base_inverse_t
+#undef base_inverse
+#undef base_solve
+#undef rns_coupling
 #undef neutral_base
 #undef capture3_configuration
 #undef capture3_jacobian_rate
