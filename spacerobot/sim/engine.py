@@ -194,6 +194,32 @@ def spatial_capture_struct(planner: SpatialCapturePlanner) -> dict:
     }
 
 
+def compiled_plan_rate(robot: Robot | SpatialRobot, planner: RNSPlanner, q_m) -> np.ndarray:
+    """``qd_md`` of the compiled RNS planner at joints ``q_m`` (``sr_rns_eval``: what the compiled loop plans there).
+
+    The compiled planner equals :meth:`RNSPlanner.rate` to rounding, not bit for bit; a run that must start
+    exactly on the plan the compiled loop follows (``initial.on_plan``) takes its rate from here.
+
+    Parameters
+    ----------
+    robot : Robot or SpatialRobot
+        The plant (the planner plans on its own model).
+    planner : RNSPlanner
+    q_m : array_like, shape (n,), [rad]
+
+    Returns
+    -------
+    ndarray, shape (n,), [rad/s]
+    """
+    n = robot.n_joints
+    ones = (1.0,) * n
+    still = BaselineController(robot, ComputedTorqueGains(kp=ones, kd=ones, lam=ones, delta_hat0=(0.0,) * n,
+                                                          dz_inverse="none"), ones)  # never called: the planner alone runs
+    wall = DeadZone(k=ones, d_plus=(1e300,) * n, d_minus=(-1e300,) * n)
+    case = case_struct(robot, wall, planner, still, 0.01, 1, DEFAULT_RATE_LIMIT)
+    return _engine.rns_eval(case, np.ascontiguousarray(q_m, dtype=float))[0]
+
+
 def simulate_compiled(
     robot: Robot,
     deadzone: DeadZone,

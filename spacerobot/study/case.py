@@ -10,7 +10,7 @@ from ..plan.capture import CapturePlanner, SpatialCapturePlanner
 from .schema import CAPTURE_MODE, CaseConfig, ConfigError
 from ..control.laws import BaselineController, NFTSMController
 from ..model.robot import Robot
-from ..sim.engine import simulate_compiled
+from ..sim.engine import compiled_plan_rate, simulate_compiled
 from .metrics import capture_miss, capture_summary, summarize
 from ..model.params import relative_difference
 from ..plan.rns import RNSPlanner
@@ -141,14 +141,18 @@ def compiled_runs_spatial(n: int) -> bool:
     return int(getattr(_engine, "MAX_SPATIAL_JOINTS", 0)) >= n
 
 
-def initial_velocity(case: CaseConfig, robot, planner) -> tuple:
+def initial_velocity(case: CaseConfig, robot, planner, compiled: bool = False) -> tuple:
     """``qd(0)`` of a case: ``initial.qd``, or with ``initial.on_plan`` the plan's start (beyond.md §B6).
 
     On the plan the joints move at ``qd_md(0) = planner.rate(q_m(0))`` (``B xi``
     planar, ``P xi`` spatial, from the model) and the base at the plant's
     zero-momentum reaction ``-D_b^-1 D_bm qd_md(0)`` (the same formula for both
     families, D of the plant at q(0)), so the run starts with zero tracking
-    error and zero momentum.
+    error and zero momentum.  ``compiled``: the rate is the compiled planner's
+    (:func:`spacerobot.sim.engine.compiled_plan_rate`), the plan that loop
+    follows, so the tracking error at t = 0 is exactly zero there too (the two
+    planners agree only to rounding, and a law's sgn(sigma) at sigma = 0 would
+    otherwise take the rounding's sign).
 
     Returns
     -------
@@ -159,7 +163,8 @@ def initial_velocity(case: CaseConfig, robot, planner) -> tuple:
         return case.initial.qd
     q0 = np.array(case.initial.q)
     nb = robot.nv - robot.n_joints if hasattr(robot, "nv") else robot.n_q - robot.n_joints
-    w = np.asarray(planner.rate(q0[q0.size - robot.n_joints:]), float)
+    q_m = q0[q0.size - robot.n_joints:]
+    w = np.asarray(compiled_plan_rate(robot, planner, q_m) if compiled else planner.rate(q_m), float)
     D = robot.mass_matrix(q0)
     vb = -np.linalg.solve(D[:nb, :nb], D[:nb, nb:] @ w)
     return tuple(float(x) for x in np.r_[vb, w])
@@ -229,14 +234,14 @@ def run_case(case: CaseConfig, progress: Callable[[int], None] | None = None, wa
     """
     robot, planner, model = _plant_and_plan(case)
     controller = make_controller(case, model) if controller is None else controller
-    qd0 = initial_velocity(case, robot, planner)
+    engine = case.sim.engine
+    if engine == "compiled" and isinstance(case.robot, SpatialChain) and not compiled_runs_spatial(robot.n_joints):
+        engine = "python"  # this build's compiled loop has no spatial chains of this length
+    qd0 = initial_velocity(case, robot, planner, compiled=engine == "compiled")
     args = (robot, case.deadzone, planner, controller, case.initial.q, qd0, case.sim.h, case.sim.n_steps)
     extra = dict(rate_limit=case.sim.rate_limit, progress=progress, actuator=case.actuator,
                  disturbance=case.disturbance,
                  noise=case.sensor.draw(case.sim.n_steps + 1) if case.sensor.active else None, stop=stop)
-    engine = case.sim.engine
-    if engine == "compiled" and isinstance(case.robot, SpatialChain) and not compiled_runs_spatial(robot.n_joints):
-        engine = "python"  # this build's compiled loop has no spatial chains of this length
     if engine == "compiled":
         result = simulate_compiled(*args, **extra, workspace=workspace, copy=False)
     else:
