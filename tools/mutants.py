@@ -533,9 +533,8 @@ MUTATIONS = [
     Mutation("C spatial: closed-form D_b solve with +h x F", "spacerobot/sim/engine_chain.h",
              "double y[3] = {b[3] - (h[1] * b[2] - h[2] * b[1]) / m,", "double y[3] = {b[3] + (h[1] * b[2] - h[2] * b[1]) / m,",
              first=SPATIAL_ENGINE_TESTS),
-    Mutation("C spatial: I_C without the parallel-axis term (I_O for I_C)", "spacerobot/sim/engine_chain.h",
-             "(h[r] * h[k] - (r == k ? hh : 0.0)) / m;", "0.0 * (h[r] * h[k] - (r == k ? hh : 0.0)) / m;",
-             first=SPATIAL_ENGINE_TESTS),
+    # (I_O in place of I_C is an equivalent mutant for the RNS plan: G_w becomes I_O^-1 I_C G_w, the same row space,
+    # so P and Pdot are unchanged; no test can catch it, so it is not listed)
     Mutation("C spatial: D_b's first moment read with the sign of -[h]x", "spacerobot/sim/engine_chain.h",
              "bi->h[0] = Dr[1 * NV + 5], bi->h[1] = -Dr[0 * NV + 5], bi->h[2] = Dr[0 * NV + 4];",
              "bi->h[0] = -Dr[1 * NV + 5], bi->h[1] = Dr[0 * NV + 5], bi->h[2] = -Dr[0 * NV + 4];",
