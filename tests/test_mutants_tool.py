@@ -46,3 +46,10 @@ def test_a_suite_that_cannot_start_has_no_verdict(mutants, tmp_path):
                      conftest="import spacerobot_module_that_is_not_built\n")
     with pytest.raises(mutants.SuiteDidNotRun, match="pytest exit 4"):
         mutants.run_suite(tree)
+
+
+def test_a_suite_that_times_out_has_no_verdict(mutants, tmp_path, monkeypatch):
+    tree = tree_with(tmp_path, "import time\n\ndef test_x():\n    time.sleep(30)\n")
+    monkeypatch.setattr(mutants, "RUN_TIMEOUT_S", 2)
+    with pytest.raises(mutants.SuiteDidNotRun, match="timeout after 2 s"):
+        mutants.run_suite(tree)

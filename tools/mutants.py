@@ -18,8 +18,9 @@ Usage::
     python tools/mutants.py [--only NAME ...] [--list]
 
 A mutation gets no verdict (and counts against the run) when its tree does
-not build or pytest ends without a verdict (exit status other than 0 or 1:
-an import error in conftest, a usage error, nothing collected): such a run
+not build, pytest ends without a verdict (exit status other than 0 or 1:
+an import error in conftest, a usage error, nothing collected) or the run
+times out: such a run
 says nothing about the tests.  The snapshot's extensions are built once up
 front, so every copy imports whatever the state of the source tree's build.
 
@@ -54,7 +55,8 @@ TEST_ORDER = [
     "tests/test_capture.py",
     "tests/test_model_error.py",
 ]
-RUN_TIMEOUT_S = 900
+RUN_TIMEOUT_S = 2400
+"""Seconds one suite run may take (the whole suite takes 3-4 min quiet, 10-15 at load 10)."""
 BASELINE_TESTS = ("tests/test_baseline_laws.py",)
 CAPTURE_TESTS = ("tests/test_capture.py",)
 TRUTH_TESTS = ("tests/test_model_truth.py",)
@@ -653,7 +655,8 @@ def run_suite(tree: Path, first=()) -> tuple[bool, str]:
     try:
         r = subprocess.run(cmd, cwd=tree, env=env, capture_output=True, text=True, timeout=RUN_TIMEOUT_S)
     except subprocess.TimeoutExpired:
-        return False, f"timeout after {RUN_TIMEOUT_S} s"
+        # A loaded machine can take this long on a survivor too: no verdict, not a catch.
+        raise SuiteDidNotRun(f"timeout after {RUN_TIMEOUT_S} s") from None
     if r.returncode == 0:
         return True, ""
     if r.returncode != 1:
