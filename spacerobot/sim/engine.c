@@ -63,7 +63,8 @@ static inline void chol_factor(double *A, int n)
  * [0, m, ...] (m the total mass), so L_00 = L_11 = 1 / sqrt(m) in D = L L^T.  A run keeps one
  * per model and reuses 1 / sqrt(m) for as long as D[0] equals m (m = NaN: none yet). */
 typedef struct {
-    double m, inv_sqrt_m;
+    double m, inv_sqrt_m; /* chol_factor_mass */
+    double m_ldl, inv_m;  /* ldl_factor_mass: D_00 = D_11 = m are its first two pivots (0: none yet) */
 } mass_diag_t;
 
 /* chol_factor of a mass matrix (or its base block), the same numbers bit for bit: when rows 0, 1
@@ -110,6 +111,60 @@ static inline void chol_solve(const double *L, int n, double *b)
 #pragma GCC unroll 6
         for (int k = i + 1; k < n; ++k) s -= L[k * n + i] * b[k];
         b[i] = s * L[i * n + i];
+    }
+}
+
+/* In-place LDL^T factorization A = L diag(d) L^T of an n x n row-major SPD mass matrix, L unit lower
+ * triangular: no square root on the pivots' serial chain (chol_factor_mass has one per pivot).  On exit the
+ * strict lower part holds L, the diagonal holds 1 / d_j and d[] the pivots d_j.  Column j:
+ *   w_k = L_jk d_k (k < j),  d_j = A_jj - sum_k L_jk w_k,  L_ij = (A_ij - sum_k L_ik w_k) / d_j  (i > j).
+ * With the translational structure of mass_diag_t (rows 0, 1 = [m, 0, ...], [0, m, ...]) the first two
+ * pivots are m exactly (d_1 = m - L_10 w_0 = m - 0), and 1 / m is md's. */
+static inline void ldl_factor_mass(double *A, int n, double *d, mass_diag_t *md)
+{
+    const int fast = A[0] > 0.0 && A[n] == 0.0 && A[n + 1] == A[0];
+    if (fast && A[0] != md->m_ldl) {
+        md->m_ldl = A[0];
+        md->inv_m = 1.0 / A[0];
+    }
+#pragma GCC unroll 16
+    for (int j = 0; j < n; ++j) {
+        double w[16];
+        double dj = A[j * n + j];
+#pragma GCC unroll 16
+        for (int k = 0; k < j; ++k) {
+            w[k] = A[j * n + k] * d[k];
+            dj -= A[j * n + k] * w[k];
+        }
+        const double inv = fast && j < 2 ? md->inv_m : 1.0 / dj;
+        d[j] = dj;
+        A[j * n + j] = inv;
+#pragma GCC unroll 16
+        for (int i = j + 1; i < n; ++i) {
+            double s = A[i * n + j];
+#pragma GCC unroll 16
+            for (int k = 0; k < j; ++k) s -= A[i * n + k] * w[k];
+            A[i * n + j] = s * inv;
+        }
+    }
+}
+
+/* Solve L diag(d) L^T x = b in place from ldl_factor_mass (diagonal of L: 1 / d). */
+static inline void ldl_solve(const double *L, int n, double *b)
+{
+#pragma GCC unroll 16
+    for (int i = 0; i < n; ++i) {
+        double s = b[i];
+#pragma GCC unroll 16
+        for (int k = 0; k < i; ++k) s -= L[i * n + k] * b[k];
+        b[i] = s;
+    }
+#pragma GCC unroll 16
+    for (int i = n - 1; i >= 0; --i) {
+        double s = b[i] * L[i * n + i];
+#pragma GCC unroll 16
+        for (int k = i + 1; k < n; ++k) s -= L[k * n + i] * b[k];
+        b[i] = s;
     }
 }
 

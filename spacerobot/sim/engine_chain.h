@@ -55,7 +55,12 @@
 #define project SR_N(project)
 #define planner_rate SR_N(planner_rate)
 #define planner_reference SR_N(planner_reference)
-#define reduce_to_joints SR_N(reduce_to_joints)
+#define reduced_bias SR_N(reduced_bias)
+#define reduced_mass_times SR_N(reduced_mass_times)
+#define reduced_mass_solve SR_N(reduced_mass_solve)
+#define mass_factor SR_N(mass_factor)
+#define accelerations_factored SR_N(accelerations_factored)
+#define mass_factor_t SR_N(mass_factor_t)
 #define controller SR_N(controller)
 #define baseline_law SR_N(baseline_law)
 #define actuate SR_N(actuate)
@@ -157,6 +162,7 @@ static void base_block_factor(const double *D, double Lb[NB * NB], mass_diag_t *
     chol_factor_mass(Lb, NB, md);
 }
 
+#if SR_SPATIAL /* the planar plant factors D as L diag(d) L^T (plant_rk4_step) */
 /* qdd = D^-1 ([0; tau] - h), eq. (5) (beyond.md §B6: dv/dt of the spatial chain). */
 static void accelerations(double D[NV * NV], const double h[NV], const double tau[NJ], double qdd[NV],
                           mass_diag_t *md)
@@ -164,6 +170,76 @@ static void accelerations(double D[NV * NV], const double h[NV], const double ta
     for (int i = 0; i < NV; ++i) qdd[i] = -h[i] + (i >= NB ? tau[i - NB] : 0.0);
     chol_factor_mass(D, NV, md);
     chol_solve(D, NV, qdd);
+}
+#endif
+
+/* D = L diag(d) L^T (ldl_factor_mass) of a state's mass matrix, shared by the law and the plant's first
+ * RK4 stage when both see the same D.  Its blocks give the reduced dynamics of theory.md eq. (40) without
+ * forming them: with L = [L_bb 0; L_mb L_mm] (base rows NB, joint rows NJ),
+ *   D* = D_m - D_bm^T D_b^-1 D_bm = L_mm diag(d_m) L_mm^T,   h* = h_m - D_bm^T D_b^-1 h_b = h_m - L_mb L_bb^-1 h_b. */
+typedef struct {
+    double L[NV * NV], d[NV];
+} mass_factor_t;
+
+static inline void mass_factor(const double D[NV * NV], mass_factor_t *f, mass_diag_t *md)
+{
+    memcpy(f->L, D, sizeof f->L);
+    ldl_factor_mass(f->L, NV, f->d, md);
+}
+
+/* qdd = D^-1 ([0; tau] - h) from the factor of D (eq. (5)). */
+static inline void accelerations_factored(const mass_factor_t *f, const double h[NV], const double tau[NJ],
+                                          double qdd[NV])
+{
+    for (int i = 0; i < NV; ++i) qdd[i] = -h[i] + (i >= NB ? tau[i - NB] : 0.0);
+    ldl_solve(f->L, NV, qdd);
+}
+
+/* h* = h_m - L_mb y, y = L_bb^-1 h_b (unit lower triangular forward substitution). */
+static void reduced_bias(const mass_factor_t *f, const double h[NV], double hs[NJ])
+{
+    double y[NB];
+    for (int i = 0; i < NB; ++i) {
+        double s = h[i];
+        for (int k = 0; k < i; ++k) s -= f->L[i * NV + k] * y[k];
+        y[i] = s;
+    }
+    for (int i = 0; i < NJ; ++i) {
+        double s = h[NB + i];
+        for (int k = 0; k < NB; ++k) s -= f->L[(NB + i) * NV + k] * y[k];
+        hs[i] = s;
+    }
+}
+
+/* out = D* a = L_mm diag(d_m) L_mm^T a. */
+static void reduced_mass_times(const mass_factor_t *f, const double a[NJ], double out[NJ])
+{
+    double t[NJ];
+    for (int i = 0; i < NJ; ++i) { /* t = diag(d_m) L_mm^T a */
+        double s = a[i];
+        for (int k = i + 1; k < NJ; ++k) s += f->L[(NB + k) * NV + NB + i] * a[k];
+        t[i] = f->d[NB + i] * s;
+    }
+    for (int i = 0; i < NJ; ++i) { /* out = L_mm t */
+        double s = t[i];
+        for (int k = 0; k < i; ++k) s += f->L[(NB + i) * NV + NB + k] * t[k];
+        out[i] = s;
+    }
+}
+
+/* b = D*^-1 b = L_mm^-T diag(d_m)^-1 L_mm^-1 b (the diagonal of f->L holds 1 / d). */
+static void reduced_mass_solve(const mass_factor_t *f, double b[NJ])
+{
+    for (int i = 0; i < NJ; ++i) {
+        double s = b[i];
+        for (int k = 0; k < i; ++k) s -= f->L[(NB + i) * NV + NB + k] * b[k];
+        b[i] = s;
+    }
+    for (int i = NJ - 1; i >= 0; --i) {
+        double s = b[i] * f->L[(NB + i) * NV + NB + i];
+        for (int k = i + 1; k < NJ; ++k) s -= f->L[(NB + k) * NV + NB + i] * b[k];
+        b[i] = s;
+    }
 }
 
 /* ------------------------------------------------------------------ planner */
@@ -527,14 +603,15 @@ static inline void base_momentum(const double p[NP], const double D[NV * NV], co
     momentum_energy(D, x, out);
 }
 
-/* One RK4 step of x' = [qd; D^-1([0; tau] - h)] under the held tau, eq. (5).
- * On entry D, hv hold D(q_k), h(q_k, qd_k) (reused for stage 1; clobbered) and
- * sc the cos/sin of the angles of x; k = model_constants(p). */
+/* One RK4 step of x' = [qd; D^-1([0; tau] - h)] under the held tau, eq. (5), each stage's D
+ * factored as L diag(d) L^T (ldl_factor_mass).  On entry D, hv hold D(q_k), h(q_k, qd_k) (reused for
+ * stage 1; clobbered), f1 their factor if the loop has it already (else NULL) and sc the cos/sin of the
+ * angles of x; k = model_constants(p). */
 static void plant_rk4_step(const double p[NP], const double k[NK], const double x[2 * NQ], const double sc[NSC],
-                           const double tau[NJ], double h, double D[NQ * NQ], double hv[NQ], double xn[2 * NQ],
-                           mass_diag_t *md)
+                           const double tau[NJ], double h, double D[NQ * NQ], double hv[NQ],
+                           const mass_factor_t *f1, double xn[2 * NQ], mass_diag_t *md)
 {
-    double xs[2 * NQ], kx[4][2 * NQ], scs[NSC], dth[NA];
+    double xs[2 * NQ], kx[4][2 * NQ], scs[NSC], dth[NA], d[NQ];
     for (int st = 0; st < 4; ++st) {
         const double *xi = x;
         if (st > 0) {
@@ -545,20 +622,27 @@ static void plant_rk4_step(const double p[NP], const double k[NK], const double 
             KERNEL(mass_bias_k)(scs, xi, xi + NQ, p, k, D, hv);
         }
         memcpy(kx[st], xi + NQ, sizeof(double) * NQ);
-        accelerations(D, hv, tau, kx[st] + NQ, md);
+        if (st == 0 && f1) {
+            accelerations_factored(f1, hv, tau, kx[st] + NQ);
+        } else { /* qdd = D^-1 ([0; tau] - h) */
+            double *qdd = kx[st] + NQ;
+            for (int i = 0; i < NQ; ++i) qdd[i] = -hv[i] + (i >= NB ? tau[i - NB] : 0.0);
+            ldl_factor_mass(D, NQ, d, md);
+            ldl_solve(D, NQ, qdd);
+        }
     }
     for (int i = 0; i < 2 * NQ; ++i)
         xn[i] = x[i] + h * RK4_W[0] * kx[0][i] + h * RK4_W[1] * kx[1][i] + h * RK4_W[2] * kx[2][i] +
                 h * RK4_W[3] * kx[3][i];
 }
 
-/* Base-kind hook: one plant step under the held tau (planar: RK4 on eq. (5)); D, hv as plant_rk4_step;
+/* Base-kind hook: one plant step under the held tau (planar: RK4 on eq. (5)); D, hv, f1 as plant_rk4_step;
  * k = model_constants(p). */
 static inline void plant_step(const double p[NP], const double k[NK], const double x[NX], const pose_t *ps,
-                              const double tau[NJ], double h, double D[NV * NV], double hv[NV], double xn[NX],
-                              mass_diag_t *md)
+                              const double tau[NJ], double h, double D[NV * NV], double hv[NV],
+                              const mass_factor_t *f1, double xn[NX], mass_diag_t *md)
 {
-    plant_rk4_step(p, k, x, ps->sc, tau, h, D, hv, xn, md);
+    plant_rk4_step(p, k, x, ps->sc, tau, h, D, hv, f1, xn, md);
 }
 
 /* Base-kind hook: the planner's state.  RNS: q_md (z_p = zq + NB); capture: the plan's
@@ -781,10 +865,12 @@ static inline void base_momentum(const double p[NP], const double D[NV * NV], co
  * velocities by the same tableau; q_k+1 = integrate(q, h sum w_j K_j) (quaternion renormalised).
  * On entry D, hv hold D(q_k), h(q_k, v_k) (stage 1; clobbered). */
 static void plant_step(const double p[NP], const double k[NK], const double x[NX], const pose_t *ps,
-                       const double tau[NJ], double h, double D[NV * NV], double hv[NV], double xn[NX], mass_diag_t *md)
+                       const double tau[NJ], double h, double D[NV * NV], double hv[NV], const mass_factor_t *f1,
+                       double xn[NX], mass_diag_t *md)
 {
     (void)ps;
     (void)k;
+    (void)f1; /* the Lie step factors D(q_k) itself, as lie_rk4_step */
     const double *q = x, *v = x + NQ;
     double K[4][NV], A[4][NV], om[NV], xs[NX];
     for (int st = 0; st < 4; ++st) {
@@ -1139,43 +1225,14 @@ int sr_capture_eval_n(const sr_case_t *c, const double q0[NQ], double t, const d
 #endif
 /* --------------------------------------------------------------- controller */
 
-/* D* = D_m - D_bm^T D_b^-1 D_bm, h* = h_m - D_bm^T D_b^-1 h_b (theory.md eq. (40)). */
-static void reduce_to_joints(const double D[NV * NV], const double h[NV], double Ds[NJ * NJ], double hs[NJ],
-                             mass_diag_t *md)
-{
-    double Lb[NB * NB], X[NJ + 1][NB];
-    base_block_factor(D, Lb, md);
-    for (int col = 0; col <= NJ; ++col) {
-        for (int i = 0; i < NB; ++i) X[col][i] = col < NJ ? D[i * NV + NB + col] : h[i];
-        chol_solve(Lb, NB, X[col]);
-    }
-    for (int i = 0; i < NJ; ++i) {
-        for (int j = 0; j < NJ; ++j) {
-            double s = D[(NB + i) * NV + NB + j];
-            for (int k = 0; k < NB; ++k) s -= D[k * NV + NB + i] * X[j][k];
-            Ds[i * NJ + j] = s;
-        }
-        double s = h[NB + i];
-        for (int k = 0; k < NB; ++k) s -= D[k * NV + NB + i] * X[NJ][k];
-        hs[i] = s;
-    }
-    for (int i = 0; i < NJ; ++i)
-        for (int j = 0; j < i; ++j) {
-            const double mean = 0.5 * (Ds[i * NJ + j] + Ds[j * NJ + i]);
-            Ds[i * NJ + j] = mean;
-            Ds[j * NJ + i] = mean;
-        }
-}
-
-/* NFTSM + ADC law, theory.md §4, from D and h at the measured state.  Writes u and
- * the next ADC estimate. */
-static void controller(const sr_case_t *c, const double D[NV * NV], const double hv[NV], const double q[NQ],
+/* NFTSM + ADC law, theory.md §4, from the factor f of D (mass_factor) and h at the measured state
+ * (D*, h* of eq. (40) from f's blocks).  Writes u and the next ADC estimate. */
+static void controller(const sr_case_t *c, const mass_factor_t *f, const double hv[NV], const double q[NQ],
                        const double qd[NV], const double q_md[NJ], const double qd_md[NJ], const double qdd_md[NJ],
-                       const double dhat[NJ], double u[NJ], double dhat_next[NJ], double parts[4 * NJ],
-                       mass_diag_t *md)
+                       const double dhat[NJ], double u[NJ], double dhat_next[NJ], double parts[4 * NJ])
 {
-    double Ds[NJ * NJ], hs[NJ], a[NJ], s[NJ], gs[NJ], e[NJ], ed[NJ];
-    reduce_to_joints(D, hv, Ds, hs, md);
+    double hs[NJ], a[NJ], s[NJ], gs[NJ], e[NJ], ed[NJ];
+    reduced_bias(f, hv, hs);
     for (int i = 0; i < NJ; ++i) {
         e[i] = q[QJ + i] - q_md[i];
         ed[i] = qd[VJ + i] - qd_md[i];
@@ -1194,14 +1251,9 @@ static void controller(const sr_case_t *c, const double D[NV * NV], const double
         double Gamma = c->gamma2 / c->beta[i] * ped; /* eq. (28): -> 0 as ed -> 0 since g2 > 1 */
         gs[i] = Gamma * s[i];
     }
-    for (int i = 0; i < NJ; ++i) { /* u1 = h* + D* a */
-        double u1 = hs[i];
-        for (int j = 0; j < NJ; ++j) u1 += Ds[i * NJ + j] * a[j];
-        u[i] = u1;
-    }
-    /* sigma = D*^-1 Gamma s */
-    chol_factor(Ds, NJ);
-    chol_solve(Ds, NJ, gs);
+    reduced_mass_times(f, a, u); /* u1 = h* + D* a */
+    for (int i = 0; i < NJ; ++i) u[i] += hs[i];
+    reduced_mass_solve(f, gs); /* sigma = D*^-1 Gamma s */
     for (int i = 0; i < NJ; ++i) {
         double u2 = 0.0;
         dhat_next[i] = dhat[i];
@@ -1229,13 +1281,12 @@ static void controller(const sr_case_t *c, const double D[NV * NV], const double
  *   linear SMC:      u = k^-1 [D* (qdd_md - Lambda ed - K sat(s / phi)) + h* + u_dz]
  * u_dz: none 0; switching -dhat sgn(s); smooth -dhat tanh(s / w) (the sign that opposes s,
  * as the NFTSM's u2 = -sgn(sigma) dhat).  dhat adapts as eq. (33) with |s| when c->adapt. */
-static void baseline_law(const sr_case_t *c, const double D[NV * NV], const double hv[NV], const double q[NQ],
+static void baseline_law(const sr_case_t *c, const mass_factor_t *f, const double hv[NV], const double q[NQ],
                          const double qd[NV], const double q_md[NJ], const double qd_md[NJ], const double qdd_md[NJ],
-                         const double dhat[NJ], double u[NJ], double dhat_next[NJ], double parts[4 * NJ],
-                         mass_diag_t *md)
+                         const double dhat[NJ], double u[NJ], double dhat_next[NJ], double parts[4 * NJ])
 {
-    double Ds[NJ * NJ], hs[NJ], a_eq[NJ], a_sw[NJ], s[NJ], dz[NJ];
-    reduce_to_joints(D, hv, Ds, hs, md);
+    double hs[NJ], a_eq[NJ], a_sw[NJ], s[NJ], dz[NJ], Da_eq[NJ], Da_sw[NJ];
+    reduced_bias(f, hv, hs);
     for (int i = 0; i < NJ; ++i) {
         const double e = q[QJ + i] - q_md[i], ed = qd[VJ + i] - qd_md[i];
         s[i] = ed + c->lam[i] * e;
@@ -1251,12 +1302,10 @@ static void baseline_law(const sr_case_t *c, const double D[NV * NV], const doub
                                                   : 0.0;
         dhat_next[i] = c->adapt ? dhat[i] + c->h * c->epsilon * fabs(s[i]) : dhat[i];
     }
+    reduced_mass_times(f, a_eq, Da_eq);
+    reduced_mass_times(f, a_sw, Da_sw);
     for (int i = 0; i < NJ; ++i) {
-        double ueq = hs[i], usw = dz[i];
-        for (int j = 0; j < NJ; ++j) {
-            ueq += Ds[i * NJ + j] * a_eq[j];
-            usw += Ds[i * NJ + j] * a_sw[j];
-        }
+        const double ueq = hs[i] + Da_eq[i], usw = dz[i] + Da_sw[i];
         parts[i] = ueq;
         parts[NJ + i] = usw;
         parts[2 * NJ + i] = s[i];
@@ -1272,8 +1321,10 @@ void sr_control_law_n(const sr_case_t *c, const double q[NQ], const double qd[NV
 {
     double D[NV * NV], hv[NV], parts[4 * NJ];
     mass_diag_t md = {NAN, NAN};
+    mass_factor_t f;
     KERNEL(mass_bias)(q, qd, c->p_model, D, hv);
-    controller(c, D, hv, q, qd, q_md, qd_md, qdd_md, dhat, u, dhat_next, parts, &md);
+    mass_factor(D, &f, &md);
+    controller(c, &f, hv, q, qd, q_md, qd_md, qdd_md, dhat, u, dhat_next, parts);
 }
 
 /* tau = DZ(u), eq. (2); a NaN u gives a NaN tau (never a silent zero). */
@@ -1312,7 +1363,7 @@ void sr_plant_run_n(const double p[NP], const double x0[NX], const double tau[NJ
     for (long k = 0; k < n_steps; ++k) {
         pose_of(x, &ps);
         mass_bias_at(p, kp, x, &ps, D, hv);
-        plant_step(p, kp, x, &ps, tau, h, D, hv, x_final, &md);
+        plant_step(p, kp, x, &ps, tau, h, D, hv, NULL, x_final, &md);
         memcpy(x, x_final, sizeof x);
     }
     memcpy(x_final, x, sizeof x);
@@ -1378,8 +1429,14 @@ long sr_run_n(const sr_case_t *c, const double q0[NQ], const double qd0[NV], sr_
             Dc = Dm, hc = hm;
         }
         double *parts = rec->parts + 4 * NJ * k;
+        mass_factor_t fc; /* the factor of Dc: the built-in laws' D*, h* and, when Dc is the plant's D, its first RK4 stage */
+        const mass_factor_t *f1 = NULL;
+        if (c->law != SR_LAW_USER) {
+            mass_factor(Dc, &fc, Dc == D ? &md_plant : &md_model);
+            if (Dc == D) f1 = &fc;
+        }
         if (c->law == SR_LAW_NFTSM) {
-            controller(c, Dc, hc, xm, xm + NQ, qmd, qdmd, qddmd, z_c, u, z_c_next, parts, Dc == D ? &md_plant : &md_model);
+            controller(c, &fc, hc, xm, xm + NQ, qmd, qdmd, qddmd, z_c, u, z_c_next, parts);
         } else if (c->law == SR_LAW_USER) {
             for (int i = 0; i < 4 * NJ; ++i) parts[i] = NAN;
             if (c->user_law(c->user_ctx, k * h, xm, xm + NQ, qmd, qdmd, qddmd, info, u, z_c_next, parts) != 0) {
@@ -1389,7 +1446,7 @@ long sr_run_n(const sr_case_t *c, const double q0[NQ], const double qd0[NV], sr_
                 return k;
             }
         } else {
-            baseline_law(c, Dc, hc, xm, xm + NQ, qmd, qdmd, qddmd, z_c, u, z_c_next, parts, Dc == D ? &md_plant : &md_model);
+            baseline_law(c, &fc, hc, xm, xm + NQ, qmd, qdmd, qddmd, z_c, u, z_c_next, parts);
         }
         actuate(c, k * h, u, tau);
         memcpy(rec->u + NJ * k, u, sizeof u);
@@ -1405,7 +1462,7 @@ long sr_run_n(const sr_case_t *c, const double q0[NQ], const double qd0[NV], sr_
         if (k == c->n_steps) return k + 1;
 
         double xn[NX];
-        plant_step(c->p, k_plant, x, &ps, tau, h, D, hv, xn, &md_plant);
+        plant_step(c->p, k_plant, x, &ps, tau, h, D, hv, f1, xn, &md_plant);
         double w = rec->joint_work[k];
         for (int i = 0; i < NJ; ++i) w += tau[i] * (xn[QJ + i] - x[QJ + i]);
         rec->joint_work[k + 1] = w;
@@ -1426,7 +1483,12 @@ long sr_run_n(const sr_case_t *c, const double q0[NQ], const double qd0[NV], sr_
 #undef project
 #undef planner_rate
 #undef planner_reference
-#undef reduce_to_joints
+#undef reduced_bias
+#undef reduced_mass_times
+#undef reduced_mass_solve
+#undef mass_factor
+#undef accelerations_factored
+#undef mass_factor_t
 #undef controller
 #undef baseline_law
 #undef actuate
