@@ -121,6 +121,7 @@ cdef extern from "engine.h" nogil:
     int sr_plant_run(int n_links, const double *p, const double *x0, const double *tau, double h, long n_steps,
                      double *x_final)
     double sr_bench_mass_bias(int n_links, const double *q0, const double *qd, const double *p, long n)
+    double sr_law_pow(double x, double y)
     int sr_planned_ee_speed(int n_links, const double *p, long n, const double *q_b, long q_b_stride,
                             const double *q_md, const double *qd_md, double *speed)
 
@@ -538,6 +539,16 @@ def plant_run(int n_links, const double[::1] p, const double[::1] x0, const doub
     cdef double[::1] xf = out
     with nogil:
         sr_plant_run(n_links, &p[0], &x0[0], &tau[0], h, n_steps, &xf[0])
+    return out
+
+
+def law_pow(const double[::1] x, double y):
+    """``x**y`` elementwise as the compiled NFTSM law computes its powers (engine.c ``law_pow``; tests)."""
+    out = np.empty(x.shape[0])
+    cdef double[::1] o = out
+    cdef Py_ssize_t i
+    for i in range(x.shape[0]):
+        o[i] = sr_law_pow(x[i], y)
     return out
 
 

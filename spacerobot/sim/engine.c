@@ -16,6 +16,20 @@ static inline double sat1(double x) { return x > 1.0 ? 1.0 : (x < -1.0 ? -1.0 : 
 /* max(a, b) that propagates NaN (fmax would drop it). */
 static inline double max_nan(double a, double b) { return (a > b || isnan(a)) ? a : b; }
 
+/* ------------------------------------------------------------ the law's powers
+ * x^y = exp(y ln x) for the NFTSM law's |e|^(g1-1), |ed|^(g2-1), |s|^r1 and |s|^r2 (theory.md eqs. (23),
+ * (30)): one log and one exp per power are cheaper than libm's pow (which carries ln x in double-double),
+ * and |s|^r1, |s|^r2 share one logarithm.  The price is the rounding of y ln x, about 2^-53 |y ln x|,
+ * which carries into the result: a relative difference to pow below (|y ln x| + 2) 2^-52 (about 20 ulp at
+ * the paper case's |s| ~ 1e-6; tests/test_law_pow.py measures it).  Zero, NaN and infinity behave as pow
+ * for y > 0: ln 0 = -inf gives exp(-inf) = 0, NaN stays NaN, exp(+inf) = +inf. */
+static inline double law_pow_from_log(double lx, double y) { return exp(y * lx); }
+
+/* x^y for x >= 0 (or NaN), y > 0 (see above). */
+static inline double law_pow(double x, double y) { return law_pow_from_log(log(x), y); }
+
+double sr_law_pow(double x, double y) { return law_pow(x, y); }
+
 /* ----------------------------------------------------------- trigonometry
  * Kernels take sc = [cos th0, sin th0, ..., cos th3, sin th3].  sc is computed
  * with libm at each step's start point; RK4 stage points differ from it by

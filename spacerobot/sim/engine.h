@@ -164,6 +164,9 @@ int sr_plant_run(int n_links, const double *p, const double *x0, const double *t
 int sr_spatial_plant_run(int n_joints, const double *p, const double *x0, const double *tau, double h, long n_steps,
                          double *x_final);
 
+/* x^y as the compiled NFTSM law computes its powers (engine.c law_pow; tests): within a few ulp of pow. */
+double sr_law_pow(double x, double y);
+
 /* n calls of the D+h kernel at slowly varying states; returns a checksum (benchmarks). */
 double sr_bench_mass_bias(int n_links, const double *q0, const double *qd, const double *p, long n);
 

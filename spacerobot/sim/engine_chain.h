@@ -1237,15 +1237,16 @@ static void controller(const sr_case_t *c, const mass_factor_t *f, const double 
         e[i] = q[QJ + i] - q_md[i];
         ed[i] = qd[VJ + i] - qd_md[i];
         double ae = fabs(e[i]), aed = fabs(ed[i]);
-        /* one pow per base: |e|^(g1-1) gives sig(e)^g1 = e |e|^(g1-1); |ed|^(g2-1) gives
+        /* one power per base (law_pow, engine.c): |e|^(g1-1) gives sig(e)^g1 = e |e|^(g1-1); |ed|^(g2-1) gives
          * sig(ed)^g2 = ed |ed|^(g2-1) and sig(ed)^(2-g2) = ed / |ed|^(g2-1) (both 0 at ed = 0) */
-        double pe = pow(ae, c->gamma1 - 1.0);
-        double ped = aed == 0.0 ? 0.0 : pow(aed, c->gamma2 - 1.0);
+        double pe = law_pow(ae, c->gamma1 - 1.0);
+        double ped = aed == 0.0 ? 0.0 : law_pow(aed, c->gamma2 - 1.0);
         double sig_ed_g2 = ed[i] * ped, sig_ed_2mg2 = aed == 0.0 ? 0.0 : ed[i] / ped;
         s[i] = e[i] + e[i] * pe / c->alpha[i] + sig_ed_g2 / c->beta[i]; /* eq. (23) */
-        double as = fabs(s[i]);
-        double R = (c->mu1[i] * pow(as, c->r1) + c->mu2[i] * pow(as, c->r2)) * (2.0 + 2.0 * max_nan(ae, aed)) *
-                   sgn(s[i]);                                                                 /* eq. (30) */
+        /* |s|^r1 and |s|^r2 from one logarithm of |s| (law_pow_from_log, engine.c) */
+        const double ls = log(fabs(s[i]));
+        double R = (c->mu1[i] * law_pow_from_log(ls, c->r1) + c->mu2[i] * law_pow_from_log(ls, c->r2)) *
+                   (2.0 + 2.0 * max_nan(ae, aed)) * sgn(s[i]);                                  /* eq. (30) */
         double cancel = c->beta[i] / c->gamma2 * sig_ed_2mg2 * (1.0 + c->gamma1 / c->alpha[i] * pe);
         a[i] = qdd_md[i] - cancel - R;
         double Gamma = c->gamma2 / c->beta[i] * ped; /* eq. (28): -> 0 as ed -> 0 since g2 > 1 */
