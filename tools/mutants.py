@@ -17,8 +17,15 @@ Usage::
 
     python tools/mutants.py [--only NAME ...] [--list]
 
-Exit status: 0 when every mutation is caught; 1 when one survives, a search
-text is not found exactly once, or the unmutated copy fails its own suite.
+A mutation gets no verdict (and counts against the run) when its tree does
+not build or pytest ends without a verdict (exit status other than 0 or 1:
+an import error in conftest, a usage error, nothing collected): such a run
+says nothing about the tests.  The snapshot's extensions are built once up
+front, so every copy imports whatever the state of the source tree's build.
+
+Exit status: 0 when every mutation is caught; 1 when one survives, gets no
+verdict, has a search text not found exactly once, or the unmutated copy
+fails its own suite; 2 when the build tools are missing.
 """
 from __future__ import annotations
 
@@ -244,6 +251,20 @@ MUTATIONS = [
     Mutation("py limits: plan check skipped", "spacerobot/sim/limits.py",
              "    v = first_violation(angles, rates, params)\n    return None if v is None",
              "    v = None\n    return None if v is None", first=("tests/test_limits.py",)),
+    # spatial joint limits (issue 19): the URDF's <limit>, the joint columns of a spatial row, the initial check
+    Mutation("py spatial limits: URDF <limit> dropped", "spacerobot/model/spatial_urdf.py",
+             "        limits.append(limit)\n", "        limits.append((-math.inf, math.inf, math.inf, math.inf))\n",
+             first=("tests/test_spatial_limits.py",)),
+    Mutation("py spatial limits: planar joint columns judged on a spatial row", "spacerobot/sim/reference.py",
+             "violation = first_violation(channels[\"q\"][:rows, base_q:], channels[\"qd\"][:rows, base_v:], limits)",
+             "violation = first_violation(channels[\"q\"][:rows, 3:3 + limits.n_links], "
+             "channels[\"qd\"][:rows, 3:3 + limits.n_links], limits)", first=("tests/test_spatial_limits.py",)),
+    Mutation("py spatial limits: plan judged from the planar joint offset", "spacerobot/sim/limits.py",
+             "z = planner.initial_state(q0[base_q:])", "z = planner.initial_state(q0[3:3 + n])",
+             first=("tests/test_spatial_limits.py",)),
+    Mutation("py spatial limits: initial state judged on the base entries", "spacerobot/study/config.py",
+             "base_q, base_v = (7, 6) if isinstance(r, SpatialChain) else (3, 3)", "base_q, base_v = 3, 3",
+             first=("tests/test_spatial_limits.py",)),
     # ---------------------------------------------------------------- engine_chain.h actuate(), measured state
     Mutation("C actuation: saturation lower side not clamped", "spacerobot/sim/engine_chain.h",
              "(u[i] < -c->u_max[i] ? -c->u_max[i] : u[i])", "(u[i] < -c->u_max[i] ? u[i] : u[i])", first=BASELINE_TESTS),
@@ -573,16 +594,16 @@ def apply(m: Mutation, tree: Path) -> int:
     return n
 
 
-def build(tree: Path, log: Path, changed: str | None = None) -> bool:
-    """Rebuild the extensions in place (only those whose sources are newer than the .so).
+def build(tree: Path, log: Path, changed: str | None = None, force: bool = False) -> bool:
+    """Rebuild the extensions in place (only those whose sources are newer than the .so, or all with ``force``).
 
     setup.py lists no header dependencies, so a changed header touches the
     engine's C source to have its extension rebuilt."""
     if changed is not None and changed.endswith(".h"):
         (tree / "spacerobot" / "sim" / "engine.c").touch()
     with open(log, "w") as fh:
-        r = subprocess.run([sys.executable, "setup.py", "-q", "build_ext", "--inplace"], cwd=tree,
-                           stdout=fh, stderr=subprocess.STDOUT)
+        r = subprocess.run([sys.executable, "setup.py", "-q", "build_ext", "--inplace", *(["--force"] if force else [])],
+                           cwd=tree, stdout=fh, stderr=subprocess.STDOUT)
     return r.returncode == 0
 
 
@@ -596,6 +617,10 @@ def test_files(tree: Path, first=()) -> list[str]:
     return order + [f for f in rest if f not in order]
 
 
+class SuiteDidNotRun(RuntimeError):
+    """pytest ended without running the suite to a verdict (exit status other than 0 or 1)."""
+
+
 def run_suite(tree: Path, first=()) -> tuple[bool, str]:
     """``pytest -x`` over the whole suite in ``tree``; returns (passed, first failing test id or reason)."""
     env = dict(os.environ, PYTHONPATH=str(tree), MPLBACKEND="Agg")
@@ -606,6 +631,12 @@ def run_suite(tree: Path, first=()) -> tuple[bool, str]:
         return False, f"timeout after {RUN_TIMEOUT_S} s"
     if r.returncode == 0:
         return True, ""
+    if r.returncode != 1:
+        # pytest exits 1 only when tests ran and one failed; 2-5 mean the suite did not run
+        # (interrupted, internal error, usage or conftest import error, nothing collected),
+        # which says nothing about the mutation and must not count as "caught".
+        tail = (r.stdout + r.stderr).strip().splitlines()[-3:]
+        raise SuiteDidNotRun(f"pytest exit {r.returncode}: {' | '.join(tail)}")
     failed = re.findall(r"^(?:FAILED|ERROR) (\S+)", r.stdout, re.M)
     return False, failed[0] if failed else f"pytest exit {r.returncode}: {r.stdout.strip().splitlines()[-1:]}"
 
@@ -616,15 +647,22 @@ def main(argv=None) -> int:
     ap.add_argument("--only", nargs="*", help="substrings of mutation names to run")
     ap.add_argument("--list", action="store_true", help="list the mutations and exit")
     ap.add_argument("--no-baseline", action="store_true", help="skip the unmutated run")
+    ap.add_argument("--shard", metavar="K/N", help="run only every N-th selected mutation from the K-th "
+                    "(1-based), e.g. 1/2 and 2/2 in two processes")
     args = ap.parse_args(argv)
     muts = [m for m in MUTATIONS if not args.only or any(s in m.name for s in args.only)]
+    if args.shard:
+        k, _, n = args.shard.partition("/")
+        if not (k.isdigit() and n.isdigit() and 1 <= int(k) <= int(n)):
+            ap.error(f"--shard {args.shard!r}: expected K/N with 1 <= K <= N")
+        muts = muts[int(k) - 1::int(n)]
     if args.list:
         for m in muts:
             print(f"{m.path:28s} {m.name}")
         return 0
     missing = [mod for mod in ("Cython", "setuptools") if importlib.util.find_spec(mod) is None]
     if missing and any(m.path.endswith((".c", ".h", ".pyx")) for m in muts):
-        # Without the build tools every C mutation's rebuild fails, which would count as "caught".
+        # Without the build tools every C mutation's rebuild fails, and no mutation would get a verdict.
         print(f"mutants: {', '.join(missing)} not installed in {sys.executable}; the C mutations cannot be "
               "rebuilt (`make mutants` installs them)", file=sys.stderr)
         return 2
@@ -632,10 +670,18 @@ def main(argv=None) -> int:
     with tempfile.TemporaryDirectory(prefix="spacerobot-mutants-") as tmp:
         snapshot = Path(tmp) / "snapshot"
         copy_tree(ROOT, snapshot)
+        # Build the extensions once in the snapshot, so every copy (Python mutations included)
+        # has them whatever the state of the source tree's in-place build.
+        if not build(snapshot, Path(tmp) / "snapshot-build.log", force=True):
+            print("mutants: the unmutated tree does not build; see setup.py build_ext", file=sys.stderr)
+            return 1
         if not args.no_baseline:
             base = Path(tmp) / "baseline"
             copy_tree(snapshot, base)
-            ok, why = run_suite(base) if build(base, Path(tmp) / "baseline-build.log") else (False, "build failed")
+            try:
+                ok, why = run_suite(base)
+            except SuiteDidNotRun as e:
+                ok, why = False, str(e)
             print(f"baseline (unmutated copy): {'passes' if ok else 'FAILS: ' + why}", flush=True)
             if not ok:
                 return 1
@@ -649,10 +695,13 @@ def main(argv=None) -> int:
             if n != 1:
                 status, by = "NOT APPLIED", f"search text found {n} times"
             elif m.path.endswith((".c", ".h", ".pyx")) and not build(tree, Path(tmp) / f"m{i:02d}-build.log", m.path):
-                status, by = "caught", "build fails"
+                status, by = "NO VERDICT", "the mutated tree does not build"
             else:
-                passed, by = run_suite(tree, m.first)
-                status = "SURVIVED" if passed else "caught"
+                try:
+                    passed, by = run_suite(tree, m.first)
+                    status = "SURVIVED" if passed else "caught"
+                except SuiteDidNotRun as e:
+                    status, by = "NO VERDICT", str(e)
             bad += status != "caught"
             rows.append((m.name, m.path, status, by, time.perf_counter() - t0))
             print(f"[{i + 1:2d}/{len(muts)}] {status:8s} {m.name}  ({by}, {rows[-1][4]:.0f} s)", flush=True)
