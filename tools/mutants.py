@@ -251,6 +251,28 @@ MUTATIONS = [
     Mutation("py limits: plan check skipped", "spacerobot/sim/limits.py",
              "    v = first_violation(angles, rates, params)\n    return None if v is None",
              "    v = None\n    return None if v is None", first=("tests/test_limits.py",)),
+    # the spatial capture planner's damping threshold default (issue 19)
+    Mutation("py capture: a spatial case takes the planar damping threshold", "spacerobot/study/config.py",
+             'values["damping_threshold"] = SPATIAL_DAMPING_THRESHOLD', 'values["damping_threshold"] = 0.04',
+             first=("tests/test_spatial_damping.py",)),
+    # a grid axis over one element of a vector key (issue 19, docs/sweep.md)
+    Mutation("py sweep: element axis sets element 0", "spacerobot/sweep/spec.py",
+             "    vector[index] = value\n", "    vector[0] = value\n", first=("tests/test_sweep_element.py",)),
+    Mutation("py sweep: element axis reports element 0", "spacerobot/sweep/spec.py",
+             "return value if index is None else value[index]", "return value if index is None else value[0]",
+             first=("tests/test_sweep_element.py",)),
+    # the base attitude deviation, the engine's base-kind hook (issue 19), and the reference loop's form of it
+    Mutation("C attitude hook: spatial angle not doubled", "spacerobot/sim/engine_chain.h",
+             "return 2.0 * atan2(sqrt(vx * vx + vy * vy + vz * vz), fabs(w));",
+             "return atan2(sqrt(vx * vx + vy * vy + vz * vz), fabs(w));", first=("tests/test_attitude_hook.py",)),
+    Mutation("C attitude hook: spatial quat0 not conjugated", "spacerobot/sim/engine_chain.h",
+             "const double ax = -q0[3], ay = -q0[4], az = -q0[5], aw = q0[6];",
+             "const double ax = q0[3], ay = q0[4], az = q0[5], aw = q0[6];", first=("tests/test_attitude_hook.py",)),
+    Mutation("C attitude hook: planar deviation from zero, not th0(0)", "spacerobot/sim/engine_chain.h",
+             "{ return fabs(q[2] - q0[2]); }", "{ return fabs(q[2]); }", first=("tests/test_attitude_hook.py",)),
+    Mutation("py attitude hook: reference loop records no deviation", "spacerobot/sim/reference.py",
+             "attitude[:m] = attitude_deviation(robot, x_rec[:m, :n])", "attitude[:m] = 0.0",
+             first=("tests/test_attitude_hook.py",)),
     # spatial joint limits (issue 19): the URDF's <limit>, the joint columns of a spatial row, the initial check
     Mutation("py spatial limits: URDF <limit> dropped", "spacerobot/model/spatial_urdf.py",
              "        limits.append(limit)\n", "        limits.append((-math.inf, math.inf, math.inf, math.inf))\n",
