@@ -18,8 +18,9 @@ Usage::
     python tools/mutants.py [--only NAME ...] [--list]
 
 A mutation gets no verdict (and counts against the run) when its tree does
-not build or pytest ends without a verdict (exit status other than 0 or 1:
-an import error in conftest, a usage error, nothing collected): such a run
+not build, pytest ends without a verdict (exit status other than 0 or 1:
+an import error in conftest, a usage error, nothing collected) or the run
+times out: such a run
 says nothing about the tests.  The snapshot's extensions are built once up
 front, so every copy imports whatever the state of the source tree's build.
 
@@ -54,7 +55,8 @@ TEST_ORDER = [
     "tests/test_capture.py",
     "tests/test_model_error.py",
 ]
-RUN_TIMEOUT_S = 900
+RUN_TIMEOUT_S = 2400
+"""Seconds one suite run may take (the whole suite takes 3-4 min quiet, 10-15 at load 10)."""
 BASELINE_TESTS = ("tests/test_baseline_laws.py",)
 CAPTURE_TESTS = ("tests/test_capture.py",)
 TRUTH_TESTS = ("tests/test_model_truth.py",)
@@ -538,8 +540,25 @@ MUTATIONS = [
              "double s = 0.0;\n        for (int r = 0; r < nr; ++r) s += Gw[r][j] * a[r];", first=SPATIAL_ENGINE_TESTS),
     Mutation("C spatial: Pdot sign", "spacerobot/sim/engine_chain.h",
              "        qdd_md[j] = -s;\n", "        qdd_md[j] = s;\n", first=SPATIAL_ENGINE_TESTS),
-    Mutation("C spatial: Ddot weighted by xi instead of qd_md", "spacerobot/sim/engine_chain.h",
-             "s += dD[j * NV * NV + i * NV + k] * qd_md[j];", "s += dD[j * NV * NV + i * NV + k] * c->xi[j];",
+    Mutation("C spatial: Ddot (base_rows_rate) along xi instead of qd_md", "spacerobot/sim/engine_chain.h",
+             "v[i] = i < NB ? 0.0 : qd_md[i - NB];", "v[i] = i < NB ? 0.0 : c->xi[i - NB];",
+             first=SPATIAL_ENGINE_TESTS),
+    Mutation("C spatial: Gdot without -Ddot_b G", "spacerobot/sim/engine_chain.h",
+             "for (int k = 0; k < NB; ++k) b[i] -= Dd[i * NV + k] * G[k][col];",
+             "for (int k = 0; k < NB; ++k) b[i] -= 0.0 * Dd[i * NV + k] * G[k][col];", first=SPATIAL_ENGINE_TESTS),
+    Mutation("C spatial: closed-form D_b solve with +h x F", "spacerobot/sim/engine_chain.h",
+             "double y[3] = {b[3] - (h[1] * b[2] - h[2] * b[1]) / m,", "double y[3] = {b[3] + (h[1] * b[2] - h[2] * b[1]) / m,",
+             first=SPATIAL_ENGINE_TESTS),
+    # (I_O in place of I_C is an equivalent mutant for the RNS plan: G_w becomes I_O^-1 I_C G_w, the same row space,
+    # so P and Pdot are unchanged; no test can catch it, so it is not listed)
+    Mutation("C spatial: D_b's first moment read with the sign of -[h]x", "spacerobot/sim/engine_chain.h",
+             "bi->h[0] = Dr[1 * NV + 5], bi->h[1] = -Dr[0 * NV + 5], bi->h[2] = Dr[0 * NV + 4];",
+             "bi->h[0] = -Dr[1 * NV + 5], bi->h[1] = Dr[0 * NV + 5], bi->h[2] = -Dr[0 * NV + 4];",
+             first=SPATIAL_ENGINE_TESTS),
+    Mutation("C spatial: momentum L about the base origin (r0 x P dropped)", "spacerobot/sim/engine_chain.h",
+             "    out[3] += q[1] * out[2] - q[2] * out[1];\n", "\n", first=SPATIAL_ENGINE_TESTS),
+    Mutation("C spatial: momentum in the base frame (R dropped)", "spacerobot/sim/engine_chain.h",
+             "out[3 + i] = R[i][0] * mb[3] + R[i][1] * mb[4] + R[i][2] * mb[5];", "out[3 + i] = mb[3 + i];",
              first=SPATIAL_ENGINE_TESTS),
     Mutation("C spatial: planner state starts at the base's rates slot (q0 + 6)", "spacerobot/sim/engine_chain.h",
              "memcpy(pl->z, q0 + QJ, sizeof(double) * NJ);", "memcpy(pl->z, q0 + NB, sizeof(double) * NJ);",
@@ -650,7 +669,8 @@ def run_suite(tree: Path, first=()) -> tuple[bool, str]:
     try:
         r = subprocess.run(cmd, cwd=tree, env=env, capture_output=True, text=True, timeout=RUN_TIMEOUT_S)
     except subprocess.TimeoutExpired:
-        return False, f"timeout after {RUN_TIMEOUT_S} s"
+        # A loaded machine can take this long on a survivor too: no verdict, not a catch.
+        raise SuiteDidNotRun(f"timeout after {RUN_TIMEOUT_S} s") from None
     if r.returncode == 0:
         return True, ""
     if r.returncode != 1:
