@@ -4,6 +4,7 @@ from __future__ import annotations
 import math
 import os
 import secrets
+import sys
 import threading
 import time
 
@@ -117,6 +118,17 @@ def _workers_local() -> int:
 STOP_WAIT_S = 0.5
 
 
+GIL_SWITCH_INTERVAL_S = 1e-4
+"""``sys.setswitchinterval`` while a :class:`ThreadRunner` runs (CPython's default is 5 ms).
+
+A thread whose compiled case has ended (the engine runs without the GIL)
+waits for the GIL while another thread runs the Python of its case (summary,
+next case's set-up); with the default interval it can wait up to 5 ms, idling
+its core.  A 3000-case Monte Carlo of the paper case on 2 threads: run phase
+13.7 / 14.9 s at 5 ms, 12.8 / 13.2 s at 0.1 ms (2026-12-16, load 1.6).  The
+results do not depend on it (each case runs alone on its thread)."""
+
+
 class ThreadRunner:
     """Chunks on daemon threads in this process (the default).
 
@@ -169,6 +181,8 @@ class ThreadRunner:
 
         threads = [threading.Thread(target=work, name=f"spacerobot-sweep-{i}", daemon=True)
                    for i in range(self.workers)]
+        interval = sys.getswitchinterval()
+        sys.setswitchinterval(min(interval, GIL_SWITCH_INTERVAL_S))
         for t in threads:
             t.start()
         try:
@@ -189,6 +203,7 @@ class ThreadRunner:
             deadline = time.monotonic() + STOP_WAIT_S
             for t in threads:
                 t.join(max(0.0, deadline - time.monotonic()))
+            sys.setswitchinterval(interval)
 
     def close(self) -> None:
         """Nothing to release."""
