@@ -137,6 +137,23 @@ def test_plant_only_keeps_the_base_model_error(tmp_path):
         assert sc.case.controller_model.inertias == nominal_inertias != sc.case.robot.inertias
 
 
+def test_plant_only_keeps_the_base_model_error_on_the_full_path(tmp_path):
+    """The same rule for a drawn key the fast samples do not cover (robot.lengths goes through
+    config.parse for every sample): the model keeps the base's deliberate lengths error, not the
+    plant's nominal lengths, while the plant's lengths are drawn."""
+    model_lengths = [0.5, 0.4, 0.8, 0.6]
+    base = (f"[sim]\nT = 2.0\n[model]\nlengths = {model_lengths}\n"
+            "[sweep.monte_carlo]\nsamples = 3\nseed = 2\n"
+            '[sweep.monte_carlo.vary."robot.lengths"]\ndist = "uniform"\nlow = -0.05\nhigh = 0.05\n'
+            "relative = true\nplant_only = true\n")
+    nominal_lengths = parse({}).cases[0].robot.lengths
+    cases = load_sweep(write(tmp_path / "s.toml", base)).cases
+    assert len(cases) == 3
+    for sc in cases:
+        assert sc.case.robot.lengths == tuple(sc.inputs["robot.lengths"]) != nominal_lengths
+        assert sc.case.controller_model.lengths == tuple(model_lengths)
+
+
 # ------------------------------------------------------------------ settle_after
 SETTLE = "[sim]\nT = 6.0\n[metrics]\nsettle_after = 3.0\n"
 
