@@ -72,16 +72,7 @@ def arm3d(robot, res, title: str, path: Path, figs: Figures, snapshots: int = SN
     ax.plot(ee[:, 0], ee[:, 1], ee[:, 2], "C3", lw=1.2, label="end effector, actual")
     ax.plot(*ee[0], "go", ms=5, label="start")
     ax.plot(*ee[-1], "rs", ms=5, label="end")
-    pts = np.vstack([*arms, ee])
-    lo, hi = pts.min(axis=0), pts.max(axis=0)
-    mid, span = (lo + hi) / 2, max(float((hi - lo).max()), 1e-3) / 2 + half
-    ax.set_xlim(mid[0] - span, mid[0] + span)
-    ax.set_ylim(mid[1] - span, mid[1] + span)
-    ax.set_zlim(mid[2] - span, mid[2] + span)
-    ax.set_box_aspect((1, 1, 1))
-    ax.set_xlabel("x / m")
-    ax.set_ylabel("y / m")
-    ax.set_zlabel("z / m")
+    _cube_view(ax, np.vstack([*arms, ee]), pad=half)
     ax.legend(loc="upper left", fontsize=7)
     wrap_title(ax, title, fontsize=10)
     return figs.save(fig, path)
@@ -168,7 +159,8 @@ def tracking_error(res, title: str, path: Path, figs: Figures) -> Path:
     return figs.save(fig, path)
 
 
-def _capture_view(ax, pts: np.ndarray, pad: float = 0.2) -> None:
+def _cube_view(ax, pts: np.ndarray, pad: float = 0.2) -> None:
+    """Equal-aspect 3-D limits around ``pts`` (m), ``pad`` (m) beyond their largest extent, axes labelled."""
     lo, hi = pts.min(axis=0), pts.max(axis=0)
     mid, span = (lo + hi) / 2, max(float((hi - lo).max()), 1e-3) / 2 + pad
     ax.set_xlim(mid[0] - span, mid[0] + span)
@@ -207,7 +199,7 @@ def capture_workspace(robot, res, planner, title: str, path: Path, figs: Figures
     ax.plot(ee[:, 0], ee[:, 1], ee[:, 2], "C3", lw=1.0, label="end effector")
     gc = tgt.grasp(res.t[kc])[0]
     ax.plot(*np.reshape(gc, 3), "k*", ms=10, label=f"capture, t = {res.t[kc]:.3g} s")
-    _capture_view(ax, np.vstack([*arms, pg, ee, o0 + half, o0 - half]), pad=0.1)
+    _cube_view(ax, np.vstack([*arms, pg, ee, o0 + half, o0 - half]), pad=0.1)
     ax.legend(loc="upper left", fontsize=7)
     wrap_title(ax, title, fontsize=10)
     return figs.save(fig, path)
@@ -231,7 +223,7 @@ def capture_animation(robot, res, planner, path: Path, fps: float = 5.0, sim_sec
     pg = tgt.grasp(res.t[trail_idx])[0]
     fig = plt.figure(figsize=(5.5, 5))
     ax = fig.add_subplot(projection="3d")
-    _capture_view(ax, np.vstack([*arms, pg]), pad=0.1)
+    _cube_view(ax, np.vstack([*arms, pg]), pad=0.1)
     ax.plot(pg[:, 0], pg[:, 1], pg[:, 2], "C1", lw=0.8, alpha=0.6)
     (trail,) = ax.plot([], [], [], "C3", lw=0.8)
     (arm_line,) = ax.plot([], [], [], "-o", color="C0", lw=2.5, ms=4)
