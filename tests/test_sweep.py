@@ -342,6 +342,31 @@ def test_sigterm_keeps_finished_chunks_and_resume_completes(tmp_path, long_threa
     assert (out / "results.csv").read_text() == expected
 
 
+def test_an_interrupt_while_writing_the_report_keeps_the_chunks_and_says_so(tmp_path, long_threads_run, monkeypatch,
+                                                                            capsys):
+    """Ctrl-C after the last case but before the report is written: the message counts the finished cases (not
+    "nothing written"), every chunk stays, and --resume writes the same table without running a case again."""
+    from spacerobot.sweep import cli as sweep_cli
+
+    sw, expected = long_threads_run
+    out = tmp_path / "out"
+    real_finish = sweep_cli._finish
+
+    def interrupted_finish(*args, **kwargs):
+        raise KeyboardInterrupt()
+
+    monkeypatch.setattr(sweep_cli, "_finish", interrupted_finish)
+    assert main([str(sw), "--out", str(out), "--quiet"]) == 130
+    err = capsys.readouterr().err
+    assert err == f"error: interrupted; 240 of 240 cases are in {out}; --resume continues\n"
+    assert len(sweepmod.read_chunks(out)) == 240
+    assert not (out / "results.csv").exists()
+    monkeypatch.setattr(sweep_cli, "_finish", real_finish)
+    assert main([str(sw), "--out", str(out), "--quiet", "--resume"]) == 0
+    assert json.loads((out / "sweep.json").read_text())["ran_now"] == 0
+    assert (out / "results.csv").read_text() == expected
+
+
 def test_dask_local_cluster_rows_equal_threads_rows(tmp_path):
     pytest.importorskip("distributed")
     sw = write(tmp_path, MC.format(T=2.0, samples=9, seed=2))

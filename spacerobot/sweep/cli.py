@@ -302,9 +302,13 @@ def _run(sw, out, resume, prov, runner, quiet, t_start) -> int:
             if bar is not None:
                 bar.close()
         run_wall = time.perf_counter() - t_run
-        if figures is not None:
-            figures.join()
-        return _finish(sw, out, done, prov, runner.name, run_wall, len(pending), t_start, quiet, table)
+        try:
+            if figures is not None:
+                figures.join()
+            return _finish(sw, out, done, prov, runner.name, run_wall, len(pending), t_start, quiet, table)
+        except (KeyboardInterrupt, Interrupted) as exc:  # every case's chunk is on disk: --resume writes the rest
+            exc.kept = (len(done), len(sw.cases))
+            raise
     finally:
         table.drop()  # unless committed: a temporary name, removed
 
