@@ -366,6 +366,26 @@ static int check_channel(int channel, const double *v, int n, double limit, sr_f
     return 0;
 }
 
+/* acc + v_0 + ... + v_{n-1}: the one-sum screen of the divergence checks.  A sum of finite entries is
+ * finite unless it overflows; an infinite or NaN entry makes it infinite or NaN.  So a finite screen over
+ * some channels proves every entry of them finite, and a non-finite one (a bad entry, or good entries
+ * whose sum overflows) sends the caller to check_channel's per-entry scan, which names the first bad
+ * entry (channel, index, value) or finds none. */
+static inline double screen_sum(double acc, const double *v, int n)
+{
+    for (int i = 0; i < n; ++i) acc += v[i];
+    return acc;
+}
+
+/* check_channel(channel, v, n, limit, f) for limit > 0, from one comparison per entry: !(|v_i| <= limit)
+ * holds exactly when v_i is NaN, infinite or beyond the limit.  The scan runs only on a hit. */
+static inline int check_channel_limited(int channel, const double *v, int n, double limit, sr_fault_t *f)
+{
+    int bad = 0;
+    for (int i = 0; i < n; ++i) bad |= !(fabs(v[i]) <= limit);
+    return bad ? check_channel(channel, v, n, limit, f) : 0;
+}
+
 
 /* ------------------------------------------------------------- Lie group
  * The spatial base (beyond.md §B6): q = [r0, quat (x, y, z, w) scalar last, th], v = [v_b, w_b (both

@@ -1500,7 +1500,10 @@ long sr_run_n(const sr_case_t *c, const double q0[NQ], const double qd0[NV], sr_
         double *qmd = rec->q_md + NJ * k, *qdmd = rec->qd_md + NJ * k, *qddmd = rec->qdd_md + NJ * k;
         double *mom = rec->momentum + (NMOM + 1) * k;
         /* divergence (row k is kept only if every channel is good): the state first */
-        if (check_channel(SR_CH_Q, x, NQ, 0.0, fault) || check_channel(SR_CH_QD, x + NQ, NV, c->rate_limit, fault))
+        if (!isfinite(screen_sum(0.0, x, NQ)) && check_channel(SR_CH_Q, x, NQ, 0.0, fault))
+            return k;
+        if (c->rate_limit > 0.0 ? check_channel_limited(SR_CH_QD, x + NQ, NV, c->rate_limit, fault)
+                                : check_channel(SR_CH_QD, x + NQ, NV, 0.0, fault))
             return k;
         memcpy(rec->q + NQ * k, x, sizeof(double) * NQ);
         memcpy(rec->qd + NV * k, x + NQ, sizeof(double) * NV);
@@ -1553,11 +1556,18 @@ long sr_run_n(const sr_case_t *c, const double q0[NQ], const double qd0[NV], sr_
         memcpy(rec->u + NJ * k, u, sizeof u);
         memcpy(rec->tau + NJ * k, tau, sizeof tau);
         memcpy(rec->delta_hat + NJ * k, z_c, sizeof z_c);
-        /* ... then every other recorded channel, in SR_CH_* order */
-        if (check_channel(SR_CH_Q_MD, qmd, NJ, 0.0, fault) || check_channel(SR_CH_QD_MD, qdmd, NJ, 0.0, fault) ||
+        /* ... then every other recorded channel, in SR_CH_* order: one screen over all of them, the scan on a hit */
+        double screen = screen_sum(0.0, qmd, NJ);
+        screen = screen_sum(screen, qdmd, NJ);
+        screen = screen_sum(screen, qddmd, NJ);
+        screen = screen_sum(screen, u, NJ);
+        screen = screen_sum(screen, tau, NJ);
+        screen = screen_sum(screen, z_c, NJ);
+        screen = screen_sum(screen, mom, NMOM + 1);
+        if (!isfinite(screen) && (check_channel(SR_CH_Q_MD, qmd, NJ, 0.0, fault) || check_channel(SR_CH_QD_MD, qdmd, NJ, 0.0, fault) ||
             check_channel(SR_CH_QDD_MD, qddmd, NJ, 0.0, fault) || check_channel(SR_CH_U, u, NJ, 0.0, fault) ||
             check_channel(SR_CH_TAU, tau, NJ, 0.0, fault) || check_channel(SR_CH_DELTA_HAT, z_c, NJ, 0.0, fault) ||
-            check_channel(SR_CH_MOMENTUM, mom, NMOM, 0.0, fault) || check_channel(SR_CH_ENERGY, mom + NMOM, 1, 0.0, fault))
+            check_channel(SR_CH_MOMENTUM, mom, NMOM, 0.0, fault) || check_channel(SR_CH_ENERGY, mom + NMOM, 1, 0.0, fault)))
             return k;
         if (k == 0) rec->joint_work[0] = 0.0;
         if (k == c->n_steps) return k + 1;
