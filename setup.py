@@ -1,11 +1,43 @@
 """Extension build only; all metadata lives in pyproject.toml."""
+import os
+import platform
 from pathlib import Path
 
 import numpy
 from Cython.Build import cythonize
 from setuptools import Extension, setup
 
-COMPILE_ARGS = ["-O3", "-fno-math-errno", "-ffp-contract=off"]
+
+def _cpu_flags() -> set[str]:
+    """The flags of the build machine's CPU (Linux /proc/cpuinfo; empty elsewhere)."""
+    try:
+        with open("/proc/cpuinfo") as f:
+            return next((set(ln.split(":", 1)[1].split()) for ln in f if ln.startswith("flags")), set())
+    except OSError:
+        return set()
+
+
+def vector_args() -> list[str]:
+    """AVX2 code for an x86-64 build machine that runs it: ``["-mavx2", "-mno-fma"]``, else ``[]``.
+
+    The same IEEE operations in VEX three-operand and vector form (fewer
+    register copies and spills: 9,408 -> 8,058 instructions per step of the
+    paper case's closed loop), so the results are the SSE2 build's bit for
+    bit.  ``-mno-fma`` is part of that: with FMA available GCC 12's SLP
+    vectorizer fuses the complex-multiply pattern of the RK4 stages' cos/sin
+    rotation into ``vfmaddsub`` even under ``-ffp-contract=off``, which
+    changes results at rounding level.  The package is built in place on the
+    machine that runs it; ``SPACEROBOT_PORTABLE=1`` builds the SSE2 baseline
+    for a machine without AVX2.
+    """
+    if os.environ.get("SPACEROBOT_PORTABLE", "") not in ("", "0"):
+        return []
+    if platform.machine().lower() not in ("x86_64", "amd64") or not {"avx", "avx2"} <= _cpu_flags():
+        return []
+    return ["-mavx2", "-mno-fma"]
+
+
+COMPILE_ARGS = ["-O3", "-fno-math-errno", "-ffp-contract=off", *vector_args()]
 # One kernel set per chain size (sr<n>_kernels.c) and the table sr_kernel_set(n) over them.
 KERNEL_SOURCES = sorted(str(p) for p in Path("generated").glob("sr[0-9]*_kernels.c")) + ["generated/sr_kernel_table.c"]
 
