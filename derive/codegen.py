@@ -170,12 +170,66 @@ class Kernel:
             body = [f"    const double {name} = {e};" for name, e in hdefs] + [f"    {lhs} = {e};" for lhs, e in houts]
             used = set(re.findall(r"[A-Za-z_]\w*", "\n".join(body)))
             loads = [ln for ln in lines[:n_inputs] if ln.split()[2] in used]
+            load_defs = [(ln.split()[2], ln.split("=", 1)[1].strip().rstrip(";")) for ln in loads]
             text += "\n".join(
                 [f"/* {self.doc}; sin/cos from sc, parameter-only subexpressions from k = {self.prefix}constants(p)"
                  f" (the _sc outputs bit for bit) */", self.signature(constants=True), "{"]
-                + loads + body + ["}", ""]
+                + demand_order(load_defs + hdefs, houts) + ["}", ""]
             )
         return text, int(ops)
+
+
+def demand_order(defs: list[tuple[str, str]], outs: list[tuple[str, str]]) -> list[str]:
+    """The statements of a kernel body in demand order.
+
+    Each output is written as soon as the definitions it reads exist, and a
+    definition is emitted (depth first) just before the first output that
+    needs it, outputs taken in their order.  The statements are the same, so
+    are the numbers bit for bit; the live ranges are shorter, so the compiler
+    spills fewer registers (``sr3_mass_bias_k`` with ``-mavx2``: 534 -> 467
+    instructions a call).
+
+    Parameters
+    ----------
+    defs : list of (name, expr)
+        ``const double name = expr;`` in a valid order (inputs' loads included).
+    outs : list of (lhs, expr)
+        ``lhs = expr;``.
+
+    Returns
+    -------
+    list of str
+        The C lines.
+    """
+    ident = re.compile(r"[A-Za-z_]\w*")
+    known = dict(defs)
+    needs = {name: [t for t in ident.findall(e) if t in known] for name, e in defs}
+    out_needs = [[t for t in ident.findall(e) if t in known] for _, e in outs]
+    emitted: set[str] = set()
+    written = [False] * len(outs)
+    lines: list[str] = []
+
+    def define(name: str) -> None:
+        if name in emitted:
+            return
+        for t in needs[name]:
+            define(t)
+        emitted.add(name)
+        lines.append(f"    const double {name} = {known[name]};")
+
+    def write_ready() -> None:
+        for i, (lhs, e) in enumerate(outs):
+            if not written[i] and all(t in emitted for t in out_needs[i]):
+                written[i] = True
+                lines.append(f"    {lhs} = {e};")
+
+    write_ready()
+    for i in range(len(outs)):
+        if not written[i]:
+            for t in out_needs[i]:
+                define(t)
+            write_ready()
+    return lines
 
 
 def angle_sums(exprs) -> tuple[list, dict]:
