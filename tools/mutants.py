@@ -47,6 +47,7 @@ COPY_EXCLUDE = {".venv", ".git", "results", "__pycache__", ".pytest_cache"}
 TEST_ORDER = [
     "tests/test_controller_spec.py",
     "tests/test_engine_agreement.py",
+    "tests/test_engine_screens.py",
     "tests/test_controller.py",
     "tests/test_deadzone.py",
     "tests/test_planner.py",
@@ -168,6 +169,15 @@ MUTATIONS = [
              "law_pow_from_log(ls, c->r2)", "law_pow_from_log(ls, c->r1)"),
     Mutation("C: law power exp(y ln x) without y", "spacerobot/sim/engine.c",
              "return exp(y * lx);", "return exp(lx);"),
+    # ------------------------------- issue 20: the divergence screens, the kernels' demand order
+    Mutation("C: the recorded channels' screen never sends to the scan", "spacerobot/sim/engine_chain.h",
+             "if (!isfinite(screen) && (check_channel(SR_CH_Q_MD", "if (0 && (check_channel(SR_CH_Q_MD"),
+    Mutation("C: an overflowing screen of q taken as a divergence without the scan", "spacerobot/sim/engine_chain.h",
+             "&& check_channel(SR_CH_Q, x, NQ, 0.0, fault))", "&& (check_channel(SR_CH_Q, x, NQ, 0.0, fault) || 1))"),
+    Mutation("C: the rate-limited qd check lets NaN through", "spacerobot/sim/engine.c",
+             "bad |= !(fabs(v[i]) <= limit);", "bad |= fabs(v[i]) > limit;"),
+    Mutation("derive: demand order writes an output before the definitions it reads", "derive/codegen.py",
+             "if not written[i] and all(t in emitted for t in out_needs[i]):", "if not written[i]:"),
     # ---------------------------------------------------------------- engine.c dead zone, planner
     Mutation("C: dead zone negative branch uses d+", "spacerobot/sim/engine_chain.h",
              "c->dz_k[i] * (u[i] - c->dz_minus[i])", "c->dz_k[i] * (u[i] - c->dz_plus[i])"),
