@@ -89,6 +89,12 @@ cdef extern from "engine.h" nogil:
         double h
         double rate_limit
         long n_steps
+    ctypedef struct sr_ee_range_t:
+        double lo2
+        double hi2
+        int nan
+        double m
+        double inv_sqrt_m
     ctypedef struct sr_record_t:
         double *q
         double *qd
@@ -103,6 +109,7 @@ cdef extern from "engine.h" nogil:
         double *parts
         double *plan_info
         double *attitude
+        sr_ee_range_t *ee_range
     ctypedef struct sr_fault_t:
         int channel
         int index
@@ -127,6 +134,7 @@ cdef extern from "engine.h" nogil:
                             const double *q_md, const double *qd_md, double *speed, double *range)
 
 from cpython.pycapsule cimport PyCapsule_GetPointer
+from libc.math cimport sqrt
 from spacerobot.model import _spatial_kernels
 
 # the spatial kernels, compiled once in spacerobot.model._spatial_kernels: the engine calls them through its table
@@ -173,7 +181,7 @@ cdef class Workspace:
     the kinetic energy last (:func:`sizes`; planar or ``spatial``).
     """
     cdef public object q, qd, q_md, qd_md, qdd_md, u, tau, delta_hat, momentum, joint_work, parts, plan_info
-    cdef public object attitude
+    cdef public object attitude, ee_speed_range
     cdef public long n_steps
     cdef public int n_links
     cdef public bint spatial
@@ -190,6 +198,7 @@ cdef class Workspace:
         self.parts = np.empty((rows, 4, nj))  # u_eq, u_sw, s, sigma per row
         self.plan_info = np.empty((rows, 2))  # capture planner: sigma_min, lambda per row
         self.attitude = np.empty(rows)  # base attitude deviation per row [rad] (the attitude_deviation hook)
+        self.ee_speed_range = np.full(2, np.nan)  # run(..., ee_range=True): planned EE speed (min, max) [m/s]
 
 
 cdef void _fill(double *dst, values, int n) except *:
@@ -362,7 +371,7 @@ cdef int _case(dict case, sr_case_t *c) except -1:
 
 
 def run(dict case, const double[::1] q0, const double[::1] qd0, Workspace ws, user_law=None,
-        noise_q=None, noise_qd=None):
+        noise_q=None, noise_qd=None, bint ee_range=False):
     """Run the closed loop described by ``case`` into ``ws``.
 
     Parameters
@@ -376,6 +385,12 @@ def run(dict case, const double[::1] q0, const double[::1] qd0, Workspace ws, us
         Required when ``case["law"]`` is the user law.
     noise_q, noise_qd : ndarray, shape (n_steps + 1, n), optional
         Joint measurement noise, required when ``case["noisy"]``.
+    ee_range : bool
+        Planar: ``ws.ee_speed_range`` = ``(min, max)`` [m/s] of the planned
+        end-effector speed over the recorded rows, accumulated by the loop
+        as it runs (engine.h ``sr_record_t.ee_range``; equal to
+        :func:`planned_ee_speed_range` of the rows bit for bit; NaN for no
+        row).  Otherwise (and spatial) ``ws.ee_speed_range`` is NaN.
 
     Returns
     -------
@@ -439,8 +454,16 @@ def run(dict case, const double[::1] q0, const double[::1] qd0, Workspace ws, us
     rec.parts = &parts[0, 0, 0]
     rec.plan_info = &info[0, 0]
     rec.attitude = &att[0]
+    cdef sr_ee_range_t rg
+    rg.lo2, rg.hi2, rg.nan = float("inf"), -float("inf"), 0
+    rg.m = rg.inv_sqrt_m = float("nan")
+    rec.ee_range = &rg if ee_range and not spatial else NULL
     with nogil:
         rows = sr_run(&c, &q0[0], &qd0[0], &rec, &fault)
+    cdef double[::1] ee = ws.ee_speed_range
+    ee[0] = ee[1] = float("nan")
+    if rec.ee_range != NULL and rows > 0 and not rg.nan:  # sqrt is monotone: the range of the speeds (engine.h)
+        ee[0], ee[1] = sqrt(rg.lo2), sqrt(rg.hi2)
     if c.law == 3 and law.error is not None:
         if isinstance(law.error, ControllerError):
             law.error.rows = rows  # the rows recorded before the failing call

@@ -90,6 +90,14 @@ typedef struct {
 enum { SR_LAW_NFTSM = 0, SR_LAW_COMPUTED_TORQUE = 1, SR_LAW_SMC = 2, SR_LAW_USER = 3 };
 enum { SR_DZI_NONE = 0, SR_DZI_SWITCHING = 1, SR_DZI_SMOOTH = 2 };
 
+/* The running range of the planned end-effector speed over a run's kept rows (sr_record_t.ee_range; the
+ * range of sr_planned_ee_speed over the recorded rows, bit for bit, without its second pass). */
+typedef struct {
+    double lo2, hi2;                 /* min and max of the speed squared [m^2/s^2] (INFINITY, -INFINITY: no row) */
+    int nan;                         /* 1 if a row's speed was NaN (the range is then NaN, as NumPy's)          */
+    double m, inv_sqrt_m;            /* the base block factor's diagonal cache (engine.c chol_factor_mass)      */
+} sr_ee_range_t;
+
 typedef struct {
     double *q, *qd;                  /* n_q, n_v per row */
     double *q_md, *qd_md, *qdd_md;   /* n per row  */
@@ -100,6 +108,9 @@ typedef struct {
     double *plan_info;               /* 2 per row: capture planner's sigma_min, lambda (NaN for RNS) */
     double *attitude;                /* 1 per row: base attitude deviation [rad], the attitude_deviation hook
                                         (planar |th0 - th0(0)|, spatial the angle of R0(0)^T R0(t)); may be NULL */
+    sr_ee_range_t *ee_range;         /* planar: the planned end-effector speed's range over the kept rows, set
+                                        at row 0 and updated at each kept row; NULL: not computed (spatial: not
+                                        computed either, left as it is) */
 } sr_record_t;
 
 /* Recorded channels, in the order the divergence check visits them. */

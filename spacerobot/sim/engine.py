@@ -237,6 +237,7 @@ def simulate_compiled(
     workspace: Workspace | None = None,
     stop=None,
     copy: bool | None = None,
+    ee_speed_range: bool = False,
 ) -> SimResult:
     """Run the closed loop in C; same arguments and result as :func:`spacerobot.sim.reference.simulate`.
 
@@ -255,6 +256,14 @@ def simulate_compiled(
         With ``workspace``: ``False`` returns views of it, valid until its next
         run (a sweep summarizes each case before the next; no 2.5 MB copy per
         case).  Default: copy when a workspace is given.
+    ee_speed_range : bool
+        Planar: the result's ``ee_speed_range``, ``(min, max)`` of the
+        planned end-effector speed over its rows [m/s], accumulated by the
+        loop as it runs (its cos/sin of ``th0`` and ``q_md`` reused;
+        :func:`spacerobot.study.metrics.planned_ee_speed_range` of the plant
+        and the result bit for bit) instead of a second pass over the rows;
+        ``None`` when not asked, spatial, or when the rows end at a joint
+        limit before the loop's last row.
 
     Notes
     -----
@@ -279,13 +288,13 @@ def simulate_compiled(
             ref_type = CaptureReference if isinstance(planner, (CapturePlanner, SpatialCapturePlanner)) else Reference
             user = _engine.user_law(controller, robot.n_joints, float(h), ref_type, stop, spatial)
             case["delta_hat0"] = user.initial_row().tolist()
-        rows, fault = _engine.run(case, q0, qd0, ws, user, nq, nqd)
+        rows, fault = _engine.run(case, q0, qd0, ws, user, nq, nqd, ee_speed_range and not spatial)
     except ControllerError as exc:
         error, rows, fault = exc, exc.rows, None
     wall = time.perf_counter() - wall0
     if progress is not None:
         progress(max(rows - 1, 0))
-    return result_from_records(
+    res = result_from_records(
         h, rows, fault, rate_limit, wall, error=error,  # a fresh workspace is the result's own
         copy=(workspace is not None) if copy is None else bool(copy and workspace is not None),
         q=ws.q, qd=ws.qd, q_md=ws.q_md, qd_md=ws.qd_md, qdd_md=ws.qdd_md, u=ws.u, tau=ws.tau,
@@ -295,3 +304,6 @@ def simulate_compiled(
         limits=robot.params,  # planar or spatial: the same rule, eqs. (56)-(57)
         noise=(nq, nqd) if noise is not None else None, base_q=fam.base_q, base_v=fam.base_v,
     )
+    if ee_speed_range and not spatial and rows and res.t.size == rows:  # the loop's rows, not cut at a limit
+        res.ee_speed_range = (float(ws.ee_speed_range[0]), float(ws.ee_speed_range[1]))
+    return res

@@ -77,6 +77,9 @@
 #define sr_bench_mass_bias_n SR_N(sr_bench_mass_bias_n)
 #define sr_run_n SR_N(sr_run_n)
 #define sr_planned_ee_speed_n SR_N(sr_planned_ee_speed_n)
+#define ee_speed2 SR_N(ee_speed2)
+#define ee_range_add SR_N(ee_range_add)
+#define ee_range_row SR_N(ee_range_row)
 #define capture_eval SR_N(capture_eval)
 #define capture_start SR_N(capture_start)
 #define sr_capture_eval_n SR_N(sr_capture_eval_n)
@@ -726,43 +729,77 @@ void sr_rns_eval_n(const sr_case_t *c, const double q_md[NJ], double qd_md[NJ], 
     planner_reference(c, k_plan, q_md, sc_p, qd_md, qdd_md);
 }
 
+/* The planned end-effector speed squared of one row [m^2/s^2]: joints at q_md with rates qd_md, base pose q_b
+ * and base rates Xd_b = -D_b^-1 D_bm qd_md (zero momentum), v = J [Xd_b; qd_md], |v|^2 = v_x^2 + v_y^2;
+ * D and J of the parameters p at q = [q_b; q_md], from sc = cos/sin of [th0, q_md] (angles_cos_sin's values,
+ * one libm call per angle for both kernels).  md: the D_b factor's diagonal cache (chol_factor_mass), which
+ * holds 1 / sqrt(total mass), the same number on every row. */
+static double ee_speed2(const double p[NP], const double sc[NSC], const double q_b[NB], const double q_md[NJ],
+                        const double qd_md[NJ], mass_diag_t *md)
+{
+    double q[NQ], qd[NQ], D[NQ * NQ], Lb[NB * NB], r[2], J[2 * NQ];
+    for (int i = 0; i < NB; ++i) q[i] = q_b[i];
+    for (int i = 0; i < NJ; ++i) { q[NB + i] = q_md[i]; qd[NB + i] = qd_md[i]; }
+    KERNEL(mass_matrix_sc)(sc, q, p, D);
+    KERNEL(end_effector_sc)(sc, q, p, r, J);
+    base_block_factor(D, Lb, md);
+    for (int i = 0; i < NB; ++i) { /* Xd_b = -D_b^-1 D_bm qd_md */
+        double s = 0.0;
+        for (int j = 0; j < NJ; ++j) s += D[i * NQ + NB + j] * qd[NB + j];
+        qd[i] = -s;
+    }
+    chol_solve(Lb, NB, qd);
+    double v0 = 0.0, v1 = 0.0;
+    for (int i = 0; i < NQ; ++i) { v0 += J[i] * qd[i]; v1 += J[NQ + i] * qd[i]; }
+    return v0 * v0 + v1 * v1;
+}
+
+/* One row into the running range r of the speed squared (engine.h sr_ee_range_t): a NaN row makes the range
+ * NaN, as NumPy's min and max. */
+static inline void ee_range_add(double s2, sr_ee_range_t *r)
+{
+    r->nan |= isnan(s2);
+    if (s2 < r->lo2) r->lo2 = s2;
+    if (s2 > r->hi2) r->hi2 = s2;
+}
+
 /* The planned end-effector speed of n rows (engine.h); speed (n) and/or range = [min, max] of it may be NULL.
  * The range is the sqrt of the extreme squared speeds: sqrt is monotone under rounding, so it equals
- * [min(speed), max(speed)] bit for bit, with one sqrt per run instead of one per row.  The base block's
- * diagonal cache (chol_factor_mass) is kept from row to row: it holds 1 / sqrt(total mass), the same
- * number on every row. */
+ * [min(speed), max(speed)] bit for bit, with one sqrt per run instead of one per row. */
 void sr_planned_ee_speed_n(const double p[NP], long n, const double *q_b, long q_b_stride, const double *q_md,
                          const double *qd_md, double *speed, double range[2])
 {
-    mass_diag_t md = {NAN, NAN};
-    double lo = INFINITY, hi = -INFINITY;
-    int nan = 0;
+    sr_ee_range_t rg = {INFINITY, -INFINITY, 0, NAN, NAN};
     for (long k = 0; k < n; ++k) {
-        double q[NQ], qd[NQ], D[NQ * NQ], Lb[NB * NB], r[2], J[2 * NQ], sc[NSC];
-        for (int i = 0; i < NB; ++i) q[i] = q_b[k * q_b_stride + i];
-        for (int i = 0; i < NJ; ++i) { q[NB + i] = q_md[NJ * k + i]; qd[NB + i] = qd_md[NJ * k + i]; }
-        angles_cos_sin(q + 2, 0, sc); /* one cos/sin per angle for both kernels: the values each computes itself */
-        KERNEL(mass_matrix_sc)(sc, q, p, D);
-        KERNEL(end_effector_sc)(sc, q, p, r, J);
-        base_block_factor(D, Lb, &md);
-        for (int i = 0; i < NB; ++i) { /* Xd_b = -D_b^-1 D_bm qd_md */
-            double s = 0.0;
-            for (int j = 0; j < NJ; ++j) s += D[i * NQ + NB + j] * qd[NB + j];
-            qd[i] = -s;
-        }
-        chol_solve(Lb, NB, qd);
-        double v0 = 0.0, v1 = 0.0;
-        for (int i = 0; i < NQ; ++i) { v0 += J[i] * qd[i]; v1 += J[NQ + i] * qd[i]; }
-        const double s2 = v0 * v0 + v1 * v1;
+        double sc[NSC];
+        sc[0] = cos(q_b[k * q_b_stride + 2]), sc[1] = sin(q_b[k * q_b_stride + 2]); /* th0, as angles_cos_sin */
+        angles_cos_sin(q_md + NJ * k, 1, sc);                                       /* th1..thn = q_md */
+        mass_diag_t md = {rg.m, rg.inv_sqrt_m, NAN, NAN};
+        const double s2 = ee_speed2(p, sc, q_b + k * q_b_stride, q_md + NJ * k, qd_md + NJ * k, &md);
+        rg.m = md.m, rg.inv_sqrt_m = md.inv_sqrt_m;
         if (speed) speed[k] = sqrt(s2);
-        nan |= isnan(s2); /* a NaN row makes the range NaN, as NumPy's min and max */
-        if (s2 < lo) lo = s2;
-        if (s2 > hi) hi = s2;
+        ee_range_add(s2, &rg);
     }
     if (range) {
-        range[0] = n && !nan ? sqrt(lo) : NAN;
-        range[1] = n && !nan ? sqrt(hi) : NAN;
+        range[0] = n && !rg.nan ? sqrt(rg.lo2) : NAN;
+        range[1] = n && !rg.nan ? sqrt(rg.hi2) : NAN;
     }
+}
+
+/* sr_run_n's hook at kept row k (rec->ee_range, engine.h): the row's planned end-effector speed into the
+ * running range, as sr_planned_ee_speed_n computes it over the recorded rows afterwards, bit for bit: the
+ * cos/sin of th0 are the plant's pose at the row (pose_of(x)), those of q_md the plan's reference
+ * (plan_reference's sc_p), the libm values sr_planned_ee_speed_n computes itself.  Row 0 starts the range. */
+static void ee_range_row(const double p[NP], const double x[NX], const pose_t *ps, const plan_t *pl,
+                         const double qmd[NJ], const double qdmd[NJ], long k, sr_ee_range_t *r)
+{
+    if (k == 0) *r = (sr_ee_range_t){INFINITY, -INFINITY, 0, NAN, NAN};
+    double sc[NSC];
+    memcpy(sc, pl->sc_p, sizeof sc);
+    sc[0] = ps->sc[0], sc[1] = ps->sc[1];
+    mass_diag_t md = {r->m, r->inv_sqrt_m, NAN, NAN};
+    ee_range_add(ee_speed2(p, sc, x, qmd, qdmd, &md), r);
+    r->m = md.m, r->inv_sqrt_m = md.inv_sqrt_m;
 }
 
 #else /* ------------------------------------------- spatial base-kind hooks */
@@ -1321,6 +1358,13 @@ int sr_capture_eval_n(const sr_case_t *c, const double q0[NQ], double t, const d
     capture3_eval(c, t, z, zdot, qdd, info);
     return 0;
 }
+
+/* sr_run_n's hook of the planned end-effector speed's range: planar only (rec->ee_range is ignored). */
+static inline void ee_range_row(const double p[NP], const double x[NX], const pose_t *ps, const plan_t *pl,
+                                const double qmd[NJ], const double qdmd[NJ], long k, sr_ee_range_t *r)
+{
+    (void)p, (void)x, (void)ps, (void)pl, (void)qmd, (void)qdmd, (void)k, (void)r;
+}
 #endif
 /* --------------------------------------------------------------- controller */
 
@@ -1559,6 +1603,7 @@ long sr_run_n(const sr_case_t *c, const double q0[NQ], const double qd0[NV], sr_
             check_channel(SR_CH_TAU, tau, NJ, 0.0, fault) || check_channel(SR_CH_DELTA_HAT, z_c, NJ, 0.0, fault) ||
             check_channel(SR_CH_MOMENTUM, mom, NMOM, 0.0, fault) || check_channel(SR_CH_ENERGY, mom + NMOM, 1, 0.0, fault))
             return k;
+        if (rec->ee_range) ee_range_row(c->p, x, &ps, &plan, qmd, qdmd, k, rec->ee_range); /* row k is kept */
         if (k == 0) rec->joint_work[0] = 0.0;
         if (k == c->n_steps) return k + 1;
 
@@ -1600,6 +1645,9 @@ long sr_run_n(const sr_case_t *c, const double q0[NQ], const double qd0[NV], sr_
 #undef sr_bench_mass_bias_n
 #undef sr_run_n
 #undef sr_planned_ee_speed_n
+#undef ee_speed2
+#undef ee_range_add
+#undef ee_range_row
 #undef capture_eval
 #undef capture_start
 #undef sr_capture_eval_n

@@ -108,6 +108,12 @@ class SimResult:
         spatial the angle of ``R0(0)^T R0(t)`` in [0, pi];
         :func:`spacerobot.model.family.attitude_deviation`); ``None`` for a
         result built without it.
+    ee_speed_range : tuple of float, or None
+        ``(min, max)`` of the planned end-effector speed over the rows
+        [m/s], as the compiled loop accumulated it for its plant
+        (``simulate_compiled(..., ee_speed_range=True)``; equal to
+        :func:`spacerobot.study.metrics.planned_ee_speed_range` of the plant
+        bit for bit); ``None`` when not computed.
     """
 
     t: np.ndarray
@@ -136,6 +142,7 @@ class SimResult:
     qd_meas: np.ndarray | None = None
     message: str | None = None
     attitude: np.ndarray | None = None
+    ee_speed_range: tuple | None = None
 
     @property
     def steps(self) -> int:

@@ -245,7 +245,9 @@ def run_case(case: CaseConfig, progress: Callable[[int], None] | None = None, wa
                  disturbance=case.disturbance,
                  noise=case.sensor.draw(case.sim.n_steps + 1) if case.sensor.active else None, stop=stop)
     if engine == "compiled":
-        result = simulate_compiled(*args, **extra, workspace=workspace, copy=False)
+        # a planar summary takes the planned end-effector speed's range the loop accumulates as it runs
+        result = simulate_compiled(*args, **extra, workspace=workspace, copy=False,
+                                   ee_speed_range=not isinstance(case.robot, SpatialChain))
     else:
         result = simulate(*args, **extra)
     summarizer = spatial_output.summarize if isinstance(case.robot, SpatialChain) else summarize
