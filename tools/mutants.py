@@ -68,6 +68,7 @@ SPATIAL_LOOP_TESTS = ("tests/test_spatial_closed_loop.py",)
 SPATIAL_ENGINE_TESTS = ("tests/test_spatial_engine.py", "tests/test_spatial_engine_agreement.py")
 SPATIAL_CAPTURE_TESTS = ("tests/test_spatial_capture.py",)
 SUMMARY_TESTS = ("tests/test_summary_c.py",)
+EE_RANGE_TESTS = ("tests/test_ee_range_engine.py",)
 ERROR_TESTS = ("tests/test_user_code_errors.py", "tests/test_sweep_safety.py")
 
 
@@ -323,6 +324,17 @@ MUTATIONS = [
     Mutation("C summary: pairwise sum's block added in another order (n = 1)", "spacerobot/study/_summary.pyx",
              "res = ((r[0] + r[1]) + (r[2] + r[3])) + ((r[4] + r[5]) + (r[6] + r[7]))",
              "res = (((r[0] + r[1]) + r[2]) + r[3]) + ((r[4] + r[5]) + (r[6] + r[7]))", first=SUMMARY_TESTS),
+    # ---------------------------------------------------------------- the loop's planned EE speed range (issue #20)
+    Mutation("C ee range: th0's cos/sin the plan's (1, 0), not the plant pose's", "spacerobot/sim/engine_chain.h",
+             "    sc[0] = ps->sc[0], sc[1] = ps->sc[1];\n", "", first=EE_RANGE_TESTS),
+    Mutation("C ee range: a NaN row ignored", "spacerobot/sim/engine_chain.h",
+             "    r->nan |= isnan(s2);\n", "", first=SUMMARY_TESTS),
+    Mutation("py: the loop's EE range kept past a joint limit", "spacerobot/sim/engine.py",
+             "rows and res.t.size == rows:", "rows:", first=EE_RANGE_TESTS),
+    Mutation("py: the loop's EE range kept for replaced plan rows", "spacerobot/sim/reference.py",
+             " or r[1] is not self.q_md", "", first=SUMMARY_TESTS),
+    Mutation("py metrics: the loop's EE range read as (max, min)", "spacerobot/study/metrics.py",
+             "lo, hi = loop if loop", "hi, lo = loop if loop", first=EE_RANGE_TESTS),
     # ---------------------------------------------------------------- capture.py (beyond.md §B2)
     Mutation("py capture: J* = J_m + J_b G", "spacerobot/plan/capture.py",
              "Js = Jm - Jb @ G", "Js = Jm + Jb @ G", first=CAPTURE_TESTS),

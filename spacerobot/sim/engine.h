@@ -108,9 +108,9 @@ typedef struct {
     double *plan_info;               /* 2 per row: capture planner's sigma_min, lambda (NaN for RNS) */
     double *attitude;                /* 1 per row: base attitude deviation [rad], the attitude_deviation hook
                                         (planar |th0 - th0(0)|, spatial the angle of R0(0)^T R0(t)); may be NULL */
-    sr_ee_range_t *ee_range;         /* planar: the planned end-effector speed's range over the kept rows, set
-                                        at row 0 and updated at each kept row; NULL: not computed (spatial: not
-                                        computed either, left as it is) */
+    sr_ee_range_t *ee_range;         /* planar: the planned end-effector speed's range, updated at each kept row
+                                        (the caller sets it to {INFINITY, -INFINITY, 0, NAN, NAN} before the run);
+                                        NULL: not computed (spatial: left as it is) */
 } sr_record_t;
 
 /* Recorded channels, in the order the divergence check visits them. */

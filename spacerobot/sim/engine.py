@@ -306,4 +306,5 @@ def simulate_compiled(
     )
     if ee_speed_range and not spatial and rows and res.t.size == rows:  # the loop's rows, not cut at a limit
         res.ee_speed_range = (float(ws.ee_speed_range[0]), float(ws.ee_speed_range[1]))
+        res.ee_speed_rows = (res.q, res.q_md, res.qd_md)
     return res

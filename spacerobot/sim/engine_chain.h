@@ -789,11 +789,10 @@ void sr_planned_ee_speed_n(const double p[NP], long n, const double *q_b, long q
 /* sr_run_n's hook at kept row k (rec->ee_range, engine.h): the row's planned end-effector speed into the
  * running range, as sr_planned_ee_speed_n computes it over the recorded rows afterwards, bit for bit: the
  * cos/sin of th0 are the plant's pose at the row (pose_of(x)), those of q_md the plan's reference
- * (plan_reference's sc_p), the libm values sr_planned_ee_speed_n computes itself.  Row 0 starts the range. */
+ * (plan_reference's sc_p), the libm values sr_planned_ee_speed_n computes itself. */
 static void ee_range_row(const double p[NP], const double x[NX], const pose_t *ps, const plan_t *pl,
-                         const double qmd[NJ], const double qdmd[NJ], long k, sr_ee_range_t *r)
+                         const double qmd[NJ], const double qdmd[NJ], sr_ee_range_t *r)
 {
-    if (k == 0) *r = (sr_ee_range_t){INFINITY, -INFINITY, 0, NAN, NAN};
     double sc[NSC];
     memcpy(sc, pl->sc_p, sizeof sc);
     sc[0] = ps->sc[0], sc[1] = ps->sc[1];
@@ -1361,9 +1360,9 @@ int sr_capture_eval_n(const sr_case_t *c, const double q0[NQ], double t, const d
 
 /* sr_run_n's hook of the planned end-effector speed's range: planar only (rec->ee_range is ignored). */
 static inline void ee_range_row(const double p[NP], const double x[NX], const pose_t *ps, const plan_t *pl,
-                                const double qmd[NJ], const double qdmd[NJ], long k, sr_ee_range_t *r)
+                                const double qmd[NJ], const double qdmd[NJ], sr_ee_range_t *r)
 {
-    (void)p, (void)x, (void)ps, (void)pl, (void)qmd, (void)qdmd, (void)k, (void)r;
+    (void)p, (void)x, (void)ps, (void)pl, (void)qmd, (void)qdmd, (void)r;
 }
 #endif
 /* --------------------------------------------------------------- controller */
@@ -1603,7 +1602,7 @@ long sr_run_n(const sr_case_t *c, const double q0[NQ], const double qd0[NV], sr_
             check_channel(SR_CH_TAU, tau, NJ, 0.0, fault) || check_channel(SR_CH_DELTA_HAT, z_c, NJ, 0.0, fault) ||
             check_channel(SR_CH_MOMENTUM, mom, NMOM, 0.0, fault) || check_channel(SR_CH_ENERGY, mom + NMOM, 1, 0.0, fault))
             return k;
-        if (rec->ee_range) ee_range_row(c->p, x, &ps, &plan, qmd, qdmd, k, rec->ee_range); /* row k is kept */
+        if (rec->ee_range) ee_range_row(c->p, x, &ps, &plan, qmd, qdmd, rec->ee_range); /* row k is kept */
         if (k == 0) rec->joint_work[0] = 0.0;
         if (k == c->n_steps) return k + 1;
 

@@ -113,7 +113,11 @@ class SimResult:
         [m/s], as the compiled loop accumulated it for its plant
         (``simulate_compiled(..., ee_speed_range=True)``; equal to
         :func:`spacerobot.study.metrics.planned_ee_speed_range` of the plant
-        bit for bit); ``None`` when not computed.
+        bit for bit); ``None`` when not computed.  Read it with
+        :meth:`loop_ee_speed_range`, which drops it for a result whose rows
+        were replaced.
+    ee_speed_rows : tuple of ndarray, or None
+        The ``(q, q_md, qd_md)`` arrays ``ee_speed_range`` was taken over.
     """
 
     t: np.ndarray
@@ -143,6 +147,16 @@ class SimResult:
     message: str | None = None
     attitude: np.ndarray | None = None
     ee_speed_range: tuple | None = None
+    ee_speed_rows: tuple | None = field(default=None, repr=False, compare=False)
+
+    def loop_ee_speed_range(self) -> tuple | None:
+        """``ee_speed_range`` if the rows it was taken over are still this result's ``q``, ``q_md`` and
+        ``qd_md`` (the same arrays: ``dataclasses.replace`` with other rows drops it), else ``None``."""
+        r = self.ee_speed_rows
+        if self.ee_speed_range is None or r is None or r[0] is not self.q or r[1] is not self.q_md \
+                or r[2] is not self.qd_md:
+            return None
+        return self.ee_speed_range
 
     @property
     def steps(self) -> int:

@@ -269,9 +269,10 @@ def summarize(robot: Robot, res: SimResult, settle_after: float = SETTLE_TIME, u
             any_after = bool(after.any())
         if red is not None:  # the same numbers as the NumPy expressions below, bit for bit
             m = res.t.size
-            # the loop's range when it kept one (the same numbers), else the pass over the rows; x 1e3 rounds
-            # monotonically too: min(1e3 v) = 1e3 min(v)
-            lo, hi = res.ee_speed_range if res.ee_speed_range is not None else planned_ee_speed_range(robot, res)
+            # the loop's range when it kept one for these rows (the same numbers), else the pass over the rows;
+            # x 1e3 rounds monotonically too: min(1e3 v) = 1e3 min(v)
+            loop = res.loop_ee_speed_range()
+            lo, hi = loop if loop is not None else planned_ee_speed_range(robot, res)
             out.update({
                 "max_abs_joint_error": _floats(red["max_abs_e"]),
                 "max_abs_joint_error_after_20s": _floats(red["max_abs_e_after"]) if any_after else None,
