@@ -70,6 +70,7 @@ SPATIAL_ENGINE_TESTS = ("tests/test_spatial_engine.py", "tests/test_spatial_engi
 SPATIAL_CAPTURE_TESTS = ("tests/test_spatial_capture.py",)
 SUMMARY_TESTS = ("tests/test_summary_c.py",)
 ERROR_TESTS = ("tests/test_user_code_errors.py", "tests/test_sweep_safety.py")
+SCREEN_TESTS = ("tests/test_engine_screens.py", "tests/test_cli_safety.py")
 
 
 @dataclass(frozen=True)
@@ -171,13 +172,13 @@ MUTATIONS = [
              "return exp(y * lx);", "return exp(lx);"),
     # ------------------------------- issue 20: the divergence screens, the kernels' demand order
     Mutation("C: the recorded channels' screen never sends to the scan", "spacerobot/sim/engine_chain.h",
-             "if (!isfinite(screen) && (check_channel(SR_CH_Q_MD", "if (0 && (check_channel(SR_CH_Q_MD"),
+             "if (!isfinite(screen) && (check_channel(SR_CH_Q_MD", "if (0 && (check_channel(SR_CH_Q_MD", first=SCREEN_TESTS),
     Mutation("C: an overflowing screen of q taken as a divergence without the scan", "spacerobot/sim/engine_chain.h",
-             "&& check_channel(SR_CH_Q, x, NQ, 0.0, fault))", "&& (check_channel(SR_CH_Q, x, NQ, 0.0, fault) || 1))"),
+             "&& check_channel(SR_CH_Q, x, NQ, 0.0, fault))", "&& (check_channel(SR_CH_Q, x, NQ, 0.0, fault) || 1))", first=SCREEN_TESTS),
     Mutation("C: the rate-limited qd check lets NaN through", "spacerobot/sim/engine.c",
-             "bad |= !(fabs(v[i]) <= limit);", "bad |= fabs(v[i]) > limit;"),
+             "bad |= !(fabs(v[i]) <= limit);", "bad |= fabs(v[i]) > limit;", first=SCREEN_TESTS),
     Mutation("derive: demand order writes an output before the definitions it reads", "derive/codegen.py",
-             "if not written[i] and all(t in emitted for t in out_needs[i]):", "if not written[i]:"),
+             "if not written[i] and all(t in emitted for t in out_needs[i]):", "if not written[i]:", first=("tests/test_derive.py",)),
     # ---------------------------------------------------------------- engine.c dead zone, planner
     Mutation("C: dead zone negative branch uses d+", "spacerobot/sim/engine_chain.h",
              "c->dz_k[i] * (u[i] - c->dz_minus[i])", "c->dz_k[i] * (u[i] - c->dz_plus[i])"),
