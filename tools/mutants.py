@@ -567,8 +567,9 @@ MUTATIONS = [
              "v[i] = i < NB ? 0.0 : qd_md[i - NB];", "v[i] = i < NB ? 0.0 : c->xi[i - NB];",
              first=SPATIAL_ENGINE_TESTS),
     Mutation("C spatial: Gdot without -Ddot_b G", "spacerobot/sim/engine_chain.h",
-             "for (int k = 0; k < NB; ++k) b[i] -= Dd[i * NV + k] * G[k][col];",
-             "for (int k = 0; k < NB; ++k) b[i] -= 0.0 * Dd[i * NV + k] * G[k][col];", first=SPATIAL_ENGINE_TESTS),
+             "        coupling_partial_rhs(Dd, G, col, b);\n        base_solve(&bi, b);",
+             "        coupling_partial_rhs(Dd, G, col, b);\n        for (int i = 0; i < NB; ++i) b[i] = Dd[i * NV + NB + col];\n"
+             "        base_solve(&bi, b);", first=SPATIAL_ENGINE_TESTS),
     Mutation("C spatial: closed-form D_b solve with +h x F", "spacerobot/sim/engine_chain.h",
              "double y[3] = {b[3] - (h[1] * b[2] - h[2] * b[1]) / m,", "double y[3] = {b[3] + (h[1] * b[2] - h[2] * b[1]) / m,",
              first=SPATIAL_ENGINE_TESTS),

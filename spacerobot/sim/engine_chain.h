@@ -52,6 +52,8 @@
 #define attitude_row SR_N(attitude_row)
 #define coupling_matrix SR_N(coupling_matrix)
 #define coupling_matrix_partial SR_N(coupling_matrix_partial)
+#define coupling_partial_rhs SR_N(coupling_partial_rhs)
+#define torque_rhs SR_N(torque_rhs)
 #define project SR_N(project)
 #define planner_rate SR_N(planner_rate)
 #define planner_reference SR_N(planner_reference)
@@ -169,12 +171,18 @@ static void base_block_factor(const double *D, double Lb[NB * NB], mass_diag_t *
     chol_factor_mass(Lb, NB, md);
 }
 
+/* rhs = [0; tau] - h, the right-hand side of eq. (5) (the joints' torques in the rows after the base's). */
+static inline void torque_rhs(const double h[NV], const double tau[NJ], double rhs[NV])
+{
+    for (int i = 0; i < NV; ++i) rhs[i] = -h[i] + (i >= NB ? tau[i - NB] : 0.0);
+}
+
 #if SR_SPATIAL /* the planar plant factors D as L diag(d) L^T (plant_rk4_step) */
 /* qdd = D^-1 ([0; tau] - h), eq. (5) (beyond.md §B6: dv/dt of the spatial chain). */
 static void accelerations(double D[NV * NV], const double h[NV], const double tau[NJ], double qdd[NV],
                           mass_diag_t *md)
 {
-    for (int i = 0; i < NV; ++i) qdd[i] = -h[i] + (i >= NB ? tau[i - NB] : 0.0);
+    torque_rhs(h, tau, qdd);
     chol_factor_mass(D, NV, md);
     chol_solve(D, NV, qdd);
 }
@@ -198,7 +206,7 @@ static inline void mass_factor(const double D[NV * NV], mass_factor_t *f, mass_d
 static inline void accelerations_factored(const mass_factor_t *f, const double h[NV], const double tau[NJ],
                                           double qdd[NV])
 {
-    for (int i = 0; i < NV; ++i) qdd[i] = -h[i] + (i >= NB ? tau[i - NB] : 0.0);
+    torque_rhs(h, tau, qdd);
     ldl_solve(f->L, NV, qdd);
 }
 
@@ -266,14 +274,20 @@ static void coupling_matrix(const double Dr[NB * NV], double Lb[NB * NB], double
     }
 }
 
-/* b = column col of dG/dth_j = D_b^-1 (dD_bm/dth_j - dD_b/dth_j G), from dDj = d(Dr)/dth_j (stride NV). */
-static void coupling_matrix_partial(const double *dDj, const double Lb[NB * NB], const double G[NB][NJ], int col,
-                                    double b[NB])
+/* b = column col of dD_bm/dth_j - dD_b/dth_j G, from dDj = d(Dr)/dth_j (stride NV): D_b dG/dth_j (eq. (67)). */
+static inline void coupling_partial_rhs(const double *dDj, const double G[NB][NJ], int col, double b[NB])
 {
     for (int i = 0; i < NB; ++i) {
         b[i] = dDj[i * NV + NB + col];
         for (int k = 0; k < NB; ++k) b[i] -= dDj[i * NV + k] * G[k][col];
     }
+}
+
+/* b = column col of dG/dth_j = D_b^-1 (dD_bm/dth_j - dD_b/dth_j G), Lb the factor of D_b. */
+static void coupling_matrix_partial(const double *dDj, const double Lb[NB * NB], const double G[NB][NJ], int col,
+                                    double b[NB])
+{
+    coupling_partial_rhs(dDj, G, col, b);
     chol_solve(Lb, NB, b);
 }
 
@@ -636,7 +650,7 @@ static void plant_rk4_step(const double p[NP], const double k[NK], const double 
             accelerations_factored(f1, hv, tau, kx[st] + NQ);
         } else { /* qdd = D^-1 ([0; tau] - h) */
             double *qdd = kx[st] + NQ;
-            for (int i = 0; i < NQ; ++i) qdd[i] = -hv[i] + (i >= NB ? tau[i - NB] : 0.0);
+            torque_rhs(hv, tau, qdd);
             ldl_factor_mass(D, NQ, d, md);
             ldl_solve(D, NQ, qdd);
         }
@@ -916,10 +930,7 @@ static void planner_reference(const sr_case_t *c, const double q_md[NJ], double 
     KERNEL(base_rows_rate)(q, v, c->p_plan, Dr, Dd);
     for (int col = 0; col < NJ; ++col) { /* column col of Gdot = D_b^-1 (Ddot_bm - Ddot_b G) */
         double b[NB];
-        for (int i = 0; i < NB; ++i) {
-            b[i] = Dd[i * NV + NB + col];
-            for (int k = 0; k < NB; ++k) b[i] -= Dd[i * NV + k] * G[k][col];
-        }
+        coupling_partial_rhs(Dd, G, col, b);
         base_solve(&bi, b);
         for (int r = 0; r < nr; ++r) Gd[r][col] = b[c->att_rows[r]];
     }
@@ -1635,6 +1646,8 @@ long sr_run_n(const sr_case_t *c, const double q0[NQ], const double qd0[NV], sr_
 #undef attitude_row
 #undef coupling_matrix
 #undef coupling_matrix_partial
+#undef coupling_partial_rhs
+#undef torque_rhs
 #undef project
 #undef planner_rate
 #undef planner_reference
