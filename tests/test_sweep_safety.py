@@ -19,6 +19,7 @@ import pytest
 from spacerobot import sweep as sweepmod
 from spacerobot.sweep.cli import main
 from spacerobot.sweep.chunks import scan_chunks
+from spacerobot.sweep.runners import ThreadRunner
 
 ROOT = Path(__file__).resolve().parents[1]
 SMALL = """
@@ -233,13 +234,17 @@ def test_resume_reports_damaged_chunks_and_runs_their_cases_again(tmp_path, caps
     assert not scan_chunks(tmp_path / "out")[1]
 
 
-@pytest.mark.parametrize("counted, kept", [(".jsonl", {4}), ("results.csv", {2, 4})])
+@pytest.mark.parametrize("counted, kept", [(".jsonl", 4), ("results.csv", 2)])
 def test_a_full_disk_is_a_clean_error_with_nothing_half_written(tmp_path, capsys, monkeypatch, counted, kept):
     """ENOSPC was exit 1 and left a .tmp chunk behind.  The disk fills after two writes of the chunks, or of
-    the results table streamed beside them (its header and first row: the first chunk in sweep order is
-    kept, and the second too when it finished first)."""
+    the results table streamed beside them (its header and first row: the first chunk is kept).  One thread,
+    so the chunks finish in sweep order: with two, which chunks are on disk when the table's third write
+    fails depends on which thread finished first (CI saw all three, 6 cases, at stop 24)."""
     sw = write(tmp_path, SMALL)
     assert sweep(tmp_path, sw, "clean") == 0
+    import spacerobot.sweep.cli as sweep_cli
+
+    monkeypatch.setattr(sweep_cli, "ThreadRunner", lambda threads=None: ThreadRunner(1))
     real_open, writes = open, []
 
     class Full:
@@ -279,7 +284,7 @@ def test_a_full_disk_is_a_clean_error_with_nothing_half_written(tmp_path, capsys
     out = tmp_path / "out"
     assert not [p for p in out.rglob("*") if ".tmp" in p.name], list(out.rglob("*"))
     done, damaged = scan_chunks(out)
-    assert len(done) in kept and not damaged  # the chunks written are whole
+    assert len(done) == kept and not damaged  # the chunks written are whole
     assert not (out / "results.csv").exists()
     monkeypatch.undo()
     assert sweep(tmp_path, sw, "out", "--resume") == 0
