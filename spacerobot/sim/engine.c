@@ -37,6 +37,34 @@ double sr_law_pow(double x, double y) { return law_pow(x, y); }
  * series (|d| <= 0.05 rad: truncation < 3e-20, below rounding). */
 #define SMALL_ANGLE 0.05
 
+/* cos d, sin d of a small increment (|d| <= SMALL_ANGLE) from their Taylor series:
+ * cos d = sum (-1)^k d^2k / (2k)!,  sin d = sum (-1)^k d^(2k+1) / (2k+1)!,  k <= 4 (Horner).  No branch, so a
+ * loop of them over a chain's angles vectorizes (rotate_cos_sin); each lane does the same operations. */
+static inline void increment_series(double d, double *c, double *s)
+{
+    static const double C2 = -1.0 / 2.0, C4 = 1.0 / 24.0, C6 = -1.0 / 720.0, C8 = 1.0 / 40320.0;
+    static const double S3 = -1.0 / 6.0, S5 = 1.0 / 120.0, S7 = -1.0 / 5040.0, S9 = 1.0 / 362880.0;
+    const double d2 = d * d;
+    *c = 1.0 + d2 * (C2 + d2 * (C4 + d2 * (C6 + d2 * C8)));
+    *s = d * (1.0 + d2 * (S3 + d2 * (S5 + d2 * (S7 + d2 * S9))));
+}
+
+/* Four doubles in one vector (GCC/Clang vector extension: AVX2 with -mavx2, else the compiler's narrower code),
+ * for loops that the compiler does not vectorize by itself; every lane does IEEE double operations, so a lane's
+ * result is the scalar code's bit for bit (-ffp-contract=off: no fused multiply-add). */
+typedef double sr_v4d __attribute__((vector_size(4 * sizeof(double))));
+
+/* increment_series on four lanes (the same expressions). */
+static inline void increment_series4(sr_v4d d, sr_v4d *c, sr_v4d *s)
+{
+    static const double C2 = -1.0 / 2.0, C4 = 1.0 / 24.0, C6 = -1.0 / 720.0, C8 = 1.0 / 40320.0;
+    static const double S3 = -1.0 / 6.0, S5 = 1.0 / 120.0, S7 = -1.0 / 5040.0, S9 = 1.0 / 362880.0;
+    const sr_v4d d2 = d * d;
+    *c = 1.0 + d2 * (C2 + d2 * (C4 + d2 * (C6 + d2 * C8)));
+    *s = d * (1.0 + d2 * (S3 + d2 * (S5 + d2 * (S7 + d2 * S9))));
+}
+
+/* cos d, sin d of an increment: the series for |d| <= SMALL_ANGLE (and NaN), libm beyond. */
 static inline void increment_cos_sin(double d, double *c, double *s)
 {
     if (fabs(d) > SMALL_ANGLE) {
@@ -44,12 +72,7 @@ static inline void increment_cos_sin(double d, double *c, double *s)
         *s = sin(d);
         return;
     }
-    /* cos d = sum (-1)^k d^2k / (2k)!,  sin d = sum (-1)^k d^(2k+1) / (2k+1)!,  k <= 4 (Horner) */
-    static const double C2 = -1.0 / 2.0, C4 = 1.0 / 24.0, C6 = -1.0 / 720.0, C8 = 1.0 / 40320.0;
-    static const double S3 = -1.0 / 6.0, S5 = 1.0 / 120.0, S7 = -1.0 / 5040.0, S9 = 1.0 / 362880.0;
-    const double d2 = d * d;
-    *c = 1.0 + d2 * (C2 + d2 * (C4 + d2 * (C6 + d2 * C8)));
-    *s = d * (1.0 + d2 * (S3 + d2 * (S5 + d2 * (S7 + d2 * S9))));
+    increment_series(d, c, s);
 }
 
 /* In-place Cholesky A = L L^T of an n x n row-major SPD matrix (lower part);

@@ -121,11 +121,28 @@ static inline void rotate_cos_sin(const double sc[NSC], const double *d, int fir
         out[2 * k] = sc[2 * k];
         out[2 * k + 1] = sc[2 * k + 1];
     }
+    /* every increment small (the usual RK4 stage): the series for all angles at once, a branch-free loop that
+     * vectorizes; else (a large or NaN increment) angle by angle, increment_cos_sin.  The same numbers either way. */
+    enum { N4 = (NA + 3) / 4 }; /* vectors of four angles (increment_series4); lanes k < first and k >= NA idle */
+    int small = 1;
+    for (int k = first; k < NA; ++k) small &= fabs(d[k - first]) <= SMALL_ANGLE;
+    double cd[4 * N4], sd[4 * N4];
+    if (small) {
+        double dd[4 * N4] = {0.0};
+        for (int k = first; k < NA; ++k) dd[k] = d[k - first];
+        for (int v = 0; v < N4; ++v) {
+            sr_v4d dv, cv, sv;
+            memcpy(&dv, dd + 4 * v, sizeof dv);
+            increment_series4(dv, &cv, &sv);
+            memcpy(cd + 4 * v, &cv, sizeof cv);
+            memcpy(sd + 4 * v, &sv, sizeof sv);
+        }
+    } else {
+        for (int k = first; k < NA; ++k) increment_cos_sin(d[k - first], &cd[k], &sd[k]);
+    }
     for (int k = first; k < NA; ++k) {
-        double cd, sd;
-        increment_cos_sin(d[k - first], &cd, &sd);
-        out[2 * k] = sc[2 * k] * cd - sc[2 * k + 1] * sd;
-        out[2 * k + 1] = sc[2 * k + 1] * cd + sc[2 * k] * sd;
+        out[2 * k] = sc[2 * k] * cd[k] - sc[2 * k + 1] * sd[k];
+        out[2 * k + 1] = sc[2 * k + 1] * cd[k] + sc[2 * k] * sd[k];
     }
 }
 
