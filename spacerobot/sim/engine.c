@@ -151,21 +151,11 @@ static inline void chol_solve(const double *L, int n, double *b)
     }
 }
 
-/* In-place LDL^T factorization A = L diag(d) L^T of an n x n row-major SPD mass matrix, L unit lower
- * triangular: no square root on the pivots' serial chain (chol_factor_mass has one per pivot).  On exit the
- * strict lower part holds L, the diagonal holds 1 / d_j and d[] the pivots d_j.  Column j:
- *   w_k = L_jk d_k (k < j),  d_j = A_jj - sum_k L_jk w_k,  L_ij = (A_ij - sum_k L_ik w_k) / d_j  (i > j).
- * With the translational structure of mass_diag_t (rows 0, 1 = [m, 0, ...], [0, m, ...]) the first two
- * pivots are m exactly (d_1 = m - L_10 w_0 = m - 0), and 1 / m is md's. */
-static inline void ldl_factor_mass(double *A, int n, double *d, mass_diag_t *md)
+/* Columns j0..n-1 of ldl_factor_mass (columns < j0 done); j0 a constant at each call, so the loops unroll. */
+static inline void ldl_columns(double *A, int n, double *d, int j0)
 {
-    const int fast = A[0] > 0.0 && A[n] == 0.0 && A[n + 1] == A[0];
-    if (fast && A[0] != md->m_ldl) {
-        md->m_ldl = A[0];
-        md->inv_m = 1.0 / A[0];
-    }
 #pragma GCC unroll 16
-    for (int j = 0; j < n; ++j) {
+    for (int j = j0; j < n; ++j) {
         double w[16];
         double dj = A[j * n + j];
 #pragma GCC unroll 16
@@ -173,7 +163,7 @@ static inline void ldl_factor_mass(double *A, int n, double *d, mass_diag_t *md)
             w[k] = A[j * n + k] * d[k];
             dj -= A[j * n + k] * w[k];
         }
-        const double inv = fast && j < 2 ? md->inv_m : 1.0 / dj;
+        const double inv = 1.0 / dj;
         d[j] = dj;
         A[j * n + j] = inv;
 #pragma GCC unroll 16
@@ -184,6 +174,36 @@ static inline void ldl_factor_mass(double *A, int n, double *d, mass_diag_t *md)
             A[i * n + j] = s * inv;
         }
     }
+}
+
+/* In-place LDL^T factorization A = L diag(d) L^T of an n x n row-major SPD mass matrix, L unit lower
+ * triangular: no square root on the pivots' serial chain (chol_factor_mass has one per pivot).  On exit the
+ * strict lower part holds L, the diagonal holds 1 / d_j and d[] the pivots d_j.  Column j:
+ *   w_k = L_jk d_k (k < j),  d_j = A_jj - sum_k L_jk w_k,  L_ij = (A_ij - sum_k L_ik w_k) / d_j  (i > j).
+ * With the translational structure of mass_diag_t (rows 0, 1 = [m, 0, ...], [0, m, ...]) the first two
+ * pivots are m exactly (d_1 = m - L_10 w_0 = m - 0), and 1 / m is md's. */
+static inline void ldl_factor_mass(double *A, int n, double *d, mass_diag_t *md)
+{
+    const int fast = A[0] > 0.0 && A[n] == 0.0 && A[n + 1] == A[0];
+    if (!fast) {
+        ldl_columns(A, n, d, 0);
+        return;
+    }
+    if (A[0] != md->m_ldl) {
+        md->m_ldl = A[0];
+        md->inv_m = 1.0 / A[0];
+    }
+    /* columns 0 and 1 without their zero products: L_i0 = A_i0 / m; column 1's w_0 = L_10 d_0 = 0, so
+     * d_1 = A_11 = m and L_i1 = A_i1 / m: the general loop's numbers (A_i1 - L_i0 0 = A_i1 for a finite L_i0
+     * up to the sign of a zero A_i1; a NaN L_i0 makes row i's later columns and every solve NaN either way) */
+    const double inv = md->inv_m;
+    d[0] = d[1] = A[0];
+    A[0] = A[n + 1] = inv;
+#pragma GCC unroll 16
+    for (int i = 1; i < n; ++i) A[i * n] *= inv;
+#pragma GCC unroll 16
+    for (int i = 2; i < n; ++i) A[i * n + 1] *= inv;
+    ldl_columns(A, n, d, 2);
 }
 
 /* Solve L diag(d) L^T x = b in place from ldl_factor_mass (diagonal of L: 1 / d). */
