@@ -53,6 +53,7 @@ static inline void increment_series(double d, double *c, double *s)
  * for loops that the compiler does not vectorize by itself; every lane does IEEE double operations, so a lane's
  * result is the scalar code's bit for bit (-ffp-contract=off: no fused multiply-add). */
 typedef double sr_v4d __attribute__((vector_size(4 * sizeof(double))));
+typedef long long sr_v4i __attribute__((vector_size(4 * sizeof(long long)))); /* sr_v4d comparisons: 0 or -1 */
 
 /* increment_series on four lanes (the same expressions). */
 static inline void increment_series4(sr_v4d d, sr_v4d *c, sr_v4d *s)

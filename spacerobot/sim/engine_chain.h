@@ -50,6 +50,7 @@
 #define base_block_factor SR_N(base_block_factor)
 #define accelerations SR_N(accelerations)
 #define attitude_row SR_N(attitude_row)
+#define attitude_row_exact SR_N(attitude_row_exact)
 #define coupling_matrix SR_N(coupling_matrix)
 #define coupling_matrix_partial SR_N(coupling_matrix_partial)
 #define coupling_partial_rhs SR_N(coupling_partial_rhs)
@@ -121,25 +122,23 @@ static inline void rotate_cos_sin(const double sc[NSC], const double *d, int fir
         out[2 * k] = sc[2 * k];
         out[2 * k + 1] = sc[2 * k + 1];
     }
-    /* every increment small (the usual RK4 stage): the series for all angles at once, a branch-free loop that
-     * vectorizes; else (a large or NaN increment) angle by angle, increment_cos_sin.  The same numbers either way. */
-    enum { N4 = (NA + 3) / 4 }; /* vectors of four angles (increment_series4); lanes k < first and k >= NA idle */
-    int small = 1;
-    for (int k = first; k < NA; ++k) small &= fabs(d[k - first]) <= SMALL_ANGLE;
-    double cd[4 * N4], sd[4 * N4];
-    if (small) {
-        double dd[4 * N4] = {0.0};
-        for (int k = first; k < NA; ++k) dd[k] = d[k - first];
-        for (int v = 0; v < N4; ++v) {
-            sr_v4d dv, cv, sv;
-            memcpy(&dv, dd + 4 * v, sizeof dv);
-            increment_series4(dv, &cv, &sv);
-            memcpy(cd + 4 * v, &cv, sizeof cv);
-            memcpy(sd + 4 * v, &sv, sizeof sv);
-        }
-    } else {
-        for (int k = first; k < NA; ++k) increment_cos_sin(d[k - first], &cd[k], &sd[k]);
+    /* the series for every angle, four a vector (increment_series4); then libm for an increment beyond
+     * SMALL_ANGLE (rare), which is increment_cos_sin angle by angle, the same numbers */
+    enum { N4 = (NA + 3) / 4 }; /* vectors of four angles; lanes k < first and k >= NA idle (d = 0) */
+    double dd[4 * N4] = {0.0}, cd[4 * N4], sd[4 * N4];
+    for (int k = first; k < NA; ++k) dd[k] = d[k - first];
+    long long large = 0;
+    for (int v = 0; v < N4; ++v) {
+        sr_v4d dv, cv, sv;
+        memcpy(&dv, dd + 4 * v, sizeof dv);
+        increment_series4(dv, &cv, &sv);
+        memcpy(cd + 4 * v, &cv, sizeof cv);
+        memcpy(sd + 4 * v, &sv, sizeof sv);
+        const sr_v4i big = (dv > SMALL_ANGLE) | (dv < -SMALL_ANGLE); /* fabs(d) > SMALL_ANGLE; NaN: 0 */
+        large |= big[0] | big[1] | big[2] | big[3];
     }
+    if (large)
+        for (int k = first; k < NA; ++k) increment_cos_sin(dd[k], &cd[k], &sd[k]);
     for (int k = first; k < NA; ++k) {
         out[2 * k] = sc[2 * k] * cd[k] - sc[2 * k + 1] * sd[k];
         out[2 * k + 1] = sc[2 * k + 1] * cd[k] + sc[2 * k] * sd[k];
@@ -313,8 +312,11 @@ static void coupling_matrix_partial(const double *dDj, const double Lb[NB * NB],
 /* Coupling row g(q_m) (theory.md §3) and, if dg != NULL, dg[j][:] = dg/dth_{j+1}.
  * Uses rows 1-3 of the planner's model D (p_plan: the model, not the plant) at zero base pose (g is base-pose invariant); sc holds
  * cos/sin of th1..th3 (slots of th0 unused); k_plan = model_constants(c->p_plan). */
-static void attitude_row(const sr_case_t *c, const double k_plan[NK], const double q_m[NJ], const double sc[NSC],
-                         double g[NJ], double dg[NJ][NJ])
+static void attitude_row_exact(const sr_case_t *c, const double k_plan[NK], const double q[NQ], const double sc[NSC],
+                               double g[NJ], double dg[NJ][NJ]);
+
+static inline void attitude_row(const sr_case_t *c, const double k_plan[NK], const double q_m[NJ], const double sc[NSC],
+                                double g[NJ], double dg[NJ][NJ])
 {
     double q[NQ] = {0.0};
     for (int i = 0; i < NJ; ++i) q[NB + i] = q_m[i];
@@ -323,6 +325,14 @@ static void attitude_row(const sr_case_t *c, const double k_plan[NK], const doub
         if (dg) KERNEL(coupling_row_partials_k)(sc, q, c->p_plan, k_plan, &dg[0][0]);
         return;
     }
+    attitude_row_exact(c, k_plan, q, sc, g, dg);
+}
+
+/* attitude_row of the exact planner (eq. (43)): q = [0, 0, 0, q_m]; out of line, so that the paper row's call
+ * stays light. */
+static void attitude_row_exact(const sr_case_t *c, const double k_plan[NK], const double q[NQ], const double sc[NSC],
+                               double g[NJ], double dg[NJ][NJ])
+{
     double Dr[NB * NQ], dDr[NJ * NB * NQ];
     KERNEL(base_rows_k)(sc, q, c->p_plan, k_plan, Dr);
     if (dg) KERNEL(base_rows_partials_k)(sc, q, c->p_plan, k_plan, dDr);
@@ -1567,7 +1577,8 @@ long sr_run_n(const sr_case_t *c, const double q0[NQ], const double qd0[NV], sr_
     memcpy(z_c, c->delta_hat0, sizeof(double) * NJ);
     fault->channel = SR_CH_NONE;
     for (long k = 0; k <= c->n_steps; ++k) {
-        double D[NV * NV], hv[NV], u[NJ], tau[NJ];
+        mass_factor_t fp; /* the plant's D(q_k) (D), factored in place for the law and RK4 stage 1 (planar) */
+        double *const D = fp.L, hv[NV], u[NJ], tau[NJ];
         double *qmd = rec->q_md + NJ * k, *qdmd = rec->qd_md + NJ * k, *qddmd = rec->qdd_md + NJ * k;
         double *mom = rec->momentum + (NMOM + 1) * k;
         /* divergence (row k is kept only if every channel is good): the state first */
@@ -1604,14 +1615,22 @@ long sr_run_n(const sr_case_t *c, const double q0[NQ], const double qd0[NV], sr_
             Dc = Dm, hc = hm;
         }
         double *parts = rec->parts + 4 * NJ * k;
-        mass_factor_t fc; /* the factor of Dc: the built-in laws' D*, h* and, when Dc is the plant's D, its first RK4 stage */
-        const mass_factor_t *f1 = NULL;
+        /* fl, the factor of Dc: the built-in laws' D*, h* and, when Dc is the plant's D, its first RK4 stage (f1).
+         * Planar, that is fp itself, D factored where it lies: plant_step reads the factor in stage 1 and only
+         * overwrites D after; the spatial plant factors D(q_k) again itself, so it gets a copy's factor. */
+        mass_factor_t fc;
+        const mass_factor_t *fl = &fc, *f1 = NULL;
         if (c->law != SR_LAW_USER) {
-            mass_factor(Dc, &fc, Dc == D ? &md_plant : &md_model);
-            if (Dc == D) f1 = &fc;
+            if (Dc == D && !SR_SPATIAL) {
+                ldl_factor_mass(fp.L, NV, fp.d, &md_plant);
+                fl = f1 = &fp;
+            } else {
+                mass_factor(Dc, &fc, Dc == D ? &md_plant : &md_model);
+                if (Dc == D) f1 = &fc;
+            }
         }
         if (c->law == SR_LAW_NFTSM) {
-            controller(c, &fc, hc, xm, xm + NQ, qmd, qdmd, qddmd, z_c, u, z_c_next, parts);
+            controller(c, fl, hc, xm, xm + NQ, qmd, qdmd, qddmd, z_c, u, z_c_next, parts);
         } else if (c->law == SR_LAW_USER) {
             for (int i = 0; i < 4 * NJ; ++i) parts[i] = NAN;
             if (c->user_law(c->user_ctx, k * h, xm, xm + NQ, qmd, qdmd, qddmd, info, u, z_c_next, parts) != 0) {
@@ -1621,7 +1640,7 @@ long sr_run_n(const sr_case_t *c, const double q0[NQ], const double qd0[NV], sr_
                 return k;
             }
         } else {
-            baseline_law(c, &fc, hc, xm, xm + NQ, qmd, qdmd, qddmd, z_c, u, z_c_next, parts);
+            baseline_law(c, fl, hc, xm, xm + NQ, qmd, qdmd, qddmd, z_c, u, z_c_next, parts);
         }
         actuate(c, k * h, u, tau);
         memcpy(rec->u + NJ * k, u, sizeof u);
@@ -1661,6 +1680,7 @@ long sr_run_n(const sr_case_t *c, const double q0[NQ], const double qd0[NV], sr_
 #undef base_block_factor
 #undef accelerations
 #undef attitude_row
+#undef attitude_row_exact
 #undef coupling_matrix
 #undef coupling_matrix_partial
 #undef coupling_partial_rhs
