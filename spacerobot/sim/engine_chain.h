@@ -662,17 +662,18 @@ static void plant_rk4_step(const double p[NP], const double k[NK], const double 
                            const double tau[NJ], double h, double D[NQ * NQ], double hv[NQ],
                            const mass_factor_t *f1, double xn[2 * NQ], mass_diag_t *md)
 {
-    double xs[2 * NQ], kx[4][2 * NQ], scs[NSC], dth[NA], d[NQ];
+    /* kx[st] = [qd; qdd] at stage st.  A stage's configuration x + h c_st kx[st - 1] enters the kernel only
+     * through the cos/sin of its angles (scs, rotated from sc by the increments dth): the _k kernels read no q
+     * (its base position is not in D, h), so only the stage's velocity, straight into kx[st], is formed. */
+    double kx[4][2 * NQ], scs[NSC], dth[NA], d[NQ];
+    memcpy(kx[0], x + NQ, sizeof(double) * NQ);
     for (int st = 0; st < 4; ++st) {
-        const double *xi = x;
         if (st > 0) {
-            for (int i = 0; i < 2 * NQ; ++i) xs[i] = x[i] + h * RK4_C[st] * kx[st - 1][i];
+            for (int i = 0; i < NQ; ++i) kx[st][i] = x[NQ + i] + h * RK4_C[st] * kx[st - 1][NQ + i];
             for (int k = 0; k < NA; ++k) dth[k] = h * RK4_C[st] * kx[st - 1][2 + k];
             rotate_cos_sin(sc, dth, 0, scs);
-            xi = xs;
-            KERNEL(mass_bias_k)(scs, xi, xi + NQ, p, k, D, hv);
+            KERNEL(mass_bias_k)(scs, x, kx[st], p, k, D, hv); /* q: unread (x, the step's start) */
         }
-        memcpy(kx[st], xi + NQ, sizeof(double) * NQ);
         if (st == 0 && f1) {
             accelerations_factored(f1, hv, tau, kx[st] + NQ);
         } else { /* qdd = D^-1 ([0; tau] - h) */
