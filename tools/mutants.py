@@ -72,6 +72,8 @@ SUMMARY_TESTS = ("tests/test_summary_c.py",)
 EE_RANGE_TESTS = ("tests/test_ee_range_engine.py",)
 ERROR_TESTS = ("tests/test_user_code_errors.py", "tests/test_sweep_safety.py")
 SCREEN_TESTS = ("tests/test_engine_screens.py", "tests/test_cli_safety.py")
+RK4_STAGE_TESTS = ("tests/test_engine_rk4_stages.py",)
+"""The compiled planar plant's RK4 stages against the Python RK4 (small and large angle increments)."""
 
 
 @dataclass(frozen=True)
@@ -159,7 +161,13 @@ MUTATIONS = [
              "s -= f->L[(NB + i) * NV + k] * y[k];", "s += f->L[(NB + i) * NV + k] * y[k];"),
     # ------------------------------- issue 20: the LDL^T factor shared by the law and the plant, the law's powers
     Mutation("C: LDL^T cached pivot 1/m also taken for a third pivot", "spacerobot/sim/engine.c",
-             "fast && j < 2 ? md->inv_m", "fast && j < 3 ? md->inv_m"),
+             "    ldl_columns(A, n, d, 2);\n}", "    ldl_columns(A, n, d, 2);\n    A[2 * n + 2] = inv;\n}"),
+    Mutation("C: LDL^T structured column 1 leaves row 2 undivided by m", "spacerobot/sim/engine.c",
+             "for (int i = 2; i < n; ++i) A[i * n + 1] *= inv;", "for (int i = 3; i < n; ++i) A[i * n + 1] *= inv;"),
+    Mutation("C: RK4 stage cos/sin never fall back to libm for a large increment", "spacerobot/sim/engine_chain.h",
+             "    if (large)\n", "    if (0 && large)\n", first=RK4_STAGE_TESTS),
+    Mutation("C: RK4 stage large-increment test blind to negative increments", "spacerobot/sim/engine_chain.h",
+             "(dv > SMALL_ANGLE) | (dv < -SMALL_ANGLE)", "(dv > SMALL_ANGLE)", first=RK4_STAGE_TESTS),
     Mutation("C: LDL^T solve without the diagonal 1/d", "spacerobot/sim/engine.c",
              "double s = b[i] * L[i * n + i];", "double s = b[i];"),
     Mutation("C: D* a without diag(d_m) (L_mm L_mm^T a)", "spacerobot/sim/engine_chain.h",
