@@ -309,12 +309,12 @@ static void coupling_matrix_partial(const double *dDj, const double Lb[NB * NB],
 
 #if !SR_SPATIAL
 
-/* Coupling row g(q_m) (theory.md §3) and, if dg != NULL, dg[j][:] = dg/dth_{j+1}.
- * Uses rows 1-3 of the planner's model D (p_plan: the model, not the plant) at zero base pose (g is base-pose invariant); sc holds
- * cos/sin of th1..th3 (slots of th0 unused); k_plan = model_constants(c->p_plan). */
 static void attitude_row_exact(const sr_case_t *c, const double k_plan[NK], const double q[NQ], const double sc[NSC],
                                double g[NJ], double dg[NJ][NJ]);
 
+/* Coupling row g(q_m) (theory.md §3) and, if dg != NULL, dg[j][:] = dg/dth_{j+1}.
+ * Uses rows 1-3 of the planner's model D (p_plan: the model, not the plant) at zero base pose (g is base-pose invariant); sc holds
+ * cos/sin of th1..th3 (slots of th0 unused); k_plan = model_constants(c->p_plan). */
 static inline void attitude_row(const sr_case_t *c, const double k_plan[NK], const double q_m[NJ], const double sc[NSC],
                                 double g[NJ], double dg[NJ][NJ])
 {
