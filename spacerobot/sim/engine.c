@@ -37,25 +37,15 @@ double sr_law_pow(double x, double y) { return law_pow(x, y); }
  * series (|d| <= 0.05 rad: truncation < 3e-20, below rounding). */
 #define SMALL_ANGLE 0.05
 
-/* cos d, sin d of a small increment (|d| <= SMALL_ANGLE) from their Taylor series:
- * cos d = sum (-1)^k d^2k / (2k)!,  sin d = sum (-1)^k d^(2k+1) / (2k+1)!,  k <= 4 (Horner).  No branch, so a
- * loop of them over a chain's angles vectorizes (rotate_cos_sin); each lane does the same operations. */
-static inline void increment_series(double d, double *c, double *s)
-{
-    static const double C2 = -1.0 / 2.0, C4 = 1.0 / 24.0, C6 = -1.0 / 720.0, C8 = 1.0 / 40320.0;
-    static const double S3 = -1.0 / 6.0, S5 = 1.0 / 120.0, S7 = -1.0 / 5040.0, S9 = 1.0 / 362880.0;
-    const double d2 = d * d;
-    *c = 1.0 + d2 * (C2 + d2 * (C4 + d2 * (C6 + d2 * C8)));
-    *s = d * (1.0 + d2 * (S3 + d2 * (S5 + d2 * (S7 + d2 * S9))));
-}
-
 /* Four doubles in one vector (GCC/Clang vector extension: AVX2 with -mavx2, else the compiler's narrower code),
  * for loops that the compiler does not vectorize by itself; every lane does IEEE double operations, so a lane's
  * result is the scalar code's bit for bit (-ffp-contract=off: no fused multiply-add). */
 typedef double sr_v4d __attribute__((vector_size(4 * sizeof(double))));
 typedef long long sr_v4i __attribute__((vector_size(4 * sizeof(long long)))); /* sr_v4d comparisons: 0 or -1 */
 
-/* increment_series on four lanes (the same expressions). */
+/* cos d, sin d of small increments (|d| <= SMALL_ANGLE), four lanes at once, from their Taylor series:
+ * cos d = sum (-1)^k d^2k / (2k)!,  sin d = sum (-1)^k d^(2k+1) / (2k+1)!,  k <= 4 (Horner).  No branch, so
+ * rotate_cos_sin takes a chain's angles four a vector. */
 static inline void increment_series4(sr_v4d d, sr_v4d *c, sr_v4d *s)
 {
     static const double C2 = -1.0 / 2.0, C4 = 1.0 / 24.0, C6 = -1.0 / 720.0, C8 = 1.0 / 40320.0;
@@ -63,6 +53,15 @@ static inline void increment_series4(sr_v4d d, sr_v4d *c, sr_v4d *s)
     const sr_v4d d2 = d * d;
     *c = 1.0 + d2 * (C2 + d2 * (C4 + d2 * (C6 + d2 * C8)));
     *s = d * (1.0 + d2 * (S3 + d2 * (S5 + d2 * (S7 + d2 * S9))));
+}
+
+/* The series of one increment: increment_series4's lane 0 (one copy of the series, the same numbers). */
+static inline void increment_series(double d, double *c, double *s)
+{
+    sr_v4d cv, sv;
+    increment_series4((sr_v4d){d, d, d, d}, &cv, &sv);
+    *c = cv[0];
+    *s = sv[0];
 }
 
 /* cos d, sin d of an increment: the series for |d| <= SMALL_ANGLE (and NaN), libm beyond. */
