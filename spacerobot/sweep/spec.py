@@ -9,7 +9,6 @@ from array import array
 from dataclasses import dataclass, replace
 from pathlib import Path
 
-import numpy as np
 
 from ..study import config as cfgmod
 
@@ -17,6 +16,7 @@ from ..study.schema import URDF_KEYS, _suggest
 from ..study.schema import SCHEMA, SOURCE_KEYS, CaseConfig, ConfigError
 from ..study.resolved import case_tables, robot_table
 from .._validate import show, toml_value
+from . import draws
 from ..control.user import PythonControllerSpec
 from ..model.params import RobotParams
 
@@ -383,14 +383,12 @@ def _parse_vary(key: str, spec, base: dict) -> Vary:
     return Vary(key, dist, a, b, flags["relative"], flags["plant_only"])
 
 
-def _draw(v: Vary, nominal, rng: np.random.Generator):
-    """One sample of ``v``: a float or a list, like ``nominal``."""
-    n = len(v.a)
-    d = rng.uniform(v.a, v.b) if v.dist == "uniform" else rng.normal(v.a, v.b)
-    d = np.asarray(d, float).reshape(n)
-    if v.relative:
-        d = np.asarray(nominal, float).reshape(n) * (1.0 + d)
-    vals = [float(x) for x in d]
+def _draw(v: Vary, nominal, rng):
+    """One sample of ``v`` from the sample's stream ``rng`` (:class:`~spacerobot.sweep.draws.Streams`): a float or
+    a list, like ``nominal``."""
+    vals = draws.uniform(rng, v.a, v.b) if v.dist == "uniform" else draws.normal(rng, v.a, v.b)
+    if v.relative:  # nominal (1 + draw), per element in float64
+        vals = [float(x) * (1.0 + d) for x, d in zip(nominal if isinstance(nominal, (list, tuple)) else (nominal,), vals)]
     return vals if isinstance(nominal, (list, tuple)) else vals[0]
 
 
@@ -601,10 +599,11 @@ def _generate(base: dict, axes, samples, seed, vary):
             if key in ("robot.urdf", "robot.joint_effort") and _effort_is_u_max(base):
                 tables.get("actuator", {}).pop("u_max", None)  # the bound follows the swept effort, as in the base
         fast = None  # the validated case of this grid point, for samples that change only FAST_KEYS
+        streams = draws.Streams(seed, [v.dist for v in vary], samples) if samples else None
         for s in range(samples or 1):
             if samples and fast is not False:
                 if fast is None:
-                    fast = _FastSamples.start(tables, vary, base, seed, g if axes else None, dict(point))
+                    fast = _FastSamples.start(tables, vary, base, seed, g if axes else None, dict(point), streams)
                 if fast:
                     sc = fast.case(s)
                     if sc is not None:
@@ -617,7 +616,7 @@ def _generate(base: dict, axes, samples, seed, vary):
             where = ", ".join(f"sweep.grid.{_q(k)} = {show(v)}" for k, v in point)
             if samples:
                 # one generator per sample: sample s is the same whatever `samples` is
-                rng = np.random.default_rng([seed, s])
+                rng = streams(s)
                 for v in vary:
                     parts = tuple(v.key.split("."))
                     nominal = _nominal(base, parts)
@@ -667,8 +666,9 @@ class _FastSamples:
     ``config.parse``'s (tests/test_sweep_fast.py).
     """
 
-    def __init__(self, proto, tables, vary, base, seed, grid_point, point):
+    def __init__(self, proto, tables, vary, base, seed, grid_point, point, streams):
         self.proto, self.tables, self.vary, self.base, self.seed = proto, tables, vary, base, seed
+        self.streams = streams
         self.grid_point, self.point, self.broken = grid_point, point, False
         model_set = set(tables.get("model", {}))
         self.pinned = {v.key.split(".")[1] for v in vary if v.plant_only} | model_set
@@ -690,7 +690,7 @@ class _FastSamples:
             self.sizes[v.key] = len(nominal) if isinstance(nominal, (list, tuple)) else None
 
     @classmethod
-    def start(cls, tables, vary, base, seed, grid_point, point):
+    def start(cls, tables, vary, base, seed, grid_point, point, streams):
         """The fast samples of a grid point, or ``False`` when its draws or its base need the full way."""
         if not all(len(v.key.split(".")) == 2 and v.key.split(".")[1] in FAST_KEYS.get(v.key.split(".")[0], ())
                    for v in vary):
@@ -703,11 +703,11 @@ class _FastSamples:
             return False  # the capture checks read the model
         if type(proto.robot) is not RobotParams or type(proto.model) is not RobotParams:
             return False  # FAST_KEYS are planar RobotParams fields (a spatial chain goes the full way)
-        return cls(proto, tables, vary, base, seed, grid_point, point)
+        return cls(proto, tables, vary, base, seed, grid_point, point, streams)
 
     def case(self, s: int) -> SweepCase | None:
         """Sample ``s``, or ``None`` to build it the full way (a refused draw; sample 0 not as the full way)."""
-        rng = np.random.default_rng([self.seed, s])
+        rng = self.streams(s)
         inputs = dict(self.inputs0)
         changes: dict[str, dict] = {}
         for v in self.vary:
@@ -722,7 +722,6 @@ class _FastSamples:
                      else replace(getattr(self.proto, sec), **f) for sec, f in changes.items()}
         except (ValueError, TypeError):
             return None
-        case = replace(self.proto, **parts)
         text = dict(self.text)
         for sec, obj in parts.items():  # the sections of case_tables that changed (none is the controller's)
             frags = self.fragments.get(sec)
@@ -737,8 +736,8 @@ class _FastSamples:
         obj = f'{{"case":{{{body}}},"monte_carlo":{{"sample":{s},"seed":{self.seed}}}}}'
         cid = hashlib.sha256(obj.encode()).hexdigest()[:16]
         inputs = {k: (list(v) if isinstance(v, tuple) else v) for k, v in inputs.items()}
-        if s == 0:
-            sc = SweepCase(cid, self.grid_point, s, inputs, replace(case, name=cid))
+        if s == 0:  # built whole once, to compare with the full way (the other samples are built when read)
+            sc = SweepCase(cid, self.grid_point, s, inputs, replace(self.proto, **parts, name=cid))
             return sc if self._agrees(sc) else None
         flat = array("d")  # the drawn numbers, 8 bytes each (a lazy sample's whole record is its id and these)
         for v in self.vary:
@@ -777,7 +776,7 @@ class _FastSamples:
     def _agrees(self, sc: SweepCase) -> bool:
         """Sample 0 built the full way gives this case, id and inputs; otherwise the grid point goes the full way."""
         t = _copy_tables(self.tables)
-        rng = np.random.default_rng([self.seed, 0])
+        rng = self.streams(0)
         for v in self.vary:
             parts = tuple(v.key.split("."))
             _set(t, parts, _draw(v, _nominal(self.base, parts), rng))
