@@ -284,9 +284,8 @@ def _run(sw, out, resume, prov, runner, quiet, t_start) -> int:
         name = f"{records[0]['id']}.jsonl"
         journal_add(out / CHUNKS, [name])
         write_atomic(out / CHUNKS / name, "\n".join(lines) + "\n")
-        for rec in records:
-            done[rec["id"]] = rec["summary"]
-        table.advance()
+        fresh = {rec["id"]: done.keep(rec["id"], rec["summary"]) for rec in records}
+        table.advance(fresh)
         if bar is not None:
             bar.update(len(records))
 

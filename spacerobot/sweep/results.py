@@ -20,13 +20,6 @@ METRIC_STATUSES = ("ok", "missed")
 TABLE_SKIP = ("sim_wall_s",)
 
 
-def _flat(prefix: str, value, width: int | None) -> list[tuple[str, object]]:
-    if width is None:
-        return [(prefix, value)]
-    vals = list(value) if isinstance(value, (list, tuple)) else [None] * width
-    return [(f"{prefix}_{i + 1}", v) for i, v in enumerate(vals)]
-
-
 class Summaries:
     """``{case id: summary}`` held compactly while a sweep runs (issue #20's memory target).
 
@@ -45,6 +38,11 @@ class Summaries:
 
     def __setitem__(self, cid: str, summary: dict) -> None:
         """Keep ``summary`` (a plain JSON-ready record) under the case id ``cid``."""
+        self.keep(cid, summary)
+
+    def keep(self, cid: str, summary: dict) -> dict:
+        """Keep ``summary`` under ``cid``; returns a dict equal to what reading it gives (``summary``
+        itself when it is kept exactly, its JSON read back otherwise), so its reader needs no second read."""
         keys = tuple(summary)
         keys = self._shapes.setdefault(keys, keys)
         values = list(summary.values())
@@ -54,6 +52,7 @@ class Summaries:
         except ValueError:
             exact = False
         self._data[cid] = (keys, blob) if exact else (None, json.dumps(summary))  # else its JSON text
+        return summary if exact else self[cid]
 
     def __getitem__(self, cid: str) -> dict:
         """A fresh dict equal to the summary kept under ``cid`` (``KeyError`` if none)."""
@@ -106,25 +105,58 @@ def table_widths(sw: Sweep, summaries) -> dict:
     return widths
 
 
-def table_row(sw: Sweep, sc, s: dict, widths: dict) -> tuple[list, list]:
-    """``(columns, row)`` of the case ``sc`` with summary ``s`` (see :func:`results_table`)."""
-    cells = [("case_id", sc.id)]
+def table_row(sw: Sweep, sc, s: dict, widths: dict, names: bool = True) -> tuple[list | None, list]:
+    """``(columns, row)`` of the case ``sc`` with summary ``s`` (see :func:`results_table`).
+
+    ``columns`` is ``None`` when ``names`` is false (a streamed row below the header: the names are
+    not built).  A vector is flattened to ``KEY_1..KEY_n`` (its own length; a missing one to the
+    width's ``None`` cells), a table (width ``"json"``) is its sorted JSON text.
+    """
+    row = [sc.id]
+    cols = ["case_id"] if names else None
     if sw.axes:
-        cells.append(("grid_point", sc.grid_point))
+        row.append(sc.grid_point)
+        if names:
+            cols.append("grid_point")
     if sw.samples:
-        cells.append(("sample", sc.sample))
+        row.append(sc.sample)
+        if names:
+            cols.append("sample")
     inputs = sc.inputs
     for k in [k for k, _ in sw.axes] + [v.key for v in sw.vary]:
         v = inputs[k]
-        cells += _flat(k, v, len(v) if isinstance(v, (list, tuple)) else None)
-    cells.append(("status", s["status"]))
+        _flat_into(row, cols, k, v, len(v) if isinstance(v, (list, tuple)) else None)
+    row.append(s["status"])
+    if names:
+        cols.append("status")
+    get = s.get
     for k, w in widths.items():
-        v = s.get(k)
+        v = get(k)
         if w == "json":
-            cells.append((k, None if v is None else json.dumps(v, sort_keys=True)))
+            row.append(None if v is None else json.dumps(v, sort_keys=True))
+            if names:
+                cols.append(k)
         else:
-            cells += _flat(k, v, w)
-    return [c for c, _ in cells], [v for _, v in cells]
+            _flat_into(row, cols, k, v, w)
+    return cols, row
+
+
+def _flat_into(row: list, cols: list | None, prefix: str, value, width: int | None) -> None:
+    """Append ``value``'s cells to ``row`` (and their names to ``cols`` unless ``None``): itself for
+    ``width`` None, else its elements (``width`` ``None`` cells when it is not a vector) as
+    ``PREFIX_1..``."""
+    if width is None:
+        row.append(value)
+        if cols is not None:
+            cols.append(prefix)
+        return
+    n = len(row)
+    if isinstance(value, (list, tuple)):
+        row.extend(value)
+    else:
+        row.extend([None] * width)
+    if cols is not None:
+        cols.extend([f"{prefix}_{i + 1}" for i in range(len(row) - n)])
 
 
 def table_rows(sw: Sweep, summaries, widths: dict):
@@ -199,12 +231,17 @@ class StreamedTable:
         self.file = open(self.tmp, "w", newline="", encoding="utf-8")
         self.writer = csv.writer(self.file, lineterminator="\n")
 
-    def advance(self) -> None:
-        """Write the rows of the next cases in sweep order whose summaries are in."""
-        cases, summaries = self.sw.cases, self.summaries
+    def advance(self, fresh: dict | None = None) -> None:
+        """Write the rows of the next cases in sweep order whose summaries are in.
+
+        ``fresh`` : ``{case id: summary}`` just kept (:meth:`Summaries.keep`'s dicts), read instead of
+        the store."""
+        cases, summaries, fresh = self.sw.cases, self.summaries, fresh or {}
         while self.next < len(cases) and cases[self.next].id in summaries:
             sc = cases[self.next]
-            s = summaries[sc.id]
+            s = fresh.get(sc.id)
+            if s is None:
+                s = summaries[sc.id]
             self.metrics.append(MainMetrics(main_metrics(s)))
             self.statuses.append(s["status"])
             self.settles.add(s.get("settle_after_s"))
@@ -212,7 +249,7 @@ class StreamedTable:
                 if widen(self.widths, s) and self.next:  # the rows above are narrower than the table: drop it
                     self.drop()
                 else:
-                    columns, row = table_row(self.sw, sc, s, self.widths)
+                    columns, row = table_row(self.sw, sc, s, self.widths, names=not self.next)
                     if not self.next:
                         self.writer.writerow(columns)
                     self.writer.writerow(csv_cells(row))
