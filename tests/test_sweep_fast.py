@@ -6,8 +6,11 @@ section's constructor against the grid point's parsed case
 be exactly those of the full way (every sample through ``config.parse``), and
 a refused draw must give the full way's message.
 """
+import json
+import math
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from spacerobot.study.schema import ConfigError
@@ -220,15 +223,45 @@ SHAPES = {  # summaries whose keys and widths differ from case to case (diverged
         {"status": "ok", "a": None, "b": 0.25}],
     "dict after list": [{"status": "ok", "a": [1.0]}, {"status": "ok", "a": {"k": 2}}, {"status": "ok", "a": [3.0, 4.0]},
                         {"status": "ok", "a": None}, {"status": "ok", "e": "text"}],
+    "texts": [  # the values record_line writes itself (finite floats and their lists) and those it does not
+        {"status": "ok", "a": [1.0, math.nan], "b": math.inf, "c": {"k": 1.0}, "d": [1, 2], "e": 'q"u,o', "f": -0.0},
+        {"status": "ok", "a": [0.1, 2.5e-300], "b": -1e300, "c": 0.5, "d": [True, None], "e": "\u00e9", "f": 1e22},
+        {"status": "ok", "a": [np.float64(0.1), -0.0], "b": -math.inf, "c": None, "d": [1.5, 2], "e": "", "f": 5e-324},
+        {"status": "diverged", "a": [], "b": 3.0, "c": {"m": [1.0, math.nan]}, "d": [0.25, 0.5], "e": "x", "f": math.nan},
+        {"status": "ok", "a": [1.0, 2.0], "b": 0.1 + 0.2, "c": 2.0, "d": (1.0, 2.0), "e": "y\nz", "f": 0.0},
+    ],
 }
 
 
 @pytest.mark.parametrize("shape", sorted(SHAPES))
-def test_streamed_table_is_write_csvs_or_gives_way_to_it(tmp_path, monkeypatch, shape):
+def test_record_line_is_json_dumps(shape):
+    """A chunk line written from the floats' reprs (record_line) is json.dumps's text, and the texts it hands
+    the table are the reprs of exactly the finite floats (lists of them) it wrote itself."""
+    from spacerobot.sweep.chunks import record_line
+
+    for i, s in enumerate(SHAPES[shape]):
+        rec = {"id": f"{i:016x}", "summary": s}
+        texts = {}
+        assert record_line(rec, texts) == json.dumps(rec)
+        assert json.loads(record_line(rec)) == json.loads(json.dumps(rec))
+        for k, v in s.items():
+            finite = isinstance(v, float) and math.isfinite(v)
+            vector = type(v) is list and all(isinstance(x, float) and math.isfinite(x) for x in v)
+            assert (k in texts) == (finite or vector), k
+            if k in texts:
+                assert texts[k] == (repr(float(v)) if finite else [repr(float(x)) for x in v])
+
+
+@pytest.mark.parametrize("via", ("store", "chunk"))
+@pytest.mark.parametrize("shape", sorted(SHAPES))
+def test_streamed_table_is_write_csvs_or_gives_way_to_it(tmp_path, monkeypatch, shape, via):
     """results.csv written as the chunks come in (issue #20) has write_csv's bytes; a case that widens the
-    table after rows were written drops the streamed file (nothing left behind) and write_csv writes it."""
+    table after rows were written drops the streamed file (nothing left behind) and write_csv writes it.
+    ``chunk``: each summary handed over as the sweep's on_chunk does (Summaries.keep's dict and the float
+    texts of record_line) instead of read from the store."""
     import random
 
+    from spacerobot.sweep.chunks import record_line
     from spacerobot.sweep.results import StreamedTable, Summaries, table_widths, write_csv
 
     monkeypatch.chdir(tmp_path)
@@ -244,14 +277,19 @@ def test_streamed_table_is_write_csvs_or_gives_way_to_it(tmp_path, monkeypatch, 
     order = list(sw.cases)
     random.Random(3).shuffle(order)  # chunks finish in any order
     for sc in order:
-        done[sc.id] = summaries[sc.id]
-        table.advance()
+        if via == "store":
+            done[sc.id] = summaries[sc.id]
+            table.advance()
+        else:
+            texts = {}
+            record_line({"id": sc.id, "summary": summaries[sc.id]}, texts)
+            table.advance({sc.id: done.keep(sc.id, summaries[sc.id])}, {sc.id: texts})
     assert table.next == len(sw.cases) and table.statuses == [summaries[sc.id]["status"] for sc in sw.cases]
-    if shape == "same":
+    if shape in ("same", "texts"):
         assert table.complete()
         table.commit()
         assert (out / "results.csv").read_bytes() == (tmp_path / "full.csv").read_bytes()
     else:
         assert not table.complete()
     table.drop()
-    assert [p.name for p in out.iterdir()] == (["results.csv"] if shape == "same" else [])
+    assert [p.name for p in out.iterdir()] == (["results.csv"] if shape in ("same", "texts") else [])

@@ -64,6 +64,7 @@ TRUTH_TESTS = ("tests/test_model_truth.py",)
 USER_TESTS = ("tests/test_user_controller_parity.py",)
 SWEEP_TESTS = ("tests/test_sweep_pieces.py",)
 DRAWS_TESTS = ("tests/test_sweep_draws.py",)
+FAST_TESTS = ("tests/test_sweep_fast.py",)
 PIECES_TESTS = ("tests/test_connecting_pieces.py",)
 SPATIAL_TESTS = ("tests/test_spatial_urdf.py", "tests/test_spatial_oracles.py", "tests/test_spatial_motion.py")
 SPATIAL_LOOP_TESTS = ("tests/test_spatial_closed_loop.py",)
@@ -466,6 +467,19 @@ MUTATIONS = [
              "if not all(math.isfinite(r) for r in span):", "if False:", first=DRAWS_TESTS),
     Mutation("draws: a normal sweep on the pure stream", "spacerobot/sweep/draws.py",
              'all(d == "uniform" for d in dists)', "True", first=DRAWS_TESTS),
+    Mutation("sweep chunk line: a vector's floats joined without the space", "spacerobot/sweep/chunks.py",
+             "f\"[{', '.join(cell)}]\"", "f\"[{','.join(cell)}]\"", first=FAST_TESTS),
+    Mutation("sweep chunk line: a non-finite float or vector written from its reprs", "spacerobot/sweep/chunks.py",
+             '(cell is not None and "n" in text)', "(cell is not None and False)", first=FAST_TESTS),
+    Mutation("sweep chunk line: a str written as its repr", "spacerobot/sweep/chunks.py",
+             "text = _STR_TEXT(sv)", "text = repr(sv)", first=FAST_TESTS),
+    Mutation("sweep chunk line: a vector's texts not handed to the table", "spacerobot/sweep/chunks.py",
+             "                    cell = None\n", "                    cell = None\n                cell = None\n",
+             first=FAST_TESTS),
+    Mutation("sweep table: float texts in a json column", "spacerobot/sweep/results.py",
+             'if widths.get(k, "json") != "json":', "if True:", first=FAST_TESTS),
+    Mutation("sweep widen: a longer vector taken as fitting", "spacerobot/sweep/results.py",
+             "type(w) is int and len(v) <= w)", "type(w) is int)", first=FAST_TESTS),
     Mutation("sweep: relative draw without its nominal", "spacerobot/sweep/spec.py",
              "vals = [float(x) * (1.0 + d) for x, d in", "vals = [(1.0 + d) for x, d in", first=DRAWS_TESTS),
     Mutation("sweep: seed left out of the case id", "spacerobot/sweep/spec.py",

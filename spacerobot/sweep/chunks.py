@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import json
+import json.encoder
 from pathlib import Path
 
 
@@ -10,6 +11,63 @@ CHUNKS = "chunks"
 
 
 # ---------------------------------------------------------------- results
+_STR_TEXT = json.encoder.encode_basestring_ascii
+"""``json.dumps`` of a str (its default ``ensure_ascii`` form)."""
+
+
+_KEY_TEXT: dict[str, str] = {}
+"""``json.dumps(key)`` of the summary keys seen (a few dozen, the same for every case)."""
+
+
+def record_line(rec: dict, texts: dict | None = None) -> str:
+    """One chunk line of a case record: the text of ``json.dumps(rec)``, each float of ``rec["summary"]``
+    converted to its ``repr`` once.
+
+    Parameters
+    ----------
+    rec : dict
+        ``{"id": ..., "summary": {...}}`` (keys in their order; other values go through ``json.dumps``).
+    texts : dict, optional
+        Filled with ``{summary key: repr text}`` (a list of texts for a vector) of each finite float and
+        vector of finite floats, the cells ``results.csv`` writes for them (``csv.writer`` writes a
+        float as its ``repr``), so the row does not convert them again.
+
+    Returns
+    -------
+    str
+        Equal to ``json.dumps(rec)`` (tests/test_sweep_pieces.py).
+    """
+    parts = []
+    for k, v in rec.items():
+        if k != "summary" or type(v) is not dict:
+            parts.append(f"{json.dumps(k)}: {json.dumps(v)}")
+            continue
+        items = []
+        for sk, sv in v.items():
+            kt = _KEY_TEXT.get(sk)
+            if kt is None:
+                kt = _KEY_TEXT[sk] = json.dumps(sk)
+            text = cell = None  # the value's JSON text and, for a float or a vector of them, its CSV text
+            if type(sv) is list:
+                try:
+                    cell = list(map(float.__repr__, sv))  # a TypeError for an element that is not a float
+                except TypeError:
+                    cell = None
+                text = None if cell is None else f"[{', '.join(cell)}]"
+            elif type(sv) is float:
+                cell = text = repr(sv)
+            elif type(sv) is str:
+                text = _STR_TEXT(sv)
+            # a finite float's repr never holds an "n"; nan and inf do (json.dumps writes NaN, Infinity)
+            if text is None or (cell is not None and "n" in text):
+                text, cell = json.dumps(sv), None
+            items.append(f"{kt}: {text}")
+            if cell is not None and texts is not None:
+                texts[sk] = cell
+        parts.append(f"{json.dumps(k)}: {{{', '.join(items)}}}")
+    return "{" + ", ".join(parts) + "}"
+
+
 ID_CHARS = frozenset("0123456789abcdef")
 CHUNK_END = "chunk_end"
 

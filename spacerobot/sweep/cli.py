@@ -77,7 +77,7 @@ from .spec import Sweep, dump_resolved, load_sweep
 from .runners import DaskRunner, Interrupted, ThreadRunner, chunk_size
 from .results import (MainMetrics, StreamedTable, Summaries, main_metrics, parquet_bytes, results_table, within_report,
                       write_csv)
-from .chunks import CHUNKS, CHUNK_END, scan_chunks
+from .chunks import CHUNKS, CHUNK_END, record_line, scan_chunks
 
 
 """Statuses whose tracking and attitude metrics are counted (a missed capture still ran to the end)."""
@@ -263,7 +263,7 @@ def _run(sw, out, resume, prov, runner, quiet, t_start) -> int:
     figures = _import_figures(sw)  # matplotlib loads on a thread while the cases run
 
     def on_chunk(records):
-        lines = []
+        lines, texts = [], {}
         for rec in records:
             ts = rec.pop("timeseries", None)
             if ts is not None:  # timeseries/<id>.csv, .parquet, .mat ([output] formats)
@@ -279,13 +279,14 @@ def _run(sw, out, resume, prov, runner, quiet, t_start) -> int:
                 journal_add(out / TIMESERIES, list(files))
                 for name, data in files.items():
                     write_atomic(out / TIMESERIES / name, data())
-            lines.append(json.dumps(rec))  # key order kept: it is the column order
+            texts[rec["id"]] = {}
+            lines.append(record_line(rec, texts[rec["id"]]))  # json.dumps(rec); key order kept: the column order
         lines.append(json.dumps({CHUNK_END: len(records)}))  # a chunk cut at a line boundary is still seen as cut
         name = f"{records[0]['id']}.jsonl"
         journal_add(out / CHUNKS, [name])
         write_atomic(out / CHUNKS / name, "\n".join(lines) + "\n")
         fresh = {rec["id"]: done.keep(rec["id"], rec["summary"]) for rec in records}
-        table.advance(fresh)
+        table.advance(fresh, texts)
         if bar is not None:
             bar.update(len(records))
 

@@ -79,10 +79,13 @@ class Summaries:
 def widen(widths: dict, summary: dict) -> bool:
     """Take one more case's ``summary`` into ``widths`` (:func:`table_widths`' rule); whether they changed."""
     changed = False
+    get = widths.get
     for k, v in summary.items():
+        w = get(k, widths)  # widths itself: the key is new
+        if (type(v) is list and type(w) is int and len(v) <= w) or (type(v) is float and w is None):
+            continue  # the common cases: a vector no longer than its column's width, a known scalar
         if k == "status" or k in TABLE_SKIP:
             continue
-        w = widths.get(k, widths)  # widths itself: the key is new
         if isinstance(v, dict):
             new = "json"
         elif isinstance(v, (list, tuple)):
@@ -168,7 +171,7 @@ def table_rows(sw: Sweep, summaries, widths: dict):
 def csv_cells(row: list) -> list:
     """A row as ``csv.writer`` writes ``results.csv``: it writes a float as its repr, an int or str as str,
     None as "" (:func:`_cell`'s text for those); booleans and vectors are given as :func:`_cell`'s text."""
-    return [_cell(v) if isinstance(v, (bool, list, tuple)) else v for v in row]
+    return [v if type(v) is float else _cell(v) if isinstance(v, (bool, list, tuple)) else v for v in row]
 
 
 def write_csv(path, sw: Sweep, summaries) -> None:
@@ -231,12 +234,18 @@ class StreamedTable:
         self.file = open(self.tmp, "w", newline="", encoding="utf-8")
         self.writer = csv.writer(self.file, lineterminator="\n")
 
-    def advance(self, fresh: dict | None = None) -> None:
+    def advance(self, fresh: dict | None = None, texts: dict | None = None) -> None:
         """Write the rows of the next cases in sweep order whose summaries are in.
 
-        ``fresh`` : ``{case id: summary}`` just kept (:meth:`Summaries.keep`'s dicts), read instead of
-        the store."""
-        cases, summaries, fresh = self.sw.cases, self.summaries, fresh or {}
+        Parameters
+        ----------
+        fresh : dict, optional
+            ``{case id: summary}`` just kept (:meth:`Summaries.keep`'s dicts), read instead of the store.
+        texts : dict, optional
+            ``{case id: {key: repr text}}`` of those summaries' floats
+            (:func:`~spacerobot.sweep.chunks.record_line`), written as the cells of those floats.
+        """
+        cases, summaries, fresh, texts = self.sw.cases, self.summaries, fresh or {}, texts or {}
         while self.next < len(cases) and cases[self.next].id in summaries:
             sc = cases[self.next]
             s = fresh.get(sc.id)
@@ -249,7 +258,9 @@ class StreamedTable:
                 if widen(self.widths, s) and self.next:  # the rows above are narrower than the table: drop it
                     self.drop()
                 else:
-                    columns, row = table_row(self.sw, sc, s, self.widths, names=not self.next)
+                    t = texts.get(sc.id)
+                    columns, row = table_row(self.sw, sc, s if t is None else _with_texts(s, t, self.widths),
+                                             self.widths, names=not self.next)
                     if not self.next:
                         self.writer.writerow(columns)
                     self.writer.writerow(csv_cells(row))
@@ -271,6 +282,16 @@ class StreamedTable:
         if not self.file.closed:
             self.file.close()
         self.tmp.unlink(missing_ok=True)
+
+
+def _with_texts(s: dict, texts: dict, widths: dict) -> dict:
+    """``s`` with the floats of ``texts`` given as their ``repr`` texts (what ``csv.writer`` writes for them),
+    where their column is a scalar or a vector (a ``"json"`` column writes its value's JSON)."""
+    out = dict(s)
+    for k, t in texts.items():
+        if widths.get(k, "json") != "json":
+            out[k] = t
+    return out
 
 
 def results_table(sw: Sweep, summaries: dict[str, dict]) -> tuple[list[str], list[list]]:
