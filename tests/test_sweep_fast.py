@@ -293,3 +293,21 @@ def test_streamed_table_is_write_csvs_or_gives_way_to_it(tmp_path, monkeypatch, 
         assert not table.complete()
     table.drop()
     assert [p.name for p in out.iterdir()] == (["results.csv"] if shape in ("same", "texts") else [])
+
+
+def test_largest_is_numpys_max_bit_for_bit():
+    """The report's and figures' max over joints (main_metrics) is float(np.max(v)), bit for bit: NaN
+    anywhere, ties of 0.0 and -0.0 in either order, ints, one element; NaN for none or an empty vector."""
+    import random
+    import struct
+
+    from spacerobot.sweep.results import largest
+
+    bits = lambda x: struct.pack("<d", x)  # noqa: E731 - -0.0 and 0.0 differ here, NaN equals NaN
+    rnd = random.Random(5)
+    pool = [0.0, -0.0, 1.0, -1.0, 2.5e-300, 1e300, math.nan, math.inf, -math.inf, 3, 0]
+    cases = [[rnd.choice(pool) for _ in range(rnd.randint(1, 5))] for _ in range(3000)]
+    cases += [[-0.0, 0.0], [0.0, -0.0], [-0.0], [1.0, math.nan], [math.nan, 1.0], [2, 1.5]]
+    for v in cases:
+        assert bits(largest(v)) == bits(float(np.max(v))), v
+    assert math.isnan(largest(None)) and math.isnan(largest([]))

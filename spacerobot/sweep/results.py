@@ -398,6 +398,28 @@ def wilson_interval(k: int, n: int, confidence: float = 0.95) -> tuple[float, fl
     return float(lo), float(hi)
 
 
+def largest(v) -> float:
+    """``float(np.max(v))`` of a summary vector, NaN for none or an empty one, without NumPy's array.
+
+    Python's ``max`` picks an element of the largest value, NumPy's too: the same float but for a tie
+    of 0.0 and -0.0 (NumPy's pick is taken then) and a NaN, which NumPy's max returns.
+
+    Parameters
+    ----------
+    v : list of float or None
+
+    Returns
+    -------
+    float
+    """
+    if not v:
+        return math.nan
+    m = max(v)
+    if m == 0.0:
+        return float(np.max(v))
+    return math.nan if any(map(math.isnan, v)) else float(m)
+
+
 def main_metrics(summary: dict) -> dict[str, float]:
     """The metrics the figures and the report use: max over joints of the error after the case's
     ``metrics.settle_after`` (``max_abs_joint_error_after_settle``), base attitude deviation, peak |u|,
@@ -409,14 +431,11 @@ def main_metrics(summary: dict) -> dict[str, float]:
     ``[target]`` tolerances), 0.0 for any other capture case (missed,
     diverged, ...), NaN for a case without the capture planner.
     """
-    def mx(v):
-        return float(np.max(v)) if v else math.nan
-
     ok = summary.get("status") in METRIC_STATUSES
     out = {
-        "tracking_error_after_settle_rad": mx(summary.get("max_abs_joint_error_after_settle")),
+        "tracking_error_after_settle_rad": largest(summary.get("max_abs_joint_error_after_settle")),
         "base_attitude_max_deviation_rad": summary.get("base_attitude_max_deviation"),
-        "peak_abs_u_Nm": mx(summary.get("peak_abs_u")),
+        "peak_abs_u_Nm": largest(summary.get("peak_abs_u")),
     }
     out = {k: (float(v) if ok and v is not None else math.nan) for k, v in out.items()}
     capture = summary.get("planner_mode") == "capture" or "capture_time_s" in summary
