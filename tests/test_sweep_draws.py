@@ -103,3 +103,10 @@ def test_sweep_inputs_are_the_numpy_draws(tmp_path, with_normal):
     assert len(nominals["robot.masses"]) == 4
     for sc in sw.cases:
         assert sc.inputs == _numpy_inputs(sw.seed, sc.sample, sw.vary, nominals), sc.sample
+
+
+def test_the_last_one_word_samples_and_beyond_are_numpys():
+    """A block reaching past the last one-word sample number stops there; the samples beyond take NumPy's generator."""
+    streams = draws.Streams(11, ["uniform"], samples=2**33, block=8)
+    for s in (2**32 - 3, 2**32 - 1, 2**32, 2**32 + 5):
+        assert streams(s).random(3) == np.random.default_rng([11, s]).random(3).tolist(), s

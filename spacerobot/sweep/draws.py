@@ -194,7 +194,7 @@ class Streams:
             return _NumpyStream(self.seed, s)
         first = s - s % self.block
         if first != self._first:
-            self._first, self._states = first, seed_states(self.seed, range(first, first + self.block))
+            self._first, self._states = first, seed_states(self.seed, range(first, min(first + self.block, 1 << 32)))
         return SampleStream(*self._states[s - first])
 
 
