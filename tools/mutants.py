@@ -434,10 +434,10 @@ MUTATIONS = [
              "        if lp is not None:  # the law's", "        if False:  # the law's", first=USER_TESTS),
     # --------------------------------------------- issue 16: sweep seeds, ids, resume, reports
     Mutation("sweep: one stream for every sample", "spacerobot/sweep/draws.py",
-             "entropy[:, len(words)] = samples", "entropy[:, len(words)] = 0", first=SWEEP_TESTS),
+             "entropy[:, len(words)] = samples", "entropy[:, len(words)] = 0", first=DRAWS_TESTS),
     Mutation("sweep: stream seed + s (shared between seeds)", "spacerobot/sweep/draws.py",
              "entropy[:, len(words)] = samples", "entropy[:, len(words)] = np.asarray(samples) + seed",
-             first=SWEEP_TESTS),
+             first=DRAWS_TESTS),
     Mutation("sweep: pure stream ignores the seed", "spacerobot/sweep/draws.py",
              "words = _words(seed)", "words = _words(0)", first=DRAWS_TESTS),
     Mutation("draws: a seed's high words dropped", "spacerobot/sweep/draws.py",
