@@ -20,13 +20,6 @@ METRIC_STATUSES = ("ok", "missed")
 TABLE_SKIP = ("sim_wall_s",)
 
 
-def _flat(prefix: str, value, width: int | None) -> list[tuple[str, object]]:
-    if width is None:
-        return [(prefix, value)]
-    vals = list(value) if isinstance(value, (list, tuple)) else [None] * width
-    return [(f"{prefix}_{i + 1}", v) for i, v in enumerate(vals)]
-
-
 class Summaries:
     """``{case id: summary}`` held compactly while a sweep runs (issue #20's memory target).
 
@@ -45,6 +38,11 @@ class Summaries:
 
     def __setitem__(self, cid: str, summary: dict) -> None:
         """Keep ``summary`` (a plain JSON-ready record) under the case id ``cid``."""
+        self.keep(cid, summary)
+
+    def keep(self, cid: str, summary: dict) -> dict:
+        """Keep ``summary`` under ``cid``; returns a dict equal to what reading it gives (``summary``
+        itself when it is kept exactly, its JSON read back otherwise), so its reader needs no second read."""
         keys = tuple(summary)
         keys = self._shapes.setdefault(keys, keys)
         values = list(summary.values())
@@ -54,6 +52,7 @@ class Summaries:
         except ValueError:
             exact = False
         self._data[cid] = (keys, blob) if exact else (None, json.dumps(summary))  # else its JSON text
+        return summary if exact else self[cid]
 
     def __getitem__(self, cid: str) -> dict:
         """A fresh dict equal to the summary kept under ``cid`` (``KeyError`` if none)."""
@@ -80,10 +79,13 @@ class Summaries:
 def widen(widths: dict, summary: dict) -> bool:
     """Take one more case's ``summary`` into ``widths`` (:func:`table_widths`' rule); whether they changed."""
     changed = False
+    get = widths.get
     for k, v in summary.items():
+        w = get(k, widths)  # widths itself: the key is new
+        if (type(v) is list and type(w) is int and len(v) <= w) or (type(v) is float and w is None):
+            continue  # the common cases: a vector no longer than its column's width, a known scalar
         if k == "status" or k in TABLE_SKIP:
             continue
-        w = widths.get(k, widths)  # widths itself: the key is new
         if isinstance(v, dict):
             new = "json"
         elif isinstance(v, (list, tuple)):
@@ -106,25 +108,58 @@ def table_widths(sw: Sweep, summaries) -> dict:
     return widths
 
 
-def table_row(sw: Sweep, sc, s: dict, widths: dict) -> tuple[list, list]:
-    """``(columns, row)`` of the case ``sc`` with summary ``s`` (see :func:`results_table`)."""
-    cells = [("case_id", sc.id)]
+def table_row(sw: Sweep, sc, s: dict, widths: dict, names: bool = True) -> tuple[list | None, list]:
+    """``(columns, row)`` of the case ``sc`` with summary ``s`` (see :func:`results_table`).
+
+    ``columns`` is ``None`` when ``names`` is false (a streamed row below the header: the names are
+    not built).  A vector is flattened to ``KEY_1..KEY_n`` (its own length; a missing one to the
+    width's ``None`` cells), a table (width ``"json"``) is its sorted JSON text.
+    """
+    row = [sc.id]
+    cols = ["case_id"] if names else None
     if sw.axes:
-        cells.append(("grid_point", sc.grid_point))
+        row.append(sc.grid_point)
+        if names:
+            cols.append("grid_point")
     if sw.samples:
-        cells.append(("sample", sc.sample))
+        row.append(sc.sample)
+        if names:
+            cols.append("sample")
     inputs = sc.inputs
     for k in [k for k, _ in sw.axes] + [v.key for v in sw.vary]:
         v = inputs[k]
-        cells += _flat(k, v, len(v) if isinstance(v, (list, tuple)) else None)
-    cells.append(("status", s["status"]))
+        _flat_into(row, cols, k, v, len(v) if isinstance(v, (list, tuple)) else None)
+    row.append(s["status"])
+    if names:
+        cols.append("status")
+    get = s.get
     for k, w in widths.items():
-        v = s.get(k)
+        v = get(k)
         if w == "json":
-            cells.append((k, None if v is None else json.dumps(v, sort_keys=True)))
+            row.append(None if v is None else json.dumps(v, sort_keys=True))
+            if names:
+                cols.append(k)
         else:
-            cells += _flat(k, v, w)
-    return [c for c, _ in cells], [v for _, v in cells]
+            _flat_into(row, cols, k, v, w)
+    return cols, row
+
+
+def _flat_into(row: list, cols: list | None, prefix: str, value, width: int | None) -> None:
+    """Append ``value``'s cells to ``row`` (and their names to ``cols`` unless ``None``): itself for
+    ``width`` None, else its elements (``width`` ``None`` cells when it is not a vector) as
+    ``PREFIX_1..``."""
+    if width is None:
+        row.append(value)
+        if cols is not None:
+            cols.append(prefix)
+        return
+    n = len(row)
+    if isinstance(value, (list, tuple)):
+        row.extend(value)
+    else:
+        row.extend([None] * width)
+    if cols is not None:
+        cols.extend([f"{prefix}_{i + 1}" for i in range(len(row) - n)])
 
 
 def table_rows(sw: Sweep, summaries, widths: dict):
@@ -136,7 +171,7 @@ def table_rows(sw: Sweep, summaries, widths: dict):
 def csv_cells(row: list) -> list:
     """A row as ``csv.writer`` writes ``results.csv``: it writes a float as its repr, an int or str as str,
     None as "" (:func:`_cell`'s text for those); booleans and vectors are given as :func:`_cell`'s text."""
-    return [_cell(v) if isinstance(v, (bool, list, tuple)) else v for v in row]
+    return [v if type(v) is float else _cell(v) if isinstance(v, (bool, list, tuple)) else v for v in row]
 
 
 def write_csv(path, sw: Sweep, summaries) -> None:
@@ -199,12 +234,23 @@ class StreamedTable:
         self.file = open(self.tmp, "w", newline="", encoding="utf-8")
         self.writer = csv.writer(self.file, lineterminator="\n")
 
-    def advance(self) -> None:
-        """Write the rows of the next cases in sweep order whose summaries are in."""
-        cases, summaries = self.sw.cases, self.summaries
+    def advance(self, fresh: dict | None = None, texts: dict | None = None) -> None:
+        """Write the rows of the next cases in sweep order whose summaries are in.
+
+        Parameters
+        ----------
+        fresh : dict, optional
+            ``{case id: summary}`` just kept (:meth:`Summaries.keep`'s dicts), read instead of the store.
+        texts : dict, optional
+            ``{case id: {key: repr text}}`` of those summaries' floats
+            (:func:`~spacerobot.sweep.chunks.record_line`), written as the cells of those floats.
+        """
+        cases, summaries, fresh, texts = self.sw.cases, self.summaries, fresh or {}, texts or {}
         while self.next < len(cases) and cases[self.next].id in summaries:
             sc = cases[self.next]
-            s = summaries[sc.id]
+            s = fresh.get(sc.id)
+            if s is None:
+                s = summaries[sc.id]
             self.metrics.append(MainMetrics(main_metrics(s)))
             self.statuses.append(s["status"])
             self.settles.add(s.get("settle_after_s"))
@@ -212,7 +258,9 @@ class StreamedTable:
                 if widen(self.widths, s) and self.next:  # the rows above are narrower than the table: drop it
                     self.drop()
                 else:
-                    columns, row = table_row(self.sw, sc, s, self.widths)
+                    t = texts.get(sc.id)
+                    columns, row = table_row(self.sw, sc, s if t is None else _with_texts(s, t, self.widths),
+                                             self.widths, names=not self.next)
                     if not self.next:
                         self.writer.writerow(columns)
                     self.writer.writerow(csv_cells(row))
@@ -234,6 +282,16 @@ class StreamedTable:
         if not self.file.closed:
             self.file.close()
         self.tmp.unlink(missing_ok=True)
+
+
+def _with_texts(s: dict, texts: dict, widths: dict) -> dict:
+    """``s`` with the floats of ``texts`` given as their ``repr`` texts (what ``csv.writer`` writes for them),
+    where their column is a scalar or a vector (a ``"json"`` column writes its value's JSON)."""
+    out = dict(s)
+    for k, t in texts.items():
+        if widths.get(k, "json") != "json":
+            out[k] = t
+    return out
 
 
 def results_table(sw: Sweep, summaries: dict[str, dict]) -> tuple[list[str], list[list]]:
@@ -340,6 +398,28 @@ def wilson_interval(k: int, n: int, confidence: float = 0.95) -> tuple[float, fl
     return float(lo), float(hi)
 
 
+def largest(v) -> float:
+    """``float(np.max(v))`` of a summary vector, NaN for none or an empty one, without NumPy's array.
+
+    Python's ``max`` picks an element of the largest value, NumPy's too: the same float but for a tie
+    of 0.0 and -0.0 (NumPy's pick is taken then) and a NaN, which NumPy's max returns.
+
+    Parameters
+    ----------
+    v : list of float or None
+
+    Returns
+    -------
+    float
+    """
+    if not v:
+        return math.nan
+    m = max(v)
+    if m == 0.0:
+        return float(np.max(v))
+    return math.nan if any(map(math.isnan, v)) else float(m)
+
+
 def main_metrics(summary: dict) -> dict[str, float]:
     """The metrics the figures and the report use: max over joints of the error after the case's
     ``metrics.settle_after`` (``max_abs_joint_error_after_settle``), base attitude deviation, peak |u|,
@@ -351,14 +431,11 @@ def main_metrics(summary: dict) -> dict[str, float]:
     ``[target]`` tolerances), 0.0 for any other capture case (missed,
     diverged, ...), NaN for a case without the capture planner.
     """
-    def mx(v):
-        return float(np.max(v)) if v else math.nan
-
     ok = summary.get("status") in METRIC_STATUSES
     out = {
-        "tracking_error_after_settle_rad": mx(summary.get("max_abs_joint_error_after_settle")),
+        "tracking_error_after_settle_rad": largest(summary.get("max_abs_joint_error_after_settle")),
         "base_attitude_max_deviation_rad": summary.get("base_attitude_max_deviation"),
-        "peak_abs_u_Nm": mx(summary.get("peak_abs_u")),
+        "peak_abs_u_Nm": largest(summary.get("peak_abs_u")),
     }
     out = {k: (float(v) if ok and v is not None else math.nan) for k, v in out.items()}
     capture = summary.get("planner_mode") == "capture" or "capture_time_s" in summary
