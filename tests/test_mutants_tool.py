@@ -53,3 +53,17 @@ def test_a_suite_that_times_out_has_no_verdict(mutants, tmp_path, monkeypatch):
     monkeypatch.setattr(mutants, "RUN_TIMEOUT_S", 2)
     with pytest.raises(mutants.SuiteDidNotRun, match="timeout after 2 s"):
         mutants.run_suite(tree)
+
+
+def test_every_mutation_applies_to_todays_tree(mutants):
+    """Each mutation's search text occurs exactly once in its file, so ``make mutants`` gives every one a verdict.
+
+    A refactor that moves or rewrites the anchored line turns its mutation into "NOT APPLIED" and the whole
+    run into a failure hours later; three did (two when attitude_angle moved to model/family.py, one when
+    main_metrics took largest()).  Names are unique, so ``--only NAME`` selects one mutation.
+    """
+    stale = [f"{m.name}: {m.path} holds its search text {(ROOT / m.path).read_text().count(m.old)} times"
+             for m in mutants.MUTATIONS if (ROOT / m.path).read_text().count(m.old) != 1]
+    assert not stale, stale
+    names = [m.name for m in mutants.MUTATIONS]
+    assert len(set(names)) == len(names)
