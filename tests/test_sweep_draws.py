@@ -53,7 +53,7 @@ def test_uniform_is_numpys_uniform(seed):
 
 
 def test_uniform_refuses_an_overflowing_range_as_numpy():
-    with pytest.raises(OverflowError):
+    with pytest.raises(OverflowError), np.errstate(over="ignore"):  # NumPy warns on the subtraction, then raises
         np.random.default_rng(0).uniform((-1.7e308,), (1.7e308,))
     with pytest.raises(OverflowError):
         draws.uniform(draws.Streams(0, ["uniform"], samples=1)(0), (-1.7e308,), (1.7e308,))
