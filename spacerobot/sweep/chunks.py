@@ -35,7 +35,7 @@ def record_line(rec: dict, texts: dict | None = None) -> str:
     Returns
     -------
     str
-        Equal to ``json.dumps(rec)`` (tests/test_sweep_pieces.py).
+        Equal to ``json.dumps(rec)`` (tests/test_sweep_fast.py).
     """
     parts = []
     for k, v in rec.items():
