@@ -37,7 +37,37 @@ def vector_args() -> list[str]:
     return ["-mavx2", "-mno-fma"]
 
 
+def libmvec_probe(args: list[str]) -> bool:
+    """Whether glibc's vector math library (libmvec) links with compile flags ``args`` (AVX2 builds only).
+
+    Compiles and links a three-line program calling ``_ZGVdN4v_exp`` with ``-lmvec``, with the compiler the
+    extensions are built with.  ``SPACEROBOT_NO_LIBMVEC=1`` answers no (the engine's scalar-libm lane loops,
+    spacerobot/sim/vmath.h; tests build it so).
+    """
+    if os.environ.get("SPACEROBOT_NO_LIBMVEC", "") not in ("", "0") or "-mavx2" not in args:
+        return False
+    import tempfile
+
+    from setuptools._distutils.ccompiler import new_compiler
+    from setuptools._distutils.sysconfig import customize_compiler
+
+    cc = new_compiler()
+    customize_compiler(cc)
+    with tempfile.TemporaryDirectory() as tmp:
+        src = Path(tmp) / "probe.c"
+        src.write_text("#include <immintrin.h>\n__m256d _ZGVdN4v_exp(__m256d);\n"
+                       "int main(void) { double o[4]; _mm256_storeu_pd(o, _ZGVdN4v_exp(_mm256_set1_pd(1.0)));"
+                       " return o[0] > 2.0 ? 0 : 1; }\n")
+        try:
+            objs = cc.compile([str(src)], output_dir=tmp, extra_postargs=args)
+            cc.link_executable(objs, str(Path(tmp) / "probe"), libraries=["mvec", "m"])
+        except Exception:  # no libmvec (or no compiler for it): the scalar lane loops
+            return False
+    return True
+
+
 COMPILE_ARGS = ["-O3", "-fno-math-errno", "-ffp-contract=off", *vector_args()]
+LIBMVEC = libmvec_probe(COMPILE_ARGS)
 # One kernel set per chain size (sr<n>_kernels.c) and the table sr_kernel_set(n) over them.
 KERNEL_SOURCES = sorted(str(p) for p in Path("generated").glob("sr[0-9]*_kernels.c")) + ["generated/sr_kernel_table.c"]
 
@@ -65,11 +95,12 @@ extensions = [
         # own through its table (a capsule, handed over when _engine is imported)
         sources=["spacerobot/sim/_engine.pyx", "spacerobot/sim/engine.c", *KERNEL_SOURCES],
         # header-only edits (engine_chain.h holds the loop) must rebuild the extension
-        depends=["spacerobot/sim/engine.h", "spacerobot/sim/engine_chain.h",
+        depends=["spacerobot/sim/engine.h", "spacerobot/sim/engine_chain.h", "spacerobot/sim/vmath.h",
                  *sorted(str(p) for p in Path("generated").glob("*.h"))],
         include_dirs=["generated", "spacerobot/sim"],
+        define_macros=[("SR_LIBMVEC", "1" if LIBMVEC else "0")],  # vmath.h's primitives
         extra_compile_args=COMPILE_ARGS,
-        libraries=["m"],
+        libraries=["mvec", "m"] if LIBMVEC else ["m"],
     ),
     Extension(  # the summary's reductions over a run's records (spacerobot/study/metrics.py)
         "spacerobot.study._summary",

@@ -129,7 +129,9 @@ cdef extern from "engine.h" nogil:
     int sr_plant_run(int n_links, const double *p, const double *x0, const double *tau, double h, long n_steps,
                      double *x_final)
     double sr_bench_mass_bias(int n_links, const double *q0, const double *qd, const double *p, long n)
-    double sr_law_pow(double x, double y)
+    void sr_law_pow(const double *x, double y, double *out, long n)
+    void sr_vmath(int op, const double *x, double *y, double *y2, long n)
+    int sr_libmvec()
     int sr_planned_ee_speed(int n_links, const double *p, long n, const double *q_b, long q_b_stride,
                             const double *q_md, const double *qd_md, double *speed, double *range)
 
@@ -595,13 +597,27 @@ def plant_run(int n_links, const double[::1] p, const double[::1] x0, const doub
 
 
 def law_pow(const double[::1] x, double y):
-    """``x**y`` elementwise as the compiled NFTSM law computes its powers (engine.c ``law_pow``; tests)."""
+    """``x**y`` elementwise as the compiled NFTSM law computes its powers (engine.c ``sr_law_pow``; tests)."""
     out = np.empty(x.shape[0])
     cdef double[::1] o = out
-    cdef Py_ssize_t i
-    for i in range(x.shape[0]):
-        o[i] = sr_law_pow(x[i], y)
+    if x.shape[0]:
+        sr_law_pow(&x[0], y, &o[0], x.shape[0])
     return out
+
+
+LIBMVEC = bool(sr_libmvec())
+"""Whether the engine's exp, log and sincos are glibc libmvec's four-lane functions (vmath.h; setup.py's probe)."""
+
+
+def vmath(str op, const double[::1] x):
+    """The engine's four-lane primitives (vmath.h) over x, four a call: ``op`` "exp" or "log" gives one array,
+    "sincos" the pair (sin x, cos x) (tests)."""
+    cdef int code = {"exp": 0, "log": 1, "sincos": 2}[op]
+    out, out2 = np.empty(x.shape[0]), np.empty(x.shape[0])
+    cdef double[::1] o = out, o2 = out2
+    if x.shape[0]:
+        sr_vmath(code, &x[0], &o[0], &o2[0], x.shape[0])
+    return (out, out2) if code == 2 else out
 
 
 def bench_mass_bias(int n_links, const double[::1] q0, const double[::1] qd, const double[::1] p, long n):

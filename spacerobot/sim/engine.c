@@ -3,6 +3,7 @@
 #include <string.h>
 
 #include "engine.h"
+#include "vmath.h"
 
 #define SR_CAT_(a, b) a##b
 #define SR_CAT(a, b) SR_CAT_(a, b)
@@ -19,29 +20,51 @@ static inline double max_nan(double a, double b) { return (a > b || isnan(a)) ? 
 /* ------------------------------------------------------------ the law's powers
  * x^y = exp(y ln x) for the NFTSM law's |e|^(g1-1), |ed|^(g2-1), |s|^r1 and |s|^r2 (theory.md eqs. (23),
  * (30)): one log and one exp per power are cheaper than libm's pow (which carries ln x in double-double),
- * and |s|^r1, |s|^r2 share one logarithm.  The price is the rounding of y ln x, about 2^-53 |y ln x|,
- * which carries into the result: a relative difference to pow below (|y ln x| + 2) 2^-52 (about 20 ulp at
- * the paper case's |s| ~ 1e-6; tests/test_law_pow.py measures it).  Zero, NaN and infinity behave as pow
- * for y > 0: ln 0 = -inf gives exp(-inf) = 0, NaN stays NaN, exp(+inf) = +inf. */
-static inline double law_pow_from_log(double lx, double y) { return exp(y * lx); }
+ * and |s|^r1, |s|^r2 share one logarithm.  The controller takes the logs and exps of all joints four a
+ * call (sr_log_n, sr_exp_n, vmath.h).  The price is the rounding of y ln x, about 2^-53 |y ln x|, which
+ * carries into the result, and exp's and log's own (libmvec's within an ulp or two of libm's): a relative
+ * difference to pow below (|y ln x| + 4) 2^-52 (about 20 ulp at the paper case's |s| ~ 1e-6;
+ * tests/test_law_pow.py measures it).  Zero, NaN and infinity behave as pow for y > 0: ln 0 = -inf gives
+ * exp(-inf) = 0, NaN stays NaN, exp(+inf) = +inf. */
 
-/* x^y for x >= 0 (or NaN), y > 0 (see above). */
-static inline double law_pow(double x, double y) { return law_pow_from_log(log(x), y); }
+/* In place, lx[k] = exp(y lx[k]) for k < n: the powers x^y of the bases whose logarithms are lx, with the
+ * exponent y = y1 for k < m, y = y2 beyond (the controller's two exponents of one call). */
+static inline void law_pow_from_log_n(double *lx, int m, double y1, int n, double y2)
+{
+    for (int k = 0; k < n; ++k) lx[k] = (k < m ? y1 : y2) * lx[k];
+    sr_exp_n(lx, lx, n);
+}
 
-double sr_law_pow(double x, double y) { return law_pow(x, y); }
+/* x^y elementwise for x >= 0 (or NaN), y > 0 (see above), as the controller computes it. */
+void sr_law_pow(const double *x, double y, double *out, long n)
+{
+    for (long k = 0; k < n; k += 4) {
+        const int m = n - k < 4 ? (int)(n - k) : 4;
+        sr_log_n(x + k, out + k, m);
+        law_pow_from_log_n(out + k, m, y, m, y);
+    }
+}
+
+/* The primitives of vmath.h over n values (tests): op 0 y = exp(x), 1 y = log(x), 2 y = sin(x), y2 = cos(x). */
+void sr_vmath(int op, const double *x, double *y, double *y2, long n)
+{
+    for (long k = 0; k < n; k += 4) {
+        const int m = n - k < 4 ? (int)(n - k) : 4;
+        if (op == 2)
+            sr_sincos_n(x + k, y + k, y2 + k, m);
+        else
+            sr_exp_log_n(op, x + k, y + k, m);
+    }
+}
+
+int sr_libmvec(void) { return SR_LIBMVEC; }
 
 /* ----------------------------------------------------------- trigonometry
  * Kernels take sc = [cos th0, sin th0, ..., cos th3, sin th3].  sc is computed
- * with libm at each step's start point; RK4 stage points differ from it by
+ * with sr_sincos_n (vmath.h) at each step's start point; RK4 stage points differ from it by
  * small increments d, for which sc is rotated by cos d, sin d from their Taylor
  * series (|d| <= 0.05 rad: truncation < 3e-20, below rounding). */
 #define SMALL_ANGLE 0.05
-
-/* Four doubles in one vector (GCC/Clang vector extension: AVX2 with -mavx2, else the compiler's narrower code),
- * for loops that the compiler does not vectorize by itself; every lane does IEEE double operations, so a lane's
- * result is the scalar code's bit for bit (-ffp-contract=off: no fused multiply-add). */
-typedef double sr_v4d __attribute__((vector_size(4 * sizeof(double))));
-typedef long long sr_v4i __attribute__((vector_size(4 * sizeof(long long)))); /* sr_v4d comparisons: 0 or -1 */
 
 /* cos d, sin d of small increments (|d| <= SMALL_ANGLE), four lanes at once, from their Taylor series:
  * cos d = sum (-1)^k d^2k / (2k)!,  sin d = sum (-1)^k d^(2k+1) / (2k+1)!,  k <= 4 (Horner).  No branch, so

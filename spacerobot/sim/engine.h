@@ -178,8 +178,16 @@ int sr_plant_run(int n_links, const double *p, const double *x0, const double *t
 int sr_spatial_plant_run(int n_joints, const double *p, const double *x0, const double *tau, double h, long n_steps,
                          double *x_final);
 
-/* x^y as the compiled NFTSM law computes its powers (engine.c law_pow; tests): within a few ulp of pow. */
-double sr_law_pow(double x, double y);
+/* out[k] = x[k]^y (k < n) as the compiled NFTSM law computes its powers (engine.c; tests): within a few ulp of
+ * pow. */
+void sr_law_pow(const double *x, double y, double *out, long n);
+
+/* The four-lane primitives of vmath.h over n values (tests): op 0 y = exp(x), 1 y = log(x), 2 y = sin(x) and
+ * y2 = cos(x) (y2 unused otherwise). */
+void sr_vmath(int op, const double *x, double *y, double *y2, long n);
+
+/* 1 when vmath.h's primitives are libmvec's (SR_LIBMVEC, setup.py's probe), 0 for the scalar-libm lane loops. */
+int sr_libmvec(void);
 
 /* n calls of the D+h kernel at slowly varying states; returns a checksum (benchmarks). */
 double sr_bench_mass_bias(int n_links, const double *q0, const double *qd, const double *p, long n);

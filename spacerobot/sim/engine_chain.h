@@ -106,12 +106,15 @@
 #define rns_coupling SR_N(rns_coupling)
 
 #if !SR_SPATIAL
-/* sc slots of angles k = first..NA-1 from libm, th[k - first] being angle k. */
+/* sc slots of angles k = first..NA-1, th[k - first] being angle k: four angles a call of sr_sincos_n
+ * (vmath.h; a value is the same whichever lane computes it, so every caller's cos/sin of an angle agree). */
 static inline void angles_cos_sin(const double *th, int first, double sc[NSC])
 {
+    double s[NA], cs[NA];
+    sr_sincos_n(th, s, cs, NA - first);
     for (int k = first; k < NA; ++k) {
-        sc[2 * k] = cos(th[k - first]);
-        sc[2 * k + 1] = sin(th[k - first]);
+        sc[2 * k] = cs[k - first];
+        sc[2 * k + 1] = s[k - first];
     }
 }
 
@@ -774,7 +777,7 @@ void sr_rns_eval_n(const sr_case_t *c, const double q_md[NJ], double qd_md[NJ], 
 /* The planned end-effector speed squared of one row [m^2/s^2]: joints at q_md with rates qd_md, base pose q_b
  * and base rates Xd_b = -D_b^-1 D_bm qd_md (zero momentum), v = J [Xd_b; qd_md], |v|^2 = v_x^2 + v_y^2;
  * D and J of the parameters p at q = [q_b; q_md], from sc = cos/sin of [th0, q_md] (angles_cos_sin's values,
- * one libm call per angle for both kernels).  md: the D_b factor's diagonal cache (chol_factor_mass), which
+ * one sincos per angle for both kernels).  md: the D_b factor's diagonal cache (chol_factor_mass), which
  * holds 1 / sqrt(total mass), the same number on every row. */
 static double ee_speed2(const double p[NP], const double sc[NSC], const double q_b[NB], const double q_md[NJ],
                         const double qd_md[NJ], mass_diag_t *md)
@@ -813,9 +816,10 @@ void sr_planned_ee_speed_n(const double p[NP], long n, const double *q_b, long q
 {
     sr_ee_range_t rg = {INFINITY, -INFINITY, 0, NAN, NAN};
     for (long k = 0; k < n; ++k) {
-        double sc[NSC];
-        sc[0] = cos(q_b[k * q_b_stride + 2]), sc[1] = sin(q_b[k * q_b_stride + 2]); /* th0, as angles_cos_sin */
-        angles_cos_sin(q_md + NJ * k, 1, sc);                                       /* th1..thn = q_md */
+        double sc[NSC], th[NA];
+        th[0] = q_b[k * q_b_stride + 2]; /* th0, th1..thn = q_md */
+        memcpy(th + 1, q_md + NJ * k, sizeof(double) * NJ);
+        angles_cos_sin(th, 0, sc);
         mass_diag_t md = {rg.m, rg.inv_sqrt_m, NAN, NAN};
         const double s2 = ee_speed2(p, sc, q_b + k * q_b_stride, q_md + NJ * k, qd_md + NJ * k, &md);
         rg.m = md.m, rg.inv_sqrt_m = md.inv_sqrt_m;
@@ -831,7 +835,7 @@ void sr_planned_ee_speed_n(const double p[NP], long n, const double *q_b, long q
 /* sr_run_n's hook at kept row k (rec->ee_range, engine.h): the row's planned end-effector speed into the
  * running range, as sr_planned_ee_speed_n computes it over the recorded rows afterwards, bit for bit: the
  * cos/sin of th0 are the plant's pose at the row (pose_of(x)), those of q_md the plan's reference
- * (plan_reference's sc_p), the libm values sr_planned_ee_speed_n computes itself. */
+ * (plan_reference's sc_p), angles_cos_sin's values, which sr_planned_ee_speed_n computes itself. */
 static void ee_range_row(const double p[NP], const double x[NX], const pose_t *ps, const plan_t *pl,
                          const double qmd[NJ], const double qdmd[NJ], sr_ee_range_t *r)
 {
@@ -1413,21 +1417,33 @@ static void controller(const sr_case_t *c, const mass_factor_t *f, const double 
                        const double dhat[NJ], double u[NJ], double dhat_next[NJ], double parts[4 * NJ])
 {
     double hs[NJ], a[NJ], s[NJ], gs[NJ], e[NJ], ed[NJ];
+    /* the powers x^y = exp(y ln x) of all joints, four a call (the law's powers, engine.c; vmath.h):
+     * p2[i] = |e_i|^(g1-1), p2[NJ + i] = |ed_i|^(g2-1); ps[i] = |s_i|^r1, ps[NJ + i] = |s_i|^r2 */
+    double p2[2 * NJ], ls[NJ], ps[2 * NJ];
     reduced_bias(f, hv, hs);
     for (int i = 0; i < NJ; ++i) {
         e[i] = q[QJ + i] - q_md[i];
         ed[i] = qd[VJ + i] - qd_md[i];
-        double ae = fabs(e[i]), aed = fabs(ed[i]);
-        /* one power per base (law_pow, engine.c): |e|^(g1-1) gives sig(e)^g1 = e |e|^(g1-1); |ed|^(g2-1) gives
-         * sig(ed)^g2 = ed |ed|^(g2-1) and sig(ed)^(2-g2) = ed / |ed|^(g2-1) (both 0 at ed = 0) */
-        double pe = law_pow(ae, c->gamma1 - 1.0);
-        double ped = aed == 0.0 ? 0.0 : law_pow(aed, c->gamma2 - 1.0);
-        double sig_ed_g2 = ed[i] * ped, sig_ed_2mg2 = aed == 0.0 ? 0.0 : ed[i] / ped;
-        s[i] = e[i] + e[i] * pe / c->alpha[i] + sig_ed_g2 / c->beta[i]; /* eq. (23) */
-        /* |s|^r1 and |s|^r2 from one logarithm of |s| (law_pow_from_log, engine.c) */
-        const double ls = log(fabs(s[i]));
-        double R = (c->mu1[i] * law_pow_from_log(ls, c->r1) + c->mu2[i] * law_pow_from_log(ls, c->r2)) *
-                   (2.0 + 2.0 * max_nan(ae, aed)) * sgn(s[i]);                                  /* eq. (30) */
+        p2[i] = fabs(e[i]);
+        p2[NJ + i] = fabs(ed[i]);
+    }
+    sr_log_n(p2, p2, 2 * NJ); /* ln 0 = -inf: exp(y ln 0) = 0, as pow for y > 0 */
+    law_pow_from_log_n(p2, NJ, c->gamma1 - 1.0, 2 * NJ, c->gamma2 - 1.0);
+    for (int i = 0; i < NJ; ++i) {
+        /* one power per base: |e|^(g1-1) gives sig(e)^g1 = e |e|^(g1-1); |ed|^(g2-1) gives
+         * sig(ed)^g2 = ed |ed|^(g2-1) and sig(ed)^(2-g2) = ed / |ed|^(g2-1) (both 0 at ed = 0: the power is
+         * exp(-inf) = 0 there, and the quotient 0 / 0 is taken as its limit 0 below) */
+        s[i] = e[i] + e[i] * p2[i] / c->alpha[i] + ed[i] * p2[NJ + i] / c->beta[i]; /* eq. (23) */
+        ls[i] = fabs(s[i]);
+    }
+    sr_log_n(ls, ls, NJ); /* |s|^r1 and |s|^r2 from one logarithm of |s| */
+    for (int i = 0; i < NJ; ++i) ps[i] = ps[NJ + i] = ls[i];
+    law_pow_from_log_n(ps, NJ, c->r1, 2 * NJ, c->r2);
+    for (int i = 0; i < NJ; ++i) {
+        const double ae = fabs(e[i]), aed = fabs(ed[i]), pe = p2[i], ped = p2[NJ + i];
+        const double sig_ed_2mg2 = aed == 0.0 ? 0.0 : ed[i] / ped;
+        double R = (c->mu1[i] * ps[i] + c->mu2[i] * ps[NJ + i]) * (2.0 + 2.0 * max_nan(ae, aed)) *
+                   sgn(s[i]); /* eq. (30) */
         double cancel = c->beta[i] / c->gamma2 * sig_ed_2mg2 * (1.0 + c->gamma1 / c->alpha[i] * pe);
         a[i] = qdd_md[i] - cancel - R;
         double Gamma = c->gamma2 / c->beta[i] * ped; /* eq. (28): -> 0 as ed -> 0 since g2 > 1 */
