@@ -123,4 +123,7 @@ def test_replaced_rows_drop_the_loop_range():
         s = metrics.summarize(robot, other, case.metrics.settle_after)
         ref = metrics.summarize(robot, other, case.metrics.settle_after, compiled=False)
         assert s["ee_speed_min_max_mm_s"] == ref["ee_speed_min_max_mm_s"]
-        assert s["ee_speed_min_max_mm_s"] != [v * 1e3 for v in res.ee_speed_range], key
+        if key == "q":  # only q_b enters, which moves the chain rigidly: the same speeds up to rounding
+            np.testing.assert_allclose(s["ee_speed_min_max_mm_s"], [v * 1e3 for v in res.ee_speed_range], rtol=1e-12)
+        else:
+            assert s["ee_speed_min_max_mm_s"] != [v * 1e3 for v in res.ee_speed_range], key
