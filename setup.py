@@ -37,15 +37,15 @@ def vector_args() -> list[str]:
     return ["-mavx2", "-mno-fma"]
 
 
-def libmvec_probe(args: list[str]) -> bool:
-    """Whether glibc's vector math library (libmvec) links with compile flags ``args`` (AVX2 builds only).
+def libmvec_probe(args: list[str]) -> bool | None:
+    """Whether glibc's vector math library (libmvec) links with compile flags ``args``; None: not tried.
 
     Compiles and links a three-line program calling ``_ZGVdN4v_exp`` with ``-lmvec``, with the compiler the
-    extensions are built with.  ``SPACEROBOT_NO_LIBMVEC=1`` answers no (the engine's scalar-libm lane loops,
-    spacerobot/sim/vmath.h; tests build it so).
+    extensions are built with.  Not tried for a build without AVX2 or with ``SPACEROBOT_NO_LIBMVEC=1``
+    (the engine's scalar-libm lane loops, spacerobot/sim/vmath.h, which the tests also build so).
     """
     if os.environ.get("SPACEROBOT_NO_LIBMVEC", "") not in ("", "0") or "-mavx2" not in args:
-        return False
+        return None
     import tempfile
 
     from setuptools._distutils.ccompiler import new_compiler
@@ -98,7 +98,8 @@ extensions = [
         depends=["spacerobot/sim/engine.h", "spacerobot/sim/engine_chain.h", "spacerobot/sim/vmath.h",
                  *sorted(str(p) for p in Path("generated").glob("*.h"))],
         include_dirs=["generated", "spacerobot/sim"],
-        define_macros=[("SR_LIBMVEC", "1" if LIBMVEC else "0")],  # vmath.h's primitives
+        # vmath.h's primitives; the probe's answer for _engine.LIBMVEC_PROBE
+        define_macros=[("SR_LIBMVEC", "1" if LIBMVEC else "0"), ("SR_LIBMVEC_TRIED", "0" if LIBMVEC is None else "1")],
         extra_compile_args=COMPILE_ARGS,
         libraries=["mvec", "m"] if LIBMVEC else ["m"],
     ),

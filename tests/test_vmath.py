@@ -10,7 +10,6 @@ is the same number whichever lane computes it (the plant's pose and the planner'
 ``ee_range_row``), and the NFTSM law keeps its special cases e = 0, ed = 0 and NaN.
 """
 import math
-import os
 import platform
 from pathlib import Path
 
@@ -118,18 +117,16 @@ def test_law_pow_is_the_primitives_composition():
 
 
 def test_libmvec_is_used_where_the_build_has_it():
-    """An x86-64 AVX2 glibc build links libmvec unless asked not to (setup.py's probe; not silently lost)."""
-    if os.environ.get("SPACEROBOT_NO_LIBMVEC", "") not in ("", "0") or \
-            os.environ.get("SPACEROBOT_PORTABLE", "") not in ("", "0"):
-        assert not _engine.LIBMVEC
-        return
+    """An x86-64 AVX2 build on glibc with libmvec links it (setup.py's probe does not fail there), unless the
+    build was asked not to try (SPACEROBOT_NO_LIBMVEC=1 or SPACEROBOT_PORTABLE=1)."""
+    assert _engine.LIBMVEC == (_engine.LIBMVEC_PROBE == "linked")
     flags = next((ln for ln in Path("/proc/cpuinfo").read_text().splitlines() if ln.startswith("flags")), "") \
         if Path("/proc/cpuinfo").exists() else ""
     have = platform.machine() == "x86_64" and " avx2" in flags and \
         any(Path(d, "libmvec.so.1").exists() for d in ("/lib/x86_64-linux-gnu", "/usr/lib/x86_64-linux-gnu", "/lib64"))
     if not have:
         pytest.skip("no AVX2 or no libmvec here")
-    assert _engine.LIBMVEC
+    assert _engine.LIBMVEC_PROBE != "failed"
 
 
 # ------------------------------------------------------------------ the law's special cases through the primitives

@@ -605,8 +605,10 @@ def law_pow(const double[::1] x, double y):
     return out
 
 
-LIBMVEC = bool(sr_libmvec())
+LIBMVEC = sr_libmvec() == 1
 """Whether the engine's exp, log and sincos are glibc libmvec's four-lane functions (vmath.h; setup.py's probe)."""
+LIBMVEC_PROBE = {1: "linked", 0: "failed", -1: "not tried"}[sr_libmvec()]
+"""setup.py's libmvec probe at build time: "linked", "failed", or "not tried" (no AVX2, SPACEROBOT_NO_LIBMVEC=1)."""
 
 
 def vmath(str op, const double[::1] x):

@@ -57,7 +57,10 @@ void sr_vmath(int op, const double *x, double *y, double *y2, long n)
     }
 }
 
-int sr_libmvec(void) { return SR_LIBMVEC; }
+#ifndef SR_LIBMVEC_TRIED
+#define SR_LIBMVEC_TRIED 0
+#endif
+int sr_libmvec(void) { return SR_LIBMVEC ? 1 : SR_LIBMVEC_TRIED ? 0 : -1; }
 
 /* ----------------------------------------------------------- trigonometry
  * Kernels take sc = [cos th0, sin th0, ..., cos th3, sin th3].  sc is computed

@@ -186,7 +186,8 @@ void sr_law_pow(const double *x, double y, double *out, long n);
  * y2 = cos(x) (y2 unused otherwise). */
 void sr_vmath(int op, const double *x, double *y, double *y2, long n);
 
-/* 1 when vmath.h's primitives are libmvec's (SR_LIBMVEC, setup.py's probe), 0 for the scalar-libm lane loops. */
+/* 1 when vmath.h's primitives are libmvec's (SR_LIBMVEC, setup.py's probe); else the scalar-libm lane loops,
+ * 0 when the probe failed, -1 when it was not tried (no AVX2, or SPACEROBOT_NO_LIBMVEC=1). */
 int sr_libmvec(void);
 
 /* n calls of the D+h kernel at slowly varying states; returns a checksum (benchmarks). */

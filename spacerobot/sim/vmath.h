@@ -8,7 +8,9 @@
  * log of a negative = NaN, exp(-inf) = 0, exp(+inf) = +inf, NaN stays NaN; sincos of +-inf = NaN).  Each lane's
  * result depends on that lane's argument alone (the vector algorithm is the same in every lane, and libmvec's
  * out-of-range fallback is per lane), so a value is the same number whichever lane and call computes it: the
- * plant's pose and the planner's cos/sin may be mixed (ee_range_row vs sr_planned_ee_speed_n).
+ * plant's pose and the planner's cos/sin may be mixed (ee_range_row vs sr_planned_ee_speed_n).  libmvec picks
+ * its code by the CPU's features at load time (AVX2 + FMA here; an SSE4 pair of calls without them), as libm's
+ * own ifuncs do (__sincos_fma, __ieee754_log_fma): on one machine a run gives the same bits every time.
  *
  * Without it every primitive is a loop over the lanes with scalar libm (exp, log, cos, sin), the engine's
  * results before libmvec bit for bit; the callers are the same code either way. */
