@@ -22,9 +22,9 @@ static inline double max_nan(double a, double b) { return (a > b || isnan(a)) ? 
  * (30)): one log and one exp per power are cheaper than libm's pow (which carries ln x in double-double),
  * and |s|^r1, |s|^r2 share one logarithm.  The controller takes the logs and exps of all joints four a
  * call (sr_log_n, sr_exp_n, vmath.h).  The price is the rounding of y ln x, about 2^-53 |y ln x|, which
- * carries into the result, and exp's and log's own (libmvec's within an ulp or two of libm's): a relative
- * difference to pow below (|y ln x| + 4) 2^-52 (about 20 ulp at the paper case's |s| ~ 1e-6;
- * tests/test_law_pow.py measures it).  Zero, NaN and infinity behave as pow for y > 0: ln 0 = -inf gives
+ * carries into the result, and exp's and log's own (libmvec's within 1-2 ulp of libm's): a relative
+ * difference to pow below (|y ln x| + 2) 2^-52 (about 20 ulp at the paper case's |s| ~ 1e-6;
+ * tests/test_law_pow.py holds it for libm and libmvec).  Zero, NaN and infinity behave as pow for y > 0: ln 0 = -inf gives
  * exp(-inf) = 0, NaN stays NaN, exp(+inf) = +inf. */
 
 /* In place, lx[k] = exp(y lx[k]) for k < n: the powers x^y of the bases whose logarithms are lx, with the
