@@ -1,10 +1,10 @@
 """The planned end-effector speed's range accumulated by the compiled loop as it runs (issue #20).
 
 ``simulate_compiled(..., ee_speed_range=True)`` has the loop update the range at each kept row
-(engine_chain.h ``ee_range_row``), reusing the cos/sin of the plant's base angle (``pose_of``) and
-of the plan's joints (``plan_reference``'s ``sc_p``), instead of the summary's second pass over the
-rows (``sr_planned_ee_speed``).  Here it is held, bit for bit, against that pass and against min
-and max of the speed array, on the runs the summary takes it from: every chain length, the capture
+(engine_chain.h ``ee_range_row``), reusing the cos/sin of the plan's joints (``plan_reference``'s
+``sc_p``; the speed does not depend on the base pose, so D_b, D_bm and J are taken at th0 = 0 by the
+hoisted kernels), instead of the summary's second pass over the rows (``sr_planned_ee_speed``).  Here it is held, bit for bit, against that pass and against min
+and max of the speed array, on the runs the summary takes it from: every chain length (1 to 6), the capture
 planner, measurement noise with a model error, saturation, a run that diverges, a workspace reused
 for another run; and it is absent where it would not be the rows' range (a run cut at a joint
 limit, spatial, not asked for, a result whose rows were replaced).
@@ -24,9 +24,14 @@ from test_summary_c import CASES, example
 
 NOISY = lambda: parse({"sim": {"T": 8.0}, "sensor": {"q_noise_std": [1e-4] * 3, "qd_noise_std": [1e-4] * 3, "seed": 3},
                        "model": {"masses": [1500.0, 33.0, 24.0, 20.0]}}).cases[0]  # noqa: E731
-RUNS = {**{k: CASES[k] for k in ("paper adc on", "paper exact", "saturated", "n = 2",
+SIX = lambda: parse({"robot": {"lengths": [0.5] + [0.4] * 6, "masses": [200.0] + [5.0] * 6,  # noqa: E731
+                               "inertias": [90.0] + [0.2] * 6},
+                     "deadzone": {"d_plus": [3.0] * 6}, "planner": {"mode": "paper", "xi": [0.01] * 6},
+                     "controller": {"delta_hat0": [3.5] * 6, "beta": 5.0},
+                     "initial": {"q": [0.0, 0.0, 0.1] + [0.3] * 6}, "sim": {"T": 3.0}}).cases[0]
+RUNS = {**{k: CASES[k] for k in ("paper adc on", "paper exact", "saturated", "n = 1 (pairwise sums)", "n = 2",
                                  "n = 4", "n = 5", "capture")},
-        "noise and model error": NOISY}
+        "n = 6": SIX, "noise and model error": NOISY}
 
 
 def run(case, **kw):
@@ -50,7 +55,10 @@ def test_loop_range_is_the_rows_range_bit_for_bit(name):
     assert res.status == "ok"
     rng, minmax = rows_range(robot, res)
     assert res.ee_speed_range == rng == minmax
-    assert 0 <= res.ee_speed_range[0] < res.ee_speed_range[1]  # the speed varies along the plan
+    if robot.n_joints == 1:  # one joint has no reaction null space: the RNS plan stands still
+        assert res.ee_speed_range == (0.0, 0.0)
+    else:
+        assert 0 <= res.ee_speed_range[0] < res.ee_speed_range[1]  # the speed varies along the plan
 
 
 def test_summary_takes_the_loop_range():
@@ -123,4 +131,5 @@ def test_replaced_rows_drop_the_loop_range():
         s = metrics.summarize(robot, other, case.metrics.settle_after)
         ref = metrics.summarize(robot, other, case.metrics.settle_after, compiled=False)
         assert s["ee_speed_min_max_mm_s"] == ref["ee_speed_min_max_mm_s"]
-        assert s["ee_speed_min_max_mm_s"] != [v * 1e3 for v in res.ee_speed_range], key
+        if key != "q":  # the base pose (all q reads) does not change the speed, the plan does
+            assert s["ee_speed_min_max_mm_s"] != [v * 1e3 for v in res.ee_speed_range], key

@@ -130,7 +130,8 @@ def test_planned_ee_speed_range_is_the_arrays_min_and_max_bit_for_bit(n):
     lo, hi = _engine.planned_ee_speed_range(n, robot.p, q, q_md, qd_md)
     assert (lo, hi) == (float(speed.min()), float(speed.max()))
     assert (lo * 1e3, hi * 1e3) == (float((speed * 1e3).min()), float((speed * 1e3).max()))
-    for k in (int(speed.argmin()), int(speed.argmax())):  # the extremes are the physical speed
+    rows = {int(speed.argmin()), int(speed.argmax()), *range(0, m, 97)}  # the extremes and rows between
+    for k in sorted(rows):  # the physical speed, from D and J at the row's own base pose (th0 anywhere)
         qk = np.r_[q[k, :3], q_md[k]]
         D = robot.mass_matrix(qk)
         vb = -np.linalg.solve(D[:3, :3], D[:3, 3:] @ qd_md[k])
@@ -140,4 +141,9 @@ def test_planned_ee_speed_range_is_the_arrays_min_and_max_bit_for_bit(n):
     bad = qd_md.copy()
     bad[m // 2, 0] = np.nan
     assert all(np.isnan(v) for v in _engine.planned_ee_speed_range(n, robot.p, q, q_md, bad))
+    for value in (np.nan, np.inf):  # a bad base angle makes its row NaN too, though |v| does not depend on th0
+        bad_q = q.copy()
+        bad_q[m // 3, 2] = value
+        assert all(np.isnan(v) for v in _engine.planned_ee_speed_range(n, robot.p, bad_q, q_md, qd_md))
+        assert np.isnan(_engine.planned_ee_speed(n, robot.p, bad_q, q_md, qd_md)[m // 3])
     assert all(np.isnan(v) for v in _engine.planned_ee_speed_range(n, robot.p, q[:0], q_md[:0], qd_md[:0]))

@@ -163,7 +163,8 @@ int sr_control_law(const sr_case_t *c, const double *q, const double *qd, const 
                    const double *qdd_md, const double *dhat, double *u, double *dhat_next);
 
 /* End-effector speed along the plan [m/s] for n samples: joints at q_md with
- * rates qd_md, base pose q_b and base rates -D_b^-1 D_bm qd_md (zero momentum).
+ * rates qd_md, base pose q_b and base rates -D_b^-1 D_bm qd_md (zero momentum); the speed does not depend
+ * on the base pose (theory.md eq. (43)), but a non-finite base angle makes its row NaN.
  * speed (n values) and range ([min, max] of them, equal to NumPy's bit for bit; NaN when n = 0)
  * may each be NULL.  Returns -1 for an unsupported chain length. */
 int sr_planned_ee_speed(int n_links, const double *p, long n, const double *q_b, long q_b_stride,

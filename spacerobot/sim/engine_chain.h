@@ -771,23 +771,24 @@ void sr_rns_eval_n(const sr_case_t *c, const double q_md[NJ], double qd_md[NJ], 
     planner_reference(c, k_plan, q_md, sc_p, qd_md, qdd_md);
 }
 
-/* The planned end-effector speed squared of one row [m^2/s^2]: joints at q_md with rates qd_md, base pose q_b
- * and base rates Xd_b = -D_b^-1 D_bm qd_md (zero momentum), v = J [Xd_b; qd_md], |v|^2 = v_x^2 + v_y^2;
- * D and J of the parameters p at q = [q_b; q_md], from sc = cos/sin of [th0, q_md] (angles_cos_sin's values,
- * one libm call per angle for both kernels).  md: the D_b factor's diagonal cache (chol_factor_mass), which
- * holds 1 / sqrt(total mass), the same number on every row. */
-static double ee_speed2(const double p[NP], const double sc[NSC], const double q_b[NB], const double q_md[NJ],
+/* The planned end-effector speed squared of one row [m^2/s^2]: joints at q_md with rates qd_md and base rates
+ * Xd_b = -D_b^-1 D_bm qd_md (zero momentum, eq. (43)), v = J [Xd_b; qd_md], |v|^2 = v_x^2 + v_y^2.  |v| does not
+ * depend on the base pose: D_b, D_bm (eq. (43)'s rows) are invariant under base translation and rotation, and
+ * turning the base by th0 turns Xd_b's translation and v by th0 alike, so D_b, D_bm and J are taken at th0 = 0
+ * (base_rows_k, end_effector_k; x0, y0 enter r only), from sc_p = cos/sin of [0, q_md] (plan_reference's
+ * sc_p, angles_cos_sin's values) and the constants k = model_constants(p).  md: the D_b factor's diagonal cache
+ * (chol_factor_mass), which holds 1 / sqrt(total mass), the same number on every row. */
+static double ee_speed2(const double p[NP], const double k[NK], const double sc_p[NSC], const double q_md[NJ],
                         const double qd_md[NJ], mass_diag_t *md)
 {
-    double q[NQ], qd[NQ], D[NQ * NQ], Lb[NB * NB], r[2], J[2 * NQ];
-    for (int i = 0; i < NB; ++i) q[i] = q_b[i];
+    double q[NQ] = {0.0}, qd[NQ], Dr[NB * NQ], Lb[NB * NB], r[2], J[2 * NQ];
     for (int i = 0; i < NJ; ++i) { q[NB + i] = q_md[i]; qd[NB + i] = qd_md[i]; }
-    KERNEL(mass_matrix_sc)(sc, q, p, D);
-    KERNEL(end_effector_sc)(sc, q, p, r, J);
-    base_block_factor(D, Lb, md);
+    KERNEL(base_rows_k)(sc_p, q, p, k, Dr); /* [D_b D_bm] at th0 = 0, stride NQ = NV */
+    KERNEL(end_effector_k)(sc_p, q, p, k, r, J);
+    base_block_factor(Dr, Lb, md);
     for (int i = 0; i < NB; ++i) { /* Xd_b = -D_b^-1 D_bm qd_md */
         double s = 0.0;
-        for (int j = 0; j < NJ; ++j) s += D[i * NQ + NB + j] * qd[NB + j];
+        for (int j = 0; j < NJ; ++j) s += Dr[i * NQ + NB + j] * qd[NB + j];
         qd[i] = -s;
     }
     chol_solve(Lb, NB, qd);
@@ -812,12 +813,14 @@ void sr_planned_ee_speed_n(const double p[NP], long n, const double *q_b, long q
                          const double *qd_md, double *speed, double range[2])
 {
     sr_ee_range_t rg = {INFINITY, -INFINITY, 0, NAN, NAN};
+    double k_p[NK];
+    model_constants(p, k_p);
     for (long k = 0; k < n; ++k) {
-        double sc[NSC];
-        sc[0] = cos(q_b[k * q_b_stride + 2]), sc[1] = sin(q_b[k * q_b_stride + 2]); /* th0, as angles_cos_sin */
-        angles_cos_sin(q_md + NJ * k, 1, sc);                                       /* th1..thn = q_md */
+        double sc_p[NSC] = {1.0, 0.0}; /* th0 = 0, as plan_reference's sc_p */
+        angles_cos_sin(q_md + NJ * k, 1, sc_p); /* th1..thn = q_md */
         mass_diag_t md = {rg.m, rg.inv_sqrt_m, NAN, NAN};
-        const double s2 = ee_speed2(p, sc, q_b + k * q_b_stride, q_md + NJ * k, qd_md + NJ * k, &md);
+        /* + 0 th0: a NaN or Inf base angle still makes the row NaN (cos th0 did; +-0 leaves s2 >= 0 as is) */
+        const double s2 = ee_speed2(p, k_p, sc_p, q_md + NJ * k, qd_md + NJ * k, &md) + 0.0 * q_b[k * q_b_stride + 2];
         rg.m = md.m, rg.inv_sqrt_m = md.inv_sqrt_m;
         if (speed) speed[k] = sqrt(s2);
         ee_range_add(s2, &rg);
@@ -830,16 +833,13 @@ void sr_planned_ee_speed_n(const double p[NP], long n, const double *q_b, long q
 
 /* sr_run_n's hook at kept row k (rec->ee_range, engine.h): the row's planned end-effector speed into the
  * running range, as sr_planned_ee_speed_n computes it over the recorded rows afterwards, bit for bit: the
- * cos/sin of th0 are the plant's pose at the row (pose_of(x)), those of q_md the plan's reference
- * (plan_reference's sc_p), the libm values sr_planned_ee_speed_n computes itself. */
-static void ee_range_row(const double p[NP], const double x[NX], const pose_t *ps, const plan_t *pl,
-                         const double qmd[NJ], const double qdmd[NJ], sr_ee_range_t *r)
+ * cos/sin of [0, q_md] are the plan's reference (plan_reference's sc_p), the libm values sr_planned_ee_speed_n
+ * computes itself; k_p = model_constants(p), once per run.  The base pose does not enter (ee_speed2). */
+static void ee_range_row(const double p[NP], const double k_p[NK], const plan_t *pl, const double qmd[NJ],
+                         const double qdmd[NJ], sr_ee_range_t *r)
 {
-    double sc[NSC];
-    memcpy(sc, pl->sc_p, sizeof sc);
-    sc[0] = ps->sc[0], sc[1] = ps->sc[1];
     mass_diag_t md = {r->m, r->inv_sqrt_m, NAN, NAN};
-    ee_range_add(ee_speed2(p, sc, x, qmd, qdmd, &md), r);
+    ee_range_add(ee_speed2(p, k_p, pl->sc_p, qmd, qdmd, &md), r);
     r->m = md.m, r->inv_sqrt_m = md.inv_sqrt_m;
 }
 
@@ -1398,10 +1398,10 @@ int sr_capture_eval_n(const sr_case_t *c, const double q0[NQ], double t, const d
 }
 
 /* sr_run_n's hook of the planned end-effector speed's range: planar only (rec->ee_range is ignored). */
-static inline void ee_range_row(const double p[NP], const double x[NX], const pose_t *ps, const plan_t *pl,
-                                const double qmd[NJ], const double qdmd[NJ], sr_ee_range_t *r)
+static inline void ee_range_row(const double p[NP], const double k_p[NK], const plan_t *pl, const double qmd[NJ],
+                                const double qdmd[NJ], sr_ee_range_t *r)
 {
-    (void)p, (void)x, (void)ps, (void)pl, (void)qmd, (void)qdmd, (void)r;
+    (void)p, (void)k_p, (void)pl, (void)qmd, (void)qdmd, (void)r;
 }
 #endif
 /* --------------------------------------------------------------- controller */
@@ -1660,7 +1660,7 @@ long sr_run_n(const sr_case_t *c, const double q0[NQ], const double qd0[NV], sr_
             check_channel(SR_CH_TAU, tau, NJ, 0.0, fault) || check_channel(SR_CH_DELTA_HAT, z_c, NJ, 0.0, fault) ||
             check_channel(SR_CH_MOMENTUM, mom, NMOM, 0.0, fault) || check_channel(SR_CH_ENERGY, mom + NMOM, 1, 0.0, fault)))
             return k;
-        if (rec->ee_range) ee_range_row(c->p, x, &ps, &plan, qmd, qdmd, rec->ee_range); /* row k is kept */
+        if (rec->ee_range) ee_range_row(c->p, k_plant, &plan, qmd, qdmd, rec->ee_range); /* row k is kept */
         if (k == 0) rec->joint_work[0] = 0.0;
         if (k == c->n_steps) return k + 1;
 
