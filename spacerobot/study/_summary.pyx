@@ -90,7 +90,7 @@ def reductions(const double[:] t, const double[:, ::1] q, const double[:, ::1] q
         ``momentum_drift`` (3,), the floats ``attitude`` and
         ``energy_residual``; ``None`` when any value read is not finite.
     """
-    cdef Py_ssize_t m = t.shape[0], n = q_md.shape[1], k, j, prev, cnt_in = 0, cnt_held = 0, cnt_pairs = 0
+    cdef Py_ssize_t m = t.shape[0], n = q_md.shape[1], k, j, prev, cnt_in, cnt_held, cnt_pairs
     if m == 0 or q.shape[0] != m or q.shape[1] != 3 + n or qdd_md.shape[1] != n or u.shape[1] != n \
             or tau.shape[1] != n or momentum.shape[1] != 3 or u_max.shape[0] != n or q_md.shape[0] != m \
             or qdd_md.shape[0] != m or u.shape[0] != m or tau.shape[0] != m or momentum.shape[0] != m \
@@ -106,8 +106,11 @@ def reductions(const double[:] t, const double[:, ::1] q, const double[:, ::1] q
     cdef double[::1] var = out["variation"]
     drift_arr = np.zeros(3)
     cdef double[::1] drift = drift_arr
-    cdef double att = 0.0, eres = 0.0, x, e, ep, dt, T = t[m - 1], a0, a1, a2
-    cdef int bad = 0, any_after = 0, in_k, held_k, held_prev = 0
+    cdef double att = 0.0, eres = 0.0, x, e, ep, dt, T = t[m - 1], a0, a1, a2, ae, uk, tk, bound
+    # one joint's accumulators (a_*), kept in registers: the joints are the outer loop, the rows the inner one,
+    # so each accumulator still takes its rows in order k = 0, 1, ... (the same sums, bit for bit)
+    cdef double a_e, a_after, a_u, a_tau, a_qdd, a_sat, a_iae, a_ise, a_in, a_eu, a_et, a_flips, a_var
+    cdef int bad = 0, any_after = 0, in_k, held_k, held_prev
     cdef double *buf = NULL
     cdef double *b_iae
     cdef double *b_ise
@@ -122,8 +125,7 @@ def reductions(const double[:] t, const double[:, ::1] q, const double[:, ::1] q
     b_iae, b_ise, b_eu, b_et, b_var = buf, buf + m, buf + 2 * m, buf + 3 * m, buf + 4 * m
     with nogil:
         a0, a1, a2 = momentum[0, 0], momentum[0, 1], momentum[0, 2]
-        prev = -1
-        for k in range(m):
+        for k in range(m):  # the rows' own channels
             if not isfinite(t[k]) or not isfinite(energy[k]) or not isfinite(joint_work[k]):
                 bad = 1
             x = fabs(q[k, 2] - q[0, 2])
@@ -140,57 +142,64 @@ def reductions(const double[:] t, const double[:, ::1] q, const double[:, ::1] q
             drift[2] = amax(drift[2], x)
             x = fabs(energy[k] - energy[0] - joint_work[k])
             eres = amax(eres, x)
-            in_k = window and t[k] >= inside_from
-            held_k = in_k and t[k] < T
             if t[k] >= after_time:
                 any_after = 1
-            for j in range(n):
+        for j in range(n):  # then each joint's, over the rows
+            a_e = a_after = a_u = a_tau = a_qdd = a_sat = 0.0
+            a_iae = a_ise = a_in = a_eu = a_et = a_flips = a_var = 0.0
+            bound = u_max[j]
+            prev = -1
+            held_prev = 0
+            cnt_in = cnt_held = cnt_pairs = 0
+            for k in range(m):
                 e = q[k, 3 + j] - q_md[k, j]
-                if not isfinite(e) or not isfinite(u[k, j]) or not isfinite(tau[k, j]) or not isfinite(qdd_md[k, j]):
+                uk, tk = u[k, j], tau[k, j]
+                if not isfinite(e) or not isfinite(uk) or not isfinite(tk) or not isfinite(qdd_md[k, j]):
                     bad = 1
-                max_e[j] = amax(max_e[j], fabs(e))
+                ae = fabs(e)
+                a_e = amax(a_e, ae)
                 if t[k] >= after_time:
-                    max_after[j] = amax(max_after[j], fabs(e))
-                peak_u[j] = amax(peak_u[j], fabs(u[k, j]))
-                peak_tau[j] = amax(peak_tau[j], fabs(tau[k, j]))
-                max_qdd[j] = amax(max_qdd[j], fabs(qdd_md[k, j]))
-                if fabs(u[k, j]) >= u_max[j]:
-                    sat[j] += 1.0
+                    a_after = amax(a_after, ae)
+                a_u = amax(a_u, fabs(uk))
+                a_tau = amax(a_tau, fabs(tk))
+                a_qdd = amax(a_qdd, fabs(qdd_md[k, j]))
+                if fabs(uk) >= bound:
+                    a_sat += 1.0
+                in_k = window and t[k] >= inside_from
+                held_k = in_k and t[k] < T
                 if in_k:
-                    max_in[j] = amax(max_in[j], fabs(e))
+                    a_in = amax(a_in, ae)
                     if prev >= 0:  # trapezoid over consecutive rows inside the window
                         ep = q[prev, 3 + j] - q_md[prev, j]
                         dt = t[k] - t[prev]
                         if pairwise:
-                            b_iae[cnt_in] = 0.5 * (fabs(e) + fabs(ep)) * dt
+                            b_iae[cnt_in] = 0.5 * (ae + fabs(ep)) * dt
                             b_ise[cnt_in] = 0.5 * (e * e + ep * ep) * dt
                         else:
-                            iae[j] += 0.5 * (fabs(e) + fabs(ep)) * dt
-                            ise[j] += 0.5 * (e * e + ep * ep) * dt
+                            a_iae += 0.5 * (ae + fabs(ep)) * dt
+                            a_ise += 0.5 * (e * e + ep * ep) * dt
+                        cnt_in += 1
+                    prev = k
                 if held_k:  # u_k held over [t_k, t_{k+1})
                     dt = t[k + 1] - t[k]
                     if pairwise:
-                        b_eu[cnt_held] = u[k, j] * u[k, j] * dt
-                        b_et[cnt_held] = tau[k, j] * tau[k, j] * dt
+                        b_eu[cnt_held] = uk * uk * dt
+                        b_et[cnt_held] = tk * tk * dt
                     else:
-                        en_u[j] += u[k, j] * u[k, j] * dt
-                        en_tau[j] += tau[k, j] * tau[k, j] * dt
+                        a_eu += uk * uk * dt
+                        a_et += tk * tk * dt
+                    cnt_held += 1
                     if held_prev:  # rows k - 1 and k both held
-                        if u[k, j] * u[k - 1, j] < 0:
-                            flips[j] += 1.0
+                        if uk * u[k - 1, j] < 0:
+                            a_flips += 1.0
                         if pairwise:
-                            b_var[cnt_pairs] = fabs(u[k, j] - u[k - 1, j])
+                            b_var[cnt_pairs] = fabs(uk - u[k - 1, j])
                         else:
-                            var[j] += fabs(u[k, j] - u[k - 1, j])
-            if in_k:
-                if prev >= 0:
-                    cnt_in += 1
-                prev = k
-            if held_k:
-                cnt_held += 1
-                if held_prev:
-                    cnt_pairs += 1
-            held_prev = held_k
+                            a_var += fabs(uk - u[k - 1, j])
+                        cnt_pairs += 1
+                held_prev = held_k
+            max_e[j], max_after[j], peak_u[j], peak_tau[j], max_qdd[j], sat[j] = a_e, a_after, a_u, a_tau, a_qdd, a_sat
+            iae[j], ise[j], max_in[j], en_u[j], en_tau[j], flips[j], var[j] = a_iae, a_ise, a_in, a_eu, a_et, a_flips, a_var
         if pairwise:
             iae[0] = pairwise_sum(b_iae, cnt_in)
             ise[0] = pairwise_sum(b_ise, cnt_in)
