@@ -259,7 +259,8 @@ def simulate_compiled(
     ee_speed_range : bool
         Planar: the result's ``ee_speed_range``, ``(min, max)`` of the
         planned end-effector speed over its rows [m/s], accumulated by the
-        loop as it runs (its cos/sin of ``th0`` and ``q_md`` reused;
+        loop as it runs (the plan's cos/sin of ``q_md`` reused; the speed
+        does not depend on the base pose, theory.md eq. (43);
         :func:`spacerobot.study.metrics.planned_ee_speed_range` of the plant
         and the result bit for bit) instead of a second pass over the rows;
         ``None`` when not asked, spatial, or when the rows end at a joint
