@@ -194,10 +194,11 @@ MUTATIONS = [
              first=("tests/test_vmath.py",)),
     Mutation("C vmath: sr_sincos_n's cos from the sin lanes", "spacerobot/sim/vmath.h",
              "c[k + l] = cv[l];", "c[k + l] = sv[l];", first=("tests/test_vmath.py",)),
-    Mutation("C: planned end-effector speed's th0 cos/sin from scalar libm, not the plant's sincos",
+    Mutation("C: planned end-effector speed's q_md cos/sin from scalar libm, not the loop's sincos",
              "spacerobot/sim/engine_chain.h",
-             "        angles_cos_sin(th, 0, sc);\n",
-             "        angles_cos_sin(th, 0, sc);\n        sc[0] = cos(th[0]), sc[1] = sin(th[0]);\n",
+             "        angles_cos_sin(q_md + NJ * k, 1, sc_p); /* th1..thn = q_md */\n",
+             "        angles_cos_sin(q_md + NJ * k, 1, sc_p); /* th1..thn = q_md */\n"
+             "        for (int a = 1; a < NA; ++a) sc_p[2 * a] = cos(q_md[NJ * k + a - 1]), sc_p[2 * a + 1] = sin(q_md[NJ * k + a - 1]);\n",
              first=("tests/test_ee_range_engine.py",)),
     # ------------------------------- issue 20: the divergence screens, the kernels' demand order
     Mutation("C: the recorded channels' screen never sends to the scan", "spacerobot/sim/engine_chain.h",
