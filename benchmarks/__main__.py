@@ -365,12 +365,15 @@ relative = true
 """
 
 
-def engine_only(cases, threads: int) -> dict:
+def engine_only(cases, threads: int, replay: bool = False) -> dict:
     """The compiled loop alone over ``cases``: each case's ``sr_run`` on a reused workspace, on ``threads`` threads.
 
     The case structs are built first (not timed); each thread takes every
     ``threads``-th case and times its own runs with ``time.thread_time`` (CPU
-    of that thread) as well as the wall of the whole.
+    of that thread) as well as the wall of the whole.  With ``replay``, each
+    thread keeps a :class:`~spacerobot.sim.plan_cache.PlanCache` as a sweep's
+    thread does and the loop replays the plans it holds (the keys are computed
+    before the timed call): the engine's own work in a sweep.
 
     Returns
     -------
@@ -382,6 +385,7 @@ def engine_only(cases, threads: int) -> dict:
 
     from spacerobot.sim import _engine
     from spacerobot.sim.engine import case_struct
+    from spacerobot.sim.plan_cache import PlanCache, plan_key
     from spacerobot.study.case import _plant_and_plan, make_controller
 
     structs = []
@@ -394,10 +398,15 @@ def engine_only(cases, threads: int) -> dict:
 
     def work(i):
         ws = _engine.Workspace(cases[0].sim.n_steps, cases[0].robot.n_links)
+        plans = PlanCache() if replay else None
         for s, q0, qd0 in structs[i::threads]:
+            key = plan_key(s, q0) if replay else None
+            plan = plans.get(key) if replay else None
             t0 = time.thread_time()
-            _engine.run(s, q0, qd0, ws)
+            rows, fault = _engine.run(s, q0, qd0, ws, None, None, None, False, plan)
             cpu[i] += time.thread_time() - t0
+            if replay and plan is None and fault is None and rows == s["n_steps"] + 1:
+                plans.put(key, ws.q_md, ws.qd_md, ws.qdd_md, ws.plan_info, rows)
 
     t0 = time.perf_counter()
     pool = [threading.Thread(target=work, args=(i,)) for i in range(threads)]
@@ -475,7 +484,11 @@ def bench_sweep(quick: bool) -> dict:
         sw_mc = tmp / "mc10k.toml"
         sw_mc.write_text(MC_PAPER.format(base=ROOT / "examples" / "paper.toml", n=n_mc, plant_only=plant_only))
         log(f"sweep: engine only, {n_mc} cases on {cores} threads ...")
-        eng = engine_only([sc.case for sc in load_sweep(sw_mc).cases], cores)
+        mc_cases = [sc.case for sc in load_sweep(sw_mc).cases]
+        eng = engine_only(mc_cases, cores)
+        log(f"sweep: engine only with the plans replayed (as a sweep's threads do), {n_mc} cases ...")
+        eng_replay = engine_only(mc_cases, cores, replay=True)
+        del mc_cases
         log(f"sweep: {n_mc}-case Monte Carlo, end to end (python -m spacerobot.sweep) ...")
         mc = sweep_cli(sw_mc, tmp / "mc10k")
         sw_small = tmp / "mc1k.toml"
@@ -495,6 +508,10 @@ def bench_sweep(quick: bool) -> dict:
             "mc_wall_vs_engine_only_cpu_over_cores": mc["wall_s"] / (eng["cpu_s"] / cores),
             "mc_wall_vs_engine_only_wall": mc["wall_s"] / eng["wall_s"],
             "mc_cpu_vs_engine_only_cpu": mc["cpu_s"] / eng["cpu_s"],
+            "engine_replayed_wall_s": eng_replay["wall_s"], "engine_replayed_cpu_s": eng_replay["cpu_s"],
+            "engine_replayed_cpu_per_case_ms": eng_replay["cpu_s"] / n_mc * 1e3,
+            "mc_wall_vs_engine_replayed_cpu_over_cores": mc["wall_s"] / (eng_replay["cpu_s"] / cores),
+            "mc_cpu_vs_engine_replayed_cpu": mc["cpu_s"] / eng_replay["cpu_s"],
             "small_cases": n_small, "small_exit": small["exit"], "small_wall_s": small["wall_s"],
             "peak_rss_mb_small": small["peak_rss_mb"], "peak_rss_mb_mc": mc["peak_rss_mb"],
             "peak_rss_mc_vs_small": mc["peak_rss_mb"] / small["peak_rss_mb"],
@@ -508,7 +525,10 @@ def bench_sweep(quick: bool) -> dict:
         f"{mc['cpu_s']:.1f} s); engine only {eng['wall_s']:.1f} s on {cores} threads (CPU {eng['cpu_s']:.1f} s, "
         f"{out['engine_only_cpu_per_case_ms']:.2f} ms/case): ratio {out['mc_wall_vs_engine_only_cpu_over_cores']:.3f} "
         f"(wall / (engine CPU / cores)), {out['mc_wall_vs_engine_only_wall']:.3f} (wall / engine wall), "
-        f"{out['mc_cpu_vs_engine_only_cpu']:.3f} (CPU / engine CPU); peak RSS {n_small} cases "
+        f"{out['mc_cpu_vs_engine_only_cpu']:.3f} (CPU / engine CPU); engine with the plans replayed CPU "
+        f"{eng_replay['cpu_s']:.1f} s ({out['engine_replayed_cpu_per_case_ms']:.2f} ms/case): ratio "
+        f"{out['mc_wall_vs_engine_replayed_cpu_over_cores']:.3f}, CPU {out['mc_cpu_vs_engine_replayed_cpu']:.3f}; "
+        f"peak RSS {n_small} cases "
         f"{small['peak_rss_mb']:.0f} MB, {n_mc} cases {mc['peak_rss_mb']:.0f} MB; load {out['load_average_at_start']} "
         f"-> {out['load_average_at_end']}")
     out["targets"] = [

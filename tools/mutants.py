@@ -66,6 +66,7 @@ SWEEP_TESTS = ("tests/test_sweep_pieces.py",)
 DRAWS_TESTS = ("tests/test_sweep_draws.py",)
 FAST_TESTS = ("tests/test_sweep_fast.py",)
 PIECES_TESTS = ("tests/test_connecting_pieces.py",)
+PLAN_CACHE_TESTS = ("tests/test_plan_cache.py",)
 SPATIAL_TESTS = ("tests/test_spatial_urdf.py", "tests/test_spatial_oracles.py", "tests/test_spatial_motion.py")
 SPATIAL_LOOP_TESTS = ("tests/test_spatial_closed_loop.py",)
 SPATIAL_ENGINE_TESTS = ("tests/test_spatial_engine.py", "tests/test_spatial_engine_agreement.py")
@@ -379,6 +380,26 @@ MUTATIONS = [
              " + 0.0 * q_b[k * q_b_stride + 2];", ";", first=SUMMARY_TESTS),
     Mutation("C ee range: the hook's constants those of the law's model", "spacerobot/sim/engine_chain.h",
              "ee_range_row(c->p, k_plant, &plan,", "ee_range_row(c->p, k_model, &plan,", first=EE_RANGE_TESTS),
+    Mutation("C plan replay: a replayed row one row late", "spacerobot/sim/engine_chain.h",
+             "memcpy(qdmd, c->plan_qd_md + NJ * k,", "memcpy(qdmd, c->plan_qd_md + NJ * (k + (k < c->n_steps)),",
+             first=PLAN_CACHE_TESTS),
+    Mutation("C plan replay: the EE hook's cos/sin left at row 0's", "spacerobot/sim/engine_chain.h",
+             "    if (hooks) plan_cos_sin(pl, qmd);\n", "    (void)hooks;\n",
+             first=PLAN_CACHE_TESTS),
+    Mutation("C plan replay: the replayed rows overwritten by a plan that never advances", "spacerobot/sim/engine_chain.h",
+             "            plan_replayed(&plan, qmd, rec->ee_range != NULL);\n",
+             "            plan_reference(c, &plan, q0, k * h, qmd, qdmd, qddmd, info);\n", first=PLAN_CACHE_TESTS),
+    Mutation("py plan key: xi left out of the key", "spacerobot/sim/plan_cache.py",
+             '"noisy", "disturbed",', '"noisy", "disturbed", "xi",', first=PLAN_CACHE_TESTS),
+    Mutation("py plan key: q0 left out of the key", "spacerobot/sim/plan_cache.py",
+             "pickle.dumps((fields, np.ascontiguousarray(q0, dtype=float).tobytes())", "pickle.dumps((fields, b\"\")",
+             first=PLAN_CACHE_TESTS),
+    Mutation("py plan cache: a diverged run's plan kept", "spacerobot/sim/engine.py",
+             "plan is None and fault is None and rows == int(n_steps) + 1:", "plan is None:", first=PLAN_CACHE_TESTS),
+    Mutation("py plan cache: the workspace's arrays kept, not copies", "spacerobot/sim/plan_cache.py",
+             'np.array(a[:rows], dtype=float, order="C")', "a[:rows]", first=PLAN_CACHE_TESTS),
+    Mutation("py plan cache: the least recently used never dropped", "spacerobot/sim/plan_cache.py",
+             "while self._plans and self._bytes + size > self.max_bytes:", "while False:", first=PLAN_CACHE_TESTS),
     Mutation("C ee range: a NaN row ignored", "spacerobot/sim/engine_chain.h",
              "    r->nan |= isnan(s2);\n", "", first=SUMMARY_TESTS),
     Mutation("py: the loop's EE range kept past a joint limit", "spacerobot/sim/engine.py",

@@ -89,6 +89,10 @@ cdef extern from "engine.h" nogil:
         double h
         double rate_limit
         long n_steps
+        const double *plan_q_md
+        const double *plan_qd_md
+        const double *plan_qdd_md
+        const double *plan_info
     ctypedef struct sr_ee_range_t:
         double lo2
         double hi2
@@ -369,11 +373,12 @@ cdef int _case(dict case, sr_case_t *c) except -1:
     c.noisy = 0
     c.noise_q = c.noise_qd = NULL
     c.user_law, c.user_ctx = NULL, NULL
+    c.plan_q_md = c.plan_qd_md = c.plan_qdd_md = c.plan_info = NULL
     return 0
 
 
 def run(dict case, const double[::1] q0, const double[::1] qd0, Workspace ws, user_law=None,
-        noise_q=None, noise_qd=None, bint ee_range=False):
+        noise_q=None, noise_qd=None, bint ee_range=False, plan=None):
     """Run the closed loop described by ``case`` into ``ws``.
 
     Parameters
@@ -393,6 +398,11 @@ def run(dict case, const double[::1] q0, const double[::1] qd0, Workspace ws, us
         as it runs (engine.h ``sr_record_t.ee_range``; equal to
         :func:`planned_ee_speed_range` of the rows bit for bit; NaN for no
         row).  Otherwise (and spatial) ``ws.ee_speed_range`` is NaN.
+    plan : tuple of 4 ndarray, optional
+        ``(q_md, qd_md, qdd_md, plan_info)``, shapes ``(>= n_steps + 1, n)``
+        three times and ``(>= n_steps + 1, 2)``: the plan's rows as a run of
+        the same plan inputs recorded them (:func:`spacerobot.sim.engine.plan_key`),
+        replayed instead of planned (engine.h ``sr_case_t.plan_q_md``).
 
     Returns
     -------
@@ -443,6 +453,14 @@ def run(dict case, const double[::1] q0, const double[::1] qd0, Workspace ws, us
             raise ValueError("noise arrays must have shape (n_steps + 1, n)")
         c.noise_q, c.noise_qd = &nq_v[0, 0], &nqd_v[0, 0]
     c.user_law, c.user_ctx = NULL, NULL
+    cdef const double[:, ::1] pq, pqd, pqdd, pinfo
+    if plan is not None:
+        pq, pqd, pqdd, pinfo = plan
+        if (pq.shape[0] < c.n_steps + 1 or pqd.shape[0] < c.n_steps + 1 or pqdd.shape[0] < c.n_steps + 1
+                or pinfo.shape[0] < c.n_steps + 1 or pq.shape[1] != nj or pqd.shape[1] != nj or pqdd.shape[1] != nj
+                or pinfo.shape[1] != 2):
+            raise ValueError(f"plan: arrays of n_steps + 1 = {c.n_steps + 1} rows of {nj}, {nj}, {nj} and 2 values")
+        c.plan_q_md, c.plan_qd_md, c.plan_qdd_md, c.plan_info = &pq[0, 0], &pqd[0, 0], &pqdd[0, 0], &pinfo[0, 0]
     cdef _UserLaw law
     if c.law == 3:
         if not isinstance(user_law, _UserLaw):

@@ -83,6 +83,11 @@ typedef struct {
     double h;                        /* step [s]                                */
     double rate_limit;               /* divergence threshold on |qd|            */
     long n_steps;
+    /* a plan to replay instead of planning (NULL: plan): rows 0..n_steps of q_md, qd_md, qdd_md (n each) and
+     * plan_info (2), as an earlier run of the same plan inputs recorded them.  The plan reads only the planner's
+     * fields of this struct, h, n_steps and q0, never the plant's state, so its rows are a function of those
+     * (spacerobot.sim.engine.plan_key); the replayed run is then the planned run bit for bit. */
+    const double *plan_q_md, *plan_qd_md, *plan_qdd_md, *plan_info;
 } sr_case_t;
 
 /* Caller-owned recording buffers, (n_steps + 1) rows each, row-major.  n_q = 3 + n planar, 7 + n spatial;

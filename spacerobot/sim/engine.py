@@ -44,6 +44,7 @@ from ..model.spatial_robot import SpatialRobot
 from ..plan.capture import CapturePlanner, CaptureReference, SpatialCapturePlanner
 from ..plan.rns import RNSPlanner
 from ..control.protocols import Reference
+from .plan_cache import PlanCache, plan_key
 from .reference import DEFAULT_RATE_LIMIT, SimResult, result_from_records
 from ..control.user import ControllerError
 
@@ -238,6 +239,7 @@ def simulate_compiled(
     stop=None,
     copy: bool | None = None,
     ee_speed_range: bool = False,
+    plan_cache: PlanCache | None = None,
 ) -> SimResult:
     """Run the closed loop in C; same arguments and result as :func:`spacerobot.sim.reference.simulate`.
 
@@ -265,6 +267,13 @@ def simulate_compiled(
         and the result bit for bit) instead of a second pass over the rows;
         ``None`` when not asked, spatial, or when the rows end at a joint
         limit before the loop's last row.
+    plan_cache : PlanCache, optional
+        Plans of earlier runs (a sweep's thread keeps one): when it holds
+        this run's :func:`~spacerobot.sim.plan_cache.plan_key`, the loop
+        replays that plan instead of planning (the same rows bit for bit;
+        the planner's share of the loop is saved, 13.5 % of the instructions
+        of a paper-case run under a model error); otherwise a run that
+        records every row leaves its plan there.
 
     Notes
     -----
@@ -289,7 +298,11 @@ def simulate_compiled(
             ref_type = CaptureReference if isinstance(planner, (CapturePlanner, SpatialCapturePlanner)) else Reference
             user = _engine.user_law(controller, robot.n_joints, float(h), ref_type, stop, spatial)
             case["delta_hat0"] = user.initial_row().tolist()
-        rows, fault = _engine.run(case, q0, qd0, ws, user, nq, nqd, ee_speed_range and not spatial)
+        key = plan_key(case, q0) if plan_cache is not None else None
+        plan = plan_cache.get(key) if key is not None else None
+        rows, fault = _engine.run(case, q0, qd0, ws, user, nq, nqd, ee_speed_range and not spatial, plan)
+        if key is not None and plan is None and fault is None and rows == int(n_steps) + 1:
+            plan_cache.put(key, ws.q_md, ws.qd_md, ws.qdd_md, ws.plan_info, rows)
     except ControllerError as exc:
         error, rows, fault = exc, exc.rows, None
     wall = time.perf_counter() - wall0

@@ -99,6 +99,8 @@
 #define plan_init SR_N(plan_init)
 #define plan_reference SR_N(plan_reference)
 #define plan_advance SR_N(plan_advance)
+#define plan_cos_sin SR_N(plan_cos_sin)
+#define plan_replayed SR_N(plan_replayed)
 #define rns_project SR_N(rns_project)
 #define base_inverse_t SR_N(base_inverse_t)
 #define base_inverse SR_N(base_inverse)
@@ -707,13 +709,28 @@ typedef struct {
     double zq[NQ], d0[2], zqdot[NQ], sc_p[NSC], k_plan[NK];
 } plan_t;
 
+/* pl->sc_p = cos/sin of [0, q_md] (planner: th0 = 0, th1..thn = q_md). */
+static inline void plan_cos_sin(plan_t *pl, const double q_md[NJ])
+{
+    for (int i = 0; i < NSC; ++i) pl->sc_p[i] = i == 0 ? 1.0 : 0.0;
+    angles_cos_sin(q_md, 1, pl->sc_p);
+}
+
 /* q_md(0) = q_m(0); the capture plan also starts at q_b(0). */
 static void plan_init(const sr_case_t *c, const double q0[NQ], plan_t *pl)
 {
     memcpy(pl->zq, q0, sizeof(double) * NQ);
+    plan_cos_sin(pl, q0 + NB); /* sc_p of row 0 (plan_reference sets it on each planned row) */
     model_constants(c->p_plan, pl->k_plan);
     pl->d0[0] = pl->d0[1] = 0.0;
     if (c->capture) capture_start(c, q0, pl->d0);
+}
+
+/* Base-kind hook: what a replayed row (sr_case_t.plan_q_md) leaves in the plan state for the row's hooks:
+ * the EE-range hook's sc_p, as plan_reference computes it from the same q_md (only when the hook runs). */
+static inline void plan_replayed(plan_t *pl, const double qmd[NJ], int hooks)
+{
+    if (hooks) plan_cos_sin(pl, qmd);
 }
 
 /* The reference at step time t: q_md, qd_md, qdd_md and the capture planner's info (left as is for RNS). */
@@ -722,8 +739,7 @@ static void plan_reference(const sr_case_t *c, plan_t *pl, const double q0[NQ], 
 {
     const double *z_p = pl->zq + NB;
     memcpy(qmd, z_p, sizeof(double) * NJ);
-    for (int i = 0; i < NSC; ++i) pl->sc_p[i] = i == 0 ? 1.0 : 0.0;
-    angles_cos_sin(z_p, 1, pl->sc_p); /* planner: th0 = 0, th1..thn = q_md */
+    plan_cos_sin(pl, z_p);
     if (c->capture) {
         capture_eval(c, pl->d0, q0 + NB, t, pl->zq, pl->zqdot, qddmd, info);
         memcpy(qdmd, pl->zqdot + NB, sizeof(double) * NJ);
@@ -1369,6 +1385,9 @@ static void plan_reference(const sr_case_t *c, plan_t *pl, const double q0[NQ], 
         planner_reference(c, pl->z, qdmd, qddmd);
 }
 
+/* Base-kind hook: nothing of a replayed row is left in the 3-D plan state (no row hook reads it). */
+static inline void plan_replayed(plan_t *pl, const double qmd[NJ], int hooks) { (void)pl, (void)qmd, (void)hooks; }
+
 static void plan_advance(const sr_case_t *c, plan_t *pl, const double q0[NQ], double t, double h,
                          const double qdmd[NJ])
 {
@@ -1582,6 +1601,7 @@ double sr_bench_mass_bias_n(const double q0[NQ], const double qd[NV], const doub
 long sr_run_n(const sr_case_t *c, const double q0[NQ], const double qd0[NV], sr_record_t *rec, sr_fault_t *fault)
 {
     const double h = c->h;
+    const int replay = c->plan_q_md != NULL; /* the plan's rows from an earlier run (engine.h) */
     double x[NX], z_c[NJ], z_c_next[NJ], info[2] = {NAN, NAN};
     plan_t plan;
     mass_diag_t md_plant = {NAN, NAN}, md_model = {NAN, NAN}; /* chol_factor_mass's caches */
@@ -1611,7 +1631,15 @@ long sr_run_n(const sr_case_t *c, const double q0[NQ], const double qd0[NV], sr_
         pose_of(x, &ps);
         mass_bias_at(c->p, k_plant, x, &ps, D, hv);
         base_momentum(c->p, D, x, mom);
-        plan_reference(c, &plan, q0, k * h, qmd, qdmd, qddmd, info);
+        if (replay) { /* row k of an earlier run of the same plan inputs: the same numbers plan_reference gives */
+            memcpy(qmd, c->plan_q_md + NJ * k, sizeof(double) * NJ);
+            memcpy(qdmd, c->plan_qd_md + NJ * k, sizeof(double) * NJ);
+            memcpy(qddmd, c->plan_qdd_md + NJ * k, sizeof(double) * NJ);
+            memcpy(info, c->plan_info + 2 * k, sizeof info);
+            plan_replayed(&plan, qmd, rec->ee_range != NULL);
+        } else {
+            plan_reference(c, &plan, q0, k * h, qmd, qdmd, qddmd, info);
+        }
         rec->plan_info[2 * k] = info[0];
         rec->plan_info[2 * k + 1] = info[1];
         /* the law sees the measured state (joint noise, theory.md eq. (55); zero-order hold) and D, h of its own model there */
@@ -1685,7 +1713,7 @@ long sr_run_n(const sr_case_t *c, const double q0[NQ], const double qd0[NV], sr_
         double w = rec->joint_work[k];
         for (int i = 0; i < NJ; ++i) w += tau[i] * (xn[QJ + i] - x[QJ + i]);
         rec->joint_work[k + 1] = w;
-        plan_advance(c, &plan, q0, k * h, h, qdmd);
+        if (!replay) plan_advance(c, &plan, q0, k * h, h, qdmd);
         memcpy(x, xn, sizeof x);
         memcpy(z_c, z_c_next, sizeof z_c);
     }
@@ -1740,6 +1768,8 @@ long sr_run_n(const sr_case_t *c, const double q0[NQ], const double qd0[NV], sr_
 #undef plan_init
 #undef plan_reference
 #undef plan_advance
+#undef plan_replayed
+#undef plan_cos_sin
 #undef rns_project
 #undef base_inverse_t
 #undef base_inverse

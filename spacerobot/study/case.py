@@ -213,7 +213,7 @@ def check_plan_limits(case: CaseConfig) -> None:
 
 
 def run_case(case: CaseConfig, progress: Callable[[int], None] | None = None, warn: bool = True,
-             controller=None, stop=None, workspace=None) -> CaseRun:
+             controller=None, stop=None, workspace=None, plan_cache=None) -> CaseRun:
     """Simulate one case with the engine its config names and summarize it.
 
     Parameters
@@ -233,6 +233,10 @@ def run_case(case: CaseConfig, progress: Callable[[int], None] | None = None, wa
         Recording buffers the compiled loop reuses (a sweep's thread keeps
         one): the result's arrays are then views of it, valid until its next
         run.  Ignored by the reference loop.
+    plan_cache : spacerobot.sim.plan_cache.PlanCache, optional
+        Plans the compiled loop replays for cases of the same plan inputs (a
+        sweep's thread keeps one; the same numbers bit for bit).  Ignored by
+        the reference loop.
     """
     robot, planner, model = _plant_and_plan(case)
     controller = make_controller(case, model) if controller is None else controller
@@ -247,7 +251,7 @@ def run_case(case: CaseConfig, progress: Callable[[int], None] | None = None, wa
     if engine == "compiled":
         # a planar summary takes the planned end-effector speed's range the loop accumulates as it runs
         result = simulate_compiled(*args, **extra, workspace=workspace, copy=False,
-                                   ee_speed_range=not isinstance(case.robot, SpatialChain))
+                                   ee_speed_range=not isinstance(case.robot, SpatialChain), plan_cache=plan_cache)
     else:
         result = simulate(*args, **extra)
     summarizer = spatial_output.summarize if isinstance(case.robot, SpatialChain) else summarize

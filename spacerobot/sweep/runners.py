@@ -79,7 +79,7 @@ def run_chunk(cases, keep=frozenset(), stop=None) -> list[dict]:
         if stop is not None and stop.is_set():
             raise Stopped()
         # the plan check is reported in summary["plan_accel_within_limit"] instead of a warning
-        r = run_case(c, warn=False, stop=stop, workspace=_workspace(c))
+        r = run_case(c, warn=False, stop=stop, workspace=_workspace(c), plan_cache=_plan_cache())
         rec = {"id": c.name, "summary": r.summary}
         if c.name in keep:
             rec["timeseries"] = (timeseries_table(r.result, r.robot, r.planner),
@@ -109,6 +109,21 @@ def _workspace(case):
     if ws is None or ws.n_links != case.robot.n_links or ws.n_steps < case.sim.n_steps:
         ws = _LOCAL.workspace = _engine.Workspace(int(case.sim.n_steps), case.robot.n_links)
     return ws
+
+
+def _plan_cache():
+    """This thread's :class:`~spacerobot.sim.plan_cache.PlanCache`, kept from case to case and chunk to chunk.
+
+    The cases of a study that vary only the plant, the law, the actuator, noise
+    or disturbance share one plan; the compiled loop replays it (bit for bit)
+    instead of planning it again.  Bounded by ``PLAN_CACHE_BYTES``.
+    """
+    from ..sim.plan_cache import PlanCache
+
+    cache = getattr(_LOCAL, "plan_cache", None)
+    if cache is None:
+        cache = _LOCAL.plan_cache = PlanCache()
+    return cache
 
 
 def _workers_local() -> int:
