@@ -215,6 +215,24 @@ def test_the_cache_stays_within_its_bound():
     assert len(small) == 0
 
 
+def test_a_cache_that_never_hits_stops_keeping_plans():
+    """A study whose cases never share a plan pays a bounded number of copies; one hit keeps the cache going."""
+    from spacerobot.sim.plan_cache import MISSES_BEFORE_GIVING_UP
+
+    rows = 11
+    plan = [np.zeros((rows, 3)), np.zeros((rows, 3)), np.zeros((rows, 3)), np.zeros((rows, 2))]
+    cold, warm = PlanCache(), PlanCache()
+    warm.put(b"shared", *plan, rows)
+    assert warm.get(b"shared") is not None
+    for i in range(MISSES_BEFORE_GIVING_UP + 10):
+        for cache in (cold, warm):
+            key = b"%d" % i
+            assert cache.get(key) is None
+            cache.put(key, *plan, rows)
+    assert len(cold) == MISSES_BEFORE_GIVING_UP and len(warm) == MISSES_BEFORE_GIVING_UP + 11
+    assert cold.get(b"0") is not None  # what it holds is still replayed
+
+
 def test_a_short_plan_is_refused():
     s, q0, qd0 = struct_of(RUNS["paper adc on"]())
     s["n_steps"] = 20

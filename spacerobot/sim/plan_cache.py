@@ -41,6 +41,11 @@ PLAN_FREE_FIELDS = frozenset({
 PLAN_CACHE_BYTES = 16 * 2**20
 """Default bound of a :class:`PlanCache` [bytes]: about 27 paper-case plans (6,601 rows of 11 numbers each)."""
 
+MISSES_BEFORE_GIVING_UP = 64
+"""A :class:`PlanCache` that has missed this many times without one hit keeps no more plans (a study whose cases
+never share a plan, such as a Monte Carlo of the model, then pays no copy per case: about 0.1-0.25 ms for the
+paper case's 580 kB)."""
+
 
 def plan_key(case: dict, q0) -> bytes:
     """The exact inputs of a compiled run's plan, as bytes.
@@ -69,7 +74,9 @@ class PlanCache:
 
     Only a run that recorded every row (no divergence, no failed user
     controller) is kept, so a replayed plan always covers the replaying
-    run's rows.  Not thread-safe: a sweep keeps one per thread.
+    run's rows.  After :data:`MISSES_BEFORE_GIVING_UP` misses without a hit
+    it keeps no more (lookups go on).  Not thread-safe: a sweep keeps one
+    per thread.
 
     Parameters
     ----------
@@ -99,6 +106,8 @@ class PlanCache:
 
     def put(self, key: bytes, q_md, qd_md, qdd_md, plan_info, rows: int) -> None:
         """Keep copies of the first ``rows`` rows of a complete run's plan arrays under ``key``."""
+        if self.hits == 0 and self.misses > MISSES_BEFORE_GIVING_UP:
+            return
         plan = tuple(np.array(a[:rows], dtype=float, order="C") for a in (q_md, qd_md, qdd_md, plan_info))
         size = sum(a.nbytes for a in plan)
         if size > self.max_bytes or key in self._plans:
