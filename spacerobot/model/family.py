@@ -85,14 +85,28 @@ def family(robot) -> Family:
     ValueError
         For any other object, naming its type.
     """
+    n = robot.n_joints if hasattr(robot, "n_joints") else None
+    key = (type(robot), n)  # the answer depends on the type and the length only
+    fam = _FAMILIES.get(key) if type(n) is int else None
+    if fam is not None:
+        return fam
     from .robot import Robot
 
-    n = robot.n_joints if hasattr(robot, "n_joints") else None
     if is_spatial(robot):
-        return Family(True, n, 7, 6, 6, slice(3, 6))
-    if isinstance(robot, Robot):
-        return Family(False, n, 3, 3, 3, slice(2, 3))
-    raise ValueError(f"robot must be a Robot or a SpatialRobot, got {type(robot).__name__}")
+        fam = Family(True, n, 7, 6, 6, slice(3, 6))
+    elif isinstance(robot, Robot):
+        fam = Family(False, n, 3, 3, 3, slice(2, 3))
+    else:
+        raise ValueError(f"robot must be a Robot or a SpatialRobot, got {type(robot).__name__}")
+    if type(n) is int and len(_FAMILIES) < FAMILY_CACHE:
+        _FAMILIES[key] = fam
+    return fam
+
+
+FAMILY_CACHE = 256
+"""``(robot type, n_joints)`` pairs :func:`family` remembers (a frozen :class:`Family` each; a sweep asks for
+the same one three times a case)."""
+_FAMILIES: dict = {}
 
 
 PLANAR_TOL = 1e-12

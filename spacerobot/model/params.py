@@ -1,6 +1,7 @@
 """Physical parameters of the free-floating robot (theory.md §1, §9)."""
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 
@@ -221,10 +222,14 @@ class RobotParams:
     @classmethod
     def names(cls, n_links: int = 3) -> tuple[str, ...]:
         """Symbol names in :meth:`as_array` order."""
-        r = range(n_links + 1)
-        return tuple(
-            [f"l{i}" for i in r] + [f"b{i}" for i in r if i] + [f"m{i}" for i in r] + [f"J{i}" for i in r]
-        )
+        return _names(n_links)
+
+
+@functools.lru_cache(maxsize=64)
+def _names(n_links: int) -> tuple[str, ...]:
+    """:meth:`RobotParams.names` of ``n_links`` links (a tuple, built once per length: every case asks)."""
+    r = range(n_links + 1)
+    return tuple([f"l{i}" for i in r] + [f"b{i}" for i in r if i] + [f"m{i}" for i in r] + [f"J{i}" for i in r])
 
 
 def relative_difference(model: RobotParams, plant: RobotParams) -> dict[str, float | None]:
@@ -251,6 +256,7 @@ def relative_difference(model: RobotParams, plant: RobotParams) -> dict[str, flo
     if model.n_links != plant.n_links:
         raise ValueError(f"model: {model.n_links} links, the plant has {plant.n_links}")
     out = {}
-    for name, m, p in zip(RobotParams.names(plant.n_links), model.as_array(), plant.as_array()):
-        out[name] = float((m - p) / p) if p != 0.0 else (0.0 if m == p else None)
+    # Python floats: the same IEEE double arithmetic as the arrays' float64 elements, without NumPy scalars
+    for name, m, p in zip(RobotParams.names(plant.n_links), model.as_array().tolist(), plant.as_array().tolist()):
+        out[name] = (m - p) / p if p != 0.0 else (0.0 if m == p else None)
     return out

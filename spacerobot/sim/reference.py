@@ -247,6 +247,37 @@ def first_fault(values: dict, rate_limit: float):
     return None
 
 
+TIMES_CACHE = 8
+"""Sample-time arrays :func:`sample_times` keeps (a sweep's cases share one or a few ``(rows, h)``)."""
+_TIMES: dict = {}
+
+
+def sample_times(rows: int, h: float) -> np.ndarray:
+    """``np.arange(rows) * h`` [s], the same array read-only, built once per ``(rows, type(h), h)``.
+
+    Parameters
+    ----------
+    rows : int
+    h : float
+        The step [s] (its type is in the key: an int step gives NumPy an int array).
+
+    Returns
+    -------
+    ndarray, shape (rows,), read-only
+        Shared by every result of these ``rows`` and ``h`` (the views of a reused workspace,
+        ``result_from_records(copy=False)``): never written.
+    """
+    key = (rows, type(h), h)
+    t = _TIMES.get(key)
+    if t is None:
+        t = np.arange(rows) * h
+        t.setflags(write=False)
+        if len(_TIMES) >= TIMES_CACHE:
+            _TIMES.clear()
+        _TIMES[key] = t
+    return t
+
+
 def result_from_records(h: float, rows: int, fault, rate_limit: float, wall_s: float, plan_info=None,
                         copy: bool = True, limits=None, noise=None, error: ControllerError | None = None,
                         base_q: int = N_BASE, base_v: int = N_BASE, **channels) -> SimResult:
@@ -306,7 +337,7 @@ def result_from_records(h: float, rows: int, fault, rate_limit: float, wall_s: f
         measured = {"q_meas": channels["q"][:rows, base_q:] + noise[0][:rows],
                     "qd_meas": channels["qd"][:rows, base_v:] + noise[1][:rows]}
     return SimResult(
-        t=np.arange(rows) * h,
+        t=np.arange(rows) * h if copy else sample_times(rows, h),
         **{name: take(v) for name, v in channels.items()},
         status="limit" if violation is not None else "controller_error" if error is not None else (
             "diverged" if fault else "ok"),

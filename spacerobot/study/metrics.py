@@ -113,6 +113,9 @@ def planned_ee_speed_range(robot: Robot, res: SimResult) -> tuple[float, float]:
 
 
 def _floats(a) -> list:
+    """``a`` (a scalar or a vector) as a list of Python floats, the same numbers."""
+    if type(a) is np.ndarray and a.ndim == 1 and a.dtype == np.float64:
+        return a.tolist()  # float64 elements to Python floats exactly, in C
     return [float(v) for v in np.atleast_1d(a)]
 
 
@@ -140,12 +143,26 @@ def strict_json(record: dict, notes: dict) -> dict:
         if isinstance(v, dict):
             return {k: clean(x, k if key is None else key) for k, x in v.items()}
         if isinstance(v, (list, tuple)):
-            if all(type(x) is float and math.isfinite(x) for x in v):  # the common case: finite numbers, kept
+            if _finite_floats(v):  # the common case: finite numbers, kept
                 return list(v)
             return [clean(x, key) for x in v]
         return v
 
-    return {k: clean(v, k) for k, v in record.items()}
+    out = {}
+    for k, v in record.items():  # the common cases inline: a finite float, a list of them
+        t = type(v)
+        if t is float and math.isfinite(v):
+            out[k] = v
+        elif t is list and _finite_floats(v):
+            out[k] = list(v)
+        else:
+            out[k] = clean(v, k)
+    return out
+
+
+def _finite_floats(v) -> bool:
+    """Every element of the sequence ``v`` is a finite ``float`` (``True`` for an empty one)."""
+    return all(map(float.__instancecheck__, v)) and all(map(math.isfinite, v))
 
 
 def saturation_fraction(u: np.ndarray, u_max) -> list:

@@ -115,8 +115,25 @@ def table_row(sw: Sweep, sc, s: dict, widths: dict, names: bool = True) -> tuple
     not built).  A vector is flattened to ``KEY_1..KEY_n`` (its own length; a missing one to the
     width's ``None`` cells), a table (width ``"json"``) is its sorted JSON text.
     """
-    row = [sc.id]
     cols = ["case_id"] if names else None
+    row = _head(sw, sc, s["status"], cols)
+    get = s.get
+    for k, w in widths.items():
+        v = get(k)
+        if w == "json":
+            row.append(None if v is None else json.dumps(v, sort_keys=True))
+            if names:
+                cols.append(k)
+        else:
+            _flat_into(row, cols, k, v, w)
+    return cols, row
+
+
+def _head(sw: Sweep, sc, status, cols: list | None) -> list:
+    """The cells of a row before the summary's: id, grid point, sample, swept inputs, status (and their
+    names appended to ``cols`` unless ``None``)."""
+    row = [sc.id]
+    names = cols is not None
     if sw.axes:
         row.append(sc.grid_point)
         if names:
@@ -129,19 +146,43 @@ def table_row(sw: Sweep, sc, s: dict, widths: dict, names: bool = True) -> tuple
     for k in [k for k, _ in sw.axes] + [v.key for v in sw.vary]:
         v = inputs[k]
         _flat_into(row, cols, k, v, len(v) if isinstance(v, (list, tuple)) else None)
-    row.append(s["status"])
+    row.append(status)
     if names:
         cols.append("status")
-    get = s.get
+    return row
+
+
+def streamed_cells(sw: Sweep, sc, s: dict, texts: dict | None, widths: dict) -> list:
+    """``csv_cells(table_row(sw, sc, s', widths, names=False)[1])`` in one pass, where ``s'`` is ``s``
+    with the float texts of ``texts`` in (:func:`_with_texts`): a streamed row of :class:`StreamedTable`.
+
+    ``texts`` (``{key: repr text or list of them}``, :func:`~spacerobot.sweep.chunks.record_line`) is
+    taken for a scalar or vector column, never a ``"json"`` one (that writes its value's JSON).
+    """
+    cells = csv_cells(_head(sw, sc, s["status"], None))
+    get, tget = s.get, (texts or {}).get
     for k, w in widths.items():
         v = get(k)
         if w == "json":
-            row.append(None if v is None else json.dumps(v, sort_keys=True))
-            if names:
-                cols.append(k)
+            cells.append(None if v is None else json.dumps(v, sort_keys=True))
+            continue
+        t = tget(k)
+        if t is not None:
+            v = t
+        if w is None:  # _flat_into's scalar: the value itself, as csv_cells writes it
+            cells.append(v if type(v) is float or type(v) is str else _csv_cell(v))
+        elif type(v) is list and (t is not None or all(type(x) is float for x in v)):
+            cells.extend(v)  # texts or floats: csv_cells keeps both as they are
+        elif isinstance(v, (list, tuple)):
+            cells.extend(map(_csv_cell, v))
         else:
-            _flat_into(row, cols, k, v, w)
-    return cols, row
+            cells.extend([None] * w)
+    return cells
+
+
+def _csv_cell(v):
+    """One cell of :func:`csv_cells`."""
+    return v if type(v) is float else _cell(v) if isinstance(v, (bool, list, tuple)) else v
 
 
 def _flat_into(row: list, cols: list | None, prefix: str, value, width: int | None) -> None:
@@ -171,7 +212,7 @@ def table_rows(sw: Sweep, summaries, widths: dict):
 def csv_cells(row: list) -> list:
     """A row as ``csv.writer`` writes ``results.csv``: it writes a float as its repr, an int or str as str,
     None as "" (:func:`_cell`'s text for those); booleans and vectors are given as :func:`_cell`'s text."""
-    return [v if type(v) is float else _cell(v) if isinstance(v, (bool, list, tuple)) else v for v in row]
+    return [_csv_cell(v) for v in row]
 
 
 def write_csv(path, sw: Sweep, summaries) -> None:
@@ -258,12 +299,14 @@ class StreamedTable:
                 if widen(self.widths, s) and self.next:  # the rows above are narrower than the table: drop it
                     self.drop()
                 else:
-                    t = texts.get(sc.id)
-                    columns, row = table_row(self.sw, sc, s if t is None else _with_texts(s, t, self.widths),
-                                             self.widths, names=not self.next)
-                    if not self.next:
+                    if not self.next:  # the header and the first row, with the column names
+                        t = texts.get(sc.id)
+                        columns, row = table_row(self.sw, sc, s if t is None else _with_texts(s, t, self.widths),
+                                                 self.widths)
                         self.writer.writerow(columns)
-                    self.writer.writerow(csv_cells(row))
+                        self.writer.writerow(csv_cells(row))
+                    else:
+                        self.writer.writerow(streamed_cells(self.sw, sc, s, texts.get(sc.id), self.widths))
             self.next += 1
 
     def complete(self) -> bool:
