@@ -74,6 +74,8 @@ SUMMARY_TESTS = ("tests/test_summary_c.py",)
 EE_RANGE_TESTS = ("tests/test_ee_range_engine.py",)
 ERROR_TESTS = ("tests/test_user_code_errors.py", "tests/test_sweep_safety.py")
 SCREEN_TESTS = ("tests/test_engine_screens.py", "tests/test_cli_safety.py")
+OVERHEAD_TESTS = ("tests/test_sweep_overhead.py", "tests/test_sweep_fast.py")
+"""The exact shortcuts of a sweep case's Python (issue #20) against the old paths."""
 RK4_STAGE_TESTS = ("tests/test_engine_rk4_stages.py",)
 """The compiled planar plant's RK4 stages against the Python RK4 (small and large angle increments)."""
 
@@ -732,6 +734,43 @@ MUTATIONS = [
     Mutation("case: on_plan's base reaction with the wrong sign", "spacerobot/study/case.py",
              "vb = -np.linalg.solve(D[:nb, :nb], D[:nb, nb:] @ w)", "vb = np.linalg.solve(D[:nb, :nb], D[:nb, nb:] @ w)",
              first=SPATIAL_STUDY_TESTS),
+    # ------------------------------------------- issue 20: a sweep case's Python (tests/test_sweep_overhead.py)
+    Mutation("overhead: family cached without the robot's type", "spacerobot/model/family.py",
+             "key = (type(robot), n)", "key = n", first=OVERHEAD_TESTS),
+    Mutation("overhead: family cached without n", "spacerobot/model/family.py",
+             "key = (type(robot), n)", "key = type(robot)", first=OVERHEAD_TESTS),
+    Mutation("overhead: sample times cached without h", "spacerobot/sim/reference.py",
+             "key = (rows, type(h), h)", "key = (rows, type(h))", first=OVERHEAD_TESTS),
+    Mutation("overhead: sample times cached without h's type", "spacerobot/sim/reference.py",
+             "key = (rows, type(h), h)", "key = (rows, h)", first=OVERHEAD_TESTS),
+    Mutation("overhead: sample times cached without rows", "spacerobot/sim/reference.py",
+             "key = (rows, type(h), h)", "key = (type(h), h)", first=OVERHEAD_TESTS),
+    Mutation("overhead: sample times left writable", "spacerobot/sim/reference.py",
+             "        t.setflags(write=False)\n", "", first=OVERHEAD_TESTS),
+    Mutation("overhead: names cached for 3 links whatever n", "spacerobot/model/params.py",
+             "        return _names(n_links)", "        return _names(3)", first=OVERHEAD_TESTS),
+    Mutation("overhead: _floats' fast path for any dtype", "spacerobot/study/metrics.py",
+             "a.ndim == 1 and a.dtype == np.float64:", "a.ndim == 1:", first=OVERHEAD_TESTS),
+    Mutation("overhead: strict_json keeps a top-level list of non-finite floats", "spacerobot/study/metrics.py",
+             "        elif t is list and _finite_floats(v):", "        elif t is list:", first=OVERHEAD_TESTS),
+    Mutation("overhead: strict_json's finite check passes a NumPy NaN", "spacerobot/study/metrics.py",
+             "and all(map(math.isfinite, v))", "", first=OVERHEAD_TESTS),
+    Mutation("overhead: strict_json hands back the record's own list", "spacerobot/study/metrics.py",
+             "            out[k] = list(v)", "            out[k] = v", first=OVERHEAD_TESTS),
+    Mutation("overhead: relative difference without the plant's zero guard", "spacerobot/model/params.py",
+             "(m - p) / p if p != 0.0 else", "(m - p) / p if p != 1e300 else", first=OVERHEAD_TESTS),
+    Mutation("overhead: streamed row's JSON cells unsorted", "spacerobot/sweep/results.py",
+             "            cells.append(None if v is None else json.dumps(v, sort_keys=True))",
+             "            cells.append(None if v is None else json.dumps(v))", first=OVERHEAD_TESTS),
+    Mutation("overhead: streamed row's texts not taken", "spacerobot/sweep/results.py",
+             "        if t is not None:\n            v = t\n", "", first=OVERHEAD_TESTS),
+    Mutation("overhead: streamed row's vectors of other types kept raw", "spacerobot/sweep/results.py",
+             "(t is not None or all(type(x) is float for x in v))", "True", first=OVERHEAD_TESTS),
+    Mutation("overhead: streamed row's missing vector one cell short", "spacerobot/sweep/results.py",
+             "            cells.extend([None] * w)", "            cells.extend([None] * (w - 1))", first=OVERHEAD_TESTS),
+    Mutation("overhead: streamed row's scalar bool written raw", "spacerobot/sweep/results.py",
+             "cells.append(v if type(v) is float or type(v) is str else _csv_cell(v))", "cells.append(v)",
+             first=OVERHEAD_TESTS),
 ]
 
 
