@@ -247,8 +247,12 @@ def test_record_line_is_json_dumps(shape):
         for k, v in s.items():
             finite = isinstance(v, float) and math.isfinite(v)
             vector = type(v) is list and all(isinstance(x, float) and math.isfinite(x) for x in v)
-            assert (k in texts) == (finite or vector), k
-            if k in texts:
+            table = type(v) is dict and all(type(x) is str for x in v) and all(
+                x is None or (type(x) is float and math.isfinite(x)) for x in v.values())
+            assert (k in texts) == (finite or vector or table), k
+            if table:  # the results.csv cell of a table: its sorted JSON
+                assert type(texts[k]).__name__ == "SortedJSON" and texts[k] == json.dumps(v, sort_keys=True)
+            elif k in texts:
                 assert texts[k] == (repr(float(v)) if finite else [repr(float(x)) for x in v])
 
 

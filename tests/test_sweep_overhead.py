@@ -170,8 +170,10 @@ STREAM_EXTRA = [  # a dict of several keys (sorted JSON), a vector column given 
     {"status": "diverged", "a": 0.25, "b": None, "c": None, "d": None},
     {"status": "ok", "a": [0.1], "b": 1.5, "c": {"m": "x,y", "b": None}, "d": [None, 2.5]},
     {"status": "ok", "a": "text", "b": [1.0, 2.0], "c": 2.0, "d": [0.5, 0.25]},
-    {"status": "ok", "a": [math.nan, 1.0, -0.0], "b": True, "c": {"b": 1, "a": 2}, "d": ()},
+    {"status": "ok", "a": [math.nan, 1.0, -0.0], "b": True, "c": {"b": 1.5, "a": None, "m": -0.0}, "d": ()},
 ]
+TABLES = [{}, {"z": 1.0, "a": 2.0, "m": None}, {"b": 1.5, "a": math.nan}, {"b": -math.inf}, {"a": 1}, {"a": True},
+          {1: 2.0}, {"a": np.float64(0.5)}, {"é\"": 5e-324, "b": -0.0}, {"a": [1.0]}, {"a": "x"}]
 
 
 @pytest.mark.parametrize("shape", sorted(SHAPES) + ["extra"])
@@ -179,7 +181,7 @@ def test_streamed_cells_are_the_composed_row(tmp_path, monkeypatch, shape):
     """streamed_cells is csv_cells(table_row(_with_texts(...), names=False)): the same cells and the same
     CSV text, with the texts record_line hands over and without them."""
     from spacerobot.sweep import spec
-    from spacerobot.sweep.chunks import record_line
+    from spacerobot.sweep.chunks import SortedJSON, record_line
     from spacerobot.sweep.results import streamed_cells, table_widths
 
     monkeypatch.chdir(tmp_path)
@@ -195,4 +197,20 @@ def test_streamed_cells_are_the_composed_row(tmp_path, monkeypatch, shape):
         for t in (texts, None, {}):
             got, want = streamed_cells(sw, sc, s, t, widths), _composed(sw, sc, s, t, widths)
             assert _csv_line(got) == _csv_line(want)
-            assert [type(v) for v in got] == [type(v) for v in want]
+            assert [str if type(v) is SortedJSON else type(v) for v in got] == [type(v) for v in want]
+
+
+@pytest.mark.parametrize("table", TABLES, ids=range(len(TABLES)))
+def test_record_line_tables_are_json_dumps(table):
+    """A table in a summary is written as json.dumps writes it; one of str keys to finite floats and None
+    hands the table its sorted JSON (the results.csv cell), from the same reprs."""
+    from spacerobot.sweep.chunks import SortedJSON, record_line
+
+    rec = {"id": "0" * 16, "summary": {"status": "ok", "t": table, "x": 1.0}}
+    texts = {}
+    assert record_line(rec, texts) == json.dumps(rec)
+    plain = all(type(k) is str for k in table) and all(
+        v is None or (type(v) is float and math.isfinite(v)) for v in table.values())
+    assert ("t" in texts) == plain and texts["x"] == "1.0"
+    if plain:
+        assert type(texts["t"]) is SortedJSON and texts["t"] == json.dumps(table, sort_keys=True)

@@ -771,6 +771,16 @@ MUTATIONS = [
     Mutation("overhead: streamed row's scalar bool written raw", "spacerobot/sweep/results.py",
              "cells.append(v if type(v) is float or type(v) is str else _csv_cell(v))", "cells.append(v)",
              first=OVERHEAD_TESTS),
+    Mutation("overhead: a table's sorted text in insertion order", "spacerobot/sweep/chunks.py",
+             "for _, t in sorted(items)]", "for _, t in items]", first=OVERHEAD_TESTS),
+    Mutation("overhead: a table's NaN written from its repr", "spacerobot/sweep/chunks.py",
+             '            if "n" in text:  # nan, inf', '            if False:  # nan, inf', first=OVERHEAD_TESTS),
+    Mutation("overhead: a table's None written as None", "spacerobot/sweep/chunks.py",
+             'text = "null"', 'text = "None"', first=OVERHEAD_TESTS),
+    Mutation("overhead: a table with an int key written from its reprs", "spacerobot/sweep/chunks.py",
+             "        if type(k) is not str:\n            return None, None\n", "", first=OVERHEAD_TESTS),
+    Mutation("overhead: streamed row's table cell not the sorted text", "spacerobot/sweep/results.py",
+             "cells.append(t if type(t) is SortedJSON else None", "cells.append(None", first=OVERHEAD_TESTS),
 ]
 
 

@@ -99,7 +99,7 @@ def set_joint_limits(params, n: int, size_of: str = "links (from lengths)") -> N
 
 def has_motion_limits(params) -> bool:
     """Some joint of ``params`` has a finite angle or rate limit (``joint_lower``, ``joint_upper``, ``joint_velocity``)."""
-    return any(math.isfinite(v) for v in params.joint_lower + params.joint_upper + params.joint_velocity)
+    return any(map(math.isfinite, params.joint_lower + params.joint_upper + params.joint_velocity))
 
 
 @dataclass(frozen=True)

@@ -19,6 +19,33 @@ _KEY_TEXT: dict[str, str] = {}
 """``json.dumps(key)`` of the summary keys seen (a few dozen, the same for every case)."""
 
 
+class SortedJSON(str):
+    """``json.dumps(table, sort_keys=True)`` of a summary table (a dict), the text ``results.csv`` writes
+    in its ``"json"`` column: :func:`record_line` hands it over with the float texts."""
+
+    __slots__ = ()
+
+
+def _table_texts(table: dict) -> tuple[str | None, str | None]:
+    """``(json.dumps(table), json.dumps(table, sort_keys=True))`` from one ``repr`` per float, for a table of
+    str keys to finite floats and ``None`` (a model's relative differences); ``(None, None)`` for any other."""
+    items = []
+    for k, v in table.items():
+        if type(v) is float:
+            text = repr(v)
+            if "n" in text:  # nan, inf: json.dumps writes NaN, Infinity
+                return None, None
+        elif v is None:
+            text = "null"
+        else:
+            return None, None
+        if type(k) is not str:
+            return None, None
+        items.append((k, f"{_STR_TEXT(k)}: {text}"))
+    return ("{" + ", ".join([t for _, t in items]) + "}",
+            "{" + ", ".join([t for _, t in sorted(items)]) + "}")  # the keys are distinct: sorted by key alone
+
+
 def record_line(rec: dict, texts: dict | None = None) -> str:
     """One chunk line of a case record: the text of ``json.dumps(rec)``, each float of ``rec["summary"]``
     converted to its ``repr`` once.
@@ -30,7 +57,8 @@ def record_line(rec: dict, texts: dict | None = None) -> str:
     texts : dict, optional
         Filled with ``{summary key: repr text}`` (a list of texts for a vector) of each finite float and
         vector of finite floats, the cells ``results.csv`` writes for them (``csv.writer`` writes a
-        float as its ``repr``), so the row does not convert them again.
+        float as its ``repr``), so the row does not convert them again; and for a table of str keys to
+        finite floats and ``None``, its :class:`SortedJSON` (the ``"json"`` cell), from the same reprs.
 
     Returns
     -------
@@ -58,6 +86,10 @@ def record_line(rec: dict, texts: dict | None = None) -> str:
                 cell = text = repr(sv)
             elif type(sv) is str:
                 text = _STR_TEXT(sv)
+            elif type(sv) is dict:
+                text, table = _table_texts(sv)
+                if table is not None and texts is not None:
+                    texts[sk] = SortedJSON(table)
             # a finite float's repr never holds an "n"; nan and inf do (json.dumps writes NaN, Infinity)
             if text is None or (cell is not None and "n" in text):
                 text, cell = json.dumps(sv), None

@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .chunks import SortedJSON
 from .spec import Sweep
 
 
@@ -157,16 +158,18 @@ def streamed_cells(sw: Sweep, sc, s: dict, texts: dict | None, widths: dict) -> 
     with the float texts of ``texts`` in (:func:`_with_texts`): a streamed row of :class:`StreamedTable`.
 
     ``texts`` (``{key: repr text or list of them}``, :func:`~spacerobot.sweep.chunks.record_line`) is
-    taken for a scalar or vector column, never a ``"json"`` one (that writes its value's JSON).
+    taken for a scalar or vector column; a ``"json"`` one writes its value's sorted JSON, the
+    :class:`~spacerobot.sweep.chunks.SortedJSON` of ``texts`` when there is one (a table's text in a
+    vector column gives the ``None`` cells a table gives there).
     """
     cells = csv_cells(_head(sw, sc, s["status"], None))
     get, tget = s.get, (texts or {}).get
     for k, w in widths.items():
         v = get(k)
-        if w == "json":
-            cells.append(None if v is None else json.dumps(v, sort_keys=True))
-            continue
         t = tget(k)
+        if w == "json":  # record_line's SortedJSON when it wrote the table, else its sorted JSON
+            cells.append(t if type(t) is SortedJSON else None if v is None else json.dumps(v, sort_keys=True))
+            continue
         if t is not None:
             v = t
         if w is None:  # _flat_into's scalar: the value itself, as csv_cells writes it
