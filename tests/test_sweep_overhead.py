@@ -198,6 +198,9 @@ def test_streamed_cells_are_the_composed_row(tmp_path, monkeypatch, shape):
             got, want = streamed_cells(sw, sc, s, t, widths), _composed(sw, sc, s, t, widths)
             assert _csv_line(got) == _csv_line(want)
             assert [str if type(v) is SortedJSON else type(v) for v in got] == [type(v) for v in want]
+            for k, text in (t or {}).items():  # a table record_line wrote is its cell, not converted again
+                if type(text) is SortedJSON and widths[k] == "json":
+                    assert any(cell is text for cell in got), k
 
 
 @pytest.mark.parametrize("table", TABLES, ids=range(len(TABLES)))
