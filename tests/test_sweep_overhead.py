@@ -135,9 +135,11 @@ def test_family_is_per_type_and_length():
         fam_mod.family(SimpleNamespace(n_joints=3))
 
 
-def test_sample_times_are_arange_per_rows_and_step():
+def test_sample_times_are_arange_per_rows_and_step(monkeypatch):
+    from spacerobot.sim import reference
     from spacerobot.sim.reference import result_from_records, sample_times
 
+    monkeypatch.setattr(reference, "_TIMES", {})  # this test's entries only (the suite's cases fill the cache)
     a, b, c = sample_times(6601, 0.01), sample_times(6601, 0.02), sample_times(101, 0.01)
     for t, rows, h in ((a, 6601, 0.01), (b, 6601, 0.02), (c, 101, 0.01)):
         assert t.shape == (rows,) and t.tobytes() == (np.arange(rows) * h).tobytes() and not t.flags.writeable
