@@ -405,8 +405,8 @@ def engine_only(cases, threads: int, replay: bool = False) -> dict:
             t0 = time.thread_time()
             rows, fault = _engine.run(s, q0, qd0, ws, None, None, None, False, plan)
             cpu[i] += time.thread_time() - t0
-            if replay and plan is None and fault is None and rows == s["n_steps"] + 1:
-                plans.put(key, ws.q_md, ws.qd_md, ws.qdd_md, ws.plan_info, rows)
+            if replay and plan is None:
+                plans.keep_run(key, ws, s["n_steps"], rows, fault)
 
     t0 = time.perf_counter()
     pool = [threading.Thread(target=work, args=(i,)) for i in range(threads)]

@@ -301,8 +301,8 @@ def simulate_compiled(
         key = plan_key(case, q0) if plan_cache is not None else None
         plan = plan_cache.get(key) if key is not None else None
         rows, fault = _engine.run(case, q0, qd0, ws, user, nq, nqd, ee_speed_range and not spatial, plan)
-        if key is not None and plan is None and fault is None and rows == int(n_steps) + 1:
-            plan_cache.put(key, ws.q_md, ws.qd_md, ws.qdd_md, ws.plan_info, rows)
+        if key is not None and plan is None:
+            plan_cache.keep_run(key, ws, n_steps, rows, fault)
     except ControllerError as exc:
         error, rows, fault = exc, exc.rows, None
     wall = time.perf_counter() - wall0

@@ -104,6 +104,12 @@ class PlanCache:
         self.hits += 1
         return plan
 
+    def keep_run(self, key: bytes, ws, n_steps: int, rows: int, fault) -> None:
+        """After a planned ``_engine.run`` of ``n_steps`` steps into workspace ``ws`` that returned ``rows``
+        and ``fault``: keep its plan under ``key`` if it recorded every row (``n_steps + 1``, no fault)."""
+        if fault is None and rows == int(n_steps) + 1:
+            self.put(key, ws.q_md, ws.qd_md, ws.qdd_md, ws.plan_info, rows)
+
     def put(self, key: bytes, q_md, qd_md, qdd_md, plan_info, rows: int) -> None:
         """Keep copies of the first ``rows`` rows of a complete run's plan arrays under ``key``."""
         if self.hits == 0 and self.misses > MISSES_BEFORE_GIVING_UP:

@@ -113,14 +113,10 @@ def build(case: CaseConfig):
     return robot, case.deadzone, planner, make_controller(case, model)
 
 
-def _plant_and_plan(case: CaseConfig, matches: bool | None = None):
-    """The plant, the planner and the model both the planner and the controller work on (theory.md §1).
-
-    ``matches``: ``case.model_matches_plant`` when the caller has it already (it compares the two
-    parameter arrays).
-    """
+def _plant_and_plan(case: CaseConfig):
+    """The plant, the planner and the model both the planner and the controller work on (theory.md §1)."""
     robot = robot_of(case.robot)
-    model = robot if (case.model_matches_plant if matches is None else matches) else robot_of(case.model)
+    model = robot if case.model_matches_plant else robot_of(case.model)
     pc = case.planner
     if pc.mode == CAPTURE_MODE and isinstance(case.robot, SpatialChain):  # theory.md eqs. (71)-(78)
         planner = SpatialCapturePlanner(model, case.target.spatial_target(), np.array(case.initial.q), pc.capture_gain,
@@ -242,8 +238,7 @@ def run_case(case: CaseConfig, progress: Callable[[int], None] | None = None, wa
         sweep's thread keeps one; the same numbers bit for bit).  Ignored by
         the reference loop.
     """
-    matches = case.model_matches_plant
-    robot, planner, model = _plant_and_plan(case, matches)
+    robot, planner, model = _plant_and_plan(case)
     controller = make_controller(case, model) if controller is None else controller
     engine = case.sim.engine
     if engine == "compiled" and isinstance(case.robot, SpatialChain) and not compiled_runs_spatial(robot.n_joints):
@@ -268,7 +263,7 @@ def run_case(case: CaseConfig, progress: Callable[[int], None] | None = None, wa
             "sim.engine = 'compiled', but this build's compiled loop has no spatial chains of "
             f"{robot.n_joints} joints; the reference loop ran it")
     summary["controller_type"] = case.controller_type
-    summary["model_matches_plant"] = matches
+    summary["model_matches_plant"] = case.model_matches_plant
     summary["model_relative_difference"] = (spatial_relative_difference(case.model, case.robot)
                                             if isinstance(case.robot, SpatialChain) else
                                             relative_difference(case.model, case.robot))

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import difflib
+import functools
 import math
 from dataclasses import dataclass
 
@@ -441,9 +442,10 @@ class CaseConfig:
         """``[controller] type`` of the case."""
         return next(t for t, (cls, _) in CONTROLLER_TYPES.items() if isinstance(self.controller, cls))
 
-    @property
+    @functools.cached_property
     def model_matches_plant(self) -> bool:
-        """The model (``[model]``, of the planner and the controller) is the plant (no model error)."""
+        """The model (``[model]``, of the planner and the controller) is the plant (no model error; compared
+        once per case: the config is frozen)."""
         return self.model.as_array().tolist() == self.robot.as_array().tolist()
 
     @property
