@@ -11,9 +11,29 @@ on load, so this is the figure engineering decisions are made on.
   robot, plant only) for ``N_STEPS`` steps less the same for 1 step, divided by
   ``N_STEPS - 1`` (start-up and model compilation cancel).
 
+The sweep's overhead (``--sweep``, issue #20's first target, by instructions):
+
+- Sweep: every instruction of every process of ``python -m spacerobot.sweep``
+  on the 10^4-case Monte Carlo's TOML (``benchmarks.__main__.MC_PAPER``, paper
+  case, ``plant_only``) cut to ``N1`` and to ``N2`` samples, end to end (start-up,
+  load, validation, the run on the CLI's threads, results.csv, sweep.json,
+  figures): the difference over
+  ``N2 - N1`` is the sweep's cost per case, the rest its fixed cost.  The
+  CLI draws all but one figure in forked children; here ``os.fork`` is
+  removed so that it draws them all itself, the same work, because a child
+  forked under callgrind starts from its parent's counts and would count the
+  parent's work twice.
+- Engine alone: ``sr_run_n3``'s instructions over the same ``N2`` cases run as
+  ``benchmarks.__main__.engine_only`` runs them (every case planned, no
+  end-to-end hooks): the target's denominator per case.
+- The ratio at 10^4 cases: (fixed + 10^4 x sweep per case) / (10^4 x engine
+  per case), the instruction analogue of the bench's wall ratio against the
+  engine's CPU time over the cores.
+
 Usage::
 
     python -m benchmarks.instructions            # both, and the ratio (about 4 min on a 2 GHz core)
+    python -m benchmarks.instructions --sweep    # the sweep's overhead (about 10 min)
 
 Needs ``valgrind`` on PATH (Debian: ``apt install valgrind``); valgrind 3.19
 has no AVX-512, so the extensions must not be built with ``-march=native``
@@ -53,18 +73,61 @@ mujoco_rollout_s(Robot().params, Q0, QD0, TAU, 1, n_steps=int(sys.argv[1]))
 """
 
 
-def callgrind_total(code: str, *args: str, toggle: str | None = None) -> tuple[int, str]:
-    """Instructions callgrind counts for ``python -c code args`` (only inside ``toggle`` when given), and stdout."""
+SWEEP_RUN = """
+import os, sys, tempfile
+from pathlib import Path
+del os.fork  # the figures drawn in this process (a forked child's profile would hold the parent's counts too)
+from benchmarks.__main__ import MC_PAPER, ROOT
+from spacerobot.sweep.cli import main
+tmp = Path(tempfile.mkdtemp())
+(tmp / 'mc.toml').write_text(MC_PAPER.format(base=ROOT / 'examples' / 'paper.toml', n=int(sys.argv[1]),
+                                             plant_only='plant_only = true'))
+rc = main([str(tmp / 'mc.toml'), '--out', str(tmp / 'out'), '--quiet'])
+print('EXIT', rc, 'CSV_ROWS', len((tmp / 'out' / 'results.csv').read_text().splitlines()) - 1)
+"""
+
+ENGINE_MC = """
+import sys, tempfile
+from pathlib import Path
+from benchmarks.__main__ import MC_PAPER, ROOT, engine_only
+from spacerobot.sweep.spec import load_sweep
+tmp = Path(tempfile.mkdtemp())
+(tmp / 'mc.toml').write_text(MC_PAPER.format(base=ROOT / 'examples' / 'paper.toml', n=int(sys.argv[1]),
+                                             plant_only='plant_only = true'))
+cases = [sc.case for sc in load_sweep(tmp / 'mc.toml').cases]
+print('CASES', engine_only(cases, 1)['cases'])
+"""
+
+
+def callgrind_total(code: str, *args: str, toggle: str | None = None,
+                    inclusive: str | None = None) -> tuple[int, str] | tuple[int, str, int]:
+    """Instructions callgrind counts for ``python -c code args`` (only inside ``toggle`` when given), and stdout.
+
+    The run must stay in one process: a child forked under callgrind starts
+    from its parent's counts, so no sum over processes is the work done (a
+    run that forks is refused).  With ``inclusive`` (a function name), also
+    the instructions inside that function and its callees, as a third item.
+    """
     with tempfile.TemporaryDirectory() as tmp:
-        out = Path(tmp) / "callgrind.out"
-        cmd = ["valgrind", "--tool=callgrind", f"--callgrind-out-file={out}",
+        cmd = ["valgrind", "--tool=callgrind", f"--callgrind-out-file={tmp}/callgrind.out.%p",
                *([f"--toggle-collect={toggle}"] if toggle else []), sys.executable, "-c", code, *args]
         proc = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True,
                               env={**os.environ, "PYTHONHASHSEED": "0", "PYTHONPATH": str(ROOT)})
-        m = re.search(r"Collected : (\d+)", proc.stderr)
-        if proc.returncode or m is None:
+        collected = [int(n) for n in re.findall(r"Collected : (\d+)", proc.stderr)]
+        if proc.returncode or not collected:
             raise RuntimeError(f"callgrind run failed ({proc.returncode}): {proc.stderr.strip()[-400:]}")
-        return int(m.group(1)), proc.stdout
+        if len(collected) > 1:
+            raise RuntimeError(f"the run forked ({len(collected)} profiles): its counts would be counted twice")
+        if inclusive is None:
+            return sum(collected), proc.stdout
+        (profile,) = Path(tmp).glob("callgrind.out.*")
+        ann = subprocess.run(["callgrind_annotate", "--inclusive=yes", "--threshold=100", str(profile)],
+                             capture_output=True, text=True).stdout  # (its stderr: Perl warnings)
+        # one entry per source file the function's lines come from (inlined code); the entry of the
+        # function's own file is the inclusive cost of all of it
+        inside = max((int(c.replace(",", "")) for c in re.findall(
+            rf"^\s*([\d,]+) \([^)]*\)\s+\S*:{re.escape(inclusive)}(?:\s|$)", ann, re.M)), default=0)
+        return sum(collected), proc.stdout, inside
 
 
 def measure() -> dict:
@@ -81,10 +144,48 @@ def measure() -> dict:
             "closed_loop_instr": total, "rows": rows, "mujoco_instr_full": full, "mujoco_instr_one_step": one}
 
 
-def main() -> int:
+def measure_sweep(n1: int = 20, n2: int = 100, at: int = 10_000) -> dict:
+    """The sweep's instructions per case and fixed, the engine's per case, and their ratio at ``at`` cases."""
+    sweep = {}
+    for n in (n1, n2):
+        total, stdout, loop = callgrind_total(SWEEP_RUN, str(n), inclusive="sr_run_n3")
+        if f"EXIT 0 CSV_ROWS {n}" not in stdout:
+            raise RuntimeError(f"the {n}-case sweep did not finish: {stdout.strip()[-300:]}")
+        sweep[n] = (total, loop)
+    engine, stdout = callgrind_total(ENGINE_MC, str(n2), toggle="sr_run_n3")
+    if f"CASES {n2}" not in stdout:
+        raise RuntimeError(f"the engine-only run did not finish: {stdout.strip()[-300:]}")
+    per_case = (sweep[n2][0] - sweep[n1][0]) / (n2 - n1)
+    loop_per_case = (sweep[n2][1] - sweep[n1][1]) / (n2 - n1)
+    fixed = sweep[n2][0] - n2 * per_case
+    engine_per_case = engine / n2
+    return {"n1": n1, "n2": n2, "at_cases": at, "sweep_instr": {str(n): sweep[n][0] for n in sweep},
+            "sweep_loop_instr": {str(n): sweep[n][1] for n in sweep},
+            "sweep_instr_per_case": per_case, "sweep_loop_instr_per_case": loop_per_case,
+            "sweep_outside_loop_instr_per_case": per_case - loop_per_case, "sweep_fixed_instr": fixed,
+            "engine_only_instr_per_case": engine_per_case,
+            "ratio_per_case": per_case / engine_per_case,
+            "ratio_at_cases": (fixed + at * per_case) / (at * engine_per_case)}
+
+
+def main(argv: list[str] | None = None) -> int:
+    import argparse
+
+    parser = argparse.ArgumentParser(prog="python -m benchmarks.instructions", description=__doc__.split("\n")[0])
+    parser.add_argument("--sweep", action="store_true",
+                        help="the sweep's overhead against the engine alone instead of the engine against MuJoCo")
+    args = parser.parse_args(argv)
     if shutil.which("valgrind") is None:
         print("error: valgrind not found on PATH (Debian: apt install valgrind)", file=sys.stderr)
         return 2
+    if args.sweep:
+        r = measure_sweep()
+        print(f"paper plant_only Monte Carlo, end to end: {r['sweep_instr_per_case'] / 1e6:.2f} M instructions/case "
+              f"({r['sweep_loop_instr_per_case'] / 1e6:.2f} M in sr_run_n3, "
+              f"{r['sweep_outside_loop_instr_per_case'] / 1e6:.2f} M outside) + {r['sweep_fixed_instr'] / 1e9:.2f} G "
+              f"fixed; engine alone {r['engine_only_instr_per_case'] / 1e6:.2f} M/case; ratio per case "
+              f"{r['ratio_per_case']:.3f}, at {r['at_cases']:,} cases {r['ratio_at_cases']:.3f} (target <= 1.15)")
+        return 0
     r = measure()
     print(f"paper case adc_on closed loop {r['closed_loop_instr_per_step']:,.1f} instructions/step "
           f"({r['closed_loop_instr']:,} over {r['rows']} rows); mujoco.rollout RK4 plant "
