@@ -794,26 +794,46 @@ void sr_rns_eval_n(const sr_case_t *c, const double q_md[NJ], double qd_md[NJ], 
  * Xd_b = -D_b^-1 D_bm qd_md (zero momentum, eq. (43)), v = J [Xd_b; qd_md], |v|^2 = v_x^2 + v_y^2.  |v| does not
  * depend on the base pose: D_b, D_bm (eq. (43)'s rows) are invariant under base translation and rotation, and
  * turning the base by th0 turns Xd_b's translation and v by th0 alike, so D_b, D_bm and J are taken at th0 = 0
- * (base_rows_k, end_effector_k; x0, y0 enter r only), from sc_p = cos/sin of [0, q_md] (plan_reference's
- * sc_p, angles_cos_sin's values) and the constants k = model_constants(p).  md: the D_b factor's diagonal cache
- * (chol_factor_mass), which holds 1 / sqrt(total mass), the same number on every row. */
+ * (base_rows_k, end_effector_k; x0, y0 enter r only, and the _k kernels take every angle from sc, so q is zero),
+ * from sc_p = cos/sin of [0, q_md] (plan_reference's sc_p, angles_cos_sin's values) and the constants
+ * k = model_constants(p).  md: the cache of 1 / sqrt(total mass), the same number on every row.
+ *
+ * The planar D_b at th0 = 0 is [[m, 0, a], [0, m, b], [a, b, I]] (m the total mass; a = D_b[0][2], b = D_b[1][2]
+ * from base_rows_k) and the tip's Jacobian has J_b = [[1, 0, J_x2], [0, 1, J_y2]] (end_effector_k).  Xd_b is
+ * chol_factor_mass + chol_solve of that D_b, and v the J [Xd_b; qd_md] loop, with the products by those zeros and
+ * ones left out: the same operations in the same order on the remaining terms, so the same numbers bit for bit
+ * (up to the sign of a zero, which |v|^2 drops), D_b = L L^T with
+ *   L = [[r, 0, 0], [0, r, 0], [a r, b r, 1 / l22]],  r = 1 / sqrt(m),  l22 = 1 / sqrt(I - (a r)^2 - (b r)^2),
+ * (L's diagonal stored inverted, as chol_factor's), forward y = L^-1 f, backward x = L^-T y (f = -D_bm qd_md).
+ * The dropped products 0 * y0, 0 * x1 (chol_solve) and 0 * x0, 0 * x1 (the Jacobian's zeros) are NaN when
+ * y0, x0 or x1 is infinite, which made the row NaN: 0 x0 x1 keeps that (0 for finite ones; y0 infinite makes x0
+ * infinite or NaN). */
 static double ee_speed2(const double p[NP], const double k[NK], const double sc_p[NSC], const double q_md[NJ],
                         const double qd_md[NJ], mass_diag_t *md)
 {
-    double q[NQ] = {0.0}, qd[NQ], Dr[NB * NQ], Lb[NB * NB], r[2], J[2 * NQ];
-    for (int i = 0; i < NJ; ++i) { q[NB + i] = q_md[i]; qd[NB + i] = qd_md[i]; }
+    (void)q_md; /* the kernels take the joints' cos/sin from sc_p */
+    static const double q[NQ] = {0.0};
+    double Dr[NB * NQ], r[2], J[2 * NQ];
     KERNEL(base_rows_k)(sc_p, q, p, k, Dr); /* [D_b D_bm] at th0 = 0, stride NQ = NV */
     KERNEL(end_effector_k)(sc_p, q, p, k, r, J);
-    base_block_factor(Dr, Lb, md);
-    for (int i = 0; i < NB; ++i) { /* Xd_b = -D_b^-1 D_bm qd_md */
-        double s = 0.0;
-        for (int j = 0; j < NJ; ++j) s += Dr[i * NQ + NB + j] * qd[NB + j];
-        qd[i] = -s;
+    double f[NB]; /* f = -D_bm qd_md */
+    for (int i = 0; i < NB; ++i) {
+        double s = Dr[i * NQ + NB] * qd_md[0];
+        for (int j = 1; j < NJ; ++j) s += Dr[i * NQ + NB + j] * qd_md[j];
+        f[i] = -s;
     }
-    chol_solve(Lb, NB, qd);
-    double v0 = 0.0, v1 = 0.0;
-    for (int i = 0; i < NQ; ++i) { v0 += J[i] * qd[i]; v1 += J[NQ + i] * qd[i]; }
-    return v0 * v0 + v1 * v1;
+    const double m = Dr[0], a = Dr[2], b = Dr[NQ + 2], I = Dr[2 * NQ + 2];
+    if (m != md->m) { /* once per run (m = NaN: every row, NaN alike) */
+        md->m = m;
+        md->inv_sqrt_m = 1.0 / sqrt(m);
+    }
+    const double rm = md->inv_sqrt_m, l20 = a * rm, l21 = b * rm;
+    const double l22 = 1.0 / sqrt(I - l20 * l20 - l21 * l21);
+    const double y0 = f[0] * rm, y1 = f[1] * rm, y2 = (f[2] - l20 * y0 - l21 * y1) * l22; /* y = L^-1 f */
+    const double x2 = y2 * l22, x1 = (y1 - l21 * x2) * rm, x0 = (y0 - l20 * x2) * rm;   /* Xd_b = L^-T y */
+    double v0 = x0 + J[2] * x2, v1 = x1 + J[NQ + 2] * x2; /* v = J_b Xd_b + J_m qd_md, eq. (50)'s v_E */
+    for (int j = 0; j < NJ; ++j) { v0 += J[NB + j] * qd_md[j]; v1 += J[NQ + NB + j] * qd_md[j]; }
+    return v0 * v0 + v1 * v1 + 0.0 * x0 * x1;
 }
 
 /* One row into the running range r of the speed squared (engine.h sr_ee_range_t): a NaN row makes the range
