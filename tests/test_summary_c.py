@@ -147,3 +147,77 @@ def test_planned_ee_speed_range_is_the_arrays_min_and_max_bit_for_bit(n):
         assert all(np.isnan(v) for v in _engine.planned_ee_speed_range(n, robot.p, bad_q, q_md, qd_md))
         assert np.isnan(_engine.planned_ee_speed(n, robot.p, bad_q, q_md, qd_md)[m // 3])
     assert all(np.isnan(v) for v in _engine.planned_ee_speed_range(n, robot.p, q[:0], q_md[:0], qd_md[:0]))
+
+
+def _chain(n):
+    from spacerobot.model.params import RobotParams
+    from spacerobot.model.robot import Robot
+
+    return Robot(RobotParams(lengths=[0.5] + [0.3 + 0.05 * j for j in range(n)], masses=[200.0] + [5.0 + j for j in range(n)],
+                             inertias=[90.0] + [0.2 + 0.1 * j for j in range(n)]))
+
+
+@pytest.mark.parametrize("n", [1, 2, 3, 4, 5, 6])
+def test_planned_ee_speed_structure_the_c_solve_relies_on(n):
+    """engine_chain.h ee_speed2 leaves out the products by D_b's and J_b's structural zeros and ones.
+
+    At th0 = 0 (base_rows, end_effector as the hook calls them, any joint angles): D_b = [[m, 0, a], [0, m, b],
+    [a, b, I]] with m the total mass, and J_b = [[1, 0, *], [0, 1, *]]; exactly, not to a tolerance.
+    """
+    robot = _chain(n)
+    rng = np.random.default_rng(40 + n)
+    for _ in range(20):
+        q = np.r_[0.0, 0.0, 0.0, rng.uniform(-12.0, 12.0, size=n)]
+        Dr, r, J = np.empty(3 * (3 + n)), np.empty(2), np.empty(2 * (3 + n))
+        robot.kernels.base_rows_hoisted(q, robot.p, Dr)
+        robot.kernels.end_effector_hoisted(q, robot.p, r, J)
+        Db, Jb = Dr.reshape(3, -1)[:, :3], J.reshape(2, -1)[:, :3]
+        assert Db[0, 0] == Db[1, 1] == sum(robot.params.masses) and Db[0, 1] == Db[1, 0] == 0.0
+        assert Db[2, 0] == Db[0, 2] and Db[2, 1] == Db[1, 2]
+        assert (Jb[:, :2] == np.eye(2)).all()
+
+
+@pytest.mark.parametrize("n", [1, 2, 3, 4, 5, 6])
+def test_planned_ee_speed_at_large_angles_and_rates_is_numpys(n):
+    """The C row speed (the loop's hook and the post pass share it) against NumPy's |J (Xd_b, qd_md)| to 1e-12.
+
+    Joint angles over several turns, base poses anywhere, rates from 1e-6 to 1e3 rad/s; D_b is solved by
+    np.linalg.solve from the full mass matrix at the row's own base pose (th0 included), J from end_effector.
+    """
+    from spacerobot.sim import _engine
+
+    robot = _chain(n)
+    rng = np.random.default_rng(60 + n)
+    m = 400
+    q = np.c_[rng.normal(scale=5.0, size=(m, 2)), rng.uniform(-30.0, 30.0, size=(m, 1 + n))]
+    q_md = rng.uniform(-30.0, 30.0, size=(m, n))
+    qd_md = rng.normal(size=(m, n)) * 10.0 ** rng.uniform(-6.0, 3.0, size=(m, 1))
+    speed = _engine.planned_ee_speed(n, robot.p, q, q_md, qd_md)
+    for k in range(m):
+        qk = np.r_[q[k, :3], q_md[k]]
+        D = robot.mass_matrix(qk)
+        vb = -np.linalg.solve(D[:3, :3], D[:3, 3:] @ qd_md[k])
+        r, J = np.empty(2), np.empty(2 * (3 + n))
+        robot.kernels.end_effector(qk, robot.p, r, J)
+        assert np.linalg.norm(J.reshape(2, -1) @ np.r_[vb, qd_md[k]]) == pytest.approx(speed[k], rel=1e-12, abs=0.0)
+
+
+# Finite planned rates near the overflow limit whose row overflows in the base solve (x0 or x1 infinite): the
+# generic 3 x 3 Cholesky's products by D_b's zeros (0 * x1, 0 * x0) made such a row NaN, and it stays NaN (not inf).
+OVERFLOWING_ROWS = [(2, [-3.3840730046863294, 0.7897475581442777], [-9.181319975388448e+307, -1.2685713845494772e+308]),
+                    (2, [-2.8507285349430322, -0.6625713160396174], [4.523790894714833e+307, 6.128725536626468e+307])]
+
+
+@pytest.mark.parametrize("n, q_md, qd_md", OVERFLOWING_ROWS)
+def test_planned_ee_speed_of_an_overflowing_row_is_nan(n, q_md, qd_md):
+    from spacerobot.model.params import RobotParams
+    from spacerobot.model.robot import Robot
+    from spacerobot.sim import _engine
+
+    robot = Robot(RobotParams(lengths=[0.5] + [0.4] * n, masses=[200.0] + [5.0 + j for j in range(n)],
+                              inertias=[90.0] + [0.2] * n))
+    fine = np.array([qd_md]) * 1e-300  # the same row at ordinary rates: a finite speed
+    q, q_md = np.zeros((1, 3 + n)), np.array([q_md])
+    assert np.isfinite(_engine.planned_ee_speed(n, robot.p, q, q_md, fine)[0])
+    assert np.isnan(_engine.planned_ee_speed(n, robot.p, q, q_md, np.array([qd_md]))[0])
+    assert all(np.isnan(v) for v in _engine.planned_ee_speed_range(n, robot.p, q, q_md, np.array([qd_md])))
