@@ -100,7 +100,7 @@ enum { SR_DZI_NONE = 0, SR_DZI_SWITCHING = 1, SR_DZI_SMOOTH = 2 };
 typedef struct {
     double lo2, hi2;                 /* min and max of the speed squared [m^2/s^2] (INFINITY, -INFINITY: no row) */
     int nan;                         /* 1 if a row's speed was NaN (the range is then NaN, as NumPy's)          */
-    double m, inv_sqrt_m;            /* the base block factor's diagonal cache (engine.c chol_factor_mass)      */
+    double m, inv_sqrt_m;            /* the total mass and 1 / sqrt of it (engine_chain.h ee_speed2's cache)    */
 } sr_ee_range_t;
 
 typedef struct {

@@ -712,7 +712,7 @@ typedef struct {
 /* pl->sc_p = cos/sin of [0, q_md] (planner: th0 = 0, th1..thn = q_md). */
 static inline void plan_cos_sin(plan_t *pl, const double q_md[NJ])
 {
-    for (int i = 0; i < NSC; ++i) pl->sc_p[i] = i == 0 ? 1.0 : 0.0;
+    pl->sc_p[0] = 1.0, pl->sc_p[1] = 0.0; /* angles_cos_sin writes every slot after th0's */
     angles_cos_sin(q_md, 1, pl->sc_p);
 }
 
@@ -796,7 +796,8 @@ void sr_rns_eval_n(const sr_case_t *c, const double q_md[NJ], double qd_md[NJ], 
  * turning the base by th0 turns Xd_b's translation and v by th0 alike, so D_b, D_bm and J are taken at th0 = 0
  * (base_rows_k, end_effector_k; x0, y0 enter r only, and the _k kernels take every angle from sc, so q is zero),
  * from sc_p = cos/sin of [0, q_md] (plan_reference's sc_p, angles_cos_sin's values) and the constants
- * k = model_constants(p).  md: the cache of 1 / sqrt(total mass), the same number on every row.
+ * k = model_constants(p).  cache: its m, inv_sqrt_m hold the total mass and 1 / sqrt of it, the same numbers on
+ * every row (the caller's running range; m = NaN: none yet).
  *
  * The planar D_b at th0 = 0 is [[m, 0, a], [0, m, b], [a, b, I]] (m the total mass; a = D_b[0][2], b = D_b[1][2]
  * from base_rows_k) and the tip's Jacobian has J_b = [[1, 0, J_x2], [0, 1, J_y2]] (end_effector_k).  Xd_b is
@@ -808,11 +809,10 @@ void sr_rns_eval_n(const sr_case_t *c, const double q_md[NJ], double qd_md[NJ], 
  * The dropped products 0 * y0, 0 * x1 (chol_solve) and 0 * x0, 0 * x1 (the Jacobian's zeros) are NaN when
  * y0, x0 or x1 is infinite, which made the row NaN: 0 x0 x1 keeps that (0 for finite ones; y0 infinite makes x0
  * infinite or NaN). */
-static double ee_speed2(const double p[NP], const double k[NK], const double sc_p[NSC], const double q_md[NJ],
-                        const double qd_md[NJ], mass_diag_t *md)
+static double ee_speed2(const double p[NP], const double k[NK], const double sc_p[NSC], const double qd_md[NJ],
+                        sr_ee_range_t *cache)
 {
-    (void)q_md; /* the kernels take the joints' cos/sin from sc_p */
-    static const double q[NQ] = {0.0};
+    static const double q[NQ] = {0.0}; /* the joints' angles enter through sc_p */
     double Dr[NB * NQ], r[2], J[2 * NQ];
     KERNEL(base_rows_k)(sc_p, q, p, k, Dr); /* [D_b D_bm] at th0 = 0, stride NQ = NV */
     KERNEL(end_effector_k)(sc_p, q, p, k, r, J);
@@ -823,11 +823,11 @@ static double ee_speed2(const double p[NP], const double k[NK], const double sc_
         f[i] = -s;
     }
     const double m = Dr[0], a = Dr[2], b = Dr[NQ + 2], I = Dr[2 * NQ + 2];
-    if (m != md->m) { /* once per run (m = NaN: every row, NaN alike) */
-        md->m = m;
-        md->inv_sqrt_m = 1.0 / sqrt(m);
+    if (m != cache->m) { /* once per run (m = NaN: every row, NaN alike) */
+        cache->m = m;
+        cache->inv_sqrt_m = 1.0 / sqrt(m);
     }
-    const double rm = md->inv_sqrt_m, l20 = a * rm, l21 = b * rm;
+    const double rm = cache->inv_sqrt_m, l20 = a * rm, l21 = b * rm;
     const double l22 = 1.0 / sqrt(I - l20 * l20 - l21 * l21);
     const double y0 = f[0] * rm, y1 = f[1] * rm, y2 = (f[2] - l20 * y0 - l21 * y1) * l22; /* y = L^-1 f */
     const double x2 = y2 * l22, x1 = (y1 - l21 * x2) * rm, x0 = (y0 - l20 * x2) * rm;   /* Xd_b = L^-T y */
@@ -857,10 +857,8 @@ void sr_planned_ee_speed_n(const double p[NP], long n, const double *q_b, long q
     for (long k = 0; k < n; ++k) {
         double sc_p[NSC] = {1.0, 0.0}; /* th0 = 0, as plan_reference's sc_p */
         angles_cos_sin(q_md + NJ * k, 1, sc_p); /* th1..thn = q_md */
-        mass_diag_t md = {rg.m, rg.inv_sqrt_m, NAN, NAN};
         /* + 0 th0: a NaN or Inf base angle still makes the row NaN (cos th0 did; +-0 leaves s2 >= 0 as is) */
-        const double s2 = ee_speed2(p, k_p, sc_p, q_md + NJ * k, qd_md + NJ * k, &md) + 0.0 * q_b[k * q_b_stride + 2];
-        rg.m = md.m, rg.inv_sqrt_m = md.inv_sqrt_m;
+        const double s2 = ee_speed2(p, k_p, sc_p, qd_md + NJ * k, &rg) + 0.0 * q_b[k * q_b_stride + 2];
         if (speed) speed[k] = sqrt(s2);
         ee_range_add(s2, &rg);
     }
@@ -875,12 +873,10 @@ void sr_planned_ee_speed_n(const double p[NP], long n, const double *q_b, long q
  * cos/sin of [0, q_md] are the plan's reference (plan_reference's sc_p), angles_cos_sin's values, which
  * sr_planned_ee_speed_n computes itself; k_p = model_constants(p), once per run.  The base pose does not enter
  * (ee_speed2). */
-static void ee_range_row(const double p[NP], const double k_p[NK], const plan_t *pl, const double qmd[NJ],
-                         const double qdmd[NJ], sr_ee_range_t *r)
+static void ee_range_row(const double p[NP], const double k_p[NK], const plan_t *pl, const double qdmd[NJ],
+                         sr_ee_range_t *r)
 {
-    mass_diag_t md = {r->m, r->inv_sqrt_m, NAN, NAN};
-    ee_range_add(ee_speed2(p, k_p, pl->sc_p, qmd, qdmd, &md), r);
-    r->m = md.m, r->inv_sqrt_m = md.inv_sqrt_m;
+    ee_range_add(ee_speed2(p, k_p, pl->sc_p, qdmd, r), r);
 }
 
 #else /* ------------------------------------------- spatial base-kind hooks */
@@ -1441,10 +1437,10 @@ int sr_capture_eval_n(const sr_case_t *c, const double q0[NQ], double t, const d
 }
 
 /* sr_run_n's hook of the planned end-effector speed's range: planar only (rec->ee_range is ignored). */
-static inline void ee_range_row(const double p[NP], const double k_p[NK], const plan_t *pl, const double qmd[NJ],
-                                const double qdmd[NJ], sr_ee_range_t *r)
+static inline void ee_range_row(const double p[NP], const double k_p[NK], const plan_t *pl, const double qdmd[NJ],
+                                sr_ee_range_t *r)
 {
-    (void)p, (void)k_p, (void)pl, (void)qmd, (void)qdmd, (void)r;
+    (void)p, (void)k_p, (void)pl, (void)qdmd, (void)r;
 }
 #endif
 /* --------------------------------------------------------------- controller */
@@ -1724,7 +1720,7 @@ long sr_run_n(const sr_case_t *c, const double q0[NQ], const double qd0[NV], sr_
             check_channel(SR_CH_TAU, tau, NJ, 0.0, fault) || check_channel(SR_CH_DELTA_HAT, z_c, NJ, 0.0, fault) ||
             check_channel(SR_CH_MOMENTUM, mom, NMOM, 0.0, fault) || check_channel(SR_CH_ENERGY, mom + NMOM, 1, 0.0, fault)))
             return k;
-        if (rec->ee_range) ee_range_row(c->p, k_plant, &plan, qmd, qdmd, rec->ee_range); /* row k is kept */
+        if (rec->ee_range) ee_range_row(c->p, k_plant, &plan, qdmd, rec->ee_range); /* row k is kept */
         if (k == 0) rec->joint_work[0] = 0.0;
         if (k == c->n_steps) return k + 1;
 
