@@ -86,6 +86,9 @@ class Kernel:
     outputs: tuple
     prefix: str
     hoisted: bool = False
+    cse_per_output: bool = False
+    """CSE each output array on its own (one body, the trigonometric defs shared): each output's expressions
+    then come out as those of the kernel that has it alone, so the same numbers bit for bit."""
 
     @property
     def c_name(self) -> str:
@@ -130,7 +133,13 @@ class Kernel:
         exprs = [e for a in self.outputs for e in a.expr]
         trig_defs, trig_subs = angle_sums(exprs)
         exprs_t = [e.xreplace(trig_subs) for e in exprs]
-        replacements, reduced = sp.cse(exprs_t, symbols=sp.numbered_symbols("t"), order="canonical")
+        if self.cse_per_output:
+            names, replacements, reduced, at = sp.numbered_symbols("t"), [], [], 0
+            for a in self.outputs:
+                rep_a, red_a = sp.cse(exprs_t[at:at + a.size], symbols=names, order="canonical")
+                replacements, reduced, at = replacements + rep_a, reduced + red_a, at + a.size
+        else:
+            replacements, reduced = sp.cse(exprs_t, symbols=sp.numbered_symbols("t"), order="canonical")
         ops = sum(sp.count_ops(r) for _, r in trig_defs + replacements) + sum(sp.count_ops(r) for r in reduced)
         printer = C99CodePrinter()
         single = {sym: f for sym, f in trig_defs if isinstance(f, (sp.sin, sp.cos))}
@@ -330,6 +339,9 @@ def kernels(chain: PlanarChain, dyn: ChainDynamics | None = None) -> list[Kernel
         build=lambda d: sp.Matrix.vstack(d.momentum, sp.Matrix([d.T])),
     )
     rows = arg("Dr", "3*nq", "rows 1-3 of D at th0 = 0: [D_b D_bm], row-major", build=lambda d: stack([th0_rows(d)]))
+    # the tip Jacobian at th0 = 0, with rows: the planned end-effector speed (engine_chain.h ee_speed2)
+    jac0 = arg("J", "2*nq", "d r_E / d q at th0 = 0, row-major 2 x n_q",
+               build=lambda d: stack([d.ee_jacobian.subs(c.joint_angles[0], 0)]))
     rows_d = arg(
         "dDr",
         "n*3*nq",
@@ -356,12 +368,20 @@ def kernels(chain: PlanarChain, dyn: ChainDynamics | None = None) -> list[Kernel
         ("coupling_row", "attitude coupling row g of the 'paper' planner", (q, p), (g,)),
         ("coupling_row_partials", "joint-angle partials of coupling_row", (q, p), (dg,)),
         ("momentum_energy", "momentum about the inertial origin and kinetic energy, §8.1", (q, qd, p), (mom,)),
+        ("ee_speed_rows", "base_rows and end_effector's J at th0 = 0 in one call (the planned EE speed)", (q, p),
+         (rows, jac0)),
     ]
-    return [Kernel(name, doc, ins, outs, prefix(c.n_links), name in HOISTED) for name, doc, ins, outs in specs]
+    return [Kernel(name, doc, ins, outs, prefix(c.n_links), name in HOISTED, name in CSE_PER_OUTPUT)
+            for name, doc, ins, outs in specs]
 
 
-HOISTED = ("mass_bias", "end_effector", "base_rows", "base_rows_partials", "coupling_row", "coupling_row_partials")
+HOISTED = ("mass_bias", "end_effector", "base_rows", "base_rows_partials", "coupling_row", "coupling_row_partials",
+           "ee_speed_rows")
 """The kernels with a ``_k`` variant (:meth:`Kernel.render`): those the compiled loop calls every step."""
+
+CSE_PER_OUTPUT = ("ee_speed_rows",)
+"""Kernels whose outputs are CSE'd one by one (:attr:`Kernel.cse_per_output`): ``ee_speed_rows`` gives base_rows'
+numbers and end_effector's J at th0 = 0 bit for bit (the sin/cos of th0 = 0 being 1 and 0 exactly)."""
 
 
 PLANAR_SOURCES = ("__init__.py", "chain.py", "codegen.py", "hoist.py", "lagrange.py")

@@ -42,6 +42,9 @@
 #define sr_coupling_row_partials_k sr3_coupling_row_partials_k
 #define sr_momentum_energy sr3_momentum_energy
 #define sr_momentum_energy_sc sr3_momentum_energy_sc
+#define sr_ee_speed_rows sr3_ee_speed_rows
+#define sr_ee_speed_rows_sc sr3_ee_speed_rows_sc
+#define sr_ee_speed_rows_k sr3_ee_speed_rows_k
 #define sr_constants sr3_constants
 
 #endif

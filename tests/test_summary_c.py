@@ -178,6 +178,23 @@ def test_planned_ee_speed_structure_the_c_solve_relies_on(n):
 
 
 @pytest.mark.parametrize("n", [1, 2, 3, 4, 5, 6])
+def test_ee_speed_rows_kernel_is_base_rows_and_end_effector_bit_for_bit(n):
+    """The kernel ee_speed2 calls (derive: one body, each output CSE'd on its own) gives base_rows' [D_b D_bm] and
+    end_effector's J at th0 = 0 exactly, libm (_sc) and hoisted (_k) variants alike, at any joint angles."""
+    robot = _chain(n)
+    rng = np.random.default_rng(80 + n)
+    nq = 3 + n
+    for _ in range(50):
+        q = np.r_[rng.normal(size=2), 0.0, rng.uniform(-40.0, 40.0, size=n)]
+        for suffix in ("", "_hoisted"):
+            Dr, J, ref_Dr, r, ref_J = np.empty(3 * nq), np.empty(2 * nq), np.empty(3 * nq), np.empty(2), np.empty(2 * nq)
+            getattr(robot.kernels, "ee_speed_rows" + suffix)(q, robot.p, Dr, J)
+            getattr(robot.kernels, "base_rows" + suffix)(q, robot.p, ref_Dr)
+            getattr(robot.kernels, "end_effector" + suffix)(q, robot.p, r, ref_J)
+            assert Dr.tolist() == ref_Dr.tolist() and J.tolist() == ref_J.tolist()
+
+
+@pytest.mark.parametrize("n", [1, 2, 3, 4, 5, 6])
 def test_planned_ee_speed_at_large_angles_and_rates_is_numpys(n):
     """The C row speed (the loop's hook and the post pass share it) against NumPy's |J (Xd_b, qd_md)| to 1e-12.
 

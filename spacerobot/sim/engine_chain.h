@@ -794,13 +794,14 @@ void sr_rns_eval_n(const sr_case_t *c, const double q_md[NJ], double qd_md[NJ], 
  * Xd_b = -D_b^-1 D_bm qd_md (zero momentum, eq. (43)), v = J [Xd_b; qd_md], |v|^2 = v_x^2 + v_y^2.  |v| does not
  * depend on the base pose: D_b, D_bm (eq. (43)'s rows) are invariant under base translation and rotation, and
  * turning the base by th0 turns Xd_b's translation and v by th0 alike, so D_b, D_bm and J are taken at th0 = 0
- * (base_rows_k, end_effector_k; x0, y0 enter r only, and the _k kernels take every angle from sc, so q is zero),
+ * (ee_speed_rows_k: base_rows' [D_b D_bm] and end_effector's J at th0 = 0, the same numbers, in one call that
+ * builds the angle sums once; it takes every angle from sc, so q is zero),
  * from sc_p = cos/sin of [0, q_md] (plan_reference's sc_p, angles_cos_sin's values) and the constants
  * k = model_constants(p).  cache: its m, inv_sqrt_m hold the total mass and 1 / sqrt of it, the same numbers on
  * every row (the caller's running range; m = NaN: none yet).
  *
  * The planar D_b at th0 = 0 is [[m, 0, a], [0, m, b], [a, b, I]] (m the total mass; a = D_b[0][2], b = D_b[1][2]
- * from base_rows_k) and the tip's Jacobian has J_b = [[1, 0, J_x2], [0, 1, J_y2]] (end_effector_k).  Xd_b is
+ * from the kernel) and the tip's Jacobian has J_b = [[1, 0, J_x2], [0, 1, J_y2]].  Xd_b is
  * chol_factor_mass + chol_solve of that D_b, and v the J [Xd_b; qd_md] loop, with the products by those zeros and
  * ones left out: the same operations in the same order on the remaining terms, so the same numbers bit for bit
  * (up to the sign of a zero, which |v|^2 drops), D_b = L L^T with
@@ -813,9 +814,8 @@ static double ee_speed2(const double p[NP], const double k[NK], const double sc_
                         sr_ee_range_t *cache)
 {
     static const double q[NQ] = {0.0}; /* the joints' angles enter through sc_p */
-    double Dr[NB * NQ], r[2], J[2 * NQ];
-    KERNEL(base_rows_k)(sc_p, q, p, k, Dr); /* [D_b D_bm] at th0 = 0, stride NQ = NV */
-    KERNEL(end_effector_k)(sc_p, q, p, k, r, J);
+    double Dr[NB * NQ], J[2 * NQ];
+    KERNEL(ee_speed_rows_k)(sc_p, q, p, k, Dr, J); /* [D_b D_bm] (stride NQ = NV) and J at th0 = 0 */
     double f[NB]; /* f = -D_bm qd_md */
     for (int i = 0; i < NB; ++i) {
         double s = Dr[i * NQ + NB] * qd_md[0];
