@@ -712,7 +712,7 @@ typedef struct {
 /* pl->sc_p = cos/sin of [0, q_md] (planner: th0 = 0, th1..thn = q_md). */
 static inline void plan_cos_sin(plan_t *pl, const double q_md[NJ])
 {
-    for (int i = 0; i < NSC; ++i) pl->sc_p[i] = i == 0 ? 1.0 : 0.0;
+    pl->sc_p[0] = 1.0, pl->sc_p[1] = 0.0; /* angles_cos_sin writes every slot after th0's */
     angles_cos_sin(q_md, 1, pl->sc_p);
 }
 
@@ -794,26 +794,46 @@ void sr_rns_eval_n(const sr_case_t *c, const double q_md[NJ], double qd_md[NJ], 
  * Xd_b = -D_b^-1 D_bm qd_md (zero momentum, eq. (43)), v = J [Xd_b; qd_md], |v|^2 = v_x^2 + v_y^2.  |v| does not
  * depend on the base pose: D_b, D_bm (eq. (43)'s rows) are invariant under base translation and rotation, and
  * turning the base by th0 turns Xd_b's translation and v by th0 alike, so D_b, D_bm and J are taken at th0 = 0
- * (base_rows_k, end_effector_k; x0, y0 enter r only), from sc_p = cos/sin of [0, q_md] (plan_reference's
- * sc_p, angles_cos_sin's values) and the constants k = model_constants(p).  md: the D_b factor's diagonal cache
- * (chol_factor_mass), which holds 1 / sqrt(total mass), the same number on every row. */
-static double ee_speed2(const double p[NP], const double k[NK], const double sc_p[NSC], const double q_md[NJ],
-                        const double qd_md[NJ], mass_diag_t *md)
+ * (ee_speed_rows_k: base_rows' [D_b D_bm] and end_effector's J at th0 = 0, the same numbers, in one call that
+ * builds the angle sums once; it takes every angle from sc, so q is zero),
+ * from sc_p = cos/sin of [0, q_md] (plan_reference's sc_p, angles_cos_sin's values) and the constants
+ * k = model_constants(p).  cache: its m, inv_sqrt_m hold the total mass and 1 / sqrt of it, the same numbers on
+ * every row (the caller's running range; m = NaN: none yet).
+ *
+ * The planar D_b at th0 = 0 is [[m, 0, a], [0, m, b], [a, b, I]] (m the total mass; a = D_b[0][2], b = D_b[1][2]
+ * from the kernel) and the tip's Jacobian has J_b = [[1, 0, J_x2], [0, 1, J_y2]].  Xd_b is
+ * chol_factor_mass + chol_solve of that D_b, and v the J [Xd_b; qd_md] loop, with the products by those zeros and
+ * ones left out: the same operations in the same order on the remaining terms, so the same numbers bit for bit
+ * (up to the sign of a zero, which |v|^2 drops), D_b = L L^T with
+ *   L = [[r, 0, 0], [0, r, 0], [a r, b r, 1 / l22]],  r = 1 / sqrt(m),  l22 = 1 / sqrt(I - (a r)^2 - (b r)^2),
+ * (L's diagonal stored inverted, as chol_factor's), forward y = L^-1 f, backward x = L^-T y (f = -D_bm qd_md).
+ * The dropped products 0 * y0, 0 * x1 (chol_solve) and 0 * x0, 0 * x1 (the Jacobian's zeros) are NaN when
+ * y0, x0 or x1 is infinite, which made the row NaN: 0 x0 x1 keeps that (0 for finite ones; y0 infinite makes x0
+ * infinite or NaN). */
+static double ee_speed2(const double p[NP], const double k[NK], const double sc_p[NSC], const double qd_md[NJ],
+                        sr_ee_range_t *cache)
 {
-    double q[NQ] = {0.0}, qd[NQ], Dr[NB * NQ], Lb[NB * NB], r[2], J[2 * NQ];
-    for (int i = 0; i < NJ; ++i) { q[NB + i] = q_md[i]; qd[NB + i] = qd_md[i]; }
-    KERNEL(base_rows_k)(sc_p, q, p, k, Dr); /* [D_b D_bm] at th0 = 0, stride NQ = NV */
-    KERNEL(end_effector_k)(sc_p, q, p, k, r, J);
-    base_block_factor(Dr, Lb, md);
-    for (int i = 0; i < NB; ++i) { /* Xd_b = -D_b^-1 D_bm qd_md */
-        double s = 0.0;
-        for (int j = 0; j < NJ; ++j) s += Dr[i * NQ + NB + j] * qd[NB + j];
-        qd[i] = -s;
+    static const double q[NQ] = {0.0}; /* the joints' angles enter through sc_p */
+    double Dr[NB * NQ], J[2 * NQ];
+    KERNEL(ee_speed_rows_k)(sc_p, q, p, k, Dr, J); /* [D_b D_bm] (stride NQ = NV) and J at th0 = 0 */
+    double f[NB]; /* f = -D_bm qd_md */
+    for (int i = 0; i < NB; ++i) {
+        double s = Dr[i * NQ + NB] * qd_md[0];
+        for (int j = 1; j < NJ; ++j) s += Dr[i * NQ + NB + j] * qd_md[j];
+        f[i] = -s;
     }
-    chol_solve(Lb, NB, qd);
-    double v0 = 0.0, v1 = 0.0;
-    for (int i = 0; i < NQ; ++i) { v0 += J[i] * qd[i]; v1 += J[NQ + i] * qd[i]; }
-    return v0 * v0 + v1 * v1;
+    const double m = Dr[0], a = Dr[2], b = Dr[NQ + 2], I = Dr[2 * NQ + 2];
+    if (m != cache->m) { /* once per run (m = NaN: every row, NaN alike) */
+        cache->m = m;
+        cache->inv_sqrt_m = 1.0 / sqrt(m);
+    }
+    const double rm = cache->inv_sqrt_m, l20 = a * rm, l21 = b * rm;
+    const double l22 = 1.0 / sqrt(I - l20 * l20 - l21 * l21);
+    const double y0 = f[0] * rm, y1 = f[1] * rm, y2 = (f[2] - l20 * y0 - l21 * y1) * l22; /* y = L^-1 f */
+    const double x2 = y2 * l22, x1 = (y1 - l21 * x2) * rm, x0 = (y0 - l20 * x2) * rm;   /* Xd_b = L^-T y */
+    double v0 = x0 + J[2] * x2, v1 = x1 + J[NQ + 2] * x2; /* v = J_b Xd_b + J_m qd_md, eq. (50)'s v_E */
+    for (int j = 0; j < NJ; ++j) { v0 += J[NB + j] * qd_md[j]; v1 += J[NQ + NB + j] * qd_md[j]; }
+    return v0 * v0 + v1 * v1 + 0.0 * x0 * x1;
 }
 
 /* One row into the running range r of the speed squared (engine.h sr_ee_range_t): a NaN row makes the range
@@ -837,10 +857,8 @@ void sr_planned_ee_speed_n(const double p[NP], long n, const double *q_b, long q
     for (long k = 0; k < n; ++k) {
         double sc_p[NSC] = {1.0, 0.0}; /* th0 = 0, as plan_reference's sc_p */
         angles_cos_sin(q_md + NJ * k, 1, sc_p); /* th1..thn = q_md */
-        mass_diag_t md = {rg.m, rg.inv_sqrt_m, NAN, NAN};
         /* + 0 th0: a NaN or Inf base angle still makes the row NaN (cos th0 did; +-0 leaves s2 >= 0 as is) */
-        const double s2 = ee_speed2(p, k_p, sc_p, q_md + NJ * k, qd_md + NJ * k, &md) + 0.0 * q_b[k * q_b_stride + 2];
-        rg.m = md.m, rg.inv_sqrt_m = md.inv_sqrt_m;
+        const double s2 = ee_speed2(p, k_p, sc_p, qd_md + NJ * k, &rg) + 0.0 * q_b[k * q_b_stride + 2];
         if (speed) speed[k] = sqrt(s2);
         ee_range_add(s2, &rg);
     }
@@ -855,12 +873,10 @@ void sr_planned_ee_speed_n(const double p[NP], long n, const double *q_b, long q
  * cos/sin of [0, q_md] are the plan's reference (plan_reference's sc_p), angles_cos_sin's values, which
  * sr_planned_ee_speed_n computes itself; k_p = model_constants(p), once per run.  The base pose does not enter
  * (ee_speed2). */
-static void ee_range_row(const double p[NP], const double k_p[NK], const plan_t *pl, const double qmd[NJ],
-                         const double qdmd[NJ], sr_ee_range_t *r)
+static void ee_range_row(const double p[NP], const double k_p[NK], const plan_t *pl, const double qdmd[NJ],
+                         sr_ee_range_t *r)
 {
-    mass_diag_t md = {r->m, r->inv_sqrt_m, NAN, NAN};
-    ee_range_add(ee_speed2(p, k_p, pl->sc_p, qmd, qdmd, &md), r);
-    r->m = md.m, r->inv_sqrt_m = md.inv_sqrt_m;
+    ee_range_add(ee_speed2(p, k_p, pl->sc_p, qdmd, r), r);
 }
 
 #else /* ------------------------------------------- spatial base-kind hooks */
@@ -1421,10 +1437,10 @@ int sr_capture_eval_n(const sr_case_t *c, const double q0[NQ], double t, const d
 }
 
 /* sr_run_n's hook of the planned end-effector speed's range: planar only (rec->ee_range is ignored). */
-static inline void ee_range_row(const double p[NP], const double k_p[NK], const plan_t *pl, const double qmd[NJ],
-                                const double qdmd[NJ], sr_ee_range_t *r)
+static inline void ee_range_row(const double p[NP], const double k_p[NK], const plan_t *pl, const double qdmd[NJ],
+                                sr_ee_range_t *r)
 {
-    (void)p, (void)k_p, (void)pl, (void)qmd, (void)qdmd, (void)r;
+    (void)p, (void)k_p, (void)pl, (void)qdmd, (void)r;
 }
 #endif
 /* --------------------------------------------------------------- controller */
@@ -1704,7 +1720,7 @@ long sr_run_n(const sr_case_t *c, const double q0[NQ], const double qd0[NV], sr_
             check_channel(SR_CH_TAU, tau, NJ, 0.0, fault) || check_channel(SR_CH_DELTA_HAT, z_c, NJ, 0.0, fault) ||
             check_channel(SR_CH_MOMENTUM, mom, NMOM, 0.0, fault) || check_channel(SR_CH_ENERGY, mom + NMOM, 1, 0.0, fault)))
             return k;
-        if (rec->ee_range) ee_range_row(c->p, k_plant, &plan, qmd, qdmd, rec->ee_range); /* row k is kept */
+        if (rec->ee_range) ee_range_row(c->p, k_plant, &plan, qdmd, rec->ee_range); /* row k is kept */
         if (k == 0) rec->joint_work[0] = 0.0;
         if (k == c->n_steps) return k + 1;
 
