@@ -365,6 +365,12 @@ relative = true
 """
 
 
+def write_mc_paper(path: Path, n: int, plant_only: str = "plant_only = true") -> Path:
+    """Write :data:`MC_PAPER` for ``n`` samples (``plant_only``: its line, or ``""``) to ``path``; returns ``path``."""
+    path.write_text(MC_PAPER.format(base=ROOT / "examples" / "paper.toml", n=n, plant_only=plant_only))
+    return path
+
+
 def engine_only(cases, threads: int, replay: bool = False) -> dict:
     """The compiled loop alone over ``cases``: each case's ``sr_run`` on a reused workspace, on ``threads`` threads.
 
@@ -465,7 +471,7 @@ def bench_sweep(quick: bool) -> dict:
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         sw = tmp / "mc.toml"
-        sw.write_text(MC_PAPER.format(base=ROOT / "examples" / "paper.toml", n=n, plant_only=plant_only))
+        write_mc_paper(sw, n, plant_only)
         cases = [sc.case for sc in load_sweep(sw).cases]
         log(f"sweep: single case rate ({n} cases, 1 thread) ...")
         t0 = time.perf_counter()
@@ -482,7 +488,7 @@ def bench_sweep(quick: bool) -> dict:
         log("sweep: dask local ...")
         dask_rate, dask_total = sweep_rate("dask", "--scheduler", "local")
         sw_mc = tmp / "mc10k.toml"
-        sw_mc.write_text(MC_PAPER.format(base=ROOT / "examples" / "paper.toml", n=n_mc, plant_only=plant_only))
+        write_mc_paper(sw_mc, n_mc, plant_only)
         log(f"sweep: engine only, {n_mc} cases on {cores} threads ...")
         mc_cases = [sc.case for sc in load_sweep(sw_mc).cases]
         eng = engine_only(mc_cases, cores)
@@ -492,7 +498,7 @@ def bench_sweep(quick: bool) -> dict:
         log(f"sweep: {n_mc}-case Monte Carlo, end to end (python -m spacerobot.sweep) ...")
         mc = sweep_cli(sw_mc, tmp / "mc10k")
         sw_small = tmp / "mc1k.toml"
-        sw_small.write_text(MC_PAPER.format(base=ROOT / "examples" / "paper.toml", n=n_small, plant_only=plant_only))
+        write_mc_paper(sw_small, n_small, plant_only)
         log(f"sweep: {n_small}-case Monte Carlo, end to end (peak RSS) ...")
         small = sweep_cli(sw_small, tmp / "mc1k")
         out.update({

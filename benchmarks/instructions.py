@@ -14,7 +14,7 @@ on load, so this is the figure engineering decisions are made on.
 The sweep's overhead (``--sweep``, issue #20's first target, by instructions):
 
 - Sweep: every instruction of every process of ``python -m spacerobot.sweep``
-  on the 10^4-case Monte Carlo's TOML (``benchmarks.__main__.MC_PAPER``, paper
+  on the 10^4-case Monte Carlo's TOML (``benchmarks.__main__.write_mc_paper``, paper
   case, ``plant_only``) cut to ``N1`` and to ``N2`` samples, end to end (start-up,
   load, validation, the run on the CLI's threads, results.csv, sweep.json,
   figures): the difference over
@@ -77,24 +77,19 @@ SWEEP_RUN = """
 import os, sys, tempfile
 from pathlib import Path
 del os.fork  # the figures drawn in this process (a forked child's profile would hold the parent's counts too)
-from benchmarks.__main__ import MC_PAPER, ROOT
+from benchmarks.__main__ import write_mc_paper
 from spacerobot.sweep.cli import main
 tmp = Path(tempfile.mkdtemp())
-(tmp / 'mc.toml').write_text(MC_PAPER.format(base=ROOT / 'examples' / 'paper.toml', n=int(sys.argv[1]),
-                                             plant_only='plant_only = true'))
-rc = main([str(tmp / 'mc.toml'), '--out', str(tmp / 'out'), '--quiet'])
+rc = main([str(write_mc_paper(tmp / 'mc.toml', int(sys.argv[1]))), '--out', str(tmp / 'out'), '--quiet'])
 print('EXIT', rc, 'CSV_ROWS', len((tmp / 'out' / 'results.csv').read_text().splitlines()) - 1)
 """
 
 ENGINE_MC = """
 import sys, tempfile
 from pathlib import Path
-from benchmarks.__main__ import MC_PAPER, ROOT, engine_only
+from benchmarks.__main__ import engine_only, write_mc_paper
 from spacerobot.sweep.spec import load_sweep
-tmp = Path(tempfile.mkdtemp())
-(tmp / 'mc.toml').write_text(MC_PAPER.format(base=ROOT / 'examples' / 'paper.toml', n=int(sys.argv[1]),
-                                             plant_only='plant_only = true'))
-cases = [sc.case for sc in load_sweep(tmp / 'mc.toml').cases]
+cases = [sc.case for sc in load_sweep(write_mc_paper(Path(tempfile.mkdtemp()) / 'mc.toml', int(sys.argv[1]))).cases]
 print('CASES', engine_only(cases, 1)['cases'])
 """
 
@@ -119,7 +114,7 @@ def callgrind_total(code: str, *args: str, toggle: str | None = None,
         if len(collected) > 1:
             raise RuntimeError(f"the run forked ({len(collected)} profiles): its counts would be counted twice")
         if inclusive is None:
-            return sum(collected), proc.stdout
+            return collected[0], proc.stdout
         (profile,) = Path(tmp).glob("callgrind.out.*")
         ann = subprocess.run(["callgrind_annotate", "--inclusive=yes", "--threshold=100", str(profile)],
                              capture_output=True, text=True).stdout  # (its stderr: Perl warnings)
@@ -127,7 +122,7 @@ def callgrind_total(code: str, *args: str, toggle: str | None = None,
         # function's own file is the inclusive cost of all of it
         inside = max((int(c.replace(",", "")) for c in re.findall(
             rf"^\s*([\d,]+) \([^)]*\)\s+\S*:{re.escape(inclusive)}(?:\s|$)", ann, re.M)), default=0)
-        return sum(collected), proc.stdout, inside
+        return collected[0], proc.stdout, inside
 
 
 def measure() -> dict:
