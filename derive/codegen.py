@@ -145,18 +145,14 @@ class Kernel:
         single = {sym: f for sym, f in trig_defs if isinstance(f, (sp.sin, sp.cos))}
         composite = [(sym, r) for sym, r in trig_defs if sym not in single]
         used = set().union(*(e.free_symbols for e in exprs_t + [r for _, r in composite])) if exprs else set()
-        lines = []
-        for a in self.inputs:
-            for i, sym in enumerate(a.symbols):
-                if sym in used:
-                    lines.append(f"    const double {sym.name} = {a.name}[{i}];")
-        wrapper = [f"    double sc[{self.prefix.upper()}NSC] = {{0}};"]
+        loads = [(sym.name, f"{a.name}[{i}]") for a in self.inputs for i, sym in enumerate(a.symbols) if sym in used]
         q_arg = next((a for a in self.inputs if a.name == "q"), None)
+        slots = {}  # the sc slot of each single angle's sin or cos, and the call that fills it from q
         for sym, f in single.items():
-            k = angles.index(f.args[0])
-            slot = 2 * k + (1 if isinstance(f, sp.sin) else 0)
-            lines.append(f"    const double {sym} = sc[{slot}];")
-            wrapper.append(f"    sc[{slot}] = {type(f).__name__}({q_arg.name}[{q_arg.symbols.index(f.args[0])}]);")
+            slot = 2 * angles.index(f.args[0]) + (1 if isinstance(f, sp.sin) else 0)
+            slots[str(sym)] = slot, f"{type(f).__name__}({q_arg.name}[{q_arg.symbols.index(f.args[0])}])"
+            loads.append((str(sym), f"sc[{slot}]"))
+        lines = [f"    const double {name} = {e};" for name, e in loads]
         n_inputs = len(lines)
         defs = [(str(sym), printer.doprint(r)) for sym, r in composite + replacements]
         outs, k = [], 0
@@ -164,12 +160,18 @@ class Kernel:
             for i in range(a.size):
                 outs.append((f"{a.name}[{i}]", printer.doprint(reduced[k])))
                 k += 1
-        lines += [f"    const double {name} = {e};" for name, e in defs] + [f"    {lhs} = {e};" for lhs, e in outs]
+        # the _sc body holds only what an output reads: a sum angle's cos (or sin) that no output needs is
+        # built for the sums above it or not at all, and its load or definition would be dead code
+        live = live_definitions(loads + defs, outs)
+        body = [f"    const double {name} = {e};" for name, e in live] + [f"    {lhs} = {e};" for lhs, e in outs]
+        live_names = {name for name, _ in live}
+        wrapper = [f"    double sc[{self.prefix.upper()}NSC] = {{0}};"]
+        wrapper += [f"    sc[{slot}] = {call};" for name, (slot, call) in slots.items() if name in live_names]
         call = ", ".join(["sc"] + [a.name for a in self.inputs + self.outputs])
         wrapper.append(f"    {self.c_name}_sc({call});")
         text = "\n".join(
             [f"/* {self.doc}; sin/cos of single angles from sc. Total ops: {ops} */", self.signature(True), "{"]
-            + lines
+            + body
             + ["}", "", f"/* {self.doc}. Total ops: {ops} + the sin/cos calls */", self.signature(), "{"]
             + wrapper
             + ["}", ""]
@@ -186,6 +188,28 @@ class Kernel:
                 + demand_order(load_defs + hdefs, houts) + ["}", ""]
             )
         return text, int(ops)
+
+
+def live_definitions(defs: list[tuple[str, str]], outs: list[tuple[str, str]]) -> list[tuple[str, str]]:
+    """The definitions some output reads, directly or through other definitions, in their given order.
+
+    Parameters
+    ----------
+    defs : list of (name, expr)
+        ``const double name = expr;`` in a valid order.
+    outs : list of (lhs, expr)
+        ``lhs = expr;``.
+    """
+    ident = re.compile(r"[A-Za-z_]\w*")
+    known = dict(defs)
+    live: set[str] = set()
+    pending = [t for _, e in outs for t in ident.findall(e) if t in known]
+    while pending:
+        name = pending.pop()
+        if name not in live:
+            live.add(name)
+            pending += [t for t in ident.findall(known[name]) if t in known]
+    return [(name, e) for name, e in defs if name in live]
 
 
 def demand_order(defs: list[tuple[str, str]], outs: list[tuple[str, str]]) -> list[str]:

@@ -64,7 +64,3 @@ def __dir__():
 
 
 __all__ = ["Robot", "RobotParams", "__version__", *sorted(_EXPORTS)]
-
-from . import _aliases as _old_paths
-
-_old_paths.install()

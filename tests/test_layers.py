@@ -17,7 +17,7 @@ PKG = ROOT / "spacerobot"
 LAYERS = {"_validate": 0, "model": 1, "control": 2, "plan": 3, "sim": 4, "study": 5, "sweep": 6}
 """Layer of each top-level room; a module may import from its own layer and the ones below."""
 TESTING_MAY_USE = {"_validate", "model"}
-ENTRY_POINTS = {"__init__", "_aliases", "run"}
+ENTRY_POINTS = {"__init__", "__main__", "cli", "run"}
 """Top-level modules that only re-export or dispatch (the package's face and its CLI shims)."""
 
 
@@ -93,16 +93,9 @@ def test_the_checker_sees_an_upward_import(tmp_path):
     assert LAYERS[room(targets[0])] > LAYERS["model"]
 
 
-def test_old_module_paths_still_import_the_moved_modules():
-    """The README of the last release cited flat paths; they give the same module, with a warning naming the new one."""
+def test_the_old_flat_module_paths_are_gone():
+    """No release shipped the flat paths (``spacerobot.dynamics``, ...): they are not importable."""
     import importlib
-    import sys
 
-    import spacerobot.model.robot as robot
-    sys.modules.pop("spacerobot.dynamics", None)
-    with pytest.warns(DeprecationWarning, match="spacerobot.dynamics moved to spacerobot.model.robot"):
-        old = importlib.import_module("spacerobot.dynamics")
-    assert old is robot and old.__spec__.name == "spacerobot.model.robot"
-    from spacerobot._aliases import OLD_PATHS
-    for new in OLD_PATHS.values():
-        importlib.import_module(new)  # every alias points at a module that exists
+    with pytest.raises(ModuleNotFoundError):
+        importlib.import_module("spacerobot.dynamics")

@@ -213,18 +213,33 @@ CAPTURE_TARGET = {"center": [1.32, 1.64], "velocity": [0.005, 0.0], "spin": 0.02
                   "capture_time": 15.0}
 
 
+SMOOTH_CT_WIDE = {**SMOOTH_CT, "width": 0.1}
+"""SMOOTH_CT with a boundary layer as wide as the torques it smooths (see the test below)."""
+
+
 @pytest.mark.parametrize("mode", ["paper", "exact", "capture"])
 def test_engines_agree_on_the_first_200_steps_with_model_not_plant(mode):
     """Both loops, with [model] != [robot], equal to 1e-9 (relative to each channel's scale) on every channel
-    over 200 steps, for the RNS planner (both rows) and the capture planner (undamped, threshold 0)."""
+    over 200 steps, for the RNS planner (both rows) and the capture planner (undamped, threshold 0).
+
+    The tolerance is that of the path.  The two loops round differently (libm's and NumPy's per-CPU code,
+    another summation order), by a few ulp a step.  The capture plan's KKT solve amplifies a perturbation by
+    at most 1 / sigma_min^2 of its row-normalised task rows (sigma_min >= 0.031 here, so 1e3), and the smooth
+    dead-zone inverse by its slope d+ / width (5 with width 0.1): 200 steps x 2.2e-16 x 1e3 x 5 = 2e-10 < 1e-9.
+    With SMOOTH_CT's width 0.01 the slope is 50: the torques chatter across the dead-zone edge (tau = 0 every
+    other step on the capture path) and a one-ulp difference doubles each step, so no tolerance derived from
+    the path bounds it.
+    """
     extra = {"planner": {"mode": mode}}
     if mode == "capture":
         extra = {"planner": {"mode": "capture", "damping_threshold": 0.0}, "target": CAPTURE_TARGET}
-    case = parse(light_base(T=20.0, controller=SMOOTH_CT, **extra)).cases[0]
+    case = parse(light_base(T=20.0, controller=SMOOTH_CT_WIDE, **extra)).cases[0]
     robot, dz, planner, controller = build(case)
     args = (robot, dz, planner, controller, case.initial.q, case.initial.qd, case.sim.h, 200)
     fast, ref = simulate_compiled(*args), simulate(*args)
     assert fast.status == ref.status == "ok" and fast.steps == ref.steps == 200
+    if fast.sigma_min is not None:  # the conditioning the tolerance assumes
+        assert np.nanmin(ref.sigma_min[:201]) > 0.03
     _every_channel(fast, ref)
     # and the model really entered the plan: a plan on the plant differs by far more than the tolerance
     on_plant = replace(case, model=case.robot)

@@ -90,7 +90,8 @@ def reductions(const double[:] t, const double[:, ::1] q, const double[:, ::1] q
         ``momentum_drift`` (3,), the floats ``attitude`` and
         ``energy_residual``; ``None`` when any value read is not finite.
     """
-    cdef Py_ssize_t m = t.shape[0], n = q_md.shape[1], k, j, prev, cnt_in, cnt_held, cnt_pairs
+    cdef Py_ssize_t m = t.shape[0], n = q_md.shape[1], k, j, prev
+    cdef Py_ssize_t cnt_in = 0, cnt_held = 0, cnt_pairs = 0  # set per joint below; GCC cannot see it
     if m == 0 or q.shape[0] != m or q.shape[1] != 3 + n or qdd_md.shape[1] != n or u.shape[1] != n \
             or tau.shape[1] != n or momentum.shape[1] != 3 or u_max.shape[0] != n or q_md.shape[0] != m \
             or qdd_md.shape[0] != m or u.shape[0] != m or tau.shape[0] != m or momentum.shape[0] != m \

@@ -1,4 +1,8 @@
-"""``python -m spacerobot.run CONFIG [--out DIR] [--quiet]``: the main job.
+"""``spacerobot run CONFIG [--out DIR] [--quiet]`` (or ``python -m spacerobot.run``): the main job.
+
+``--example NAME`` runs a shipped example in place of CONFIG, ``--list-examples``
+lists them and ``--copy-example NAME DIR`` copies one, with the files it reads,
+into DIR to start from (:mod:`spacerobot.study.examples`).
 
 Runs every case of CONFIG and writes into DIR (default ``results/<config
 stem>``): ``summary.json``, ``timeseries_<case>.csv`` (and/or ``.parquet``,
@@ -257,10 +261,10 @@ def _raise_sigterm(signum, frame):
     raise Interrupted(EXIT_SIGTERM)
 
 
-def main(argv: list[str] | None = None) -> int:
+def main(argv: list[str] | None = None, prog: str = "python -m spacerobot.run") -> int:
     """CLI entry point; returns the exit status (see module docstring)."""
     parser = CLIParser(
-        prog="python -m spacerobot.run",
+        prog=prog,
         description="Run the cases of a spacerobot TOML config.",
         epilog=(
             "Output rule: DIR must be new, empty, or a previous spacerobot output (it holds the "
@@ -272,15 +276,41 @@ def main(argv: list[str] | None = None) -> int:
             "controller_error), the largest over the cases; 130/143 interrupted, 1 internal error."
         ),
     )
-    parser.add_argument("config", type=Path, help="TOML config (see docs/config.md)")
+    parser.add_argument("config", type=Path, nargs="?", help="TOML config (see docs/config.md)")
+    parser.add_argument("--example", metavar="NAME", default=None,
+                        help="run the shipped example NAME instead of a CONFIG (see --list-examples)")
+    parser.add_argument("--list-examples", action="store_true", help="list the shipped examples and exit")
+    parser.add_argument("--copy-example", nargs=2, metavar=("NAME", "DIR"), default=None,
+                        help="copy example NAME and the files it reads into DIR (never overwriting) and exit")
     parser.add_argument("--out", type=Path, default=None, help="output directory (default results/<config stem>)")
     parser.add_argument("--quiet", action="store_true", help="no progress bar or summary lines")
     args = parser.parse_args(argv)
+    from . import examples
+    from .schema import ConfigError
+
+    chosen = [flag for flag, value in (("CONFIG", args.config), ("--example", args.example),
+                                       ("--list-examples", args.list_examples),
+                                       ("--copy-example", args.copy_example)) if value]
+    if len(chosen) != 1:
+        parser.error(f"give one of CONFIG, --example, --list-examples or --copy-example, not {' and '.join(chosen)}"
+                     if chosen else "a CONFIG file (or --example NAME) is required")
+    try:
+        if args.list_examples:
+            print(examples.listing())
+            return EXIT_OK
+        if args.copy_example:
+            written = examples.copy_example(*args.copy_example)
+            if not args.quiet:
+                print(f"copied {', '.join(p.name for p in written)} into {args.copy_example[1]}", file=sys.stderr)
+            return EXIT_OK
+        if args.example:
+            args.config = examples.example(args.example, kind="run").path
+    except (ConfigError, OutputError) as exc:
+        print(one_line(f"error: {exc}"), file=sys.stderr)
+        return EXIT_USAGE
     out = args.out if args.out is not None else Path("results") / args.config.stem
     previous = signal.signal(signal.SIGTERM, _raise_sigterm)
     try:
-        from .schema import ConfigError
-
         return execute(args.config, out, args.quiet)
     except (ConfigError, OutputError) as exc:
         print(one_line(f"error: {exc}"), file=sys.stderr)

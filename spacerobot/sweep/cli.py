@@ -577,10 +577,10 @@ def _one_line(text: str) -> str:
     return "".join(c if c.isprintable() else repr(c)[1:-1] for c in text)
 
 
-def main(argv: list[str] | None = None) -> int:
+def main(argv: list[str] | None = None, prog: str = "python -m spacerobot.sweep") -> int:
     """CLI entry point; returns the exit status (see module docstring)."""
     parser = CLIParser(
-        prog="python -m spacerobot.sweep",
+        prog=prog,
         description="Run a grid sweep and/or Monte Carlo study of a spacerobot case (keys: docs/sweep.md).",
         epilog="DIR follows the rule of python -m spacerobot.run, over its whole tree: a new directory, an empty one "
         "or a previous spacerobot output (replaced); anything else, or a DIR another run is using, is refused. "
@@ -588,7 +588,10 @@ def main(argv: list[str] | None = None) -> int:
         "3 some cases diverged, 4 some captures missed their tolerances (missed), 5 some case left a joint limit "
         "(limit), 6 some user controller failed (controller_error), 130/143 interrupted, 1 internal error.",
     )
-    parser.add_argument("sweep", type=Path, help="sweep TOML file (with --case: the sweep's output DIR)")
+    parser.add_argument("sweep", type=Path, nargs="?", help="sweep TOML file (with --case: the sweep's output DIR)")
+    parser.add_argument("--example", metavar="NAME", default=None,
+                        help="run the shipped sweep example NAME instead of a SWEEP file (see --list-examples)")
+    parser.add_argument("--list-examples", action="store_true", help="list the shipped examples and exit")
     parser.add_argument("--out", type=Path, default=None, help="output directory (default results/<sweep stem>)")
     parser.add_argument("--scheduler", default=None, metavar="ADDRESS",
                         help="Dask scheduler address (tcp://HOST:PORT), or 'local' for a LocalCluster of processes; "
@@ -600,6 +603,22 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--config", type=Path, default=None, metavar="OUT.toml",
                         help="with --case: the config file to write (never overwritten: an existing file is exit 2)")
     args = parser.parse_args(argv)
+    if args.list_examples:
+        from ..study.examples import listing
+
+        print(listing())
+        return EXIT_OK
+    if (args.sweep is None) == (args.example is None):
+        parser.error("give a SWEEP file or --example NAME" if args.sweep is None else
+                     "give a SWEEP file or --example NAME, not both")
+    if args.example is not None:
+        from ..study.examples import example
+
+        try:
+            args.sweep = example(args.example, kind="sweep").path
+        except ConfigError as exc:
+            print(_one_line(f"error: {exc}"), file=sys.stderr)
+            return EXIT_USAGE
     if (args.case is None) != (args.config is None):
         parser.error("--case and --config go together: python -m spacerobot.sweep DIR --case ID --config OUT.toml")
     if args.case is not None:
