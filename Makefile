@@ -3,7 +3,7 @@ PYTHON ?= python3
 VENV   ?= .venv
 BIN    := $(VENV)/bin
 
-.PHONY: venv install install-run test derive paper bench mutants clean
+.PHONY: venv install install-run test package-check derive paper bench mutants clean
 
 venv: $(BIN)/python
 $(BIN)/python:
@@ -21,6 +21,12 @@ install: venv
 test: install
 	$(BIN)/python -m pytest
 
+# The package as a user gets it: sdist, the wheel built from it, installed into a bare venv, every module
+# imported and two examples run from outside the checkout (tools/package_check.py).
+package-check: venv
+	$(BIN)/python -m pip install -q build
+	$(BIN)/python tools/package_check.py
+
 N_MAX ?= 6
 SPATIAL_N_MAX ?= 7
 
@@ -30,7 +36,7 @@ derive: venv
 	$(BIN)/python -m derive generated --n-max $(N_MAX) --spatial-n-max $(SPATIAL_N_MAX)
 
 paper: install-run
-	$(BIN)/python -m spacerobot.run examples/paper.toml --out results/paper
+	$(BIN)/spacerobot run --example paper --out results/paper
 
 # Mutation check of the suite (issue 7 §6): every single-point change in tools/mutants.py
 # must fail a test.  Rebuilds in temporary copies, so it needs the build tools in the venv.
@@ -42,5 +48,7 @@ bench: venv
 	$(BIN)/python -m pip install -q -e '.[bench]'
 	$(BIN)/python -m benchmarks
 
+# The built extensions (in place, from an editable install), Cython's C, and what `python -m build` wrote.
 clean:
-	rm -rf build spacerobot/*.so *.egg-info
+	rm -rf build dist *.egg-info
+	find spacerobot -name '*.so' -delete

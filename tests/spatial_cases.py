@@ -1,7 +1,6 @@
 """Random spatial robots written as URDF files, and random states (shared by the spatial tests)."""
 from __future__ import annotations
 
-from pathlib import Path
 
 import numpy as np
 

@@ -7,7 +7,6 @@ on every branch of the law, the dead-zone inverse, saturation, noise and the
 disturbance.
 """
 import json
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -15,7 +14,6 @@ import pytest
 from spacerobot import Robot
 from spacerobot.control.actuation import DisturbanceConfig
 from spacerobot.study.batch import run_batch
-from spacerobot.study.schema import ConfigError
 from spacerobot.study.config import parse
 from spacerobot.control.laws import BaselineController, ComputedTorqueGains, SMCGains
 from spacerobot.sim.engine import simulate_compiled

@@ -22,7 +22,7 @@ from spacerobot.study.config import load, parse
 from spacerobot.control.laws import NFTSMController, NFTSMGains
 from spacerobot.control.deadzone import DeadZone
 from spacerobot.sim.engine import case_struct, simulate_compiled
-from spacerobot.study.case import build, run_case
+from spacerobot.study.case import run_case
 from spacerobot.sim.reference import simulate
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -63,7 +63,7 @@ def test_dynamics_match_pinocchio(n):
 
 @pytest.mark.parametrize("n", SIZES)
 def test_tip_matches_pinocchio_frame(n):
-    for params, q, qd, _ in cases(n, 3):
+    for params, q, _qd, _ in cases(n, 3):
         robot = Robot(params)
         model = pinocchio_model(params)
         fid = model.addFrame(

@@ -10,7 +10,10 @@ from spacerobot.control.protocols import Reference
 Q = np.array([0.0, 0.0, -np.pi / 6, 0.8, 1.7, -2.65])
 
 
-def ref_at(q, qd, qdd=np.array([1e-4, -2e-4, 3e-4])):
+QDD_REF = np.array([1e-4, -2e-4, 3e-4])
+
+
+def ref_at(q, qd, qdd=QDD_REF):
     return Reference(q[3:].copy(), qd[3:].copy(), qdd)
 
 

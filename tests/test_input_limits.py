@@ -4,7 +4,6 @@ Before the fix: a 5 MB URDF took 20 s and a 50 MB one about 25 minutes (the
 parent -> children map cost links x joints), and a 7-link URDF was exit 1.
 """
 import json
-from pathlib import Path
 
 import pytest
 

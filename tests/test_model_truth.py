@@ -11,7 +11,6 @@ the paper's mass (286 kg, J0 = 300 kg m^2, links of 8, 6, 4, 3 kg); the plant
 has link masses +10 % and base mass and inertia -10 % of that nominal model.
 """
 import json
-import math
 import subprocess
 import sys
 import warnings
@@ -27,7 +26,7 @@ from spacerobot.study.schema import ConfigError
 from spacerobot.model.robot import Robot
 from spacerobot.sim.engine import simulate_compiled
 from spacerobot.study.case import build, make_controller, run_case
-from spacerobot.model.params import RobotParams, relative_difference
+from spacerobot.model.params import RobotParams
 from spacerobot.plan.rns import RNSPlanner
 from spacerobot.sim.reference import simulate
 

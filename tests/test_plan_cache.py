@@ -20,7 +20,6 @@ from spacerobot.sim import _engine
 from spacerobot.sim.engine import Workspace, case_struct, simulate_compiled
 from spacerobot.sim.plan_cache import PLAN_FREE_FIELDS, PlanCache, plan_key
 from spacerobot.study.case import build, initial_velocity
-from spacerobot.study.config import parse
 from test_ee_range_engine import RUNS
 from test_summary_c import example
 

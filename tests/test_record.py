@@ -9,7 +9,6 @@ import numpy as np
 import pytest
 import scipy.io
 
-from spacerobot import Robot
 from spacerobot import sweep as sweepmod
 from spacerobot.study import tables
 from spacerobot.study.schema import ConfigError

@@ -69,7 +69,7 @@ def capture_run(tmp_path_factory):
     text = (EXAMPLES / "spatial_capture.toml").read_text().replace(
         'urdf = "seven_dof_satellite.urdf"', f'urdf = "{EXAMPLES / "seven_dof_satellite.urdf"}"')
     data = tomllib.loads(text)
-    T, Tc = data["sim"]["T"], data["target"]["capture_time"]
+    Tc = data["target"]["capture_time"]
     cfg = tmp / "capture.toml"
     cfg.write_text(text + "\n[cases.adc_on.output]\nanimation = true\n")
     out = tmp / "out"

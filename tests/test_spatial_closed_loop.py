@@ -143,7 +143,7 @@ def test_zero_momentum_ride_on_the_plan_keeps_the_base_still(sat):
         return np.r_[-np.linalg.solve(D[:6, :6], D[:6, 6:] @ qd), qd]
 
     rows = [q.copy()]
-    for k in range(1000):
+    for _ in range(1000):
         z = q[7:]
         k1 = velocity(z)
         k2 = velocity(z + 0.5 * h * k1[6:])

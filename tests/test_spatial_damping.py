@@ -7,12 +7,10 @@ magnitude smaller at a comparable pose: over random poses the satellite arm's me
 The spatial default :data:`~spacerobot.plan.capture.SPATIAL_DAMPING_THRESHOLD` damps the same share of
 random poses (about 30 %) as 0.04 does on the paper arm; planar defaults are unchanged.
 """
-import copy
 import tomllib
 from pathlib import Path
 
 import numpy as np
-import pytest
 
 from spacerobot.model.robot import Robot
 from spacerobot.model.urdf import load_urdf

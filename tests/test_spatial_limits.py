@@ -18,7 +18,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from spacerobot.control.deadzone import DeadZone
 from spacerobot.model.robot import Robot
 from spacerobot.model.spatial_urdf import load_spatial_urdf
 from spacerobot.plan.rns import RNSPlanner

@@ -6,7 +6,7 @@ import pytest
 
 from spatial_cases import planar_to_spatial, random_state, random_urdf, rel_err
 from spacerobot import Robot, RobotParams
-from spacerobot.model import SpatialBody, SpatialLink, SpatialParams, load_spatial_urdf
+from spacerobot.model import SpatialBody, SpatialLink, SpatialParams
 from spacerobot.model.urdf import load_urdf
 
 DATA = Path(__file__).resolve().parent / "data"

@@ -96,7 +96,7 @@ def test_the_run_command_uses_the_same_whole_tree_rule(tmp_path, capsys):
 HOLD = """
 import sys, time
 from pathlib import Path
-from spacerobot.output import OutputLock
+from spacerobot.study.output import OutputLock
 lock = OutputLock(Path(sys.argv[1]))
 print("held", flush=True)
 time.sleep(600)

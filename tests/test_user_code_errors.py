@@ -116,7 +116,7 @@ def test_an_interrupt_inside_a_controller_is_still_an_interrupt():
         def __call__(self, t, q, qd, ref, z, h):
             raise KeyboardInterrupt
 
-    for name, run in loops().items():
+    for run in loops().values():
         with pytest.raises(KeyboardInterrupt):
             run(CtrlC())
 

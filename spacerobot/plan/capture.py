@@ -821,7 +821,6 @@ class SpatialCapturePlanner:
     def _evaluate(self, t: float, z: np.ndarray, with_accel: bool):
         from .rns import rows_projector, rows_projector_rate
 
-        n = self.robot.n_joints
         q = self.planned_configuration(z)
         self.robot.kernels.end_effector(q, self.robot.p, self._X, self._J)
         pe = self._X[:3].copy()

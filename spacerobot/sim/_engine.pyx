@@ -136,6 +136,7 @@ cdef extern from "engine.h" nogil:
     void sr_law_pow(const double *x, double y, double *out, long n)
     void sr_vmath(int op, const double *x, double *y, double *y2, long n)
     int sr_libmvec()
+    int sr_avx2_build()
     int sr_planned_ee_speed(int n_links, const double *p, long n, const double *q_b, long q_b_stride,
                             const double *q_md, const double *qd_md, double *speed, double *range)
 
@@ -626,7 +627,12 @@ def law_pow(const double[::1] x, double y):
 LIBMVEC = sr_libmvec() == 1
 """Whether the engine's exp, log and sincos are glibc libmvec's four-lane functions (vmath.h; setup.py's probe)."""
 LIBMVEC_PROBE = {1: "linked", 0: "failed", -1: "not tried"}[sr_libmvec()]
-"""setup.py's libmvec probe at build time: "linked", "failed", or "not tried" (no AVX2, SPACEROBOT_NO_LIBMVEC=1)."""
+"""setup.py's libmvec probe at build time: "linked", "failed", or "not tried" (the portable build,
+SPACEROBOT_NO_LIBMVEC=1)."""
+AVX2_BUILD = bool(sr_avx2_build())
+"""Whether the engine was compiled for AVX2 (``SPACEROBOT_AVX2=1`` at build time); False for the portable build."""
+BUILD = ("avx2" if AVX2_BUILD else "portable") + ("+libmvec" if LIBMVEC else "")
+"""The build kind, as provenance records it: ``"portable"``, ``"avx2"`` or ``"avx2+libmvec"``."""
 
 
 def vmath(str op, const double[::1] x):

@@ -62,6 +62,12 @@ void sr_vmath(int op, const double *x, double *y, double *y2, long n)
 #endif
 int sr_libmvec(void) { return SR_LIBMVEC ? 1 : SR_LIBMVEC_TRIED ? 0 : -1; }
 
+#ifdef __AVX2__
+int sr_avx2_build(void) { return 1; }
+#else
+int sr_avx2_build(void) { return 0; }
+#endif
+
 /* ----------------------------------------------------------- trigonometry
  * Kernels take sc = [cos th0, sin th0, ..., cos th3, sin th3].  sc is computed
  * with sr_sincos_n (vmath.h) at each step's start point; RK4 stage points differ from it by

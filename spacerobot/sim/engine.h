@@ -193,8 +193,11 @@ void sr_law_pow(const double *x, double y, double *out, long n);
 void sr_vmath(int op, const double *x, double *y, double *y2, long n);
 
 /* 1 when vmath.h's primitives are libmvec's (SR_LIBMVEC, setup.py's probe); else the scalar-libm lane loops,
- * 0 when the probe failed, -1 when it was not tried (no AVX2, or SPACEROBOT_NO_LIBMVEC=1). */
+ * 0 when the probe failed, -1 when it was not tried (the portable build, or SPACEROBOT_NO_LIBMVEC=1). */
 int sr_libmvec(void);
+
+/* 1 when the engine was compiled for AVX2 (setup.py's SPACEROBOT_AVX2=1 build), 0 for the portable baseline. */
+int sr_avx2_build(void);
 
 /* n calls of the D+h kernel at slowly varying states; returns a checksum (benchmarks). */
 double sr_bench_mass_bias(int n_links, const double *q0, const double *qd, const double *p, long n);

@@ -75,7 +75,8 @@ def _git_commit() -> str | None:
 
 
 def provenance(config_path: Path, config_sha256: str | None, inputs=()) -> dict:
-    """Package version, git commit (if known), kernel hashes, the config's hash and those of the files it read.
+    """Package version, engine build kind, git commit (if known), kernel hashes, the config's hash and those of the
+    files it read.
 
     Parameters
     ----------
@@ -89,9 +90,11 @@ def provenance(config_path: Path, config_sha256: str | None, inputs=()) -> dict:
 
     from .. import __version__
     from ..model import _kernels
+    from ..sim import _engine
 
     prov = {
         "spacerobot_version": __version__,
+        "engine_build": _engine.BUILD,  # results are bit for bit per build and CPU (README "Determinism")
         "git_commit": _git_commit(),
         "kernels_sha256": _kernels.KERNELS_SHA256,
         "derive_inputs_sha256": _kernels.INPUTS_SHA256,

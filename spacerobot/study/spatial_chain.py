@@ -30,7 +30,7 @@ import numpy as np
 
 from .._validate import check_vector, show
 from ..model.params import LIMIT_FIELDS
-from ..model.spatial_params import INERTIA_KEYS, SpatialBody, SpatialLink, SpatialParams, rpy_matrix
+from ..model.spatial_params import INERTIA_KEYS, SpatialBody, SpatialLink, SpatialParams
 
 SPATIAL_KEYS = ("masses", "coms", "inertias", "joint_xyz", "joint_rpy", "joint_axes", "tip_xyz", "tip_rpy")
 """The ``[robot]`` keys of a spatial chain (besides ``spatial = true``), in resolved order."""

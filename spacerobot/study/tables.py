@@ -139,7 +139,7 @@ def write_timeseries(directory: Path, stem: str, columns: list[str], table: np.n
 def results_struct(columns: list[str], rows: list[list]) -> dict:
     """The sweep's ``results`` struct: a numeric column as float64 (missing: NaN), any other as a cell array of text."""
     out = {}
-    for j, (c, f) in enumerate(zip(columns, unique_matlab_names(columns))):
+    for j, f in enumerate(unique_matlab_names(columns)):
         col = [r[j] for r in rows]
         numeric = all(v is None or (isinstance(v, (int, float)) and not isinstance(v, bool)) for v in col)
         if numeric:

@@ -477,7 +477,7 @@ def _draw_figures(figures: dict, sw, metrics, rep, out: Path) -> list[str]:
             tmp.unlink(missing_ok=True)
         raise
     finally:
-        for pid, (name, tmp, r) in children.items():  # interrupted: stop the children still drawing
+        for pid, (_name, tmp, r) in children.items():  # interrupted: stop the children still drawing
             try:
                 os.kill(pid, signal.SIGKILL)
                 os.waitpid(pid, 0)

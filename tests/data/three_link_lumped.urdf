@@ -1,5 +1,5 @@
 <?xml version="1.0"?>
-<!-- Test chain for spacerobot.urdf: a 3-link planar arm on a free-floating base.
+<!-- Test chain for spacerobot.model.urdf: a 3-link planar arm on a free-floating base.
      Fixed joints lump a solar panel into the base, a motor into link 2 and a
      gripper (the tip) into link 3.  All numbers are short binary fractions, so
      the lumped parameters are exact (tests/test_urdf.py):
