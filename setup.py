@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import os
 import platform
-import sys
 from pathlib import Path
 
 BASELINE_ARGS = ["-O3", "-fno-math-errno", "-ffp-contract=off"]
@@ -161,4 +160,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":  # setuptools runs this file as __main__; tests import it for compile_args
-    sys.exit(main())
+    main()

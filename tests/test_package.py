@@ -44,3 +44,22 @@ def test_public_api_has_docstrings(qualname, obj):
         for name, member in vars(obj).items():
             if not name.startswith("_") and inspect.isfunction(member):
                 assert inspect.getdoc(member), f"{qualname}.{name} has no docstring"
+
+
+def test_the_tree_passes_its_ruff_configuration():
+    """pyproject.toml's [tool.ruff] holds for the whole tree (ruff is in the test extra)."""
+    ruff = shutil.which("ruff") or str(Path(sys.executable).parent / "ruff")
+    if not Path(ruff).exists():
+        pytest.fail("ruff is not installed: `pip install -e '.[test]'` installs it")
+    proc = subprocess.run([ruff, "check", "--no-cache", "--output-format", "concise", str(ROOT)], cwd=ROOT,
+                          capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-1000:]
+
+
+def test_the_version_is_one_string():
+    """pyproject.toml reads the version from spacerobot.__version__; the console script prints it."""
+    from importlib.metadata import version
+
+    assert version("spacerobot") == spacerobot.__version__
+    proc = subprocess.run([sys.executable, "-m", "spacerobot", "--version"], capture_output=True, text=True)
+    assert proc.returncode == 0 and proc.stdout.strip() == f"spacerobot {spacerobot.__version__}"
