@@ -3,7 +3,7 @@
 The default build is portable: the compiler's baseline for the target
 architecture (SSE2 on x86-64, the base instruction set on aarch64), so a wheel
 runs on every CPU its platform tag admits.  Build switches, read from the
-environment at build time (docs: "Building from source"):
+environment at build time (docs/install.md):
 
 ``SPACEROBOT_AVX2=1``
     x86-64 only: compile with ``-mavx2 -mno-fma`` and link glibc's vector math

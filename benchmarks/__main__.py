@@ -570,7 +570,8 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="python -m benchmarks", description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="fewer repeats (smoke test)")
     parser.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "results.json")
-    parser.add_argument("--only", choices=["sweep", "chains", "controllers", "spatial", "engine", "spatial_engine"],
+    parser.add_argument("--only", choices=["sweep", "chains", "controllers", "spatial", "engine", "spatial_engine",
+                                           "builds"],
                         default=None,
                         help="run one section (writes its own JSON)")
     args = parser.parse_args(argv)
@@ -593,6 +594,10 @@ def main(argv=None) -> int:
             from benchmarks.spatial_engine import bench_spatial_engine
 
             r = {"spatial_engine": bench_spatial_engine(rep, log)}
+        elif args.only == "builds":
+            from benchmarks.builds import bench_builds
+
+            r = {"builds": bench_builds(rep, log)}
         else:
             r = bench_chains(rep, args.quick, log)
         out = args.out.with_name(f"results_{args.only}.json") if args.out.name == "results.json" else args.out
@@ -616,6 +621,10 @@ def main(argv=None) -> int:
             from benchmarks.spatial_engine import print_spatial_engine
 
             print_spatial_engine(r["spatial_engine"])
+        if args.only == "builds":
+            from benchmarks.builds import print_builds
+
+            print_builds(r["builds"])
         print(f"wrote {out}")
         return 0
 
