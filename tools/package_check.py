@@ -1,7 +1,7 @@
 """`make package-check`: the package as a user gets it, not the checkout.
 
-Builds the sdist and, from it, the wheel (``python -m build``), installs the
-wheel into a bare virtual environment, imports every module from outside the
+Builds the sdist and, from it, the wheel (``python -m build``, whose output
+must hold no compiler warning), installs the wheel into a bare virtual environment, imports every module from outside the
 checkout, and runs the paper case and a spatial example by name with the
 ``spacerobot`` console script, each to exit 0 with its summary and figures.
 Prints one line per step; exits non-zero, naming the step, on the first failure.
@@ -68,8 +68,10 @@ def main() -> int:
         work = args.keep or Path(tmp)
         work.mkdir(parents=True, exist_ok=True)
         dist = work / "dist"
-        step("python -m build (sdist, then the wheel from it)", [sys.executable, "-m", "build", "--outdir", str(dist)],
-             ROOT)
+        built = step("python -m build (sdist, then the wheel from it)",
+                     [sys.executable, "-m", "build", "--outdir", str(dist)], ROOT)
+        warnings = [ln.strip() for ln in (built.stdout + built.stderr).splitlines() if ": warning: " in ln]
+        check("the build prints no compiler warning", not warnings, "; ".join(warnings[:5]))
         sdist, = dist.glob("spacerobot-*.tar.gz")
         wheel, = dist.glob("spacerobot-*.whl")
         with tarfile.open(sdist) as tf:
