@@ -355,19 +355,19 @@ dist = "uniform"
 low = -0.1
 high = 0.1
 relative = true
-{plant_only}
+plant_only = true
 [sweep.monte_carlo.vary."robot.inertias"]
 dist = "uniform"
 low = -0.1
 high = 0.1
 relative = true
-{plant_only}
+plant_only = true
 """
 
 
-def write_mc_paper(path: Path, n: int, plant_only: str = "plant_only = true") -> Path:
-    """Write :data:`MC_PAPER` for ``n`` samples (``plant_only``: its line, or ``""``) to ``path``; returns ``path``."""
-    path.write_text(MC_PAPER.format(base=ROOT / "examples" / "paper.toml", n=n, plant_only=plant_only))
+def write_mc_paper(path: Path, n: int) -> Path:
+    """Write :data:`MC_PAPER` for ``n`` samples to ``path``; returns ``path``."""
+    path.write_text(MC_PAPER.format(base=ROOT / "examples" / "paper.toml", n=n))
     return path
 
 
@@ -457,21 +457,20 @@ def bench_sweep(quick: bool) -> dict:
     and the end (the session shares its cores).
     """
     from spacerobot.study.batch import run_batch
-    from spacerobot.sweep.spec import _has_controller_model, load_sweep
+    from spacerobot.sweep.spec import load_sweep
     from spacerobot.sweep.cli import main as sweep_main
 
     log = lambda *a: print(*a, file=sys.stderr, flush=True)  # noqa: E731
     out: dict = {"load_average_at_start": list(os.getloadavg())}
     cores = len(os.sched_getaffinity(0))
-    plant_only = "plant_only = true" if _has_controller_model() else ""
-    out["plant_only"] = bool(plant_only)
+    out["plant_only"] = True  # MC_PAPER draws the plant's masses and inertias; the model keeps the nominal values
     n = 200 if quick else 600
     n_mc = 2000 if quick else 10_000
     n_small = n_mc // 10
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         sw = tmp / "mc.toml"
-        write_mc_paper(sw, n, plant_only)
+        write_mc_paper(sw, n)
         cases = [sc.case for sc in load_sweep(sw).cases]
         log(f"sweep: single case rate ({n} cases, 1 thread) ...")
         t0 = time.perf_counter()
@@ -488,7 +487,7 @@ def bench_sweep(quick: bool) -> dict:
         log("sweep: dask local ...")
         dask_rate, dask_total = sweep_rate("dask", "--scheduler", "local")
         sw_mc = tmp / "mc10k.toml"
-        write_mc_paper(sw_mc, n_mc, plant_only)
+        write_mc_paper(sw_mc, n_mc)
         log(f"sweep: engine only, {n_mc} cases on {cores} threads ...")
         mc_cases = [sc.case for sc in load_sweep(sw_mc).cases]
         eng = engine_only(mc_cases, cores)
@@ -498,7 +497,7 @@ def bench_sweep(quick: bool) -> dict:
         log(f"sweep: {n_mc}-case Monte Carlo, end to end (python -m spacerobot.sweep) ...")
         mc = sweep_cli(sw_mc, tmp / "mc10k")
         sw_small = tmp / "mc1k.toml"
-        write_mc_paper(sw_small, n_small, plant_only)
+        write_mc_paper(sw_small, n_small)
         log(f"sweep: {n_small}-case Monte Carlo, end to end (peak RSS) ...")
         small = sweep_cli(sw_small, tmp / "mc1k")
         out.update({

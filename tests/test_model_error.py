@@ -1,4 +1,4 @@
-"""[model]: the robot as the onboard software knows it (issue #9 §2, issue 14 §1); formerly [controller.model].
+"""[model]: the robot as the onboard software knows it (issue #9 §2, issue 14 §1).
 
 The plant keeps [robot]; the law computes D*, h* from the model at the
 measured state (and the planner plans on it: tests/test_model_truth.py).  A wrong model must degrade tracking, and both loops must
@@ -7,7 +7,7 @@ agree on the mismatched case.
 import numpy as np
 import pytest
 
-from spacerobot.study.config import ConfigDeprecation, parse
+from spacerobot.study.config import parse
 from spacerobot.study.schema import ConfigError
 from spacerobot.sim.engine import simulate_compiled
 from spacerobot.study.case import build, run_case
@@ -18,8 +18,8 @@ OFF = {"masses": [1430 * 0.9, 35 * 1.3, 22.5 * 0.7, 21.9 * 1.3], "inertias": [70
 
 def test_model_defaults_to_the_plant_and_overrides_only_what_it_names():
     case = parse({"robot": {"masses": [1500, 30, 20, 20]}, "model": {"inertias": [7000, 0.4, 0.9, 0.6]}}).cases[0]
-    assert case.controller_model.masses == case.robot.masses == (1500.0, 30.0, 20.0, 20.0)
-    assert case.controller_model.inertias == (7000.0, 0.4, 0.9, 0.6) != case.robot.inertias
+    assert case.model.masses == case.robot.masses == (1500.0, 30.0, 20.0, 20.0)
+    assert case.model.inertias == (7000.0, 0.4, 0.9, 0.6) != case.robot.inertias
     assert not case.model_matches_plant
     assert parse({}).cases[0].model_matches_plant
 
@@ -33,16 +33,13 @@ def test_model_errors_name_the_key():
         parse({"model": 3})
 
 
-def test_alias_errors_name_the_key_as_written():
-    """[controller.model] is read as [model]; its errors name the key the file wrote."""
-    with pytest.warns(ConfigDeprecation), pytest.raises(ConfigError, match=r"^controller\.model\.masses\[2\]: must be > 0, got -1\.0$"):
-        parse({"controller": {"model": {"masses": [1430, 35, -1, 21.9]}}})
-    with pytest.warns(ConfigDeprecation), pytest.raises(ConfigError, match=r"^cases\.a\.controller\.model\.mases: unknown key \(did you mean 'masses'\?\)$"):
-        parse({"cases": {"a": {"controller": {"model": {"mases": [1, 2, 3, 4]}}}}})
-    with pytest.warns(ConfigDeprecation), pytest.raises(ConfigError, match=r"^controller\.model: expected a table, got 3$"):
-        parse({"controller": {"model": 3}})
-    with pytest.warns(ConfigDeprecation), pytest.raises(ConfigError, match=r"^controller\.model\.masses: the robot has 3 links"):
-        parse({"controller": {"model": {"masses": [1430, 35]}}})
+def test_controller_model_is_refused_as_an_unknown_key():
+    """The model is [model] only: [controller.model], whatever it holds, is one unknown-key line naming it."""
+    for table in ({"masses": [1430, 35, -1, 21.9]}, {"mases": [1, 2, 3, 4]}, 3, {}):
+        with pytest.raises(ConfigError, match=r"^controller\.model: unknown key$"):
+            parse({"controller": {"model": table}})
+        with pytest.raises(ConfigError, match=r"^cases\.a\.controller\.model: unknown key$"):
+            parse({"cases": {"a": {"controller": {"model": table}}}})
 
 
 HALF = {"masses": [1430, 35 * 0.5, 22.5 * 0.5, 21.9 * 0.5], "inertias": [7090, 0.42 * 0.5, 0.94 * 0.5, 0.63 * 0.5]}

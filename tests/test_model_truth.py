@@ -14,7 +14,6 @@ import json
 import math
 import subprocess
 import sys
-import warnings
 from dataclasses import replace
 from pathlib import Path
 
@@ -22,7 +21,7 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from spacerobot.study.config import ConfigDeprecation, load, parse
+from spacerobot.study.config import load, parse
 from spacerobot.study.schema import ConfigError
 from spacerobot.model.robot import Robot
 from spacerobot.sim.engine import simulate_compiled
@@ -57,33 +56,41 @@ def light_base(model=True, T=66.0, controller=None, **sections):
 
 
 # ----------------------------------------------------------------- config
-def test_model_section_is_the_plant_unless_set_and_controller_model_is_an_alias():
+def test_model_section_is_the_plant_unless_set():
     plain = parse(light_base(model=False)).cases[0]
     assert plain.model == plain.robot and plain.model_matches_plant
     case = parse(light_base()).cases[0]
     assert case.model.masses == tuple(NOMINAL["masses"]) and case.robot.masses == tuple(PLANT["masses"])
     assert case.model.lengths == case.robot.lengths  # an unset key follows the plant
-    doc = light_base(model=False)
-    doc["controller"] = {**NFTSM, "model": NOMINAL}
-    with pytest.warns(ConfigDeprecation, match=r"^controller\.model: deprecated; write it as \[model\]"):
-        alias = parse(doc).cases[0]
-    assert alias == case
-    with pytest.raises(ConfigError, match=r"^controller\.model: a deprecated alias of \[model\], which is also set"):
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", ConfigDeprecation)
-            parse({**doc, "model": NOMINAL})
     with pytest.raises(ConfigError, match=r"^model\.masses\[1\]: must be > 0"):
         parse({"model": {"masses": [1430, -1, 22.5, 21.9]}})
 
 
-def test_cli_prints_the_deprecation_as_one_warning_line(tmp_path):
-    cfg = tmp_path / "alias.toml"
+def test_controller_model_is_an_unknown_key():
+    """The model is ``[model]`` only: a ``[controller.model]`` table is refused like any unknown key."""
+    doc = light_base(model=False)
+    doc["controller"] = {**NFTSM, "model": NOMINAL}
+    with pytest.raises(ConfigError, match=r"^controller\.model: unknown key$"):
+        parse(doc)
+    with pytest.raises(ConfigError, match=r"^controller\.model: unknown key$"):
+        parse({**doc, "model": NOMINAL})
+    with pytest.raises(ConfigError, match=r"^cases\.light\.controller\.model: unknown key$"):
+        parse({**light_base(), "cases": {"light": {"controller": {"model": NOMINAL}}}})
+
+
+def test_cli_refuses_controller_model_in_one_line(tmp_path):
+    """``[controller.model]``: exit 2, one error line naming the key, nothing written; as ``[model]`` it runs."""
+    cfg = tmp_path / "old.toml"
     cfg.write_text("[sim]\nT = 0.5\n[output]\nfigures = false\n[controller.model]\nmasses = [1430, 35, 22.5, 20]\n")
     p = subprocess.run([sys.executable, "-m", "spacerobot.run", str(cfg), "--out", str(tmp_path / "o"), "--quiet"],
                        capture_output=True, text=True, cwd=ROOT)
-    assert p.returncode == 0, p.stderr
-    assert p.stderr.splitlines() == [f"warning: {cfg}: controller.model: deprecated; write it as [model] (one model "
-                                     "of the robot for the planner and the controller, docs/config.md)"]
+    assert p.returncode == 2, p.stderr
+    assert p.stderr.splitlines() == [f"error: {cfg}: controller.model: unknown key"]
+    assert not (tmp_path / "o").exists()
+    cfg.write_text(cfg.read_text().replace("[controller.model]", "[model]"))
+    p = subprocess.run([sys.executable, "-m", "spacerobot.run", str(cfg), "--out", str(tmp_path / "o"), "--quiet"],
+                       capture_output=True, text=True, cwd=ROOT)
+    assert p.returncode == 0 and p.stderr == "", p.stderr
     s = json.loads((tmp_path / "o" / "summary.json").read_text())["cases"]["default"]
     assert s["model_matches_plant"] is False
     assert s["model_relative_difference"]["m3"] == pytest.approx(20 / 21.9 - 1, rel=1e-12)

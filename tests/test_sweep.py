@@ -257,7 +257,7 @@ def test_bad_sweeps_exit_2_one_line_nothing_written(tmp_path, text, first, secon
     assert sorted(p.name for p in tmp_path.iterdir()) == ["sweep.toml"]
 
 
-def test_plant_only_keeps_the_controller_model_nominal(tmp_path):
+def test_plant_only_keeps_the_model_nominal(tmp_path):
     nominal = (1430.0, 35.0, 22.5, 21.9)
     text = MC.format(T=2.0, samples=3, seed=1)
     for sc in load_sweep(write(tmp_path, text)).cases:  # without plant_only the model follows the plant
@@ -265,12 +265,12 @@ def test_plant_only_keeps_the_controller_model_nominal(tmp_path):
     text = text.replace("relative = true\n", "relative = true\nplant_only = true\n", 1)
     cases = load_sweep(write(tmp_path, text)).cases
     for sc in cases:
-        assert sc.case.controller_model.masses == nominal
+        assert sc.case.model.masses == nominal
         assert sc.case.robot.masses == tuple(sc.inputs["robot.masses"]) != nominal
-        assert sc.case.controller_model.inertias == sc.case.robot.inertias
+        assert sc.case.model.inertias == sc.case.robot.inertias
     code, out = run(tmp_path, tmp_path / "sweep.toml")
     assert code == 0 and len(rows(out)) == 3
-    # the resolved sweep keeps the controller model where it was (same ids)
+    # the resolved sweep keeps the model where it was (same ids)
     assert [sc.id for sc in load_sweep(out / "sweep.resolved.toml").cases] == [sc.id for sc in cases]
 
 

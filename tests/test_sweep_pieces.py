@@ -13,6 +13,7 @@ import pytest
 from spacerobot import sweep as sweepmod
 from spacerobot.study.config import parse
 from spacerobot.study.run import main as run_main
+from spacerobot.study.schema import ConfigError
 from spacerobot.sweep.spec import load_sweep
 from spacerobot.sweep.cli import main
 
@@ -133,8 +134,8 @@ def test_plant_only_keeps_the_base_model_error(tmp_path):
     nominal_inertias = parse({}).cases[0].robot.inertias
     for sc in load_sweep(write(tmp_path / "s.toml", base)).cases:
         assert sc.case.robot.masses == tuple(sc.inputs["robot.masses"]) != NOMINAL_MASSES
-        assert sc.case.controller_model.masses == tuple(model_masses)
-        assert sc.case.controller_model.inertias == nominal_inertias != sc.case.robot.inertias
+        assert sc.case.model.masses == tuple(model_masses)
+        assert sc.case.model.inertias == nominal_inertias != sc.case.robot.inertias
 
 
 def test_plant_only_keeps_the_base_model_error_on_the_full_path(tmp_path):
@@ -151,7 +152,48 @@ def test_plant_only_keeps_the_base_model_error_on_the_full_path(tmp_path):
     assert len(cases) == 3
     for sc in cases:
         assert sc.case.robot.lengths == tuple(sc.inputs["robot.lengths"]) != nominal_lengths
-        assert sc.case.controller_model.lengths == tuple(model_lengths)
+        assert sc.case.model.lengths == tuple(model_lengths)
+
+
+def test_a_model_urdf_is_a_sweep_key(tmp_path, monkeypatch):
+    """Sweeping model.urdf: each value gives the model's chain, paths relative to the sweep file (as for
+    robot.urdf); the plant keeps the base's URDF, and the resolved sweep gives the same cases."""
+    text = (ROOT / "examples" / "four_link.urdf").read_text()
+    sub = tmp_path / "study"
+    write(sub / "a.urdf", text)
+    write(sub / "b.urdf", text.replace('<mass value="30"/>', '<mass value="33"/>'))
+    base = (ROOT / "examples" / "four_link.toml").read_text().replace('"four_link.urdf"', '"a.urdf"')
+    write(sub / "base.toml", base.replace("T = 60.0", "T = 1.0"))
+    sw = write(sub / "s.toml", '[sweep]\nbase = "base.toml"\ncase = "adc_on"\n[sweep.grid]\n'
+               '"model.urdf" = ["a.urdf", "b.urdf"]\n')
+    monkeypatch.chdir(tmp_path)  # not the sweep file's folder
+    s = load_sweep(sw)
+    a, b = (c.case for c in s.cases)
+    assert a.robot.masses == b.robot.masses == a.model.masses and a.model_matches_plant
+    assert b.model.masses[1] == 33.0 != b.robot.masses[1] and not b.model_matches_plant
+    assert sub / "b.urdf" in s.files
+    out = tmp_path / "out"
+    assert main([str(sw), "--out", str(out), "--quiet"]) == 0
+    with open(out / "results.csv", newline="") as fh:
+        table = list(csv.DictReader(fh))
+    assert [Path(r["model.urdf"]).name for r in table] == ["a.urdf", "b.urdf"]
+    assert [sc.id for sc in load_sweep(out / "sweep.resolved.toml").cases] == [sc.id for sc in s.cases]
+
+
+def test_controller_model_is_not_a_sweep_key(tmp_path):
+    """The model's keys are model.KEY only: controller.model.KEY is an unknown key, and so is an inline
+    [controller.model] table over a base, each in one line."""
+    sw = write(tmp_path / "s.toml", '[sim]\nT = 1.0\n[sweep.grid]\n'
+               '"controller.model.masses" = [[1430, 35, 22.5, 20]]\n')
+    with pytest.raises(ConfigError) as exc:
+        load_sweep(sw)
+    assert str(exc.value) == (f"{sw}: sweep.grid.\"controller.model.masses\": unknown key 'controller.model.masses'; "
+                              "keys are SECTION.KEY as in docs/config.md")
+    sw = write(tmp_path / "s.toml", f'[sweep]\nbase = "{ROOT / "examples" / "paper.toml"}"\ncase = "adc_on"\n'
+               '[sweep.grid]\n"controller.epsilon" = [0.5]\n[controller.model]\nmasses = [1430, 35, 22.5, 20]\n')
+    with pytest.raises(ConfigError) as exc:
+        load_sweep(sw)
+    assert str(exc.value) == f"{sw}: controller.model: unknown key"
 
 
 # ------------------------------------------------------------------ settle_after

@@ -13,17 +13,14 @@ whose sub-tables override the top-level sections for that case only::
 Without ``[cases]`` the file describes one case named ``default``.  A
 ``[provenance]`` table (written into ``config.resolved.toml``) is ignored.
 
-``python -m spacerobot.study.config`` prints the key reference (docs/config.md).
+``python -m spacerobot.study.config_docs`` prints the key reference (docs/config.md).
 """
 from __future__ import annotations
 
 import hashlib
 import math
 import re
-import sys
 import tomllib
-from contextlib import contextmanager
-import warnings
 from dataclasses import fields, replace
 from pathlib import Path
 
@@ -78,32 +75,6 @@ LIMIT_KEYS = ("joint_lower", "joint_upper", "joint_velocity", "joint_effort")
 """Every key any controller type has (a type's own subset is checked in _build)."""
 
 
-ALIASES = {("controller", "model"): "model"}
-"""Deprecated sub-tables: ``[controller.model]`` is read as ``[model]`` (with a warning)."""
-
-
-class ConfigDeprecation(FutureWarning):
-    """A deprecated config spelling that still works (shown to the user as one ``warning:`` line)."""
-
-
-@contextmanager
-def deprecations_to_stderr(where: str):
-    """Within the block, print each :class:`ConfigDeprecation` as one ``warning: WHERE: ...`` line on stderr.
-
-    Other warnings pass through unchanged.
-    """
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always", ConfigDeprecation)
-        try:
-            yield
-        finally:
-            for w in caught:
-                if issubclass(w.category, ConfigDeprecation):
-                    print(" ".join(f"warning: {where}: {w.message}".split()), file=sys.stderr)
-                else:
-                    warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
-
-
 def _coerce(path: str, key: Key, value):
     """Type- and shape-check one TOML value; returns the Python value.
 
@@ -153,44 +124,23 @@ def _attr(sec: str) -> str:
     return sec.replace(".", "_")
 
 
-def _sections(prefix: str, tables: dict, labels: dict | None = None) -> dict[str, dict]:
-    """Validate the section tables of the top level or of one case.
-
-    A deprecated sub-table (:data:`ALIASES`, ``[controller.model]``) is read as
-    its section, with a :class:`ConfigDeprecation` warning; ``labels`` then
-    maps the section to the name the file used, for error messages.
-    """
+def _sections(prefix: str, tables: dict) -> dict[str, dict]:
+    """Validate the section tables of the top level or of one case."""
     out = {}
     for name, table in tables.items():
-        if not isinstance(table, dict):
-            raise ConfigError(f"{prefix}{name}: expected a table, got {show(table)}")
-        table = dict(table)
-        for (parent, sub), target in ALIASES.items():
-            if parent != name or sub not in table:
-                continue
-            old = f"{parent}.{sub}"
-            if target in tables:
-                raise ConfigError(f"{prefix}{old}: a deprecated alias of [{target}], which is also set; keep [{target}] only")
-            warnings.warn(ConfigDeprecation(
-                f"{prefix}{old}: deprecated; write it as [{target}] (one model of the robot for the planner and "
-                "the controller, docs/config.md)"), stacklevel=2)
-            out[target] = _section(prefix, target, table.pop(sub), old)
-            if labels is not None:
-                labels[target] = old
         out[name] = _section(prefix, name, table)
     return out
 
 
-def _section(prefix: str, name: str, table, label: str | None = None) -> dict:
-    label = label or name
+def _section(prefix: str, name: str, table) -> dict:
     if not isinstance(table, dict):
-        raise ConfigError(f"{prefix}{label}: expected a table, got {show(table)}")
+        raise ConfigError(f"{prefix}{name}: expected a table, got {show(table)}")
     keys = SCHEMA[name][1]
     out = {}
     for k, v in table.items():
         if k not in keys:
-            raise ConfigError(f"{prefix}{label}.{k}: unknown key{_suggest(k, keys)}")
-        out[k] = _coerce(f"{prefix}{label}.{k}", keys[k], v)
+            raise ConfigError(f"{prefix}{name}.{k}: unknown key{_suggest(k, keys)}")
+        out[k] = _coerce(f"{prefix}{name}.{k}", keys[k], v)
     return out
 
 
@@ -201,7 +151,7 @@ PAPER_LINKS = 3
 """Chain length of the paper case, whose defaults (theory.md §9) fill unset keys."""
 
 
-def _sized(name: str, sections: dict[str, dict], overridden: dict[str, set], labels: dict | None = None) -> dict[str, dict]:
+def _sized(name: str, sections: dict[str, dict], overridden: dict[str, set]) -> dict[str, dict]:
     """Every vector key sized for the case's n links, defaults filled in.
 
     n comes from ``robot.lengths`` (3, the paper robot, when unset).  A number
@@ -212,7 +162,7 @@ def _sized(name: str, sections: dict[str, dict], overridden: dict[str, set], lab
     """
     spatial = is_spatial_table(sections.get("robot", {}))
     if spatial:
-        _check_kind(name, sections, overridden, labels)
+        _check_kind(name, sections, overridden)
         masses = sections["robot"].get("masses")
         if not isinstance(masses, tuple) or len(masses) < 2:
             got = "it is not set" if masses is None else f"got {1 if isinstance(masses, float) else len(masses)} value(s)"
@@ -226,7 +176,7 @@ def _sized(name: str, sections: dict[str, dict], overridden: dict[str, set], lab
         except ValueError as exc:
             raise ConfigError(f"{_where(name, 'robot', 'masses', overridden)}robot.masses: {exc}") from None
     else:
-        _check_kind(name, sections, overridden, labels)
+        _check_kind(name, sections, overridden)
         lengths = sections.get("robot", {}).get("lengths")
         n = len(lengths) - 1 if isinstance(lengths, tuple) else PAPER_LINKS
         source = "from robot.lengths" if isinstance(lengths, tuple) else "the paper robot; robot.lengths is unset"
@@ -242,8 +192,7 @@ def _sized(name: str, sections: dict[str, dict], overridden: dict[str, set], lab
             if key.kind != "vector":
                 continue
             size = key.length(n, spatial)
-            label = (labels or {}).get(sec, sec)
-            where = f"{_where(name, sec, k, overridden)}{label}.{k}"
+            where = f"{_where(name, sec, k, overridden)}{sec}.{k}"
             if k in values:
                 v = values[k]
                 if sec == "target" and spatial and out.get("planner", {}).get("mode") != CAPTURE_MODE:
@@ -252,7 +201,7 @@ def _sized(name: str, sections: dict[str, dict], overridden: dict[str, set], lab
                     values[k] = (v,) * size
                 elif len(v) != size:
                     what = _count(n, "joint") if spatial else _count(n, "link")
-                    raise ConfigError(f"{where}: the robot has {what} ({source}), so {label}.{k} needs {_count(size, 'value')}, got {len(v)}")
+                    raise ConfigError(f"{where}: the robot has {what} ({source}), so {sec}.{k} needs {_count(size, 'value')}, got {len(v)}")
                 continue
             if sec in ("robot", "model") and spatial:
                 continue  # SpatialChain fills its own defaults and names what is missing
@@ -290,15 +239,14 @@ def is_spatial_table(robot: dict) -> bool:
     return robot.get("spatial") is True
 
 
-def _check_kind(name: str, sections: dict[str, dict], overridden: dict[str, set], labels: dict | None) -> None:
+def _check_kind(name: str, sections: dict[str, dict], overridden: dict[str, set]) -> None:
     """The plant and the model are one kind (planar or spatial), and each sets only its kind's keys."""
     spatial = is_spatial_table(sections.get("robot", {}))
     for sec in ("robot", "model"):
         values = sections.get(sec, {})
-        label = (labels or {}).get(sec, sec)
         if sec == "model" and "spatial" in values and values["spatial"] is not spatial:
             raise ConfigError(
-                f"{_where(name, sec, 'spatial', overridden)}{label}.spatial: the model is the plant's robot as the "
+                f"{_where(name, sec, 'spatial', overridden)}{sec}.spatial: the model is the plant's robot as the "
                 f"onboard software knows it, so it is {'spatial' if spatial else 'planar'} as [robot] is; remove it")
         wrong = PLANAR_ONLY_KEYS if spatial else SPATIAL_ONLY_KEYS
         for k in wrong:
@@ -308,7 +256,7 @@ def _check_kind(name: str, sections: dict[str, dict], overridden: dict[str, set]
                            "inertias, joint_xyz, joint_rpy, joint_axes, tip_xyz and tip_rpy (docs/config.md)")
                 else:
                     why = "a spatial robot's key; set robot.spatial = true (or remove it)"
-                raise ConfigError(f"{_where(name, sec, k, overridden)}{label}.{k}: {why}")
+                raise ConfigError(f"{_where(name, sec, k, overridden)}{sec}.{k}: {why}")
 
 
 def _count(n: int, noun: str) -> str:
@@ -321,8 +269,7 @@ def _where(name: str, sec: str, key: str, overridden: dict[str, set]) -> str:
     return f"cases.{name}." if key in overridden.get(sec, ()) else ""
 
 
-def _build(name: str, sections: dict[str, dict], overridden: dict[str, set], base_dir: str = ".",
-           labels: dict | None = None) -> CaseConfig:
+def _build(name: str, sections: dict[str, dict], overridden: dict[str, set], base_dir: str = ".") -> CaseConfig:
     """Construct the domain objects of one case (they check every range).
 
     ``overridden[sec]`` holds the keys the case itself sets; an error about
@@ -339,8 +286,7 @@ def _build(name: str, sections: dict[str, dict], overridden: dict[str, set], bas
                 f"{show(kind)} (its keys: {', '.join(own)})"
             )
     effort_is_u_max = "u_max" not in sections.get("actuator", {})
-    sections = _sized(name, sections, overridden, labels)
-    labels = labels or {}
+    sections = _sized(name, sections, overridden)
     built = {}
     for sec in SCHEMA:
         values = dict(sections.get(sec, {}))
@@ -364,13 +310,13 @@ def _build(name: str, sections: dict[str, dict], overridden: dict[str, set], bas
         except ValueError as exc:
             msg = str(exc)
             field = _FIELD.match(msg)
-            raise ConfigError(f"{_where(name, sec, field.group(1) if field else '', overridden)}{labels.get(sec, sec)}.{msg}") from None
+            raise ConfigError(f"{_where(name, sec, field.group(1) if field else '', overridden)}{sec}.{msg}") from None
     if effort_is_u_max and any(math.isfinite(v) for v in built["robot"].joint_effort):
         built["actuator"] = ActuatorConfig(u_max=built["robot"].joint_effort)  # effort bounds u, eq. (55)
     case = CaseConfig(name=name, **built)
     from ..model.robot import kernels_for
 
-    for sec in ("robot", "controller.model"):
+    for sec in ("robot", "model"):
         if isinstance(getattr(case, _attr(sec)), SpatialChain):
             continue  # SpatialChain checked its kernels (naming robot.masses)
         try:  # a chain longer than the shipped kernels: Robot's own message, naming the key that set it
@@ -503,8 +449,8 @@ def _check_capture(case: CaseConfig, name: str, overridden: dict[str, set]) -> N
         raise ConfigError(f"{'cases.' + name + '.' if keys else ''}target: {why}")
 
 
-def _expand_urdf(name: str, sections: dict[str, dict], overridden: dict[str, set], base_dir: Path, inputs: list,
-                 labels: dict | None = None) -> dict:
+def _expand_urdf(name: str, sections: dict[str, dict], overridden: dict[str, set], base_dir: Path,
+                 inputs: list) -> dict:
     """``robot.urdf`` (and ``model.urdf``) replaced by the chain the URDF describes.
 
     The path is relative to ``base_dir`` (the config's folder).  Setting any of
@@ -519,7 +465,6 @@ def _expand_urdf(name: str, sections: dict[str, dict], overridden: dict[str, set
         values = out.get(sec, {})
         if "urdf" not in values:
             continue
-        label = (labels or {}).get(sec, sec)
         values = dict(values)
         given = values.pop("urdf")
         clash = [k for k in URDF_KEYS if k in values]
@@ -527,7 +472,7 @@ def _expand_urdf(name: str, sections: dict[str, dict], overridden: dict[str, set
         where = f"cases.{name}." if own else ""
         if clash:
             raise ConfigError(
-                f"{where}{label}.urdf: the URDF gives the chain, so {', '.join(f'{label}.{k}' for k in clash)} "
+                f"{where}{sec}.urdf: the URDF gives the chain, so {', '.join(f'{sec}.{k}' for k in clash)} "
                 "cannot also be set; remove them or the urdf key"
             )
         path = Path(given) if Path(given).is_absolute() else Path(base_dir) / given
@@ -538,7 +483,7 @@ def _expand_urdf(name: str, sections: dict[str, dict], overridden: dict[str, set
             clash = [k for k in SPATIAL_KEYS if k in values]
             if clash:
                 raise ConfigError(
-                    f"{where}{label}.urdf: the URDF gives the chain, so {', '.join(f'{label}.{k}' for k in clash)} "
+                    f"{where}{sec}.urdf: the URDF gives the chain, so {', '.join(f'{sec}.{k}' for k in clash)} "
                     "cannot also be set; remove them or the urdf key")
         why_spatial = None
         try:
@@ -555,8 +500,8 @@ def _expand_urdf(name: str, sections: dict[str, dict], overridden: dict[str, set
         except ValueError as exc:  # naming the file once, then the element
             msg = str(exc) if str(exc).startswith(str(path)) else f"{path}: {exc}"
             if spatial is False:
-                msg += f" ({label}.spatial = false reads it as a planar chain)"
-            raise ConfigError(f"{where}{label}.urdf: {msg}") from None
+                msg += f" ({sec}.spatial = false reads it as a planar chain)"
+            raise ConfigError(f"{where}{sec}.urdf: {msg}") from None
         if path not in inputs:
             inputs.append(path)
         if isinstance(params, SpatialParams):
@@ -564,18 +509,18 @@ def _expand_urdf(name: str, sections: dict[str, dict], overridden: dict[str, set
             if planar_keys and why_spatial is not None:
                 why = why_spatial if why_spatial.startswith(str(path)) else f"{path}: {why_spatial}"
                 raise ConfigError(
-                    f"{where}{label}.urdf: {why}, so the chain is read as a spatial robot, which has no "
-                    f"{', '.join(f'{label}.{k}' for k in planar_keys)} (planar keys); set {label}.spatial = false "
+                    f"{where}{sec}.urdf: {why}, so the chain is read as a spatial robot, which has no "
+                    f"{', '.join(f'{sec}.{k}' for k in planar_keys)} (planar keys); set {sec}.spatial = false "
                     "to read it as a planar chain, or remove them")
             clash = [k for k in SPATIAL_KEYS if k in values]
             if clash:
                 raise ConfigError(
-                    f"{where}{label}.urdf: the URDF gives the chain, so {', '.join(f'{label}.{k}' for k in clash)} "
+                    f"{where}{sec}.urdf: the URDF gives the chain, so {', '.join(f'{sec}.{k}' for k in clash)} "
                     "cannot also be set; remove them or the urdf key")
             try:
                 chain = SpatialChain.from_params(params)
             except ValueError as exc:
-                raise ConfigError(f"{where}{label}.urdf: {path}: {exc}") from None
+                raise ConfigError(f"{where}{sec}.urdf: {path}: {exc}") from None
             values.update({k: getattr(chain, k) for k in SPATIAL_KEYS})
             for k in LIMIT_KEYS:  # the URDF's <limit>, unless the config sets the key (as for a planar chain)
                 values.setdefault(k, getattr(chain, k))
@@ -621,8 +566,7 @@ def parse(data: dict, source: str = "<config>", base_dir: str = ".") -> RunConfi
     for name in data:
         if name not in valid:
             raise ConfigError(f"{show(name)[1:-1]}: unknown section{_suggest(name, valid)}")
-    base_labels: dict[str, str] = {}
-    base = _sections("", {name: table for name, table in data.items() if name in SCHEMA}, base_labels)
+    base = _sections("", {name: table for name, table in data.items() if name in SCHEMA})
     cases_table = data.get("cases", {"default": {}})
     if not isinstance(cases_table, dict) or not cases_table:
         raise ConfigError("cases: expected one or more [cases.NAME] tables")
@@ -636,14 +580,14 @@ def parse(data: dict, source: str = "<config>", base_dir: str = ".") -> RunConfi
         for sec in overrides:
             if sec not in top:
                 raise ConfigError(f"cases.{case_name}.{show(sec)[1:-1]}: unknown section{_suggest(sec, top)}")
-        overridden, labels = {}, dict(base_labels)
-        for sec, values in _sections(f"cases.{case_name}.", overrides, labels).items():
+        overridden = {}
+        for sec, values in _sections(f"cases.{case_name}.", overrides).items():
             if sec == "controller" and "type" in values:
                 merged[sec] = {}  # a case that names its law starts from that law's defaults
             merged.setdefault(sec, {}).update(values)
             overridden[sec] = set(values)
-        merged = _expand_urdf(case_name, merged, overridden, Path(base_dir), inputs, labels)
-        cases.append(_build(case_name, merged, overridden, base_dir, labels))
+        merged = _expand_urdf(case_name, merged, overridden, Path(base_dir), inputs)
+        cases.append(_build(case_name, merged, overridden, base_dir))
     return RunConfig(source=source, cases=tuple(cases), inputs=tuple(inputs))
 
 

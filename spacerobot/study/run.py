@@ -149,8 +149,7 @@ def execute(config_path: Path, out: Path, quiet: bool = False) -> int:
     from . import schema as _schema
     from .case import build, check_plan_limits
 
-    with cfgmod.deprecations_to_stderr(str(config_path)):
-        cfg = cfgmod.load(config_path)
+    cfg = cfgmod.load(config_path)
     try:
         controllers = [build(case)[3] for case in cfg.cases]  # every case constructible before any runs
         for case in cfg.cases:  # and its plan inside the joint limits

@@ -412,8 +412,7 @@ SECTION_DOCS = {
     "model": "The robot as the onboard software knows it (theory.md §1): the RNS and capture planners compute "
     "their coupling rows from it and the built-in controllers their D*, h*, in both engines, while `[robot]` "
     "is the true plant. Every key defaults to the plant's `[robot]` value, so an empty or absent table means "
-    "the model matches the plant (no model error). `[controller.model]` is a deprecated alias of this table "
-    "(read the same, with a one-line warning). summary.json gives `model_relative_difference`, "
+    "the model matches the plant (no model error). summary.json gives `model_relative_difference`, "
     "(model - plant) / plant per parameter.",
 }
 
@@ -447,11 +446,6 @@ class CaseConfig:
         """The model (``[model]``, of the planner and the controller) is the plant (no model error; compared
         once per case: the config is frozen)."""
         return self.model.as_array().tolist() == self.robot.as_array().tolist()
-
-    @property
-    def controller_model(self) -> RobotParams:
-        """Deprecated name of :attr:`model` (the controller and the planner share one model)."""
-        return self.model
 
 
 @dataclass(frozen=True)

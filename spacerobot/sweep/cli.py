@@ -50,8 +50,6 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
-from ..study import config as cfgmod
-
 from ..study.schema import RunConfig, _suggest
 
 from ..study import resolved as _resolved
@@ -226,8 +224,7 @@ def execute(sweep_path: Path, out: Path, scheduler: str | None = None, resume: b
         write such as a full disk; nothing half written.
     """
     t_start = time.perf_counter()
-    with cfgmod.deprecations_to_stderr(str(sweep_path)):
-        sw = load_sweep(sweep_path)
+    sw = load_sweep(sweep_path)
     check_controllers(sw)
     user_files = tuple(sc.template.controller.file for sc in sw.cases
                        if sc.template.controller_type == "python" and sc.template.controller.file)

@@ -32,7 +32,7 @@ VARY_KEYS = ("dist", "low", "high", "mean", "std", "relative", "plant_only")
 REPORT_DEFAULTS = {"tracking_rad": 1e-3, "attitude_rad": 1e-3}
 
 
-URDF_AXES = ("robot.urdf", "controller.model.urdf")
+URDF_AXES = ("robot.urdf", "model.urdf")
 
 
 # ---------------------------------------------------------------- the sweep
@@ -201,10 +201,8 @@ def _class_identity(controller: dict) -> dict:
 def _split_key(where: str, key, base: dict | None = None) -> tuple[str, ...]:
     """Check a dotted key against the config schema; returns its parts.
 
-    ``controller.model.KEY`` (the deprecated spelling of ``model.KEY``) is
-    returned as ``("model", KEY)``.  ``controller.options.NAME`` (a keyword
-    of a ``type = "python"`` controller's constructor) is a key when
-    ``base``'s controller is one.
+    ``controller.options.NAME`` (a keyword of a ``type = "python"``
+    controller's constructor) is a key when ``base``'s controller is one.
     """
     if not isinstance(key, str) or not key:
         raise ConfigError(f"{where}: expected a dotted key such as \"controller.epsilon\"")
@@ -216,8 +214,6 @@ def _split_key(where: str, key, base: dict | None = None) -> tuple[str, ...]:
         if parts[1] not in SCHEMA[sec][1]:
             raise ConfigError(f"{where}: unknown key '{key}'{_suggest(parts[1], SCHEMA[sec][1])}")
         return parts
-    if len(parts) == 3 and parts[:2] == ("controller", "model") and parts[2] in SCHEMA["model"][1]:
-        return ("model", parts[2])
     if len(parts) == 3 and parts[:2] == ("controller", "options") and parts[2]:
         kind = (base or {}).get("controller", {}).get("type", "nftsm")
         if kind != "python":
@@ -225,11 +221,6 @@ def _split_key(where: str, key, base: dict | None = None) -> tuple[str, ...]:
                               f"is {show(kind)}")
         return parts
     raise ConfigError(f"{where}: unknown key '{key}'; keys are SECTION.KEY as in docs/config.md")
-
-
-def _has_controller_model() -> bool:
-    """Whether this version's config has a model of the robot apart from the plant (``[model]``, theory.md §1)."""
-    return "model" in SCHEMA
 
 
 def _get(tables: dict, parts: tuple):
@@ -423,8 +414,6 @@ def _resolve_base(data: dict, sweep: dict, sweep_path: Path) -> tuple[dict, list
             if not isinstance(table, dict):
                 raise ConfigError(f"{sec}: expected a table")
             tables.setdefault(sec, {}).update(table)
-        if isinstance(tables.get("controller", {}).get("model"), dict):  # the deprecated spelling of [model]
-            tables.setdefault("model", {}).update(tables["controller"].pop("model"))
     else:
         parsed = cfgmod.parse(inline, base_dir=str(sweep_path.parent))
         files += parsed.inputs
