@@ -63,14 +63,14 @@ def test_chain_examples_run_end_to_end(tmp_path, capsys, stem, n, cases):
         # zero initial momentum, internal torques: what drifts is RK4 truncation
         assert max(s["momentum_max_drift"]) <= (1e-6 if s["max_abs_joint_error"][0] < 0.1 else 1e-4), name
         if name.endswith("adc_on"):
-            assert max(s["max_abs_joint_error_after_20s"]) <= 1e-4, name
+            assert max(s["max_abs_joint_error_after_settle"]) <= 1e-4, name
             assert s["plan_accel_within_limit"], name
         header = (out / f"timeseries_{name}.csv").read_text().split("\n", 1)[0]
         assert header.split(",") == timeseries_columns(n, parts=True)  # the built-in law records its parts
         for fig in FIGURES:
             assert (out / f"{fig}_{name}.png").read_bytes()[:8] == PNG, (fig, name)
     if "adc_off" in cases:
-        on, off = (summary["cases"][c]["max_abs_joint_error_after_20s"] for c in ("adc_on", "adc_off"))
+        on, off = (summary["cases"][c]["max_abs_joint_error_after_settle"] for c in ("adc_on", "adc_off"))
         assert min(off) >= 100 * max(on)
     if "exact_adc_on" in cases:  # the exact row keeps the base attitude stiller
         dev = {c: summary["cases"][c]["base_attitude_max_deviation"] for c in ("adc_on", "exact_adc_on")}

@@ -44,7 +44,7 @@ def test_paper_case_outputs(tmp_path):
     summary = json.loads((out / "summary.json").read_text())
     assert set(summary["cases"]) == {"adc_on", "adc_off", "exact_adc_on"}
     required = {
-        "max_abs_joint_error", "max_abs_joint_error_after_20s", "base_attitude_max_deviation", "momentum_max_drift",
+        "max_abs_joint_error", "max_abs_joint_error_after_settle", "base_attitude_max_deviation", "momentum_max_drift",
         "plan_final_joints", "plan_max_joint_accel_deg_s2", "ee_speed_min_max_mm_s", "peak_abs_u",
         "final_delta_hat", "steps", "sim_wall_s", "status",
     }

@@ -226,8 +226,9 @@ def test_summary_is_strict_json_and_says_why_a_metric_is_missing(tmp_path, capsy
     assert code == 3 and "case broken diverged at t = 0.01 s" in err
     cases = _strict((tmp_path / "o" / "summary.json").read_text())["cases"]
     short = cases["short"]
-    assert short["status"] == "ok" and short["max_abs_joint_error_after_20s"] is None
-    assert short["notes"]["max_abs_joint_error_after_20s"].startswith("the run ends at 10 s, before the window")
+    assert short["status"] == "ok" and short["max_abs_joint_error_after_settle"] is None
+    assert short["notes"]["max_abs_joint_error_after_settle"] == ("the run ends at 10 s, not after "
+                                                                "metrics.settle_after = 20 s")
     assert cases["broken"]["status"] == "diverged"
 
 

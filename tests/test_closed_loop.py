@@ -46,7 +46,7 @@ def test_adc_on_tracks(runs):
     for name in ("adc_on", "exact_adc_on"):
         s = runs[name].summary
         assert s["status"] == "ok"
-        assert max(s["max_abs_joint_error_after_20s"]) <= 2 * E_AFTER_20S, name
+        assert max(s["max_abs_joint_error_after_settle"]) <= 2 * E_AFTER_20S, name
         assert within_factor_2(s["max_abs_joint_error"], E_WHOLE_RUN), (name, s["max_abs_joint_error"])
         assert within_factor_2(s["peak_abs_u"], PEAK_U), (name, s["peak_abs_u"])
 

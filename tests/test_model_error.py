@@ -59,7 +59,7 @@ def test_a_wrong_model_degrades_tracking():
     exact, wrong = _run(base=SMALL_DZ), _run(HALF, base=SMALL_DZ)
     assert exact["model_matches_plant"] and not wrong["model_matches_plant"]
     assert wrong["status"] == "ok"
-    e_exact, e_wrong = max(exact["max_abs_joint_error_after_20s"]), max(wrong["max_abs_joint_error_after_20s"])
+    e_exact, e_wrong = max(exact["max_abs_joint_error_after_settle"]), max(wrong["max_abs_joint_error_after_settle"])
     assert e_wrong > 10 * e_exact, (e_exact, e_wrong)
     # the plant is the same: momentum is still conserved (joint torques are internal)
     assert max(wrong["momentum_max_drift"]) <= 2e-8
@@ -70,7 +70,7 @@ def test_in_the_paper_case_the_switching_hides_model_error_after_the_transient()
     after 20 s stays ~1e-5 rad, but the initial transient grows (measured 1.0e-3 -> 1.9e-3 rad)."""
     exact, wrong = _run(), _run(HALF)
     assert max(wrong["max_abs_joint_error"]) > 1.5 * max(exact["max_abs_joint_error"])
-    assert max(wrong["max_abs_joint_error_after_20s"]) < 4e-5
+    assert max(wrong["max_abs_joint_error_after_settle"]) < 4e-5
 
 
 def test_engines_agree_with_a_mismatched_model():

@@ -85,6 +85,26 @@ def test_compiled_summary_on_chattering_commands(n):
     assert 0 < fast["saturation_fraction"][0] < 1
 
 
+def test_the_tracking_error_window_is_metrics_settle_after_only():
+    """No fixed 20 s window: the error after settling is taken from metrics.settle_after (here 21.505 s,
+    between samples), by both paths and for a spatial robot, and a run ending before it notes only the
+    window keys."""
+    case = parse({"sim": {"T": 24.0}, "metrics": {"settle_after": 21.505}}).cases[0]
+    run = run_case(case, warn=False)
+    res = run.result
+    after = np.abs(res.q[:, 3:] - res.q_md)[res.t >= 21.505].max(axis=0).tolist()
+    for s in both(run, case):
+        assert "max_abs_joint_error_after_20s" not in s and "notes" not in s
+        assert s["max_abs_joint_error_after_settle"] == after
+    short = parse({"sim": {"T": 5.0}}).cases[0]
+    for s in both(run_case(short, warn=False), short):
+        assert "max_abs_joint_error_after_20s" not in s and set(s["notes"]) == set(metrics.WINDOW_KEYS)
+    spatial = run_case(example("spatial_rns", "adc_on", sim={"T": 21.0}), warn=False).summary
+    assert spatial["status"] == "ok" and spatial["settle_after_s"] == 20.0
+    assert "max_abs_joint_error_after_20s" not in {*spatial, *spatial.get("notes", {})}
+    assert len(spatial["max_abs_joint_error_after_settle"]) == 7
+
+
 def test_nonfinite_rows_go_the_numpy_way():
     """A NaN in the rows: the C pass declines (None), the default path gives NumPy's record, compiled=True refuses."""
     case = parse({"sim": {"T": 1.0}, "metrics": {"settle_after": 0.5}}).cases[0]

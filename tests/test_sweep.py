@@ -140,7 +140,7 @@ def test_grid_of_monte_carlo_sets_and_report(tmp_path):
     assert [r["robot.masses_2"] for r in table[:4]] == [r["robot.masses_2"] for r in table[4:]]
     info = json.loads((out / "sweep.json").read_text())
     rep = info["report"]
-    tracking = [max(float(r[f"max_abs_joint_error_after_20s_{i}"]) for i in (1, 2, 3)) for r in table]
+    tracking = [max(float(r[f"max_abs_joint_error_after_settle_{i}"]) for i in (1, 2, 3)) for r in table]
     attitude = [float(r["base_attitude_max_deviation"]) for r in table]
     both = sum(t <= 1e-3 and a <= 1e-3 for t, a in zip(tracking, attitude))
     assert rep["both"]["within"] == both and rep["cases"] == 8

@@ -60,7 +60,7 @@ cdef inline double amax(double m, double x) noexcept nogil:
 def reductions(const double[:] t, const double[:, ::1] q, const double[:, ::1] q_md, const double[:, ::1] qdd_md,
                const double[:, ::1] u, const double[:, ::1] tau, const double[:, :] momentum,
                const double[:] energy, const double[:] joint_work, const double[:] u_max,
-               double after_time, double inside_from, int window):
+               double inside_from, int window):
     """The reductions of one run's rows (see :func:`spacerobot.study.metrics.summarize`).
 
     Parameters
@@ -72,8 +72,6 @@ def reductions(const double[:] t, const double[:, ::1] q, const double[:, ::1] q
     momentum : ndarray, shape (m, 3)
     energy, joint_work : ndarray, shape (m,), [J]
     u_max : ndarray, shape (n,), [N m]
-    after_time : float, [s]
-        Rows with ``t >= after_time`` make ``max_abs_e_after`` (the 20 s alias).
     inside_from : float, [s]
         Rows with ``t >= inside_from`` are inside the window (``t_s`` less
         its tolerance); held rows are inside with ``t < t[-1]``.
@@ -83,10 +81,10 @@ def reductions(const double[:] t, const double[:, ::1] q, const double[:, ::1] q
     Returns
     -------
     dict or None
-        Arrays of shape (n,) (``max_abs_e``, ``max_abs_e_after`` or None,
-        ``peak_u``, ``peak_tau``, ``max_abs_qdd``, ``saturated`` (counts),
-        and with ``window``: ``iae``, ``ise``, ``max_abs_e_inside``,
-        ``energy_u``, ``energy_tau``, ``flips`` (counts), ``variation``),
+        Arrays of shape (n,) (``max_abs_e``, ``peak_u``, ``peak_tau``,
+        ``max_abs_qdd``, ``saturated`` (counts), and with ``window``:
+        ``iae``, ``ise``, ``max_abs_e_inside``, ``energy_u``,
+        ``energy_tau``, ``flips`` (counts), ``variation``),
         ``momentum_drift`` (3,), the floats ``attitude`` and
         ``energy_residual``; ``None`` when any value read is not finite.
     """
@@ -97,10 +95,9 @@ def reductions(const double[:] t, const double[:, ::1] q, const double[:, ::1] q
             or qdd_md.shape[0] != m or u.shape[0] != m or tau.shape[0] != m or momentum.shape[0] != m \
             or energy.shape[0] != m or joint_work.shape[0] != m:
         raise ValueError("reductions: inconsistent shapes")
-    out = {name: np.zeros(n) for name in ("max_abs_e", "max_abs_e_after", "peak_u", "peak_tau", "max_abs_qdd",
-                                           "saturated", "iae", "ise", "max_abs_e_inside", "energy_u", "energy_tau",
-                                           "flips", "variation")}
-    cdef double[::1] max_e = out["max_abs_e"], max_after = out["max_abs_e_after"], peak_u = out["peak_u"]
+    out = {name: np.zeros(n) for name in ("max_abs_e", "peak_u", "peak_tau", "max_abs_qdd", "saturated", "iae",
+                                           "ise", "max_abs_e_inside", "energy_u", "energy_tau", "flips", "variation")}
+    cdef double[::1] max_e = out["max_abs_e"], peak_u = out["peak_u"]
     cdef double[::1] peak_tau = out["peak_tau"], max_qdd = out["max_abs_qdd"], sat = out["saturated"]
     cdef double[::1] iae = out["iae"], ise = out["ise"], max_in = out["max_abs_e_inside"]
     cdef double[::1] en_u = out["energy_u"], en_tau = out["energy_tau"], flips = out["flips"]
@@ -110,8 +107,8 @@ def reductions(const double[:] t, const double[:, ::1] q, const double[:, ::1] q
     cdef double att = 0.0, eres = 0.0, x, e, ep, dt, T = t[m - 1], a0, a1, a2, ae, uk, tk, bound
     # one joint's accumulators (a_*), kept in registers: the joints are the outer loop, the rows the inner one,
     # so each accumulator still takes its rows in order k = 0, 1, ... (the same sums, bit for bit)
-    cdef double a_e, a_after, a_u, a_tau, a_qdd, a_sat, a_iae, a_ise, a_in, a_eu, a_et, a_flips, a_var
-    cdef int bad = 0, any_after = 0, in_k, held_k, held_prev
+    cdef double a_e, a_u, a_tau, a_qdd, a_sat, a_iae, a_ise, a_in, a_eu, a_et, a_flips, a_var
+    cdef int bad = 0, in_k, held_k, held_prev
     cdef double *buf = NULL
     cdef double *b_iae
     cdef double *b_ise
@@ -143,10 +140,8 @@ def reductions(const double[:] t, const double[:, ::1] q, const double[:, ::1] q
             drift[2] = amax(drift[2], x)
             x = fabs(energy[k] - energy[0] - joint_work[k])
             eres = amax(eres, x)
-            if t[k] >= after_time:
-                any_after = 1
         for j in range(n):  # then each joint's, over the rows
-            a_e = a_after = a_u = a_tau = a_qdd = a_sat = 0.0
+            a_e = a_u = a_tau = a_qdd = a_sat = 0.0
             a_iae = a_ise = a_in = a_eu = a_et = a_flips = a_var = 0.0
             bound = u_max[j]
             prev = -1
@@ -159,8 +154,6 @@ def reductions(const double[:] t, const double[:, ::1] q, const double[:, ::1] q
                     bad = 1
                 ae = fabs(e)
                 a_e = amax(a_e, ae)
-                if t[k] >= after_time:
-                    a_after = amax(a_after, ae)
                 a_u = amax(a_u, fabs(uk))
                 a_tau = amax(a_tau, fabs(tk))
                 a_qdd = amax(a_qdd, fabs(qdd_md[k, j]))
@@ -199,7 +192,7 @@ def reductions(const double[:] t, const double[:, ::1] q, const double[:, ::1] q
                             a_var += fabs(uk - u[k - 1, j])
                         cnt_pairs += 1
                 held_prev = held_k
-            max_e[j], max_after[j], peak_u[j], peak_tau[j], max_qdd[j], sat[j] = a_e, a_after, a_u, a_tau, a_qdd, a_sat
+            max_e[j], peak_u[j], peak_tau[j], max_qdd[j], sat[j] = a_e, a_u, a_tau, a_qdd, a_sat
             iae[j], ise[j], max_in[j], en_u[j], en_tau[j], flips[j], var[j] = a_iae, a_ise, a_in, a_eu, a_et, a_flips, a_var
         if pairwise:
             iae[0] = pairwise_sum(b_iae, cnt_in)
@@ -210,8 +203,6 @@ def reductions(const double[:] t, const double[:, ::1] q, const double[:, ::1] q
     free(buf)
     if bad or not isfinite(eres):
         return None
-    if not any_after:
-        out["max_abs_e_after"] = None
     out["momentum_drift"] = drift_arr
     out["attitude"] = att
     out["energy_residual"] = eres

@@ -11,7 +11,7 @@ Example
 >>> from spacerobot.study.batch import run_batch
 >>> cases = [parse({"deadzone": {"d_plus": [d, 45, 15]}}).cases[0] for d in (20.0, 35.0, 50.0)]
 >>> results = run_batch(cases, threads=2)          # doctest: +SKIP
->>> [r.summary["max_abs_joint_error_after_20s"] for r in results]   # doctest: +SKIP
+>>> [r.summary["max_abs_joint_error_after_settle"] for r in results]   # doctest: +SKIP
 """
 from __future__ import annotations
 

@@ -12,9 +12,7 @@ from . import _summary
 from ..model.family import family
 from ..model.robot import N_BASE, Robot
 from ..sim.reference import SimResult
-
-SETTLE_TIME = 20.0
-"""Start of the window of the deprecated alias ``max_abs_joint_error_after_20s`` [s] (the paper case's window, theory.md §9)."""
+from .schema import MetricsConfig
 
 
 def _trapezoid(y: np.ndarray, t: np.ndarray) -> np.ndarray:
@@ -207,7 +205,7 @@ def _compiled_reductions(robot, res: SimResult, settle_after: float, u_max) -> d
     try:
         c = np.ascontiguousarray  # the engine's rows already are; the reference loop's q is a view of [q, qd]
         red = _summary.reductions(res.t, c(res.q), c(res.q_md), c(res.qdd_md), c(res.u), c(res.tau), res.momentum,
-                                  res.energy, res.joint_work, bound, SETTLE_TIME, _inside_from(settle_after), int(span > 0))
+                                  res.energy, res.joint_work, bound, _inside_from(settle_after), int(span > 0))
     except (ValueError, TypeError):  # shapes or dtypes it does not take
         return None
     if red is not None:
@@ -233,7 +231,7 @@ def _window_from(red: dict, t: np.ndarray, settle_after: float) -> dict:
     }
 
 
-def summarize(robot: Robot, res: SimResult, settle_after: float = SETTLE_TIME, u_max=None,
+def summarize(robot: Robot, res: SimResult, settle_after: float = MetricsConfig.settle_after, u_max=None,
               compiled: bool | None = None) -> dict:
     """The summary record of one case.
 
@@ -271,7 +269,7 @@ def summarize(robot: Robot, res: SimResult, settle_after: float = SETTLE_TIME, u
     out = {"status": res.status, "steps": int(res.steps) if rows else 0, "sim_wall_s": float(res.wall_s),
            "settle_after_s": float(settle_after)}
     if rows == 0:
-        no_rows(out, notes, res, ("max_abs_joint_error", "max_abs_joint_error_after_20s", *WINDOW_KEYS,
+        no_rows(out, notes, res, ("max_abs_joint_error", *WINDOW_KEYS,
                                   "base_attitude_max_deviation", "momentum_max_drift", *JOINT_CHANNEL_KEYS))
     else:
         red = _compiled_reductions(robot, res, settle_after, u_max) if compiled is not False else None
@@ -279,11 +277,6 @@ def summarize(robot: Robot, res: SimResult, settle_after: float = SETTLE_TIME, u
             raise ValueError("summarize: the compiled reductions do not cover this run (a spatial robot or a "
                              "non-finite value)")
         e = None if red is not None else res.q[:, N_BASE:] - res.q_md
-        if red is not None:
-            any_after = red["max_abs_e_after"] is not None
-        else:
-            after = res.t >= SETTLE_TIME
-            any_after = bool(after.any())
         if red is not None:  # the same numbers as the NumPy expressions below, bit for bit
             m = res.t.size
             # the loop's range when it kept one for these rows (the same numbers), else the pass over the rows;
@@ -292,7 +285,6 @@ def summarize(robot: Robot, res: SimResult, settle_after: float = SETTLE_TIME, u
             lo, hi = loop if loop is not None else planned_ee_speed_range(robot, res)
             out.update({
                 "max_abs_joint_error": _floats(red["max_abs_e"]),
-                "max_abs_joint_error_after_20s": _floats(red["max_abs_e_after"]) if any_after else None,
                 "base_attitude_max_deviation": float(red["attitude"]),
                 "momentum_max_drift": _floats(red["momentum_drift"]),
                 "energy_balance_max_residual_J": float(red["energy_residual"]),
@@ -308,14 +300,13 @@ def summarize(robot: Robot, res: SimResult, settle_after: float = SETTLE_TIME, u
         else:
             out.update({
                 "max_abs_joint_error": _floats(np.abs(e).max(axis=0)),
-                "max_abs_joint_error_after_20s": _floats(np.abs(e[after]).max(axis=0)) if any_after else None,
                 "base_attitude_max_deviation": float(np.abs(res.q[:, 2] - res.q[0, 2]).max()),
                 "momentum_max_drift": _floats(np.abs(res.momentum - res.momentum[0]).max(axis=0)),
             })
             out.update(joint_channels(res, planned_ee_speed(robot, res) * 1e3, u_max))
         window = _window_from(red, res.t, settle_after) if red is not None else window_metrics(
             res.t, e, res.u, res.tau, settle_after)
-        window_into(out, notes, window, res.t[-1], settle_after, any_after)
+        window_into(out, notes, window, res.t[-1], settle_after)
     out = finish(out, notes, res)
     if red is not None and rows and os.environ.get(CHECK_ENV):  # the test suite's cross-check of the two paths
         _check_agree(out, summarize(robot, res, settle_after, u_max, compiled=False))
@@ -361,12 +352,8 @@ def joint_channels(res: SimResult, ee: np.ndarray, u_max=None) -> dict:
     }
 
 
-def window_into(out: dict, notes: dict, window: dict, t_end: float, settle_after: float, any_after: bool) -> None:
-    """The note on the deprecated 20 s key, and the :data:`WINDOW_KEYS` of ``window`` (``None`` plus a note when missing)."""
-    notes["max_abs_joint_error_after_20s"] = (
-        "deprecated alias (window from 20 s, whatever metrics.settle_after is); use max_abs_joint_error_after_settle"
-        if any_after else f"the run ends at {t_end:.6g} s, before the window starting at {SETTLE_TIME:g} s"
-    )
+def window_into(out: dict, notes: dict, window: dict, t_end: float, settle_after: float) -> None:
+    """The :data:`WINDOW_KEYS` of ``window`` into ``out`` (``None`` plus a note in ``notes`` when missing)."""
     for key in WINDOW_KEYS:
         out[key] = window.get(key)
         if key not in window:

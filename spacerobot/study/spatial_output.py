@@ -16,8 +16,9 @@ from __future__ import annotations
 import numpy as np
 
 from ..model.family import attitude_angle, relative_quaternions  # noqa: F401  (re-exported: this module's API)
-from .metrics import (JOINT_CHANNEL_KEYS, SETTLE_TIME, WINDOW_KEYS, _floats, finish, joint_channels, no_rows,
-                      window_into, window_metrics)
+from .metrics import (JOINT_CHANNEL_KEYS, WINDOW_KEYS, _floats, finish, joint_channels, no_rows, window_into,
+                      window_metrics)
+from .schema import MetricsConfig
 
 BASE_Q, BASE_V = 7, 6
 """Base entries of a spatial q and qd."""
@@ -195,7 +196,7 @@ def planned_ee_speed(robot, q: np.ndarray, q_md: np.ndarray, qd_md: np.ndarray) 
     return out
 
 
-def summarize(robot, res, settle_after: float = SETTLE_TIME, u_max=None) -> dict:
+def summarize(robot, res, settle_after: float = MetricsConfig.settle_after, u_max=None) -> dict:
     """The summary record of a spatial case (the keys of :func:`spacerobot.study.metrics.summarize`).
 
     Differences from the planar record: ``base_attitude_max_deviation`` is
@@ -220,14 +221,13 @@ def summarize(robot, res, settle_after: float = SETTLE_TIME, u_max=None) -> dict
     rows = res.t.size
     out = {"status": res.status, "steps": int(res.steps) if rows else 0, "sim_wall_s": float(res.wall_s),
            "settle_after_s": float(settle_after)}
-    keys = ("max_abs_joint_error", "max_abs_joint_error_after_20s", *WINDOW_KEYS, "base_attitude_max_deviation",
+    keys = ("max_abs_joint_error", *WINDOW_KEYS, "base_attitude_max_deviation",
             "base_attitude_final_rotvec", "base_max_displacement_m", "momentum_max_drift",
             "momentum_max_drift_relative", *JOINT_CHANNEL_KEYS)
     if rows == 0:
         no_rows(out, notes, res, keys)
     else:
         e = res.q[:, BASE_Q:] - res.q_md
-        after = res.t >= SETTLE_TIME
         drift = np.abs(res.momentum - res.momentum[0])
         p_scale, L_scale = arm_momentum_scale(robot, res.q, res.qd)
         dp = float(np.linalg.norm(res.momentum[:, :3] - res.momentum[0, :3], axis=1).max())
@@ -236,7 +236,6 @@ def summarize(robot, res, settle_after: float = SETTLE_TIME, u_max=None) -> dict
         ee = planned_ee_speed(robot, res.q, res.q_md, res.qd_md) * 1e3
         out.update({
             "max_abs_joint_error": _floats(np.abs(e).max(axis=0)),
-            "max_abs_joint_error_after_20s": _floats(np.abs(e[after]).max(axis=0)) if after.any() else None,
             # the angle as the loop evaluated it (the engine's attitude_deviation hook); the final rotation
             # vector from the first and last quaternions only
             "base_attitude_max_deviation": float(spatial_attitude(res).max()),
@@ -248,6 +247,5 @@ def summarize(robot, res, settle_after: float = SETTLE_TIME, u_max=None) -> dict
         out.update(joint_channels(res, ee, u_max))
         if None in rel:
             notes["momentum_max_drift_relative"] = "the joints do not move, so there is no arm momentum to compare with"
-        window_into(out, notes, window_metrics(res.t, e, res.u, res.tau, settle_after), res.t[-1], settle_after,
-                    bool(after.any()))
+        window_into(out, notes, window_metrics(res.t, e, res.u, res.tau, settle_after), res.t[-1], settle_after)
     return finish(out, notes, res)

@@ -345,7 +345,7 @@ def results_table(sw: Sweep, summaries: dict[str, dict]) -> tuple[list[str], lis
 
     Columns: ``case_id``, ``grid_point`` and/or ``sample``, every swept input
     (vectors flattened to ``KEY_1..KEY_n``), ``status``, then every summary
-    metric flattened the same way (e.g. ``max_abs_joint_error_after_20s_1``);
+    metric flattened the same way (e.g. ``max_abs_joint_error_after_settle_1``);
     dict-valued entries (``diverged_values``, ``notes``) are JSON text.
     ``sim_wall_s`` is left out so that repeated runs give identical tables.
     """
