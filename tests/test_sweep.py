@@ -139,7 +139,7 @@ def test_grid_of_monte_carlo_sets_and_report(tmp_path):
     assert [r["robot.masses_2"] for r in table[:4]] == [r["robot.masses_2"] for r in table[4:]]
     info = json.loads((out / "sweep.json").read_text())
     rep = info["report"]
-    tracking = [max(float(r[f"max_abs_joint_error_after_20s_{i}"]) for i in (1, 2, 3)) for r in table]
+    tracking = [max(float(r[f"max_abs_joint_error_after_settle_{i}"]) for i in (1, 2, 3)) for r in table]
     attitude = [float(r["base_attitude_max_deviation"]) for r in table]
     both = sum(t <= 1e-3 and a <= 1e-3 for t, a in zip(tracking, attitude))
     assert rep["both"]["within"] == both and rep["cases"] == 8
@@ -256,7 +256,7 @@ def test_bad_sweeps_exit_2_one_line_nothing_written(tmp_path, text, first, secon
     assert sorted(p.name for p in tmp_path.iterdir()) == ["sweep.toml"]
 
 
-def test_plant_only_keeps_the_controller_model_nominal(tmp_path):
+def test_plant_only_keeps_the_model_nominal(tmp_path):
     nominal = (1430.0, 35.0, 22.5, 21.9)
     text = MC.format(T=2.0, samples=3, seed=1)
     for sc in load_sweep(write(tmp_path, text)).cases:  # without plant_only the model follows the plant
@@ -264,12 +264,12 @@ def test_plant_only_keeps_the_controller_model_nominal(tmp_path):
     text = text.replace("relative = true\n", "relative = true\nplant_only = true\n", 1)
     cases = load_sweep(write(tmp_path, text)).cases
     for sc in cases:
-        assert sc.case.controller_model.masses == nominal
+        assert sc.case.model.masses == nominal
         assert sc.case.robot.masses == tuple(sc.inputs["robot.masses"]) != nominal
-        assert sc.case.controller_model.inertias == sc.case.robot.inertias
+        assert sc.case.model.inertias == sc.case.robot.inertias
     code, out = run(tmp_path, tmp_path / "sweep.toml")
     assert code == 0 and len(rows(out)) == 3
-    # the resolved sweep keeps the controller model where it was (same ids)
+    # the resolved sweep keeps the model where it was (same ids)
     assert [sc.id for sc in load_sweep(out / "sweep.resolved.toml").cases] == [sc.id for sc in cases]
 
 
