@@ -3,7 +3,7 @@ PYTHON ?= python3
 VENV   ?= .venv
 BIN    := $(VENV)/bin
 
-.PHONY: venv install install-run test package-check derive paper bench mutants clean
+.PHONY: venv install install-run test package-check docs derive paper bench mutants clean
 
 venv: $(BIN)/python
 $(BIN)/python:
@@ -20,6 +20,12 @@ install: venv
 
 test: install
 	$(BIN)/python -m pytest
+
+# The documentation site (docs/, Sphinx) into docs/_build/html; every warning is an error, every
+# cross-reference must resolve.
+docs: install
+	$(BIN)/python -m pip install -q -e '.[docs]'
+	$(BIN)/python -m sphinx -b html -n -W --keep-going docs docs/_build/html
 
 # The package as a user gets it: sdist, the wheel built from it, installed into a bare venv, every module
 # imported and two examples run from outside the checkout (tools/package_check.py).
@@ -50,5 +56,5 @@ bench: venv
 
 # The built extensions (in place, from an editable install), Cython's C, and what `python -m build` wrote.
 clean:
-	rm -rf build dist *.egg-info
+	rm -rf build dist *.egg-info docs/_build docs/_generated
 	find spacerobot -name '*.so' -delete

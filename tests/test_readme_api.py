@@ -62,8 +62,8 @@ def test_the_exports_are_what_the_readme_lists():
 
 
 def test_layout_table_lists_every_example_file():
-    text = (ROOT / "README.md").read_text()
+    text = (ROOT / "CONTRIBUTING.md").read_text()
     table = text.split("## Layout\n", 1)[1].split("\n## ", 1)[0]
     listed = set(re.findall(r"`(?:examples/)?([\w.-]+\.(?:toml|py|urdf))`", table))
     files = {p.name for p in (ROOT / "examples").iterdir() if p.is_file()}
-    assert files <= listed, f"README layout table misses {sorted(files - listed)}"
+    assert files <= listed, f"CONTRIBUTING.md layout table misses {sorted(files - listed)}"

@@ -239,9 +239,9 @@ def test_a_urdf_read_as_spatial_beside_planar_keys_says_why_it_is_spatial():
         "false to read it as a planar chain, or remove them") in msg, msg
 
 
-def test_the_readme_spatial_toml_block_is_a_valid_robot():
-    text = (ROOT / "README.md").read_text()
-    block = text[text.index("## Spatial studies"):].split("```toml")[1].split("```")[0]
+def test_the_guide_s_spatial_toml_block_is_a_valid_robot():
+    text = (ROOT / "docs" / "guide" / "spatial.md").read_text()
+    block = text.split("```toml")[1].split("```")[0]
     robot = tomllib.loads(block)["robot"]
     case = parse({"robot": robot, "initial": {"q": [0, 0, 0, 0, 0, 0, 1, 0.1, 0.2, 0.3, 0.4]},
                   "planner": {"xi": [0.01] * 4}, "deadzone": {"d_plus": 2.0},

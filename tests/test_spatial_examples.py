@@ -144,11 +144,12 @@ def test_spatial_monte_carlo_shortened_through_the_sweep_cli(tmp_path):
         assert np.all(plant[nom == 0] == 0)
 
 
-def test_every_figure_the_readme_shows_exists():
+def test_every_figure_the_readme_and_the_docs_show_exists():
     import re
 
-    text = (ROOT / "README.md").read_text()
-    images = re.findall(r"!\[[^\]]*\]\(([^)]+)\)", text)
-    assert any("spatial" in p for p in images)
-    missing = [p for p in images if not (ROOT / p).is_file()]
-    assert not missing, f"README shows figures that are not in the repository: {missing}"
+    pages = [ROOT / "README.md", *(ROOT / "docs").rglob("*.md")]
+    images = [(page, p) for page in pages if "_build" not in page.parts and "_generated" not in page.parts
+              for p in re.findall(r"!\[[^\]]*\]\(([^)]+)\)", page.read_text())]
+    assert any("spatial" in p for _, p in images)
+    missing = [f"{page.relative_to(ROOT)}: {p}" for page, p in images if not (page.parent / p).is_file()]
+    assert not missing, f"figures shown that are not in the repository: {missing}"

@@ -205,9 +205,9 @@ def test_seven_dof_example_loads_and_matches_pinocchio():
 
 
 def test_readme_spatial_block_runs(monkeypatch):
-    """The README's "Spatial chains" example runs as written."""
-    text = (ROOT / "README.md").read_text()
-    start = text.index("### Spatial chains")
+    """The user guide's "Spatial chains" example runs as written."""
+    text = (ROOT / "docs" / "guide" / "robots.md").read_text()
+    start = text.index("## Spatial chains")
     code = text[text.index("```python", start) + len("```python") : text.index("```\n", text.index("```python", start) + 9)]
     monkeypatch.chdir(ROOT)
     exec(compile(code, "README.md", "exec"), {})
