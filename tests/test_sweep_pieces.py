@@ -8,6 +8,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from spacerobot import sweep as sweepmod
 from spacerobot.study.config import parse
