@@ -565,6 +565,22 @@ def print_chains(chains: dict) -> None:
           + ", ".join(f"{k} {v:.2f}" for k, v in chains["growth_exponents_n1_to_nmax"].items()))
 
 
+def provenance(command: str) -> dict:
+    """What produced a result file: the command, the machine (CPU model, cores, OS), the versions, the time, the
+    commit and the engine's build kind."""
+    from spacerobot import __version__
+    from spacerobot.sim import _engine
+
+    cpu = next((ln.split(":", 1)[1].strip() for ln in Path("/proc/cpuinfo").read_text().splitlines()
+                if ln.startswith("model name")), platform.processor()) if Path("/proc/cpuinfo").exists() else \
+        platform.processor()
+    commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True, text=True).stdout
+    return {"command": command, "machine": f"{cpu}, {os.cpu_count()} cores, {platform.system()} {platform.machine()}",
+            "python": platform.python_version(), "spacerobot": __version__, "engine_build": _engine.BUILD,
+            "time": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()), "commit": commit.strip() or None,
+            "load_average": list(os.getloadavg())}
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="python -m benchmarks", description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="fewer repeats (smoke test)")
@@ -600,6 +616,7 @@ def main(argv=None) -> int:
         else:
             r = bench_chains(rep, args.quick, log)
         out = args.out.with_name(f"results_{args.only}.json") if args.out.name == "results.json" else args.out
+        r["provenance"] = provenance(f"python -m benchmarks --only {args.only}{' --quick' if args.quick else ''}")
         out.write_text(json.dumps(r, indent=2) + "\n")
         if args.only == "chains":
             print(f"load average {r['load_average_at_start']} -> {r['load_average_at_end']}; paper case closed loop "
@@ -847,6 +864,7 @@ def main(argv=None) -> int:
         print(f"  [{'met' if t['met'] else 'MISSED'}] {t['target']}: measured {t['measured']:.4g}")
     args.out.parent.mkdir(parents=True, exist_ok=True)
     tmp_out = args.out.with_suffix(".json.tmp")
+    r["provenance"] = provenance(f"python -m benchmarks{' --quick' if args.quick else ''}")
     tmp_out.write_text(json.dumps(r, indent=2) + "\n")
     os.replace(tmp_out, args.out)
     print(f"wrote {args.out}")

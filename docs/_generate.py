@@ -126,13 +126,16 @@ def performance_page(out: Path) -> None:
         section = path.stem.removeprefix("results_")
         data = json.loads(path.read_text())
         body = data.get(section, data) if isinstance(data.get(section), dict) else data
-        prov = body.get("provenance") or data.get("provenance") or {}
-        commit = _git("log", "-1", "--format=%h %cs", "--", str(path.relative_to(ROOT)))
+        prov = data.get("provenance") or {}
+        logged = _git("log", "-1", "--format=%h %cs", "--", str(path.relative_to(ROOT))).split()
         lines += [f"## `{section}`", ""]
+        command = prov.get("command", f"python -m benchmarks --only {section}")
         machine = prov.get("machine") or "not recorded in the result file"
-        when = prov.get("time") or (f"committed {commit.split()[1]}" if commit else "unknown")
-        lines += [f"*Command:* `python -m benchmarks --only {section}`. *Machine:* {machine}. "
-                  f"*Run:* {when}{f', commit {commit.split()[0]}' if commit else ''}.", ""]
+        when = prov.get("time") or (f"committed {logged[1]}" if logged else "unknown")
+        commit = prov.get("commit") or (logged[0] if logged else None)
+        build = f", engine build `{prov['engine_build']}`" if prov.get("engine_build") else ""
+        lines += [f"*Command:* `{command}`. *Machine:* {machine}{build}. "
+                  f"*Run:* {when}{f', commit {commit}' if commit else ''}.", ""]
         scalar = _flatten(body)
         if scalar:
             lines += ["| quantity | value |", "|---|---|", *[f"| `{k}` | {v} |" for k, v in scalar], ""]
@@ -160,7 +163,7 @@ def examples_page(out: Path) -> None:
                 lines.append(f"| {m} | " + " | ".join(_fmt(ex["headline"][c].get(m)) for c in cases) + " |")
             lines.append("")
         for fig in ex.get("figures", []):
-            lines += [f"![{ex['name']}: {fig}](../figures/examples/{fig})", ""]
+            lines += [f"![{ex['name']}: {fig}](figures/examples/{fig})", ""]
     (out / "examples.md").write_text("\n".join(lines) + "\n")
 
 

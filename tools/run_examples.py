@@ -33,7 +33,7 @@ SHOWN = {  # the figures the page shows per example (at most two: the page stays
     "two_link": ["joints_adc_on.png"],
     "four_link": ["joints_adc_on.png"],
     "five_link": ["tracking_error_adc_on.png"],
-    "light_base": ["base_attitude_model_error.png"],
+    "light_base": ["compare_base_attitude.png"],
     "spatial_rns": ["arm3d_adc_on.png", "base_attitude_adc_on.png"],
     "spatial_capture": ["capture_workspace_adc_on.png"],
     "spatial_monte_carlo": ["mc_histograms.png"],
