@@ -3,7 +3,7 @@ PYTHON ?= python3
 VENV   ?= .venv
 BIN    := $(VENV)/bin
 
-.PHONY: venv install install-run test package-check docs derive paper bench mutants clean
+.PHONY: venv install install-run test package-check docs derive paper bench mutants clean FORCE
 
 venv: $(BIN)/python
 $(BIN)/python:
@@ -11,12 +11,25 @@ $(BIN)/python:
 	$(BIN)/python -m pip install -q --upgrade pip
 
 # Editable install: compiles the Cython/C extensions in place.
-# install-run: the package alone (what `make paper` needs); install: plus the test oracles.
+# install-run: the package alone (what `make paper` needs); install: plus the test oracles and the docs tools.
 install-run: venv
 	$(BIN)/python -m pip install -q -e .
 
-install: venv
-	$(BIN)/python -m pip install -q -e '.[test]'
+# The compiled sources: an editable install rebuilds the extensions only when one of these (or the build
+# configuration) is newer than its stamp; Python edits need no rebuild.
+BUILD_INPUTS := pyproject.toml setup.py $(wildcard generated/*) $(wildcard spacerobot/*/*.pyx spacerobot/*/*.c spacerobot/*/*.h)
+
+# The build switches (docs/install.md) are an input too: the file changes when they do.
+BUILD_SWITCHES := SPACEROBOT_AVX2=$(SPACEROBOT_AVX2) SPACEROBOT_NO_LIBMVEC=$(SPACEROBOT_NO_LIBMVEC)
+$(VENV)/.build-switches: FORCE | venv
+	@echo '$(BUILD_SWITCHES)' | cmp -s - $@ || echo '$(BUILD_SWITCHES)' > $@
+
+install: $(VENV)/.installed-test
+$(VENV)/.installed-test: $(BUILD_INPUTS) $(VENV)/.build-switches | venv
+	$(BIN)/python -m pip install -q -e '.[test,docs]'
+	touch $@
+
+FORCE:
 
 test: install
 	$(BIN)/python -m pytest
@@ -24,7 +37,6 @@ test: install
 # The documentation site (docs/, Sphinx) into docs/_build/html; every warning is an error, every
 # cross-reference must resolve.
 docs: install
-	$(BIN)/python -m pip install -q -e '.[docs]'
 	$(BIN)/python -m sphinx -b html -n -W --keep-going docs docs/_build/html
 
 # The package as a user gets it: sdist, the wheel built from it, installed into a bare venv, every module
@@ -56,5 +68,5 @@ bench: venv
 
 # The built extensions (in place, from an editable install), Cython's C, and what `python -m build` wrote.
 clean:
-	rm -rf build dist *.egg-info docs/_build docs/_generated
+	rm -rf build dist *.egg-info docs/_build docs/_generated $(VENV)/.installed-test $(VENV)/.build-switches
 	find spacerobot -name '*.so' -delete
