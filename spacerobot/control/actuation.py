@@ -1,4 +1,4 @@
-"""What lies between the law and the plant: saturation, joint disturbance and sensor noise (issue #9 §2).
+"""What lies between the law and the plant: saturation, joint disturbance and sensor noise (docs/theory.md §6).
 
 Per step ``k`` (both loops, theory.md §1 zero-order hold)::
 

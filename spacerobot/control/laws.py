@@ -12,8 +12,8 @@ Joint-space form on the reduced dynamics ``D* qdd_m + h* = tau``
     u     = k^-1 (u1 + u2)
     delta_hat_{k+1} = delta_hat_k + h eps |sigma_k|                       eq. (33)
 
-The same laws act on a spatial robot's n joints (beyond.md §B6 "Reduced
-dynamics"): the measured joints are ``q[7:]``, ``qd[6:]`` and ``D*, h*``
+The same laws act on a spatial robot's n joints (theory.md §10.8):
+the measured joints are ``q[7:]``, ``qd[6:]`` and ``D*, h*``
 eliminate the 6-DoF base (:meth:`SpatialRobot.reduced_dynamics`, the same
 ``reduce_to_joints``); :func:`spacerobot.model.family.family` gives the offsets.
 """
@@ -70,7 +70,7 @@ class NFTSMGains:
     Notes
     -----
     ``Gamma = beta^-1 g2 |ed|^(g2 - 1)`` needs no floor: ``g2 - 1 > 0``, so
-    ``Gamma -> 0`` as ``ed -> 0`` and ``sigma`` stays finite (issue #7 §5).
+    ``Gamma -> 0`` as ``ed -> 0`` and ``sigma`` stays finite (theory.md eq. (45): the law is nonsingular).
     """
 
     alpha: tuple = (2.0, 2.0, 2.0)
@@ -128,7 +128,7 @@ class _JointSpaceLaw:
         return np.array(self.gains.delta_hat0, dtype=float)
 
     def reduced(self, q, qd) -> tuple[np.ndarray, np.ndarray]:
-        """``D*, h*`` of the model at ``(q, qd)`` (theory.md eq. (40); beyond.md §B6 with a 6-DoF base), unchecked fast path."""
+        """``D*, h*`` of the model at ``(q, qd)`` (theory.md eq. (40); §10.8 with a 6-DoF base), unchecked fast path."""
         self.robot.kernels.mass_bias(q, qd, self.robot.p, self._D, self._h)
         return reduce_to_joints(self._D.reshape(self._nv, -1), self._h, n_base=self._bv)
 

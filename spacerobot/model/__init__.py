@@ -1,5 +1,5 @@
-"""Robot models.  The spatial free-floating chain (beyond.md §B6) lives here; the planar model
-stays in spacerobot.model.params / spacerobot.model.robot until the package layout moves (issue 17).
+"""Robot models.  The spatial free-floating chain (docs/theory.md §10) lives here; the planar model
+is in spacerobot.model.params / spacerobot.model.robot.
 
 Public API::
 

@@ -1,4 +1,4 @@
-"""The two robot families, told apart in one place (beyond.md §B6 "Planar is a special case").
+"""The two robot families, told apart in one place (docs/theory.md §10.10).
 
 The loops, planners and laws ask :func:`family` for the sizes that differ
 between a planar :class:`~spacerobot.model.robot.Robot` and a spatial
@@ -12,8 +12,8 @@ everywhere::
     momentum          [p_x, p_y, L] (3)         [p (3), L (3)] inertial (6)
     attitude rows     row 3 of G (1)            rows 4-6 of G = G_w (3)
 
-``G = D_b^-1 D_bm`` is the zero-momentum coupling (theory.md eq. (43),
-beyond.md §B6 "Zero-momentum relations").
+``G = D_b^-1 D_bm`` is the zero-momentum coupling (theory.md eq. (43);
+eq. (65) for the spatial base).
 """
 from __future__ import annotations
 
@@ -29,7 +29,7 @@ class Family:
     Attributes
     ----------
     spatial : bool
-        A 6-DoF base (beyond.md §B6) rather than a planar 3-DoF one.
+        A 6-DoF base (theory.md §10) rather than a planar 3-DoF one.
     n_joints : int
         ``n``.
     base_q, base_v : int
@@ -116,8 +116,8 @@ PLANAR_TOL = 1e-12
 def stays_planar(robot) -> bool:
     """A spatial chain that stays planar: every joint axis along the base z axis, every offset in the x-y plane, every inertia aligned with z.
 
-    Then the joints couple only to ``v_x, v_y, w_z`` of the base (beyond.md §B6
-    "Planar is a special case"): rows ``v_z, w_x, w_y`` of ``G = D_b^-1 D_bm``
+    Then the joints couple only to ``v_x, v_y, w_z`` of the base (theory.md
+    §10.10): rows ``v_z, w_x, w_y`` of ``G = D_b^-1 D_bm``
     vanish identically and only the z row of ``G_w`` is an attitude row
     (theory.md eq. (66)).  Read from the kernels' parameter array
     (derive/spatial.py, aligned frames): joint rotations ``R_i`` keep z

@@ -78,7 +78,7 @@ class Robot:
     Notes
     -----
     ``Robot(params)`` with a :class:`spacerobot.model.SpatialParams` returns a
-    :class:`spacerobot.model.SpatialRobot` (beyond.md §B6: ``nq = 7 + n``,
+    :class:`spacerobot.model.SpatialRobot` (docs/theory.md §10.1: ``nq = 7 + n``,
     ``nv = 6 + n``, the same method names where the meaning is the same).
 
     Every method validates its arguments and returns fresh arrays.  The

@@ -1,4 +1,4 @@
-"""Physical parameters of a spatial free-floating chain (beyond.md §B6 "Joint model", "Parameters at run time").
+"""Physical parameters of a spatial free-floating chain (docs/theory.md §10.4, §10.5).
 
 A base body and n revolute links in series.  Each link is given as URDF gives
 it: the joint origin (xyz, rpy) in the parent link's frame, a unit axis in the
@@ -135,7 +135,7 @@ class SpatialLink(SpatialBody):
 
 @dataclass(frozen=True)
 class SpatialParams:
-    """A free-floating base and n = 1..7 revolute links (beyond.md §B6).
+    """A free-floating base and n = 1..7 revolute links (theory.md §10).
 
     Parameters
     ----------

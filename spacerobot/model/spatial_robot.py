@@ -1,20 +1,22 @@
-"""Spatial free-floating robot dynamics on top of the generated C kernels (beyond.md §B6).
+"""Spatial free-floating robot dynamics on top of the generated C kernels (docs/theory.md §10).
 
 Conventions (stated again in every method that takes q or v)
 --------------------------------------------------------------
 - ``q = [r0 (3), quat (x, y, z, w), th1..thn]``, ``n_q = 7 + n``: r0 is the
   base frame origin in the inertial frame, quat the base orientation with the
-  scalar **last** (Pinocchio's order; MuJoCo stores w first), unit norm;
+  scalar **last** (Pinocchio's order; MuJoCo stores w first, converted only in its oracle
+  adapter, theory.md §10.1), unit norm;
 - ``v = [v_b (3), w_b (3), dth1..dthn]``, ``n_v = 6 + n``: the velocity of the
   base frame origin and the base angular velocity, **both in the base frame**
   (Pinocchio's free-flyer convention); ``dr0/dt = R v_b``,
-  ``dquat/dt = 1/2 quat (x) (w_b, 0)``.
+  ``dquat/dt = 1/2 quat (x) (w_b, 0)`` (theory.md eq. (80)).
 
 Then ``D(th) dv/dt + h(th, v) = [0_6; tau]``, with D and h equal to
 ``pinocchio.crba`` and ``pinocchio.nonLinearEffects`` (gravity off) without any
 conversion.  Configurations are stepped and compared only through
 :meth:`SpatialRobot.integrate`, :meth:`~SpatialRobot.difference` and
-:meth:`~SpatialRobot.neutral` (STYLE.md "Growing to 3-D").
+:meth:`~SpatialRobot.neutral`: ``v`` is not the derivative of ``q``, so ``q + h v``
+means nothing.
 """
 from __future__ import annotations
 
@@ -151,7 +153,7 @@ class SpatialRobot:
         return q
 
     def integrate(self, q, v, dt: float = 1.0) -> np.ndarray:
-        """The configuration reached from ``q`` moving with constant velocity ``v`` for ``dt`` (beyond.md §B6).
+        """The configuration reached from ``q`` moving with constant velocity ``v`` for ``dt`` (theory.md §10.1, §10.7).
 
         The base pose is composed with ``exp`` of the SE(3) twist ``dt [v_b; w_b]``
         (base frame; Pinocchio's ``integrate``); the joints move by ``dt dth``.
@@ -270,7 +272,7 @@ class SpatialRobot:
         return cho_solve(cho_factor(D, check_finite=False), rhs, check_finite=False)
 
     def reduced_dynamics(self, q, v) -> tuple[np.ndarray, np.ndarray]:
-        """Joint-space dynamics with the 6-DoF base eliminated (beyond.md §B6 "Reduced dynamics").
+        """Joint-space dynamics with the 6-DoF base eliminated (theory.md §10.8, eq. (40)).
 
         ``D* = D_m - D_bm^T D_b^-1 D_bm`` and ``h* = h_m - D_bm^T D_b^-1 h_b``.
 

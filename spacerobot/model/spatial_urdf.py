@@ -1,4 +1,4 @@
-"""A spatial free-floating chain read from a URDF file (beyond.md §B6 "Joint model").
+"""A spatial free-floating chain read from a URDF file (docs/theory.md §10.5).
 
 Mapping:
 

@@ -463,7 +463,7 @@ class CapturePlanner:
         return pd_d + self.gain * (p_d - self.robot.end_effector(z))
 
 
-# =============================================================== spatial robots (beyond.md §B6 "Capture in 3-D")
+# =============================================================== spatial robots (theory.md §10.11)
 MIN_SPATIAL_CAPTURE_JOINTS = 6
 """The 3 attitude rows ``G_w`` and the 3 position rows ``J*_v`` of ``A qd_m = b`` need 6 joint rates
 (theory.md eq. (72)); fewer joints leave no rate that holds the attitude and tracks the path."""
@@ -693,7 +693,7 @@ class SpatialCapturePlanner:
     Parameters
     ----------
     robot : SpatialRobot
-        The model the plan is made on (beyond.md §B7).
+        The model the plan is made on (theory.md §1.5).
     target : SpatialTarget
     q0 : array_like, shape (7 + n,)
         The initial configuration ``[r0, quat (x, y, z, w), th]``.

@@ -14,7 +14,7 @@ with constant ``xi = xi0`` and the coupling row ``g(q_m)`` (1x3):
 ``dg/dq_m`` comes from the generated ``dD/dth_k`` kernel, never from finite
 differences.
 
-On a spatial robot (beyond.md §B6, theory.md §10 eqs. (65)-(70)) the attitude
+On a spatial robot (theory.md §10.9, eqs. (65)-(70)) the attitude
 rows are the three rows ``G_w`` of ``G = D_b^-1 D_bm`` (6 x n) that give the
 base angular velocity, and the plan is
 
@@ -119,7 +119,7 @@ def projector_rate(g: np.ndarray, gdot: np.ndarray) -> np.ndarray:
 
 
 SPATIAL_ROWS = (3, 4, 5)
-"""Rows of ``G`` (6 x n) that are ``G_w``: ``w_b = -G_w qd_m`` (beyond.md §B6)."""
+"""Rows of ``G`` (6 x n) that are ``G_w``: ``w_b = -G_w qd_m`` (theory.md eq. (65))."""
 PLANAR_SPATIAL_ROWS = (5,)
 """``G_w``'s only non-zero row on a spatial chain that stays planar (``w_z``; theory.md eq. (66))."""
 
@@ -174,7 +174,7 @@ def rows_projector(Gw: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def rows_projector_rate(Gp: np.ndarray, Gw_dot: np.ndarray, P: np.ndarray) -> np.ndarray:
-    """``Pdot = -G_w^+ Gdot_w P - (G_w^+ Gdot_w P)^T``, theory.md eq. (69) (beyond.md §B6).
+    """``Pdot = -G_w^+ Gdot_w P - (G_w^+ Gdot_w P)^T``, theory.md eq. (69).
 
     Parameters
     ----------
@@ -195,8 +195,7 @@ class RNSPlanner:
     Parameters
     ----------
     robot : Robot or SpatialRobot
-        The robot the plan is made on: the model (theory.md §1, beyond.md
-        §B7), which both loops honour; the plant is the loops' own ``robot``.
+        The robot the plan is made on: the model (theory.md §1.5), which both loops honour; the plant is the loops' own ``robot``.
     xi : array_like, shape (n,), [rad/s]
         Constant null-space parameter ``xi0``.
     mode : {"paper", "exact"}, optional
@@ -265,7 +264,7 @@ class RNSPlanner:
         self._dD = np.empty(n * robot.nv * robot.nv)
 
     def _spatial_rows(self, q_m: np.ndarray, with_partials: bool):
-        # G depends on the joint angles only (beyond.md §B6), so the base is put at the neutral pose.
+        # G depends on the joint angles only (theory.md §10.2, §10.9), so the base is put at the neutral pose.
         robot, nv = self.robot, self.robot.nv
         self._q[7:] = q_m
         robot.kernels.mass_matrix(self._q, robot.p, self._D)

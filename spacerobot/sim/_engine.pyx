@@ -153,7 +153,7 @@ if sr_use_spatial_kernels(<ss_lookup_t>PyCapsule_GetPointer(_spatial_kernels.TAB
 MAX_LINKS = SR_MAX_LINKS
 """Longest planar chain compiled in."""
 MAX_SPATIAL_JOINTS = SS_MAX_JOINTS
-"""Longest spatial chain compiled in (beyond.md §B6)."""
+"""Longest spatial chain compiled in (theory.md §10)."""
 
 
 def supported(int n_links, bint spatial=False):
@@ -164,7 +164,7 @@ def supported(int n_links, bint spatial=False):
 def sizes(int n_links, bint spatial=False):
     """``(n_q, n_v, n_mom)`` of a chain: configuration, velocity and momentum sizes.
 
-    Planar ``(3 + n, 3 + n, 3)``; spatial ``(7 + n, 6 + n, 6)`` (beyond.md §B6).
+    Planar ``(3 + n, 3 + n, 3)``; spatial ``(7 + n, 6 + n, 6)`` (theory.md §10.1, §10.6).
     """
     return (7 + n_links, 6 + n_links, 6) if spatial else (3 + n_links, 3 + n_links, 3)
 
@@ -660,7 +660,7 @@ def bench_mass_bias(int n_links, const double[::1] q0, const double[::1] qd, con
 def rns_eval(dict case, const double[::1] q_md):
     """The compiled RNS planner once at ``q_md`` (tests; engine.h ``sr_rns_eval``).
 
-    Planar: theory.md eqs. (14), (44); spatial: beyond.md §B6, ``qd_md = P xi``,
+    Planar: theory.md eqs. (14), (44); spatial: theory.md eqs. (66), (70), ``qd_md = P xi``,
     ``qdd_md = Pdot xi`` with the exact attitude rows of the planner's model ``p_plan``.
 
     Returns
@@ -681,7 +681,7 @@ def rns_eval(dict case, const double[::1] q_md):
 
 def spatial_plant_run(int n_joints, const double[::1] p, const double[::1] x0, const double[::1] tau, double h,
                       long n_steps):
-    """Plant-only Lie-group RK4 loop of a spatial chain in C under constant joint torque (beyond.md §B6).
+    """Plant-only Lie-group RK4 loop of a spatial chain in C under constant joint torque (theory.md §10.7).
 
     Parameters
     ----------

@@ -463,7 +463,7 @@ static inline int check_channel_limited(int channel, const double *v, int n, dou
 
 
 /* ------------------------------------------------------------- Lie group
- * The spatial base (beyond.md §B6): q = [r0, quat (x, y, z, w) scalar last, th], v = [v_b, w_b (both
+ * The spatial base (docs/theory.md §10.1): q = [r0, quat (x, y, z, w) scalar last, th], v = [v_b, w_b (both
  * base frame), dth]; the same maps as spacerobot/model/spatial_robot.py (integrate, se3_exp,
  * motion_cross), operation for operation. */
 
@@ -615,7 +615,7 @@ typedef struct {
 #error "engine.c instantiates chains up to 10 links; extend the list"
 #endif
 
-/* The spatial chains (beyond.md §B6), n = 1..SS_MAX_JOINTS (generated/ss_kernel_table.h).  Their kernels are
+/* The spatial chains (docs/theory.md §10), n = 1..SS_MAX_JOINTS (generated/ss_kernel_table.h).  Their kernels are
  * compiled once, into spacerobot.model._spatial_kernels; the engine calls them through that module's table
  * ss_kernel_set(n), handed over at import (sr_use_spatial_kernels), so KERNEL(name) is the table's entry. */
 static const ss_kernel_set_t *SS_SETS[SS_MAX_JOINTS + 1]; /* SS_SETS[n]: the set of n joints; NULL until handed over */

@@ -1,6 +1,6 @@
 /* Compiled closed loop of spacerobot: RNS planner, ZOH NFTSM + ADC controller,
  * dead zone and RK4 plant (docs/theory.md §1-§4), for planar chains and for spatial chains
- * (beyond.md §B6: 6-DoF base, Lie-group RK4, the 3-D RNS planner).  Same algorithm, step for step,
+ * (docs/theory.md §10: 6-DoF base, Lie-group RK4, the 3-D RNS planner).  Same algorithm, step for step,
  * as the Python reference spacerobot/sim/reference.py; tests hold the two together.
  *
  * Hand-written (not generated); it calls the generated kernels of
@@ -179,7 +179,7 @@ int sr_planned_ee_speed(int n_links, const double *p, long n, const double *q_b,
 int sr_plant_run(int n_links, const double *p, const double *x0, const double *tau, double h, long n_steps,
                  double *x_final);
 
-/* Plant only, spatial chain: n_steps Lie-group RK4 steps (beyond.md §B6) under a constant tau from
+/* Plant only, spatial chain: n_steps Lie-group RK4 steps (docs/theory.md §10.7) under a constant tau from
  * x0 = [q (7 + n); v (6 + n)] (benchmarks, tests). */
 int sr_spatial_plant_run(int n_joints, const double *p, const double *x0, const double *tau, double h, long n_steps,
                          double *x_final);

@@ -18,7 +18,7 @@ from its own ``robot`` (the model, theory.md §1); only the plant's RK4 uses
 ``robot``, exactly as in :func:`spacerobot.sim.reference.simulate`.
 
 The plant is a planar :class:`~spacerobot.model.robot.Robot` or a
-:class:`~spacerobot.model.spatial_robot.SpatialRobot` (beyond.md §B6: ``q`` of
+:class:`~spacerobot.model.spatial_robot.SpatialRobot` (theory.md §10.1: ``q`` of
 7 + n entries with the base quaternion (x, y, z, w), ``qd`` of 6 + n; the plant
 stepped by Lie-group RK4 as :func:`spacerobot.sim.rk4.lie_rk4_step`; the 3-D RNS
 planner with the exact attitude rows; momentum ``[p (3), L (3)]``).  The same C

@@ -1,6 +1,6 @@
 /* One closed-loop engine per chain length and base kind: included by engine.c once for each
  * SR_CHAIN_N (joints) and SR_SPATIAL (0: planar base [x0, y0, th0]; 1: spatial base, q = [r0, quat
- * (x, y, z, w), th], v = [v_b, w_b (base frame), dth], beyond.md §B6), with KERNEL(name) naming
+ * (x, y, z, w), th], v = [v_b, w_b (base frame), dth], docs/theory.md §10.1), with KERNEL(name) naming
  * that chain's generated kernel (sr<n>_... planar, ss<n>_... spatial).
  * Every size below is a compile-time constant, so the loops unroll as in a
  * hand-written fixed-size engine.  Equation numbers refer to docs/theory.md.
@@ -16,7 +16,7 @@
  *   base_momentum                  the recorded momentum (3 / 6 values) and energy;
  *   plant_step                     planar RK4 (eq. (5)) / Lie-group RK4 (sim/rk4.py lie_rk4_step);
  *   plan_t, plan_init, plan_reference, plan_advance   the planner (planar RNS or capture /
- *                                  3-D RNS with the exact attitude rows G_w, beyond.md §B6).
+ *                                  3-D RNS with the exact attitude rows G_w, theory.md §10.9).
  * Not a header to include anywhere else. */
 
 #define NJ SR_CHAIN_N            /* actuated joints                                    */
@@ -199,7 +199,7 @@ static inline void torque_rhs(const double h[NV], const double tau[NJ], double r
 }
 
 #if SR_SPATIAL /* the planar plant factors D as L diag(d) L^T (plant_rk4_step) */
-/* qdd = D^-1 ([0; tau] - h), eq. (5) (beyond.md §B6: dv/dt of the spatial chain). */
+/* qdd = D^-1 ([0; tau] - h), eq. (5) (eq. (62): dv/dt of the spatial chain). */
 static void accelerations(double D[NV * NV], const double h[NV], const double tau[NJ], double qdd[NV],
                           mass_diag_t *md)
 {
@@ -282,7 +282,7 @@ static void reduced_mass_solve(const mass_factor_t *f, double b[NJ])
 
 /* G = D_b^-1 D_bm from Dr, rows 1..NB of D (stride NV; planar: at zero base pose); Lb receives the
  * factor of D_b (theory.md eq. (43), the exact row, and eq. (50), the generalized Jacobian;
- * beyond.md §B6 "Zero-momentum relations" for the spatial base). */
+ * eq. (65) for the spatial base). */
 static void coupling_matrix(const double Dr[NB * NV], double Lb[NB * NB], double G[NB][NJ])
 {
     mass_diag_t md = {NAN, NAN};
@@ -922,7 +922,7 @@ static void base_solve(const base_inverse_t *bi, double b[NB])
     b[3] = y[0], b[4] = y[1], b[5] = y[2];
 }
 
-/* G = D_b^-1 D_bm (6 x n, eq. (65)) by base_solve, from Dr = rows 1..6 of the planner model's D (p_plan, beyond.md §B7;
+/* G = D_b^-1 D_bm (6 x n, eq. (65)) by base_solve, from Dr = rows 1..6 of the planner model's D (p_plan, theory.md §1.5;
  * stride NV) at the neutral base pose; its rows 3-5 are the attitude rows G_w (w_b = -G_w dth at zero momentum). */
 static void rns_coupling(const double Dr[NB * NV], base_inverse_t *bi, double G[NB][NJ])
 {
@@ -1069,8 +1069,8 @@ static inline double attitude_deviation(const double q0[NQ], const double q[NQ])
 }
 
 /* Base-kind hook: one Runge-Kutta-Munthe-Kaas step of order 4 on SE(3) x R^n of theory.md eq. (62), exactly
- * spacerobot.sim.rk4.lie_rk4_step with SpatialRobot.integrate as the exponential map (beyond.md §B6
- * "Integration"): stage configurations q_i = integrate(q, Omega_i), Omega_i = h a_i,i-1 K_i-1,
+ * spacerobot.sim.rk4.lie_rk4_step with SpatialRobot.integrate as the exponential map (theory.md
+ * §10.7): stage configurations q_i = integrate(q, Omega_i), Omega_i = h a_i,i-1 K_i-1,
  * K_j = v_j + 1/2 [Omega_j, v_j] + 1/12 [Omega_j, [Omega_j, v_j]] on the base twist (joints Euclidean),
  * velocities by the same tableau; q_k+1 = integrate(q, h sum w_j K_j) (quaternion renormalised).
  * On entry D, hv hold D(q_k), h(q_k, v_k) (stage 1; clobbered). */

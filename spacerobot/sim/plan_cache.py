@@ -1,4 +1,4 @@
-"""Plans of compiled runs, replayed by later runs of the same plan inputs (issue #20).
+"""Plans of compiled runs, replayed by later runs of the same plan inputs.
 
 The compiled loop's plan (the RNS planner's or the capture planner's rows
 ``q_md``, ``qd_md``, ``qdd_md`` and ``plan_info``) is an open-loop function of

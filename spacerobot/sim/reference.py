@@ -8,8 +8,8 @@ Per step ``k`` (theory.md §1)::
     x_k+1            = RK4(x' = [qd; D^-1([0; tau_k] - h)], x_k, h)     eq. (5)
     z_p,k+1          = RK4(z_p' = planner.derivative, z_p,k, h)
 
-A spatial robot (:class:`~spacerobot.model.spatial_robot.SpatialRobot`, beyond.md
-§B6) is run by the same loop: ``q = [r0, quat (x, y, z, w), th]`` and
+A spatial robot (:class:`~spacerobot.model.spatial_robot.SpatialRobot`, theory.md
+§10.8) is run by the same loop: ``q = [r0, quat (x, y, z, w), th]`` and
 ``qd = v = [v_b, w_b (base frame), dth]``, the plant stepped by
 :func:`~spacerobot.sim.rk4.lie_rk4_step` (RK4 on SE(3) x R^n, theory.md §10,
 eq. (62) under the held tau); the planner, the controller, the dead zone and
@@ -62,7 +62,7 @@ class SimResult:
     q, qd : ndarray, shape (n, 3 + n_joints), or (n, 7 + n_joints) and (n, 6 + n_joints)
         Plant state ``[x0, y0, th0, th1, ..., thn]`` and its rates; for a
         spatial robot ``q = [r0, quat (x, y, z, w), th]`` and
-        ``qd = [v_b, w_b (base frame), dth]`` (beyond.md §B6).
+        ``qd = [v_b, w_b (base frame), dth]`` (theory.md §10.1).
     q_md, qd_md, qdd_md : ndarray, shape (n, n_joints)
         Planned joint angles, rates and accelerations.
     u, tau : ndarray, shape (n, n_joints), [N m]

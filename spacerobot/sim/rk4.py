@@ -77,7 +77,7 @@ def integrate_fixed(
 
 
 def lie_rk4_step(f, t: float, q: np.ndarray, v: np.ndarray, h: float, integrate):
-    """One Runge-Kutta-Munthe-Kaas step of order 4 on SE(3) x R^n (beyond.md §B6 "Integration").
+    """One Runge-Kutta-Munthe-Kaas step of order 4 on SE(3) x R^n (theory.md §10.7).
 
     Each stage's configuration is the step's ``q`` composed with ``exp`` of
     the stage increment ``Omega_i = h sum_j a_ij K_j`` (``integrate(q, Omega_i)``),

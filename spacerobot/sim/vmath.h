@@ -1,4 +1,4 @@
-/* Four-lane exp, log and sincos for the engine's closed loop (issue #20): the NFTSM law's powers and the
+/* Four-lane exp, log and sincos for the engine's closed loop: the NFTSM law's powers and the
  * chain's cos/sin of the joint angles, four values per call.
  *
  * With SR_LIBMVEC (setup.py defines it when a probe compiles and links against glibc's vector math library,

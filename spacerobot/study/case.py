@@ -135,14 +135,14 @@ def robot_of(params):
 
 
 def compiled_runs_spatial(n: int) -> bool:
-    """This build's compiled loop runs spatial chains of ``n`` joints (issue 19's spatial engine)."""
+    """This build's compiled loop runs spatial chains of ``n`` joints (theory.md §10.12)."""
     from ..sim import _engine
 
     return int(getattr(_engine, "MAX_SPATIAL_JOINTS", 0)) >= n
 
 
 def initial_velocity(case: CaseConfig, robot, planner, compiled: bool = False) -> tuple:
-    """``qd(0)`` of a case: ``initial.qd``, or with ``initial.on_plan`` the plan's start (beyond.md §B6).
+    """``qd(0)`` of a case: ``initial.qd``, or with ``initial.on_plan`` the plan's start (theory.md eqs. (43), (65)).
 
     On the plan the joints move at ``qd_md(0) = planner.rate(q_m(0))`` (``B xi``
     planar, ``P xi`` spatial, from the model) and the base at the plant's

@@ -1,7 +1,7 @@
 """Side-by-side comparison of the cases of one run: ``comparison.md``, ``comparison.csv`` and overlay figures.
 
 Written by ``python -m spacerobot.run`` whenever a config has two or more
-cases (``examples/compare.toml`` is the controller study of issue #9).  One
+cases (``examples/compare.toml`` compares the built-in controllers).  One
 row per case, every window metric of theory.md §8 (worst joint, and per
 joint in the CSV), with the figures:
 
@@ -49,7 +49,7 @@ class Trace:
     u1: np.ndarray
     th0_dev: np.ndarray
     spatial: bool = False
-    """A spatial run: ``th0_dev`` is the angle of R0(0)^T R0(t) (beyond.md §B6)."""
+    """A spatial run: ``th0_dev`` is the angle of R0(0)^T R0(t) (theory.md §10.1)."""
 
     @classmethod
     def of(cls, run, description: str) -> "Trace":

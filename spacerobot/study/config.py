@@ -299,7 +299,7 @@ def _build(name: str, sections: dict[str, dict], overridden: dict[str, set], bas
                 cls = SpatialChain
             else:
                 values.pop("spatial", None)  # spatial = false: the planar chain
-        if sec == "planner" and "mode" not in values:  # the paper's row on the paper's robot only (issue 14 §3)
+        if sec == "planner" and "mode" not in values:  # the paper's row on the paper's robot only (theory.md §3)
             values["mode"] = default_mode(built["robot"])
         if sec == "planner" and "damping_threshold" not in values and isinstance(built["robot"], SpatialChain):
             values["damping_threshold"] = SPATIAL_DAMPING_THRESHOLD  # the spatial family's s0 (eq. (54))
@@ -333,7 +333,7 @@ def _build(name: str, sections: dict[str, dict], overridden: dict[str, set], bas
 
 
 def _check_spatial(case: CaseConfig, name: str, overridden: dict[str, set]) -> None:
-    """Cross-section checks of a spatial case: the unit base quaternion, the planner's rows (beyond.md §B6)."""
+    """Cross-section checks of a spatial case: the unit base quaternion, the planner's rows (theory.md §10.9, §10.10)."""
     from ..model.spatial_robot import QUAT_TOL
 
     quat = case.initial.q[3:7]
@@ -345,7 +345,7 @@ def _check_spatial(case: CaseConfig, name: str, overridden: dict[str, set]) -> N
     if case.planner.mode == "paper":
         raise ConfigError(
             f"{_where(name, 'planner', 'mode', overridden)}planner.mode: 'paper' (row 3 of D_bm, the planar paper's row) "
-            "has no spatial form; a spatial robot uses 'exact' (the attitude rows of D_b^-1 D_bm, beyond.md §B6)")
+            "has no spatial form; a spatial robot uses 'exact' (the attitude rows of D_b^-1 D_bm, docs/theory.md eq. (66))")
     if case.planner.mode != CAPTURE_MODE:
         from ..model.family import stays_planar
         from ..model.spatial_robot import SpatialRobot

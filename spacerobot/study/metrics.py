@@ -414,7 +414,7 @@ def end_effector_motion(robot: Robot, q: np.ndarray, qd: np.ndarray) -> tuple[np
         ``J(q) qd`` (the full Jacobian: the base moves too).
     """
     m, nq = q.shape
-    if family(robot).spatial:  # J (6, 6 + n) in the inertial frame, linear rows first (beyond.md §B6)
+    if family(robot).spatial:  # J (6, 6 + n) in the inertial frame, linear rows first (theory.md §10.11)
         X, J = np.empty(12), np.empty(6 * qd.shape[1])
         pos, vel = np.empty((m, 3)), np.empty((m, 3))
         for k in range(m):

@@ -183,7 +183,7 @@ class OutputConfig:
 
 @dataclass(frozen=True)
 class MetricsConfig:
-    """Settling window of the summary metrics (issue #9 §3, theory.md §8)."""
+    """Settling window of the summary metrics (theory.md §8)."""
 
     settle_after: float = 20.0
 
@@ -244,7 +244,7 @@ ROBOT_KEYS: dict[str, Key] = {
                         "(load_urdf's planar rules), spatial (the spatial keys below and the joint limits) otherwise or with spatial = true. "
                         "The keys it gives may not also be set. config.resolved.toml holds the numbers read, not the "
                         "path, so it runs without the URDF"),
-            "spatial": Key("bool", "true: a spatial robot (a free-flying 6-DoF base and n revolute joints, beyond.md §B6), "
+            "spatial": Key("bool", "true: a spatial robot (a free-flying 6-DoF base and n revolute joints, docs/theory.md §10), "
                            "written with the spatial keys (masses, coms, inertias, joint_xyz, joint_rpy, joint_axes, "
                            "tip_xyz, tip_rpy) or read from robot.urdf; false: planar (a URDF that is not planar is refused). "
                            "Unset: a URDF's own kind, else planar"),
@@ -374,7 +374,7 @@ SCHEMA: dict[str, tuple[type, dict[str, Key]]] = {
                      "th1..thn] (n+7 numbers): the base frame origin in the inertial frame and its orientation, scalar last", "m, rad", "n+3", spatial_size="n+7"),
             "on_plan": Key("bool", "start the arm moving on the RNS plan instead of at rest: the joint rates are the "
                            "plan's qd_md(0) = P xi at q(0) (from the model) and the base velocity the plant's zero-momentum "
-                           "reaction -D_b^-1 D_bm qd_md(0) (beyond.md §B6), so the run starts with zero tracking error and "
+                           "reaction -D_b^-1 D_bm qd_md(0) (docs/theory.md eq. (65)), so the run starts with zero tracking error and "
                            "zero momentum; initial.qd must be zero. RNS planner modes only"),
             "qd": Key("vector", "qd(0); zero gives zero momentum. Spatial: [v_b (3), w_b (3), dth1..dthn] (n+6 numbers): the "
                       "base frame origin's velocity and the base angular velocity, both in the base frame", "m/s, rad/s", "n+3", spatial_size="n+6"),

@@ -1,4 +1,4 @@
-"""A spatial robot as the config writes it: flat per-quantity vectors (beyond.md §B6 "Joint model").
+"""A spatial robot as the config writes it: flat per-quantity vectors (docs/theory.md §10.4, §10.5).
 
 ``[robot] spatial = true`` (or a URDF that is not planar) makes ``[robot]`` a
 spatial chain of a free-flying base and n revolute joints.  Its keys are one

@@ -1,4 +1,4 @@
-"""Time series and summary numbers of a spatial run (beyond.md §B6; the spatial contract of issue 19).
+"""Time series and summary numbers of a spatial run (docs/theory.md §10).
 
 A spatial :class:`~spacerobot.sim.reference.SimResult` holds ``q = [r0 (3),
 quat (x, y, z, w), th]`` (n + 7 columns), ``qd = [v_b, w_b (base frame), dth]``
@@ -177,7 +177,7 @@ def planned_ee_speed(robot, q: np.ndarray, q_md: np.ndarray, qd_md: np.ndarray) 
 
     The joints follow ``(q_md, qd_md)`` and the base moves by the
     zero-momentum relation ``[v_b; w_b] = -G qd_md``, ``G = D_b^-1 D_bm``
-    (beyond.md §B6); the base pose is the measured one (as the planar
+    (theory.md eq. (65)); the base pose is the measured one (as the planar
     :func:`spacerobot.study.metrics.planned_ee_speed`).
     """
     m, nv = q.shape[0], robot.nv

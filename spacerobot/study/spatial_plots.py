@@ -1,4 +1,4 @@
-"""Figures of a spatial run (beyond.md §B6): the arm in 3-D, the base attitude deviation.
+"""Figures of a spatial run (docs/theory.md §10): the arm in 3-D, the base attitude deviation.
 
 Per case ``<c>``, besides the family-independent ``joints_<c>``,
 ``tracking_error_<c>`` and ``control_<c>`` of :mod:`spacerobot.study.plots`:

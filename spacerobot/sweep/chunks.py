@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import json
 import json.encoder
+import string
 from pathlib import Path
 
 
@@ -100,7 +101,7 @@ def record_line(rec: dict, texts: dict | None = None) -> str:
     return "{" + ", ".join(parts) + "}"
 
 
-ID_CHARS = frozenset("0123456789abcdef")
+ID_CHARS = frozenset(string.digits + "abcdef")
 CHUNK_END = "chunk_end"
 
 

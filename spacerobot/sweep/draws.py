@@ -3,8 +3,8 @@
 A sample's draws come from ``np.random.default_rng([seed, s])`` (theory.md
 §8: sample ``s`` is the same whatever the number of samples).  Building that
 generator (a ``SeedSequence``, its ``generate_state``, a ``PCG64``) and one
-``Generator.uniform`` call cost about 45 us each, most of the 0.6 ms a
-sample took to generate (issue #20).  :class:`Streams` computes the same
+``Generator.uniform`` call cost far more than the draws themselves, most of
+the time a sample takes to generate.  :class:`Streams` computes the same
 bits: NumPy's ``SeedSequence`` hash of the entropy words ``[seed, s]``
 (pool of four 32-bit words) for a block of samples at once in uint32
 arithmetic (:func:`seed_states`), the ``PCG64`` (XSL-RR 128/64) seeding

@@ -22,7 +22,7 @@ TABLE_SKIP = ("sim_wall_s",)
 
 
 class Summaries:
-    """``{case id: summary}`` held compactly while a sweep runs (issue #20's memory target).
+    """``{case id: summary}`` held compactly while a sweep runs, so that its memory grows slowly with the number of cases.
 
     A summary is a few dozen keys, the same for every case of a status, and
     their numbers: each is kept as its key tuple (one shared tuple per
@@ -243,7 +243,7 @@ def write_csv(path, sw: Sweep, summaries) -> None:
 
 
 class StreamedTable:
-    """``results.csv`` written while the sweep runs, in sweep order, as each case's summary arrives (issue #20).
+    """``results.csv`` written while the sweep runs, in sweep order, as each case's summary arrives.
 
     :meth:`advance` writes the rows of the cases whose summaries are in
     (chunks finish nearly in order, so few wait), each with the widths of

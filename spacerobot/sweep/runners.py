@@ -139,8 +139,8 @@ GIL_SWITCH_INTERVAL_S = 1e-4
 A thread whose compiled case has ended (the engine runs without the GIL)
 waits for the GIL while another thread runs the Python of its case (summary,
 next case's set-up); with the default interval it can wait up to 5 ms, idling
-its core.  A 3000-case Monte Carlo of the paper case on 2 threads: run phase
-13.7 / 14.9 s at 5 ms, 12.8 / 13.2 s at 0.1 ms (2026-12-16, load 1.6).  The
+its core; the shorter interval hands the GIL over sooner, which measurably
+shortens a many-case Monte Carlo of the paper case on 2 threads.  The
 results do not depend on it (each case runs alone on its thread)."""
 
 

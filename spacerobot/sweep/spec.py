@@ -1,4 +1,4 @@
-"""Sweep files: parsing, the generated cases and their ids (beyond.md §B5)."""
+"""Sweep files: parsing, the generated cases and their ids (docs/theory.md eq. (61a), docs/sweep.md)."""
 from __future__ import annotations
 
 import hashlib
@@ -69,7 +69,8 @@ class SweepCase:
     keeps only its id, place and inputs (well under a kB); :attr:`case`
     builds its config again from the grid point's validated case and the
     drawn inputs whenever it is read, so a sweep holds the configs of the
-    chunks it is running, not of every case (issue #20).
+    chunks it is running, not of every case: a sweep's memory does not grow
+    with its number of cases.
     """
 
     __slots__ = ("id", "grid_point", "sample", "_inputs", "_case", "_maker")

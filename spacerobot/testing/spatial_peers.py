@@ -4,7 +4,7 @@ and random spatial robots written as URDF (:func:`random_spatial_urdf`).
 Neither library is a runtime dependency; each builder imports its library on
 call.  Pinocchio reads the URDF itself (``buildModelFromUrdf`` with a
 ``JointModelFreeFlyer`` root) and uses spacerobot's conventions already
-(beyond.md §B6).  MuJoCo gets an MJCF written here from the same URDF, the
+(docs/theory.md §10.1).  MuJoCo gets an MJCF written here from the same URDF, the
 fixed-joint links kept as jointless child bodies (MuJoCo welds them; nothing
 is lumped here), and MuJoCo's own conventions are converted at this boundary
 only (:class:`MujocoSpatial`):
