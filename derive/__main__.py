@@ -1,7 +1,7 @@
 """``python -m derive [OUTDIR] [--n-max N] [--jobs J]``: regenerate the kernels.
 
 Derives one planar kernel set per chain size n = 1..N (default 6) and one
-spatial set per joint count n = 1..S (default 7, beyond.md §B6), one process
+spatial set per joint count n = 1..S (default 7, docs/theory.md §10), one process
 per set on J cores, and writes ``sr<n>_kernels.{h,c}`` and ``ss<n>_kernels.{h,c}``
 plus the shared files (C kernel tables, 3-link compatibility header, Cython
 ``.pxd``/``.pyx``) into OUTDIR (default ``generated/``).  The output is deterministic: running it

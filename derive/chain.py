@@ -1,14 +1,14 @@
 """Symbolic description of a planar free-floating serial chain.
 
 A chain is a free-floating base B0 followed by ``n_links`` revolute links
-B1..Bn (paper.md §1).  Everything here is data: the paper's 3-link robot is
+B1..Bn (docs/theory.md §1.1).  Everything here is data: the paper's 3-link robot is
 ``PlanarChain(n_links=3)``, an N-link arm is ``PlanarChain(n_links=N)``.
 
 Symbol order (the contract between ``derive`` and the runtime)
 --------------------------------------------------------------
-state ``q``   : x0, y0, th0, th1, ..., thn          (paper.md §1 "Coordinates")
+state ``q``   : x0, y0, th0, th1, ..., thn          (docs/theory.md §1.1)
 rates ``qd``  : dx0, dy0, dth0, dth1, ..., dthn
-params ``p``  : l0..ln, b1..bn, m0..mn, J0..Jn      (paper.md Table 1, §8.5)
+params ``p``  : l0..ln, b1..bn, m0..mn, J0..Jn      (docs/theory.md §1.1; §9 the paper's values)
 """
 from __future__ import annotations
 
@@ -29,7 +29,7 @@ class PlanarChain:
 
     Notes
     -----
-    Geometry (paper.md §1, [A] assumptions): joint angles are relative,
+    Geometry (docs/theory.md §1.1; the readings of the paper in §9): joint angles are relative,
     ``phi_i = th0 + th1 + ... + thi``; the CoM ``C_i`` of link ``i`` lies on
     its x axis at distance ``b_i`` from joint ``O_i``; ``O_1`` lies on the base
     x axis at distance ``l0`` from the base CoM; the end effector is the tip
@@ -94,7 +94,7 @@ class PlanarChain:
         return sp.Add(*self.joint_angles[j + 1 : k + 1])
 
     def absolute_angle(self, k: int) -> sp.Expr:
-        """``phi_k = th0 + ... + thk`` (paper.md §1)."""
+        """``phi_k = th0 + ... + thk`` (docs/theory.md §1.1)."""
         return sp.Add(*self.joint_angles[: k + 1])
 
     def point_lever_arms(self, point: str, i: int = 0) -> tuple[sp.Expr, ...]:
@@ -111,7 +111,7 @@ class PlanarChain:
         Returns
         -------
         tuple of sympy.Expr, length n_links + 1
-            ``a_k`` for ``k = 0..n`` (paper.md §1 position chain).
+            ``a_k`` for ``k = 0..n`` (docs/theory.md §1.1, the position chain).
         """
         n = self.n_links
         l, b = self.lengths, self.com_offsets
@@ -170,7 +170,7 @@ class PlanarChain:
         return v2
 
     def kinetic_energy(self) -> sp.Expr:
-        """``T = 1/2 sum_i (m_i |r_dot_Ci|^2 + J_i phi_i_dot^2)`` (paper.md §1)."""
+        """``T = 1/2 sum_i (m_i |r_dot_Ci|^2 + J_i phi_i_dot^2)`` (docs/theory.md §1.2)."""
         rates = self.qd[2:]
         T = 0
         for i in range(self.n_links + 1):

@@ -340,7 +340,7 @@ def kernels(chain: PlanarChain, dyn: ChainDynamics | None = None) -> list[Kernel
 
     def th0_rows(d):
         # Base rows [D_b D_bm] at zero base attitude: the planner's coupling row g
-        # (paper.md §8.3) is invariant to the base pose, so th0 = 0 is exact there.
+        # (docs/theory.md §3) is invariant to the base pose, so th0 = 0 is exact there.
         return d.D[:3, :].subs(c.joint_angles[0], 0)
 
     def stack(mats):

@@ -1,6 +1,6 @@
 """Lagrange's equations of the second kind for a :class:`PlanarChain`.
 
-For ``T(q, qd) = 1/2 qd^T D(q) qd`` and no potential energy (paper.md §1),
+For ``T(q, qd) = 1/2 qd^T D(q) qd`` and no potential energy (docs/theory.md §1.2),
 
     d/dt (dT/dqd) - dT/dq = D(q) qdd + h(q, qd) = [0; tau]          eq. (1)
 
@@ -9,7 +9,7 @@ with ``D_ij = d^2 T / dqd_i dqd_j`` (read off the terms of T) and
     h_k = sum_j d(D qd)_k / dq_j * qd_j - dT/dq_k
         = sum_ij (dD_ki/dq_j - 1/2 dD_ij/dq_k) qd_i qd_j,
 
-which equals ``H(q, qd) qd`` for the Christoffel matrix ``H`` (paper.md §1 [A]).
+which equals ``H(q, qd) qd`` for the Christoffel matrix ``H`` (docs/theory.md eq. (1a)).
 The second form reuses the partials ``dD/dth_k`` that are emitted anyway and
 needs no derivative of the large sums ``D qd`` and ``T`` (for n = 1..5 it gives
 expressions structurally identical to the first, ``tests/test_derive.py``).
@@ -48,7 +48,7 @@ class ChainDynamics:
     momentum : sympy.Matrix, (3, 1)
         ``[p_x, p_y, L]``: linear momentum and angular momentum about the
         inertial origin, ``L = p_3 + x0 p_2 - y0 p_1`` with ``p = D qd``
-        (paper.md §8.1).
+        (docs/theory.md eq. (41)).
     points : sympy.Matrix, (2 * n_points, 1)
         Positions of C0..Cn, O1..On, E, stacked ``[x, y]`` per point.
     ee : sympy.Matrix, (2, 1)

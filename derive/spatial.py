@@ -1,4 +1,4 @@
-"""Staged recursive dynamics of a spatial free-floating chain (beyond.md §B6).
+"""Staged recursive dynamics of a spatial free-floating chain (docs/theory.md §10).
 
 A free-flying base B0 and ``n`` revolute joints in series.  Every algorithm
 here is written once, as Featherstone writes it, but evaluated on SymPy
@@ -6,12 +6,12 @@ symbols: each body quantity of each step gets a fresh symbol, kept as an
 assignment (:class:`Program`), so nothing is expanded and the code grows
 linearly in n.  CSE then runs over the whole straight-line program
 (:func:`emit`).  A recursive pass evaluated symbolically *is* Lagrange's
-equations organised recursively (docs/theory.md "Spatial chains");
+equations organised recursively (docs/theory.md §10.3, eq. (64));
 tests/test_spatial_derive.py checks D and h against a direct Lagrange
 derivation at n <= 3.
 
-Conventions (beyond.md §B6)
----------------------------
+Conventions (docs/theory.md §10.1)
+----------------------------------
 - ``q = [r0 (3), quat (x, y, z, w), th1..thn]``, ``n_q = 7 + n``;
 - ``nu = [v_b (3), w_b (3), dth1..dthn]``, both base velocities in the base
   frame, ``n_v = 6 + n``; spatial vectors are [linear; angular] as in

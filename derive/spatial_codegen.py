@@ -131,7 +131,7 @@ def render(n: int) -> tuple[dict[str, str], SpatialMeta]:
         [
             f"sympy {sp.__version__}; inputs sha256 {inputs_hash(n)}",
             f"content sha256 {CONTENT_PLACEHOLDER} (of {header_name} and {source_name}, with this hash blanked)",
-            f"spatial free-floating chain (beyond.md §B6), n = {n} revolute joints",
+            f"spatial free-floating chain (docs/theory.md §10), n = {n} revolute joints",
             "q  = [" + ", ".join(s.name for s in ch.q) + "]",
             "nu = [" + ", ".join(s.name for s in ch.v) + "]",
             f"p  = {n_params(n)} values, see derive/spatial.py",
