@@ -2,7 +2,7 @@
 
 Everything is measured in this one process run (peak RSS in child processes);
 each figure is the median of repeated runs.  Prints a table and writes JSON.
-Targets (issue #4) are reported as met or missed with the measured ratio; they
+Targets (the project's speed goals) are reported as met or missed with the measured ratio; they
 are never asserted in tests.
 """
 from __future__ import annotations
@@ -159,7 +159,7 @@ def mujoco_rollout_s(params, q0, qd0, tau, rep: int, n_steps: int = N_STEPS):
 
 
 def bench_engine(rep: int, quick: bool, log) -> dict:
-    """``--only engine`` (issue #20): the paper case's closed loop against MuJoCo's own C rollout.
+    """``--only engine``: the paper case's closed loop against MuJoCo's own C rollout.
 
     Minimum of ``rep`` runs of each, interleaved so a change of load on the
     shared machine hits both; then the same for the chains n = 1..N_MAX of
@@ -445,15 +445,15 @@ def sweep_cli(sweep: Path, out: Path) -> dict:
 
 
 def bench_sweep(quick: bool) -> dict:
-    """Sweep throughput (issues #11, #20): a 10^4-case Monte Carlo end to end against the engine alone, its memory.
+    """Sweep throughput: a 10^4-case Monte Carlo end to end against the engine alone, its memory.
 
     Rates are of the case-running phase (``run_wall_s`` of ``sweep.json``);
     the Monte Carlo of the paper case (``plant_only``, ±10 % masses and
     inertias) is timed end to end as ``python -m spacerobot.sweep`` in a child
     (load, validate, run on threads over the cores, table, figures), against
-    the engine-only time of the same cases on as many threads (issue #20:
-    <= 1.15 x).  Peak RSS of the same command for 10^3 and 10^4 cases (issue
-    #20: within 20 %).  The machine's load average is recorded at the start
+    the engine-only time of the same cases on as many threads (target
+    <= 1.15 x).  Peak RSS of the same command for 10^3 and 10^4 cases (target:
+    within 20 %).  The machine's load average is recorded at the start
     and the end (the session shares its cores).
     """
     from spacerobot.study.batch import run_batch
@@ -542,9 +542,9 @@ def bench_sweep(quick: bool) -> dict:
         {"target": "sweep Dask local >= 70% of threads rate", "measured": out["dask_local_vs_threads"] * 100,
          "goal": 70.0, "op": ">="},
         {"target": f"{n_mc}-case Monte Carlo with figures <= 60 s", "measured": mc["wall_s"], "goal": 60.0, "op": "<="},
-        {"target": f"{n_mc}-case Monte Carlo end to end <= 1.15 x engine-only time / cores (issue #20)",
+        {"target": f"{n_mc}-case Monte Carlo end to end <= 1.15 x engine-only time / cores",
          "measured": out["mc_wall_vs_engine_only_cpu_over_cores"], "goal": 1.15, "op": "<="},
-        {"target": f"peak RSS of {n_mc} vs {n_small} cases < 1.2 x (issue #20)",
+        {"target": f"peak RSS of {n_mc} vs {n_small} cases < 1.2 x",
          "measured": out["peak_rss_mc_vs_small"], "goal": 1.2, "op": "<"},
     ]
     for t in out["targets"]:

@@ -1,6 +1,6 @@
 """Bench section: a NumPy user controller in the compiled loop, beside the built-in law and the reference loop.
 
-Issue #9's target: the paper case with a NumPy PD user controller takes at
+The target: the paper case with a NumPy PD user controller takes at
 most 150 ms end to end (``python -m spacerobot.run``-style, case built and
 summarized), measured here beside the built-in NFTSM engine and the Python
 reference loop in the same run.
@@ -33,7 +33,7 @@ def bench_controllers(rep: int) -> dict:
     Returns
     -------
     dict
-        Medians [s] and the target check of issue #9 (user law <= 150 ms).
+        Medians [s] and the target check (user law <= 150 ms).
     """
     from spacerobot.study.config import parse
     from spacerobot.study.case import run_case

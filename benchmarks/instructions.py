@@ -1,4 +1,4 @@
-"""Instructions per step under callgrind: the paper case's closed loop against MuJoCo's rollout (issue #20).
+"""Instructions per step under callgrind: the paper case's closed loop against MuJoCo's rollout.
 
 Wall-clock ratios on a shared or virtual machine swing by 2x from run to run
 (README, "Runs on this session's machine"); instruction counts do not depend
@@ -11,7 +11,7 @@ on load, so this is the figure engineering decisions are made on.
   robot, plant only) for ``N_STEPS`` steps less the same for 1 step, divided by
   ``N_STEPS - 1`` (start-up and model compilation cancel).
 
-The sweep's overhead (``--sweep``, issue #20's first target, by instructions):
+The sweep's overhead (``--sweep``, by instructions):
 
 - Sweep: every instruction of every process of ``python -m spacerobot.sweep``
   on the 10^4-case Monte Carlo's TOML (``benchmarks.__main__.write_mc_paper``, paper

@@ -1,4 +1,4 @@
-"""Bench section ``--only spatial_engine`` (issue #19 "Speed"): the spatial RNS case's compiled closed loop.
+"""Bench section ``--only spatial_engine``: the spatial RNS case's compiled closed loop.
 
 - The 7-DoF satellite arm (examples/seven_dof_satellite.urdf) under the 3-D RNS
   planner (exact rows) with NFTSM + ADC and a joint dead zone, 66 s at
