@@ -1,5 +1,4 @@
-"""Sweep ids, seeds, resume and reports: the pieces between the cases (issue 16 defects 5, 6 and the
-sweep bullet of "Tests for the connecting pieces")."""
+"""Sweep ids, seeds, resume and reports: the pieces between the cases."""
 import csv
 import json
 import shutil
@@ -8,6 +7,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from spacerobot import sweep as sweepmod
 from spacerobot.study.config import parse
