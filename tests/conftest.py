@@ -9,7 +9,7 @@ os.environ.setdefault("SPACEROBOT_CHECK_SUMMARY", "1")
 
 from spacerobot import Robot, RobotParams
 
-# Table 1 (paper.md §8.5) and a deliberately different, lighter, asymmetric set.
+# The paper's Table 1 (docs/theory.md §9) and a deliberately different, lighter, asymmetric set.
 PARAM_SETS = {
     "table1": RobotParams(),
     "light": RobotParams(

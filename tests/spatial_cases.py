@@ -27,7 +27,7 @@ def rel_err(a, b) -> float:
 
 
 def planar_to_spatial(qp, qdp, com0=(0.0, 0.0, 0.0)):
-    """A planar state ``[x0, y0, th0, th..]`` (base CoM, paper.md §1) as spatial ``(q, v)`` (beyond.md §B6).
+    """A planar state ``[x0, y0, th0, th..]`` (base CoM, theory.md §1.1) as spatial ``(q, v)`` (theory.md eq. (82)).
 
     ``com0`` is the base CoM in the spatial base frame: ``r0 = r_C0 - R com0``,
     ``v_b = R^T (dr_C0/dt - w x R com0)``, ``w_b = (0, 0, dth0)``.
@@ -53,7 +53,7 @@ def spatial_to_planar(q, v, com0=(0.0, 0.0, 0.0)):
 
 
 def planar_params_as_spatial(params):
-    """A planar chain (RobotParams) as a spatial one that stays planar (beyond.md §B6 "Planar is a special case").
+    """A planar chain (RobotParams) as a spatial one that stays planar (theory.md §10.10).
 
     Every axis along z, joint i at ``l_{i-1}`` and CoM i at ``b_i`` on the link's x
     axis, inertias ``J_i`` about every axis (aligned with z), the base frame at the

@@ -1,4 +1,4 @@
-"""Bad arguments raise ValueError naming the argument (issue #2 item 4, issue #7 §4).
+"""Bad arguments raise ValueError naming the argument.
 
 The Python API and the config share one set of messages: the config's is the
 API's behind a ``section.`` prefix (tests/test_cli.py checks that side).
@@ -118,7 +118,7 @@ def test_run_batch_rejects_bad_threads_and_items_by_name():
 def test_defaults_are_table1_with_half_length_offsets():
     p = RobotParams()
     assert p.com_offsets == (0.18, 0.43, 0.32)
-    assert p.masses == (1430.0, 35.0, 22.5, 21.9)  # m3 read as 21.9 kg, paper.md §6 item 12
+    assert p.masses == (1430.0, 35.0, 22.5, 21.9)  # m3 read as 21.9 kg, theory.md §9
     assert p.total_mass == pytest.approx(1509.4)
 
 

@@ -1,4 +1,4 @@
-"""The base attitude deviation as the engine's base-kind hook (issue 19; theory.md §8, the spatial contract).
+"""The base attitude deviation as the engine's base-kind hook (theory.md §8; §10.1 for the spatial base).
 
 Both loops record the deviation per row (``SimResult.attitude``): planar ``|th0(t) - th0(0)|``, spatial the
 angle of ``R0(0)^T R0(t)`` in [0, pi] (engine_chain.h ``attitude_deviation``: 2 atan2(|v|, |w|) of the

@@ -1,7 +1,7 @@
-"""Baseline laws, actuator, sensor and disturbance (issue #9 §1-3): both loops, every branch.
+"""Baseline laws, actuator, sensor and disturbance (docs/theory.md §4, §6): both loops, every branch.
 
 The laws are checked against an independent NumPy transcription of
-beyond.md §B3 written here (D*, h* by an explicit Schur complement of the
+docs/theory.md eqs. (47)-(49) written here (D*, h* by an explicit Schur complement of the
 public Robot API), and the compiled engine against the Python reference loop
 on every branch of the law, the dead-zone inverse, saturation, noise and the
 disturbance.
@@ -27,14 +27,14 @@ Q = np.array([0.1, -0.2, -np.pi / 6, 0.8, 1.7, -2.65])
 
 
 def reduced(robot, q, qd):
-    """D*, h* by the Schur complement of D over the base block (paper.md §8.4)."""
+    """D*, h* by the Schur complement of D over the base block (theory.md eq. (40))."""
     D, h = robot.mass_matrix(q), robot.bias(q, qd)
     Db, Dbm, Dm = D[:3, :3], D[:3, 3:], D[3:, 3:]
     return Dm - Dbm.T @ np.linalg.solve(Db, Dbm), h[3:] - Dbm.T @ np.linalg.solve(Db, h[:3])
 
 
 def transcription(g, robot, q, qd, ref, dhat, k):
-    """beyond.md §B3, with the dead-zone inverse opposing s (see BaselineGains' note)."""
+    """theory.md eqs. (47)-(49), with the dead-zone inverse opposing s (see BaselineGains' note)."""
     Ds, hs = reduced(robot, q, qd)
     e, ed = q[3:] - ref.q_md, qd[3:] - ref.qd_md
     lam = np.array(g.lam)
@@ -118,7 +118,7 @@ def test_engine_equals_reference_loop_on_every_branch(name):
 
 
 def test_the_inverse_must_oppose_s():
-    """beyond.md §B3 writes +delta_hat sgn(s); with e = q_m - q_md that sign feeds the error."""
+    """A dead-zone inverse +delta_hat sgn(s) would feed the error (e = q_m - q_md): (49) opposes s (theory.md §4)."""
     case = parse({"sim": {"T": 20.0}, "controller": {"type": "computed_torque"}}).cases[0]
     robot, dz, planner, ctrl = build(case)
 
@@ -139,7 +139,7 @@ def test_the_inverse_must_oppose_s():
 def test_saturation_bounds_u_and_costs_tracking():
     free = run_case(parse({"sim": {"T": 10.0}}).cases[0])
     sat = run_case(parse({"sim": {"T": 10.0}, "actuator": {"u_max": [40.0, 40.0, 40.0]}}).cases[0])
-    assert max(free.summary["peak_abs_u"]) > 50  # the paper law peaks at ~53 N m (§8.6)
+    assert max(free.summary["peak_abs_u"]) > 50  # the paper law peaks at ~53 N m (theory.md §9)
     assert max(sat.summary["peak_abs_u"]) == 40.0
     assert np.abs(sat.result.u).max() <= 40.0
     assert max(sat.summary["max_abs_joint_error"]) > max(free.summary["max_abs_joint_error"])
@@ -172,7 +172,7 @@ def test_a_disturbance_changes_the_run_by_exactly_its_torque():
 
 
 def test_chattering_metrics_on_known_signals():
-    """beyond.md §B4: A sgn(sin 2 pi f t) gives 2 f sign changes and 4 A f total variation per second."""
+    """theory.md §8: A sgn(sin 2 pi f t) gives 2 f sign changes and 4 A f total variation per second."""
     h, T, A, f = 0.001, 30.0, 7.0, 1.3
     t = np.arange(round(T / h) + 1) * h
     u = np.column_stack([A * np.sign(np.sin(2 * np.pi * f * t + 0.1)), np.full(t.size, 3.0)])
@@ -257,7 +257,7 @@ def test_a_case_that_names_its_law_does_not_inherit_the_top_level_keys():
 
 
 def test_sign_changes_count_only_strict_reversals():
-    """beyond.md §B4 counts k with u_k u_{k-1} < 0: a command resting at zero (a stalled joint) is no
+    """theory.md eq. (59) counts k with u_k u_{k-1} < 0: a command resting at zero (a stalled joint) is no
     chattering, and a reversal through a zero sample (+, 0, -) is not a sign change either."""
     h = 0.01
     t = np.arange(2001) * h  # window [0, 20] s
@@ -300,7 +300,7 @@ def test_sensor_noise_has_the_configured_standard_deviation_per_channel_and_join
 
 
 def test_control_energy_of_u_and_tau_are_separate():
-    """beyond.md §B4: sum u_k^2 h and sum tau_k^2 h over the held samples, each from its own channel
+    """theory.md eq. (59): sum u_k^2 h and sum tau_k^2 h over the held samples, each from its own channel
     (the dead zone makes them differ)."""
     h = 0.01
     t = np.arange(1001) * h  # [0, 10] s, window [4, 10] s: samples 400 .. 999 held, 600 of them

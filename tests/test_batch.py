@@ -1,4 +1,4 @@
-"""Batch runs equal one-by-one runs in any order and thread count (issue #4 item 2)."""
+"""Batch runs equal one-by-one runs in any order and thread count."""
 import pytest
 
 from spacerobot.study.batch import run_batch

@@ -1,8 +1,8 @@
-"""Reactionless capture (beyond.md §B2): the resolved-rate law, its compiled copy, the target and the example.
+"""Reactionless capture (docs/theory.md §5): the resolved-rate law, its compiled copy, the target and the example.
 
 The constraint checks recompute G = D_b^-1 D_bm, g and J* = J_m - J_b G here
 from ``Robot.mass_matrix`` and ``Robot.end_effector_jacobian`` (an independent
-NumPy transcription of beyond.md §B2), and the target from its formula.
+NumPy transcription of theory.md eqs. (43), (50), (53)), and the target from its formula.
 """
 import json
 import math
@@ -42,7 +42,7 @@ def _target(robot, q0):
 
 
 def _grasp(t, c0, v, w, rg):
-    """p_g = c0 + v t + R(w t) r_g and its velocity, written out (beyond.md §B2 "Target")."""
+    """p_g = c0 + v t + R(w t) r_g and its velocity, written out (theory.md eq. (51))."""
     c, s = math.cos(w * t), math.sin(w * t)
     R, dR = np.array([[c, -s], [s, c]]), w * np.array([[-s, -c], [c, -s]])
     return np.asarray(c0) + np.asarray(v) * t + R @ rg, np.asarray(v) + dR @ rg
@@ -166,7 +166,7 @@ def test_compiled_closed_loop_matches_python_loop(thr):
 
 
 def test_closing_path_meets_the_grasp_point():
-    """p_d(0) = p(0); p_d, pd_d, pdd_d equal p_g, pd_g, pdd_g at and after T_c (beyond.md §B2)."""
+    """p_d(0) = p(0); p_d, pd_d, pdd_d equal p_g, pd_g, pdd_g at and after T_c (theory.md eq. (52))."""
     tg = Target((1.0, 0.5), (-0.02, 0.01), 0.07, (0.1, -0.05), 12.0)
     d0 = np.array([0.2, -0.3])
     pd, _, _ = tg.desired(0.0, d0)
@@ -294,7 +294,7 @@ def test_capture_metrics_recomputed_from_recorded_q(example_runs):
 
 def test_example_acceptance(example_runs):
     """examples/capture.toml in the compiled engine: <= 1 mm and <= 0.02 m/s at capture, base attitude
-    within 1e-4 rad over the run (issue 10); ADC off misses; the paper's row costs attitude."""
+    within 1e-4 rad over the run; ADC off misses; the paper's row costs attitude."""
     on, off, paper = (example_runs[k].summary for k in ("adc_on", "adc_off", "paper_row_adc_on"))
     for s in (on, paper):
         assert s["status"] == "ok" and s["plan_damped_steps"] == 0
@@ -329,7 +329,7 @@ def test_cli_writes_capture_outputs(tmp_path):
     assert summary["capture_position_error_m"] <= 1e-3
 
 
-# ------------------------------------------------- damped branch as lambda -> 0 (issue 16 defect 1)
+# ------------------------------------------------- damped branch as lambda -> 0 (theory.md eq. (54))
 def _chain(n):
     """An n-link arm on the paper's base, its start pose and a nearby drifting target."""
     robot = Robot(RobotParams(lengths=(0.5,) + (1.08 / n,) * n, masses=(1430.0,) + tuple(30.0 - 3 * i for i in range(n)),
@@ -350,7 +350,7 @@ def _planner_at_lambda(robot, q0, tg, sigma, lam, lam_max=0.3):
 def test_damped_branch_tends_to_the_undamped_solution(n):
     """lambda -> 0+: qd_md converges like lambda^2 and qdd_md like lambda to the undamped (KKT) solution,
     and the compiled planner stays with the Python one.  The joint-space normal equations
-    J*^T J* + lambda^2 I lose conditioning like 1/lambda^2 for n > 3 (issue 16: |qdd_md| 46 rad/s^2
+    J*^T J* + lambda^2 I lose conditioning like 1/lambda^2 for n > 3 (|qdd_md| 46 rad/s^2
     instead of 0.034 on a 4-link arm at lambda = 3e-7 m)."""
     robot, q0, tg = _chain(n)
     dz, ctrl = _case(CapturePlanner(robot, tg, q0), n)
@@ -387,7 +387,7 @@ def test_loops_agree_where_damping_starts(n):
         np.testing.assert_allclose(getattr(b, name), getattr(a, name), rtol=0, atol=1e-9, err_msg=name)
 
 
-# ------------------------------------------------------------ capture needs n >= 3 (issue 16 defect 2)
+# ------------------------------------------------------------ capture needs n >= 3
 def test_capture_with_two_links_is_refused(tmp_path):
     """n = 2: [g; J*] (3 x 2) has sigma_min = 0 everywhere, so no joint rate holds the attitude and tracks
     the path.  The CLI refuses it with one line naming planner.mode (exit 2, nothing written); the API too."""

@@ -1,4 +1,4 @@
-"""The chain examples and the [robot] urdf key through python -m spacerobot.run (issue #8)."""
+"""The chain examples and the [robot] urdf key through python -m spacerobot.run."""
 import json
 import re
 import shutil

@@ -1,4 +1,4 @@
-"""Closed loops of n != 3 links (issue #8): engine against the reference loop, RNS attitude drift, momentum.
+"""Closed loops of n != 3 links: engine against the reference loop, RNS attitude drift, momentum.
 
 The cases are the shipped examples (``examples/{two,four,five}_link.toml``)
 and a 6-link chain written here, so the tests run what users run.
@@ -84,7 +84,7 @@ def test_engine_matches_python_reference_on_every_channel(n, mode, case):
 
 # ----------------------------------------------------------- RNS attitude drift, n = 4
 def momentum_constrained_plan(case, h=0.05):
-    """The plan alone, kinematically: joints at qd_md, base at -D_b^-1 D_bm qd_md (zero momentum, beyond.md §B2)."""
+    """The plan alone, kinematically: joints at qd_md, base at -D_b^-1 D_bm qd_md (zero momentum, theory.md eq. (43))."""
     robot, _, planner, _ = build(case)
 
     def f(t, q):
@@ -101,7 +101,7 @@ def test_rns_plan_attitude_drift_n4_both_modes():
     Measured (h = 0.05 s; the same at 0.01 s): exact mode 0.0 rad (the attitude
     rate G3 B xi is rounding noise, ~1e-20 rad/s, below one ulp of th0 per
     step); paper mode 1.0e-4 rad, the cost of dropping the base-translation
-    coupling in row 3 of D_bm (paper.md §6 item 3).  The exact bound, 1e-12
+    coupling in row 3 of D_bm (theory.md eq. (9a)).  The exact bound, 1e-12
     rad, allows 10^4 ulps of th0 of accumulated rounding and still sits eight
     orders below the paper-mode drift.
     """

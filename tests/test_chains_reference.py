@@ -1,7 +1,7 @@
 """Every shipped chain size against Pinocchio and MuJoCo, with random parameters and a tip body.
 
 The reference models carry the tip body as a separate rigid body fixed at the
-tip of link n, so they check the lumping of beyond.md §B1 as well.
+tip of link n, so they check the lumping of docs/theory.md eq. (42) as well.
 """
 import numpy as np
 import pytest
@@ -109,6 +109,6 @@ def test_tip_body_is_lumped_into_link_n():
     names = RobotParams.names(2)
     changed = {names[i] for i in np.flatnonzero(p0 != p1)}
     assert changed == {"b2", "m2", "J2"}
-    # m' = 8, b' = (4 * 0.4 + 4 * 0.8) / 8 = 0.6, J' = 0.3 + 4 * 0.2^2 + 0.1 + 4 * 0.2^2 (beyond.md §B1)
+    # m' = 8, b' = (4 * 0.4 + 4 * 0.8) / 8 = 0.6, J' = 0.3 + 4 * 0.2^2 + 0.1 + 4 * 0.2^2 (theory.md eq. (42))
     assert p1[names.index("m2")] == 8.0 and p1[names.index("b2")] == pytest.approx(0.6)
     assert p1[names.index("J2")] == pytest.approx(0.72)

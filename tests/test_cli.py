@@ -1,4 +1,4 @@
-"""python -m spacerobot.run: outputs, bad input and faults (issue #3 items 6-7)."""
+"""python -m spacerobot.run: outputs, bad input and faults."""
 import json
 import subprocess
 import sys

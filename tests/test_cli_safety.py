@@ -1,4 +1,4 @@
-"""The run command never loses a user's file and never calls a broken run a success (issue #7 §1-3).
+"""The run command never loses a user's file and never calls a broken run a success.
 
 Each test states the fault a user hit before the fix; the assertion is what
 now happens instead.

@@ -1,8 +1,8 @@
-"""The paper case end to end, against paper.md §8.6 and the acceptance of issue #3.
+"""The paper case end to end, against docs/theory.md §9.
 
-Golden numbers are those of paper.md §8.6 ("What the paper case shows"); each
-closed-loop threshold is within a factor 2 of its §8.6 value (issue 7 §6):
-``[0.5 x, 2 x]`` where §8.6 gives an approximate value, ``<= 2 x`` where it gives
+Golden numbers are those of theory.md §9 ("What the paper case shows"); each
+closed-loop threshold is within a factor 2 of its value there:
+``[0.5 x, 2 x]`` where §9 gives an approximate value, ``<= 2 x`` where it gives
 a bound-like figure (max |e| after 20 s, momentum drift).
 """
 import numpy as np
@@ -15,14 +15,14 @@ from spacerobot.sim.engine import simulate_compiled
 from pathlib import Path
 
 PAPER = Path(__file__).resolve().parents[1] / "examples" / "paper.toml"
-PLAN_END = {"paper": [0.442, 2.407, -1.902], "exact": [0.441, 2.324, -1.876]}  # paper.md §8.6
-# paper.md §8.6, ADC on: max |e| after 20 s ~ 2e-5 rad on every joint; whole run ~ (1.0, 1.2, 0.6)e-3 rad;
+PLAN_END = {"paper": [0.442, 2.407, -1.902], "exact": [0.441, 2.324, -1.876]}  # theory.md §9
+# theory.md §9, ADC on: max |e| after 20 s ~ 2e-5 rad on every joint; whole run ~ (1.0, 1.2, 0.6)e-3 rad;
 # peak |u| ~ (53, 50, 21) N m.  ADC off: errors reach 0.31, 0.55, 0.62 rad.
 E_AFTER_20S = 2e-5
 E_WHOLE_RUN = np.array([1.0e-3, 1.2e-3, 0.6e-3])
 PEAK_U = np.array([53.0, 50.0, 21.0])
 E_ADC_OFF = np.array([0.31, 0.55, 0.62])
-# paper.md §8.6: base attitude deviation ~ 2.4e-5 rad (paper mode), ~ 1.7e-6 rad (exact); momentum drift ~ 1e-8.
+# theory.md §9: base attitude deviation ~ 2.4e-5 rad (paper mode), ~ 1.7e-6 rad (exact); momentum drift ~ 1e-8.
 BASE_ATTITUDE = {"adc_on": 2.4e-5, "exact_adc_on": 1.7e-6}
 MOMENTUM_DRIFT = 1e-8
 
@@ -70,21 +70,21 @@ def test_base_attitude_reactionless(runs):
 def test_momentum_conserved_and_energy_balanced(runs):
     for run in runs.values():
         s = run.summary
-        assert max(s["momentum_max_drift"]) <= 2 * MOMENTUM_DRIFT  # §8.6
-        assert s["energy_balance_max_residual_J"] <= 1e-7  # dT/dt = tau . qd_m, §8.1
+        assert max(s["momentum_max_drift"]) <= 2 * MOMENTUM_DRIFT  # theory.md §9
+        assert s["energy_balance_max_residual_J"] <= 1e-7  # dT/dt = tau . qd_m, eq. (41)
         assert np.abs(run.result.energy).max() > 1e-4  # the robot does move
 
 
 def test_plan_matches_spec(runs):
     for name, mode in (("adc_on", "paper"), ("exact_adc_on", "exact")):
         s = runs[name].summary
-        np.testing.assert_allclose(s["plan_final_joints"], PLAN_END[mode], atol=1e-3)  # §8.6 gives 3 decimals
+        np.testing.assert_allclose(s["plan_final_joints"], PLAN_END[mode], atol=1e-3)  # §9 gives 3 decimals
         assert max(s["plan_max_joint_accel_deg_s2"]) <= 0.05
         assert s["plan_accel_within_limit"]
 
 
 def test_ee_speed_at_start(runs):
-    """paper.md §5.4: 8.57 mm/s at t = 0 along the plan; 6.4-9.7 mm/s over the plotted 0-70 s."""
+    """theory.md §9: 8.57 mm/s at t = 0 along the plan; 6.4-8.9 mm/s over the 66 s."""
     res = runs["adc_on"]
     from spacerobot.study.metrics import planned_ee_speed
 
@@ -95,7 +95,7 @@ def test_ee_speed_at_start(runs):
 
 @pytest.mark.parametrize("adc", [True, False])
 def test_compiled_engine_matches_python_reference(adc):
-    """Issue #4: the two paths agree over the whole 66 s paper case to <= 1e-9 on every channel."""
+    """The two paths agree over the whole 66 s paper case to <= 1e-9 on every channel."""
     case = parse({"controller": {"adc": adc}}).cases[0]
     args = (*build(case), case.initial.q, case.initial.qd, case.sim.h, case.sim.n_steps)
     ref, fast = simulate(*args), simulate_compiled(*args)

@@ -1,4 +1,4 @@
-"""Config for any chain length: n from robot.lengths, per-joint scalars, defaults only where they apply (issue #8)."""
+"""Config for any chain length: n from robot.lengths, per-joint scalars, defaults only where they apply."""
 import pytest
 
 from spacerobot.study.schema import ConfigError

@@ -1,4 +1,4 @@
-"""Tests for the connecting pieces (issue 16): everything at n != 3 outside the law, the actuator
+"""Tests for the connecting pieces: everything at n != 3 outside the law, the actuator
 chain's order, tip bodies with mass only or inertia only, the reach annulus and URDF sub-links.
 
 Each test computes what it expects independently (formulas written out here, Pinocchio for the

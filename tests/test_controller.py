@@ -1,4 +1,4 @@
-"""NFTSM + ADC law, paper.md §8.4."""
+"""NFTSM + ADC law, docs/theory.md §4."""
 
 import numpy as np
 import pytest
@@ -34,7 +34,7 @@ def test_zero_error_gives_computed_torque_feedforward(adc):
 
 
 def test_zero_rate_error_needs_no_floor():
-    """ed = 0, e != 0: Gamma = beta^-1 g2 |ed|^(g2-1) -> 0 since g2 - 1 = 2/9 > 0 (paper.md §8.4, issue #7 §5).
+    """ed = 0, e != 0: Gamma = beta^-1 g2 |ed|^(g2-1) -> 0 since g2 - 1 = 2/9 > 0 (theory.md eq. (45): the law is nonsingular).
 
     So sigma = D*^-1 Gamma s = 0 exactly, u2 = -sgn(0) delta_hat = 0, and delta_hat does not adapt.
     """

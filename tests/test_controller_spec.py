@@ -1,8 +1,8 @@
-"""The NFTSM + ADC law against an independent NumPy transcription of paper.md §8.4 (issue 7 §6).
+"""The NFTSM + ADC law against an independent NumPy transcription of docs/theory.md §4 (eqs. (23), (30), (32), (33), (45)).
 
-``spec_law`` below is written from the spec's text only: D*, h* by an explicit
+``spec_law`` below is written from those equations only: D*, h* by an explicit
 Schur complement of ``Robot.mass_matrix`` / ``Robot.bias`` (no project law
-helper), then s, R, u1, Gamma, sigma, u2, u and the §8.2 discrete update of
+helper), then s, R, u1, Gamma, sigma, u2, u and the once-per-step update of
 delta_hat, eq. (33).  Both the Python ``NFTSMController`` and the compiled law
 (engine_chain.h ``controller`` through ``_engine.control_law``, the code ``sr_run``
 calls each step) are held to it at random general states covering every
@@ -20,14 +20,14 @@ from spacerobot.plan.rns import RNSPlanner
 from spacerobot.control.protocols import Reference
 
 H = 0.01
-PAPER_GAINS = {}  # §8.5 defaults
+PAPER_GAINS = {}  # the defaults, theory.md §9
 OTHER_GAINS = dict(alpha=(1.5, 2.5, 3.0), beta=(4.0, 6.0, 5.5), mu1=(1.0, 3.0, 2.0), mu2=(2.5, 1.0, 1.5),
                    gamma1=1.8, gamma2=1.3, r1=1.4, r2=0.7, epsilon=0.7)
 K_OTHER = (0.8, 1.25, 2.0)
 
 
 def spec_law(robot, gains, k, q, qd, q_md, qd_md, qdd_md, delta_hat, h):
-    """paper.md §8.4, transcribed: returns (u, u1, u2, s, sigma, delta_hat_next)."""
+    """theory.md §4, transcribed: returns (u, u1, u2, s, sigma, delta_hat_next)."""
     D, hv = robot.mass_matrix(q), robot.bias(q, qd)
     D_b, D_bm, D_m = D[:3, :3], D[:3, 3:], D[3:, 3:]
     D_star = D_m - D_bm.T @ np.linalg.solve(D_b, D_bm)
@@ -115,7 +115,7 @@ def test_law_matches_spec_transcription(adc, layer, gains, k):
 
 
 def test_zero_rate_error_on_one_joint():
-    """ed_j = 0: Gamma_j = 0 (g2 - 1 > 0), so joint j's s_j drops out of sigma = D*^-1 Gamma s (§8.4)."""
+    """ed_j = 0: Gamma_j = 0 (g2 - 1 > 0), so joint j's s_j drops out of sigma = D*^-1 Gamma s (eq. (45))."""
     robot = Robot()
     q, qd, q_md, qd_md, qdd_md, dhat = STATES[0]
     qd_md = qd_md.copy()
@@ -136,7 +136,7 @@ def test_zero_rate_error_on_one_joint():
 
 
 def test_compiled_first_step_is_the_law():
-    """The engine's own step 0 (n_steps = 1): u[0] and delta_hat[1] are the §8.4 law at the initial state."""
+    """The engine's own step 0 (n_steps = 1): u[0] and delta_hat[1] are the law of theory.md §4 at the initial state."""
     robot = Robot()
     g = NFTSMGains(**OTHER_GAINS)
     ctrl = NFTSMController(robot, g, k=K_OTHER)
@@ -151,7 +151,7 @@ def test_compiled_first_step_is_the_law():
 
 
 # ------------------------------------------------------------------ adaptation
-# A dead zone wider than delta_hat(0) = (50, 50, 20) of §8.5: d = (60, 60, 25).
+# A dead zone wider than delta_hat(0) = (50, 50, 20) of theory.md §9: d = (60, 60, 25).
 # With the paper's epsilon (0.5; |sigma| ~ 1e-2 while stalled) delta_hat barely
 # moves and the joints stall in the band; epsilon = 1e3 lets delta_hat grow
 # towards d and the tracking recovers.
@@ -188,7 +188,7 @@ def test_epsilon_changes_the_tracking(adaptation_runs):
 
 @pytest.mark.parametrize("eps", [EPS_SLOW, EPS_FAST])
 def test_delta_hat_follows_the_discrete_law(adaptation_runs, eps):
-    """delta_hat_{k+1} = delta_hat_k + h eps |sigma_k| (eq. (33), §8.2): sigma_k recomputed by spec_law
+    """delta_hat_{k+1} = delta_hat_k + h eps |sigma_k| (eq. (33), theory.md §1.4): sigma_k recomputed by spec_law
     from the recorded state and reference, accumulated from delta_hat(0), equals the recorded estimate."""
     robot, runs = adaptation_runs
     res, ctrl, _ = runs[eps]

@@ -1,4 +1,4 @@
-"""Dead-zone identities, paper.md eqs. (2)-(6)."""
+"""Dead-zone identities, docs/theory.md eqs. (2)-(6)."""
 import numpy as np
 import pytest
 
@@ -37,6 +37,6 @@ def test_invalid(kwargs, match):
 
 
 def test_nan_command_gives_nan_torque_not_zero(dz):
-    """A NaN u must not pass the dead zone as zero torque (issue #7 §3)."""
+    """A NaN u must not pass the dead zone as zero torque (theory.md §2)."""
     tau = dz(np.array([np.nan, 50.0, 0.0]))
     assert np.isnan(tau[0]) and tau[1] == 2.0 * (50.0 - 45.0) and tau[2] == 0.0

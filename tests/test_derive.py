@@ -165,7 +165,7 @@ def test_other_chain_lengths_match_pinocchio(n_links):
         np.testing.assert_allclose(np.array(fh(*args), float).ravel(), pin.nonLinearEffects(model, data, q, qd), rtol=1e-10, atol=1e-12)
 
 
-# ------------------------------------------------------------ spatial sets (beyond.md §B6)
+# ------------------------------------------------------------ spatial sets (docs/theory.md §10)
 SPATIAL_REDERIVED = (1, 2, 3)
 """Spatial sets re-derived by the freshness check; the others are checked by their recorded hashes."""
 

@@ -1,6 +1,6 @@
 """The generated kernels against Pinocchio, an independent rigid-body library.
 
-Base modelled as a PX-PY-RZ chain (issue #2); 24 random states x 2 parameter sets.
+Base modelled as a PX-PY-RZ chain; 24 random states x 2 parameter sets.
 """
 import numpy as np
 import pytest

@@ -1,4 +1,4 @@
-"""Structural physics of D(q) and h(q, qd): paper.md §1, §8.1."""
+"""Structural physics of D(q) and h(q, qd): docs/theory.md §1.2, §1.4."""
 import numpy as np
 import pytest
 
@@ -10,7 +10,7 @@ STATES = list(random_states(20, seed=3))
 
 
 def christoffel(robot, q, qd):
-    """C_kj = sum_i 1/2 (dD_kj/dq_i + dD_ki/dq_j - dD_ij/dq_k) qd_i (paper.md §1 [A])."""
+    """C_kj = sum_i 1/2 (dD_kj/dq_i + dD_ki/dq_j - dD_ij/dq_k) qd_i (theory.md eq. (1a))."""
     dD = np.zeros((6, 6, 6))
     dD[2:] = robot.mass_matrix_partials(q)  # D does not depend on x0, y0
     # dD[i, k, j] = dD_kj / dq_i
@@ -34,7 +34,7 @@ def test_mass_matrix_symmetric_positive_definite(robot, q, qd):
     D = robot.mass_matrix(q)
     assert np.array_equal(D, D.T)
     assert np.linalg.eigvalsh(D).min() > 0
-    assert D[0, 0] == pytest.approx(robot.params.total_mass) and D[0, 1] == 0.0  # paper.md §1
+    assert D[0, 0] == pytest.approx(robot.params.total_mass) and D[0, 1] == 0.0  # theory.md eq. (1b)
 
 
 @pytest.mark.parametrize("q,qd", STATES[:8])
@@ -77,7 +77,7 @@ def test_energy_and_momentum_equal_direct_sums_over_bodies(robot, params, q, qd)
 
 
 def test_spec_test_values():
-    """paper.md §1 'Test values' at q(0) with Table 1 (m3 = 21.9 kg, b = l/2)."""
+    """The reference values of theory.md §9 at q(0) with the paper's parameters (m3 = 21.9 kg, b = l/2)."""
     D = Robot().mass_matrix([0, 0, -np.pi / 6, 0.8, 1.7, -2.65])
     assert D[0, 0] == pytest.approx(1509.4, abs=1e-9)
     np.testing.assert_allclose(D[2, :3], [-8.056, 50.048, 7130.61], atol=6e-3)

@@ -1,4 +1,4 @@
-"""The planned end-effector speed's range accumulated by the compiled loop as it runs (issue #20).
+"""The planned end-effector speed's range accumulated by the compiled loop as it runs.
 
 ``simulate_compiled(..., ee_speed_range=True)`` has the loop update the range at each kept row
 (engine_chain.h ``ee_range_row``), reusing the cos/sin of the plan's joints (``plan_reference``'s

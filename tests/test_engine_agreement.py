@@ -1,8 +1,8 @@
-"""Compiled engine (engine.c, engine_chain.h) vs the Python reference loop (sim.py) over every branch (issue 7 §6).
+"""Compiled engine (engine.c, engine_chain.h) vs the Python reference loop (sim.py) over every branch.
 
-Branches: planner mode ``paper`` / ``exact`` (paper.md §8.3); dead zone eq. (2)
+Branches: planner mode ``paper`` / ``exact`` (docs/theory.md §3); dead zone eq. (2)
 with asymmetric breakpoints, slopes k != 1 and all three regions (u > d+,
-u < d-, band); controller k != 1 (``u = k^-1 (u1 + u2)``, §8.4); ADC on / off;
+u < d-, band); controller k != 1 (``u = k^-1 (u1 + u2)``, eq. (45)); ADC on / off;
 ``sgn(sigma)`` and the boundary layer ``sat(sigma / phi)`` with samples inside
 and outside the layer; a non-zero initial velocity (so the momentum is not zero).
 Every recorded channel is compared, including the law's (u1, u2, s, sigma) per step.

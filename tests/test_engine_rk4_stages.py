@@ -1,4 +1,4 @@
-"""The compiled planar plant's RK4 stages (engine_chain.h plant_rk4_step) vs spacerobot.sim.rk4.rk4_step (issue 20).
+"""The compiled planar plant's RK4 stages (engine_chain.h plant_rk4_step) vs spacerobot.sim.rk4.rk4_step.
 
 A stage's cos/sin are the step's start values rotated by the stage's angle increments d (rotate_cos_sin):
 the Taylor series of cos d, sin d on four lanes while every |d| <= SMALL_ANGLE = 0.05 rad, libm for all of a

@@ -1,4 +1,4 @@
-"""The compiled loop's divergence screens (engine.c screen_sum, check_channel_limited; issue #20).
+"""The compiled loop's divergence screens (engine.c screen_sum, check_channel_limited).
 
 The engine tests a group of channels with one sum and scans entry by entry
 only when the sum is not finite.  What a person sees must not change: a bad

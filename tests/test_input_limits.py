@@ -1,4 +1,4 @@
-"""No small input hangs the tool or exhausts memory; a chain beyond the kernels is bad input (issue 15).
+"""No small input hangs the tool or exhausts memory; a chain beyond the kernels is bad input.
 
 Before the fix: a 5 MB URDF took 20 s and a 50 MB one about 25 minutes (the
 parent -> children map cost links x joints), and a 7-link URDF was exit 1.

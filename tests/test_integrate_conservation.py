@@ -1,4 +1,4 @@
-"""RK4 order and the invariants of the torque-free plant (paper.md §8.1)."""
+"""RK4 order and the invariants of the torque-free plant (docs/theory.md §1.4, eq. (41))."""
 import numpy as np
 import pytest
 
@@ -60,7 +60,7 @@ def test_torque_free_run_conserves_momentum_and_energy():
 
 
 def test_energy_balance_under_torque():
-    """dT/dt = tau^T qd_m (paper.md §8.1): integrate joint work alongside."""
+    """dT/dt = tau^T qd_m (theory.md eq. (41)): integrate joint work alongside."""
     robot = Robot()
     q0 = np.array([0.0, 0.0, -np.pi / 6, 0.8, 1.7, -2.65])
     tau = lambda t: np.array([0.5 * np.sin(t), -0.3, 0.2 * np.cos(2 * t)])

@@ -1,4 +1,4 @@
-"""The compiled NFTSM law's powers (engine.c ``sr_law_pow``): x^y = exp(y ln x) against libm's pow (issue #20).
+"""The compiled NFTSM law's powers (engine.c ``sr_law_pow``): x^y = exp(y ln x) against libm's pow.
 
 The law's |e|^(g1-1), |ed|^(g2-1), |s|^r1, |s|^r2 (theory.md eqs. (23), (30)) take one log and one exp
 per power, |s|^r1 and |s|^r2 sharing the log.  The difference to ``pow`` comes from the rounding of

@@ -1,4 +1,4 @@
-"""Joint limits (issue #14 point 4): URDF <limit> and axis convention, [robot] joint_* keys, the plan
+"""Joint limits (docs/theory.md §7): URDF <limit> and axis convention, [robot] joint_* keys, the plan
 refused up front (exit 2), a run that leaves them ends with status "limit" (exit 5) in both loops.
 
 Numbers measured on the paper case shortened to T = 10 s (docs/theory.md eqs. (56)-(57)):

@@ -1,4 +1,4 @@
-"""[model]: the robot as the onboard software knows it (issue #9 §2, issue 14 §1).
+"""[model]: the robot as the onboard software knows it (docs/theory.md §1.5).
 
 The plant keeps [robot]; the law computes D*, h* from the model at the
 measured state (and the planner plans on it: tests/test_model_truth.py).  A wrong model must degrade tracking, and both loops must
@@ -66,7 +66,7 @@ def test_a_wrong_model_degrades_tracking():
 
 
 def test_in_the_paper_case_the_switching_hides_model_error_after_the_transient():
-    """With delta_hat0 above the dead zone (paper.md §8.5) the +-delta_hat switching dominates: the error
+    """With delta_hat0 above the dead zone (docs/theory.md §9) the +-delta_hat switching dominates: the error
     after 20 s stays ~1e-5 rad, but the initial transient grows (measured 1.0e-3 -> 1.9e-3 rad)."""
     exact, wrong = _run(), _run(HALF)
     assert max(wrong["max_abs_joint_error"]) > 1.5 * max(exact["max_abs_joint_error"])

@@ -1,12 +1,12 @@
-"""Studies that tell the truth (issue 14 §1-3, beyond.md §B7).
+"""Studies that tell the truth.
 
-§1: one model of the robot, ``[model]``, for the RNS and capture planners and the
-built-in laws, in both engines; the plant is ``[robot]``.
-§2: a capture that misses its ``[target]`` tolerances ends ``status = "missed"``
-(exit 4); sweeps count capture success.
-§3: the paper's attitude row is the default only on the paper's robot.
+- One model of the robot, ``[model]``, for the RNS and capture planners and the
+  built-in laws, in both engines; the plant is ``[robot]`` (docs/theory.md §1.5).
+- A capture that misses its ``[target]`` tolerances ends ``status = "missed"``
+  (exit 4); sweeps count capture success (theory.md eq. (60a)).
+- The paper's attitude row is the default only on the paper's robot (theory.md §3).
 
-The light-base study (issue 14 §1): a planar 4-link arm on a base of a fifth of
+The light-base study (examples/light_base.toml): a planar 4-link arm on a base of a fifth of
 the paper's mass (286 kg, J0 = 300 kg m^2, links of 8, 6, 4, 3 kg); the plant
 has link masses +10 % and base mass and inertia -10 % of that nominal model.
 """
@@ -145,7 +145,7 @@ def test_comparison_report_shows_the_model_difference(tmp_path):
 
 # ---------------------------------------------------- the planner on the model
 def _G3(robot, q_m):
-    """Row 3 of D_b^-1 D_bm at q_m (an independent NumPy transcription of paper.md §6 item 3)."""
+    """Row 3 of D_b^-1 D_bm at q_m (an independent NumPy transcription of theory.md eq. (43))."""
     D = robot.mass_matrix(np.concatenate([[0.0, 0.0, 0.0], q_m]))
     return np.linalg.solve(D[:3, :3], D[:3, 3:])[2]
 
@@ -154,7 +154,7 @@ def predicted_drift(model: RobotParams, plant: RobotParams, t: np.ndarray) -> np
     """th0(t) - th0(0) when the joints follow an exact-row plan made on ``model`` and the plant is ``plant``.
 
     The plan is qd_md = B(g_m) xi with g_m = G3 of the model, so g_m qd_md = 0; with zero momentum the plant's
-    base turns at th0' = -G3_plant qd_m (beyond.md §B2), so the drift is -int G3_plant qd_md dt, i.e.
+    base turns at th0' = -G3_plant qd_m (theory.md eqs. (43), (41a)), so the drift is -int G3_plant qd_md dt, i.e.
     -int (G3_plant - G3_model) qd_md dt: zero when the model is the plant, first order in the model error.
     Integrated here with SciPy's RK45 to 1e-11, independent of the planner and both loops.
     """
@@ -299,7 +299,7 @@ def test_a_capture_that_misses_its_tolerances_is_missed_by_how_much(capture_runs
 
 
 def test_a_target_near_the_workspace_edge_passes_the_reach_check_and_is_missed():
-    """The issue's case: the path stays inside the reach annulus, damping engages near the stretched arm and the
+    """A target near the workspace edge: the path stays inside the reach annulus, damping engages near the stretched arm and the
     end effector lags the grasp point (measured 0.120 m at T_c); that used to end "ok" with only a warning."""
     doc = {"planner": {"mode": "capture"}, "sim": {"T": 40.0},
            "target": {"center": [1.90, 0.49], "velocity": [0.0, 0.0], "spin": 0.0, "grasp_offset": [-0.15, 0.0],

@@ -1,4 +1,4 @@
-"""The compiled loop's plan replayed for runs of the same plan inputs (issue #20; spacerobot/sim/plan_cache.py).
+"""The compiled loop's plan replayed for runs of the same plan inputs (spacerobot/sim/plan_cache.py).
 
 The plan (``q_md``, ``qd_md``, ``qdd_md``, ``plan_info``) is an open-loop function of the planner's fields
 of the case struct, ``h``, ``n_steps`` and ``q0`` (engine_chain.h ``plan_init`` / ``plan_reference`` /

@@ -1,4 +1,4 @@
-"""RNS planner, paper.md §3 and §8.3."""
+"""RNS planner, docs/theory.md §3."""
 import numpy as np
 import pytest
 
@@ -6,7 +6,7 @@ from spacerobot import Robot
 from spacerobot.sim.rk4 import integrate_fixed
 from spacerobot.plan.rns import RNSPlanner, attitude_row, projector
 
-Q_M0 = np.array([0.8, 1.7, -2.65])  # paper.md §5.3
+Q_M0 = np.array([0.8, 1.7, -2.65])  # theory.md §9
 XI0 = np.array([0.03, 0.02, 0.02])
 MODES = ["paper", "exact"]
 
@@ -36,7 +36,7 @@ def test_analytic_qdd_md_matches_central_differences(mode):
 
 @pytest.mark.parametrize("mode", MODES)
 def test_reaction_F_RNS_vanishes(mode):
-    """d/dt (g B xi) = (g Bdot + gdot B) xi = 0 along the plan (paper.md §6 item 6)."""
+    """d/dt (g B xi) = (g Bdot + gdot B) xi = 0 along the plan (theory.md eq. (44a))."""
     robot = Robot()
     pl = RNSPlanner(robot, XI0, mode)
     qd, qdd = pl.rate_and_accel(Q_M0)
@@ -68,7 +68,7 @@ def test_exact_plan_leaves_base_attitude_still():
 
 
 def test_paper_plan_drifts_more_than_exact():
-    """Row 3 of D_bm ignores the base-translation coupling (paper.md §6 item 3): drift ~1e-5 rad."""
+    """Row 3 of D_bm ignores the base-translation coupling (theory.md eq. (9a)): drift ~1e-5 rad."""
     drift = np.abs(np.diff(momentum_constrained_plan("paper")[:, 2][[0, -1]]))[0]
     assert 1e-6 < drift < 1e-4
 

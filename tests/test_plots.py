@@ -1,4 +1,4 @@
-"""Figures: min/max envelope, formats, titles (issue #9 §4)."""
+"""Figures: min/max envelope, formats, titles."""
 import numpy as np
 import pytest
 
@@ -59,7 +59,7 @@ def _captured(monkeypatch):
 
 
 def test_long_titles_are_wrapped_inside_the_figure(tmp_path, monkeypatch):
-    """issue #14 point 6: "4-link ar..." was cut; every title now fits its figure."""
+    """A long title ("4-link ar..." was cut) is wrapped: every title fits its figure."""
     case = parse({"sim": {"T": 0.2}, "controller": {"boundary_layer": 3e-4}, "actuator": {"u_max": 100.0},
                   "sensor": {"q_noise_std": 1e-6, "seed": 1}, "disturbance": {"amplitude": 1.0, "frequency": 0.1}}).cases[0]
     what = describe(case)

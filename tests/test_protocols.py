@@ -1,4 +1,4 @@
-"""User-supplied planners and controllers plug into the reference loop (issue #3 item 4)."""
+"""User-supplied planners and controllers plug into the reference loop."""
 import numpy as np
 import pytest
 
@@ -60,7 +60,7 @@ def test_compiled_engine_rejects_a_custom_planner():
 
 
 def test_a_python_controller_runs_in_the_compiled_loop_exactly_as_in_the_reference_loop():
-    """The compiled plant calls the user's controller once per step (ZOH, §8.2): same numbers as simulate()."""
+    """The compiled plant calls the user's controller once per step (ZOH, theory.md §1.4): same numbers as simulate()."""
     from spacerobot.plan.rns import RNSPlanner
 
     robot = Robot()

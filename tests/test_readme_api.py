@@ -1,4 +1,4 @@
-"""The README's "Python API" block runs as written and its objects hold the physics it claims (issue #14 point 6)."""
+"""The README's "Python API" block runs as written and its objects hold the physics it claims."""
 import os
 import re
 from pathlib import Path

@@ -1,4 +1,4 @@
-"""What the record holds (issue #14 point 5): plan acceleration, measured joints, the end effector in
+"""What the record holds: plan acceleration, measured joints, the end effector in
 every mode, the saturation metric, CSV / Parquet / MAT outputs that hold the same numbers, sweeps over
 any key (a user controller's options, [target]) and one sweep case exported as a runnable config."""
 import csv
@@ -63,7 +63,7 @@ def test_no_measured_columns_without_noise():
 # ---------------------------------------------------------------- saturation
 def test_saturation_fraction_counts_samples_at_u_max():
     """u_max = (50, 48) N m lies between the dead bands (35, 45) and the ADC's switching peaks (53, 50 N m,
-    paper.md §8.6), so joints 1-2 sit at the bound most of the time (measured 0.91, 0.96 over 5 s); joint 3 never."""
+    theory.md §9), so joints 1-2 sit at the bound most of the time (measured 0.91, 0.96 over 5 s); joint 3 never."""
     run = run_case(parse({"sim": {"T": 5.0}, "actuator": {"u_max": [50.0, 48.0, 1e3]}}).cases[0])
     u = run.result.u
     want = [(np.abs(u[:, j]) == lim).sum() / u.shape[0] for j, lim in enumerate((50.0, 48.0, 1e3))]

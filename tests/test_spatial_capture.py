@@ -1,4 +1,4 @@
-"""Reactionless capture on a spatial robot (issue 19; beyond.md §B6 "Capture in 3-D", theory.md eqs. (71)-(78)).
+"""Reactionless capture on a spatial robot (docs/theory.md §10.11, eqs. (71)-(78)).
 
 The 7-DoF satellite catches a drifting, spinning target in the reference loop
 within 1 mm and 0.02 m/s at T_c with its attitude held to 1e-4 rad; the

@@ -1,4 +1,4 @@
-"""A spatial capture case from the config through the CLI (issue 19): [target] in 3-D, the summary's capture
+"""A spatial capture case from the config through the CLI: [target] in 3-D, the summary's capture
 metrics, the grasp columns, the figures and the GIF; every bad value one line naming its key."""
 import csv
 import json

@@ -1,4 +1,4 @@
-"""The reference loop and the RNS planner on spatial robots (issue 19; beyond.md §B6, theory.md §10 eqs. (65)-(70)).
+"""The reference loop and the RNS planner on spatial robots (docs/theory.md §10.8-§10.10, eqs. (65)-(70)).
 
 Physics, not shapes: Pdot against a finite difference of P along the plan, the
 projector's algebra, a zero-momentum ride on the plan that keeps the base
@@ -40,7 +40,7 @@ def sat():
 
 
 def attitude_deviation(q_rows) -> np.ndarray:
-    """Angle of R0(0)^T R0(t) [rad] per row of q = [r0, quat (x, y, z, w), th] (beyond.md §B6)."""
+    """Angle of R0(0)^T R0(t) [rad] per row of q = [r0, quat (x, y, z, w), th] (theory.md §10.1)."""
     q_rows = np.atleast_2d(q_rows)
     c0 = np.r_[-q_rows[0, 3:6], q_rows[0, 6]]
     rel = np.array([quat_multiply(c0, q[3:7]) for q in q_rows])
@@ -92,7 +92,7 @@ def test_projector_is_the_null_space_of_the_attitude_rows(sat):
 
 
 def test_rows_projector_with_one_row_is_the_planar_projector():
-    """The 3-D formulas (66), (69) with one row are the planar (14), (44) (the special case of beyond.md §B6)."""
+    """The 3-D formulas (66), (69) with one row are the planar (14), (44) (the special case of theory.md §10.10)."""
     rng = np.random.default_rng(5)
     for n in (3, 5):
         g, gd = rng.normal(size=n), rng.normal(size=n)
@@ -261,7 +261,7 @@ def test_noise_and_disturbance_act_on_the_joints_of_a_spatial_robot(sat):
 
 
 def test_lie_rk4_plant_step_converges_in_10_s(sat):
-    """beyond.md §B6: the base attitude after 10 s at h = 0.01 is within 1e-6 rad of an h = 0.001 run.
+    """theory.md §10.7: the base attitude after 10 s at h = 0.01 is within 1e-6 rad of an h = 0.001 run.
 
     The reference loop's plant (:func:`spatial_plant_rhs`, :func:`lie_rk4_step`)
     on a tumbling base under smooth joint torques.

@@ -1,4 +1,4 @@
-"""Spatial robots in the config (issue 19): [robot] spatial = true or a spatial URDF, [model], initial.q with the
+"""Spatial robots in the config: [robot] spatial = true or a spatial URDF, [model], initial.q with the
 base quaternion; every bad value is one line naming its key."""
 import math
 import subprocess

@@ -1,4 +1,4 @@
-"""The spatial capture planner's damping threshold default (issue 19; theory.md eq. (54)).
+"""The spatial capture planner's damping threshold default (theory.md eq. (54), §10.11).
 
 The damping rule switches on below s0, a row-normalised smallest singular value of the task matrix.  A
 spatial [G_w; J*_v] has six rows (against the planar [g; J*]'s three), so its sigma_min is an order of
@@ -75,7 +75,7 @@ def test_the_example_s_path_is_undamped_at_the_default(tmp_path):
 def test_a_path_through_a_near_singular_pose_is_damped_there_and_meets_the_tolerances():
     """A start near a singular pose of the arm (found by a scan; sigma_min falls to 8e-5 along the path): the plan
     is damped where sigma_min < s0 (64 % of the steps) and exact elsewhere (both branches of eq. (54)), the joints
-    stay inside the URDF's limits, and the capture meets issue 19's tolerances (measured 0.09 mm, 0.16 mm/s,
+    stay inside the URDF's limits, and the capture meets the tolerances of (60a) with the attitude held (measured 0.09 mm, 0.16 mm/s,
     4.0e-5 rad)."""
     data = spatial_capture_data([-2.133, -1.081, -1.412, 0.373, -0.61, 1.166, -0.449], [-0.0914, -0.0189, 0.1175])
     run = run_case(parse(data, base_dir=str(EXAMPLES)).cases[0], warn=False)

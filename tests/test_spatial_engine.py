@@ -1,10 +1,10 @@
-"""The compiled engine on spatial robots (beyond.md §B6, issue 19): the Lie-group plant step, the 3-D RNS
+"""The compiled engine on spatial robots (docs/theory.md §10.12): the Lie-group plant step, the 3-D RNS
 planner, and the closed loop, against direct NumPy evaluations, Pinocchio, and physics.
 
 The engine's spatial plant must be ``spacerobot.sim.rk4.lie_rk4_step`` with
 ``SpatialRobot.integrate`` (and, independently, Pinocchio's ``aba`` and
 ``integrate``); its planner ``qd_md = P xi``, ``qdd_md = Pdot xi`` with
-``P = I - G_w^+ G_w`` of the MODEL (beyond.md §B6, §B7), evaluated here from
+``P = I - G_w^+ G_w`` of the MODEL (theory.md eq. (66), §1.5), evaluated here from
 the SpatialRobot kernels with explicit matrices.
 """
 import numpy as np
@@ -36,7 +36,7 @@ def spatial_rns(robot, xi):
 
 
 def numpy_rns(robot, xi, q_m):
-    """``qd_md = P xi``, ``qdd_md = Pdot xi`` by explicit matrices (beyond.md §B6).
+    """``qd_md = P xi``, ``qdd_md = Pdot xi`` by explicit matrices (theory.md eqs. (66), (69), (70)).
 
     ``G = D_b^-1 D_bm``, ``G_w = G[3:6]``, ``P = I - G_w^+ G_w`` with the
     pseudo-inverse ``G_w^+ = G_w^T (G_w G_w^T)^-1``; ``dG/dth_j = D_b^-1
@@ -133,7 +133,7 @@ def test_rns_planner_matches_numpy_and_keeps_the_base_still(robots, n):
 
 
 def test_rns_planner_uses_the_model_not_the_plant(robots, tmp_path):
-    """beyond.md §B7: the planner's rows come from its own robot; a heavier model gives another plan."""
+    """theory.md §1.5: the planner's rows come from its own robot; a heavier model gives another plan."""
     robot = robots[4]
     heavy = Robot(load_urdf(random_urdf(tmp_path / "h4.urdf", 4, seed=99)))
     xi = np.array([0.03, -0.02, 0.02, 0.01])
@@ -194,7 +194,7 @@ def test_spatial_refusals(robots):
 @pytest.mark.parametrize("adc, phi", [(True, 0.0), (True, 0.01), (False, 0.0)])
 def test_nftsm_law_on_spatial_states(robots, adc, phi):
     """The compiled NFTSM + ADC law (the planar law's code, sized by the base-kind hooks) at spatial states equals
-    the Python law evaluated on the spatial reduced dynamics (beyond.md §B6: D*, h* with a 6-DoF base)."""
+    the Python law evaluated on the spatial reduced dynamics (theory.md §10.8: D*, h* with a 6-DoF base)."""
     from spacerobot.control.laws import NFTSMController, NFTSMGains
     from spacerobot.control.protocols import Reference
     from spacerobot.sim.engine import case_struct

@@ -1,4 +1,4 @@
-"""Compiled engine vs the Python reference loop on spatial robots, every branch (issue 19, beyond.md §B6).
+"""Compiled engine vs the Python reference loop on spatial robots, every branch (docs/theory.md §10.12).
 
 The planar suites (test_engine_agreement.py, test_baseline_laws.py, test_input_limits.py,
 test_user_controller_parity.py, test_model_error.py) hold the two loops together for planar
@@ -186,7 +186,7 @@ def test_divergence_agrees(sat):
 
 
 def test_model_differs_from_plant(sat, tmp_path):
-    """beyond.md §B7: planner and law on a model ~10 % off the plant, in both loops alike."""
+    """theory.md §1.5: planner and law on a model ~10 % off the plant, in both loops alike."""
     from dataclasses import replace
 
     p = sat.params
@@ -292,7 +292,7 @@ def test_capture_closed_loop_agrees(sat, thr, lam_max):
 
 
 def test_capture_model_differs(sat):
-    """beyond.md §B7: the capture plan on a model ~10 % off the plant, in both loops alike."""
+    """theory.md §1.5: the capture plan on a model ~10 % off the plant, in both loops alike."""
     from dataclasses import replace
 
     p = sat.params

@@ -1,4 +1,4 @@
-"""The spatial examples end to end through the CLI (issue 19), shortened; numbers checked against physics."""
+"""The spatial examples end to end through the CLI, shortened; numbers checked against physics."""
 import csv
 import json
 import subprocess
@@ -82,11 +82,11 @@ def test_spatial_rns_numbers_against_physics(rns):
     np.testing.assert_allclose(v[0, 6:], [ts[f"dth{i}_d"][0] for i in range(1, n + 1)], rtol=1e-12, atol=1e-18)
     s = summary["adc_on"]
     assert s["status"] == "ok" and s["steps"] == 400
-    # the base attitude: the summary's maximum is the att_angle column's, and the planner holds it (issue: <= 1e-5 rad)
+    # the base attitude: the summary's maximum is the att_angle column's, and the planner holds it (to <= 1e-5 rad)
     assert s["base_attitude_max_deviation"] == pytest.approx(ts["att_angle"].max(), rel=1e-12)
     np.testing.assert_allclose(ts["att_angle"], attitude_angle(q[:, 3:7]), rtol=1e-12, atol=1e-18)
     assert s["base_attitude_max_deviation"] <= 1e-5
-    # momentum conserved by the plant (issue: <= 1e-7 relative to the arm's momentum)
+    # momentum conserved by the plant (to <= 1e-7 relative to the arm's momentum)
     assert all(x is not None and x <= 1e-7 for x in s["momentum_max_drift_relative"]), s["momentum_max_drift_relative"]
     # the work of the held torques is the kinetic energy gained
     assert s["energy_balance_max_residual_J"] <= 1e-6 * max(ts["T"].max(), 1e-9) + 1e-12

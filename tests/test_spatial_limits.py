@@ -1,4 +1,4 @@
-"""Joint limits of a spatial robot (issue 19; docs/theory.md eqs. (56)-(57)), end to end as for planar robots.
+"""Joint limits of a spatial robot (docs/theory.md eqs. (56)-(57)), end to end as for planar robots.
 
 The URDF's ``<limit lower upper velocity effort>`` (a continuous joint has no angle limit) and the
 ``[robot] joint_lower / joint_upper / joint_velocity / joint_effort`` keys give a SpatialParams its

@@ -1,4 +1,4 @@
-"""Spatial motion (beyond.md §B6): the Lie-group step, conservation, the free-floating quintic, the planar special case."""
+"""Spatial motion (docs/theory.md §10.6, §10.7, §10.10): the Lie-group step, conservation, the free-floating quintic, the planar special case."""
 import numpy as np
 import pytest
 

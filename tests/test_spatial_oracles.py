@@ -1,4 +1,4 @@
-"""Spatial kernels (beyond.md §B6) against Pinocchio and MuJoCo, n = 1..7, random robots and states, <= 1e-9 relative.
+"""Spatial kernels (docs/theory.md §10.1-§10.3) against Pinocchio and MuJoCo, n = 1..7, random robots and states, <= 1e-9 relative.
 
 Each robot is a URDF with random axes, joint origins (xyz, rpy), inertial
 origins (xyz, rpy) and full inertia tensors, a 12 kg box on a fixed joint on

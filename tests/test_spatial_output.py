@@ -1,4 +1,4 @@
-"""Time series, summary and figures of a spatial run (issue 19): what each column means, checked independently."""
+"""Time series, summary and figures of a spatial run: what each column means, checked independently."""
 import math
 
 import numpy as np

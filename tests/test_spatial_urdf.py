@@ -1,4 +1,4 @@
-"""Spatial URDF -> SpatialParams (beyond.md §B6 "Joint model"): lumping, dispatch, parameters from Python, misfits."""
+"""Spatial URDF -> SpatialParams (docs/theory.md §10.5): lumping, dispatch, parameters from Python, misfits."""
 from pathlib import Path
 
 import numpy as np
@@ -163,7 +163,7 @@ def test_bad_parameters_in_python_name_the_field():
 def test_cli_bad_spatial_urdf_is_exit_2(tmp_path):
     """The run CLI's [robot].urdf that fits neither model names the element, exit 2, nothing written.
 
-    The chain is not planar (axis (0 1 0)), so the config reads it as spatial (issue 19), and the spatial
+    The chain is not planar (axis (0 1 0)), so the config reads it as spatial (theory.md §1.6), and the spatial
     loader names what it cannot hold (the prismatic joint); ``spatial = false`` gives the planar loader's message.
     """
     import subprocess

@@ -1,4 +1,4 @@
-"""The summary's reductions in C (spacerobot/study/_summary.pyx) against its NumPy expressions (issue #20).
+"""The summary's reductions in C (spacerobot/study/_summary.pyx) against its NumPy expressions.
 
 ``summarize`` takes its maxima, trapezoid integrals, held-sample sums and
 sign-change counts in one C pass when the run is planar and finite, and
@@ -131,7 +131,7 @@ def test_cross_check_names_the_key():
 
 @pytest.mark.parametrize("n", [1, 2, 3, 4, 5, 6])
 def test_planned_ee_speed_range_is_the_arrays_min_and_max_bit_for_bit(n):
-    """The summary's end-effector speed range in one C pass (issue #20) equals min and max of the speed array.
+    """The summary's end-effector speed range in one C pass equals min and max of the speed array.
 
     The rows are random (base pose, planned joints and rates), so the extremes fall anywhere; the speed
     itself is checked against an independent NumPy evaluation of |J (Xd_b, qd_md)| at zero momentum.

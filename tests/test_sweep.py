@@ -1,4 +1,4 @@
-"""python -m spacerobot.sweep: grids, Monte Carlo, ids, resume, bad sweeps, Dask with a killed worker (issue #11)."""
+"""python -m spacerobot.sweep: grids, Monte Carlo, ids, resume, bad sweeps, Dask with a killed worker."""
 import csv
 import hashlib
 import json
@@ -283,7 +283,7 @@ def test_output_dir_rules(tmp_path):
     assert main([str(sw), "--out", str(tmp_path), "--quiet"]) == 2  # the sweep file's folder
     code, out = run(tmp_path, sw)
     assert code == 0 and main([str(sw), "--out", str(out), "--quiet"]) == 0  # a previous output is replaced
-    (out / "chunks" / "a").write_text("x")  # ... but not once the user put a file anywhere in it (issue 15)
+    (out / "chunks" / "a").write_text("x")  # ... but not once the user put a file anywhere in it
     assert main([str(sw), "--out", str(out), "--quiet"]) == 2
     assert (out / "chunks" / "a").read_text() == "x"
 
@@ -386,7 +386,7 @@ def test_unreachable_scheduler_exit_2_nothing_written(tmp_path):
     sw = write(tmp_path, GRID)
     proc = subprocess.run([sys.executable, "-m", "spacerobot.sweep", str(sw), "--out", str(tmp_path / "o"),
                            "--scheduler", f"tcp://127.0.0.1:{port}"], capture_output=True, text=True, cwd=ROOT, timeout=120)
-    # issue 15: it said "Timed out" after 11 s; a refused connection is known at once
+    # a refused connection is known at once, not reported as a time-out
     assert proc.returncode == 2 and proc.stderr.count("\n") == 1 and "connection refused" in proc.stderr, proc.stderr
     assert not (tmp_path / "o").exists()
 
@@ -437,7 +437,7 @@ def test_dask_scheduler_with_a_worker_killed_mid_sweep(tmp_path, long_threads_ru
 
 
 def test_sweeps_accept_every_controller_type(tmp_path):
-    """issue #9 §1: a grid over laws by name, and a user class from a file next to the sweep."""
+    """A grid over laws by name, and a user class from a file next to the sweep."""
     (tmp_path / "mine.py").write_text(
         "import numpy as np\n"
         "class PD:\n"

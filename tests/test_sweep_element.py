@@ -1,4 +1,4 @@
-"""A grid axis over one element of a vector key, "SECTION.KEY[i]" (issue 19; docs/sweep.md), through the sweep CLI.
+"""A grid axis over one element of a vector key, "SECTION.KEY[i]" (docs/sweep.md), through the sweep CLI.
 
 An element axis gives the cases (and ids) that the whole-vector axis with those vectors gives, on a planar and
 on a spatial robot; results.csv has a column per element axis; bad axes are one line, exit 2, nothing written.

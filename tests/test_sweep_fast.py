@@ -1,4 +1,4 @@
-"""A sweep's cases validated once per grid point and per drawn key (issue #20), equal to config.parse's.
+"""A sweep's cases validated once per grid point and per drawn key, equal to config.parse's.
 
 Monte Carlo draws of robot, model and deadzone keys are checked by their
 section's constructor against the grid point's parsed case
@@ -259,7 +259,7 @@ def test_record_line_is_json_dumps(shape):
 @pytest.mark.parametrize("via", ("store", "chunk"))
 @pytest.mark.parametrize("shape", sorted(SHAPES))
 def test_streamed_table_is_write_csvs_or_gives_way_to_it(tmp_path, monkeypatch, shape, via):
-    """results.csv written as the chunks come in (issue #20) has write_csv's bytes; a case that widens the
+    """results.csv written as the chunks come in has write_csv's bytes; a case that widens the
     table after rows were written drops the streamed file (nothing left behind) and write_csv writes it.
     ``chunk``: each summary handed over as the sweep's on_chunk does (Summaries.keep's dict and the float
     texts of record_line) instead of read from the store."""

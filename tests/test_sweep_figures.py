@@ -1,4 +1,4 @@
-"""The sweep's figures drawn beside each other (issue #20): forked children draw all but the last figure.
+"""The sweep's figures drawn beside each other: forked children draw all but the last figure.
 
 The files are those drawn one after the other; a figure that fails in a child is a warning and costs
 nothing else; a failed write is exit 2; no temporary file is left behind in any case.

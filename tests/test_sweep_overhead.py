@@ -1,4 +1,4 @@
-"""The per-case Python of a sweep (issue #20's overhead target): each shortcut gives the old path's values.
+"""The per-case Python of a sweep: each shortcut gives the old path's values.
 
 The shortcuts are exact: :func:`spacerobot.study.metrics._floats` by ``tolist``,
 :func:`~spacerobot.study.metrics.strict_json`'s inline common cases,

@@ -1,4 +1,4 @@
-"""Sweeps keep the promises of the run command (issue 15).
+"""Sweeps keep the promises of the run command.
 
 Each test names what a hostile user hit before the fix; the assertions are
 what happens now.  Sweeps here are a few cases of T = 0.3 s.

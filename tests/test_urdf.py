@@ -1,4 +1,4 @@
-"""URDF -> RobotParams (beyond.md §B1): the loader equals the chain written out by hand; misfits are clean errors."""
+"""URDF -> RobotParams (docs/theory.md §1.6): the loader equals the chain written out by hand; misfits are clean errors."""
 from pathlib import Path
 
 import numpy as np

@@ -1,4 +1,4 @@
-"""User code never decides how a run ends (issue 15, "Silent success, and exit 1").
+"""User code never decides how a run ends (no silent success, and exit 1 for user-code errors).
 
 A user controller that raises, calls ``sys.exit``, returns the wrong shape, a
 string or ``None``, or whose ``initial_state()`` raises stops its run with

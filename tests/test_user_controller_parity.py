@@ -1,4 +1,4 @@
-"""The user-controller path is the same in both loops (issue 16 defects 3, 4; spacerobot.control.protocols).
+"""The user-controller path is the same in both loops (spacerobot.control.protocols).
 
 Each test runs one controller through the reference loop (:func:`spacerobot.sim.reference.simulate`) and the
 compiled loop (:func:`spacerobot.sim.engine.simulate_compiled`) and checks what the controller was given

@@ -1,4 +1,4 @@
-"""The engine's four-lane exp, log and sincos (spacerobot/sim/vmath.h; issue #20) against scalar libm.
+"""The engine's four-lane exp, log and sincos (spacerobot/sim/vmath.h) against scalar libm.
 
 With libmvec (``_engine.LIBMVEC``, setup.py's probe) the primitives are glibc's 4-lane AVX2 functions: here
 within a few ulp of libm's ``math.exp``/``math.log``/``math.sin``/``math.cos`` over a sweep of arguments

@@ -1,9 +1,9 @@
-"""The light-base model-error study of issue 14 §1 (examples/light_base.toml), in both engines.
+"""The light-base model-error study (examples/light_base.toml; docs/theory.md §1.5, eq. (41a)), in both engines.
 
 For the case ``nominal_model`` (plant: link masses +10 %, base mass and
 inertia -10 % of the model) it runs the closed loop with the controller on the
 model and the RNS planner either on the model (what ``[model]`` gives) or on
-the plant (``RNSPlanner(robot=plant)``, what the planner did before issue 14),
+the plant (``RNSPlanner(robot=plant)``, a planner that knows the true robot),
 in the compiled engine and the Python reference loop, and prints the base
 attitude drift of each.
 

@@ -1,4 +1,4 @@
-"""Mutation check of the test suite (``make mutants``; issue 7 §6).
+"""Mutation check of the test suite (``make mutants``): does a single wrong sign or term make some test fail?
 
 Each mutation is one exact text replacement in one file of the runtime (Python
 and C): a flipped sign, a dropped term, a swapped row or index, a wrong branch.
@@ -76,7 +76,7 @@ EE_RANGE_TESTS = ("tests/test_ee_range_engine.py",)
 ERROR_TESTS = ("tests/test_user_code_errors.py", "tests/test_sweep_safety.py")
 SCREEN_TESTS = ("tests/test_engine_screens.py", "tests/test_cli_safety.py")
 OVERHEAD_TESTS = ("tests/test_sweep_overhead.py", "tests/test_sweep_fast.py")
-"""The exact shortcuts of a sweep case's Python (issue #20) against the old paths."""
+"""The exact shortcuts of a sweep case's Python against the old paths."""
 RK4_STAGE_TESTS = ("tests/test_engine_rk4_stages.py",)
 """The compiled planar plant's RK4 stages against the Python RK4 (small and large angle increments)."""
 
@@ -94,11 +94,11 @@ class Mutation:
 
 
 SPATIAL_STUDY_TESTS = ("tests/test_spatial_output.py", "tests/test_on_plan.py", "tests/test_spatial_examples.py")
-"""The spatial studies' outputs, metrics and examples (issue 19)."""
+"""The spatial studies' outputs, metrics and examples."""
 
 
 MUTATIONS = [
-    # ---------------------------------------------------------------- controller.py (§8.4)
+    # ---------------------------------------------------------------- controller.py (docs/theory.md §4)
     Mutation("py: epsilon dropped from the delta_hat update", "spacerobot/control/laws.py",
              "z + h * self.gains.epsilon * np.abs(sigma)", "z + h * np.abs(sigma)"),
     Mutation("py: (1 + a^-1 g1 abs(e)^(g1-1)) factor dropped", "spacerobot/control/laws.py",
@@ -124,7 +124,7 @@ MUTATIONS = [
              "np.where(u > dp, k * (u - dp)", "np.where(u > dp, (u - dp)"),
     Mutation("py: dead zone hides NaN as zero torque", "spacerobot/control/deadzone.py",
              "np.where(np.isnan(u), u, 0.0)", "np.where(np.isnan(u), 0.0, 0.0)"),
-    # ---------------------------------------------------------------- planner.py (§8.3)
+    # ---------------------------------------------------------------- planner.py (docs/theory.md §3)
     Mutation("py: exact planner derivative drops -dD_b G", "spacerobot/plan/rns.py",
              "cho_solve(c, dDj[b, m] - dDj[b, b] @ G, check_finite=False)",
              "cho_solve(c, dDj[b, m], check_finite=False)"),
@@ -140,10 +140,10 @@ MUTATIONS = [
              "h[m] - D[b, m].T @ X[:, -1]", "h[m] + D[b, m].T @ X[:, -1]"),
     Mutation("py: reference loop never updates delta_hat", "spacerobot/sim/reference.py",
              "x, z_c = x_next, z_c_next", "x, z_c = x_next, z_c"),
-    # ---------------------------------------------------------------- engine.c mass-matrix Cholesky (issue 20)
+    # ---------------------------------------------------------------- engine.c mass-matrix Cholesky
     Mutation("C: the cached pivot 1/sqrt(m) also taken for a third pivot", "spacerobot/sim/engine.c",
              "fast && j < 2 ? md->inv_sqrt_m", "fast && j < 3 ? md->inv_sqrt_m"),
-    # ---------------------------------------------------------------- engine.c controller (§8.4)
+    # ---------------------------------------------------------------- engine.c controller (docs/theory.md §4)
     Mutation("C: epsilon dropped from the delta_hat update", "spacerobot/sim/engine_chain.h",
              "dhat[i] + c->h * c->epsilon * fabs(gs[i])", "dhat[i] + c->h * fabs(gs[i])"),
     Mutation("C: (1 + a^-1 g1 abs(e)^(g1-1)) factor dropped", "spacerobot/sim/engine_chain.h",
@@ -164,7 +164,7 @@ MUTATIONS = [
              "if (c->boundary_layer > 0) {", "if (c->boundary_layer < 0) {"),
     Mutation("C: h* sign of the base term", "spacerobot/sim/engine_chain.h",
              "s -= f->L[(NB + i) * NV + k] * y[k];", "s += f->L[(NB + i) * NV + k] * y[k];"),
-    # ------------------------------- issue 20: the LDL^T factor shared by the law and the plant, the law's powers
+    # ------------------------------------------ the LDL^T factor shared by the law and the plant, the law's powers
     Mutation("C: LDL^T cached pivot 1/m also taken for a third pivot", "spacerobot/sim/engine.c",
              "    ldl_columns(A, n, d, 2);\n}", "    ldl_columns(A, n, d, 2);\n    A[2 * n + 2] = inv;\n}"),
     Mutation("C: LDL^T structured column 1 leaves row 2 undivided by m", "spacerobot/sim/engine.c",
@@ -184,7 +184,7 @@ MUTATIONS = [
              "law_pow_from_log_n(ps, NJ, c->r1, 2 * NJ, c->r2);", "law_pow_from_log_n(ps, NJ, c->r1, 2 * NJ, c->r1);"),
     Mutation("C: law power exp(y ln x) without y", "spacerobot/sim/engine.c",
              "lx[k] = (k < m ? y1 : y2) * lx[k];", "lx[k] = lx[k];"),
-    # ------------------------------- issue 20: the four-lane exp, log, sincos (vmath.h) and their callers
+    # ------------------------------------------ the four-lane exp, log, sincos (vmath.h) and their callers
     Mutation("C: law powers' second exponent never taken (|ed|^(g1-1), |s|^r1 twice)", "spacerobot/sim/engine.c",
              "(k < m ? y1 : y2)", "(k < m ? y1 : y1)"),
     Mutation("C: the ed = 0 quotient sig(ed)^(2-g2) = ed / |ed|^(g2-1) without its limit 0", "spacerobot/sim/engine_chain.h",
@@ -203,7 +203,7 @@ MUTATIONS = [
              "        angles_cos_sin(q_md + NJ * k, 1, sc_p); /* th1..thn = q_md */\n"
              "        for (int a = 1; a < NA; ++a) sc_p[2 * a] = cos(q_md[NJ * k + a - 1]), sc_p[2 * a + 1] = sin(q_md[NJ * k + a - 1]);\n",
              first=("tests/test_ee_range_engine.py",)),
-    # ------------------------------- issue 20: the divergence screens, the kernels' demand order
+    # ------------------------------------------ the divergence screens, the kernels' demand order
     Mutation("C: the recorded channels' screen never sends to the scan", "spacerobot/sim/engine_chain.h",
              "if (!isfinite(screen) && (check_channel(SR_CH_Q_MD", "if (0 && (check_channel(SR_CH_Q_MD", first=SCREEN_TESTS),
     Mutation("C: an overflowing screen of q taken as a divergence without the scan", "spacerobot/sim/engine_chain.h",
@@ -234,8 +234,7 @@ MUTATIONS = [
     # ---------------------------------------------------------------- _engine.pyx
     Mutation("pyx: ADC flag ignored (always on)", "spacerobot/sim/_engine.pyx",
              'c.adc = 1 if case["adc"] else 0', "c.adc = 1"),
-    # ================================================================ issue 9/10 additions (mutants2)
-    # ---------------------------------------------------------------- BaselineController.law (beyond.md §B3)
+    # ---------------------------------------------------------------- BaselineController.law (docs/theory.md eqs. (47)-(49))
     Mutation("py baseline: CT Kp term sign", "spacerobot/control/laws.py",
              "- np.asarray(g.kd) * ed - np.asarray(g.kp) * e)", "- np.asarray(g.kd) * ed + np.asarray(g.kp) * e)", first=BASELINE_TESTS),
     Mutation("py baseline: CT Kd term dropped", "spacerobot/control/laws.py",
@@ -297,17 +296,17 @@ MUTATIONS = [
     Mutation("py limits: plan check skipped", "spacerobot/sim/limits.py",
              "    v = first_violation(angles, rates, params)\n    return None if v is None",
              "    v = None\n    return None if v is None", first=("tests/test_limits.py",)),
-    # the spatial capture planner's damping threshold default (issue 19)
+    # the spatial capture planner's damping threshold default (theory.md eq. (54), §10.11)
     Mutation("py capture: a spatial case takes the planar damping threshold", "spacerobot/study/config.py",
              'values["damping_threshold"] = SPATIAL_DAMPING_THRESHOLD', 'values["damping_threshold"] = 0.04',
              first=("tests/test_spatial_damping.py",)),
-    # a grid axis over one element of a vector key (issue 19, docs/sweep.md)
+    # a grid axis over one element of a vector key (docs/sweep.md)
     Mutation("py sweep: element axis sets element 0", "spacerobot/sweep/spec.py",
              "    vector[index] = value\n", "    vector[0] = value\n", first=("tests/test_sweep_element.py",)),
     Mutation("py sweep: element axis reports element 0", "spacerobot/sweep/spec.py",
              "return value if index is None else value[index]", "return value if index is None else value[0]",
              first=("tests/test_sweep_element.py",)),
-    # the base attitude deviation, the engine's base-kind hook (issue 19), and the reference loop's form of it
+    # the base attitude deviation, the engine's base-kind hook, and the reference loop's form of it
     Mutation("C attitude hook: spatial angle not doubled", "spacerobot/sim/engine_chain.h",
              "return 2.0 * atan2(sqrt(vx * vx + vy * vy + vz * vz), fabs(w));",
              "return atan2(sqrt(vx * vx + vy * vy + vz * vz), fabs(w));", first=("tests/test_attitude_hook.py",)),
@@ -319,7 +318,7 @@ MUTATIONS = [
     Mutation("py attitude hook: reference loop records no deviation", "spacerobot/sim/reference.py",
              "attitude[:m] = attitude_deviation(robot, x_rec[:m, :n])", "attitude[:m] = 0.0",
              first=("tests/test_attitude_hook.py",)),
-    # spatial joint limits (issue 19): the URDF's <limit>, the joint columns of a spatial row, the initial check
+    # spatial joint limits (theory.md §7): the URDF's <limit>, the joint columns of a spatial row, the initial check
     Mutation("py spatial limits: URDF <limit> dropped", "spacerobot/model/spatial_urdf.py",
              "        limits.append(limit)\n", "        limits.append((-math.inf, math.inf, math.inf, math.inf))\n",
              first=("tests/test_spatial_limits.py",)),
@@ -346,7 +345,7 @@ MUTATIONS = [
              "xmeas[QJ + i] += c->noise_q[NJ * k + i];", "xmeas[i] += c->noise_q[NJ * k + i];", first=BASELINE_TESTS),
     Mutation("C noise: law's model evaluated at the true angles", "spacerobot/sim/engine_chain.h",
              "xm, c->noisy ? &psm : &ps, Dm, hm", "xm, &ps, Dm, hm", first=BASELINE_TESTS),
-    # ---------------------------------------------------------------- metrics.py window_metrics (beyond.md §B4)
+    # ---------------------------------------------------------------- metrics.py window_metrics (docs/theory.md eqs. (58)-(59))
     Mutation("py metrics: sign-change counter u_k u_k-1 <= 0", "spacerobot/study/metrics.py",
              "flips = ((u[1:] * u[:-1]) < 0)[pairs]", "flips = ((u[1:] * u[:-1]) <= 0)[pairs]", first=BASELINE_TESTS),
     Mutation("py metrics: trapezoid drops the 0.5", "spacerobot/study/metrics.py",
@@ -357,7 +356,7 @@ MUTATIONS = [
              "held = inside & (t < T)", "held = inside", first=BASELINE_TESTS),
     Mutation("py metrics: tau energy from u", "spacerobot/study/metrics.py",
              "(th**2 * dt_held[:, None])", "(uh**2 * dt_held[:, None])", first=BASELINE_TESTS),
-    # ---------------------------------------------------------------- study/_summary.pyx (the same metrics in C, issue #20)
+    # ---------------------------------------------------------------- study/_summary.pyx (the same metrics in C)
     Mutation("C summary: trapezoid drops the 0.5", "spacerobot/study/_summary.pyx",
              "a_iae += 0.5 * (ae + fabs(ep)) * dt", "a_iae += (ae + fabs(ep)) * dt", first=SUMMARY_TESTS),
     Mutation("C summary: sign-change counter u_k u_k-1 <= 0", "spacerobot/study/_summary.pyx",
@@ -372,7 +371,7 @@ MUTATIONS = [
     Mutation("C summary: pairwise sum's block added in another order (n = 1)", "spacerobot/study/_summary.pyx",
              "res = ((r[0] + r[1]) + (r[2] + r[3])) + ((r[4] + r[5]) + (r[6] + r[7]))",
              "res = (((r[0] + r[1]) + r[2]) + r[3]) + ((r[4] + r[5]) + (r[6] + r[7]))", first=SUMMARY_TESTS),
-    # ---------------------------------------------------------------- the loop's planned EE speed range (issue #20)
+    # ---------------------------------------------------------------- the loop's planned EE speed range
     Mutation("C ee speed: J at th0 = pi/2 while D_b, D_bm are at th0 = 0", "spacerobot/sim/engine_chain.h",
              "double sc_p[NSC] = {1.0, 0.0}; /* th0 = 0", "double sc_p[NSC] = {0.0, 1.0}; /* th0 = 0",
              first=SUMMARY_TESTS),
@@ -425,7 +424,7 @@ MUTATIONS = [
              " or r[1] is not self.q_md", "", first=SUMMARY_TESTS),
     Mutation("py metrics: the loop's EE range read as (max, min)", "spacerobot/study/metrics.py",
              "lo, hi = loop if loop", "hi, lo = loop if loop", first=EE_RANGE_TESTS),
-    # ---------------------------------------------------------------- capture.py (beyond.md §B2)
+    # ---------------------------------------------------------------- capture.py (docs/theory.md §5)
     Mutation("py capture: J* = J_m + J_b G", "spacerobot/plan/capture.py",
              "Js = Jm - Jb @ G", "Js = Jm + Jb @ G", first=CAPTURE_TESTS),
     Mutation("py capture: attitude row from row 2 of G", "spacerobot/plan/capture.py",
@@ -459,7 +458,7 @@ MUTATIONS = [
              "s -= Jd[a][k] * G[k][j] + J[a * NQ + k] * Gd[k][j];", "s -= Jd[a][k] * G[k][j] - J[a * NQ + k] * Gd[k][j];", first=CAPTURE_TESTS),
     Mutation("C capture: d lambda^2/dt dropped", "spacerobot/sim/engine_chain.h",
              "const double lam2d = dlam2 * sd;", "const double lam2d = 0.0 * sd;", first=CAPTURE_TESTS),
-    # ------------------------------------------ the model vs the plant (issue 14 §1-3, beyond.md §B7)
+    # ------------------------------------------ the model vs the plant (docs/theory.md §1.5)
     Mutation("C model: exact RNS row from the plant (p_plan -> p)", "spacerobot/sim/engine_chain.h",
              "KERNEL(base_rows_k)(sc, q, c->p_plan, k_plan, Dr);", "KERNEL(base_rows_sc)(sc, q, c->p, Dr);", first=TRUTH_TESTS),
     Mutation("C model: paper RNS row from the plant (p_plan -> p)", "spacerobot/sim/engine_chain.h",
@@ -488,7 +487,7 @@ MUTATIONS = [
              "within = bool(speed[kc] <= speed_tolerance)", first=TRUTH_TESTS),
     Mutation("py config: the paper row is the default on every robot", "spacerobot/study/config.py",
              'values["mode"] = default_mode(built["robot"])', 'values["mode"] = "paper"', first=TRUTH_TESTS),
-    # ------------------------------------------- issue 16: damped task-space form, capture needs n >= 3
+    # ------------------------------------------- damped task-space form, capture needs n >= 3
     Mutation("py capture: damped B = J* (projector P dropped)", "spacerobot/plan/capture.py",
              "B = Js @ P\n", "B = Js\n", first=CAPTURE_TESTS),
     Mutation("C capture: damped dP/dt dropped", "spacerobot/sim/engine_chain.h",
@@ -496,7 +495,7 @@ MUTATIONS = [
              first=CAPTURE_TESTS),
     Mutation("config: capture accepted for n < 3", "spacerobot/study/config.py",
              "if case.robot.n_links < MIN_CAPTURE_LINKS:", "if case.robot.n_links < 0:", first=CAPTURE_TESTS),
-    # ------------------------------- issue 16: the user controller in the compiled loop and the reference loop
+    # ------------------------------- the user controller in the compiled loop and the reference loop
     Mutation("C user law: called at t_(k+1)", "spacerobot/sim/engine_chain.h",
              "c->user_law(c->user_ctx, k * h, xm,", "c->user_law(c->user_ctx, (k + 1) * h, xm,", first=USER_TESTS),
     Mutation("C user law: sees the true state, not the measured one", "spacerobot/sim/engine_chain.h",
@@ -509,7 +508,7 @@ MUTATIONS = [
              "xm = x.copy()\n", "xm = x\n", first=USER_TESTS),
     Mutation("pyx user law: law parts not recorded", "spacerobot/sim/_engine.pyx",
              "        if lp is not None:  # the law's", "        if False:  # the law's", first=USER_TESTS),
-    # --------------------------------------------- issue 16: sweep seeds, ids, resume, reports
+    # --------------------------------------------- sweep seeds, ids, resume, reports
     Mutation("sweep: one stream for every sample", "spacerobot/sweep/draws.py",
              "entropy[:, len(words)] = samples", "entropy[:, len(words)] = 0", first=DRAWS_TESTS),
     Mutation("sweep: stream seed + s (shared between seeds)", "spacerobot/sweep/draws.py",
@@ -577,7 +576,7 @@ MUTATIONS = [
     Mutation("sweep: python controller id by path", "spacerobot/sweep/spec.py",
              '"class": spec.spec.split(":")[1], "source_sha256": digest}', '"source_sha256": digest}',
              first=SWEEP_TESTS),
-    # --------------------------------------- issue 16: connecting pieces (tests/test_connecting_pieces.py)
+    # --------------------------------------- connecting pieces (tests/test_connecting_pieces.py)
     Mutation("C noise: row stride 3 instead of n", "spacerobot/sim/engine_chain.h",
              "xmeas[QJ + i] += c->noise_q[NJ * k + i];", "xmeas[QJ + i] += c->noise_q[3 * k + i];", first=PIECES_TESTS),
     Mutation("reach: CoM without link n", "spacerobot/plan/capture.py",
@@ -635,7 +634,7 @@ MUTATIONS = [
              "            k[:6] += -0.5 * b1 + motion_cross(omega[:6], b1) / 12.0", first=SPATIAL_TESTS),
     Mutation("spatial: base velocity taken as world-frame in integrate", "spacerobot/model/spatial_robot.py",
              "out[:3] = q[:3] + quat_to_matrix(q[3:7]) @ p", "out[:3] = q[:3] + p", first=SPATIAL_TESTS),
-    # ------------------------------------------- spatial reference loop and planners (issue 19, theory.md (65)-(70))
+    # ------------------------------------------- spatial reference loop and planners (theory.md (65)-(70))
     Mutation("spatial rns: G_w from rows 3-5 of G (attitude rows off by one)", "spacerobot/plan/rns.py",
              "SPATIAL_ROWS = (3, 4, 5)", "SPATIAL_ROWS = (2, 3, 4)", first=SPATIAL_LOOP_TESTS),
     Mutation("spatial rns: Pdot without its transposed term", "spacerobot/plan/rns.py",
@@ -671,7 +670,7 @@ MUTATIONS = [
              "q[:3] = self._rcm - self._R0 @ c_b", "q[:3] = self.q0[:3]", first=SPATIAL_CAPTURE_TESTS),
     Mutation("spatial capture: dlambda^2/dt dropped", "spacerobot/plan/capture.py",
              "lam2d = dlam2 * (e @", "lam2d = 0.0 * (e @", first=SPATIAL_CAPTURE_TESTS),
-    # ------------------------------- issue 15: a failing user controller ends the run the same way in both loops
+    # ------------------------------- a failing user controller ends the run the same way in both loops
     Mutation("py loop: the failing step's row is kept", "spacerobot/sim/reference.py",
              "                    error, m = exc, k\n", "                    error, m = exc, k + 1\n", first=ERROR_TESTS),
     Mutation("pyx: rows before a controller error are dropped", "spacerobot/sim/_engine.pyx",
@@ -757,7 +756,7 @@ MUTATIONS = [
              first=SPATIAL_ENGINE_TESTS),
     Mutation("C spatial capture: Pdot without its transpose", "spacerobot/sim/engine_chain.h",
              "Pd[i][j] = -Xm[i][j] - Xm[j][i];", "Pd[i][j] = -Xm[i][j];", first=SPATIAL_ENGINE_TESTS),
-    # ------------------------------- issue 19: spatial studies (outputs, metrics, the start on the plan)
+    # ------------------------------- spatial studies (outputs, metrics, the start on the plan)
     Mutation("spatial output: attitude relative to R0(0) without the conjugate", "spacerobot/model/family.py",
              "av, aw = -quat[0, :3], quat[0, 3]", "av, aw = quat[0, :3], quat[0, 3]", first=("tests/test_attitude_hook.py", *SPATIAL_STUDY_TESTS)),
     Mutation("spatial output: attitude angle without the factor 2", "spacerobot/model/family.py",
@@ -770,7 +769,7 @@ MUTATIONS = [
     Mutation("case: on_plan's base reaction with the wrong sign", "spacerobot/study/case.py",
              "vb = -np.linalg.solve(D[:nb, :nb], D[:nb, nb:] @ w)", "vb = np.linalg.solve(D[:nb, :nb], D[:nb, nb:] @ w)",
              first=SPATIAL_STUDY_TESTS),
-    # ------------------------------------------- issue 20: a sweep case's Python (tests/test_sweep_overhead.py)
+    # ------------------------------------------- a sweep case's Python (tests/test_sweep_overhead.py)
     Mutation("overhead: family cached without the robot's type", "spacerobot/model/family.py",
              "key = (type(robot), n)", "key = n", first=OVERHEAD_TESTS),
     Mutation("overhead: family cached without n", "spacerobot/model/family.py",
