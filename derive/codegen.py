@@ -391,7 +391,7 @@ def kernels(chain: PlanarChain, dyn: ChainDynamics | None = None) -> list[Kernel
         ("base_rows_partials", "joint-angle partials of base_rows (planner)", (q, p), (rows_d,)),
         ("coupling_row", "attitude coupling row g of the 'paper' planner", (q, p), (g,)),
         ("coupling_row_partials", "joint-angle partials of coupling_row", (q, p), (dg,)),
-        ("momentum_energy", "momentum about the inertial origin and kinetic energy, §8.1", (q, qd, p), (mom,)),
+        ("momentum_energy", "momentum about the inertial origin and kinetic energy, docs/theory.md eq. (41)", (q, qd, p), (mom,)),
         ("ee_speed_rows", "base_rows and end_effector's J at th0 = 0 in one call (the planned EE speed)", (q, p),
          (rows, jac0)),
     ]

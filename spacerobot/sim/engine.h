@@ -21,7 +21,7 @@
 
 typedef struct {
     int n_links;                     /* chain length n (joints); arrays use n entries */
-    int spatial;                     /* 0: planar chain (q, v: 3 + n); 1: spatial (q: 7 + n, v: 6 + n, §B6) */
+    int spatial;                     /* 0: planar chain (q, v: 3 + n); 1: spatial (q: 7 + n, v: 6 + n, theory §10.1) */
     double p[SR_CASE_NP];            /* plant parameters, PARAM_NAMES order (spatial: SpatialParams.as_array) */
     double p_model[SR_CASE_NP];          /* the controller's model of them          */
     int model_differs;               /* 0: the controller reuses the plant's D, h */

@@ -881,7 +881,7 @@ static void ee_range_row(const double p[NP], const double k_p[NK], const plan_t 
 
 #else /* ------------------------------------------- spatial base-kind hooks */
 
-/* q with the base frame at the origin (identity attitude) and joints q_m: D and G depend on th only (§B6). */
+/* q with the base frame at the origin (identity attitude) and joints q_m: D and G depend on th only (theory.md §10.2). */
 static inline void neutral_base(const double q_m[NJ], double q[NQ])
 {
     for (int i = 0; i < QJ; ++i) q[i] = 0.0;
