@@ -1,6 +1,6 @@
 /* Compiled closed loop of spacerobot: RNS planner, ZOH NFTSM + ADC controller,
  * dead zone and RK4 plant (docs/theory.md §1-§4), for planar chains and for spatial chains
- * (beyond.md §B6: 6-DoF base, Lie-group RK4, the 3-D RNS planner).  Same algorithm, step for step,
+ * (docs/theory.md §10: 6-DoF base, Lie-group RK4, the 3-D RNS planner).  Same algorithm, step for step,
  * as the Python reference spacerobot/sim/reference.py; tests hold the two together.
  *
  * Hand-written (not generated); it calls the generated kernels of
@@ -21,7 +21,7 @@
 
 typedef struct {
     int n_links;                     /* chain length n (joints); arrays use n entries */
-    int spatial;                     /* 0: planar chain (q, v: 3 + n); 1: spatial (q: 7 + n, v: 6 + n, §B6) */
+    int spatial;                     /* 0: planar chain (q, v: 3 + n); 1: spatial (q: 7 + n, v: 6 + n, theory §10.1) */
     double p[SR_CASE_NP];            /* plant parameters, PARAM_NAMES order (spatial: SpatialParams.as_array) */
     double p_model[SR_CASE_NP];          /* the controller's model of them          */
     int model_differs;               /* 0: the controller reuses the plant's D, h */
@@ -179,7 +179,7 @@ int sr_planned_ee_speed(int n_links, const double *p, long n, const double *q_b,
 int sr_plant_run(int n_links, const double *p, const double *x0, const double *tau, double h, long n_steps,
                  double *x_final);
 
-/* Plant only, spatial chain: n_steps Lie-group RK4 steps (beyond.md §B6) under a constant tau from
+/* Plant only, spatial chain: n_steps Lie-group RK4 steps (docs/theory.md §10.7) under a constant tau from
  * x0 = [q (7 + n); v (6 + n)] (benchmarks, tests). */
 int sr_spatial_plant_run(int n_joints, const double *p, const double *x0, const double *tau, double h, long n_steps,
                          double *x_final);
