@@ -31,13 +31,12 @@ TREE_PARTS = ("spacerobot", "generated", "examples", "setup.py", "pyproject.toml
 TIME_RUN = """
 import sys
 from spacerobot.sim import _engine
-from spacerobot.sim.engine import Workspace, simulate_compiled
+from spacerobot.sim.engine import simulate_compiled
 from spacerobot.study.case import build
 from spacerobot.study.config import load
 case = next(c for c in load(sys.argv[1]).cases if c.name == 'adc_on')
 args = (*build(case), case.initial.q, case.initial.qd, case.sim.h, case.sim.n_steps)
-ws = Workspace(case.sim.n_steps, case.robot.n_links)
-print(_engine.BUILD, min(simulate_compiled(*args, workspace=ws).wall_s for _ in range(int(sys.argv[2]))))
+print(_engine.BUILD, min(simulate_compiled(*args).wall_s for _ in range(int(sys.argv[2]))))
 """
 
 

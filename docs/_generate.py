@@ -70,10 +70,12 @@ def api_pages(out: Path) -> None:
     (api / "index.rst").write_text("\n".join(index))
     for name in modules:
         module = importlib.import_module(name)
-        summary = _summary_line(module)
-        page = [_title(f"``{name}``"), f".. automodule:: {name}", "   :members:", ""]
         if name == "spacerobot":
-            page = [_title(f"``{name}``"), summary + "\n", "The exports are listed in the :doc:`index`.", ""]
+            page = [_title(f"``{name}``"), _summary_line(module) + "\n", "The exports are listed in the :doc:`index`.", ""]
+        elif hasattr(module, "__path__"):  # a package: its docstring; its names are documented where they are defined
+            page = [_title(f"``{name}``"), f".. automodule:: {name}", "   :no-members:", ""]
+        else:
+            page = [_title(f"``{name}``"), f".. automodule:: {name}", "   :members:", ""]
         (api / f"{name}.rst").write_text("\n".join(page))
 
 

@@ -7,14 +7,14 @@ Public API (README "Python API")::
     run = sr.run_case(cfg.cases[0])               # plant, planner, law; simulate and summarize
     df = sr.to_dataframe(run)                     # the time series (needs pandas)
 
-and the pieces to build a run from objects: :class:`Robot`,
-:class:`RobotParams`, :class:`DeadZone`, the planners :class:`RNSPlanner`
+and the pieces to build a run from objects: :class:`~spacerobot.model.robot.Robot`,
+:class:`~spacerobot.model.params.RobotParams`, :class:`DeadZone`, the planners :class:`~spacerobot.plan.rns.RNSPlanner`
 and :class:`CapturePlanner` (:class:`Target`), the laws
 :class:`NFTSMController` (:class:`NFTSMGains`) and
 :class:`BaselineController` (:class:`ComputedTorqueGains`,
 :class:`SMCGains`), the loops :func:`simulate_compiled` and
-:func:`simulate`, and :func:`run_batch`; spatial chains: :class:`SpatialParams`
-(:class:`SpatialBody`, :class:`SpatialLink`) and :class:`SpatialRobot`
+:func:`simulate`, and :func:`run_batch`; spatial chains: :class:`~spacerobot.model.spatial_params.SpatialParams`
+(:class:`SpatialBody`, :class:`SpatialLink`) and :class:`~spacerobot.model.spatial_robot.SpatialRobot`
 (``Robot(spatial_params)`` returns one).  Equations: docs/theory.md.
 """
 try:

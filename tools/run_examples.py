@@ -42,6 +42,17 @@ SHOWN = {  # the figures the page shows per example (at most two: the page stays
 }
 
 
+def _rounded(value):
+    """Floats to 4 significant digits (what the page shows): the record stays readable and diffs stay small."""
+    if isinstance(value, float):
+        return float(f"{value:.4g}")
+    if isinstance(value, dict):
+        return {k: _rounded(v) for k, v in value.items()}
+    if isinstance(value, list):
+        return [_rounded(v) for v in value]
+    return value
+
+
 def _largest(values):
     vals = [v for v in (values if isinstance(values, list) else [values]) if isinstance(v, (int, float))]
     return max((abs(v) for v in vals), default=None)
@@ -91,6 +102,8 @@ def run_one(ex, tmp: Path) -> dict:
         record["headline"] = headline_of_run(json.loads((out / "summary.json").read_text()))
     else:
         record["headline"] = headline_of_sweep(json.loads((out / "sweep.json").read_text()))
+    record["headline"] = _rounded(record["headline"])
+    record["wall_s"] = round(wall, 1)
     record["figures"] = []
     for fig in SHOWN.get(ex.name, []):
         if (out / fig).is_file():

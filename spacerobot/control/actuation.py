@@ -127,7 +127,7 @@ class SensorConfig:
         return any(v != 0.0 for v in self.q_noise_std + self.qd_noise_std)
 
     def draw(self, rows: int) -> tuple[np.ndarray, np.ndarray]:
-        """The noise of every step: ``(n_q, n_qd)``, each shape (rows, n), from :attr:`seed`."""
+        """The noise of every step: ``(n_q, n_qd)``, each shape (rows, n), from ``seed``."""
         rng = np.random.default_rng(self.seed)
         n = len(self.q_noise_std)
         n_q = rng.standard_normal((rows, n)) * np.asarray(self.q_noise_std)

@@ -14,7 +14,7 @@ Joint-space form on the reduced dynamics ``D* qdd_m + h* = tau``
 
 The same laws act on a spatial robot's n joints (theory.md §10.8):
 the measured joints are ``q[7:]``, ``qd[6:]`` and ``D*, h*``
-eliminate the 6-DoF base (:meth:`SpatialRobot.reduced_dynamics`, the same
+eliminate the 6-DoF base (:meth:`~spacerobot.model.spatial_robot.SpatialRobot.reduced_dynamics`, the same
 ``reduce_to_joints``); :func:`spacerobot.model.family.family` gives the offsets.
 """
 from __future__ import annotations

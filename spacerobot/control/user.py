@@ -14,7 +14,7 @@ that is not ``(u, z_next)`` with ``u`` of shape ``(n,)``, or a failing
 ``initial_state()`` is a :class:`ControllerError`, which both loops turn
 into ``status = "controller_error"`` (exit 6) with one line naming the class,
 the method and the time.  Only :class:`KeyboardInterrupt` and
-:class:`~spacerobot._validate.Interrupt` (SIGTERM, a sweep's stop) pass
+``spacerobot._validate.Interrupt`` (SIGTERM, a sweep's stop) pass
 through.  The same holds for importing and constructing the class, which is
 a bad ``controller.class`` / ``controller.options`` (exit 2).
 """

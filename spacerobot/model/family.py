@@ -124,7 +124,7 @@ def stays_planar(robot) -> bool:
     (``R_02 = R_12 = R_20 = R_21 = 0``), joint offsets ``p_z = 0``, first
     moments ``h_z = 0`` and inertia products ``I_xz = I_yz = 0`` for the base
     and every link, each to :data:`PLANAR_TOL` of the largest of its kind.
-    ``False`` for a planar :class:`Robot` (not a spatial chain).
+    ``False`` for a planar :class:`~spacerobot.model.robot.Robot` (not a spatial chain).
     """
     if not is_spatial(robot):
         return False
@@ -183,7 +183,7 @@ def attitude_deviation(robot, q: np.ndarray) -> np.ndarray:
     """The base attitude deviation of recorded configurations [rad], shape (m,): the base-kind hook's Python form.
 
     Planar ``|th0(t) - th0(0)|``; spatial the angle of ``R0(0)^T R0(t)`` in [0, pi]
-    (:func:`attitude_angle`).  The compiled loop records the same per row
+    (:func:`~spacerobot.model.family.attitude_angle`).  The compiled loop records the same per row
     (``attitude_deviation`` in engine_chain.h, ``SimResult.attitude``);
     tests/test_attitude_hook.py holds the two together.
 

@@ -190,7 +190,7 @@ class RobotParams:
 
     @property
     def has_motion_limits(self) -> bool:
-        """Some joint has a finite angle or rate limit (:attr:`joint_lower`, :attr:`joint_upper`, :attr:`joint_velocity`)."""
+        """Some joint has a finite angle or rate limit (``joint_lower``, ``joint_upper``, ``joint_velocity``)."""
         return has_motion_limits(self)
 
     @property
@@ -227,7 +227,7 @@ class RobotParams:
 
 @functools.lru_cache(maxsize=64)
 def _names(n_links: int) -> tuple[str, ...]:
-    """:meth:`RobotParams.names` of ``n_links`` links (a tuple, built once per length: every case asks)."""
+    """:meth:`~spacerobot.model.params.RobotParams.names` of ``n_links`` links (a tuple, built once per length: every case asks)."""
     r = range(n_links + 1)
     return tuple([f"l{i}" for i in r] + [f"b{i}" for i in r if i] + [f"m{i}" for i in r] + [f"J{i}" for i in r])
 
@@ -243,7 +243,7 @@ def relative_difference(model: RobotParams, plant: RobotParams) -> dict[str, flo
     Returns
     -------
     dict
-        ``(model - plant) / plant`` for each of :meth:`RobotParams.names`
+        ``(model - plant) / plant`` for each of :meth:`~spacerobot.model.params.RobotParams.names`
         (``l0..ln, b1..bn, m0..mn, J0..Jn``, the tip body lumped into link n),
         in that order; ``None`` where the plant's value is 0 and the model's is
         not (a CoM offset of 0).  All zeros when the model is the plant.

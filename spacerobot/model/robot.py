@@ -77,8 +77,8 @@ class Robot:
 
     Notes
     -----
-    ``Robot(params)`` with a :class:`spacerobot.model.SpatialParams` returns a
-    :class:`spacerobot.model.SpatialRobot` (docs/theory.md §10.1: ``nq = 7 + n``,
+    ``Robot(params)`` with a :class:`~spacerobot.model.spatial_params.SpatialParams` returns a
+    :class:`~spacerobot.model.spatial_robot.SpatialRobot` (docs/theory.md §10.1: ``nq = 7 + n``,
     ``nv = 6 + n``, the same method names where the meaning is the same).
 
     Every method validates its arguments and returns fresh arrays.  The

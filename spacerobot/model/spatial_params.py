@@ -3,7 +3,7 @@
 A base body and n revolute links in series.  Each link is given as URDF gives
 it: the joint origin (xyz, rpy) in the parent link's frame, a unit axis in the
 link's own frame, and the link's mass, CoM and inertia tensor about the CoM in
-the link frame.  :meth:`SpatialParams.as_array` turns them into the kernels'
+the link frame.  :meth:`~spacerobot.model.spatial_params.SpatialParams.as_array` turns them into the kernels'
 run-time array (derive/spatial.py): a new robot with the same n needs no
 re-derive.
 """
@@ -165,7 +165,7 @@ class SpatialParams:
     Notes
     -----
     Fixed-joint children of a URDF are lumped by the loader
-    (:mod:`spacerobot.model.spatial_urdf`) with the same rule, :func:`combine`.
+    (:mod:`spacerobot.model.spatial_urdf`) with the same rule, :func:`~spacerobot.model.spatial_params.combine`.
     """
 
     base: SpatialBody
@@ -200,7 +200,7 @@ class SpatialParams:
 
     @property
     def has_motion_limits(self) -> bool:
-        """Some joint has a finite angle or rate limit (as :attr:`RobotParams.has_motion_limits`)."""
+        """Some joint has a finite angle or rate limit (as :attr:`~spacerobot.model.params.RobotParams.has_motion_limits`)."""
         return has_motion_limits(self)
 
     @property
@@ -222,7 +222,7 @@ class SpatialParams:
         """The kernels' parameter array ``p`` (layout in derive/spatial.py), tip body lumped.
 
         Every joint axis is turned into the z axis of an aligned frame
-        (:func:`axis_alignment`); placements, first moments and inertias are
+        (:func:`~spacerobot.model.spatial_params.axis_alignment`); placements, first moments and inertias are
         expressed in the aligned frames; inertias are about the frame origin.
         """
         links = self.lumped_links()

@@ -14,8 +14,8 @@ Conventions (stated again in every method that takes q or v)
 Then ``D(th) dv/dt + h(th, v) = [0_6; tau]``, with D and h equal to
 ``pinocchio.crba`` and ``pinocchio.nonLinearEffects`` (gravity off) without any
 conversion.  Configurations are stepped and compared only through
-:meth:`SpatialRobot.integrate`, :meth:`~SpatialRobot.difference` and
-:meth:`~SpatialRobot.neutral`: ``v`` is not the derivative of ``q``, so ``q + h v``
+:meth:`~spacerobot.model.spatial_robot.SpatialRobot.integrate`, :meth:`~spacerobot.model.spatial_robot.SpatialRobot.difference` and
+:meth:`~spacerobot.model.spatial_robot.SpatialRobot.neutral`: ``v`` is not the derivative of ``q``, so ``q + h v``
 means nothing.
 """
 from __future__ import annotations
@@ -113,7 +113,7 @@ class SpatialRobot:
     ----------
     params : SpatialParams
     p : ndarray
-        The kernels' parameter array (:meth:`SpatialParams.as_array`).
+        The kernels' parameter array (:meth:`~spacerobot.model.spatial_params.SpatialParams.as_array`).
     nq, nv, n_joints : int
         ``7 + n``, ``6 + n`` and ``n``.
     kernels : spacerobot.model._spatial_kernels.SpatialKernelSet

@@ -198,7 +198,7 @@ def spatial_capture_struct(planner: SpatialCapturePlanner) -> dict:
 def compiled_plan_rate(robot: Robot | SpatialRobot, planner: RNSPlanner, q_m) -> np.ndarray:
     """``qd_md`` of the compiled RNS planner at joints ``q_m`` (``sr_rns_eval``: what the compiled loop plans there).
 
-    The compiled planner equals :meth:`RNSPlanner.rate` to rounding, not bit for bit; a run that must start
+    The compiled planner equals :meth:`~spacerobot.plan.rns.RNSPlanner.rate` to rounding, not bit for bit; a run that must start
     exactly on the plan the compiled loop follows (``initial.on_plan``) takes its rate from here.
 
     Parameters

@@ -46,7 +46,7 @@ class Stopped(Interrupt):
 
 
 def is_builtin(controller) -> bool:
-    """The controller is exactly a built-in law; anything else is user code, called through :func:`checked_call`."""
+    """The controller is exactly a built-in law; anything else is user code, called through :func:`~spacerobot.control.user.checked_call`."""
     from ..control.laws import BaselineController, NFTSMController
 
     return type(controller) in (NFTSMController, BaselineController)
@@ -73,7 +73,7 @@ class SimResult:
     momentum : ndarray, shape (n, 3) or (n, 6)
         ``[p_x, p_y, L]``; for a spatial robot ``[p (3), L (3)]``, linear and
         angular momentum about the inertial origin in the inertial frame
-        (:meth:`SpatialRobot.momentum`).
+        (:meth:`~spacerobot.model.spatial_robot.SpatialRobot.momentum`).
     energy : ndarray, shape (n,), [J]
     joint_work : ndarray, shape (n,), [J]
         ``sum_k tau_k . (q_m,k+1 - q_m,k)``, the work of the held torques.
@@ -168,7 +168,7 @@ def spatial_plant_rhs(robot) -> Callable:
     """``f(t, q, v, tau) -> dv/dt`` of a SpatialRobot, eq. (62), with preallocated kernel buffers.
 
     ``D(th) dv/dt = [0_6; tau] - h(th, v)`` solved by Cholesky (the math of
-    :meth:`SpatialRobot.forward_dynamics`, unchecked); ``q``, ``v`` contiguous,
+    :meth:`~spacerobot.model.spatial_robot.SpatialRobot.forward_dynamics`, unchecked); ``q``, ``v`` contiguous,
     shapes (7 + n,), (6 + n,).
     """
     nv = robot.nv
@@ -281,7 +281,7 @@ def sample_times(rows: int, h: float) -> np.ndarray:
 def result_from_records(h: float, rows: int, fault, rate_limit: float, wall_s: float, plan_info=None,
                         copy: bool = True, limits=None, noise=None, error: ControllerError | None = None,
                         base_q: int = N_BASE, base_v: int = N_BASE, **channels) -> SimResult:
-    """A :class:`SimResult` of the first ``rows`` recorded rows.
+    """A :class:`~spacerobot.sim.reference.SimResult` of the first ``rows`` recorded rows.
 
     Parameters
     ----------

@@ -97,7 +97,7 @@ def lie_rk4_step(f, t: float, q: np.ndarray, v: np.ndarray, h: float, integrate)
         ``[v_b, w_b (base frame), dth]``.
     h : float, [s]
     integrate : callable ``integrate(q, dv) -> q``
-        The exponential map, e.g. :meth:`SpatialRobot.integrate` (or
+        The exponential map, e.g. :meth:`~spacerobot.model.spatial_robot.SpatialRobot.integrate` (or
         ``pinocchio.integrate`` for a reference run).
 
     Returns

@@ -49,7 +49,7 @@ def run_batch(
     threads : int, optional
         Worker threads; default ``os.cpu_count()``.  ``1`` runs serially.
     keep_timeseries : bool
-        Keep each case's :class:`SimResult` (memory: ~2 MB per 6600-step case).
+        Keep each case's :class:`~spacerobot.sim.reference.SimResult` (memory: ~2 MB per 6600-step case).
 
     Returns
     -------

@@ -130,7 +130,7 @@ def _plant_and_plan(case: CaseConfig):
 
 
 def robot_of(params):
-    """The robot of a case's ``[robot]`` or ``[model]``: a planar :class:`Robot` or a :class:`SpatialRobot`."""
+    """The robot of a case's ``[robot]`` or ``[model]``: a planar :class:`~spacerobot.model.robot.Robot` or a :class:`~spacerobot.model.spatial_robot.SpatialRobot`."""
     return Robot(params.params if isinstance(params, SpatialChain) else params)
 
 

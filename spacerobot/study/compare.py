@@ -5,7 +5,7 @@ cases (``examples/compare.toml`` compares the built-in controllers).  One
 row per case, every window metric of theory.md §8 (worst joint, and per
 joint in the CSV), with the figures:
 
-* ``compare_tracking_error``: max_i |e_i(t)| per case, log scale;
+* ``compare_tracking_error``: max_i ``|e_i(t)|`` per case, log scale;
 * ``compare_control``: u of joint 1 per case (min/max envelope), and a zoom;
 * ``compare_base_attitude``: th0(t) - th0(0) per case.
 """

@@ -1,6 +1,6 @@
 """Run configuration: TOML -> validated, frozen dataclasses (theory.md §9 defaults).
 
-A config file has the sections of :data:`SCHEMA` (every key optional, the
+A config file has the sections of ``SCHEMA`` (every key optional, the
 default being the paper case) and an optional ``[cases.NAME]`` table per case,
 whose sub-tables override the top-level sections for that case only::
 

@@ -190,7 +190,7 @@ def _inside_from(settle_after: float) -> float:
 
 
 def _compiled_reductions(robot, res: SimResult, settle_after: float, u_max) -> dict | None:
-    """:func:`spacerobot.study._summary.reductions` of a planar run, or ``None`` when it does not cover it.
+    """``spacerobot.study._summary.reductions`` of a planar run, or ``None`` when it does not cover it.
 
     It covers a :class:`~spacerobot.model.robot.Robot` (planar chain, any n)
     whose recorded rows are all finite; anything else (a spatial robot, a row
@@ -257,7 +257,7 @@ def summarize(robot: Robot, res: SimResult, settle_after: float = MetricsConfig.
     ----------------
     compiled : bool, optional
         The maxima, sums and counts over the rows in one C pass
-        (:mod:`spacerobot.study._summary`, no NumPy temporaries) when
+        (``spacerobot.study._summary``, no NumPy temporaries) when
         ``None`` (default) and it covers the run (a planar robot, finite
         rows), else the NumPy expressions; ``False`` always the NumPy
         expressions; ``True`` the C pass or ``ValueError``.  Both give the

@@ -5,7 +5,7 @@ Per case ``<c>`` (extension from ``[output] format``):
 * ``joints_<c>``: desired (dashed) vs actual joint angles, one panel per joint
   (Figs 4-6 with ADC off, Figs 7-9 with ADC on);
 * ``base_attitude_<c>``: the deviation th0(t) - th0(0) on its own scale (Fig. 10);
-* ``tracking_error_<c>``: |e_i(t)| on a log scale;
+* ``tracking_error_<c>``: ``|e_i(t)|`` on a log scale;
 * ``control_<c>``: commanded u and delivered tau, drawn as steps (they are
   held over each step, theory.md §1), with a zoom on the first 0.5 s;
 * ``ee_path_<c>``: end-effector path in the inertial frame.
@@ -150,7 +150,7 @@ def base_attitude(res: SimResult, title: str, path: Path, figs: Figures) -> Path
 
 
 def tracking_error(res: SimResult, title: str, path: Path, figs: Figures) -> Path:
-    """|q_m - q_md| per joint on a log scale."""
+    """``|q_m - q_md|`` per joint on a log scale."""
     from .spatial_output import base_offsets
 
     fig, ax = plt.subplots(figsize=(7, 3.8))
@@ -299,7 +299,7 @@ def capture_workspace(robot: Robot, res: SimResult, planner, title: str, path: P
 
 
 def capture_distance(robot: Robot, res: SimResult, planner, title: str, path: Path, figs: Figures) -> Path:
-    """Relative distance |r_E - p_g| and relative speed |v_E - pd_g| on a log scale, capture time marked."""
+    """Relative distance ``|r_E - p_g|`` and relative speed ``|v_E - pd_g|`` on a log scale, capture time marked."""
     from .metrics import end_effector_motion
 
     tgt = planner.target

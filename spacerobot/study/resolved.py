@@ -36,7 +36,7 @@ def case_tables(case: CaseConfig) -> dict[str, dict]:
 
 
 def robot_table(obj) -> dict:
-    """The ``[robot]`` (or ``[model]``) keys of a planar ``RobotParams`` or a :class:`SpatialChain`."""
+    """The ``[robot]`` (or ``[model]``) keys of a planar ``RobotParams`` or a :class:`~spacerobot.study.spatial_chain.SpatialChain`."""
     if isinstance(obj, SpatialChain):
         table = {"spatial": True, **{k: getattr(obj, k) for k in SPATIAL_KEYS}}
         for k in LIMIT_FIELDS:  # written only when some joint has the limit, so unlimited robots keep their case ids

@@ -224,7 +224,7 @@ class Key:
 SIZES = {"n": lambda n: n, "n+1": lambda n: n + 1, "n+3": lambda n: n + 3, "n+6": lambda n: n + 6,
          "n+7": lambda n: n + 7, "2": lambda n: 2, "3": lambda n: 3, "3n": lambda n: 3 * n,
          "3n+3": lambda n: 3 * n + 3, "6n+6": lambda n: 6 * n + 6}
-"""Vector lengths of :attr:`Key.size` for n links."""
+"""Vector lengths of ``Key.size`` for n links."""
 
 
 ROBOT_KEYS: dict[str, Key] = {
@@ -455,7 +455,7 @@ class RunConfig:
     source: str
     cases: tuple
     sha256: str | None = None
-    """SHA-256 of the file's bytes (set by :func:`load`)."""
+    """SHA-256 of the file's bytes (set by :func:`~spacerobot.study.config.load`)."""
     inputs: tuple = ()
     """Other files the config read (``robot.urdf``), as given paths resolved against the config's folder."""
 

@@ -16,7 +16,7 @@ vector per quantity, bodies in order base, link 1, ..., link n:
 
 Flat vectors are what sweeps and Monte Carlo draws address: ``robot.inertias``
 sampled with a relative spread perturbs every element on its own.
-:meth:`SpatialChain.from_params` writes a :class:`SpatialParams` (a URDF's
+:meth:`~spacerobot.study.spatial_chain.SpatialChain.from_params` writes a :class:`~spacerobot.model.spatial_params.SpatialParams` (a URDF's
 chain) in this form; the URDF's fixed-joint rotations become rpy angles
 (:func:`matrix_rpy`), and the case is built from those numbers, so a case read
 from a URDF and its ``config.resolved.toml`` run bit for bit alike.
@@ -68,7 +68,7 @@ def _body_name(i: int) -> str:
 
 @dataclass(frozen=True)
 class SpatialChain:
-    """The ``[robot]`` (or ``[model]``) table of a spatial robot; checked, with its :class:`SpatialParams`.
+    """The ``[robot]`` (or ``[model]``) table of a spatial robot; checked, with its :class:`~spacerobot.model.spatial_params.SpatialParams`.
 
     Parameters
     ----------
@@ -97,7 +97,7 @@ class SpatialChain:
     Attributes
     ----------
     params : SpatialParams
-        The chain these numbers describe (``Robot(chain.params)`` is its :class:`SpatialRobot`).
+        The chain these numbers describe (``Robot(chain.params)`` is its :class:`~spacerobot.model.spatial_robot.SpatialRobot`).
 
     Raises
     ------
@@ -212,11 +212,11 @@ class SpatialChain:
 
     @property
     def has_motion_limits(self) -> bool:
-        """Some joint has a finite angle or rate limit (:attr:`SpatialParams.has_motion_limits`)."""
+        """Some joint has a finite angle or rate limit (:attr:`~spacerobot.model.spatial_params.SpatialParams.has_motion_limits`)."""
         return self.params.has_motion_limits
 
     def as_array(self) -> np.ndarray:
-        """The spatial kernels' parameter array (:meth:`SpatialParams.as_array`)."""
+        """The spatial kernels' parameter array (:meth:`~spacerobot.model.spatial_params.SpatialParams.as_array`)."""
         return self.params.as_array()
 
     def named_values(self) -> dict[str, float]:

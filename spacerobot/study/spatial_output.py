@@ -8,7 +8,7 @@ rotation from the initial base frame to the current one:
 
 - its rotation vector (:func:`attitude_rotvec`, the readable attitude columns
   ``att_x, att_y, att_z`` [rad], in the initial base frame);
-- its angle in [0, pi] (:func:`attitude_angle`, column ``att_angle`` and the
+- its angle in [0, pi] (:func:`~spacerobot.model.family.attitude_angle`, column ``att_angle`` and the
   summary's ``base_attitude_max_deviation``).
 """
 from __future__ import annotations
@@ -39,7 +39,7 @@ def base_offsets(res) -> tuple[int, int]:
 def attitude_rotvec(quat: np.ndarray) -> np.ndarray:
     """Rotation vector of ``R0(0)^T R0(t)`` per row [rad], shape (m, 3), in the initial base frame.
 
-    Its norm is :func:`attitude_angle`; its direction the axis.
+    Its norm is :func:`~spacerobot.model.family.attitude_angle`; its direction the axis.
     """
     d = relative_quaternions(quat)
     s = np.linalg.norm(d[:, :3], axis=1)
@@ -51,7 +51,7 @@ def attitude_rotvec(quat: np.ndarray) -> np.ndarray:
 
 def spatial_attitude(res) -> np.ndarray:
     """The angle of ``R0(0)^T R0(t)`` per row of a spatial run [rad]: the loop's own (``res.attitude``, the
-    engine's base-kind hook) when it recorded one, else :func:`attitude_angle` of the recorded quaternions."""
+    engine's base-kind hook) when it recorded one, else :func:`~spacerobot.model.family.attitude_angle` of the recorded quaternions."""
     return res.attitude if res.attitude is not None else attitude_angle(res.q[:, 3:7])
 
 

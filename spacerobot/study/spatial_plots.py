@@ -136,7 +136,7 @@ def control(res, title: str, path: Path, figs: Figures, zoom_s: float = 0.5) -> 
 
 
 def tracking_error(res, title: str, path: Path, figs: Figures) -> Path:
-    """|q_m - q_md| per joint on a log scale, drawn as its per-bin maximum when dense (the upper envelope)."""
+    """``|q_m - q_md|`` per joint on a log scale, drawn as its per-bin maximum when dense (the upper envelope)."""
     from .plots import envelope
 
     fig, ax = plt.subplots(figsize=(7, 3.8))

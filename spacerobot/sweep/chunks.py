@@ -161,7 +161,7 @@ def scan_chunks(out: Path) -> tuple[dict[str, dict], list[tuple[Path, str]]]:
     done : dict
         ``{case id: summary}`` of every intact chunk.
     damaged : list of (Path, str)
-        Each damaged chunk and why (see :func:`_chunk_records`); none of its
+        Each damaged chunk and why (see ``_chunk_records``); none of its
         records is used.
     """
     done, damaged = {}, []

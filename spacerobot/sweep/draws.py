@@ -214,5 +214,5 @@ def uniform(rng, low: tuple, high: tuple) -> list[float]:
 
 
 def normal(rng, mean: tuple, std: tuple) -> list[float]:
-    """``Generator.normal(mean, std)`` (NumPy's generator: only a :class:`_NumpyStream` draws it)."""
+    """``Generator.normal(mean, std)`` (NumPy's generator: only a ``_NumpyStream`` draws it)."""
     return [float(x) for x in np.asarray(rng.rng.normal(mean, std), float).reshape(len(mean))]

@@ -6,7 +6,7 @@
 * two grid axes: ``heatmap.png``, the same two metrics as heatmaps (median
   over samples);
 * Monte Carlo: ``mc_histograms.png`` and ``mc_ecdf.png`` of the tracking
-  error, the attitude deviation and the peak |u|, with the thresholds and the
+  error, the attitude deviation and the peak ``|u|``, with the thresholds and the
   fraction of cases within them (Wilson 95 % interval).
 
 Diverged cases are left out of the metric plots and count as outside the

@@ -26,7 +26,7 @@ class Summaries:
 
     A summary is a few dozen keys, the same for every case of a status, and
     their numbers: each is kept as its key tuple (one shared tuple per
-    shape) and its values in :mod:`marshal` form (binary floats, exact), about
+    shape) and its values in ``marshal`` form (binary floats, exact), about
     a kB instead of the eight of a dict of lists of floats.  Reading one
     gives a fresh dict, equal to the one stored.
     """
@@ -155,7 +155,7 @@ def _head(sw: Sweep, sc, status, cols: list | None) -> list:
 
 def streamed_cells(sw: Sweep, sc, s: dict, texts: dict | None, widths: dict) -> list:
     """``csv_cells(table_row(sw, sc, s', widths, names=False)[1])`` in one pass, where ``s'`` is ``s``
-    with the float texts of ``texts`` in (:func:`_with_texts`): a streamed row of :class:`StreamedTable`.
+    with the float texts of ``texts`` in (``_with_texts``): a streamed row of :class:`StreamedTable`.
 
     ``texts`` (``{key: repr text or list of them}``, :func:`~spacerobot.sweep.chunks.record_line`) is
     taken for a scalar or vector column; a ``"json"`` one writes its value's sorted JSON, the
@@ -214,7 +214,7 @@ def table_rows(sw: Sweep, summaries, widths: dict):
 
 def csv_cells(row: list) -> list:
     """A row as ``csv.writer`` writes ``results.csv``: it writes a float as its repr, an int or str as str,
-    None as "" (:func:`_cell`'s text for those); booleans and vectors are given as :func:`_cell`'s text."""
+    None as "" (``_cell``'s text for those); booleans and vectors are given as ``_cell``'s text."""
     return [_csv_cell(v) for v in row]
 
 
@@ -251,7 +251,7 @@ class StreamedTable:
     (:class:`MainMetrics`, status, window).  The widths of all cases are
     the widths of the last (:func:`widen` is monotone); when a case widens
     them, the rows before it were written too narrow, so the table is
-    dropped and :meth:`finish` says so (the caller writes it the whole way,
+    dropped and ``finish`` says so (the caller writes it the whole way,
     :func:`write_csv`).  The file is a temporary name of the output rule
     until :meth:`commit` renames it, so ``results.csv`` is complete or
     absent, as :func:`write_csv`'s.
@@ -405,7 +405,7 @@ Z_95 = 1.959963984540054
 def wilson_interval(k: int, n: int, confidence: float = 0.95) -> tuple[float, float]:
     """Wilson score interval of a binomial proportion ``k / n`` (docs/theory.md §9).
 
-    The operations of :meth:`scipy.stats.binomtest`'s
+    The operations of ``scipy.stats.binomtest``'s
     ``proportion_ci(method="wilson")`` (Newcombe 1998, without continuity
     correction), so its numbers bit for bit (tests/test_sweep_fast.py),
     without importing ``scipy.stats`` (a second of a sweep's start-up):
@@ -468,7 +468,7 @@ def largest(v) -> float:
 
 def main_metrics(summary: dict) -> dict[str, float]:
     """The metrics the figures and the report use: max over joints of the error after the case's
-    ``metrics.settle_after`` (``max_abs_joint_error_after_settle``), base attitude deviation, peak |u|,
+    ``metrics.settle_after`` (``max_abs_joint_error_after_settle``), base attitude deviation, peak ``|u|``,
     and capture success.
 
     NaN where a metric is missing or the case did not run to the end (a

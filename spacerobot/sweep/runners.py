@@ -29,7 +29,7 @@ class Interrupted(Interrupt):
 
 # ---------------------------------------------------------------- running
 def chunk_size(sw: Sweep, n_cases: int, workers: int) -> int:
-    """Cases per chunk: about :data:`CHUNK_TARGET_S` of work, and at least 4 chunks per worker.
+    """Cases per chunk: about ``CHUNK_TARGET_S`` of work, and at least 4 chunks per worker.
 
     Parameters
     ----------
@@ -151,7 +151,7 @@ class ThreadRunner:
     SIGTERM, an error), it sets the stop flag, which the threads check before
     each chunk and each case and the loops check every step (the reference
     loop) or every call of a Python controller (the compiled loop).  It waits
-    at most :data:`STOP_WAIT_S` for them; a thread still busy (a controller
+    at most ``STOP_WAIT_S`` for them; a thread still busy (a controller
     call that itself takes long, or a compiled case with a built-in law) is a
     daemon and never holds up the exit.  Its chunk is abandoned and is run
     again by ``--resume``.

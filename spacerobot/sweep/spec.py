@@ -65,7 +65,7 @@ class Vary:
 class SweepCase:
     """One generated case: its id, place in the sweep, swept inputs and config.
 
-    A Monte Carlo sample validated the fast way (:class:`_FastSamples`)
+    A Monte Carlo sample validated the fast way (``_FastSamples``)
     keeps only its id, place and inputs (well under a kB); :attr:`case`
     builds its config again from the grid point's validated case and the
     drawn inputs whenever it is read, so a sweep holds the configs of the
@@ -240,7 +240,7 @@ def _nominal(base: dict, parts: tuple):
 
 
 def _copy_tables(tables: dict) -> dict:
-    """A copy of nested tables deep enough for :func:`_set`: dicts are copied, leaf values shared.
+    """A copy of nested tables deep enough for ``_set``: dicts are copied, leaf values shared.
 
     Nothing downstream mutates a leaf (``_set`` replaces it, ``config.parse``
     copies what it keeps), so this replaces a ``copy.deepcopy`` that was a
@@ -636,7 +636,7 @@ FAST_KEYS = {
     "model": ("com_offsets", "masses", "inertias", "tip_mass", "tip_inertia"),
     "deadzone": ("k", "d_plus", "d_minus"),
 }
-"""Monte Carlo keys whose draws :class:`_FastSamples` validates alone: each is a field of its section's
+"""Monte Carlo keys whose draws ``_FastSamples`` validates alone: each is a field of its section's
 domain object, whose constructor checks its range, and no other key of the case follows it but the
 model's copy of a plant key (theory.md §1)."""
 
@@ -793,7 +793,7 @@ POSITIVE_FIELDS = ("masses", "inertias")
 def _positive_draws(obj, values: dict) -> bool:
     """Whether ``values`` are drawn masses or inertias of the planar ``RobotParams`` ``obj`` that its
     constructor would keep as they are: tuples of finite floats > 0, as long as the field's own.  Such
-    a draw needs no constructor run (:func:`_validated_copy`); any other goes through ``replace``."""
+    a draw needs no constructor run (``_validated_copy``); any other goes through ``replace``."""
     if type(obj) is not RobotParams:
         return False
     for k, v in values.items():

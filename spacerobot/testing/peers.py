@@ -5,7 +5,7 @@ call and raises ``ImportError`` if it is absent.  Both model the base as a
 PX-PY-RZ chain (two prismatic joints then a revolute joint about z, through
 the base CoM), followed by the n revolute joints of the arm (theory.md §1,
 theory.md §1).  A tip body is a separate rigid body fixed to link n at its
-tip, so these models check the lumping of :meth:`RobotParams.as_array`
+tip, so these models check the lumping of :meth:`~spacerobot.model.params.RobotParams.as_array`
 rather than repeat it.
 """
 from __future__ import annotations
