@@ -219,8 +219,7 @@ def demand_order(defs: list[tuple[str, str]], outs: list[tuple[str, str]]) -> li
     definition is emitted (depth first) just before the first output that
     needs it, outputs taken in their order.  The statements are the same, so
     are the numbers bit for bit; the live ranges are shorter, so the compiler
-    spills fewer registers (``sr3_mass_bias_k`` with ``-mavx2``: 534 -> 467
-    instructions a call).
+    spills fewer registers.
 
     Parameters
     ----------

@@ -65,6 +65,10 @@ MD_REFERENCE = re.compile(r"(?<![\w./-])[\w./-]*\w\.md\b")
 EXCEPTIONS: tuple[tuple[str, str, str], ...] = ()
 """``(path relative to the root, pattern name, reason)``: a match that must stay.  Empty."""
 
+PROVENANCE = re.compile(r'^\s*"(?:time|commit)": ')
+"""A benchmark result's provenance lines (``benchmarks/results_*.json``, ``"time"`` and ``"commit"`` of its
+``provenance`` record): the one place a date and a commit belong, shown as the performance page's provenance line."""
+
 
 def files_of(scope: str) -> list[Path]:
     """The text files of one scope, sorted."""
@@ -88,8 +92,11 @@ def findings(path: Path, md_names: frozenset[str], exceptions=None) -> list[str]
     rel = path.relative_to(ROOT).as_posix()
     allowed = {name for f, name, _ in (EXCEPTIONS if exceptions is None else exceptions) if f == rel}
     out = []
+    results = path.parent.name == "benchmarks" and path.name.startswith("results_") and path.suffix == ".json"
     for lineno, line in enumerate(path.read_text(encoding="utf-8", errors="replace").splitlines(), 1):
         for name, pattern in PATTERNS.items():
+            if results and name in ("date", "commit hash") and PROVENANCE.match(line):
+                continue
             if name not in allowed:
                 out += [f"{rel}:{lineno}: {name}: {m.group(0)!r} in {line.strip()[:160]!r}" for m in pattern.finditer(line)]
         if "missing .md file" not in allowed:

@@ -108,10 +108,9 @@ def plan_rows(planner, q0, params: RobotParams, h: float, n_steps: int, compiled
     - ``compiled`` and a built-in planner: the compiled loop runs the planner
       against a plant that no torque reaches (a stand-in law behind a dead
       zone of width 1e300), so the plant stays at rest and the recorded plan
-      is, bit for bit, the plan the compiled run of the case will follow
-      (about 10 ms for 6600 steps);
+      is, bit for bit, the plan the compiled run of the case will follow;
     - otherwise the planner is integrated by RK4 in Python, as the reference
-      loop does (about 0.6 s for 6600 steps).
+      loop does.
 
     Parameters
     ----------

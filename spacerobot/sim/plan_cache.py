@@ -43,8 +43,7 @@ PLAN_CACHE_BYTES = 16 * 2**20
 
 MISSES_BEFORE_GIVING_UP = 64
 """A :class:`PlanCache` that has missed this many times without one hit keeps no more plans (a study whose cases
-never share a plan, such as a Monte Carlo of the model, then pays no copy per case: about 0.1-0.25 ms for the
-paper case's 580 kB)."""
+never share a plan, such as a Monte Carlo of the model, then pays no copy of the plan's rows per case)."""
 
 
 def plan_key(case: dict, q0) -> bytes:

@@ -180,8 +180,8 @@ def check_plan_limits(case: CaseConfig) -> None:
 
     The plan does not depend on the plant, so it is computed alone before
     anything is simulated (:func:`spacerobot.sim.limits.plan_rows`: by the
-    compiled planner for ``sim.engine = "compiled"``, about 10 ms for 6600
-    steps; by the Python planner for the reference loop, about 0.6 s).  Only
+    compiled planner for ``sim.engine = "compiled"``, by the Python planner
+    for the reference loop).  Only
     for a robot with finite ``joint_lower``, ``joint_upper`` or
     ``joint_velocity``, and once per distinct plan.
 

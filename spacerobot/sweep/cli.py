@@ -83,8 +83,7 @@ from .chunks import CHUNKS, CHUNK_END, record_line, scan_chunks
 
 """Default of ``sweep.max_cases``: a sweep with more cases is refused before any is built.
 
-Every case is generated and validated up front (about 1 ms and a few kB
-each), so this bounds the start-up time and memory of a sweep; a larger study
+Every case is generated and validated up front, so this bounds the start-up time and memory of a sweep; a larger study
 raises the key (or is split into several sweeps)."""
 
 
