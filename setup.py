@@ -19,9 +19,12 @@ import os
 import platform
 from pathlib import Path
 
-BASELINE_ARGS = ["-O3", "-fno-math-errno", "-ffp-contract=off"]
+BASELINE_ARGS = ["-O3", "-fno-math-errno", "-ffp-contract=off", "-Wno-psabi"]
 """Every build: no errno from libm, and no fused multiply-add contraction (a fused ``a * b + c`` rounds once,
-so contraction would move results at rounding level from one compiler or target to the next)."""
+so contraction would move results at rounding level from one compiler or target to the next).  ``-Wno-psabi``:
+the engine's four-lane helpers pass a 32-byte vector by value, which the compiler notes changes the ABI
+without AVX; they are all static inline (``spacerobot/sim/vmath.h``, ``engine.c``), so no such call crosses
+an ABI boundary."""
 
 AVX2_ARGS = ["-mavx2", "-mno-fma"]
 """The opt-in x86-64 AVX2 code.  ``-mno-fma``: with FMA enabled GCC's SLP vectorizer fuses the RK4 stages'

@@ -30,7 +30,7 @@ def setup_py():
 @pytest.mark.parametrize("machine", ["x86_64", "AMD64", "aarch64", "arm64", "ppc64le"])
 def test_the_default_build_is_the_baseline_on_every_architecture(setup_py, machine):
     args = setup_py.compile_args(machine, AVX2_CPU, {})
-    assert args == ["-O3", "-fno-math-errno", "-ffp-contract=off"]
+    assert args == ["-O3", "-fno-math-errno", "-ffp-contract=off", "-Wno-psabi"]
     assert not any(a.startswith("-m") for a in args)  # no target flag at all: the compiler's baseline
     assert setup_py.libmvec_probe(args, {}) is None  # and libmvec is not even tried
 

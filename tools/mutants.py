@@ -100,7 +100,7 @@ SPATIAL_STUDY_TESTS = ("tests/test_spatial_output.py", "tests/test_on_plan.py", 
 MUTATIONS = [
     # ---------------------------------------------------------------- controller.py (docs/theory.md §4)
     Mutation("py: epsilon dropped from the delta_hat update", "spacerobot/control/laws.py",
-             "z + h * self.gains.epsilon * np.abs(sigma)", "z + h * np.abs(sigma)"),
+             "z + h * np.asarray(self.gains.epsilon) * np.abs(sigma)", "z + h * np.abs(sigma)"),
     Mutation("py: (1 + a^-1 g1 abs(e)^(g1-1)) factor dropped", "spacerobot/control/laws.py",
              "sig(ed, 2.0 - g.gamma2) * (1.0 + g.gamma1 / self._alpha * ae ** (g.gamma1 - 1.0))",
              "sig(ed, 2.0 - g.gamma2)"),
@@ -145,7 +145,7 @@ MUTATIONS = [
              "fast && j < 2 ? md->inv_sqrt_m", "fast && j < 3 ? md->inv_sqrt_m"),
     # ---------------------------------------------------------------- engine.c controller (docs/theory.md §4)
     Mutation("C: epsilon dropped from the delta_hat update", "spacerobot/sim/engine_chain.h",
-             "dhat[i] + c->h * c->epsilon * fabs(gs[i])", "dhat[i] + c->h * fabs(gs[i])"),
+             "dhat[i] + c->h * c->epsilon[i] * fabs(gs[i])", "dhat[i] + c->h * fabs(gs[i])"),
     Mutation("C: (1 + a^-1 g1 abs(e)^(g1-1)) factor dropped", "spacerobot/sim/engine_chain.h",
              "* sig_ed_2mg2 * (1.0 + c->gamma1 / c->alpha[i] * pe);", "* sig_ed_2mg2;"),
     Mutation("C: sigma = Gamma s without D*^-1", "spacerobot/sim/engine_chain.h",
@@ -252,7 +252,7 @@ MUTATIONS = [
     Mutation("py baseline: smooth inverse uses sgn", "spacerobot/control/laws.py",
              "u_dz = -delta_hat * np.tanh(s / g.width)", "u_dz = -delta_hat * np.sign(s)", first=BASELINE_TESTS),
     Mutation("py baseline: epsilon dropped from the delta_hat update", "spacerobot/control/laws.py",
-             "z + h * self.gains.epsilon * np.abs(s)", "z + h * np.abs(s)", first=BASELINE_TESTS),
+             "z + h * np.asarray(self.gains.epsilon) * np.abs(s)", "z + h * np.abs(s)", first=BASELINE_TESTS),
     # ---------------------------------------------------------------- engine_chain.h baseline_law()
     Mutation("C baseline: CT Kp term sign", "spacerobot/sim/engine_chain.h",
              "a_eq[i] = qdd_md[i] - c->kd[i] * ed - c->kp[i] * e;", "a_eq[i] = qdd_md[i] - c->kd[i] * ed + c->kp[i] * e;", first=BASELINE_TESTS),
@@ -267,7 +267,7 @@ MUTATIONS = [
     Mutation("C baseline: smooth inverse tanh(s*w)", "spacerobot/sim/engine_chain.h",
              "tanh(s[i] / c->width)", "tanh(s[i] * c->width)", first=BASELINE_TESTS),
     Mutation("C baseline: epsilon dropped from the delta_hat update", "spacerobot/sim/engine_chain.h",
-             "dhat[i] + c->h * c->epsilon * fabs(s[i])", "dhat[i] + c->h * fabs(s[i])", first=BASELINE_TESTS),
+             "dhat[i] + c->h * c->epsilon[i] * fabs(s[i])", "dhat[i] + c->h * fabs(s[i])", first=BASELINE_TESTS),
     # ---------------------------------------------------------------- actuation.py, sim.py
     Mutation("py actuation: saturation lower side clamps to +u_max", "spacerobot/control/actuation.py",
              "np.where(u < -u_max, -u_max, u)", "np.where(u < -u_max, u_max, u)", first=BASELINE_TESTS),

@@ -19,6 +19,7 @@ eliminate the 6-DoF base (:meth:`~spacerobot.model.spatial_robot.SpatialRobot.re
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -33,6 +34,75 @@ from .protocols import Reference
 def sig(x: np.ndarray, a: float) -> np.ndarray:
     """``|x|^a sgn(x)`` elementwise (NaN stays NaN)."""
     return np.abs(x) ** a * np.sign(x)
+
+
+
+PAPER_EPSILON = 0.5
+"""The paper's ADC adaptation rate epsilon, eq. (33), tuned on its robot."""
+
+PAPER_LIGHTEST_REDUCED_INERTIA = 2.839258
+"""The smallest diagonal entry of the paper robot's reduced inertia ``D*`` at the paper's initial pose [kg m^2]
+(joint 3, 2.8392589 kg m^2; theory.md §9): the joint the paper's epsilon was tuned on that reacts most to it.
+Cut down in the 7th digit so that this joint's own bound, eq. (33a), is not below 0.5
+(``tests/test_gain_transfer.py`` recomputes it from the kernels)."""
+
+
+def per_joint(value, n: int, name: str) -> np.ndarray:
+    """``value`` as ``n`` positive numbers: one number is every joint's; raises ``ValueError`` naming ``name``."""
+    if np.ndim(value) == 0:
+        return np.full(n, check_scalar(value, name, 0.0))
+    v = check_positive_vector(value, None, name)
+    if v.size != n:
+        raise ValueError(f"{name}: must have {n} values (one per joint) or one, got {v.size}")
+    return v
+
+
+def epsilon_bound(reduced_inertia_diag) -> np.ndarray:
+    """The largest adaptation rate per joint that adapts no faster than the paper's law, eq. (33a).
+
+    ``delta_hat`` moves joint i's acceleration at ``epsilon_i |sigma_i| / D*_ii`` with
+    ``sigma_i = (D*^-1 Gamma s)_i``, so at the same error state a joint's adaptation acts in proportion to
+    ``epsilon_i / D*_ii^2``.  Holding that at the paper's value for its most sensitive joint gives
+    ``epsilon_i <= 0.5 (D*_ii / 2.839258 kg m^2)^2``.
+
+    Parameters
+    ----------
+    reduced_inertia_diag : array_like, shape (n,)
+        ``D*_ii`` at the initial pose [kg m^2].
+
+    Returns
+    -------
+    ndarray, shape (n,)
+    """
+    d = np.asarray(reduced_inertia_diag, dtype=float)
+    return PAPER_EPSILON * (d / PAPER_LIGHTEST_REDUCED_INERTIA) ** 2
+
+
+def transferred_epsilon(reduced_inertia_diag) -> tuple:
+    """The default adaptation rate of a robot: the paper's 0.5, lowered to :func:`epsilon_bound` on a joint
+    lighter than the paper's lightest, eq. (33a).  On the paper's robot every joint keeps 0.5.
+
+    Parameters
+    ----------
+    reduced_inertia_diag : array_like, shape (n,)
+        ``D*_ii`` at the initial pose [kg m^2].
+
+    Returns
+    -------
+    tuple of n float
+        Each cut down to 4 significant digits (the value is a rule, not a tuned number, and written so it
+        reads as one), never above its bound.
+    """
+    return tuple(_down_to_4_digits(min(PAPER_EPSILON, b)) for b in epsilon_bound(reduced_inertia_diag).tolist())
+
+
+def _down_to_4_digits(x: float) -> float:
+    """The largest number of 4 significant digits not above ``x > 0``."""
+    scale = 10.0 ** (math.floor(math.log10(x)) - 3)
+    r = float(f"{math.floor(x / scale) * scale:.4g}")
+    while r > x:
+        r = float(f"{r - scale:.4g}")
+    return r
 
 
 @dataclass(frozen=True)
@@ -50,8 +120,10 @@ class NFTSMGains:
         Reaching-law coefficients, eq. (30) [rad/s^2].
     r1, r2 : float
         Reaching-law powers, ``r1 > 1``, ``0 < r2 < 1``.
-    epsilon : float, > 0
-        ADC adaptation rate, eq. (33).
+    epsilon : float or tuple of n float, > 0
+        ADC adaptation rate per joint, eq. (33); one number is every joint's.
+        A config that leaves it unset gets :func:`transferred_epsilon` of the
+        robot (the paper's 0.5, lowered on joints lighter than the paper's).
     delta_hat0 : tuple of n float, >= 0
         Initial dead-zone bound estimate [N m].
     adc : bool
@@ -81,7 +153,7 @@ class NFTSMGains:
     mu2: tuple = (2.0, 2.0, 2.0)
     r1: float = 5.0 / 3.0
     r2: float = 3.0 / 5.0
-    epsilon: float = 0.5
+    epsilon: float | tuple = 0.5
     delta_hat0: tuple = (50.0, 50.0, 20.0)
     adc: bool = True
     boundary_layer: float = 0.0
@@ -92,6 +164,7 @@ class NFTSMGains:
             vectors[name] = check_positive_vector(getattr(self, name), None, name)
         vectors["delta_hat0"] = check_positive_vector(self.delta_hat0, None, "delta_hat0", allow_zero=True)
         n = vectors["alpha"].size
+        vectors["epsilon"] = per_joint(self.epsilon, n, "epsilon")
         for name, v in vectors.items():
             if v.size != n:
                 raise ValueError(f"{name}: must have {n} values like alpha, got {v.size}")
@@ -103,7 +176,6 @@ class NFTSMGains:
             "gamma2": gamma2,
             "r1": check_scalar(self.r1, "r1", 1.0),
             "r2": check_scalar(self.r2, "r2", 0.0, 1.0),
-            "epsilon": check_scalar(self.epsilon, "epsilon", 0.0),
             "boundary_layer": check_scalar(self.boundary_layer, "boundary_layer", 0.0, low_open=False),
         }
         for name, v in scalars.items():
@@ -184,7 +256,7 @@ class NFTSMController(_JointSpaceLaw):
         """
         u, u1, u2, s, sigma = self.law(q, qd, ref, z)
         self.last_parts = (u1, u2, s, sigma)
-        z_next = z + h * self.gains.epsilon * np.abs(sigma) if self.gains.adc else z.copy()
+        z_next = z + h * np.asarray(self.gains.epsilon) * np.abs(sigma) if self.gains.adc else z.copy()
         return u, z_next
 
 
@@ -208,8 +280,8 @@ class BaselineGains:
         The dead-zone bound used by the inverse (initial value if adapted) [N m].
     adapt : bool
         Adapt ``delta_hat`` by eq. (33) with ``|s|``: ``delta_hat += h epsilon |s|``.
-    epsilon : float, > 0
-        Adaptation rate.
+    epsilon : float or tuple of n float, > 0
+        Adaptation rate per joint; one number is every joint's.
 
     Notes
     -----
@@ -224,7 +296,7 @@ class BaselineGains:
     width: float = 0.01
     delta_hat0: tuple = (50.0, 50.0, 20.0)
     adapt: bool = False
-    epsilon: float = 0.5
+    epsilon: float | tuple = 0.5
 
     def _check_common(self) -> int:
         lam = check_positive_vector(self.lam, None, "lam")
@@ -236,7 +308,7 @@ class BaselineGains:
         if self.dz_inverse not in DZ_INVERSES:
             raise ValueError(f"dz_inverse: must be one of {', '.join(DZ_INVERSES)}, got {self.dz_inverse!r}")
         object.__setattr__(self, "width", check_scalar(self.width, "width", 0.0))
-        object.__setattr__(self, "epsilon", check_scalar(self.epsilon, "epsilon", 0.0))
+        object.__setattr__(self, "epsilon", tuple(float(x) for x in per_joint(self.epsilon, lam.size, "epsilon")))
         if not isinstance(self.adapt, (bool, np.bool_)):
             raise ValueError(f"adapt: must be true or false, got {self.adapt!r}")
         return lam.size
@@ -340,5 +412,5 @@ class BaselineController(_JointSpaceLaw):
         """Controller protocol: ``(u, delta_hat_next)``; ``last_parts`` is ``(u_eq, u_sw, s, s)``."""
         u, u_eq, u_sw, s = self.law(q, qd, ref, z)
         self.last_parts = (u_eq, u_sw, s, s)
-        z_next = z + h * self.gains.epsilon * np.abs(s) if self.gains.adapt else z.copy()
+        z_next = z + h * np.asarray(self.gains.epsilon) * np.abs(s) if self.gains.adapt else z.copy()
         return u, z_next

@@ -60,7 +60,7 @@ cdef extern from "engine.h" nogil:
         double mu2[SR_MAX_NJ]
         double r1
         double r2
-        double epsilon
+        double epsilon[SR_MAX_NJ]
         double delta_hat0[SR_MAX_NJ]
         int adc
         double boundary_layer
@@ -290,7 +290,7 @@ cdef int _call_user(void *ctx, double t, const double *q, const double *qd, cons
         return 1
 
 
-VECTOR_FIELDS = ("dz_k", "dz_plus", "dz_minus", "xi", "alpha", "beta", "mu1", "mu2", "delta_hat0", "k_ctrl",
+VECTOR_FIELDS = ("dz_k", "dz_plus", "dz_minus", "xi", "alpha", "beta", "mu1", "mu2", "epsilon", "delta_hat0", "k_ctrl",
                  "kp", "kd", "lam", "reach_gain", "u_max", "dist_amp", "dist_freq", "dist_phase")
 """Per-joint fields of the case dict (n values each)."""
 
@@ -318,6 +318,7 @@ cdef int _case(dict case, sr_case_t *c) except -1:
     _fill(c.beta, case["beta"], nj)
     _fill(c.mu1, case["mu1"], nj)
     _fill(c.mu2, case["mu2"], nj)
+    _fill(c.epsilon, case["epsilon"], nj)
     _fill(c.delta_hat0, case["delta_hat0"], nj)
     _fill(c.k_ctrl, case["k_ctrl"], nj)
     _fill(c.kp, case["kp"], nj)
@@ -329,7 +330,7 @@ cdef int _case(dict case, sr_case_t *c) except -1:
     _fill(c.dist_freq, case["dist_freq"], nj)
     _fill(c.dist_phase, case["dist_phase"], nj)
     c.gamma1, c.gamma2 = case["gamma1"], case["gamma2"]
-    c.r1, c.r2, c.epsilon = case["r1"], case["r2"], case["epsilon"]
+    c.r1, c.r2 = case["r1"], case["r2"]
     c.boundary_layer = case["boundary_layer"]
     c.law, c.dz_inverse, c.adapt = case["law"], case["dz_inverse"], 1 if case["adapt"] else 0
     c.phi, c.width = case["phi"], case["width"]

@@ -55,7 +55,8 @@ typedef struct {
     double alpha[SR_MAX_NJ], beta[SR_MAX_NJ];
     double gamma1, gamma2;
     double mu1[SR_MAX_NJ], mu2[SR_MAX_NJ];
-    double r1, r2, epsilon;
+    double r1, r2;
+    double epsilon[SR_MAX_NJ];           /* ADC / baseline adaptation rate per joint, eq. (33)          */
     double delta_hat0[SR_MAX_NJ];
     int adc;
     double boundary_layer;

@@ -66,7 +66,7 @@ def _law_fields(controller, n: int) -> dict:
     fields = {
         "alpha": list(nftsm.alpha), "beta": list(nftsm.beta), "gamma1": nftsm.gamma1, "gamma2": nftsm.gamma2,
         "mu1": list(nftsm.mu1), "mu2": list(nftsm.mu2), "r1": nftsm.r1, "r2": nftsm.r2,
-        "epsilon": nftsm.epsilon, "delta_hat0": list(nftsm.delta_hat0), "adc": bool(nftsm.adc),
+        "epsilon": list(nftsm.epsilon), "delta_hat0": list(nftsm.delta_hat0), "adc": bool(nftsm.adc),
         "boundary_layer": nftsm.boundary_layer,
         "kp": [1.0] * n, "kd": [1.0] * n, "lam": [1.0] * n, "reach_gain": [0.0] * n, "phi": 1.0, "width": 1.0,
         "dz_inverse": 0, "adapt": False,
@@ -78,7 +78,7 @@ def _law_fields(controller, n: int) -> dict:
         ct = isinstance(g, ComputedTorqueGains)
         fields.update(
             law=LAWS["computed_torque" if ct else "smc"], lam=list(g.lam), dz_inverse=DZ_INVERSE_CODES[g.dz_inverse],
-            width=g.width, adapt=bool(g.adapt), epsilon=g.epsilon, delta_hat0=list(g.delta_hat0),
+            width=g.width, adapt=bool(g.adapt), epsilon=list(g.epsilon), delta_hat0=list(g.delta_hat0),
         )
         if ct:
             fields.update(kp=list(g.kp), kd=list(g.kd))

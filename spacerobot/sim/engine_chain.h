@@ -1499,7 +1499,7 @@ static void controller(const sr_case_t *c, const mass_factor_t *f, const double 
                 sw = sgn(gs[i]);
             }
             u2 = -sw * dhat[i];                                /* eq. (32) */
-            dhat_next[i] = dhat[i] + c->h * c->epsilon * fabs(gs[i]); /* eq. (33) */
+            dhat_next[i] = dhat[i] + c->h * c->epsilon[i] * fabs(gs[i]); /* eq. (33) */
         }
         parts[i] = u[i];
         parts[NJ + i] = u2;
@@ -1533,7 +1533,7 @@ static void baseline_law(const sr_case_t *c, const mass_factor_t *f, const doubl
         dz[i] = c->dz_inverse == SR_DZI_SWITCHING ? -dhat[i] * sgn(s[i])
                 : c->dz_inverse == SR_DZI_SMOOTH  ? -dhat[i] * tanh(s[i] / c->width)
                                                   : 0.0;
-        dhat_next[i] = c->adapt ? dhat[i] + c->h * c->epsilon * fabs(s[i]) : dhat[i];
+        dhat_next[i] = c->adapt ? dhat[i] + c->h * c->epsilon[i] * fabs(s[i]) : dhat[i];
     }
     reduced_mass_times(f, a_eq, Da_eq);
     reduced_mass_times(f, a_sw, Da_sw);

@@ -25,10 +25,9 @@
 typedef double sr_v4d __attribute__((vector_size(4 * sizeof(double))));
 typedef long long sr_v4i __attribute__((vector_size(4 * sizeof(long long)))); /* sr_v4d comparisons: 0 or -1 */
 
-/* Every function that takes or returns an sr_v4d by value (here and in engine.c, which includes this first) is
- * static inline, so no such call crosses an ABI boundary: GCC's note that a 32-byte vector is passed differently
- * without AVX (-Wpsabi, on the portable build) does not concern this code. */
-#pragma GCC diagnostic ignored "-Wpsabi"
+/* Every function that takes or returns an sr_v4d by value (here and in engine.c) is static inline, so no such
+ * call crosses an ABI boundary; setup.py builds with -Wno-psabi, the compiler's note that a 32-byte vector is
+ * passed differently without AVX not concerning this code. */
 
 #ifndef SR_LIBMVEC
 #define SR_LIBMVEC 0

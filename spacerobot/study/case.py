@@ -4,11 +4,16 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Callable
 
+import warnings
+
 import numpy as np
 
 from ..plan.capture import CapturePlanner, SpatialCapturePlanner
+from .config import reduced_inertia_at_start
 from .schema import CAPTURE_MODE, CaseConfig, ConfigError
-from ..control.laws import BaselineController, NFTSMController
+from .._validate import show
+from ..control.laws import (PAPER_LIGHTEST_REDUCED_INERTIA, BaselineController, NFTSMController, epsilon_bound,
+                            transferred_epsilon)
 from ..model.robot import Robot
 from ..sim.engine import compiled_plan_rate, simulate_compiled
 from .metrics import capture_miss, capture_summary, summarize
@@ -92,6 +97,32 @@ def make_controller(case: CaseConfig, model: Robot):
         return g.build(model)
     except ValueError as exc:
         raise ConfigError(f"controller.{exc}") from None
+
+
+def gain_warnings(case: CaseConfig) -> list[str]:
+    """One line for a law gain that adapts faster than the paper's law does on its robot (theory.md eq. (33a)).
+
+    The NFTSM's ``epsilon_i`` acts on joint i's acceleration in proportion to ``epsilon_i / D*_ii^2``; above
+    :func:`~spacerobot.control.laws.epsilon_bound` a light joint's dead-zone estimate grows faster than the
+    paper's did, its switching with it, until the joint chatters or leaves its rate limit.  The line names the
+    joints, their ``D*_ii`` and bounds, and a value that meets them.  An unset ``epsilon`` meets them by
+    construction.
+    """
+    g = case.controller
+    if case.controller_type != "nftsm" or not g.adc:
+        return []
+    d = reduced_inertia_at_start(case)
+    bound = epsilon_bound(d)
+    eps = np.asarray(g.epsilon)
+    over = np.flatnonzero(eps > bound * (1.0 + 1e-6))
+    if over.size == 0:
+        return []
+    joints = "; ".join(f"joint {i + 1}: {eps[i]:.3g} > {bound[i]:.3g} (D*_{i + 1}{i + 1} = {d[i]:.3g} kg m^2)"
+                       for i in over)
+    fix = [min(e, b) for e, b in zip(eps.tolist(), transferred_epsilon(d))]
+    return [f"controller.epsilon adapts faster than the paper's law on {joints}; bound 0.5 (D*_ii / "
+            f"{PAPER_LIGHTEST_REDUCED_INERTIA:.7g} kg m^2)^2, docs/theory.md eq. (33a): the joint may chatter and leave "
+            f"its rate limit; epsilon = {show(fix)} meets it"]
 
 
 def build(case: CaseConfig):
@@ -240,6 +271,9 @@ def run_case(case: CaseConfig, progress: Callable[[int], None] | None = None, wa
     """
     robot, planner, model = _plant_and_plan(case)
     controller = make_controller(case, model) if controller is None else controller
+    if warn:
+        for line in gain_warnings(case):
+            warnings.warn(line, stacklevel=2)
     engine = case.sim.engine
     if engine == "compiled" and isinstance(case.robot, SpatialChain) and not compiled_runs_spatial(robot.n_joints):
         engine = "python"  # this build's compiled loop has no spatial chains of this length
@@ -294,7 +328,9 @@ def describe(case: CaseConfig) -> str:
         return case.output.title
     g, kind = case.controller, case.controller_type
     if kind == "nftsm":
-        law = f"NFTSM + ADC (ε = {g.epsilon:g})" if g.adc else "NFTSM, no dead-zone compensation"
+        eps = sorted(set(g.epsilon))
+        rate = f"{eps[0]:g}" if len(eps) == 1 else f"{eps[0]:g}..{eps[-1]:g}"
+        law = f"NFTSM + ADC (ε = {rate})" if g.adc else "NFTSM, no dead-zone compensation"
         if g.adc and g.boundary_layer > 0:
             law += f", boundary layer φ = {g.boundary_layer:g}"
     elif kind == "python":

@@ -24,8 +24,11 @@ import tomllib
 from dataclasses import fields, replace
 from pathlib import Path
 
+import numpy as np
+
 from .._validate import read_limited, show
 from ..control.actuation import ActuatorConfig
+from ..control.laws import transferred_epsilon
 from ..plan.capture import MIN_CAPTURE_LINKS, SPATIAL_DAMPING_THRESHOLD, check_reachable
 from ..plan.rns import default_mode
 from ..control.user import PythonControllerSpec
@@ -207,6 +210,8 @@ def _sized(name: str, sections: dict[str, dict], overridden: dict[str, set]) -> 
                 continue  # SpatialChain fills its own defaults and names what is missing
             if sec == "model" or (n == PAPER_LINKS and not spatial) or defaults.get(k) is None or key.size in ("2", "3"):
                 continue
+            if sec == "controller" and k == "epsilon":
+                continue  # the robot's own: NFTSM from its reduced inertia (eq. (33a), _build), baselines one number
             if sec == "planner" and k == "xi" and values.get("mode") == CAPTURE_MODE:
                 values[k] = (0.0,) * size  # not used by the capture planner, so not required
                 continue
@@ -301,6 +306,9 @@ def _build(name: str, sections: dict[str, dict], overridden: dict[str, set], bas
                 values.pop("spatial", None)  # spatial = false: the planar chain
         if sec == "planner" and "mode" not in values:  # the paper's row on the paper's robot only (theory.md §3)
             values["mode"] = default_mode(built["robot"])
+        if sec == "planner" and "accel_limit_deg_s2" not in values and values["mode"] != CAPTURE_MODE \
+                and not _is_paper_robot(built["robot"]):
+            values["accel_limit_deg_s2"] = math.inf  # the paper's (qdd_m)_in is its robot's requirement, eq. (15)
         if sec == "planner" and "damping_threshold" not in values and isinstance(built["robot"], SpatialChain):
             values["damping_threshold"] = SPATIAL_DAMPING_THRESHOLD  # the spatial family's s0 (eq. (54))
         if cls is PythonControllerSpec:
@@ -325,11 +333,29 @@ def _build(name: str, sections: dict[str, dict], overridden: dict[str, set], bas
             raise ConfigError(f"{_where(name, sec, 'lengths', overridden)}{sec}.lengths: {exc}") from None
     if isinstance(case.robot, SpatialChain):
         _check_spatial(case, name, overridden)
+    if kind == "nftsm" and "epsilon" not in ctrl:
+        case = replace(case, controller=replace(case.controller, epsilon=transferred_epsilon(reduced_inertia_at_start(case))))
     _check_on_plan(case, name, overridden)
     _check_initial_rates(case, name, overridden)
     if case.planner.mode == CAPTURE_MODE and not isinstance(case.robot, SpatialChain):
         _check_capture(case, name, overridden)
     return case
+
+
+def _is_paper_robot(robot) -> bool:
+    """The robot is Table 1's (theory.md §9), whose requirements the paper's defaults express."""
+    return not isinstance(robot, SpatialChain) and default_mode(robot) == "paper"
+
+
+def reduced_inertia_at_start(case: CaseConfig) -> np.ndarray:
+    """``diag D*`` of the case's model at ``initial.q``, shape (n,) [kg m^2] (theory.md eq. (40))."""
+    from ..model.robot import Robot
+
+    model = case.model.params if isinstance(case.model, SpatialChain) else case.model
+    robot = Robot(model)
+    q = np.asarray(case.initial.q, dtype=float)
+    D_star, _ = robot.reduced_dynamics(q, np.zeros(robot.nv if hasattr(robot, "nv") else q.size))
+    return np.diag(D_star).copy()
 
 
 def _check_spatial(case: CaseConfig, name: str, overridden: dict[str, set]) -> None:

@@ -269,7 +269,7 @@ def summarize(robot: Robot, res: SimResult, settle_after: float = MetricsConfig.
     out = {"status": res.status, "steps": int(res.steps) if rows else 0, "sim_wall_s": float(res.wall_s),
            "settle_after_s": float(settle_after)}
     if rows == 0:
-        no_rows(out, notes, res, ("max_abs_joint_error", *WINDOW_KEYS,
+        no_rows(out, notes, res, ("max_abs_joint_error", *WINDOW_KEYS, *CHATTER_KEYS,
                                   "base_attitude_max_deviation", "momentum_max_drift", *JOINT_CHANNEL_KEYS))
     else:
         red = _compiled_reductions(robot, res, settle_after, u_max) if compiled is not False else None
@@ -307,6 +307,7 @@ def summarize(robot: Robot, res: SimResult, settle_after: float = MetricsConfig.
         window = _window_from(red, res.t, settle_after) if red is not None else window_metrics(
             res.t, e, res.u, res.tau, settle_after)
         window_into(out, notes, window, res.t[-1], settle_after)
+        chatter_into(out, notes, res, settle_after)
     out = finish(out, notes, res)
     if red is not None and rows and os.environ.get(CHECK_ENV):  # the test suite's cross-check of the two paths
         _check_agree(out, summarize(robot, res, settle_after, u_max, compiled=False))
@@ -358,6 +359,29 @@ def window_into(out: dict, notes: dict, window: dict, t_end: float, settle_after
         out[key] = window.get(key)
         if key not in window:
             notes[key] = f"the run ends at {t_end:.6g} s, not after metrics.settle_after = {settle_after:g} s"
+
+
+CHATTER_KEYS = ("rate_chatter_ratio", "u_step_rms_N_m")
+"""Per joint, over the window [``settle_after``, T], theory.md eq. (61b): the RMS of the joint rate's change from
+one step to the next over the largest planned rate, and the RMS of the command's step-to-step change [N m]."""
+
+
+def chatter_into(out: dict, notes: dict, res: SimResult, settle_after: float) -> None:
+    """The :data:`CHATTER_KEYS` of a run's rows into ``out`` (``None`` plus a note when the window holds fewer
+    than two rows, and per joint ``None`` for a joint whose plan does not move in the window)."""
+    n = res.q_md.shape[1]
+    inside = res.t >= settle_after - 1e-9 * max(1.0, abs(settle_after))
+    if np.count_nonzero(inside) < 2:
+        for key in CHATTER_KEYS:
+            out[key] = None
+            notes[key] = f"the run ends at {res.t[-1]:.6g} s, not after metrics.settle_after = {settle_after:g} s"
+        return
+    rate_step = np.sqrt(np.mean(np.diff(res.qd[inside, -n:], axis=0) ** 2, axis=0))
+    plan_rate = np.abs(res.qd_md[inside]).max(axis=0)
+    out["rate_chatter_ratio"] = [float(r / p) if p > 0 else None for r, p in zip(rate_step.tolist(), plan_rate.tolist())]
+    if not all(p > 0 for p in plan_rate.tolist()):
+        notes["rate_chatter_ratio"] = "null for a joint whose planned rate is zero over the window"
+    out["u_step_rms_N_m"] = _floats(np.sqrt(np.mean(np.diff(res.u[inside], axis=0) ** 2, axis=0)))
 
 
 def finish(out: dict, notes: dict, res: SimResult) -> dict:

@@ -52,7 +52,9 @@ class PlannerConfig:
         if self.attitude_row not in ATTITUDE_ROWS:
             raise ValueError(f"attitude_row: must be one of {', '.join(ATTITUDE_ROWS)}, got {show(self.attitude_row)}")
         object.__setattr__(self, "xi", tuple(float(v) for v in check_vector(self.xi, None, "xi")))
-        object.__setattr__(self, "accel_limit_deg_s2", check_scalar(self.accel_limit_deg_s2, "accel_limit_deg_s2", 0.0))
+        if self.accel_limit_deg_s2 != math.inf:  # inf: no check (the default on a robot other than the paper's)
+            object.__setattr__(self, "accel_limit_deg_s2",
+                               check_scalar(self.accel_limit_deg_s2, "accel_limit_deg_s2", 0.0))
         object.__setattr__(self, "capture_gain", check_scalar(self.capture_gain, "capture_gain", 0.0, low_open=False))
         object.__setattr__(self, "damping_threshold",
                            check_scalar(self.damping_threshold, "damping_threshold", 0.0, 1.0, low_open=False))
@@ -275,7 +277,7 @@ NFTSM_KEYS: dict[str, Key] = {
             "mu2": Key("vector", "reaching-law coefficient of |s|^r2, eq. (30)", "rad/s^2", "n"),
             "r1": Key("float", "reaching-law power r1 > 1"),
             "r2": Key("float", "reaching-law power 0 < r2 < 1"),
-            "epsilon": Key("float", "ADC adaptation rate, eq. (33)"),
+            "epsilon": Key("vector", "ADC adaptation rate per joint, eq. (33). Unset: the paper's 0.5, lowered on a joint lighter than the paper's lightest to 0.5 (D*_ii / 2.839258 kg m^2)^2 with D* the model's reduced inertia at initial.q, eq. (33a); config.resolved.toml and summary.json give the values used", "-", "n"),
             "delta_hat0": Key("vector", "initial dead-zone bound estimate", "N m", "n"),
             "boundary_layer": Key("float", "phi >= 0: sgn(sigma) -> sat(sigma/phi) when > 0; 0 is the paper's sgn. In the unit of sigma = D*^-1 Gamma s; abs(sigma) is about 1e-4 in the paper case, so layers of 1e-5..1e-3 trade accuracy for less chattering", "as sigma"),
         }
@@ -285,7 +287,7 @@ _BASELINE_KEYS: dict[str, Key] = {
     "width": Key("float", "w of the smooth inverse", "rad/s"),
     "delta_hat0": Key("vector", "dead-zone bound of the inverse (initial value when adapted)", "N m", "n"),
     "adapt": Key("bool", "adapt delta_hat by eq. (33) with |s|"),
-    "epsilon": Key("float", "adaptation rate"),
+    "epsilon": Key("vector", "adaptation rate per joint (with adapt = true)", "-", "n"),
 }
 CONTROLLER_TYPES: dict[str, tuple[type, dict[str, Key]]] = {
     "nftsm": (NFTSMGains, NFTSM_KEYS),
@@ -329,7 +331,7 @@ SCHEMA: dict[str, tuple[type, dict[str, Key]]] = {
         {
             "mode": Key("str", "'paper' (row 3 of D_bm, eq. 9) or 'exact' (row 3 of D_b^-1 D_bm) RNS planner, or 'capture': the reactionless resolved-rate capture planner of [target] (theory.md §5). Default 'paper' on the paper's robot (Table 1) only; on any other [robot] the default is 'exact' (the paper's row lets the base attitude drift on a light base)", choices=CONFIG_PLANNER_MODES),
             "xi": Key("vector", "constant null-space parameter xi0, eq. (14) (RNS modes; not used, and not required, in capture mode)", "rad/s", "n"),
-            "accel_limit_deg_s2": Key("float", "(qdd_m)_in per joint for the vector-norm check, eq. (15)", "deg/s^2"),
+            "accel_limit_deg_s2": Key("float", "(qdd_m)_in per joint for the vector-norm check, eq. (15). Default: the paper's 0.05 on the paper's robot (Table 1), inf (no check) on any other, whose requirement the paper's number is not", "deg/s^2"),
             "attitude_row": Key("str", "capture: attitude constraint row g, 'exact' (row 3 of D_b^-1 D_bm) or 'paper' (row 3 of D_bm)", choices=ATTITUDE_ROWS),
             "capture_gain": Key("float", "capture: K in [g; J*] qd_m = [0; pd_d + K (p_d - p)]", "1/s"),
             "damping_threshold": Key("float", "capture: s0; damped least squares when the row-normalised sigma_min of [g; J*] < s0 (0: never). A spatial robot's default is 0.004 (spacerobot.plan.capture.SPATIAL_DAMPING_THRESHOLD): its 6-row [G_w; J*_v] has a sigma_min about a tenth of the planar one's, and 0.004 damps the share of random poses (about 30 %) that 0.04 damps on the paper arm", "-"),

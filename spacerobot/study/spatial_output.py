@@ -16,7 +16,8 @@ from __future__ import annotations
 import numpy as np
 
 from ..model.family import attitude_angle, relative_quaternions  # noqa: F401  (re-exported: this module's API)
-from .metrics import (JOINT_CHANNEL_KEYS, WINDOW_KEYS, _floats, finish, joint_channels, no_rows, window_into,
+from .metrics import (CHATTER_KEYS, JOINT_CHANNEL_KEYS, WINDOW_KEYS, _floats, chatter_into, finish, joint_channels,
+                      no_rows, window_into,
                       window_metrics)
 from .schema import MetricsConfig
 
@@ -221,7 +222,7 @@ def summarize(robot, res, settle_after: float = MetricsConfig.settle_after, u_ma
     rows = res.t.size
     out = {"status": res.status, "steps": int(res.steps) if rows else 0, "sim_wall_s": float(res.wall_s),
            "settle_after_s": float(settle_after)}
-    keys = ("max_abs_joint_error", *WINDOW_KEYS, "base_attitude_max_deviation",
+    keys = ("max_abs_joint_error", *WINDOW_KEYS, *CHATTER_KEYS, "base_attitude_max_deviation",
             "base_attitude_final_rotvec", "base_max_displacement_m", "momentum_max_drift",
             "momentum_max_drift_relative", *JOINT_CHANNEL_KEYS)
     if rows == 0:
@@ -248,4 +249,5 @@ def summarize(robot, res, settle_after: float = MetricsConfig.settle_after, u_ma
         if None in rel:
             notes["momentum_max_drift_relative"] = "the joints do not move, so there is no arm momentum to compare with"
         window_into(out, notes, window_metrics(res.t, e, res.u, res.tau, settle_after), res.t[-1], settle_after)
+        chatter_into(out, notes, res, settle_after)
     return finish(out, notes, res)
