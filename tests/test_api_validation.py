@@ -84,8 +84,8 @@ def test_gains_validate_at_construction_with_the_config_message(kwargs, message)
     toml_value = list(value) if isinstance(value, tuple) else value
     if key == "adc":
         return  # the config rejects a non-boolean before NFTSMGains sees it
-    if key == "mu1":
-        return  # the config checks vector sizes itself
+    if key in ("mu1", "epsilon"):
+        return  # per-joint keys: the config sizes them and names the element (test_gain_transfer.py)
     with pytest.raises(ConfigError) as cfg:
         parse({"controller": {key: toml_value}})
     assert str(cfg.value) == f"controller.{message}"

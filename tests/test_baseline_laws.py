@@ -252,8 +252,8 @@ def test_a_case_that_names_its_law_does_not_inherit_the_top_level_keys():
     cfg = parse({"controller": {"adc": False, "epsilon": 2.0},
                  "cases": {"paper": {}, "ct": {"controller": {"type": "computed_torque", "kp": 9.0}}}})
     paper, ct = cfg.cases
-    assert paper.controller.adc is False and paper.controller.epsilon == 2.0
-    assert ct.controller_type == "computed_torque" and ct.controller.kp == (9.0,) * 3 and ct.controller.epsilon == 0.5
+    assert paper.controller.adc is False and paper.controller.epsilon == (2.0,) * 3
+    assert ct.controller_type == "computed_torque" and ct.controller.kp == (9.0,) * 3 and ct.controller.epsilon == (0.5,) * 3
 
 
 def test_sign_changes_count_only_strict_reversals():

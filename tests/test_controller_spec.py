@@ -47,7 +47,7 @@ def spec_law(robot, gains, k, q, qd, q_md, qd_md, qdd_md, delta_hat, h):
     if gains.adc:
         phi = gains.boundary_layer
         u2 = -(np.clip(sigma / phi, -1, 1) if phi > 0 else np.sign(sigma)) * delta_hat
-        delta_hat_next = delta_hat + h * gains.epsilon * np.abs(sigma)
+        delta_hat_next = delta_hat + h * np.asarray(gains.epsilon) * np.abs(sigma)
     else:
         u2, delta_hat_next = np.zeros(3), delta_hat
     return (u1 + u2) / np.asarray(k, float), u1, u2, s, sigma, delta_hat_next

@@ -56,6 +56,8 @@ def test_an_unset_epsilon_is_the_robot_s_own_and_a_set_one_is_kept():
     doc = {"controller": {"epsilon": 0.2}}
     assert parse(doc).cases[0].controller.epsilon == (0.2, 0.2, 0.2)
     assert parse({"controller": {"epsilon": [0.1, 0.2, 0.3]}}).cases[0].controller.epsilon == (0.1, 0.2, 0.3)
+    with pytest.raises(sr.ConfigError, match=r"^controller\.epsilon\[1\]: must be > 0, got 0\.0$"):
+        parse({"controller": {"epsilon": [0.1, 0.0, 0.3]}})
     with pytest.raises(sr.ConfigError, match=r"^controller\.epsilon: the robot has 3 links \(the paper robot; "
                                              r"robot\.lengths is unset\), so controller\.epsilon needs 3 values, got 2$"):
         parse({"controller": {"epsilon": [0.1, 0.2]}})
@@ -139,3 +141,32 @@ def test_the_chattering_measure_is_eq_61b(paper_run):
     assert min(s["rate_chatter_ratio"]) > 2 and min(s["u_step_rms_N_m"]) > 10
     short = run_case(parse({"sim": {"T": 10.0}}).cases[0], warn=False).summary
     assert short["rate_chatter_ratio"] is None and "rate_chatter_ratio" in short["notes"]
+
+
+def test_a_capture_task_near_singular_from_the_start_is_said_up_front_naming_the_joint(tmp_path):
+    """The tool on the last roll axis: joint 6 does not move the end effector, and the first line says so."""
+    from spacerobot.study.case import capture_start
+
+    case = load(ARM / "capture.toml").cases[0]
+    sigma, joint, share = capture_start(case)
+    assert joint == 5 and share < 1e-2 and sigma < case.planner.damping_threshold
+    work = tmp_path / "arm"
+    shutil.copytree(ARM, work)
+    proc = subprocess.run([sys.executable, "-m", "spacerobot", "run", str(work / "capture.toml"), "--out",
+                           str(tmp_path / "out")], capture_output=True, text=True)
+    lines = proc.stderr.splitlines()
+    assert lines[0].startswith("warning: case default: the capture task starts below planner.damping_threshold = "
+                               "0.004 at initial.q = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.2, 0.6, -0.8, 0.4, 0.5, "
+                               "0.1]: sigma_min = ")
+    assert "joint 6 moves the end effector" in lines[0] and "(the tool lies on or near its axis)" in lines[0]
+    assert proc.returncode == 4  # and, damped from the first step, it misses
+
+
+def test_a_capture_task_singular_at_the_start_is_refused(monkeypatch):
+    from spacerobot.study import case as case_mod
+
+    case = load(ARM / "capture.toml").cases[0]
+    monkeypatch.setattr(case_mod, "capture_start", lambda c: (1e-9, 5, 1e-12))
+    with pytest.raises(sr.ConfigError, match=r"^planner\.mode: the capture task is singular from the start at "
+                                             r"initial\.q = \[.*\]: sigma_min = 1e-09 .* joint 6 moves"):
+        case_mod.check_plan_limits(case)

@@ -214,4 +214,4 @@ def test_nftsm_law_on_spatial_states(robots, adc, phi):
         u_c, d_c = _engine.control_law(case, q, v, q_md, qd_md, qdd_md, dhat)
         u_p, _, _, _, sigma = ctrl.law(q, v, Reference(q_md, qd_md, qdd_md), dhat)
         assert rel_err(u_c, u_p) < 1e-12
-        np.testing.assert_allclose(d_c, dhat + 0.01 * gains.epsilon * np.abs(sigma) if adc else dhat, rtol=1e-12)
+        np.testing.assert_allclose(d_c, dhat + 0.01 * np.asarray(gains.epsilon) * np.abs(sigma) if adc else dhat, rtol=1e-12)

@@ -98,7 +98,7 @@ def test_the_tracking_error_window_is_metrics_settle_after_only():
         assert s["max_abs_joint_error_after_settle"] == after
     short = parse({"sim": {"T": 5.0}}).cases[0]
     for s in both(run_case(short, warn=False), short):
-        assert "max_abs_joint_error_after_20s" not in s and set(s["notes"]) == set(metrics.WINDOW_KEYS)
+        assert "max_abs_joint_error_after_20s" not in s and set(s["notes"]) == {*metrics.WINDOW_KEYS, *metrics.CHATTER_KEYS}
     spatial = run_case(example("spatial_rns", "adc_on", sim={"T": 21.0}), warn=False).summary
     assert spatial["status"] == "ok" and spatial["settle_after_s"] == 20.0
     assert "max_abs_joint_error_after_20s" not in {*spatial, *spatial.get("notes", {})}

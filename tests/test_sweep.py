@@ -73,7 +73,7 @@ def test_grid_table_ids_figures_and_marker(tmp_path):
     assert code == 0
     table = rows(out)
     assert len(table) == 6  # the product of the axes, first axis slowest
-    assert [(r["deadzone.d_plus_1"], r["controller.epsilon"]) for r in table] == [
+    assert [(r["deadzone.d_plus_1"], r["controller.epsilon_1"]) for r in table] == [
         (d, e) for d in ("20.0", "35.0", "50.0") for e in ("0.5", "5.0")
     ]
     assert {r["status"] for r in table} == {"ok"}

@@ -37,7 +37,7 @@ def test_planar_element_axis_equals_the_whole_vector_axis(tmp_path, capsys):
     assert [c.id for c in a.cases] == [c.id for c in b.cases] and len(a.cases) == 4
     assert [c.case.robot.masses for c in a.cases] == [(m0, *M[1:]) for m0 in (1200.0, 1600.0) for _ in range(2)]
     assert [c.case.model.masses for c in a.cases] == [c.case.robot.masses for c in a.cases]  # the model follows
-    assert a.cases[0].inputs == {"robot.masses[0]": 1200.0, "controller.epsilon": 0.5}
+    assert a.cases[0].inputs == {"robot.masses[0]": 1200.0, "controller.epsilon": [0.5, 0.5, 0.5]}
     assert sweep_main([str(el), "--out", str(tmp_path / "out"), "--quiet"]) == 0
     r = rows(tmp_path / "out")
     assert [float(x["robot.masses[0]"]) for x in r] == [1200.0, 1200.0, 1600.0, 1600.0]

@@ -33,8 +33,8 @@ def mc(seed: int, samples: int, extra: str = "") -> str:
 
 
 def draws(sweep_file: Path) -> np.ndarray:
-    """(samples, 2): the epsilon and beta_1 drawn for each sample."""
-    return np.array([[sc.inputs["controller.epsilon"], sc.inputs["controller.beta"][0]]
+    """(samples, 2): the epsilon_1 and beta_1 drawn for each sample."""
+    return np.array([[sc.inputs["controller.epsilon"][0], sc.inputs["controller.beta"][0]]
                      for sc in load_sweep(sweep_file).cases])
 
 

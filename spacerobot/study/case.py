@@ -206,6 +206,51 @@ PLAN_CHECK_CACHE = 4096
 _PLAN_CHECKS: dict = {}
 
 
+SINGULAR_TASK_SIGMA = 1e-6
+"""A capture task whose row-normalised rows have a smallest singular value below this at the start is singular
+(theory.md eq. (54)): rounding, not the robot, decides the plan there, so the case is refused."""
+
+
+def capture_start(case: CaseConfig) -> tuple[float, int, float] | None:
+    """The capture task's margin at the start: ``(sigma_min, joint, share)``, or ``None`` for an RNS case.
+
+    ``sigma_min`` is the planner's own, of its row-normalised task rows at ``initial.q`` (theory.md eq. (54));
+    ``joint`` (0-based) is the joint whose column of the generalized Jacobian J* (theory.md §5, §10.10) is the
+    shortest and ``share`` its length over the longest: a joint whose motion the end effector does not see
+    (a tool on the last roll axis) makes the task singular.
+    """
+    if case.planner.mode != CAPTURE_MODE:
+        return None
+    robot, planner, model = _plant_and_plan(case)
+    n = model.n_joints
+    q0 = np.asarray(case.initial.q, dtype=float)
+    sigma = float(planner.reference(0.0, planner.initial_state(q0[q0.size - n:])).sigma_min)
+    D = model.mass_matrix(q0)
+    nb = D.shape[0] - n
+    J = np.asarray(model.end_effector_jacobian(q0))[:3 if nb == 6 else 2]  # the position rows
+    Js = J[:, nb:] - J[:, :nb] @ np.linalg.solve(D[:nb, :nb], D[:nb, nb:])  # J* = J_m - J_b D_b^-1 D_bm
+    lengths = np.linalg.norm(Js, axis=0)
+    joint = int(lengths.argmin())
+    return sigma, joint, float(lengths[joint] / lengths.max())
+
+
+def capture_start_message(case: CaseConfig) -> str | None:
+    """What :func:`capture_start` says of a case whose task is singular at the start (refused) or starts below
+    the damping threshold (warned), else ``None``."""
+    margin = capture_start(case)
+    if margin is None or margin[0] >= case.planner.damping_threshold:
+        return None
+    sigma, joint, share = margin
+    where = (f"at initial.q = {show(list(case.initial.q))}: sigma_min = {sigma:.3g} of the row-normalised task rows "
+             f"(docs/theory.md eq. (54)); joint {joint + 1} moves the end effector {share:.3g} times as much as "
+             f"the joint that moves it most{' (the tool lies on or near its axis)' if share < 1e-2 else ''}")
+    if sigma < SINGULAR_TASK_SIGMA:
+        return (f"planner.mode: the capture task is singular from the start {where}: the tool lies on its axis, "
+                "or the arm is stretched; move the tool off that axis or start from another pose")
+    return (f"the capture task starts below planner.damping_threshold = {case.planner.damping_threshold:g} {where}: "
+            "the plan is damped from the first step")
+
+
 def check_plan_limits(case: CaseConfig) -> None:
     """Refuse a case whose plan leaves the robot's joint limits (docs/theory.md eqs. (56)-(57)).
 
@@ -216,12 +261,18 @@ def check_plan_limits(case: CaseConfig) -> None:
     for a robot with finite ``joint_lower``, ``joint_upper`` or
     ``joint_velocity``, and once per distinct plan.
 
+    A capture case whose task is singular from the start is refused here too (:func:`capture_start_message`).
+
     Raises
     ------
     ConfigError
         ``robot.joint_upper: the plan: joint 2 (th2) reaches ... at t = ... s, ...``.
     """
     from ..sim.limits import plan_violation
+
+    message = capture_start_message(case)
+    if message is not None and message.startswith("planner.mode:"):
+        raise ConfigError(message)
 
     if not case.robot.has_motion_limits:
         return
@@ -272,7 +323,8 @@ def run_case(case: CaseConfig, progress: Callable[[int], None] | None = None, wa
     robot, planner, model = _plant_and_plan(case)
     controller = make_controller(case, model) if controller is None else controller
     if warn:
-        for line in gain_warnings(case):
+        start = capture_start_message(case)
+        for line in gain_warnings(case) + ([start] if start is not None else []):
             warnings.warn(line, stacklevel=2)
     engine = case.sim.engine
     if engine == "compiled" and isinstance(case.robot, SpatialChain) and not compiled_runs_spatial(robot.n_joints):
