@@ -5,9 +5,13 @@ The protocol (spacerobot.control.protocols.Controller):
 - ``initial_state()`` returns the controller's state z0 (its first n entries are
   recorded as ``dhat1..dhatn`` in the time series);
 - ``__call__(t, q, qd, ref, z, h)`` returns ``(u, z_next)``: the joint command
-  held over [t, t + h) and the next state.  ``q``, ``qd`` are the measured state
-  (3 + n entries: x0, y0, th0, th1..thn); ``ref`` has ``q_md``, ``qd_md``,
-  ``qdd_md`` (n entries each).  They are fresh copies each call (editing them changes nothing).
+  held over [t, t + h) and the next state.  ``q``, ``qd`` are the measured state:
+  on a planar robot 3 + n entries each (x0, y0, th0, th1..thn [m, rad] and their
+  rates), on a spatial one ``q`` has 7 + n (r0 [m], the base quaternion x, y, z, w
+  scalar last, th1..thn) and ``qd`` 6 + n (v_b [m/s] and w_b [rad/s], both in the
+  base frame, then the joint rates); the joints are the last n entries of both.
+  ``ref`` has ``q_md``, ``qd_md``, ``qdd_md`` (n entries each).  They are fresh
+  copies each call (editing them changes nothing).  ``u`` is n joint torques [N m].
 
 The compiled engine calls it once per step from its C loop; everything else (plant,
 planner, dead zone, recording) stays compiled.  Constructor keywords come from
@@ -32,6 +36,7 @@ class PDWithDeadZoneInverse:
     """
 
     def __init__(self, robot, kp=4.0, kd=4.0, lam=2.0, d=(50.0, 50.0, 20.0)):
+        """``d`` has one bound per joint: n values (the default is the paper robot's three)."""
         self.robot = robot
         self.kp, self.kd, self.lam = float(kp), float(kd), float(lam)
         self.d = np.asarray(d, dtype=float)
@@ -41,6 +46,7 @@ class PDWithDeadZoneInverse:
 
     def __call__(self, t, q, qd, ref, z, h):
         D_star, h_star = self.robot.reduced_dynamics(q, qd)
-        e, ed = q[3:] - ref.q_md, qd[3:] - ref.qd_md
+        n = ref.q_md.size
+        e, ed = q[-n:] - ref.q_md, qd[-n:] - ref.qd_md  # the joints: the last n entries, planar or spatial
         u = D_star @ (ref.qdd_md - self.kd * ed - self.kp * e) + h_star - self.d * np.sign(ed + self.lam * e)
         return u, z

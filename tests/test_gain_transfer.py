@@ -170,3 +170,21 @@ def test_a_capture_task_singular_at_the_start_is_refused(monkeypatch):
     with pytest.raises(sr.ConfigError, match=r"^planner\.mode: the capture task is singular from the start at "
                                              r"initial\.q = \[.*\]: sigma_min = 1e-09 .* joint 6 moves"):
         case_mod.check_plan_limits(case)
+
+
+def test_the_example_user_controller_runs_on_the_spatial_example_unchanged(tmp_path):
+    """examples/pd_controller.py indexes the joints as the last n entries, so the spatial arm runs it as is."""
+    work = tmp_path / "ex"
+    shutil.copytree(ROOT / "examples", work)
+    cfg = work / "spatial_rns.toml"
+    text = cfg.read_text()
+    cfg.write_text(text + '\n[cases.user_pd.controller]\ntype = "python"\nclass = "pd_controller.py:PDWithDeadZoneInverse"\n'
+                   '[cases.user_pd.controller.options]\nd = [8.4, 8.4, 6.3, 6.3, 1.05, 2.1, 0.525]\n'
+                   '[cases.user_pd.sim]\nT = 5.0\n')
+    out = tmp_path / "out"
+    proc = subprocess.run([sys.executable, "-m", "spacerobot", "run", str(cfg), "--out", str(out), "--quiet"],
+                          capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    s = json.loads((out / "summary.json").read_text())["cases"]["user_pd"]
+    assert s["status"] == "ok" and s["controller_type"] == "python"
+    assert max(s["max_abs_joint_error"]) < 5e-3 and s["base_attitude_max_deviation"] < 1e-4

@@ -97,7 +97,29 @@ SPATIAL_STUDY_TESTS = ("tests/test_spatial_output.py", "tests/test_on_plan.py", 
 """The spatial studies' outputs, metrics and examples."""
 
 
+GAIN_TESTS = ("tests/test_gain_transfer.py",)
+"""The transfer of the paper's gains to a new robot, the chattering measure and the capture task's margin."""
+
 MUTATIONS = [
+    # ---------------------------------------------------------------- gains that transfer (theory.md eq. (33a))
+    Mutation("py: epsilon bound linear in D*", "spacerobot/control/laws.py",
+             "PAPER_EPSILON * (d / PAPER_LIGHTEST_REDUCED_INERTIA) ** 2", "PAPER_EPSILON * (d / PAPER_LIGHTEST_REDUCED_INERTIA)",
+             first=GAIN_TESTS),
+    Mutation("py: transferred epsilon above the paper's", "spacerobot/control/laws.py",
+             "_down_to_4_digits(min(PAPER_EPSILON, b))", "_down_to_4_digits(max(PAPER_EPSILON, b))", first=GAIN_TESTS),
+    Mutation("py: an unset epsilon not transferred", "spacerobot/study/config.py",
+             'if kind == "nftsm" and "epsilon" not in ctrl:', 'if False:', first=GAIN_TESTS),
+    Mutation("py: the gain check never warns", "spacerobot/study/case.py",
+             "over = np.flatnonzero(eps > bound * (1.0 + 1e-6))", "over = np.flatnonzero(eps > 2 * eps)",
+             first=GAIN_TESTS),
+    Mutation("C: one epsilon for every joint", "spacerobot/sim/engine_chain.h",
+             "dhat[i] + c->h * c->epsilon[i] * fabs(gs[i])", "dhat[i] + c->h * c->epsilon[0] * fabs(gs[i])",
+             first=GAIN_TESTS),
+    Mutation("py: chattering ratio over the mean plan rate", "spacerobot/study/metrics.py",
+             "plan_rate = np.abs(res.qd_md[inside]).max(axis=0)", "plan_rate = np.abs(res.qd_md[inside]).mean(axis=0)",
+             first=GAIN_TESTS),
+    Mutation("py: the capture margin names the longest column", "spacerobot/study/case.py",
+             "joint = int(lengths.argmin())", "joint = int(lengths.argmax())", first=GAIN_TESTS),
     # ---------------------------------------------------------------- controller.py (docs/theory.md §4)
     Mutation("py: epsilon dropped from the delta_hat update", "spacerobot/control/laws.py",
              "z + h * np.asarray(self.gains.epsilon) * np.abs(sigma)", "z + h * np.abs(sigma)"),
