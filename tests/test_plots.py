@@ -60,11 +60,11 @@ def _captured(monkeypatch):
 
 def test_long_titles_are_wrapped_inside_the_figure(tmp_path, monkeypatch):
     """A long title ("4-link ar..." was cut) is wrapped: every title fits its figure."""
-    case = parse({"sim": {"T": 0.2}, "controller": {"boundary_layer": 3e-4}, "actuator": {"u_max": 100.0},
+    case = parse({"sim": {"T": 0.2}, "controller": {"boundary_layer": 3e-4}, "actuator": {"u_max": 10.0},
                   "sensor": {"q_noise_std": 1e-6, "seed": 1}, "disturbance": {"amplitude": 1.0, "frequency": 0.1}}).cases[0]
-    what = describe(case)
-    assert len(what) >= 120  # a long description: law, planner, saturation, noise, disturbance
     run = run_case(case)
+    what = describe(case, run.summary)
+    assert len(what) >= 120  # a long description: law, planner, saturation, noise, disturbance
     kept = _captured(monkeypatch)
     case_figures(run.robot, run.result, "c", tmp_path, what, Figures("png", 60))
     assert len(kept) == 5

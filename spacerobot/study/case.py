@@ -288,8 +288,17 @@ def run_case(case: CaseConfig, progress: Callable[[int], None] | None = None, wa
     return CaseRun(case, robot, result, summary, planner)
 
 
-def describe(case: CaseConfig) -> str:
-    """What a case is, in words, for figure titles (``[output] title`` when set)."""
+def describe(case: CaseConfig, summary: dict | None = None) -> str:
+    """What a case is, in words, for figure titles (``[output] title`` when set).
+
+    Parameters
+    ----------
+    case : CaseConfig
+    summary : dict, optional
+        The case's summary once it ran: "saturated" is said only when some
+        sample was at ``actuator.u_max`` (a ``saturation_fraction`` above 0);
+        a bound the commands never reached, or no summary, says nothing of it.
+    """
     if case.output.title:
         return case.output.title
     g, kind = case.controller, case.controller_type
@@ -315,7 +324,8 @@ def describe(case: CaseConfig) -> str:
         parts.append(f"{case.robot.n_links}-link arm")
     if not case.model_matches_plant:
         parts.append("model ≠ plant")
-    if case.actuator.limited:
+    if case.actuator.limited and summary is not None and any((f or 0.0) > 0.0 for f in
+                                                             summary.get("saturation_fraction") or ()):
         parts.append("saturated")
     if case.sensor.active:
         parts.append(f"sensor noise (seed {case.sensor.seed})")

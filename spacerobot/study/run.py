@@ -197,7 +197,7 @@ def _execute(cfg, config_path: Path, out: Path, quiet: bool, controllers) -> int
             for w in caught:
                 print(one_line(f"warning: case {case.name}: {w.message}"), file=sys.stderr)
             summary["cases"][case.name] = run.summary
-            what, figs = describe(case), plots.Figures(case.output.format, case.output.dpi)
+            what, figs = describe(case, run.summary), plots.Figures(case.output.format, case.output.dpi)
             if case.output.timeseries:
                 columns = result_columns(run.result, run.planner)
                 table = timeseries_table(run.result, run.robot, run.planner)
