@@ -38,3 +38,51 @@ def test_title_says_saturated_only_when_a_sample_reached_u_max(tmp_path, capsys)
         "wide": "NFTSM + ADC (ε = 0.5), paper RNS planner",
         "tight": "NFTSM + ADC (ε = 0.5), paper RNS planner, saturated",
     }
+
+
+SPATIAL = """
+[robot]
+urdf = "{urdf}"
+[initial]
+q = {q}
+[planner]
+mode = "exact"
+xi = [0.015, -0.015, 0.02, 0.015, -0.02, 0.02, 0.02]
+[deadzone]
+d_plus = 1.0
+[controller]
+beta = 5.0
+delta_hat0 = 1.1
+[sim]
+h = 0.01
+T = 0.1
+[output]
+figures = false
+"""
+URDF = ROOT / "examples" / "seven_dof_satellite.urdf"
+ARM = [0.3, -0.5, 0.2, 1.0, -0.1, 0.4, 0.0]
+
+
+def spatial_config(folder: Path, quat, extra: str = "") -> Path:
+    return write(folder, SPATIAL.format(urdf=URDF, q=[0.0, 0.0, 0.0, *quat, *ARM]) + extra)
+
+
+def one_error(capsys, cfg: Path, out: Path) -> str:
+    """The single stderr line of a refused run (exit 2, nothing written), without ``error: CFG: ``."""
+    code, err = run_cli(capsys, cfg, "--out", out)
+    lines = err.splitlines()
+    assert code == 2 and len(lines) == 1 and lines[0].startswith(f"error: {cfg}: "), err
+    assert not out.exists()
+    return lines[0][len(f"error: {cfg}: "):]
+
+
+def test_messages_index_toml_arrays_from_0(tmp_path, capsys):
+    """``key[i]`` is 0-based (``key[a:b]`` Python's half-open slice); a joint is named by its number, 1-based."""
+    assert one_error(capsys, spatial_config(tmp_path, [0.0, 0.0, 0.0, 2.0]), tmp_path / "out") == (
+        "initial.q[3:7]: the base quaternion (x, y, z, w) must have unit norm (within 1e-06), "
+        "got [0.0, 0.0, 0.0, 2.0] of norm 2")
+    cfg = write(tmp_path, "[robot]\nmasses = [100.0, 0.0, 5.0, 5.0]\n", "m.toml")
+    assert one_error(capsys, cfg, tmp_path / "out") == "robot.masses[1]: must be > 0, got 0.0"
+    cfg = write(tmp_path, "[robot]\njoint_lower = [-1.0, 2.0, -1.0]\njoint_upper = [1.0, 1.0, 1.0]\n", "j.toml")
+    assert one_error(capsys, cfg, tmp_path / "out") == (
+        "robot.joint_lower: joint 2 needs joint_lower < joint_upper, got 2.0 and 1.0")

@@ -167,7 +167,7 @@ def test_initial_state_and_planner_of_a_spatial_case():
     q = list(Q7)
     q[6] = 1.0  # |quat| = 1.0198
     assert error(spatial(robot, initial={"q": q})) == (
-        "initial.q: values 4..7 are the base quaternion (x, y, z, w), which must have unit norm (within 1e-06), got "
+        "initial.q[3:7]: the base quaternion (x, y, z, w) must have unit norm (within 1e-06), got "
         f"[0.0, 0.0, {math.sin(0.2)!r}, 1.0] of norm {math.hypot(math.sin(0.2), 1.0):.9g}")
     assert error(spatial(robot, initial={"q": Q7[:-1]})) == (
         "initial.q: the robot has 7 joints (from robot.masses), so initial.q needs 14 values, got 13")

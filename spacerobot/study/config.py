@@ -340,8 +340,8 @@ def _check_spatial(case: CaseConfig, name: str, overridden: dict[str, set]) -> N
     norm = math.sqrt(math.fsum(v * v for v in quat))
     if not abs(norm - 1.0) <= QUAT_TOL:
         raise ConfigError(
-            f"{_where(name, 'initial', 'q', overridden)}initial.q: values 4..7 are the base quaternion (x, y, z, w), "
-            f"which must have unit norm (within {QUAT_TOL:g}), got {show(list(quat))} of norm {norm:.9g}")
+            f"{_where(name, 'initial', 'q', overridden)}initial.q[3:7]: the base quaternion (x, y, z, w) "
+            f"must have unit norm (within {QUAT_TOL:g}), got {show(list(quat))} of norm {norm:.9g}")
     if case.planner.mode == "paper":
         raise ConfigError(
             f"{_where(name, 'planner', 'mode', overridden)}planner.mode: 'paper' (row 3 of D_bm, the planar paper's row) "
