@@ -86,3 +86,14 @@ def test_messages_index_toml_arrays_from_0(tmp_path, capsys):
     cfg = write(tmp_path, "[robot]\njoint_lower = [-1.0, 2.0, -1.0]\njoint_upper = [1.0, 1.0, 1.0]\n", "j.toml")
     assert one_error(capsys, cfg, tmp_path / "out") == (
         "robot.joint_lower: joint 2 needs joint_lower < joint_upper, got 2.0 and 1.0")
+
+
+def test_identity_quaternion_written_w_first_is_refused(tmp_path, capsys):
+    assert one_error(capsys, spatial_config(tmp_path, [1.0, 0.0, 0.0, 0.0]), tmp_path / "out") == (
+        "initial.q[3:7]: the base quaternion is (x, y, z, w), scalar last; [1.0, 0.0, 0.0, 0.0] looks like the "
+        "identity written w first: write [0.0, 0.0, 0.0, 1.0] (or [-1.0, 0.0, 0.0, 0.0] for a half turn about x)")
+    # the same half turn written as -q, and attitudes near the pattern, are real attitudes and run
+    for quat in ([-1.0, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 1.0], [0.6, 0.0, 0.0, 0.8]):
+        out = tmp_path / f"out{quat[0]}{quat[3]}"
+        code, err = run_cli(capsys, spatial_config(tmp_path, quat), "--out", out, "--quiet")
+        assert code == 0 and err == "", (quat, err)

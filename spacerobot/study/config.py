@@ -342,6 +342,14 @@ def _check_spatial(case: CaseConfig, name: str, overridden: dict[str, set]) -> N
         raise ConfigError(
             f"{_where(name, 'initial', 'q', overridden)}initial.q[3:7]: the base quaternion (x, y, z, w) "
             f"must have unit norm (within {QUAT_TOL:g}), got {show(list(quat))} of norm {norm:.9g}")
+    # The identity written w first (MuJoCo's order) reads, scalar last, as a half turn about x.  Only that exact
+    # pattern is refused: it costs no attitude, as the same half turn is also -q = [-1, 0, 0, 0] (q and -q are one
+    # rotation), while any broader test (a large first component, a small last one) would refuse real attitudes.
+    if tuple(quat) == (1.0, 0.0, 0.0, 0.0):
+        raise ConfigError(
+            f"{_where(name, 'initial', 'q', overridden)}initial.q[3:7]: the base quaternion is (x, y, z, w), scalar "
+            f"last; {show(list(quat))} looks like the identity written w first: write [0.0, 0.0, 0.0, 1.0] "
+            "(or [-1.0, 0.0, 0.0, 0.0] for a half turn about x)")
     if case.planner.mode == "paper":
         raise ConfigError(
             f"{_where(name, 'planner', 'mode', overridden)}planner.mode: 'paper' (row 3 of D_bm, the planar paper's row) "
