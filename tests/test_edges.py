@@ -2,7 +2,13 @@
 from pathlib import Path
 
 
+import pytest
+
+from spacerobot._validate import toml_value
+from spacerobot.model.spatial_params import SpatialBody
+from spacerobot.model.spatial_urdf import load_spatial_urdf
 from spacerobot.study.run import main as run_main
+from spacerobot.study.spatial_chain import SPATIAL_KEYS, SpatialChain
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -97,3 +103,33 @@ def test_identity_quaternion_written_w_first_is_refused(tmp_path, capsys):
         out = tmp_path / f"out{quat[0]}{quat[3]}"
         code, err = run_cli(capsys, spatial_config(tmp_path, quat), "--out", out, "--quiet")
         assert code == 0 and err == "", (quat, err)
+
+
+def robot_table(**changes) -> str:
+    """The satellite's ``[robot]`` table written out key by key (``spatial = true``), with ``changes``."""
+    chain = SpatialChain.from_params(load_spatial_urdf(URDF))
+    values = {k: list(getattr(chain, k)) for k in SPATIAL_KEYS} | changes
+    return "[robot]\nspatial = true\n" + "".join(f"{k} = {toml_value(v)}\n" for k, v in values.items())
+
+
+def test_inertia_breaking_the_triangle_inequality_is_refused(tmp_path, capsys):
+    chain = SpatialChain.from_params(load_spatial_urdf(URDF))
+    six = list(chain.inertias)
+    six[12:18] = [0.0723333, 0.0, 0.0, 0.0723333, 0.0, 0.2]  # link 2: 0.0723333 + 0.0723333 < 0.2
+    text = SPATIAL.format(urdf=URDF, q=[0.0] * 6 + [1.0] + ARM).split("[initial]", 1)[1]
+    cfg = write(tmp_path, robot_table(inertias=six) + "[initial]" + text)
+    assert one_error(capsys, cfg, tmp_path / "out") == (
+        "robot.inertias[12:18]: the inertia of link 2: principal moments 0.0723333, 0.0723333, 0.2 break the "
+        "triangle inequality 0.0723333 + 0.0723333 >= 0.2 (no rigid body has them)")
+    urdf = tmp_path / "bad.urdf"
+    urdf.write_text(URDF.read_text().replace('iyy="0.0723333" iyz="0" izz="0.0405"', 'iyy="0.0723333" iyz="0" izz="0.2"'))
+    cfg = write(tmp_path, SPATIAL.format(urdf=urdf, q=[0.0] * 6 + [1.0] + ARM), "u.toml")
+    assert one_error(capsys, cfg, tmp_path / "out") == (
+        f"robot.urdf: {urdf}: link 'shoulder_pitch': <inertia> principal moments 0.0723333, 0.0723333, 0.2 break "
+        "the triangle inequality 0.0723333 + 0.0723333 >= 0.2 (no rigid body has them)")
+    with pytest.raises(ValueError) as err:
+        SpatialBody(1.0, inertia=(1.0, 0.0, 0.0, 1.0, 0.0, 3.0))
+    assert str(err.value) == ("inertia (1.0, 0.0, 0.0, 1.0, 0.0, 3.0): principal moments 1, 1, 3 break the "
+                              "triangle inequality 1 + 1 >= 3 (no rigid body has them)")
+    # a flat lamina (equality, up to the rounding of the moments) is a body
+    SpatialBody(1.0, inertia=(0.1, 0.0, 0.0, 0.2, 0.0, 0.1 + 0.2))

@@ -45,6 +45,39 @@ def inertia_six(I: np.ndarray) -> tuple:
     return (I[0, 0], I[0, 1], I[0, 2], I[1, 1], I[1, 2], I[2, 2])
 
 
+TRIANGLE_RTOL = 1e-9
+"""Relative tolerance of the triangle inequality of the principal moments (:func:`triangle_violation`)."""
+
+
+def triangle_violation(six) -> str | None:
+    """Why a positive definite inertia is not a rigid body's, or ``None`` if it is.
+
+    A rigid body's principal moments satisfy ``I1 + I2 >= I3`` for every
+    permutation; only the largest moment ``I3`` against the two others can
+    fail.  Equality holds for a flat lamina (and a rod), and the moments are
+    found by an eigen-decomposition whose rounding is some 1e-16 of the
+    largest one, so a shortfall up to :data:`TRIANGLE_RTOL` times ``I3`` is
+    taken as equality: a lamina is accepted, a body short by more than
+    rounding is not.
+
+    Parameters
+    ----------
+    six : sequence of 6 float
+        ``(ixx, ixy, ixz, iyy, iyz, izz)``, positive definite.
+
+    Returns
+    -------
+    str or None
+        ``principal moments A, B, C break the triangle inequality A + B >= C``.
+    """
+    i1, i2, i3 = np.linalg.eigvalsh(inertia_matrix(six))
+    if i1 + i2 >= i3 * (1.0 - TRIANGLE_RTOL):
+        return None
+    a, b, c = (f"{float(v):.6g}" for v in (i1, i2, i3))
+    return (f"principal moments {a}, {b}, {c} break the triangle inequality {a} + {b} >= {c} "
+            "(no rigid body has them)")
+
+
 def axis_alignment(axis) -> np.ndarray:
     """A rotation ``Ra`` with ``Ra e_z = axis`` (the minimal one; a half turn about x for ``-e_z``).
 
@@ -76,7 +109,8 @@ class SpatialBody:
         CoM in the body frame.
     inertia : sequence of 6 float, [kg m^2]
         ``(ixx, ixy, ixz, iyy, iyz, izz)`` about the CoM, body-frame axes;
-        positive definite.
+        positive definite, principal moments satisfying the triangle
+        inequality (:func:`triangle_violation`).
     """
 
     mass: float
@@ -93,6 +127,9 @@ class SpatialBody:
         eig = np.linalg.eigvalsh(inertia_matrix(self.inertia))
         if not eig[0] > 0:
             raise ValueError(f"inertia {self.inertia} is not positive definite (eigenvalues {', '.join(f'{e:.6g}' for e in eig)})")
+        why = triangle_violation(self.inertia)
+        if why is not None:
+            raise ValueError(f"inertia {self.inertia}: {why}")
 
 
 @dataclass(frozen=True)

@@ -18,7 +18,8 @@ Mapping:
 A prismatic, floating or planar joint, a branch (two moving joints below one
 body), a closed loop (a link with two parents, or links unreachable from the
 root), a base or moving link without ``<inertial>``, or an inertia tensor that
-is not positive definite does not fit the model and is a ``ValueError``
+is not positive definite or whose principal moments break the triangle
+inequality does not fit the model and is a ``ValueError``
 naming the element; so is a malformed ``<limit>`` (checked as by
 :mod:`spacerobot.model.urdf`).
 
@@ -35,7 +36,8 @@ from pathlib import Path
 import numpy as np
 
 from .urdf import MOVING, _floats, _limit, read_joints
-from .spatial_params import INERTIA_KEYS, SpatialBody, SpatialLink, SpatialParams, combine, rpy_matrix
+from .spatial_params import (INERTIA_KEYS, SpatialBody, SpatialLink, SpatialParams, combine, rpy_matrix,
+                             triangle_violation)
 
 
 def _origin(elem, where: str) -> tuple[np.ndarray, np.ndarray]:
@@ -72,6 +74,9 @@ def _inertial(link, name: str, required: bool) -> SpatialBody | None:
     eig = np.linalg.eigvalsh(I)
     if not eig[0] > 0:
         raise ValueError(f"{where}: <inertia> is not positive definite (eigenvalues {', '.join(f'{e:.6g}' for e in eig)})")
+    why = triangle_violation(six)
+    if why is not None:
+        raise ValueError(f"{where}: <inertia> {why}")
     I = R @ I @ R.T
     return SpatialBody(m, tuple(p), (I[0, 0], I[0, 1], I[0, 2], I[1, 1], I[1, 2], I[2, 2]))
 

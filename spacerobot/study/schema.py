@@ -231,7 +231,7 @@ ROBOT_KEYS: dict[str, Key] = {
             "lengths": Key("vector", "l0 (base CoM to joint 1), then link lengths l1..ln; n links is inferred from it", "m", "n+1"),
             "com_offsets": Key("vector", "b1..bn, joint i to CoM of link i, in [0, l_i]; default l_i/2", "m", "n"),
             "masses": Key("vector", "m0..mn (paper: m3 = 21.9, theory.md §9). Spatial: m0 (base), m1..mn; n joints from its length", "kg", "n+1"),
-            "inertias": Key("vector", "J0..Jn about each CoM. Spatial: 6 values per body, base first, each (ixx, ixy, ixz, iyy, iyz, izz) about its CoM in its own frame (6n+6 numbers), positive definite", "kg m^2", "n+1", spatial_size="6n+6"),
+            "inertias": Key("vector", "J0..Jn about each CoM. Spatial: 6 values per body, base first, each (ixx, ixy, ixz, iyy, iyz, izz) about its CoM in its own frame (6n+6 numbers), positive definite, principal moments with I1 + I2 >= I3", "kg m^2", "n+1", spatial_size="6n+6"),
             "tip_mass": Key("float", "m_t >= 0 of a payload or gripper at the tip of link n, lumped into link n (theory.md §1)", "kg"),
             "tip_inertia": Key("float", "J_t >= 0 of the tip body about its own CoM (at the tip)", "kg m^2"),
             "joint_lower": Key("vector", "lower joint-angle limits (URDF <limit lower>; planar and spatial robots alike); -inf: none. A plan below them is refused (exit 2), a run below them ends with status 'limit' (exit 5); docs/theory.md eq. (56)", "rad", "n"),

@@ -30,7 +30,7 @@ import numpy as np
 
 from .._validate import check_vector, show
 from ..model.params import LIMIT_FIELDS
-from ..model.spatial_params import INERTIA_KEYS, SpatialBody, SpatialLink, SpatialParams
+from ..model.spatial_params import INERTIA_KEYS, SpatialBody, SpatialLink, SpatialParams, triangle_violation
 
 SPATIAL_KEYS = ("masses", "coms", "inertias", "joint_xyz", "joint_rpy", "joint_axes", "tip_xyz", "tip_rpy")
 """The ``[robot]`` keys of a spatial chain (besides ``spatial = true``), in resolved order."""
@@ -167,6 +167,9 @@ class SpatialChain:
                 raise ValueError(
                     f"inertias[{6 * i}:{6 * i + 6}]: the inertia of {_body_name(i)} ({', '.join(INERTIA_KEYS)} = "
                     f"{show(list(six))}) is not positive definite (eigenvalues {', '.join(f'{e:.6g}' for e in eig)})")
+            why = triangle_violation(six)
+            if why is not None:
+                raise ValueError(f"inertias[{6 * i}:{6 * i + 6}]: the inertia of {_body_name(i)}: {why}")
             bodies.append((m, com, six))
         links = []
         for j in range(n):
