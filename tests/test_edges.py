@@ -2,6 +2,7 @@
 from pathlib import Path
 
 
+import numpy as np
 import pytest
 
 from spacerobot._validate import toml_value
@@ -133,3 +134,19 @@ def test_inertia_breaking_the_triangle_inequality_is_refused(tmp_path, capsys):
                               "triangle inequality 1 + 1 >= 3 (no rigid body has them)")
     # a flat lamina (equality, up to the rounding of the moments) is a body
     SpatialBody(1.0, inertia=(0.1, 0.0, 0.0, 0.2, 0.0, 0.1 + 0.2))
+
+
+def test_messages_print_numbers_not_numpy_reprs(tmp_path, capsys):
+    text = (ROOT / "examples" / "spatial_capture.toml").read_text()
+    text = text.replace('"seven_dof_satellite.urdf"', f'"{URDF}"').replace(
+        "spin_axis = [0.3, -0.2, 1.0]", "spin_axis = [0.0, 0.0, 0.0]")
+    assert one_error(capsys, write(tmp_path, text), tmp_path / "out") == (
+        "target.spin_axis: must not be zero when spin_rate = 0.05, got [0.0, 0.0, 0.0]")
+    from spacerobot.model.spatial_params import SpatialLink
+
+    with pytest.raises(ValueError) as err:
+        SpatialLink(1.0, axis=np.zeros(3))
+    assert str(err.value) == "axis must not be zero, got [0.0, 0.0, 0.0]"
+    with pytest.raises(ValueError) as err:
+        SpatialBody(np.float64(-1.0))
+    assert str(err.value) == "mass must be a finite number > 0, got -1.0"

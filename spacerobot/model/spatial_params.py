@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .._validate import check_vector
+from .._validate import check_vector, show
 from .params import has_motion_limits, set_joint_limits
 
 INERTIA_KEYS = ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")
@@ -120,7 +120,7 @@ class SpatialBody:
     def __post_init__(self):
         m = float(self.mass)
         if not (math.isfinite(m) and m > 0):
-            raise ValueError(f"mass must be a finite number > 0, got {self.mass!r}")
+            raise ValueError(f"mass must be a finite number > 0, got {show(m)}")
         object.__setattr__(self, "mass", m)
         object.__setattr__(self, "com", _vec(self.com, 3, "com"))
         object.__setattr__(self, "inertia", _vec(self.inertia, 6, "inertia"))
@@ -162,7 +162,7 @@ class SpatialLink(SpatialBody):
         axis = np.array(_vec(self.axis, 3, "axis"))
         norm = float(np.linalg.norm(axis))
         if not norm > 1e-9:
-            raise ValueError(f"axis must not be zero, got {tuple(axis)}")
+            raise ValueError(f"axis must not be zero, got {show(axis)}")
         object.__setattr__(self, "axis", tuple(axis / norm))
         R = rpy_matrix(self.origin_rpy) if self.origin_rotation is None else np.asarray(self.origin_rotation, float)
         if R.shape != (3, 3) or not np.allclose(R.T @ R, np.eye(3), atol=1e-9) or np.linalg.det(R) < 0:

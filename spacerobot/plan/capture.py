@@ -470,14 +470,14 @@ MIN_SPATIAL_CAPTURE_JOINTS = 6
 
 
 def _unit_axis(axis, rate: float) -> np.ndarray:
-    from .._validate import check_vector
+    from .._validate import check_vector, show
 
     a = check_vector(axis, 3, "spin_axis")
     norm = float(np.linalg.norm(a))
     if not norm > 0:
         if rate == 0.0:
             return np.array([0.0, 0.0, 1.0])
-        raise ValueError(f"spin_axis: must not be zero when spin_rate = {rate!r}, got {tuple(a)}")
+        raise ValueError(f"spin_axis: must not be zero when spin_rate = {show(rate)}, got {show(a)}")
     return a / norm
 
 
