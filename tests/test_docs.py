@@ -57,3 +57,14 @@ def test_the_readme_is_a_landing_page():
     assert text.startswith("# spacerobot\n\n```sh\nmake paper")  # the two set-up commands come first
     for target in re.findall(r"\]\(((?:docs/|CONTRIBUTING)[^)#]*)", text):
         assert (ROOT / target).exists(), f"README links to a missing {target}"
+
+
+def test_the_docs_point_only_at_what_exists():
+    """Every relative link of a docs page names a file, and a ``README "SECTION"`` reference a README heading."""
+    headings = set(re.findall(r"^#+ (.+)$", (ROOT / "README.md").read_text(), re.M))
+    for page in sorted([*DOCS.glob("*.md"), *(DOCS / "guide").glob("*.md")]):
+        text = page.read_text()
+        for target in re.findall(r"\]\(([^)#:\s]+\.md)(?:#[^)]*)?\)", text):
+            assert (page.parent / target).resolve().is_file(), f"{page.relative_to(ROOT)} links to a missing {target}"
+        for section in re.findall(r'README\s+"([^"]+)"', text):
+            assert section in headings, f'{page.relative_to(ROOT)} points at README "{section}", which has no such section'
