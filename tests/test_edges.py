@@ -150,3 +150,18 @@ def test_messages_print_numbers_not_numpy_reprs(tmp_path, capsys):
     with pytest.raises(ValueError) as err:
         SpatialBody(np.float64(-1.0))
     assert str(err.value) == "mass must be a finite number > 0, got -1.0"
+
+
+@pytest.mark.parametrize("old,new,attr", [
+    ('<mass value="8"/><inertia ixx="0.05"', '<mass value="8"/><inertia ixx="nan"', 'inertia ixx="nan"'),
+    ('<mass value="8"/><inertia ixx="0.05" iyy="0.05" izz="0.05" ixy="0"',
+     '<mass value="8"/><inertia ixx="0.05" iyy="0.05" izz="0.05" ixy="inf"', 'inertia ixy="inf"'),
+    ('<mass value="8"/>', '<mass value="-inf"/>', 'mass value="-inf"'),
+])
+def test_a_planar_urdf_refuses_non_finite_inertial_numbers_it_does_not_read(tmp_path, capsys, old, new, attr):
+    text = (ROOT / "examples" / "four_link.urdf").read_text()
+    assert text.count(old) == 1
+    (tmp_path / "arm.urdf").write_text(text.replace(old, new))
+    cfg = write(tmp_path, '[robot]\nurdf = "arm.urdf"\n[sim]\nT = 0.1\n[output]\nfigures = false\n')
+    assert one_error(capsys, cfg, tmp_path / "out") == (
+        f"robot.urdf: {tmp_path / 'arm.urdf'}: link 'star_tracker': <{attr}> must be a finite number")

@@ -35,7 +35,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .urdf import MOVING, _floats, _limit, read_joints
+from .urdf import MOVING, _floats, _limit, check_inertial_numbers, read_joints
 from .spatial_params import (INERTIA_KEYS, SpatialBody, SpatialLink, SpatialParams, combine, rpy_matrix,
                              triangle_violation)
 
@@ -54,6 +54,7 @@ def _inertial(link, name: str, required: bool) -> SpatialBody | None:
         if required:
             raise ValueError(f"{where}: no <inertial> (the base and every moving link need mass and inertia)")
         return None
+    check_inertial_numbers(inertial, where)
     R, p = _origin(inertial, f"{where} <inertial>")
     mass, inertia = inertial.find("mass"), inertial.find("inertia")
     if mass is None or mass.get("value") is None:

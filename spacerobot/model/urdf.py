@@ -19,7 +19,11 @@ offset, a non-zero rpy, an axis other than (0 0 1), a prismatic or other joint
 type, or a branch does not fit the chain model and is a ``ValueError`` naming
 the element.  An axis (0 0 -1) is refused rather than silently flipped: its
 URDF angle would be -th_i, so every angle the tools report (``initial.q``, the
-time series, the limits) would have the opposite sign to the URDF's.
+time series, the limits) would have the opposite sign to the URDF's.  Every
+number attribute of an ``<inertial>``'s ``<mass>``, ``<inertia>`` (all six,
+though the chain reads only ``izz``) and ``<origin>``, and of a joint's
+``<origin>``, must be a finite number: anything else is a ``ValueError``
+naming the link or joint and the attribute.
 
 Each moving joint's ``<limit>`` gives the joint's ``joint_lower`` /
 ``joint_upper`` [rad] (``revolute`` only; a ``continuous`` joint has none),
@@ -39,7 +43,7 @@ from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
-from .._validate import read_limited
+from .._validate import one_line, read_limited
 from .params import RobotParams
 
 MOVING = ("revolute", "continuous")
@@ -181,6 +185,35 @@ def _floats(elem: ET.Element, attr: str, default: str, where: str) -> tuple[floa
     return values
 
 
+INERTIAL_NUMBERS = (("mass", ("value",)), ("inertia", ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")))
+"""The number attributes of an ``<inertial>``'s elements (its ``<origin>`` is read by :func:`_floats`)."""
+
+
+def check_inertial_numbers(inertial: ET.Element, where: str) -> None:
+    """Every number attribute of ``inertial``'s ``<mass>`` and ``<inertia>`` a finite number, used or not.
+
+    A planar chain reads only ``izz``; a NaN in ``ixx`` would still say the
+    file is broken, so it is refused as if it were read.
+
+    Raises
+    ------
+    ValueError
+        ``WHERE: <inertia ixx="nan"> must be a finite number``.
+    """
+    for tag, attrs in INERTIAL_NUMBERS:
+        elem = inertial.find(tag)
+        for attr in attrs if elem is not None else ():
+            text = elem.get(attr)
+            if text is None:
+                continue
+            try:
+                ok = math.isfinite(float(text))
+            except ValueError:
+                ok = False
+            if not ok:
+                raise ValueError(f'{where}: <{tag} {attr}="{one_line(text)}"> must be a finite number')
+
+
 def _planar_origin(elem: ET.Element, where: str) -> float:
     """The x of an ``<origin>`` that must lie on the x axis with no rotation."""
     origin = elem.find("origin")
@@ -200,6 +233,7 @@ def _inertial(link: ET.Element, name: str, required: bool) -> _Mass:
         if required:
             raise ValueError(f"{where}: no <inertial> (a base or moving link needs mass and izz)")
         return _Mass(0.0, 0.0, 0.0)
+    check_inertial_numbers(inertial, where)
     x = _planar_origin(inertial, f"{where} <inertial>")
     mass, inertia = inertial.find("mass"), inertial.find("inertia")
     if mass is None or mass.get("value") is None:
