@@ -165,3 +165,19 @@ def test_a_planar_urdf_refuses_non_finite_inertial_numbers_it_does_not_read(tmp_
     cfg = write(tmp_path, '[robot]\nurdf = "arm.urdf"\n[sim]\nT = 0.1\n[output]\nfigures = false\n')
     assert one_error(capsys, cfg, tmp_path / "out") == (
         f"robot.urdf: {tmp_path / 'arm.urdf'}: link 'star_tracker': <{attr}> must be a finite number")
+
+
+def test_a_urdf_with_links_unreachable_from_the_base_is_refused(tmp_path, capsys):
+    """A loop of joints off to the side (and a link hanging from it) is named, in the planar and spatial loader."""
+    side = ('<link name="a"/><link name="b"/><link name="c"/><link name="d"/>'
+            '<joint name="ab" type="fixed"><parent link="a"/><child link="b"/></joint>'
+            '<joint name="bc" type="fixed"><parent link="b"/><child link="c"/></joint>'
+            '<joint name="ca" type="fixed"><parent link="c"/><child link="a"/></joint>'
+            '<joint name="cd" type="fixed"><parent link="c"/><child link="d"/></joint></robot>')
+    for source in (ROOT / "examples" / "four_link.urdf", URDF):
+        urdf = tmp_path / f"loop_{source.name}"
+        urdf.write_text(source.read_text().replace("</robot>", side))
+        cfg = write(tmp_path, f'[robot]\nurdf = "{urdf}"\n[sim]\nT = 0.1\n[output]\nfigures = false\n')
+        assert one_error(capsys, cfg, tmp_path / "out") == (
+            f"robot.urdf: {urdf}: links 'a', 'b', 'c', 'd' are not reachable from the base 'bus': the joints of "
+            "'a', 'b', 'c' form a closed loop ('a' -> 'b' -> 'c' -> 'a')")

@@ -125,7 +125,8 @@ def test_random_urdf_is_spatial(tmp_path):
         ('<parent link="l1"/><child link="l2"/>', '<parent link="base"/><child link="l2"/>', r"^joint 'j\d': a branch; link 'base' already continues the chain through joint 'j\d'"),
         ("</robot>", '<joint name="back" type="fixed"><parent link="l2"/><child link="l1"/></joint></robot>', r"^joint 'back': link 'l1' already has parent joint 'j1' \(a closed loop\)"),
         ("</robot>", '<link name="a"/><link name="b"/><joint name="ab" type="fixed"><parent link="a"/><child link="b"/></joint>'
-         '<joint name="ba" type="fixed"><parent link="b"/><child link="a"/></joint></robot>', r"^link 'a': not reachable from the base 'base' \(a closed loop\)"),
+         '<joint name="ba" type="fixed"><parent link="b"/><child link="a"/></joint></robot>', r": links 'a', 'b' are not reachable from the base 'base': the joints of 'a', 'b' form a closed loop "
+         r"\('a' -> 'b' -> 'a'\)$"),
         ('<link name="l2"><inertial><origin xyz="0.3 0.05 0"/><mass value="6"/><inertia ' + INERTIA + '/></inertial></link>', '<link name="l2"/>', r"^link 'l2': no <inertial>"),
         ('<link name="base"><inertial>', '<link name="base"><visual/><inertial>', None),
         ('ixx="300" ixy="0" ixz="0" iyy="250"', 'ixx="300" ixy="400" ixz="0" iyy="250"', r"^link 'base': <inertia> is not positive definite \(eigenvalues -"),

@@ -35,7 +35,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .urdf import MOVING, _floats, _limit, check_inertial_numbers, read_joints
+from .urdf import MOVING, _floats, _limit, check_inertial_numbers, check_reached, read_joints
 from .spatial_params import (INERTIA_KEYS, SpatialBody, SpatialLink, SpatialParams, combine, rpy_matrix,
                              triangle_violation)
 
@@ -148,9 +148,7 @@ def load_spatial_urdf(path, tip_link: str | None = None) -> SpatialParams:
             bodies.append([])
             moving.append(None)
             stack.append((child, len(bodies) - 1, np.eye(3), np.zeros(3)))
-    unreached = [name for name in links if name not in seen]
-    if unreached:
-        raise ValueError(f"link '{unreached[0]}': not reachable from the base '{roots[0]}' (a closed loop)")
+    check_reached(path, links, {child: j[2] for child, j in parent_of.items()}, seen, roots[0])
     n = len(bodies) - 1
     if n < 1:
         raise ValueError(f"{path}: no revolute joint below the root link '{roots[0]}'")

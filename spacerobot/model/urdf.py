@@ -16,7 +16,8 @@ Mapping:
 
 Joints and CoMs must lie on each link's x axis: an origin with a y or z
 offset, a non-zero rpy, an axis other than (0 0 1), a prismatic or other joint
-type, or a branch does not fit the chain model and is a ``ValueError`` naming
+type, a branch, or a closed loop (a link with two parents, or links unreachable
+from the root, named with the loop they hang from) does not fit the chain model and is a ``ValueError`` naming
 the element.  An axis (0 0 -1) is refused rather than silently flipped: its
 URDF angle would be -th_i, so every angle the tools report (``initial.q``, the
 time series, the limits) would have the opposite sign to the URDF's.  Every
@@ -214,6 +215,51 @@ def check_inertial_numbers(inertial: ET.Element, where: str) -> None:
                 raise ValueError(f'{where}: <{tag} {attr}="{one_line(text)}"> must be a finite number')
 
 
+def check_reached(path, links, parent: dict, reached: set, root: str) -> None:
+    """Every link reached from the root: else the links that are not, and the closed loop they hang from.
+
+    Each link but the root has one parent (:func:`read_joints`), so going up
+    from a link the walk did not reach never meets the root: it ends in a
+    loop of joints, which is named in parent-to-child order.
+
+    Parameters
+    ----------
+    path : Path
+        The URDF (for the message).
+    links : iterable of str
+        Every link, in document order.
+    parent : dict
+        Child link name -> parent link name.
+    reached, root
+        The links the walk from ``root`` reached.
+
+    Raises
+    ------
+    ValueError
+        ``PATH: links 'a', 'b' are not reachable from the base 'bus': the joints of 'a', 'b' form a closed
+        loop ('a' -> 'b' -> 'a')``.
+    """
+    order = {name: k for k, name in enumerate(links)}
+    unreached = [name for name in links if name not in reached]
+    if not unreached:
+        return
+    up, at, name = [], {}, unreached[0]
+    while name not in at:
+        at[name] = len(up)
+        up.append(name)
+        name = parent[name]
+    loop = up[at[name]:][::-1]  # parent to child
+    first = min(range(len(loop)), key=lambda k: order[loop[k]])
+    loop = loop[first:] + loop[:first]  # from the loop's first link in the file
+
+    def names(seq):
+        return ", ".join(f"'{one_line(str(n))}'" for n in seq)
+
+    what = f"link {names(unreached)} is" if len(unreached) == 1 else f"links {names(unreached)} are"
+    raise ValueError(f"{path}: {what} not reachable from the base '{one_line(str(root))}': the joints of "
+                     f"{names(loop)} form a closed loop ({' -> '.join(names([n]) for n in loop + loop[:1])})")
+
+
 def _planar_origin(elem: ET.Element, where: str) -> float:
     """The x of an ``<origin>`` that must lie on the x axis with no rotation."""
     origin = elem.find("origin")
@@ -337,6 +383,8 @@ def load_planar_urdf(path, tip_link: str | None = None) -> RobotParams:
             bodies.append([])
             revolute.append(None)
             stack.append((j.child, len(bodies) - 1, 0.0))
+    check_reached(path, links, {child: j.parent for child, j in parent_of.items()},
+                  {name for body in bodies for name, _ in body}, roots[0])
     n = len(bodies) - 1
     if n < 1:
         raise ValueError(f"{path}: no revolute joint about z below the root link '{roots[0]}'")
