@@ -181,3 +181,25 @@ def test_a_urdf_with_links_unreachable_from_the_base_is_refused(tmp_path, capsys
         assert one_error(capsys, cfg, tmp_path / "out") == (
             f"robot.urdf: {urdf}: links 'a', 'b', 'c', 'd' are not reachable from the base 'bus': the joints of "
             "'a', 'b', 'c' form a closed loop ('a' -> 'b' -> 'c' -> 'a')")
+
+
+def sweep_cli(capsys, *args):
+    from spacerobot.sweep.cli import main as sweep_main
+
+    code = sweep_main([str(a) for a in args])
+    return code, capsys.readouterr().err
+
+
+@pytest.mark.parametrize("text,tail", [
+    ("[sim]\nT = 0.1\n[sweep.grid]\n",
+     "without an axis or a [sweep.monte_carlo] table the sweep has nothing to vary"),
+    ('[sim]\nT = 0.1\n[sweep.grid]\n[sweep.monte_carlo]\nsamples = 2\nseed = 1\n'
+     '[sweep.monte_carlo.vary."controller.epsilon"]\ndist = "uniform"\nlow = 0.4\nhigh = 0.6\n',
+     "add one or remove the empty table"),
+])
+def test_an_empty_sweep_grid_is_refused(tmp_path, capsys, text, tail):
+    sweep = write(tmp_path, text, "sweep.toml")
+    code, err = sweep_cli(capsys, sweep, "--out", tmp_path / "out", "--quiet")
+    assert code == 2 and err.splitlines() == [
+        f'error: {sweep}: sweep.grid: names no axis ("SECTION.KEY" = [value, ...]); {tail}']
+    assert not (tmp_path / "out").exists()

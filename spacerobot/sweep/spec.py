@@ -479,6 +479,10 @@ def parse_sweep(data: dict, sweep_path: Path) -> Sweep:
 
     axes = []
     grid = _check_table("sweep.grid", sweep.get("grid", {}), list(sweep.get("grid", {}) or []))
+    if "grid" in sweep and not grid:
+        raise ConfigError('sweep.grid: names no axis ("SECTION.KEY" = [value, ...]); ' + (
+            "add one or remove the empty table" if "monte_carlo" in sweep else
+            "without an axis or a [sweep.monte_carlo] table the sweep has nothing to vary"))
     for key, values in grid.items():
         where = f"sweep.grid.{_q(key)}"
         key, index = _element(key)
