@@ -158,7 +158,7 @@ def test_urdf_with_chain_keys_or_missing_file_is_exit_2(tmp_path, capsys):
                    "set; remove them or the urdf key\n")
     cfg.write_text(CHAIN_TOML.format(robot='urdf = "nowhere.urdf"'))
     code, err = run_cli(capsys, cfg, "--out", tmp_path / "out")
-    assert code == 2 and "robot.urdf: " in err and "nowhere.urdf" in err and "No such file" in err
+    assert code == 2 and "robot.urdf: " in err and "nowhere.urdf" in err and err.rstrip().endswith("nowhere.urdf: no such file")
     assert not (tmp_path / "out").exists()
 
 

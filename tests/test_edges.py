@@ -203,3 +203,16 @@ def test_an_empty_sweep_grid_is_refused(tmp_path, capsys, text, tail):
     assert code == 2 and err.splitlines() == [
         f'error: {sweep}: sweep.grid: names no axis ("SECTION.KEY" = [value, ...]); {tail}']
     assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize("key", ["robot.urdf", "model.urdf"])
+def test_a_sweep_over_a_missing_urdf_names_the_axis_and_the_path(tmp_path, capsys, key):
+    for name in ("four_link.toml", "four_link.urdf"):
+        (tmp_path / name).write_bytes((ROOT / "examples" / name).read_bytes())
+    sweep = write(tmp_path, f'[sweep]\nbase = "four_link.toml"\ncase = "adc_on"\n[sim]\nT = 0.1\n'
+                            f'[sweep.grid]\n"{key}" = ["four_link.urdf", "parts/missing.urdf"]\n', "sweep.toml")
+    code, err = sweep_cli(capsys, sweep, "--out", tmp_path / "out", "--quiet")
+    assert code == 2 and err.splitlines() == [
+        f'error: {sweep}: sweep.grid."{key}" = "parts/missing.urdf": {tmp_path / "parts" / "missing.urdf"}: no such '
+        "file (URDF paths are relative to the sweep file)"]
+    assert not (tmp_path / "out").exists()

@@ -61,13 +61,19 @@ def read_root(path: Path) -> ET.Element:
     ------
     ValueError
         ``PATH: larger than 16 MiB ...`` (:data:`MAX_URDF_BYTES`; the file is
-        not read further, so an endless one is safe), ``PATH: cannot read as
-        XML: ...``, or ``PATH: N links, over the limit ...``
+        not read further, so an endless one is safe), ``PATH: no such file``,
+        ``PATH: cannot read: ...``, ``PATH: cannot read as XML: ...``, or ``PATH: N links, over the limit ...``
         (:data:`MAX_URDF_LINKS`).
     """
     try:
-        root = ET.fromstring(read_limited(path, MAX_URDF_BYTES, "a URDF file"))
-    except (ET.ParseError, OSError) as exc:
+        data = read_limited(path, MAX_URDF_BYTES, "a URDF file")
+    except FileNotFoundError:
+        raise ValueError(f"{path}: no such file") from None
+    except OSError as exc:
+        raise ValueError(f"{path}: cannot read: {exc.strerror or exc}") from None
+    try:
+        root = ET.fromstring(data)
+    except ET.ParseError as exc:
         raise ValueError(f"{path}: cannot read as XML: {exc}") from None
     n = sum(1 for _ in root.iterfind("link"))
     if n > MAX_URDF_LINKS:

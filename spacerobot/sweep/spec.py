@@ -4,6 +4,7 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+import os
 import re
 from array import array
 from dataclasses import dataclass, replace
@@ -501,6 +502,12 @@ def parse_sweep(data: dict, sweep_path: Path) -> Sweep:
         if key in URDF_AXES:  # paths relative to the sweep file, as for sweep.base
             if not all(isinstance(v, str) for v in values):
                 raise ConfigError(f"{where}: expected a list of URDF paths (relative to the sweep file)")
+            for v in values:  # every file there before any case is built, named as the axis spells it
+                found = Path(v) if Path(v).is_absolute() else sweep_path.parent / v
+                if not found.is_file():
+                    why = "is not a file" if found.exists() else "no such file"
+                    raise ConfigError(f"{where} = {show(v)}: {os.fsdecode(found)}: {why} (URDF paths are relative to "
+                                      "the sweep file)")
             values = [v if Path(v).is_absolute() else str(sweep_path.parent / v) for v in values]
             files += [Path(v) for v in values]
         axes.append((key, tuple(values)))
