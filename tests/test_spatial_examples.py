@@ -142,6 +142,10 @@ def test_spatial_monte_carlo_shortened_through_the_sweep_cli(tmp_path):
         rel = plant[nom != 0] / nom[nom != 0] - 1
         assert np.all(np.abs(rel) <= 0.1 + 1e-12) and len(set(np.round(rel, 12))) == rel.size  # each its own draw
         assert np.all(plant[nom == 0] == 0)
+        # the slender upper arm (link 3) and forearm (link 5) within +-1 %: their tensors stay rigid bodies'
+        for link in (3, 5):
+            part, ref = plant[6 * link:6 * link + 6], nom[6 * link:6 * link + 6]
+            assert np.all(np.abs(part[ref != 0] / ref[ref != 0] - 1) <= 0.01 + 1e-12)
 
 
 def test_every_figure_the_readme_and_the_docs_show_exists():
