@@ -216,3 +216,26 @@ def test_a_sweep_over_a_missing_urdf_names_the_axis_and_the_path(tmp_path, capsy
         f'error: {sweep}: sweep.grid."{key}" = "parts/missing.urdf": {tmp_path / "parts" / "missing.urdf"}: no such '
         "file (URDF paths are relative to the sweep file)"]
     assert not (tmp_path / "out").exists()
+
+
+def test_resume_reruns_a_chunk_whose_record_lacks_metrics(tmp_path, capsys):
+    import json
+
+    sweep = write(tmp_path, '[sim]\nT = 0.3\n[sweep]\nchunk_cases = 2\n[sweep.grid]\n'
+                            '"controller.epsilon" = [0.3, 0.4, 0.5, 0.6]\n', "sweep.toml")
+    assert sweep_cli(capsys, sweep, "--out", tmp_path / "whole", "--quiet") == (0, "")
+    assert sweep_cli(capsys, sweep, "--out", tmp_path / "cut", "--quiet") == (0, "")
+    chunk = sorted((tmp_path / "cut" / "chunks").glob("*.jsonl"))[1]
+    lines = chunk.read_text().splitlines()
+    rec = json.loads(lines[1])
+    for key in ("rms_error_rad", "iae_rad_s", "peak_abs_u"):
+        del rec["summary"][key]
+    lines[1] = json.dumps(rec)
+    assert json.loads(lines[-1]) == {"chunk_end": 2}
+    chunk.write_text("\n".join(lines) + "\n")
+    code, err = sweep_cli(capsys, sweep, "--out", tmp_path / "cut", "--resume", "--quiet")
+    assert code == 0 and err.splitlines() == [
+        f"warning: --resume: {chunk} is damaged (the summary of case {rec['id']} lacks iae_rad_s, peak_abs_u, "
+        "rms_error_rad); its cases are run again"]
+    assert (tmp_path / "cut" / "results.csv").read_bytes() == (tmp_path / "whole" / "results.csv").read_bytes()
+

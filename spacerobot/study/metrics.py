@@ -313,6 +313,38 @@ def summarize(robot: Robot, res: SimResult, settle_after: float = MetricsConfig.
     return out
 
 
+SUMMARY_KEYS = ("base_attitude_max_deviation", "control_energy_tau_N2m2s", "control_energy_u_N2m2s", "controller_type",
+                "ee_speed_min_max_mm_s", "energy_balance_max_residual_J", "final_delta_hat", "final_time_s",
+                "iae_rad_s", "ise_rad2_s", "max_abs_joint_error", "max_abs_joint_error_after_settle",
+                "model_matches_plant", "model_relative_difference", "momentum_max_drift", "peak_abs_tau",
+                "peak_abs_u", "plan_final_joints", "plan_max_joint_accel_deg_s2", "planner_attitude_row",
+                "planner_mode", "rms_error_rad", "saturation_fraction", "settle_after_s", "sim_wall_s", "status",
+                "steps", "u_sign_changes_per_s", "u_total_variation_N_m_per_s")
+"""The keys every case's summary holds, whatever its robot, planner and status (a metric that cannot be
+computed is ``None``, not absent)."""
+SPATIAL_SUMMARY_KEYS = ("base_attitude_final_rotvec", "momentum_max_drift_relative")
+"""The keys a spatial robot's summary holds besides :data:`SUMMARY_KEYS`."""
+CAPTURE_SUMMARY_KEYS = ("capture_time_s", "capture_position_error_m", "capture_relative_speed_m_s",
+                        "capture_within_tolerance")
+"""The keys a capture case's summary holds besides :data:`SUMMARY_KEYS`."""
+
+
+def summary_keys(case) -> frozenset:
+    """The keys that the summary of ``case`` (a :class:`~spacerobot.study.schema.CaseConfig`) always holds.
+
+    A ``diverged`` summary holds ``diverged_at_s`` and ``diverged_values``
+    too; a sweep's ``--resume`` checks the others of each kept record.
+    """
+    from .spatial_chain import SpatialChain
+
+    keys = set(SUMMARY_KEYS)
+    if isinstance(case.robot, SpatialChain):
+        keys.update(SPATIAL_SUMMARY_KEYS)
+    if case.planner.mode == "capture":
+        keys.update(CAPTURE_SUMMARY_KEYS)
+    return frozenset(keys)
+
+
 JOINT_CHANNEL_KEYS = ("energy_balance_max_residual_J", "plan_final_joints", "plan_max_joint_accel_deg_s2",
                       "ee_speed_min_max_mm_s", "peak_abs_u", "peak_abs_tau", "saturation_fraction",
                       "final_delta_hat", "final_time_s")

@@ -129,6 +129,37 @@ def _sweep_provenance(sw: Sweep, sweep_path: Path) -> dict:
     return prov
 
 
+def _drop_incomplete(sw: Sweep, done: dict, damaged: list, out: Path) -> None:
+    """Move each chunk with a record that lacks a key its case's summary always holds from ``done`` to ``damaged``.
+
+    Such a record would give empty cells where the uninterrupted run wrote
+    numbers, so its chunk is run again like any other damaged one.
+    """
+    from ..study.metrics import summary_keys
+
+    cases = {sc.id: sc for sc in sw.cases}
+    lacking = {}
+    for cid, summary in done.items():
+        if cid not in cases:
+            continue  # not in this sweep: the caller refuses it
+        missing = summary_keys(cases[cid].template) - set(summary)
+        if summary.get("status") == "diverged":
+            missing |= {"diverged_at_s", "diverged_values"} - set(summary)
+        if missing:
+            lacking[cid] = sorted(missing)
+    if not lacking:
+        return
+    for f in sorted((out / CHUNKS).glob("*.jsonl")):  # the intact chunks are named by their first case id
+        if f.name.startswith(".") or f.stem not in done:
+            continue
+        ids = [rec["id"] for rec in map(json.loads, f.read_text().splitlines()) if "id" in rec]
+        bad = next((cid for cid in ids if cid in lacking), None)
+        if bad is not None:
+            damaged.append((f, f"the summary of case {bad} lacks {', '.join(lacking[bad])}"))
+            for cid in ids:
+                done.pop(cid, None)
+
+
 def _prepare(sw: Sweep, out: Path, resume: bool, prov: dict, quiet: bool) -> dict[str, dict]:
     """Create (or, with ``resume``, reopen) DIR with its marker; returns the summaries already there."""
     if resume and out.is_dir() and any(out.iterdir()):
@@ -143,6 +174,7 @@ def _prepare(sw: Sweep, out: Path, resume: bool, prov: dict, quiet: bool) -> dic
             )
         ids = {sc.id for sc in sw.cases}
         done, damaged = scan_chunks(out)
+        _drop_incomplete(sw, done, damaged, out)
         stray = sorted(set(done) - ids)
         if stray:
             raise OutputError(
