@@ -239,3 +239,36 @@ def test_resume_reruns_a_chunk_whose_record_lacks_metrics(tmp_path, capsys):
         "rms_error_rad); its cases are run again"]
     assert (tmp_path / "cut" / "results.csv").read_bytes() == (tmp_path / "whole" / "results.csv").read_bytes()
 
+
+def test_ctrl_c_on_a_local_dask_sweep_leaves_only_spacerobot_s_line(tmp_path):
+    """Ctrl-C reaches the terminal's whole process group: the LocalCluster's workers print nothing of it."""
+    import os
+    import re
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    pytest.importorskip("distributed")
+    values = ", ".join(f"{0.1 * k:.1f}" for k in range(1, 31))
+    sweep = write(tmp_path, f'[sim]\nT = 2.0\n[sweep]\nchunk_cases = 1\n[sweep.grid]\n"controller.epsilon" = [{values}]\n',
+                  "sweep.toml")
+    out = tmp_path / "out"
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    p = subprocess.Popen([sys.executable, "-m", "spacerobot", "sweep", str(sweep), "--out", str(out), "--scheduler",
+                          "local", "--quiet"], stderr=subprocess.PIPE, text=True, env=env, start_new_session=True)
+    try:
+        deadline = time.monotonic() + 25
+        while not (out.joinpath("chunks").is_dir() and any(out.joinpath("chunks").glob("*.jsonl"))):
+            assert time.monotonic() < deadline and p.poll() is None, "no chunk was written"
+            time.sleep(0.05)
+        os.killpg(p.pid, signal.SIGINT)  # as the terminal's Ctrl-C: the sweep and its worker processes
+        err = p.communicate(timeout=25)[1]
+    finally:
+        if p.poll() is None:
+            os.killpg(p.pid, signal.SIGKILL)
+            p.wait()
+    assert p.returncode == 130
+    lines = err.splitlines()
+    assert len(lines) == 1 and re.fullmatch(
+        rf"error: interrupted; \d+ of 30 cases are in {re.escape(str(out))}; --resume continues", lines[0]), err

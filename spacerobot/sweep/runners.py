@@ -1,9 +1,11 @@
 """Running chunks of sweep cases: on threads over the compiled engine, or on Dask."""
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 import secrets
+import signal
 import sys
 import threading
 import time
@@ -258,6 +260,51 @@ def _probe(address: str, timeout: float = 5.0) -> None:
         raise ConfigError(f"--scheduler {address}: cannot connect: {exc.strerror or exc}") from None
 
 
+@contextlib.contextmanager
+def _sigint_ignored():
+    """SIGINT ignored while the block runs (in the main thread; elsewhere a no-op).
+
+    Ctrl-C goes to the terminal's whole process group: a LocalCluster's
+    worker processes would each die of it with a traceback on the shared
+    stderr.  Processes started while SIGINT is ignored keep ignoring it
+    (Python installs its handler only over the default), so the CLI alone
+    takes the interrupt and closes the cluster; a Ctrl-C during the few
+    seconds the cluster starts is lost.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
+WORKER_LOGGING = {"DASK_LOGGING__DISTRIBUTED": "critical"}
+"""The environment a LocalCluster's worker processes start with: their Dask loggers silent."""
+
+
+@contextlib.contextmanager
+def _quiet_workers():
+    """:data:`WORKER_LOGGING` in ``os.environ`` while the block starts processes, then as it was.
+
+    A worker process configures its loggers from the environment when it
+    imports Dask; its lines (a cancelled task, a lost heartbeat as the cluster
+    closes) would reach the CLI's stderr, which holds only spacerobot's own.
+    """
+    before = {k: os.environ.get(k) for k in WORKER_LOGGING}
+    os.environ.update(WORKER_LOGGING)
+    try:
+        yield
+    finally:
+        for k, v in before.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+
+
 class DaskRunner:
     """Chunks on a Dask distributed scheduler: ``"local"`` starts a LocalCluster of processes."""
 
@@ -268,16 +315,19 @@ class DaskRunner:
             import distributed
         except ImportError:
             raise ConfigError("--scheduler: Dask is not installed; pip install 'spacerobot[dask]'") from None
-        # lost workers and retries are the scheduler's business; keep the CLI's stderr to its own lines
-        logging.getLogger("distributed").setLevel(logging.CRITICAL)
+        # lost workers and retries are the scheduler's business; keep the CLI's stderr to its own lines (the
+        # event loop's loggers too: an interrupted wait logs tornado's callback errors as the client shuts down)
+        for name in ("distributed", "tornado", "asyncio"):
+            logging.getLogger(name).setLevel(logging.CRITICAL)
         self.cluster = None
         self.name = f"dask {address}"
         try:
             if address == "local":
-                self.cluster = distributed.LocalCluster(
-                    n_workers=workers or _workers_local(), threads_per_worker=1, processes=True,
-                    host="127.0.0.1", dashboard_address=None,
-                )
+                with _sigint_ignored(), _quiet_workers():  # Ctrl-C is the CLI's, which closes the workers
+                    self.cluster = distributed.LocalCluster(
+                        n_workers=workers or _workers_local(), threads_per_worker=1, processes=True,
+                        host="127.0.0.1", dashboard_address=None,
+                    )
                 self.client = distributed.Client(self.cluster)
             else:
                 _probe(address)
