@@ -114,6 +114,11 @@ def test_spatial_monte_carlo_shortened_through_the_sweep_cli(tmp_path):
     r = subprocess.run([sys.executable, "-m", "spacerobot.sweep", str(sweep), "--out", str(out)], capture_output=True,
                        text=True, cwd=ROOT)
     assert r.returncode == 0, r.stderr
+    import re
+
+    comments = "\n".join(line for line in text.splitlines() if line.startswith("#"))
+    promised = set(re.findall(r"(?<![\w/.])\w+\.(?:md|json|csv|png)\b", comments))  # not docs/... pages
+    assert promised and promised <= {p.name for p in out.iterdir()}, "the example's comments promise a file not written"
     report = json.loads((out / "sweep.json").read_text())
     found = []
 
