@@ -8,13 +8,14 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import re
 import sys
 from pathlib import Path
 
 import numpy as np
 
-_CONTROL = re.compile(r"[\x00-\x1f\x7f-\x9f\u2028\u2029]")
+_CONTROL = re.compile(r"[\x00-\x1f\x7f-\x9f\u2028\u2029\udc80-\udcff]")
 SHOW_MAX = 80
 """Longest echoed value in a message [characters]; longer ones are cut with '...'."""
 
@@ -45,12 +46,23 @@ class Interrupt(BaseException):
 
 
 def one_line(text: str) -> str:
-    """``text`` with newlines and other control characters escaped (``\\n``, ``\\x1b``, ...)."""
+    """``text`` with newlines and other control characters escaped (``\\n``, ``\\x1b``, ...).
+
+    A byte of a file name that is not UTF-8 (decoded by ``os.fsdecode`` as a
+    lone surrogate, U+DC80..U+DCFF) is written ``\\xNN``, the byte itself.
+    """
     def esc(m):
         c = m.group(0)
+        if "\udc80" <= c <= "\udcff":
+            return f"\\x{ord(c) - 0xdc00:02x}"
         return {"\n": "\\n", "\r": "\\r", "\t": "\\t"}.get(c, f"\\x{ord(c):02x}" if ord(c) < 256 else f"\\u{ord(c):04x}")
 
     return _CONTROL.sub(esc, text)
+
+
+def path_text(path) -> str:
+    """``path`` as text any file can hold: a byte that is not UTF-8 is written ``\\xNN`` (see :func:`one_line`)."""
+    return os.fsencode(path).decode("utf-8", "backslashreplace")
 
 
 def toml_value(value) -> str:

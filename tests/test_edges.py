@@ -272,3 +272,34 @@ def test_ctrl_c_on_a_local_dask_sweep_leaves_only_spacerobot_s_line(tmp_path):
     lines = err.splitlines()
     assert len(lines) == 1 and re.fullmatch(
         rf"error: interrupted; \d+ of 30 cases are in {re.escape(str(out))}; --resume continues", lines[0]), err
+
+
+def test_a_config_name_that_is_not_utf8_runs_or_fails_in_one_line(tmp_path):
+    """``caf\\xe9.toml`` (Latin-1 bytes on Linux): run and sweep work, messages write the byte as ``\\xe9``."""
+    import os
+    import subprocess
+    import sys
+
+    folder = os.fsencode(tmp_path)
+    good, bad, sweep = (os.path.join(folder, name) for name in (b"caf\xe9.toml", b"bad\xe9.toml", b"sw\xe9.toml"))
+    with open(good, "wb") as f:
+        f.write(b"[sim]\nT = 0.2\n[output]\nfigures = false\n")
+    with open(bad, "wb") as f:
+        f.write(b"[sim]\nT = -1.0\n")
+    with open(sweep, "wb") as f:
+        f.write(b'[sim]\nT = 0.2\n[output]\nfigures = false\n[sweep.grid]\n"controller.epsilon" = [0.4, 0.5]\n')
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+
+    def cli(*args):
+        r = subprocess.run([sys.executable, "-m", "spacerobot", *args], capture_output=True, cwd=folder, env=env)
+        return r.returncode, r.stderr.decode("utf-8")
+
+    assert cli(b"run", b"caf\xe9.toml", b"--out", b"o\xe9", b"--quiet") == (0, "")
+    resolved = (tmp_path / os.fsdecode(b"o\xe9") / "config.resolved.toml").read_text(encoding="utf-8")
+    assert 'config_file = "caf\\\\xe9.toml"' in resolved
+    assert cli(b"run", b"bad\xe9.toml", b"--out", b"o2") == (2, "error: bad\\xe9.toml: sim.T: must satisfy 0.0 < T, "
+                                                                 "got -1.0\n")
+    assert cli(b"run", b"nope\xe9.toml", b"--out", b"o2") == (2, "error: nope\\xe9.toml: no such file\n")
+    assert cli(b"sweep", b"sw\xe9.toml", b"--out", b"s\xe9", b"--quiet") == (0, "")
+    assert (tmp_path / os.fsdecode(b"s\xe9") / "results.csv").is_file()
+    assert not (tmp_path / "o2").exists()

@@ -43,7 +43,7 @@ import warnings
 from pathlib import Path
 
 
-from .._validate import CLIParser, Interrupt, one_line
+from .._validate import CLIParser, Interrupt, one_line, path_text
 from .output import OutputDir, OutputError, OutputLock, check_output_dir
 
 EXIT_OK, EXIT_INTERNAL, EXIT_USAGE, EXIT_DIVERGED, EXIT_MISSED = 0, 1, 2, 3, 4
@@ -98,11 +98,11 @@ def provenance(config_path: Path, config_sha256: str | None, inputs=()) -> dict:
         "git_commit": _git_commit(),
         "kernels_sha256": _kernels.KERNELS_SHA256,
         "derive_inputs_sha256": _kernels.INPUTS_SHA256,
-        "config_file": str(config_path),
+        "config_file": path_text(config_path),  # a name that is not UTF-8 as \xNN, so every output can hold it
         "config_sha256": config_sha256,
     }
     if inputs:
-        prov["input_files"] = [str(p) for p in inputs]
+        prov["input_files"] = [path_text(p) for p in inputs]
         prov["input_sha256"] = [hashlib.sha256(Path(p).read_bytes()).hexdigest() for p in inputs]
     return prov
 
@@ -255,7 +255,7 @@ def _execute(cfg, config_path: Path, out: Path, quiet: bool, controllers) -> int
     finally:
         od.discard()
     if not quiet:
-        print(f"results written to {out}", file=sys.stderr)
+        print(one_line(f"results written to {out}"), file=sys.stderr)
     return status
 
 

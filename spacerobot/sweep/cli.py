@@ -55,7 +55,7 @@ from ..study.schema import RunConfig, _suggest
 from ..study import resolved as _resolved
 from ..study import tables
 from ..study.schema import ConfigError
-from .._validate import CLIParser, show
+from .._validate import CLIParser, path_text, show
 from ..study.output import (
     MARKER,
     OutputDir,
@@ -419,7 +419,7 @@ def _finish(sw, out, done, prov, runner_name, run_wall, n_ran, t_start, quiet, t
             f"{len(sw.cases)} cases ({n_ran} run now on {runner_name} in {run_wall:.1f} s): "
             f"{_counts_text(counts)}; within {t['tracking_rad']:g} rad tracking "
             f"and {t['attitude_rad']:g} rad attitude: {b['within']}/{rep['cases']} = {b['fraction']:.3f} "
-            f"(95 % CI {b['ci95_wilson'][0]:.3f}-{b['ci95_wilson'][1]:.3f}){captured}; results in {out}",
+            f"(95 % CI {b['ci95_wilson'][0]:.3f}-{b['ci95_wilson'][1]:.3f}){captured}; results in {path_text(out)}",
             file=sys.stderr,
         )
     if not_ok:
@@ -601,8 +601,12 @@ def _json_default(o):
 
 
 def _one_line(text: str) -> str:
-    """Escape newlines and control characters so an error is one line."""
-    return "".join(c if c.isprintable() else repr(c)[1:-1] for c in text)
+    """Escape newlines and control characters so an error is one line (a file name's byte that is not UTF-8 as
+    ``\\xNN``, as :func:`~spacerobot._validate.one_line` writes it)."""
+    def esc(c):
+        return f"\\x{ord(c) - 0xdc00:02x}" if "\udc80" <= c <= "\udcff" else repr(c)[1:-1]
+
+    return "".join(c if c.isprintable() else esc(c) for c in text)
 
 
 def main(argv: list[str] | None = None, prog: str = "python -m spacerobot.sweep") -> int:
@@ -673,7 +677,8 @@ def main(argv: list[str] | None = None, prog: str = "python -m spacerobot.sweep"
         return EXIT_USAGE
     except (KeyboardInterrupt, Interrupted) as exc:
         kept = getattr(exc, "kept", None)
-        where = (f"{kept[0]} of {kept[1]} cases are in {out}; --resume continues" if kept else "nothing written")
+        where = (f"{kept[0]} of {kept[1]} cases are in {path_text(out)}; --resume continues" if kept
+                 else "nothing written")
         print(f"error: interrupted; {where}", file=sys.stderr)
         return EXIT_SIGINT if isinstance(exc, KeyboardInterrupt) else EXIT_SIGTERM
     except Exception as exc:  # noqa: BLE001 - the CLI never shows a traceback
