@@ -303,3 +303,15 @@ def test_a_config_name_that_is_not_utf8_runs_or_fails_in_one_line(tmp_path):
     assert cli(b"sweep", b"sw\xe9.toml", b"--out", b"s\xe9", b"--quiet") == (0, "")
     assert (tmp_path / os.fsdecode(b"s\xe9") / "results.csv").is_file()
     assert not (tmp_path / "o2").exists()
+
+
+def test_a_grasp_point_inside_the_base_is_refused(tmp_path, capsys):
+    """The base body is the sphere about its CoM out to joint 1 (l0 = 0.5 m here); the grasp path enters it."""
+    text = (ROOT / "examples" / "capture.toml").read_text()
+    assert text.count("center = [1.34, 0.49]") == 1 and text.count("velocity = [-0.02, 0.01]") == 1
+    text = text.replace("center = [1.34, 0.49]", "center = [0.55, 0.2]").replace(
+        "velocity = [-0.02, 0.01]", "velocity = [-0.02, -0.01]").replace("animation = true", "animation = false")
+    cfg = write(tmp_path, text.replace("[output]", "[output]\nfigures = false", 1))
+    assert one_error(capsys, cfg, tmp_path / "out") == (
+        "target: the grasp point passes inside the base at t = 0 s, 0.4472 m from the base CoM, within the base's "
+        "radius 0.5 m (the distance from its CoM to joint 1; theory.md §5)")

@@ -658,6 +658,49 @@ def check_reachable_spatial(robot, target: SpatialTarget, q0, T: float, h: float
             f"(zero momentum, base attitude held; theory.md eq. (73))")
 
 
+def base_radius(robot) -> float:
+    """The radius [m] of the sphere about the base CoM taken as the base body: the distance to joint 1.
+
+    The model gives the base no shape, only its mass, inertia and the place
+    of joint 1, which is mounted on the base's surface: every point nearer
+    the CoM than the mount is taken as inside the base.  (The radius of the
+    uniform sphere of the base's mass and largest moment, sqrt(5 I / (2 m)),
+    was not used: a spacecraft's panels and tanks put its moments far above a
+    sphere's, 3.5 m for the paper's base, whose arm is mounted 0.5 m out.)
+    Planar: ``l0``; spatial: ``|joint 1 origin - base CoM|`` in the base frame.
+    """
+    if family(robot).spatial:
+        p = robot.params
+        return float(np.linalg.norm(np.subtract(p.links[0].origin_xyz, p.base.com)))
+    return float(robot.p[0])
+
+
+def check_outside_base(robot, target, q0, T: float, h: float) -> str | None:
+    """Why the grasp point passes inside the base body (:func:`base_radius`), or ``None`` if it never does.
+
+    The grasp point's path (not the arm's closing path) is sampled at every
+    step of ``[0, T]`` against the base CoM at ``t = 0``: under zero momentum
+    the base, much heavier than the arm, moves by centimetres while the arm
+    closes (theory.md §5).
+    """
+    q0 = np.asarray(q0, float)
+    if family(robot).spatial:
+        from ..model.spatial_robot import quat_to_matrix
+
+        com0 = q0[:3] + quat_to_matrix(q0[3:7]) @ np.asarray(robot.params.base.com, float)
+    else:
+        com0 = robot.points(q0)["C0"]
+    r = base_radius(robot)
+    t = np.arange(round(T / h) + 1) * h
+    dist = np.linalg.norm(target.grasp(t)[0] - com0, axis=1)
+    inside = np.flatnonzero(dist < r)
+    if inside.size == 0:
+        return None
+    k = int(inside[0])
+    return (f"the grasp point passes inside the base at t = {t[k]:.4g} s, {dist[k]:.4g} m from the base CoM, "
+            f"within the base's radius {r:.4g} m (the distance from its CoM to joint 1; theory.md §5)")
+
+
 SPATIAL_DAMPING_THRESHOLD = 0.004
 """Default ``s0`` of the damping rule (eq. (54)) for a spatial robot (:class:`SpatialCapturePlanner`; the config's
 ``planner.damping_threshold`` of a spatial case).

@@ -26,7 +26,7 @@ from pathlib import Path
 
 from .._validate import read_limited, show
 from ..control.actuation import ActuatorConfig
-from ..plan.capture import MIN_CAPTURE_LINKS, SPATIAL_DAMPING_THRESHOLD, check_reachable
+from ..plan.capture import MIN_CAPTURE_LINKS, SPATIAL_DAMPING_THRESHOLD, check_outside_base, check_reachable
 from ..plan.rns import default_mode
 from ..control.user import PythonControllerSpec
 from .schema import (
@@ -372,7 +372,7 @@ def _check_spatial(case: CaseConfig, name: str, overridden: dict[str, set]) -> N
 def _check_spatial_capture(case: CaseConfig, name: str, overridden: dict[str, set]) -> None:
     """A spatial capture case (theory.md eqs. (71)-(78)): 3-D target, enough joints, the exact rows, in reach."""
     from ..model.spatial_robot import SpatialRobot
-    from ..plan.capture import MIN_SPATIAL_CAPTURE_JOINTS, check_reachable
+    from ..plan.capture import MIN_SPATIAL_CAPTURE_JOINTS, check_outside_base, check_reachable
 
     if case.robot.n_links < MIN_SPATIAL_CAPTURE_JOINTS:
         raise ConfigError(
@@ -400,7 +400,10 @@ def _check_spatial_capture(case: CaseConfig, name: str, overridden: dict[str, se
         target = case.target.spatial_target()
     except ValueError as exc:
         raise ConfigError(f"{_where(name, 'target', 'spin_axis', overridden)}target.{exc}") from None
-    why = check_reachable(SpatialRobot(case.model.params), target, case.initial.q, case.sim.T, case.sim.h)
+    robot = SpatialRobot(case.model.params)
+    why = check_reachable(robot, target, case.initial.q, case.sim.T, case.sim.h)
+    if why is None:
+        why = check_outside_base(robot, target, case.initial.q, case.sim.T, case.sim.h)
     if why is not None:
         keys = overridden.get("target", set())
         raise ConfigError(f"{'cases.' + name + '.' if keys else ''}target: {why}")
@@ -451,7 +454,10 @@ def _check_capture(case: CaseConfig, name: str, overridden: dict[str, set]) -> N
             f"(theory.md §5), so initial.qd must be zero, got {show(list(case.initial.qd))}"
         )
     # the plan is made on the model (theory.md §1); a plan the plant cannot follow ends status "missed"
-    why = check_reachable(Robot(case.model), case.target.target(), case.initial.q, case.sim.T, case.sim.h)
+    robot, target = Robot(case.model), case.target.target()
+    why = check_reachable(robot, target, case.initial.q, case.sim.T, case.sim.h)
+    if why is None:
+        why = check_outside_base(robot, target, case.initial.q, case.sim.T, case.sim.h)
     if why is not None:
         keys = overridden.get("target", set())
         raise ConfigError(f"{'cases.' + name + '.' if keys else ''}target: {why}")
