@@ -18,7 +18,8 @@ Mapping:
 A prismatic, floating or planar joint, a branch (two moving joints below one
 body), a closed loop (a link with two parents, or links unreachable from the
 root), a base or moving link without ``<inertial>``, or an inertia tensor that
-is not positive definite does not fit the model and is a ``ValueError``
+is not positive definite or whose principal moments break the triangle
+inequality does not fit the model and is a ``ValueError``
 naming the element; so is a malformed ``<limit>`` (checked as by
 :mod:`spacerobot.model.urdf`).
 
@@ -34,8 +35,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .urdf import MOVING, _floats, _limit, read_joints
-from .spatial_params import INERTIA_KEYS, SpatialBody, SpatialLink, SpatialParams, combine, rpy_matrix
+from .urdf import MOVING, _floats, _limit, check_inertial_numbers, check_reached, read_joints
+from .spatial_params import (INERTIA_KEYS, SpatialBody, SpatialLink, SpatialParams, combine, rpy_matrix,
+                             triangle_violation)
 
 
 def _origin(elem, where: str) -> tuple[np.ndarray, np.ndarray]:
@@ -52,6 +54,7 @@ def _inertial(link, name: str, required: bool) -> SpatialBody | None:
         if required:
             raise ValueError(f"{where}: no <inertial> (the base and every moving link need mass and inertia)")
         return None
+    check_inertial_numbers(inertial, where)
     R, p = _origin(inertial, f"{where} <inertial>")
     mass, inertia = inertial.find("mass"), inertial.find("inertia")
     if mass is None or mass.get("value") is None:
@@ -72,6 +75,9 @@ def _inertial(link, name: str, required: bool) -> SpatialBody | None:
     eig = np.linalg.eigvalsh(I)
     if not eig[0] > 0:
         raise ValueError(f"{where}: <inertia> is not positive definite (eigenvalues {', '.join(f'{e:.6g}' for e in eig)})")
+    why = triangle_violation(six)
+    if why is not None:
+        raise ValueError(f"{where}: <inertia> {why}")
     I = R @ I @ R.T
     return SpatialBody(m, tuple(p), (I[0, 0], I[0, 1], I[0, 2], I[1, 1], I[1, 2], I[2, 2]))
 
@@ -142,9 +148,7 @@ def load_spatial_urdf(path, tip_link: str | None = None) -> SpatialParams:
             bodies.append([])
             moving.append(None)
             stack.append((child, len(bodies) - 1, np.eye(3), np.zeros(3)))
-    unreached = [name for name in links if name not in seen]
-    if unreached:
-        raise ValueError(f"link '{unreached[0]}': not reachable from the base '{roots[0]}' (a closed loop)")
+    check_reached(path, links, {child: j[2] for child, j in parent_of.items()}, seen, roots[0])
     n = len(bodies) - 1
     if n < 1:
         raise ValueError(f"{path}: no revolute joint below the root link '{roots[0]}'")

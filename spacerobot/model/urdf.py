@@ -16,10 +16,15 @@ Mapping:
 
 Joints and CoMs must lie on each link's x axis: an origin with a y or z
 offset, a non-zero rpy, an axis other than (0 0 1), a prismatic or other joint
-type, or a branch does not fit the chain model and is a ``ValueError`` naming
+type, a branch, or a closed loop (a link with two parents, or links unreachable
+from the root, named with the loop they hang from) does not fit the chain model and is a ``ValueError`` naming
 the element.  An axis (0 0 -1) is refused rather than silently flipped: its
 URDF angle would be -th_i, so every angle the tools report (``initial.q``, the
-time series, the limits) would have the opposite sign to the URDF's.
+time series, the limits) would have the opposite sign to the URDF's.  Every
+number attribute of an ``<inertial>``'s ``<mass>``, ``<inertia>`` (all six,
+though the chain reads only ``izz``) and ``<origin>``, and of a joint's
+``<origin>``, must be a finite number: anything else is a ``ValueError``
+naming the link or joint and the attribute.
 
 Each moving joint's ``<limit>`` gives the joint's ``joint_lower`` /
 ``joint_upper`` [rad] (``revolute`` only; a ``continuous`` joint has none),
@@ -39,7 +44,7 @@ from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
-from .._validate import read_limited
+from .._validate import one_line, read_limited
 from .params import RobotParams
 
 MOVING = ("revolute", "continuous")
@@ -56,13 +61,19 @@ def read_root(path: Path) -> ET.Element:
     ------
     ValueError
         ``PATH: larger than 16 MiB ...`` (:data:`MAX_URDF_BYTES`; the file is
-        not read further, so an endless one is safe), ``PATH: cannot read as
-        XML: ...``, or ``PATH: N links, over the limit ...``
+        not read further, so an endless one is safe), ``PATH: no such file``,
+        ``PATH: cannot read: ...``, ``PATH: cannot read as XML: ...``, or ``PATH: N links, over the limit ...``
         (:data:`MAX_URDF_LINKS`).
     """
     try:
-        root = ET.fromstring(read_limited(path, MAX_URDF_BYTES, "a URDF file"))
-    except (ET.ParseError, OSError) as exc:
+        data = read_limited(path, MAX_URDF_BYTES, "a URDF file")
+    except FileNotFoundError:
+        raise ValueError(f"{path}: no such file") from None
+    except OSError as exc:
+        raise ValueError(f"{path}: cannot read: {exc.strerror or exc}") from None
+    try:
+        root = ET.fromstring(data)
+    except ET.ParseError as exc:
         raise ValueError(f"{path}: cannot read as XML: {exc}") from None
     n = sum(1 for _ in root.iterfind("link"))
     if n > MAX_URDF_LINKS:
@@ -181,6 +192,80 @@ def _floats(elem: ET.Element, attr: str, default: str, where: str) -> tuple[floa
     return values
 
 
+INERTIAL_NUMBERS = (("mass", ("value",)), ("inertia", ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")))
+"""The number attributes of an ``<inertial>``'s elements (its ``<origin>`` is read by :func:`_floats`)."""
+
+
+def check_inertial_numbers(inertial: ET.Element, where: str) -> None:
+    """Every number attribute of ``inertial``'s ``<mass>`` and ``<inertia>`` a finite number, used or not.
+
+    A planar chain reads only ``izz``; a NaN in ``ixx`` would still say the
+    file is broken, so it is refused as if it were read.
+
+    Raises
+    ------
+    ValueError
+        ``WHERE: <inertia ixx="nan"> must be a finite number``.
+    """
+    for tag, attrs in INERTIAL_NUMBERS:
+        elem = inertial.find(tag)
+        for attr in attrs if elem is not None else ():
+            text = elem.get(attr)
+            if text is None:
+                continue
+            try:
+                ok = math.isfinite(float(text))
+            except ValueError:
+                ok = False
+            if not ok:
+                raise ValueError(f'{where}: <{tag} {attr}="{one_line(text)}"> must be a finite number')
+
+
+def check_reached(path, links, parent: dict, reached: set, root: str) -> None:
+    """Every link reached from the root: else the links that are not, and the closed loop they hang from.
+
+    Each link but the root has one parent (:func:`read_joints`), so going up
+    from a link the walk did not reach never meets the root: it ends in a
+    loop of joints, which is named in parent-to-child order.
+
+    Parameters
+    ----------
+    path : Path
+        The URDF (for the message).
+    links : iterable of str
+        Every link, in document order.
+    parent : dict
+        Child link name -> parent link name.
+    reached, root
+        The links the walk from ``root`` reached.
+
+    Raises
+    ------
+    ValueError
+        ``PATH: links 'a', 'b' are not reachable from the base 'bus': the joints of 'a', 'b' form a closed
+        loop ('a' -> 'b' -> 'a')``.
+    """
+    order = {name: k for k, name in enumerate(links)}
+    unreached = [name for name in links if name not in reached]
+    if not unreached:
+        return
+    up, at, name = [], {}, unreached[0]
+    while name not in at:
+        at[name] = len(up)
+        up.append(name)
+        name = parent[name]
+    loop = up[at[name]:][::-1]  # parent to child
+    first = min(range(len(loop)), key=lambda k: order[loop[k]])
+    loop = loop[first:] + loop[:first]  # from the loop's first link in the file
+
+    def names(seq):
+        return ", ".join(f"'{one_line(str(n))}'" for n in seq)
+
+    what = f"link {names(unreached)} is" if len(unreached) == 1 else f"links {names(unreached)} are"
+    raise ValueError(f"{path}: {what} not reachable from the base '{one_line(str(root))}': the joints of "
+                     f"{names(loop)} form a closed loop ({' -> '.join(names([n]) for n in loop + loop[:1])})")
+
+
 def _planar_origin(elem: ET.Element, where: str) -> float:
     """The x of an ``<origin>`` that must lie on the x axis with no rotation."""
     origin = elem.find("origin")
@@ -200,6 +285,7 @@ def _inertial(link: ET.Element, name: str, required: bool) -> _Mass:
         if required:
             raise ValueError(f"{where}: no <inertial> (a base or moving link needs mass and izz)")
         return _Mass(0.0, 0.0, 0.0)
+    check_inertial_numbers(inertial, where)
     x = _planar_origin(inertial, f"{where} <inertial>")
     mass, inertia = inertial.find("mass"), inertial.find("inertia")
     if mass is None or mass.get("value") is None:
@@ -303,6 +389,8 @@ def load_planar_urdf(path, tip_link: str | None = None) -> RobotParams:
             bodies.append([])
             revolute.append(None)
             stack.append((j.child, len(bodies) - 1, 0.0))
+    check_reached(path, links, {child: j.parent for child, j in parent_of.items()},
+                  {name for body in bodies for name, _ in body}, roots[0])
     n = len(bodies) - 1
     if n < 1:
         raise ValueError(f"{path}: no revolute joint about z below the root link '{roots[0]}'")

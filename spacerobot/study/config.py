@@ -29,7 +29,7 @@ import numpy as np
 from .._validate import read_limited, show
 from ..control.actuation import ActuatorConfig
 from ..control.laws import transferred_epsilon
-from ..plan.capture import MIN_CAPTURE_LINKS, SPATIAL_DAMPING_THRESHOLD, check_reachable
+from ..plan.capture import MIN_CAPTURE_LINKS, SPATIAL_DAMPING_THRESHOLD, check_outside_base, check_reachable
 from ..plan.rns import default_mode
 from ..control.user import PythonControllerSpec
 from .schema import (
@@ -366,8 +366,16 @@ def _check_spatial(case: CaseConfig, name: str, overridden: dict[str, set]) -> N
     norm = math.sqrt(math.fsum(v * v for v in quat))
     if not abs(norm - 1.0) <= QUAT_TOL:
         raise ConfigError(
-            f"{_where(name, 'initial', 'q', overridden)}initial.q: values 4..7 are the base quaternion (x, y, z, w), "
-            f"which must have unit norm (within {QUAT_TOL:g}), got {show(list(quat))} of norm {norm:.9g}")
+            f"{_where(name, 'initial', 'q', overridden)}initial.q[3:7]: the base quaternion (x, y, z, w) "
+            f"must have unit norm (within {QUAT_TOL:g}), got {show(list(quat))} of norm {norm:.9g}")
+    # The identity written w first (MuJoCo's order) reads, scalar last, as a half turn about x.  Only that exact
+    # pattern is refused: it costs no attitude, as the same half turn is also -q = [-1, 0, 0, 0] (q and -q are one
+    # rotation), while any broader test (a large first component, a small last one) would refuse real attitudes.
+    if tuple(quat) == (1.0, 0.0, 0.0, 0.0):
+        raise ConfigError(
+            f"{_where(name, 'initial', 'q', overridden)}initial.q[3:7]: the base quaternion is (x, y, z, w), scalar "
+            f"last; {show(list(quat))} looks like the identity written w first: write [0.0, 0.0, 0.0, 1.0] "
+            "(or [-1.0, 0.0, 0.0, 0.0] for a half turn about x)")
     if case.planner.mode == "paper":
         raise ConfigError(
             f"{_where(name, 'planner', 'mode', overridden)}planner.mode: 'paper' (row 3 of D_bm, the planar paper's row) "
@@ -390,7 +398,7 @@ def _check_spatial(case: CaseConfig, name: str, overridden: dict[str, set]) -> N
 def _check_spatial_capture(case: CaseConfig, name: str, overridden: dict[str, set]) -> None:
     """A spatial capture case (theory.md eqs. (71)-(78)): 3-D target, enough joints, the exact rows, in reach."""
     from ..model.spatial_robot import SpatialRobot
-    from ..plan.capture import MIN_SPATIAL_CAPTURE_JOINTS, check_reachable
+    from ..plan.capture import MIN_SPATIAL_CAPTURE_JOINTS, check_outside_base, check_reachable
 
     if case.robot.n_links < MIN_SPATIAL_CAPTURE_JOINTS:
         raise ConfigError(
@@ -418,7 +426,10 @@ def _check_spatial_capture(case: CaseConfig, name: str, overridden: dict[str, se
         target = case.target.spatial_target()
     except ValueError as exc:
         raise ConfigError(f"{_where(name, 'target', 'spin_axis', overridden)}target.{exc}") from None
-    why = check_reachable(SpatialRobot(case.model.params), target, case.initial.q, case.sim.T, case.sim.h)
+    robot = SpatialRobot(case.model.params)
+    why = check_reachable(robot, target, case.initial.q, case.sim.T, case.sim.h)
+    if why is None:
+        why = check_outside_base(robot, target, case.initial.q, case.sim.T, case.sim.h)
     if why is not None:
         keys = overridden.get("target", set())
         raise ConfigError(f"{'cases.' + name + '.' if keys else ''}target: {why}")
@@ -469,7 +480,10 @@ def _check_capture(case: CaseConfig, name: str, overridden: dict[str, set]) -> N
             f"(theory.md §5), so initial.qd must be zero, got {show(list(case.initial.qd))}"
         )
     # the plan is made on the model (theory.md §1); a plan the plant cannot follow ends status "missed"
-    why = check_reachable(Robot(case.model), case.target.target(), case.initial.q, case.sim.T, case.sim.h)
+    robot, target = Robot(case.model), case.target.target()
+    why = check_reachable(robot, target, case.initial.q, case.sim.T, case.sim.h)
+    if why is None:
+        why = check_outside_base(robot, target, case.initial.q, case.sim.T, case.sim.h)
     if why is not None:
         keys = overridden.get("target", set())
         raise ConfigError(f"{'cases.' + name + '.' if keys else ''}target: {why}")
