@@ -193,7 +193,7 @@ def _floats(elem: ET.Element, attr: str, default: str, where: str) -> tuple[floa
 
 
 INERTIAL_NUMBERS = (("mass", ("value",)), ("inertia", ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")))
-"""The number attributes of an ``<inertial>``'s elements (its ``<origin>`` is read by :func:`_floats`)."""
+"""The number attributes of an ``<inertial>``'s elements (its ``<origin>`` is read by ``_floats``)."""
 
 
 def check_inertial_numbers(inertial: ET.Element, where: str) -> None:
