@@ -109,15 +109,21 @@ def test_the_six_joint_arm_runs_on_the_defaults_and_chatters_no_more_than_the_pa
 def test_the_paper_s_rate_on_the_arm_is_warned_naming_the_joints_and_a_value_that_meets_the_bound(tmp_path):
     proc, summary = run_arm(tmp_path, "epsilon = 0.5")
     assert proc.returncode == 5 and summary["adc_on"]["status"] == "limit"  # the wrist leaves its rate limit
-    warned = [ln for ln in proc.stderr.splitlines() if "adapts faster" in ln]
+    warned = [ln for ln in proc.stderr.splitlines() if "times faster" in ln]
     assert len(warned) == 1  # one line, for the case with ADC on (adc_off does not adapt)
     line = warned[0]
-    assert line.startswith("warning: case adc_on: controller.epsilon adapts faster than the paper's law on joint 4:")
+    assert line.startswith("warning: case adc_on: controller.epsilon adapts more than 2 times faster than the paper's "
+                           "law on joint 4:")
     assert "joint 5: 0.5 > 0.00187 (D*_55 = 0.173 kg m^2); joint 6: 0.5 > 1.93e-06 (D*_66 = 0.00557 kg m^2)" in line
     assert "bound 0.5 (D*_ii / 2.839258 kg m^2)^2, docs/theory.md eq. (33a)" in line
     assert line.endswith("epsilon = [0.5, 0.5, 0.5, 0.008286, 0.001866, 1.926e-06] meets it")
     case = load(ARM / "rns.toml").cases[0]
     assert gain_warnings(case) == []  # the defaults meet it
+    # the paper's 0.5 on a robot a little lighter than the paper's (bound 0.498) is not worth a line; 1.1 is
+    near = parse({"robot": {"masses": [1200.0, 35.0, 22.5, 21.9]}, "controller": {"epsilon": 0.5}}).cases[0]
+    assert gain_warnings(near) == []
+    fast = replace(near, controller=replace(near.controller, epsilon=(0.5, 0.5, 1.1)))
+    assert len(gain_warnings(fast)) == 1 and "joint 3: 1.1 > 0.498" in gain_warnings(fast)[0]
 
 
 def test_the_paper_s_acceleration_requirement_applies_to_the_paper_s_robot_only():

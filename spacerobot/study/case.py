@@ -99,8 +99,14 @@ def make_controller(case: CaseConfig, model: Robot):
         raise ConfigError(f"controller.{exc}") from None
 
 
+WARN_FACTOR = 2.0
+"""A set epsilon is warned above this many times its bound (eq. (33a)): the bound is the paper's own rate, so a
+robot a little lighter than the paper's is not worth a line, one that adapts twice as fast or more is."""
+
+
 def gain_warnings(case: CaseConfig) -> list[str]:
-    """One line for a law gain that adapts faster than the paper's law does on its robot (theory.md eq. (33a)).
+    """One line for a law gain that adapts more than :data:`WARN_FACTOR` times faster than the paper's law does on
+    its robot (theory.md eq. (33a)).
 
     The NFTSM's ``epsilon_i`` acts on joint i's acceleration in proportion to ``epsilon_i / D*_ii^2``; above
     :func:`~spacerobot.control.laws.epsilon_bound` a light joint's dead-zone estimate grows faster than the
@@ -114,13 +120,14 @@ def gain_warnings(case: CaseConfig) -> list[str]:
     d = reduced_inertia_at_start(case)
     bound = epsilon_bound(d)
     eps = np.asarray(g.epsilon)
-    over = np.flatnonzero(eps > bound * (1.0 + 1e-6))
+    over = np.flatnonzero(eps > WARN_FACTOR * bound)
     if over.size == 0:
         return []
     joints = "; ".join(f"joint {i + 1}: {eps[i]:.3g} > {bound[i]:.3g} (D*_{i + 1}{i + 1} = {d[i]:.3g} kg m^2)"
                        for i in over)
     fix = [min(e, b) for e, b in zip(eps.tolist(), transferred_epsilon(d))]
-    return [f"controller.epsilon adapts faster than the paper's law on {joints}; bound 0.5 (D*_ii / "
+    return [f"controller.epsilon adapts more than {WARN_FACTOR:g} times faster than the paper's law on {joints}; "
+            f"bound 0.5 (D*_ii / "
             f"{PAPER_LIGHTEST_REDUCED_INERTIA:.7g} kg m^2)^2, docs/theory.md eq. (33a): the joint may chatter and leave "
             f"its rate limit; epsilon = {show(fix)} meets it"]
 
