@@ -1,6 +1,6 @@
 """spacerobot: free-floating space manipulator dynamics, RNS planning and NFTSM + ADC control.
 
-Public API (README "Python API")::
+Public API (docs/getting-started.md, "The Python API")::
 
     import spacerobot as sr
     cfg = sr.load_config("examples/paper.toml")   # or sr.parse_config({...}) from a dict

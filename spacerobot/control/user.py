@@ -8,7 +8,7 @@ constructor takes a parameter of that name.  The compiled engine calls it once
 per control period from the C loop (see :mod:`spacerobot.sim.engine`).
 ``examples/pd_controller.py`` is a complete example.
 
-User code never decides how a run ends (README "Reliability"): whatever a
+User code never decides how a run ends (docs/guide/reliability.md): whatever a
 controller raises -- ``SystemExit`` from ``sys.exit`` included --, a return
 that is not ``(u, z_next)`` with ``u`` of shape ``(n,)``, or a failing
 ``initial_state()`` is a :class:`ControllerError`, which both loops turn

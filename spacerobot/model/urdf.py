@@ -1,4 +1,4 @@
-"""A planar chain read from a URDF file (README "Chains of n links"; theory.md eq. (42) for the lumping).
+"""A planar chain read from a URDF file (docs/guide/robots.md, "Chains of n links"; theory.md eq. (42) for the lumping).
 
 Mapping:
 
@@ -32,7 +32,7 @@ Each moving joint's ``<limit>`` gives the joint's ``joint_lower`` /
 attribute is no limit (URDF itself defaults ``lower``/``upper`` to 0, which
 would lock the joint).  docs/theory.md §7 says how they are enforced.
 
-Limits (README "Reliability"): a file over :data:`MAX_URDF_BYTES` or with
+Limits (docs/guide/reliability.md): a file over :data:`MAX_URDF_BYTES` or with
 more than :data:`MAX_URDF_LINKS` links is refused before it is parsed or
 walked; parsing and the walk take time linear in the file.
 """
@@ -340,7 +340,7 @@ def load_planar_urdf(path, tip_link: str | None = None) -> RobotParams:
 
     References
     ----------
-    README "Chains of n links"; theory.md eq. (42) for the lumping.
+    docs/guide/robots.md, "Chains of n links"; theory.md eq. (42) for the lumping.
     """
     path = Path(path)
     links, elements = read_joints(path, "revolute/continuous about z, and fixed")

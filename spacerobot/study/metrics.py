@@ -251,7 +251,7 @@ def summarize(robot: Robot, res: SimResult, settle_after: float = MetricsConfig.
     dict
         Strict-JSON ready (no NaN or Inf): vectors are lists, angles in rad
         unless the key says otherwise.  A metric that cannot be computed is
-        ``None`` and ``notes[key]`` says why.  See README "The main job".
+        ``None`` and ``notes[key]`` says why.  See docs/guide/outputs.md.
 
     Other Parameters
     ----------------

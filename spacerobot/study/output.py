@@ -1,6 +1,6 @@
 """Output directories that never lose a user's files.
 
-The rule (README "The main job", ``--help``), checked before anything runs:
+The rule (docs/guide/outputs.md, ``--help``), checked before anything runs:
 
 - DIR does not exist: it is created atomically.
 - DIR is a previous spacerobot output -- it holds the marker file

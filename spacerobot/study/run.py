@@ -94,7 +94,7 @@ def provenance(config_path: Path, config_sha256: str | None, inputs=()) -> dict:
 
     prov = {
         "spacerobot_version": __version__,
-        "engine_build": _engine.BUILD,  # results are bit for bit per build and CPU (README "Determinism")
+        "engine_build": _engine.BUILD,  # results are bit for bit per build and CPU (docs/install.md)
         "git_commit": _git_commit(),
         "kernels_sha256": _kernels.KERNELS_SHA256,
         "derive_inputs_sha256": _kernels.INPUTS_SHA256,

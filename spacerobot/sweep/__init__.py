@@ -1,4 +1,4 @@
-"""Grid and Monte Carlo sweeps of one base case (README "Sweeps"; keys in docs/sweep.md).
+"""Grid and Monte Carlo sweeps of one base case (docs/guide/sweeps.md; keys in docs/sweep.md).
 
 ``python -m spacerobot.sweep SWEEP.toml --out DIR``.  The modules, bottom up: :mod:`.spec`
 (sweep files, generated cases, case ids), :mod:`.runners` (chunks on threads or Dask),

@@ -3,7 +3,7 @@
 ``python -m spacerobot.sweep DIR --case ID --config OUT.toml`` writes the
 runnable config of one case of a sweep's output (:func:`export_case`).
 
-Parameter sweeps and Monte Carlo studies of one base case (README "Sweeps";
+Parameter sweeps and Monte Carlo studies of one base case (docs/guide/sweeps.md;
 the keys are in docs/sweep.md).  A sweep file holds a base (``sweep.base =
 "paper.toml"``, relative to the sweep file, and/or inline config sections that
 override it), a ``[sweep.grid]`` of dotted keys with lists of values (their
@@ -25,7 +25,7 @@ same, row for row, as a threads run.
 The whole tree of DIR follows the output rule (:mod:`spacerobot.study.output`:
 ``chunks/`` and ``timeseries/`` journal what they hold), DIR is locked while
 the sweep runs, and nothing is written before every check (every user
-controller class included) has passed.  README "Reliability" has the limits
+controller class included) has passed.  docs/guide/reliability.md has the limits
 (``sweep.max_cases``, input sizes) and the interrupt latency.
 
 Exit status: 0 every case ok; 2 bad input (one line naming the key or value,

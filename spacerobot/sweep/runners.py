@@ -149,7 +149,7 @@ results do not depend on it (each case runs alone on its thread)."""
 class ThreadRunner:
     """Chunks on daemon threads in this process (the default).
 
-    Interruption (README "Reliability"): when :meth:`run` leaves early (SIGINT,
+    Interruption (docs/guide/reliability.md): when :meth:`run` leaves early (SIGINT,
     SIGTERM, an error), it sets the stop flag, which the threads check before
     each chunk and each case and the loops check every step (the reference
     loop) or every call of a Python controller (the compiled loop).  It waits
