@@ -110,7 +110,7 @@ MUTATIONS = [
     Mutation("py: an unset epsilon not transferred", "spacerobot/study/config.py",
              'if kind == "nftsm" and "epsilon" not in ctrl:', 'if False:', first=GAIN_TESTS),
     Mutation("py: the gain check never warns", "spacerobot/study/case.py",
-             "over = np.flatnonzero(eps > bound * (1.0 + 1e-6))", "over = np.flatnonzero(eps > 2 * eps)",
+             "over = np.flatnonzero(eps > WARN_FACTOR * bound)", "over = np.flatnonzero(eps > 2 * eps)",
              first=GAIN_TESTS),
     Mutation("C: one epsilon for every joint", "spacerobot/sim/engine_chain.h",
              "dhat[i] + c->h * c->epsilon[i] * fabs(gs[i])", "dhat[i] + c->h * c->epsilon[0] * fabs(gs[i])",
