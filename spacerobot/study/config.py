@@ -349,12 +349,11 @@ def _is_paper_robot(robot) -> bool:
 
 def reduced_inertia_at_start(case: CaseConfig) -> np.ndarray:
     """``diag D*`` of the case's model at ``initial.q``, shape (n,) [kg m^2] (theory.md eq. (40))."""
+    from ..model.family import family
     from ..model.robot import Robot
 
-    model = case.model.params if isinstance(case.model, SpatialChain) else case.model
-    robot = Robot(model)
-    q = np.asarray(case.initial.q, dtype=float)
-    D_star, _ = robot.reduced_dynamics(q, np.zeros(robot.nv if hasattr(robot, "nv") else q.size))
+    robot = Robot(case.model.params if isinstance(case.model, SpatialChain) else case.model)
+    D_star, _ = robot.reduced_dynamics(np.asarray(case.initial.q, dtype=float), np.zeros(family(robot).n_v))
     return np.diag(D_star).copy()
 
 
